@@ -1,0 +1,27 @@
+# Two commands on a fresh machine (Python 3.10-3.13, gcc, cmake; no ROS needed):
+#   make run   - set up, then run the paper's circle experiment with PID and print a summary
+#   make test  - set up, then run the test suite
+SHELL := /bin/bash
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+ENV := source tools/env.sh &&
+EXPERIMENT ?= config/experiments/circle_pid.yaml
+
+.PHONY: setup run test lint tune-pid clean
+
+setup:
+	@bash tools/bootstrap.sh
+
+run: setup
+	@$(ENV) install/pos_experiment/lib/pos_experiment/run_experiment $(EXPERIMENT)
+
+test: setup
+	@$(ENV) python -m pytest
+
+lint: setup
+	@$(ENV) ruff check src test tools
+
+tune-pid: setup
+	@$(ENV) python tools/tune_pid.py
+
+clean:
+	rm -rf build install log .venv

@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pos_common</name>
+  <version>0.1.0</version>
+  <description>Shared ROS 2 plumbing of the POS suite: topic names and QoS, parameter declaration and validation, the lockstep start handshake, localhost-only DDS discovery, and the node entry point.</description>
+  <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>pos_pointing_msgs</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,185 @@
+"""Taking part in a lockstep experiment: status, heartbeat and the start handshake.
+
+Every node of an experiment composes an :class:`ExperimentMember`. It
+
+- publishes the node's :class:`~pos_pointing_msgs.msg.ExperimentStatus` on ``/pos/status``:
+  READY once wired, RUNNING heartbeats (wall-clock period) while running, FINISHED with the
+  node's per-topic published counts when its part is done, FAILED with the reason;
+- waits for the orchestrator's start signal (a RUNNING status that lists the experiment's
+  nodes and the run length), then, before calling the node's ``on_start``, waits until every
+  listed node is in the graph and every publisher of this node is matched with all the
+  readers the graph shows for its topic. So the first lockstep message reaches every reader,
+  and the recorder loses nothing (readiness by graph matching, not by sleeping).
+
+Lockstep itself is driven by the step-indexed messages, never by ``/clock``.
+"""
+
+import time
+from typing import Callable, Optional, Sequence
+
+from rclpy.node import Node
+
+from pos_common.errors import LockstepError
+from pos_common.publishing import CountingPublisher, PublisherSet
+from pos_common.topics import STATUS, TOPICS
+
+from pos_pointing_msgs.msg import ExperimentStatus
+
+__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'stamp_from_ns']
+
+_POLL_PERIOD_S = 0.005
+
+
+def stamp_from_ns(stamp, time_ns: int) -> None:
+    """Fill a builtin_interfaces/Time from nanoseconds (ints, never floats)."""
+    stamp.sec = int(time_ns // 1_000_000_000)
+    stamp.nanosec = int(time_ns % 1_000_000_000)
+
+
+def is_start_signal(message: ExperimentStatus) -> bool:
+    """True for the orchestrator's start signal."""
+    return message.state == ExperimentStatus.STATE_RUNNING and len(message.nodes) > 0
+
+
+class StartSignal:
+    """What the start signal tells a member: run length, period, seed, nodes."""
+
+    def __init__(self, message: ExperimentStatus):
+        self.experiment = message.experiment
+        self.total_steps = int(message.total_steps)
+        self.step_period_s = float(message.step_period_s)
+        self.seed = int(message.seed)
+        self.nodes = tuple(message.nodes)
+
+
+class ExperimentMember:
+    """Status, heartbeat and start handshake of one node (see module docstring).
+
+    Parameters
+    ----------
+    node : Node
+        The node taking part.
+    publishers : PublisherSet
+        The node's publishers; the status publisher is added to it, so the counts in the
+        FINISHED status include the status messages themselves.
+    on_start : callable(StartSignal)
+        Called once, when the run starts and this node's writers are matched.
+    start_timeout_s : float
+        Wall time allowed between the start signal and full matching [s].
+    heartbeat_period_s : float
+        Wall-clock period of RUNNING heartbeats [s]; 0 for none (the recorder, whose
+        status must not change while the orchestrator checks its counts).
+    """
+
+    def __init__(self, node: Node, publishers: PublisherSet,
+                 on_start: Callable[[StartSignal], None],
+                 start_timeout_s: float = 30.0, heartbeat_period_s: float = 0.5):
+        self._node = node
+        self._publishers = publishers
+        self._on_start = on_start
+        self._start_timeout_s = start_timeout_s
+        self._status: CountingPublisher = publishers.add(STATUS, ExperimentStatus)
+        self._status_sub = node.create_subscription(
+            ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
+        self._signal: Optional[StartSignal] = None
+        self._gate_deadline = 0.0
+        self._gate_timer = None
+        self._heartbeat = None
+        if heartbeat_period_s > 0:
+            self._heartbeat = node.create_timer(heartbeat_period_s, self._on_heartbeat)
+            self._heartbeat.cancel()
+        self.state = ExperimentStatus.STATE_STARTING
+        self.step = 0
+        self.step_period_s = 0.0
+        self._wall_start = 0.0
+        self.publish_state(ExperimentStatus.STATE_READY)
+
+    @property
+    def signal(self) -> Optional[StartSignal]:
+        return self._signal
+
+    @property
+    def running(self) -> bool:
+        return self.state == ExperimentStatus.STATE_RUNNING
+
+    def _on_status(self, message: ExperimentStatus) -> None:
+        if self._signal is not None or not is_start_signal(message):
+            return
+        self._signal = StartSignal(message)
+        self.step_period_s = self._signal.step_period_s
+        self._gate_deadline = time.monotonic() + self._start_timeout_s
+        self._gate_timer = self._node.create_timer(_POLL_PERIOD_S, self._poll_gate)
+
+    def _unmatched(self, wanted_nodes: Sequence[str]) -> Optional[str]:
+        present = {(ns.rstrip('/') + '/' + name)
+                   for name, ns in self._node.get_node_names_and_namespaces()}
+        for name in wanted_nodes:
+            if name not in present:
+                return f"node '{name}' not in the graph"
+        for publisher in self._publishers:
+            readers = self._node.count_subscribers(publisher.topic)
+            if publisher.matched() < readers:
+                return (f"'{publisher.topic}' matched {publisher.matched()} of "
+                        f'{readers} readers')
+        return None
+
+    def _poll_gate(self) -> None:
+        missing = self._unmatched(self._signal.nodes)
+        if missing is None:
+            self._gate_timer.cancel()
+            self._node.destroy_timer(self._gate_timer)
+            self._wall_start = time.monotonic()
+            self.state = ExperimentStatus.STATE_RUNNING
+            if self._heartbeat is not None:
+                self._heartbeat.reset()
+            self._on_start(self._signal)
+        elif time.monotonic() > self._gate_deadline:
+            self._gate_timer.cancel()
+            self.fail(f'start handshake timed out after {self._start_timeout_s:g} s: '
+                      f'{missing}')
+
+    def _stop_heartbeat(self) -> None:
+        if self._heartbeat is not None:
+            self._heartbeat.cancel()
+
+    def _on_heartbeat(self) -> None:
+        if self.running:
+            self.publish_state(ExperimentStatus.STATE_RUNNING)
+
+    def publish_state(self, state: int, text: str = '') -> None:
+        """Publish this node's status now; the counts include this message."""
+        self.state = state
+        message = ExperimentStatus()
+        stamp_from_ns(message.header.stamp,
+                      round(self.step * self.step_period_s * 1e9))
+        message.reporter = self._node.get_fully_qualified_name()
+        message.state = state
+        message.step = int(self.step)
+        if self._signal is not None:
+            message.experiment = self._signal.experiment
+            message.total_steps = self._signal.total_steps
+            message.seed = self._signal.seed
+        message.step_period_s = float(self.step_period_s)
+        if self._wall_start:
+            wall = time.monotonic() - self._wall_start
+            message.wall_time_s = float(wall)
+            if wall > 0:
+                message.real_time_factor = float(self.step * self.step_period_s / wall)
+        counts = self._publishers.counts()
+        counts[STATUS] += 1
+        message.topics = list(counts)
+        message.message_counts = [int(c) for c in counts.values()]
+        message.message = text
+        self._status.publish(message)
+
+    def finish(self) -> None:
+        """Report that this node has done all its steps; heartbeats stop."""
+        if self.running:
+            self._stop_heartbeat()
+            self.publish_state(ExperimentStatus.STATE_FINISHED)
+
+    def fail(self, text: str) -> None:
+        """Report FAILED and stop the node with a LockstepError."""
+        self._stop_heartbeat()
+        self.publish_state(ExperimentStatus.STATE_FAILED, text)
+        raise LockstepError(text)

@@ -1,0 +1,54 @@
+"""The entry point every node of the suite shares (Jazzy ``main`` pattern).
+
+It applies the suite's environment (localhost-only discovery) before ``rclpy.init``, spins
+the node, turns a configuration error into one line on stderr and exit status 2, and
+always destroys the node and shuts the context down, so a SIGINT or SIGTERM ends the node
+through its normal ``close()`` (the recorder finalises its bag there).
+"""
+
+import os
+import sys
+from typing import Callable, Optional, Sequence
+
+from pos_common.env import apply_suite_environment
+from pos_common.errors import ConfigError, LockstepError
+
+__all__ = ['run_node', 'EXIT_CONFIG_ERROR', 'EXIT_RUNTIME_ERROR']
+
+EXIT_CONFIG_ERROR = 2
+EXIT_RUNTIME_ERROR = 3
+
+
+def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None) -> int:
+    """Create the node with ``make_node()``, spin it until shutdown and return an exit code.
+
+    The node may define ``close()``; it is called once before the node is destroyed, also
+    after SIGINT/SIGTERM.
+    """
+    apply_suite_environment()
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    program = os.path.basename(sys.argv[0]) if sys.argv else 'node'
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = make_node()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ConfigError as error:
+        print(f'{program}: {error}', file=sys.stderr, flush=True)
+        code = EXIT_CONFIG_ERROR
+    except LockstepError as error:
+        print(f'{program}: {error}', file=sys.stderr, flush=True)
+        code = EXIT_RUNTIME_ERROR
+    finally:
+        if node is not None:
+            close = getattr(node, 'close', None)
+            if close is not None:
+                close()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code

@@ -1,0 +1,67 @@
+"""Publishing that never drops silently, and per-topic counts for the no-loss check.
+
+On a RELIABLE/KEEP_ALL writer ``publish()`` raises when a reader lags and the history is
+full; the message is then retried with a short back-off, and if it still cannot be sent
+the error says which topic, instead of the sample being lost.
+"""
+
+import time
+from typing import Dict
+
+from rclpy.node import Node
+
+from pos_common.errors import LockstepError
+from pos_common.topics import TOPICS
+
+__all__ = ['CountingPublisher', 'PublisherSet']
+
+_RETRY_PAUSE_S = 0.001
+_RETRY_LIMIT_S = 5.0
+
+
+class CountingPublisher:
+    """A publisher on one of the suite's topics that counts what it sent."""
+
+    def __init__(self, node: Node, topic: str, message_type: type):
+        spec = TOPICS[topic]
+        self.topic = topic
+        self.publisher = node.create_publisher(message_type, topic, spec.qos)
+        self.count = 0
+
+    def publish(self, message) -> None:
+        deadline = None
+        while True:
+            try:
+                self.publisher.publish(message)
+                self.count += 1
+                return
+            except Exception as error:  # rclpy raises RCLError, which is not exported
+                now = time.monotonic()
+                deadline = deadline or now + _RETRY_LIMIT_S
+                if now > deadline:
+                    raise LockstepError(f"could not publish on '{self.topic}' for "
+                                        f'{_RETRY_LIMIT_S:g} s: {error}') from None
+                time.sleep(_RETRY_PAUSE_S)
+
+    def matched(self) -> int:
+        """Number of readers matched to this writer."""
+        return self.publisher.get_subscription_count()
+
+
+class PublisherSet:
+    """The publishers of one node, by topic, with their counts for status messages."""
+
+    def __init__(self, node: Node):
+        self._node = node
+        self._publishers: Dict[str, CountingPublisher] = {}
+
+    def add(self, topic: str, message_type: type) -> CountingPublisher:
+        publisher = CountingPublisher(self._node, topic, message_type)
+        self._publishers[topic] = publisher
+        return publisher
+
+    def __iter__(self):
+        return iter(self._publishers.values())
+
+    def counts(self) -> Dict[str, int]:
+        return {topic: pub.count for topic, pub in self._publishers.items()}

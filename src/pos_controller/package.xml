@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pos_controller</name>
+  <version>0.1.0</version>
+  <description>Tilt controllers of the POS suite: independent-axis PID (and MVSTC), and the controller node.</description>
+  <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>pos_common</exec_depend>
+  <exec_depend>pos_pointing_msgs</exec_depend>
+  <exec_depend>pos_plant_sim</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,124 @@
+"""Independent-axis PID with output saturation, anti-windup and a filtered derivative.
+
+Discrete law for one axis at period Ts, error e(k) = r(k+1) − y(k) (the controller at step
+k aims at the reference of step k+1)::
+
+    P(k) = Kp e(k)
+    D(k) = α D(k−1) − Kd (1 − α) (y(k) − y(k−1)) / Ts,      α = τ / (τ + Ts)
+    I(k) = I(k−1) + Ki Ts e(k)        (skipped while it would deepen a saturation)
+    v(k) = P(k) + I(k) + D(k)
+    u(k) = clip(v(k), −u_limit, +u_limit)
+
+The derivative acts on the measurement, not the error, so a reference jump (the circle of
+Eq. 38 starts with 600 µrad on y) gives no derivative kick; it is the backward-Euler form of
+Kd s / (τ s + 1). Anti-windup is conditional integration (clamping): the integrator holds
+while the output is saturated and the error has the sign that pushes further into it.
+
+Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s].
+"""
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from pos_controller.errors import ControllerConfigError
+
+__all__ = ['PidGains', 'AxisPid', 'IndependentPid', 'PID_TERM_LAYOUT']
+
+PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
+
+
+@dataclass(frozen=True)
+class PidGains:
+    """Gains of one axis.
+
+    Attributes
+    ----------
+    kp_v_per_rad : float >= 0
+    ki_v_per_rad_s : float >= 0
+    kd_v_s_per_rad : float >= 0
+    derivative_filter_s : float >= 0
+        Time constant τ of the derivative's low-pass [s]; 0 means none.
+    """
+
+    kp_v_per_rad: float
+    ki_v_per_rad_s: float
+    kd_v_s_per_rad: float = 0.0
+    derivative_filter_s: float = 0.0
+
+    def __post_init__(self):
+        for name in ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad',
+                     'derivative_filter_s'):
+            value = getattr(self, name)
+            if not value >= 0:
+                raise ControllerConfigError(f'{name} = {value!r}: must be >= 0')
+
+
+class AxisPid:
+    """One axis of the PID (see module docstring). State in, state out via ``reset``."""
+
+    def __init__(self, gains: PidGains, sample_period_s: float, u_limit_v: float):
+        if not sample_period_s > 0:
+            raise ControllerConfigError(
+                f'sample_period_s = {sample_period_s!r}: must be > 0 s')
+        if not u_limit_v > 0:
+            raise ControllerConfigError(f'u_limit_v = {u_limit_v!r}: must be > 0 V')
+        self.gains = gains
+        self.ts = sample_period_s
+        self.u_limit_v = u_limit_v
+        tau = gains.derivative_filter_s
+        self.alpha = tau / (tau + sample_period_s)
+        self.reset()
+
+    def reset(self, integral_v: float = 0.0, previous_measurement_rad=None) -> None:
+        """Clear the state; optionally preset the integrator (bumpless transfer)."""
+        self.integral_v = float(integral_v)
+        self.derivative_v = 0.0
+        self.previous_measurement_rad = previous_measurement_rad
+
+    def update(self, reference_rad: float, measurement_rad: float
+               ) -> Tuple[float, bool, Tuple[float, float, float]]:
+        """One step; return (u [V], saturated, (P, I, D) [V])."""
+        g = self.gains
+        error = reference_rad - measurement_rad
+        proportional = g.kp_v_per_rad * error
+        if self.previous_measurement_rad is None:
+            self.previous_measurement_rad = measurement_rad
+        rate = (measurement_rad - self.previous_measurement_rad) / self.ts
+        self.derivative_v = (self.alpha * self.derivative_v
+                             - g.kd_v_s_per_rad * (1.0 - self.alpha) * rate)
+        self.previous_measurement_rad = measurement_rad
+
+        candidate = self.integral_v + g.ki_v_per_rad_s * self.ts * error
+        unsaturated = proportional + candidate + self.derivative_v
+        if abs(unsaturated) > self.u_limit_v and np.sign(unsaturated) == np.sign(error):
+            unsaturated = proportional + self.integral_v + self.derivative_v
+        else:
+            self.integral_v = candidate
+        u = min(max(unsaturated, -self.u_limit_v), self.u_limit_v)
+        return u, u != unsaturated, (proportional, self.integral_v, self.derivative_v)
+
+
+class IndependentPid:
+    """The paper's baseline: one AxisPid per axis, cross-coupling left as a disturbance."""
+
+    def __init__(self, gains_x: PidGains, gains_y: PidGains, sample_period_s: float,
+                 u_limit_v: float = 5.0):
+        self.axes = (AxisPid(gains_x, sample_period_s, u_limit_v),
+                     AxisPid(gains_y, sample_period_s, u_limit_v))
+
+    def reset(self) -> None:
+        for axis in self.axes:
+            axis.reset()
+
+    def update(self, reference_rad, measurement_rad):
+        """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT)."""
+        u = np.empty(2)
+        saturated = [False, False]
+        terms = []
+        for i, axis in enumerate(self.axes):
+            u[i], saturated[i], axis_terms = axis.update(float(reference_rad[i]),
+                                                         float(measurement_rad[i]))
+            terms.extend(axis_terms)
+        return u, saturated, np.array(terms)

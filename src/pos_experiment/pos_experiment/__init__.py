@@ -1,0 +1,1 @@
+"""Experiments of the POS suite: recorder, orchestrator, metrics and summaries."""

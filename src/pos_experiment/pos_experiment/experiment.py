@@ -1,0 +1,185 @@
+"""Experiment files: what to run, for how long, and where the recording goes (ROS-free).
+
+An experiment file is YAML (``yaml.safe_load``)::
+
+    experiment:
+      name: circle_pid                # names the run directory and the bag
+      duration_s: 4.0                 # simulated time; total steps = duration / Ts
+      sample_period_s: 1.0e-4         # Ts, given to every node with the start signal
+      seed: 1                         # carried in the start signal and the recording
+      output_dir: runs                # relative to the experiment file's directory's parent
+      report_window_s: [1.0, 4.0]     # window of the summary's error statistics
+      stall_timeout_s: 10.0           # no progress (or a silent node) this long: abort
+      nodes:
+        plant:      {package: pos_plant_sim,  executable: plant_node,
+                     params_file: config/plant.yaml}
+        controller: {package: pos_controller, executable: controller_node,
+                     params_file: config/controller_pid.yaml}
+        trajectory: {package: pos_trajectory, executable: trajectory_node,
+                     params_file: config/trajectory_circle.yaml,
+                     parameters: {amplitude_urad: 600.0}}     # optional overrides
+        recorder:   {package: pos_experiment, executable: recorder_node,
+                     params_file: config/recorder.yaml}
+
+Relative paths (params files, output directory) are resolved against the project root,
+taken as the parent of the experiment file's ``config/`` directory, or else the file's own
+directory. Roles ``plant``, ``controller``, ``trajectory`` and ``recorder`` are required.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, Optional, Tuple
+
+import yaml
+
+from pos_experiment.errors import ExperimentConfigError
+
+__all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES']
+
+REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
+_NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
+_TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
+             'stall_timeout_s', 'startup_timeout_s', 'nodes'}
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """One node process of an experiment."""
+
+    role: str
+    package: str
+    executable: str
+    params_file: Optional[Path]
+    parameters: Dict[str, Any] = field(default_factory=dict)
+    node_name: str = ''
+
+    @property
+    def fully_qualified_name(self) -> str:
+        return '/' + (self.node_name or self.role)
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment file (see module docstring). Times in s."""
+
+    name: str
+    duration_s: float
+    sample_period_s: float
+    seed: int
+    output_dir: Path
+    report_window_s: Tuple[float, float]
+    stall_timeout_s: float
+    startup_timeout_s: float
+    nodes: Dict[str, NodeSpec]
+    source_path: Path
+    source_text: str
+
+    @property
+    def total_steps(self) -> int:
+        return int(round(self.duration_s / self.sample_period_s))
+
+
+def _number(section: dict, key: str, default, low: float, high: float, where: str) -> float:
+    value = section.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+        raise ExperimentConfigError(f'{where}: {key} = {value!r}: expected a number in '
+                                    f'({low:g}, {high:g}]')
+    if not low < value <= high:
+        raise ExperimentConfigError(f'{where}: {key} = {value!r}: allowed ({low:g}, {high:g}]')
+    return float(value)
+
+
+def _project_root(path: Path) -> Path:
+    for parent in path.resolve().parents:
+        if parent.name == 'config':
+            return parent.parent
+    return path.resolve().parent
+
+
+def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> ExperimentConfig:
+    """Read and validate an experiment file; ``overrides`` replace top-level keys.
+
+    Raises
+    ------
+    ExperimentConfigError
+        With one line naming the file, the key, the value and what is allowed.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding='utf-8')
+        document = yaml.safe_load(text)
+    except OSError as error:
+        raise ExperimentConfigError(f'{path}: cannot read ({error.strerror})') from None
+    except yaml.YAMLError as error:
+        raise ExperimentConfigError(f'{path}: not valid YAML ({error})'.replace('\n', ' ')
+                                    ) from None
+    if not isinstance(document, dict) or not isinstance(document.get('experiment'), dict):
+        raise ExperimentConfigError(f"{path}: expected a mapping with key 'experiment'")
+    section = dict(document['experiment'])
+    section.update(overrides or {})
+    where = str(path)
+    unknown = sorted(set(section) - _TOP_KEYS)
+    if unknown:
+        raise ExperimentConfigError(f"{where}: unknown key '{unknown[0]}'; allowed: "
+                                    + ', '.join(sorted(_TOP_KEYS)))
+    name = section.get('name', path.stem)
+    if not isinstance(name, str) or not name.replace('_', '').replace('-', '').isalnum():
+        raise ExperimentConfigError(f'{where}: name = {name!r}: letters, digits, _ and - only')
+    duration = _number(section, 'duration_s', None, 0.0, 86400.0, where)
+    period = _number(section, 'sample_period_s', 1e-4, 0.0, 0.01, where)
+    seed = section.get('seed', 0)
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+        raise ExperimentConfigError(f'{where}: seed = {seed!r}: an integer in [0, 2^63)')
+    stall = _number(section, 'stall_timeout_s', 10.0, 0.0, 3600.0, where)
+    startup = _number(section, 'startup_timeout_s', 60.0, 0.0, 3600.0, where)
+    window = section.get('report_window_s', [min(1.0, duration / 4), duration])
+    if (not isinstance(window, (list, tuple)) or len(window) != 2
+            or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
+                       for w in window)
+            or not 0 <= window[0] < window[1] or window[0] >= duration):
+        raise ExperimentConfigError(
+            f'{where}: report_window_s = {window!r}: expected [start, end] with '
+            f'0 <= start < end and start < duration_s = {duration:g}')
+    root = _project_root(path)
+    output_dir = Path(section.get('output_dir', 'runs'))
+    if not output_dir.is_absolute():
+        output_dir = root / output_dir
+    nodes = _load_nodes(section.get('nodes'), root, where)
+    return ExperimentConfig(name, duration, period, seed, output_dir,
+                            (float(window[0]), float(window[1])), stall, startup, nodes,
+                            path.resolve(), text)
+
+
+def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
+    if not isinstance(nodes, dict):
+        raise ExperimentConfigError(f"{where}: 'nodes' must map roles to node entries")
+    missing = [role for role in REQUIRED_ROLES if role not in nodes]
+    if missing:
+        raise ExperimentConfigError(f"{where}: nodes: role '{missing[0]}' is missing; "
+                                    f"required: {', '.join(REQUIRED_ROLES)}")
+    specs = {}
+    for role, entry in nodes.items():
+        if not isinstance(entry, dict):
+            raise ExperimentConfigError(f'{where}: nodes.{role}: expected a mapping')
+        unknown = sorted(set(entry) - _NODE_KEYS)
+        if unknown:
+            raise ExperimentConfigError(f"{where}: nodes.{role}: unknown key '{unknown[0]}'; "
+                                        f"allowed: {', '.join(sorted(_NODE_KEYS))}")
+        for key in ('package', 'executable'):
+            if not isinstance(entry.get(key), str) or not entry[key]:
+                raise ExperimentConfigError(f'{where}: nodes.{role}.{key} is required')
+        params_file = entry.get('params_file')
+        if params_file is not None:
+            params_file = Path(params_file)
+            if not params_file.is_absolute():
+                params_file = root / params_file
+            if not params_file.is_file():
+                raise ExperimentConfigError(
+                    f'{where}: nodes.{role}.params_file = {str(params_file)!r}: no such file')
+        parameters = entry.get('parameters') or {}
+        if not isinstance(parameters, dict):
+            raise ExperimentConfigError(f'{where}: nodes.{role}.parameters: expected a mapping')
+        specs[role] = NodeSpec(role, entry['package'], entry['executable'], params_file,
+                               dict(parameters), str(entry.get('node_name', '')))
+    return specs

@@ -1,0 +1,199 @@
+"""The orchestrator's ROS side: readiness, the start signal, watching, and the no-loss check."""
+
+import time
+from typing import Dict, List, Optional
+
+import rclpy
+from pos_common.lockstep import stamp_from_ns
+from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS
+from pos_experiment.errors import ExperimentFailed
+from pos_experiment.experiment import ExperimentConfig
+from pos_experiment.processes import NodeProcess, last_error_line
+from pos_pointing_msgs.msg import ExperimentStatus
+
+__all__ = ['RunMonitor']
+
+_LOCKSTEP_ROLES = ('plant', 'controller', 'trajectory')
+_SPIN_S = 0.02
+_PROGRESS_PERIOD_S = 5.0
+_DRAIN_TIMEOUT_S = 30.0
+
+
+class _Reporter:
+    def __init__(self):
+        self.state: Optional[int] = None
+        self.step = 0
+        self.seen_at = 0.0
+        self.message: Optional[ExperimentStatus] = None
+
+
+class RunMonitor:
+    """Watches one run from the orchestrator's own node (see pos_experiment.orchestrator)."""
+
+    def __init__(self, config: ExperimentConfig, processes: List[NodeProcess], progress):
+        self.config = config
+        self.processes = processes
+        self.progress = progress
+        self.context = rclpy.context.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('orchestrator', context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.names = {role: spec.fully_qualified_name for role, spec in config.nodes.items()}
+        self.roles = {name: role for role, name in self.names.items()}
+        self.reporters: Dict[str, _Reporter] = {name: _Reporter() for name in self.roles}
+        self.status_received = 0
+        self.recorder_counts: Dict[str, int] = {}
+        self.node.create_subscription(ExperimentStatus, STATUS, self._on_status,
+                                      TOPICS[STATUS].qos)
+        self.node.create_subscription(ExperimentStatus, RECORDER_STATUS,
+                                      self._on_recorder_status, TOPICS[RECORDER_STATUS].qos)
+        self.status_pub = self.node.create_publisher(ExperimentStatus, STATUS,
+                                                     TOPICS[STATUS].qos)
+        self.started_at = 0.0
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+    # -- callbacks ------------------------------------------------------------------------
+    def _on_status(self, message: ExperimentStatus) -> None:
+        self.status_received += 1
+        reporter = self.reporters.get(message.reporter)
+        if reporter is None:
+            return
+        reporter.state = message.state
+        reporter.step = message.step
+        reporter.seen_at = time.monotonic()
+        reporter.message = message
+
+    def _on_recorder_status(self, message: ExperimentStatus) -> None:
+        if message.reporter == self.names['recorder']:
+            self.recorder_counts = dict(zip(message.topics, message.message_counts))
+
+    # -- checks ---------------------------------------------------------------------------
+    def _spin(self) -> None:
+        self.executor.spin_once(timeout_sec=_SPIN_S)
+
+    def _check_processes(self, phase: str) -> None:
+        for process in self.processes:
+            code = process.poll()
+            if code is not None:
+                step = self.reporters[self.names['plant']].step
+                detail = last_error_line(process.log_path)
+                where = f'at step {step}' if phase == 'run' else 'during start-up'
+                raise ExperimentFailed(
+                    f"node '{process.role}' (pid {process.pid}) exited with code {code} "
+                    f'{where}' + (f': {detail}' if detail else ''))
+
+    def _check_failed(self) -> None:
+        for name, reporter in self.reporters.items():
+            if reporter.state == ExperimentStatus.STATE_FAILED:
+                raise ExperimentFailed(f"node '{self.roles[name]}' failed: "
+                                       f'{reporter.message.message}')
+
+    def wait_ready(self) -> None:
+        """Until every node has reported READY (or later)."""
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        while True:
+            self._spin()
+            self._check_processes('start-up')
+            waiting = [self.roles[n] for n, r in self.reporters.items() if r.state is None]
+            if not waiting:
+                return
+            if time.monotonic() > deadline:
+                raise ExperimentFailed(
+                    f"node '{waiting[0]}' did not report ready within "
+                    f'{self.config.startup_timeout_s:g} s')
+
+    def start(self) -> None:
+        """Publish the start signal once the orchestrator's writer reaches every reader."""
+        deadline = time.monotonic() + self.config.startup_timeout_s
+        while self.status_pub.get_subscription_count() < self.node.count_subscribers(STATUS):
+            self._spin()
+            self._check_processes('start-up')
+            if time.monotonic() > deadline:
+                raise ExperimentFailed('start signal: status readers did not match in time')
+        signal = ExperimentStatus()
+        signal.reporter = self.node.get_fully_qualified_name()
+        signal.experiment = self.config.name
+        signal.state = ExperimentStatus.STATE_RUNNING
+        signal.total_steps = self.config.total_steps
+        signal.step_period_s = self.config.sample_period_s
+        signal.seed = self.config.seed
+        signal.nodes = sorted(self.roles)
+        stamp_from_ns(signal.header.stamp, 0)
+        self.status_pub.publish(signal)
+        self.started_at = time.monotonic()
+        for reporter in self.reporters.values():
+            reporter.seen_at = self.started_at
+
+    def _print_progress(self, step: int) -> None:
+        if self.progress is None:
+            return
+        total = self.config.total_steps
+        wall = time.monotonic() - self.started_at
+        simulated = step * self.config.sample_period_s
+        rate = simulated / wall if wall > 0 else 0.0
+        print(f'[{self.config.name}] step {step}/{total} ({100 * step / total:.0f} %)  '
+              f'sim {simulated:.2f} s  wall {wall:.1f} s  real-time factor {rate:.3f}',
+              file=self.progress, flush=True)
+
+    def wait_finished(self) -> None:
+        """Until plant, controller and trajectory report FINISHED; abort on any stall."""
+        plant = self.reporters[self.names['plant']]
+        last_step, last_progress = -1, time.monotonic()
+        next_print = time.monotonic() + _PROGRESS_PERIOD_S
+        stall = self.config.stall_timeout_s
+        lockstep = [self.names[r] for r in _LOCKSTEP_ROLES]
+        while True:
+            self._spin()
+            self._check_processes('run')
+            self._check_failed()
+            now = time.monotonic()
+            if all(self.reporters[n].state == ExperimentStatus.STATE_FINISHED
+                   for n in lockstep):
+                self._print_progress(self.config.total_steps)
+                return
+            if plant.step != last_step:
+                last_step, last_progress = plant.step, now
+            for name in lockstep:
+                reporter = self.reporters[name]
+                if (reporter.state != ExperimentStatus.STATE_FINISHED
+                        and now - reporter.seen_at > stall):
+                    raise ExperimentFailed(
+                        f"node '{self.roles[name]}' stopped responding (no status for "
+                        f'{stall:g} s) at step {plant.step}')
+            if now - last_progress > stall:
+                raise ExperimentFailed(f'lockstep stalled at step {plant.step}: no progress '
+                                       f'for {stall:g} s')
+            if now >= next_print:
+                self._print_progress(plant.step)
+                next_print = now + _PROGRESS_PERIOD_S
+
+    def expected_counts(self) -> Dict[str, int]:
+        """Messages per topic the recorder must hold: what the publishers reported sending,
+        and, for /pos/status, every status message the orchestrator itself received."""
+        expected: Dict[str, int] = {}
+        for name in (self.names[r] for r in _LOCKSTEP_ROLES):
+            message = self.reporters[name].message
+            for topic, count in zip(message.topics, message.message_counts):
+                expected[topic] = expected.get(topic, 0) + int(count)
+        expected[STATUS] = self.status_received
+        return expected
+
+    def wait_recorded(self) -> Dict[str, str]:
+        """Until the recorder holds every message; return what is missing (empty if none)."""
+        deadline = time.monotonic() + _DRAIN_TIMEOUT_S
+        while True:
+            self._spin()
+            self._check_processes('run')
+            expected = self.expected_counts()
+            missing = {topic: f'recorded {self.recorder_counts.get(topic, 0)} of {count}'
+                       for topic, count in expected.items()
+                       if self.recorder_counts.get(topic, 0) != count}
+            if not missing:
+                return {}
+            if time.monotonic() > deadline:
+                return missing

@@ -1,0 +1,199 @@
+"""Runs an experiment: nodes as separate processes, lockstep in simulated time, a recording.
+
+Sequence (each step bounded by a timeout, each failure one line naming the node):
+
+1. start every node of the experiment file as its own process, with its params file and a
+   generated overrides file (run-specific values: the bag path, the experiment's
+   configuration stored in the bag);
+2. wait until every node reports READY on ``/pos/status``;
+3. publish the start signal (run length, Ts, seed, the list of nodes): each node waits until
+   its writers are matched with every reader in the graph, then the plant publishes step 0;
+4. watch: a node process that exits, a node that stops sending heartbeats, a FAILED status,
+   or no step progress for ``stall_timeout_s`` aborts the run; progress is printed;
+5. when plant, controller and trajectory report FINISHED, wait until the recorder has
+   received every message they report having published, then stop all nodes by PID
+   (SIGINT, escalating), so the bag is finalised;
+6. summarise from the bag.
+
+On any abort the nodes are still stopped by PID and the recording made so far is closed.
+"""
+
+import json
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import yaml
+
+from pos_common.env import apply_suite_environment
+from pos_common.node_main import EXIT_CONFIG_ERROR
+from pos_experiment.errors import ExperimentConfigError, ExperimentFailed
+from pos_experiment.experiment import ExperimentConfig
+from pos_experiment.processes import NodeProcess, last_error_line
+from pos_experiment.summary import RunSummary, format_summary, summarize_bag
+
+__all__ = ['Orchestrator', 'RunResult', 'resolve_executable']
+
+@dataclass
+class RunResult:
+    """Outcome of a run."""
+
+    run_dir: Path
+    bag_dir: Path
+    summary: Optional[RunSummary]
+    failure: Optional[str] = None
+    wall_time_s: float = 0.0
+    lost: Dict[str, str] = field(default_factory=dict)
+    started: bool = True
+
+    @property
+    def ok(self) -> bool:
+        return self.failure is None and not self.lost
+
+
+def resolve_executable(package: str, executable: str) -> Path:
+    """``<prefix>/lib/<package>/<executable>`` from the ament index."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+    try:
+        prefix = Path(get_package_prefix(package))
+    except PackageNotFoundError:
+        raise ExperimentConfigError(f"package '{package}' is not installed (is the workspace "
+                                    'built and its environment set up?)') from None
+    path = prefix / 'lib' / package / executable
+    if not path.is_file():
+        raise ExperimentConfigError(f"executable '{executable}' not found in {path.parent}")
+    return path
+
+
+def _suite_version() -> str:
+    import subprocess
+    try:
+        return subprocess.run(['git', 'describe', '--always', '--dirty', '--tags'],
+                              capture_output=True, text=True, timeout=5,
+                              cwd=Path(__file__).resolve().parent).stdout.strip() or 'unknown'
+    except (OSError, subprocess.SubprocessError):
+        return 'unknown'
+
+
+class Orchestrator:
+    """Runs one experiment (see module docstring).
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+    progress : file-like, optional
+        Where progress lines go (stderr by default); None for quiet.
+    """
+
+    def __init__(self, config: ExperimentConfig, progress=sys.stderr):
+        self.config = config
+        self.progress = progress
+        self.processes: List[NodeProcess] = []
+        self.executables = {role: resolve_executable(spec.package, spec.executable)
+                            for role, spec in config.nodes.items()}
+
+    # -- set-up ---------------------------------------------------------------------------
+    def _make_run_dir(self) -> Path:
+        stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
+        run_dir = self.config.output_dir / f'{self.config.name}-{stamp}'
+        suffix = 1
+        while run_dir.exists():
+            suffix += 1
+            run_dir = self.config.output_dir / f'{self.config.name}-{stamp}-{suffix}'
+        (run_dir / 'logs').mkdir(parents=True)
+        return run_dir
+
+    def _recorded_configuration(self) -> Dict[str, str]:
+        files = {'experiment.yaml': self.config.source_text,
+                 'seed': str(self.config.seed), 'suite_version': _suite_version()}
+        for role, spec in self.config.nodes.items():
+            if spec.params_file is not None:
+                files[f'params/{role}.yaml'] = spec.params_file.read_text(encoding='utf-8')
+            if spec.parameters:
+                files[f'overrides/{role}.yaml'] = yaml.safe_dump(spec.parameters)
+        return files
+
+    def _command(self, role: str, run_dir: Path, bag_dir: Path) -> List[str]:
+        spec = self.config.nodes[role]
+        name = (spec.node_name or role)
+        overrides = dict(spec.parameters)
+        if role == 'recorder':
+            overrides['bag_path'] = str(bag_dir)
+            overrides['metadata_json'] = json.dumps(self._recorded_configuration())
+        command = [str(self.executables[role]), '--ros-args', '-r', f'__node:={name}']
+        if spec.params_file is not None:
+            command += ['--params-file', str(spec.params_file)]
+        if overrides:
+            path = run_dir / 'logs' / f'{role}.overrides.yaml'
+            path.write_text(yaml.safe_dump({name: {'ros__parameters': overrides}}),
+                            encoding='utf-8')
+            command += ['--params-file', str(path)]
+        return command
+
+    # -- run -------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        """Run the experiment; never leaves a node process behind."""
+        apply_suite_environment()
+        run_dir = self._make_run_dir()
+        bag_dir = run_dir / self.config.name
+        wall_start = time.monotonic()
+        failure = None
+        lost: Dict[str, str] = {}
+        monitor = None
+        started = False
+        try:
+            for role in ('recorder', *[r for r in self.config.nodes if r != 'recorder']):
+                self.processes.append(NodeProcess(
+                    role, self._command(role, run_dir, bag_dir),
+                    run_dir / 'logs' / f'{role}.log'))
+            from pos_experiment.monitor import RunMonitor
+            monitor = RunMonitor(self.config, self.processes, self.progress)
+            monitor.wait_ready()
+            started = True
+            monitor.start()
+            monitor.wait_finished()
+            lost = monitor.wait_recorded()
+        except ExperimentFailed as error:
+            failure = str(error)
+        except KeyboardInterrupt:
+            failure = 'interrupted by the user'
+        finally:
+            codes = {p.role: p.stop() for p in self.processes}
+            if monitor is not None:
+                monitor.close()
+        wall = time.monotonic() - wall_start
+        if failure is not None and not started:
+            if any(code == EXIT_CONFIG_ERROR for code in codes.values()):
+                # A bad parameter: nothing ran, so nothing half-written stays behind.
+                shutil.rmtree(run_dir, ignore_errors=True)
+            else:
+                failure += f' (logs: {run_dir / "logs"})'
+            return RunResult(run_dir, bag_dir, None, failure, wall, started=False)
+        recorder_code = codes.get('recorder')
+        if recorder_code not in (0, None) and failure is None:
+            failure = (f"node 'recorder' exited with code {recorder_code}: "
+                       f"{last_error_line(run_dir / 'logs' / 'recorder.log')}")
+        summary = None
+        try:
+            summary = summarize_bag(bag_dir, self.config.report_window_s)
+        except Exception as error:  # a damaged bag must not hide the run's own failure
+            failure = failure or f'cannot summarise the recording: {error}'
+        if summary is not None:
+            summary.wall_time_s = wall
+            simulated = summary.steps * self.config.sample_period_s
+            summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
+            for topic, text in lost.items():
+                summary.notes.append(f'LOST          {topic}: {text}')
+            (run_dir / 'summary.yaml').write_text(
+                yaml.safe_dump(summary.as_dict(), sort_keys=False), encoding='utf-8')
+        return RunResult(run_dir, bag_dir, summary, failure, wall, lost)
+
+
+def print_result(result: RunResult, stream=sys.stdout) -> None:
+    if result.summary is not None:
+        print(format_summary(result.summary), file=stream)
+        print(f'run directory {result.run_dir}', file=stream)

@@ -1,0 +1,66 @@
+"""Node processes started by the orchestrator, ended by their PID only.
+
+Each node runs as its own process in its own session (so a Ctrl-C in the terminal reaches
+the orchestrator alone, which then stops the nodes in order), with the suite's environment
+(localhost-only DDS discovery) and its output in a log file. Stopping sends SIGINT to the
+PID, then SIGTERM, then SIGKILL after grace periods: a wedged rclpy process can ignore the
+first two.
+"""
+
+import os
+import signal
+import subprocess
+import time
+from pathlib import Path
+from typing import List, Mapping, Optional
+
+from pos_common.env import child_environment
+
+__all__ = ['NodeProcess', 'last_error_line']
+
+
+def last_error_line(log_path: Path) -> str:
+    """The most telling line of a node's log: its last non-empty line."""
+    try:
+        lines = [line.strip() for line in log_path.read_text(errors='replace').splitlines()]
+    except OSError:
+        return ''
+    lines = [line for line in lines if line]
+    return lines[-1] if lines else ''
+
+
+class NodeProcess:
+    """One node process (see module docstring)."""
+
+    def __init__(self, role: str, command: List[str], log_path: Path,
+                 environment: Optional[Mapping[str, str]] = None):
+        self.role = role
+        self.command = command
+        self.log_path = log_path
+        self._log = open(log_path, 'wb')
+        self.process = subprocess.Popen(
+            command, stdin=subprocess.DEVNULL, stdout=self._log, stderr=subprocess.STDOUT,
+            env=child_environment(environment), start_new_session=True)
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def poll(self) -> Optional[int]:
+        return self.process.poll()
+
+    def stop(self, grace_s: float = 5.0) -> int:
+        """End the process by its PID (SIGINT, then SIGTERM, then SIGKILL); return its code."""
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if self.process.poll() is not None:
+                break
+            try:
+                os.kill(self.process.pid, sig)
+            except ProcessLookupError:
+                break
+            deadline = time.monotonic() + grace_s
+            while time.monotonic() < deadline and self.process.poll() is None:
+                time.sleep(0.02)
+        code = self.process.wait()
+        self._log.close()
+        return code

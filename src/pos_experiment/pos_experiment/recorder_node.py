@@ -1,0 +1,122 @@
+"""Recorder node: writes the suite's topics into a rosbag2-style MCAP bag, losslessly.
+
+Subscribes raw (serialized CDR, no decoding) to every recorded topic with the suite's QoS
+(RELIABLE, KEEP_ALL), writes each message with its receive time as log time and its source
+timestamp as publish time, and publishes its per-topic received counts on
+``/pos/recorder/status`` (not recorded) so the orchestrator can check that nothing was
+lost before it stops the run. The bag is closed (summary, ``metadata.yaml``) on SIGINT or
+SIGTERM. Parameters: see ``PARAMETERS``.
+"""
+
+import importlib
+import json
+from pathlib import Path
+
+from pos_common.lockstep import ExperimentMember
+from pos_common.node_main import run_node
+from pos_common.params import ParamSpec, declare_parameters
+from pos_common.publishing import PublisherSet
+from pos_common.topics import RECORDED_TOPICS, RECORDER_STATUS, TOPICS
+from pos_experiment.bag import BagWriter, qos_to_yaml
+from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_pointing_msgs.msg import ExperimentStatus
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
+
+__all__ = ['RecorderNode', 'main', 'PARAMETERS', 'message_class']
+
+PARAMETERS = (
+    ParamSpec('bag_path', '', 'Bag directory to create (must not exist)'),
+    ParamSpec('topics', list(RECORDED_TOPICS), 'Topics to record'),
+    ParamSpec('chunk_size_bytes', 256 * 1024, 'MCAP chunk size [bytes]', 1024, 64 * 2**20),
+    ParamSpec('compression', 'none', 'MCAP chunk compression', choices=('none', 'zstd')),
+    ParamSpec('status_period_s', 0.2, 'Period of the recorder status [s]', 0.01, 60.0),
+    ParamSpec('metadata_json', '',
+              'Extra metadata stored in the bag as the MCAP metadata record "pos_experiment" '
+              '(a JSON object of strings)'),
+)
+
+_HISTORY = {HistoryPolicy.KEEP_ALL: 'keep_all', HistoryPolicy.KEEP_LAST: 'keep_last'}
+_RELIABILITY = {ReliabilityPolicy.RELIABLE: 'reliable',
+                ReliabilityPolicy.BEST_EFFORT: 'best_effort'}
+_DURABILITY = {DurabilityPolicy.VOLATILE: 'volatile',
+               DurabilityPolicy.TRANSIENT_LOCAL: 'transient_local'}
+
+
+def message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type``."""
+    package, _, name = type_name.split('/')
+    return getattr(importlib.import_module(f'{package}.msg'), name)
+
+
+class RecorderNode(Node):
+    """Records the suite's topics (see module docstring)."""
+
+    def __init__(self):
+        super().__init__('recorder')
+        v = self.values = declare_parameters(self, PARAMETERS)
+        if not v['bag_path']:
+            raise ExperimentConfigError("parameter 'bag_path' = '': a bag directory is "
+                                        'required')
+        unknown = [t for t in v['topics'] if t not in TOPICS]
+        if unknown:
+            raise ExperimentConfigError(
+                f"parameter 'topics' names '{unknown[0]}': allowed "
+                + ', '.join(RECORDED_TOPICS))
+        extra = {}
+        if v['metadata_json']:
+            try:
+                extra = {str(k): str(x) for k, x in json.loads(v['metadata_json']).items()}
+            except (ValueError, AttributeError) as error:
+                raise ExperimentConfigError(
+                    f"parameter 'metadata_json': not a JSON object ({error})") from None
+        try:
+            self.bag = BagWriter(Path(v['bag_path']), chunk_size_bytes=v['chunk_size_bytes'],
+                                 compression=v['compression']).open()
+        except (BagError, OSError) as error:
+            raise ExperimentConfigError(f"parameter 'bag_path': {error}") from None
+        if extra:
+            self.bag.add_metadata('pos_experiment', extra)
+        self.connections = {}
+        for topic in v['topics']:
+            spec = TOPICS[topic]
+            qos_text = qos_to_yaml(_HISTORY[spec.qos.history], spec.qos.depth,
+                                   _RELIABILITY[spec.qos.reliability],
+                                   _DURABILITY[spec.qos.durability])
+            self.connections[topic] = self.bag.add_connection(topic, spec.type_name, qos_text)
+            self.create_subscription(message_class(spec.type_name), topic,
+                                     self._writer_for(topic), spec.qos, raw=True)
+        self.status_publishers = PublisherSet(self)
+        self.status_pub = self.status_publishers.add(RECORDER_STATUS, ExperimentStatus)
+        self.create_timer(v['status_period_s'], self._publish_counts)
+        self.member = ExperimentMember(self, PublisherSet(self), lambda signal: None,
+                                       heartbeat_period_s=0.0)
+        self.get_logger().info(f'recording {len(self.connections)} topics to {self.bag.path}')
+
+    def _writer_for(self, topic: str):
+        connection = self.connections[topic]
+        bag = self.bag
+
+        def write(data: bytes, info) -> None:
+            bag.write(connection, info['received_timestamp'], data, info['source_timestamp'])
+        return write
+
+    def _publish_counts(self) -> None:
+        status = ExperimentStatus()
+        status.reporter = self.get_fully_qualified_name()
+        status.state = ExperimentStatus.STATE_RUNNING
+        status.topics = list(self.connections)
+        status.message_counts = [int(self.bag.counts[c.id]) for c in self.connections.values()]
+        self.status_pub.publish(status)
+
+    def close(self) -> None:
+        """Finalise the bag (called on shutdown, also after SIGINT/SIGTERM)."""
+        self.bag.close()
+
+
+def main(args=None):
+    return run_node(RecorderNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,47 @@
+"""``run_experiment EXPERIMENT.yaml``: run an experiment and print its summary.
+
+Exit status: 0 when the run completed and the recording holds every message; 1 when the
+run failed (a node died or stalled: the line says which) or lost messages; 2 for a bad
+experiment file or parameter (nothing is written).
+"""
+
+import argparse
+import sys
+
+from pos_experiment.errors import ExperimentConfigError
+from pos_experiment.experiment import load_experiment
+
+__all__ = ['main']
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='run_experiment', description=__doc__.splitlines()[0])
+    parser.add_argument('experiment', help='experiment YAML file')
+    parser.add_argument('--duration-s', type=float, help='override the simulated duration [s]')
+    parser.add_argument('--output-dir', help='override the output directory')
+    parser.add_argument('--seed', type=int, help='override the seed')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = parser.parse_args(argv)
+    overrides = {key: value for key, value in (('duration_s', args.duration_s),
+                                               ('output_dir', args.output_dir),
+                                               ('seed', args.seed)) if value is not None}
+    from pos_experiment.orchestrator import Orchestrator, print_result
+    try:
+        config = load_experiment(args.experiment, overrides)
+        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
+    except ExperimentConfigError as error:
+        print(f'run_experiment: {error}', file=sys.stderr)
+        return 2
+    result = orchestrator.run()
+    print_result(result)
+    if result.failure is not None:
+        print(f'run_experiment: FAILED: {result.failure}', file=sys.stderr)
+        return 1 if result.started else 2
+    if result.lost:
+        print('run_experiment: FAILED: the recording lost messages', file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

@@ -1,0 +1,176 @@
+"""The stage's identified dynamics: Eq. 27 of Shao et al. (2020) and its exact ZOH.
+
+Eq. 27, control signal u [V] to tilt [µrad]::
+
+    Gxx(s) = 4.788e9 / (s² + 71.38 s + 1.99e7)
+    Gxy(s) = 6.838e7 / (s² + 79.78 s + 1.94e7)
+    Gyx(s) = 5.681e7 / (s² + 88.72 s + 1.97e7)
+    Gyy(s) = 4.585e9 / (s² + 70.67 s + 1.951e7)
+
+    [θx, θy]ᵀ = G(s) [ux, uy]ᵀ
+
+The suite discretises this at full precision (zero-order hold, ``expm`` of the augmented
+matrix). Eq. 28 as printed differs from the exact ZOH in several coefficients (see
+``EQ28_PRINTED`` and the paper digest), so it is kept only as a cross-check.
+
+All quantities here are SI (rad, V, s) unless a name says µrad.
+"""
+
+from dataclasses import dataclass
+from typing import Dict, Tuple
+
+import numpy as np
+from scipy.linalg import expm
+
+__all__ = [
+    'URAD', 'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED',
+    'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model', 'zoh_discretize',
+    'path_zoh_coefficients',
+]
+
+URAD = 1e-6
+"""One microradian [rad]."""
+
+PATHS = ('xx', 'xy', 'yx', 'yy')
+"""Path names: output axis then input axis (Gxy: input uy to output θx)."""
+
+
+@dataclass(frozen=True)
+class SecondOrderPath:
+    """One path ``gain / (s² + a1 s + a0)``; units of gain follow the model's."""
+
+    gain: float
+    a1: float
+    a0: float
+
+    @property
+    def natural_frequency_hz(self) -> float:
+        return float(np.sqrt(self.a0) / (2 * np.pi))
+
+    @property
+    def damping_ratio(self) -> float:
+        return float(self.a1 / (2 * np.sqrt(self.a0)))
+
+    @property
+    def dc_gain(self) -> float:
+        return self.gain / self.a0
+
+
+EQ27_PATHS_URAD: Dict[str, SecondOrderPath] = {
+    'xx': SecondOrderPath(4.788e9, 71.38, 1.99e7),
+    'xy': SecondOrderPath(6.838e7, 79.78, 1.94e7),
+    'yx': SecondOrderPath(5.681e7, 88.72, 1.97e7),
+    'yy': SecondOrderPath(4.585e9, 70.67, 1.951e7),
+}
+"""Eq. 27 as printed: gains in µrad/(V·s²)."""
+
+EQ28_PRINTED: Dict[str, Tuple[Tuple[float, float], Tuple[float, float]]] = {
+    'xx': ((23.49, 23.43), (-1.798, 0.991)),
+    'xy': ((0.3355, 0.3347), (-1.801, 0.992)),
+    'yx': ((0.2766, 0.2778), (-1.798, 0.991)),
+    'yy': ((22.5, 22.45), (-1.802, 0.993)),
+}
+"""Eq. 28 as printed: ((b1, b2), (a1, a2)) of (b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²), µrad/V."""
+
+
+@dataclass(frozen=True)
+class ContinuousStageModel:
+    """Continuous state-space form of a 2×2 matrix of second-order paths.
+
+    State per path p: [y_p, ẏ_p] (its contribution to an output tilt [rad] and its rate
+    [rad/s]), stacked in ``PATHS`` order, so x ∈ R⁸::
+
+        ẋ = A x + B u,   θ = C x,   ω = C_rate x
+
+    Attributes
+    ----------
+    paths : dict of SecondOrderPath
+        Gains in rad/(V·s²).
+    """
+
+    paths: Dict[str, SecondOrderPath]
+
+    def matrices(self) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Return (A, B, C, C_rate) with shapes (8, 8), (8, 2), (2, 8), (2, 8)."""
+        a = np.zeros((8, 8))
+        b = np.zeros((8, 2))
+        c = np.zeros((2, 8))
+        c_rate = np.zeros((2, 8))
+        for index, name in enumerate(PATHS):
+            path = self.paths[name]
+            row = 0 if name[0] == 'x' else 1
+            column = 0 if name[1] == 'x' else 1
+            i = 2 * index
+            a[i, i + 1] = 1.0
+            a[i + 1, i] = -path.a0
+            a[i + 1, i + 1] = -path.a1
+            b[i + 1, column] = path.gain
+            c[row, i] = 1.0
+            c_rate[row, i + 1] = 1.0
+        return a, b, c, c_rate
+
+
+@dataclass(frozen=True)
+class DiscreteStageModel:
+    """ZOH-discretised stage: x(k+1) = Ad x(k) + Bd u(k), θ(k) = C x(k), ω(k) = C_rate x(k).
+
+    Attributes
+    ----------
+    ad, bd, c, c_rate : ndarray
+        Shapes (8, 8), (8, 2), (2, 8), (2, 8); tilt in rad, u in V.
+    sample_period_s : float
+        Ts [s].
+    """
+
+    ad: np.ndarray
+    bd: np.ndarray
+    c: np.ndarray
+    c_rate: np.ndarray
+    sample_period_s: float
+
+
+def zoh_discretize(a: np.ndarray, b: np.ndarray, sample_period_s: float
+                   ) -> Tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order-hold discretisation via the matrix exponential.
+
+    expm([[A, B], [0, 0]] Ts) = [[Ad, Bd], [0, I]].
+    """
+    n, m = b.shape
+    augmented = np.zeros((n + m, n + m))
+    augmented[:n, :n] = a
+    augmented[:n, n:] = b
+    phi = expm(augmented * sample_period_s)
+    return phi[:n, :n], phi[:n, n:]
+
+
+def eq27_model(gain_scale: float = URAD) -> ContinuousStageModel:
+    """Eq. 27 with gains converted by ``gain_scale`` (default µrad → rad)."""
+    return ContinuousStageModel({
+        name: SecondOrderPath(path.gain * gain_scale, path.a1, path.a0)
+        for name, path in EQ27_PATHS_URAD.items()})
+
+
+def discretize(model: ContinuousStageModel, sample_period_s: float) -> DiscreteStageModel:
+    """ZOH-discretise a continuous stage model at Ts = ``sample_period_s`` [s]."""
+    a, b, c, c_rate = model.matrices()
+    ad, bd = zoh_discretize(a, b, sample_period_s)
+    return DiscreteStageModel(ad, bd, c, c_rate, sample_period_s)
+
+
+def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
+                          ) -> Tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH of one path as (b, a) with b = [b1, b2], a = [1, a1, a2].
+
+    The discrete transfer function is (b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²), the form
+    Eq. 28 prints. Computed from the 2-state realisation of that path alone.
+    """
+    a = np.array([[0.0, 1.0], [-path.a0, -path.a1]])
+    b = np.array([[0.0], [path.gain]])
+    ad, bd = zoh_discretize(a, b, sample_period_s)
+    c = np.array([1.0, 0.0])
+    # Characteristic polynomial z² + a1 z + a2 of Ad, numerator from the Markov parameters.
+    den = np.poly(ad)
+    h1 = c @ bd[:, 0]
+    h2 = c @ ad @ bd[:, 0]
+    num = np.array([h1, h2 + den[1] * h1])
+    return num, den

@@ -1,0 +1,23 @@
+# The controller's answer to the measurement of step k: the control signal applied by the
+# plant over [k*Ts, (k+1)*Ts).
+
+uint8 SOURCE_OPEN_LOOP = 0
+uint8 SOURCE_PID = 1
+uint8 SOURCE_MVSTC = 2
+
+std_msgs/Header header   # stamp: simulated time of step k
+
+# Step index k this command answers.
+uint64 step
+
+# Control signal per axis [V], before the x10 high-voltage amplifier, after the
+# controller's own saturation (the suite's range is [-5, +5] V).
+float64 u_x_v
+float64 u_y_v
+
+# True when the controller's unsaturated output was outside its limits on that axis.
+bool saturated_x
+bool saturated_y
+
+# Which control law produced the command (SOURCE_*).
+uint8 source

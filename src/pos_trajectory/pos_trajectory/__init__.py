@@ -1,0 +1,1 @@
+"""Reference trajectories of the POS suite (ROS-free shapes and the trajectory node)."""
