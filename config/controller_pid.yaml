@@ -10,12 +10,12 @@ controller:
     u_limit_v: 5.0
     pid_x:
       kp_v_per_rad: 0.0
-      ki_v_per_rad_s: 2.3e5
+      ki_v_per_rad_s: 230000.0
       kd_v_s_per_rad: 0.046
       derivative_filter_s: 2.0e-4
     pid_y:
       kp_v_per_rad: 0.0
-      ki_v_per_rad_s: 2.3e5
+      ki_v_per_rad_s: 230000.0
       kd_v_s_per_rad: 0.047
       derivative_filter_s: 2.0e-4
     diagnostics_every_steps: 1

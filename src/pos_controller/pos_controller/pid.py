@@ -5,14 +5,16 @@ k aims at the reference of step k+1)::
 
     P(k) = Kp e(k)
     D(k) = α D(k−1) − Kd (1 − α) (y(k) − y(k−1)) / Ts,      α = τ / (τ + Ts)
-    I(k) = I(k−1) + Ki Ts e(k)        (skipped while it would deepen a saturation)
+    I(k) = I(k−1) + Ki Ts e(k), clamped so that P + I + D does not pass ±u_limit in the
+           direction of e(k) (it may still move back from the limit)
     v(k) = P(k) + I(k) + D(k)
     u(k) = clip(v(k), −u_limit, +u_limit)
 
 The derivative acts on the measurement, not the error, so a reference jump (the circle of
 Eq. 38 starts with 600 µrad on y) gives no derivative kick; it is the backward-Euler form of
-Kd s / (τ s + 1). Anti-windup is conditional integration (clamping): the integrator holds
-while the output is saturated and the error has the sign that pushes further into it.
+Kd s / (τ s + 1). Anti-windup is integrator clamping: the integrator fills up to the value
+that puts the output at its limit and stops there, so when the error reverses after a long
+saturation the output leaves the limit at once.
 
 Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s].
 """
@@ -91,13 +93,17 @@ class AxisPid:
         self.previous_measurement_rad = measurement_rad
 
         candidate = self.integral_v + g.ki_v_per_rad_s * self.ts * error
-        unsaturated = proportional + candidate + self.derivative_v
-        if abs(unsaturated) > self.u_limit_v and np.sign(unsaturated) == np.sign(error):
-            unsaturated = proportional + self.integral_v + self.derivative_v
-        else:
-            self.integral_v = candidate
+        others = proportional + self.derivative_v
+        demand = others + candidate
+        if demand > self.u_limit_v and error > 0:
+            candidate = max(self.integral_v, self.u_limit_v - others)
+        elif demand < -self.u_limit_v and error < 0:
+            candidate = min(self.integral_v, -self.u_limit_v - others)
+        self.integral_v = candidate
+        unsaturated = others + candidate
         u = min(max(unsaturated, -self.u_limit_v), self.u_limit_v)
-        return u, u != unsaturated, (proportional, self.integral_v, self.derivative_v)
+        saturated = abs(demand) > self.u_limit_v
+        return u, saturated, (proportional, self.integral_v, self.derivative_v)
 
 
 class IndependentPid:

@@ -19,7 +19,7 @@ from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 
 import yaml
 from mcap.exceptions import McapError
-from mcap.reader import make_reader
+from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
@@ -250,12 +250,26 @@ class BagReader:
             counts[topic] = counts.get(topic, 0) + 1
         return counts
 
+    @staticmethod
+    def _reader(stream, decoder_factories=()):
+        """An indexed reader for a finished file; a linear one for a file without a valid
+        summary (a recorder killed mid-run), which reads up to the damage."""
+        try:
+            reader = make_reader(stream, decoder_factories=list(decoder_factories))
+            reader.get_summary()
+            return reader
+        except (McapError, EOFError, ValueError, OSError):
+            stream.seek(0)
+            return NonSeekingReader(stream, validate_crcs=True,
+                                    decoder_factories=list(decoder_factories))
+
     def raw_messages(self, topics: Optional[Iterable[str]] = None
                      ) -> Iterator[Tuple[str, int, bytes]]:
-        """(topic, log_time_ns, data) in file order; tolerant of a truncated tail."""
+        """(topic, log_time_ns, data) in file order; a damaged tail raises BagError after
+        everything before it was yielded."""
         wanted = set(topics) if topics is not None else None
         with self._open() as stream:
-            reader = make_reader(stream)
+            reader = self._reader(stream)
             try:
                 for _, channel, message in reader.iter_messages(log_time_order=False):
                     if wanted is None or channel.topic in wanted:
@@ -268,7 +282,7 @@ class BagReader:
         """Decoded messages in file order."""
         wanted = list(topics) if topics is not None else None
         with self._open() as stream:
-            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            reader = self._reader(stream, [DecoderFactory()])
             try:
                 for schema, channel, message, decoded in reader.iter_decoded_messages(
                         topics=wanted, log_time_order=False):

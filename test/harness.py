@@ -1,0 +1,143 @@
+"""Node harness: spawn the installed node executables without ROS launch.
+
+Processes run with the suite's environment (localhost-only discovery, the test run's
+ROS_DOMAIN_ID), are waited for by graph matching (a topic's publishers or subscribers seen
+from the harness's own node), never by sleeping, and are ended by their PID.
+"""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Dict, List, Optional
+
+import rclpy
+import yaml
+from ament_index_python.packages import get_package_prefix
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def executable(package: str, name: str) -> Path:
+    return Path(get_package_prefix(package)) / 'lib' / package / name
+
+
+class Spawned:
+    def __init__(self, name: str, process: subprocess.Popen, log_path: Path):
+        self.name = name
+        self.process = process
+        self.log_path = log_path
+
+    @property
+    def pid(self) -> int:
+        return self.process.pid
+
+    def log(self) -> str:
+        return self.log_path.read_text(errors='replace') if self.log_path.exists() else ''
+
+    def wait(self, timeout: float) -> int:
+        return self.process.wait(timeout=timeout)
+
+
+class NodeHarness:
+    """See module docstring. One harness per test (fixture ``harness``)."""
+
+    def __init__(self, workdir: Path):
+        self.workdir = Path(workdir)
+        self.spawned: List[Spawned] = []
+        self._context = None
+        self._node = None
+
+    # -- processes -------------------------------------------------------------------------
+    def start(self, package: str, name: str, *, params_file: Optional[Path] = None,
+              params: Optional[Dict] = None, node_name: Optional[str] = None,
+              args: Optional[List[str]] = None) -> Spawned:
+        command = [str(executable(package, name))]
+        if args is not None:
+            command += args
+        else:
+            command += ['--ros-args']
+            if node_name:
+                command += ['-r', f'__node:={node_name}']
+            if params_file is not None:
+                command += ['--params-file', str(params_file)]
+            if params:
+                path = self.workdir / f'{name}-{len(self.spawned)}.params.yaml'
+                path.write_text(yaml.safe_dump({node_name or '/**': {'ros__parameters':
+                                                                     params}}))
+                command += ['--params-file', str(path)]
+        log_path = self.workdir / f'{name}-{len(self.spawned)}.log'
+        log = open(log_path, 'wb')
+        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log,
+                                   stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        log.close()
+        spawned = Spawned(name, process, log_path)
+        self.spawned.append(spawned)
+        return spawned
+
+    def run_command(self, command: List[str], timeout: float) -> subprocess.CompletedProcess:
+        """Run a command to completion (bounded) in the suite's environment."""
+        return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
+                              stdin=subprocess.DEVNULL, env=dict(os.environ))
+
+    def stop(self, spawned: Spawned, grace_s: float = 5.0) -> int:
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
+            if spawned.process.poll() is not None:
+                break
+            os.kill(spawned.pid, sig)
+            try:
+                spawned.process.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                continue
+        return spawned.process.wait()
+
+    def stop_all(self) -> None:
+        for spawned in reversed(self.spawned):
+            self.stop(spawned)
+
+    def print_logs(self) -> None:
+        for spawned in self.spawned:
+            sys.stdout.write(f'\n----- log of {spawned.name} (pid {spawned.pid}) -----\n')
+            sys.stdout.write(spawned.log())
+
+    # -- graph -----------------------------------------------------------------------------
+    @property
+    def node(self):
+        """The harness's own rclpy node (own context), for graph queries and test I/O."""
+        if self._node is None:
+            self._context = rclpy.context.Context()
+            rclpy.init(context=self._context)
+            self._node = rclpy.create_node('test_harness', context=self._context)
+            self._executor = rclpy.executors.SingleThreadedExecutor(context=self._context)
+            self._executor.add_node(self._node)
+        return self._node
+
+    def spin_until(self, condition, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            for spawned in self.spawned:
+                code = spawned.process.poll()
+                if code is not None and code != 0:
+                    raise AssertionError(f'{spawned.name} exited with {code} while waiting '
+                                         f'for {what}:\n{spawned.log()}')
+            if time.monotonic() > deadline:
+                raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
+            self.node
+            self._executor.spin_once(timeout_sec=0.02)
+
+    def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> None:
+        self.spin_until(lambda: self.node.count_subscribers(topic) >= count, timeout,
+                        f'{count} subscriber(s) on {topic}')
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 30.0) -> None:
+        self.spin_until(lambda: self.node.count_publishers(topic) >= count, timeout,
+                        f'{count} publisher(s) on {topic}')
+
+    def close(self) -> None:
+        if self._node is not None:
+            self._executor.shutdown()
+            self._node.destroy_node()
+            rclpy.try_shutdown(context=self._context)

@@ -1,0 +1,119 @@
+"""Bags written by BagWriter open in independent readers (rosbags, mcap-ros2-support).
+
+"""
+# The CDR bytes are made by rosbags' own serializer from the installed .msg definitions:
+# rclpy.serialization.serialize_message returns a buffer longer than the message (its size
+# estimate), which strict readers reject; data recorded from the wire is exact (the
+# end-to-end tests read real recordings with both readers).
+
+import shutil
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from pos_experiment.bag import BagReader, BagWriter, qos_to_yaml
+from pos_experiment.errors import BagError
+from pos_experiment.msgdefs import MessageDefinitions
+
+QOS = qos_to_yaml('keep_all', 0, 'reliable', 'volatile')
+TRUTH = 'pos_pointing_msgs/msg/PlantTruth'
+MEASUREMENT = 'pos_pointing_msgs/msg/TiltMeasurement'
+
+
+def _serializer():
+    store = get_typestore(Stores.ROS2_JAZZY)
+    definitions = MessageDefinitions()
+    for name in (TRUTH, MEASUREMENT):
+        store.register(get_types_from_msg(definitions.text(name), name))
+    return store
+
+
+def _write_bag(path, steps=50):
+    store = _serializer()
+    Header = store.types['std_msgs/msg/Header']
+    Time = store.types['builtin_interfaces/msg/Time']
+    Truth, Measurement = store.types[TRUTH], store.types[MEASUREMENT]
+    with BagWriter(path, chunk_size_bytes=1024) as bag:
+        truth_conn = bag.add_connection('/pos/truth', TRUTH, QOS)
+        meas_conn = bag.add_connection('/pos/measurement', MEASUREMENT, QOS)
+        for k in range(steps):
+            header = Header(stamp=Time(sec=0, nanosec=k * 100_000), frame_id='')
+            truth = Truth(header=header, step=k, theta_x_rad=k * 1e-6, theta_y_rad=-k * 1e-6,
+                          omega_x_rad_s=0.0, omega_y_rad_s=0.0, u_applied_x_v=0.0,
+                          u_applied_y_v=0.0, stack_voltage_v=np.full(4, 60.0),
+                          hysteresis_state=np.zeros(0), hysteresis_layout='',
+                          antenna_loaded=False)
+            measurement = Measurement(header=header, step=k, theta_x_rad=k * 1e-6,
+                                      theta_y_rad=0.0, sensor_displacement_m=np.full(4, 2e-3),
+                                      sensor_layout='x_a,x_b,y_a,y_b')
+            bag.write(truth_conn, 1000 + k, bytes(store.serialize_cdr(truth, TRUTH)), 900 + k)
+            bag.write(meas_conn, 1000 + k, bytes(store.serialize_cdr(measurement, MEASUREMENT)),
+                      900 + k)
+        bag.add_metadata('pos_experiment', {'seed': '1'})
+    return path
+
+
+def test_if_a_bag_is_written_then_rosbags_reads_every_message_of_our_own_types(tmp_path):
+    bag_dir = _write_bag(tmp_path / 'run')
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    for path in (bag_dir, bag_dir / 'run_0.mcap'):
+        with AnyReader([path], default_typestore=typestore) as reader:
+            steps = [reader.deserialize(raw, conn.msgtype).step
+                     for conn, _, raw in reader.messages()
+                     if conn.topic == '/pos/truth']
+            assert steps == list(range(50))
+            assert {c.topic: c.msgcount for c in reader.connections} == {
+                '/pos/truth': 50, '/pos/measurement': 50}
+
+
+def test_if_a_bag_is_written_then_mcap_ros2_decodes_it_and_metadata_matches(tmp_path):
+    bag_dir = _write_bag(tmp_path / 'run')
+    reader = BagReader(bag_dir)
+    decoded = [m.message for m in reader.messages(['/pos/measurement'])]
+    assert [m.step for m in decoded] == list(range(50))
+    assert decoded[3].theta_x_rad == pytest.approx(3e-6)
+    summary = reader.summary()
+    assert summary.statistics.message_count == 100
+    schema = next(s for s in summary.schemas.values()
+                  if s.name == 'pos_pointing_msgs/msg/TiltMeasurement')
+    text = schema.data.decode()
+    assert schema.encoding == 'ros2msg'
+    assert '=' * 80 + '\nMSG: std_msgs/Header\n' in text
+    assert '=' * 80 + '\nMSG: builtin_interfaces/Time\n' in text
+    channel = next(c for c in summary.channels.values() if c.topic == '/pos/truth')
+    assert channel.message_encoding == 'cdr'
+    assert yaml.safe_load(channel.metadata['offered_qos_profiles'])[0]['reliability'] == \
+        'reliable'
+    assert channel.metadata['topic_type_hash'].startswith('RIHS01_')
+    info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())
+    counts = {t['topic_metadata']['name']: t['message_count']
+              for t in info['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert counts == {'/pos/truth': 50, '/pos/measurement': 50}
+    records = reader.metadata()
+    assert records['pos_experiment'] == {'seed': '1'}
+    assert 'serialized_metadata' in records['rosbag2']
+
+
+def test_if_a_bag_is_truncated_then_the_readable_part_reads_or_one_error_names_the_file(
+        tmp_path):
+    bag_dir = _write_bag(tmp_path / 'run', steps=400)
+    mcap = bag_dir / 'run_0.mcap'
+    cut = tmp_path / 'cut.mcap'
+    shutil.copy(mcap, cut)
+    data = cut.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    counts = {}
+    with pytest.raises(BagError, match='cut.mcap'):
+        for topic, _, _ in BagReader(cut).raw_messages():
+            counts[topic] = counts.get(topic, 0) + 1
+    assert counts['/pos/truth'] > 50  # everything before the damage is still there
+
+
+def test_if_the_file_is_not_mcap_then_one_error_names_it(tmp_path):
+    junk = tmp_path / 'junk.mcap'
+    junk.write_bytes(b'not an mcap file at all')
+    with pytest.raises(BagError, match='junk.mcap'):
+        BagReader(junk).summary()

@@ -1,0 +1,83 @@
+"""The plant with hysteresis off is exactly the ZOH of Eq. 27; Eq. 28's misprints are pinned."""
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pos_plant_sim.plant import PlantConfig, StagePlant
+from pos_plant_sim.stage_model import (EQ27_PATHS_URAD, EQ28_PRINTED, PATHS, URAD,
+                                       path_zoh_coefficients)
+
+TS = 1e-4
+
+
+def scipy_response(u: np.ndarray) -> np.ndarray:
+    """θ [rad] for input u (N, 2) [V], each path discretised by scipy.signal.cont2discrete."""
+    theta = np.zeros_like(u)
+    for name in PATHS:
+        path = EQ27_PATHS_URAD[name]
+        num, den, _ = signal.cont2discrete(([path.gain * URAD], [1.0, path.a1, path.a0]), TS,
+                                           method='zoh')
+        row, column = (0 if name[0] == 'x' else 1), (0 if name[1] == 'x' else 1)
+        theta[:, row] += signal.lfilter(num.ravel(), den, u[:, column])
+    return theta
+
+
+def test_if_hysteresis_is_off_then_plant_equals_scipy_zoh_of_eq27():
+    rng = np.random.default_rng(7)
+    u = np.cumsum(rng.normal(0.0, 0.3, size=(3000, 2)), axis=0).clip(-4.5, 4.5)
+    plant = StagePlant(PlantConfig(sample_period_s=TS))
+    ours = plant.simulate(u)
+    reference = scipy_response(u)
+    assert np.max(np.abs(ours - reference)) <= 1e-9 * np.max(np.abs(reference))
+
+
+def test_if_a_constant_input_is_held_then_tilt_settles_at_eq27_dc_gains():
+    plant = StagePlant(PlantConfig(sample_period_s=TS))
+    theta = plant.simulate(np.tile([1.0, 0.0], (200_000, 1)))
+    # Gxx(0) = 4.788e9 / 1.99e7, Gyx(0) = 5.681e7 / 1.97e7 [µrad/V]
+    np.testing.assert_allclose(theta[-1] / URAD, [4.788e9 / 1.99e7, 5.681e7 / 1.97e7],
+                               rtol=1e-6)
+
+
+def test_if_u_exceeds_the_limit_then_the_plant_saturates_it():
+    saturated = StagePlant(PlantConfig(sample_period_s=TS)).simulate(np.tile([9.0, -7.0],
+                                                                             (500, 1)))
+    at_limit = StagePlant(PlantConfig(sample_period_s=TS)).simulate(np.tile([5.0, -5.0],
+                                                                            (500, 1)))
+    np.testing.assert_array_equal(saturated, at_limit)
+
+
+# Where the printed Eq. 28 differs from the exact ZOH by more than its own rounding
+# (paper digest, section 3).
+MISPRINTS = {('xx', 'a2'): 0.99289, ('xy', 'a1'): -1.80193, ('xy', 'b2'): 0.33462,
+             ('yx', 'b1'): 0.27860}
+
+
+def _decimals(value: float) -> int:
+    text = repr(value)
+    return len(text.split('.')[1]) if '.' in text else 0
+
+
+def test_eq28_as_printed_differs_from_the_exact_zoh_exactly_where_the_digest_says():
+    mismatches = {}
+    for name in PATHS:
+        b, a = path_zoh_coefficients(EQ27_PATHS_URAD[name], TS)
+        exact = {'b1': b[0], 'b2': b[1], 'a1': a[1], 'a2': a[2]}
+        (pb1, pb2), (pa1, pa2) = EQ28_PRINTED[name]
+        printed = {'b1': pb1, 'b2': pb2, 'a1': pa1, 'a2': pa2}
+        for key, value in printed.items():
+            half_unit = 0.5 * 10.0 ** -max(_decimals(value), 2)
+            if abs(exact[key] - value) > half_unit + 1e-12:
+                mismatches[(name, key)] = exact[key]
+    assert set(mismatches) == set(MISPRINTS)
+    for key, value in MISPRINTS.items():
+        assert mismatches[key] == pytest.approx(value, abs=5e-6)
+
+
+def test_exact_zeros_sit_just_inside_the_unit_circle_but_printed_gyx_zero_is_outside():
+    for name in PATHS:
+        b, _ = path_zoh_coefficients(EQ27_PATHS_URAD[name], TS)
+        assert -b[1] / b[0] == pytest.approx(-0.9976, abs=6e-4)
+    (b1, b2), _ = EQ28_PRINTED['yx']
+    assert -b2 / b1 == pytest.approx(-1.0043, abs=1e-4)
