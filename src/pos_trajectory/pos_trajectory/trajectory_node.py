@@ -16,6 +16,7 @@ from pos_common.params import ParamSpec, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import REFERENCE, STATUS, TOPICS
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk
+from pos_trajectory.errors import TrajectoryConfigError
 from pos_trajectory.shapes import SHAPES, make_shape
 from rclpy.node import Node
 
@@ -45,10 +46,17 @@ class TrajectoryNode(Node):
     def __init__(self):
         super().__init__('trajectory')
         v = self.values = declare_parameters(self, PARAMETERS)
-        self.shape = make_shape(v['shape'], amplitude_rad=v['amplitude_urad'] * 1e-6,
-                                frequency_hz=v['frequency_hz'], phase_y_rad=v['phase_y_rad'],
-                                hold_x_rad=v['hold_x_urad'] * 1e-6,
-                                hold_y_rad=v['hold_y_urad'] * 1e-6)
+        try:
+            self.shape = make_shape(v['shape'], amplitude_rad=v['amplitude_urad'] * 1e-6,
+                                    frequency_hz=v['frequency_hz'],
+                                    phase_y_rad=v['phase_y_rad'],
+                                    hold_x_rad=v['hold_x_urad'] * 1e-6,
+                                    hold_y_rad=v['hold_y_urad'] * 1e-6)
+        except TrajectoryConfigError as error:
+            raise TrajectoryConfigError(
+                f"shape '{v['shape']}' with amplitude_urad = {v['amplitude_urad']:g}, "
+                f"hold_x_urad = {v['hold_x_urad']:g}, hold_y_urad = {v['hold_y_urad']:g}: "
+                f'{error}') from None
         if v['lookahead_steps'] < v['chunk_steps']:
             v['lookahead_steps'] = v['chunk_steps']
         self.outputs = PublisherSet(self)

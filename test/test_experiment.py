@@ -1,0 +1,156 @@
+"""End to end through the orchestrator: separate node processes, lockstep, MCAP, summary."""
+
+import math
+import os
+import re
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from harness import ROOT, executable
+from pos_experiment.bag import BagReader
+
+RUN = executable('pos_experiment', 'run_experiment')
+STEPPED = ('/pos/measurement', '/pos/truth', '/pos/command', '/pos/controller/diagnostics',
+           '/clock')
+
+
+def _experiment(tmp_path: Path, duration_s: float, window, **changes) -> Path:
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
+    section = document['experiment']
+    section.update(duration_s=duration_s, report_window_s=list(window),
+                   output_dir=str(tmp_path / 'runs'), stall_timeout_s=5.0)
+    for role, node in section['nodes'].items():
+        node['params_file'] = str(ROOT / node['params_file'])
+    for role, params_file in changes.items():
+        section['nodes'][role]['params_file'] = str(params_file)
+    path = tmp_path / 'experiment.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def _children(pid: int):
+    """PIDs whose parent is ``pid`` (the orchestrator's node processes)."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                stat = Path(f'/proc/{entry}/stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != 'Z'
+
+
+def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_the_summary_is_right(  # noqa: E501
+        tmp_path):
+    experiment = _experiment(tmp_path, 0.3, (0.1, 0.3))
+    result = subprocess.run([str(RUN), str(experiment), '--quiet'], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr + result.stdout
+    bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
+
+    # Independent reader: every stepped topic holds exactly one message per step, in order.
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    truth, reference = {}, {}
+    with AnyReader([bag_dir], default_typestore=typestore) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        for topic in STEPPED:
+            assert counts[topic] == 3000, topic
+        for connection, _, raw in reader.messages():
+            message = reader.deserialize(raw, connection.msgtype)
+            if connection.topic == '/pos/truth':
+                truth[message.step] = (message.theta_x_rad, message.theta_y_rad)
+            elif connection.topic == '/pos/reference':
+                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad)):
+                    reference[message.start_step + i] = xy
+    assert sorted(truth) == list(range(3000))
+    # The reference is the circle of Eq. 38.
+    assert reference[2500] == pytest.approx((600e-6 * math.sin(2 * math.pi * 0.25),
+                                             600e-6 * math.cos(2 * math.pi * 0.25)), abs=1e-15)
+    # The printed summary equals errors recomputed here from the rosbags-decoded values.
+    steps = np.arange(1000, 3000)
+    error = np.array([truth[k] for k in steps]) - np.array([reference[k] for k in steps])
+    printed = re.findall(r'theta_([xy]) +max \|e\| = +([\d.]+) urad +rms = +([\d.]+)',
+                         result.stdout)
+    assert len(printed) == 2
+    for axis, max_text, rms_text in printed:
+        column = 'xy'.index(axis)
+        assert float(max_text) == pytest.approx(np.max(np.abs(error[:, column])) / 1e-6,
+                                                abs=1e-3)
+        assert float(rms_text) == pytest.approx(np.sqrt(np.mean(error[:, column]**2)) / 1e-6,
+                                                abs=1e-3)
+    # mcap-ros2-support decodes every message of the same file.
+    decoded = sum(1 for _ in BagReader(bag_dir).messages())
+    assert decoded == sum(counts.values())
+    assert (bag_dir.parent / 'summary.yaml').is_file()
+
+
+def test_if_the_controller_is_killed_mid_run_then_the_orchestrator_names_it_and_cleans_up(
+        tmp_path):
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
+    orchestrator = subprocess.Popen([str(RUN), str(experiment)], stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        controller = None
+        runs = tmp_path / 'runs'
+        while controller is None and time.monotonic() < deadline:
+            for pid in _children(orchestrator.pid):
+                if b'controller_node' in Path(f'/proc/{pid}/cmdline').read_bytes():
+                    controller = pid
+            time.sleep(0.1)
+        assert controller is not None, 'controller process never appeared'
+        children = _children(orchestrator.pid)
+        # Wait until steps are flowing (the recording grows), then kill the controller.
+        while time.monotonic() < deadline:
+            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
+            if bags and bags[0].stat().st_size > 600_000:
+                break
+            time.sleep(0.2)
+        os.kill(controller, signal.SIGKILL)
+        stdout, stderr = orchestrator.communicate(timeout=60)
+    finally:
+        if orchestrator.poll() is None:
+            orchestrator.kill()
+            orchestrator.wait()
+    assert orchestrator.returncode == 1
+    failure = [line for line in stderr.splitlines() if 'FAILED' in line]
+    assert len(failure) == 1 and "node 'controller'" in failure[0], stderr
+    assert not [pid for pid in children if _alive(pid)]
+    bag_dir = next(runs.glob('circle_pid-*/circle_pid'))
+    counts = BagReader(bag_dir).topic_counts()
+    assert 0 < counts['/pos/measurement'] < 300_000
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections}['/pos/truth'] == \
+            counts['/pos/truth']
+
+
+def test_if_a_params_file_has_a_bad_value_then_the_run_stops_with_one_line_and_writes_nothing(
+        tmp_path):
+    bad = tmp_path / 'plant.yaml'
+    bad.write_text('plant:\n  ros__parameters:\n    sensor_baseline_m: -0.03\n')
+    experiment = _experiment(tmp_path, 0.3, (0.1, 0.3), plant=bad)
+    result = subprocess.run([str(RUN), str(experiment)], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1
+    assert "node 'plant'" in lines[0] and "'sensor_baseline_m' = -0.03" in lines[0]
+    assert not list((tmp_path / 'runs').glob('*'))

@@ -1,0 +1,88 @@
+"""The installed nodes, spawned by the harness: layout, parameter errors, the recorder."""
+
+import signal
+from pathlib import Path
+
+import pytest
+from ament_index_python.packages import get_packages_with_prefixes
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
+from harness import executable
+from pos_common.topics import MEASUREMENT, RECORDER_STATUS, TOPICS
+from pos_experiment.bag import BagReader
+from pos_pointing_msgs.msg import ExperimentStatus, TiltMeasurement
+
+NODES = [('pos_plant_sim', 'plant_node'), ('pos_controller', 'controller_node'),
+         ('pos_trajectory', 'trajectory_node'), ('pos_experiment', 'recorder_node'),
+         ('pos_experiment', 'run_experiment'), ('pos_experiment', 'summarize')]
+PACKAGES = ('pos_pointing_msgs', 'pos_common', 'pos_plant_sim', 'pos_controller',
+            'pos_trajectory', 'pos_experiment')
+
+
+def test_every_package_is_in_the_ament_index_and_every_executable_in_lib_pkg():
+    packages = get_packages_with_prefixes()
+    for package in PACKAGES:
+        assert package in packages
+    for package, name in NODES:
+        path = executable(package, name)
+        assert path.is_file() and path.parent == Path(packages[package]) / 'lib' / package
+
+
+@pytest.mark.parametrize('package, name, params, expected', [
+    ('pos_plant_sim', 'plant_node', {'u_limit_v': -1.0},
+     "parameter 'u_limit_v' = -1.0: allowed a double in [0.1, 10]"),
+    ('pos_plant_sim', 'plant_node', {'u_limit_v': 'five'},
+     "parameter 'u_limit_v' = 'five' (str): expected a double in [0.1, 10]"),
+    ('pos_plant_sim', 'plant_node', {'hysteresis_model': 'preisach'},
+     "parameter 'hysteresis_model' = 'preisach': allowed one of 'none'"),
+    ('pos_plant_sim', 'plant_node', {'sample_rate_hz': 1.0},
+     "unknown parameter 'sample_rate_hz' for node 'plant'"),
+    ('pos_controller', 'controller_node', {'pid_x': {'ki_v_per_rad_s': 'abc'}},
+     "parameter 'pid_x.ki_v_per_rad_s' = 'abc' (str)"),
+    ('pos_trajectory', 'trajectory_node', {'amplitude_urad': 2000.0},
+     'amplitude_urad = 2000'),
+    ('pos_experiment', 'recorder_node', {'compression': 'gzip'},
+     "parameter 'compression' = 'gzip': allowed one of 'none', 'zstd'"),
+])
+def test_if_a_parameter_is_bad_then_the_node_exits_nonzero_with_one_line(
+        harness, tmp_path, package, name, params, expected):
+    node_name = {'plant_node': 'plant', 'controller_node': 'controller',
+                 'trajectory_node': 'trajectory', 'recorder_node': 'recorder'}[name]
+    spawned = harness.start(package, name, params=params, node_name=node_name)
+    code = spawned.wait(timeout=60)
+    lines = [line for line in spawned.log().splitlines() if line.strip()]
+    assert code == 2
+    assert len(lines) == 1, lines
+    assert expected in lines[0]
+
+
+def test_if_the_recorder_gets_sigint_mid_run_then_its_bag_is_valid_with_true_counts(
+        harness, tmp_path):
+    bag_dir = tmp_path / 'interrupted'
+    recorder = harness.start('pos_experiment', 'recorder_node',
+                             params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
+                             node_name='recorder')
+    harness.wait_for_subscribers(MEASUREMENT)
+    publisher = harness.node.create_publisher(TiltMeasurement, MEASUREMENT,
+                                              TOPICS[MEASUREMENT].qos)
+    counts = {}
+    harness.node.create_subscription(
+        ExperimentStatus, RECORDER_STATUS,
+        lambda m: counts.update(zip(m.topics, m.message_counts)), TOPICS[RECORDER_STATUS].qos)
+    harness.spin_until(lambda: publisher.get_subscription_count() >= 1, 30, 'matching')
+    for k in range(300):
+        publisher.publish(TiltMeasurement(step=k, theta_x_rad=float(k) * 1e-6))
+    harness.spin_until(lambda: counts.get(MEASUREMENT, 0) >= 300, 30, '300 recorded')
+    for k in range(300, 400):
+        publisher.publish(TiltMeasurement(step=k))
+    recorder.process.send_signal(signal.SIGINT)
+    assert recorder.wait(timeout=30) == 0
+
+    file_counts = BagReader(bag_dir).topic_counts()
+    assert 300 <= file_counts[MEASUREMENT] <= 400
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        steps = [reader.deserialize(raw, c.msgtype).step
+                 for c, _, raw in reader.messages() if c.topic == MEASUREMENT]
+        assert steps == list(range(file_counts[MEASUREMENT]))
+        assert {c.topic: c.msgcount for c in reader.connections}[MEASUREMENT] == len(steps)
