@@ -125,7 +125,7 @@ class NodeHarness:
                                          f'for {what}:\n{spawned.log()}')
             if time.monotonic() > deadline:
                 raise AssertionError(f'timed out after {timeout:g} s waiting for {what}')
-            self.node
+            _ = self.node  # creates the harness node on first use
             self._executor.spin_once(timeout_sec=0.02)
 
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> None:

@@ -27,7 +27,7 @@ def _experiment(tmp_path: Path, duration_s: float, window, **changes) -> Path:
     section = document['experiment']
     section.update(duration_s=duration_s, report_window_s=list(window),
                    output_dir=str(tmp_path / 'runs'), stall_timeout_s=5.0)
-    for role, node in section['nodes'].items():
+    for node in section["nodes"].values():
         node['params_file'] = str(ROOT / node['params_file'])
     for role, params_file in changes.items():
         section['nodes'][role]['params_file'] = str(params_file)
@@ -78,7 +78,8 @@ def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_
             if connection.topic == '/pos/truth':
                 truth[message.step] = (message.theta_x_rad, message.theta_y_rad)
             elif connection.topic == '/pos/reference':
-                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad)):
+                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
+                                           strict=True)):
                     reference[message.start_step + i] = xy
     assert sorted(truth) == list(range(3000))
     # The reference is the circle of Eq. 38.

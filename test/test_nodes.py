@@ -69,7 +69,8 @@ def test_if_the_recorder_gets_sigint_mid_run_then_its_bag_is_valid_with_true_cou
     counts = {}
     harness.node.create_subscription(
         ExperimentStatus, RECORDER_STATUS,
-        lambda m: counts.update(zip(m.topics, m.message_counts)), TOPICS[RECORDER_STATUS].qos)
+        lambda m: counts.update(zip(m.topics, m.message_counts, strict=True)),
+        TOPICS[RECORDER_STATUS].qos)
     harness.spin_until(lambda: publisher.get_subscription_count() >= 1, 30, 'matching')
     for k in range(300):
         publisher.publish(TiltMeasurement(step=k, theta_x_rad=float(k) * 1e-6))

@@ -43,7 +43,7 @@ def _shipped_gains():
 
 
 def test_shipped_gains_give_stable_axis_loops_checked_with_scipy_polynomials():
-    for gains, name in zip(_shipped_gains(), ('xx', 'yy')):
+    for gains, name in zip(_shipped_gains(), ('xx', 'yy'), strict=True):
         path = EQ27_PATHS_URAD[name]
         num_g, den_g, _ = signal.cont2discrete(([path.gain * URAD], [1, path.a1, path.a0]),
                                                TS, method='zoh')

@@ -4,15 +4,16 @@ Method, per axis (the cross paths are 1.2-1.5 % and are left to the loop, as in 
 1. The discrete loop L(z) = C(z) G(z) with G the exact ZOH of Eq. 27 (diagonal path) and
    C(z) the discrete PID of pos_controller.pid (derivative on measurement, which has the same
    loop gain as on the error).
-2. Robustness constraints, checked on a dense frequency grid up to Nyquist: gain margin
-   >= 6 dB, phase margin >= 45 deg, peak sensitivity |S| <= 2 (6 dB), and every closed-loop
-   pole of the full 2x2 loop (both axes, coupling included) inside |z| < 1.
-3. Among the gains meeting them, the one with the largest loop gain at 1 Hz (the circle's
-   frequency), i.e. the smallest circle tracking error; a coarse log grid, then a local
-   refinement. Derivative filter tau = 2 Ts.
+2. Robustness constraints, checked on a dense frequency grid up to Nyquist:
+   peak sensitivity Ms = max |1/(1+L)| <= 2 (which guarantees gain margin >= 6 dB and phase
+   margin >= 29 deg) and every closed-loop pole inside |z| < 1; the full 2x2 loop (both
+   axes, coupling included) is checked for the shipped gains.
+3. Among the gains meeting them, on a grid normalised by each path (kp K, kd K wn, ki K), the
+   one with the largest loop gain |L| at 1 Hz (the circle's frequency), i.e. the smallest
+   circle tracking error, about 600 urad / |L(1 Hz)|. Derivative filter tau = 2 Ts.
 
-Prints the chosen gains, the margins, and the simulated circle error (noise-free, no
-hysteresis) for each axis. Run: python tools/tune_pid.py
+Prints the optimum and the shipped (rounded) gains with Ms, the closed-loop pole radius and
+|L(1 Hz)| for each axis. Run: make tune-pid (about half a minute).
 """
 
 import itertools
@@ -25,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 for pkg in ('pos_common', 'pos_plant_sim', 'pos_controller'):
     sys.path.insert(0, str(ROOT / 'src' / pkg))
 
-from pos_plant_sim.stage_model import PATHS, eq27_model, path_zoh_coefficients  # noqa: E402
+from pos_plant_sim.stage_model import eq27_model, path_zoh_coefficients  # noqa: E402
 
 TS = 1e-4
 TAU = 2 * TS
@@ -51,17 +52,6 @@ def peak_sensitivity(loop):
     """max |1 / (1 + L)| over the grid; with a stable loop, Ms <= 2 guarantees
     gain margin >= 6 dB and phase margin >= 29 deg."""
     return float(np.max(np.abs(1 / (1 + loop))))
-
-
-def classical_margins(loop):
-    """(gain margin [dB], phase margin [deg]) read off the grid, for the report."""
-    mag = np.abs(loop)
-    phase = np.angle(loop)
-    pm = min((180 + np.degrees(phase[i]) for i in np.where(np.diff(np.sign(mag - 1)))[0]),
-             default=np.inf)  # np.angle is in (-180, 180]: PM in (0, 360)
-    crossings = np.where((np.diff(np.sign(np.imag(loop))) != 0) & (np.real(loop[:-1]) < 0))[0]
-    gm = min((-20 * np.log10(mag[i]) for i in crossings), default=np.inf)
-    return gm, pm
 
 
 def closed_loop_stable(gains_x, gains_y):
@@ -91,7 +81,7 @@ def closed_loop_stable(gains_x, gains_y):
         rows.append((iI, iD, iP, i_new, d_new, c, u))
     u_rows = np.array([r[6] for r in rows])
     a_cl[:n] = np.hstack([model.ad, np.zeros((n, 6))]) + model.bd @ u_rows
-    for iI, iD, iP, i_new, d_new, c, u in rows:
+    for iI, iD, iP, i_new, d_new, c, _ in rows:
         a_cl[iI] = i_new
         a_cl[iD] = d_new
         a_cl[iP, :n] = c
@@ -140,12 +130,11 @@ def plant_response_at(path, f):
 
 def report(name, path, kp, ki, kd):
     loop = pid_response(kp, ki, kd) * plant_response(path)
-    gm, pm = classical_margins(loop)
+    loop_1hz = pid_response(kp, ki, kd, np.exp(2j * np.pi * TS)) * plant_response_at(path, 1.0)
     print(f'  {name}: kp_v_per_rad={kp:.6g} ki_v_per_rad_s={ki:.6g} kd_v_s_per_rad={kd:.6g} '
           f'derivative_filter_s={TAU:g}')
-    print(f'      Ms={peak_sensitivity(loop):.3f}  GM={gm:.1f} dB  PM={pm:.1f} deg  '
-          f'pole radius={siso_radius(path, kp, ki, kd):.6f}  '
-          f'|L(1 Hz)|={abs(pid_response(kp, ki, kd, np.exp(2j * np.pi * TS)) * plant_response_at(path, 1.0)):.2f}')
+    print(f'      Ms={peak_sensitivity(loop):.3f}  '
+          f'pole radius={siso_radius(path, kp, ki, kd):.6f}  |L(1 Hz)|={abs(loop_1hz):.2f}')
 
 
 if __name__ == '__main__':

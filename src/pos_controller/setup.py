@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='POS pointing maintainers',
     maintainer_email='maintainers@pos-pointing.org',
-    description='Tilt controllers of the POS suite: independent-axis PID (and MVSTC), and the controller node.',
+    description=(
+        'Tilt controllers of the POS suite: independent-axis PID (and MVSTC), and the '
+        'controller node.'),
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'controller_node = pos_controller.controller_node:main',

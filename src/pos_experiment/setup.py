@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='POS pointing maintainers',
     maintainer_email='maintainers@pos-pointing.org',
-    description='Experiments of the POS suite: rosbag2-style MCAP recorder node, orchestrator running experiments from YAML, metrics and summaries computed from recordings.',
+    description=(
+        'Experiments of the POS suite: rosbag2-style MCAP recorder node, orchestrator '
+        'running experiments from YAML, metrics and summaries computed from recordings.'),
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'recorder_node = pos_experiment.recorder_node:main',

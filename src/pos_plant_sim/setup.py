@@ -14,7 +14,10 @@ setup(
     zip_safe=True,
     maintainer='POS pointing maintainers',
     maintainer_email='maintainers@pos-pointing.org',
-    description='Simulator of the piezo-driven orientation stage: coupled 2x2 dynamics of Shao et al. 2020 Eq. 27 (exact ZOH), PZT drive chain, differential laser sensors, and the plant node.',
+    description=(
+        'Simulator of the piezo-driven orientation stage: coupled 2x2 dynamics of Shao et '
+        'al. 2020 Eq. 27 (exact ZOH), PZT drive chain, differential laser sensors, and '
+        'the plant node.'),
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'plant_node = pos_plant_sim.plant_node:main',

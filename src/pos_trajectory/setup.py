@@ -14,7 +14,9 @@ setup(
     zip_safe=True,
     maintainer='POS pointing maintainers',
     maintainer_email='maintainers@pos-pointing.org',
-    description='Reference trajectories of the POS suite (circle Eq. 38, inclined ellipse Eq. 39, hold) and the trajectory node publishing them ahead in chunks.',
+    description=(
+        'Reference trajectories of the POS suite (circle Eq. 38, inclined ellipse Eq. 39, '
+        'hold) and the trajectory node publishing them ahead in chunks.'),
     license='Apache-2.0',
     entry_points={'console_scripts': [
         'trajectory_node = pos_trajectory.trajectory_node:main',

@@ -284,7 +284,7 @@ class BagReader:
         with self._open() as stream:
             reader = self._reader(stream, [DecoderFactory()])
             try:
-                for schema, channel, message, decoded in reader.iter_decoded_messages(
+                for _, channel, message, decoded in reader.iter_decoded_messages(
                         topics=wanted, log_time_order=False):
                     yield DecodedMessage(channel.topic, message.log_time,
                                          message.publish_time, decoded)

@@ -70,7 +70,7 @@ class RunMonitor:
 
     def _on_recorder_status(self, message: ExperimentStatus) -> None:
         if message.reporter == self.names['recorder']:
-            self.recorder_counts = dict(zip(message.topics, message.message_counts))
+            self.recorder_counts = dict(zip(message.topics, message.message_counts, strict=True))
 
     # -- checks ---------------------------------------------------------------------------
     def _spin(self) -> None:
@@ -178,7 +178,7 @@ class RunMonitor:
         expected: Dict[str, int] = {}
         for name in (self.names[r] for r in _LOCKSTEP_ROLES):
             message = self.reporters[name].message
-            for topic, count in zip(message.topics, message.message_counts):
+            for topic, count in zip(message.topics, message.message_counts, strict=True):
                 expected[topic] = expected.get(topic, 0) + int(count)
         expected[STATUS] = self.status_received
         return expected

@@ -65,7 +65,7 @@ def summarize_bag(path, window_s: Tuple[float, float]) -> RunSummary:
             sample_period_s = message.step_period_s
             start = message.start_step
             ref_steps.extend(range(start, start + len(message.theta_x_rad)))
-            ref.extend(zip(message.theta_x_rad, message.theta_y_rad))
+            ref.extend(zip(message.theta_x_rad, message.theta_y_rad, strict=True))
     truth_steps = np.asarray(truth_steps, dtype=np.int64)
     ref_steps = np.asarray(ref_steps, dtype=np.int64)
     it, ir = align_by_step(truth_steps, ref_steps)

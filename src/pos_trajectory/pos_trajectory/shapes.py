@@ -36,7 +36,7 @@ class Shape:
         raise NotImplementedError
 
     def check_range(self, limit_rad: float = STAGE_RANGE_RAD) -> None:
-        for axis, peak in zip('xy', self.peak_rad()):
+        for axis, peak in zip('xy', self.peak_rad(), strict=True):
             if peak > limit_rad:
                 raise TrajectoryConfigError(
                     f'trajectory peak on {axis} = {peak / 1e-6:.1f} urad: beyond the stage '
