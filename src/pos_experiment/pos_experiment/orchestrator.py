@@ -188,6 +188,9 @@ class Orchestrator:
             summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
             for topic, text in lost.items():
                 summary.notes.append(f'LOST          {topic}: {text}')
+            if not lost and failure is None:
+                summary.notes.append('complete      the recording holds every message the '
+                                     'nodes published (counts checked per topic)')
             (run_dir / 'summary.yaml').write_text(
                 yaml.safe_dump(summary.as_dict(), sort_keys=False), encoding='utf-8')
         return RunResult(run_dir, bag_dir, summary, failure, wall, lost)
