@@ -103,8 +103,12 @@ def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_
     assert (bag_dir.parent / 'summary.yaml').is_file()
 
 
-def test_if_the_controller_is_killed_mid_run_then_the_orchestrator_names_it_and_cleans_up(
-        tmp_path):
+@pytest.mark.parametrize('fault, expected', [
+    (signal.SIGKILL, "node 'controller' (pid"),        # the node died
+    (signal.SIGSTOP, "node 'controller' stopped responding"),  # the node hangs
+])
+def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
+        tmp_path, fault, expected):
     experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
     orchestrator = subprocess.Popen([str(RUN), str(experiment)], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True)
@@ -125,15 +129,15 @@ def test_if_the_controller_is_killed_mid_run_then_the_orchestrator_names_it_and_
             if bags and bags[0].stat().st_size > 600_000:
                 break
             time.sleep(0.2)
-        os.kill(controller, signal.SIGKILL)
-        stdout, stderr = orchestrator.communicate(timeout=60)
+        os.kill(controller, fault)
+        stdout, stderr = orchestrator.communicate(timeout=90)
     finally:
         if orchestrator.poll() is None:
             orchestrator.kill()
             orchestrator.wait()
     assert orchestrator.returncode == 1
     failure = [line for line in stderr.splitlines() if 'FAILED' in line]
-    assert len(failure) == 1 and "node 'controller'" in failure[0], stderr
+    assert len(failure) == 1 and expected in failure[0], stderr
     assert not [pid for pid in children if _alive(pid)]
     bag_dir = next(runs.glob('circle_pid-*/circle_pid'))
     counts = BagReader(bag_dir).topic_counts()

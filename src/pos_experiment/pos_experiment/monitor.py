@@ -17,6 +17,7 @@ _LOCKSTEP_ROLES = ('plant', 'controller', 'trajectory')
 _SPIN_S = 0.02
 _PROGRESS_PERIOD_S = 5.0
 _DRAIN_TIMEOUT_S = 30.0
+_SILENT_S = 2.0
 
 
 class _Reporter:
@@ -158,19 +159,26 @@ class RunMonitor:
                 return
             if plant.step != last_step:
                 last_step, last_progress = plant.step, now
-            for name in lockstep:
-                reporter = self.reporters[name]
-                if (reporter.state != ExperimentStatus.STATE_FINISHED
-                        and now - reporter.seen_at > stall):
-                    raise ExperimentFailed(
-                        f"node '{self.roles[name]}' stopped responding (no status for "
-                        f'{stall:g} s) at step {plant.step}')
+            silent = sorted((reporter.seen_at, name) for name, reporter in
+                            ((n, self.reporters[n]) for n in lockstep)
+                            if reporter.state != ExperimentStatus.STATE_FINISHED)
+            if silent and now - silent[0][0] > stall:
+                raise ExperimentFailed(self._silent_text(silent[0], now, plant.step))
             if now - last_progress > stall:
+                # Healthy nodes send a heartbeat every 0.5 s: one silent for several of
+                # those is the one the lockstep waits on.
+                if silent and now - silent[0][0] > _SILENT_S:
+                    raise ExperimentFailed(self._silent_text(silent[0], now, plant.step))
                 raise ExperimentFailed(f'lockstep stalled at step {plant.step}: no progress '
                                        f'for {stall:g} s')
             if now >= next_print:
                 self._print_progress(plant.step)
                 next_print = now + _PROGRESS_PERIOD_S
+
+    def _silent_text(self, silent, now: float, step: int) -> str:
+        seen_at, name = silent
+        return (f"node '{self.roles[name]}' stopped responding (no status for "
+                f'{now - seen_at:.1f} s) at step {step}')
 
     def expected_counts(self) -> Dict[str, int]:
         """Messages per topic the recorder must hold: what the publishers reported sending,
