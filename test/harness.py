@@ -78,11 +78,6 @@ class NodeHarness:
         self.spawned.append(spawned)
         return spawned
 
-    def run_command(self, command: List[str], timeout: float) -> subprocess.CompletedProcess:
-        """Run a command to completion (bounded) in the suite's environment."""
-        return subprocess.run(command, capture_output=True, text=True, timeout=timeout,
-                              stdin=subprocess.DEVNULL, env=dict(os.environ))
-
     def stop(self, spawned: Spawned, grace_s: float = 5.0) -> int:
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if spawned.process.poll() is not None:

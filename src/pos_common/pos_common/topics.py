@@ -11,21 +11,15 @@ from typing import Dict
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from pos_common.topic_names import (CLOCK, COMMAND, DIAGNOSTICS, EVENTS, MEASUREMENT,
+                                    RECORDER_STATUS, REFERENCE, STATUS, TRUTH)
+
 __all__ = [
     'TopicSpec', 'TOPICS', 'RECORDED_TOPICS',
     'MEASUREMENT', 'COMMAND', 'TRUTH', 'REFERENCE', 'DIAGNOSTICS', 'STATUS', 'EVENTS',
     'CLOCK', 'RECORDER_STATUS',
 ]
 
-MEASUREMENT = '/pos/measurement'
-COMMAND = '/pos/command'
-TRUTH = '/pos/truth'
-REFERENCE = '/pos/reference'
-DIAGNOSTICS = '/pos/controller/diagnostics'
-STATUS = '/pos/status'
-EVENTS = '/pos/events'
-CLOCK = '/clock'
-RECORDER_STATUS = '/pos/recorder/status'
 
 _LOCKSTEP = QoSProfile(
     history=HistoryPolicy.KEEP_ALL,

@@ -5,13 +5,11 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
+from pos_common.topic_names import REFERENCE, TRUTH
 from pos_experiment.bag import BagReader
 from pos_experiment.metrics import AxisErrorStats, align_by_step, tracking_error_stats
 
 __all__ = ['RunSummary', 'summarize_bag', 'format_summary']
-
-TRUTH = '/pos/truth'
-REFERENCE = '/pos/reference'
 
 
 @dataclass
