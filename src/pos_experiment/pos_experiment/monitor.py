@@ -159,9 +159,8 @@ class RunMonitor:
                 return
             if plant.step != last_step:
                 last_step, last_progress = plant.step, now
-            silent = sorted((reporter.seen_at, name) for name, reporter in
-                            ((n, self.reporters[n]) for n in lockstep)
-                            if reporter.state != ExperimentStatus.STATE_FINISHED)
+            silent = sorted((self.reporters[n].seen_at, n) for n in lockstep
+                            if self.reporters[n].state != ExperimentStatus.STATE_FINISHED)
             if silent and now - silent[0][0] > stall:
                 raise ExperimentFailed(self._silent_text(silent[0], now, plant.step))
             if now - last_progress > stall:
