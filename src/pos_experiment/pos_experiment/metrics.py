@@ -8,9 +8,9 @@ from typing import Dict, Tuple
 
 import numpy as np
 
-__all__ = ['AxisErrorStats', 'tracking_error_stats', 'align_by_step']
+from pos_common.units import URAD
 
-URAD = 1e-6
+__all__ = ['AxisErrorStats', 'tracking_error_stats', 'align_by_step']
 
 
 @dataclass(frozen=True)

@@ -22,14 +22,13 @@ from typing import Dict, Tuple
 import numpy as np
 from scipy.linalg import expm
 
+from pos_common.units import URAD
+
 __all__ = [
     'URAD', 'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED',
     'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model', 'zoh_discretize',
     'path_zoh_coefficients',
 ]
-
-URAD = 1e-6
-"""One microradian [rad]."""
 
 PATHS = ('xx', 'xy', 'yx', 'yy')
 """Path names: output axis then input axis (Gxy: input uy to output θx)."""

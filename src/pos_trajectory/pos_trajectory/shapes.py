@@ -15,6 +15,7 @@ from typing import Tuple
 
 import numpy as np
 
+from pos_common.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
 
 __all__ = ['Shape', 'Ellipse', 'Hold', 'make_shape', 'SHAPES', 'STAGE_RANGE_RAD']
@@ -39,8 +40,8 @@ class Shape:
         for axis, peak in zip('xy', self.peak_rad(), strict=True):
             if peak > limit_rad:
                 raise TrajectoryConfigError(
-                    f'trajectory peak on {axis} = {peak / 1e-6:.1f} urad: beyond the stage '
-                    f'range of +/-{limit_rad / 1e-6:.0f} urad')
+                    f'trajectory peak on {axis} = {peak / URAD:.1f} urad: beyond the stage '
+                    f'range of +/-{limit_rad / URAD:.0f} urad')
 
 
 @dataclass(frozen=True)

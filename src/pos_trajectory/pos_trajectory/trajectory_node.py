@@ -15,6 +15,7 @@ from pos_common.node_main import run_node
 from pos_common.params import ParamSpec, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import REFERENCE, STATUS, TOPICS
+from pos_common.units import URAD
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk
 from pos_trajectory.errors import TrajectoryConfigError
 from pos_trajectory.shapes import SHAPES, make_shape
@@ -47,11 +48,11 @@ class TrajectoryNode(Node):
         super().__init__('trajectory')
         v = self.values = declare_parameters(self, PARAMETERS)
         try:
-            self.shape = make_shape(v['shape'], amplitude_rad=v['amplitude_urad'] * 1e-6,
+            self.shape = make_shape(v['shape'], amplitude_rad=v['amplitude_urad'] * URAD,
                                     frequency_hz=v['frequency_hz'],
                                     phase_y_rad=v['phase_y_rad'],
-                                    hold_x_rad=v['hold_x_urad'] * 1e-6,
-                                    hold_y_rad=v['hold_y_urad'] * 1e-6)
+                                    hold_x_rad=v['hold_x_urad'] * URAD,
+                                    hold_y_rad=v['hold_y_urad'] * URAD)
         except TrajectoryConfigError as error:
             raise TrajectoryConfigError(
                 f"shape '{v['shape']}' with amplitude_urad = {v['amplitude_urad']:g}, "
