@@ -45,7 +45,8 @@ def _write_bag(path, steps=50):
                           omega_x_rad_s=0.0, omega_y_rad_s=0.0, u_applied_x_v=0.0,
                           u_applied_y_v=0.0, stack_voltage_v=np.full(4, 60.0),
                           hysteresis_state=np.zeros(0), hysteresis_layout='',
-                          antenna_loaded=False)
+                          antenna_loaded=False, disturbance_x_rad=0.0,
+                          disturbance_y_rad=0.0)
             measurement = Measurement(header=header, step=k, theta_x_rad=k * 1e-6,
                                       theta_y_rad=0.0, sensor_displacement_m=np.full(4, 2e-3),
                                       sensor_layout='x_a,x_b,y_a,y_b')

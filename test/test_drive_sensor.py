@@ -34,7 +34,8 @@ def test_if_the_plate_tilts_then_sensors_read_the_differential_and_recover_the_t
 
 @pytest.mark.parametrize('make, match', [
     (lambda: SensorConfig(baseline_m=-0.01), 'baseline_m'),
-    (lambda: DriveConfig(hysteresis='preisach'), "hysteresis = 'preisach'"),
+    (lambda: DriveConfig(amplifier_bandwidth_hz=-1.0), 'amplifier_bandwidth_hz = -1.0'),
+    (lambda: SensorConfig(delay_steps=-1), 'delay_steps = -1'),
     (lambda: DriveConfig(bias_voltage_v=150.0), 'bias_voltage_v'),
 ])
 def test_if_a_setting_is_invalid_then_one_clear_error_names_it(make, match):

@@ -10,9 +10,12 @@
   <exec_depend>rclpy</exec_depend>
   <exec_depend>pos_common</exec_depend>
   <exec_depend>pos_pointing_msgs</exec_depend>
+  <exec_depend>pos_plant_sim</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -8,107 +8,19 @@ the parameter, the value and what is allowed. A name in the params file that the
 not declare is an error too: a typo must not silently leave a default in place.
 """
 
+import array
 import sys
-from dataclasses import dataclass
-from typing import Any, Dict, Iterable, Optional, Sequence
+from typing import Any, Dict, Iterable, Sequence
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.node import Node
 import yaml
 
 from pos_common.errors import ConfigError
+from pos_common.param_spec import ParamSpec, check_value, flatten_parameters
 
 __all__ = ['ParamSpec', 'declare_parameters', 'check_value']
-
-_TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a double', str: 'a string'}
-
-
-@dataclass(frozen=True)
-class ParamSpec:
-    """One parameter of a node.
-
-    Attributes
-    ----------
-    name : str
-        Parameter name (dots for groups, e.g. ``pid_x.kp_v_per_rad``).
-    default : bool | int | float | str | list
-        Default value; its Python type is the parameter's type.
-    description : str
-        What it is, with its unit.
-    minimum, maximum : float, optional
-        Inclusive range for numbers.
-    choices : sequence of str, optional
-        Allowed values for strings.
-    read_only : bool
-        Structural parameters cannot change after start.
-    """
-
-    name: str
-    default: Any
-    description: str
-    minimum: Optional[float] = None
-    maximum: Optional[float] = None
-    choices: Optional[Sequence[str]] = None
-    read_only: bool = True
-
-    @property
-    def allowed(self) -> str:
-        """Human-readable statement of the allowed values."""
-        kind = _TYPE_NAMES.get(type(self.default), 'a list')
-        if self.choices is not None:
-            return 'one of ' + ', '.join(repr(c) for c in self.choices)
-        if self.minimum is not None and self.maximum is not None:
-            return f'{kind} in [{self.minimum:g}, {self.maximum:g}]'
-        if self.minimum is not None:
-            return f'{kind} >= {self.minimum:g}'
-        if self.maximum is not None:
-            return f'{kind} <= {self.maximum:g}'
-        return kind
-
-    def descriptor(self) -> ParameterDescriptor:
-        text = self.description
-        if self.choices is not None:
-            text += ' (' + self.allowed + ')'
-        descriptor = ParameterDescriptor(description=text, read_only=self.read_only)
-        if isinstance(self.default, bool):
-            return descriptor
-        if isinstance(self.default, int) and (self.minimum is not None
-                                              or self.maximum is not None):
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(self.minimum if self.minimum is not None else -2**63),
-                to_value=int(self.maximum if self.maximum is not None else 2**63 - 1),
-                step=0)]
-        elif isinstance(self.default, float) and (self.minimum is not None
-                                                  or self.maximum is not None):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(self.minimum if self.minimum is not None else -1e308),
-                to_value=float(self.maximum if self.maximum is not None else 1e308),
-                step=0.0)]
-        return descriptor
-
-
-def check_value(spec: ParamSpec, value: Any) -> None:
-    """Raise ConfigError unless ``value`` is allowed for ``spec``."""
-    expected = type(spec.default)
-    ok_type = isinstance(value, expected) and not (
-        expected is not bool and isinstance(value, bool))
-    if expected is float and isinstance(value, int) and not isinstance(value, bool):
-        ok_type = False  # ROS parameters are typed: 1 is an integer, 1.0 a double
-    if not ok_type:
-        raise ConfigError(f"parameter '{spec.name}' = {value!r} "
-                          f'({type(value).__name__}): expected {spec.allowed}'
-                          + (' (write a decimal point, e.g. 1.0)'
-                             if expected is float and isinstance(value, int) else ''))
-    if spec.choices is not None and value not in spec.choices:
-        raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
-        if value != value:  # NaN
-            raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
-        if ((spec.minimum is not None and value < spec.minimum)
-                or (spec.maximum is not None and value > spec.maximum)):
-            raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
 
 
 def _override_value(node: Node, name: str) -> Any:
@@ -139,7 +51,8 @@ def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> Dict[str, Any]
                 ParameterException) as error:
             raise ConfigError(f"parameter '{spec.name}' = {given!r}: expected {spec.allowed}"
                               f' ({error})') from None
-        values[spec.name] = parameter.value
+        value = parameter.value
+        values[spec.name] = list(value) if isinstance(value, array.array) else value
     known = {spec.name for spec in specs} | {'use_sim_time'}
     unknown = sorted(_params_file_names_for(node, sys.argv) - known)
     if unknown:
@@ -168,13 +81,5 @@ def _params_file_names_for(node: Node, argv: Sequence[str]) -> set:
             continue  # rcl has already refused an unreadable file
         for key, section in document.items():
             if key in own_keys and isinstance(section, dict):
-                names |= set(_flatten(section.get('ros__parameters', {})))
+                names |= set(flatten_parameters(section.get('ros__parameters', {})))
     return names
-
-
-def _flatten(tree: dict, prefix: str = '') -> Iterable[str]:
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            yield from _flatten(value, f'{prefix}{key}.')
-        else:
-            yield f'{prefix}{key}'

@@ -109,6 +109,9 @@ class AxisPid:
 class IndependentPid:
     """The paper's baseline: one AxisPid per axis, cross-coupling left as a disturbance."""
 
+    source = 1  # DriveCommand.SOURCE_PID
+    term_layout = PID_TERM_LAYOUT
+
     def __init__(self, gains_x: PidGains, gains_y: PidGains, sample_period_s: float,
                  u_limit_v: float = 5.0):
         self.axes = (AxisPid(gains_x, sample_period_s, u_limit_v),

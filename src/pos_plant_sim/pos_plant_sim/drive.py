@@ -1,29 +1,87 @@
-"""The drive chain: control signal → ×10 amplifier → push-pull PZT stacks.
+"""The drive chain: control signal → high-voltage amplifier → push-pull PZT stacks.
 
-For each axis, the control signal u [V] is saturated to [−u_limit, +u_limit], amplified by
-the high-voltage amplifier (gain G_amp, 10 in the paper) and applied push-pull to the two
-stacks of that axis (FM-1/FM-2 tilt about x, FM-3/FM-4 about y)::
+For each axis, the control signal u [V] is saturated to [−u_limit, +u_limit] and amplified
+by the high-voltage amplifier (gain G_amp, 10 in the paper; optionally a first-order
+bandwidth and a slew-rate limit on its output swing s). The swing drives the two stacks of
+that axis push-pull (FM-1/FM-2 tilt about x, FM-3/FM-4 about y)::
 
-    V_plus  = V_bias + G_amp · u        V_minus = V_bias − G_amp · u
+    V_plus  = V_bias + s        V_minus = V_bias − s        each limited to [0, V_max]
 
-each limited to [0, V_max]. The stage's dynamics (Eq. 27) are identified from u, so the
-effective input that drives them is the differential stack voltage mapped back to u::
+Each stack's centred voltage v = V − V_bias passes through its hysteresis h(v)
+(:mod:`pos_plant_sim.hysteresis`) and, optionally, creep c(·) (:class:`Creep`). The stage's
+dynamics (Eq. 27) are identified from u, so the effective input that drives them is the
+differential stack elongation mapped back to u::
 
-    u_eff = (V_plus − V_minus) / (2 G_amp)
+    u_eff = (c(h(v_plus)) − c(h(v_minus))) / (2 G_amp)
 
-which equals the saturated u while no stack limit is hit. Hysteresis of the stacks is the
-seam for the next stage of the simulator: ``hysteresis='none'`` is the only model so far.
+which equals the saturated u while no limit is hit, hysteresis is 'none' and creep is off.
 """
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from pos_plant_sim.errors import StageConfigError
+from pos_plant_sim.hysteresis import HYSTERESIS_MODELS, HysteresisConfig, make_hysteresis
 
-__all__ = ['DriveConfig', 'DriveChain', 'HYSTERESIS_MODELS']
+__all__ = ['DriveConfig', 'DriveChain', 'CreepConfig', 'Creep', 'HYSTERESIS_MODELS']
 
-HYSTERESIS_MODELS = ('none',)
+
+@dataclass(frozen=True)
+class CreepConfig:
+    """PZT creep: a slow logarithmic drift after a step, off when ``per_decade`` is 0.
+
+    Realised as ``2 × decades`` first-order lags with time constants log-spaced from
+    ``min_time_s`` to ``max_time_s``: after a step Δh at t = 0 the elongation grows as
+    Δh (1 + per_decade · log10(t / min_time_s)) for min_time_s ≪ t ≪ max_time_s (the
+    classic piezo creep law), and settles at Δh (1 + per_decade · log10(max/min)).
+
+    Attributes
+    ----------
+    per_decade : float >= 0
+        Drift per decade of time, as a fraction of the step (0.01–0.02 is typical).
+    min_time_s, max_time_s : float, 0 < min < max
+        Range of time over which the drift is logarithmic [s].
+    """
+
+    per_decade: float = 0.0
+    min_time_s: float = 0.01
+    max_time_s: float = 100.0
+
+    def __post_init__(self):
+        if not 0.0 <= self.per_decade <= 0.2:
+            raise StageConfigError(f'creep per_decade = {self.per_decade!r}: allowed [0, 0.2]')
+        if not 0 < self.min_time_s < self.max_time_s:
+            raise StageConfigError(
+                f'creep min_time_s = {self.min_time_s!r}, max_time_s = {self.max_time_s!r}: '
+                'need 0 < min_time_s < max_time_s')
+
+
+class Creep:
+    """Creep lags per stack (see :class:`CreepConfig`); centred voltage in and out [V]."""
+
+    def __init__(self, config: CreepConfig, sample_period_s: float, stacks: int = 4):
+        decades = math.log10(config.max_time_s / config.min_time_s)
+        count = max(2, int(round(2 * decades)) + 1)
+        self.time_constants_s = np.logspace(math.log10(config.min_time_s),
+                                            math.log10(config.max_time_s), count)
+        per_lag = (count - 1) / decades   # lags per decade
+        self.weight = config.per_decade / per_lag
+        self.decay = np.exp(-sample_period_s / self.time_constants_s)
+        self.lags = np.zeros((stacks, count))
+        self.enabled = config.per_decade > 0
+
+    def reset(self) -> None:
+        self.lags[:] = 0.0
+
+    def apply(self, h: np.ndarray) -> np.ndarray:
+        if not self.enabled:
+            return h
+        out = h + self.weight * self.lags.sum(axis=1)
+        # ZOH update of each lag towards h over the coming step.
+        self.lags[:] = h[:, None] + (self.lags - h[:, None]) * self.decay
+        return out
 
 
 @dataclass(frozen=True)
@@ -36,19 +94,26 @@ class DriveConfig:
         Saturation of the control signal per axis [V] (the suite's range is ±5 V).
     amplifier_gain : float > 0
         High-voltage amplifier gain [V/V].
+    amplifier_bandwidth_hz : float >= 0
+        First-order bandwidth of the amplifier [Hz]; 0 = ideal.
+    amplifier_slew_rate_v_per_s : float >= 0
+        Largest rate of change of the amplifier's swing [V/s]; 0 = unlimited.
     bias_voltage_v : float
         Stack bias voltage V_bias [V].
     stack_voltage_max_v : float > 0
         Upper limit of each stack's voltage [V]; the lower limit is 0 V.
-    hysteresis : str
-        Stack hysteresis model, one of ``HYSTERESIS_MODELS``.
+    hysteresis : HysteresisConfig
+    creep : CreepConfig
     """
 
     u_limit_v: float = 5.0
     amplifier_gain: float = 10.0
+    amplifier_bandwidth_hz: float = 0.0
+    amplifier_slew_rate_v_per_s: float = 0.0
     bias_voltage_v: float = 60.0
     stack_voltage_max_v: float = 120.0
-    hysteresis: str = 'none'
+    hysteresis: HysteresisConfig = field(default_factory=HysteresisConfig)
+    creep: CreepConfig = field(default_factory=CreepConfig)
 
     def __post_init__(self):
         if not self.u_limit_v > 0:
@@ -56,6 +121,10 @@ class DriveConfig:
         if not self.amplifier_gain > 0:
             raise StageConfigError(
                 f'amplifier_gain = {self.amplifier_gain!r}: must be > 0')
+        for name in ('amplifier_bandwidth_hz', 'amplifier_slew_rate_v_per_s'):
+            if not getattr(self, name) >= 0:
+                raise StageConfigError(f'{name} = {getattr(self, name)!r}: must be >= 0 '
+                                       '(0 = off)')
         if not self.stack_voltage_max_v > 0:
             raise StageConfigError(
                 f'stack_voltage_max_v = {self.stack_voltage_max_v!r}: must be > 0 V')
@@ -63,29 +132,43 @@ class DriveConfig:
             raise StageConfigError(
                 f'bias_voltage_v = {self.bias_voltage_v!r}: must be in '
                 f'[0, stack_voltage_max_v = {self.stack_voltage_max_v:g}] V')
-        if self.hysteresis not in HYSTERESIS_MODELS:
-            raise StageConfigError(f'hysteresis = {self.hysteresis!r}: allowed '
-                                   + ', '.join(repr(m) for m in HYSTERESIS_MODELS))
+
+    @property
+    def stroke_v(self) -> float:
+        """Centred stack voltage at full stroke, G_amp · u_limit [V]."""
+        return self.amplifier_gain * self.u_limit_v
 
 
 class DriveChain:
     """Maps the control signal to stack voltages and to the effective plant input."""
 
-    def __init__(self, config: DriveConfig):
+    def __init__(self, config: DriveConfig, sample_period_s: float = 1e-4):
         self.config = config
+        self.sample_period_s = sample_period_s
+        self.hysteresis = make_hysteresis(config.hysteresis, config.stroke_v)
+        self.creep = Creep(config.creep, sample_period_s)
+        bandwidth = config.amplifier_bandwidth_hz
+        self._lowpass = (1.0 - math.exp(-2 * math.pi * bandwidth * sample_period_s)
+                         if bandwidth > 0 else 1.0)
+        self._max_swing_step = (config.amplifier_slew_rate_v_per_s * sample_period_s
+                                if config.amplifier_slew_rate_v_per_s > 0 else math.inf)
+        self.swing_v = np.zeros(2)
         self.stack_voltage_v = np.full(4, config.bias_voltage_v)
 
     def reset(self) -> None:
+        self.swing_v[:] = 0.0
         self.stack_voltage_v[:] = self.config.bias_voltage_v
+        self.hysteresis.reset()
+        self.creep.reset()
 
     @property
     def hysteresis_state(self) -> np.ndarray:
-        """Flattened hysteresis state (empty without hysteresis)."""
-        return np.zeros(0)
+        """Flattened hysteresis state (empty without hysteresis); see ``hysteresis_layout``."""
+        return self.hysteresis.state
 
     @property
     def hysteresis_layout(self) -> str:
-        return ''
+        return self.hysteresis.layout
 
     def saturate(self, u_v: np.ndarray) -> np.ndarray:
         """Control signal clipped to ±u_limit_v [V]."""
@@ -95,10 +178,15 @@ class DriveChain:
     def apply(self, u_v: np.ndarray) -> np.ndarray:
         """Drive the stacks with control signal ``u_v`` (2,) [V]; return u_eff (2,) [V]."""
         c = self.config
-        u = self.saturate(np.asarray(u_v, dtype=float))
-        swing = c.amplifier_gain * u
+        target = c.amplifier_gain * self.saturate(np.asarray(u_v, dtype=float))
+        change = self._lowpass * (target - self.swing_v)
+        self.swing_v = self.swing_v + np.clip(change, -self._max_swing_step,
+                                              self._max_swing_step)
+        swing = self.swing_v
         # FM-1, FM-2 (axis x), FM-3, FM-4 (axis y): push-pull about the bias.
         volts = c.bias_voltage_v + np.array([swing[0], -swing[0], swing[1], -swing[1]])
         np.clip(volts, 0.0, c.stack_voltage_max_v, out=volts)
         self.stack_voltage_v[:] = volts
-        return np.array([volts[0] - volts[1], volts[2] - volts[3]]) / (2 * c.amplifier_gain)
+        elongation = self.creep.apply(self.hysteresis.apply(volts - c.bias_voltage_v))
+        return np.array([elongation[0] - elongation[1],
+                         elongation[2] - elongation[3]]) / (2 * c.amplifier_gain)

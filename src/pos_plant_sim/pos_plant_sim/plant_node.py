@@ -3,53 +3,33 @@
 Publishes ``/pos/measurement`` (TiltMeasurement), ``/pos/truth`` (PlantTruth) and ``/clock``
 for step k; applies the ``/pos/command`` (DriveCommand) answering step k over
 [k·Ts, (k+1)·Ts) and publishes step k+1. Starts on the orchestrator's start signal, which
-gives the run length and Ts. Parameters: see ``PARAMETERS``.
+gives the run length, Ts and the seed. Parameters: :mod:`pos_plant_sim.parameters`.
 """
 
 from pos_common.lockstep import ExperimentMember, stamp_from_ns
 from pos_common.node_main import run_node
-from pos_common.params import ParamSpec, declare_parameters
+from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, TOPICS, TRUTH
-from pos_plant_sim.drive import HYSTERESIS_MODELS, DriveConfig
-from pos_plant_sim.plant import PlantConfig, StagePlant
-from pos_plant_sim.sensor import SENSOR_LAYOUT, SensorConfig
+from pos_plant_sim.parameters import NODE_NAME, PARAMETERS, plant_config
+from pos_plant_sim.plant import StagePlant
+from pos_plant_sim.sensor import SENSOR_LAYOUT
 from pos_pointing_msgs.msg import DriveCommand, PlantTruth, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-__all__ = ['PlantNode', 'main', 'PARAMETERS']
-
-PARAMETERS = (
-    ParamSpec('u_limit_v', 5.0, 'Control-signal saturation per axis [V]', 0.1, 10.0),
-    ParamSpec('amplifier_gain', 10.0, 'High-voltage amplifier gain [V/V]', 0.1, 100.0),
-    ParamSpec('bias_voltage_v', 60.0, 'PZT stack bias voltage [V]', 0.0, 1000.0),
-    ParamSpec('stack_voltage_max_v', 120.0, 'PZT stack voltage upper limit [V]', 1.0, 1000.0),
-    ParamSpec('hysteresis_model', 'none', 'PZT stack hysteresis model',
-              choices=HYSTERESIS_MODELS),
-    ParamSpec('sensor_baseline_m', 0.03,
-              'Distance between the two laser sensors of an axis [m]', 1e-4, 1.0),
-    ParamSpec('sensor_standoff_m', 0.002, 'Nominal sensor-to-plate gap [m]', 1e-5, 0.1),
-    ParamSpec('progress_every_steps', 1000,
-              'Publish a RUNNING status every this many steps [steps]', 1, 10_000_000),
-    ParamSpec('start_timeout_s', 30.0,
-              'Wall time allowed for the start handshake [s]', 0.1, 3600.0),
-)
-
+__all__ = ['PlantNode', 'main']
 
 class PlantNode(Node):
     """The stage simulator node (see module docstring)."""
 
     def __init__(self):
-        super().__init__('plant')
+        super().__init__(NODE_NAME)
         self.values = declare_parameters(self, PARAMETERS)
         v = self.values
-        self._drive = DriveConfig(u_limit_v=v['u_limit_v'], amplifier_gain=v['amplifier_gain'],
-                                  bias_voltage_v=v['bias_voltage_v'],
-                                  stack_voltage_max_v=v['stack_voltage_max_v'],
-                                  hysteresis=v['hysteresis_model'])
-        self._sensor = SensorConfig(baseline_m=v['sensor_baseline_m'],
-                                    standoff_m=v['sensor_standoff_m'])
+        # Build once now so a bad combination fails before the run starts (the model is
+        # rebuilt on the start signal with the run's Ts and seed).
+        StagePlant(plant_config(v, 1e-4, 0))
         self.plant = None
         self.total_steps = 0
         self.outputs = PublisherSet(self)
@@ -61,11 +41,11 @@ class PlantNode(Node):
                                        start_timeout_s=v['start_timeout_s'])
 
     def _on_start(self, signal) -> None:
-        self.plant = StagePlant(PlantConfig(sample_period_s=signal.step_period_s,
-                                            drive=self._drive, sensor=self._sensor))
+        self.plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
         self.total_steps = signal.total_steps
         self.get_logger().info(
-            f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s')
+            f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s, '
+            f'seed {signal.seed}')
         self._publish_outputs()
 
     def _on_command(self, command: DriveCommand) -> None:
@@ -100,6 +80,9 @@ class PlantNode(Node):
         truth.stack_voltage_v = out.stack_voltage_v.tolist()
         truth.hysteresis_state = self.plant.drive.hysteresis_state.tolist()
         truth.hysteresis_layout = self.plant.drive.hysteresis_layout
+        truth.antenna_loaded = out.antenna_loaded
+        truth.disturbance_x_rad, truth.disturbance_y_rad = (float(x)
+                                                            for x in out.disturbance_rad)
         self.truth_pub.publish(truth)
 
         measurement = TiltMeasurement()

@@ -4,12 +4,18 @@ Each sensor looks at the plate from a stand-off distance d0; a tilt θ about the
 the point under sensor A (at −L/2) by −(L/2)·sin θ and the point under B (at +L/2) by
 +(L/2)·sin θ, so the gaps are::
 
-    d_a = d0 + (L/2) sin θ      d_b = d0 − (L/2) sin θ
+    d_a = d0 + (L/2) sin θ + n_a      d_b = d0 − (L/2) sin θ + n_b
 
-and the measured tilt is θ_m = asin((d_a − d_b) / L), independent of d0 and of a common
-(piston) motion. Ideal for now: noise, quantisation and delay are the next stage's.
+with n white Gaussian reading noise (rms σ, seeded), each reading then quantised to the
+sensor's resolution q (round to the nearest multiple), and the measured tilt is
+θ_m = asin((d_a − d_b) / L): independent of d0 and of a common (piston) motion. The tilt
+noise this gives is √2 σ / L rms (plus √2 q / (√12 L) from quantisation when q ≫ 0).
+An optional delay of whole samples returns the readings of step k − delay at step k (the
+first ``delay`` steps see the plate at rest).
 """
 
+import math
+from collections import deque
 from dataclasses import dataclass
 from typing import Tuple
 
@@ -24,7 +30,7 @@ SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
 
 @dataclass(frozen=True)
 class SensorConfig:
-    """Sensor geometry.
+    """Sensor geometry and imperfections.
 
     Attributes
     ----------
@@ -32,28 +38,68 @@ class SensorConfig:
         Distance L between the two sensors of an axis [m].
     standoff_m : float > 0
         Nominal gap d0 between a sensor and the plate [m].
+    noise_rms_m : float >= 0
+        White noise of each reading, rms [m].
+    quantization_m : float >= 0
+        Resolution of each reading [m]; 0 = continuous.
+    delay_steps : int >= 0
+        Extra delay of the readings [samples].
     """
 
     baseline_m: float = 0.03
     standoff_m: float = 0.002
+    noise_rms_m: float = 0.0
+    quantization_m: float = 0.0
+    delay_steps: int = 0
 
     def __post_init__(self):
         if not self.baseline_m > 0:
             raise StageConfigError(f'sensor baseline_m = {self.baseline_m!r}: must be > 0 m')
         if not self.standoff_m > 0:
             raise StageConfigError(f'sensor standoff_m = {self.standoff_m!r}: must be > 0 m')
+        for name in ('noise_rms_m', 'quantization_m'):
+            if not getattr(self, name) >= 0:
+                raise StageConfigError(f'sensor {name} = {getattr(self, name)!r}: must be >= 0')
+        if not (isinstance(self.delay_steps, int) and self.delay_steps >= 0):
+            raise StageConfigError(
+                f'sensor delay_steps = {self.delay_steps!r}: an integer >= 0')
+
+    @property
+    def tilt_noise_rms_rad(self) -> float:
+        """Rms noise of the measured tilt from reading noise and quantisation [rad]."""
+        per_reading = self.noise_rms_m**2 + self.quantization_m**2 / 12.0
+        return math.sqrt(2.0 * per_reading) / self.baseline_m
 
 
 class DifferentialSensors:
-    """Both axes' sensor pairs."""
+    """Both axes' sensor pairs; ``rng`` draws the reading noise (seeded by the plant)."""
 
-    def __init__(self, config: SensorConfig):
+    def __init__(self, config: SensorConfig, rng: np.random.Generator = None):
         self.config = config
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self._delayed = deque()
+
+    def reset(self) -> None:
+        self._delayed.clear()
 
     def read(self, theta_rad: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return (readings [m] in SENSOR_LAYOUT order, measured tilt (2,) [rad])."""
-        half = 0.5 * self.config.baseline_m * np.sin(theta_rad)
-        d0 = self.config.standoff_m
-        readings = np.array([d0 + half[0], d0 - half[0], d0 + half[1], d0 - half[1]])
-        measured = np.arcsin((readings[[0, 2]] - readings[[1, 3]]) / self.config.baseline_m)
-        return readings, measured
+        """Readings [m] (SENSOR_LAYOUT order) and measured tilt (2,) [rad] for true tilt θ.
+
+        Call once per step: noise is drawn and the delay line advances on every call.
+        """
+        c = self.config
+        half = 0.5 * c.baseline_m * np.sin(np.asarray(theta_rad, dtype=float))
+        readings = np.array([c.standoff_m + half[0], c.standoff_m - half[0],
+                             c.standoff_m + half[1], c.standoff_m - half[1]])
+        if c.noise_rms_m > 0:
+            readings += c.noise_rms_m * self.rng.standard_normal(4)
+        if c.quantization_m > 0:
+            readings = np.round(readings / c.quantization_m) * c.quantization_m
+        if c.delay_steps:
+            if not self._delayed:
+                rest = np.full(4, c.standoff_m)
+                self._delayed.extend([rest] * c.delay_steps)
+            self._delayed.append(readings)
+            readings = self._delayed.popleft()
+        ratio = (readings[[0, 2]] - readings[[1, 3]]) / c.baseline_m
+        return readings, np.arcsin(np.clip(ratio, -1.0, 1.0))

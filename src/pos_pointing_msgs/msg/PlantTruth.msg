@@ -20,10 +20,15 @@ float64 u_applied_y_v
 float64[] stack_voltage_v
 
 # Internal state of the hysteresis model of each stack, flattened; its meaning is given
-# by hysteresis_layout, e.g. "bouc_wen:h[4]" or "prandtl_ishlinskii:play[4x10]"; empty when
+# by hysteresis_layout, e.g. "bouc_wen:w[4],nu_w[4]" or "prandtl_ishlinskii:z[4x19]"; empty when
 # hysteresis is off.
 float64[] hysteresis_state
 string hysteresis_layout
 
 # True while the antenna load is mounted (loaded-stage dynamics in effect).
 bool antenna_loaded
+
+# Equivalent base-vibration tilt [rad] included in theta (0 with disturbances off), so an
+# analysis can tell disturbance rejection from tracking; omega is the stage's own rate.
+float64 disturbance_x_rad
+float64 disturbance_y_rad

@@ -4,60 +4,29 @@ On the start signal it publishes ``lookahead_steps`` of reference on ``/pos/refe
 (ReferenceChunk, ``chunk_steps`` samples each), then follows the plant's progress (its RUNNING
 statuses on ``/pos/status``) to stay that far ahead, so the controller never waits on it in
 steady state. It covers steps 0..total_steps (the controller at the last step k = N−1 aims
-at r(N)). Parameters: see ``PARAMETERS``.
+at r(N)). Shapes: :mod:`pos_trajectory.shapes`; parameters:
+:mod:`pos_trajectory.parameters`.
 """
-
-import math
 
 import numpy as np
 from pos_common.lockstep import ExperimentMember, stamp_from_ns
 from pos_common.node_main import run_node
-from pos_common.params import ParamSpec, declare_parameters
+from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import REFERENCE, STATUS, TOPICS
-from pos_common.units import URAD
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk
-from pos_trajectory.errors import TrajectoryConfigError
-from pos_trajectory.shapes import SHAPES, make_shape
+from pos_trajectory.parameters import NODE_NAME, PARAMETERS, shape_from_parameters
 from rclpy.node import Node
 
-__all__ = ['TrajectoryNode', 'main', 'PARAMETERS']
-
-PARAMETERS = (
-    ParamSpec('shape', 'circle', 'Reference shape', choices=SHAPES),
-    ParamSpec('amplitude_urad', 600.0, 'Circle radius / ellipse amplitude R [urad]',
-              0.0, 5000.0),
-    ParamSpec('frequency_hz', 1.0, 'Circle / ellipse frequency f [Hz]', 1e-3, 1000.0),
-    ParamSpec('phase_y_rad', math.pi / 5, 'Ellipse phase of y (Eq. 39: pi/5) [rad]',
-              -2 * math.pi, 2 * math.pi),
-    ParamSpec('hold_x_urad', 0.0, 'Hold: constant tilt about x [urad]', -5000.0, 5000.0),
-    ParamSpec('hold_y_urad', 0.0, 'Hold: constant tilt about y [urad]', -5000.0, 5000.0),
-    ParamSpec('chunk_steps', 1000, 'Samples per ReferenceChunk [steps]', 1, 1_000_000),
-    ParamSpec('lookahead_steps', 5000, 'How far ahead of the plant to publish [steps]',
-              1, 100_000_000),
-    ParamSpec('plant_node', '/plant', 'Node whose RUNNING statuses give the progress'),
-    ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
-              0.1, 3600.0),
-)
-
+__all__ = ['TrajectoryNode', 'main']
 
 class TrajectoryNode(Node):
     """Publishes the reference in chunks, ahead of the plant (see module docstring)."""
 
     def __init__(self):
-        super().__init__('trajectory')
+        super().__init__(NODE_NAME)
         v = self.values = declare_parameters(self, PARAMETERS)
-        try:
-            self.shape = make_shape(v['shape'], amplitude_rad=v['amplitude_urad'] * URAD,
-                                    frequency_hz=v['frequency_hz'],
-                                    phase_y_rad=v['phase_y_rad'],
-                                    hold_x_rad=v['hold_x_urad'] * URAD,
-                                    hold_y_rad=v['hold_y_urad'] * URAD)
-        except TrajectoryConfigError as error:
-            raise TrajectoryConfigError(
-                f"shape '{v['shape']}' with amplitude_urad = {v['amplitude_urad']:g}, "
-                f"hold_x_urad = {v['hold_x_urad']:g}, hold_y_urad = {v['hold_y_urad']:g}: "
-                f'{error}') from None
+        self.shape = shape_from_parameters(v)
         if v['lookahead_steps'] < v['chunk_steps']:
             v['lookahead_steps'] = v['chunk_steps']
         self.outputs = PublisherSet(self)

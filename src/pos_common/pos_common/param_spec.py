@@ -1,0 +1,192 @@
+"""Parameter specifications, ROS-free: types, ranges, choices, and one-line errors.
+
+:class:`ParamSpec` lists one parameter of a node; :func:`check_value` checks a value against
+it; :func:`params_file_values` reads a node's section of a ROS 2 params file and checks it
+the way the node will, so the orchestrator and ROS-free tests can use the same files as the
+nodes. :mod:`pos_common.params` declares the specs on a node.
+"""
+
+import array
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Dict, Iterable, Optional, Sequence
+
+import yaml
+
+from pos_common.errors import ConfigError
+
+__all__ = ['ParamSpec', 'check_value', 'params_file_values', 'flatten_parameters']
+
+_TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a double', str: 'a string'}
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter of a node.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name (dots for groups, e.g. ``pid_x.kp_v_per_rad``).
+    default : bool | int | float | str | list
+        Default value; its Python type is the parameter's type.
+    description : str
+        What it is, with its unit.
+    minimum, maximum : float, optional
+        Inclusive range for numbers.
+    choices : sequence of str, optional
+        Allowed values for strings.
+    read_only : bool
+        Structural parameters cannot change after start.
+    """
+
+    name: str
+    default: Any
+    description: str
+    minimum: Optional[float] = None
+    maximum: Optional[float] = None
+    choices: Optional[Sequence[str]] = None
+    read_only: bool = True
+
+    @property
+    def allowed(self) -> str:
+        """Human-readable statement of the allowed values."""
+        kind = _TYPE_NAMES.get(type(self.default), 'a list')
+        if self.choices is not None:
+            return 'one of ' + ', '.join(repr(c) for c in self.choices)
+        if self.minimum is not None and self.maximum is not None:
+            return f'{kind} in [{self.minimum:g}, {self.maximum:g}]'
+        if self.minimum is not None:
+            return f'{kind} >= {self.minimum:g}'
+        if self.maximum is not None:
+            return f'{kind} <= {self.maximum:g}'
+        return kind
+
+    def descriptor(self):
+        """The rcl_interfaces ParameterDescriptor (imports ROS only when called)."""
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+        text = self.description
+        if self.choices is not None:
+            text += ' (' + self.allowed + ')'
+        descriptor = ParameterDescriptor(description=text, read_only=self.read_only)
+        if isinstance(self.default, bool):
+            return descriptor
+        if isinstance(self.default, int) and (self.minimum is not None
+                                              or self.maximum is not None):
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(self.minimum if self.minimum is not None else -2**63),
+                to_value=int(self.maximum if self.maximum is not None else 2**63 - 1),
+                step=0)]
+        elif isinstance(self.default, float) and (self.minimum is not None
+                                                  or self.maximum is not None):
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(self.minimum if self.minimum is not None else -1e308),
+                to_value=float(self.maximum if self.maximum is not None else 1e308),
+                step=0.0)]
+        return descriptor
+
+
+def check_value(spec: ParamSpec, value: Any) -> None:
+    """Raise ConfigError unless ``value`` is allowed for ``spec``."""
+    if isinstance(spec.default, list):
+        _check_list(spec, value)
+        return
+    expected = type(spec.default)
+    ok_type = isinstance(value, expected) and not (
+        expected is not bool and isinstance(value, bool))
+    if expected is float and isinstance(value, int) and not isinstance(value, bool):
+        ok_type = False  # ROS parameters are typed: 1 is an integer, 1.0 a double
+    if not ok_type:
+        raise ConfigError(f"parameter '{spec.name}' = {value!r} "
+                          f'({type(value).__name__}): expected {spec.allowed}'
+                          + (' (write a decimal point, e.g. 1.0)'
+                             if expected is float and isinstance(value, int) else ''))
+    if spec.choices is not None and value not in spec.choices:
+        raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        if value != value:  # NaN
+            raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
+        if ((spec.minimum is not None and value < spec.minimum)
+                or (spec.maximum is not None and value > spec.maximum)):
+            raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
+
+
+def _check_list(spec: ParamSpec, value: Any) -> None:
+    """Lists: the element type of the default, each element in range."""
+    element_type = type(spec.default[0]) if spec.default else float
+    kind = {float: 'doubles', int: 'integers', str: 'strings', bool: 'booleans'}[element_type]
+    bounds = ''
+    if spec.minimum is not None or spec.maximum is not None:
+        low = f'{spec.minimum:g}' if spec.minimum is not None else '-inf'
+        high = f'{spec.maximum:g}' if spec.maximum is not None else 'inf'
+        bounds = f' in [{low}, {high}]'
+    allowed = f'a list of {kind}{bounds}'
+    items = list(value) if isinstance(value, (list, tuple, array.array)) else None
+    if items is None or not items or not all(
+            isinstance(item, element_type) and not (element_type is not bool
+                                                    and isinstance(item, bool))
+            for item in items):
+        raise ConfigError(f"parameter '{spec.name}' = {value!r}: expected a non-empty "
+                          f'{allowed[2:]}' + (' (write decimal points, e.g. [1.0, 2.0])'
+                                              if element_type is float else ''))
+    for item in items:
+        if isinstance(item, (int, float)) and not isinstance(item, bool) and (
+                item != item or (spec.minimum is not None and item < spec.minimum)
+                or (spec.maximum is not None and item > spec.maximum)):
+            raise ConfigError(f"parameter '{spec.name}' = {items!r}: allowed {allowed}")
+
+
+def flatten_parameters(tree: dict, prefix: str = '') -> Dict[str, Any]:
+    """``{'a': {'b': 1}}`` → ``{'a.b': 1}`` (ROS parameter names use dots for groups)."""
+    flat: Dict[str, Any] = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(flatten_parameters(value, f'{prefix}{key}.'))
+        else:
+            flat[f'{prefix}{key}'] = value
+    return flat
+
+
+def params_file_values(path, node_name: str, specs: Iterable[ParamSpec],
+                       overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+    """The values a node named ``node_name`` would get from the params file at ``path``.
+
+    Defaults of ``specs``, replaced by the file's ``/**`` section, then the node's own
+    section, then ``overrides``; every value is checked. Unknown names in the node's own
+    section are errors, as in the node.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the file, the parameter, the value and what is allowed.
+    """
+    specs = {spec.name: spec for spec in specs}
+    values = {name: spec.default for name, spec in specs.items()}
+    document = {}
+    if path is not None:
+        try:
+            document = yaml.safe_load(Path(path).read_text(encoding='utf-8')) or {}
+        except (OSError, yaml.YAMLError) as error:
+            raise ConfigError(f'{path}: cannot read params file ({error})'.replace('\n', ' ')
+                              ) from None
+    own = {node_name, '/' + node_name.lstrip('/'), node_name.lstrip('/')}
+    layers = []
+    for key, section in document.items():
+        if isinstance(section, dict) and key == '/**':
+            layers.insert(0, (False, section.get('ros__parameters', {})))
+        elif isinstance(section, dict) and key in own:
+            layers.append((True, section.get('ros__parameters', {})))
+    layers.append((True, overrides or {}))
+    for strict, section in layers:
+        for name, value in flatten_parameters(section).items():
+            if name not in specs:
+                if strict and name != 'use_sim_time':
+                    raise ConfigError(f"{path}: unknown parameter '{name}' for node "
+                                      f"'{node_name}'")
+                continue
+            try:
+                check_value(specs[name], value)
+            except ConfigError as error:
+                raise ConfigError(f'{path}: {error}') from None
+            values[name] = value
+    return values

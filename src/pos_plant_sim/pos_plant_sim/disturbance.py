@@ -1,0 +1,127 @@
+"""Base vibration as an equivalent tilt disturbance, added to the stage's tilt (SI).
+
+A pointing stage on a spacecraft sees the bus vibrate: reaction-wheel harmonics (a few
+sinusoids) and broadband structural noise. Both enter here as an equivalent tilt d(k) [rad]
+added to the stage's own tilt, so the true pointing is θ = θ_stage + d and the sensors see it:
+
+    d_axis(k) = Σ_i a_axis,i sin(2π f_i k Ts + φ_axis,i) + n_axis(k)
+
+with phases φ drawn from the seed and n white Gaussian noise through a 4th-order Butterworth
+band-pass (``noise_band_hz``), scaled to ``noise_rms_rad`` rms. The noise is generated in
+blocks of 1024 steps with the filter state carried over. Everything is off by default
+(amplitudes and rms 0).
+"""
+
+import math
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+from scipy import signal
+
+from pos_plant_sim.errors import StageConfigError
+
+__all__ = ['DisturbanceConfig', 'BaseVibration']
+
+_BLOCK_STEPS = 1024
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """Base-vibration settings.
+
+    Attributes
+    ----------
+    tone_frequencies_hz : tuple of float > 0
+        Frequencies of the sinusoids [Hz].
+    tone_amplitudes_x_rad, tone_amplitudes_y_rad : tuple of float >= 0
+        Their amplitudes per axis [rad] (same length as the frequencies).
+    noise_rms_rad : float >= 0
+        Rms of the band-limited noise per axis [rad].
+    noise_band_hz : (low, high)
+        Pass band of the noise [Hz], 0 < low < high < Nyquist.
+    """
+
+    tone_frequencies_hz: Tuple[float, ...] = (50.0, 100.0, 150.0)
+    tone_amplitudes_x_rad: Tuple[float, ...] = (0.0, 0.0, 0.0)
+    tone_amplitudes_y_rad: Tuple[float, ...] = (0.0, 0.0, 0.0)
+    noise_rms_rad: float = 0.0
+    noise_band_hz: Tuple[float, float] = (1.0, 200.0)
+
+    def __post_init__(self):
+        n = len(self.tone_frequencies_hz)
+        for name in ('tone_amplitudes_x_rad', 'tone_amplitudes_y_rad'):
+            if len(getattr(self, name)) != n:
+                raise StageConfigError(
+                    f'vibration {name} has {len(getattr(self, name))} values: need one per '
+                    f'tone frequency ({n})')
+            if any(not a >= 0 for a in getattr(self, name)):
+                raise StageConfigError(f'vibration {name} = {getattr(self, name)!r}: '
+                                       'amplitudes must be >= 0')
+        if any(not f > 0 for f in self.tone_frequencies_hz):
+            raise StageConfigError(f'vibration tone_frequencies_hz = '
+                                   f'{self.tone_frequencies_hz!r}: must be > 0 Hz')
+        if not self.noise_rms_rad >= 0:
+            raise StageConfigError(f'vibration noise_rms = {self.noise_rms_rad!r}: must be >= 0')
+        band = self.noise_band_hz
+        if len(band) != 2 or not 0 < band[0] < band[1]:
+            raise StageConfigError(f'vibration noise_band_hz = {list(band)!r}: need '
+                                   '[low, high] with 0 < low < high')
+
+    @property
+    def enabled(self) -> bool:
+        return (any(self.tone_amplitudes_x_rad) or any(self.tone_amplitudes_y_rad)
+                or self.noise_rms_rad > 0)
+
+
+class BaseVibration:
+    """Generates d(k) (2,) [rad] step by step; ``rng`` gives the phases and the noise."""
+
+    def __init__(self, config: DisturbanceConfig, sample_period_s: float,
+                 rng: np.random.Generator):
+        self.config = config
+        self.sample_period_s = sample_period_s
+        self.rng = rng
+        self.enabled = config.enabled
+        nyquist = 0.5 / sample_period_s
+        if config.noise_rms_rad > 0 and not config.noise_band_hz[1] < nyquist:
+            raise StageConfigError(
+                f'vibration noise_band_hz = {list(config.noise_band_hz)!r}: the upper edge '
+                f'must be below the Nyquist frequency {nyquist:g} Hz')
+        self.frequencies = np.asarray(config.tone_frequencies_hz, dtype=float)
+        self.amplitudes = np.array([config.tone_amplitudes_x_rad,
+                                    config.tone_amplitudes_y_rad], dtype=float)
+        self.phases = rng.uniform(0.0, 2 * math.pi, size=self.amplitudes.shape)
+        self._sos = None
+        if config.noise_rms_rad > 0:
+            self._sos = signal.butter(2, config.noise_band_hz, btype='bandpass',
+                                      fs=1.0 / sample_period_s, output='sos')
+            impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
+            impulse[0] = 1.0
+            energy = float(np.sum(signal.sosfilt(self._sos, impulse) ** 2))
+            self._noise_scale = config.noise_rms_rad / math.sqrt(energy)
+            self._zi = np.zeros((2, self._sos.shape[0], 2))
+        self._block = np.zeros((0, 2))
+        self._block_start = 0
+
+    def at(self, step: int) -> np.ndarray:
+        """Disturbance at step ``step`` (steps must be asked for in increasing order)."""
+        if not self.enabled:
+            return np.zeros(2)
+        t = step * self.sample_period_s
+        tones = np.sum(self.amplitudes * np.sin(2 * math.pi * self.frequencies * t
+                                                + self.phases), axis=1)
+        return tones + self._noise(step)
+
+    def _noise(self, step: int) -> np.ndarray:
+        if self._sos is None:
+            return np.zeros(2)
+        while step >= self._block_start + len(self._block):
+            self._block_start += len(self._block)
+            white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
+            filtered = np.empty_like(white)
+            for axis in range(2):
+                filtered[axis], self._zi[axis] = signal.sosfilt(self._sos, white[axis],
+                                                                zi=self._zi[axis])
+            self._block = filtered.T
+        return self._block[step - self._block_start]

@@ -1,0 +1,285 @@
+"""Rate-independent hysteresis of the PZT stacks: Bouc-Wen and Prandtl-Ishlinskii.
+
+Every model maps the *centred* stack voltage v = V − V_bias [V] of each of the four stacks
+to an effective centred voltage h(v) [V] (what the stack's elongation corresponds to), so that
+without hysteresis h(v) = v and the drive chain is exactly Eq. 27. Inputs are normalised by
+the full stroke A = G_amp · u_limit (50 V: u from −5 to +5 V gives v from −50 to +50 V),
+ν = v / A.
+
+Bouc-Wen (first order, n = 1; Low & Guo's form for piezo actuators)::
+
+    h(v) = g A (ν − w)        dw = α dν − β |dν| w − γ dν |w|
+
+Rate-independent because w moves only with dν. Each step integrates it exactly for the
+signs at the start of the step (the ODE is linear in w while sgn w and sgn dν hold), in
+sub-steps of at most ``_BW_MAX_SUBSTEP`` of the stroke. A known artefact: small fast
+reversals (sensor-noise chatter in u) drain w — a symmetric chatter cycle of amplitude δ
+changes w by −2βδw — so the hysteresis state is wiped out and the stage looks linear. The
+``reversal_deadband_v`` option feeds w's evolution through a play operator of that half-width
+(the linear term ν still sees the raw input), so reversals smaller than the dead band leave
+w alone; 0 gives the classic model. ``test_hysteresis.py`` shows both.
+
+Prandtl-Ishlinskii (play operators with thresholds r_i = i / n of the stroke, i = 0..n−1)::
+
+    h(v) = g A (ν + k Σ_{i≥1} P_{r_i}[ν])     P_r[ν](k) = clip(P_r(k−1), ν(k) − r, ν(k) + r)
+
+Play operators are exactly rate-independent and keep their state under reversals smaller
+than their threshold, so chatter below r_1 = A / n does not touch them.
+
+Calibration: α (Bouc-Wen) or k (Prandtl-Ishlinskii) is found so that a quasi-static
+full-stroke cycle has the configured hysteresis ratio (ARCHITECTURE.md: the largest gap
+between the ascending and descending branches over the output's peak-to-peak), and the gain
+g so that the cycle's output peak-to-peak equals its input's: a full-stroke cycle keeps
+Eq. 27's average gain. :func:`loop_ratio` is that definition, used here, in the metrics and
+in the tests.
+"""
+
+import functools
+import math
+from dataclasses import dataclass
+from typing import Callable, Tuple
+
+import numpy as np
+from scipy.optimize import brentq
+
+from pos_plant_sim.errors import StageConfigError
+
+__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis', 'loop_ratio',
+           'cycle_input', 'NoHysteresis', 'BoucWen', 'PrandtlIshlinskii',
+           'MAX_HYSTERESIS_RATIO', 'calibration']
+
+HYSTERESIS_MODELS = ('none', 'bouc_wen', 'prandtl_ishlinskii')
+MAX_HYSTERESIS_RATIO = 0.5
+"""Largest full-stroke ratio the calibration accepts (PI with 20 operators tops out at 0.53)."""
+
+_BW_MAX_SUBSTEP = 0.01
+_CALIBRATION_POINTS_PER_HALF_CYCLE = 400
+
+
+@dataclass(frozen=True)
+class HysteresisConfig:
+    """Stack hysteresis settings.
+
+    Attributes
+    ----------
+    model : str
+        One of ``HYSTERESIS_MODELS``.
+    ratio : float in [0, MAX_HYSTERESIS_RATIO]
+        Hysteresis ratio of a quasi-static full-stroke cycle (dimensionless).
+    bouc_wen_beta, bouc_wen_gamma : float
+        Bouc-Wen shape per unit of normalised stroke; β > |γ| keeps the loop closed.
+    bouc_wen_reversal_deadband_v : float >= 0
+        Half-width of the play operator in front of w's evolution [V of stack voltage].
+    pi_operators : int >= 2
+        Number of play operators of Prandtl-Ishlinskii, including the linear one.
+    """
+
+    model: str = 'none'
+    ratio: float = 0.13
+    bouc_wen_beta: float = 2.0
+    bouc_wen_gamma: float = 0.5
+    bouc_wen_reversal_deadband_v: float = 0.5
+    pi_operators: int = 20
+
+    def __post_init__(self):
+        if self.model not in HYSTERESIS_MODELS:
+            raise StageConfigError(f'hysteresis model = {self.model!r}: allowed '
+                                   + ', '.join(repr(m) for m in HYSTERESIS_MODELS))
+        if not 0.0 <= self.ratio <= MAX_HYSTERESIS_RATIO:
+            raise StageConfigError(f'hysteresis ratio = {self.ratio!r}: allowed '
+                                   f'[0, {MAX_HYSTERESIS_RATIO:g}]')
+        if not self.bouc_wen_beta > abs(self.bouc_wen_gamma):
+            raise StageConfigError(
+                f'bouc_wen beta = {self.bouc_wen_beta!r}, gamma = {self.bouc_wen_gamma!r}: '
+                'need beta > |gamma|')
+        if not self.bouc_wen_reversal_deadband_v >= 0:
+            raise StageConfigError('bouc_wen reversal_deadband_v = '
+                                   f'{self.bouc_wen_reversal_deadband_v!r}: must be >= 0 V')
+        if not self.pi_operators >= 2:
+            raise StageConfigError(
+                f'prandtl_ishlinskii operators = {self.pi_operators!r}: must be >= 2')
+
+
+def loop_ratio(x: np.ndarray, y: np.ndarray) -> Tuple[float, float]:
+    """Hysteresis of the loop y(x) traced by one cycle: (largest branch gap, ratio).
+
+    The samples are split into ascending (dx > 0) and descending (dx < 0) runs; both
+    branches are interpolated onto a common grid of x inside the overlap of their ranges,
+    and the gap is the largest |y_desc − y_asc| there. Ratio = gap / (max y − min y).
+    Units of the gap are y's.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    dx = np.diff(x)
+    up = dx > 0
+    down = dx < 0
+    if not up.any() or not down.any():
+        raise ValueError('loop_ratio needs a cycle with both ascending and descending input')
+    xa, ya = x[1:][up], y[1:][up]
+    xd, yd = x[1:][down], y[1:][down]
+    low = max(xa.min(), xd.min())
+    high = min(xa.max(), xd.max())
+    grid = np.linspace(low, high, 2001)
+    order_a = np.argsort(xa, kind='stable')
+    order_d = np.argsort(xd, kind='stable')
+    gap = np.max(np.abs(np.interp(grid, xd[order_d], yd[order_d])
+                        - np.interp(grid, xa[order_a], ya[order_a])))
+    span = float(np.max(y) - np.min(y))
+    return float(gap), float(gap / span) if span > 0 else 0.0
+
+
+def cycle_input(amplitude: float, cycles: int = 2,
+                points_per_half_cycle: int = _CALIBRATION_POINTS_PER_HALF_CYCLE) -> np.ndarray:
+    """Triangle 0 → +a → −a → … → +a (``cycles`` full cycles after the first rise)."""
+    rise = np.linspace(0.0, amplitude, points_per_half_cycle // 2 + 1)
+    down = np.linspace(amplitude, -amplitude, points_per_half_cycle + 1)[1:]
+    up = np.linspace(-amplitude, amplitude, points_per_half_cycle + 1)[1:]
+    return np.concatenate([rise] + [np.concatenate([down, up])] * cycles)
+
+
+class NoHysteresis:
+    """h(v) = v."""
+
+    layout = ''
+
+    def __init__(self, stacks: int = 4):
+        self.stacks = stacks
+
+    def reset(self) -> None:
+        pass
+
+    def apply(self, v: np.ndarray) -> np.ndarray:
+        return np.array(v, dtype=float)
+
+    @property
+    def state(self) -> np.ndarray:
+        return np.zeros(0)
+
+
+class BoucWen:
+    """Bouc-Wen per stack (see module docstring); centred stack voltage in and out [V]."""
+
+    def __init__(self, stroke_v: float, alpha: float, beta: float, gamma: float,
+                 deadband_v: float, gain: float = 1.0, stacks: int = 4):
+        self.stroke_v = stroke_v
+        self.alpha, self.beta, self.gamma = alpha, beta, gamma
+        self.deadband = deadband_v / stroke_v
+        self.gain = gain
+        self.w = np.zeros(stacks)
+        self.nu_w = np.zeros(stacks)      # input seen by w (after the dead band)
+        self.layout = f'bouc_wen:w[{stacks}],nu_w[{stacks}]'
+
+    def reset(self) -> None:
+        self.w[:] = 0.0
+        self.nu_w[:] = 0.0
+
+    @property
+    def state(self) -> np.ndarray:
+        return np.concatenate([self.w, self.nu_w])
+
+    def apply(self, v: np.ndarray) -> np.ndarray:
+        nu = np.asarray(v, dtype=float) / self.stroke_v
+        target = np.clip(self.nu_w, nu - self.deadband, nu + self.deadband)
+        total = target - self.nu_w
+        substeps = max(1, math.ceil(float(np.max(np.abs(total))) / _BW_MAX_SUBSTEP))
+        d_nu = total / substeps
+        size = np.abs(d_nu)
+        direction = np.sign(d_nu)
+        w = self.w
+        for _ in range(substeps):
+            # dw/d|ν| = sα − κ w with κ = β + γ s sgn(w), s = sgn(dν): exact for fixed signs.
+            kappa = self.beta + self.gamma * direction * np.sign(w)
+            w_inf = direction * self.alpha / kappa
+            w = w_inf + (w - w_inf) * np.exp(-kappa * size)
+        self.w = w
+        self.nu_w = target
+        return self.gain * self.stroke_v * (nu - self.w)
+
+
+class PrandtlIshlinskii:
+    """Prandtl-Ishlinskii per stack (see module docstring); centred voltage in and out [V]."""
+
+    def __init__(self, stroke_v: float, operators: int, weight: float, gain: float = 1.0,
+                 stacks: int = 4):
+        self.stroke_v = stroke_v
+        self.thresholds = np.arange(1, operators) / operators
+        self.weight = weight
+        self.gain = gain
+        self.z = np.zeros((stacks, operators - 1))
+        self.layout = f'prandtl_ishlinskii:z[{stacks}x{operators - 1}]'
+
+    def reset(self) -> None:
+        self.z[:] = 0.0
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.z.ravel().copy()
+
+    def apply(self, v: np.ndarray) -> np.ndarray:
+        nu = np.asarray(v, dtype=float)[:, None] / self.stroke_v
+        np.clip(self.z, nu - self.thresholds, nu + self.thresholds, out=self.z)
+        return self.gain * self.stroke_v * (nu[:, 0] + self.weight * self.z.sum(axis=1))
+
+
+def _full_stroke_response(build: Callable[[float], object], parameter: float,
+                          stroke_v: float) -> Tuple[np.ndarray, np.ndarray]:
+    model = build(parameter)
+    v = cycle_input(stroke_v)
+    out = np.array([model.apply(np.array([value]))[0] for value in v])
+    last = slice(len(v) - 2 * _CALIBRATION_POINTS_PER_HALF_CYCLE - 1, None)
+    return v[last], out[last]
+
+
+def _calibrate(build: Callable[[float, float], object], ratio: float, stroke_v: float,
+               upper: float) -> Tuple[float, float]:
+    """(shape parameter giving ``ratio``, gain normalising the full-stroke peak-to-peak)."""
+    def ratio_at(parameter):
+        x, y = _full_stroke_response(lambda p: build(p, 1.0), parameter, stroke_v)
+        return loop_ratio(x, y)[1]
+
+    if ratio == 0:
+        parameter = 0.0
+    else:
+        reachable = ratio_at(upper)
+        if reachable < ratio:
+            raise StageConfigError(f'hysteresis ratio = {ratio:g}: beyond what this model '
+                                   f'reaches with its shape parameters ({reachable:.3f})')
+        parameter = brentq(lambda p: ratio_at(p) - ratio, 0.0, upper, xtol=1e-12)
+    x, y = _full_stroke_response(lambda p: build(p, 1.0), parameter, stroke_v)
+    return parameter, float((x.max() - x.min()) / (y.max() - y.min()))
+
+
+@functools.lru_cache(maxsize=32)
+def calibration(config: HysteresisConfig, stroke_v: float) -> Tuple[float, float]:
+    """(α or k, gain g) of ``config`` for a full stroke of ±``stroke_v`` [V] (cached)."""
+    if config.model == 'bouc_wen':
+        return _calibrate(lambda alpha, gain: _bouc_wen(config, stroke_v, alpha, gain, 1),
+                          config.ratio, stroke_v, upper=config.bouc_wen_beta * 2.0)
+    return _calibrate(lambda weight, gain: _prandtl_ishlinskii(config, stroke_v, weight,
+                                                               gain, 1),
+                      config.ratio, stroke_v, upper=1e3)
+
+
+def _bouc_wen(config, stroke_v, alpha, gain, stacks):
+    return BoucWen(stroke_v, alpha, config.bouc_wen_beta, config.bouc_wen_gamma,
+                   config.bouc_wen_reversal_deadband_v, gain, stacks)
+
+
+def _prandtl_ishlinskii(config, stroke_v, weight, gain, stacks):
+    return PrandtlIshlinskii(stroke_v, config.pi_operators, weight, gain, stacks)
+
+
+def make_hysteresis(config: HysteresisConfig, stroke_v: float, stacks: int = 4):
+    """Build the calibrated model of ``config`` for a full stroke of ±``stroke_v`` [V].
+
+    Raises
+    ------
+    StageConfigError
+        The ratio is beyond what the model's shape parameters can reach.
+    """
+    if config.model == 'none':
+        return NoHysteresis(stacks)
+    parameter, gain = calibration(config, float(stroke_v))
+    if config.model == 'bouc_wen':
+        return _bouc_wen(config, stroke_v, parameter, gain, stacks)
+    return _prandtl_ishlinskii(config, stroke_v, parameter, gain, stacks)

@@ -1,0 +1,108 @@
+"""Metrics from recorded signals, against closed forms and an independent discretisation."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pos_experiment.metrics import (compare_with_eq27, frequency_responses, on_target_time,
+                                    staircase, step_responses, tracking_error_stats)
+from pos_plant_sim.plant import PlantConfig, StagePlant
+from pos_plant_sim.stage_model import EQ27_PATHS_URAD
+from pos_trajectory.shapes import Chirp
+
+TS = 1e-4
+
+
+def test_if_errors_are_known_then_max_and_rms_match_hand_values():
+    steps = np.arange(10)
+    truth = np.zeros((10, 2))
+    reference = np.zeros((10, 2))
+    truth[:, 0] = np.array([0, 0, 3, -4, 0, 0, 0, 0, 0, 100]) * 1e-6
+    truth[:, 1] = 2e-6
+    stats = tracking_error_stats(steps, truth, reference, 0.1, (0.2, 0.8))
+    # window t in [0.2, 0.8] -> steps 2..8: x errors 3, -4, 0, 0, 0, 0, 0 urad
+    assert stats['x'].samples == 7
+    assert stats['x'].max_abs_urad == pytest.approx(4.0)
+    assert stats['x'].rms_urad == pytest.approx(math.sqrt(25 / 7))
+    assert stats['y'].rms_urad == pytest.approx(2.0)
+
+
+def _step_record(response, amplitude=200e-6, start=100):
+    n = len(response) + start
+    reference = np.zeros((n, 2))
+    reference[start:, 0] = amplitude
+    truth = np.zeros((n, 2))
+    truth[start:, 0] = amplitude * response
+    truth[start:, 1] = 3e-6 * np.sin(np.arange(len(response)) * 0.01)   # cross-axis wobble
+    return reference, truth
+
+
+def test_if_a_step_response_is_first_order_then_settling_is_tau_ln_33_and_no_overshoot():
+    tau = 2e-3
+    t = np.arange(2000) * TS
+    reference, truth = _step_record(1 - np.exp(-t / tau))
+    (step,) = step_responses(reference, truth, TS)
+    assert step.axis == 'x' and step.amplitude_urad == pytest.approx(200.0)
+    assert step.time_s == pytest.approx(100 * TS)
+    # |e| = A e^{-t/tau} <= 0.03 A  <=>  t >= tau ln(1/0.03), to the next sample
+    assert step.settling_time_s == pytest.approx(tau * math.log(1 / 0.03), abs=TS)
+    assert step.overshoot_percent == 0.0
+    assert step.cross_axis_peak_urad == pytest.approx(3.0, rel=1e-3)
+
+
+def test_if_a_step_response_is_underdamped_then_overshoot_is_the_closed_form():
+    zeta, wn = 0.3, 2 * math.pi * 200
+    t = np.arange(4000) * TS
+    _, y = signal.step(([wn**2], [1, 2 * zeta * wn, wn**2]), T=t)
+    reference, truth = _step_record(y)
+    (step,) = step_responses(reference, truth, TS)
+    expected = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))   # 37.2 %
+    assert step.overshoot_percent == pytest.approx(expected, rel=1e-3)
+
+
+def test_if_the_error_dwells_in_tolerance_then_on_target_rises_after_the_dwell():
+    error = np.array([5, 3, 1, 1, 3, 1, 1, 1, 1, 0.5]) * 1e-6
+    # in tolerance (2 urad) from index 5 on; a dwell of 3 samples completes at index 7
+    assert on_target_time(error, 1e-3, 2e-6, 3e-3) == pytest.approx(7e-3)
+    assert math.isnan(on_target_time(error, 1e-3, 0.1e-6, 3e-3))
+
+
+def test_if_stairs_are_clean_then_they_are_resolved_and_if_blurred_they_are_not():
+    rng = np.random.default_rng(1)
+    levels = np.repeat(np.arange(6) * 15e-6, 500)
+    reference = np.column_stack([levels, np.zeros_like(levels)])
+    clean = reference + rng.normal(0, 1e-6, reference.shape)
+    (x,) = staircase(reference, clean)
+    assert x.axis == 'x' and x.step_urad == pytest.approx(15.0)
+    assert len(x.stairs) == 6 and x.resolved
+    assert x.stairs[3].rise_urad == pytest.approx(15.0, abs=0.5)
+    blurred = reference + rng.normal(0, 8e-6, reference.shape)        # std > half a step
+    assert not staircase(reference, blurred)[0].resolved
+    short = reference.copy()
+    short[:, 0] = reference[:, 0] * 0.5                               # only 7.5 urad per stair
+    assert not staircase(reference, short)[0].resolved
+
+
+def test_if_the_unloaded_stage_is_swept_then_the_estimate_matches_eq27_in_1_db_and_5_deg():
+    """10 Hz - 1 kHz log chirp on x then y, through the plant; model by scipy's ZOH."""
+    chirp = Chirp('xy', 1.0, 10.0, 1000.0, 2.0, 2.5)
+    t = np.arange(int(5.0 / TS)) * TS
+    u = np.column_stack(chirp.sample(t)) * 0.02                 # 20 mV: well inside range
+    theta = StagePlant(PlantConfig(sample_period_s=TS)).simulate(u)
+    estimates = frequency_responses(u, theta, TS, (10.0, 1000.0))
+    assert sorted(estimates) == ['xx', 'xy', 'yx', 'yy']
+    for name, estimate in estimates.items():
+        path = EQ27_PATHS_URAD[name]
+        num_d, den_d, _ = signal.cont2discrete(([path.gain * 1e-6], [1, path.a1, path.a0]),
+                                               TS, method='zoh')
+        _, model = signal.freqz(num_d.ravel(), den_d, worN=estimate.frequency_hz, fs=1 / TS)
+        notch = (estimate.frequency_hz > 650) & (estimate.frequency_hz < 770)
+        ratio = estimate.response[~notch] / model[~notch]
+        assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1.0, name
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 5.0, name
+        assert estimate.frequency_hz.min() < 11 and estimate.frequency_hz.max() > 990
+        # the suite's own comparison agrees
+        db, deg = compare_with_eq27(estimate, TS, exclude_hz=(650.0, 770.0))
+        assert db < 1.0 and deg < 5.0

@@ -1,0 +1,166 @@
+"""The plant beyond Eq. 27: sensors, loaded antenna, disturbances, creep, amplifier, seeds."""
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from pos_experiment.metrics import frequency_responses
+from pos_plant_sim.disturbance import DisturbanceConfig
+from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
+from pos_plant_sim.parameters import plant_config_from_file
+from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
+from pos_plant_sim.sensor import SensorConfig
+from pos_plant_sim.stage_model import discretize, eq27_model
+from pos_trajectory.shapes import Chirp
+
+TS = 1e-4
+CONFIG = Path(__file__).resolve().parents[1] / 'config'
+
+
+def _chirp_input(start_hz, end_hz, sweep_s, segment_s, amplitude_v):
+    chirp = Chirp('x', amplitude_v, start_hz, end_hz, sweep_s, segment_s)
+    u = np.zeros((int(round(segment_s / TS)), 2))
+    u[:, 0] = chirp.sample(np.arange(len(u)) * TS)[0]
+    return u
+
+
+def test_if_hysteresis_and_imperfections_are_off_then_the_plant_is_exactly_eq27():
+    """The shipped plant file with hysteresis and noise off: x(k+1) = Ad x + Bd u exactly."""
+    config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=3, overrides={
+        'hysteresis_model': 'none', 'sensor_noise_rms_m': 0.0, 'sensor_quantization_m': 0.0})
+    plant = StagePlant(config)
+    u = np.random.default_rng(0).uniform(-4, 4, size=(500, 2))
+    theta = plant.simulate(u)
+    model = discretize(eq27_model(), TS)
+    x = np.zeros(8)
+    expected = []
+    for row in u:
+        expected.append(model.c @ x)
+        x = model.ad @ x + model.bd @ row
+    expected = np.array(expected)
+    assert np.max(np.abs(theta - expected)) <= 1e-9 * np.max(np.abs(expected))
+
+
+def test_if_sensors_are_noisy_then_the_tilt_noise_is_root2_sigma_over_baseline():
+    sensor = SensorConfig(baseline_m=0.03, noise_rms_m=15e-9)
+    plant = StagePlant(PlantConfig(sensor=sensor, seed=11))
+    measured = plant.simulate(np.zeros((20000, 2)), measured=True)
+    expected = math.sqrt(2) * 15e-9 / 0.03                      # 0.707 urad
+    assert sensor.tilt_noise_rms_rad == pytest.approx(expected)
+    for axis in range(2):
+        assert np.std(measured[:, axis]) == pytest.approx(expected, rel=0.05)
+
+
+def test_if_readings_are_quantised_then_they_are_multiples_of_the_resolution():
+    plant = StagePlant(PlantConfig(sensor=SensorConfig(quantization_m=1e-8)))
+    plant.simulate(np.tile([1.0, -0.5], (50, 1)))
+    readings = plant.outputs().sensor_readings_m
+    np.testing.assert_allclose(readings / 1e-8, np.round(readings / 1e-8), atol=1e-6)
+
+
+def test_if_the_sensor_is_delayed_then_the_measurement_is_the_truth_of_steps_ago():
+    delayed = StagePlant(PlantConfig(sensor=SensorConfig(delay_steps=2)))
+    u = np.tile([2.0, 1.0], (40, 1))
+    truth, measured = [], []
+    for row in u:
+        truth.append(delayed.outputs().theta_rad)
+        measured.append(delayed.outputs().measured_rad)
+        delayed.advance(row)
+    truth, measured = np.array(truth), np.array(measured)
+    np.testing.assert_allclose(measured[2:], truth[:-2], rtol=1e-12, atol=1e-18)
+    np.testing.assert_array_equal(measured[:2], 0.0)
+
+
+def test_if_the_antenna_is_mounted_then_the_tilt_resonance_found_by_a_chirp_is_87_hz():
+    plant = StagePlant(PlantConfig(antenna=AntennaConfig(load_at_s=0.0)))
+    u = _chirp_input(20.0, 300.0, 2.0, 4.0, 0.02)
+    theta = plant.simulate(u)
+    response = frequency_responses(u, theta, TS, (20.0, 300.0))['xx']
+    peak_hz = response.frequency_hz[np.argmax(np.abs(response.response))]
+    assert peak_hz == pytest.approx(87.0, abs=3.0)
+    # DC gain and damping are kept: at 20 Hz, |G| = K / |1 - r^2 + 2j zeta r|, r = f / 87 Hz.
+    r = response.frequency_hz[0] / 87.0
+    expected = 240.6e-6 / abs(1 - r**2 + 2j * 0.008 * r)
+    assert abs(response.response[0]) == pytest.approx(expected, rel=0.01)
+
+
+def test_if_the_load_switches_mid_run_then_tilt_and_rate_are_continuous():
+    plant = StagePlant(PlantConfig(antenna=AntennaConfig(load_at_s=0.01)))
+    u = np.tile([1.0, -1.0], (99, 1))
+    plant.simulate(u)
+    before = plant.outputs()
+    assert not before.antenna_loaded
+    x_before = plant.state.copy()
+    plant.advance([1.0, -1.0])
+    after = plant.outputs()
+    assert after.antenna_loaded
+    # One step of either model from the same state: the state itself does not jump.
+    unloaded_step = plant.unloaded_model.ad @ x_before + plant.unloaded_model.bd @ [1.0, -1.0]
+    np.testing.assert_allclose(plant.state, unloaded_step, rtol=1e-12)
+    # Tilt and rate at the switch are those the unloaded dynamics reached (same C: the
+    # state is each path's tilt and rate) ...
+    unloaded = plant.unloaded_model
+    np.testing.assert_allclose(after.theta_rad, unloaded.c @ unloaded_step, rtol=1e-12)
+    np.testing.assert_allclose(after.omega_rad_s, unloaded.c_rate @ unloaded_step, rtol=1e-12)
+    # ... and from there on the loaded dynamics act.
+    plant.advance([1.0, -1.0])
+    loaded = plant.loaded_model
+    np.testing.assert_allclose(plant.state, loaded.ad @ unloaded_step + loaded.bd @ [1.0, -1.0],
+                               rtol=1e-12)
+
+
+def test_if_the_base_vibrates_then_the_tones_and_the_noise_have_their_amplitudes():
+    tones = DisturbanceConfig(tone_frequencies_hz=(50.0, 120.0),
+                              tone_amplitudes_x_rad=(2e-6, 0.0),
+                              tone_amplitudes_y_rad=(0.0, 1e-6),
+                              noise_rms_rad=0.5e-6, noise_band_hz=(5.0, 200.0))
+    plant = StagePlant(PlantConfig(disturbance=tones, seed=5))
+    plant.simulate(np.zeros((1, 2)))
+    d = np.array([plant.vibration.at(k) for k in range(1, 40001)])
+    tones_only = StagePlant(PlantConfig(disturbance=replace(tones, noise_rms_rad=0.0),
+                                        seed=5)).vibration
+    pure = np.array([tones_only.at(k) for k in range(1, 40001)])
+    assert np.sqrt(np.mean(pure[:, 0]**2)) == pytest.approx(2e-6 / math.sqrt(2), rel=1e-3)
+    assert np.sqrt(np.mean(pure[:, 1]**2)) == pytest.approx(1e-6 / math.sqrt(2), rel=1e-3)
+    noise = d - pure
+    assert np.std(noise[:, 0]) == pytest.approx(0.5e-6, rel=0.1)
+    frequency, power = signal.welch(noise[:, 0], fs=1 / TS, nperseg=4096)
+    in_band = (frequency > 10) & (frequency < 150)
+    assert np.mean(power[frequency > 1000]) < 1e-3 * np.mean(power[in_band])
+
+
+def test_if_the_seed_is_the_same_then_the_run_is_the_same_bit_for_bit():
+    def run(seed):
+        config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed, overrides={
+            'vibration_noise_rms_urad': 0.3})
+        plant = StagePlant(config)
+        u = 0.5 * np.sin(np.arange(3000)[:, None] * [0.01, 0.013])
+        return plant.simulate(u, measured=True)
+    first, again, other = run(42), run(42), run(43)
+    assert np.array_equal(first, again)
+    assert not np.array_equal(first, other)
+
+
+def test_if_creep_is_on_then_a_step_drifts_by_the_rate_per_decade():
+    chain = DriveChain(DriveConfig(creep=CreepConfig(per_decade=0.02)), TS)
+    out = np.array([chain.apply(np.array([1.0, 0.0]))[0] for _ in range(int(2.0 / TS))])
+    at = {t: out[int(round(t / TS)) - 1] for t in (0.1, 1.0)}
+    assert out[0] == pytest.approx(1.0, rel=1e-3)            # instantaneous gain is Eq. 27's
+    assert at[1.0] - at[0.1] == pytest.approx(0.02, rel=0.15)  # one decade of drift
+
+
+def test_if_the_amplifier_has_a_bandwidth_then_a_step_rises_as_a_first_order_lag():
+    chain = DriveChain(DriveConfig(amplifier_bandwidth_hz=1000.0), TS)
+    out = np.array([chain.apply(np.array([1.0, 0.0]))[0] for _ in range(20)])
+    k = np.arange(1, 21)
+    np.testing.assert_allclose(out, 1 - np.exp(-2 * np.pi * 1000.0 * TS * k), rtol=1e-12)
+
+
+def test_if_the_amplifier_slews_then_the_swing_ramps_at_the_limit():
+    chain = DriveChain(DriveConfig(amplifier_slew_rate_v_per_s=1e5), TS)   # 10 V per step
+    out = [chain.apply(np.array([4.0, 0.0]))[0] for _ in range(6)]
+    np.testing.assert_allclose(out, [1.0, 2.0, 3.0, 4.0, 4.0, 4.0])
