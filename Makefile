@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test lint tune-pid clean
+.PHONY: setup run test lint tune-pid experiments clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -16,6 +16,13 @@ run: setup
 
 test: setup
 	@$(ENV) python -m pytest
+
+# Every experiment file in config/experiments/, one after the other (about 6 minutes).
+experiments: setup
+	@$(ENV) status=0; for experiment in config/experiments/*.yaml; do \
+	  echo "=== $$experiment"; \
+	  install/pos_experiment/lib/pos_experiment/run_experiment --quiet $$experiment || status=1; \
+	done; exit $$status
 
 lint: setup
 	@$(ENV) ruff check src test tools

@@ -13,7 +13,7 @@ from pos_plant_sim.drive import DriveConfig
 STROKE_V = 50.0          # G_amp * u_limit: centred stack voltage at full stroke
 MODELS = ('bouc_wen', 'prandtl_ishlinskii')
 # The ratios the README documents for the default configuration (ratio 0.13 at full stroke).
-DOCUMENTED = {'bouc_wen': {5.0: 0.130, 1.0: 0.057},
+DOCUMENTED = {'bouc_wen': {5.0: 0.130, 1.0: 0.080},
               'prandtl_ishlinskii': {5.0: 0.130, 1.0: 0.033}}
 
 

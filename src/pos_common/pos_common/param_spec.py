@@ -100,7 +100,9 @@ def check_value(spec: ParamSpec, value: Any) -> None:
         raise ConfigError(f"parameter '{spec.name}' = {value!r} "
                           f'({type(value).__name__}): expected {spec.allowed}'
                           + (' (write a decimal point, e.g. 1.0)'
-                             if expected is float and isinstance(value, int) else ''))
+                             if expected is float and isinstance(value, int) else '')
+                          + (" (quote it: YAML reads a bare y, n, yes, no, on or off as a "
+                             'boolean)' if expected is str and isinstance(value, bool) else ''))
     if spec.choices is not None and value not in spec.choices:
         raise ConfigError(f"parameter '{spec.name}' = {value!r}: allowed {spec.allowed}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):

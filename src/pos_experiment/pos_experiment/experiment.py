@@ -10,6 +10,7 @@ An experiment file is YAML (``yaml.safe_load``)::
       output_dir: runs                # relative to the experiment file's directory's parent
       report_window_s: [1.0, 4.0]     # window of the summary's error statistics
       stall_timeout_s: 10.0           # no progress (or a silent node) this long: abort
+      metrics: {tracking: {}}         # what the summary reports (pos_experiment.analysis)
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -18,6 +19,7 @@ An experiment file is YAML (``yaml.safe_load``)::
         trajectory: {package: pos_trajectory, executable: trajectory_node,
                      params_file: config/trajectory_circle.yaml,
                      parameters: {amplitude_urad: 600.0}}     # optional overrides
+        # params_file may be a list: later files override earlier ones, as with ros2 run
         recorder:   {package: pos_experiment, executable: recorder_node,
                      params_file: config/recorder.yaml}
 
@@ -33,6 +35,7 @@ from typing import Any, Dict, Optional, Tuple
 
 import yaml
 
+from pos_experiment.analysis import metric_settings
 from pos_experiment.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES']
@@ -40,7 +43,7 @@ __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES']
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
-             'stall_timeout_s', 'startup_timeout_s', 'nodes'}
+             'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics'}
 
 
 @dataclass(frozen=True)
@@ -50,7 +53,7 @@ class NodeSpec:
     role: str
     package: str
     executable: str
-    params_file: Optional[Path]
+    params_files: Tuple[Path, ...]
     parameters: Dict[str, Any] = field(default_factory=dict)
     node_name: str = ''
 
@@ -74,6 +77,7 @@ class ExperimentConfig:
     nodes: Dict[str, NodeSpec]
     source_path: Path
     source_text: str
+    metrics: Dict[str, Dict[str, Any]] = field(default_factory=lambda: {'tracking': {}})
 
     @property
     def total_steps(self) -> int:
@@ -146,9 +150,10 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     if not output_dir.is_absolute():
         output_dir = root / output_dir
     nodes = _load_nodes(section.get('nodes'), root, where)
+    metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             (float(window[0]), float(window[1])), stall, startup, nodes,
-                            path.resolve(), text)
+                            path.resolve(), text, metrics)
 
 
 def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
@@ -169,17 +174,23 @@ def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
         for key in ('package', 'executable'):
             if not isinstance(entry.get(key), str) or not entry[key]:
                 raise ExperimentConfigError(f'{where}: nodes.{role}.{key} is required')
-        params_file = entry.get('params_file')
-        if params_file is not None:
-            params_file = Path(params_file)
+        given = entry.get('params_file')
+        given = [] if given is None else given if isinstance(given, list) else [given]
+        params_files = []
+        for item in given:
+            if not isinstance(item, str):
+                raise ExperimentConfigError(f'{where}: nodes.{role}.params_file = {item!r}: '
+                                            'expected a path or a list of paths')
+            params_file = Path(item)
             if not params_file.is_absolute():
                 params_file = root / params_file
             if not params_file.is_file():
                 raise ExperimentConfigError(
                     f'{where}: nodes.{role}.params_file = {str(params_file)!r}: no such file')
+            params_files.append(params_file)
         parameters = entry.get('parameters') or {}
         if not isinstance(parameters, dict):
             raise ExperimentConfigError(f'{where}: nodes.{role}.parameters: expected a mapping')
-        specs[role] = NodeSpec(role, entry['package'], entry['executable'], params_file,
+        specs[role] = NodeSpec(role, entry['package'], entry['executable'], tuple(params_files),
                                dict(parameters), str(entry.get('node_name', '')))
     return specs

@@ -13,7 +13,8 @@ Sequence (each step bounded by a timeout, each failure one line naming the node)
 5. when plant, controller and trajectory report FINISHED, wait until the recorder has
    received every message they report having published, then stop all nodes by PID
    (SIGINT, escalating), so the bag is finalised;
-6. summarise from the bag.
+6. summarise from the bag (the metrics the experiment file asks for) and draw the plots
+   into the run directory's ``plots/``.
 
 On any abort the nodes are still stopped by PID and the recording made so far is closed.
 """
@@ -34,9 +35,10 @@ from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentConfigError, ExperimentFailed
 from pos_experiment.experiment import ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
-from pos_experiment.summary import RunSummary, format_summary, summarize_bag
+from pos_experiment.plots import write_plots
+from pos_experiment.summary import RunSummary, format_summary, load_run, summarize
 
-__all__ = ['Orchestrator', 'RunResult', 'resolve_executable']
+__all__ = ['Orchestrator', 'RunResult', 'resolve_executable', 'dump_params_file']
 
 @dataclass
 class RunResult:
@@ -49,6 +51,7 @@ class RunResult:
     wall_time_s: float = 0.0
     lost: Dict[str, str] = field(default_factory=dict)
     started: bool = True
+    plots: List[Path] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -67,6 +70,19 @@ def resolve_executable(package: str, executable: str) -> Path:
     if not path.is_file():
         raise ExperimentConfigError(f"executable '{executable}' not found in {path.parent}")
     return path
+
+
+class _QuotingDumper(yaml.SafeDumper):
+    """Quotes every string: rcl's params-file parser reads a bare y, n, on, off as booleans."""
+
+
+_QuotingDumper.add_representer(
+    str, lambda dumper, text: dumper.represent_scalar('tag:yaml.org,2002:str', text, style="'"))
+
+
+def dump_params_file(document: dict) -> str:
+    """A ROS 2 params file whose strings stay strings for rcl's parser."""
+    return yaml.dump(document, Dumper=_QuotingDumper)
 
 
 def _suite_version() -> str:
@@ -111,8 +127,9 @@ class Orchestrator:
         files = {'experiment.yaml': self.config.source_text,
                  'seed': str(self.config.seed), 'suite_version': _suite_version()}
         for role, spec in self.config.nodes.items():
-            if spec.params_file is not None:
-                files[f'params/{role}.yaml'] = spec.params_file.read_text(encoding='utf-8')
+            for index, params_file in enumerate(spec.params_files):
+                name = f'params/{role}.yaml' if index == 0 else f'params/{role}.{index}.yaml'
+                files[name] = params_file.read_text(encoding='utf-8')
             if spec.parameters:
                 files[f'overrides/{role}.yaml'] = yaml.safe_dump(spec.parameters)
         return files
@@ -125,11 +142,11 @@ class Orchestrator:
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
         command = [str(self.executables[role]), '--ros-args', '-r', f'__node:={name}']
-        if spec.params_file is not None:
-            command += ['--params-file', str(spec.params_file)]
+        for params_file in spec.params_files:
+            command += ['--params-file', str(params_file)]
         if overrides:
             path = run_dir / 'logs' / f'{role}.overrides.yaml'
-            path.write_text(yaml.safe_dump({name: {'ros__parameters': overrides}}),
+            path.write_text(dump_params_file({name: {'ros__parameters': overrides}}),
                             encoding='utf-8')
             command += ['--params-file', str(path)]
         return command
@@ -178,10 +195,17 @@ class Orchestrator:
             failure = (f"node 'recorder' exited with code {recorder_code}: "
                        f"{last_error_line(run_dir / 'logs' / 'recorder.log')}")
         summary = None
+        plots: List[Path] = []
         try:
-            summary = summarize_bag(bag_dir, self.config.report_window_s)
+            data = load_run(bag_dir)
+            summary = summarize(data, self.config.report_window_s, self.config.metrics)
         except Exception as error:  # a damaged bag must not hide the run's own failure
             failure = failure or f'cannot summarise the recording: {error}'
+        if summary is not None and len(data.steps) > 1:
+            try:
+                plots = write_plots(data, summary, run_dir / 'plots')
+            except Exception as error:  # plots are a view: never lose the run over them
+                summary.notes.append(f'plots         not drawn: {error}')
         if summary is not None:
             summary.wall_time_s = wall
             simulated = summary.steps * self.config.sample_period_s
@@ -193,10 +217,12 @@ class Orchestrator:
                                      'nodes published (counts checked per topic)')
             (run_dir / 'summary.yaml').write_text(
                 yaml.safe_dump(summary.as_dict(), sort_keys=False), encoding='utf-8')
-        return RunResult(run_dir, bag_dir, summary, failure, wall, lost)
+        return RunResult(run_dir, bag_dir, summary, failure, wall, lost, plots=plots)
 
 
 def print_result(result: RunResult, stream=sys.stdout) -> None:
     if result.summary is not None:
         print(format_summary(result.summary), file=stream)
+        for plot in result.plots:
+            print(f'plot          {plot}', file=stream)
         print(f'run directory {result.run_dir}', file=stream)

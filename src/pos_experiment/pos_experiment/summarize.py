@@ -1,23 +1,50 @@
-"""``summarize BAG [--window START END]``: print the summary of a recording."""
+"""``summarize BAG [--window START END] [--plots DIR]``: the summary of a recording.
+
+The metrics and the error window come from the experiment file stored in the recording
+(metadata ``pos_experiment``), so the numbers are those the orchestrator printed for the
+run; ``--window`` overrides the window. Exit status 1 for an unreadable recording.
+"""
 
 import argparse
 import sys
 
-from pos_experiment.errors import BagError
-from pos_experiment.summary import format_summary, summarize_bag
+import yaml
 
-__all__ = ['main']
+from pos_experiment.analysis import metric_settings
+from pos_experiment.bag import BagReader
+from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_experiment.summary import format_summary, load_run, summarize
+
+__all__ = ['main', 'stored_analysis']
+
+
+def stored_analysis(path):
+    """(report window, metrics) from the experiment file stored in the bag, else defaults."""
+    stored = BagReader(path).metadata().get('pos_experiment', {})
+    document = yaml.safe_load(stored.get('experiment.yaml', '') or '{}') or {}
+    section = document.get('experiment', {}) if isinstance(document, dict) else {}
+    window = section.get('report_window_s', (1.0, 4.0))
+    return tuple(float(w) for w in window), metric_settings(section.get('metrics'),
+                                                            f'{path} (stored experiment)')
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='summarize', description=__doc__.splitlines()[0])
     parser.add_argument('bag', help='bag directory or .mcap file')
-    parser.add_argument('--window', nargs=2, type=float, default=(1.0, 4.0),
-                        metavar=('START_S', 'END_S'), help='error window [s]')
+    parser.add_argument('--window', nargs=2, type=float, metavar=('START_S', 'END_S'),
+                        help='error window [s] (default: the stored experiment\'s)')
+    parser.add_argument('--plots', metavar='DIR', help='also draw the plots into DIR')
     args = parser.parse_args(argv)
     try:
-        print(format_summary(summarize_bag(args.bag, tuple(args.window))))
-    except BagError as error:
+        window, metrics = stored_analysis(args.bag)
+        data = load_run(args.bag)
+        summary = summarize(data, tuple(args.window) if args.window else window, metrics)
+        print(format_summary(summary))
+        if args.plots:
+            from pos_experiment.plots import write_plots
+            for plot in write_plots(data, summary, args.plots):
+                print(f'plot          {plot}')
+    except (BagError, ExperimentConfigError) as error:
         print(f'summarize: {error}', file=sys.stderr)
         return 1
     return 0

@@ -1,15 +1,100 @@
-"""The summary of a run, computed from its recording alone (ROS-free)."""
+"""The summary of a run, computed from its recording alone (ROS-free).
+
+:func:`load_run` decodes a bag into step-aligned arrays (:class:`RunData`);
+:func:`summarize` computes the metrics an experiment asks for (:mod:`pos_experiment.analysis`)
+and :func:`format_summary` prints them.
+"""
 
 from dataclasses import dataclass, field
-from typing import Dict, Optional, Tuple
+from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pos_common.topic_names import REFERENCE, TRUTH
+from pos_common.topic_names import COMMAND, MEASUREMENT, REFERENCE, TRUTH
+from pos_common.units import URAD
 from pos_experiment.bag import BagReader
-from pos_experiment.metrics import AxisErrorStats, align_by_step, tracking_error_stats
+from pos_experiment.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
+                                    StaircaseMetrics, StepMetrics, compare_with_eq27,
+                                    frequency_responses, hysteresis_loops, staircase,
+                                    step_responses, tracking_error_stats)
 
-__all__ = ['RunSummary', 'summarize_bag', 'format_summary']
+__all__ = ['RunData', 'RunSummary', 'load_run', 'summarize', 'summarize_bag', 'format_summary']
+
+
+@dataclass
+class RunData:
+    """A recording as arrays over the steps that have truth, reference and command (SI).
+
+    Attributes
+    ----------
+    steps : (N,) int
+    truth_rad, measured_rad, reference_rad, u_v : (N, 2)
+        True tilt, measured tilt, reference r(k) and the command u(k) of step k.
+    sample_period_s : float
+    topic_counts : dict
+        Messages per topic in the bag.
+    """
+
+    bag: str
+    steps: np.ndarray
+    truth_rad: np.ndarray
+    measured_rad: np.ndarray
+    reference_rad: np.ndarray
+    u_v: np.ndarray
+    sample_period_s: float
+    topic_counts: Dict[str, int]
+    truth_steps: int = 0
+
+    @property
+    def time_s(self) -> np.ndarray:
+        return self.steps * self.sample_period_s
+
+
+def _by_step(steps: List[int], values: List[Tuple[float, float]]) -> Dict[str, np.ndarray]:
+    return {'steps': np.asarray(steps, dtype=np.int64),
+            'values': np.asarray(values, dtype=float).reshape(-1, 2)}
+
+
+def load_run(path) -> RunData:
+    """Decode truth, measurement, reference and command from the bag at ``path``.
+
+    Raises
+    ------
+    BagError
+        The recording is missing, truncated before any data, or corrupted.
+    """
+    reader = BagReader(path)
+    series = {TRUTH: ([], []), MEASUREMENT: ([], []), COMMAND: ([], [])}
+    ref_steps, ref = [], []
+    sample_period_s = 0.0
+    counts: Dict[str, int] = {}
+    for item in reader.messages():
+        counts[item.topic] = counts.get(item.topic, 0) + 1
+        message = item.message
+        if item.topic in (TRUTH, MEASUREMENT):
+            series[item.topic][0].append(message.step)
+            series[item.topic][1].append((message.theta_x_rad, message.theta_y_rad))
+        elif item.topic == COMMAND:
+            series[COMMAND][0].append(message.step)
+            series[COMMAND][1].append((message.u_x_v, message.u_y_v))
+        elif item.topic == REFERENCE:
+            sample_period_s = message.step_period_s
+            start = message.start_step
+            ref_steps.extend(range(start, start + len(message.theta_x_rad)))
+            ref.extend(zip(message.theta_x_rad, message.theta_y_rad, strict=True))
+    truth, measured, command = (_by_step(*series[t]) for t in (TRUTH, MEASUREMENT, COMMAND))
+    reference = _by_step(ref_steps, ref)
+    steps = truth['steps']
+    for other in (reference, measured, command):
+        steps = np.intersect1d(steps, other['steps'])
+
+    def pick(table):
+        _, index, _ = np.intersect1d(table['steps'], steps, assume_unique=True,
+                                     return_indices=True)
+        return table['values'][index]
+
+    return RunData(str(reader.path), steps, pick(truth), pick(measured), pick(reference),
+                   pick(command), float(sample_period_s), counts, int(len(truth['steps'])))
 
 
 @dataclass
@@ -22,57 +107,118 @@ class RunSummary:
     window_s: Tuple[float, float]
     errors: Dict[str, AxisErrorStats]
     topic_counts: Dict[str, int]
+    step_metrics: List[StepMetrics] = field(default_factory=list)
+    staircases: List[StaircaseMetrics] = field(default_factory=list)
+    loops: List[LoopMetrics] = field(default_factory=list)
+    responses: Dict[str, FrequencyResponse] = field(default_factory=dict)
+    response_deviation: Dict[str, Tuple[float, float]] = field(default_factory=dict)
+    metrics: Dict[str, dict] = field(default_factory=dict)
     wall_time_s: Optional[float] = None
     real_time_factor: Optional[float] = None
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
-        return {
+        result = {
             'bag': self.bag, 'steps': self.steps, 'sample_period_s': self.sample_period_s,
             'simulated_time_s': self.steps * self.sample_period_s,
             'window_s': list(self.window_s),
             'tracking_error_urad': {axis: {'max_abs': s.max_abs_urad, 'rms': s.rms_urad,
                                            'samples': s.samples}
                                     for axis, s in self.errors.items()},
-            'topic_counts': dict(self.topic_counts),
-            'wall_time_s': self.wall_time_s, 'real_time_factor': self.real_time_factor,
-            'notes': list(self.notes),
         }
+        if self.step_metrics:
+            result['step_response'] = [vars(s).copy() for s in self.step_metrics]
+        if self.staircases:
+            result['staircase'] = [{'axis': s.axis, 'step_urad': s.step_urad,
+                                    'resolved': s.resolved,
+                                    'stairs': [vars(stair).copy() for stair in s.stairs]}
+                                   for s in self.staircases]
+        if self.loops:
+            result['hysteresis_loop'] = [vars(loop).copy() for loop in self.loops]
+        if self.response_deviation:
+            result['frequency_response_vs_eq27'] = {
+                path: {'max_magnitude_error_db': db, 'max_phase_error_deg': deg}
+                for path, (db, deg) in self.response_deviation.items()}
+        result.update({'topic_counts': dict(self.topic_counts),
+                       'wall_time_s': self.wall_time_s,
+                       'real_time_factor': self.real_time_factor, 'notes': list(self.notes)})
+        return _plain(result)
 
 
-def summarize_bag(path, window_s: Tuple[float, float]) -> RunSummary:
-    """Read truth and reference from the bag at ``path`` and compute the summary.
+def _plain(value):
+    """YAML-safe copy: numpy scalars to Python, NaN kept as float."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, (np.floating, np.integer, np.bool_)):
+        return value.item()
+    return value
 
-    Raises
-    ------
-    BagError
-        The recording is missing, truncated before any truth, or corrupted.
-    """
-    reader = BagReader(path)
-    truth_steps, truth = [], []
-    ref_steps, ref = [], []
-    sample_period_s = 0.0
-    counts: Dict[str, int] = {}
-    for item in reader.messages():
-        counts[item.topic] = counts.get(item.topic, 0) + 1
-        message = item.message
-        if item.topic == TRUTH:
-            truth_steps.append(message.step)
-            truth.append((message.theta_x_rad, message.theta_y_rad))
-        elif item.topic == REFERENCE:
-            sample_period_s = message.step_period_s
-            start = message.start_step
-            ref_steps.extend(range(start, start + len(message.theta_x_rad)))
-            ref.extend(zip(message.theta_x_rad, message.theta_y_rad, strict=True))
-    truth_steps = np.asarray(truth_steps, dtype=np.int64)
-    ref_steps = np.asarray(ref_steps, dtype=np.int64)
-    it, ir = align_by_step(truth_steps, ref_steps)
-    truth_arr = np.asarray(truth, dtype=float).reshape(-1, 2)[it]
-    ref_arr = np.asarray(ref, dtype=float).reshape(-1, 2)[ir]
-    errors = tracking_error_stats(truth_steps[it], truth_arr, ref_arr, sample_period_s,
-                                  window_s)
-    return RunSummary(str(reader.path), int(len(truth_steps)), float(sample_period_s),
-                      tuple(window_s), errors, counts)
+
+def summarize(data: RunData, window_s: Tuple[float, float],
+              metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
+    """Compute ``metrics`` (default: tracking only) from ``data``."""
+    metrics = metrics or {'tracking': {}}
+    ts = data.sample_period_s
+    errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, ts, window_s)
+    summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
+                         data.topic_counts, metrics=metrics)
+    if 'step_response' in metrics:
+        s = metrics['step_response']
+        summary.step_metrics = step_responses(
+            data.reference_rad, data.truth_rad, ts, tolerance=s['tolerance'],
+            min_step_rad=s['min_step_urad'] * URAD,
+            on_target_tolerance_rad=s['on_target_tolerance_urad'] * URAD,
+            on_target_dwell_s=s['on_target_dwell_s'])
+    if 'staircase' in metrics:
+        summary.staircases = staircase(data.reference_rad, data.truth_rad,
+                                       metrics['staircase']['min_step_urad'] * URAD)
+    if 'hysteresis_loop' in metrics:
+        summary.loops = hysteresis_loops(data.u_v, data.truth_rad)
+    if 'frequency_response' in metrics:
+        s = metrics['frequency_response']
+        summary.responses = frequency_responses(data.u_v, data.truth_rad, ts, s['band_hz'])
+        summary.response_deviation = {
+            path: compare_with_eq27(response, ts, s['exclude_hz'])
+            for path, response in summary.responses.items()}
+    return summary
+
+
+def summarize_bag(path, window_s: Tuple[float, float],
+                  metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
+    """:func:`summarize` of the bag at ``path``."""
+    return summarize(load_run(path), window_s, metrics)
+
+
+def _format_metrics(summary: RunSummary) -> List[str]:
+    lines = []
+    for s in summary.step_metrics:
+        lines.append(
+            f'step {s.axis}        {s.amplitude_urad:+.1f} urad at t = {s.time_s:g} s: '
+            f'settling (3 %) {s.settling_time_s * 1e3:.2f} ms, overshoot '
+            f'{s.overshoot_percent:.1f} %, on target {s.on_target_time_s * 1e3:.2f} ms, '
+            f'cross-axis peak {s.cross_axis_peak_urad:.2f} urad')
+    for s in summary.staircases:
+        rises = ', '.join(f'{stair.rise_urad:.2f}' for stair in s.stairs[1:])
+        worst = max((stair.std_urad for stair in s.stairs[1:]), default=float('nan'))
+        lines.append(f'staircase {s.axis}   {len(s.stairs) - 1} stairs of {s.step_urad:g} urad: '
+                     f"{'RESOLVED' if s.resolved else 'NOT resolved'} (rises {rises} urad; "
+                     f'largest stair std {worst:.2f} urad)')
+    for loop in summary.loops:
+        lines.append(f'hysteresis {loop.axis}  u amplitude {loop.input_amplitude_v:.2f} V: loop '
+                     f'width {loop.gap_urad:.1f} urad, ratio {100 * loop.ratio:.2f} %')
+    if summary.responses:
+        band = summary.metrics['frequency_response']
+        lines.append(f"frequency     response vs Eq. 27 (ZOH), {band['band_hz'][0]:g}-"
+                     f"{band['band_hz'][1]:g} Hz without {band['exclude_hz'][0]:g}-"
+                     f"{band['exclude_hz'][1]:g} Hz:")
+        for path, (db, deg) in sorted(summary.response_deviation.items()):
+            response = summary.responses[path]
+            peak = response.frequency_hz[np.argmax(np.abs(response.response))]
+            lines.append(f'  G{path}         max |error| {db:.2f} dB, {deg:.2f} deg; '
+                         f'peak at {peak:.1f} Hz')
+    return lines
 
 
 def format_summary(summary: RunSummary) -> str:
@@ -87,6 +233,7 @@ def format_summary(summary: RunSummary) -> str:
     for axis, stats in summary.errors.items():
         lines.append(f'theta_{axis}       max |e| = {stats.max_abs_urad:8.3f} urad   '
                      f'rms = {stats.rms_urad:8.3f} urad   ({stats.samples} samples)')
+    lines.extend(_format_metrics(summary))
     if summary.wall_time_s is not None:
         lines.append(f'wall time     {summary.wall_time_s:.1f} s   real-time factor '
                      f'{summary.real_time_factor:.3f}')

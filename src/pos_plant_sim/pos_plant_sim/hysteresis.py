@@ -15,9 +15,13 @@ signs at the start of the step (the ODE is linear in w while sgn w and sgn dν h
 sub-steps of at most ``_BW_MAX_SUBSTEP`` of the stroke. A known artefact: small fast
 reversals (sensor-noise chatter in u) drain w — a symmetric chatter cycle of amplitude δ
 changes w by −2βδw — so the hysteresis state is wiped out and the stage looks linear. The
-``reversal_deadband_v`` option feeds w's evolution through a play operator of that half-width
-(the linear term ν still sees the raw input), so reversals smaller than the dead band leave
-w alone; 0 gives the classic model. ``test_hysteresis.py`` shows both.
+``reversal_deadband_v`` option (half-width ε) feeds w's evolution through a play operator,
+ν_w = P_ε[ν], so reversals smaller than the dead band leave w alone, and inside the band
+the output follows the slope the classic model has just after a reversal at w = 0::
+
+    h(v) = g A (ν − w − α (ν − ν_w))        dw = α dν_w − β |dν_w| w − γ dν_w |w|
+
+ε = 0 gives the classic model. ``test_hysteresis.py`` shows both under chatter.
 
 Prandtl-Ishlinskii (play operators with thresholds r_i = i / n of the stroke, i = 0..n−1)::
 
@@ -193,7 +197,9 @@ class BoucWen:
             w = w_inf + (w - w_inf) * np.exp(-kappa * size)
         self.w = w
         self.nu_w = target
-        return self.gain * self.stroke_v * (nu - self.w)
+        # Inside the dead band the stack follows the slope classic Bouc-Wen has just after
+        # a reversal at w = 0, 1 − α, rather than the anhysteretic slope 1.
+        return self.gain * self.stroke_v * (nu - self.w - self.alpha * (nu - self.nu_w))
 
 
 class PrandtlIshlinskii:

@@ -1,0 +1,158 @@
+"""PNG plots of a run, drawn from its recording (matplotlib, no display needed).
+
+:func:`write_plots` draws what fits the experiment's metrics: the trajectory with its
+reference and the error against time (always); step responses; staircases; hysteresis
+loops; and the estimated frequency response of all four paths against Eq. 27.
+"""
+
+from pathlib import Path
+from typing import List
+
+import numpy as np
+
+from pos_common.units import URAD
+from pos_experiment.metrics import eq27_discrete_response
+from pos_experiment.summary import RunData, RunSummary
+
+__all__ = ['write_plots']
+
+
+def _pyplot():
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def _tracking(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+    t = data.time_s
+    error = (data.truth_rad - data.reference_rad) / URAD
+    figure = plt.figure(figsize=(11, 4.5), layout='constrained')
+    grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
+    xy = figure.add_subplot(grid[:, 0])
+    xy.plot(data.reference_rad[:, 0] / URAD, data.reference_rad[:, 1] / URAD, 'k--', lw=1,
+            label='reference')
+    xy.plot(data.truth_rad[:, 0] / URAD, data.truth_rad[:, 1] / URAD, lw=0.8, label='true tilt')
+    xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title='trajectory')
+    xy.set_aspect('equal', adjustable='datalim')
+    xy.legend(loc='upper right', fontsize=8)
+    window = summary.window_s
+    for row, axis in enumerate('xy'):
+        ax = figure.add_subplot(grid[row, 1])
+        ax.plot(t, error[:, row], lw=0.6)
+        ax.axvspan(window[0], window[1], color='0.9', zorder=0)
+        stats = summary.errors[axis]
+        ax.set(ylabel=f'e_{axis} [µrad]',
+               title=f'θ{axis} error (true − reference): max {stats.max_abs_urad:.2f}, '
+                     f'rms {stats.rms_urad:.2f} µrad in the shaded window')
+        inside = (t >= window[0]) & (t <= window[1])
+        if inside.any():
+            span = np.max(np.abs(error[inside, row]))
+            ax.set_ylim(-1.5 * span - 1e-3, 1.5 * span + 1e-3)
+    ax.set_xlabel('t [s]')
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _steps(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+    figure, axes = plt.subplots(len(summary.step_metrics), 1, squeeze=False,
+                                figsize=(8, 2.8 * len(summary.step_metrics)),
+                                layout='constrained')
+    for ax, step in zip(axes[:, 0], summary.step_metrics, strict=True):
+        axis = 'xy'.index(step.axis)
+        t = data.time_s - step.time_s
+        near = (t >= -0.1 * max(step.settling_time_s, 0.01)) & (
+            t <= 3 * max(np.nan_to_num(step.settling_time_s, nan=0.05), 0.005))
+        ax.plot(t[near] * 1e3, data.reference_rad[near, axis] / URAD, 'k--', lw=1,
+                label='reference')
+        ax.plot(t[near] * 1e3, data.truth_rad[near, axis] / URAD, lw=1, label=f'θ{step.axis}')
+        ax.plot(t[near] * 1e3, data.truth_rad[near, 1 - axis] / URAD, lw=0.8,
+                label=f"θ{'yx'[axis]} (cross-axis)")
+        ax.set(xlabel='time after the step [ms]', ylabel='tilt [µrad]',
+               title=f'step {step.axis} {step.amplitude_urad:+.0f} µrad: settling '
+                     f'{step.settling_time_s * 1e3:.1f} ms, overshoot '
+                     f'{step.overshoot_percent:.1f} %')
+        ax.legend(fontsize=8)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _staircase(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+    figure, axes = plt.subplots(len(summary.staircases), 1, squeeze=False,
+                                figsize=(8, 3 * len(summary.staircases)),
+                                layout='constrained')
+    for ax, stairs in zip(axes[:, 0], summary.staircases, strict=True):
+        axis = 'xy'.index(stairs.axis)
+        ax.plot(data.time_s, data.measured_rad[:, axis] / URAD, lw=0.4, color='0.6',
+                label='measured')
+        ax.plot(data.time_s, data.truth_rad[:, axis] / URAD, lw=0.8, label='true tilt')
+        ax.plot(data.time_s, data.reference_rad[:, axis] / URAD, 'k--', lw=1, label='reference')
+        ax.set(xlabel='t [s]', ylabel=f'θ{stairs.axis} [µrad]',
+               title=f"staircase of {stairs.step_urad:g} µrad on {stairs.axis}: "
+                     f"{'resolved' if stairs.resolved else 'NOT resolved'}")
+        ax.legend(fontsize=8)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _loops(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+    figure, axes = plt.subplots(1, len(summary.loops), squeeze=False,
+                                figsize=(5 * len(summary.loops), 4.5), layout='constrained')
+    for ax, loop in zip(axes[0], summary.loops, strict=True):
+        axis = 'xy'.index(loop.axis)
+        ax.plot(data.u_v[:-1, axis], data.truth_rad[1:, axis] / URAD, lw=0.8)
+        ax.set(xlabel=f'u_{loop.axis} [V]', ylabel=f'θ{loop.axis} [µrad]',
+               title=f'open-loop cycle: width {loop.gap_urad:.0f} µrad, '
+                     f'ratio {100 * loop.ratio:.1f} %')
+        ax.grid(alpha=0.3)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _frequency_response(plt, summary: RunSummary, path: Path) -> None:
+    paths = [p for p in ('xx', 'xy', 'yx', 'yy') if p in summary.responses]
+    figure, axes = plt.subplots(2, len(paths), squeeze=False, sharex=True,
+                                figsize=(3.6 * len(paths), 6), layout='constrained')
+    ts = summary.sample_period_s
+    for column, name in enumerate(paths):
+        response = summary.responses[name]
+        f = response.frequency_hz
+        model = eq27_discrete_response(name, f, ts)
+        magnitude, phase = axes[0, column], axes[1, column]
+        magnitude.semilogx(f, 20 * np.log10(np.abs(response.response) / URAD), lw=0.8,
+                           label='estimated (chirp)')
+        magnitude.semilogx(f, 20 * np.log10(np.abs(model) / URAD), 'k--', lw=1,
+                           label='Eq. 27 (ZOH)')
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(response.response))), lw=0.8)
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(model))), 'k--', lw=1)
+        db, deg = summary.response_deviation[name]
+        magnitude.set(title=f'G{name}: max {db:.2f} dB, {deg:.1f}°',
+                      ylabel='|G| [dB re 1 µrad/V]')
+        phase.set(xlabel='f [Hz]', ylabel='phase [deg]')
+        magnitude.grid(alpha=0.3, which='both')
+        phase.grid(alpha=0.3, which='both')
+    axes[0, 0].legend(fontsize=8)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def write_plots(data: RunData, summary: RunSummary, directory) -> List[Path]:
+    """Draw the run's plots into ``directory`` (created); return the files written."""
+    plt = _pyplot()
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    written = [directory / 'tracking.png']
+    _tracking(plt, data, summary, written[-1])
+    if summary.step_metrics:
+        written.append(directory / 'steps.png')
+        _steps(plt, data, summary, written[-1])
+    if summary.staircases:
+        written.append(directory / 'staircase.png')
+        _staircase(plt, data, summary, written[-1])
+    if summary.loops:
+        written.append(directory / 'hysteresis_loop.png')
+        _loops(plt, data, summary, written[-1])
+    if summary.responses:
+        written.append(directory / 'frequency_response.png')
+        _frequency_response(plt, summary, written[-1])
+    return written
