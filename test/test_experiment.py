@@ -147,15 +147,54 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
             counts['/pos/truth']
 
 
+def _with_value(source: Path, tmp_path: Path, key: str, value) -> Path:
+    """A copy of the shipped params file ``source`` with one parameter changed."""
+    document = yaml.safe_load(source.read_text())
+    section = next(iter(document.values()))['ros__parameters']
+    section[key] = value
+    path = tmp_path / source.name
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+@pytest.mark.parametrize('role, source, key, value, expected', [
+    ('plant', 'plant.yaml', 'sensor_baseline_m', -0.03, "'sensor_baseline_m' = -0.03"),
+    ('plant', 'plant.yaml', 'hysteresis_ratio', 1.0,
+     "'hysteresis_ratio' = 1.0: allowed a double in [0, 0.5]"),
+    ('plant', 'plant.yaml', 'hysteresis_model', 'preisach',
+     "'hysteresis_model' = 'preisach': allowed one of 'none', 'bouc_wen', "
+     "'prandtl_ishlinskii'"),
+    ('trajectory', 'trajectory_circle.yaml', 'amplitude_urad', 1500.0,
+     'amplitude_urad = 1500, frequency_hz = 1): trajectory peak on x = 1500.0 urad: beyond '
+     'the stage range'),
+])
 def test_if_a_params_file_has_a_bad_value_then_the_run_stops_with_one_line_and_writes_nothing(
-        tmp_path):
-    bad = tmp_path / 'plant.yaml'
-    bad.write_text('plant:\n  ros__parameters:\n    sensor_baseline_m: -0.03\n')
-    experiment = _experiment(tmp_path, 0.3, (0.1, 0.3), plant=bad)
+        tmp_path, role, source, key, value, expected):
+    bad = _with_value(ROOT / 'config' / source, tmp_path, key, value)
+    experiment = _experiment(tmp_path, 0.3, (0.1, 0.3), **{role: bad})
     result = subprocess.run([str(RUN), str(experiment)], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1
-    assert "node 'plant'" in lines[0] and "'sensor_baseline_m' = -0.03" in lines[0]
+    assert len(lines) == 1, lines
+    assert f"node '{role}'" in lines[0] and expected in lines[0], lines[0]
     assert not list((tmp_path / 'runs').glob('*'))
+
+
+def test_if_the_antenna_is_mounted_mid_run_then_truth_flags_it_and_an_event_is_recorded(
+        tmp_path):
+    plant = _with_value(ROOT / 'config/plant.yaml', tmp_path, 'antenna_load_at_s', 0.1)
+    experiment = _experiment(tmp_path, 0.2, (0.05, 0.2), plant=plant)
+    result = subprocess.run([str(RUN), str(experiment), '--quiet'], capture_output=True,
+                            text=True, timeout=300)
+    assert result.returncode == 0, result.stderr + result.stdout
+    bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
+    loaded, events = {}, []
+    for item in BagReader(bag_dir).messages(['/pos/truth', '/pos/events']):
+        if item.topic == '/pos/truth':
+            loaded[item.message.step] = item.message.antenna_loaded
+        else:
+            events.append(item.message)
+    assert [k for k in sorted(loaded) if loaded[k]] == list(range(1000, 2000))
+    (event,) = events
+    assert (event.step, event.code, event.source) == (1000, 'antenna_load_switch', '/plant')

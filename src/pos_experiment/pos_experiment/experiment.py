@@ -77,6 +77,7 @@ class ExperimentConfig:
     nodes: Dict[str, NodeSpec]
     source_path: Path
     source_text: str
+    effective_text: str = ''
     metrics: Dict[str, Dict[str, Any]] = field(default_factory=lambda: {'tracking': {}})
 
     @property
@@ -153,7 +154,8 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             (float(window[0]), float(window[1])), stall, startup, nodes,
-                            path.resolve(), text, metrics)
+                            path.resolve(), text,
+                            yaml.safe_dump({'experiment': section}, sort_keys=False), metrics)
 
 
 def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:

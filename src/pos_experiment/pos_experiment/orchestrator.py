@@ -124,7 +124,10 @@ class Orchestrator:
         return run_dir
 
     def _recorded_configuration(self) -> Dict[str, str]:
-        files = {'experiment.yaml': self.config.source_text,
+        # experiment.yaml is the configuration as run (file plus command-line overrides);
+        # experiment.source.yaml the file as written.
+        files = {'experiment.yaml': self.config.effective_text,
+                 'experiment.source.yaml': self.config.source_text,
                  'seed': str(self.config.seed), 'suite_version': _suite_version()}
         for role, spec in self.config.nodes.items():
             for index, params_file in enumerate(spec.params_files):

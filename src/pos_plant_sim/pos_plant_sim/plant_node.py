@@ -10,11 +10,11 @@ from pos_common.lockstep import ExperimentMember, stamp_from_ns
 from pos_common.node_main import run_node
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, TOPICS, TRUTH
+from pos_common.topics import CLOCK, COMMAND, EVENTS, MEASUREMENT, TOPICS, TRUTH
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS, plant_config
 from pos_plant_sim.plant import StagePlant
 from pos_plant_sim.sensor import SENSOR_LAYOUT
-from pos_pointing_msgs.msg import DriveCommand, PlantTruth, TiltMeasurement
+from pos_pointing_msgs.msg import DriveCommand, Event, PlantTruth, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
@@ -36,6 +36,8 @@ class PlantNode(Node):
         self.measurement_pub = self.outputs.add(MEASUREMENT, TiltMeasurement)
         self.truth_pub = self.outputs.add(TRUTH, PlantTruth)
         self.clock_pub = self.outputs.add(CLOCK, Clock)
+        self.event_pub = self.outputs.add(EVENTS, Event)
+        self._was_loaded = None
         self.create_subscription(DriveCommand, COMMAND, self._on_command, TOPICS[COMMAND].qos)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=v['start_timeout_s'])
@@ -81,6 +83,11 @@ class PlantNode(Node):
         truth.hysteresis_state = self.plant.drive.hysteresis_state.tolist()
         truth.hysteresis_layout = self.plant.drive.hysteresis_layout
         truth.antenna_loaded = out.antenna_loaded
+        if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
+            self._publish_event(truth.header.stamp, out.step, 'antenna_load_switch',
+                                f'antenna mounted at step {out.step}: tilt modes now at '
+                                f'{self.plant.config.antenna.loaded_frequency_hz:g} Hz')
+        self._was_loaded = out.antenna_loaded
         truth.disturbance_x_rad, truth.disturbance_y_rad = (float(x)
                                                             for x in out.disturbance_rad)
         self.truth_pub.publish(truth)
@@ -93,6 +100,18 @@ class PlantNode(Node):
         measurement.sensor_displacement_m = out.sensor_readings_m.tolist()
         measurement.sensor_layout = SENSOR_LAYOUT
         self.measurement_pub.publish(measurement)
+
+
+    def _publish_event(self, stamp, step: int, code: str, text: str) -> None:
+        event = Event()
+        event.header.stamp = stamp
+        event.step = step
+        event.source = self.get_fully_qualified_name()
+        event.severity = Event.SEVERITY_INFO
+        event.code = code
+        event.text = text
+        self.event_pub.publish(event)
+        self.get_logger().info(text)
 
 
 def main(args=None):
