@@ -3,9 +3,14 @@
 Subscribes ``/pos/measurement`` (step k) and ``/pos/reference`` (chunks); publishes
 ``/pos/command`` for step k, aiming at r((k+1)·Ts), and ``/pos/controller/diagnostics``
 (every ``diagnostics_every_steps``). A measurement whose reference has not arrived yet waits
-for it. Control laws: independent-axis PID (:mod:`pos_controller.pid`; gains in
-``config/controller_pid.yaml``, chosen with ``tools/tune_pid.py``) and open loop
-(:mod:`pos_controller.open_loop`). Parameters: :mod:`pos_controller.parameters`.
+for it. Control laws: MVSTC (:mod:`pos_controller.mvstc`) under its guard with the
+independent-axis PID (:mod:`pos_controller.pid`; gains chosen with ``tools/tune_pid.py``) as
+bumpless fallback (:mod:`pos_controller.supervisor`), and open loop
+(:mod:`pos_controller.open_loop`). Fallbacks, law switches and retunes are published on
+``/pos/events``. Parameters marked retunable (``control_law``, ``mvstc.rho``, ``mvstc.mu``,
+``mvstc.forgetting``, the PID gains) can be set while running through the standard
+parameter services (``ros2 param set``); a bad value is refused with the one-line reason.
+Parameters: :mod:`pos_controller.parameters`.
 """
 
 from collections import deque
@@ -15,12 +20,19 @@ from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.topics import COMMAND, DIAGNOSTICS, MEASUREMENT, REFERENCE, TOPICS
-from pos_controller.parameters import NODE_NAME, PARAMETERS, make_control_law
+from pos_common.errors import ConfigError
+from pos_common.param_spec import check_value
+from pos_common.units import URAD
+from pos_common.topics import COMMAND, DIAGNOSTICS, EVENTS, MEASUREMENT, REFERENCE, TOPICS
+from pos_controller.parameters import NODE_NAME, PARAMETERS, make_control_law, retune
 from pos_controller.reference_buffer import ReferenceBuffer
-from pos_pointing_msgs.msg import (ControllerDiagnostics, DriveCommand, ReferenceChunk,
+from pos_controller.supervisor import SupervisedController
+from pos_pointing_msgs.msg import (ControllerDiagnostics, DriveCommand, Event, ReferenceChunk,
                                    TiltMeasurement)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+
+_SPECS = {spec.name: spec for spec in PARAMETERS}
 
 __all__ = ['ControllerNode', 'main']
 
@@ -38,12 +50,47 @@ class ControllerNode(Node):
         self.outputs = PublisherSet(self)
         self.command_pub = self.outputs.add(COMMAND, DriveCommand)
         self.diagnostics_pub = self.outputs.add(DIAGNOSTICS, ControllerDiagnostics)
+        self.event_pub = self.outputs.add(EVENTS, Event)
+        self._last_stamp = None
+        self._last_step = 0
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
                                  TOPICS[MEASUREMENT].qos)
         self.create_subscription(ReferenceChunk, REFERENCE, self._on_reference,
                                  TOPICS[REFERENCE].qos)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=self.values['start_timeout_s'])
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Validate and apply parameters set while running (SetParameters service)."""
+        for parameter in parameters:
+            spec = _SPECS.get(parameter.name)
+            if spec is None:
+                continue
+            try:
+                check_value(spec, parameter.value)
+                if self.law is not None:
+                    old = self.values[parameter.name]
+                    retune(self.law, self.values, parameter.name, parameter.value)
+                    self._event('parameter_change',
+                                f'{parameter.name}: {old!r} -> {parameter.value!r}')
+                else:
+                    self.values[parameter.name] = parameter.value
+            except ConfigError as error:
+                return SetParametersResult(successful=False, reason=str(error))
+        return SetParametersResult(successful=True)
+
+    def _event(self, code: str, text: str, severity: int = Event.SEVERITY_INFO) -> None:
+        event = Event()
+        if self._last_stamp is not None:
+            event.header.stamp = self._last_stamp
+        event.step = self._last_step
+        event.source = self.get_fully_qualified_name()
+        event.severity = severity
+        event.code = code
+        event.text = text
+        self.event_pub.publish(event)
+        self.get_logger().info(f'{code}: {text}')
 
     def _on_start(self, signal) -> None:
         self.law = make_control_law(self.values, signal.step_period_s)
@@ -70,7 +117,13 @@ class ControllerNode(Node):
 
     def _answer(self, measurement: TiltMeasurement, reference) -> None:
         measured = (measurement.theta_x_rad, measurement.theta_y_rad)
+        self._last_stamp, self._last_step = measurement.header.stamp, measurement.step
         u, saturated, terms = self.law.update(reference, measured)
+        for code, text in getattr(self.law, 'events', ()):
+            self._event(code, text, Event.SEVERITY_WARNING if code == 'estimator_fallback'
+                        else Event.SEVERITY_INFO)
+        if getattr(self.law, 'events', None):
+            self.law.events.clear()
 
         command = DriveCommand()
         command.header.stamp = measurement.header.stamp
@@ -91,7 +144,7 @@ class ControllerNode(Node):
         diagnostics.header.stamp = measurement.header.stamp
         diagnostics.step = measurement.step
         diagnostics.source = self.law.source
-        diagnostics.health = ControllerDiagnostics.HEALTH_OK
+        diagnostics.health = getattr(self.law, 'health', ControllerDiagnostics.HEALTH_OK)
         diagnostics.reference_x_rad, diagnostics.reference_y_rad = reference
         diagnostics.measured_x_rad, diagnostics.measured_y_rad = (float(m) for m in measured)
         error = np.subtract(reference, measured)
@@ -99,6 +152,15 @@ class ControllerNode(Node):
         diagnostics.u_x_v, diagnostics.u_y_v = float(u[0]), float(u[1])
         diagnostics.terms = terms.tolist()
         diagnostics.term_layout = self.law.term_layout
+        if isinstance(self.law, SupervisedController):
+            mvstc = self.law.mvstc
+            diagnostics.parameters = mvstc.theta.T.ravel().tolist()
+            diagnostics.parameter_layout = mvstc.parameter_layout
+            covariance = mvstc.rls.covariance
+            diagnostics.covariance_diagonal = np.diag(covariance).tolist()
+            diagnostics.covariance_trace = float(np.trace(covariance))
+            diagnostics.prediction_error_x_rad, diagnostics.prediction_error_y_rad = (
+                float(e) * URAD for e in mvstc.prediction_error)
         self.diagnostics_pub.publish(diagnostics)
 
 

@@ -73,11 +73,26 @@ class AxisPid:
         self.alpha = tau / (tau + sample_period_s)
         self.reset()
 
+    def retune(self, gains: PidGains) -> None:
+        """New gains while running; the integrator keeps its value (no bump)."""
+        self.gains = gains
+        tau = gains.derivative_filter_s
+        self.alpha = tau / (tau + self.ts)
+
     def reset(self, integral_v: float = 0.0, previous_measurement_rad=None) -> None:
         """Clear the state; optionally preset the integrator (bumpless transfer)."""
         self.integral_v = float(integral_v)
         self.derivative_v = 0.0
         self.previous_measurement_rad = previous_measurement_rad
+        self._others_v = 0.0   # P + D of the last update [V]
+
+    def track(self, applied_v: float) -> None:
+        """After ``update``: another law drove the stage with ``applied_v`` [V] this step.
+
+        The integrator takes the value that would have produced it, so handing the stage to
+        this PID later is bumpless.
+        """
+        self.integral_v = float(applied_v) - self._others_v
 
     def update(self, reference_rad: float, measurement_rad: float
                ) -> Tuple[float, bool, Tuple[float, float, float]]:
@@ -100,6 +115,7 @@ class AxisPid:
         elif demand < -self.u_limit_v and error < 0:
             candidate = min(self.integral_v, -self.u_limit_v - others)
         self.integral_v = candidate
+        self._others_v = others
         unsaturated = others + candidate
         u = min(max(unsaturated, -self.u_limit_v), self.u_limit_v)
         saturated = abs(demand) > self.u_limit_v
@@ -120,6 +136,11 @@ class IndependentPid:
     def reset(self) -> None:
         for axis in self.axes:
             axis.reset()
+
+    def track(self, applied_v) -> None:
+        """Another law applied ``applied_v`` (2,) [V] this step (see AxisPid.track)."""
+        for axis, value in zip(self.axes, applied_v, strict=True):
+            axis.track(value)
 
     def update(self, reference_rad, measurement_rad):
         """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT)."""

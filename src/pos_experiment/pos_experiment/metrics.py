@@ -133,39 +133,60 @@ def _settling_index(error: np.ndarray, band: float) -> Optional[int]:
     return int(outside[-1]) + 1
 
 
+def _transitions(reference: np.ndarray, min_step_rad: float) -> List[Tuple[int, int]]:
+    """(first, last) sample of each reference transition on one axis.
+
+    A transition is a maximal run of samples where the reference changes (Δr ≠ 0) with at
+    least one change larger than ``min_step_rad``: a jump is one sample, a shaped step
+    (a smooth rise over a few ms) is one transition too.
+    """
+    delta = np.diff(reference)
+    moving = np.concatenate([[False], delta != 0])
+    runs, start = [], None
+    for index, flag in enumerate(np.append(moving, False)):
+        if flag and start is None:
+            start = index
+        elif not flag and start is not None:
+            if np.max(np.abs(delta[start - 1:index - 1])) > min_step_rad:
+                runs.append((start, index - 1))
+            start = None
+    return runs
+
+
 def step_responses(reference_rad: np.ndarray, truth_rad: np.ndarray, sample_period_s: float,
                    tolerance: float = 0.03, min_step_rad: float = 1e-6,
                    on_target_tolerance_rad: float = 2e-6, on_target_dwell_s: float = 0.005
                    ) -> List[StepMetrics]:
-    """Metrics of every reference step (|Δr| > ``min_step_rad``) on each axis.
+    """Metrics of every reference step (a transition of more than ``min_step_rad``).
 
     ``reference_rad`` and ``truth_rad`` are (N, 2) at the same steps, sample k at k·Ts.
-    Each step's segment runs to the next step on either axis or to the end of the record.
+    Times are measured from the first sample of the transition (the reference starts to
+    move); the error band is ``tolerance`` × |step| around the new level; each step's segment
+    runs to the next transition on either axis or to the end of the record.
     """
     reference_rad = np.asarray(reference_rad, dtype=float)
     truth_rad = np.asarray(truth_rad, dtype=float)
-    changes = sorted({int(k) for axis in range(2)
-                      for k in _reference_changes(reference_rad[:, axis], min_step_rad)})
-    bounds = changes + [len(reference_rad)]
+    found = sorted((first, last, axis) for axis in range(2)
+                   for first, last in _transitions(reference_rad[:, axis], min_step_rad))
+    starts = [first for first, _, _ in found] + [len(reference_rad)]
     results = []
-    for start, end in zip(bounds[:-1], bounds[1:], strict=True):
-        for axis in range(2):
-            jump = reference_rad[start, axis] - reference_rad[start - 1, axis]
-            if abs(jump) <= min_step_rad:
-                continue
-            other = 1 - axis
-            error = truth_rad[start:end, axis] - reference_rad[start:end, axis]
-            settle = _settling_index(error, tolerance * abs(jump))
-            overshoot = max(0.0, float(np.max(np.sign(jump) * error)) / abs(jump) * 100.0)
-            cross = float(np.max(np.abs(truth_rad[start:end, other]
-                                        - reference_rad[start:end, other])))
-            results.append(StepMetrics(
-                axis='xy'[axis], time_s=start * sample_period_s, amplitude_urad=jump / URAD,
-                settling_time_s=(settle * sample_period_s if settle is not None
-                                 else float('nan')),
-                overshoot_percent=overshoot, cross_axis_peak_urad=cross / URAD,
-                on_target_time_s=on_target_time(error, sample_period_s,
-                                                on_target_tolerance_rad, on_target_dwell_s)))
+    for index, (first, last, axis) in enumerate(found):
+        end = next((s for s in starts[index + 1:] if s > first), len(reference_rad))
+        jump = reference_rad[last, axis] - reference_rad[first - 1, axis]
+        other = 1 - axis
+        final = reference_rad[last, axis]
+        error = truth_rad[first:end, axis] - final
+        settle = _settling_index(error, tolerance * abs(jump))
+        overshoot = max(0.0, float(np.max(np.sign(jump) * error)) / abs(jump) * 100.0)
+        cross = float(np.max(np.abs(truth_rad[first:end, other]
+                                    - reference_rad[first:end, other])))
+        results.append(StepMetrics(
+            axis='xy'[axis], time_s=first * sample_period_s, amplitude_urad=jump / URAD,
+            settling_time_s=(settle * sample_period_s if settle is not None
+                             else float('nan')),
+            overshoot_percent=overshoot, cross_axis_peak_urad=cross / URAD,
+            on_target_time_s=on_target_time(error, sample_period_s,
+                                            on_target_tolerance_rad, on_target_dwell_s)))
     return results
 
 

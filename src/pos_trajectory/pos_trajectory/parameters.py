@@ -32,6 +32,8 @@ PARAMETERS = (
     ParamSpec('hold_x_urad', 0.0, 'Hold: constant tilt about x [urad]', -5000.0, 5000.0),
     ParamSpec('hold_y_urad', 0.0, 'Hold: constant tilt about y [urad]', -5000.0, 5000.0),
     ParamSpec('step_time_s', 0.01, 'Step: time of the step [s]', 0.0, 1e6),
+    ParamSpec('step_rise_s', 0.0,
+              'Step: raised-cosine rise time (reference shaping); 0 = a jump [s]', 0.0, 10.0),
     ParamSpec('stair_step_urad', 15.0, 'Staircase: height of each stair [urad]',
               -1000.0, 1000.0),
     ParamSpec('stair_dwell_s', 0.1, 'Staircase: time on each stair [s]', 1e-4, 1e4),
@@ -60,7 +62,7 @@ _SETTINGS = {
     'circle': ('amplitude_urad', 'frequency_hz'),
     'ellipse': ('amplitude_urad', 'frequency_hz', 'phase_y_rad'),
     'hold': ('hold_x_urad', 'hold_y_urad'),
-    'step': ('axis', 'amplitude_urad', 'step_time_s'),
+    'step': ('axis', 'amplitude_urad', 'step_time_s', 'step_rise_s'),
     'staircase': ('axis', 'stair_step_urad', 'stair_count', 'stair_dwell_s'),
     'sine': ('axis', 'amplitude_urad', 'frequency_hz'),
     'chirp': ('axis', 'amplitude_urad', 'chirp_start_hz', 'chirp_end_hz', 'chirp_sweep_s',
@@ -85,7 +87,7 @@ def _build(v: Dict[str, Any]) -> Shape:
     if name == 'hold':
         return Hold(v['hold_x_urad'] * URAD, v['hold_y_urad'] * URAD)
     if name == 'step':
-        return Step(v['axis'], amplitude, v['step_time_s'])
+        return Step(v['axis'], amplitude, v['step_time_s'], v['step_rise_s'])
     if name == 'staircase':
         return Staircase(v['axis'], v['stair_step_urad'] * URAD, v['stair_dwell_s'],
                          v['stair_count'])

@@ -116,20 +116,31 @@ class Hold(Shape):
 
 @dataclass(frozen=True)
 class Step(Shape):
-    """0 before ``time_s``, ``amplitude_rad`` from then on, on ``axis`` ('x', 'y', 'both')."""
+    """0 before ``time_s``, ``amplitude_rad`` from then on, on ``axis`` ('x', 'y', 'both').
+
+    With ``rise_s`` > 0 the step is shaped: it rises as ½(1 − cos(π (t − t0) / rise)) over
+    ``rise_s``, which keeps its spectrum away from the stage's resonance.
+    """
 
     axis: str
     amplitude_rad: float
     time_s: float
+    rise_s: float = 0.0
 
     def __post_init__(self):
         _axis_mask(self.axis)
         if not self.time_s >= 0:
             raise TrajectoryConfigError(f'step_time_s = {self.time_s!r}: must be >= 0 s')
+        if not self.rise_s >= 0:
+            raise TrajectoryConfigError(f'step_rise_s = {self.rise_s!r}: must be >= 0 s')
 
     def sample(self, time_s):
         time_s = np.asarray(time_s, dtype=float)
-        level = np.where(time_s >= self.time_s - 1e-12, self.amplitude_rad, 0.0)
+        if self.rise_s > 0:
+            progress = np.clip((time_s - self.time_s) / self.rise_s, 0.0, 1.0)
+            level = self.amplitude_rad * 0.5 * (1 - np.cos(math.pi * progress))
+        else:
+            level = np.where(time_s >= self.time_s - 1e-12, self.amplitude_rad, 0.0)
         mask = _axis_mask(self.axis)
         return mask[0] * level, mask[1] * level
 

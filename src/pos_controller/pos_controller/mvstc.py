@@ -1,0 +1,331 @@
+"""MVSTC: the multivariable self-tuning controller of Shao et al. (2020), Eqs. 29–37.
+
+Notation of the paper (Y = [θx, θy]ᵀ in µrad — the controller works in µrad internally, as
+the paper's coefficients do — and U = [ux, uy]ᵀ in V). CARMA model, C = I::
+
+    A(z⁻¹) Y(k) = z⁻¹ B(z⁻¹) U(k) + e(k),   A = I − z⁻¹ (G0 + G1 z⁻¹),   B = B0 + B1 z⁻¹
+    ⇒  Y(k+1) = G0 Y(k) + G1 Y(k−1) + B0 U(k) + B1 U(k−1) + e(k+1)            (Eq. 33)
+
+with full 2×2 G0, G1, B0, B1 (cross-coupling is in the model) and, here, a constant term
+c (the mean of e: it absorbs slowly varying offsets such as the hysteresis of the stacks).
+One-step-ahead cost (Eq. 31), with Yr(k) = r((k+1)Ts) the reference for Y(k+1)::
+
+    J = ‖Ŷ(k+1) − Yr(k)‖² + W(U(k))
+
+Write Ŷ(k+1) = B0 U(k) + F(k), F(k) = G0 Y(k) + G1 Y(k−1) + B1 U(k−1) + c. Setting
+∂J/∂U(k) = 0 (Eq. 35) gives, for the two weightings (``weighting`` in YAML):
+
+- ``paper`` — W = ‖Λ U(k)‖², Λ = μ I (the paper, faithful; Eq. 36 written out)::
+
+      H U(k) = Yr(k) − G0 Y(k) − G1 Y(k−1) − B1 U(k−1) − c,    H = B0 + B0⁻ᵀ ΛᵀΛ
+
+  It leaves a static offset: for a scalar loop λA(1) / (B(1) + λA(1)), λ = μ² / b0 (about
+  1 % at μ = 7.5), and μ does not scale with the plant (B0 is 65× smaller with the antenna).
+- ``relative_steady_state`` (default) — W = ρ ‖B0 (U(k) − U_ss(k))‖², with U_ss the input
+  that holds Y = Yr at rest in the current model, (I − G0 − G1) Yr = B(1) U_ss + c::
+
+      U(k) = [ B0⁻¹ (Yr(k) − F(k)) + ρ U_ss(k) ] / (1 + ρ)
+
+  The weight is measured in output units through the current B0, so it scales with the
+  plant gain (ρ plays the part of μ² / b0², ρ = 0.1 ↔ the paper's μ = 7.5 on the unloaded
+  stage), and it vanishes when U = U_ss, so there is no static offset. The closed loop's
+  characteristic polynomial is that of the paper's weighting, B(z⁻¹)/b0 + ρ A(z⁻¹): the
+  zeros at z ≈ −0.9976 are not cancelled, and ρ also divides the noise gain by 1 + ρ.
+  (Weighting the increment U(k) − U(k−1) instead is offset-free too, but slows the input
+  against a 710 Hz mode with ζ = 0.008: the loop is unstable for ρ above about 0.3.)
+
+Self-tuning, two forms (``form``):
+
+- ``explicit`` (default): RLS estimates [G0 G1 B0 B1 c] per output row from the regressor
+  φ(k) = [Y(k); Y(k−1); U(k); U(k−1); 1], and the law is built from the current B0 each
+  step. B0 is projected after each update so it stays invertible and well conditioned
+  (diagonal ≥ ``b0_min_fraction`` of its initial value, off-diagonal ≤ ``max_coupling`` of
+  the diagonal).
+- ``implicit`` (the paper's Eq. 37, only with ``weighting: paper``): with the fixed initial
+  B0 in the weighting term, Y(k+1) + B0⁻ᵀΛᵀΛ U(k) = G0 Y(k) + G1 Y(k−1) + H U(k) + B1 U(k−1)
+  + c is measurable at k+1, so RLS estimates the controller's own parameters [G0 G1 H B1 c]
+  and U(k) = H⁻¹(Yr − G0 Y − G1 Y(k−1) − B1 U(k−1) − c).
+
+Measurement delay (``measurement_delay_steps`` d): the measurement at step k is Y(k − d);
+the model becomes the (d+1)-step-ahead predictor Y(k+1) = G0 Y(k−d) + G1 Y(k−d−1) +
+B0 U(k) + Σ_{j=1}^{d+1} Bj U(k−j) + c (exact for a second-order plant), and the same laws
+apply with F(k) holding every term but B0 U(k).
+
+Initial model (``initial_model``): ``zoh_fit`` (default) — [G0 G1 B0 B1] fitted by least
+squares to the exact ZOH of Eq. 27 excited by white noise (a single second-order A per row
+cannot match the exact plant, whose rows mix two denominators; the fit's relative residual
+is about 1e-4); ``eq30_printed`` — the paper's printed Eq. 30 (A with diag(−3.599, −3.598)
+and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0, B1.
+"""
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+
+from pos_controller.rls import RecursiveLeastSquares, RlsConfig
+from pos_plant_sim.stage_model import discretize, eq27_model
+from pos_plant_sim.plant import loaded_model
+
+__all__ = ['MvstcConfig', 'Mvstc', 'fit_initial_model', 'EQ30_PRINTED', 'WEIGHTINGS', 'FORMS',
+           'INITIAL_MODELS']
+
+WEIGHTINGS = ('relative_steady_state', 'paper')
+FORMS = ('explicit', 'implicit')
+INITIAL_MODELS = ('zoh_fit', 'zoh_fit_loaded', 'eq30_printed')
+URAD_PER_RAD = 1e6
+
+EQ30_PRINTED = {
+    'G0': np.diag([3.599, 3.598]), 'G1': np.diag([-1.983, -1.984]),
+    'B0': np.array([[23.49, 0.3355], [0.2766, 22.50]]),
+    'B1': np.array([[23.43, 0.3347], [0.2778, 22.45]]),
+}
+"""The paper's printed initial model (Eq. 30 and the B of Eq. 29), µrad and V."""
+
+
+@dataclass(frozen=True)
+class MvstcConfig:
+    """MVSTC settings (see the module docstring for each).
+
+    Attributes
+    ----------
+    form, weighting, initial_model : str
+    mu : float >= 0
+        Λ = μ I of the ``paper`` weighting [µrad/V].
+    rho : float >= 0
+        Relative weight of the input increment (``relative_increment``) [-].
+    forgetting : float in (0, 1]
+    initial_covariance_y, initial_covariance_u, initial_covariance_c : float > 0
+        Initial variance of the Y, U and constant coefficients [1, µrad²/V², µrad²]; also
+        the bound on each one's variance.
+    drift_y, drift_u, drift_c : float >= 0
+        Random-walk variance per step of the same coefficients (how fast each may change).
+    noise_variance_urad2 : float > 0
+        Variance of the equation error [µrad²] (the sensor noise, about 0.5).
+    dead_zone_urad : float >= 0
+    b0_min_fraction, max_coupling : float
+        B0 projection: diagonal ≥ fraction × initial, |off-diagonal| ≤ coupling × diagonal.
+    measurement_delay_steps : int >= 0
+    u_limit_v : float > 0
+    """
+
+    form: str = 'explicit'
+    weighting: str = 'relative_steady_state'
+    initial_model: str = 'zoh_fit'
+    mu: float = 7.5
+    rho: float = 10.0
+    forgetting: float = 1.0
+    initial_covariance_y: float = 1e-8
+    initial_covariance_u: float = 1e-2
+    initial_covariance_c: float = 100.0
+    drift_y: float = 0.0
+    drift_u: float = 0.0
+    drift_c: float = 1e-3
+    noise_variance_urad2: float = 0.5
+    dead_zone_urad: float = 0.0
+    b0_min_fraction: float = 1e-3
+    max_coupling: float = 0.2
+    measurement_delay_steps: int = 0
+    u_limit_v: float = 5.0
+
+
+def _regressor_names(delay: int) -> Tuple[str, ...]:
+    names = ['y(k-d).x', 'y(k-d).y', 'y(k-d-1).x', 'y(k-d-1).y', 'u(k).x', 'u(k).y']
+    for lag in range(1, delay + 2):
+        names += [f'u(k-{lag}).x', f'u(k-{lag}).y']
+    return tuple(names + ['1'])
+
+
+def fit_initial_model(sample_period_s: float, delay: int = 0, loaded_frequency_hz=None,
+                      samples: int = 6000, seed: int = 0) -> np.ndarray:
+    """Θ (n × 2) of the CARMA model fitted to the exact ZOH of Eq. 27 (µrad, V).
+
+    The plant is excited by white noise in u; Θ solves the least-squares problem
+    Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). With ``loaded_frequency_hz`` the
+    loaded stage is fitted instead.
+    """
+    continuous = eq27_model(gain_scale=1.0)
+    if loaded_frequency_hz is not None:
+        continuous = loaded_model(continuous, loaded_frequency_hz)
+    model = discretize(continuous, sample_period_s)
+    rng = np.random.default_rng(seed)
+    u = rng.standard_normal((samples, 2))
+    x = np.zeros(8)
+    y = np.empty((samples, 2))
+    for k in range(samples):
+        y[k] = model.c @ x
+        x = model.ad @ x + model.bd @ u[k]
+    start = delay + 2 + delay
+    rows, targets = [], []
+    for k in range(start, samples - 1):
+        rows.append(np.concatenate([y[k - delay], y[k - delay - 1], u[k],
+                                    *[u[k - lag] for lag in range(1, delay + 2)], [0.0]]))
+        targets.append(y[k + 1])
+    phi = np.array(rows)
+    theta = np.zeros((phi.shape[1], 2))
+    theta[:-1], *_ = np.linalg.lstsq(phi[:, :-1], np.array(targets), rcond=None)
+    return theta
+
+
+class Mvstc:
+    """The controller: ``update(reference, measured) → (u, saturated, terms)`` (SI in/out).
+
+    ``reference`` is r(k+1) [rad] and ``measured`` the measurement of step k [rad].
+    """
+
+    source = 2  # DriveCommand.SOURCE_MVSTC
+    term_layout = 'prediction_x_urad,prediction_y_urad,mv_x_v,mv_y_v'
+
+    def __init__(self, config: MvstcConfig, sample_period_s: float):
+        if config.form == 'implicit' and config.weighting != 'paper':
+            raise ValueError("form 'implicit' needs weighting 'paper'")
+        self.config = config
+        self.sample_period_s = sample_period_s
+        self.delay = config.measurement_delay_steps
+        self.names = _regressor_names(self.delay)
+        theta0 = self._initial_theta(config, sample_period_s)
+        self.b0_initial = theta0[4:6].T.copy()
+        inputs = 2 * (self.delay + 2)
+        rows = np.array([config.initial_covariance_y] * 4 + [config.initial_covariance_u] * inputs
+                        + [config.initial_covariance_c])
+        drift = np.array([config.drift_y] * 4 + [config.drift_u] * inputs + [config.drift_c])
+        self.fixed_weight = None
+        if config.form == 'implicit':
+            # Implicit: the B0 slot holds H = B0 + B0⁻ᵀΛᵀΛ, with B0 fixed at its initial value.
+            self.fixed_weight = np.linalg.inv(self.b0_initial).T * config.mu**2
+            theta0[4:6] = (self.b0_initial + self.fixed_weight).T
+        self.rls = RecursiveLeastSquares(
+            theta0, np.diag(rows),
+            RlsConfig(config.forgetting, config.noise_variance_urad2, config.dead_zone_urad),
+            drift=drift, max_diagonal=rows)
+        history = self.delay + 3
+        self.y_history = np.zeros((history, 2))     # measurements, newest first [µrad]
+        self.u_history = np.zeros((2 * self.delay + 4, 2))   # applied inputs, newest first
+        self.prediction_error = np.zeros(2)
+        self.last_parameter_change = 0.0
+        self.steps = 0
+
+    @staticmethod
+    def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
+        if config.initial_model == 'eq30_printed':
+            if config.measurement_delay_steps:
+                raise ValueError("initial_model 'eq30_printed' has no delayed form")
+            p = EQ30_PRINTED
+            return np.vstack([p['G0'].T, p['G1'].T, p['B0'].T, p['B1'].T, np.zeros((1, 2))])
+        loaded = 87.0 if config.initial_model == 'zoh_fit_loaded' else None
+        return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+
+    # -- model access ------------------------------------------------------------------------
+    @property
+    def theta(self) -> np.ndarray:
+        return self.rls.theta
+
+    @property
+    def parameter_layout(self) -> str:
+        """Names of ``theta.T.ravel()``: output row, then regressor element."""
+        return ','.join(f'{row}:{name}' for row in 'xy' for name in self.names)
+
+    def retune(self, **changes) -> None:
+        """Change ρ, μ or the forgetting factor while running."""
+        from dataclasses import replace
+        self.config = replace(self.config, **changes)
+        if 'forgetting' in changes:
+            self.rls.config = replace(self.rls.config, forgetting=changes['forgetting'])
+        if 'mu' in changes and self.fixed_weight is not None:
+            self.fixed_weight = np.linalg.inv(self.b0_initial).T * self.config.mu**2
+
+    @property
+    def b0(self) -> np.ndarray:
+        """Current B0 (2×2, µrad/V); in the implicit form, the fixed initial B0."""
+        if self.fixed_weight is not None:
+            return self.b0_initial
+        return self.rls.theta[4:6].T
+
+    def _regressor(self, y_newest_first, u_now, u_past_newest_first) -> np.ndarray:
+        d = self.delay
+        return np.concatenate([y_newest_first[0], y_newest_first[1], u_now,
+                               *u_past_newest_first[:d + 1], [1.0]])
+
+    def _project(self) -> None:
+        """Keep B0 invertible and well conditioned (explicit form)."""
+        if self.fixed_weight is not None:
+            return
+        b0 = self.rls.theta[4:6].T.copy()
+        floor = self.config.b0_min_fraction * np.abs(np.diag(self.b0_initial))
+        for i in range(2):
+            b0[i, i] = max(b0[i, i], floor[i])
+        for i, j in ((0, 1), (1, 0)):
+            limit = self.config.max_coupling * b0[i, i]
+            b0[i, j] = float(np.clip(b0[i, j], -limit, limit))
+        self.rls.theta[4:6] = b0.T
+
+    # -- one step ----------------------------------------------------------------------------
+    def _learn(self, measured_urad: np.ndarray) -> None:
+        """Update the estimates with the newest measurement Y(k − d)."""
+        d = self.delay
+        if self.steps < 2 * d + 3:
+            return
+        # The regressor that predicted Y(k−d): measurements Y(k−2d−1), Y(k−2d−2) are
+        # y_history[d], y_history[d+1] (newest first, before this step's insert);
+        # inputs U(k−d−1) .. U(k−2d−2) are u_history[d] .. u_history[2d+1].
+        phi = self._regressor(self.y_history[d:d + 2], self.u_history[d],
+                              self.u_history[d + 1:2 * d + 2])
+        target = measured_urad.copy()
+        if self.fixed_weight is not None:
+            target = target + self.fixed_weight @ self.u_history[d]
+        before = self.rls.theta.copy()
+        self.prediction_error = self.rls.update(phi, target)
+        self._project()
+        # Relative change of the dynamics (G, B); the constant term may move fast by design.
+        scale = max(float(np.linalg.norm(before[:-1])), 1e-12)
+        self.last_parameter_change = float(np.linalg.norm(self.rls.theta[:-1] - before[:-1])
+                                           ) / scale
+
+    def observe(self, measured_rad) -> None:
+        """Take the measurement of step k [rad]: learn from it, then remember it."""
+        measured = np.asarray(measured_rad, dtype=float) * URAD_PER_RAD
+        self._learn(measured)
+        self.y_history = np.roll(self.y_history, 1, axis=0)
+        self.y_history[0] = measured
+
+    def propose(self, reference_rad) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(demanded U(k) [V], minimum-variance U [V], prediction without B0 U(k) [µrad])."""
+        reference = np.asarray(reference_rad, dtype=float) * URAD_PER_RAD
+        theta = self.rls.theta
+        # F(k): every term of Ŷ(k+1) but B0 U(k) (the "H" slot in the implicit form).
+        rest = theta.T @ self._regressor(self.y_history[:2], np.zeros(2),
+                                         self.u_history[:self.delay + 1])
+        if self.config.weighting == 'paper':
+            h = theta[4:6].T if self.fixed_weight is not None else (
+                self.b0 + np.linalg.inv(self.b0).T * self.config.mu**2)
+            mv = np.linalg.solve(h, reference - rest)
+            return mv, mv, rest
+        rho = self.config.rho
+        mv = np.linalg.solve(self.b0, reference - rest)
+        return (mv + rho * self.steady_state_input(reference)) / (1.0 + rho), mv, rest
+
+    def steady_state_input(self, reference_urad: np.ndarray) -> np.ndarray:
+        """U_ss holding Y = Yr at rest in the current model [V] (explicit form).
+
+        (I − G0 − G1) Yr = (B0 + Σ Bj) U_ss + c.
+        """
+        theta = self.rls.theta
+        a_at_1 = np.eye(2) - theta[0:2].T - theta[2:4].T
+        b_at_1 = sum(theta[4 + 2 * j:6 + 2 * j].T for j in range(self.delay + 2))
+        return np.linalg.solve(b_at_1, a_at_1 @ reference_urad - theta[-1])
+
+    def commit(self, u_v) -> None:
+        """Record the input actually applied at step k (ours, or the fallback's) [V]."""
+        self.u_history = np.roll(self.u_history, 1, axis=0)
+        self.u_history[0] = u_v
+        self.steps += 1
+
+    def update(self, reference_rad, measured_rad):
+        """Return (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
+        self.observe(measured_rad)
+        demand, mv, rest = self.propose(reference_rad)
+        limit = self.config.u_limit_v
+        u = np.clip(demand, -limit, limit)
+        self.commit(u)
+        prediction = rest + self.rls.theta[4:6].T @ u
+        return u, list(np.abs(demand) > limit), np.concatenate([prediction, mv])

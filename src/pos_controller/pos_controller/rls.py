@@ -1,0 +1,84 @@
+"""Recursive least squares for several outputs sharing one regressor (ROS-free).
+
+Model: y(k) = Θᵀ φ(k) + e(k), Θ ∈ R^{n×m} (one column per output), φ ∈ Rⁿ, with the
+parameters drifting as random walks of covariance Q per step and e of variance r (the
+Kalman-filter view of RLS). Each sample::
+
+    ε   = y − Θᵀ φ                          prediction error (m,)
+    K   = P φ / (λ r + φᵀ P φ)
+    Θ  ← Θ + K εᵀ
+    P  ← (P − K φᵀ P) / λ + Q
+
+with forgetting factor λ ∈ (0, 1] (1 = none). Forgetting alone inflates P in every direction
+the data do not excite — a 1 Hz circle excites few — until an estimate bursts; Q instead
+lets each parameter drift at its own rate (fast for an offset, slow for the dynamics), and P
+stays bounded. Safeguards:
+
+- covariance bounding: P is kept symmetric, and each P_ii is held at or below ``max_diagonal``
+  (rows and columns scaled, which keeps P positive definite);
+- dead zone: no update while every |ε| is within ``dead_zone`` (noise alone does not drift
+  the estimates);
+- the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ['RlsConfig', 'RecursiveLeastSquares']
+
+
+@dataclass(frozen=True)
+class RlsConfig:
+    """RLS settings (units follow the regressor's and the outputs').
+
+    Attributes
+    ----------
+    forgetting : float in (0, 1]
+    noise_variance : float > 0
+        Variance r of the equation error (output units squared).
+    dead_zone : float >= 0
+        No update while max |ε| <= dead_zone (output units).
+    """
+
+    forgetting: float = 1.0
+    noise_variance: float = 1.0
+    dead_zone: float = 0.0
+
+
+class RecursiveLeastSquares:
+    """Multi-output RLS with a shared covariance (see module docstring)."""
+
+    def __init__(self, theta0: np.ndarray, covariance0: np.ndarray, config: RlsConfig,
+                 drift: np.ndarray = None, max_diagonal: np.ndarray = None):
+        n = len(theta0)
+        self.config = config
+        self.theta = np.array(theta0, dtype=float)
+        self.covariance = np.array(covariance0, dtype=float)
+        self.drift = np.zeros(n) if drift is None else np.asarray(drift, dtype=float)
+        self.max_diagonal = (np.diag(self.covariance).copy() if max_diagonal is None
+                             else np.asarray(max_diagonal, dtype=float))
+        self.updates = 0
+
+    def predict(self, phi: np.ndarray) -> np.ndarray:
+        return self.theta.T @ phi
+
+    def update(self, phi: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """One sample; return the prediction error ε (m,) made before the update."""
+        error = np.asarray(y, dtype=float) - self.theta.T @ phi
+        if np.max(np.abs(error)) <= self.config.dead_zone:
+            return error
+        lam = self.config.forgetting
+        p_phi = self.covariance @ phi
+        gain = p_phi / (lam * self.config.noise_variance + phi @ p_phi)
+        self.theta += np.outer(gain, error)
+        covariance = (self.covariance - np.outer(gain, p_phi)) / lam
+        covariance[np.diag_indices_from(covariance)] += self.drift
+        covariance = 0.5 * (covariance + covariance.T)
+        diagonal = np.diag(covariance)
+        if np.any(diagonal > self.max_diagonal):
+            scale = np.sqrt(np.minimum(1.0, self.max_diagonal / np.maximum(diagonal, 1e-300)))
+            covariance *= np.outer(scale, scale)
+        self.covariance = covariance
+        self.updates += 1
+        return error

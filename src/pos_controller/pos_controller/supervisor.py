@@ -1,0 +1,145 @@
+"""MVSTC under a guard, with the PID as a bumpless fallback (ROS-free).
+
+Every step both laws see the measurement: the MVSTC estimator keeps learning from the input
+actually applied, and the PID's integrator tracks that input (``AxisPid.track``), so
+whichever law drives the stage, the other can take over without a jump. Handing back from
+PID to MVSTC is bumpless too with the ``relative_steady_state`` weighting, whose input is
+continuous in the model (the paper's weighting may step): at the hand-back the difference
+between the last applied input and MVSTC's first one is added to MVSTC's input and decays
+with time constant ``handback_s``, so the input itself never jumps.
+
+The guard watches the estimator and falls back to PID when it diverges or bursts:
+
+- the prediction error exceeds ``max_prediction_error_urad`` for ``error_steps`` steps in a
+  row (divergence, or a plant the model no longer describes);
+- the dynamic parameters (G, B) jump by more than ``max_parameter_jump`` (relative norm) in
+  one step (bursting);
+- the input saturates for ``saturated_steps`` steps in a row;
+- a non-finite value appears anywhere.
+
+Health: OK; DEGRADED (a symptom seen, not yet conclusive); FALLBACK (the PID drives after
+the guard tripped); and the law chosen by the operator (``select``) is reported as OK.
+Each transition is an event (code, text) the node publishes on ``/pos/events``.
+"""
+
+from dataclasses import dataclass
+from typing import List, Tuple
+
+import numpy as np
+
+from pos_controller.mvstc import Mvstc
+from pos_controller.pid import IndependentPid
+
+__all__ = ['GuardConfig', 'SupervisedController', 'HEALTH_OK', 'HEALTH_DEGRADED',
+           'HEALTH_FALLBACK', 'HEALTH_FAILED']
+
+# ControllerDiagnostics.HEALTH_* values.
+HEALTH_OK, HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_FAILED = 0, 1, 2, 3
+SOURCE_PID, SOURCE_MVSTC = 1, 2
+
+
+@dataclass(frozen=True)
+class GuardConfig:
+    """Estimator guard thresholds (see module docstring)."""
+
+    enabled: bool = True
+    max_prediction_error_urad: float = 50.0
+    error_steps: int = 20
+    max_parameter_jump: float = 0.5
+    saturated_steps: int = 500
+    handback_s: float = 0.005
+
+
+class SupervisedController:
+    """MVSTC or PID, with the guard; same interface as the other laws."""
+
+    def __init__(self, mvstc: Mvstc, pid: IndependentPid, guard: GuardConfig,
+                 law: str = 'mvstc'):
+        self.mvstc = mvstc
+        self.pid = pid
+        self.guard = guard
+        self.selected = law
+        self.fallen_back = False
+        self.health = HEALTH_OK
+        self.events: List[Tuple[str, str]] = []
+        self._error_run = 0
+        self._saturated_run = 0
+        self._handback_offset = np.zeros(2)
+        self._was_active = self.active
+        self._last_u = np.zeros(2)
+        ts = mvstc.sample_period_s
+        self._handback_decay = (float(np.exp(-ts / guard.handback_s))
+                                if guard.handback_s > 0 else 0.0)
+
+    @property
+    def active(self) -> str:
+        return 'pid' if self.fallen_back or self.selected == 'pid' else 'mvstc'
+
+    @property
+    def source(self) -> int:
+        return SOURCE_PID if self.active == 'pid' else SOURCE_MVSTC
+
+    @property
+    def term_layout(self) -> str:
+        return self.mvstc.term_layout + ',p_x,i_x,d_x,p_y,i_y,d_y'
+
+    def select(self, law: str) -> None:
+        """Operator's choice ('mvstc' or 'pid'); choosing MVSTC again clears a fallback."""
+        if law != self.selected or (law == 'mvstc' and self.fallen_back):
+            self.events.append(('law_switch', f'control law {self.active} -> {law} '
+                                              '(operator)'))
+        self.selected = law
+        if law == 'mvstc':
+            self.fallen_back = False
+            self._error_run = self._saturated_run = 0
+
+    def _check(self, demand: np.ndarray) -> None:
+        g = self.guard
+        error = np.max(np.abs(self.mvstc.prediction_error))
+        self._error_run = self._error_run + 1 if error > g.max_prediction_error_urad else 0
+        limit = self.mvstc.config.u_limit_v
+        self._saturated_run = (self._saturated_run + 1
+                               if np.any(np.abs(demand) > limit) else 0)
+        reason = None
+        if not (np.all(np.isfinite(self.mvstc.theta)) and np.all(np.isfinite(demand))):
+            reason = 'non-finite estimate or input'
+        elif self._error_run >= g.error_steps:
+            reason = (f'prediction error {error:.1f} urad above '
+                      f'{g.max_prediction_error_urad:g} urad for {g.error_steps} steps')
+        elif self.mvstc.last_parameter_change > g.max_parameter_jump:
+            reason = (f'parameters jumped by {100 * self.mvstc.last_parameter_change:.0f} % '
+                      'in one step')
+        elif self._saturated_run >= g.saturated_steps:
+            reason = f'input saturated for {g.saturated_steps} steps'
+        if reason is not None and g.enabled and self.active == 'mvstc':
+            self.fallen_back = True
+            self.events.append(('estimator_fallback', f'MVSTC -> PID: {reason}'))
+        if self.fallen_back:
+            self.health = HEALTH_FALLBACK
+        elif self._error_run or self._saturated_run:
+            self.health = HEALTH_DEGRADED
+        else:
+            self.health = HEALTH_OK
+
+    def update(self, reference_rad, measured_rad):
+        """Return (u (2,) [V], saturated (2,), terms) like every law."""
+        self.mvstc.observe(measured_rad)
+        demand, mv, rest = self.mvstc.propose(reference_rad)
+        self._check(demand)
+        u_pid, saturated_pid, pid_terms = self.pid.update(reference_rad, measured_rad)
+        if self.active == 'mvstc' and np.all(np.isfinite(demand)):
+            if self._was_active == 'pid':
+                self._handback_offset = self._last_u - demand
+            demand = demand + self._handback_offset
+            self._handback_offset *= self._handback_decay
+            limit = self.mvstc.config.u_limit_v
+            u = np.clip(demand, -limit, limit)
+            saturated = list(np.abs(demand) > limit)
+            self.pid.track(u)
+        else:
+            u, saturated = u_pid, saturated_pid
+        self.mvstc.commit(u)
+        self._was_active = self.active
+        self._last_u = np.array(u, dtype=float)
+        prediction = rest + self.mvstc.theta[4:6].T @ u
+        return u, saturated, np.concatenate([prediction, mv, pid_terms])
