@@ -20,7 +20,8 @@ from pos_experiment.summary import format_summary
 
 EXPERIMENTS = sorted((ROOT / 'config' / 'experiments').glob('*.yaml'))
 SHORTENED = {'duration_s': 0.3, 'report_window_s': [0.1, 0.3]}
-FULL = {'staircase_15urad_pid', 'hysteresis_open_loop', 'step_x_pid', 'step_y_pid'}
+FULL = {path.stem for path in EXPERIMENTS
+        if path.stem.startswith(('staircase', 'hysteresis', 'step'))}
 
 
 def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
@@ -51,7 +52,8 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
         assert f'step {step.axis}' in text and (result.run_dir / 'plots/steps.png').is_file()
     if 'staircase' in metrics:
         assert [s.axis for s in summary.staircases] == ['x', 'y']
-        assert all(s.resolved and s.step_urad == pytest.approx(15.0)
+        size = 5.0 if '5urad' in path.stem.replace('15urad', '') else 15.0
+        assert all(s.resolved and s.step_urad == pytest.approx(size)
                    for s in summary.staircases), text
         assert text.count('RESOLVED') == 2
     if 'hysteresis_loop' in metrics:

@@ -149,13 +149,14 @@ def flatten_parameters(tree: dict, prefix: str = '') -> Dict[str, Any]:
     return flat
 
 
-def params_file_values(path, node_name: str, specs: Iterable[ParamSpec],
+def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
                        overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
-    """The values a node named ``node_name`` would get from the params file at ``path``.
+    """The values a node named ``node_name`` would get from the params file(s) ``paths``.
 
-    Defaults of ``specs``, replaced by the file's ``/**`` section, then the node's own
-    section, then ``overrides``; every value is checked. Unknown names in the node's own
-    section are errors, as in the node.
+    Defaults of ``specs``, replaced file by file (later files win, as with several
+    ``--params-file``) by each file's ``/**`` section and then the node's own section, then
+    by ``overrides``; every value is checked. Unknown names in the node's own section are
+    errors, as in the node.
 
     Raises
     ------
@@ -164,31 +165,36 @@ def params_file_values(path, node_name: str, specs: Iterable[ParamSpec],
     """
     specs = {spec.name: spec for spec in specs}
     values = {name: spec.default for name, spec in specs.items()}
-    document = {}
-    if path is not None:
+    if paths is None:
+        paths = []
+    elif isinstance(paths, (str, Path)):
+        paths = [paths]
+    own = {node_name, '/' + node_name.lstrip('/'), node_name.lstrip('/')}
+    layers = []
+    for path in paths:
         try:
             document = yaml.safe_load(Path(path).read_text(encoding='utf-8')) or {}
         except (OSError, yaml.YAMLError) as error:
             raise ConfigError(f'{path}: cannot read params file ({error})'.replace('\n', ' ')
                               ) from None
-    own = {node_name, '/' + node_name.lstrip('/'), node_name.lstrip('/')}
-    layers = []
-    for key, section in document.items():
-        if isinstance(section, dict) and key == '/**':
-            layers.insert(0, (False, section.get('ros__parameters', {})))
-        elif isinstance(section, dict) and key in own:
-            layers.append((True, section.get('ros__parameters', {})))
-    layers.append((True, overrides or {}))
-    for strict, section in layers:
+        shared = [(path, False, section.get('ros__parameters', {}))
+                  for key, section in document.items()
+                  if isinstance(section, dict) and key == '/**']
+        mine = [(path, True, section.get('ros__parameters', {}))
+                for key, section in document.items()
+                if isinstance(section, dict) and key in own]
+        layers += shared + mine
+    layers.append(('overrides', True, overrides or {}))
+    for where, strict, section in layers:
         for name, value in flatten_parameters(section).items():
             if name not in specs:
                 if strict and name != 'use_sim_time':
-                    raise ConfigError(f"{path}: unknown parameter '{name}' for node "
+                    raise ConfigError(f"{where}: unknown parameter '{name}' for node "
                                       f"'{node_name}'")
                 continue
             try:
                 check_value(specs[name], value)
             except ConfigError as error:
-                raise ConfigError(f'{path}: {error}') from None
+                raise ConfigError(f'{where}: {error}') from None
             values[name] = value
     return values

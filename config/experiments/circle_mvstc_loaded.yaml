@@ -1,0 +1,21 @@
+# The circle with the 970 g antenna mounted (tilt modes at 87 Hz), MVSTC started from the
+# unloaded stage's model, same params file as for the unloaded stage.
+experiment:
+  name: circle_mvstc_loaded
+  duration_s: 4.0
+  sample_period_s: 1.0e-4
+  seed: 1
+  output_dir: runs
+  stall_timeout_s: 10.0
+  report_window_s: [2.0, 4.0]
+  metrics: {tracking: {}}
+  nodes:
+    plant: {package: pos_plant_sim, executable: plant_node,
+            params_file: [config/plant.yaml, config/plant_loaded.yaml]}
+    controller: {package: pos_controller, executable: controller_node,
+                 params_file: [config/controller_pid.yaml,
+                              config/controller_mvstc.yaml]}
+    trajectory: {package: pos_trajectory, executable: trajectory_node,
+                 params_file: config/trajectory_circle.yaml}
+    recorder: {package: pos_experiment, executable: recorder_node,
+               params_file: config/recorder.yaml}

@@ -1,0 +1,21 @@
+# A 200 urad step on y with MVSTC, shaped as for x (the paper reports 21 ms).
+experiment:
+  name: step_y_mvstc
+  duration_s: 0.3
+  sample_period_s: 1.0e-4
+  seed: 1
+  output_dir: runs
+  stall_timeout_s: 10.0
+  report_window_s: [0.2, 0.3]     # steady state after the step
+  metrics: {tracking: {}, step_response: {}}
+  nodes:
+    plant: {package: pos_plant_sim, executable: plant_node,
+            params_file: config/plant.yaml}
+    controller: {package: pos_controller, executable: controller_node,
+                 params_file: [config/controller_pid.yaml,
+                              config/controller_mvstc.yaml]}
+    trajectory: {package: pos_trajectory, executable: trajectory_node,
+                 params_file: config/trajectory_step.yaml,
+                 parameters: {axis: 'y', step_rise_s: 0.002}}
+    recorder: {package: pos_experiment, executable: recorder_node,
+               params_file: config/recorder.yaml}

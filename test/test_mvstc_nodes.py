@@ -1,0 +1,98 @@
+"""MVSTC through the separate nodes: the circle end to end, and live retuning by service."""
+
+import signal
+import subprocess
+from pathlib import Path
+
+import yaml
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+from harness import ROOT, executable
+from pos_experiment.bag import BagReader
+from pos_experiment.experiment import load_experiment
+from pos_experiment.orchestrator import Orchestrator
+from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus
+
+RUN = executable('pos_experiment', 'run_experiment')
+
+
+def test_if_mvstc_runs_the_circle_through_the_nodes_then_the_error_is_within_5_urad(tmp_path):
+    config = load_experiment(ROOT / 'config/experiments/circle_mvstc.yaml', {
+        'duration_s': 1.5, 'report_window_s': [1.0, 1.5], 'output_dir': str(tmp_path)})
+    result = Orchestrator(config, progress=None).run()
+    assert result.ok, result.failure
+    errors = result.summary.errors
+    assert errors['x'].samples == 5000            # steps 10000 .. 14999
+    assert max(errors['x'].max_abs_urad, errors['y'].max_abs_urad) <= 5.0
+    sources = {item.message.source
+               for item in BagReader(result.bag_dir).messages(['/pos/command'])}
+    assert sources == {DriveCommand.SOURCE_MVSTC}
+
+
+def _parameter(name, value) -> Parameter:
+    if isinstance(value, str):
+        return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                         string_value=value))
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=value))
+
+
+def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused(
+        harness, tmp_path):
+    """The SetParameters service ros2 param set calls: switch to PID and back, bad rho."""
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc.yaml').read_text())
+    section = document['experiment']
+    section.update(duration_s=0.8, report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'))
+    for node in section['nodes'].values():
+        files = node['params_file']
+        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
+                               else str(ROOT / files))
+    experiment = tmp_path / 'experiment.yaml'
+    experiment.write_text(yaml.safe_dump(document))
+    process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               start_new_session=True)
+    try:
+        node = harness.node
+        steps = {'plant': 0}
+
+        def on_status(status):
+            if status.reporter == '/plant':
+                steps['plant'] = max(steps['plant'], status.step)
+
+        from pos_common.topics import STATUS, TOPICS
+        node.create_subscription(ExperimentStatus, STATUS, on_status, TOPICS[STATUS].qos)
+        client = node.create_client(SetParameters, '/controller/set_parameters')
+        harness.spin_until(lambda: client.service_is_ready(), 60, 'the controller service')
+
+        def call(*parameters):
+            future = client.call_async(SetParameters.Request(parameters=list(parameters)))
+            harness.spin_until(future.done, 30, 'the SetParameters answer')
+            return future.result().results
+
+        harness.spin_until(lambda: steps['plant'] >= 2000, 120, 'step 2000')
+        assert call(_parameter('control_law', 'pid'))[0].successful
+        harness.spin_until(lambda: steps['plant'] >= 4000, 120, 'step 4000')
+        refused = call(_parameter('mvstc.rho', -1.0))[0]
+        assert not refused.successful
+        # rclpy checks the declared range before the node's callback sees the value
+        assert 'mvstc.rho' in refused.reason and 'out of range' in refused.reason
+        read_only = call(_parameter('mvstc.form', 'implicit'))[0]
+        assert not read_only.successful
+        assert call(_parameter('mvstc.rho', 5.0), _parameter('control_law', 'mvstc'))[0].successful
+        output, _ = process.communicate(timeout=120)
+        assert process.returncode == 0, output
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=30)
+    bag = next(Path(tmp_path / 'r').glob('circle_mvstc-*/circle_mvstc'))
+    sources = [item.message.source for item in BagReader(bag).messages(['/pos/command'])]
+    switches = [k for k in range(1, len(sources)) if sources[k] != sources[k - 1]]
+    assert sources[0] == DriveCommand.SOURCE_MVSTC and sources[-1] == DriveCommand.SOURCE_MVSTC
+    assert len(switches) == 2 and 2000 <= switches[0] < switches[1]
+    assert sources[switches[0]] == DriveCommand.SOURCE_PID
+    codes = [item.message.code for item in BagReader(bag).messages(['/pos/events'])]
+    assert codes.count('law_switch') == 2
+    assert codes.count('parameter_change') == 3          # pid, rho 5.0, mvstc; not the refused
