@@ -24,11 +24,13 @@ controller:
       b0_min_fraction: 1.0e-3
       max_coupling: 0.2
       measurement_delay_steps: 0     # match the plant's sensor_delay_steps
-    guard:
+      estimator: instrumental_variable   # least_squares is biased by sensor noise
+      instrument_reset_urad: 50.0
+    guard:                           # loose: the PID fallback is unstable with the antenna
       enabled: true
-      max_prediction_error_urad: 50.0
-      error_steps: 20
-      max_parameter_jump: 0.5
-      saturated_steps: 500
+      max_prediction_error_urad: 200.0
+      error_steps: 50
+      max_parameter_jump: 2.0
+      saturated_steps: 3000
       handback_s: 0.005
     diagnostics_every_steps: 1

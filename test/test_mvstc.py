@@ -145,3 +145,18 @@ def test_if_the_law_is_switched_while_running_then_the_input_does_not_jump():
         assert np.all(increments[k - 2:k + 3].max(axis=0) <= 3 * typical), k
     assert [code for code, _ in law.events] == ['law_switch', 'law_switch']
     assert max(max_errors(data, (1.8, 2.0))) <= 5.0
+
+
+@pytest.mark.parametrize('load_at_s, window', [(0.0, (2.0, 4.0)), (2.0, (3.0, 4.0))],
+                         ids=['loaded_from_start', 'load_switch_at_2s'])
+def test_if_the_antenna_is_mounted_then_mvstc_from_the_unloaded_model_stays_stable(
+        load_at_s, window):
+    """B0 65x smaller, resonance 8x lower, same params file. The issue's target is 20 urad;
+    the suite reaches 22-30 urad (README): this pins stability and the present bound."""
+    law = controller()
+    data = simulate(plant(antenna_load_at_s=load_at_s), law, Ellipse(600e-6, 600e-6, 1.0, 0.0),
+                    4.0)
+    assert law.active == 'mvstc' and not law.events
+    assert max(max_errors(data, window)) <= 40.0
+    b0 = law.mvstc.b0
+    assert np.all(np.diag(b0) < 1.5)           # from 23.5 urad/V towards the loaded 0.36

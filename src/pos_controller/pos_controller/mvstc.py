@@ -46,6 +46,15 @@ Self-tuning, two forms (``form``):
   + c is measurable at k+1, so RLS estimates the controller's own parameters [G0 G1 H B1 c]
   and U(k) = H⁻¹(Yr − G0 Y − G1 Y(k−1) − B1 U(k−1) − c).
 
+Estimator (``estimator``): ``least_squares`` is plain RLS on φ. Its regressor holds noisy
+measurements, and at 10 kHz the step-to-step change of Y is far below the sensor noise, so
+least squares is biased (errors in variables) — harmless while the initial model is kept,
+fatal when the plant changes (the antenna). ``instrumental_variable`` (default) uses as
+instruments the same regressor with the measurements replaced by the outputs of an auxiliary
+model driven by U (the current estimate run on its own outputs, pulled back to the
+measurement when it strays by more than ``instrument_reset_urad``): noise-free, so the
+estimates are consistent.
+
 Measurement delay (``measurement_delay_steps`` d): the measurement at step k is Y(k − d);
 the model becomes the (d+1)-step-ahead predictor Y(k+1) = G0 Y(k−d) + G1 Y(k−d−1) +
 B0 U(k) + Σ_{j=1}^{d+1} Bj U(k−j) + c (exact for a second-order plant), and the same laws
@@ -68,11 +77,12 @@ from pos_plant_sim.stage_model import discretize, eq27_model
 from pos_plant_sim.plant import loaded_model
 
 __all__ = ['MvstcConfig', 'Mvstc', 'fit_initial_model', 'EQ30_PRINTED', 'WEIGHTINGS', 'FORMS',
-           'INITIAL_MODELS']
+           'INITIAL_MODELS', 'ESTIMATORS']
 
 WEIGHTINGS = ('relative_steady_state', 'paper')
 FORMS = ('explicit', 'implicit')
 INITIAL_MODELS = ('zoh_fit', 'zoh_fit_loaded', 'eq30_printed')
+ESTIMATORS = ('least_squares', 'instrumental_variable')
 URAD_PER_RAD = 1e6
 
 EQ30_PRINTED = {
@@ -106,6 +116,10 @@ class MvstcConfig:
     b0_min_fraction, max_coupling : float
         B0 projection: diagonal ≥ fraction × initial, |off-diagonal| ≤ coupling × diagonal.
     measurement_delay_steps : int >= 0
+    estimator : str
+        One of ``ESTIMATORS``.
+    instrument_reset_urad : float > 0
+        Largest gap between the auxiliary model and the measurement [µrad].
     u_limit_v : float > 0
     """
 
@@ -126,6 +140,8 @@ class MvstcConfig:
     b0_min_fraction: float = 1e-3
     max_coupling: float = 0.2
     measurement_delay_steps: int = 0
+    estimator: str = 'instrumental_variable'
+    instrument_reset_urad: float = 50.0
     u_limit_v: float = 5.0
 
 
@@ -200,6 +216,7 @@ class Mvstc:
             drift=drift, max_diagonal=rows)
         history = self.delay + 3
         self.y_history = np.zeros((history, 2))     # measurements, newest first [µrad]
+        self.yhat_history = np.zeros((history, 2))  # auxiliary-model outputs (instruments)
         self.u_history = np.zeros((2 * self.delay + 4, 2))   # applied inputs, newest first
         self.prediction_error = np.zeros(2)
         self.last_parameter_change = 0.0
@@ -274,7 +291,12 @@ class Mvstc:
         if self.fixed_weight is not None:
             target = target + self.fixed_weight @ self.u_history[d]
         before = self.rls.theta.copy()
-        self.prediction_error = self.rls.update(phi, target)
+        instrument = None
+        if self.config.estimator == 'instrumental_variable':
+            instrument = self._regressor(self.yhat_history[d:d + 2], self.u_history[d],
+                                         self.u_history[d + 1:2 * d + 2])
+            self._newest_yhat = self.rls.theta.T @ instrument
+        self.prediction_error = self.rls.update(phi, target, instrument)
         self._project()
         # Relative change of the dynamics (G, B); the constant term may move fast by design.
         scale = max(float(np.linalg.norm(before[:-1])), 1e-12)
@@ -284,9 +306,17 @@ class Mvstc:
     def observe(self, measured_rad) -> None:
         """Take the measurement of step k [rad]: learn from it, then remember it."""
         measured = np.asarray(measured_rad, dtype=float) * URAD_PER_RAD
+        self._newest_yhat = measured
         self._learn(measured)
         self.y_history = np.roll(self.y_history, 1, axis=0)
         self.y_history[0] = measured
+        # The auxiliary model runs on its own outputs; it is pulled back to the measurement
+        # when it strays (an unstable or badly wrong model must not feed the instruments).
+        yhat = self._newest_yhat
+        if np.max(np.abs(yhat - measured)) > self.config.instrument_reset_urad:
+            yhat = measured
+        self.yhat_history = np.roll(self.yhat_history, 1, axis=0)
+        self.yhat_history[0] = yhat
 
     def propose(self, reference_rad) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(demanded U(k) [V], minimum-variance U [V], prediction without B0 U(k) [µrad])."""

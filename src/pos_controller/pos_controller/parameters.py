@@ -14,7 +14,8 @@ from typing import Any, Dict
 
 from pos_common.errors import ConfigError
 from pos_common.param_spec import ParamSpec
-from pos_controller.mvstc import FORMS, INITIAL_MODELS, WEIGHTINGS, Mvstc, MvstcConfig
+from pos_controller.mvstc import (ESTIMATORS, FORMS, INITIAL_MODELS, WEIGHTINGS, Mvstc,
+                                  MvstcConfig)
 from pos_controller.open_loop import DEFAULT_GAINS_V_PER_RAD, OpenLoop
 from pos_controller.pid import IndependentPid, PidGains
 from pos_controller.supervisor import GuardConfig, SupervisedController
@@ -89,6 +90,12 @@ PARAMETERS = (
     ParamSpec('mvstc.measurement_delay_steps', _M.measurement_delay_steps,
               'MVSTC: measurement delay the predictor assumes (match the sensor) [samples]',
               0, 10),
+    ParamSpec('mvstc.estimator', _M.estimator,
+              'MVSTC: RLS estimator (instrumental_variable is consistent under sensor noise)',
+              choices=ESTIMATORS),
+    ParamSpec('mvstc.instrument_reset_urad', _M.instrument_reset_urad,
+              'MVSTC: largest gap between the instruments\' model and the measurement [urad]',
+              1e-3, 1e6),
     ParamSpec('guard.enabled', _G.enabled, 'Fall back to PID when the estimator fails'),
     ParamSpec('guard.max_prediction_error_urad', _G.max_prediction_error_urad,
               'Guard: prediction error limit [urad]', 1e-3, 1e6),

@@ -63,16 +63,22 @@ class RecursiveLeastSquares:
     def predict(self, phi: np.ndarray) -> np.ndarray:
         return self.theta.T @ phi
 
-    def update(self, phi: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """One sample; return the prediction error ε (m,) made before the update."""
+    def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
+               ) -> np.ndarray:
+        """One sample; return the prediction error ε (m,) made before the update.
+
+        With ``instrument`` z (n,), the instrumental-variable form: K = P z / (λ r + φᵀ P z),
+        P ← (P − K φᵀ P) / λ + Q — consistent when φ holds noisy measurements and z does not.
+        """
         error = np.asarray(y, dtype=float) - self.theta.T @ phi
         if np.max(np.abs(error)) <= self.config.dead_zone:
             return error
         lam = self.config.forgetting
-        p_phi = self.covariance @ phi
-        gain = p_phi / (lam * self.config.noise_variance + phi @ p_phi)
+        z = phi if instrument is None else instrument
+        p_z = self.covariance @ z
+        gain = p_z / (lam * self.config.noise_variance + phi @ p_z)
         self.theta += np.outer(gain, error)
-        covariance = (self.covariance - np.outer(gain, p_phi)) / lam
+        covariance = (self.covariance - np.outer(gain, phi @ self.covariance)) / lam
         covariance[np.diag_indices_from(covariance)] += self.drift
         covariance = 0.5 * (covariance + covariance.T)
         diagonal = np.diag(covariance)

@@ -20,6 +20,12 @@ The guard watches the estimator and falls back to PID when it diverges or bursts
 Health: OK; DEGRADED (a symptom seen, not yet conclusive); FALLBACK (the PID drives after
 the guard tripped); and the law chosen by the operator (``select``) is reported as OK.
 Each transition is an event (code, text) the node publishes on ``/pos/events``.
+
+The thresholds are loose on purpose: the PID is tuned for the unloaded stage and is unstable
+with the antenna mounted, so the guard must not hand over during the adaptation transient
+that follows a plant change (about 0.2 s of saturated input when the antenna is mounted);
+it does hand over when the estimator truly diverges (the paper's Eq. 30 model, a one-step
+predictor on a delayed sensor).
 """
 
 from dataclasses import dataclass
@@ -43,10 +49,10 @@ class GuardConfig:
     """Estimator guard thresholds (see module docstring)."""
 
     enabled: bool = True
-    max_prediction_error_urad: float = 50.0
-    error_steps: int = 20
-    max_parameter_jump: float = 0.5
-    saturated_steps: int = 500
+    max_prediction_error_urad: float = 200.0
+    error_steps: int = 50
+    max_parameter_jump: float = 2.0
+    saturated_steps: int = 3000
     handback_s: float = 0.005
 
 
