@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test lint tune-pid experiments clean
+.PHONY: setup run test lint tune-pid experiments report clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -23,6 +23,11 @@ experiments: setup
 	  echo "=== $$experiment"; \
 	  install/pos_experiment/lib/pos_experiment/run_experiment --quiet $$experiment || status=1; \
 	done; exit $$status
+
+# The reproduction report (docs/results.md, docs/figures/): 52 runs through the nodes,
+# PID and MVSTC, both hysteresis models, with and without noise, loaded stage (~30 min).
+report: setup
+	@$(ENV) install/pos_experiment/lib/pos_experiment/report --output docs --runs runs/report
 
 lint: setup
 	@$(ENV) ruff check src test tools

@@ -22,5 +22,6 @@ setup(
         'recorder_node = pos_experiment.recorder_node:main',
         'run_experiment = pos_experiment.run_experiment:main',
         'summarize = pos_experiment.summarize:main',
+        'report = pos_experiment.report:main',
     ]},
 )
