@@ -17,7 +17,7 @@ import argparse
 import shutil
 import sys
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Dict, List, Optional
@@ -51,6 +51,7 @@ class Case:
     trajectory: Optional[dict] = None
     paper: str = ''
     loaded: bool = False
+    controller: Optional[dict] = None
 
 
 CASES = (
@@ -76,6 +77,18 @@ CASES = (
     Case('load_switch', 'Circle, antenna mounted at t = 2 s, t ∈ [3, 4] s',
          {'pid': 'circle_pid', 'mvstc': 'circle_mvstc_load_switch'}, loaded=True,
          paper='(not in the paper)'),
+    Case('circle_paper_weighting', "Circle, MVSTC with the paper's weighting (μ = 7.5)",
+         {'mvstc': 'circle_mvstc'}, loaded=True,
+         controller={'mvstc.weighting': 'paper', 'mvstc.mu': 7.5},
+         paper='the static offset λA(1)/(B(1) + λA(1)) ≈ 1 %, about 6 µrad on 600 µrad'),
+    Case('circle_implicit', "Circle, MVSTC in the paper's implicit form (Eq. 37, μ = 7.5)",
+         {'mvstc': 'circle_mvstc'}, loaded=True,
+         controller={'mvstc.weighting': 'paper', 'mvstc.form': 'implicit'},
+         paper='as above'),
+    Case('circle_eq30', "Circle, MVSTC started from the paper's printed Eq. 30",
+         {'mvstc': 'circle_mvstc'}, loaded=True,
+         controller={'mvstc.initial_model': 'eq30_printed'},
+         paper="Eq. 30's A has a root near 2.92 (see the paper digest)"),
 )
 
 
@@ -87,6 +100,16 @@ class Outcome:
     result: Optional[RunResult]
     wall_s: float
     error: str = ''
+    events: List[str] = field(default_factory=list)
+
+
+def _events(result: Optional[RunResult]) -> List[str]:
+    """'code: text' of every event the run recorded on /pos/events."""
+    if result is None or result.summary is None:
+        return []
+    from pos_experiment.bag import BagReader
+    return [f'{item.message.code}: {item.message.text}'
+            for item in BagReader(result.bag_dir).messages(['/pos/events'])]
 
 
 def _configure(root: Path, case: Case, law: str, plant: Dict, runs: Path) -> ExperimentConfig:
@@ -103,6 +126,9 @@ def _configure(root: Path, case: Case, law: str, plant: Dict, runs: Path) -> Exp
     if case.trajectory:
         nodes['trajectory'] = replace(nodes['trajectory'], parameters={
             **nodes['trajectory'].parameters, **case.trajectory})
+    if case.controller:
+        nodes['controller'] = replace(nodes['controller'], parameters={
+            **nodes['controller'].parameters, **case.controller})
     return replace(config, nodes=nodes)
 
 
@@ -131,6 +157,9 @@ def _cell(outcome: Outcome) -> str:
         text += f' (failed: {outcome.result.failure})'
     if max(errors['x'].max_abs_urad, errors['y'].max_abs_urad) > 1000:
         text += ' (unstable)'
+    fallbacks = [e for e in outcome.events if e.startswith('estimator_fallback')]
+    if fallbacks:
+        text += f' — guard: {fallbacks[0]}'
     return text
 
 
@@ -231,7 +260,8 @@ def main(argv=None) -> int:
     stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
     runs = Path(args.runs) / stamp
     (output / 'figures').mkdir(parents=True, exist_ok=True)
-    plan = [(case, law, plant) for case in CASES if args.only in case.key for law in LAWS
+    plan = [(case, law, plant) for case in CASES if args.only in case.key
+            for law in LAWS if law in case.files
             for plant in ([DEFAULT_PLANT] if case.loaded else PLANTS)]
     outcomes: List[Outcome] = []
     begin = time.monotonic()
@@ -242,7 +272,8 @@ def main(argv=None) -> int:
         try:
             config = _configure(root, case, law, PLANTS[plant], runs)
             result = Orchestrator(config, progress=None).run()
-            outcome = Outcome(case, law, plant, result, time.monotonic() - start)
+            outcome = Outcome(case, law, plant, result, time.monotonic() - start,
+                              events=_events(result))
         except Exception as error:  # one broken run must not lose the others
             outcome = Outcome(case, law, plant, None, time.monotonic() - start, str(error))
         outcomes.append(outcome)
