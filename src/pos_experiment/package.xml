@@ -12,6 +12,7 @@
   <exec_depend>pos_pointing_msgs</exec_depend>
   <exec_depend>pos_plant_sim</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

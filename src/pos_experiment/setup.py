@@ -23,5 +23,6 @@ setup(
         'run_experiment = pos_experiment.run_experiment:main',
         'summarize = pos_experiment.summarize:main',
         'report = pos_experiment.report:main',
+        'replay_node = pos_experiment.replay_node:main',
     ]},
 )

@@ -73,11 +73,15 @@ class ExperimentMember:
 
     def __init__(self, node: Node, publishers: PublisherSet,
                  on_start: Callable[[StartSignal], None],
-                 start_timeout_s: float = 30.0, heartbeat_period_s: float = 0.5):
+                 start_timeout_s: float = 30.0, heartbeat_period_s: float = 0.5,
+                 follows_start_signal: bool = True):
         self._node = node
         self._publishers = publishers
         self._on_start = on_start
         self._start_timeout_s = start_timeout_s
+        # A member without lockstep outputs (the recorder) only reports READY: it must not
+        # act on a start signal, not even one a replay plays back.
+        self._follows_start_signal = follows_start_signal
         self._status: CountingPublisher = publishers.add(STATUS, ExperimentStatus)
         self._status_sub = node.create_subscription(
             ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
@@ -103,7 +107,8 @@ class ExperimentMember:
         return self.state == ExperimentStatus.STATE_RUNNING
 
     def _on_status(self, message: ExperimentStatus) -> None:
-        if self._signal is not None or not is_start_signal(message):
+        if (not self._follows_start_signal or self._signal is not None
+                or not is_start_signal(message)):
             return
         self._signal = StartSignal(message)
         self.step_period_s = self._signal.step_period_s

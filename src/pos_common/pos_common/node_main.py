@@ -19,9 +19,12 @@ EXIT_CONFIG_ERROR = 2
 EXIT_RUNTIME_ERROR = 3
 
 
-def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None) -> int:
+def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None,
+             run: Optional[Callable[[object, object], None]] = None) -> int:
     """Create the node with ``make_node()``, spin it until shutdown and return an exit code.
 
+    With ``run``, ``run(node, executor)`` drives the node instead of spinning it forever (a
+    replay that ends when its recording does); a TimeoutError it raises is exit status 3.
     The node may define ``close()``; it is called once before the node is destroyed, also
     after SIGINT/SIGTERM.
     """
@@ -35,13 +38,18 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     code = 0
     try:
         node = make_node()
-        rclpy.spin(node)
+        if run is None:
+            rclpy.spin(node)
+        else:
+            executor = rclpy.executors.SingleThreadedExecutor()
+            executor.add_node(node)
+            run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except ConfigError as error:
         print(f'{program}: {error}', file=sys.stderr, flush=True)
         code = EXIT_CONFIG_ERROR
-    except LockstepError as error:
+    except (LockstepError, TimeoutError) as error:
         print(f'{program}: {error}', file=sys.stderr, flush=True)
         code = EXIT_RUNTIME_ERROR
     finally:

@@ -13,10 +13,26 @@ from rclpy.node import Node
 from pos_common.errors import LockstepError
 from pos_common.topics import TOPICS
 
-__all__ = ['CountingPublisher', 'PublisherSet']
+__all__ = ['CountingPublisher', 'PublisherSet', 'publish_with_retry']
 
 _RETRY_PAUSE_S = 0.001
 _RETRY_LIMIT_S = 5.0
+
+
+def publish_with_retry(publisher, message, topic: str) -> None:
+    """``publisher.publish(message)``, retried while a reliable keep-all history is full."""
+    deadline = None
+    while True:
+        try:
+            publisher.publish(message)
+            return
+        except Exception as error:  # rclpy raises RCLError, which is not exported
+            now = time.monotonic()
+            deadline = deadline or now + _RETRY_LIMIT_S
+            if now > deadline:
+                raise LockstepError(f"could not publish on '{topic}' for "
+                                    f'{_RETRY_LIMIT_S:g} s: {error}') from None
+            time.sleep(_RETRY_PAUSE_S)
 
 
 class CountingPublisher:
@@ -29,19 +45,8 @@ class CountingPublisher:
         self.count = 0
 
     def publish(self, message) -> None:
-        deadline = None
-        while True:
-            try:
-                self.publisher.publish(message)
-                self.count += 1
-                return
-            except Exception as error:  # rclpy raises RCLError, which is not exported
-                now = time.monotonic()
-                deadline = deadline or now + _RETRY_LIMIT_S
-                if now > deadline:
-                    raise LockstepError(f"could not publish on '{self.topic}' for "
-                                        f'{_RETRY_LIMIT_S:g} s: {error}') from None
-                time.sleep(_RETRY_PAUSE_S)
+        publish_with_retry(self.publisher, message, self.topic)
+        self.count += 1
 
     def matched(self) -> int:
         """Number of readers matched to this writer."""

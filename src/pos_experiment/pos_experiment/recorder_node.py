@@ -90,7 +90,7 @@ class RecorderNode(Node):
         self.status_pub = self.status_publishers.add(RECORDER_STATUS, ExperimentStatus)
         self.create_timer(v['status_period_s'], self._publish_counts)
         self.member = ExperimentMember(self, PublisherSet(self), lambda signal: None,
-                                       heartbeat_period_s=0.0)
+                                       heartbeat_period_s=0.0, follows_start_signal=False)
         self.get_logger().info(f'recording {len(self.connections)} topics to {self.bag.path}')
 
     def _writer_for(self, topic: str):

@@ -1,0 +1,168 @@
+"""Replay node: publishes a recording back onto its topics, like ``ros2 bag play``.
+
+Every selected topic gets a publisher with the QoS the recording stores for it
+(``offered_qos_profiles``) and receives the recorded serialized messages unchanged, in the
+recorded order. ``/clock`` (reliable) is replayed as recorded when the bag holds it;
+otherwise one is generated from the messages' log times. Timing: ``rate`` × recorded
+speed, or ``rate: 0.0`` — as fast as the subscribers take them: the writers are reliable
+and keep all, a publish that finds the history full is retried (never dropped), and
+playback ends only when every reader has acknowledged everything. Also: ``loop``,
+``start_offset_s``, ``duration_s``, ``topics`` (``['*']`` = all), ``remap``
+(``['/from:=/to', ...]``), ``subscribers`` (wait until each topic has that many readers
+before playing), ``paused``.
+Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/play_next`` (one message, while
+paused). The node exits with status 0 when playback ends (never, with ``loop``).
+"""
+
+import time
+
+from pos_common.node_main import run_node
+from pos_common.params import ParamSpec, declare_parameters
+from pos_common.publishing import publish_with_retry
+from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_experiment.recorder_node import message_class
+from pos_experiment.replay import ReplayPlan, parse_remaps
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+__all__ = ['ReplayNode', 'main', 'PARAMETERS']
+
+PARAMETERS = (
+    ParamSpec('bag_path', '', 'Bag directory or .mcap file to replay'),
+    ParamSpec('rate', 1.0, 'Playback speed relative to recorded time; 0 = as fast as all '
+              'subscribers acknowledge [-]', 0.0, 1000.0),
+    ParamSpec('loop', False, 'Start again at the end'),
+    ParamSpec('start_offset_s', 0.0, 'Skip this much recorded time from the start [s]',
+              0.0, 1e7),
+    ParamSpec('duration_s', 0.0, 'Play this much recorded time; 0 = to the end [s]', 0.0, 1e7),
+    ParamSpec('topics', ['*'], "Topics to play; ['*'] = all"),
+    ParamSpec('remap', [''], "Remaps '/from:=/to' of recorded topics"),
+    ParamSpec('subscribers', 0, 'Wait until every topic has this many readers [-]', 0, 1000),
+    ParamSpec('paused', False, 'Start paused (resume or play_next by service)', ),
+    ParamSpec('wait_timeout_s', 60.0, 'Longest wait for subscribers or acknowledgements [s]',
+              0.1, 3600.0),
+)
+
+_HISTORY = {'keep_all': HistoryPolicy.KEEP_ALL, 'keep_last': HistoryPolicy.KEEP_LAST}
+_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
+                'best_effort': ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {'volatile': DurabilityPolicy.VOLATILE,
+               'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
+
+
+def _qos(profile) -> QoSProfile:
+    history = _HISTORY.get(profile['history'], HistoryPolicy.KEEP_ALL)
+    return QoSProfile(history=history, depth=max(1, int(profile['depth'] or 1)),
+                      reliability=_RELIABILITY.get(profile['reliability'],
+                                                   ReliabilityPolicy.RELIABLE),
+                      durability=_DURABILITY.get(profile['durability'],
+                                                 DurabilityPolicy.VOLATILE))
+
+
+class ReplayNode(Node):
+    """Plays a recording (see module docstring)."""
+
+    def __init__(self):
+        super().__init__('replay')
+        v = self.values = declare_parameters(self, PARAMETERS)
+        if not v['bag_path']:
+            raise ExperimentConfigError("parameter 'bag_path' = '': a recording is required")
+        try:
+            self.plan = ReplayPlan(v['bag_path'], v['topics'], parse_remaps(v['remap']),
+                                   v['start_offset_s'], v['duration_s'])
+        except BagError as error:
+            raise ExperimentConfigError(f"parameter 'bag_path': {error}") from None
+        self.publishers_by_topic = {
+            info.recorded: self.create_publisher(message_class(info.type_name),
+                                                 info.published, _qos(info.qos))
+            for info in self.plan.topics.values()}
+        self.clock_pub = None
+        if not self.plan.has_clock:
+            self.clock_pub = self.create_publisher(
+                Clock, '/clock', QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+        self.paused = v['paused']
+        self.step_requests = 0
+        self.create_service(Trigger, '~/pause', self._on_pause)
+        self.create_service(Trigger, '~/resume', self._on_resume)
+        self.create_service(Trigger, '~/play_next', self._on_play_next)
+        self.published = 0
+        self.get_logger().info(f'replaying {len(self.publishers_by_topic)} topics from '
+                               f'{self.plan.reader.path}')
+
+    def _on_pause(self, request, response):
+        self.paused = True
+        response.success, response.message = True, 'paused'
+        return response
+
+    def _on_resume(self, request, response):
+        self.paused = False
+        response.success, response.message = True, 'resumed'
+        return response
+
+    def _on_play_next(self, request, response):
+        if not self.paused:
+            response.success, response.message = False, 'not paused'
+        else:
+            self.step_requests += 1
+            response.success, response.message = True, 'playing one message'
+        return response
+
+    def _spin(self, executor, seconds: float) -> None:
+        executor.spin_once(timeout_sec=max(0.0, seconds))
+
+    def _wait_for_readers(self, executor) -> None:
+        wanted = self.values['subscribers']
+        deadline = time.monotonic() + self.values['wait_timeout_s']
+        while wanted and not all(p.get_subscription_count() >= wanted
+                                 for p in self.publishers_by_topic.values()):
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'fewer than {wanted} subscriber(s) on some topic after '
+                                   f"{self.values['wait_timeout_s']:g} s")
+            self._spin(executor, 0.01)
+
+    def _wait_acked(self, timeout: float) -> None:
+        for topic, publisher in self.publishers_by_topic.items():
+            if not publisher.wait_for_all_acked(Duration(seconds=timeout)):
+                raise TimeoutError(f'{topic}: a subscriber did not acknowledge within '
+                                   f'{timeout:g} s')
+
+    def play(self, executor) -> None:
+        """Play (and loop) until the end; services are answered between messages."""
+        self._wait_for_readers(executor)
+        rate = self.values['rate']
+        timeout = self.values['wait_timeout_s']
+        while True:
+            start = time.monotonic()
+            for info, log_time, data in self.plan.messages():
+                while self.paused and not self.step_requests:
+                    pause_began = time.monotonic()
+                    self._spin(executor, 0.05)
+                    start += time.monotonic() - pause_began
+                if self.step_requests:
+                    self.step_requests -= 1
+                due = start + self.plan.due_time(log_time, rate)
+                while time.monotonic() < due:
+                    self._spin(executor, min(0.01, due - time.monotonic()))
+                publish_with_retry(self.publishers_by_topic[info.recorded], data,
+                                   info.published)
+                if self.clock_pub is not None:
+                    clock = Clock()
+                    clock.clock.sec, clock.clock.nanosec = divmod(log_time, 1_000_000_000)
+                    self.clock_pub.publish(clock)
+                self.published += 1
+                executor.spin_once(timeout_sec=0.0)
+            if not self.values['loop']:
+                break
+        self._wait_acked(timeout)
+        self.get_logger().info(f'replayed {self.published} messages')
+
+
+def main(args=None):
+    return run_node(ReplayNode, args, run=lambda node, executor: node.play(executor))
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

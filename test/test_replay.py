@@ -1,0 +1,109 @@
+"""Replay: a recording played into a fresh recorder gives the same messages, in order."""
+
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from harness import ROOT, executable
+from pos_experiment.bag import BagReader
+from std_srvs.srv import Trigger
+
+RUN = executable('pos_experiment', 'run_experiment')
+
+
+@pytest.fixture(scope='module')
+def recording(tmp_path_factory):
+    """A short circle through the nodes (0.1 s: 1000 steps per stepped topic)."""
+    tmp = tmp_path_factory.mktemp('recording')
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
+    section = document['experiment']
+    section.update(duration_s=0.1, report_window_s=[0.0, 0.1], output_dir=str(tmp / 'runs'))
+    for node in section['nodes'].values():
+        node['params_file'] = str(ROOT / node['params_file'])
+    path = tmp / 'experiment.yaml'
+    path.write_text(yaml.safe_dump(document))
+    subprocess.run([str(RUN), str(path), '--quiet'], check=True, capture_output=True,
+                   timeout=300)
+    return next((tmp / 'runs').glob('circle_pid-*/circle_pid'))
+
+
+def _plain(value):
+    """A decoded message as nested tuples of plain values (comparable with ==)."""
+    slots = getattr(type(value), '__slots__', None)
+    if slots:
+        return tuple((name, _plain(getattr(value, name))) for name in slots)
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return tuple(_plain(v) for v in value)
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def _decoded_by_topic(bag, skip_reporter=None):
+    """Messages per topic decoded (mcap-ros2-support), in the order they were recorded;
+    without ``skip_reporter``'s statuses. Decoded, not raw: DDS may pad a serialized
+    message to a multiple of 4 bytes in transit."""
+    by_topic = {}
+    for item in BagReader(bag).messages():
+        if item.topic == '/pos/status' and item.message.reporter == skip_reporter:
+            continue
+        by_topic.setdefault(item.topic, []).append(_plain(item.message))
+    return by_topic
+
+
+def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_order(
+        harness, tmp_path, recording):
+    copy = tmp_path / 'copy'
+    # Named apart from the recorded run's recorder: its own READY status is in the copy.
+    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder_copy',
+                             params={'bag_path': str(copy)})
+    harness.wait_for_subscribers('/pos/truth')
+    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+                           params={'bag_path': str(recording), 'rate': 0.0,
+                                   'subscribers': 1})
+    assert replay.wait(timeout=300) == 0, replay.log()
+    harness.stop(recorder)
+    original = _decoded_by_topic(recording)
+    replayed = _decoded_by_topic(copy, '/recorder_copy')
+    assert set(replayed) == set(original)
+    for topic, messages in original.items():
+        assert len(replayed[topic]) == len(messages), topic
+        assert replayed[topic] == messages, topic      # same values, same order
+    decoded = [m.message.step for m in BagReader(copy).messages(['/pos/truth'])]
+    assert decoded == list(range(1000))
+
+
+def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time(
+        harness, tmp_path, recording):
+    copy = tmp_path / 'copy'
+    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder',
+                             params={'bag_path': str(copy), 'topics': ['/pos/truth']})
+    harness.wait_for_subscribers('/pos/truth')
+    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+                           params={'bag_path': str(recording), 'rate': 0.0, 'paused': True,
+                                   'topics': ['/pos/truth'], 'subscribers': 1,
+                                   'remap': ['/pos/truth:=/pos/truth']})
+    node = harness.node
+    clients = {name: node.create_client(Trigger, f'/replay/{name}')
+               for name in ('play_next', 'resume')}
+    harness.spin_until(lambda: all(c.service_is_ready() for c in clients.values()), 60,
+                       'the replay services')
+    for _ in range(3):
+        future = clients['play_next'].call_async(Trigger.Request())
+        harness.spin_until(future.done, 30, 'play_next')
+        assert future.result().success
+    future = clients['resume'].call_async(Trigger.Request())
+    harness.spin_until(future.done, 30, 'resume')
+    assert replay.wait(timeout=300) == 0, replay.log()
+    harness.stop(recorder)
+    assert [m.message.step for m in BagReader(copy).messages()] == list(range(1000))
+
+
+def test_if_the_recording_is_missing_then_the_replay_says_so_in_one_line(harness, tmp_path):
+    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+                           params={'bag_path': str(tmp_path / 'nothing')})
+    assert replay.wait(timeout=60) == 2
+    lines = [line for line in replay.log().splitlines() if line.strip()]
+    assert len(lines) == 1 and 'no such recording' in lines[0], lines
