@@ -107,3 +107,18 @@ def test_if_the_recording_is_missing_then_the_replay_says_so_in_one_line(harness
     assert replay.wait(timeout=60) == 2
     lines = [line for line in replay.log().splitlines() if line.strip()]
     assert len(lines) == 1 and 'no such recording' in lines[0], lines
+
+
+def test_if_a_run_is_repeated_from_its_recording_then_the_values_are_the_same(
+        tmp_path, recording):
+    """rerun BAG: the stored experiment, params files and seed; deterministic lockstep."""
+    rerun = executable('pos_experiment', 'rerun')
+    result = subprocess.run([str(rerun), str(recording), '--output-dir', str(tmp_path),
+                             '--quiet'], capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    (again,) = tmp_path.glob('circle_pid-*/circle_pid')
+    original, repeated = _decoded_by_topic(recording), _decoded_by_topic(again)
+    for topic in ('/pos/truth', '/pos/measurement', '/pos/command', '/pos/reference',
+                  '/pos/controller/diagnostics', '/clock'):
+        assert len(repeated[topic]) == len(original[topic]) > 0, topic
+        assert repeated[topic] == original[topic], topic

@@ -24,5 +24,6 @@ setup(
         'summarize = pos_experiment.summarize:main',
         'report = pos_experiment.report:main',
         'replay_node = pos_experiment.replay_node:main',
+        'rerun = pos_experiment.rerun:main',
     ]},
 )

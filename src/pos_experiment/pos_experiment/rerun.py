@@ -1,0 +1,86 @@
+"""``rerun BAG [--output-dir DIR]``: run an experiment again from its recording alone.
+
+The recording stores, in its MCAP metadata record ``pos_experiment``, the experiment as run
+(``experiment.yaml``), every params file as loaded (``params/<role>.yaml``, then
+``params/<role>.<i>.yaml`` for further files) and the seed. ``rerun`` writes them into
+``<output-dir>/<name>-rerun-<time>.config/``, points the experiment at those copies and runs
+it: with the same seed the new recording's decoded values equal the old one's (lockstep in
+simulated time is deterministic). Exit status as for ``run_experiment``.
+"""
+
+import argparse
+import sys
+from datetime import datetime, timezone
+from pathlib import Path
+
+import yaml
+
+from pos_experiment.bag import BagReader
+from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_experiment.experiment import load_experiment
+
+__all__ = ['main', 'extract_configuration']
+
+
+def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
+    """Write the stored experiment and params files into ``directory``; return the
+    experiment file, rewritten to use them (and ``output_dir`` if given)."""
+    stored = BagReader(bag).metadata().get('pos_experiment')
+    if not stored or 'experiment.yaml' not in stored:
+        raise BagError(f'{bag}: holds no stored experiment configuration (metadata record '
+                       "'pos_experiment' with 'experiment.yaml')")
+    document = yaml.safe_load(stored['experiment.yaml'])
+    section = document['experiment']
+    directory.mkdir(parents=True)
+    (directory / 'params').mkdir()
+    for role, node in section['nodes'].items():
+        files = sorted((key for key in stored if key.startswith(f'params/{role}.')
+                        and key.endswith('.yaml')), key=lambda k: (k.count('.'), k))
+        paths = []
+        for key in files:
+            path = directory / key
+            path.write_text(stored[key], encoding='utf-8')
+            paths.append(str(path))
+        if paths:
+            node['params_file'] = paths
+        else:
+            node.pop('params_file', None)
+    section['seed'] = int(stored.get('seed', section.get('seed', 0)))
+    section['output_dir'] = str(Path(output_dir).resolve()) if output_dir else str(
+        Path(bag).resolve().parent.parent.parent)
+    experiment = directory / 'experiment.yaml'
+    experiment.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+    return experiment
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='rerun', description=__doc__.splitlines()[0])
+    parser.add_argument('bag', help='bag directory or .mcap file of the run to repeat')
+    parser.add_argument('--output-dir', help='where the new run goes (default: beside the '
+                                             'old run directory)')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    args = parser.parse_args(argv)
+    from pos_experiment.orchestrator import Orchestrator, print_result
+    stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
+    try:
+        bag = Path(args.bag)
+        base = Path(args.output_dir) if args.output_dir else bag.resolve().parent.parent
+        name = bag.resolve().name if bag.is_dir() else bag.resolve().parent.name
+        experiment = extract_configuration(bag, base / f'{name}-rerun-{stamp}.config',
+                                           args.output_dir)
+        config = load_experiment(experiment)
+        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
+    except (BagError, ExperimentConfigError, OSError) as error:
+        print(f'rerun: {error}', file=sys.stderr)
+        return 2
+    result = orchestrator.run()
+    print_result(result)
+    if result.failure is not None or result.lost:
+        print(f'rerun: FAILED: {result.failure or "the recording lost messages"}',
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
