@@ -4,6 +4,7 @@ import signal
 from pathlib import Path
 
 import pytest
+import yaml
 from ament_index_python.packages import get_packages_with_prefixes
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
@@ -57,8 +58,9 @@ def test_if_a_parameter_is_bad_then_the_node_exits_nonzero_with_one_line(
     assert expected in lines[0]
 
 
-def test_if_the_recorder_gets_sigint_mid_run_then_its_bag_is_valid_with_true_counts(
-        harness, tmp_path):
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM], ids=['sigint', 'sigterm'])
+def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_counts(
+        harness, tmp_path, stop_signal):
     bag_dir = tmp_path / 'interrupted'
     recorder = harness.start('pos_experiment', 'recorder_node',
                              params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
@@ -77,7 +79,7 @@ def test_if_the_recorder_gets_sigint_mid_run_then_its_bag_is_valid_with_true_cou
     harness.spin_until(lambda: counts.get(MEASUREMENT, 0) >= 300, 30, '300 recorded')
     for k in range(300, 400):
         publisher.publish(TiltMeasurement(step=k))
-    recorder.process.send_signal(signal.SIGINT)
+    recorder.process.send_signal(stop_signal)
     assert recorder.wait(timeout=30) == 0
 
     file_counts = BagReader(bag_dir).topic_counts()
@@ -87,3 +89,8 @@ def test_if_the_recorder_gets_sigint_mid_run_then_its_bag_is_valid_with_true_cou
                  for c, _, raw in reader.messages() if c.topic == MEASUREMENT]
         assert steps == list(range(file_counts[MEASUREMENT]))
         assert {c.topic: c.msgcount for c in reader.connections}[MEASUREMENT] == len(steps)
+    # The rosbag2 metadata record lists the true count too.
+    stored = yaml.safe_load(BagReader(bag_dir).metadata()['rosbag2']['serialized_metadata'])
+    per_topic = {t['topic_metadata']['name']: t['message_count']
+                 for t in stored['rosbag2_bagfile_information']['topics_with_message_count']}
+    assert per_topic[MEASUREMENT] == len(steps)
