@@ -70,5 +70,6 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
     from_bag = [line for line in printed.getvalue().splitlines()
                 if not line.startswith(('recording', 'messages'))]
     from_run = [line for line in text.splitlines()
-                if not line.startswith(('recording', 'messages', 'wall time', 'complete'))]
+                if not line.startswith(('recording', 'messages', 'complete'))]
+    assert any(line.startswith('wall time') for line in from_bag)   # stored in the bag
     assert from_bag == from_run

@@ -179,6 +179,23 @@ class RunMonitor:
         return (f"node '{self.roles[name]}' stopped responding (no status for "
                 f'{now - seen_at:.1f} s) at step {step}')
 
+    def publish_result(self, wall_time_s: float) -> None:
+        """Record the run's wall time and real-time factor: a FINISHED status of the
+        orchestrator's own, which the recorder stores like every status."""
+        result = ExperimentStatus()
+        result.reporter = self.node.get_fully_qualified_name()
+        result.experiment = self.config.name
+        result.state = ExperimentStatus.STATE_FINISHED
+        result.step = self.config.total_steps
+        result.total_steps = self.config.total_steps
+        result.step_period_s = self.config.sample_period_s
+        result.seed = self.config.seed
+        result.wall_time_s = float(wall_time_s)
+        simulated = self.config.total_steps * self.config.sample_period_s
+        result.real_time_factor = simulated / wall_time_s if wall_time_s > 0 else 0.0
+        stamp_from_ns(result.header.stamp, round(simulated * 1e9))
+        self.status_pub.publish(result)
+
     def expected_counts(self) -> Dict[str, int]:
         """Messages per topic the recorder must hold: what the publishers reported sending,
         and, for /pos/status, every status message the orchestrator itself received."""

@@ -177,6 +177,9 @@ class Orchestrator:
             monitor.start()
             monitor.wait_finished()
             lost = monitor.wait_recorded()
+            if not lost:
+                monitor.publish_result(time.monotonic() - wall_start)
+                lost = monitor.wait_recorded()
         except ExperimentFailed as error:
             failure = str(error)
         except KeyboardInterrupt:
@@ -210,9 +213,10 @@ class Orchestrator:
             except Exception as error:  # plots are a view: never lose the run over them
                 summary.notes.append(f'plots         not drawn: {error}')
         if summary is not None:
-            summary.wall_time_s = wall
-            simulated = summary.steps * self.config.sample_period_s
-            summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
+            if summary.wall_time_s is None:   # no result status recorded (a failed run)
+                summary.wall_time_s = wall
+                simulated = summary.steps * self.config.sample_period_s
+                summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
             for topic, text in lost.items():
                 summary.notes.append(f'LOST          {topic}: {text}')
             if not lost and failure is None:

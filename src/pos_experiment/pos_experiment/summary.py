@@ -10,13 +10,15 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pos_common.topic_names import COMMAND, MEASUREMENT, REFERENCE, TRUTH
+from pos_common.topic_names import COMMAND, MEASUREMENT, REFERENCE, STATUS, TRUTH
 from pos_common.units import URAD
 from pos_experiment.bag import BagReader
 from pos_experiment.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
                                     StaircaseMetrics, StepMetrics, compare_with_eq27,
                                     frequency_responses, hysteresis_loops, staircase,
                                     step_responses, tracking_error_stats)
+
+_STATE_FINISHED = 3   # ExperimentStatus.STATE_FINISHED (decoded messages carry no constants)
 
 __all__ = ['RunData', 'RunSummary', 'load_run', 'summarize', 'summarize_bag', 'format_summary']
 
@@ -44,6 +46,8 @@ class RunData:
     sample_period_s: float
     topic_counts: Dict[str, int]
     truth_steps: int = 0
+    wall_time_s: Optional[float] = None        # from the orchestrator's result status
+    real_time_factor: Optional[float] = None
 
     @property
     def time_s(self) -> np.ndarray:
@@ -68,12 +72,16 @@ def load_run(path) -> RunData:
     ref_steps, ref = [], []
     sample_period_s = 0.0
     counts: Dict[str, int] = {}
+    result = None
     for item in reader.messages():
         counts[item.topic] = counts.get(item.topic, 0) + 1
         message = item.message
         if item.topic in (TRUTH, MEASUREMENT):
             series[item.topic][0].append(message.step)
             series[item.topic][1].append((message.theta_x_rad, message.theta_y_rad))
+        elif (item.topic == STATUS and message.reporter == '/orchestrator'
+              and message.state == _STATE_FINISHED):
+            result = message
         elif item.topic == COMMAND:
             series[COMMAND][0].append(message.step)
             series[COMMAND][1].append((message.u_x_v, message.u_y_v))
@@ -94,7 +102,9 @@ def load_run(path) -> RunData:
         return table['values'][index]
 
     return RunData(str(reader.path), steps, pick(truth), pick(measured), pick(reference),
-                   pick(command), float(sample_period_s), counts, int(len(truth['steps'])))
+                   pick(command), float(sample_period_s), counts, int(len(truth['steps'])),
+                   result.wall_time_s if result else None,
+                   result.real_time_factor if result else None)
 
 
 @dataclass
@@ -163,7 +173,8 @@ def summarize(data: RunData, window_s: Tuple[float, float],
     ts = data.sample_period_s
     errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, ts, window_s)
     summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
-                         data.topic_counts, metrics=metrics)
+                         data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,
+                         real_time_factor=data.real_time_factor)
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
