@@ -234,6 +234,14 @@ class BagReader:
             except (McapError, EOFError, ValueError, OSError) as error:
                 raise BagError(f'{self.path}: not a readable MCAP file ({error})') from None
 
+    def message_count(self) -> Optional[int]:
+        """Messages in the file from its summary (None for an unfinished file)."""
+        try:
+            summary = self.summary()
+        except BagError:
+            return None
+        return summary.statistics.message_count if summary and summary.statistics else None
+
     def metadata(self) -> Dict[str, Dict[str, str]]:
         """The file's metadata records by name."""
         with self._open() as stream:

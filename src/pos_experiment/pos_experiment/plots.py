@@ -2,7 +2,8 @@
 
 :func:`write_plots` draws what fits the experiment's metrics: the trajectory with its
 reference and the error against time (always); step responses; staircases; hysteresis
-loops; and the estimated frequency response of all four paths against Eq. 27.
+loops; the estimated frequency response of all four paths against Eq. 27; the control
+signals; and, for MVSTC, the parameter estimates and the covariance trace.
 """
 
 from pathlib import Path
@@ -136,6 +137,39 @@ def _frequency_response(plt, summary: RunSummary, path: Path) -> None:
     plt.close(figure)
 
 
+def _control(plt, data: RunData, path: Path) -> None:
+    figure, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 4.5), layout='constrained')
+    for row, axis in enumerate('xy'):
+        axes[row].plot(data.time_s, data.u_v[:, row], lw=0.6)
+        axes[row].set(ylabel=f'u_{axis} [V]', ylim=(-5.5, 5.5))
+        axes[row].grid(alpha=0.3)
+    axes[0].set_title('control signals (±5 V limits)')
+    axes[1].set_xlabel('t [s]')
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def _estimates(plt, data: RunData, path: Path) -> None:
+    names = data.estimate_layout.split(',')
+    t = data.estimate_steps * data.sample_period_s
+    groups = (('G0, G1 (Y coefficients)', lambda n: ':y(' in n),
+              ('B0 … (U coefficients) [µrad/V]', lambda n: ':u(' in n),
+              ('c (constant) [µrad]', lambda n: n.endswith(':1')))
+    figure, axes = plt.subplots(4, 1, sharex=True, figsize=(9, 9), layout='constrained')
+    for ax, (title, pick) in zip(axes, groups, strict=False):
+        for index, name in enumerate(names):
+            if pick(name):
+                ax.plot(t, data.estimates[:, index], lw=0.7, label=name)
+        ax.set(title=title)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=6, ncol=4, loc='upper right')
+    axes[3].semilogy(t, np.maximum(data.covariance_trace, 1e-300), lw=0.8)
+    axes[3].set(title='RLS covariance trace', xlabel='t [s]')
+    axes[3].grid(alpha=0.3, which='both')
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def write_plots(data: RunData, summary: RunSummary, directory) -> List[Path]:
     """Draw the run's plots into ``directory`` (created); return the files written."""
     plt = _pyplot()
@@ -143,6 +177,11 @@ def write_plots(data: RunData, summary: RunSummary, directory) -> List[Path]:
     directory.mkdir(parents=True, exist_ok=True)
     written = [directory / 'tracking.png']
     _tracking(plt, data, summary, written[-1])
+    written.append(directory / 'control.png')
+    _control(plt, data, written[-1])
+    if data.estimates is not None:
+        written.append(directory / 'estimates.png')
+        _estimates(plt, data, written[-1])
     if summary.step_metrics:
         written.append(directory / 'steps.png')
         _steps(plt, data, summary, written[-1])

@@ -28,6 +28,18 @@ def stored_analysis(path):
                                                             f'{path} (stored experiment)')
 
 
+def _progress_bar(done: int, total) -> None:
+    """A one-line progress bar on stderr while a long bag is read."""
+    if not total:
+        print(f'\rreading {done} messages', end='', file=sys.stderr, flush=True)
+    else:
+        filled = int(30 * done / total)
+        print(f"\rreading [{'#' * filled}{'.' * (30 - filled)}] {100 * done / total:3.0f} % "
+              f'of {total} messages', end='', file=sys.stderr, flush=True)
+    if total and done >= total:
+        print(file=sys.stderr, flush=True)
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='summarize', description=__doc__.splitlines()[0])
     parser.add_argument('bag', help='bag directory or .mcap file')
@@ -37,7 +49,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         window, metrics = stored_analysis(args.bag)
-        data = load_run(args.bag)
+        data = load_run(args.bag, progress=_progress_bar)
         summary = summarize(data, tuple(args.window) if args.window else window, metrics)
         print(format_summary(summary))
         if args.plots:

@@ -10,7 +10,8 @@ from typing import Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pos_common.topic_names import COMMAND, MEASUREMENT, REFERENCE, STATUS, TRUTH
+from pos_common.topic_names import (COMMAND, DIAGNOSTICS, MEASUREMENT, REFERENCE, STATUS,
+                                    TRUTH)
 from pos_common.units import URAD
 from pos_experiment.bag import BagReader
 from pos_experiment.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
@@ -48,6 +49,10 @@ class RunData:
     truth_steps: int = 0
     wall_time_s: Optional[float] = None        # from the orchestrator's result status
     real_time_factor: Optional[float] = None
+    estimate_steps: Optional[np.ndarray] = None  # MVSTC diagnostics (empty for other laws)
+    estimates: Optional[np.ndarray] = None       # (M, P) parameter estimates, µrad and V
+    estimate_layout: str = ''
+    covariance_trace: Optional[np.ndarray] = None
 
     @property
     def time_s(self) -> np.ndarray:
@@ -59,8 +64,10 @@ def _by_step(steps: List[int], values: List[Tuple[float, float]]) -> Dict[str, n
             'values': np.asarray(values, dtype=float).reshape(-1, 2)}
 
 
-def load_run(path) -> RunData:
+def load_run(path, progress=None) -> RunData:
     """Decode truth, measurement, reference and command from the bag at ``path``.
+
+    ``progress(done, total)``, if given, is called every 10 000 messages and at the end.
 
     Raises
     ------
@@ -73,9 +80,20 @@ def load_run(path) -> RunData:
     sample_period_s = 0.0
     counts: Dict[str, int] = {}
     result = None
+    estimate_steps, estimates, traces, layout = [], [], [], ''
+    total = reader.message_count()
+    done = 0
     for item in reader.messages():
+        done += 1
+        if progress is not None and done % 10_000 == 0:
+            progress(done, total)
         counts[item.topic] = counts.get(item.topic, 0) + 1
         message = item.message
+        if item.topic == DIAGNOSTICS and len(message.parameters):
+            estimate_steps.append(message.step)
+            estimates.append(np.asarray(message.parameters, dtype=float))
+            traces.append(message.covariance_trace)
+            layout = message.parameter_layout
         if item.topic in (TRUTH, MEASUREMENT):
             series[item.topic][0].append(message.step)
             series[item.topic][1].append((message.theta_x_rad, message.theta_y_rad))
@@ -90,6 +108,8 @@ def load_run(path) -> RunData:
             start = message.start_step
             ref_steps.extend(range(start, start + len(message.theta_x_rad)))
             ref.extend(zip(message.theta_x_rad, message.theta_y_rad, strict=True))
+    if progress is not None:
+        progress(done, total)
     truth, measured, command = (_by_step(*series[t]) for t in (TRUTH, MEASUREMENT, COMMAND))
     reference = _by_step(ref_steps, ref)
     steps = truth['steps']
@@ -104,7 +124,10 @@ def load_run(path) -> RunData:
     return RunData(str(reader.path), steps, pick(truth), pick(measured), pick(reference),
                    pick(command), float(sample_period_s), counts, int(len(truth['steps'])),
                    result.wall_time_s if result else None,
-                   result.real_time_factor if result else None)
+                   result.real_time_factor if result else None,
+                   np.asarray(estimate_steps, dtype=np.int64) if estimates else None,
+                   np.array(estimates) if estimates else None, layout,
+                   np.asarray(traces, dtype=float) if estimates else None)
 
 
 @dataclass
