@@ -94,3 +94,44 @@ def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_
     per_topic = {t['topic_metadata']['name']: t['message_count']
                  for t in stored['rosbag2_bagfile_information']['topics_with_message_count']}
     assert per_topic[MEASUREMENT] == len(steps)
+
+
+def test_if_topics_are_selected_by_list_regex_and_exclusion_then_those_are_recorded():
+    from pos_experiment.errors import ExperimentConfigError
+    from pos_experiment.recorder_node import select_topics
+    assert select_topics(['/pos/truth'], r'^/pos/(command|measurement)$') == [
+        '/pos/measurement', '/pos/command', '/pos/truth']
+    everything = select_topics([''], r'.', r'diagnostics|^/clock$')
+    assert '/pos/controller/diagnostics' not in everything and '/clock' not in everything
+    assert '/pos/status' in everything and '/pos/recorder/status' not in everything
+    with pytest.raises(ExperimentConfigError, match="'topics_regex' = '\\(': not a regular"):
+        select_topics([''], '(')
+    with pytest.raises(ExperimentConfigError, match='select no topic'):
+        select_topics(['/pos/truth'], '', 'truth')
+
+
+def test_if_the_recorder_compresses_with_zstd_then_both_readers_read_the_bag(harness, tmp_path):
+    bag_dir = tmp_path / 'zstd'
+    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder',
+                             params={'bag_path': str(bag_dir), 'compression': 'zstd',
+                                     'topics': [MEASUREMENT], 'status_period_s': 0.05})
+    harness.wait_for_subscribers(MEASUREMENT)
+    publisher = harness.node.create_publisher(TiltMeasurement, MEASUREMENT,
+                                              TOPICS[MEASUREMENT].qos)
+    counts = {}
+    harness.node.create_subscription(
+        ExperimentStatus, RECORDER_STATUS,
+        lambda m: counts.update(zip(m.topics, m.message_counts, strict=True)),
+        TOPICS[RECORDER_STATUS].qos)
+    harness.spin_until(lambda: publisher.get_subscription_count() >= 1, 30, 'matching')
+    for k in range(200):
+        publisher.publish(TiltMeasurement(step=k))
+    harness.spin_until(lambda: counts.get(MEASUREMENT, 0) >= 200, 30, '200 recorded')
+    harness.stop(recorder)
+    from mcap.reader import make_reader
+    with open(next(bag_dir.glob('*.mcap')), 'rb') as stream:
+        chunks = list(make_reader(stream).get_summary().chunk_indexes)
+    assert chunks and all(c.compression == 'zstd' for c in chunks)
+    assert [m.message.step for m in BagReader(bag_dir).messages()] == list(range(200))
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections} == {MEASUREMENT: 200}

@@ -52,6 +52,12 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     except (LockstepError, TimeoutError) as error:
         print(f'{program}: {error}', file=sys.stderr, flush=True)
         code = EXIT_RUNTIME_ERROR
+    except Exception:
+        if rclpy.ok():
+            raise
+        # A SIGINT/SIGTERM shut the context down while the executor was building its wait
+        # set: rclpy then raises RCLError rather than ExternalShutdownException. A normal
+        # shutdown all the same.
     finally:
         if node is not None:
             close = getattr(node, 'close', None)

@@ -5,11 +5,13 @@ Subscribes raw (serialized CDR, no decoding) to every recorded topic with the su
 timestamp as publish time, and publishes its per-topic received counts on
 ``/pos/recorder/status`` (not recorded) so the orchestrator can check that nothing was
 lost before it stops the run. The bag is closed (summary, ``metadata.yaml``) on SIGINT or
-SIGTERM. Parameters: see ``PARAMETERS``.
+SIGTERM. Topics: a list, plus a regular expression, minus an exclusion expression
+(:func:`select_topics`); chunks optionally zstd-compressed. Parameters: see ``PARAMETERS``.
 """
 
 import importlib
 import json
+import re
 from pathlib import Path
 
 from pos_common.lockstep import ExperimentMember
@@ -23,11 +25,15 @@ from pos_pointing_msgs.msg import ExperimentStatus
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-__all__ = ['RecorderNode', 'main', 'PARAMETERS', 'message_class']
+__all__ = ['RecorderNode', 'main', 'PARAMETERS', 'message_class', 'select_topics']
 
 PARAMETERS = (
     ParamSpec('bag_path', '', 'Bag directory to create (must not exist)'),
-    ParamSpec('topics', list(RECORDED_TOPICS), 'Topics to record'),
+    ParamSpec('topics', list(RECORDED_TOPICS), "Topics to record; [''] = none by name"),
+    ParamSpec('topics_regex', '',
+              'Also record every suite topic whose name matches this regular expression'),
+    ParamSpec('exclude_regex', '',
+              'Do not record topics whose name matches this regular expression'),
     ParamSpec('chunk_size_bytes', 256 * 1024, 'MCAP chunk size [bytes]', 1024, 64 * 2**20),
     ParamSpec('compression', 'none', 'MCAP chunk compression', choices=('none', 'zstd')),
     ParamSpec('status_period_s', 0.2, 'Period of the recorder status [s]', 0.01, 60.0),
@@ -49,6 +55,33 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
+def _compile(name: str, pattern: str):
+    try:
+        return re.compile(pattern) if pattern else None
+    except re.error as error:
+        raise ExperimentConfigError(f"parameter '{name}' = {pattern!r}: not a regular "
+                                    f'expression ({error})') from None
+
+
+def select_topics(names, include_regex: str = '', exclude_regex: str = ''):
+    """The suite topics to record: ``names`` plus those matching ``include_regex``, minus
+    those matching ``exclude_regex`` (``re.search``), in the suite's topic order."""
+    names = [n for n in names if n]
+    unknown = [t for t in names if t not in RECORDED_TOPICS]
+    if unknown:
+        raise ExperimentConfigError(f"parameter 'topics' names '{unknown[0]}': allowed "
+                                    + ', '.join(RECORDED_TOPICS))
+    include = _compile('topics_regex', include_regex)
+    exclude = _compile('exclude_regex', exclude_regex)
+    chosen = [t for t in RECORDED_TOPICS
+              if (t in names or (include is not None and include.search(t)))
+              and not (exclude is not None and exclude.search(t))]
+    if not chosen:
+        raise ExperimentConfigError('parameters topics / topics_regex / exclude_regex select '
+                                    'no topic to record')
+    return chosen
+
+
 class RecorderNode(Node):
     """Records the suite's topics (see module docstring)."""
 
@@ -58,11 +91,7 @@ class RecorderNode(Node):
         if not v['bag_path']:
             raise ExperimentConfigError("parameter 'bag_path' = '': a bag directory is "
                                         'required')
-        unknown = [t for t in v['topics'] if t not in TOPICS]
-        if unknown:
-            raise ExperimentConfigError(
-                f"parameter 'topics' names '{unknown[0]}': allowed "
-                + ', '.join(RECORDED_TOPICS))
+        self.topics = select_topics(v['topics'], v['topics_regex'], v['exclude_regex'])
         extra = {}
         if v['metadata_json']:
             try:
@@ -78,7 +107,7 @@ class RecorderNode(Node):
         if extra:
             self.bag.add_metadata('pos_experiment', extra)
         self.connections = {}
-        for topic in v['topics']:
+        for topic in self.topics:
             spec = TOPICS[topic]
             qos_text = qos_to_yaml(_HISTORY[spec.qos.history], spec.qos.depth,
                                    _RELIABILITY[spec.qos.reliability],
