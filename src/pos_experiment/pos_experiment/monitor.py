@@ -61,6 +61,9 @@ class RunMonitor:
     # -- callbacks ------------------------------------------------------------------------
     def _on_status(self, message: ExperimentStatus) -> None:
         self.status_received += 1
+        if (message.reporter == self.node.get_fully_qualified_name()
+                and message.state == ExperimentStatus.STATE_FINISHED):
+            self.result_received = True
         reporter = self.reporters.get(message.reporter)
         if reporter is None:
             return
@@ -194,7 +197,13 @@ class RunMonitor:
         simulated = self.config.total_steps * self.config.sample_period_s
         result.real_time_factor = simulated / wall_time_s if wall_time_s > 0 else 0.0
         stamp_from_ns(result.header.stamp, round(simulated * 1e9))
+        self.result_received = False
         self.status_pub.publish(result)
+        # The no-loss check counts the statuses the orchestrator received; wait for this one
+        # too, or the recorder could be stopped before it holds it.
+        deadline = time.monotonic() + _DRAIN_TIMEOUT_S
+        while not self.result_received and time.monotonic() < deadline:
+            self._spin()
 
     def expected_counts(self) -> Dict[str, int]:
         """Messages per topic the recorder must hold: what the publishers reported sending,
