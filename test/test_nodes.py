@@ -58,13 +58,8 @@ def test_if_a_parameter_is_bad_then_the_node_exits_nonzero_with_one_line(
     assert expected in lines[0]
 
 
-@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM], ids=['sigint', 'sigterm'])
-def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_counts(
-        harness, tmp_path, stop_signal):
-    bag_dir = tmp_path / 'interrupted'
-    recorder = harness.start('pos_experiment', 'recorder_node',
-                             params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
-                             node_name='recorder')
+def _measurement_feed(harness):
+    """A measurement publisher matched to the recorder, and the recorder's counts by topic."""
     harness.wait_for_subscribers(MEASUREMENT)
     publisher = harness.node.create_publisher(TiltMeasurement, MEASUREMENT,
                                               TOPICS[MEASUREMENT].qos)
@@ -74,6 +69,17 @@ def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_
         lambda m: counts.update(zip(m.topics, m.message_counts, strict=True)),
         TOPICS[RECORDER_STATUS].qos)
     harness.spin_until(lambda: publisher.get_subscription_count() >= 1, 30, 'matching')
+    return publisher, counts
+
+
+@pytest.mark.parametrize('stop_signal', [signal.SIGINT, signal.SIGTERM], ids=['sigint', 'sigterm'])
+def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_counts(
+        harness, tmp_path, stop_signal):
+    bag_dir = tmp_path / 'interrupted'
+    recorder = harness.start('pos_experiment', 'recorder_node',
+                             params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
+                             node_name='recorder')
+    publisher, counts = _measurement_feed(harness)
     for k in range(300):
         publisher.publish(TiltMeasurement(step=k, theta_x_rad=float(k) * 1e-6))
     harness.spin_until(lambda: counts.get(MEASUREMENT, 0) >= 300, 30, '300 recorded')
@@ -115,15 +121,7 @@ def test_if_the_recorder_compresses_with_zstd_then_both_readers_read_the_bag(har
     recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder',
                              params={'bag_path': str(bag_dir), 'compression': 'zstd',
                                      'topics': [MEASUREMENT], 'status_period_s': 0.05})
-    harness.wait_for_subscribers(MEASUREMENT)
-    publisher = harness.node.create_publisher(TiltMeasurement, MEASUREMENT,
-                                              TOPICS[MEASUREMENT].qos)
-    counts = {}
-    harness.node.create_subscription(
-        ExperimentStatus, RECORDER_STATUS,
-        lambda m: counts.update(zip(m.topics, m.message_counts, strict=True)),
-        TOPICS[RECORDER_STATUS].qos)
-    harness.spin_until(lambda: publisher.get_subscription_count() >= 1, 30, 'matching')
+    publisher, counts = _measurement_feed(harness)
     for k in range(200):
         publisher.publish(TiltMeasurement(step=k))
     harness.spin_until(lambda: counts.get(MEASUREMENT, 0) >= 200, 30, '200 recorded')
