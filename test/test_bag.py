@@ -31,12 +31,13 @@ def _serializer():
     return store
 
 
-def _write_bag(path, steps=50):
+def _write_bag(path, steps=50, **split):
     store = _serializer()
     Header = store.types['std_msgs/msg/Header']
     Time = store.types['builtin_interfaces/msg/Time']
     Truth, Measurement = store.types[TRUTH], store.types[MEASUREMENT]
-    with BagWriter(path, chunk_size_bytes=1024) as bag:
+    with BagWriter(path, chunk_size_bytes=1024, **split) as bag:
+        bag.add_metadata('pos_experiment', {'seed': '1'})
         truth_conn = bag.add_connection('/pos/truth', TRUTH, QOS)
         meas_conn = bag.add_connection('/pos/measurement', MEASUREMENT, QOS)
         for k in range(steps):
@@ -53,7 +54,6 @@ def _write_bag(path, steps=50):
             bag.write(truth_conn, 1000 + k, bytes(store.serialize_cdr(truth, TRUTH)), 900 + k)
             bag.write(meas_conn, 1000 + k, bytes(store.serialize_cdr(measurement, MEASUREMENT)),
                       900 + k)
-        bag.add_metadata('pos_experiment', {'seed': '1'})
     return path
 
 
@@ -118,3 +118,62 @@ def test_if_the_file_is_not_mcap_then_one_error_names_it(tmp_path):
     junk.write_bytes(b'not an mcap file at all')
     with pytest.raises(BagError, match='junk.mcap'):
         BagReader(junk).summary()
+
+
+def _split_counts(bag_dir):
+    info = yaml.safe_load((bag_dir / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    return info, [f['message_count'] for f in info['files']]
+
+
+@pytest.mark.parametrize('split', [{'max_file_size_bytes': 48 * 1024},
+                                   {'max_file_duration_s': 30e-9}])
+def test_if_a_bag_is_split_then_every_reader_reads_all_files_in_order(tmp_path, split):
+    bag_dir = _write_bag(tmp_path / 'run', steps=400, **split)
+    info, per_file = _split_counts(bag_dir)
+    names = info['relative_file_paths']
+    assert len(names) > 2 and names == [f'run_{i}.mcap' for i in range(len(names))]
+    assert sorted(p.name for p in bag_dir.glob('*.mcap')) == sorted(names)
+    assert sum(per_file) == info['message_count'] == 800
+    if 'max_file_duration_s' in split:
+        # log times 1000, 1001, ... ns, two messages at each: a file holds 31 log times
+        assert all(f['duration']['nanoseconds'] == 30 for f in info['files'][:-1])
+        assert per_file[:-1] == [62] * (len(per_file) - 1)
+    else:
+        sizes = [(bag_dir / name).stat().st_size for name in names]
+        assert all(size >= 48 * 1024 for size in sizes[:-1]), sizes
+    typestore = get_typestore(Stores.ROS2_JAZZY)
+    with AnyReader([bag_dir], default_typestore=typestore) as reader:
+        steps = [reader.deserialize(raw, conn.msgtype).step
+                 for conn, _, raw in reader.messages() if conn.topic == '/pos/truth']
+    assert steps == list(range(400))
+    decoded = [m.message.step for m in BagReader(bag_dir).messages(['/pos/truth'])]
+    assert decoded == list(range(400))
+    assert BagReader(bag_dir).message_count() == 800
+    # each file is a whole MCAP file that opens alone and carries the configuration
+    joined = []
+    for name, count in zip(names, per_file, strict=True):
+        alone = BagReader(bag_dir / name)
+        assert sum(alone.topic_counts().values()) == count > 0
+        joined += [m.message.step for m in alone.messages(['/pos/measurement'])]
+        assert alone.metadata()['pos_experiment'] == {'seed': '1'}
+    assert joined == list(range(400))
+    last = yaml.safe_load(BagReader(bag_dir).metadata()['rosbag2']['serialized_metadata'])
+    assert last['rosbag2_bagfile_information']['message_count'] == 800
+
+
+def test_if_a_split_bag_loses_a_listed_file_then_one_error_names_it(tmp_path):
+    bag_dir = _write_bag(tmp_path / 'run', steps=400, max_file_size_bytes=48 * 1024)
+    (bag_dir / 'run_1.mcap').unlink()
+    with pytest.raises(BagError, match=r'metadata.yaml: lists run_1.mcap, which is not in'):
+        BagReader(bag_dir)
+
+
+def test_if_a_split_bag_is_planned_for_replay_then_it_plays_every_file_in_order(tmp_path):
+    from pos_experiment.replay import ReplayPlan
+    bag_dir = _write_bag(tmp_path / 'run', steps=400, max_file_duration_s=30e-9)
+    plan = ReplayPlan(bag_dir, topics=['/pos/truth'], start_offset_s=100e-9,
+                      duration_s=199e-9)
+    assert plan.first_time_ns == 1000
+    times = [log_time for _, log_time, _ in plan.messages()]
+    assert times == list(range(1100, 1300))     # across 7 files of 31 log times each
+    assert plan.counts() == [('/pos/truth', 200)]

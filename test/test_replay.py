@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 import yaml
 
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+
 from harness import ROOT, executable
 from pos_experiment.bag import BagReader
 from std_srvs.srv import Trigger
@@ -57,8 +60,10 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
         harness, tmp_path, recording):
     copy = tmp_path / 'copy'
     # Named apart from the recorded run's recorder: its own READY status is in the copy.
+    # The copy is split into files of 128 KiB: the comparison reads across them.
     recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder_copy',
-                             params={'bag_path': str(copy)})
+                             params={'bag_path': str(copy),
+                                     'max_bagfile_size_bytes': 128 * 1024})
     harness.wait_for_subscribers('/pos/truth')
     replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0,
@@ -73,6 +78,13 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
         assert replayed[topic] == messages, topic      # same values, same order
     decoded = [m.message.step for m in BagReader(copy).messages(['/pos/truth'])]
     assert decoded == list(range(1000))
+    listed = yaml.safe_load((copy / 'metadata.yaml').read_text())[
+        'rosbag2_bagfile_information']['relative_file_paths']
+    assert len(listed) > 1 and listed == sorted(p.name for p in copy.glob('*.mcap'))
+    with AnyReader([copy], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections if c.msgcount}
+    assert counts == BagReader(copy).topic_counts()
+    assert counts['/pos/truth'] == 1000
 
 
 def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time(

@@ -1,18 +1,27 @@
 """rosbag2-style MCAP bags: a writer with a rosbags-like API, and a reader (ROS-free).
 
-A bag is a directory holding ``metadata.yaml`` and ``<name>_0.mcap``, as rosbag2's MCAP
-storage (Jazzy) writes it: MCAP profile ``ros2``; one ``ros2msg`` schema per type with the
-complete definition (see :mod:`pos_experiment.msgdefs`); channels with message encoding
-``cdr`` and metadata ``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01); log
-time = receive time, publish time = send time. At close a metadata record ``rosbag2`` with
+A bag is a directory holding ``metadata.yaml`` and ``<name>_0.mcap`` (and, when split,
+``<name>_1.mcap``, ...), as rosbag2's MCAP storage (Jazzy) writes it: MCAP profile
+``ros2``; one ``ros2msg`` schema per type with the complete definition (see
+:mod:`pos_experiment.msgdefs`); channels with message encoding ``cdr`` and metadata
+``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01); log time = receive time,
+publish time = send time. At close a metadata record ``rosbag2`` with
 ``serialized_metadata`` repeats the bag metadata, so the bare ``.mcap`` is self-describing.
+
+Splitting follows rosbag2's ``SequentialWriter::should_split_bagfile`` (rosbag2_cpp,
+Jazzy): before a message is written, the file is closed and the next one opened when the
+file has reached ``max_file_size_bytes`` or the message's log time is more than
+``max_file_duration_s`` after the file's first message. Each file is a complete MCAP file
+(its own schemas, channels, summary and metadata records, the ``rosbag2`` record holding
+the bag's metadata as of that file's close, as rosbag2 does), so any single file of a split
+bag opens on its own; ``metadata.yaml`` lists every file.
 
 Chunks are small so that a recorder killed without warning still leaves all but the last
 chunk readable; a SIGINT or SIGTERM closes the bag properly.
 """
 
-import io
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Tuple
@@ -60,10 +69,32 @@ def qos_to_yaml(history: str, depth: int, reliability: str, durability: str) -> 
     return yaml.safe_dump([profile], sort_keys=False)
 
 
-def bag_file_path(bag_dir: Path) -> Path:
-    """Path of the (first) MCAP file of a bag directory."""
+def bag_file_path(bag_dir: Path, index: int = 0) -> Path:
+    """Path of MCAP file number ``index`` of a bag directory."""
     bag_dir = Path(bag_dir)
-    return bag_dir / f'{bag_dir.name}_0.mcap'
+    return bag_dir / f'{bag_dir.name}_{index}.mcap'
+
+
+@dataclass
+class _FileInfo:
+    """One MCAP file of a bag, for ``metadata.yaml``'s ``files`` list."""
+
+    path: Path
+    first_ns: Optional[int] = None
+    last_ns: Optional[int] = None
+    message_count: int = 0
+
+    def note(self, log_time_ns: int) -> None:
+        self.first_ns = log_time_ns if self.first_ns is None else min(self.first_ns,
+                                                                        log_time_ns)
+        self.last_ns = log_time_ns if self.last_ns is None else max(self.last_ns, log_time_ns)
+        self.message_count += 1
+
+    def as_metadata(self) -> dict:
+        start = self.first_ns or 0
+        duration = self.last_ns - self.first_ns if self.first_ns is not None else 0
+        return {'path': self.path.name, 'starting_time': {'nanoseconds_since_epoch': start},
+                'duration': {'nanoseconds': duration}, 'message_count': self.message_count}
 
 
 class BagWriter:
@@ -83,36 +114,98 @@ class BagWriter:
         MCAP chunk size [bytes].
     compression : str
         ``'none'`` or ``'zstd'``.
+    max_file_size_bytes : int
+        Start a new file once the current one holds this many bytes (0: never). The size
+        is what has reached the file, so a file overshoots by up to one chunk.
+    max_file_duration_s : float
+        Start a new file for a message more than this after the file's first one
+        [s of log time] (0: never).
     """
 
     def __init__(self, bag_dir, definitions: Optional[MessageDefinitions] = None,
-                 chunk_size_bytes: int = _DEFAULT_CHUNK_BYTES, compression: str = 'none'):
+                 chunk_size_bytes: int = _DEFAULT_CHUNK_BYTES, compression: str = 'none',
+                 max_file_size_bytes: int = 0, max_file_duration_s: float = 0.0):
         self.bag_dir = Path(bag_dir)
-        self.path = bag_file_path(self.bag_dir)
         self.definitions = definitions or MessageDefinitions()
         self.chunk_size_bytes = chunk_size_bytes
         if compression not in ('none', 'zstd'):
             raise BagError(f"compression = {compression!r}: allowed 'none', 'zstd'")
+        if max_file_size_bytes < 0 or max_file_duration_s < 0:
+            raise BagError(f'max_file_size_bytes = {max_file_size_bytes}, max_file_duration_s '
+                           f'= {max_file_duration_s}: allowed 0 (no split) or more')
         self.compression = compression
+        self.max_file_size_bytes = int(max_file_size_bytes)
+        self.max_file_duration_ns = int(round(max_file_duration_s * 1e9))
         self.connections: List[Connection] = []
         self.counts: Dict[int, int] = {}
-        self._schemas: Dict[str, int] = {}
+        self.files: List[_FileInfo] = []
+        self._schemas: Dict[str, int] = {}  # type -> schema id in the open file
+        self._channel_ids: Dict[int, int] = {}  # connection id -> channel id in this file
         self._stream = None
         self._writer: Optional[Writer] = None
         self._first_ns: Optional[int] = None
         self._last_ns: Optional[int] = None
         self._metadata: Dict[str, Dict[str, str]] = {}
 
+    @property
+    def path(self) -> Path:
+        """The MCAP file being written."""
+        return self.files[-1].path
+
     def open(self) -> 'BagWriter':
         if self.bag_dir.exists():
             raise BagError(f'bag directory {self.bag_dir} already exists')
         self.bag_dir.mkdir(parents=True)
+        self._open_file()
+        return self
+
+    def _open_file(self) -> None:
+        self.files.append(_FileInfo(bag_file_path(self.bag_dir, len(self.files))))
         self._stream = open(self.path, 'wb')
         self._writer = Writer(self._stream, chunk_size=self.chunk_size_bytes,
                               compression=(CompressionType.ZSTD if self.compression == 'zstd'
                                            else CompressionType.NONE))
         self._writer.start(profile='ros2', library='pos_experiment')
-        return self
+        self._schemas = {}
+        self._channel_ids = {c.id: self._register(c) for c in self.connections}
+
+    def _register(self, connection: Connection) -> int:
+        """Register ``connection``'s schema (once per file) and channel in the open file."""
+        if connection.msgtype not in self._schemas:
+            text = self.definitions.full_text(connection.msgtype)
+            self._schemas[connection.msgtype] = self._writer.register_schema(
+                name=connection.msgtype, encoding='ros2msg', data=text.encode('utf-8'))
+        metadata = {'offered_qos_profiles': connection.offered_qos_profiles}
+        if connection.type_hash:
+            metadata['topic_type_hash'] = connection.type_hash
+        return self._writer.register_channel(
+            topic=connection.topic, message_encoding='cdr',
+            schema_id=self._schemas[connection.msgtype], metadata=metadata)
+
+    def _finish_file(self) -> str:
+        """Close the open MCAP file; returns the metadata.yaml text written into it."""
+        metadata_text = yaml.safe_dump(self.bag_metadata(), sort_keys=False)
+        for name, values in self._metadata.items():
+            self._writer.add_metadata(name, values)
+        self._writer.add_metadata('rosbag2', {'serialized_metadata': metadata_text})
+        self._writer.finish()
+        self._stream.close()
+        self._writer = None
+        return metadata_text
+
+    def _write_metadata_yaml(self, text: str) -> None:
+        temporary = self.bag_dir / 'metadata.yaml.tmp'
+        temporary.write_text(text, encoding='utf-8')
+        os.replace(temporary, self.bag_dir / 'metadata.yaml')
+
+    def _should_split(self, log_time_ns: int) -> bool:
+        current = self.files[-1]
+        if current.message_count == 0:
+            return False
+        if self.max_file_size_bytes and self._stream.tell() >= self.max_file_size_bytes:
+            return True
+        return bool(self.max_file_duration_ns
+                    and log_time_ns - current.first_ns > self.max_file_duration_ns)
 
     def __enter__(self) -> 'BagWriter':
         return self.open()
@@ -123,38 +216,35 @@ class BagWriter:
     def add_connection(self, topic: str, msgtype: str, offered_qos_profiles: str = ''
                        ) -> Connection:
         """Register a topic; its schema is the complete ros2msg definition of ``msgtype``."""
-        if msgtype not in self._schemas:
-            text = self.definitions.full_text(msgtype)
-            self._schemas[msgtype] = self._writer.register_schema(
-                name=msgtype, encoding='ros2msg', data=text.encode('utf-8'))
-        type_hash = self.definitions.type_hash(msgtype)
-        metadata = {'offered_qos_profiles': offered_qos_profiles}
-        if type_hash:
-            metadata['topic_type_hash'] = type_hash
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding='cdr', schema_id=self._schemas[msgtype],
-            metadata=metadata)
-        connection = Connection(channel_id, topic, msgtype, offered_qos_profiles, type_hash)
+        connection = Connection(len(self.connections) + 1, topic, msgtype,
+                                offered_qos_profiles, self.definitions.type_hash(msgtype))
+        self._channel_ids[connection.id] = self._register(connection)
         self.connections.append(connection)
-        self.counts[channel_id] = 0
+        self.counts[connection.id] = 0
         return connection
 
     def write(self, connection: Connection, log_time_ns: int, data: bytes,
               publish_time_ns: Optional[int] = None) -> None:
-        """Write one serialized (CDR) message."""
+        """Write one serialized (CDR) message (in a new file first, if it is time to split)."""
+        log_time_ns = int(log_time_ns)
+        if self._should_split(log_time_ns):
+            self._write_metadata_yaml(self._finish_file())
+            self._open_file()
         sequence = self.counts[connection.id]
         self._writer.add_message(
-            channel_id=connection.id, log_time=int(log_time_ns), data=data,
+            channel_id=self._channel_ids[connection.id], log_time=log_time_ns, data=data,
             publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
             sequence=sequence)
         self.counts[connection.id] = sequence + 1
+        self.files[-1].note(log_time_ns)
         if self._first_ns is None or log_time_ns < self._first_ns:
             self._first_ns = int(log_time_ns)
         if self._last_ns is None or log_time_ns > self._last_ns:
             self._last_ns = int(log_time_ns)
 
     def add_metadata(self, name: str, values: Dict[str, str]) -> None:
-        """Store a named string map in the MCAP file (written at close)."""
+        """Store a named string map in the MCAP file (written at close; of a split bag, in
+        every file closed after this call)."""
         self._metadata[name] = {str(k): str(v) for k, v in values.items()}
 
     def bag_metadata(self) -> dict:
@@ -179,11 +269,8 @@ class BagWriter:
             'topics_with_message_count': topics,
             'compression_format': '',
             'compression_mode': '',
-            'relative_file_paths': [self.path.name],
-            'files': [{'path': self.path.name,
-                       'starting_time': {'nanoseconds_since_epoch': start},
-                       'duration': {'nanoseconds': duration},
-                       'message_count': total}],
+            'relative_file_paths': [f.path.name for f in self.files],
+            'files': [f.as_metadata() for f in self.files],
             'custom_data': {},
             'ros_distro': 'jazzy',
         }}
@@ -192,16 +279,7 @@ class BagWriter:
         """Finish the MCAP file (summary, metadata record) and write metadata.yaml."""
         if self._writer is None:
             return
-        metadata_text = yaml.safe_dump(self.bag_metadata(), sort_keys=False)
-        for name, values in self._metadata.items():
-            self._writer.add_metadata(name, values)
-        self._writer.add_metadata('rosbag2', {'serialized_metadata': metadata_text})
-        self._writer.finish()
-        self._stream.close()
-        self._writer = None
-        temporary = self.bag_dir / 'metadata.yaml.tmp'
-        temporary.write_text(metadata_text, encoding='utf-8')
-        os.replace(temporary, self.bag_dir / 'metadata.yaml')
+        self._write_metadata_yaml(self._finish_file())
 
 
 @dataclass
@@ -212,44 +290,90 @@ class DecodedMessage:
     message: object
 
 
+def _bag_files(bag_dir: Path) -> List[Path]:
+    """The MCAP files of a bag directory in order: ``<name>_<N>.mcap`` by N.
+
+    The files on disk are taken (not only those ``metadata.yaml`` lists), so that a split
+    recording killed before it wrote its last ``metadata.yaml`` still reads to its end; a
+    file that ``metadata.yaml`` lists but that is gone is an error.
+    """
+    pattern = re.compile(re.escape(bag_dir.name) + r'_(\d+)\.mcap')
+    found = sorted((int(m.group(1)), p) for p in bag_dir.iterdir()
+                   if (m := pattern.fullmatch(p.name)))
+    files = [p for _, p in found]
+    metadata_path = bag_dir / 'metadata.yaml'
+    if metadata_path.is_file():
+        try:
+            info = yaml.safe_load(metadata_path.read_text(encoding='utf-8'))
+            listed = info['rosbag2_bagfile_information']['relative_file_paths']
+        except (yaml.YAMLError, TypeError, KeyError, UnicodeDecodeError) as error:
+            raise BagError(f'{metadata_path}: not a rosbag2 metadata file ({error!r})'
+                           ) from None
+        missing = [name for name in listed if not (bag_dir / name).is_file()]
+        if missing:
+            raise BagError(f'{metadata_path}: lists {missing[0]}, which is not in the bag '
+                           'directory')
+        files += [bag_dir / name for name in listed if bag_dir / name not in files]
+    if not files:
+        raise BagError(f'{bag_dir}: no such recording (no {bag_dir.name}_0.mcap)')
+    return files
+
+
 class BagReader:
-    """Reads a bag directory or a bare ``.mcap`` file, decoding with mcap-ros2-support.
+    """Reads a bag directory (one or several MCAP files) or a bare ``.mcap`` file, decoding
+    with mcap-ros2-support.
 
     Errors (missing, truncated or corrupted file) raise BagError naming the file.
     """
 
     def __init__(self, path):
         path = Path(path)
-        self.path = bag_file_path(path) if path.is_dir() else path
-        if not self.path.is_file():
-            raise BagError(f'{self.path}: no such recording')
+        if path.is_dir():
+            self.files = _bag_files(path)
+        elif path.is_file():
+            self.files = [path]
+        else:
+            raise BagError(f'{path}: no such recording')
+        self.path = self.files[0]
 
-    def _open(self) -> io.BufferedReader:
-        return open(self.path, 'rb')
-
-    def summary(self):
-        with self._open() as stream:
+    def summary(self, file: Optional[Path] = None):
+        """The MCAP summary of ``file`` (default: the first file)."""
+        file = self.path if file is None else file
+        with open(file, 'rb') as stream:
             try:
                 return make_reader(stream).get_summary()
             except (McapError, EOFError, ValueError, OSError) as error:
-                raise BagError(f'{self.path}: not a readable MCAP file ({error})') from None
+                raise BagError(f'{file}: not a readable MCAP file ({error})') from None
+
+    def summaries(self) -> list:
+        """The MCAP summary of every file, in order."""
+        return [self.summary(file) for file in self.files]
 
     def message_count(self) -> Optional[int]:
-        """Messages in the file from its summary (None for an unfinished file)."""
-        try:
-            summary = self.summary()
-        except BagError:
-            return None
-        return summary.statistics.message_count if summary and summary.statistics else None
+        """Messages in the bag from the files' summaries (None if a file is unfinished)."""
+        total = 0
+        for file in self.files:
+            try:
+                summary = self.summary(file)
+            except BagError:
+                return None
+            if not summary or not summary.statistics:
+                return None
+            total += summary.statistics.message_count
+        return total
 
     def metadata(self) -> Dict[str, Dict[str, str]]:
-        """The file's metadata records by name."""
-        with self._open() as stream:
-            try:
-                return {record.name: dict(record.metadata)
-                        for record in make_reader(stream).iter_metadata()}
-            except (McapError, EOFError, ValueError, OSError) as error:
-                raise BagError(f'{self.path}: cannot read metadata ({error})') from None
+        """The metadata records by name; of a split bag, the last file's where files differ
+        (its ``rosbag2`` record describes the whole bag)."""
+        records: Dict[str, Dict[str, str]] = {}
+        for file in self.files:
+            with open(file, 'rb') as stream:
+                try:
+                    records.update({record.name: dict(record.metadata)
+                                    for record in make_reader(stream).iter_metadata()})
+                except (McapError, EOFError, ValueError, OSError) as error:
+                    raise BagError(f'{file}: cannot read metadata ({error})') from None
+        return records
 
     def topic_counts(self) -> Dict[str, int]:
         """Messages per topic, counted by reading every message (works on unfinished files)."""
@@ -273,29 +397,31 @@ class BagReader:
 
     def raw_messages(self, topics: Optional[Iterable[str]] = None
                      ) -> Iterator[Tuple[str, int, bytes]]:
-        """(topic, log_time_ns, data) in file order; a damaged tail raises BagError after
-        everything before it was yielded."""
+        """(topic, log_time_ns, data) in file order, file after file; a damaged tail raises
+        BagError after everything before it was yielded."""
         wanted = set(topics) if topics is not None else None
-        with self._open() as stream:
-            reader = self._reader(stream)
-            try:
-                for _, channel, message in reader.iter_messages(log_time_order=False):
-                    if wanted is None or channel.topic in wanted:
-                        yield channel.topic, message.log_time, message.data
-            except (McapError, EOFError, ValueError) as error:
-                raise BagError(f'{self.path}: damaged after the readable part ({error})'
-                               ) from None
+        for file in self.files:
+            with open(file, 'rb') as stream:
+                reader = self._reader(stream)
+                try:
+                    for _, channel, message in reader.iter_messages(log_time_order=False):
+                        if wanted is None or channel.topic in wanted:
+                            yield channel.topic, message.log_time, message.data
+                except (McapError, EOFError, ValueError) as error:
+                    raise BagError(f'{file}: damaged after the readable part ({error})'
+                                   ) from None
 
     def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[DecodedMessage]:
-        """Decoded messages in file order."""
+        """Decoded messages in file order, file after file."""
         wanted = list(topics) if topics is not None else None
-        with self._open() as stream:
-            reader = self._reader(stream, [DecoderFactory()])
-            try:
-                for _, channel, message, decoded in reader.iter_decoded_messages(
-                        topics=wanted, log_time_order=False):
-                    yield DecodedMessage(channel.topic, message.log_time,
-                                         message.publish_time, decoded)
-            except (McapError, EOFError, ValueError) as error:
-                raise BagError(f'{self.path}: damaged after the readable part ({error})'
-                               ) from None
+        for file in self.files:
+            with open(file, 'rb') as stream:
+                reader = self._reader(stream, [DecoderFactory()])
+                try:
+                    for _, channel, message, decoded in reader.iter_decoded_messages(
+                            topics=wanted, log_time_order=False):
+                        yield DecodedMessage(channel.topic, message.log_time,
+                                             message.publish_time, decoded)
+                except (McapError, EOFError, ValueError) as error:
+                    raise BagError(f'{file}: damaged after the readable part ({error})'
+                                   ) from None

@@ -6,7 +6,8 @@ timestamp as publish time, and publishes its per-topic received counts on
 ``/pos/recorder/status`` (not recorded) so the orchestrator can check that nothing was
 lost before it stops the run. The bag is closed (summary, ``metadata.yaml``) on SIGINT or
 SIGTERM. Topics: a list, plus a regular expression, minus an exclusion expression
-(:func:`select_topics`); chunks optionally zstd-compressed. Parameters: see ``PARAMETERS``.
+(:func:`select_topics`); chunks optionally zstd-compressed; the bag optionally split into
+several files by size or duration. Parameters: see ``PARAMETERS``.
 """
 
 import importlib
@@ -36,6 +37,13 @@ PARAMETERS = (
               'Do not record topics whose name matches this regular expression'),
     ParamSpec('chunk_size_bytes', 256 * 1024, 'MCAP chunk size [bytes]', 1024, 64 * 2**20),
     ParamSpec('compression', 'none', 'MCAP chunk compression', choices=('none', 'zstd')),
+    ParamSpec('max_bagfile_size_bytes', 0,
+              'Start the next MCAP file of the bag once the current one has this many bytes '
+              '(0: one file), as ros2 bag record --max-bag-size', 0, 2**62),
+    ParamSpec('max_bagfile_duration_s', 0.0,
+              'Start the next MCAP file of the bag for a message more than this after the '
+              "file's first (0: one file) [s], as ros2 bag record --max-bag-duration",
+              0.0, 1e9),
     ParamSpec('status_period_s', 0.2, 'Period of the recorder status [s]', 0.01, 60.0),
     ParamSpec('metadata_json', '',
               'Extra metadata stored in the bag as the MCAP metadata record "pos_experiment" '
@@ -101,7 +109,9 @@ class RecorderNode(Node):
                     f"parameter 'metadata_json': not a JSON object ({error})") from None
         try:
             self.bag = BagWriter(Path(v['bag_path']), chunk_size_bytes=v['chunk_size_bytes'],
-                                 compression=v['compression']).open()
+                                 compression=v['compression'],
+                                 max_file_size_bytes=v['max_bagfile_size_bytes'],
+                                 max_file_duration_s=v['max_bagfile_duration_s']).open()
         except (BagError, OSError) as error:
             raise ExperimentConfigError(f"parameter 'bag_path': {error}") from None
         if extra:

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import yaml
-from mcap.reader import make_reader
 
 from pos_experiment.bag import BagReader
 from pos_experiment.errors import BagError, ExperimentConfigError
@@ -69,15 +68,23 @@ class ReplayPlan:
                  duration_s: float = 0.0):
         self.reader = BagReader(path)
         remaps = remaps or {}
-        with open(self.reader.path, 'rb') as stream:
+        summaries = []
+        for file in self.reader.files:
             try:
-                summary = make_reader(stream).get_summary()
-            except Exception as error:
-                raise BagError(f'{self.reader.path}: not a finished recording, cannot '
-                               f'replay it ({error})') from None
-        if summary is None or not summary.channels:
+                summaries.append(self.reader.summary(file))
+            except BagError as error:
+                raise BagError(f'{error}; not a finished recording, cannot replay it'
+                               ) from None
+        # Topic by topic from the first file that holds it: every file of a split bag
+        # registers the same channels.
+        available, schemas = {}, {}
+        for summary in summaries:
+            for channel in (summary.channels.values() if summary else ()):
+                if channel.topic not in available:
+                    available[channel.topic] = channel
+                    schemas[channel.topic] = summary.schemas[channel.schema_id]
+        if not available:
             raise BagError(f'{self.reader.path}: no channels to replay')
-        available = {c.topic: c for c in summary.channels.values()}
         wanted = list(available) if not topics or list(topics) == ['*'] else list(topics)
         missing = [t for t in wanted if t not in available]
         if missing:
@@ -86,14 +93,14 @@ class ReplayPlan:
                                         + ', '.join(sorted(available)))
         self.topics: Dict[str, TopicInfo] = {}
         for topic in wanted:
-            channel = available[topic]
-            schema = summary.schemas[channel.schema_id]
+            channel, schema = available[topic], schemas[topic]
             self.topics[topic] = TopicInfo(
                 topic, remaps.get(topic, topic), schema.name.replace('/', '/msg/', 1)
                 if '/msg/' not in schema.name else schema.name,
                 qos_from_yaml(channel.metadata.get('offered_qos_profiles', '')))
-        stats = summary.statistics
-        self.first_time_ns = stats.message_start_time if stats else 0
+        starts = [s.statistics.message_start_time for s in summaries
+                  if s and s.statistics and s.statistics.message_count]
+        self.first_time_ns = min(starts) if starts else 0
         self.start_ns = self.first_time_ns + int(round(start_offset_s * 1e9))
         self.end_ns = (self.start_ns + int(round(duration_s * 1e9)) if duration_s > 0
                        else None)
