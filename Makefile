@@ -24,8 +24,8 @@ experiments: setup
 	  install/pos_experiment/lib/pos_experiment/run_experiment --quiet $$experiment || status=1; \
 	done; exit $$status
 
-# The reproduction report (docs/results.md, docs/figures/): 52 runs through the nodes,
-# PID and MVSTC, both hysteresis models, with and without noise, loaded stage (~30 min).
+# The reproduction report (docs/results.md, docs/figures/): 55 runs through the nodes,
+# PID and MVSTC, both hysteresis models, with and without noise, loaded stage (~45 min).
 report: setup
 	@$(ENV) install/pos_experiment/lib/pos_experiment/report --output docs --runs runs/report
 

@@ -12,6 +12,7 @@ controller:
       initial_model: zoh_fit         # LS fit to the exact ZOH of Eq. 27 (eq30_printed: the paper's)
       mu: 7.5                        # weighting 'paper' only [urad/V]
       rho: 10.0
+      rho_gain_exponent: 0.4         # rho x (|B0| / |B0 initial|)^0.4: 10 unloaded, about 2 loaded
       forgetting: 1.0                # drift (random walk) instead of forgetting
       initial_covariance_y: 1.0e-8
       initial_covariance_u: 1.0e-2
@@ -31,6 +32,6 @@ controller:
       max_prediction_error_urad: 200.0
       error_steps: 50
       max_parameter_jump: 2.0
-      saturated_steps: 3000
+      saturated_steps: 6000          # mounting the antenna saturates the input for up to ~0.5 s
       handback_s: 0.005
     diagnostics_every_steps: 1

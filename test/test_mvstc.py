@@ -106,16 +106,18 @@ def test_if_a_staircase_is_commanded_then_every_stair_is_resolved_on_both_axes(s
     assert all(s.resolved for s in result)
 
 
-def test_if_the_papers_printed_eq30_model_starts_the_loop_then_the_guard_falls_back_to_pid():
-    """Eq. 30's A has a root near 2.92: left alone the loop diverges; the guard hands over."""
+def test_if_the_papers_printed_eq30_model_starts_the_loop_then_it_throws_the_stage_off_first():
+    """Eq. 30's A has a root near 2.92: the loop starts by throwing the stage millirad off.
+    The estimator then pulls the model back (B0 grows at first, and rho with it) and the
+    loop recovers without the guard, though far from the fitted model's few urad."""
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
-    unguarded = simulate(plant(), controller(**{'mvstc.initial_model': 'eq30_printed',
-                                                'guard.enabled': False}), shape, 0.5)
-    assert max(max_errors(unguarded, (0.25, 0.5))) > 1000.0
     law = controller(**{'mvstc.initial_model': 'eq30_printed'})
-    guarded = simulate(plant(), law, shape, 1.0)
-    assert law.active == 'pid' and law.events[0][0] == 'estimator_fallback'
-    assert max(max_errors(guarded, (0.5, 1.0))) < 100.0     # the PID's ~77 urad
+    data = simulate(plant(), law, shape, 1.0)
+    assert max(max_errors(data, (0.0, 0.1))) > 1000.0
+    assert law.active == 'mvstc' and not law.events
+    assert 10.0 < max(max_errors(data, (0.5, 1.0))) < 100.0
+    fitted = controller()
+    assert max(max_errors(simulate(plant(), fitted, shape, 1.0), (0.5, 1.0))) <= 5.0
 
 
 def test_if_the_sensor_lags_a_sample_then_the_two_step_predictor_is_needed():
@@ -151,12 +153,12 @@ def test_if_the_law_is_switched_while_running_then_the_input_does_not_jump():
                          ids=['loaded_from_start', 'load_switch_at_2s'])
 def test_if_the_antenna_is_mounted_then_mvstc_from_the_unloaded_model_stays_stable(
         load_at_s, window):
-    """B0 65x smaller, resonance 8x lower, same params file. The issue's target is 20 urad;
-    the suite reaches 22-30 urad (README): this pins stability and the present bound."""
+    """B0 65x smaller, resonance 8x lower, same params file: rho follows |B0|^0.4 down
+    (10 -> about 2) and the loop holds 11-16 urad (seeds 1-3; README)."""
     law = controller()
     data = simulate(plant(antenna_load_at_s=load_at_s), law, Ellipse(600e-6, 600e-6, 1.0, 0.0),
                     4.0)
     assert law.active == 'mvstc' and not law.events
-    assert max(max_errors(data, window)) <= 40.0
+    assert max(max_errors(data, window)) <= 20.0
     b0 = law.mvstc.b0
     assert np.all(np.diag(b0) < 1.5)           # from 23.5 urad/V towards the loaded 0.36

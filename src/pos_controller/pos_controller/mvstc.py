@@ -31,6 +31,10 @@ Write Ŷ(k+1) = B0 U(k) + F(k), F(k) = G0 Y(k) + G1 Y(k−1) + B1 U(k−1) + c. 
   stage), and it vanishes when U = U_ss, so there is no static offset. The closed loop's
   characteristic polynomial is that of the paper's weighting, B(z⁻¹)/b0 + ρ A(z⁻¹): the
   zeros at z ≈ −0.9976 are not cancelled, and ρ also divides the noise gain by 1 + ρ.
+  The best ρ depends on the plant (the noise gain grows as 1/B0, the damping falls with ρ),
+  so ρ follows the estimate: ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ, γ = ``rho_gain_exponent``
+  (0.4 shipped: ρ = 10 on the unloaded stage, about 2 on the loaded one, where ρ = 10 leaves
+  the closed-loop poles at 706 Hz with ζ = 0.11 and the noise rings there).
   (Weighting the increment U(k) − U(k−1) instead is offset-free too, but slows the input
   against a 710 Hz mode with ζ = 0.008: the loop is unstable for ρ above about 0.3.)
 
@@ -103,7 +107,9 @@ class MvstcConfig:
     mu : float >= 0
         Λ = μ I of the ``paper`` weighting [µrad/V].
     rho : float >= 0
-        Relative weight of the input increment (``relative_increment``) [-].
+        Relative weight of ``relative_steady_state`` at the initial B0 [-].
+    rho_gain_exponent : float
+        γ of ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ (0: ρ fixed) [-].
     forgetting : float in (0, 1]
     initial_covariance_y, initial_covariance_u, initial_covariance_c : float > 0
         Initial variance of the Y, U and constant coefficients [1, µrad²/V², µrad²]; also
@@ -142,6 +148,7 @@ class MvstcConfig:
     measurement_delay_steps: int = 0
     estimator: str = 'instrumental_variable'
     instrument_reset_urad: float = 50.0
+    rho_gain_exponent: float = 0.0
     u_limit_v: float = 5.0
 
 
@@ -330,9 +337,18 @@ class Mvstc:
                 self.b0 + np.linalg.inv(self.b0).T * self.config.mu**2)
             mv = np.linalg.solve(h, reference - rest)
             return mv, mv, rest
-        rho = self.config.rho
+        rho = self.effective_rho
         mv = np.linalg.solve(self.b0, reference - rest)
         return (mv + rho * self.steady_state_input(reference)) / (1.0 + rho), mv, rest
+
+    @property
+    def effective_rho(self) -> float:
+        """ρ scaled by (‖B0‖ / ‖B0 initial‖)^γ, γ = ``rho_gain_exponent``."""
+        gamma = self.config.rho_gain_exponent
+        if not gamma:
+            return self.config.rho
+        ratio = np.linalg.norm(self.b0) / np.linalg.norm(self.b0_initial)
+        return self.config.rho * float(ratio) ** gamma
 
     def steady_state_input(self, reference_urad: np.ndarray) -> np.ndarray:
         """U_ss holding Y = Yr at rest in the current model [V] (explicit form).

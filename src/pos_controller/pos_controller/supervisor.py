@@ -23,9 +23,9 @@ Each transition is an event (code, text) the node publishes on ``/pos/events``.
 
 The thresholds are loose on purpose: the PID is tuned for the unloaded stage and is unstable
 with the antenna mounted, so the guard must not hand over during the adaptation transient
-that follows a plant change (about 0.2 s of saturated input when the antenna is mounted);
-it does hand over when the estimator truly diverges (the paper's Eq. 30 model, a one-step
-predictor on a delayed sensor).
+that follows a plant change (0.2–0.5 s of saturated input in a row when the antenna is
+mounted); it does hand over when the estimator truly diverges (a one-step predictor on a
+delayed sensor saturates for good).
 """
 
 from dataclasses import dataclass
@@ -52,7 +52,7 @@ class GuardConfig:
     max_prediction_error_urad: float = 200.0
     error_steps: int = 50
     max_parameter_jump: float = 2.0
-    saturated_steps: int = 3000
+    saturated_steps: int = 6000
     handback_s: float = 0.005
 
 
