@@ -72,6 +72,7 @@ and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Tuple
 
 import numpy as np
@@ -165,8 +166,16 @@ def fit_initial_model(sample_period_s: float, delay: int = 0, loaded_frequency_h
 
     The plant is excited by white noise in u; Θ solves the least-squares problem
     Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). With ``loaded_frequency_hz`` the
-    loaded stage is fitted instead.
+    loaded stage is fitted instead. (Cached: the node builds its law once to check the
+    parameters and again at the start signal; the fit takes about 50 ms.)
     """
+    return _fitted_model(float(sample_period_s), int(delay), loaded_frequency_hz, int(samples),
+                         int(seed)).copy()
+
+
+@lru_cache(maxsize=16)
+def _fitted_model(sample_period_s: float, delay: int, loaded_frequency_hz, samples: int,
+                  seed: int) -> np.ndarray:
     continuous = eq27_model(gain_scale=1.0)
     if loaded_frequency_hz is not None:
         continuous = loaded_model(continuous, loaded_frequency_hz)
