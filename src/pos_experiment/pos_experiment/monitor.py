@@ -111,6 +111,17 @@ class RunMonitor:
                     f"node '{waiting[0]}' did not report ready within "
                     f'{self.config.startup_timeout_s:g} s')
 
+    def _status(self, state: int) -> ExperimentStatus:
+        """The orchestrator's status in ``state``, with the experiment's identity."""
+        status = ExperimentStatus()
+        status.reporter = self.node.get_fully_qualified_name()
+        status.experiment = self.config.name
+        status.state = state
+        status.total_steps = self.config.total_steps
+        status.step_period_s = self.config.sample_period_s
+        status.seed = self.config.seed
+        return status
+
     def start(self) -> None:
         """Publish the start signal once the orchestrator's writer reaches every reader."""
         deadline = time.monotonic() + self.config.startup_timeout_s
@@ -119,13 +130,7 @@ class RunMonitor:
             self._check_processes('start-up')
             if time.monotonic() > deadline:
                 raise ExperimentFailed('start signal: status readers did not match in time')
-        signal = ExperimentStatus()
-        signal.reporter = self.node.get_fully_qualified_name()
-        signal.experiment = self.config.name
-        signal.state = ExperimentStatus.STATE_RUNNING
-        signal.total_steps = self.config.total_steps
-        signal.step_period_s = self.config.sample_period_s
-        signal.seed = self.config.seed
+        signal = self._status(ExperimentStatus.STATE_RUNNING)
         signal.nodes = sorted(self.roles)
         stamp_from_ns(signal.header.stamp, 0)
         self.status_pub.publish(signal)
@@ -185,14 +190,8 @@ class RunMonitor:
     def publish_result(self, wall_time_s: float) -> None:
         """Record the run's wall time and real-time factor: a FINISHED status of the
         orchestrator's own, which the recorder stores like every status."""
-        result = ExperimentStatus()
-        result.reporter = self.node.get_fully_qualified_name()
-        result.experiment = self.config.name
-        result.state = ExperimentStatus.STATE_FINISHED
+        result = self._status(ExperimentStatus.STATE_FINISHED)
         result.step = self.config.total_steps
-        result.total_steps = self.config.total_steps
-        result.step_period_s = self.config.sample_period_s
-        result.seed = self.config.seed
         result.wall_time_s = float(wall_time_s)
         simulated = self.config.total_steps * self.config.sample_period_s
         result.real_time_factor = simulated / wall_time_s if wall_time_s > 0 else 0.0
