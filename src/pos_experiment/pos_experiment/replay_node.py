@@ -89,8 +89,10 @@ class ReplayNode(Node):
         self.create_service(Trigger, '~/resume', self._on_resume)
         self.create_service(Trigger, '~/play_next', self._on_play_next)
         self.published = 0
+        files = self.plan.reader.files
         self.get_logger().info(f'replaying {len(self.publishers_by_topic)} topics from '
-                               f'{self.plan.reader.path}')
+                               f'{files[0]}' + (f' and {len(files) - 1} more files'
+                                                if len(files) > 1 else ''))
 
     def _on_pause(self, request, response):
         self.paused = True
