@@ -143,8 +143,6 @@ class BagWriter:
         self._channel_ids: Dict[int, int] = {}  # connection id -> channel id in this file
         self._stream = None
         self._writer: Optional[Writer] = None
-        self._first_ns: Optional[int] = None
-        self._last_ns: Optional[int] = None
         self._metadata: Dict[str, Dict[str, str]] = {}
 
     @property
@@ -237,10 +235,6 @@ class BagWriter:
             sequence=sequence)
         self.counts[connection.id] = sequence + 1
         self.files[-1].note(log_time_ns)
-        if self._first_ns is None or log_time_ns < self._first_ns:
-            self._first_ns = int(log_time_ns)
-        if self._last_ns is None or log_time_ns > self._last_ns:
-            self._last_ns = int(log_time_ns)
 
     def add_metadata(self, name: str, values: Dict[str, str]) -> None:
         """Store a named string map in the MCAP file (written at close; of a split bag, in
@@ -249,8 +243,9 @@ class BagWriter:
 
     def bag_metadata(self) -> dict:
         """The rosbag2 ``metadata.yaml`` content for what was written so far."""
-        start = self._first_ns or 0
-        duration = (self._last_ns - self._first_ns) if self._first_ns is not None else 0
+        written = [f for f in self.files if f.first_ns is not None]
+        start = min(f.first_ns for f in written) if written else 0
+        duration = max(f.last_ns for f in written) - start if written else 0
         total = sum(self.counts.values())
         topics = [{
             'topic_metadata': {
