@@ -73,7 +73,7 @@ and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0
 
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Tuple
+from typing import Optional, Tuple
 
 import numpy as np
 
@@ -293,11 +293,12 @@ class Mvstc:
         self.rls.theta[4:6] = b0.T
 
     # -- one step ----------------------------------------------------------------------------
-    def _learn(self, measured_urad: np.ndarray) -> None:
-        """Update the estimates with the newest measurement Y(k − d)."""
+    def _learn(self, measured_urad: np.ndarray) -> Optional[np.ndarray]:
+        """Update the estimates with the newest measurement Y(k − d); return the auxiliary
+        model's output for it (instrumental variables; None without)."""
         d = self.delay
         if self.steps < 2 * d + 3:
-            return
+            return None
         # The regressor that predicted Y(k−d): measurements Y(k−2d−1), Y(k−2d−2) are
         # y_history[d], y_history[d+1] (newest first, before this step's insert);
         # inputs U(k−d−1) .. U(k−2d−2) are u_history[d] .. u_history[2d+1].
@@ -307,29 +308,28 @@ class Mvstc:
         if self.fixed_weight is not None:
             target = target + self.fixed_weight @ self.u_history[d]
         before = self.rls.theta.copy()
-        instrument = None
+        instrument = auxiliary = None
         if self.config.estimator == 'instrumental_variable':
             instrument = self._regressor(self.yhat_history[d:d + 2], self.u_history[d],
                                          self.u_history[d + 1:2 * d + 2])
-            self._newest_yhat = self.rls.theta.T @ instrument
+            auxiliary = self.rls.theta.T @ instrument
         self.prediction_error = self.rls.update(phi, target, instrument)
         self._project()
         # Relative change of the dynamics (G, B); the constant term may move fast by design.
         scale = max(float(np.linalg.norm(before[:-1])), 1e-12)
         self.last_parameter_change = float(np.linalg.norm(self.rls.theta[:-1] - before[:-1])
                                            ) / scale
+        return auxiliary
 
     def observe(self, measured_rad) -> None:
         """Take the measurement of step k [rad]: learn from it, then remember it."""
         measured = np.asarray(measured_rad, dtype=float) * URAD_PER_RAD
-        self._newest_yhat = measured
-        self._learn(measured)
+        yhat = self._learn(measured)
         self.y_history = np.roll(self.y_history, 1, axis=0)
         self.y_history[0] = measured
         # The auxiliary model runs on its own outputs; it is pulled back to the measurement
         # when it strays (an unstable or badly wrong model must not feed the instruments).
-        yhat = self._newest_yhat
-        if np.max(np.abs(yhat - measured)) > self.config.instrument_reset_urad:
+        if yhat is None or np.max(np.abs(yhat - measured)) > self.config.instrument_reset_urad:
             yhat = measured
         self.yhat_history = np.roll(self.yhat_history, 1, axis=0)
         self.yhat_history[0] = yhat
