@@ -50,11 +50,12 @@ PARAMETERS = (
               '(a JSON object of strings)'),
 )
 
-_HISTORY = {HistoryPolicy.KEEP_ALL: 'keep_all', HistoryPolicy.KEEP_LAST: 'keep_last'}
-_RELIABILITY = {ReliabilityPolicy.RELIABLE: 'reliable',
-                ReliabilityPolicy.BEST_EFFORT: 'best_effort'}
-_DURABILITY = {DurabilityPolicy.VOLATILE: 'volatile',
-               DurabilityPolicy.TRANSIENT_LOCAL: 'transient_local'}
+# rclpy's QoS policies by their rosbag2 names in offered_qos_profiles (the replay inverts them).
+HISTORY_NAMES = {HistoryPolicy.KEEP_ALL: 'keep_all', HistoryPolicy.KEEP_LAST: 'keep_last'}
+RELIABILITY_NAMES = {ReliabilityPolicy.RELIABLE: 'reliable',
+                     ReliabilityPolicy.BEST_EFFORT: 'best_effort'}
+DURABILITY_NAMES = {DurabilityPolicy.VOLATILE: 'volatile',
+                    DurabilityPolicy.TRANSIENT_LOCAL: 'transient_local'}
 
 
 def message_class(type_name: str):
@@ -119,9 +120,9 @@ class RecorderNode(Node):
         self.connections = {}
         for topic in self.topics:
             spec = TOPICS[topic]
-            qos_text = qos_to_yaml(_HISTORY[spec.qos.history], spec.qos.depth,
-                                   _RELIABILITY[spec.qos.reliability],
-                                   _DURABILITY[spec.qos.durability])
+            qos_text = qos_to_yaml(HISTORY_NAMES[spec.qos.history], spec.qos.depth,
+                                   RELIABILITY_NAMES[spec.qos.reliability],
+                                   DURABILITY_NAMES[spec.qos.durability])
             self.connections[topic] = self.bag.add_connection(topic, spec.type_name, qos_text)
             self.create_subscription(message_class(spec.type_name), topic,
                                      self._writer_for(topic), spec.qos, raw=True)

@@ -20,7 +20,8 @@ from pos_common.node_main import run_node
 from pos_common.params import ParamSpec, declare_parameters
 from pos_common.publishing import publish_with_retry
 from pos_experiment.errors import BagError, ExperimentConfigError
-from pos_experiment.recorder_node import message_class
+from pos_experiment.recorder_node import (DURABILITY_NAMES, HISTORY_NAMES,
+                                          RELIABILITY_NAMES, message_class)
 from pos_experiment.replay import ReplayPlan, parse_remaps
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -46,11 +47,9 @@ PARAMETERS = (
               0.1, 3600.0),
 )
 
-_HISTORY = {'keep_all': HistoryPolicy.KEEP_ALL, 'keep_last': HistoryPolicy.KEEP_LAST}
-_RELIABILITY = {'reliable': ReliabilityPolicy.RELIABLE,
-                'best_effort': ReliabilityPolicy.BEST_EFFORT}
-_DURABILITY = {'volatile': DurabilityPolicy.VOLATILE,
-               'transient_local': DurabilityPolicy.TRANSIENT_LOCAL}
+_HISTORY = {name: policy for policy, name in HISTORY_NAMES.items()}
+_RELIABILITY = {name: policy for policy, name in RELIABILITY_NAMES.items()}
+_DURABILITY = {name: policy for policy, name in DURABILITY_NAMES.items()}
 
 
 def _qos(profile) -> QoSProfile:
