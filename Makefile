@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test lint tune-pid experiments report clean
+.PHONY: setup run test lint tune-pid experiments report docs clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -31,6 +31,11 @@ report: setup
 
 lint: setup
 	@$(ENV) ruff check src test tools
+
+# The architecture picture from its Graphviz source (Debian package graphviz).
+docs:
+	dot -Tsvg docs/architecture.dot -o docs/architecture.svg
+	dot -Tpng -Gdpi=80 docs/architecture.dot -o docs/architecture.png
 
 tune-pid: setup
 	@$(ENV) python tools/tune_pid.py

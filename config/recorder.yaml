@@ -1,4 +1,4 @@
-# MCAP recorder (pos_experiment/recorder_node). The orchestrator sets bag_path per run.
+# MCAP recorder (pos_recording/recorder_node). The orchestrator sets bag_path per run.
 recorder:
   ros__parameters:
     chunk_size_bytes: 262144

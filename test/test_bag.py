@@ -14,9 +14,12 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-from pos_experiment.bag import BagReader, BagWriter, qos_to_yaml
-from pos_experiment.errors import BagError
-from pos_experiment.msgdefs import MessageDefinitions
+from harness import ROOT
+from pos_experiment.experiment import load_experiment
+from pos_experiment.rerun import extract_configuration
+from pos_recording.bag import EXPERIMENT_RECORD, BagReader, BagWriter, qos_to_yaml
+from pos_recording.errors import BagError
+from pos_recording.msgdefs import MessageDefinitions
 
 QOS = qos_to_yaml('keep_all', 0, 'reliable', 'volatile')
 TRUTH = 'pos_pointing_msgs/msg/PlantTruth'
@@ -37,7 +40,7 @@ def _write_bag(path, steps=50, **split):
     Time = store.types['builtin_interfaces/msg/Time']
     Truth, Measurement = store.types[TRUTH], store.types[MEASUREMENT]
     with BagWriter(path, chunk_size_bytes=1024, **split) as bag:
-        bag.add_metadata('pos_experiment', {'seed': '1'})
+        bag.add_metadata(EXPERIMENT_RECORD, {'seed': '1'})
         truth_conn = bag.add_connection('/pos/truth', TRUTH, QOS)
         meas_conn = bag.add_connection('/pos/measurement', MEASUREMENT, QOS)
         for k in range(steps):
@@ -169,7 +172,7 @@ def test_if_a_split_bag_loses_a_listed_file_then_one_error_names_it(tmp_path):
 
 
 def test_if_a_split_bag_is_planned_for_replay_then_it_plays_every_file_in_order(tmp_path):
-    from pos_experiment.replay import ReplayPlan
+    from pos_recording.replay import ReplayPlan
     bag_dir = _write_bag(tmp_path / 'run', steps=400, max_file_duration_s=30e-9)
     plan = ReplayPlan(bag_dir, topics=['/pos/truth'], start_offset_s=100e-9,
                       duration_s=199e-9)
@@ -177,3 +180,37 @@ def test_if_a_split_bag_is_planned_for_replay_then_it_plays_every_file_in_order(
     times = [log_time for _, log_time, _ in plan.messages()]
     assert times == list(range(1100, 1300))     # across 7 files of 31 log times each
     assert plan.counts() == [('/pos/truth', 200)]
+
+
+def _stored_experiment_bag(path, record: bool, custom_data: bool):
+    """A bag whose stored experiment is that of a run recorded before the packages split:
+    its recorder was ``pos_experiment/recorder_node``."""
+    experiment = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
+    experiment['experiment']['nodes']['recorder'].update(package='pos_experiment')
+    stored = {'experiment.yaml': yaml.safe_dump(experiment), 'seed': '7',
+              'params/plant.yaml': (ROOT / 'config/plant.yaml').read_text()}
+    with BagWriter(path) as bag:
+        if record:
+            bag.add_metadata(EXPERIMENT_RECORD, stored)
+        if custom_data:
+            for key, value in stored.items():
+                bag.set_custom_data(f'{EXPERIMENT_RECORD}.{key}', value)
+        bag.add_connection('/pos/truth', TRUTH, QOS)
+    return path, stored
+
+
+@pytest.mark.parametrize('record, custom_data', [(True, True), (True, False), (False, True)],
+                         ids=['both', 'mcap_record_only', 'custom_data_only'])
+def test_if_an_experiment_is_stored_then_rerun_finds_it_and_maps_moved_executables(
+        tmp_path, record, custom_data):
+    bag, stored = _stored_experiment_bag(tmp_path / 'runs' / 'run-1' / 'run', record,
+                                         custom_data)
+    assert BagReader(bag).stored_record(EXPERIMENT_RECORD) == stored
+    info = yaml.safe_load((bag / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+    assert ('pos_experiment.seed' in info['custom_data']) == custom_data
+    experiment = extract_configuration(bag, tmp_path / 'extracted')
+    config = load_experiment(experiment)
+    assert config.seed == 7
+    recorder = config.nodes['recorder']
+    assert (recorder.package, recorder.executable) == ('pos_recording', 'recorder_node')
+    assert config.nodes['plant'].params_files[0].read_text() == stored['params/plant.yaml']

@@ -33,10 +33,13 @@ def test_if_the_plate_tilts_then_sensors_read_the_differential_and_recover_the_t
 
 
 @pytest.mark.parametrize('make, match', [
-    (lambda: SensorConfig(baseline_m=-0.01), 'baseline_m'),
-    (lambda: DriveConfig(amplifier_bandwidth_hz=-1.0), 'amplifier_bandwidth_hz = -1.0'),
-    (lambda: SensorConfig(delay_steps=-1), 'delay_steps = -1'),
-    (lambda: DriveConfig(bias_voltage_v=150.0), 'bias_voltage_v'),
+    (lambda: SensorConfig(baseline_m=-0.01),
+     r"'sensor_baseline_m' = -0.01: allowed a double in \[0.0001, 1\]"),
+    (lambda: DriveConfig(amplifier_bandwidth_hz=-1.0),
+     r"'amplifier_bandwidth_hz' = -1.0: allowed a double in \[0, 1e\+06\]"),
+    (lambda: SensorConfig(delay_steps=-1), r"'sensor_delay_steps' = -1: allowed an integer"),
+    (lambda: DriveConfig(bias_voltage_v=150.0), r'bias_voltage_v = 150.0: must be in \[0, '
+                                                r'stack_voltage_max_v = 120\] V'),
 ])
 def test_if_a_setting_is_invalid_then_one_clear_error_names_it(make, match):
     with pytest.raises(StageConfigError, match=match):

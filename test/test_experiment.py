@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from harness import ROOT, executable
-from pos_experiment.bag import BagReader
+from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
 STEPPED = ('/pos/measurement', '/pos/truth', '/pos/command', '/pos/controller/diagnostics',

@@ -15,8 +15,8 @@ import pytest
 from harness import ROOT
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
-from pos_experiment.summarize import main as summarize_main
-from pos_experiment.summary import format_summary
+from pos_analysis.summarize import main as summarize_main
+from pos_analysis.summary import format_summary
 
 EXPERIMENTS = sorted((ROOT / 'config' / 'experiments').glob('*.yaml'))
 SHORTENED = {'duration_s': 0.3, 'report_window_s': [0.1, 0.3]}

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pos_experiment.metrics import hysteresis_loops
+from pos_analysis.metrics import hysteresis_loops
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import (HysteresisConfig, PrandtlIshlinskii, cycle_input,
                                       loop_ratio, make_hysteresis)
@@ -110,8 +110,9 @@ def test_if_the_suite_models_see_chatter_then_the_hysteresis_state_survives(mode
 
 
 @pytest.mark.parametrize('config, match', [
-    (dict(model='preisach'), "model = 'preisach'"),
-    (dict(model='bouc_wen', ratio=1.0), r'ratio = 1.0: allowed \[0, 0.5\]'),
+    (dict(model='preisach'), "'hysteresis_model' = 'preisach': allowed one of 'none'"),
+    (dict(model='bouc_wen', ratio=1.0), r"'hysteresis_ratio' = 1.0: allowed a double in "
+                                        r'\[0, 0.5\]'),
     (dict(model='bouc_wen', bouc_wen_beta=0.1, bouc_wen_gamma=0.5), r'beta > \|gamma\|'),
 ])
 def test_if_a_hysteresis_setting_is_invalid_then_one_clear_error_names_it(config, match):

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pos_experiment.metrics import (compare_with_eq27, frequency_responses, on_target_time,
+from pos_analysis.metrics import (compare_with_eq27, frequency_responses, on_target_time,
                                     staircase, step_responses, tracking_error_stats)
 from pos_plant_sim.plant import PlantConfig, StagePlant
-from pos_plant_sim.stage_model import EQ27_PATHS_URAD
+from pos_stage_model.model import EQ27_PATHS_URAD
 from pos_trajectory.shapes import Chirp
 
 TS = 1e-4

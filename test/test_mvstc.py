@@ -13,12 +13,14 @@ import pytest
 
 from harness import ROOT
 from pos_common.param_spec import params_file_values
-from pos_controller.mvstc import Mvstc, MvstcConfig, fit_initial_model
-from pos_controller.parameters import PARAMETERS, make_control_law
-from pos_experiment.metrics import staircase, step_responses, tracking_error_stats
+from pos_controller.mvstc import Mvstc, MvstcConfig
+from pos_stage_model.carma import fit_initial_model
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import PARAMETERS
+from pos_analysis.metrics import staircase, step_responses, tracking_error_stats
 from pos_experiment.simulation import simulate
-from pos_plant_sim.parameters import plant_config_from_file
-from pos_plant_sim.stage_model import discretize, eq27_model
+from pos_plant_sim.plant import plant_config_from_file
+from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Ellipse, Staircase, Step
 
 TS = 1e-4

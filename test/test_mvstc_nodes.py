@@ -9,7 +9,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from harness import ROOT, executable
-from pos_experiment.bag import BagReader
+from pos_recording.bag import BagReader
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
 from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus

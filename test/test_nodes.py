@@ -11,14 +11,17 @@ from rosbags.typesys import Stores, get_typestore
 
 from harness import executable
 from pos_common.topics import MEASUREMENT, RECORDER_STATUS, TOPICS
-from pos_experiment.bag import BagReader
+from pos_recording.bag import BagReader
 from pos_pointing_msgs.msg import ExperimentStatus, TiltMeasurement
 
 NODES = [('pos_plant_sim', 'plant_node'), ('pos_controller', 'controller_node'),
-         ('pos_trajectory', 'trajectory_node'), ('pos_experiment', 'recorder_node'),
-         ('pos_experiment', 'run_experiment'), ('pos_experiment', 'summarize')]
-PACKAGES = ('pos_pointing_msgs', 'pos_common', 'pos_plant_sim', 'pos_controller',
-            'pos_trajectory', 'pos_experiment')
+         ('pos_trajectory', 'trajectory_node'), ('pos_recording', 'recorder_node'),
+         ('pos_recording', 'replay_node'), ('pos_experiment', 'run_experiment'),
+         ('pos_experiment', 'rerun'), ('pos_experiment', 'report'),
+         ('pos_analysis', 'summarize')]
+PACKAGES = ('pos_pointing_msgs', 'pos_stage_model', 'pos_common', 'pos_plant_sim',
+            'pos_controller', 'pos_trajectory', 'pos_recording', 'pos_analysis',
+            'pos_experiment')
 
 
 def test_every_package_is_in_the_ament_index_and_every_executable_in_lib_pkg():
@@ -43,7 +46,7 @@ def test_every_package_is_in_the_ament_index_and_every_executable_in_lib_pkg():
      "parameter 'pid_x.ki_v_per_rad_s' = 'abc' (str)"),
     ('pos_trajectory', 'trajectory_node', {'amplitude_urad': 2000.0},
      'amplitude_urad = 2000'),
-    ('pos_experiment', 'recorder_node', {'compression': 'gzip'},
+    ('pos_recording', 'recorder_node', {'compression': 'gzip'},
      "parameter 'compression' = 'gzip': allowed one of 'none', 'zstd'"),
 ])
 def test_if_a_parameter_is_bad_then_the_node_exits_nonzero_with_one_line(
@@ -76,7 +79,7 @@ def _measurement_feed(harness):
 def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_counts(
         harness, tmp_path, stop_signal):
     bag_dir = tmp_path / 'interrupted'
-    recorder = harness.start('pos_experiment', 'recorder_node',
+    recorder = harness.start('pos_recording', 'recorder_node',
                              params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
                              node_name='recorder')
     publisher, counts = _measurement_feed(harness)
@@ -103,22 +106,22 @@ def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_
 
 
 def test_if_topics_are_selected_by_list_regex_and_exclusion_then_those_are_recorded():
-    from pos_experiment.errors import ExperimentConfigError
-    from pos_experiment.recorder_node import select_topics
+    from pos_recording.errors import RecordingConfigError
+    from pos_recording.recorder_node import select_topics
     assert select_topics(['/pos/truth'], r'^/pos/(command|measurement)$') == [
         '/pos/measurement', '/pos/command', '/pos/truth']
     everything = select_topics([''], r'.', r'diagnostics|^/clock$')
     assert '/pos/controller/diagnostics' not in everything and '/clock' not in everything
     assert '/pos/status' in everything and '/pos/recorder/status' not in everything
-    with pytest.raises(ExperimentConfigError, match="'topics_regex' = '\\(': not a regular"):
+    with pytest.raises(RecordingConfigError, match="'topics_regex' = '\\(': not a regular"):
         select_topics([''], '(')
-    with pytest.raises(ExperimentConfigError, match='select no topic'):
+    with pytest.raises(RecordingConfigError, match='select no topic'):
         select_topics(['/pos/truth'], '', 'truth')
 
 
 def test_if_the_recorder_compresses_with_zstd_then_both_readers_read_the_bag(harness, tmp_path):
     bag_dir = tmp_path / 'zstd'
-    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder',
+    recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder',
                              params={'bag_path': str(bag_dir), 'compression': 'zstd',
                                      'topics': [MEASUREMENT], 'status_period_s': 0.05})
     publisher, counts = _measurement_feed(harness)

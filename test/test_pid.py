@@ -9,7 +9,8 @@ from scipy import signal
 
 from pos_controller.pid import AxisPid, IndependentPid, PidGains
 from pos_plant_sim.plant import PlantConfig, StagePlant
-from pos_plant_sim.stage_model import EQ27_PATHS_URAD, URAD
+from pos_stage_model.model import EQ27_PATHS_URAD
+from pos_stage_model.units import URAD
 
 ROOT = Path(__file__).resolve().parents[1]
 TS = 1e-4
@@ -28,7 +29,7 @@ def test_if_three_steps_are_computed_by_hand_then_the_pid_matches():
 
 
 def test_if_the_output_saturates_then_the_integrator_stops_at_the_limit_and_recovers_at_once():
-    pid = AxisPid(PidGains(0.0, 1000.0), 1e-3, u_limit_v=1.0)
+    pid = AxisPid(PidGains(0.0, 1000.0, 0.0, 0.0), 1e-3, u_limit_v=1.0)
     for _ in range(100):
         u, saturated, (_, integral, _) = pid.update(10.0, 0.0)
     assert (u, saturated, integral) == (1.0, True, pytest.approx(1.0))
@@ -68,3 +69,11 @@ def test_shipped_gains_track_a_step_on_the_coupled_plant():
         u, _, _ = pid.update(target, plant.outputs().measured_rad)
         plant.advance(u)
     np.testing.assert_allclose(plant.outputs().theta_rad, target, atol=0.5e-6)
+
+
+def test_if_the_shipped_params_file_lists_the_pid_gains_then_they_are_the_declared_defaults():
+    """One source: the ParamSpec defaults are the tuned gains that controller_pid.yaml shows."""
+    from pos_controller.parameters import PARAMETERS
+    shipped = _shipped_gains()
+    for axis, gains in zip('xy', shipped, strict=True):
+        assert PidGains.from_values(PARAMETERS.defaults(), axis) == gains

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from pos_experiment.metrics import frequency_responses
+from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
 from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
-from pos_plant_sim.parameters import plant_config_from_file
+from pos_plant_sim.plant import plant_config_from_file
 from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
 from pos_plant_sim.sensor import SensorConfig
-from pos_plant_sim.stage_model import discretize, eq27_model
+from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Chirp
 
 TS = 1e-4

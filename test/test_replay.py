@@ -10,7 +10,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from harness import ROOT, executable
-from pos_experiment.bag import BagReader
+from pos_recording.bag import BagReader
 from std_srvs.srv import Trigger
 
 RUN = executable('pos_experiment', 'run_experiment')
@@ -61,11 +61,11 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
     copy = tmp_path / 'copy'
     # Named apart from the recorded run's recorder: its own READY status is in the copy.
     # The copy is split into files of 128 KiB: the comparison reads across them.
-    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder_copy',
+    recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder_copy',
                              params={'bag_path': str(copy),
                                      'max_bagfile_size_bytes': 128 * 1024})
     harness.wait_for_subscribers('/pos/truth')
-    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+    replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0,
                                    'subscribers': 1})
     assert replay.wait(timeout=300) == 0, replay.log()
@@ -90,10 +90,10 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
 def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time(
         harness, tmp_path, recording):
     copy = tmp_path / 'copy'
-    recorder = harness.start('pos_experiment', 'recorder_node', node_name='recorder',
+    recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder',
                              params={'bag_path': str(copy), 'topics': ['/pos/truth']})
     harness.wait_for_subscribers('/pos/truth')
-    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+    replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0, 'paused': True,
                                    'topics': ['/pos/truth'], 'subscribers': 1,
                                    'remap': ['/pos/truth:=/pos/truth']})
@@ -114,7 +114,7 @@ def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time
 
 
 def test_if_the_recording_is_missing_then_the_replay_says_so_in_one_line(harness, tmp_path):
-    replay = harness.start('pos_experiment', 'replay_node', node_name='replay',
+    replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(tmp_path / 'nothing')})
     assert replay.wait(timeout=60) == 2
     lines = [line for line in replay.log().splitlines() if line.strip()]

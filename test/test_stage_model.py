@@ -5,8 +5,8 @@ import pytest
 from scipy import signal
 
 from pos_plant_sim.plant import PlantConfig, StagePlant
-from pos_plant_sim.stage_model import (EQ27_PATHS_URAD, EQ28_PRINTED, PATHS, URAD,
-                                       path_zoh_coefficients)
+from pos_stage_model.model import EQ27_PATHS_URAD, EQ28_PRINTED, PATHS, path_zoh_coefficients
+from pos_stage_model.units import URAD
 
 TS = 1e-4
 

@@ -17,5 +17,5 @@ experiment:
                               config/controller_mvstc.yaml]}
     trajectory: {package: pos_trajectory, executable: trajectory_node,
                  params_file: config/trajectory_circle.yaml}
-    recorder: {package: pos_experiment, executable: recorder_node,
+    recorder: {package: pos_recording, executable: recorder_node,
                params_file: config/recorder.yaml}

@@ -15,5 +15,5 @@ experiment:
                  params_file: config/controller_pid.yaml}
     trajectory: {package: pos_trajectory, executable: trajectory_node,
                  params_file: config/trajectory_ellipse.yaml}
-    recorder: {package: pos_experiment, executable: recorder_node,
+    recorder: {package: pos_recording, executable: recorder_node,
                params_file: config/recorder.yaml}

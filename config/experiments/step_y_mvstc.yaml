@@ -17,5 +17,5 @@ experiment:
     trajectory: {package: pos_trajectory, executable: trajectory_node,
                  params_file: config/trajectory_step.yaml,
                  parameters: {axis: 'y', step_rise_s: 0.002}}
-    recorder: {package: pos_experiment, executable: recorder_node,
+    recorder: {package: pos_recording, executable: recorder_node,
                params_file: config/recorder.yaml}

@@ -1,19 +1,5 @@
-from setuptools import find_packages, setup
+"""Package metadata, data files and executables: setup.cfg."""
 
-PACKAGE = 'pos_common'
+from setuptools import setup
 
-setup(
-    name=PACKAGE,
-    version='0.1.0',
-    packages=find_packages(exclude=['test']),
-    data_files=[
-        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
-        ('share/' + PACKAGE, ['package.xml']),
-    ],
-    install_requires=['setuptools'],
-    zip_safe=True,
-    maintainer='POS pointing maintainers',
-    maintainer_email='maintainers@pos-pointing.org',
-    description='Shared ROS 2 plumbing of the POS suite.',
-    license='Apache-2.0',
-)
+setup()

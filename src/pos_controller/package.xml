@@ -8,9 +8,9 @@
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>pos_stage_model</exec_depend>
   <exec_depend>pos_common</exec_depend>
   <exec_depend>pos_pointing_msgs</exec_depend>
-  <exec_depend>pos_plant_sim</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

@@ -3,16 +3,19 @@
 <package format="3">
   <name>pos_experiment</name>
   <version>0.1.0</version>
-  <description>Experiments of the POS suite: rosbag2-style MCAP recorder node, orchestrator running experiments from YAML, metrics and summaries computed from recordings.</description>
+  <description>Experiments of the POS suite: experiment files, the orchestrator that runs them through the separate nodes, re-runs from a recording, the ROS-free lockstep loop, and the reproduction report.</description>
   <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
   <license>Apache-2.0</license>
 
   <exec_depend>rclpy</exec_depend>
   <exec_depend>pos_common</exec_depend>
   <exec_depend>pos_pointing_msgs</exec_depend>
+  <exec_depend>pos_stage_model</exec_depend>
   <exec_depend>pos_plant_sim</exec_depend>
-  <exec_depend>rosgraph_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
+  <exec_depend>pos_controller</exec_depend>
+  <exec_depend>pos_trajectory</exec_depend>
+  <exec_depend>pos_recording</exec_depend>
+  <exec_depend>pos_analysis</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

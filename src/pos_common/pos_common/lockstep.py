@@ -21,19 +21,14 @@ from rclpy.node import Node
 
 from pos_common.errors import LockstepError
 from pos_common.publishing import CountingPublisher, PublisherSet
+from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import STATUS, TOPICS
 
 from pos_pointing_msgs.msg import ExperimentStatus
 
-__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'stamp_from_ns']
+__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal']
 
 _POLL_PERIOD_S = 0.005
-
-
-def stamp_from_ns(stamp, time_ns: int) -> None:
-    """Fill a builtin_interfaces/Time from nanoseconds (ints, never floats)."""
-    stamp.sec = int(time_ns // 1_000_000_000)
-    stamp.nanosec = int(time_ns % 1_000_000_000)
 
 
 def is_start_signal(message: ExperimentStatus) -> bool:
@@ -155,8 +150,7 @@ class ExperimentMember:
         """Publish this node's status now; the counts include this message."""
         self.state = state
         message = ExperimentStatus()
-        stamp_from_ns(message.header.stamp,
-                      round(self.step * self.step_period_s * 1e9))
+        stamp_from_ns(message.header.stamp, step_time_ns(self.step, self.step_period_s))
         message.reporter = self._node.get_fully_qualified_name()
         message.state = state
         message.step = int(self.step)

@@ -9,13 +9,14 @@ nodes. :mod:`pos_common.params` declares the specs on a node.
 import array
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Dict, Iterable, Optional, Sequence
+from typing import Any, Dict, Iterable, Optional, Sequence, Tuple, Union
 
 import yaml
 
 from pos_common.errors import ConfigError
 
-__all__ = ['ParamSpec', 'check_value', 'params_file_values', 'flatten_parameters']
+__all__ = ['ParamSpec', 'SpecTable', 'check_value', 'check_fields', 'parameter_fields',
+           'params_file_values', 'flatten_parameters']
 
 _TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a double', str: 'a string'}
 
@@ -61,29 +62,6 @@ class ParamSpec:
         if self.maximum is not None:
             return f'{kind} <= {self.maximum:g}'
         return kind
-
-    def descriptor(self):
-        """The rcl_interfaces ParameterDescriptor (imports ROS only when called)."""
-        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-        text = self.description
-        if self.choices is not None:
-            text += ' (' + self.allowed + ')'
-        descriptor = ParameterDescriptor(description=text, read_only=self.read_only)
-        if isinstance(self.default, bool):
-            return descriptor
-        if isinstance(self.default, int) and (self.minimum is not None
-                                              or self.maximum is not None):
-            descriptor.integer_range = [IntegerRange(
-                from_value=int(self.minimum if self.minimum is not None else -2**63),
-                to_value=int(self.maximum if self.maximum is not None else 2**63 - 1),
-                step=0)]
-        elif isinstance(self.default, float) and (self.minimum is not None
-                                                  or self.maximum is not None):
-            descriptor.floating_point_range = [FloatingPointRange(
-                from_value=float(self.minimum if self.minimum is not None else -1e308),
-                to_value=float(self.maximum if self.maximum is not None else 1e308),
-                step=0.0)]
-        return descriptor
 
 
 def check_value(spec: ParamSpec, value: Any) -> None:
@@ -136,6 +114,117 @@ def _check_list(spec: ParamSpec, value: Any) -> None:
                 item != item or (spec.minimum is not None and item < spec.minimum)
                 or (spec.maximum is not None and item > spec.maximum)):
             raise ConfigError(f"parameter '{spec.name}' = {items!r}: allowed {allowed}")
+
+
+class SpecTable:
+    """A node's parameters by name: the one source of each default and range.
+
+    The configuration dataclasses of the cores take their defaults from here
+    (``table.default('mvstc.rho')``) and check their fields against the same specs
+    (:func:`check_fields`), so a default or a range is written once.
+    """
+
+    def __init__(self, specs: Iterable[ParamSpec]):
+        self.specs: Tuple[ParamSpec, ...] = tuple(specs)
+        self.by_name: Dict[str, ParamSpec] = {spec.name: spec for spec in self.specs}
+
+    def __iter__(self):
+        return iter(self.specs)
+
+    def __getitem__(self, name: str) -> ParamSpec:
+        return self.by_name[name]
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.by_name
+
+    def default(self, name: str) -> Any:
+        """The default of ``name`` (a tuple for a list parameter, so it can be a dataclass
+        field default)."""
+        value = self.by_name[name].default
+        return tuple(value) if isinstance(value, list) else value
+
+    def defaults(self) -> Dict[str, Any]:
+        """Every parameter's default by name (lists copied)."""
+        return {spec.name: list(spec.default) if isinstance(spec.default, list)
+                else spec.default for spec in self.specs}
+
+
+def check_fields(config: Any, fields: Dict[str, Union[ParamSpec, tuple]],
+                 error: type = ConfigError) -> None:
+    """Check dataclass fields against the specs they come from; raise ``error`` on the first
+    bad one, with :func:`check_value`'s one line.
+
+    ``fields`` maps a field name to ``(table, parameter name)`` or ``(table, parameter name,
+    scale)``, the field holding ``scale`` × the parameter's value (a field in rad for a
+    parameter in µrad has scale 1e-6), or to a ParamSpec itself. An integer in a field of a
+    double parameter is accepted as that double (Python code may write 5 for 5.0).
+    """
+    for field_name, source in fields.items():
+        if isinstance(source, ParamSpec):
+            spec, scale = source, 1.0
+        else:
+            table, name, *rest = source
+            spec, scale = table[name], (rest[0] if rest else 1.0)
+        value = getattr(config, field_name)
+        if isinstance(value, tuple):
+            value = list(value)
+        if scale != 1.0:
+            value = ([v / scale for v in value] if isinstance(value, list) else value / scale)
+        if isinstance(spec.default, float) and isinstance(value, int) \
+                and not isinstance(value, bool):
+            value = float(value)
+        if isinstance(spec.default, list) and spec.default and isinstance(
+                spec.default[0], float) and isinstance(value, list):
+            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                     for v in value]
+        try:
+            check_value(spec, value)
+        except ConfigError as problem:
+            raise error(str(problem)) from None
+
+
+def parameter_fields(table: SpecTable, prefix: str = '', error: type = ConfigError,
+                     names: Optional[Dict[str, str]] = None,
+                     scales: Optional[Dict[str, float]] = None):
+    """Class decorator (write it below ``@dataclass``): the fields of a configuration
+    dataclass take their defaults and ranges from the parameters they come from.
+
+    A field ``f`` comes from parameter ``names[f]``, or else ``prefix + f`` if ``table`` has
+    it; it holds ``scales[f]`` × the parameter's value (1 by default). Such a field gets the
+    parameter's default (scaled) unless the class gives one, and ``__post_init__`` checks it
+    against the spec (:func:`check_fields`, raising ``error``) before the class's own
+    ``__post_init__`` (cross-field rules) runs. ``cls.PARAMETER_NAMES`` maps the fields to
+    their parameters.
+    """
+    names = names or {}
+    scales = scales or {}
+
+    def decorate(cls):
+        mapping, parameter_names = {}, {}
+        for field_name in cls.__dict__.get('__annotations__', {}):
+            name = names.get(field_name, prefix + field_name)
+            if name not in table:
+                continue
+            scale = scales.get(field_name, 1.0)
+            mapping[field_name] = (table, name, scale)
+            parameter_names[field_name] = name
+            if field_name not in cls.__dict__:
+                default = table.default(name)
+                if scale != 1.0:
+                    default = (tuple(v * scale for v in default) if isinstance(default, tuple)
+                               else default * scale)
+                setattr(cls, field_name, default)
+        own = cls.__dict__.get('__post_init__')
+
+        def __post_init__(self):
+            check_fields(self, mapping, error)
+            if own is not None:
+                own(self)
+
+        cls.__post_init__ = __post_init__
+        cls.PARAMETER_NAMES = parameter_names
+        return cls
+    return decorate
 
 
 def flatten_parameters(tree: dict, prefix: str = '') -> Dict[str, Any]:

@@ -12,6 +12,7 @@ import array
 import sys
 from typing import Any, Dict, Iterable, Sequence
 
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.node import Node
@@ -20,7 +21,31 @@ import yaml
 from pos_common.errors import ConfigError
 from pos_common.param_spec import ParamSpec, check_value, flatten_parameters
 
-__all__ = ['ParamSpec', 'declare_parameters', 'check_value']
+__all__ = ['ParamSpec', 'declare_parameters', 'check_value', 'descriptor']
+
+
+def descriptor(spec: ParamSpec) -> ParameterDescriptor:
+    """The rcl_interfaces ParameterDescriptor of ``spec`` (what ``ros2 param describe``
+    shows): description with the unit and the choices, read-only flag, range."""
+    text = spec.description
+    if spec.choices is not None:
+        text += ' (' + spec.allowed + ')'
+    result = ParameterDescriptor(description=text, read_only=spec.read_only)
+    if isinstance(spec.default, bool):
+        return result
+    if isinstance(spec.default, int) and (spec.minimum is not None
+                                          or spec.maximum is not None):
+        result.integer_range = [IntegerRange(
+            from_value=int(spec.minimum if spec.minimum is not None else -2**63),
+            to_value=int(spec.maximum if spec.maximum is not None else 2**63 - 1),
+            step=0)]
+    elif isinstance(spec.default, float) and (spec.minimum is not None
+                                              or spec.maximum is not None):
+        result.floating_point_range = [FloatingPointRange(
+            from_value=float(spec.minimum if spec.minimum is not None else -1e308),
+            to_value=float(spec.maximum if spec.maximum is not None else 1e308),
+            step=0.0)]
+    return result
 
 
 def _override_value(node: Node, name: str) -> Any:
@@ -46,7 +71,7 @@ def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> Dict[str, Any]
         if given is not None:
             check_value(spec, given)
         try:
-            parameter = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException,
                 ParameterException) as error:
             raise ConfigError(f"parameter '{spec.name}' = {given!r}: expected {spec.allowed}"

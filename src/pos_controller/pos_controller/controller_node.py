@@ -16,23 +16,20 @@ Parameters: :mod:`pos_controller.parameters`.
 from collections import deque
 
 import numpy as np
+from pos_common.errors import ConfigError
 from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
+from pos_common.param_spec import check_value
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.errors import ConfigError
-from pos_common.param_spec import check_value
-from pos_common.units import URAD
 from pos_common.topics import COMMAND, DIAGNOSTICS, EVENTS, MEASUREMENT, REFERENCE, TOPICS
-from pos_controller.parameters import NODE_NAME, PARAMETERS, make_control_law, retune
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
-from pos_controller.supervisor import SupervisedController
 from pos_pointing_msgs.msg import (ControllerDiagnostics, DriveCommand, Event, ReferenceChunk,
                                    TiltMeasurement)
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-
-_SPECS = {spec.name: spec for spec in PARAMETERS}
 
 __all__ = ['ControllerNode', 'main']
 
@@ -64,14 +61,16 @@ class ControllerNode(Node):
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Validate and apply parameters set while running (SetParameters service)."""
         for parameter in parameters:
-            spec = _SPECS.get(parameter.name)
+            spec = PARAMETERS.by_name.get(parameter.name)
             if spec is None:
                 continue
             try:
                 check_value(spec, parameter.value)
                 if self.law is not None:
                     old = self.values[parameter.name]
-                    retune(self.law, self.values, parameter.name, parameter.value)
+                    trial = dict(self.values, **{parameter.name: parameter.value})
+                    self.law.retune(trial, [parameter.name])
+                    self.values = trial
                     self._event('parameter_change',
                                 f'{parameter.name}: {old!r} -> {parameter.value!r}')
                 else:
@@ -119,11 +118,9 @@ class ControllerNode(Node):
         measured = (measurement.theta_x_rad, measurement.theta_y_rad)
         self._last_stamp, self._last_step = measurement.header.stamp, measurement.step
         u, saturated, terms = self.law.update(reference, measured)
-        for code, text in getattr(self.law, 'events', ()):
+        for code, text in self.law.take_events():
             self._event(code, text, Event.SEVERITY_WARNING if code == 'estimator_fallback'
                         else Event.SEVERITY_INFO)
-        if getattr(self.law, 'events', None):
-            self.law.events.clear()
 
         command = DriveCommand()
         command.header.stamp = measurement.header.stamp
@@ -144,7 +141,7 @@ class ControllerNode(Node):
         diagnostics.header.stamp = measurement.header.stamp
         diagnostics.step = measurement.step
         diagnostics.source = self.law.source
-        diagnostics.health = getattr(self.law, 'health', ControllerDiagnostics.HEALTH_OK)
+        diagnostics.health = self.law.health
         diagnostics.reference_x_rad, diagnostics.reference_y_rad = reference
         diagnostics.measured_x_rad, diagnostics.measured_y_rad = (float(m) for m in measured)
         error = np.subtract(reference, measured)
@@ -152,15 +149,14 @@ class ControllerNode(Node):
         diagnostics.u_x_v, diagnostics.u_y_v = float(u[0]), float(u[1])
         diagnostics.terms = terms.tolist()
         diagnostics.term_layout = self.law.term_layout
-        if isinstance(self.law, SupervisedController):
-            mvstc = self.law.mvstc
-            diagnostics.parameters = mvstc.theta.T.ravel().tolist()
-            diagnostics.parameter_layout = mvstc.parameter_layout
-            covariance = mvstc.rls.covariance
-            diagnostics.covariance_diagonal = np.diag(covariance).tolist()
-            diagnostics.covariance_trace = float(np.trace(covariance))
+        estimates = self.law.estimates()
+        if estimates is not None:
+            diagnostics.parameters = estimates.parameters.tolist()
+            diagnostics.parameter_layout = estimates.parameter_layout
+            diagnostics.covariance_diagonal = estimates.covariance_diagonal.tolist()
+            diagnostics.covariance_trace = estimates.covariance_trace
             diagnostics.prediction_error_x_rad, diagnostics.prediction_error_y_rad = (
-                float(e) * URAD for e in mvstc.prediction_error)
+                float(e) for e in estimates.prediction_error_rad)
         self.diagnostics_pub.publish(diagnostics)
 
 

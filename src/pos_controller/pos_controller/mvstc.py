@@ -71,36 +71,34 @@ is about 1e-4); ``eq30_printed`` — the paper's printed Eq. 30 (A with diag(−
 and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0, B1.
 """
 
-from dataclasses import dataclass
-from functools import lru_cache
-from typing import Optional, Tuple
+from dataclasses import dataclass, replace
+from typing import List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
+from pos_common.message_constants import HEALTH_OK, SOURCE_MVSTC
+from pos_common.param_spec import parameter_fields
+from pos_controller.errors import ControllerConfigError
+from pos_controller.law import Estimates, LawOutput
+from pos_controller.parameters import ESTIMATORS, FORMS, INITIAL_MODELS, PARAMETERS, WEIGHTINGS
 from pos_controller.rls import RecursiveLeastSquares, RlsConfig
-from pos_plant_sim.stage_model import discretize, eq27_model
-from pos_plant_sim.plant import loaded_model
+from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
+from pos_stage_model.units import URAD
 
-__all__ = ['MvstcConfig', 'Mvstc', 'fit_initial_model', 'EQ30_PRINTED', 'WEIGHTINGS', 'FORMS',
-           'INITIAL_MODELS', 'ESTIMATORS']
+__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'WEIGHTINGS', 'FORMS', 'INITIAL_MODELS',
+           'ESTIMATORS']
 
-WEIGHTINGS = ('relative_steady_state', 'paper')
-FORMS = ('explicit', 'implicit')
-INITIAL_MODELS = ('zoh_fit', 'zoh_fit_loaded', 'eq30_printed')
-ESTIMATORS = ('least_squares', 'instrumental_variable')
 URAD_PER_RAD = 1e6
-
-EQ30_PRINTED = {
-    'G0': np.diag([3.599, 3.598]), 'G1': np.diag([-1.983, -1.984]),
-    'B0': np.array([[23.49, 0.3355], [0.2766, 22.50]]),
-    'B1': np.array([[23.43, 0.3347], [0.2778, 22.45]]),
-}
-"""The paper's printed initial model (Eq. 30 and the B of Eq. 29), µrad and V."""
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='mvstc.', error=ControllerConfigError,
+                  names={'u_limit_v': 'u_limit_v'})
 class MvstcConfig:
     """MVSTC settings (see the module docstring for each).
+
+    Defaults and ranges come from the parameters ``mvstc.*`` and ``u_limit_v``
+    (:mod:`pos_controller.parameters`).
 
     Attributes
     ----------
@@ -130,73 +128,51 @@ class MvstcConfig:
     u_limit_v : float > 0
     """
 
-    form: str = 'explicit'
-    weighting: str = 'relative_steady_state'
-    initial_model: str = 'zoh_fit'
-    mu: float = 7.5
-    rho: float = 10.0
-    forgetting: float = 1.0
-    initial_covariance_y: float = 1e-8
-    initial_covariance_u: float = 1e-2
-    initial_covariance_c: float = 100.0
-    drift_y: float = 0.0
-    drift_u: float = 0.0
-    drift_c: float = 1e-3
-    noise_variance_urad2: float = 0.5
-    dead_zone_urad: float = 0.0
-    b0_min_fraction: float = 1e-3
-    max_coupling: float = 0.2
-    measurement_delay_steps: int = 0
-    estimator: str = 'instrumental_variable'
-    instrument_reset_urad: float = 50.0
-    rho_gain_exponent: float = 0.0
-    u_limit_v: float = 5.0
+    form: str
+    weighting: str
+    initial_model: str
+    mu: float
+    rho: float
+    forgetting: float
+    initial_covariance_y: float
+    initial_covariance_u: float
+    initial_covariance_c: float
+    drift_y: float
+    drift_u: float
+    drift_c: float
+    noise_variance_urad2: float
+    dead_zone_urad: float
+    b0_min_fraction: float
+    max_coupling: float
+    measurement_delay_steps: int
+    estimator: str
+    instrument_reset_urad: float
+    rho_gain_exponent: float
+    loaded_frequency_hz: float
+    u_limit_v: float
+
+    def __post_init__(self):
+        if self.form == 'implicit' and self.weighting != 'paper':
+            raise ControllerConfigError(
+                "parameter 'mvstc.form' = 'implicit': needs 'mvstc.weighting' = 'paper' "
+                f"(it is {self.weighting!r})")
+        if self.initial_model == 'eq30_printed' and self.measurement_delay_steps:
+            raise ControllerConfigError(
+                "parameter 'mvstc.initial_model' = 'eq30_printed': has no delayed form "
+                "(needs 'mvstc.measurement_delay_steps' = 0)")
 
 
-def _regressor_names(delay: int) -> Tuple[str, ...]:
-    names = ['y(k-d).x', 'y(k-d).y', 'y(k-d-1).x', 'y(k-d-1).y', 'u(k).x', 'u(k).y']
-    for lag in range(1, delay + 2):
-        names += [f'u(k-{lag}).x', f'u(k-{lag}).y']
-    return tuple(names + ['1'])
+class MvstcProposal(NamedTuple):
+    """What MVSTC demands for step k, before the input is decided (see :meth:`Mvstc.begin`).
 
-
-def fit_initial_model(sample_period_s: float, delay: int = 0, loaded_frequency_hz=None,
-                      samples: int = 6000, seed: int = 0) -> np.ndarray:
-    """Θ (n × 2) of the CARMA model fitted to the exact ZOH of Eq. 27 (µrad, V).
-
-    The plant is excited by white noise in u; Θ solves the least-squares problem
-    Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). With ``loaded_frequency_hz`` the
-    loaded stage is fitted instead. (Cached: the node builds its law once to check the
-    parameters and again at the start signal; the fit takes about 50 ms.)
+    demand_v : (2,) input the law asks for, unsaturated [V]
+    minimum_variance_v : (2,) the minimum-variance input B0⁻¹ (Yr − F) [V]
+    rest_urad : (2,) F(k), the prediction of Y(k+1) without B0 U(k) [µrad]
     """
-    return _fitted_model(float(sample_period_s), int(delay), loaded_frequency_hz, int(samples),
-                         int(seed)).copy()
 
-
-@lru_cache(maxsize=16)
-def _fitted_model(sample_period_s: float, delay: int, loaded_frequency_hz, samples: int,
-                  seed: int) -> np.ndarray:
-    continuous = eq27_model(gain_scale=1.0)
-    if loaded_frequency_hz is not None:
-        continuous = loaded_model(continuous, loaded_frequency_hz)
-    model = discretize(continuous, sample_period_s)
-    rng = np.random.default_rng(seed)
-    u = rng.standard_normal((samples, 2))
-    x = np.zeros(8)
-    y = np.empty((samples, 2))
-    for k in range(samples):
-        y[k] = model.c @ x
-        x = model.ad @ x + model.bd @ u[k]
-    start = delay + 2 + delay
-    rows, targets = [], []
-    for k in range(start, samples - 1):
-        rows.append(np.concatenate([y[k - delay], y[k - delay - 1], u[k],
-                                    *[u[k - lag] for lag in range(1, delay + 2)], [0.0]]))
-        targets.append(y[k + 1])
-    phi = np.array(rows)
-    theta = np.zeros((phi.shape[1], 2))
-    theta[:-1], *_ = np.linalg.lstsq(phi[:, :-1], np.array(targets), rcond=None)
-    return theta
+    demand_v: np.ndarray
+    minimum_variance_v: np.ndarray
+    rest_urad: np.ndarray
 
 
 class Mvstc:
@@ -205,16 +181,15 @@ class Mvstc:
     ``reference`` is r(k+1) [rad] and ``measured`` the measurement of step k [rad].
     """
 
-    source = 2  # DriveCommand.SOURCE_MVSTC
+    source = SOURCE_MVSTC
+    health = HEALTH_OK
     term_layout = 'prediction_x_urad,prediction_y_urad,mv_x_v,mv_y_v'
 
     def __init__(self, config: MvstcConfig, sample_period_s: float):
-        if config.form == 'implicit' and config.weighting != 'paper':
-            raise ValueError("form 'implicit' needs weighting 'paper'")
         self.config = config
         self.sample_period_s = sample_period_s
         self.delay = config.measurement_delay_steps
-        self.names = _regressor_names(self.delay)
+        self.names = regressor_names(self.delay)
         theta0 = self._initial_theta(config, sample_period_s)
         self.b0_initial = theta0[4:6].T.copy()
         inputs = 2 * (self.delay + 2)
@@ -241,11 +216,9 @@ class Mvstc:
     @staticmethod
     def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
         if config.initial_model == 'eq30_printed':
-            if config.measurement_delay_steps:
-                raise ValueError("initial_model 'eq30_printed' has no delayed form")
-            p = EQ30_PRINTED
-            return np.vstack([p['G0'].T, p['G1'].T, p['B0'].T, p['B1'].T, np.zeros((1, 2))])
-        loaded = 87.0 if config.initial_model == 'zoh_fit_loaded' else None
+            return printed_initial_model()
+        loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
+                  else None)
         return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
 
     # -- model access ------------------------------------------------------------------------
@@ -259,8 +232,7 @@ class Mvstc:
         return ','.join(f'{row}:{name}' for row in 'xy' for name in self.names)
 
     def retune(self, **changes) -> None:
-        """Change ρ, μ or the forgetting factor while running."""
-        from dataclasses import replace
+        """Change ρ, μ, ρ's gain exponent or the forgetting factor while running."""
         self.config = replace(self.config, **changes)
         if 'forgetting' in changes:
             self.rls.config = replace(self.rls.config, forgetting=changes['forgetting'])
@@ -375,12 +347,32 @@ class Mvstc:
         self.u_history[0] = u_v
         self.steps += 1
 
-    def update(self, reference_rad, measured_rad):
-        """Return (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
+    def begin(self, reference_rad, measured_rad) -> MvstcProposal:
+        """Step k, first half: learn from the measurement of step k [rad] and propose U(k)
+        for the reference r(k+1) [rad]."""
         self.observe(measured_rad)
-        demand, mv, rest = self.propose(reference_rad)
+        return MvstcProposal(*self.propose(reference_rad))
+
+    def finish(self, u_v, proposal: MvstcProposal) -> np.ndarray:
+        """Step k, second half: the input U(k) applied (ours or another law's) [V]; return
+        the prediction of Y(k+1) with it [µrad]."""
+        self.commit(u_v)
+        return proposal.rest_urad + self.rls.theta[4:6].T @ u_v
+
+    def update(self, reference_rad, measured_rad) -> LawOutput:
+        """The law on its own: (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
+        proposal = self.begin(reference_rad, measured_rad)
         limit = self.config.u_limit_v
-        u = np.clip(demand, -limit, limit)
-        self.commit(u)
-        prediction = rest + self.rls.theta[4:6].T @ u
-        return u, list(np.abs(demand) > limit), np.concatenate([prediction, mv])
+        u = np.clip(proposal.demand_v, -limit, limit)
+        prediction = self.finish(u, proposal)
+        return LawOutput(u, list(np.abs(proposal.demand_v) > limit),
+                         np.concatenate([prediction, proposal.minimum_variance_v]))
+
+    def take_events(self) -> List[Tuple[str, str]]:
+        return []
+
+    def estimates(self) -> Estimates:
+        """The parameter estimates, their covariance and the prediction error."""
+        covariance = self.rls.covariance
+        return Estimates(self.theta.T.ravel(), self.parameter_layout, np.diag(covariance),
+                         float(np.trace(covariance)), self.prediction_error * URAD)

@@ -19,14 +19,19 @@ saturation the output leaves the limit at once.
 Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s].
 """
 
-from dataclasses import dataclass
-from typing import Tuple
+from dataclasses import dataclass, replace
+from typing import Any, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
+from pos_common.errors import ConfigError
+from pos_common.message_constants import HEALTH_OK, SOURCE_PID
+from pos_common.param_spec import check_fields
 from pos_controller.errors import ControllerConfigError
+from pos_controller.law import LawOutput
+from pos_controller.parameters import PARAMETERS
 
-__all__ = ['PidGains', 'AxisPid', 'IndependentPid', 'PID_TERM_LAYOUT']
+__all__ = ['PidGains', 'AxisPid', 'IndependentPid', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS']
 
 PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
 
@@ -46,45 +51,48 @@ class PidGains:
 
     kp_v_per_rad: float
     ki_v_per_rad_s: float
-    kd_v_s_per_rad: float = 0.0
-    derivative_filter_s: float = 0.0
+    kd_v_s_per_rad: float
+    derivative_filter_s: float
 
     def __post_init__(self):
-        for name in ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad',
-                     'derivative_filter_s'):
-            value = getattr(self, name)
-            if not value >= 0:
-                raise ControllerConfigError(f'{name} = {value!r}: must be >= 0')
+        # Both axes' gains have the same ranges; the error names the field.
+        check_fields(self, {name: replace(PARAMETERS[f'pid_x.{name}'], name=name)
+                            for name in PID_GAIN_FIELDS}, ControllerConfigError)
+
+    @classmethod
+    def from_values(cls, values: Mapping[str, Any], axis: str) -> 'PidGains':
+        """The gains of ``axis`` ('x' or 'y') from the controller's parameter values."""
+        return cls(*(values[f'pid_{axis}.{name}'] for name in PID_GAIN_FIELDS))
+
+
+PID_GAIN_FIELDS = ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad', 'derivative_filter_s')
+"""PidGains fields, named as the parameters ``pid_<axis>.<field>``."""
 
 
 class AxisPid:
-    """One axis of the PID (see module docstring). State in, state out via ``reset``."""
+    """One axis of the PID (see module docstring)."""
 
     def __init__(self, gains: PidGains, sample_period_s: float, u_limit_v: float):
         if not sample_period_s > 0:
             raise ControllerConfigError(
                 f'sample_period_s = {sample_period_s!r}: must be > 0 s')
         if not u_limit_v > 0:
-            raise ControllerConfigError(f'u_limit_v = {u_limit_v!r}: must be > 0 V')
+            raise ControllerConfigError(f"parameter 'u_limit_v' = {u_limit_v!r}: must be > 0 V")
         self.gains = gains
         self.ts = sample_period_s
         self.u_limit_v = u_limit_v
         tau = gains.derivative_filter_s
         self.alpha = tau / (tau + sample_period_s)
-        self.reset()
+        self.integral_v = 0.0
+        self.derivative_v = 0.0
+        self.previous_measurement_rad = None
+        self._others_v = 0.0   # P + D of the last update [V]
 
     def retune(self, gains: PidGains) -> None:
         """New gains while running; the integrator keeps its value (no bump)."""
         self.gains = gains
         tau = gains.derivative_filter_s
         self.alpha = tau / (tau + self.ts)
-
-    def reset(self, integral_v: float = 0.0, previous_measurement_rad=None) -> None:
-        """Clear the state; optionally preset the integrator (bumpless transfer)."""
-        self.integral_v = float(integral_v)
-        self.derivative_v = 0.0
-        self.previous_measurement_rad = previous_measurement_rad
-        self._others_v = 0.0   # P + D of the last update [V]
 
     def track(self, applied_v: float) -> None:
         """After ``update``: another law drove the stage with ``applied_v`` [V] this step.
@@ -123,9 +131,13 @@ class AxisPid:
 
 
 class IndependentPid:
-    """The paper's baseline: one AxisPid per axis, cross-coupling left as a disturbance."""
+    """The paper's baseline: one AxisPid per axis, cross-coupling left as a disturbance.
 
-    source = 1  # DriveCommand.SOURCE_PID
+    A :class:`~pos_controller.law.ControlLaw`; its gains can be retuned while running.
+    """
+
+    source = SOURCE_PID
+    health = HEALTH_OK
     term_layout = PID_TERM_LAYOUT
 
     def __init__(self, gains_x: PidGains, gains_y: PidGains, sample_period_s: float,
@@ -133,16 +145,12 @@ class IndependentPid:
         self.axes = (AxisPid(gains_x, sample_period_s, u_limit_v),
                      AxisPid(gains_y, sample_period_s, u_limit_v))
 
-    def reset(self) -> None:
-        for axis in self.axes:
-            axis.reset()
-
     def track(self, applied_v) -> None:
         """Another law applied ``applied_v`` (2,) [V] this step (see AxisPid.track)."""
         for axis, value in zip(self.axes, applied_v, strict=True):
             axis.track(value)
 
-    def update(self, reference_rad, measurement_rad):
+    def update(self, reference_rad, measurement_rad) -> LawOutput:
         """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT)."""
         u = np.empty(2)
         saturated = [False, False]
@@ -151,4 +159,22 @@ class IndependentPid:
             u[i], saturated[i], axis_terms = axis.update(float(reference_rad[i]),
                                                          float(measurement_rad[i]))
             terms.extend(axis_terms)
-        return u, saturated, np.array(terms)
+        return LawOutput(u, saturated, np.array(terms))
+
+    def take_events(self) -> List[Tuple[str, str]]:
+        return []
+
+    def estimates(self):
+        return None
+
+    def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
+        """New PID gains (``pid_<axis>.*``) while running; the integrators keep their values.
+
+        ``control_law`` cannot change: a plain PID run has no MVSTC to switch to.
+        """
+        if 'control_law' in changed and values['control_law'] != 'pid':
+            raise ConfigError(f"parameter 'control_law' = {values['control_law']!r}: this run "
+                              "started with 'pid', which cannot switch at run time")
+        gains = [PidGains.from_values(values, axis) for axis in 'xy']
+        for axis, axis_gains in zip(self.axes, gains, strict=True):
+            axis.retune(axis_gains)

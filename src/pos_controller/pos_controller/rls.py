@@ -60,9 +60,6 @@ class RecursiveLeastSquares:
                              else np.asarray(max_diagonal, dtype=float))
         self.updates = 0
 
-    def predict(self, phi: np.ndarray) -> np.ndarray:
-        return self.theta.T @ phi
-
     def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
                ) -> np.ndarray:
         """One sample; return the prediction error ε (m,) made before the update.

@@ -29,35 +29,39 @@ delayed sensor saturates for good).
 """
 
 from dataclasses import dataclass
-from typing import List, Tuple
+from typing import Any, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
+from pos_common.errors import ConfigError
+from pos_common.message_constants import (HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_OK,
+                                          SOURCE_MVSTC, SOURCE_PID)
+from pos_common.param_spec import parameter_fields
+from pos_controller.errors import ControllerConfigError
+from pos_controller.law import Estimates, LawOutput
 from pos_controller.mvstc import Mvstc
-from pos_controller.pid import IndependentPid
+from pos_controller.parameters import PARAMETERS
+from pos_controller.pid import IndependentPid, PidGains
 
-__all__ = ['GuardConfig', 'SupervisedController', 'HEALTH_OK', 'HEALTH_DEGRADED',
-           'HEALTH_FALLBACK', 'HEALTH_FAILED']
-
-# ControllerDiagnostics.HEALTH_* values.
-HEALTH_OK, HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_FAILED = 0, 1, 2, 3
-SOURCE_PID, SOURCE_MVSTC = 1, 2
+__all__ = ['GuardConfig', 'SupervisedController']
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='guard.', error=ControllerConfigError)
 class GuardConfig:
-    """Estimator guard thresholds (see module docstring)."""
+    """Estimator guard thresholds (see module docstring): parameters ``guard.*``, whose
+    defaults and ranges these fields take."""
 
-    enabled: bool = True
-    max_prediction_error_urad: float = 200.0
-    error_steps: int = 50
-    max_parameter_jump: float = 2.0
-    saturated_steps: int = 6000
-    handback_s: float = 0.005
+    enabled: bool
+    max_prediction_error_urad: float
+    error_steps: int
+    max_parameter_jump: float
+    saturated_steps: int
+    handback_s: float
 
 
 class SupervisedController:
-    """MVSTC or PID, with the guard; same interface as the other laws."""
+    """MVSTC or PID, with the guard: a :class:`~pos_controller.law.ControlLaw`."""
 
     def __init__(self, mvstc: Mvstc, pid: IndependentPid, guard: GuardConfig,
                  law: str = 'mvstc'):
@@ -127,10 +131,10 @@ class SupervisedController:
         else:
             self.health = HEALTH_OK
 
-    def update(self, reference_rad, measured_rad):
+    def update(self, reference_rad, measured_rad) -> LawOutput:
         """Return (u (2,) [V], saturated (2,), terms) like every law."""
-        self.mvstc.observe(measured_rad)
-        demand, mv, rest = self.mvstc.propose(reference_rad)
+        proposal = self.mvstc.begin(reference_rad, measured_rad)
+        demand = proposal.demand_v
         self._check(demand)
         u_pid, saturated_pid, pid_terms = self.pid.update(reference_rad, measured_rad)
         if self.active == 'mvstc' and np.all(np.isfinite(demand)):
@@ -144,8 +148,31 @@ class SupervisedController:
             self.pid.track(u)
         else:
             u, saturated = u_pid, saturated_pid
-        self.mvstc.commit(u)
+        prediction = self.mvstc.finish(u, proposal)
         self._was_active = self.active
         self._last_u = np.array(u, dtype=float)
-        prediction = rest + self.mvstc.theta[4:6].T @ u
-        return u, saturated, np.concatenate([prediction, mv, pid_terms])
+        return LawOutput(u, saturated, np.concatenate([prediction,
+                                                       proposal.minimum_variance_v, pid_terms]))
+
+    def take_events(self) -> List[Tuple[str, str]]:
+        events, self.events = self.events, []
+        return events
+
+    def estimates(self) -> Estimates:
+        return self.mvstc.estimates()
+
+    def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
+        """``control_law`` (pid ↔ mvstc, bumpless), the PID gains and MVSTC's retunable
+        settings while running; everything is checked before anything changes."""
+        if 'control_law' in changed and values['control_law'] == 'open_loop':
+            raise ConfigError("parameter 'control_law' = 'open_loop': switch only between "
+                              "'pid' and 'mvstc' while running")
+        gains = [PidGains.from_values(values, axis) for axis in 'xy']
+        mvstc_changes = {name.split('.', 1)[1]: values[name] for name in changed
+                         if name.startswith('mvstc.')}
+        if 'control_law' in changed:
+            self.select(values['control_law'])
+        for axis, axis_gains in zip(self.pid.axes, gains, strict=True):
+            axis.retune(axis_gains)
+        if mvstc_changes:
+            self.mvstc.retune(**mvstc_changes)

@@ -2,15 +2,11 @@
 
 from pos_common.errors import ConfigError
 
-__all__ = ['ExperimentConfigError', 'BagError', 'ExperimentFailed']
+__all__ = ['ExperimentConfigError', 'ExperimentFailed']
 
 
 class ExperimentConfigError(ConfigError):
     """The experiment file is invalid."""
-
-
-class BagError(ValueError):
-    """A recording cannot be written or read; the message names the file."""
 
 
 class ExperimentFailed(RuntimeError):

@@ -10,7 +10,7 @@ An experiment file is YAML (``yaml.safe_load``)::
       output_dir: runs                # relative to the experiment file's directory's parent
       report_window_s: [1.0, 4.0]     # window of the summary's error statistics
       stall_timeout_s: 10.0           # no progress (or a silent node) this long: abort
-      metrics: {tracking: {}}         # what the summary reports (pos_experiment.analysis)
+      metrics: {tracking: {}}         # what the summary reports (pos_analysis.settings)
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -35,12 +35,16 @@ from typing import Any, Dict, Optional, Tuple
 
 import yaml
 
-from pos_experiment.analysis import metric_settings
+from pos_analysis.settings import metric_settings
 from pos_experiment.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
+MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
+                     ('pos_experiment', 'replay_node'): 'pos_recording'}
+"""(package, executable) of experiment files (and recordings) made before the packages were
+split by job → the package that holds the executable now."""
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics'}
@@ -193,6 +197,8 @@ def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
         parameters = entry.get('parameters') or {}
         if not isinstance(parameters, dict):
             raise ExperimentConfigError(f'{where}: nodes.{role}.parameters: expected a mapping')
-        specs[role] = NodeSpec(role, entry['package'], entry['executable'], tuple(params_files),
+        package = MOVED_EXECUTABLES.get((entry['package'], entry['executable']),
+                                        entry['package'])
+        specs[role] = NodeSpec(role, package, entry['executable'], tuple(params_files),
                                dict(parameters), str(entry.get('node_name', '')))
     return specs

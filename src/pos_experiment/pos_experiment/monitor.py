@@ -4,7 +4,7 @@ import time
 from typing import Dict, List, Optional
 
 import rclpy
-from pos_common.lockstep import stamp_from_ns
+from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS
 from pos_experiment.errors import ExperimentFailed
 from pos_experiment.experiment import ExperimentConfig
@@ -195,7 +195,8 @@ class RunMonitor:
         result.wall_time_s = float(wall_time_s)
         simulated = self.config.total_steps * self.config.sample_period_s
         result.real_time_factor = simulated / wall_time_s if wall_time_s > 0 else 0.0
-        stamp_from_ns(result.header.stamp, round(simulated * 1e9))
+        stamp_from_ns(result.header.stamp, step_time_ns(self.config.total_steps,
+                                                        self.config.sample_period_s))
         self.result_received = False
         self.status_pub.publish(result)
         # The no-loss check counts the statuses the orchestrator received; wait for this one

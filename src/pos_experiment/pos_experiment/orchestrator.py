@@ -35,8 +35,8 @@ from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentConfigError, ExperimentFailed
 from pos_experiment.experiment import ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
-from pos_experiment.plots import write_plots
-from pos_experiment.summary import RunSummary, format_summary, load_run, summarize
+from pos_analysis.plots import write_plots
+from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
 __all__ = ['Orchestrator', 'RunResult', 'resolve_executable', 'dump_params_file']
 

@@ -15,8 +15,9 @@ from pathlib import Path
 
 import yaml
 
-from pos_experiment.bag import BagReader
-from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_recording.bag import EXPERIMENT_RECORD, BagReader
+from pos_common.errors import ConfigError
+from pos_recording.errors import BagError
 from pos_experiment.experiment import load_experiment
 
 __all__ = ['main', 'extract_configuration']
@@ -25,7 +26,7 @@ __all__ = ['main', 'extract_configuration']
 def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
     """Write the stored experiment and params files into ``directory``; return the
     experiment file, rewritten to use them (and ``output_dir`` if given)."""
-    stored = BagReader(bag).metadata().get('pos_experiment')
+    stored = BagReader(bag).stored_record(EXPERIMENT_RECORD)
     if not stored or 'experiment.yaml' not in stored:
         raise BagError(f'{bag}: holds no stored experiment configuration (metadata record '
                        "'pos_experiment' with 'experiment.yaml')")
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
                                            args.output_dir)
         config = load_experiment(experiment)
         orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
-    except (BagError, ExperimentConfigError, OSError) as error:
+    except (BagError, ConfigError, OSError) as error:
         print(f'rerun: {error}', file=sys.stderr)
         return 2
     result = orchestrator.run()

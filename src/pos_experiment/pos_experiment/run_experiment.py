@@ -8,7 +8,7 @@ experiment file or parameter (nothing is written).
 import argparse
 import sys
 
-from pos_experiment.errors import ExperimentConfigError
+from pos_common.errors import ConfigError
 from pos_experiment.experiment import load_experiment
 
 __all__ = ['main']
@@ -29,7 +29,7 @@ def main(argv=None) -> int:
     try:
         config = load_experiment(args.experiment, overrides)
         orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
-    except ExperimentConfigError as error:
+    except ConfigError as error:
         print(f'run_experiment: {error}', file=sys.stderr)
         return 2
     result = orchestrator.run()

@@ -2,13 +2,13 @@
 
 Step k exactly as the nodes do it: the plant shows its measurement of step k, the law
 answers with u(k) aiming at r((k+1)·Ts), the plant applies u(k) over [k·Ts, (k+1)·Ts).
-The result is a :class:`~pos_experiment.summary.RunData`, so the same metrics apply as to a
+The result is a :class:`~pos_analysis.summary.RunData`, so the same metrics apply as to a
 recording. For fast, deterministic tests and tuning; experiments run through the nodes.
 """
 
 import numpy as np
 
-from pos_experiment.summary import RunData
+from pos_analysis.summary import RunData
 from pos_plant_sim.plant import PlantConfig, StagePlant
 
 __all__ = ['simulate']

@@ -19,7 +19,10 @@ from typing import Tuple
 import numpy as np
 from scipy import signal
 
+from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
+from pos_plant_sim.parameters import PARAMETERS
+from pos_stage_model.units import URAD
 
 __all__ = ['DisturbanceConfig', 'BaseVibration']
 
@@ -27,8 +30,16 @@ _BLOCK_STEPS = 1024
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='vibration_', error=StageConfigError, names={
+    'tone_amplitudes_x_rad': 'vibration_tone_amplitudes_x_urad',
+    'tone_amplitudes_y_rad': 'vibration_tone_amplitudes_y_urad',
+    'noise_rms_rad': 'vibration_noise_rms_urad'}, scales={
+    'tone_amplitudes_x_rad': URAD, 'tone_amplitudes_y_rad': URAD, 'noise_rms_rad': URAD})
 class DisturbanceConfig:
     """Base-vibration settings.
+
+    Defaults and ranges come from the parameters ``vibration_*``
+    (:mod:`pos_plant_sim.parameters`; amplitudes there in µrad).
 
     Attributes
     ----------
@@ -42,11 +53,11 @@ class DisturbanceConfig:
         Pass band of the noise [Hz], 0 < low < high < Nyquist.
     """
 
-    tone_frequencies_hz: Tuple[float, ...] = (50.0, 100.0, 150.0)
-    tone_amplitudes_x_rad: Tuple[float, ...] = (0.0, 0.0, 0.0)
-    tone_amplitudes_y_rad: Tuple[float, ...] = (0.0, 0.0, 0.0)
-    noise_rms_rad: float = 0.0
-    noise_band_hz: Tuple[float, float] = (1.0, 200.0)
+    tone_frequencies_hz: Tuple[float, ...]
+    tone_amplitudes_x_rad: Tuple[float, ...]
+    tone_amplitudes_y_rad: Tuple[float, ...]
+    noise_rms_rad: float
+    noise_band_hz: Tuple[float, float]
 
     def __post_init__(self):
         n = len(self.tone_frequencies_hz)
@@ -55,16 +66,8 @@ class DisturbanceConfig:
                 raise StageConfigError(
                     f'vibration {name} has {len(getattr(self, name))} values: need one per '
                     f'tone frequency ({n})')
-            if any(not a >= 0 for a in getattr(self, name)):
-                raise StageConfigError(f'vibration {name} = {getattr(self, name)!r}: '
-                                       'amplitudes must be >= 0')
-        if any(not f > 0 for f in self.tone_frequencies_hz):
-            raise StageConfigError(f'vibration tone_frequencies_hz = '
-                                   f'{self.tone_frequencies_hz!r}: must be > 0 Hz')
-        if not self.noise_rms_rad >= 0:
-            raise StageConfigError(f'vibration noise_rms = {self.noise_rms_rad!r}: must be >= 0')
         band = self.noise_band_hz
-        if len(band) != 2 or not 0 < band[0] < band[1]:
+        if len(band) != 2 or not band[0] < band[1]:
             raise StageConfigError(f'vibration noise_band_hz = {list(band)!r}: need '
                                    '[low, high] with 0 < low < high')
 

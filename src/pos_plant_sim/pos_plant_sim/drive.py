@@ -22,15 +22,21 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.hysteresis import HYSTERESIS_MODELS, HysteresisConfig, make_hysteresis
+from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
+from pos_plant_sim.parameters import HYSTERESIS_MODELS, PARAMETERS
 
 __all__ = ['DriveConfig', 'DriveChain', 'CreepConfig', 'Creep', 'HYSTERESIS_MODELS']
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='creep_', error=StageConfigError)
 class CreepConfig:
     """PZT creep: a slow logarithmic drift after a step, off when ``per_decade`` is 0.
+
+    Defaults and ranges come from the parameters ``creep_*``
+    (:mod:`pos_plant_sim.parameters`).
 
     Realised as ``2 × decades`` first-order lags with time constants log-spaced from
     ``min_time_s`` to ``max_time_s``: after a step Δh at t = 0 the elongation grows as
@@ -45,14 +51,12 @@ class CreepConfig:
         Range of time over which the drift is logarithmic [s].
     """
 
-    per_decade: float = 0.0
-    min_time_s: float = 0.01
-    max_time_s: float = 100.0
+    per_decade: float
+    min_time_s: float
+    max_time_s: float
 
     def __post_init__(self):
-        if not 0.0 <= self.per_decade <= 0.2:
-            raise StageConfigError(f'creep per_decade = {self.per_decade!r}: allowed [0, 0.2]')
-        if not 0 < self.min_time_s < self.max_time_s:
+        if not self.min_time_s < self.max_time_s:
             raise StageConfigError(
                 f'creep min_time_s = {self.min_time_s!r}, max_time_s = {self.max_time_s!r}: '
                 'need 0 < min_time_s < max_time_s')
@@ -72,9 +76,6 @@ class Creep:
         self.lags = np.zeros((stacks, count))
         self.enabled = config.per_decade > 0
 
-    def reset(self) -> None:
-        self.lags[:] = 0.0
-
     def apply(self, h: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return h
@@ -85,8 +86,12 @@ class Creep:
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, error=StageConfigError)
 class DriveConfig:
     """Drive-chain settings.
+
+    Defaults and ranges come from the parameters of the same names
+    (:mod:`pos_plant_sim.parameters`).
 
     Attributes
     ----------
@@ -106,29 +111,17 @@ class DriveConfig:
     creep : CreepConfig
     """
 
-    u_limit_v: float = 5.0
-    amplifier_gain: float = 10.0
-    amplifier_bandwidth_hz: float = 0.0
-    amplifier_slew_rate_v_per_s: float = 0.0
-    bias_voltage_v: float = 60.0
-    stack_voltage_max_v: float = 120.0
+    u_limit_v: float
+    amplifier_gain: float
+    amplifier_bandwidth_hz: float
+    amplifier_slew_rate_v_per_s: float
+    bias_voltage_v: float
+    stack_voltage_max_v: float
     hysteresis: HysteresisConfig = field(default_factory=HysteresisConfig)
     creep: CreepConfig = field(default_factory=CreepConfig)
 
     def __post_init__(self):
-        if not self.u_limit_v > 0:
-            raise StageConfigError(f'u_limit_v = {self.u_limit_v!r}: must be > 0 V')
-        if not self.amplifier_gain > 0:
-            raise StageConfigError(
-                f'amplifier_gain = {self.amplifier_gain!r}: must be > 0')
-        for name in ('amplifier_bandwidth_hz', 'amplifier_slew_rate_v_per_s'):
-            if not getattr(self, name) >= 0:
-                raise StageConfigError(f'{name} = {getattr(self, name)!r}: must be >= 0 '
-                                       '(0 = off)')
-        if not self.stack_voltage_max_v > 0:
-            raise StageConfigError(
-                f'stack_voltage_max_v = {self.stack_voltage_max_v!r}: must be > 0 V')
-        if not 0 <= self.bias_voltage_v <= self.stack_voltage_max_v:
+        if not self.bias_voltage_v <= self.stack_voltage_max_v:
             raise StageConfigError(
                 f'bias_voltage_v = {self.bias_voltage_v!r}: must be in '
                 f'[0, stack_voltage_max_v = {self.stack_voltage_max_v:g}] V')
@@ -154,12 +147,6 @@ class DriveChain:
                                 if config.amplifier_slew_rate_v_per_s > 0 else math.inf)
         self.swing_v = np.zeros(2)
         self.stack_voltage_v = np.full(4, config.bias_voltage_v)
-
-    def reset(self) -> None:
-        self.swing_v[:] = 0.0
-        self.stack_voltage_v[:] = self.config.bias_voltage_v
-        self.hysteresis.reset()
-        self.creep.reset()
 
     @property
     def hysteresis_state(self) -> np.ndarray:

@@ -31,7 +31,7 @@ Play operators are exactly rate-independent and keep their state under reversals
 than their threshold, so chatter below r_1 = A / n does not touch them.
 
 Calibration: α (Bouc-Wen) or k (Prandtl-Ishlinskii) is found so that a quasi-static
-full-stroke cycle has the configured hysteresis ratio (ARCHITECTURE.md: the largest gap
+full-stroke cycle has the configured hysteresis ratio (docs/architecture.md: the largest gap
 between the ascending and descending branches over the output's peak-to-peak), and the gain
 g so that the cycle's output peak-to-peak equals its input's: a full-stroke cycle keeps
 Eq. 27's average gain. :func:`loop_ratio` is that definition, used here, in the metrics and
@@ -46,23 +46,31 @@ from typing import Callable, Tuple
 import numpy as np
 from scipy.optimize import brentq
 
+from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
+from pos_plant_sim.parameters import HYSTERESIS_MODELS, MAX_HYSTERESIS_RATIO, PARAMETERS
+from pos_stage_model.hysteresis_ratio import loop_ratio
 
-__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis', 'loop_ratio',
+__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis',
            'cycle_input', 'NoHysteresis', 'BoucWen', 'PrandtlIshlinskii',
            'MAX_HYSTERESIS_RATIO', 'calibration']
 
-HYSTERESIS_MODELS = ('none', 'bouc_wen', 'prandtl_ishlinskii')
-MAX_HYSTERESIS_RATIO = 0.5
-"""Largest full-stroke ratio the calibration accepts (PI with 20 operators tops out at 0.53)."""
 
 _BW_MAX_SUBSTEP = 0.01
 _CALIBRATION_POINTS_PER_HALF_CYCLE = 400
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, error=StageConfigError, names={
+    'model': 'hysteresis_model', 'ratio': 'hysteresis_ratio', 'bouc_wen_beta': 'bouc_wen.beta',
+    'bouc_wen_gamma': 'bouc_wen.gamma',
+    'bouc_wen_reversal_deadband_v': 'bouc_wen.reversal_deadband_v',
+    'pi_operators': 'prandtl_ishlinskii.operators'})
 class HysteresisConfig:
     """Stack hysteresis settings.
+
+    Defaults and ranges come from the parameters ``hysteresis_*``, ``bouc_wen.*`` and
+    ``prandtl_ishlinskii.*`` (:mod:`pos_plant_sim.parameters`).
 
     Attributes
     ----------
@@ -78,58 +86,18 @@ class HysteresisConfig:
         Number of play operators of Prandtl-Ishlinskii, including the linear one.
     """
 
-    model: str = 'none'
-    ratio: float = 0.13
-    bouc_wen_beta: float = 2.0
-    bouc_wen_gamma: float = 0.5
-    bouc_wen_reversal_deadband_v: float = 0.5
-    pi_operators: int = 20
+    model: str
+    ratio: float
+    bouc_wen_beta: float
+    bouc_wen_gamma: float
+    bouc_wen_reversal_deadband_v: float
+    pi_operators: int
 
     def __post_init__(self):
-        if self.model not in HYSTERESIS_MODELS:
-            raise StageConfigError(f'hysteresis model = {self.model!r}: allowed '
-                                   + ', '.join(repr(m) for m in HYSTERESIS_MODELS))
-        if not 0.0 <= self.ratio <= MAX_HYSTERESIS_RATIO:
-            raise StageConfigError(f'hysteresis ratio = {self.ratio!r}: allowed '
-                                   f'[0, {MAX_HYSTERESIS_RATIO:g}]')
         if not self.bouc_wen_beta > abs(self.bouc_wen_gamma):
             raise StageConfigError(
                 f'bouc_wen beta = {self.bouc_wen_beta!r}, gamma = {self.bouc_wen_gamma!r}: '
                 'need beta > |gamma|')
-        if not self.bouc_wen_reversal_deadband_v >= 0:
-            raise StageConfigError('bouc_wen reversal_deadband_v = '
-                                   f'{self.bouc_wen_reversal_deadband_v!r}: must be >= 0 V')
-        if not self.pi_operators >= 2:
-            raise StageConfigError(
-                f'prandtl_ishlinskii operators = {self.pi_operators!r}: must be >= 2')
-
-
-def loop_ratio(x: np.ndarray, y: np.ndarray) -> Tuple[float, float]:
-    """Hysteresis of the loop y(x) traced by one cycle: (largest branch gap, ratio).
-
-    The samples are split into ascending (dx > 0) and descending (dx < 0) runs; both
-    branches are interpolated onto a common grid of x inside the overlap of their ranges,
-    and the gap is the largest |y_desc − y_asc| there. Ratio = gap / (max y − min y).
-    Units of the gap are y's.
-    """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    dx = np.diff(x)
-    up = dx > 0
-    down = dx < 0
-    if not up.any() or not down.any():
-        raise ValueError('loop_ratio needs a cycle with both ascending and descending input')
-    xa, ya = x[1:][up], y[1:][up]
-    xd, yd = x[1:][down], y[1:][down]
-    low = max(xa.min(), xd.min())
-    high = min(xa.max(), xd.max())
-    grid = np.linspace(low, high, 2001)
-    order_a = np.argsort(xa, kind='stable')
-    order_d = np.argsort(xd, kind='stable')
-    gap = np.max(np.abs(np.interp(grid, xd[order_d], yd[order_d])
-                        - np.interp(grid, xa[order_a], ya[order_a])))
-    span = float(np.max(y) - np.min(y))
-    return float(gap), float(gap / span) if span > 0 else 0.0
 
 
 def cycle_input(amplitude: float, cycles: int = 2,
@@ -148,9 +116,6 @@ class NoHysteresis:
 
     def __init__(self, stacks: int = 4):
         self.stacks = stacks
-
-    def reset(self) -> None:
-        pass
 
     def apply(self, v: np.ndarray) -> np.ndarray:
         return np.array(v, dtype=float)
@@ -172,10 +137,6 @@ class BoucWen:
         self.w = np.zeros(stacks)
         self.nu_w = np.zeros(stacks)      # input seen by w (after the dead band)
         self.layout = f'bouc_wen:w[{stacks}],nu_w[{stacks}]'
-
-    def reset(self) -> None:
-        self.w[:] = 0.0
-        self.nu_w[:] = 0.0
 
     @property
     def state(self) -> np.ndarray:
@@ -213,9 +174,6 @@ class PrandtlIshlinskii:
         self.gain = gain
         self.z = np.zeros((stacks, operators - 1))
         self.layout = f'prandtl_ishlinskii:z[{stacks}x{operators - 1}]'
-
-    def reset(self) -> None:
-        self.z[:] = 0.0
 
     @property
     def state(self) -> np.ndarray:

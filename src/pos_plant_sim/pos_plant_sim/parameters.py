@@ -1,25 +1,27 @@
-"""The plant's parameters (ROS-free): one list for the node, the orchestrator and the tests.
+"""The plant's parameters (ROS-free): the one source of every default and range.
 
-``PARAMETERS`` is what ``plant_node`` declares; :func:`plant_config` turns the values
-(from the node, or from a params file via :func:`pos_common.param_spec.params_file_values`)
-into a :class:`~pos_plant_sim.plant.PlantConfig`. µrad appear only in names that say so.
+``PARAMETERS`` is what ``plant_node`` declares, what the orchestrator and the tests read
+params files with (:func:`pos_common.param_spec.params_file_values`), and where the
+configuration dataclasses of the plant (:mod:`pos_plant_sim.plant`, ``drive``,
+``hysteresis``, ``sensor``, ``disturbance``) take their defaults and ranges from;
+:func:`pos_plant_sim.plant.plant_config` turns values into a ``PlantConfig``. µrad appear only
+in names that say so. This module imports no core of the plant, so the cores can import it.
 """
 
-from typing import Any, Dict
+from pos_common.param_spec import ParamSpec, SpecTable
+from pos_stage_model.model import LOADED_FREQUENCY_HZ
 
-from pos_common.param_spec import ParamSpec, params_file_values
-from pos_common.units import URAD
-from pos_plant_sim.disturbance import DisturbanceConfig
-from pos_plant_sim.drive import CreepConfig, DriveConfig
-from pos_plant_sim.hysteresis import HYSTERESIS_MODELS, MAX_HYSTERESIS_RATIO, HysteresisConfig
-from pos_plant_sim.plant import AntennaConfig, PlantConfig
-from pos_plant_sim.sensor import SensorConfig
-
-__all__ = ['PARAMETERS', 'plant_config', 'plant_config_from_file', 'NODE_NAME']
+__all__ = ['PARAMETERS', 'NODE_NAME', 'HYSTERESIS_MODELS', 'MAX_HYSTERESIS_RATIO']
 
 NODE_NAME = 'plant'
 
-PARAMETERS = (
+HYSTERESIS_MODELS = ('none', 'bouc_wen', 'prandtl_ishlinskii')
+"""Hysteresis models of the stacks (:mod:`pos_plant_sim.hysteresis`)."""
+
+MAX_HYSTERESIS_RATIO = 0.5
+"""Largest full-stroke ratio the calibration accepts (PI with 20 operators tops out at 0.53)."""
+
+PARAMETERS = SpecTable((
     ParamSpec('u_limit_v', 5.0, 'Control-signal saturation per axis [V]', 0.1, 10.0),
     ParamSpec('amplifier_gain', 10.0, 'High-voltage amplifier gain [V/V]', 0.1, 100.0),
     ParamSpec('amplifier_bandwidth_hz', 0.0,
@@ -62,7 +64,7 @@ PARAMETERS = (
     ParamSpec('antenna_load_at_s', -1.0,
               'Time at which the antenna is mounted: 0 = from the start, < 0 = never [s]',
               -1.0, 1e6),
-    ParamSpec('loaded_frequency_hz', 87.0,
+    ParamSpec('loaded_frequency_hz', LOADED_FREQUENCY_HZ,
               'Tilt-mode frequency with the antenna mounted (FEA: 87 Hz) [Hz]', 1.0, 5000.0),
     ParamSpec('vibration_tone_frequencies_hz', [50.0, 100.0, 150.0],
               'Base vibration: frequencies of the sinusoids (e.g. reaction-wheel '
@@ -82,43 +84,4 @@ PARAMETERS = (
               'Publish a RUNNING status every this many steps [steps]', 1, 10_000_000),
     ParamSpec('start_timeout_s', 30.0,
               'Wall time allowed for the start handshake [s]', 0.1, 3600.0),
-)
-
-
-def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:
-    """PlantConfig from parameter values (names of ``PARAMETERS``), Ts [s] and the seed."""
-    v = values
-    hysteresis = HysteresisConfig(
-        model=v['hysteresis_model'], ratio=v['hysteresis_ratio'],
-        bouc_wen_beta=v['bouc_wen.beta'], bouc_wen_gamma=v['bouc_wen.gamma'],
-        bouc_wen_reversal_deadband_v=v['bouc_wen.reversal_deadband_v'],
-        pi_operators=v['prandtl_ishlinskii.operators'])
-    creep = CreepConfig(per_decade=v['creep_per_decade'], min_time_s=v['creep_min_time_s'],
-                        max_time_s=v['creep_max_time_s'])
-    drive = DriveConfig(
-        u_limit_v=v['u_limit_v'], amplifier_gain=v['amplifier_gain'],
-        amplifier_bandwidth_hz=v['amplifier_bandwidth_hz'],
-        amplifier_slew_rate_v_per_s=v['amplifier_slew_rate_v_per_s'],
-        bias_voltage_v=v['bias_voltage_v'], stack_voltage_max_v=v['stack_voltage_max_v'],
-        hysteresis=hysteresis, creep=creep)
-    sensor = SensorConfig(baseline_m=v['sensor_baseline_m'], standoff_m=v['sensor_standoff_m'],
-                          noise_rms_m=v['sensor_noise_rms_m'],
-                          quantization_m=v['sensor_quantization_m'],
-                          delay_steps=v['sensor_delay_steps'])
-    antenna = AntennaConfig(load_at_s=v['antenna_load_at_s'],
-                            loaded_frequency_hz=v['loaded_frequency_hz'])
-    disturbance = DisturbanceConfig(
-        tone_frequencies_hz=tuple(v['vibration_tone_frequencies_hz']),
-        tone_amplitudes_x_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_x_urad']),
-        tone_amplitudes_y_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_y_urad']),
-        noise_rms_rad=v['vibration_noise_rms_urad'] * URAD,
-        noise_band_hz=tuple(v['vibration_noise_band_hz']))
-    return PlantConfig(sample_period_s=sample_period_s, drive=drive, sensor=sensor,
-                       antenna=antenna, disturbance=disturbance, seed=seed)
-
-
-def plant_config_from_file(path, sample_period_s: float = 1e-4, seed: int = 0,
-                           overrides: Dict[str, Any] = None) -> PlantConfig:
-    """PlantConfig from a plant params file (as the node would read it), Ts and seed."""
-    return plant_config(params_file_values(path, NODE_NAME, PARAMETERS, overrides),
-                        sample_period_s, seed)
+))

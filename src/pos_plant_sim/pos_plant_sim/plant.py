@@ -1,7 +1,7 @@
 """The simulated stage: drive chain → coupled 2×2 dynamics (Eq. 27, exact ZOH) → sensors.
 
 One step of the lockstep loop, with x the 8-state realisation of Eq. 27
-(:mod:`pos_plant_sim.stage_model`), whose state per path is that path's tilt and tilt rate::
+(:mod:`pos_stage_model.model`), whose state per path is that path's tilt and tilt rate::
 
     θ(k)      = C x(k) + d(k)             true tilt [rad], d = base vibration (off by default)
     θ_m(k)    = sensors(θ(k))             measured tilt [rad] (noise, quantisation, delay)
@@ -11,11 +11,9 @@ One step of the lockstep loop, with x the 8-state realisation of Eq. 27
 θ(k) does not depend on u(k) (Eq. 27 is strictly proper), so the measurement of step k is
 available before the command for step k is computed.
 
-Loaded antenna: the 970 g antenna lowers the tilt modes to about 87 Hz (the paper's FEA).
-Its inertia multiplies the stage's by s⁻² with s = f_loaded / f_xx (710 Hz), so every path
-keeps its damping ratio and DC gain: a0 → s² a0, a1 → s a1, gain → s² gain. The plant
-can switch to the loaded dynamics at a given step; the state is physical (tilt and tilt
-rate of each path), so both stay continuous across the switch.
+Loaded antenna (:func:`pos_stage_model.model.loaded_model`): the plant can switch to the
+loaded dynamics at a given step; the state is physical (tilt and tilt rate of each path), so
+both stay continuous across the switch.
 
 Randomness (sensor noise, vibration phases and noise) comes from one seed, split into
 independent streams, so the same configuration and seed give the same numbers bit for bit.
@@ -23,22 +21,32 @@ independent streams, so the same configuration and seed give the same numbers bi
 
 import math
 from dataclasses import dataclass, field
+from typing import Any, Dict, Optional
 
 import numpy as np
 
 from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
-from pos_plant_sim.drive import DriveChain, DriveConfig
+from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
+from pos_plant_sim.hysteresis import HysteresisConfig
+from pos_common.param_spec import parameter_fields, params_file_values
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.sensor import DifferentialSensors, SensorConfig
-from pos_plant_sim.stage_model import (ContinuousStageModel, SecondOrderPath, discretize,
-                                       eq27_model)
+from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
+from pos_stage_model.model import discretize, eq27_model, loaded_model
+from pos_stage_model.units import URAD
 
-__all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'loaded_model']
+__all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'plant_config',
+           'plant_config_from_file']
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='antenna_', error=StageConfigError,
+                  names={'loaded_frequency_hz': 'loaded_frequency_hz'})
 class AntennaConfig:
     """The antenna load.
+
+    Defaults and ranges come from the parameters ``antenna_load_at_s`` and
+    ``loaded_frequency_hz`` (:mod:`pos_plant_sim.parameters`).
 
     Attributes
     ----------
@@ -49,21 +57,8 @@ class AntennaConfig:
         Tilt-mode frequency of the xx path with the antenna mounted [Hz] (FEA: 87 Hz).
     """
 
-    load_at_s: float = -1.0
-    loaded_frequency_hz: float = 87.0
-
-    def __post_init__(self):
-        if not 0 < self.loaded_frequency_hz < 5000:
-            raise StageConfigError(f'loaded_frequency_hz = {self.loaded_frequency_hz!r}: '
-                                   'allowed (0, 5000) Hz')
-
-
-def loaded_model(unloaded: ContinuousStageModel, frequency_hz: float) -> ContinuousStageModel:
-    """Scale every path's natural frequency by f / f_xx, keeping ζ and DC gain."""
-    scale = frequency_hz / unloaded.paths['xx'].natural_frequency_hz
-    return ContinuousStageModel({
-        name: SecondOrderPath(p.gain * scale**2, p.a1 * scale, p.a0 * scale**2)
-        for name, p in unloaded.paths.items()})
+    load_at_s: float
+    loaded_frequency_hz: float
 
 
 @dataclass(frozen=True)
@@ -189,3 +184,42 @@ class StagePlant:
             theta[k] = out.measured_rad if measured else out.theta_rad
             self.advance(u)
         return theta
+
+
+def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:
+    """PlantConfig from parameter values (names of ``PARAMETERS``), Ts [s] and the seed."""
+    v = values
+    hysteresis = HysteresisConfig(
+        model=v['hysteresis_model'], ratio=v['hysteresis_ratio'],
+        bouc_wen_beta=v['bouc_wen.beta'], bouc_wen_gamma=v['bouc_wen.gamma'],
+        bouc_wen_reversal_deadband_v=v['bouc_wen.reversal_deadband_v'],
+        pi_operators=v['prandtl_ishlinskii.operators'])
+    creep = CreepConfig(per_decade=v['creep_per_decade'], min_time_s=v['creep_min_time_s'],
+                        max_time_s=v['creep_max_time_s'])
+    drive = DriveConfig(
+        u_limit_v=v['u_limit_v'], amplifier_gain=v['amplifier_gain'],
+        amplifier_bandwidth_hz=v['amplifier_bandwidth_hz'],
+        amplifier_slew_rate_v_per_s=v['amplifier_slew_rate_v_per_s'],
+        bias_voltage_v=v['bias_voltage_v'], stack_voltage_max_v=v['stack_voltage_max_v'],
+        hysteresis=hysteresis, creep=creep)
+    sensor = SensorConfig(baseline_m=v['sensor_baseline_m'], standoff_m=v['sensor_standoff_m'],
+                          noise_rms_m=v['sensor_noise_rms_m'],
+                          quantization_m=v['sensor_quantization_m'],
+                          delay_steps=v['sensor_delay_steps'])
+    antenna = AntennaConfig(load_at_s=v['antenna_load_at_s'],
+                            loaded_frequency_hz=v['loaded_frequency_hz'])
+    disturbance = DisturbanceConfig(
+        tone_frequencies_hz=tuple(v['vibration_tone_frequencies_hz']),
+        tone_amplitudes_x_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_x_urad']),
+        tone_amplitudes_y_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_y_urad']),
+        noise_rms_rad=v['vibration_noise_rms_urad'] * URAD,
+        noise_band_hz=tuple(v['vibration_noise_band_hz']))
+    return PlantConfig(sample_period_s=sample_period_s, drive=drive, sensor=sensor,
+                       antenna=antenna, disturbance=disturbance, seed=seed)
+
+
+def plant_config_from_file(path, sample_period_s: float = 1e-4, seed: int = 0,
+                           overrides: Optional[Dict[str, Any]] = None) -> PlantConfig:
+    """PlantConfig from a plant params file (as the node would read it), Ts and seed."""
+    return plant_config(params_file_values(path, NODE_NAME, PARAMETERS, overrides),
+                        sample_period_s, seed)

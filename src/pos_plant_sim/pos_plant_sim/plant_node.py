@@ -6,13 +6,14 @@ for step k; applies the ``/pos/command`` (DriveCommand) answering step k over
 gives the run length, Ts and the seed. Parameters: :mod:`pos_plant_sim.parameters`.
 """
 
-from pos_common.lockstep import ExperimentMember, stamp_from_ns
+from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
+from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, EVENTS, MEASUREMENT, TOPICS, TRUTH
-from pos_plant_sim.parameters import NODE_NAME, PARAMETERS, plant_config
-from pos_plant_sim.plant import StagePlant
+from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
+from pos_plant_sim.plant import StagePlant, plant_config
 from pos_plant_sim.sensor import SENSOR_LAYOUT
 from pos_pointing_msgs.msg import DriveCommand, Event, PlantTruth, TiltMeasurement
 from rclpy.node import Node
@@ -67,7 +68,7 @@ class PlantNode(Node):
 
     def _publish_outputs(self) -> None:
         out = self.plant.outputs()
-        stamp_ns = round(out.step * self.plant.config.sample_period_s * 1e9)
+        stamp_ns = step_time_ns(out.step, self.plant.config.sample_period_s)
 
         clock = Clock()
         stamp_from_ns(clock.clock, stamp_ns)

@@ -21,7 +21,9 @@ from typing import Tuple
 
 import numpy as np
 
+from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
+from pos_plant_sim.parameters import PARAMETERS
 
 __all__ = ['SensorConfig', 'DifferentialSensors', 'SENSOR_LAYOUT']
 
@@ -29,8 +31,12 @@ SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
 
 
 @dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='sensor_', error=StageConfigError)
 class SensorConfig:
     """Sensor geometry and imperfections.
+
+    Defaults and ranges come from the parameters ``sensor_*``
+    (:mod:`pos_plant_sim.parameters`).
 
     Attributes
     ----------
@@ -46,23 +52,11 @@ class SensorConfig:
         Extra delay of the readings [samples].
     """
 
-    baseline_m: float = 0.03
-    standoff_m: float = 0.002
-    noise_rms_m: float = 0.0
-    quantization_m: float = 0.0
-    delay_steps: int = 0
-
-    def __post_init__(self):
-        if not self.baseline_m > 0:
-            raise StageConfigError(f'sensor baseline_m = {self.baseline_m!r}: must be > 0 m')
-        if not self.standoff_m > 0:
-            raise StageConfigError(f'sensor standoff_m = {self.standoff_m!r}: must be > 0 m')
-        for name in ('noise_rms_m', 'quantization_m'):
-            if not getattr(self, name) >= 0:
-                raise StageConfigError(f'sensor {name} = {getattr(self, name)!r}: must be >= 0')
-        if not (isinstance(self.delay_steps, int) and self.delay_steps >= 0):
-            raise StageConfigError(
-                f'sensor delay_steps = {self.delay_steps!r}: an integer >= 0')
+    baseline_m: float
+    standoff_m: float
+    noise_rms_m: float
+    quantization_m: float
+    delay_steps: int
 
     @property
     def tilt_noise_rms_rad(self) -> float:
@@ -78,9 +72,6 @@ class DifferentialSensors:
         self.config = config
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._delayed = deque()
-
-    def reset(self) -> None:
-        self._delayed.clear()
 
     def read(self, theta_rad: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Readings [m] (SENSOR_LAYOUT order) and measured tilt (2,) [rad] for true tilt θ.

@@ -15,7 +15,3 @@ float64 step_period_s
 # Reference tilt about +x and +y for each step [rad]; both arrays have the same length.
 float64[] theta_x_rad
 float64[] theta_y_rad
-
-# Total number of reference steps of the trajectory (0: unbounded); lets a consumer tell
-# "not yet published" from "past the end".
-uint64 total_steps

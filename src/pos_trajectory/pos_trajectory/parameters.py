@@ -9,7 +9,7 @@ import math
 from typing import Any, Dict
 
 from pos_common.param_spec import ParamSpec
-from pos_common.units import URAD
+from pos_stage_model.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
 from pos_trajectory.shapes import (AXES, Chirp, CsvTrajectory, Ellipse, Hold, Shape, Sine,
                                    SmoothStart, Staircase, Step)

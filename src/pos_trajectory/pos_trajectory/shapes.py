@@ -27,7 +27,7 @@ from typing import Tuple
 
 import numpy as np
 
-from pos_common.units import URAD
+from pos_stage_model.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
 
 __all__ = ['Shape', 'Ellipse', 'Hold', 'Step', 'Staircase', 'Sine', 'Chirp', 'CsvTrajectory',

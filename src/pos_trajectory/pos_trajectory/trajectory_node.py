@@ -9,10 +9,11 @@ at r(N)). Shapes: :mod:`pos_trajectory.shapes`; parameters:
 """
 
 import numpy as np
-from pos_common.lockstep import ExperimentMember, stamp_from_ns
+from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
+from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import REFERENCE, STATUS, TOPICS
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk
 from pos_trajectory.parameters import NODE_NAME, PARAMETERS, shape_from_parameters
@@ -53,12 +54,11 @@ class TrajectoryNode(Node):
             steps = np.arange(self.next_step, min(self.next_step + chunk, self.end_step))
             x, y = self.shape.sample(steps * ts)
             message = ReferenceChunk()
-            stamp_from_ns(message.header.stamp, round(int(steps[0]) * ts * 1e9))
+            stamp_from_ns(message.header.stamp, step_time_ns(int(steps[0]), ts))
             message.start_step = int(steps[0])
             message.step_period_s = float(ts)
             message.theta_x_rad = x.tolist()
             message.theta_y_rad = y.tolist()
-            message.total_steps = int(self.end_step)
             self.reference_pub.publish(message)
             self.next_step = int(steps[-1]) + 1
             self.member.step = self.next_step

@@ -13,7 +13,7 @@ import re
 from pathlib import Path
 from typing import Iterable, List, Optional
 
-from pos_experiment.errors import BagError
+from pos_recording.errors import BagError
 
 __all__ = ['MessageDefinitions']
 

@@ -1,7 +1,7 @@
 """The summary of a run, computed from its recording alone (ROS-free).
 
 :func:`load_run` decodes a bag into step-aligned arrays (:class:`RunData`);
-:func:`summarize` computes the metrics an experiment asks for (:mod:`pos_experiment.analysis`)
+:func:`summarize` computes the metrics an experiment asks for (:mod:`pos_analysis.settings`)
 and :func:`format_summary` prints them.
 """
 
@@ -12,16 +12,15 @@ import numpy as np
 
 from pos_common.topic_names import (COMMAND, DIAGNOSTICS, MEASUREMENT, REFERENCE, STATUS,
                                     TRUTH)
-from pos_common.units import URAD
-from pos_experiment.bag import BagReader
-from pos_experiment.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
+from pos_common.message_constants import STATE_FINISHED
+from pos_stage_model.units import URAD
+from pos_recording.bag import BagReader
+from pos_analysis.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
                                     StaircaseMetrics, StepMetrics, compare_with_eq27,
                                     frequency_responses, hysteresis_loops, staircase,
                                     step_responses, tracking_error_stats)
 
-_STATE_FINISHED = 3   # ExperimentStatus.STATE_FINISHED (decoded messages carry no constants)
-
-__all__ = ['RunData', 'RunSummary', 'load_run', 'summarize', 'summarize_bag', 'format_summary']
+__all__ = ['RunData', 'RunSummary', 'load_run', 'load_signals', 'summarize', 'format_summary']
 
 
 @dataclass
@@ -98,7 +97,7 @@ def load_run(path, progress=None) -> RunData:
             series[item.topic][0].append(message.step)
             series[item.topic][1].append((message.theta_x_rad, message.theta_y_rad))
         elif (item.topic == STATUS and message.reporter == '/orchestrator'
-              and message.state == _STATE_FINISHED):
+              and message.state == STATE_FINISHED):
             result = message
         elif item.topic == COMMAND:
             series[COMMAND][0].append(message.step)
@@ -128,6 +127,47 @@ def load_run(path, progress=None) -> RunData:
                    np.asarray(estimate_steps, dtype=np.int64) if estimates else None,
                    np.array(estimates) if estimates else None, layout,
                    np.asarray(traces, dtype=float) if estimates else None)
+
+
+def _truth_row(m) -> list:
+    return [m.step, m.theta_x_rad, m.theta_y_rad, m.omega_x_rad_s, m.omega_y_rad_s,
+            m.u_applied_x_v, m.u_applied_y_v, *m.stack_voltage_v, *m.hysteresis_state,
+            float(m.antenna_loaded), m.disturbance_x_rad, m.disturbance_y_rad]
+
+
+def _measurement_row(m) -> list:
+    return [m.step, m.theta_x_rad, m.theta_y_rad, *m.sensor_displacement_m]
+
+
+def _command_row(m) -> list:
+    return [m.step, m.u_x_v, m.u_y_v, float(m.saturated_x), float(m.saturated_y), m.source]
+
+
+def _diagnostics_row(m) -> list:
+    return [m.step, m.source, m.health, m.reference_x_rad, m.reference_y_rad, m.measured_x_rad,
+            m.measured_y_rad, m.error_x_rad, m.error_y_rad, m.u_x_v, m.u_y_v, *m.terms,
+            *m.parameters, *m.covariance_diagonal, m.covariance_trace,
+            m.prediction_error_x_rad, m.prediction_error_y_rad]
+
+
+_SIGNAL_ROWS = {TRUTH: ('truth', _truth_row), MEASUREMENT: ('measurement', _measurement_row),
+                COMMAND: ('command', _command_row), DIAGNOSTICS: ('diagnostics', _diagnostics_row)}
+
+
+def load_signals(path) -> Dict[str, np.ndarray]:
+    """Every number of the per-step signals of a recording, step by step (float64).
+
+    ``truth``, ``measurement``, ``command`` and ``diagnostics``: one row per step in step
+    order, the step first, then every field of the message in its definition's order
+    (booleans as 0/1, arrays flattened in place). Two recordings with equal arrays hold the
+    same numbers bit for bit (``tools/fingerprint.py``).
+    """
+    rows: Dict[str, Dict[int, list]] = {name: {} for name, _ in _SIGNAL_ROWS.values()}
+    for item in BagReader(path).messages(list(_SIGNAL_ROWS)):
+        name, row = _SIGNAL_ROWS[item.topic]
+        rows[name][item.message.step] = row(item.message)
+    return {name: np.array([by_step[k] for k in sorted(by_step)], dtype=np.float64)
+            for name, by_step in rows.items()}
 
 
 @dataclass
@@ -217,12 +257,6 @@ def summarize(data: RunData, window_s: Tuple[float, float],
             path: compare_with_eq27(response, ts, s['exclude_hz'])
             for path, response in summary.responses.items()}
     return summary
-
-
-def summarize_bag(path, window_s: Tuple[float, float],
-                  metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
-    """:func:`summarize` of the bag at ``path``."""
-    return summarize(load_run(path), window_s, metrics)
 
 
 def _format_metrics(summary: RunSummary) -> List[str]:

@@ -13,8 +13,8 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import yaml
 
-from pos_experiment.bag import BagReader
-from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_recording.bag import BagReader
+from pos_recording.errors import BagError, RecordingConfigError
 
 __all__ = ['ReplayPlan', 'TopicInfo', 'qos_from_yaml', 'parse_remaps']
 
@@ -54,7 +54,7 @@ def parse_remaps(entries: Sequence[str]) -> Dict[str, str]:
             continue
         source, separator, target = entry.partition(':=')
         if not separator or not source or not target:
-            raise ExperimentConfigError(f"parameter 'remap' entry {entry!r}: expected "
+            raise RecordingConfigError(f"parameter 'remap' entry {entry!r}: expected "
                                         "'/from:=/to'")
         remaps[source] = target
     return remaps
@@ -88,7 +88,7 @@ class ReplayPlan:
         wanted = list(available) if not topics or list(topics) == ['*'] else list(topics)
         missing = [t for t in wanted if t not in available]
         if missing:
-            raise ExperimentConfigError(f"parameter 'topics' names '{missing[0]}', which the "
+            raise RecordingConfigError(f"parameter 'topics' names '{missing[0]}', which the "
                                         f"recording does not hold; it has "
                                         + ', '.join(sorted(available)))
         self.topics: Dict[str, TopicInfo] = {}

@@ -10,25 +10,26 @@ SIGTERM. Topics: a list, plus a regular expression, minus an exclusion expressio
 several files by size or duration. Parameters: see ``PARAMETERS``.
 """
 
-import importlib
 import json
 import re
 from pathlib import Path
 
 from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
-from pos_common.params import ParamSpec, declare_parameters
+from pos_common.param_spec import ParamSpec, SpecTable
+from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import RECORDED_TOPICS, RECORDER_STATUS, TOPICS
-from pos_experiment.bag import BagWriter, qos_to_yaml
-from pos_experiment.errors import BagError, ExperimentConfigError
+from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
+from pos_recording.errors import BagError, RecordingConfigError
 from pos_pointing_msgs.msg import ExperimentStatus
+from pos_recording.ros_interfaces import message_class, offered_qos_yaml
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, ReliabilityPolicy
 
-__all__ = ['RecorderNode', 'main', 'PARAMETERS', 'message_class', 'select_topics']
+__all__ = ['RecorderNode', 'main', 'PARAMETERS', 'select_topics']
 
-PARAMETERS = (
+
+PARAMETERS = SpecTable((
     ParamSpec('bag_path', '', 'Bag directory to create (must not exist)'),
     ParamSpec('topics', list(RECORDED_TOPICS), "Topics to record; [''] = none by name"),
     ParamSpec('topics_regex', '',
@@ -48,27 +49,13 @@ PARAMETERS = (
     ParamSpec('metadata_json', '',
               'Extra metadata stored in the bag as the MCAP metadata record "pos_experiment" '
               '(a JSON object of strings)'),
-)
-
-# rclpy's QoS policies by their rosbag2 names in offered_qos_profiles (the replay inverts them).
-HISTORY_NAMES = {HistoryPolicy.KEEP_ALL: 'keep_all', HistoryPolicy.KEEP_LAST: 'keep_last'}
-RELIABILITY_NAMES = {ReliabilityPolicy.RELIABLE: 'reliable',
-                     ReliabilityPolicy.BEST_EFFORT: 'best_effort'}
-DURABILITY_NAMES = {DurabilityPolicy.VOLATILE: 'volatile',
-                    DurabilityPolicy.TRANSIENT_LOCAL: 'transient_local'}
-
-
-def message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type``."""
-    package, _, name = type_name.split('/')
-    return getattr(importlib.import_module(f'{package}.msg'), name)
-
+))
 
 def _compile(name: str, pattern: str):
     try:
         return re.compile(pattern) if pattern else None
     except re.error as error:
-        raise ExperimentConfigError(f"parameter '{name}' = {pattern!r}: not a regular "
+        raise RecordingConfigError(f"parameter '{name}' = {pattern!r}: not a regular "
                                     f'expression ({error})') from None
 
 
@@ -78,7 +65,7 @@ def select_topics(names, include_regex: str = '', exclude_regex: str = ''):
     names = [n for n in names if n]
     unknown = [t for t in names if t not in RECORDED_TOPICS]
     if unknown:
-        raise ExperimentConfigError(f"parameter 'topics' names '{unknown[0]}': allowed "
+        raise RecordingConfigError(f"parameter 'topics' names '{unknown[0]}': allowed "
                                     + ', '.join(RECORDED_TOPICS))
     include = _compile('topics_regex', include_regex)
     exclude = _compile('exclude_regex', exclude_regex)
@@ -86,7 +73,7 @@ def select_topics(names, include_regex: str = '', exclude_regex: str = ''):
               if (t in names or (include is not None and include.search(t)))
               and not (exclude is not None and exclude.search(t))]
     if not chosen:
-        raise ExperimentConfigError('parameters topics / topics_regex / exclude_regex select '
+        raise RecordingConfigError('parameters topics / topics_regex / exclude_regex select '
                                     'no topic to record')
     return chosen
 
@@ -98,7 +85,7 @@ class RecorderNode(Node):
         super().__init__('recorder')
         v = self.values = declare_parameters(self, PARAMETERS)
         if not v['bag_path']:
-            raise ExperimentConfigError("parameter 'bag_path' = '': a bag directory is "
+            raise RecordingConfigError("parameter 'bag_path' = '': a bag directory is "
                                         'required')
         self.topics = select_topics(v['topics'], v['topics_regex'], v['exclude_regex'])
         extra = {}
@@ -106,7 +93,7 @@ class RecorderNode(Node):
             try:
                 extra = {str(k): str(x) for k, x in json.loads(v['metadata_json']).items()}
             except (ValueError, AttributeError) as error:
-                raise ExperimentConfigError(
+                raise RecordingConfigError(
                     f"parameter 'metadata_json': not a JSON object ({error})") from None
         try:
             self.bag = BagWriter(Path(v['bag_path']), chunk_size_bytes=v['chunk_size_bytes'],
@@ -114,16 +101,16 @@ class RecorderNode(Node):
                                  max_file_size_bytes=v['max_bagfile_size_bytes'],
                                  max_file_duration_s=v['max_bagfile_duration_s']).open()
         except (BagError, OSError) as error:
-            raise ExperimentConfigError(f"parameter 'bag_path': {error}") from None
+            raise RecordingConfigError(f"parameter 'bag_path': {error}") from None
         if extra:
-            self.bag.add_metadata('pos_experiment', extra)
+            self.bag.add_metadata(EXPERIMENT_RECORD, extra)
+            for key, value in extra.items():
+                self.bag.set_custom_data(f'{EXPERIMENT_RECORD}.{key}', value)
         self.connections = {}
         for topic in self.topics:
             spec = TOPICS[topic]
-            qos_text = qos_to_yaml(HISTORY_NAMES[spec.qos.history], spec.qos.depth,
-                                   RELIABILITY_NAMES[spec.qos.reliability],
-                                   DURABILITY_NAMES[spec.qos.durability])
-            self.connections[topic] = self.bag.add_connection(topic, spec.type_name, qos_text)
+            self.connections[topic] = self.bag.add_connection(topic, spec.type_name,
+                                                              offered_qos_yaml(spec.qos))
             self.create_subscription(message_class(spec.type_name), topic,
                                      self._writer_for(topic), spec.qos, raw=True)
         self.status_publishers = PublisherSet(self)

@@ -1,4 +1,4 @@
-"""The stage's identified dynamics: Eq. 27 of Shao et al. (2020) and its exact ZOH.
+"""The stage's identified dynamics: Eq. 27 of Shao et al. (2020), its exact ZOH, the loaded stage.
 
 Eq. 27, control signal u [V] to tilt [µrad]::
 
@@ -13,7 +13,14 @@ The suite discretises this at full precision (zero-order hold, ``expm`` of the a
 matrix). Eq. 28 as printed differs from the exact ZOH in several coefficients (see
 ``EQ28_PRINTED`` and the paper digest), so it is kept only as a cross-check.
 
-All quantities here are SI (rad, V, s) unless a name says µrad.
+Loaded antenna: the 970 g antenna lowers the tilt modes to about 87 Hz (the paper's FEA).
+Its inertia multiplies the stage's by s⁻² with s = f_loaded / f_xx (710 Hz), so every path
+keeps its damping ratio and DC gain: a0 → s² a0, a1 → s a1, gain → s² gain
+(:func:`loaded_model`).
+
+All quantities here are SI (rad, V, s) unless a name says µrad. This package is ROS-free and
+below every other package of the suite: the plant, the controllers, the analysis and the
+tools share it, and nothing else computes these.
 """
 
 from dataclasses import dataclass
@@ -22,12 +29,13 @@ from typing import Dict, Tuple
 import numpy as np
 from scipy.linalg import expm
 
-from pos_common.units import URAD
+from pos_stage_model.errors import StageModelError
+from pos_stage_model.units import URAD
 
 __all__ = [
-    'URAD', 'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED',
-    'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model', 'zoh_discretize',
-    'path_zoh_coefficients',
+    'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED', 'STAGE_RANGE_RAD',
+    'LOADED_FREQUENCY_HZ', 'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model',
+    'zoh_discretize', 'discretize', 'path_zoh_coefficients', 'loaded_model',
 ]
 
 PATHS = ('xx', 'xy', 'yx', 'yy')
@@ -70,6 +78,12 @@ EQ28_PRINTED: Dict[str, Tuple[Tuple[float, float], Tuple[float, float]]] = {
     'yy': ((22.5, 22.45), (-1.802, 0.993)),
 }
 """Eq. 28 as printed: ((b1, b2), (a1, a2)) of (b1 z⁻¹ + b2 z⁻²)/(1 + a1 z⁻¹ + a2 z⁻²), µrad/V."""
+
+STAGE_RANGE_RAD = (1.21e-3, 1.19e-3)
+"""Measured tilt range of the stage about x and y (the paper's ±1.21 / ±1.19 mrad) [rad]."""
+
+LOADED_FREQUENCY_HZ = 87.0
+"""Tilt-mode frequency with the 970 g antenna mounted (the paper's FEA) [Hz]."""
 
 
 @dataclass(frozen=True)
@@ -173,3 +187,22 @@ def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
     h2 = c @ ad @ bd[:, 0]
     num = np.array([h1, h2 + den[1] * h1])
     return num, den
+
+
+def loaded_model(unloaded: ContinuousStageModel, frequency_hz: float) -> ContinuousStageModel:
+    """Scale every path's natural frequency by f / f_xx, keeping ζ and DC gain.
+
+    ``frequency_hz`` [Hz] is the loaded xx path's natural frequency (the FEA's 87 Hz is
+    ``LOADED_FREQUENCY_HZ``).
+
+    Raises
+    ------
+    StageModelError
+        ``frequency_hz`` is not a positive number.
+    """
+    if not frequency_hz > 0:
+        raise StageModelError(f'loaded frequency_hz = {frequency_hz!r}: must be > 0 Hz')
+    scale = frequency_hz / unloaded.paths['xx'].natural_frequency_hz
+    return ContinuousStageModel({
+        name: SecondOrderPath(p.gain * scale**2, p.a1 * scale, p.a0 * scale**2)
+        for name, p in unloaded.paths.items()})

@@ -11,9 +11,9 @@ from typing import List
 
 import numpy as np
 
-from pos_common.units import URAD
-from pos_experiment.metrics import eq27_discrete_response
-from pos_experiment.summary import RunData, RunSummary
+from pos_stage_model.response import eq27_discrete_response
+from pos_stage_model.units import URAD
+from pos_analysis.summary import RunData, RunSummary
 
 __all__ = ['write_plots']
 
@@ -23,6 +23,18 @@ def _pyplot():
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
     return plt
+
+
+def _column(plt, rows: int, row_height_in: float):
+    """A figure with ``rows`` panels one above the other, 8 in wide; (figure, panels)."""
+    figure, axes = plt.subplots(rows, 1, squeeze=False, figsize=(8, row_height_in * rows),
+                                layout='constrained')
+    return figure, axes[:, 0]
+
+
+def _save(plt, figure, path: Path) -> None:
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
 
 
 def _tracking(plt, data: RunData, summary: RunSummary, path: Path) -> None:
@@ -51,15 +63,12 @@ def _tracking(plt, data: RunData, summary: RunSummary, path: Path) -> None:
             span = np.max(np.abs(error[inside, row]))
             ax.set_ylim(-1.5 * span - 1e-3, 1.5 * span + 1e-3)
     ax.set_xlabel('t [s]')
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _steps(plt, data: RunData, summary: RunSummary, path: Path) -> None:
-    figure, axes = plt.subplots(len(summary.step_metrics), 1, squeeze=False,
-                                figsize=(8, 2.8 * len(summary.step_metrics)),
-                                layout='constrained')
-    for ax, step in zip(axes[:, 0], summary.step_metrics, strict=True):
+    figure, axes = _column(plt, len(summary.step_metrics), 2.8)
+    for ax, step in zip(axes, summary.step_metrics, strict=True):
         axis = 'xy'.index(step.axis)
         t = data.time_s - step.time_s
         near = (t >= -0.1 * max(step.settling_time_s, 0.01)) & (
@@ -74,15 +83,12 @@ def _steps(plt, data: RunData, summary: RunSummary, path: Path) -> None:
                      f'{step.settling_time_s * 1e3:.1f} ms, overshoot '
                      f'{step.overshoot_percent:.1f} %')
         ax.legend(fontsize=8)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _staircase(plt, data: RunData, summary: RunSummary, path: Path) -> None:
-    figure, axes = plt.subplots(len(summary.staircases), 1, squeeze=False,
-                                figsize=(8, 3 * len(summary.staircases)),
-                                layout='constrained')
-    for ax, stairs in zip(axes[:, 0], summary.staircases, strict=True):
+    figure, axes = _column(plt, len(summary.staircases), 3.0)
+    for ax, stairs in zip(axes, summary.staircases, strict=True):
         axis = 'xy'.index(stairs.axis)
         ax.plot(data.time_s, data.measured_rad[:, axis] / URAD, lw=0.4, color='0.6',
                 label='measured')
@@ -92,8 +98,7 @@ def _staircase(plt, data: RunData, summary: RunSummary, path: Path) -> None:
                title=f"staircase of {stairs.step_urad:g} µrad on {stairs.axis}: "
                      f"{'resolved' if stairs.resolved else 'NOT resolved'}")
         ax.legend(fontsize=8)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _loops(plt, data: RunData, summary: RunSummary, path: Path) -> None:
@@ -106,8 +111,7 @@ def _loops(plt, data: RunData, summary: RunSummary, path: Path) -> None:
                title=f'open-loop cycle: width {loop.gap_urad:.0f} µrad, '
                      f'ratio {100 * loop.ratio:.1f} %')
         ax.grid(alpha=0.3)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _frequency_response(plt, summary: RunSummary, path: Path) -> None:
@@ -133,8 +137,7 @@ def _frequency_response(plt, summary: RunSummary, path: Path) -> None:
         magnitude.grid(alpha=0.3, which='both')
         phase.grid(alpha=0.3, which='both')
     axes[0, 0].legend(fontsize=8)
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _control(plt, data: RunData, path: Path) -> None:
@@ -145,8 +148,7 @@ def _control(plt, data: RunData, path: Path) -> None:
         axes[row].grid(alpha=0.3)
     axes[0].set_title('control signals (±5 V limits)')
     axes[1].set_xlabel('t [s]')
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def _estimates(plt, data: RunData, path: Path) -> None:
@@ -166,8 +168,7 @@ def _estimates(plt, data: RunData, path: Path) -> None:
     axes[3].semilogy(t, np.maximum(data.covariance_trace, 1e-300), lw=0.8)
     axes[3].set(title='RLS covariance trace', xlabel='t [s]')
     axes[3].grid(alpha=0.3, which='both')
-    figure.savefig(path, dpi=110)
-    plt.close(figure)
+    _save(plt, figure, path)
 
 
 def write_plots(data: RunData, summary: RunSummary, directory) -> List[Path]:

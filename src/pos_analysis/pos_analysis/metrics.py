@@ -1,12 +1,12 @@
 """Pointing metrics computed from recorded signals (ROS-free; SI in, µrad out where named).
 
-Conventions (ARCHITECTURE.md): reported tracking error = true tilt − reference at the same
+Conventions (docs/architecture.md): reported tracking error = true tilt − reference at the same
 step; a staircase step is resolved when each stair's mean (second half of the stair) differs
 from the previous stair's by the step size ± 30 % and the stair's standard deviation is
 under half the step; the hysteresis ratio is the largest gap between the ascending and
 descending branches of a quasi-static cycle over the output's peak-to-peak
-(:func:`pos_plant_sim.hysteresis.loop_ratio`, the one definition the plant is calibrated
-with).
+(:func:`pos_stage_model.hysteresis_ratio.loop_ratio`, the one definition the plant is
+calibrated with).
 """
 
 from dataclasses import dataclass, field
@@ -14,14 +14,14 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from pos_common.units import URAD
-from pos_plant_sim.hysteresis import loop_ratio
-from pos_plant_sim.stage_model import EQ27_PATHS_URAD, SecondOrderPath, path_zoh_coefficients
+from pos_stage_model.hysteresis_ratio import loop_ratio
+from pos_stage_model.response import eq27_discrete_response
+from pos_stage_model.units import URAD
 
 __all__ = ['AxisErrorStats', 'tracking_error_stats', 'align_by_step', 'StepMetrics',
            'step_responses', 'on_target_time', 'Stair', 'StaircaseMetrics', 'staircase',
            'LoopMetrics', 'hysteresis_loops', 'FrequencyResponse', 'frequency_responses',
-           'eq27_discrete_response', 'compare_with_eq27', 'last_cycle']
+           'compare_with_eq27', 'last_cycle']
 
 
 @dataclass(frozen=True)
@@ -200,7 +200,7 @@ class Stair:
     mean_urad: float
     std_urad: float
     rise_urad: float          # mean − previous stair's mean (NaN for the first)
-    resolved: bool            # by the ARCHITECTURE.md convention (False for the first)
+    resolved: bool            # by the suite's convention (False for the first)
 
 
 @dataclass(frozen=True)
@@ -348,15 +348,6 @@ def frequency_responses(u_v: np.ndarray, theta_rad: np.ndarray, sample_period_s:
             results[path] = FrequencyResponse(path, frequency[strong],
                                               spectrum_y[strong] / spectrum_u[strong])
     return results
-
-
-def eq27_discrete_response(path: str, frequency_hz: np.ndarray, sample_period_s: float,
-                           paths: Dict[str, SecondOrderPath] = EQ27_PATHS_URAD) -> np.ndarray:
-    """Eq. 27's path, ZOH-sampled at Ts, at ``frequency_hz`` [rad/V] (complex)."""
-    num, den = path_zoh_coefficients(paths[path], sample_period_s)
-    z_inv = np.exp(-2j * np.pi * np.asarray(frequency_hz) * sample_period_s)
-    value = (num[0] * z_inv + num[1] * z_inv**2) / (1 + den[1] * z_inv + den[2] * z_inv**2)
-    return value * URAD
 
 
 def compare_with_eq27(estimate: FrequencyResponse, sample_period_s: float,

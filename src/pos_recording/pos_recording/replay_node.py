@@ -17,21 +17,21 @@ paused). The node exits with status 0 when playback ends (never, with ``loop``).
 import time
 
 from pos_common.node_main import run_node
-from pos_common.params import ParamSpec, declare_parameters
+from pos_common.param_spec import ParamSpec, SpecTable
+from pos_common.params import declare_parameters
 from pos_common.publishing import publish_with_retry
-from pos_experiment.errors import BagError, ExperimentConfigError
-from pos_experiment.recorder_node import (DURABILITY_NAMES, HISTORY_NAMES,
-                                          RELIABILITY_NAMES, message_class)
-from pos_experiment.replay import ReplayPlan, parse_remaps
+from pos_recording.errors import BagError, RecordingConfigError
+from pos_recording.replay import ReplayPlan, parse_remaps
+from pos_recording.ros_interfaces import message_class, qos_profile
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 __all__ = ['ReplayNode', 'main', 'PARAMETERS']
 
-PARAMETERS = (
+PARAMETERS = SpecTable((
     ParamSpec('bag_path', '', 'Bag directory or .mcap file to replay'),
     ParamSpec('rate', 1.0, 'Playback speed relative to recorded time; 0 = as fast as all '
               'subscribers acknowledge [-]', 0.0, 1000.0),
@@ -45,21 +45,7 @@ PARAMETERS = (
     ParamSpec('paused', False, 'Start paused (resume or play_next by service)', ),
     ParamSpec('wait_timeout_s', 60.0, 'Longest wait for subscribers or acknowledgements [s]',
               0.1, 3600.0),
-)
-
-_HISTORY = {name: policy for policy, name in HISTORY_NAMES.items()}
-_RELIABILITY = {name: policy for policy, name in RELIABILITY_NAMES.items()}
-_DURABILITY = {name: policy for policy, name in DURABILITY_NAMES.items()}
-
-
-def _qos(profile) -> QoSProfile:
-    history = _HISTORY.get(profile['history'], HistoryPolicy.KEEP_ALL)
-    return QoSProfile(history=history, depth=max(1, int(profile['depth'] or 1)),
-                      reliability=_RELIABILITY.get(profile['reliability'],
-                                                   ReliabilityPolicy.RELIABLE),
-                      durability=_DURABILITY.get(profile['durability'],
-                                                 DurabilityPolicy.VOLATILE))
-
+))
 
 class ReplayNode(Node):
     """Plays a recording (see module docstring)."""
@@ -68,15 +54,15 @@ class ReplayNode(Node):
         super().__init__('replay')
         v = self.values = declare_parameters(self, PARAMETERS)
         if not v['bag_path']:
-            raise ExperimentConfigError("parameter 'bag_path' = '': a recording is required")
+            raise RecordingConfigError("parameter 'bag_path' = '': a recording is required")
         try:
             self.plan = ReplayPlan(v['bag_path'], v['topics'], parse_remaps(v['remap']),
                                    v['start_offset_s'], v['duration_s'])
         except BagError as error:
-            raise ExperimentConfigError(f"parameter 'bag_path': {error}") from None
+            raise RecordingConfigError(f"parameter 'bag_path': {error}") from None
         self.publishers_by_topic = {
             info.recorded: self.create_publisher(message_class(info.type_name),
-                                                 info.published, _qos(info.qos))
+                                                 info.published, qos_profile(info.qos))
             for info in self.plan.topics.values()}
         self.clock_pub = None
         if not self.plan.has_clock:

@@ -3,7 +3,7 @@
 A bag is a directory holding ``metadata.yaml`` and ``<name>_0.mcap`` (and, when split,
 ``<name>_1.mcap``, ...), as rosbag2's MCAP storage (Jazzy) writes it: MCAP profile
 ``ros2``; one ``ros2msg`` schema per type with the complete definition (see
-:mod:`pos_experiment.msgdefs`); channels with message encoding ``cdr`` and metadata
+:mod:`pos_recording.msgdefs`); channels with message encoding ``cdr`` and metadata
 ``offered_qos_profiles`` (YAML) and ``topic_type_hash`` (RIHS01); log time = receive time,
 publish time = send time. At close a metadata record ``rosbag2`` with
 ``serialized_metadata`` repeats the bag metadata, so the bare ``.mcap`` is self-describing.
@@ -22,6 +22,7 @@ chunk readable; a SIGINT or SIGTERM closes the bag properly.
 
 import os
 import re
+import struct
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Tuple
@@ -32,14 +33,21 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
-from pos_experiment.errors import BagError
-from pos_experiment.msgdefs import MessageDefinitions
+from pos_recording.errors import BagError
+from pos_recording.msgdefs import MessageDefinitions
 
 __all__ = ['Connection', 'BagWriter', 'BagReader', 'qos_to_yaml', 'bag_file_path',
-           'ROSBAG2_METADATA_VERSION']
+           'ROSBAG2_METADATA_VERSION', 'EXPERIMENT_RECORD']
 
 ROSBAG2_METADATA_VERSION = 9  # rosbag2 in ROS 2 Jazzy
+EXPERIMENT_RECORD = 'pos_experiment'
+"""Name of the MCAP metadata record (and prefix of the ``custom_data`` keys) holding the
+experiment as run: ``experiment.yaml``, every params file, the seed, the suite's version."""
 _DEFAULT_CHUNK_BYTES = 256 * 1024
+# What the mcap library raises on a damaged or truncated file: its own errors, and the
+# struct and EOF errors of a record cut in the middle.
+_DAMAGE_ERRORS = (McapError, EOFError, ValueError, struct.error)
+_READ_ERRORS = _DAMAGE_ERRORS + (OSError,)
 _INFINITE = {'sec': 9223372036, 'nsec': 854775807}  # RMW_DURATION_INFINITE
 
 
@@ -144,6 +152,7 @@ class BagWriter:
         self._stream = None
         self._writer: Optional[Writer] = None
         self._metadata: Dict[str, Dict[str, str]] = {}
+        self.custom_data: Dict[str, str] = {}
 
     @property
     def path(self) -> Path:
@@ -163,7 +172,7 @@ class BagWriter:
         self._writer = Writer(self._stream, chunk_size=self.chunk_size_bytes,
                               compression=(CompressionType.ZSTD if self.compression == 'zstd'
                                            else CompressionType.NONE))
-        self._writer.start(profile='ros2', library='pos_experiment')
+        self._writer.start(profile='ros2', library='pos_recording')
         self._schemas = {}
         self._channel_ids = {c.id: self._register(c) for c in self.connections}
 
@@ -241,6 +250,11 @@ class BagWriter:
         every file closed after this call)."""
         self._metadata[name] = {str(k): str(v) for k, v in values.items()}
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Store ``key: value`` in ``metadata.yaml``'s ``custom_data`` (bag format 9), where
+        rosbag2 keeps a bag's user data (``ros2 bag record --custom-data``)."""
+        self.custom_data[str(key)] = str(value)
+
     def bag_metadata(self) -> dict:
         """The rosbag2 ``metadata.yaml`` content for what was written so far."""
         written = [f for f in self.files if f.first_ns is not None]
@@ -266,7 +280,7 @@ class BagWriter:
             'compression_mode': '',
             'relative_file_paths': [f.path.name for f in self.files],
             'files': [f.as_metadata() for f in self.files],
-            'custom_data': {},
+            'custom_data': dict(self.custom_data),
             'ros_distro': 'jazzy',
         }}
 
@@ -285,6 +299,17 @@ class DecodedMessage:
     message: object
 
 
+def _bag_info(bag_dir: Path) -> Optional[dict]:
+    """``rosbag2_bagfile_information`` of ``bag_dir/metadata.yaml`` (None without one)."""
+    path = bag_dir / 'metadata.yaml'
+    if not path.is_file():
+        return None
+    try:
+        return yaml.safe_load(path.read_text(encoding='utf-8'))['rosbag2_bagfile_information']
+    except (yaml.YAMLError, TypeError, KeyError, UnicodeDecodeError) as error:
+        raise BagError(f'{path}: not a rosbag2 metadata file ({error!r})') from None
+
+
 def _bag_files(bag_dir: Path) -> List[Path]:
     """The MCAP files of a bag directory in order: ``<name>_<N>.mcap`` by N.
 
@@ -296,12 +321,12 @@ def _bag_files(bag_dir: Path) -> List[Path]:
     found = sorted((int(m.group(1)), p) for p in bag_dir.iterdir()
                    if (m := pattern.fullmatch(p.name)))
     files = [p for _, p in found]
-    metadata_path = bag_dir / 'metadata.yaml'
-    if metadata_path.is_file():
+    info = _bag_info(bag_dir)
+    if info is not None:
+        metadata_path = bag_dir / 'metadata.yaml'
         try:
-            info = yaml.safe_load(metadata_path.read_text(encoding='utf-8'))
-            listed = info['rosbag2_bagfile_information']['relative_file_paths']
-        except (yaml.YAMLError, TypeError, KeyError, UnicodeDecodeError) as error:
+            listed = list(info['relative_file_paths'])
+        except (TypeError, KeyError) as error:
             raise BagError(f'{metadata_path}: not a rosbag2 metadata file ({error!r})'
                            ) from None
         missing = [name for name in listed if not (bag_dir / name).is_file()]
@@ -337,12 +362,8 @@ class BagReader:
         with open(file, 'rb') as stream:
             try:
                 return make_reader(stream).get_summary()
-            except (McapError, EOFError, ValueError, OSError) as error:
+            except _READ_ERRORS as error:
                 raise BagError(f'{file}: not a readable MCAP file ({error})') from None
-
-    def summaries(self) -> list:
-        """The MCAP summary of every file, in order."""
-        return [self.summary(file) for file in self.files]
 
     def message_count(self) -> Optional[int]:
         """Messages in the bag from the files' summaries (None if a file is unfinished)."""
@@ -366,9 +387,24 @@ class BagReader:
                 try:
                     records.update({record.name: dict(record.metadata)
                                     for record in make_reader(stream).iter_metadata()})
-                except (McapError, EOFError, ValueError, OSError) as error:
+                except _READ_ERRORS as error:
                     raise BagError(f'{file}: cannot read metadata ({error})') from None
         return records
+
+    def bag_info(self) -> Optional[dict]:
+        """``rosbag2_bagfile_information`` of the bag's ``metadata.yaml`` (None without one)."""
+        return _bag_info(self.files[0].parent)
+
+    def stored_record(self, name: str) -> Dict[str, str]:
+        """The string map stored as MCAP metadata record ``name``, or else the entries
+        ``<name>.<key>`` of ``metadata.yaml``'s ``custom_data``; empty if neither has it."""
+        record = self.metadata().get(name)
+        if record:
+            return record
+        custom = (self.bag_info() or {}).get('custom_data') or {}
+        prefix = name + '.'
+        return {key[len(prefix):]: value for key, value in custom.items()
+                if key.startswith(prefix)}
 
     def topic_counts(self) -> Dict[str, int]:
         """Messages per topic, counted by reading every message (works on unfinished files)."""
@@ -385,7 +421,7 @@ class BagReader:
             reader = make_reader(stream, decoder_factories=list(decoder_factories))
             reader.get_summary()
             return reader
-        except (McapError, EOFError, ValueError, OSError):
+        except _READ_ERRORS:
             stream.seek(0)
             return NonSeekingReader(stream, validate_crcs=True,
                                     decoder_factories=list(decoder_factories))
@@ -402,7 +438,7 @@ class BagReader:
                     for _, channel, message in reader.iter_messages(log_time_order=False):
                         if wanted is None or channel.topic in wanted:
                             yield channel.topic, message.log_time, message.data
-                except (McapError, EOFError, ValueError) as error:
+                except _DAMAGE_ERRORS as error:
                     raise BagError(f'{file}: damaged after the readable part ({error})'
                                    ) from None
 
@@ -417,6 +453,6 @@ class BagReader:
                             topics=wanted, log_time_order=False):
                         yield DecodedMessage(channel.topic, message.log_time,
                                              message.publish_time, decoded)
-                except (McapError, EOFError, ValueError) as error:
+                except _DAMAGE_ERRORS as error:
                     raise BagError(f'{file}: damaged after the readable part ({error})'
                                    ) from None

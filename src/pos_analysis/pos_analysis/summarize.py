@@ -10,17 +10,18 @@ import sys
 
 import yaml
 
-from pos_experiment.analysis import metric_settings
-from pos_experiment.bag import BagReader
-from pos_experiment.errors import BagError, ExperimentConfigError
-from pos_experiment.summary import format_summary, load_run, summarize
+from pos_analysis.settings import metric_settings
+from pos_recording.bag import EXPERIMENT_RECORD, BagReader
+from pos_common.errors import ConfigError
+from pos_recording.errors import BagError
+from pos_analysis.summary import format_summary, load_run, summarize
 
 __all__ = ['main', 'stored_analysis']
 
 
 def stored_analysis(path):
     """(report window, metrics) from the experiment file stored in the bag, else defaults."""
-    stored = BagReader(path).metadata().get('pos_experiment', {})
+    stored = BagReader(path).stored_record(EXPERIMENT_RECORD)
     document = yaml.safe_load(stored.get('experiment.yaml', '') or '{}') or {}
     section = document.get('experiment', {}) if isinstance(document, dict) else {}
     window = section.get('report_window_s', (1.0, 4.0))
@@ -53,10 +54,10 @@ def main(argv=None) -> int:
         summary = summarize(data, tuple(args.window) if args.window else window, metrics)
         print(format_summary(summary))
         if args.plots:
-            from pos_experiment.plots import write_plots
+            from pos_analysis.plots import write_plots
             for plot in write_plots(data, summary, args.plots):
                 print(f'plot          {plot}')
-    except (BagError, ExperimentConfigError) as error:
+    except (BagError, ConfigError) as error:
         print(f'summarize: {error}', file=sys.stderr)
         return 1
     return 0

@@ -16,7 +16,7 @@ settings are errors that name what is allowed.
 import copy
 from typing import Any, Dict
 
-from pos_experiment.errors import ExperimentConfigError
+from pos_analysis.errors import AnalysisConfigError
 
 __all__ = ['METRICS', 'metric_settings']
 
@@ -41,7 +41,7 @@ def _check_setting(metric: str, key: str, value, default, where: str):
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
         allowed = 'a number > 0'
     if not ok:
-        raise ExperimentConfigError(f'{where}: metrics.{metric}.{key} = {value!r}: '
+        raise AnalysisConfigError(f'{where}: metrics.{metric}.{key} = {value!r}: '
                                     f'expected {allowed}')
     return [float(v) for v in value] if isinstance(default, list) else float(value)
 
@@ -51,19 +51,19 @@ def metric_settings(section, where: str) -> Dict[str, Dict[str, Any]]:
     if section is None:
         return {'tracking': {}}
     if not isinstance(section, dict):
-        raise ExperimentConfigError(f"{where}: 'metrics' must map metric names to settings")
+        raise AnalysisConfigError(f"{where}: 'metrics' must map metric names to settings")
     result = {}
     for name, settings in section.items():
         if name not in METRICS:
-            raise ExperimentConfigError(f"{where}: unknown metric '{name}'; allowed: "
+            raise AnalysisConfigError(f"{where}: unknown metric '{name}'; allowed: "
                                         + ', '.join(METRICS))
         settings = settings or {}
         if not isinstance(settings, dict):
-            raise ExperimentConfigError(f'{where}: metrics.{name}: expected a mapping')
+            raise AnalysisConfigError(f'{where}: metrics.{name}: expected a mapping')
         merged = copy.deepcopy(METRICS[name])
         for key, value in settings.items():
             if key not in METRICS[name]:
-                raise ExperimentConfigError(
+                raise AnalysisConfigError(
                     f"{where}: metrics.{name}: unknown setting '{key}'; allowed: "
                     + (', '.join(METRICS[name]) or 'none'))
             merged[key] = _check_setting(name, key, value, METRICS[name][key], where)

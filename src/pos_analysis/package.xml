@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>pos_analysis</name>
+  <version>0.1.0</version>
+  <description>Analysis of POS recordings, ROS-free: pointing metrics, the summary of a run, plots and the reproduction report tables, and the summarize command.</description>
+  <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>pos_common</exec_depend>
+  <exec_depend>pos_stage_model</exec_depend>
+  <exec_depend>pos_recording</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

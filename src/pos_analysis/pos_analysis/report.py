@@ -1,0 +1,174 @@
+"""The reproduction report's document (ROS-free): tables and figures from recorded runs.
+
+:func:`write_report` writes ``results.md`` (one table per case, PID beside MVSTC, one row per
+stage variant) and ``figures/`` (each run's plots on the default stage, and a PID-vs-MVSTC
+comparison for the circle, the ellipse and the loaded cases) from the runs' summaries and
+recordings. Running the cases is :mod:`pos_experiment.report`'s job.
+"""
+
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+from pos_analysis.summary import RunSummary, load_run
+from pos_recording.bag import BagReader
+from pos_stage_model.units import URAD
+
+__all__ = ['ReportCase', 'ReportRun', 'cell_text', 'recorded_events', 'write_report']
+
+COMPARED_CASES = ('circle', 'ellipse', 'loaded', 'load_switch')
+"""Cases that get a PID-vs-MVSTC comparison figure."""
+
+
+@dataclass(frozen=True)
+class ReportCase:
+    """A section of the report: its key (file names), title and the paper's number."""
+
+    key: str
+    title: str
+    paper: str = ''
+
+
+@dataclass
+class ReportRun:
+    """One run of the report: which case, law and stage, and what it gave.
+
+    ``summary`` is None when the run produced no recording to summarise; ``failure`` then
+    says why. ``complete`` is True when the run finished and its recording lost nothing.
+    """
+
+    case: ReportCase
+    law: str
+    plant: str
+    summary: Optional[RunSummary]
+    failure: str = ''
+    complete: bool = False
+    bag_dir: Optional[Path] = None
+    plots: List[Path] = field(default_factory=list)
+    events: List[str] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+def recorded_events(bag_dir) -> List[str]:
+    """'code: text' of every event a recording holds on /pos/events."""
+    return [f'{item.message.code}: {item.message.text}'
+            for item in BagReader(bag_dir).messages(['/pos/events'])]
+
+
+def cell_text(run: ReportRun) -> str:
+    """The table entry of one run."""
+    if run.summary is None:
+        return f'FAILED: {run.failure}'
+    summary = run.summary
+    key = run.case.key
+    if key.startswith('step'):
+        (step,) = summary.step_metrics or [None]
+        if step is None:
+            return 'no step found'
+        return (f'{step.settling_time_s * 1e3:.1f} ms, {step.overshoot_percent:.1f} % '
+                f'(cross {step.cross_axis_peak_urad:.1f} µrad)')
+    if key.startswith('staircase'):
+        parts = []
+        for s in summary.staircases:
+            worst = max(abs(st.rise_urad - s.step_urad) for st in s.stairs[1:])
+            parts.append(f"{s.axis} {'resolved' if s.resolved else 'NOT resolved'} "
+                         f'(worst rise error {worst:.2f} µrad)')
+        return '; '.join(parts)
+    errors = summary.errors
+    text = f"{errors['x'].max_abs_urad:.2f} / {errors['y'].max_abs_urad:.2f}"
+    if run.failure:
+        text += f' (failed: {run.failure})'
+    if max(errors['x'].max_abs_urad, errors['y'].max_abs_urad) > 1000:
+        text += ' (unstable)'
+    fallbacks = [e for e in run.events if e.startswith('estimator_fallback')]
+    if fallbacks:
+        text += f' — guard: {fallbacks[0]}'
+    return text
+
+
+def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    runs = {r.law: load_run(r.bag_dir) for r in compared
+            if r.summary is not None and r.bag_dir is not None}
+    if not runs:
+        return
+    figure = plt.figure(figsize=(12, 5), layout='constrained')
+    grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
+    xy = figure.add_subplot(grid[:, 0])
+    any_run = next(iter(runs.values()))
+    xy.plot(any_run.reference_rad[:, 0] / URAD, any_run.reference_rad[:, 1] / URAD, 'k--',
+            lw=1, label='reference')
+    for law, data in runs.items():
+        xy.plot(data.truth_rad[:, 0] / URAD, data.truth_rad[:, 1] / URAD, lw=0.7,
+                label=law.upper())
+    xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title=compared[0].case.title)
+    xy.set_aspect('equal', adjustable='datalim')
+    xy.legend(fontsize=8)
+    for row, axis in enumerate('xy'):
+        ax = figure.add_subplot(grid[row, 1])
+        for law, data in runs.items():
+            inside = data.time_s >= 1.0
+            ax.plot(data.time_s[inside],
+                    (data.truth_rad[inside, row] - data.reference_rad[inside, row]) / URAD,
+                    lw=0.6, label=law.upper())
+        ax.set(ylabel=f'e_{axis} [µrad]', title=f'θ{axis} error (true − reference)')
+        ax.legend(fontsize=8, loc='upper right')
+        ax.grid(alpha=0.3)
+    ax.set_xlabel('t [s]')
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
+def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output: Path,
+                 started: str, total_s: float, default_plant: str) -> None:
+    """Write ``output/results.md`` and ``output/figures/`` (see module docstring)."""
+    figures = output / 'figures'
+    lines = [
+        '# Reproduction report: Shao et al. 2020 in simulation',
+        '',
+        f'Generated by `make report` ({started}, {total_s / 60:.0f} min). Every run goes '
+        'through the separate nodes (plant, controller, trajectory, recorder) in lockstep at '
+        '10 kHz; every number is computed from the run\'s MCAP recording. Errors are true '
+        'tilt − reference, max |e| on x / y in µrad, over the window each row states.',
+        '',
+        'Stage: exact Eq. 27 dynamics (ZOH), u ∈ [−5, +5] V, 13 % PZT hysteresis at full '
+        'stroke (`hysteresis_model` as the column says), sensors with 0.71 µrad rms tilt noise '
+        '(or none). Controllers: the shipped files, the same for every case — PID '
+        '`config/controller_pid.yaml` (tuning: `tools/tune_pid.py`), MVSTC '
+        '`config/controller_pid.yaml` + `config/controller_mvstc.yaml`. Steps for MVSTC are '
+        'shaped outside the control law (2 ms raised-cosine rise); PID steps are jumps.',
+        '',
+    ]
+    for case in cases:
+        rows = [r for r in runs if r.case.key == case.key]
+        if not rows:
+            continue
+        lines += [f'## {case.title}', '', f'Paper: {case.paper}.', '',
+                  '| stage | PID | MVSTC |', '| --- | --- | --- |']
+        for plant in dict.fromkeys(o.plant for o in rows):
+            cells = {r.law: cell_text(r) for r in rows if r.plant == plant}
+            lines.append(f"| {plant} | {cells.get('pid', '')} | {cells.get('mvstc', '')} |")
+        lines.append('')
+        for r in rows:
+            if r.plant != default_plant:
+                continue
+            for plot in r.plots:
+                target = figures / f'{case.key}_{r.law}_{plot.name}'
+                shutil.copyfile(plot, target)
+                if plot.name != 'tracking.png' or not case.key.startswith(('step', 'stair')):
+                    lines.append(f'![{case.title}, {r.law.upper()}](figures/{target.name})')
+        if case.key in COMPARED_CASES:
+            default = [r for r in rows if r.plant == default_plant]
+            target = figures / f'{case.key}_comparison.png'
+            _comparison_figure(default, target)
+            if target.exists():
+                lines.append(f'![{case.title}: PID and MVSTC](figures/{target.name})')
+        lines.append('')
+    failed = [r for r in runs if not r.complete]
+    lines += ['## Runs', '', f'{len(runs)} runs, {len(failed)} not complete.', '']
+    for r in failed:
+        lines.append(f'- {r.case.key} {r.law} ({r.plant}): {r.failure}')
+    (output / 'results.md').write_text('\n'.join(lines) + '\n', encoding='utf-8')
