@@ -17,16 +17,17 @@ Prints the optimum and the shipped (rounded) gains with Ms, the closed-loop pole
 """
 
 import itertools
-import sys
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-for pkg in ('pos_common', 'pos_plant_sim', 'pos_controller'):
-    sys.path.insert(0, str(ROOT / 'src' / pkg))
+from pos_common.param_spec import params_file_values
+from pos_controller.parameters import NODE_NAME, PARAMETERS
+from pos_controller.pid import PidGains
+from pos_stage_model.model import discretize, eq27_model, path_zoh_coefficients
+from pos_stage_model.response import path_response
 
-from pos_plant_sim.stage_model import eq27_model, path_zoh_coefficients  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 TS = 1e-4
 TAU = 2 * TS
@@ -35,9 +36,7 @@ Z = np.exp(1j * 2 * np.pi * FREQ * TS)
 
 
 def plant_response(path):
-    b, a = path_zoh_coefficients(path, TS)
-    zi = 1 / Z
-    return (b[0] * zi + b[1] * zi**2) / (1 + a[1] * zi + a[2] * zi**2)
+    return path_response(path, FREQ, TS)
 
 
 def pid_response(kp, ki, kd, z=Z):
@@ -56,7 +55,6 @@ def peak_sensitivity(loop):
 
 def closed_loop_stable(gains_x, gains_y):
     """Spectral radius of the full 2x2 discrete loop (both PIDs, all four paths) < 1."""
-    from pos_plant_sim.stage_model import discretize, eq27_model
     model = discretize(eq27_model(), TS)
     n = 8
     alpha = TAU / (TAU + TS)
@@ -123,9 +121,7 @@ def siso_radius(path, kp, ki, kd):
 
 
 def plant_response_at(path, f):
-    b, a = path_zoh_coefficients(path, TS)
-    zi = np.exp(-1j * 2 * np.pi * f * TS)
-    return (b[0] * zi + b[1] * zi**2) / (1 + a[1] * zi + a[2] * zi**2)
+    return path_response(path, f, TS)
 
 
 def report(name, path, kp, ki, kd):
@@ -143,8 +139,12 @@ if __name__ == '__main__':
     for name in ('xx', 'yy'):
         _, kp, ki, kd = best_gains(paths[name])
         report(name, paths[name], kp, ki, kd)
-    print('shipped (rounded down to 2 significant digits):')
-    for name, (kp, ki, kd) in (('xx', (0.0, 2.3e5, 0.046)), ('yy', (0.0, 2.3e5, 0.047))):
-        report(name, paths[name], kp, ki, kd)
+    values = params_file_values(ROOT / 'config' / 'controller_pid.yaml', NODE_NAME, PARAMETERS)
+    shipped = {axis: PidGains.from_values(values, axis) for axis in 'xy'}
+    gains = {axis: (g.kp_v_per_rad, g.ki_v_per_rad_s, g.kd_v_s_per_rad)
+             for axis, g in shipped.items()}
+    print('shipped (config/controller_pid.yaml):')
+    for name, axis in (('xx', 'x'), ('yy', 'y')):
+        report(name, paths[name], *gains[axis])
     print(f'full 2x2 loop (coupling included) pole radius: '
-          f'{closed_loop_stable((0.0, 2.3e5, 0.046), (0.0, 2.3e5, 0.047)):.6f}')
+          f'{closed_loop_stable(gains["x"], gains["y"]):.6f}')
