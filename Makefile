@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test lint tune-pid experiments report docs clean
+.PHONY: setup run test lint tune-pid experiments report docs bench clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -28,6 +28,11 @@ experiments: setup
 # PID and MVSTC, both hysteresis models, with and without noise, loaded stage (~45 min).
 report: setup
 	@$(ENV) install/pos_experiment/lib/pos_experiment/report --output docs --runs runs/report
+
+# Speed, measured here and now (ping-pong, lockstep through the nodes, recorder, cores): name=value
+# lines and a table. Not part of make test.
+bench: setup
+	@$(ENV) python tools/bench.py
 
 lint: setup
 	@$(ENV) ruff check src test tools

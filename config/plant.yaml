@@ -43,3 +43,5 @@ plant:
     vibration_noise_rms_urad: 0.0
     vibration_noise_band_hz: [1.0, 200.0]
     progress_every_steps: 1000         # RUNNING status period [steps]
+    chunk_steps: 1000                  # steps per PlantSamples message of the recording
+    clock_every_steps: 10              # /clock at 1 kHz of simulated time

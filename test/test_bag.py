@@ -51,9 +51,8 @@ def _write_bag(path, steps=50, **split):
                           hysteresis_state=np.zeros(0), hysteresis_layout='',
                           antenna_loaded=False, disturbance_x_rad=0.0,
                           disturbance_y_rad=0.0)
-            measurement = Measurement(header=header, step=k, theta_x_rad=k * 1e-6,
-                                      theta_y_rad=0.0, sensor_displacement_m=np.full(4, 2e-3),
-                                      sensor_layout='x_a,x_b,y_a,y_b')
+            measurement = Measurement(header=header, run_token=7, step=k,
+                                      theta_x_rad=k * 1e-6, theta_y_rad=0.0)
             bag.write(truth_conn, 1000 + k, bytes(store.serialize_cdr(truth, TRUTH)), 900 + k)
             bag.write(meas_conn, 1000 + k, bytes(store.serialize_cdr(measurement, MEASUREMENT)),
                       900 + k)

@@ -15,11 +15,10 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from harness import ROOT, executable
+from pos_analysis.signals import read_signals
 from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
-STEPPED = ('/pos/measurement', '/pos/truth', '/pos/command', '/pos/controller/diagnostics',
-           '/clock')
 
 
 def _experiment(tmp_path: Path, duration_s: float, window, **changes) -> Path:
@@ -66,22 +65,28 @@ def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_
     assert result.returncode == 0, result.stderr + result.stdout
     bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
 
-    # Independent reader: every stepped topic holds exactly one message per step, in order.
+    # Independent reader: the sample blocks hold exactly one sample per step, in order.
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    truth, reference = {}, {}
+    truth, reference, commands = {}, {}, []
     with AnyReader([bag_dir], default_typestore=typestore) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections}
-        for topic in STEPPED:
-            assert counts[topic] == 3000, topic
+        assert counts['/pos/plant/samples'] == counts['/pos/controller/samples'] == 3
+        assert counts['/clock'] == 300                   # every 10th step
         for connection, _, raw in reader.messages():
             message = reader.deserialize(raw, connection.msgtype)
-            if connection.topic == '/pos/truth':
-                truth[message.step] = (message.theta_x_rad, message.theta_y_rad)
+            if connection.topic == '/pos/plant/samples':
+                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
+                                           strict=True)):
+                    assert message.start_step + i not in truth
+                    truth[message.start_step + i] = xy
+            elif connection.topic == '/pos/controller/samples':
+                commands.extend(range(message.start_step,
+                                      message.start_step + len(message.u_x_v)))
             elif connection.topic == '/pos/reference':
                 for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
                                            strict=True)):
                     reference[message.start_step + i] = xy
-    assert sorted(truth) == list(range(3000))
+    assert sorted(truth) == list(range(3000)) and commands == list(range(3000))
     # The reference is the circle of Eq. 38.
     assert reference[2500] == pytest.approx((600e-6 * math.sin(2 * math.pi * 0.25),
                                              600e-6 * math.cos(2 * math.pi * 0.25)), abs=1e-15)
@@ -141,10 +146,11 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
     assert not [pid for pid in children if _alive(pid)]
     bag_dir = next(runs.glob('circle_pid-*/circle_pid'))
     counts = BagReader(bag_dir).topic_counts()
-    assert 0 < counts['/pos/measurement'] < 300_000
+    steps = read_signals(bag_dir).truth.steps
+    assert 0 < len(steps) < 300_000 and np.array_equal(steps, np.arange(len(steps)))
     with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
-        assert {c.topic: c.msgcount for c in reader.connections}['/pos/truth'] == \
-            counts['/pos/truth']
+        assert {c.topic: c.msgcount for c in reader.connections}['/pos/plant/samples'] == \
+            counts['/pos/plant/samples']
 
 
 def _with_value(source: Path, tmp_path: Path, key: str, value) -> Path:
@@ -189,12 +195,8 @@ def test_if_the_antenna_is_mounted_mid_run_then_truth_flags_it_and_an_event_is_r
                             text=True, timeout=300)
     assert result.returncode == 0, result.stderr + result.stdout
     bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
-    loaded, events = {}, []
-    for item in BagReader(bag_dir).messages(['/pos/truth', '/pos/events']):
-        if item.topic == '/pos/truth':
-            loaded[item.message.step] = item.message.antenna_loaded
-        else:
-            events.append(item.message)
-    assert [k for k in sorted(loaded) if loaded[k]] == list(range(1000, 2000))
+    truth = read_signals(bag_dir).truth
+    assert truth.steps[truth['antenna_loaded'][:, 0] == 1].tolist() == list(range(1000, 2000))
+    events = [item.message for item in BagReader(bag_dir).messages(['/pos/events'])]
     (event,) = events
     assert (event.step, event.code, event.source) == (1000, 'antenna_load_switch', '/plant')

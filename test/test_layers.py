@@ -30,8 +30,9 @@ ROS = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs', 'buil
        'pos_pointing_msgs', 'ament_index_python')
 ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_analysis')
 ROS_MODULES = {
-    'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
-    'pos_common.publishing', 'pos_common.topics', 'pos_recording.ros_interfaces',
+    'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
+    'pos_common.publishing', 'pos_common.topics', 'pos_recording.expansion',
+    'pos_recording.ros_interfaces',
     'pos_experiment.monitor', 'pos_experiment.orchestrator', 'pos_experiment.report',
     'pos_experiment.rerun', 'pos_experiment.run_experiment',
 }

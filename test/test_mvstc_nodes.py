@@ -9,6 +9,7 @@ from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from harness import ROOT, executable
+from pos_analysis.signals import read_signals
 from pos_recording.bag import BagReader
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
@@ -25,9 +26,8 @@ def test_if_mvstc_runs_the_circle_through_the_nodes_then_the_error_is_within_5_u
     errors = result.summary.errors
     assert errors['x'].samples == 5000            # steps 10000 .. 14999
     assert max(errors['x'].max_abs_urad, errors['y'].max_abs_urad) <= 5.0
-    sources = {item.message.source
-               for item in BagReader(result.bag_dir).messages(['/pos/command'])}
-    assert sources == {DriveCommand.SOURCE_MVSTC}
+    assert set(read_signals(result.bag_dir).command['source'][:, 0]) == {
+        DriveCommand.SOURCE_MVSTC}
 
 
 def _parameter(name, value) -> Parameter:
@@ -88,7 +88,7 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
             process.send_signal(signal.SIGINT)
             process.wait(timeout=30)
     bag = next(Path(tmp_path / 'r').glob('circle_mvstc-*/circle_mvstc'))
-    sources = [item.message.source for item in BagReader(bag).messages(['/pos/command'])]
+    sources = read_signals(bag).command['source'][:, 0].tolist()
     switches = [k for k in range(1, len(sources)) if sources[k] != sources[k - 1]]
     assert sources[0] == DriveCommand.SOURCE_MVSTC and sources[-1] == DriveCommand.SOURCE_MVSTC
     assert len(switches) == 2 and 2000 <= switches[0] < switches[1]

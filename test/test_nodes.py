@@ -80,7 +80,8 @@ def test_if_the_recorder_is_interrupted_mid_run_then_its_bag_is_valid_with_true_
         harness, tmp_path, stop_signal):
     bag_dir = tmp_path / 'interrupted'
     recorder = harness.start('pos_recording', 'recorder_node',
-                             params={'bag_path': str(bag_dir), 'status_period_s': 0.05},
+                             params={'bag_path': str(bag_dir), 'status_period_s': 0.05,
+                                     'topics': [MEASUREMENT]},
                              node_name='recorder')
     publisher, counts = _measurement_feed(harness)
     for k in range(300):

@@ -10,6 +10,8 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from harness import ROOT, executable
+from pos_analysis.signals import read_signals
+from pos_analysis.summary import load_signals
 from pos_recording.bag import BagReader
 from std_srvs.srv import Trigger
 
@@ -18,13 +20,16 @@ RUN = executable('pos_experiment', 'run_experiment')
 
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
-    """A short circle through the nodes (0.1 s: 1000 steps per stepped topic)."""
+    """A short circle through the nodes (0.1 s: 1000 steps, two sample blocks of 500 steps
+    each per node, 100 /clock messages)."""
     tmp = tmp_path_factory.mktemp('recording')
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
     section = document['experiment']
     section.update(duration_s=0.1, report_window_s=[0.0, 0.1], output_dir=str(tmp / 'runs'))
     for node in section['nodes'].values():
         node['params_file'] = str(ROOT / node['params_file'])
+    for role in ('plant', 'controller'):
+        section['nodes'][role]['parameters'] = {'chunk_steps': 500}
     path = tmp / 'experiment.yaml'
     path.write_text(yaml.safe_dump(document))
     subprocess.run([str(RUN), str(path), '--quiet'], check=True, capture_output=True,
@@ -64,10 +69,10 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
     recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder_copy',
                              params={'bag_path': str(copy),
                                      'max_bagfile_size_bytes': 128 * 1024})
-    harness.wait_for_subscribers('/pos/truth')
+    harness.wait_for_subscribers('/pos/plant/samples')
     replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0,
-                                   'subscribers': 1})
+                                   'subscribers': 1, 'expand_samples': False})
     assert replay.wait(timeout=300) == 0, replay.log()
     harness.stop(recorder)
     original = _decoded_by_topic(recording)
@@ -76,27 +81,54 @@ def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_or
     for topic, messages in original.items():
         assert len(replayed[topic]) == len(messages), topic
         assert replayed[topic] == messages, topic      # same values, same order
-    decoded = [m.message.step for m in BagReader(copy).messages(['/pos/truth'])]
-    assert decoded == list(range(1000))
+    assert read_signals(copy).truth.steps.tolist() == list(range(1000))
     listed = yaml.safe_load((copy / 'metadata.yaml').read_text())[
         'rosbag2_bagfile_information']['relative_file_paths']
     assert len(listed) > 1 and listed == sorted(p.name for p in copy.glob('*.mcap'))
     with AnyReader([copy], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         counts = {c.topic: c.msgcount for c in reader.connections if c.msgcount}
     assert counts == BagReader(copy).topic_counts()
-    assert counts['/pos/truth'] == 1000
+    assert counts['/pos/plant/samples'] == 2
+
+
+def test_if_a_replay_expands_the_sample_blocks_then_the_per_step_messages_hold_every_value(
+        harness, tmp_path, recording):
+    """The per-step truth, command and diagnostics a replay publishes from the blocks,
+    recorded and read back, are the recording's own values bit for bit."""
+    copy = tmp_path / 'expanded'
+    per_step = ['/pos/truth', '/pos/measurement', '/pos/command',
+                '/pos/controller/diagnostics']
+    blocks = ['/pos/plant/samples', '/pos/controller/samples']
+    recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder_copy',
+                             params={'bag_path': str(copy), 'topics': per_step + blocks})
+    harness.wait_for_subscribers('/pos/controller/diagnostics')
+    replay = harness.start('pos_recording', 'replay_node', node_name='replay',
+                           params={'bag_path': str(recording), 'rate': 0.0,
+                                   'subscribers': 1, 'topics': blocks})
+    assert replay.wait(timeout=300) == 0, replay.log()
+    harness.spin_until(lambda: harness.node.count_publishers('/pos/truth') == 0, 30,
+                       'the replay to leave')
+    harness.stop(recorder)
+    assert BagReader(copy).topic_counts() == {**{topic: 1000 for topic in per_step},
+                                              **{topic: 2 for topic in blocks}}
+    original = load_signals(recording)
+    expanded = load_signals(copy, BagReader(copy).topic_counts().keys() - set(blocks))
+    for signal in ('truth', 'command', 'diagnostics'):
+        assert np.array_equal(expanded[signal], original[signal]), signal
+    # Per step, a TiltMeasurement has the measured tilt; the raw readings stay in the block.
+    assert np.array_equal(expanded['measurement'][:, :3], original['measurement'][:, :3])
 
 
 def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time(
         harness, tmp_path, recording):
     copy = tmp_path / 'copy'
     recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder',
-                             params={'bag_path': str(copy), 'topics': ['/pos/truth']})
-    harness.wait_for_subscribers('/pos/truth')
+                             params={'bag_path': str(copy), 'topics': ['/clock']})
+    harness.wait_for_subscribers('/clock')
     replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0, 'paused': True,
-                                   'topics': ['/pos/truth'], 'subscribers': 1,
-                                   'remap': ['/pos/truth:=/pos/truth']})
+                                   'topics': ['/clock'], 'subscribers': 1,
+                                   'remap': ['/clock:=/clock']})
     node = harness.node
     clients = {name: node.create_client(Trigger, f'/replay/{name}')
                for name in ('play_next', 'resume')}
@@ -110,7 +142,8 @@ def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time
     harness.spin_until(future.done, 30, 'resume')
     assert replay.wait(timeout=300) == 0, replay.log()
     harness.stop(recorder)
-    assert [m.message.step for m in BagReader(copy).messages()] == list(range(1000))
+    stamps = [m.message.clock.nanosec for m in BagReader(copy).messages()]
+    assert stamps == [k * 1_000_000 for k in range(100)]       # every 10th step, in order
 
 
 def test_if_the_recording_is_missing_then_the_replay_says_so_in_one_line(harness, tmp_path):
@@ -129,8 +162,16 @@ def test_if_a_run_is_repeated_from_its_recording_then_the_values_are_the_same(
                              '--quiet'], capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     (again,) = tmp_path.glob('circle_pid-*/circle_pid')
+    original, repeated = load_signals(recording), load_signals(again)
+    for signal, values in original.items():
+        assert len(values) == 1000 and np.array_equal(repeated[signal], values), signal
     original, repeated = _decoded_by_topic(recording), _decoded_by_topic(again)
-    for topic in ('/pos/truth', '/pos/measurement', '/pos/command', '/pos/reference',
-                  '/pos/controller/diagnostics', '/clock'):
+    for topic in ('/pos/reference', '/clock'):
         assert len(repeated[topic]) == len(original[topic]) > 0, topic
-        assert repeated[topic] == original[topic], topic
+        assert ([_without_token(m) for m in repeated[topic]]
+                == [_without_token(m) for m in original[topic]]), topic
+
+
+def _without_token(plain):
+    """A plain message without its run token (each run has its own)."""
+    return tuple(field for field in plain if field[0] != '_run_token')

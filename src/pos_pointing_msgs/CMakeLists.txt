@@ -14,6 +14,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ControllerDiagnostics.msg"
   "msg/ExperimentStatus.msg"
   "msg/Event.msg"
+  "msg/PlantSamples.msg"
+  "msg/ControllerSamples.msg"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -6,15 +6,13 @@ and :func:`format_summary` prints them.
 """
 
 from dataclasses import dataclass, field
-from typing import Dict, List, Optional, Tuple
+from typing import Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
-from pos_common.topic_names import (COMMAND, DIAGNOSTICS, MEASUREMENT, REFERENCE, STATUS,
-                                    TRUTH)
-from pos_common.message_constants import STATE_FINISHED
-from pos_stage_model.units import URAD
+from pos_analysis.signals import read_signals
 from pos_recording.bag import BagReader
+from pos_stage_model.units import URAD
 from pos_analysis.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
                                     StaircaseMetrics, StepMetrics, compare_with_eq27,
                                     frequency_responses, hysteresis_loops, staircase,
@@ -52,122 +50,98 @@ class RunData:
     estimates: Optional[np.ndarray] = None       # (M, P) parameter estimates, µrad and V
     estimate_layout: str = ''
     covariance_trace: Optional[np.ndarray] = None
+    processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
+    """Per reporting node (its name without the leading /): cpu_time_s, peak_rss_bytes,
+    wall_time_s and steps of its last FINISHED status."""
 
     @property
     def time_s(self) -> np.ndarray:
         return self.steps * self.sample_period_s
 
 
-def _by_step(steps: List[int], values: List[Tuple[float, float]]) -> Dict[str, np.ndarray]:
-    return {'steps': np.asarray(steps, dtype=np.int64),
-            'values': np.asarray(values, dtype=float).reshape(-1, 2)}
-
-
 def load_run(path, progress=None) -> RunData:
-    """Decode truth, measurement, reference and command from the bag at ``path``.
+    """Truth, measurement, reference and command of the recording at ``path``, aligned on
+    the steps that have all four (:func:`pos_analysis.signals.read_signals`).
 
-    ``progress(done, total)``, if given, is called every 10 000 messages and at the end.
+    ``progress(done, total)``, if given, is called while the recording is read.
 
     Raises
     ------
     BagError
         The recording is missing, truncated before any data, or corrupted.
     """
-    reader = BagReader(path)
-    series = {TRUTH: ([], []), MEASUREMENT: ([], []), COMMAND: ([], [])}
-    ref_steps, ref = [], []
-    sample_period_s = 0.0
-    counts: Dict[str, int] = {}
-    result = None
-    estimate_steps, estimates, traces, layout = [], [], [], ''
-    total = reader.message_count()
-    done = 0
-    for item in reader.messages():
-        done += 1
-        if progress is not None and done % 10_000 == 0:
-            progress(done, total)
-        counts[item.topic] = counts.get(item.topic, 0) + 1
-        message = item.message
-        if item.topic == DIAGNOSTICS and len(message.parameters):
-            estimate_steps.append(message.step)
-            estimates.append(np.asarray(message.parameters, dtype=float))
-            traces.append(message.covariance_trace)
-            layout = message.parameter_layout
-        if item.topic in (TRUTH, MEASUREMENT):
-            series[item.topic][0].append(message.step)
-            series[item.topic][1].append((message.theta_x_rad, message.theta_y_rad))
-        elif (item.topic == STATUS and message.reporter == '/orchestrator'
-              and message.state == STATE_FINISHED):
-            result = message
-        elif item.topic == COMMAND:
-            series[COMMAND][0].append(message.step)
-            series[COMMAND][1].append((message.u_x_v, message.u_y_v))
-        elif item.topic == REFERENCE:
-            sample_period_s = message.step_period_s
-            start = message.start_step
-            ref_steps.extend(range(start, start + len(message.theta_x_rad)))
-            ref.extend(zip(message.theta_x_rad, message.theta_y_rad, strict=True))
-    if progress is not None:
-        progress(done, total)
-    truth, measured, command = (_by_step(*series[t]) for t in (TRUTH, MEASUREMENT, COMMAND))
-    reference = _by_step(ref_steps, ref)
-    steps = truth['steps']
-    for other in (reference, measured, command):
-        steps = np.intersect1d(steps, other['steps'])
+    signals = read_signals(path, progress)
+    tables = (signals.truth, signals.reference, signals.measurement, signals.command)
+    steps = signals.truth.steps
+    for table in tables[1:]:
+        steps = np.intersect1d(steps, table.steps)
 
-    def pick(table):
-        _, index, _ = np.intersect1d(table['steps'], steps, assume_unique=True,
+    def pick(table, column):
+        if not len(table):
+            return np.zeros((0, 2))
+        _, index, _ = np.intersect1d(table.steps, steps, assume_unique=True,
                                      return_indices=True)
-        return table['values'][index]
+        return table[column][index]
 
-    return RunData(str(reader.path), steps, pick(truth), pick(measured), pick(reference),
-                   pick(command), float(sample_period_s), counts, int(len(truth['steps'])),
+    diagnostics = signals.diagnostics
+    estimated = bool(len(diagnostics)) and diagnostics['parameters'].shape[1] > 0
+    result = signals.result
+    return RunData(str(BagReader(path).path), steps, pick(signals.truth, 'theta'),
+                   pick(signals.measurement, 'measured'),
+                   pick(signals.reference, 'reference'), pick(signals.command, 'u'),
+                   float(signals.sample_period_s), signals.topic_counts,
+                   int(len(signals.truth)),
                    result.wall_time_s if result else None,
                    result.real_time_factor if result else None,
-                   np.asarray(estimate_steps, dtype=np.int64) if estimates else None,
-                   np.array(estimates) if estimates else None, layout,
-                   np.asarray(traces, dtype=float) if estimates else None)
+                   diagnostics.steps if estimated else None,
+                   diagnostics['parameters'] if estimated else None,
+                   signals.parameter_layout,
+                   diagnostics['covariance_trace'][:, 0] if estimated else None,
+                   {reporter.lstrip('/'): {'cpu_time_s': float(m.cpu_time_s),
+                                           'peak_rss_bytes': int(m.peak_rss_bytes),
+                                           'wall_time_s': float(m.wall_time_s),
+                                           'steps': int(m.step)}
+                    for reporter, m in sorted(signals.finished.items())})
 
 
-def _truth_row(m) -> list:
-    return [m.step, m.theta_x_rad, m.theta_y_rad, m.omega_x_rad_s, m.omega_y_rad_s,
-            m.u_applied_x_v, m.u_applied_y_v, *m.stack_voltage_v, *m.hysteresis_state,
-            float(m.antenna_loaded), m.disturbance_x_rad, m.disturbance_y_rad]
-
-
-def _measurement_row(m) -> list:
-    return [m.step, m.theta_x_rad, m.theta_y_rad, *m.sensor_displacement_m]
-
-
-def _command_row(m) -> list:
-    return [m.step, m.u_x_v, m.u_y_v, float(m.saturated_x), float(m.saturated_y), m.source]
-
-
-def _diagnostics_row(m) -> list:
-    return [m.step, m.source, m.health, m.reference_x_rad, m.reference_y_rad, m.measured_x_rad,
-            m.measured_y_rad, m.error_x_rad, m.error_y_rad, m.u_x_v, m.u_y_v, *m.terms,
-            *m.parameters, *m.covariance_diagonal, m.covariance_trace,
-            m.prediction_error_x_rad, m.prediction_error_y_rad]
-
-
-_SIGNAL_ROWS = {TRUTH: ('truth', _truth_row), MEASUREMENT: ('measurement', _measurement_row),
-                COMMAND: ('command', _command_row), DIAGNOSTICS: ('diagnostics', _diagnostics_row)}
-
-
-def load_signals(path) -> Dict[str, np.ndarray]:
+def load_signals(path, topics: Optional[Iterable[str]] = None) -> Dict[str, np.ndarray]:
     """Every number of the per-step signals of a recording, step by step (float64).
 
     ``truth``, ``measurement``, ``command`` and ``diagnostics``: one row per step in step
-    order, the step first, then every field of the message in its definition's order
-    (booleans as 0/1, arrays flattened in place). Two recordings with equal arrays hold the
-    same numbers bit for bit (``tools/fingerprint.py``).
+    order — the step, then the fields of the per-step message (PlantTruth, TiltMeasurement
+    with the raw sensor readings, DriveCommand, ControllerDiagnostics) in definition order,
+    booleans as 0/1, arrays flattened in place. The same whether the recording holds sample
+    blocks or per-step messages, so two recordings with equal arrays hold the same numbers
+    bit for bit, whatever the message layout (``tools/fingerprint.py``). ``topics`` limits
+    the reading to those topics.
     """
-    rows: Dict[str, Dict[int, list]] = {name: {} for name, _ in _SIGNAL_ROWS.values()}
-    for item in BagReader(path).messages(list(_SIGNAL_ROWS)):
-        name, row = _SIGNAL_ROWS[item.topic]
-        rows[name][item.message.step] = row(item.message)
-    return {name: np.array([by_step[k] for k in sorted(by_step)], dtype=np.float64)
-            for name, by_step in rows.items()}
+    s = read_signals(path, topics=topics)
+
+    def rows(table, names):
+        if not len(table):
+            return np.zeros((0, 1))
+        return np.column_stack([table.steps.astype(np.float64)]
+                               + [table[name] for name in names])
+
+    command = s.command
+    diagnostics = s.diagnostics
+    diagnostic_rows = np.zeros((0, 1))
+    if len(diagnostics):
+        at = np.searchsorted(command.steps, diagnostics.steps)
+        reference, measured = diagnostics['reference'], diagnostics['measured']
+        diagnostic_rows = np.column_stack([
+            diagnostics.steps.astype(np.float64), command['source'][at],
+            diagnostics['health'], reference, measured, reference - measured,
+            command['u'][at], diagnostics['terms'], diagnostics['parameters'],
+            diagnostics['covariance_diagonal'], diagnostics['covariance_trace'],
+            diagnostics['prediction_error']])
+    return {
+        'truth': rows(s.truth, ('theta', 'omega', 'u_applied', 'stack_voltage',
+                                'hysteresis_state', 'antenna_loaded', 'disturbance')),
+        'measurement': rows(s.measurement, ('measured', 'sensor_displacement')),
+        'command': rows(command, ('u', 'saturated', 'source')),
+        'diagnostics': diagnostic_rows,
+    }
 
 
 @dataclass
@@ -188,6 +162,7 @@ class RunSummary:
     metrics: Dict[str, dict] = field(default_factory=dict)
     wall_time_s: Optional[float] = None
     real_time_factor: Optional[float] = None
+    processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -214,7 +189,9 @@ class RunSummary:
                 for path, (db, deg) in self.response_deviation.items()}
         result.update({'topic_counts': dict(self.topic_counts),
                        'wall_time_s': self.wall_time_s,
-                       'real_time_factor': self.real_time_factor, 'notes': list(self.notes)})
+                       'real_time_factor': self.real_time_factor,
+                       'processes': {name: dict(usage) for name, usage in self.processes.items()},
+                       'notes': list(self.notes)})
         return _plain(result)
 
 
@@ -237,7 +214,8 @@ def summarize(data: RunData, window_s: Tuple[float, float],
     errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, ts, window_s)
     summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
                          data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,
-                         real_time_factor=data.real_time_factor)
+                         real_time_factor=data.real_time_factor,
+                         processes={name: dict(usage) for name, usage in data.processes.items()})
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -305,6 +283,10 @@ def format_summary(summary: RunSummary) -> str:
     if summary.wall_time_s is not None:
         lines.append(f'wall time     {summary.wall_time_s:.1f} s   real-time factor '
                      f'{summary.real_time_factor:.3f}')
+    if summary.processes:
+        lines.append('processes     ' + '; '.join(
+            f"{name} {1e6 * u['cpu_time_s'] / max(summary.steps, 1):.0f} us cpu/step, "
+            f"{u['peak_rss_bytes'] / 2**20:.0f} MiB" for name, u in summary.processes.items()))
     lines.append('messages      ' + ', '.join(f'{topic} {count}'
                                               for topic, count in sorted(
                                                   summary.topic_counts.items())))

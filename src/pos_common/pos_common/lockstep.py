@@ -14,8 +14,9 @@ Every node of an experiment composes an :class:`ExperimentMember`. It
 Lockstep itself is driven by the step-indexed messages, never by ``/clock``.
 """
 
+import resource
 import time
-from typing import Callable, Optional, Sequence
+from typing import Callable, Optional, Sequence, Tuple
 
 from rclpy.node import Node
 
@@ -26,7 +27,7 @@ from pos_common.topics import STATUS, TOPICS
 
 from pos_pointing_msgs.msg import ExperimentStatus
 
-__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal']
+__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage']
 
 _POLL_PERIOD_S = 0.005
 
@@ -36,10 +37,17 @@ def is_start_signal(message: ExperimentStatus) -> bool:
     return message.state == ExperimentStatus.STATE_RUNNING and len(message.nodes) > 0
 
 
+def process_usage() -> Tuple[float, int]:
+    """(CPU time [s], peak resident memory [bytes]) of this process so far."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime, int(usage.ru_maxrss) * 1024
+
+
 class StartSignal:
-    """What the start signal tells a member: run length, period, seed, nodes."""
+    """What the start signal tells a member: run token, run length, period, seed, nodes."""
 
     def __init__(self, message: ExperimentStatus):
+        self.run_token = int(message.run_token)
         self.experiment = message.experiment
         self.total_steps = int(message.total_steps)
         self.step_period_s = float(message.step_period_s)
@@ -155,6 +163,7 @@ class ExperimentMember:
         message.state = state
         message.step = int(self.step)
         if self._signal is not None:
+            message.run_token = self._signal.run_token
             message.experiment = self._signal.experiment
             message.total_steps = self._signal.total_steps
             message.seed = self._signal.seed
@@ -164,6 +173,7 @@ class ExperimentMember:
             message.wall_time_s = float(wall)
             if wall > 0:
                 message.real_time_factor = float(self.step * self.step_period_s / wall)
+        message.cpu_time_s, message.peak_rss_bytes = process_usage()
         counts = self._publishers.counts()
         counts[STATUS] += 1
         message.topics = list(counts)

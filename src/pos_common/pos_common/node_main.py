@@ -13,14 +13,37 @@ from typing import Callable, Optional, Sequence
 from pos_common.env import apply_suite_environment
 from pos_common.errors import ConfigError, LockstepError
 
-__all__ = ['run_node', 'EXIT_CONFIG_ERROR', 'EXIT_RUNTIME_ERROR']
+__all__ = ['run_node', 'make_executor', 'EXECUTORS', 'EXIT_CONFIG_ERROR', 'EXIT_RUNTIME_ERROR']
 
 EXIT_CONFIG_ERROR = 2
+_SPIN_TIMEOUT_S = 0.1
 EXIT_RUNTIME_ERROR = 3
 
 
+EXECUTORS = ('events', 'single_threaded')
+
+
+def make_executor(kind: str = 'events'):
+    """The executor a node spins in: ``'events'``, rclpy's EventsExecutor, whose C++ event
+    queue dispatches a lockstep message in about two thirds of the SingleThreadedExecutor's
+    time (that one rebuilds a wait set of every entity per message; measured by
+    ``make bench``), or ``'single_threaded'``. The environment variable ``POS_EXECUTOR``
+    overrides the choice for every node. The EventsExecutor does not take raw (serialized)
+    subscriptions, so the recorder uses the SingleThreadedExecutor."""
+    import rclpy
+    choice = os.environ.get('POS_EXECUTOR') or kind
+    if choice not in EXECUTORS:
+        raise ConfigError(f"environment POS_EXECUTOR = {choice!r}: allowed "
+                          + ', '.join(repr(e) for e in EXECUTORS))
+    if choice == 'events':
+        from rclpy.experimental import EventsExecutor
+        return EventsExecutor()
+    return rclpy.executors.SingleThreadedExecutor()
+
+
 def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None,
-             run: Optional[Callable[[object, object], None]] = None) -> int:
+             run: Optional[Callable[[object, object], None]] = None,
+             executor_kind: str = 'events') -> int:
     """Create the node with ``make_node()``, spin it until shutdown and return an exit code.
 
     With ``run``, ``run(node, executor)`` drives the node instead of spinning it forever (a
@@ -38,11 +61,14 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     code = 0
     try:
         node = make_node()
+        executor = make_executor(executor_kind)
+        executor.add_node(node)
         if run is None:
-            rclpy.spin(node)
+            # spin_once in a loop: the EventsExecutor's own spin() (rclpy 7.1) busy-waits
+            # in its timer queue without dispatching anything.
+            while rclpy.ok():
+                executor.spin_once(timeout_sec=_SPIN_TIMEOUT_S)
         else:
-            executor = rclpy.executors.SingleThreadedExecutor()
-            executor.add_node(node)
             run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -4,6 +4,13 @@ Everything the recorder must keep is RELIABLE with KEEP_ALL history (nothing it 
 be dropped by a full history). Lockstep topics are VOLATILE: the orchestrator makes sure
 every reader is matched before the first step. Status and events are TRANSIENT_LOCAL so a
 start signal or an error is not missed by a reader that matched late.
+
+What the loop exchanges and what the recording holds differ on purpose. The critical path
+is one message each way per step (``/pos/measurement``, ``/pos/command``); the recording
+holds the plant's and the controller's samples in blocks of steps (``/pos/plant/samples``,
+``/pos/controller/samples``): every sample of every step, in a few messages per second,
+so the recorder's per-message cost stays off the loop. The per-step truth and diagnostics
+topics are what a replay expands the blocks into.
 """
 
 from dataclasses import dataclass
@@ -11,13 +18,14 @@ from typing import Dict
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from pos_common.topic_names import (CLOCK, COMMAND, DIAGNOSTICS, EVENTS, MEASUREMENT,
-                                    RECORDER_STATUS, REFERENCE, STATUS, TRUTH)
+from pos_common.topic_names import (CLOCK, COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, EVENTS,
+                                    MEASUREMENT, PLANT_SAMPLES, RECORDER_STATUS, REFERENCE,
+                                    STATUS, TRUTH)
 
 __all__ = [
-    'TopicSpec', 'TOPICS', 'RECORDED_TOPICS',
-    'MEASUREMENT', 'COMMAND', 'TRUTH', 'REFERENCE', 'DIAGNOSTICS', 'STATUS', 'EVENTS',
-    'CLOCK', 'RECORDER_STATUS',
+    'TopicSpec', 'TOPICS', 'RECORDED_TOPICS', 'RECORDABLE_TOPICS', 'EXPANDED_TOPICS',
+    'MEASUREMENT', 'COMMAND', 'TRUTH', 'REFERENCE', 'DIAGNOSTICS', 'PLANT_SAMPLES',
+    'CONTROLLER_SAMPLES', 'STATUS', 'EVENTS', 'CLOCK', 'RECORDER_STATUS',
 ]
 
 
@@ -64,6 +72,8 @@ TOPICS: Dict[str, TopicSpec] = {spec.name: spec for spec in (
     TopicSpec(TRUTH, 'pos_pointing_msgs/msg/PlantTruth', _LOCKSTEP),
     TopicSpec(REFERENCE, 'pos_pointing_msgs/msg/ReferenceChunk', _LOCKSTEP),
     TopicSpec(DIAGNOSTICS, 'pos_pointing_msgs/msg/ControllerDiagnostics', _LOCKSTEP),
+    TopicSpec(PLANT_SAMPLES, 'pos_pointing_msgs/msg/PlantSamples', _LOCKSTEP),
+    TopicSpec(CONTROLLER_SAMPLES, 'pos_pointing_msgs/msg/ControllerSamples', _LOCKSTEP),
     TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', _LOCKSTEP),
     TopicSpec(STATUS, 'pos_pointing_msgs/msg/ExperimentStatus', _LATCHED),
     TopicSpec(EVENTS, 'pos_pointing_msgs/msg/Event', _LATCHED),
@@ -71,4 +81,11 @@ TOPICS: Dict[str, TopicSpec] = {spec.name: spec for spec in (
     TopicSpec(RECORDER_STATUS, 'pos_pointing_msgs/msg/ExperimentStatus', _MONITOR),
 )}
 
-RECORDED_TOPICS = tuple(name for name in TOPICS if name != RECORDER_STATUS)
+EXPANDED_TOPICS = (MEASUREMENT, TRUTH, COMMAND, DIAGNOSTICS)
+"""Per-step topics: the loop's own two, and the two a replay expands the sample blocks into."""
+
+RECORDED_TOPICS = (PLANT_SAMPLES, CONTROLLER_SAMPLES, REFERENCE, STATUS, EVENTS, CLOCK)
+"""What the recorder records by default: every sample of a run, and what happened."""
+
+RECORDABLE_TOPICS = tuple(name for name in TOPICS if name != RECORDER_STATUS)
+"""What the recorder can record: also the per-step topics (of a replay, say)."""

@@ -1,37 +1,46 @@
 """Controller node: answers each tilt measurement with a drive command, in lockstep.
 
 Subscribes ``/pos/measurement`` (step k) and ``/pos/reference`` (chunks); publishes
-``/pos/command`` for step k, aiming at r((k+1)·Ts), and ``/pos/controller/diagnostics``
-(every ``diagnostics_every_steps``). A measurement whose reference has not arrived yet waits
-for it. Control laws: MVSTC (:mod:`pos_controller.mvstc`) under its guard with the
-independent-axis PID (:mod:`pos_controller.pid`; gains chosen with ``tools/tune_pid.py``) as
-bumpless fallback (:mod:`pos_controller.supervisor`), and open loop
-(:mod:`pos_controller.open_loop`). Fallbacks, law switches and retunes are published on
-``/pos/events``. Parameters marked retunable (``control_law``, ``mvstc.rho``, ``mvstc.mu``,
-``mvstc.forgetting``, the PID gains) can be set while running through the standard
-parameter services (``ros2 param set``); a bad value is refused with the one-line reason.
-Parameters: :mod:`pos_controller.parameters`.
+``/pos/command`` for step k, aiming at r((k+1)·Ts) — one message each way per step, the
+critical path, read raw and sent pre-serialized (:mod:`pos_common.lockstep_codec`). For the
+recording it keeps every command and, every ``diagnostics_every_steps`` steps, the loop
+state (the law's terms, MVSTC's estimates and covariance), and publishes them in blocks of
+``chunk_steps`` steps on ``/pos/controller/samples`` (ControllerSamples). A measurement
+whose reference has not arrived yet waits for it. Control laws
+(:mod:`pos_controller.laws`): the independent-axis PID (:mod:`pos_controller.pid`; gains
+chosen with ``tools/tune_pid.py``); MVSTC (:mod:`pos_controller.mvstc`) under its guard
+with the PID as bumpless fallback (:mod:`pos_controller.supervisor`), which also serves a
+PID run with ``switchable: true`` so that the law can be switched while running; and open
+loop (:mod:`pos_controller.open_loop`). Fallbacks, law switches and retunes are published
+on ``/pos/events``. Parameters marked retunable (``control_law``, ``mvstc.rho``,
+``mvstc.mu``, ``mvstc.forgetting``, the PID gains) can be set while running through the
+standard parameter services (``ros2 param set``); a bad value is refused with the one-line
+reason. Parameters: :mod:`pos_controller.parameters`.
 """
 
 from collections import deque
 
-import numpy as np
 from pos_common.errors import ConfigError
+from pos_common.events import EventReporter
 from pos_common.lockstep import ExperimentMember
+from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
+from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.topics import COMMAND, DIAGNOSTICS, EVENTS, MEASUREMENT, REFERENCE, TOPICS
+from pos_common.samples import SampleBlock, float64_array, uint8_array
+from pos_common.sim_time import stamp_from_ns, step_time_ns
+from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, TOPICS
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
-from pos_pointing_msgs.msg import (ControllerDiagnostics, DriveCommand, Event, ReferenceChunk,
-                                   TiltMeasurement)
+from pos_pointing_msgs.msg import ControllerSamples, DriveCommand, ReferenceChunk, TiltMeasurement
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 __all__ = ['ControllerNode', 'main']
+
 
 class ControllerNode(Node):
     """The tilt controller (see module docstring)."""
@@ -42,17 +51,19 @@ class ControllerNode(Node):
         make_control_law(self.values, 1e-4)  # fail on a bad combination before the run
         self.law = None
         self.total_steps = 0
+        self.step_period_s = 0.0
         self.references = ReferenceBuffer()
         self.pending = deque()
+        self.commands = self.diagnostics = None
         self.outputs = PublisherSet(self)
         self.command_pub = self.outputs.add(COMMAND, DriveCommand)
-        self.diagnostics_pub = self.outputs.add(DIAGNOSTICS, ControllerDiagnostics)
-        self.event_pub = self.outputs.add(EVENTS, Event)
-        self._last_stamp = None
+        self.samples_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
+        self.events = EventReporter(self, self.outputs)
+        self.run_token = 0
         self._last_step = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
-                                 TOPICS[MEASUREMENT].qos)
+                                 TOPICS[MEASUREMENT].qos, raw=True)
         self.create_subscription(ReferenceChunk, REFERENCE, self._on_reference,
                                  TOPICS[REFERENCE].qos)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
@@ -71,36 +82,40 @@ class ControllerNode(Node):
                     trial = dict(self.values, **{parameter.name: parameter.value})
                     self.law.retune(trial, [parameter.name])
                     self.values = trial
-                    self._event('parameter_change',
-                                f'{parameter.name}: {old!r} -> {parameter.value!r}')
+                    self.events.report(self._last_step, 'parameter_change',
+                                       f'{parameter.name}: {old!r} -> {parameter.value!r}')
                 else:
                     self.values[parameter.name] = parameter.value
             except ConfigError as error:
                 return SetParametersResult(successful=False, reason=str(error))
         return SetParametersResult(successful=True)
 
-    def _event(self, code: str, text: str, severity: int = Event.SEVERITY_INFO) -> None:
-        event = Event()
-        if self._last_stamp is not None:
-            event.header.stamp = self._last_stamp
-        event.step = self._last_step
-        event.source = self.get_fully_qualified_name()
-        event.severity = severity
-        event.code = code
-        event.text = text
-        self.event_pub.publish(event)
-        self.get_logger().info(f'{code}: {text}')
-
     def _on_start(self, signal) -> None:
         self.law = make_control_law(self.values, signal.step_period_s)
         self.total_steps = signal.total_steps
+        self.step_period_s = signal.step_period_s
+        self.run_token = self.events.run_token = signal.run_token
+        self.events.step_period_s = signal.step_period_s
+        chunk, every = self.values['chunk_steps'], self.values['diagnostics_every_steps']
+        estimates = self.law.estimates()
+        parameters = 0 if estimates is None else len(estimates.parameters)
+        variances = 0 if estimates is None else len(estimates.covariance_diagonal)
+        self.commands = SampleBlock((('u', 2), ('saturated', 2), ('source', 1)), chunk)
+        self.diagnostics = SampleBlock(
+            (('health', 1), ('reference', 2), ('measured', 2),
+             ('terms', len(self.law.term_layout.split(','))), ('parameters', parameters),
+             ('covariance_diagonal', variances), ('covariance_trace', 1),
+             ('prediction_error', 2)), -(-chunk // every) + 1)
         self._drain()
 
     def _on_reference(self, chunk: ReferenceChunk) -> None:
         self.references.add(chunk.start_step, chunk.theta_x_rad, chunk.theta_y_rad)
         self._drain()
 
-    def _on_measurement(self, measurement: TiltMeasurement) -> None:
+    def _on_measurement(self, data: bytes) -> None:
+        measurement = decode_measurement(data)
+        if measurement is None:
+            self.member.fail('a /pos/measurement message that is not a TiltMeasurement')
         self.pending.append(measurement)
         self._drain()
 
@@ -114,50 +129,81 @@ class ControllerNode(Node):
             self.pending.popleft()
             self._answer(measurement, reference)
 
-    def _answer(self, measurement: TiltMeasurement, reference) -> None:
+    def _answer(self, measurement: Measurement, reference) -> None:
+        step = measurement.step
         measured = (measurement.theta_x_rad, measurement.theta_y_rad)
-        self._last_stamp, self._last_step = measurement.header.stamp, measurement.step
+        self._last_step = step
         u, saturated, terms = self.law.update(reference, measured)
         for code, text in self.law.take_events():
-            self._event(code, text, Event.SEVERITY_WARNING if code == 'estimator_fallback'
-                        else Event.SEVERITY_INFO)
-
-        command = DriveCommand()
-        command.header.stamp = measurement.header.stamp
-        command.step = measurement.step
-        command.u_x_v, command.u_y_v = float(u[0]), float(u[1])
-        command.saturated_x, command.saturated_y = bool(saturated[0]), bool(saturated[1])
-        command.source = self.law.source
-        self.command_pub.publish(command)
-
-        if measurement.step % self.values['diagnostics_every_steps'] == 0:
-            self._publish_diagnostics(measurement, reference, measured, u, terms)
-        self.member.step = measurement.step + 1
+            self.events.report(step, code, text, SEVERITY_WARNING
+                               if code == 'estimator_fallback' else SEVERITY_INFO)
+        self.command_pub.publish(encode_command(
+            measurement.sec, measurement.nanosec, self.run_token, step, float(u[0]),
+            float(u[1]), bool(saturated[0]), bool(saturated[1]), self.law.source))
+        self._record(step, reference, measured, u, saturated, terms)
+        self.member.step = step + 1
         if self.member.step >= self.total_steps:
+            self._publish_samples()
             self.member.finish()
 
-    def _publish_diagnostics(self, measurement, reference, measured, u, terms) -> None:
-        diagnostics = ControllerDiagnostics()
-        diagnostics.header.stamp = measurement.header.stamp
-        diagnostics.step = measurement.step
-        diagnostics.source = self.law.source
-        diagnostics.health = self.law.health
-        diagnostics.reference_x_rad, diagnostics.reference_y_rad = reference
-        diagnostics.measured_x_rad, diagnostics.measured_y_rad = (float(m) for m in measured)
-        error = np.subtract(reference, measured)
-        diagnostics.error_x_rad, diagnostics.error_y_rad = float(error[0]), float(error[1])
-        diagnostics.u_x_v, diagnostics.u_y_v = float(u[0]), float(u[1])
-        diagnostics.terms = terms.tolist()
-        diagnostics.term_layout = self.law.term_layout
+    def _record(self, step, reference, measured, u, saturated, terms) -> None:
+        row, columns = self.commands.row(step), self.commands.slices
+        row[columns['u']] = u
+        row[columns['saturated']] = saturated
+        row[columns['source']] = self.law.source
+        if step % self.values['diagnostics_every_steps'] == 0:
+            row, columns = self.diagnostics.row(step), self.diagnostics.slices
+            row[columns['health']] = self.law.health
+            row[columns['reference']] = reference
+            row[columns['measured']] = measured
+            row[columns['terms']] = terms
+            estimates = self.law.estimates()
+            if estimates is not None:
+                row[columns['parameters']] = estimates.parameters
+                row[columns['covariance_diagonal']] = estimates.covariance_diagonal
+                row[columns['covariance_trace']] = estimates.covariance_trace
+                row[columns['prediction_error']] = estimates.prediction_error_rad
+        if self.commands.full:
+            self._publish_samples()
+
+    def _publish_samples(self) -> None:
+        commands, diagnostics = self.commands, self.diagnostics
+        if commands.count == 0:
+            return
+        message = ControllerSamples()
+        stamp_from_ns(message.header.stamp, step_time_ns(commands.start_step,
+                                                         self.step_period_s))
+        message.run_token = self.run_token
+        message.start_step = commands.start_step
+        message.step_period_s = self.step_period_s
+        message.u_x_v = float64_array(commands.column('u', 0))
+        message.u_y_v = float64_array(commands.column('u', 1))
+        message.saturated_x = (commands.column('saturated', 0) != 0).tolist()
+        message.saturated_y = (commands.column('saturated', 1) != 0).tolist()
+        message.source = uint8_array(commands.column('source'))
+        message.diagnostics_step = diagnostics.steps[:diagnostics.count].tolist()
+        message.health = uint8_array(diagnostics.column('health'))
+        for field, column, index in (('reference_x_rad', 'reference', 0),
+                                     ('reference_y_rad', 'reference', 1),
+                                     ('measured_x_rad', 'measured', 0),
+                                     ('measured_y_rad', 'measured', 1),
+                                     ('prediction_error_x_rad', 'prediction_error', 0),
+                                     ('prediction_error_y_rad', 'prediction_error', 1),
+                                     ('covariance_trace', 'covariance_trace', 0)):
+            setattr(message, field, float64_array(diagnostics.column(column, index)))
+        message.terms = float64_array(diagnostics.flat('terms'))
+        message.term_count = diagnostics.slices['terms'].stop - diagnostics.slices['terms'].start
+        message.term_layout = self.law.term_layout
         estimates = self.law.estimates()
         if estimates is not None:
-            diagnostics.parameters = estimates.parameters.tolist()
-            diagnostics.parameter_layout = estimates.parameter_layout
-            diagnostics.covariance_diagonal = estimates.covariance_diagonal.tolist()
-            diagnostics.covariance_trace = estimates.covariance_trace
-            diagnostics.prediction_error_x_rad, diagnostics.prediction_error_y_rad = (
-                float(e) for e in estimates.prediction_error_rad)
-        self.diagnostics_pub.publish(diagnostics)
+            message.parameters = float64_array(diagnostics.flat('parameters'))
+            message.covariance_diagonal = float64_array(diagnostics.flat('covariance_diagonal'))
+            message.parameter_count = len(estimates.parameters)
+            message.variance_count = len(estimates.covariance_diagonal)
+            message.parameter_layout = estimates.parameter_layout
+        self.samples_pub.publish(message)
+        commands.clear()
+        diagnostics.clear()
 
 
 def main(args=None):

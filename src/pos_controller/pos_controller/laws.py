@@ -1,9 +1,12 @@
 """The control law a controller's parameter values describe (ROS-free).
 
-``control_law`` ``mvstc`` and ``pid`` both build the supervised controller
-(:mod:`pos_controller.supervisor`): MVSTC under its guard with the PID as fallback; the
-parameter selects which one drives and can be switched at run time, bumplessly.
-``open_loop`` builds :class:`~pos_controller.open_loop.OpenLoop`. Every law implements
+``control_law: pid`` builds the plain independent-axis PID
+(:class:`~pos_controller.pid.IndependentPid`), unless ``switchable`` is true;
+``control_law: mvstc``, and ``pid`` with ``switchable: true``, build the supervised
+controller (:mod:`pos_controller.supervisor`): MVSTC under its guard with the PID as
+fallback, MVSTC's estimator following the applied input whichever law drives, so that the
+law can be switched at run time, bumplessly. ``open_loop`` builds
+:class:`~pos_controller.open_loop.OpenLoop`. Every law implements
 :class:`~pos_controller.law.ControlLaw`.
 """
 
@@ -38,6 +41,8 @@ def make_control_law(values: Dict[str, Any], sample_period_s: float) -> ControlL
                          values['open_loop.gain_y_v_per_rad']), values['u_limit_v'])
     pid = IndependentPid(PidGains.from_values(values, 'x'), PidGains.from_values(values, 'y'),
                          sample_period_s, values['u_limit_v'])
+    if values['control_law'] == 'pid' and not values['switchable']:
+        return pid
     mvstc = Mvstc(mvstc_config(values), sample_period_s)
     guard = GuardConfig(**{name: values[f'guard.{name}']
                            for name in GuardConfig.__dataclass_fields__})

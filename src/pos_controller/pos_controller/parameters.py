@@ -49,8 +49,12 @@ def _pid_parameters(axis: str):
 
 PARAMETERS = SpecTable((
     ParamSpec('control_law', 'pid',
-              "Control law; 'pid' and 'mvstc' can be switched while running (bumpless)",
-              choices=CONTROL_LAWS, read_only=False),
+              "Control law; 'pid' and 'mvstc' can be switched while running (bumpless) when "
+              "the law is switchable", choices=CONTROL_LAWS, read_only=False),
+    ParamSpec('switchable', False,
+              "'pid' runs under MVSTC's supervisor (MVSTC's estimator follows along, so the "
+              "law can be switched while running) instead of the plain PID; 'mvstc' always "
+              "is (the experiment's switchable: true)"),
     ParamSpec('u_limit_v', 5.0, 'Output saturation per axis [V]', 0.1, 10.0),
     *_pid_parameters('x'),
     *_pid_parameters('y'),
@@ -122,7 +126,10 @@ PARAMETERS = SpecTable((
     ParamSpec('open_loop.gain_y_v_per_rad', DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD[1],
               'Open loop: u_y = gain r_y (default: 1 / Eq. 27 DC gain) [V/rad]', -1e7, 1e7),
     ParamSpec('diagnostics_every_steps', 1,
-              'Publish diagnostics every this many steps [steps]', 1, 1_000_000),
+              'Record the loop state (diagnostics) every this many steps [steps]', 1,
+              1_000_000),
+    ParamSpec('chunk_steps', 1000,
+              'Steps per ControllerSamples message of the recording [steps]', 1, 100_000),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
 ))

@@ -174,7 +174,9 @@ class IndependentPid:
         """
         if 'control_law' in changed and values['control_law'] != 'pid':
             raise ConfigError(f"parameter 'control_law' = {values['control_law']!r}: this run "
-                              "started with 'pid', which cannot switch at run time")
+                              "has the plain PID, which cannot switch laws; run with "
+                              "'switchable: true' in the experiment (controller parameter "
+                              "'switchable') to switch while running")
         gains = [PidGains.from_values(values, axis) for axis in 'xy']
         for axis, axis_gains in zip(self.axes, gains, strict=True):
             axis.retune(axis_gains)

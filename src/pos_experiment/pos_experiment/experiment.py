@@ -10,6 +10,8 @@ An experiment file is YAML (``yaml.safe_load``)::
       output_dir: runs                # relative to the experiment file's directory's parent
       report_window_s: [1.0, 4.0]     # window of the summary's error statistics
       stall_timeout_s: 10.0           # no progress (or a silent node) this long: abort
+      switchable: false               # a PID run under MVSTC's supervisor (law switchable
+                                      # while running); MVSTC runs always are
       metrics: {tracking: {}}         # what the summary reports (pos_analysis.settings)
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
@@ -47,7 +49,7 @@ MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
 split by job → the package that holds the executable now."""
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
-             'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics'}
+             'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable'}
 
 
 @dataclass(frozen=True)
@@ -83,6 +85,7 @@ class ExperimentConfig:
     source_text: str
     effective_text: str = ''
     metrics: Dict[str, Dict[str, Any]] = field(default_factory=lambda: {'tracking': {}})
+    switchable: bool = False
 
     @property
     def total_steps(self) -> int:
@@ -150,6 +153,10 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
         raise ExperimentConfigError(
             f'{where}: report_window_s = {window!r}: expected [start, end] with '
             f'0 <= start < end and start < duration_s = {duration:g}')
+    switchable = section.get('switchable', False)
+    if not isinstance(switchable, bool):
+        raise ExperimentConfigError(f'{where}: switchable = {switchable!r}: expected true or '
+                                    'false')
     root = _project_root(path)
     output_dir = Path(section.get('output_dir', 'runs'))
     if not output_dir.is_absolute():
@@ -159,7 +166,8 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             (float(window[0]), float(window[1])), stall, startup, nodes,
                             path.resolve(), text,
-                            yaml.safe_dump({'experiment': section}, sort_keys=False), metrics)
+                            yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
+                            switchable)
 
 
 def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:

@@ -1,9 +1,11 @@
 """The orchestrator's ROS side: readiness, the start signal, watching, and the no-loss check."""
 
+import secrets
 import time
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import rclpy
+from pos_common.lockstep import process_usage
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS
 from pos_experiment.errors import ExperimentFailed
@@ -45,6 +47,8 @@ class RunMonitor:
         self.reporters: Dict[str, _Reporter] = {name: _Reporter() for name in self.roles}
         self.status_received = 0
         self.recorder_counts: Dict[str, int] = {}
+        self.run_token = secrets.randbits(63) + 1
+        self.recorder_status: Optional[ExperimentStatus] = None
         self.node.create_subscription(ExperimentStatus, STATUS, self._on_status,
                                       TOPICS[STATUS].qos)
         self.node.create_subscription(ExperimentStatus, RECORDER_STATUS,
@@ -75,6 +79,7 @@ class RunMonitor:
     def _on_recorder_status(self, message: ExperimentStatus) -> None:
         if message.reporter == self.names['recorder']:
             self.recorder_counts = dict(zip(message.topics, message.message_counts, strict=True))
+            self.recorder_status = message
 
     # -- checks ---------------------------------------------------------------------------
     def _spin(self) -> None:
@@ -114,6 +119,7 @@ class RunMonitor:
     def _status(self, state: int) -> ExperimentStatus:
         """The orchestrator's status in ``state``, with the experiment's identity."""
         status = ExperimentStatus()
+        status.run_token = self.run_token
         status.reporter = self.node.get_fully_qualified_name()
         status.experiment = self.config.name
         status.state = state
@@ -195,6 +201,7 @@ class RunMonitor:
         result.wall_time_s = float(wall_time_s)
         simulated = self.config.total_steps * self.config.sample_period_s
         result.real_time_factor = simulated / wall_time_s if wall_time_s > 0 else 0.0
+        result.cpu_time_s, result.peak_rss_bytes = process_usage()
         stamp_from_ns(result.header.stamp, step_time_ns(self.config.total_steps,
                                                         self.config.sample_period_s))
         self.result_received = False
@@ -206,15 +213,18 @@ class RunMonitor:
             self._spin()
 
     def expected_counts(self) -> Dict[str, int]:
-        """Messages per topic the recorder must hold: what the publishers reported sending,
-        and, for /pos/status, every status message the orchestrator itself received."""
+        """Messages per recorded topic the recorder must hold: what the publishers reported
+        sending, and, for /pos/status, every status message the orchestrator itself
+        received. Topics the recorder does not record (the per-step lockstep topics, whose
+        samples it holds in blocks) are not counted."""
         expected: Dict[str, int] = {}
         for name in (self.names[r] for r in _LOCKSTEP_ROLES):
             message = self.reporters[name].message
             for topic, count in zip(message.topics, message.message_counts, strict=True):
                 expected[topic] = expected.get(topic, 0) + int(count)
         expected[STATUS] = self.status_received
-        return expected
+        return {topic: count for topic, count in expected.items()
+                if topic in self.recorder_counts}
 
     def wait_recorded(self) -> Dict[str, str]:
         """Until the recorder holds every message; return what is missing (empty if none)."""
@@ -226,7 +236,18 @@ class RunMonitor:
             missing = {topic: f'recorded {self.recorder_counts.get(topic, 0)} of {count}'
                        for topic, count in expected.items()
                        if self.recorder_counts.get(topic, 0) != count}
-            if not missing:
+            if not missing and self.recorder_counts:
                 return {}
             if time.monotonic() > deadline:
-                return missing
+                return missing or {'(all)': 'the recorder never reported its counts'}
+
+    def usage(self) -> Dict[str, Tuple[float, int]]:
+        """(CPU time [s], peak RSS [bytes]) of each node's process, from its last status."""
+        result = {}
+        for name, reporter in self.reporters.items():
+            message = reporter.message
+            if name == self.names['recorder']:
+                message = self.recorder_status
+            if message is not None:
+                result[self.roles[name]] = (message.cpu_time_s, int(message.peak_rss_bytes))
+        return result

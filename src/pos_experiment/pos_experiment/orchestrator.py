@@ -26,7 +26,7 @@ import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Dict, List, Optional, Tuple
 
 import yaml
 
@@ -52,6 +52,8 @@ class RunResult:
     lost: Dict[str, str] = field(default_factory=dict)
     started: bool = True
     plots: List[Path] = field(default_factory=list)
+    usage: Dict[str, Tuple[float, int]] = field(default_factory=dict)
+    """(CPU time [s], peak RSS [bytes]) per node role, from the nodes' last statuses."""
 
     @property
     def ok(self) -> bool:
@@ -141,6 +143,8 @@ class Orchestrator:
         spec = self.config.nodes[role]
         name = (spec.node_name or role)
         overrides = dict(spec.parameters)
+        if role == 'controller' and self.config.switchable:
+            overrides['switchable'] = True
         if role == 'recorder':
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
@@ -186,7 +190,9 @@ class Orchestrator:
             failure = 'interrupted by the user'
         finally:
             codes = {p.role: p.stop() for p in self.processes}
+            usage = {}
             if monitor is not None:
+                usage = monitor.usage()
                 monitor.close()
         wall = time.monotonic() - wall_start
         if failure is not None and not started:
@@ -222,9 +228,15 @@ class Orchestrator:
             if not lost and failure is None:
                 summary.notes.append('complete      the recording holds every message the '
                                      'nodes published (counts checked per topic)')
+            document = summary.as_dict()
+            # The recorder's usage comes from its live status (it cannot record its own end).
+            if 'recorder' in usage:
+                cpu, rss = usage['recorder']
+                document['processes']['recorder'] = {'cpu_time_s': cpu, 'peak_rss_bytes': rss}
             (run_dir / 'summary.yaml').write_text(
-                yaml.safe_dump(summary.as_dict(), sort_keys=False), encoding='utf-8')
-        return RunResult(run_dir, bag_dir, summary, failure, wall, lost, plots=plots)
+                yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
+        return RunResult(run_dir, bag_dir, summary, failure, wall, lost, plots=plots,
+                         usage=usage)
 
 
 def print_result(result: RunResult, stream=sys.stdout) -> None:

@@ -82,6 +82,11 @@ PARAMETERS = SpecTable((
               'Base vibration: pass band [low, high] of the noise [Hz]', 1e-3, 5000.0),
     ParamSpec('progress_every_steps', 1000,
               'Publish a RUNNING status every this many steps [steps]', 1, 10_000_000),
+    ParamSpec('chunk_steps', 1000,
+              'Steps per PlantSamples message of the recording [steps]', 1, 100_000),
+    ParamSpec('clock_every_steps', 10,
+              'Publish /clock every this many steps (10: 1 kHz of simulated time at 10 kHz) '
+              '[steps]', 1, 10_000_000),
     ParamSpec('start_timeout_s', 30.0,
               'Wall time allowed for the start handshake [s]', 0.1, 3600.0),
 ))

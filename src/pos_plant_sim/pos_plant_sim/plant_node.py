@@ -1,25 +1,34 @@
 """Plant node: owns simulated time and steps the stage in lockstep with the controller.
 
-Publishes ``/pos/measurement`` (TiltMeasurement), ``/pos/truth`` (PlantTruth) and ``/clock``
-for step k; applies the ``/pos/command`` (DriveCommand) answering step k over
-[k·Ts, (k+1)·Ts) and publishes step k+1. Starts on the orchestrator's start signal, which
-gives the run length, Ts and the seed. Parameters: :mod:`pos_plant_sim.parameters`.
+Per step k it publishes ``/pos/measurement`` (TiltMeasurement) — the one message of the
+critical path, sent pre-serialized (:mod:`pos_common.lockstep_codec`) — and applies the
+``/pos/command`` (DriveCommand, read raw) answering step k over [k·Ts, (k+1)·Ts) before
+publishing step k+1. For the recording it keeps every step's true
+state and measurement and publishes them in blocks of ``chunk_steps`` steps on
+``/pos/plant/samples`` (PlantSamples); ``/clock`` goes out every ``clock_every_steps`` steps
+(it is for tools using sim time; lockstep never waits on it). Starts on the orchestrator's
+start signal, which gives the run token, the run length, Ts and the seed. Parameters:
+:mod:`pos_plant_sim.parameters`.
 """
 
+from pos_common.events import EventReporter
 from pos_common.lockstep import ExperimentMember
+from pos_common.lockstep_codec import decode_command, encode_measurement
 from pos_common.node_main import run_node
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.sim_time import stamp_from_ns, step_time_ns
-from pos_common.topics import CLOCK, COMMAND, EVENTS, MEASUREMENT, TOPICS, TRUTH
+from pos_common.samples import SampleBlock, float64_array
+from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
+from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, TOPICS
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_plant_sim.sensor import SENSOR_LAYOUT
-from pos_pointing_msgs.msg import DriveCommand, Event, PlantTruth, TiltMeasurement
+from pos_pointing_msgs.msg import DriveCommand, PlantSamples, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
 __all__ = ['PlantNode', 'main']
+
 
 class PlantNode(Node):
     """The stage simulator node (see module docstring)."""
@@ -33,86 +42,115 @@ class PlantNode(Node):
         StagePlant(plant_config(v, 1e-4, 0))
         self.plant = None
         self.total_steps = 0
+        self.samples = None
         self.outputs = PublisherSet(self)
         self.measurement_pub = self.outputs.add(MEASUREMENT, TiltMeasurement)
-        self.truth_pub = self.outputs.add(TRUTH, PlantTruth)
+        self.samples_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
         self.clock_pub = self.outputs.add(CLOCK, Clock)
-        self.event_pub = self.outputs.add(EVENTS, Event)
+        self.events = EventReporter(self, self.outputs)
+        self.run_token = 0
+        self.clock_message = Clock()
         self._was_loaded = None
-        self.create_subscription(DriveCommand, COMMAND, self._on_command, TOPICS[COMMAND].qos)
+        self.create_subscription(DriveCommand, COMMAND, self._on_command, TOPICS[COMMAND].qos,
+                                 raw=True)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=v['start_timeout_s'])
 
     def _on_start(self, signal) -> None:
         self.plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
         self.total_steps = signal.total_steps
+        self.run_token = self.events.run_token = signal.run_token
+        self.events.step_period_s = signal.step_period_s
+        drive = self.plant.drive
+        self.samples = SampleBlock(
+            (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
+             ('hysteresis_state', len(drive.hysteresis_state)), ('antenna_loaded', 1),
+             ('disturbance', 2), ('measured', 2), ('sensor_displacement', 4)),
+            self.values['chunk_steps'])
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s, '
             f'seed {signal.seed}')
-        self._publish_outputs()
+        self._step_outputs()
 
-    def _on_command(self, command: DriveCommand) -> None:
+    def _on_command(self, data: bytes) -> None:
         if self.plant is None or not self.member.running:
             return
+        command = decode_command(data)
+        if command is None:
+            self.member.fail('a /pos/command message that is not a DriveCommand')
         expected = self.plant.step_index
         if command.step != expected:
             self.member.fail(f'command for step {command.step} while at step {expected}')
         self.plant.advance((command.u_x_v, command.u_y_v))
         self.member.step = self.plant.step_index
         if self.plant.step_index >= self.total_steps:
+            self._publish_samples()
             self.member.finish()
             return
-        self._publish_outputs()
+        self._step_outputs()
         if self.plant.step_index % self.values['progress_every_steps'] == 0:
             self.member.publish_state(self.member.state)
 
-    def _publish_outputs(self) -> None:
+    def _step_outputs(self) -> None:
+        """Record step k, publish its measurement (and the clock, and a full block)."""
         out = self.plant.outputs()
-        stamp_ns = step_time_ns(out.step, self.plant.config.sample_period_s)
-
-        clock = Clock()
-        stamp_from_ns(clock.clock, stamp_ns)
-        self.clock_pub.publish(clock)
-
-        truth = PlantTruth()
-        stamp_from_ns(truth.header.stamp, stamp_ns)
-        truth.step = out.step
-        truth.theta_x_rad, truth.theta_y_rad = (float(x) for x in out.theta_rad)
-        truth.omega_x_rad_s, truth.omega_y_rad_s = (float(x) for x in out.omega_rad_s)
-        truth.u_applied_x_v, truth.u_applied_y_v = (float(x) for x in out.u_applied_v)
-        truth.stack_voltage_v = out.stack_voltage_v.tolist()
-        truth.hysteresis_state = self.plant.drive.hysteresis_state.tolist()
-        truth.hysteresis_layout = self.plant.drive.hysteresis_layout
-        truth.antenna_loaded = out.antenna_loaded
+        step = out.step
+        stamp_ns = step_time_ns(step, self.plant.config.sample_period_s)
+        self._record(out)
         if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
-            self._publish_event(truth.header.stamp, out.step, 'antenna_load_switch',
-                                f'antenna mounted at step {out.step}: tilt modes now at '
-                                f'{self.plant.config.antenna.loaded_frequency_hz:g} Hz')
+            self.events.report(step, 'antenna_load_switch',
+                               f'antenna mounted at step {step}: tilt modes now at '
+                               f'{self.plant.config.antenna.loaded_frequency_hz:g} Hz')
         self._was_loaded = out.antenna_loaded
-        truth.disturbance_x_rad, truth.disturbance_y_rad = (float(x)
-                                                            for x in out.disturbance_rad)
-        self.truth_pub.publish(truth)
+        if self.samples.full:
+            self._publish_samples()
+        if step % self.values['clock_every_steps'] == 0:
+            stamp_from_ns(self.clock_message.clock, stamp_ns)
+            self.clock_pub.publish(self.clock_message)
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        self.measurement_pub.publish(encode_measurement(
+            sec, nanosec, self.run_token, step, float(out.measured_rad[0]),
+            float(out.measured_rad[1])))
 
-        measurement = TiltMeasurement()
-        measurement.header.stamp = truth.header.stamp
-        measurement.step = out.step
-        measurement.theta_x_rad, measurement.theta_y_rad = (
-            float(x) for x in out.measured_rad)
-        measurement.sensor_displacement_m = out.sensor_readings_m.tolist()
-        measurement.sensor_layout = SENSOR_LAYOUT
-        self.measurement_pub.publish(measurement)
+    def _record(self, out) -> None:
+        row, columns = self.samples.row(out.step), self.samples.slices
+        row[columns['theta']] = out.theta_rad
+        row[columns['omega']] = out.omega_rad_s
+        row[columns['u_applied']] = out.u_applied_v
+        row[columns['stack_voltage']] = out.stack_voltage_v
+        row[columns['hysteresis_state']] = self.plant.drive.hysteresis_state
+        row[columns['antenna_loaded']] = out.antenna_loaded
+        row[columns['disturbance']] = out.disturbance_rad
+        row[columns['measured']] = out.measured_rad
+        row[columns['sensor_displacement']] = out.sensor_readings_m
 
-
-    def _publish_event(self, stamp, step: int, code: str, text: str) -> None:
-        event = Event()
-        event.header.stamp = stamp
-        event.step = step
-        event.source = self.get_fully_qualified_name()
-        event.severity = Event.SEVERITY_INFO
-        event.code = code
-        event.text = text
-        self.event_pub.publish(event)
-        self.get_logger().info(text)
+    def _publish_samples(self) -> None:
+        block = self.samples
+        if block.count == 0:
+            return
+        ts = self.plant.config.sample_period_s
+        message = PlantSamples()
+        stamp_from_ns(message.header.stamp, step_time_ns(block.start_step, ts))
+        message.run_token = self.run_token
+        message.start_step = block.start_step
+        message.step_period_s = ts
+        for field, column, index in (
+                ('theta_x_rad', 'theta', 0), ('theta_y_rad', 'theta', 1),
+                ('omega_x_rad_s', 'omega', 0), ('omega_y_rad_s', 'omega', 1),
+                ('u_applied_x_v', 'u_applied', 0), ('u_applied_y_v', 'u_applied', 1),
+                ('disturbance_x_rad', 'disturbance', 0),
+                ('disturbance_y_rad', 'disturbance', 1),
+                ('measured_x_rad', 'measured', 0), ('measured_y_rad', 'measured', 1)):
+            setattr(message, field, float64_array(block.column(column, index)))
+        message.stack_voltage_v = float64_array(block.flat('stack_voltage'))
+        message.hysteresis_state = float64_array(block.flat('hysteresis_state'))
+        message.hysteresis_size = len(self.plant.drive.hysteresis_state)
+        message.hysteresis_layout = self.plant.drive.hysteresis_layout
+        message.antenna_loaded = (block.column('antenna_loaded') != 0).tolist()
+        message.sensor_displacement_m = float64_array(block.flat('sensor_displacement'))
+        message.sensor_layout = SENSOR_LAYOUT
+        self.samples_pub.publish(message)
+        block.clear()
 
 
 def main(args=None):

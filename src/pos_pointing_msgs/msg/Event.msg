@@ -7,6 +7,9 @@ uint8 SEVERITY_ERROR = 2
 
 std_msgs/Header header   # stamp: simulated time of the step it happened at
 
+# The run this message belongs to (the orchestrator's start signal gives it; 0 = none).
+uint64 run_token
+
 uint64 step
 string source            # fully qualified name of the node that raised it
 uint8 severity

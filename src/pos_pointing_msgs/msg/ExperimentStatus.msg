@@ -10,6 +10,9 @@ uint8 STATE_STOPPED = 5    # stopped on request before the end
 
 std_msgs/Header header     # stamp: simulated time of the last completed step
 
+# The run this message belongs to (the orchestrator's start signal gives it; 0 = none).
+uint64 run_token
+
 string experiment          # experiment name
 string reporter            # fully qualified name of the node that sent this
 uint8 state
@@ -20,6 +23,8 @@ float64 step_period_s      # loop period Ts [s]
 
 float64 wall_time_s        # wall-clock time since the reporter started running [s]
 float64 real_time_factor   # simulated time / wall time over the run so far
+float64 cpu_time_s         # CPU time of the reporter's process since it started [s]
+uint64 peak_rss_bytes      # largest resident memory of the reporter's process so far [bytes]
 
 # Nodes taking part (from the orchestrator: the ones publishers wait for before their
 # first lockstep message).

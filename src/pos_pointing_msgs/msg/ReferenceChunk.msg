@@ -6,6 +6,9 @@
 
 std_msgs/Header header
 
+# The run this message belongs to (the orchestrator's start signal gives it; 0 = none).
+uint64 run_token
+
 # Index of the step the first sample belongs to.
 uint64 start_step
 

@@ -14,12 +14,12 @@ import json
 import re
 from pathlib import Path
 
-from pos_common.lockstep import ExperimentMember
+from pos_common.lockstep import ExperimentMember, process_usage
 from pos_common.node_main import run_node
 from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.topics import RECORDED_TOPICS, RECORDER_STATUS, TOPICS
+from pos_common.topics import RECORDABLE_TOPICS, RECORDED_TOPICS, RECORDER_STATUS, TOPICS
 from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
 from pos_recording.errors import BagError, RecordingConfigError
 from pos_pointing_msgs.msg import ExperimentStatus
@@ -63,13 +63,13 @@ def select_topics(names, include_regex: str = '', exclude_regex: str = ''):
     """The suite topics to record: ``names`` plus those matching ``include_regex``, minus
     those matching ``exclude_regex`` (``re.search``), in the suite's topic order."""
     names = [n for n in names if n]
-    unknown = [t for t in names if t not in RECORDED_TOPICS]
+    unknown = [t for t in names if t not in RECORDABLE_TOPICS]
     if unknown:
         raise RecordingConfigError(f"parameter 'topics' names '{unknown[0]}': allowed "
-                                    + ', '.join(RECORDED_TOPICS))
+                                    + ', '.join(RECORDABLE_TOPICS))
     include = _compile('topics_regex', include_regex)
     exclude = _compile('exclude_regex', exclude_regex)
-    chosen = [t for t in RECORDED_TOPICS
+    chosen = [t for t in RECORDABLE_TOPICS
               if (t in names or (include is not None and include.search(t)))
               and not (exclude is not None and exclude.search(t))]
     if not chosen:
@@ -134,6 +134,7 @@ class RecorderNode(Node):
         status.state = ExperimentStatus.STATE_RUNNING
         status.topics = list(self.connections)
         status.message_counts = [int(self.bag.counts[c.id]) for c in self.connections.values()]
+        status.cpu_time_s, status.peak_rss_bytes = process_usage()
         self.status_pub.publish(status)
 
     def close(self) -> None:
@@ -142,7 +143,7 @@ class RecorderNode(Node):
 
 
 def main(args=None):
-    return run_node(RecorderNode, args)
+    return run_node(RecorderNode, args, executor_kind='single_threaded')
 
 
 if __name__ == '__main__':

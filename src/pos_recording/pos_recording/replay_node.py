@@ -9,7 +9,10 @@ and keep all, a publish that finds the history full is retried (never dropped), 
 playback ends only when every reader has acknowledged everything. Also: ``loop``,
 ``start_offset_s``, ``duration_s``, ``topics`` (``['*']`` = all), ``remap``
 (``['/from:=/to', ...]``), ``subscribers`` (wait until each topic has that many readers
-before playing), ``paused``.
+before playing), ``paused``, and ``expand_samples`` (default true): each PlantSamples and
+ControllerSamples block is also published as the per-step messages it holds (``/pos/truth``,
+``/pos/measurement``, ``/pos/command``, ``/pos/controller/diagnostics``), which is what
+``ros2 topic echo`` and Foxglove show step by step.
 Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/play_next`` (one message, while
 paused). The node exits with status 0 when playback ends (never, with ``loop``).
 """
@@ -20,12 +23,16 @@ from pos_common.node_main import run_node
 from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import declare_parameters
 from pos_common.publishing import publish_with_retry
+from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
+                               PLANT_SAMPLES, TOPICS, TRUTH)
 from pos_recording.errors import BagError, RecordingConfigError
+from pos_recording.expansion import expand_controller_samples, expand_plant_samples
 from pos_recording.replay import ReplayPlan, parse_remaps
 from pos_recording.ros_interfaces import message_class, qos_profile
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
@@ -43,9 +50,17 @@ PARAMETERS = SpecTable((
     ParamSpec('remap', [''], "Remaps '/from:=/to' of recorded topics"),
     ParamSpec('subscribers', 0, 'Wait until every topic has this many readers [-]', 0, 1000),
     ParamSpec('paused', False, 'Start paused (resume or play_next by service)', ),
+    ParamSpec('expand_samples', True,
+              'Also publish each sample block as the per-step messages it holds '
+              '(/pos/truth, /pos/measurement, /pos/command, /pos/controller/diagnostics)'),
     ParamSpec('wait_timeout_s', 60.0, 'Longest wait for subscribers or acknowledgements [s]',
               0.1, 3600.0),
 ))
+
+_EXPANSIONS = {PLANT_SAMPLES: (expand_plant_samples, (TRUTH, MEASUREMENT)),
+               CONTROLLER_SAMPLES: (expand_controller_samples, (COMMAND, DIAGNOSTICS))}
+"""Sample-block topic → (its expansion, the per-step topics it yields)."""
+
 
 class ReplayNode(Node):
     """Plays a recording (see module docstring)."""
@@ -56,7 +71,8 @@ class ReplayNode(Node):
         if not v['bag_path']:
             raise RecordingConfigError("parameter 'bag_path' = '': a recording is required")
         try:
-            self.plan = ReplayPlan(v['bag_path'], v['topics'], parse_remaps(v['remap']),
+            remaps = parse_remaps(v['remap'])
+            self.plan = ReplayPlan(v['bag_path'], v['topics'], remaps,
                                    v['start_offset_s'], v['duration_s'])
         except BagError as error:
             raise RecordingConfigError(f"parameter 'bag_path': {error}") from None
@@ -64,6 +80,13 @@ class ReplayNode(Node):
             info.recorded: self.create_publisher(message_class(info.type_name),
                                                  info.published, qos_profile(info.qos))
             for info in self.plan.topics.values()}
+        # Sample blocks → the per-step messages they hold (expand_samples).
+        self._expanders = {topic: expand for topic, (expand, _) in _EXPANSIONS.items()
+                           if v['expand_samples'] and topic in self.plan.topics}
+        self.expanded_publishers = {
+            topic: self.create_publisher(message_class(TOPICS[topic].type_name),
+                                         remaps.get(topic, topic), TOPICS[topic].qos)
+            for block in self._expanders for topic in _EXPANSIONS[block][1]}
         self.clock_pub = None
         if not self.plan.has_clock:
             self.clock_pub = self.create_publisher(
@@ -103,15 +126,24 @@ class ReplayNode(Node):
     def _wait_for_readers(self, executor) -> None:
         wanted = self.values['subscribers']
         deadline = time.monotonic() + self.values['wait_timeout_s']
-        while wanted and not all(p.get_subscription_count() >= wanted
-                                 for p in self.publishers_by_topic.values()):
+        publishers = (*self.publishers_by_topic.values(), *self.expanded_publishers.values())
+        while wanted and not all(p.get_subscription_count() >= wanted for p in publishers):
             if time.monotonic() > deadline:
                 raise TimeoutError(f'fewer than {wanted} subscriber(s) on some topic after '
                                    f"{self.values['wait_timeout_s']:g} s")
             self._spin(executor, 0.01)
 
+    def _publish_expanded(self, info, data: bytes) -> None:
+        expand = self._expanders.get(info.recorded)
+        if expand is None:
+            return
+        block = deserialize_message(data, message_class(info.type_name))
+        for topic, message in expand(block):
+            publish_with_retry(self.expanded_publishers[topic], message, topic)
+
     def _wait_acked(self, timeout: float) -> None:
-        for topic, publisher in self.publishers_by_topic.items():
+        for topic, publisher in (*self.publishers_by_topic.items(),
+                                 *self.expanded_publishers.items()):
             if not publisher.wait_for_all_acked(Duration(seconds=timeout)):
                 raise TimeoutError(f'{topic}: a subscriber did not acknowledge within '
                                    f'{timeout:g} s')
@@ -135,6 +167,7 @@ class ReplayNode(Node):
                     self._spin(executor, min(0.01, due - time.monotonic()))
                 publish_with_retry(self.publishers_by_topic[info.recorded], data,
                                    info.published)
+                self._publish_expanded(info, data)
                 if self.clock_pub is not None:
                     clock = Clock()
                     clock.clock.sec, clock.clock.nanosec = divmod(log_time, 1_000_000_000)
@@ -148,7 +181,8 @@ class ReplayNode(Node):
 
 
 def main(args=None):
-    return run_node(ReplayNode, args, run=lambda node, executor: node.play(executor))
+    return run_node(ReplayNode, args, run=lambda node, executor: node.play(executor),
+                    executor_kind='single_threaded')
 
 
 if __name__ == '__main__':

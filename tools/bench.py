@@ -1,0 +1,164 @@
+"""``make bench``: the suite's speed, measured in one run on this machine.
+
+Prints one ``name=value`` line per figure as it is measured, then a table. Every figure
+comes from this run: the transport limit (a ping-pong of the suite's messages), the
+lockstep loop through the separate nodes with the recorder on (the 4 s circle with PID and
+MVSTC; 0.5 s, 4 s and 20 s MVSTC runs for how cost grows), each node's CPU time per step
+and peak memory (from the nodes' own FINISHED statuses), the recorder's lossless
+throughput, the ROS-free loop's real-time factor, and the bag writers on the recorder's real
+load. Nothing is asserted: see the README's Performance section for what the figures mean.
+
+    make bench                  # everything (several minutes)
+    python tools/bench.py --quick   # fewer and shorter runs
+"""
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'tools'))
+
+from pos_common.env import child_environment  # noqa: E402
+
+FIGURES = {}
+TABLE = []
+
+
+def figure(name: str, value, unit: str = '', goal: str = '') -> None:
+    """Print ``name=value`` now and keep it for the table."""
+    FIGURES[name] = value
+    text = f'{value:.4g}' if isinstance(value, float) else str(value)
+    print(f'{name}={text}', flush=True)
+    TABLE.append((name, text, unit, goal))
+
+
+def _environment() -> dict:
+    # The benchmark's own DDS domain, so that nothing else on the host disturbs it.
+    return child_environment(ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID') or '73')
+
+
+def pingpong(count: int, serialized: bool) -> float:
+    """Round trips per second of the ping-pong (tools/bench_pingpong.py)."""
+    script = str(ROOT / 'tools' / 'bench_pingpong.py')
+    kind = ['serialized', 'events'] if serialized else ['objects', 'single_threaded']
+    env = _environment()
+    pong = subprocess.Popen([sys.executable, script, 'pong', str(count), *kind], env=env,
+                            stdout=subprocess.DEVNULL)
+    try:
+        ping = subprocess.run([sys.executable, script, 'ping', str(count), *kind], env=env,
+                              capture_output=True, text=True, timeout=300)
+    finally:
+        pong.wait(timeout=60) if pong.poll() is None else None
+    if ping.returncode != 0:
+        raise RuntimeError(f'ping-pong failed: {ping.stderr.strip()}')
+    return float(ping.stdout.strip().split('=')[1])
+
+
+def lockstep(experiment: str, duration_s: float, runs: Path) -> dict:
+    """Run an experiment through the separate nodes (run_experiment), return its summary."""
+    executable = ROOT / 'install' / 'pos_experiment' / 'lib' / 'pos_experiment' / \
+        'run_experiment'
+    output = runs / f'{Path(experiment).stem}-{duration_s:g}s'
+    result = subprocess.run(
+        [str(executable), '--quiet', '--duration-s', str(duration_s), '--output-dir',
+         str(output), str(ROOT / experiment)], env=_environment(), capture_output=True,
+        text=True, timeout=3600)
+    if result.returncode != 0:
+        raise RuntimeError(f'{experiment}: {result.stderr.strip()}')
+    summary = yaml.safe_load(next(output.glob('*/summary.yaml')).read_text())
+    summary['complete'] = any(n.startswith('complete') for n in summary['notes'])
+    return summary
+
+
+def lockstep_figures(law: str, summary: dict) -> float:
+    processes = summary['processes']
+    steps = summary['steps']
+    rate = steps / processes['plant']['wall_time_s']
+    figure(f'lockstep_steps_per_s_{law}', rate, 'steps/s')
+    figure(f'lockstep_complete_{law}', int(summary['complete']), '1 = lossless')
+    for name, usage in processes.items():
+        figure(f'cpu_us_per_step_{name}_{law}', 1e6 * usage['cpu_time_s'] / steps, 'µs')
+    recorded = sum(summary['topic_counts'].values())
+    figure(f'recorder_load_msgs_per_s_{law}', recorded / processes['plant']['wall_time_s'],
+           'msgs/s')
+    return rate
+
+
+def recorder_throughput(count: int) -> float:
+    """Messages per second the recorder takes losslessly (tools/bench_recorder.py)."""
+    result = subprocess.run([sys.executable, str(ROOT / 'tools' / 'bench_recorder.py'),
+                             str(count)], env=_environment(), capture_output=True, text=True,
+                            timeout=600)
+    if result.returncode != 0:
+        raise RuntimeError(f'recorder benchmark failed: {result.stderr.strip()}')
+    return float(result.stdout.strip().split('=')[1])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog='bench', description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='fewer and shorter runs')
+    args = parser.parse_args(argv)
+    round_trips = 5000 if args.quick else 20000
+    print(f'machine: {os.cpu_count()} cores, {os.uname().machine}, Python '
+          f'{sys.version.split()[0]}', flush=True)
+    limit = pingpong(round_trips, serialized=False)
+    figure('pingpong_round_trips_per_s', limit, 'round trips/s',
+           'objects, SingleThreadedExecutor each')
+    figure('pingpong_round_trips_per_s_serialized', pingpong(round_trips, serialized=True),
+           'round trips/s', "the nodes' path: CDR bytes, EventsExecutor")
+    with tempfile.TemporaryDirectory() as directory:
+        runs = Path(directory)
+        pid = lockstep('config/experiments/circle_pid.yaml', 4.0, runs)
+        rate = lockstep_figures('pid', pid)
+        figure('lockstep_ratio_pid', rate / limit, '', '>= 0.8')
+        mvstc = lockstep('config/experiments/circle_mvstc.yaml', 4.0, runs)
+        rate = lockstep_figures('mvstc', mvstc)
+        figure('lockstep_ratio_mvstc', rate / limit, '', '>= 0.8')
+        figure('make_run_wall_s', pid['wall_time_s'], 's', 'the PID circle, whole run')
+        for duration in ((0.5, 20.0) if not args.quick else (0.5,)):
+            summary = lockstep('config/experiments/circle_mvstc.yaml', duration, runs)
+            steps_per_s = summary['steps'] / summary['processes']['plant']['wall_time_s']
+            figure(f'lockstep_steps_per_s_mvstc_{duration:g}s', steps_per_s, 'steps/s',
+                   'flat')
+            for name, usage in summary['processes'].items():
+                figure(f'peak_rss_mib_{name}_{duration:g}s', usage['peak_rss_bytes'] / 2**20,
+                       'MiB', 'flat')
+        for name, usage in mvstc['processes'].items():
+            figure(f'peak_rss_mib_{name}_4s', usage['peak_rss_bytes'] / 2**20, 'MiB', 'flat')
+        load = max(FIGURES['recorder_load_msgs_per_s_pid'],
+                   FIGURES['recorder_load_msgs_per_s_mvstc'])
+        throughput = recorder_throughput(5000 if args.quick else 30000)
+        figure('recorder_msgs_per_s', throughput, 'msgs/s', '>= 4 x recorder load')
+        figure('recorder_headroom', throughput / load, 'x', '>= 4')
+        bag = next((runs / 'circle_mvstc-4s').glob('*/circle_mvstc'))
+        from bench_bag_writers import load_messages, time_rosbags_writer, time_suite_writer
+        messages = load_messages(bag)
+        suite, _ = time_suite_writer(messages, runs)
+        library, _ = time_rosbags_writer(messages, runs)
+        figure('bag_writer_msgs_per_s_suite', suite, 'msgs/s')
+        figure('bag_writer_msgs_per_s_rosbags', library, 'msgs/s')
+    try:
+        from bench_core import core_figures
+    except ImportError:
+        core_figures = None
+    if core_figures is not None:
+        core_figures(figure, quick=args.quick)
+    print()
+    print(f"| figure | value | unit | goal / note |\n| --- | --- | --- | --- |")
+    for name, text, unit, goal in TABLE:
+        print(f'| `{name}` | {text} | {unit} | {goal} |')
+    return 0
+
+
+if __name__ == '__main__':
+    started = time.monotonic()
+    code = main()
+    print(f'\nbench took {time.monotonic() - started:.0f} s', file=sys.stderr)
+    raise SystemExit(code)
