@@ -18,7 +18,7 @@ from pos_stage_model.carma import fit_initial_model
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_analysis.metrics import staircase, step_responses, tracking_error_stats
-from pos_experiment.simulation import simulate
+from pos_experiment.simulation import compile_law, simulate
 from pos_plant_sim.plant import plant_config_from_file
 from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Ellipse, Staircase, Step
@@ -29,10 +29,12 @@ NOISE_FREE = {'sensor_noise_rms_m': 0.0, 'sensor_quantization_m': 0.0}
 
 
 def controller(**overrides):
+    """The shipped MVSTC under its guard, compiled (the same numbers as the reference:
+    test_kernels.py), so that the law simulate() steps is the one the test inspects."""
     values = params_file_values([CONFIG / 'controller_pid.yaml',
                                  CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS,
                                 overrides)
-    return make_control_law(values, TS)
+    return compile_law(make_control_law(values, TS))
 
 
 def plant(**overrides):
@@ -108,18 +110,20 @@ def test_if_a_staircase_is_commanded_then_every_stair_is_resolved_on_both_axes(s
     assert all(s.resolved for s in result)
 
 
-def test_if_the_papers_printed_eq30_model_starts_the_loop_then_it_throws_the_stage_off_first():
-    """Eq. 30's A has a root near 2.92: the loop starts by throwing the stage millirad off.
-    The estimator then pulls the model back (B0 grows at first, and rho with it) and the
-    loop recovers without the guard, though far from the fitted model's few urad."""
+@pytest.mark.parametrize('seed', [1, 2, 3, 4, 5])
+def test_if_the_papers_printed_eq30_model_starts_the_loop_then_it_throws_the_stage_off(seed):
+    """Eq. 30's A has a root near 2.92: over every seed the loop starts by throwing the stage
+    millirad off, and it never comes near the fitted model's few urad (it stays hundreds of
+    urad off, or the guard hands the stage to the PID); the fitted model does."""
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed)
     law = controller(**{'mvstc.initial_model': 'eq30_printed'})
-    data = simulate(plant(), law, shape, 1.0)
-    assert max(max_errors(data, (0.0, 0.1))) > 1000.0
-    assert law.active == 'mvstc' and not law.events
-    assert 10.0 < max(max_errors(data, (0.5, 1.0))) < 100.0
+    data = simulate(config, law, shape, 1.0)
+    assert max(max_errors(data, (0.0, 0.1))) > 2000.0
+    assert max(max_errors(data, (0.5, 1.0))) > 70.0
     fitted = controller()
-    assert max(max_errors(simulate(plant(), fitted, shape, 1.0), (0.5, 1.0))) <= 5.0
+    assert max(max_errors(simulate(config, fitted, shape, 1.0), (0.5, 1.0))) <= 4.0
+    assert fitted.active == 'mvstc' and not fitted.events
 
 
 def test_if_the_sensor_lags_a_sample_then_the_two_step_predictor_is_needed():
@@ -162,5 +166,5 @@ def test_if_the_antenna_is_mounted_then_mvstc_from_the_unloaded_model_stays_stab
                     4.0)
     assert law.active == 'mvstc' and not law.events
     assert max(max_errors(data, window)) <= 20.0
-    b0 = law.mvstc.b0
+    b0 = law.b0
     assert np.all(np.diag(b0) < 1.5)           # from 23.5 urad/V towards the loaded 0.36

@@ -44,8 +44,13 @@ def _environment() -> dict:
     return child_environment(ROS_DOMAIN_ID=os.environ.get('ROS_DOMAIN_ID') or '73')
 
 
-def pingpong(count: int, serialized: bool) -> float:
-    """Round trips per second of the ping-pong (tools/bench_pingpong.py)."""
+def pingpong(count: int, serialized: bool, repeats: int = 3) -> float:
+    """Round trips per second of the ping-pong (tools/bench_pingpong.py): the best of
+    ``repeats`` runs, since the limit is what the transport can do when nothing else runs."""
+    return max(_pingpong_once(count, serialized) for _ in range(repeats))
+
+
+def _pingpong_once(count: int, serialized: bool) -> float:
     script = str(ROOT / 'tools' / 'bench_pingpong.py')
     kind = ['serialized', 'events'] if serialized else ['objects', 'single_threaded']
     env = _environment()
@@ -55,7 +60,11 @@ def pingpong(count: int, serialized: bool) -> float:
         ping = subprocess.run([sys.executable, script, 'ping', str(count), *kind], env=env,
                               capture_output=True, text=True, timeout=300)
     finally:
-        pong.wait(timeout=60) if pong.poll() is None else None
+        try:
+            pong.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            pong.kill()
+            pong.wait()
     if ping.returncode != 0:
         raise RuntimeError(f'ping-pong failed: {ping.stderr.strip()}')
     return float(ping.stdout.strip().split('=')[1])
@@ -151,7 +160,7 @@ def main(argv=None) -> int:
     if core_figures is not None:
         core_figures(figure, quick=args.quick)
     print()
-    print(f"| figure | value | unit | goal / note |\n| --- | --- | --- | --- |")
+    print("| figure | value | unit | goal / note |\n| --- | --- | --- | --- |")
     for name, text, unit, goal in TABLE:
         print(f'| `{name}` | {text} | {unit} | {goal} |')
     return 0

@@ -28,6 +28,7 @@ from pos_pointing_msgs.msg import DriveCommand, TiltMeasurement  # noqa: E402
 
 _WARM_UP = 500
 _TIMEOUT_S = 120.0
+_QUIET_S = 1.0
 
 
 def main(argv=None) -> int:
@@ -55,9 +56,10 @@ def main(argv=None) -> int:
                 reply.u_x_v, reply.u_y_v = message.theta_x_rad, message.theta_y_rad
                 publisher.publish(reply)
             state['received'] += 1
+            state['last'] = time.monotonic()
         node.create_subscription(TiltMeasurement, MEASUREMENT, on_measurement, qos,
                                  raw=serialized)
-        total = count + _WARM_UP
+        total = count + _WARM_UP      # at least: the first message may come more than once
     else:
         publisher = node.create_publisher(TiltMeasurement, MEASUREMENT, qos)
         outgoing = TiltMeasurement()
@@ -72,6 +74,8 @@ def main(argv=None) -> int:
 
         def on_command(message):
             step = decode_command(message).step if serialized else message.step
+            if step != state['received']:
+                return            # a reply to a repeated first message
             state['received'] += 1
             if state['received'] == _WARM_UP:
                 state['start'] = time.perf_counter()
@@ -88,10 +92,18 @@ def main(argv=None) -> int:
             if time.monotonic() > deadline:
                 print('bench_pingpong: no pong matched', file=sys.stderr)
                 return 1
-        time.sleep(0.5)   # the pong's reader must see our writer too
-        send(0)
+        # The first message may reach the pong before its writer has matched our reader:
+        # send it again until a reply comes (replies to the repeats are ignored).
+        while state['received'] == 0 and time.monotonic() < deadline:
+            send(0)
+            executor.spin_once(timeout_sec=0.2)
     deadline = time.monotonic() + _TIMEOUT_S
-    while state['received'] < total and time.monotonic() < deadline:
+    while time.monotonic() < deadline:
+        if role == 'ping' and state['received'] >= total:
+            break
+        if role == 'pong' and state['received'] >= total and \
+                time.monotonic() - state['last'] > _QUIET_S:
+            break          # the ping has had every answer
         executor.spin_once(timeout_sec=0.1)
     if role == 'ping':
         if state['received'] < total:

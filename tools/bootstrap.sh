@@ -76,4 +76,15 @@ else
     exit 1
   fi
   touch "$stamp_dir/build"
+  rm -f "$stamp_dir/kernels"
+fi
+
+# 5. numba kernels into numba's on-disk cache (again only after a build), so that no node
+#    start and no test pays their compilation.
+if [ -f "$stamp_dir/kernels" ]; then
+  echo "[bootstrap] numba: kernels already compiled and cached"
+else
+  # shellcheck disable=SC1091
+  ( set +u; source "$root/tools/env.sh" && python "$root/tools/warm_kernels.py" )
+  touch "$stamp_dir/kernels"
 fi

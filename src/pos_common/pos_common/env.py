@@ -10,7 +10,8 @@ starts. A value the user set explicitly is kept.
 import os
 from typing import Mapping, MutableMapping, Optional
 
-__all__ = ['SUITE_ENVIRONMENT_DEFAULTS', 'apply_suite_environment', 'child_environment']
+__all__ = ['SUITE_ENVIRONMENT_DEFAULTS', 'apply_suite_environment', 'child_environment',
+           'compiled_kernels']
 
 SUITE_ENVIRONMENT_DEFAULTS = {
     'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
@@ -34,3 +35,17 @@ def child_environment(base: Optional[Mapping[str, str]] = None,
     env.setdefault('PYTHONUNBUFFERED', '1')
     env.update(overrides)
     return env
+
+
+KERNELS = ('compiled', 'reference')
+
+
+def compiled_kernels() -> bool:
+    """Whether the nodes step the compiled kernels (default) or the numpy reference
+    (``POS_KERNELS=reference``: the same numbers, bit for bit, far slower; for checking)."""
+    from pos_common.errors import ConfigError
+    choice = os.environ.get('POS_KERNELS') or 'compiled'
+    if choice not in KERNELS:
+        raise ConfigError(f'environment POS_KERNELS = {choice!r}: allowed '
+                          + ', '.join(repr(k) for k in KERNELS))
+    return choice == 'compiled'

@@ -20,6 +20,7 @@ reason. Parameters: :mod:`pos_controller.parameters`.
 
 from collections import deque
 
+from pos_common.env import compiled_kernels
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter
 from pos_common.lockstep import ExperimentMember
@@ -32,6 +33,7 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, TOPICS
+from pos_controller.kernels import compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
@@ -91,7 +93,8 @@ class ControllerNode(Node):
         return SetParametersResult(successful=True)
 
     def _on_start(self, signal) -> None:
-        self.law = make_control_law(self.values, signal.step_period_s)
+        law = make_control_law(self.values, signal.step_period_s)
+        self.law = compiled_law(law) if compiled_kernels() else law
         self.total_steps = signal.total_steps
         self.step_period_s = signal.step_period_s
         self.run_token = self.events.run_token = signal.run_token

@@ -77,6 +77,7 @@ from typing import List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from pos_common.message_constants import HEALTH_OK, SOURCE_MVSTC
+from pos_common.ordered import inv2, matvec, norm, solve2, total, vecmat
 from pos_common.param_spec import parameter_fields
 from pos_controller.errors import ControllerConfigError
 from pos_controller.law import Estimates, LawOutput
@@ -199,7 +200,7 @@ class Mvstc:
         self.fixed_weight = None
         if config.form == 'implicit':
             # Implicit: the B0 slot holds H = B0 + B0⁻ᵀΛᵀΛ, with B0 fixed at its initial value.
-            self.fixed_weight = np.linalg.inv(self.b0_initial).T * config.mu**2
+            self.fixed_weight = inv2(self.b0_initial).T * config.mu**2
             theta0[4:6] = (self.b0_initial + self.fixed_weight).T
         self.rls = RecursiveLeastSquares(
             theta0, np.diag(rows),
@@ -237,7 +238,7 @@ class Mvstc:
         if 'forgetting' in changes:
             self.rls.config = replace(self.rls.config, forgetting=changes['forgetting'])
         if 'mu' in changes and self.fixed_weight is not None:
-            self.fixed_weight = np.linalg.inv(self.b0_initial).T * self.config.mu**2
+            self.fixed_weight = inv2(self.b0_initial).T * self.config.mu**2
 
     @property
     def b0(self) -> np.ndarray:
@@ -278,19 +279,18 @@ class Mvstc:
                               self.u_history[d + 1:2 * d + 2])
         target = measured_urad.copy()
         if self.fixed_weight is not None:
-            target = target + self.fixed_weight @ self.u_history[d]
+            target = target + matvec(self.fixed_weight, self.u_history[d])
         before = self.rls.theta.copy()
         instrument = auxiliary = None
         if self.config.estimator == 'instrumental_variable':
             instrument = self._regressor(self.yhat_history[d:d + 2], self.u_history[d],
                                          self.u_history[d + 1:2 * d + 2])
-            auxiliary = self.rls.theta.T @ instrument
+            auxiliary = vecmat(instrument, self.rls.theta)
         self.prediction_error = self.rls.update(phi, target, instrument)
         self._project()
         # Relative change of the dynamics (G, B); the constant term may move fast by design.
-        scale = max(float(np.linalg.norm(before[:-1])), 1e-12)
-        self.last_parameter_change = float(np.linalg.norm(self.rls.theta[:-1] - before[:-1])
-                                           ) / scale
+        scale = max(norm(before[:-1]), 1e-12)
+        self.last_parameter_change = norm(self.rls.theta[:-1] - before[:-1]) / scale
         return auxiliary
 
     def observe(self, measured_rad) -> None:
@@ -311,15 +311,15 @@ class Mvstc:
         reference = np.asarray(reference_rad, dtype=float) * URAD_PER_RAD
         theta = self.rls.theta
         # F(k): every term of Ŷ(k+1) but B0 U(k) (the "H" slot in the implicit form).
-        rest = theta.T @ self._regressor(self.y_history[:2], np.zeros(2),
-                                         self.u_history[:self.delay + 1])
+        rest = vecmat(self._regressor(self.y_history[:2], np.zeros(2),
+                                      self.u_history[:self.delay + 1]), theta)
         if self.config.weighting == 'paper':
             h = theta[4:6].T if self.fixed_weight is not None else (
-                self.b0 + np.linalg.inv(self.b0).T * self.config.mu**2)
-            mv = np.linalg.solve(h, reference - rest)
+                self.b0 + inv2(self.b0).T * self.config.mu**2)
+            mv = solve2(h, reference - rest)
             return mv, mv, rest
         rho = self.effective_rho
-        mv = np.linalg.solve(self.b0, reference - rest)
+        mv = solve2(self.b0, reference - rest)
         return (mv + rho * self.steady_state_input(reference)) / (1.0 + rho), mv, rest
 
     @property
@@ -328,8 +328,8 @@ class Mvstc:
         gamma = self.config.rho_gain_exponent
         if not gamma:
             return self.config.rho
-        ratio = np.linalg.norm(self.b0) / np.linalg.norm(self.b0_initial)
-        return self.config.rho * float(ratio) ** gamma
+        ratio = norm(self.b0) / norm(self.b0_initial)
+        return self.config.rho * ratio ** gamma
 
     def steady_state_input(self, reference_urad: np.ndarray) -> np.ndarray:
         """U_ss holding Y = Yr at rest in the current model [V] (explicit form).
@@ -338,8 +338,10 @@ class Mvstc:
         """
         theta = self.rls.theta
         a_at_1 = np.eye(2) - theta[0:2].T - theta[2:4].T
-        b_at_1 = sum(theta[4 + 2 * j:6 + 2 * j].T for j in range(self.delay + 2))
-        return np.linalg.solve(b_at_1, a_at_1 @ reference_urad - theta[-1])
+        b_at_1 = np.zeros((2, 2))
+        for j in range(self.delay + 2):
+            b_at_1 = b_at_1 + theta[4 + 2 * j:6 + 2 * j].T
+        return solve2(b_at_1, matvec(a_at_1, reference_urad) - theta[-1])
 
     def commit(self, u_v) -> None:
         """Record the input actually applied at step k (ours, or the fallback's) [V]."""
@@ -357,7 +359,8 @@ class Mvstc:
         """Step k, second half: the input U(k) applied (ours or another law's) [V]; return
         the prediction of Y(k+1) with it [µrad]."""
         self.commit(u_v)
-        return proposal.rest_urad + self.rls.theta[4:6].T @ u_v
+        return proposal.rest_urad + matvec(self.rls.theta[4:6].T,
+                                           np.asarray(u_v, dtype=float))
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
         """The law on its own: (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
@@ -375,4 +378,4 @@ class Mvstc:
         """The parameter estimates, their covariance and the prediction error."""
         covariance = self.rls.covariance
         return Estimates(self.theta.T.ravel(), self.parameter_layout, np.diag(covariance),
-                         float(np.trace(covariance)), self.prediction_error * URAD)
+                         total(np.diag(covariance)), self.prediction_error * URAD)

@@ -19,11 +19,16 @@ stays bounded. Safeguards:
 - dead zone: no update while every |ε| is within ``dead_zone`` (noise alone does not drift
   the estimates);
 - the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
+
+Products and sums run in the order :mod:`pos_common.ordered` states, which the compiled
+kernel (:mod:`pos_controller.kernels`) repeats, so that both give the same numbers.
 """
 
 from dataclasses import dataclass
 
 import numpy as np
+
+from pos_common.ordered import dot, matvec, vecmat
 
 __all__ = ['RlsConfig', 'RecursiveLeastSquares']
 
@@ -67,15 +72,15 @@ class RecursiveLeastSquares:
         With ``instrument`` z (n,), the instrumental-variable form: K = P z / (λ r + φᵀ P z),
         P ← (P − K φᵀ P) / λ + Q — consistent when φ holds noisy measurements and z does not.
         """
-        error = np.asarray(y, dtype=float) - self.theta.T @ phi
+        error = np.asarray(y, dtype=float) - vecmat(phi, self.theta)
         if np.max(np.abs(error)) <= self.config.dead_zone:
             return error
         lam = self.config.forgetting
         z = phi if instrument is None else instrument
-        p_z = self.covariance @ z
-        gain = p_z / (lam * self.config.noise_variance + phi @ p_z)
+        p_z = matvec(self.covariance, z)
+        gain = p_z / (lam * self.config.noise_variance + dot(phi, p_z))
         self.theta += np.outer(gain, error)
-        covariance = (self.covariance - np.outer(gain, phi @ self.covariance)) / lam
+        covariance = (self.covariance - np.outer(gain, vecmat(phi, self.covariance))) / lam
         covariance[np.diag_indices_from(covariance)] += self.drift
         covariance = 0.5 * (covariance + covariance.T)
         diagonal = np.diag(covariance)

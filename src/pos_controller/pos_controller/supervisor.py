@@ -90,6 +90,11 @@ class SupervisedController:
         return SOURCE_PID if self.active == 'pid' else SOURCE_MVSTC
 
     @property
+    def b0(self) -> np.ndarray:
+        """MVSTC's current B0 (2×2, µrad/V)."""
+        return self.mvstc.b0
+
+    @property
     def term_layout(self) -> str:
         return self.mvstc.term_layout + ',p_x,i_x,d_x,p_y,i_y,d_y'
 

@@ -25,6 +25,10 @@ An experiment file is YAML (``yaml.safe_load``)::
         recorder:   {package: pos_experiment, executable: recorder_node,
                      params_file: config/recorder.yaml}
 
+A run made shorter or longer than the file says (``overrides`` with ``duration_s``, e.g.
+``run_experiment --duration-s``) cuts the file's ``report_window_s`` to the run, or takes
+the default window of the new duration if nothing of it is left.
+
 Relative paths (params files, output directory) are resolved against the project root,
 taken as the parent of the experiment file's ``config/`` directory, or else the file's own
 directory. Roles ``plant``, ``controller``, ``trajectory`` and ``recorder`` are required.
@@ -145,7 +149,18 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
         raise ExperimentConfigError(f'{where}: seed = {seed!r}: an integer in [0, 2^63)')
     stall = _number(section, 'stall_timeout_s', 10.0, 0.0, 3600.0, where)
     startup = _number(section, 'startup_timeout_s', 60.0, 0.0, 3600.0, where)
-    window = section.get('report_window_s', [min(1.0, duration / 4), duration])
+    default_window = [min(1.0, duration / 4), duration]
+    window = section.get('report_window_s', default_window)
+    overrides = overrides or {}
+    if ('duration_s' in overrides and 'report_window_s' not in overrides
+            and isinstance(window, (list, tuple)) and len(window) == 2
+            and all(isinstance(w, (int, float)) and not isinstance(w, bool) for w in window)):
+        # A run made shorter or longer than the file says: the file's window is cut to the
+        # run, or, if nothing of it is left, the default window of the new duration.
+        window = [window[0], min(window[1], duration)]
+        if not window[0] < window[1]:
+            window = default_window
+        section['report_window_s'] = list(window)
     if (not isinstance(window, (list, tuple)) or len(window) != 2
             or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
                        for w in window)

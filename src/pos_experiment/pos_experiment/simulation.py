@@ -3,37 +3,91 @@
 Step k exactly as the nodes do it: the plant shows its measurement of step k, the law
 answers with u(k) aiming at r((k+1)·Ts), the plant applies u(k) over [k·Ts, (k+1)·Ts).
 The result is a :class:`~pos_analysis.summary.RunData`, so the same metrics apply as to a
-recording. For fast, deterministic tests and tuning; experiments run through the nodes.
+recording. For fast, deterministic tests, tuning and sweeps; experiments run through the
+nodes.
+
+Two implementations of the same arithmetic: the numpy reference (``StagePlant`` and the
+reference laws), and the compiled kernels (``compiled=True``, the default: the plant and
+the law in one numba loop, :mod:`pos_experiment.loop_kernels`), which give the same numbers
+bit for bit (``test/test_kernels.py``) hundreds of times faster.
 """
 
 import numpy as np
 
 from pos_analysis.summary import RunData
+from pos_controller.kernels import CompiledPid, CompiledSupervised, compiled_law
+from pos_controller.open_loop import OpenLoop
+from pos_experiment.loop_kernels import run_open_loop, run_pid, run_supervised
+from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import PlantConfig, StagePlant
 
-__all__ = ['simulate']
+__all__ = ['simulate', 'compile_law']
+
+
+def compile_law(law):
+    """The compiled twin of a reference law (see :func:`pos_controller.kernels.compiled_law`);
+    a compiled law as it is."""
+    if isinstance(law, (CompiledPid, CompiledSupervised)):
+        return law
+    return compiled_law(law)
 
 
 def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
-             on_step=None) -> RunData:
+             on_step=None, compiled: bool = True) -> RunData:
     """Run ``law`` on the plant over ``duration_s`` [s] of reference ``shape``.
 
-    ``on_step(k, law)``, if given, is called before each step (to switch or retune).
+    ``on_step(k, law)``, if given, is called before each step (to switch or retune; the
+    compiled loop then runs step by step from Python). With ``compiled`` (default) a
+    reference law is replaced by its compiled twin, which the caller can get with
+    :func:`compile_law` beforehand to inspect it afterwards; with ``compiled=False`` the
+    numpy reference runs, and a compiled law is refused.
     """
     ts = plant_config.sample_period_s
     steps = int(round(duration_s / ts))
     rx, ry = shape.sample(np.arange(steps + 1) * ts)
     reference = np.column_stack([rx, ry])
-    plant = StagePlant(plant_config)
     truth = np.empty((steps, 2))
     measured = np.empty((steps, 2))
     u = np.empty((steps, 2))
-    for k in range(steps):
+    if not compiled:
+        if isinstance(law, (CompiledPid, CompiledSupervised)):
+            raise TypeError('simulate(compiled=False) runs the reference laws only')
+        _reference_loop(StagePlant(plant_config), law, reference, on_step, truth, measured, u)
+    else:
+        plant = CompiledPlant(StagePlant(plant_config), noise_rows=steps + 1)
+        law = compile_law(law)
+        if on_step is not None or not isinstance(law, (CompiledPid, CompiledSupervised,
+                                                       OpenLoop)):
+            # Step by step from Python: a law without a compiled twin (MVSTC on its own)
+            # runs as it is, on the compiled plant.
+            _reference_loop(plant, law, reference, on_step, truth, measured, u)
+        else:
+            _compiled_loop(plant, law, reference, steps, truth, measured, u)
+    return RunData('simulation', np.arange(steps), truth, measured, reference[:steps], u, ts,
+                   {}, steps)
+
+
+def _reference_loop(plant, law, reference, on_step, truth, measured, u) -> None:
+    for k in range(len(u)):
         if on_step is not None:
             on_step(k, law)
         out = plant.outputs()
         truth[k], measured[k] = out.theta_rad, out.measured_rad
         u[k], _, _ = law.update(reference[k + 1], out.measured_rad)
         plant.advance(u[k])
-    return RunData('simulation', np.arange(steps), truth, measured, reference[:steps], u, ts,
-                   {}, steps)
+
+
+def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
+    arrays = plant.kernel_arguments()
+    if isinstance(law, CompiledPid):
+        run_pid(steps, reference, law.state, law.gains, law.ts, law.u_limit_v, truth,
+                measured, u, *arrays)
+    elif isinstance(law, OpenLoop):
+        run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
+                      *arrays)
+    else:
+        reports = np.zeros((steps, 2))
+        run_supervised(steps, reference, truth, measured, u, reports,
+                       *law.kernel_arguments(), *arrays)
+        for reason, value in reports[reports[:, 0] != 0]:
+            law.report_fallback(int(reason), float(value))

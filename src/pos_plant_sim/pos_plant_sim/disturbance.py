@@ -19,6 +19,7 @@ from typing import Tuple
 import numpy as np
 from scipy import signal
 
+from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
@@ -112,8 +113,8 @@ class BaseVibration:
         if not self.enabled:
             return np.zeros(2)
         t = step * self.sample_period_s
-        tones = np.sum(self.amplitudes * np.sin(2 * math.pi * self.frequencies * t
-                                                + self.phases), axis=1)
+        phases = 2 * math.pi * self.frequencies * t + self.phases
+        tones = row_sums(self.amplitudes * np.vectorize(math.sin)(phases))
         return tones + self._noise(step)
 
     def _noise(self, step: int) -> np.ndarray:
@@ -121,10 +122,15 @@ class BaseVibration:
             return np.zeros(2)
         while step >= self._block_start + len(self._block):
             self._block_start += len(self._block)
-            white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
-            filtered = np.empty_like(white)
-            for axis in range(2):
-                filtered[axis], self._zi[axis] = signal.sosfilt(self._sos, white[axis],
-                                                                zi=self._zi[axis])
-            self._block = filtered.T
+            self._block = self.next_noise_block()
         return self._block[step - self._block_start]
+
+    def next_noise_block(self) -> np.ndarray:
+        """The band-limited noise of the next 1024 steps, (1024, 2) [rad] (the filter's
+        state carries over from block to block)."""
+        white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
+        filtered = np.empty_like(white)
+        for axis in range(2):
+            filtered[axis], self._zi[axis] = signal.sosfilt(self._sos, white[axis],
+                                                            zi=self._zi[axis])
+        return filtered.T

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
@@ -79,7 +80,7 @@ class Creep:
     def apply(self, h: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return h
-        out = h + self.weight * self.lags.sum(axis=1)
+        out = h + self.weight * row_sums(self.lags)
         # ZOH update of each lag towards h over the coming step.
         self.lags[:] = h[:, None] + (self.lags - h[:, None]) * self.decay
         return out

@@ -10,9 +10,9 @@ Bouc-Wen (first order, n = 1; Low & Guo's form for piezo actuators)::
 
     h(v) = g A (ν − w)        dw = α dν − β |dν| w − γ dν |w|
 
-Rate-independent because w moves only with dν. Each step integrates it exactly for the
-signs at the start of the step (the ODE is linear in w while sgn w and sgn dν hold), in
-sub-steps of at most ``_BW_MAX_SUBSTEP`` of the stroke. A known artefact: small fast
+Rate-independent because w moves only with dν. Each step integrates it exactly
+(:func:`bouc_wen_state`: the ODE is linear in w while sgn w and sgn dν hold, and within a
+step sgn w changes at most once, at a point found in closed form). A known artefact: small fast
 reversals (sensor-noise chatter in u) drain w — a symmetric chatter cycle of amplitude δ
 changes w by −2βδw — so the hysteresis state is wiped out and the stage looks linear. The
 ``reversal_deadband_v`` option (half-width ε) feeds w's evolution through a play operator,
@@ -46,17 +46,17 @@ from typing import Callable, Tuple
 import numpy as np
 from scipy.optimize import brentq
 
+from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import HYSTERESIS_MODELS, MAX_HYSTERESIS_RATIO, PARAMETERS
 from pos_stage_model.hysteresis_ratio import loop_ratio
 
-__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis',
+__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis', 'bouc_wen_state',
            'cycle_input', 'NoHysteresis', 'BoucWen', 'PrandtlIshlinskii',
            'MAX_HYSTERESIS_RATIO', 'calibration']
 
 
-_BW_MAX_SUBSTEP = 0.01
 _CALIBRATION_POINTS_PER_HALF_CYCLE = 400
 
 
@@ -146,21 +146,39 @@ class BoucWen:
         nu = np.asarray(v, dtype=float) / self.stroke_v
         target = np.clip(self.nu_w, nu - self.deadband, nu + self.deadband)
         total = target - self.nu_w
-        substeps = max(1, math.ceil(float(np.max(np.abs(total))) / _BW_MAX_SUBSTEP))
-        d_nu = total / substeps
-        size = np.abs(d_nu)
-        direction = np.sign(d_nu)
-        w = self.w
-        for _ in range(substeps):
-            # dw/d|ν| = sα − κ w with κ = β + γ s sgn(w), s = sgn(dν): exact for fixed signs.
-            kappa = self.beta + self.gamma * direction * np.sign(w)
-            w_inf = direction * self.alpha / kappa
-            w = w_inf + (w - w_inf) * np.exp(-kappa * size)
-        self.w = w
+        self.w = np.array([bouc_wen_state(float(w), float(change), self.alpha, self.beta,
+                                          self.gamma)
+                           for w, change in zip(self.w, total, strict=True)])
         self.nu_w = target
         # Inside the dead band the stack follows the slope classic Bouc-Wen has just after
         # a reversal at w = 0, 1 − α, rather than the anhysteretic slope 1.
         return self.gain * self.stroke_v * (nu - self.w - self.alpha * (nu - self.nu_w))
+
+
+def bouc_wen_state(w: float, change: float, alpha: float, beta: float, gamma: float) -> float:
+    """Bouc-Wen's w after its input moved by ``change`` (normalised), exactly.
+
+    dw/d|ν| = sα − κ w with s = sgn(dν) and κ = β + γ s sgn(w) (> 0, since β > |γ|) has the
+    exact solution w = w∞ + (w0 − w∞) exp(−κ |Δν|), w∞ = sα/κ, while sgn(w) holds. w runs
+    towards w∞, whose sign is s; so sgn(w) changes at most once, when w starts on the other
+    side: it reaches 0 after |Δν|* = ln((w0 − w∞)/(−w∞)) / κ, and runs on from 0 with
+    κ = β + γ. At most two segments, with no step-size error. (w0 = 0 counts as the side of
+    s.) The compiled plant (:mod:`pos_plant_sim.kernels`) repeats this arithmetic.
+    """
+    if change == 0.0:
+        return w
+    s = 1.0 if change > 0.0 else -1.0
+    size = abs(change)
+    side = s if w == 0.0 else (1.0 if w > 0.0 else -1.0)
+    kappa = beta + gamma * s * side
+    w_inf = s * alpha / kappa
+    if side != s and w_inf != 0.0:
+        to_zero = math.log((w - w_inf) / (0.0 - w_inf)) / kappa
+        if to_zero < size:
+            kappa = beta + gamma
+            w_inf = s * alpha / kappa
+            return w_inf + (0.0 - w_inf) * math.exp(-kappa * (size - to_zero))
+    return w_inf + (w - w_inf) * math.exp(-kappa * size)
 
 
 class PrandtlIshlinskii:
@@ -182,7 +200,7 @@ class PrandtlIshlinskii:
     def apply(self, v: np.ndarray) -> np.ndarray:
         nu = np.asarray(v, dtype=float)[:, None] / self.stroke_v
         np.clip(self.z, nu - self.thresholds, nu + self.thresholds, out=self.z)
-        return self.gain * self.stroke_v * (nu[:, 0] + self.weight * self.z.sum(axis=1))
+        return self.gain * self.stroke_v * (nu[:, 0] + self.weight * row_sums(self.z))
 
 
 def _full_stroke_response(build: Callable[[float], object], parameter: float,

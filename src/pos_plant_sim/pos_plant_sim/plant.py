@@ -28,6 +28,7 @@ import numpy as np
 from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
 from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
 from pos_plant_sim.hysteresis import HysteresisConfig
+from pos_common.ordered import matvec
 from pos_common.param_spec import parameter_fields, params_file_values
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.sensor import DifferentialSensors, SensorConfig
@@ -137,6 +138,15 @@ class StagePlant:
         return self.step_index >= self.config.load_step
 
     @property
+    def hysteresis_state(self) -> np.ndarray:
+        """Flattened hysteresis state of the stacks, named by ``hysteresis_layout``."""
+        return self.drive.hysteresis_state
+
+    @property
+    def hysteresis_layout(self) -> str:
+        return self.drive.hysteresis_layout
+
+    @property
     def model(self):
         """The discrete dynamics in effect at the current step."""
         return self.loaded_model if self.antenna_loaded else self.unloaded_model
@@ -148,12 +158,12 @@ class StagePlant:
     def _observe(self) -> PlantOutputs:
         model = self.model
         disturbance = self.vibration.at(self.step_index)
-        theta = model.c @ self.state + disturbance
+        theta = matvec(model.c, self.state) + disturbance
         readings, measured = self.sensors.read(theta)
         return PlantOutputs(
             step=self.step_index,
             theta_rad=theta,
-            omega_rad_s=model.c_rate @ self.state,
+            omega_rad_s=matvec(model.c_rate, self.state),
             measured_rad=measured,
             sensor_readings_m=readings,
             u_applied_v=self.u_applied_v.copy(),
@@ -166,7 +176,7 @@ class StagePlant:
         """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1."""
         model = self.model
         u_eff = self.drive.apply(np.asarray(u_v, dtype=float))
-        self.state = model.ad @ self.state + model.bd @ u_eff
+        self.state = matvec(model.ad, self.state) + matvec(model.bd, u_eff)
         self.u_applied_v = self.drive.swing_v / self.config.drive.amplifier_gain
         self.step_index += 1
         self._outputs = self._observe()

@@ -20,6 +20,8 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, TOPICS
+from pos_common.env import compiled_kernels
+from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_plant_sim.sensor import SENSOR_LAYOUT
@@ -57,14 +59,14 @@ class PlantNode(Node):
                                        start_timeout_s=v['start_timeout_s'])
 
     def _on_start(self, signal) -> None:
-        self.plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
+        plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
+        self.plant = CompiledPlant(plant) if compiled_kernels() else plant
         self.total_steps = signal.total_steps
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = signal.step_period_s
-        drive = self.plant.drive
         self.samples = SampleBlock(
             (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
-             ('hysteresis_state', len(drive.hysteresis_state)), ('antenna_loaded', 1),
+             ('hysteresis_state', len(self.plant.hysteresis_state)), ('antenna_loaded', 1),
              ('disturbance', 2), ('measured', 2), ('sensor_displacement', 4)),
             self.values['chunk_steps'])
         self.get_logger().info(
@@ -118,7 +120,7 @@ class PlantNode(Node):
         row[columns['omega']] = out.omega_rad_s
         row[columns['u_applied']] = out.u_applied_v
         row[columns['stack_voltage']] = out.stack_voltage_v
-        row[columns['hysteresis_state']] = self.plant.drive.hysteresis_state
+        row[columns['hysteresis_state']] = self.plant.hysteresis_state
         row[columns['antenna_loaded']] = out.antenna_loaded
         row[columns['disturbance']] = out.disturbance_rad
         row[columns['measured']] = out.measured_rad
@@ -144,8 +146,8 @@ class PlantNode(Node):
             setattr(message, field, float64_array(block.column(column, index)))
         message.stack_voltage_v = float64_array(block.flat('stack_voltage'))
         message.hysteresis_state = float64_array(block.flat('hysteresis_state'))
-        message.hysteresis_size = len(self.plant.drive.hysteresis_state)
-        message.hysteresis_layout = self.plant.drive.hysteresis_layout
+        message.hysteresis_size = len(self.plant.hysteresis_state)
+        message.hysteresis_layout = self.plant.hysteresis_layout
         message.antenna_loaded = (block.column('antenna_loaded') != 0).tolist()
         message.sensor_displacement_m = float64_array(block.flat('sensor_displacement'))
         message.sensor_layout = SENSOR_LAYOUT

@@ -11,7 +11,8 @@ sensor's resolution q (round to the nearest multiple), and the measured tilt is
 θ_m = asin((d_a − d_b) / L): independent of d0 and of a common (piston) motion. The tilt
 noise this gives is √2 σ / L rms (plus √2 q / (√12 L) from quantisation when q ≫ 0).
 An optional delay of whole samples returns the readings of step k − delay at step k (the
-first ``delay`` steps see the plate at rest).
+first ``delay`` steps see the plate at rest). sin and asin are glibc's (``math``), as in the
+compiled plant.
 """
 
 import math
@@ -79,7 +80,7 @@ class DifferentialSensors:
         Call once per step: noise is drawn and the delay line advances on every call.
         """
         c = self.config
-        half = 0.5 * c.baseline_m * np.sin(np.asarray(theta_rad, dtype=float))
+        half = 0.5 * c.baseline_m * np.array([math.sin(float(x)) for x in theta_rad])
         readings = np.array([c.standoff_m + half[0], c.standoff_m - half[0],
                              c.standoff_m + half[1], c.standoff_m - half[1]])
         if c.noise_rms_m > 0:
@@ -93,4 +94,4 @@ class DifferentialSensors:
             self._delayed.append(readings)
             readings = self._delayed.popleft()
         ratio = (readings[[0, 2]] - readings[[1, 3]]) / c.baseline_m
-        return readings, np.arcsin(np.clip(ratio, -1.0, 1.0))
+        return readings, np.array([math.asin(float(x)) for x in np.clip(ratio, -1.0, 1.0)])

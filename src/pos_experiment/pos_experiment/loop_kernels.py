@@ -1,0 +1,87 @@
+"""The lockstep loop without ROS, compiled: plant and law kernels in one numba loop.
+
+Step k as the nodes do it: the plant shows step k, the law answers u(k) aiming at r(k+1),
+the plant applies u(k). One function per kind of law, so that nothing is dispatched per
+step in Python; the plant's arrays come from
+:meth:`pos_plant_sim.kernels.CompiledPlant.kernel_arguments` in that order.
+"""
+
+import numpy as np
+from numba import njit
+
+from pos_controller.kernels import pid_update, supervised_update
+from pos_plant_sim.kernels import OUT, plant_advance
+
+__all__ = ['run_pid', 'run_supervised', 'run_open_loop']
+
+_THETA = OUT['theta'].start
+_MEASURED = OUT['measured'].start
+
+
+@njit(cache=True, error_model='numpy')
+def _record(out, k, truth, measured):
+    truth[k, 0], truth[k, 1] = out[_THETA], out[_THETA + 1]
+    measured[k, 0], measured[k, 1] = out[_MEASURED], out[_MEASURED + 1]
+
+
+@njit(cache=True, error_model='numpy')
+def run_pid(steps, reference, pid_state, pid_gains, ts, limit, truth, measured, u_out,
+            x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay, ring,
+            ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
+            vibration_noise, out, scratch):
+    """``steps`` steps of the PID on the plant; truth, measured, u_out (steps, 2)."""
+    u = np.empty(2)
+    saturated = np.zeros(2, dtype=np.bool_)
+    terms = np.empty(6)
+    for k in range(steps):
+        _record(out, k, truth, measured)
+        pid_update(pid_state, pid_gains, ts, limit, reference[k + 1], measured[k], u,
+                   saturated, terms, 0)
+        u_out[k, 0], u_out[k, 1] = u[0], u[1]
+        plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
+                      thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
+                      tone_phase, sensor_noise, vibration_noise, out, scratch)
+
+
+@njit(cache=True, error_model='numpy')
+def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
+                  x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
+                  ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
+                  vibration_noise, out, scratch):
+    """``steps`` steps of u = clip(K r(k+1)) on the plant."""
+    for k in range(steps):
+        _record(out, k, truth, measured)
+        for axis in range(2):
+            u_out[k, axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
+        plant_advance(u_out[k, 0], u_out[k, 1], x, ad, bd, c, c_rate, swing, stack,
+                      hysteresis, thresholds, lags, decay, ring, ints, p, tone_amplitude,
+                      tone_frequency, tone_phase, sensor_noise, vibration_noise, out, scratch)
+
+
+@njit(cache=True, error_model='numpy')
+def run_supervised(steps, reference, truth, measured, u_out, reports, theta, covariance,
+                   drift, max_diagonal, y_history, yhat_history, u_history, b0_initial,
+                   fixed_weight, law_p, law_ints, prediction_error, pid_state, pid_gains, ts,
+                   handback, last_u, work, updated, before, small, saturated_pid,
+                   x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
+                   ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
+                   vibration_noise, out, scratch):
+    """``steps`` steps of MVSTC under its guard on the plant; reports (steps, 2) holds the
+    guard's (reason, value) of each step (0 when it did not trip). The law's arrays are
+    CompiledSupervised.kernel_arguments(), the plant's CompiledPlant.kernel_arguments()."""
+    u = np.empty(2)
+    saturated = np.zeros(2, dtype=np.bool_)
+    terms = np.empty(10)
+    report = np.zeros(2)
+    for k in range(steps):
+        _record(out, k, truth, measured)
+        supervised_update(reference[k + 1], measured[k], u, saturated, terms, report, theta,
+                          covariance, drift, max_diagonal, y_history, yhat_history,
+                          u_history, b0_initial, fixed_weight, law_p, law_ints,
+                          prediction_error, pid_state, pid_gains, ts, handback, last_u, work,
+                          updated, before, small, saturated_pid)
+        reports[k, 0], reports[k, 1] = report[0], report[1]
+        u_out[k, 0], u_out[k, 1] = u[0], u[1]
+        plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
+                      thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
+                      tone_phase, sensor_noise, vibration_noise, out, scratch)

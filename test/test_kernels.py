@@ -1,0 +1,145 @@
+"""The compiled kernels against the numpy references, bit for bit.
+
+Each combination of law (PID, MVSTC under its guard), stack hysteresis (Bouc-Wen,
+Prandtl-Ishlinskii, none) and stage (unloaded, antenna from the start) runs 0.5 s of the
+circle on the default stage with sensor noise, once through the references and once
+through the compiled loop: truth, measurement and input are equal to the last bit. The
+plant's features the default stage leaves off (amplifier bandwidth and slew, creep, base
+vibration, sensor delay) and the guard's switches and retunes are checked the same way, and
+Bouc-Wen's closed form against a fine numerical integration of its ODE.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from harness import ROOT
+from pos_common.param_spec import params_file_values
+from pos_controller.kernels import CompiledSupervised, compiled_law
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import PARAMETERS
+from pos_experiment.simulation import compile_law, simulate
+from pos_plant_sim.hysteresis import bouc_wen_state
+from pos_plant_sim.kernels import CompiledPlant
+from pos_plant_sim.plant import StagePlant, plant_config_from_file
+from pos_trajectory.shapes import Ellipse
+
+TS = 1e-4
+CONFIG = ROOT / 'config'
+CIRCLE = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+
+
+def _law(control_law: str, **overrides):
+    files = [CONFIG / 'controller_pid.yaml']
+    if control_law == 'mvstc':
+        files.append(CONFIG / 'controller_mvstc.yaml')
+    values = params_file_values(files, 'controller', PARAMETERS, overrides)
+    return make_control_law(values, TS)
+
+
+def _plant(seed=1, **overrides):
+    return plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed, overrides=overrides)
+
+
+@pytest.mark.parametrize('loaded', [False, True], ids=['unloaded', 'loaded'])
+@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii', 'none'])
+@pytest.mark.parametrize('control_law', ['pid', 'mvstc'])
+def test_if_the_loop_is_compiled_then_every_number_equals_the_reference(control_law, model,
+                                                                       loaded):
+    plant = _plant(hysteresis_model=model, antenna_load_at_s=0.0 if loaded else -1.0)
+    reference = simulate(plant, _law(control_law), CIRCLE, 0.5, compiled=False)
+    compiled = simulate(plant, _law(control_law), CIRCLE, 0.5)
+    for name in ('truth_rad', 'measured_rad', 'u_v'):
+        assert np.array_equal(getattr(compiled, name), getattr(reference, name)), name
+    assert np.ptp(reference.u_v) > 0.1          # the loop moved the stage
+
+
+def test_if_the_plant_has_every_feature_on_then_the_compiled_plant_equals_the_reference():
+    config = _plant(seed=4, hysteresis_model='bouc_wen', amplifier_bandwidth_hz=3000.0,
+                    amplifier_slew_rate_v_per_s=2e5, creep_per_decade=0.02,
+                    sensor_delay_steps=2, antenna_load_at_s=0.05,
+                    vibration_tone_amplitudes_x_urad=[2.0, 1.0, 0.5],
+                    vibration_tone_amplitudes_y_urad=[1.0, 0.0, 3.0],
+                    vibration_noise_rms_urad=0.5)
+    reference = StagePlant(config)
+    compiled = CompiledPlant(StagePlant(config), noise_rows=700)   # refills mid-run
+    inputs = np.random.default_rng(8).uniform(-6.0, 6.0, (2500, 2))   # beyond the limit
+    for u in inputs:
+        expected, actual = reference.outputs(), compiled.outputs()
+        for field in ('theta_rad', 'omega_rad_s', 'measured_rad', 'sensor_readings_m',
+                      'u_applied_v', 'stack_voltage_v', 'disturbance_rad'):
+            assert np.array_equal(getattr(actual, field), getattr(expected, field)), field
+        assert actual.antenna_loaded == expected.antenna_loaded
+        assert np.array_equal(compiled.hysteresis_state, reference.drive.hysteresis_state)
+        reference.advance(u)
+        compiled.advance(u)
+    assert reference.step_index == compiled.step_index == 2500
+
+
+def test_if_the_law_is_switched_and_retuned_then_the_compiled_law_follows_the_reference():
+    config = _plant()
+    reference, compiled = _law('mvstc'), compiled_law(_law('mvstc'))
+    assert isinstance(compiled, CompiledSupervised)
+    plants = StagePlant(config), CompiledPlant(StagePlant(config))
+    changes = {1500: ('control_law', 'pid'), 2500: ('control_law', 'mvstc'),
+               3000: ('mvstc.rho', 4.0), 3500: ('pid_x.ki_v_per_rad_s', 3e5)}
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS)
+    reference_circle = np.column_stack(CIRCLE.sample(np.arange(4001) * TS))
+    events = ([], [])
+    for k in range(4000):
+        if k in changes:
+            name, value = changes[k]
+            values = dict(values, **{name: value})
+            for law in (reference, compiled):
+                law.retune(values, [name])
+        results = []
+        for law, plant, log in zip((reference, compiled), plants, events, strict=True):
+            out = plant.outputs()
+            result = law.update(reference_circle[k + 1], out.measured_rad)
+            plant.advance(result.u_v)
+            log.extend(law.take_events())
+            results.append(result)
+        (u, saturated, terms), (u_compiled, saturated_compiled, terms_compiled) = results
+        assert np.array_equal(u_compiled, u) and list(saturated_compiled) == list(saturated), k
+        assert np.array_equal(terms_compiled, terms), k
+        assert (compiled.source, compiled.health) == (reference.source, reference.health), k
+    assert events[0] == events[1] and [c for c, _ in events[0]] == ['law_switch'] * 2
+    mine, theirs = compiled.estimates(), reference.estimates()
+    for a, b in zip(mine, theirs, strict=True):
+        assert np.array_equal(a, b)
+
+
+def test_if_the_guard_trips_in_the_compiled_loop_then_its_event_is_the_reference_event():
+    """A one-sample sensor delay the one-step predictor does not know: the input saturates
+    for good and the guard hands over to the PID (test_mvstc.py)."""
+    config = _plant(sensor_delay_steps=1)
+    reference = _law('mvstc', **{'guard.saturated_steps': 2000})
+    simulate(config, reference, CIRCLE, 0.4, compiled=False)
+    compiled = compile_law(_law('mvstc', **{'guard.saturated_steps': 2000}))
+    simulate(config, compiled, CIRCLE, 0.4)
+    expected = reference.take_events()
+    assert [code for code, _ in expected] == ['estimator_fallback']
+    assert compiled.take_events() == expected and compiled.active == 'pid'
+
+
+def _bouc_wen_integrated(w0, change, alpha, beta, gamma):
+    s = math.copysign(1.0, change)
+
+    def slope(_, w):
+        return [s * alpha - (beta + gamma * s * np.sign(w[0])) * w[0]]
+    solution = solve_ivp(slope, (0.0, abs(change)), [w0], rtol=1e-11, atol=1e-14,
+                         max_step=abs(change) / 2000)
+    return solution.y[0, -1]
+
+
+@pytest.mark.parametrize('w0, change', [
+    (0.0, 0.3), (0.0, -0.3), (0.05, 0.2),             # no crossing
+    (-0.05, 0.4), (0.08, -0.5), (-0.01, 0.001),       # crossing zero (and not quite)
+    (0.1, -0.02)])
+def test_if_bouc_wen_moves_then_the_closed_form_equals_the_integrated_ode(w0, change):
+    alpha, beta, gamma = 0.26, 2.0, 0.5
+    assert bouc_wen_state(w0, change, alpha, beta, gamma) == pytest.approx(
+        _bouc_wen_integrated(w0, change, alpha, beta, gamma), abs=1e-9)
