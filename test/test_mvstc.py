@@ -113,14 +113,17 @@ def test_if_a_staircase_is_commanded_then_every_stair_is_resolved_on_both_axes(s
 @pytest.mark.parametrize('seed', [1, 2, 3, 4, 5])
 def test_if_the_papers_printed_eq30_model_starts_the_loop_then_it_throws_the_stage_off(seed):
     """Eq. 30's A has a root near 2.92: over every seed the loop starts by throwing the stage
-    millirad off, and it never comes near the fitted model's few urad (it stays hundreds of
-    urad off, or the guard hands the stage to the PID); the fitted model does."""
+    millirad off; then either MVSTC stays at least 70 urad off (seeds 1, 5: hundreds of urad)
+    or the guard hands the stage to the PID. The fitted model tracks within a few urad."""
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed)
     law = controller(**{'mvstc.initial_model': 'eq30_printed'})
     data = simulate(config, law, shape, 1.0)
     assert max(max_errors(data, (0.0, 0.1))) > 2000.0
-    assert max(max_errors(data, (0.5, 1.0))) > 70.0
+    if law.active == 'mvstc':
+        assert max(max_errors(data, (0.5, 1.0))) > 70.0
+    else:
+        assert [code for code, _ in law.events] == ['estimator_fallback']
     fitted = controller()
     assert max(max_errors(simulate(config, fitted, shape, 1.0), (0.5, 1.0))) <= 4.0
     assert fitted.active == 'mvstc' and not fitted.events

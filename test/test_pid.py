@@ -40,7 +40,8 @@ def test_if_the_output_saturates_then_the_integrator_stops_at_the_limit_and_reco
 def _shipped_gains():
     params = yaml.safe_load((ROOT / 'config' / 'controller_pid.yaml').read_text())
     values = params['controller']['ros__parameters']
-    return [PidGains(**values[f'pid_{axis}']) for axis in 'xy']
+    return [PidGains(**{name: float(value) for name, value in values[f'pid_{axis}'].items()})
+            for axis in 'xy']
 
 
 def test_shipped_gains_give_stable_axis_loops_checked_with_scipy_polynomials():
@@ -77,3 +78,61 @@ def test_if_the_shipped_params_file_lists_the_pid_gains_then_they_are_the_declar
     shipped = _shipped_gains()
     for axis, gains in zip('xy', shipped, strict=True):
         assert PidGains.from_values(PARAMETERS.defaults(), axis) == gains
+
+
+def _loop(gains: PidGains, path_name: str):
+    """L(z) of one axis as python-control transfer functions (independent of pid_design):
+    Eq. 27's path discretised by scipy (ZOH), the PID as implemented."""
+    import control
+    path = EQ27_PATHS_URAD[path_name]
+    num_g, den_g, _ = signal.cont2discrete(([path.gain * URAD], [1, path.a1, path.a0]), TS,
+                                           method='zoh')
+    plant = control.tf(num_g.ravel(), den_g, TS)
+    alpha = gains.derivative_filter_s / (gains.derivative_filter_s + TS)
+    z = control.tf([1, 0], [1], TS)
+    pid = (gains.kp_v_per_rad + gains.ki_v_per_rad_s * TS * z / (z - 1)
+           + gains.kd_v_s_per_rad * (1 - alpha) / TS * (z - 1) / (z - alpha))
+    return pid * plant, plant, pid
+
+
+@pytest.mark.parametrize('axis, path_name', [('x', 'xx'), ('y', 'yy')])
+def test_if_python_control_checks_the_shipped_loop_then_its_margins_hold(axis, path_name):
+    """Ms <= 2 (so gain margin >= 6 dB, phase margin >= 29 deg), a stable loop, and the
+    loop gain at 1 Hz the design states (|L| = 804 / 827), by python-control."""
+    import control
+    gains = _shipped_gains()['xy'.index(axis)]
+    loop, _, _ = _loop(gains, path_name)
+    frequencies = np.logspace(-1, np.log10(0.5 / TS), 200000)
+    response = control.frequency_response(loop, 2 * np.pi * frequencies)
+    sensitivity = np.abs(1 / (1 + response.complex))
+    assert np.max(sensitivity) <= 2.0 and np.max(sensitivity) > 1.98    # at the limit
+    gain_margin, phase_margin, *_ = control.stability_margins(loop)
+    assert 20 * np.log10(gain_margin) >= 6.0 and phase_margin >= 29.0
+    assert np.all(np.abs(control.feedback(loop, 1).poles()) < 1.0)
+    one_hz = abs(control.frequency_response(loop, [2 * np.pi]).complex[0])
+    assert one_hz == pytest.approx({'x': 804.2, 'y': 826.6}[axis], rel=1e-3)
+
+
+def test_if_the_pid_tracks_the_circle_on_the_linear_stage_then_the_loop_predicts_its_error():
+    """Error e = y − r with the controller aiming at r(k+1) and the derivative on y:
+    E = (G C_r z / (1 + G C) − 1) R, C_r = Ki Ts z / (z − 1). At 1 Hz on 600 urad this is
+    0.37 urad, half of 600 / |L(1 Hz)| (the one-step preview cancels part of the lag); the
+    simulated circle shows it."""
+    import control
+    from pos_experiment.simulation import simulate
+    from pos_plant_sim.plant import plant_config_from_file
+    from pos_analysis.metrics import tracking_error_stats
+    from pos_trajectory.shapes import Ellipse
+    gains = _shipped_gains()
+    config = plant_config_from_file(ROOT / 'config' / 'plant.yaml', TS, seed=1, overrides={
+        'hysteresis_model': 'none', 'sensor_noise_rms_m': 0.0, 'sensor_quantization_m': 0.0})
+    data = simulate(config, IndependentPid(*gains, TS), Ellipse(600e-6, 600e-6, 1.0, 0.0), 2.0)
+    stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, TS, (1.0, 2.0))
+    z = control.tf([1, 0], [1], TS)
+    for axis, path_name, axis_gains in (('x', 'xx', gains[0]), ('y', 'yy', gains[1])):
+        loop, plant, _ = _loop(axis_gains, path_name)
+        reference_path = axis_gains.ki_v_per_rad_s * TS * z / (z - 1)
+        error = plant * reference_path * z / (1 + loop) - 1
+        predicted = 600.0 * abs(control.frequency_response(error, [2 * np.pi]).complex[0])
+        assert 0.3 < predicted < 600.0 / {'x': 804.2, 'y': 826.6}[axis]
+        assert stats[axis].max_abs_urad == pytest.approx(predicted, rel=0.03), axis

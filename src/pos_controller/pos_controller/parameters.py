@@ -29,7 +29,7 @@ DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD = tuple(1.0 / (EQ27_PATHS_URAD[p].dc_gain * UR
                                           for p in ('xx', 'yy'))
 """Open loop's default u = K r: the inverse of Eq. 27's DC gain per axis [V/rad]."""
 
-_SHIPPED_PID = {'x': (0.0, 2.3e5, 0.046, 2e-4), 'y': (0.0, 2.3e5, 0.047, 2e-4)}
+_SHIPPED_PID = {'x': (0.0, 2.10e7, 1.13, 0.0), 'y': (0.0, 2.21e7, 1.19, 0.0)}
 
 
 def _pid_parameters(axis: str):

@@ -1,0 +1,184 @@
+"""The independent-axis PID's loop on the exact ZOH of Eq. 27, and the search for its gains
+(ROS-free).
+
+The loop of one axis is L(z) = C(z) G(z), with G the exact ZOH of that axis's diagonal path
+of Eq. 27 [rad/V] (the cross paths, 1.2–1.5 %, are left to the loop, as in the paper) and C
+the discrete PID of :mod:`pos_controller.pid`, as implemented [V/rad]::
+
+    C(z) = Kp + Ki Ts / (1 − z⁻¹) + Kd (1 − α) / Ts · (1 − z⁻¹) / (1 − α z⁻¹),  α = τ/(τ + Ts)
+
+(the derivative acts on the measurement, which changes the reference path, not the loop).
+The suite's criterion for a PID worth comparing with: the largest loop gain at the circle's
+1 Hz, |L(e^{j2π·1Hz·Ts})|, under
+
+- peak sensitivity Ms = max |1 / (1 + L)| ≤ 2 on a dense grid up to Nyquist (which gives a
+  gain margin ≥ 6 dB and a phase margin ≥ 29°), and
+- every closed-loop pole of the axis inside the unit circle,
+
+and then the full 2×2 loop (both PIDs, all four paths) stable. :func:`tune_axis` searches
+(Kp ≥ 0, Ki, Kd, τ ≥ 0) globally with ``scipy.optimize.differential_evolution`` over
+log-scaled gains: the feasible set is not convex, and a grid misses its best corner.
+"""
+
+from dataclasses import dataclass
+from typing import Tuple
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+from scipy.optimize import NonlinearConstraint, differential_evolution
+
+from pos_controller.pid import PidGains
+from pos_stage_model.model import (EQ27_PATHS_URAD, SecondOrderPath, discretize, eq27_model,
+                                   path_zoh_coefficients)
+from pos_stage_model.response import path_response
+from pos_stage_model.units import URAD
+
+__all__ = ['LoopFigures', 'pid_response', 'loop_figures', 'coupled_pole_radius',
+           'tune_axis', 'CIRCLE_FREQUENCY_HZ', 'MAX_PEAK_SENSITIVITY', 'frequency_grid']
+
+CIRCLE_FREQUENCY_HZ = 1.0
+MAX_PEAK_SENSITIVITY = 2.0
+
+
+def frequency_grid(sample_period_s: float, points: int = 20000) -> np.ndarray:
+    """Log-spaced frequencies from 0.1 Hz to Nyquist [Hz] (the Ms check's grid)."""
+    return np.logspace(-1, np.log10(0.5 / sample_period_s), points)
+
+
+def _alpha(gains: PidGains, sample_period_s: float) -> float:
+    tau = gains.derivative_filter_s
+    return tau / (tau + sample_period_s)
+
+
+def pid_response(gains: PidGains, frequency_hz, sample_period_s: float) -> np.ndarray:
+    """C(e^{j2πfTs}) of the PID as implemented [V/rad] (complex)."""
+    z_inv = np.exp(-2j * np.pi * np.asarray(frequency_hz) * sample_period_s)
+    alpha = _alpha(gains, sample_period_s)
+    return (gains.kp_v_per_rad + gains.ki_v_per_rad_s * sample_period_s / (1 - z_inv)
+            + gains.kd_v_s_per_rad * (1 - alpha) / sample_period_s * (1 - z_inv)
+            / (1 - alpha * z_inv))
+
+
+def _plant(path: SecondOrderPath) -> SecondOrderPath:
+    """The path in rad/V (Eq. 27 is in µrad/V)."""
+    return SecondOrderPath(path.gain * URAD, path.a1, path.a0)
+
+
+def _pole_radius(gains: PidGains, path: SecondOrderPath, sample_period_s: float) -> float:
+    """Largest closed-loop pole modulus of one axis (polynomials in z⁻¹, ascending)."""
+    b, a = path_zoh_coefficients(_plant(path), sample_period_s)
+    ts = sample_period_s
+    alpha = _alpha(gains, ts)
+    difference, lag = [1.0, -1.0], [1.0, -alpha]
+    numerator = P.polyadd(P.polyadd(gains.kp_v_per_rad * P.polymul(difference, lag),
+                                    gains.ki_v_per_rad_s * ts * np.array(lag)),
+                          gains.kd_v_s_per_rad * (1 - alpha) / ts
+                          * P.polymul(difference, difference))
+    characteristic = P.polyadd(P.polymul(P.polymul(difference, lag), a),
+                               P.polymul(numerator, [0.0, b[0], b[1]]))
+    roots = P.polyroots(characteristic)        # roots in w = z⁻¹
+    return float(np.max(1 / np.abs(roots)))
+
+
+@dataclass(frozen=True)
+class LoopFigures:
+    """One axis's loop: |L| at the circle's frequency, Ms on the grid, pole radius."""
+
+    loop_gain_at_circle: float
+    peak_sensitivity: float
+    pole_radius: float
+
+    @property
+    def feasible(self) -> bool:
+        return self.peak_sensitivity <= MAX_PEAK_SENSITIVITY and self.pole_radius < 1.0
+
+
+def loop_figures(gains: PidGains, path: SecondOrderPath, sample_period_s: float,
+                 grid=None) -> LoopFigures:
+    """The criterion's figures of one axis's loop (see module docstring)."""
+    grid = frequency_grid(sample_period_s) if grid is None else grid
+    plant = _plant(path)
+    loop = pid_response(gains, grid, sample_period_s) * path_response(plant, grid,
+                                                                      sample_period_s)
+    circle = (pid_response(gains, CIRCLE_FREQUENCY_HZ, sample_period_s)
+              * path_response(plant, CIRCLE_FREQUENCY_HZ, sample_period_s))
+    return LoopFigures(float(abs(circle)), float(np.max(np.abs(1 / (1 + loop)))),
+                       _pole_radius(gains, path, sample_period_s))
+
+
+def coupled_pole_radius(gains_x: PidGains, gains_y: PidGains, sample_period_s: float) -> float:
+    """Spectral radius of the full 2×2 discrete loop: both PIDs on all four paths of
+    Eq. 27's exact ZOH (the state: the plant's 8, each PID's integral, derivative and last
+    measurement)."""
+    ts = sample_period_s
+    model = discretize(eq27_model(), ts)
+    n = 8
+    size = n + 6
+    closed = np.zeros((size, size))
+    rows = []
+    for axis, gains in enumerate((gains_x, gains_y)):
+        c = model.c[axis]
+        alpha = _alpha(gains, ts)
+        integral, derivative, previous = n + 3 * axis, n + 3 * axis + 1, n + 3 * axis + 2
+        # With r = 0: D' = α D − Kd (1 − α)/Ts (y − y_prev), I' = I − Ki Ts y, y = c x.
+        new_derivative = np.zeros(size)
+        new_derivative[derivative] = alpha
+        new_derivative[:n] += -gains.kd_v_s_per_rad * (1 - alpha) / ts * c
+        new_derivative[previous] += gains.kd_v_s_per_rad * (1 - alpha) / ts
+        new_integral = np.zeros(size)
+        new_integral[integral] = 1.0
+        new_integral[:n] += -gains.ki_v_per_rad_s * ts * c
+        u = -gains.kp_v_per_rad * np.concatenate([c, np.zeros(6)]) + new_integral \
+            + new_derivative
+        rows.append((integral, derivative, previous, new_integral, new_derivative, c, u))
+    closed[:n] = np.hstack([model.ad, np.zeros((n, 6))]) + model.bd @ np.array(
+        [r[6] for r in rows])
+    for integral, derivative, previous, new_integral, new_derivative, c, _ in rows:
+        closed[integral] = new_integral
+        closed[derivative] = new_derivative
+        closed[previous, :n] = c
+    return float(np.max(np.abs(np.linalg.eigvals(closed))))
+
+
+_BOUNDS = ((-3.0, 6.0),     # log10 Kp [V/rad] (P small or off: Kp = 10^x − 10^-3 ≥ 0)
+           (2.0, 9.0),      # log10 Ki [V/(rad s)]
+           (-6.0, 1.0),     # log10 Kd [V s/rad]
+           (0.0, 10.0))     # τ in samples (τ ≥ 0)
+
+
+def _gains(x, sample_period_s: float) -> PidGains:
+    return PidGains(max(10.0 ** x[0] - 1e-3, 0.0), 10.0 ** x[1], 10.0 ** x[2],
+                    x[3] * sample_period_s)
+
+
+def tune_axis(path: SecondOrderPath, sample_period_s: float, seed: int = 1,
+              grid_points: int = 4000) -> Tuple[PidGains, LoopFigures]:
+    """The gains of one axis with the largest |L| at 1 Hz under Ms ≤ 2 and a stable loop.
+
+    ``differential_evolution`` (seeded) over log-scaled gains with the constraints as
+    constraints (feasibility first); the grid of the search is coarser than the final
+    check's, which :func:`loop_figures` makes on the full grid.
+    """
+    grid = frequency_grid(sample_period_s, grid_points)
+
+    def figures(x):
+        return loop_figures(_gains(x, sample_period_s), path, sample_period_s, grid)
+
+    def objective(x):
+        return -np.log10(figures(x).loop_gain_at_circle)
+
+    def constraints(x):
+        result = figures(x)
+        return [result.peak_sensitivity, result.pole_radius]
+
+    solution = differential_evolution(
+        objective, _BOUNDS, seed=seed, tol=1e-8, maxiter=300, popsize=30, polish=False,
+        constraints=NonlinearConstraint(constraints, [-np.inf, -np.inf],
+                                        [MAX_PEAK_SENSITIVITY * 0.995, 0.999]))
+    gains = _gains(solution.x, sample_period_s)
+    return gains, loop_figures(gains, path, sample_period_s)
+
+
+def paths() -> Tuple[SecondOrderPath, SecondOrderPath]:
+    """The diagonal paths of Eq. 27, x then y (µrad/V, as printed)."""
+    return EQ27_PATHS_URAD['xx'], EQ27_PATHS_URAD['yy']
