@@ -167,9 +167,13 @@ def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z,
                 updated[i, j] = updated[i, j] / lam
     for i in range(n):
         updated[i, i] += drift[i]
+    instrumental = ints[_INSTRUMENTAL] == 1
     for i in range(n):
         for j in range(n):
-            covariance[i, j] = 0.5 * (updated[i, j] + updated[j, i])
+            if instrumental:
+                covariance[i, j] = updated[i, j]
+            else:
+                covariance[i, j] = 0.5 * (updated[i, j] + updated[j, i])
     above = False
     for i in range(n):
         if covariance[i, i] > max_diagonal[i]:

@@ -14,8 +14,11 @@ the data do not excite — a 1 Hz circle excites few — until an estimate burst
 lets each parameter drift at its own rate (fast for an offset, slow for the dynamics), and P
 stays bounded. Safeguards:
 
-- covariance bounding: P is kept symmetric, and each P_ii is held at or below ``max_diagonal``
-  (rows and columns scaled, which keeps P positive definite);
+- covariance bounding: least squares keeps P symmetric (against rounding), and each P_ii
+  is held at or below ``max_diagonal`` (rows and columns scaled, which keeps P positive
+  definite). With instruments P = (P0⁻¹ + Σ z φᵀ / r)⁻¹ is not symmetric, and is not made
+  so: without drift, forgetting and bounds the recursion is then exactly the batch
+  instrumental-variable estimate (tested, as least squares against its batch form);
 - dead zone: no update while every |ε| is within ``dead_zone`` (noise alone does not drift
   the estimates);
 - the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
@@ -82,7 +85,8 @@ class RecursiveLeastSquares:
         self.theta += np.outer(gain, error)
         covariance = (self.covariance - np.outer(gain, vecmat(phi, self.covariance))) / lam
         covariance[np.diag_indices_from(covariance)] += self.drift
-        covariance = 0.5 * (covariance + covariance.T)
+        if instrument is None:
+            covariance = 0.5 * (covariance + covariance.T)
         diagonal = np.diag(covariance)
         if np.any(diagonal > self.max_diagonal):
             scale = np.sqrt(np.minimum(1.0, self.max_diagonal / np.maximum(diagonal, 1e-300)))

@@ -1,0 +1,169 @@
+"""Recursive least squares against its batch forms on fixed data sets (ROS-free).
+
+With prior (Θ0, P0), noise variance r and forgetting λ, n samples give (information form)::
+
+    P_n⁻¹ = λⁿ P0⁻¹ + Σ_k λ^{n−k} z_k φ_kᵀ / r
+    Θ_n   = P_n (λⁿ P0⁻¹ Θ0 + Σ_k λ^{n−k} z_k y_kᵀ / r)
+
+with z = φ for least squares and z the instruments for instrumental variables: the batch
+estimates computed here with numpy.linalg.solve, independently of the recursion. The compiled
+kernel's update must equal the reference class bit for bit.
+"""
+
+import numpy as np
+import pytest
+
+from pos_controller import kernels
+from pos_controller.rls import RecursiveLeastSquares, RlsConfig
+
+N_PARAMETERS, N_OUTPUTS, N_SAMPLES = 9, 2, 400
+
+
+def _data(seed: int, noise: float = 0.05):
+    """A fixed regression: φ (n, 9) with correlated columns, Θ_true (9, 2), y = Θᵀφ + e,
+    and instruments z correlated with φ but not with e."""
+    rng = np.random.default_rng(seed)
+    base = rng.standard_normal((N_SAMPLES, N_PARAMETERS))
+    phi = base + 0.3 * np.roll(base, 1, axis=1)
+    instruments = base + 0.2 * rng.standard_normal(base.shape)
+    theta_true = rng.standard_normal((N_PARAMETERS, N_OUTPUTS))
+    y = phi @ theta_true + noise * rng.standard_normal((N_SAMPLES, N_OUTPUTS))
+    return phi, y, instruments, theta_true
+
+
+def _batch(phi, y, z, theta0, covariance0, r, lam):
+    n = len(phi)
+    weights = lam ** (n - 1 - np.arange(n))                   # λ^{n−k}, k = 1..n
+    prior = lam**n * np.linalg.inv(covariance0)
+    information = prior + (z * weights[:, None]).T @ phi / r
+    right = prior @ theta0 + (z * weights[:, None]).T @ y / r
+    return np.linalg.solve(information, right), np.linalg.inv(information)
+
+
+def _recursive(phi, y, z, theta0, covariance0, config, **kwargs):
+    rls = RecursiveLeastSquares(theta0, covariance0, config,
+                                max_diagonal=np.full(N_PARAMETERS, np.inf), **kwargs)
+    for k in range(len(phi)):
+        rls.update(phi[k], y[k], None if z is None else z[k])
+    return rls
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+@pytest.mark.parametrize('forgetting', [1.0, 0.98])
+@pytest.mark.parametrize('estimator', ['least_squares', 'instrumental_variable'])
+def test_if_the_recursion_runs_over_a_data_set_then_it_equals_the_batch_estimate(
+        seed, forgetting, estimator):
+    phi, y, instruments, _ = _data(seed)
+    z = instruments if estimator == 'instrumental_variable' else None
+    theta0 = np.full((N_PARAMETERS, N_OUTPUTS), 0.1)
+    covariance0 = np.diag(np.linspace(1.0, 10.0, N_PARAMETERS))
+    r = 0.5
+    rls = _recursive(phi, y, z, theta0, covariance0, RlsConfig(forgetting, r, 0.0))
+    theta, covariance = _batch(phi, y, phi if z is None else z, theta0, covariance0, r,
+                               forgetting)
+    np.testing.assert_allclose(rls.theta, theta, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(rls.covariance, covariance, rtol=1e-7,
+                               atol=1e-12 * np.max(np.abs(covariance)))
+    assert rls.updates == N_SAMPLES
+
+
+def test_if_the_regressor_holds_noisy_measurements_then_iv_is_consistent_and_ls_is_not():
+    """Errors-in-variables: φ = φ_true + v. LS is biased towards zero; IV with instruments
+    from the noise-free regressor is not (both checked against the truth)."""
+    rng = np.random.default_rng(4)
+    true_phi = rng.standard_normal((20000, 2))
+    theta_true = np.array([[1.5], [-0.7]])
+    y = true_phi @ theta_true + 0.01 * rng.standard_normal((20000, 1))
+    noisy_phi = true_phi + 0.5 * rng.standard_normal(true_phi.shape)
+    config = RlsConfig(1.0, 1.0, 0.0)
+    ls = RecursiveLeastSquares(np.zeros((2, 1)), np.eye(2) * 100, config)
+    iv = RecursiveLeastSquares(np.zeros((2, 1)), np.eye(2) * 100, config)
+    for k in range(len(y)):
+        ls.update(noisy_phi[k], y[k])
+        iv.update(noisy_phi[k], y[k], instrument=true_phi[k])
+    # LS attenuates by 1 / (1 + 0.25) = 0.8; IV recovers the parameters.
+    np.testing.assert_allclose(ls.theta, 0.8 * theta_true, atol=0.03)
+    np.testing.assert_allclose(iv.theta, theta_true, atol=0.02)
+
+
+def test_if_every_error_is_inside_the_dead_zone_then_nothing_changes_and_outside_it_does():
+    phi, y, _, _ = _data(5)
+    theta0 = np.zeros((N_PARAMETERS, N_OUTPUTS))
+    theta0[:, 0] = np.linalg.lstsq(phi, y[:, 0], rcond=None)[0]
+    theta0[:, 1] = np.linalg.lstsq(phi, y[:, 1], rcond=None)[0]
+    rls = RecursiveLeastSquares(theta0, np.eye(N_PARAMETERS), RlsConfig(1.0, 1.0, 0.2))
+    error = y[0] - phi[0] @ theta0
+    assert 0 < np.max(np.abs(error)) < 0.2
+    returned = rls.update(phi[0], y[0])
+    np.testing.assert_allclose(returned, error, rtol=1e-12)   # reported, not used
+    assert rls.updates == 0
+    np.testing.assert_array_equal(rls.theta, theta0)
+    np.testing.assert_array_equal(rls.covariance, np.eye(N_PARAMETERS))
+    # Just outside the band on one output: an update.
+    target = phi[0] @ theta0 + np.array([0.2 + 1e-9, 0.0])
+    rls.update(phi[0], target)
+    assert rls.updates == 1 and not np.array_equal(rls.theta, theta0)
+
+
+def test_if_parameters_drift_then_q_is_added_to_the_diagonal_after_the_update():
+    """One step by hand: P1 = P0 − P0 φ φᵀ P0 / (r + φᵀ P0 φ) + Q."""
+    covariance0 = np.diag([2.0, 1.0, 0.5])
+    phi = np.array([1.0, -2.0, 0.5])
+    drift = np.array([1e-3, 0.0, 5e-2])
+    rls = RecursiveLeastSquares(np.zeros((3, 1)), covariance0, RlsConfig(1.0, 0.25, 0.0),
+                                drift=drift, max_diagonal=np.full(3, 10.0))
+    rls.update(phi, np.array([1.0]))
+    p_phi = covariance0 @ phi
+    expected = covariance0 - np.outer(p_phi, p_phi) / (0.25 + phi @ p_phi) + np.diag(drift)
+    np.testing.assert_allclose(rls.covariance, expected, rtol=1e-14)
+    np.testing.assert_allclose(rls.theta[:, 0], p_phi / (0.25 + phi @ p_phi), rtol=1e-14)
+
+
+def test_if_the_covariance_grows_past_its_bound_then_it_is_scaled_back_keeping_correlations():
+    """Forgetting 0.5 doubles P in unexcited directions; the bound holds each P_ii at its
+    maximum by scaling rows and columns, so P stays symmetric positive definite and its
+    correlation matrix is unchanged."""
+    rng = np.random.default_rng(6)
+    bound = np.array([4.0, 4.0, 1.0])
+    rls = RecursiveLeastSquares(np.zeros((3, 1)), np.eye(3), RlsConfig(0.5, 1.0, 0.0),
+                                max_diagonal=bound)
+    for _ in range(50):
+        phi = np.array([1.0, 0.0, 0.0]) + 0.1 * rng.standard_normal(3)
+        before = rls.covariance.copy()
+        rls.update(phi, np.array([rng.standard_normal()]))
+        unbounded = (before - np.outer(before @ phi, phi @ before)
+                     / (0.5 + phi @ before @ phi)) / 0.5
+        scale = np.sqrt(np.minimum(1.0, bound / np.diag(unbounded)))
+        np.testing.assert_allclose(rls.covariance, unbounded * np.outer(scale, scale),
+                                   rtol=1e-12)
+    assert np.all(np.diag(rls.covariance) <= bound * (1 + 1e-12))
+    assert np.diag(rls.covariance)[1:] == pytest.approx(bound[1:])   # unexcited: at the bound
+    np.testing.assert_array_equal(rls.covariance, rls.covariance.T)
+    assert np.all(np.linalg.eigvalsh(rls.covariance) > 0)
+
+
+@pytest.mark.parametrize('estimator', ['least_squares', 'instrumental_variable'])
+def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_bit_for_bit(
+        estimator):
+    phi, y, instruments, _ = _data(7)
+    drift = np.linspace(1e-6, 1e-4, N_PARAMETERS)
+    bound = np.full(N_PARAMETERS, 3.0)
+    config = RlsConfig(0.995, 0.3, 0.01)
+    reference = RecursiveLeastSquares(np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS),
+                                      config, drift=drift, max_diagonal=bound)
+    theta, covariance = np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS)
+    p = np.zeros(14)
+    p[kernels._FORGETTING], p[kernels._NOISE_VARIANCE] = config.forgetting, config.noise_variance
+    p[kernels._DEAD_ZONE] = config.dead_zone
+    ints = np.zeros(15, dtype=np.int64)
+    ints[kernels._INSTRUMENTAL] = int(estimator == 'instrumental_variable')
+    error, work = np.zeros(2), np.zeros((6, N_PARAMETERS))
+    updated = np.zeros((N_PARAMETERS, N_PARAMETERS))
+    for k in range(N_SAMPLES):
+        z = instruments[k] if estimator == 'instrumental_variable' else phi[k]
+        reference.update(phi[k], y[k], None if estimator == 'least_squares' else z)
+        kernels._rls_update(theta, covariance, drift, bound, p, ints, phi[k], y[k], z, error,
+                            work, updated)
+    np.testing.assert_array_equal(theta, reference.theta)
+    np.testing.assert_array_equal(covariance, reference.covariance)
+    assert ints[kernels._UPDATES] == reference.updates > 0
