@@ -85,12 +85,17 @@ def test_if_stairs_are_clean_then_they_are_resolved_and_if_blurred_they_are_not(
     assert not staircase(reference, short)[0].resolved
 
 
-def test_if_the_unloaded_stage_is_swept_then_the_estimate_matches_eq27_in_1_db_and_5_deg():
-    """10 Hz - 1 kHz log chirp on x then y, through the plant; model by scipy's ZOH."""
+def test_if_the_unloaded_stage_is_swept_then_the_estimate_is_eq27_at_every_bin():
+    """10 Hz - 1 kHz log chirp on x then y, through the linear plant (no noise, no
+    hysteresis); model by scipy's ZOH. The response has decayed by the end of each segment, so
+    the DFT ratio is exact at the bins: within 1e-4 dB and 1e-3 deg (achieved: 1e-6 dB),
+    resonance included."""
     chirp = Chirp('xy', 1.0, 10.0, 1000.0, 2.0, 2.5)
     t = np.arange(int(5.0 / TS)) * TS
     u = np.column_stack(chirp.sample(t)) * 0.02                 # 20 mV: well inside range
-    theta = StagePlant(PlantConfig(sample_period_s=TS)).simulate(u)
+    config = PlantConfig(sample_period_s=TS)
+    assert config.drive.hysteresis.model == 'none' and config.sensor.noise_rms_m == 0.0
+    theta = StagePlant(config).simulate(u)
     estimates = frequency_responses(u, theta, TS, (10.0, 1000.0))
     assert sorted(estimates) == ['xx', 'xy', 'yx', 'yy']
     for name, estimate in estimates.items():
@@ -98,11 +103,10 @@ def test_if_the_unloaded_stage_is_swept_then_the_estimate_matches_eq27_in_1_db_a
         num_d, den_d, _ = signal.cont2discrete(([path.gain * 1e-6], [1, path.a1, path.a0]),
                                                TS, method='zoh')
         _, model = signal.freqz(num_d.ravel(), den_d, worN=estimate.frequency_hz, fs=1 / TS)
-        notch = (estimate.frequency_hz > 650) & (estimate.frequency_hz < 770)
-        ratio = estimate.response[~notch] / model[~notch]
-        assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1.0, name
-        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 5.0, name
+        ratio = estimate.response / model
+        assert np.max(np.abs(20 * np.log10(np.abs(ratio)))) < 1e-4, name
+        assert np.max(np.abs(np.degrees(np.angle(ratio)))) < 1e-3, name
         assert estimate.frequency_hz.min() < 11 and estimate.frequency_hz.max() > 990
         # the suite's own comparison agrees
-        db, deg = compare_with_eq27(estimate, TS, exclude_hz=(650.0, 770.0))
-        assert db < 1.0 and deg < 5.0
+        db, deg = compare_with_eq27(estimate, TS)
+        assert db < 1e-4 and deg < 1e-3

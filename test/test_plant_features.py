@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy import signal
+from scipy.integrate import quad
 
 from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
@@ -14,7 +15,8 @@ from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
 from pos_plant_sim.plant import plant_config_from_file
 from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
 from pos_plant_sim.sensor import SensorConfig
-from pos_stage_model.model import discretize, eq27_model
+from pos_stage_model.model import EQ27_PATHS_URAD
+from pos_stage_model.units import URAD
 from pos_trajectory.shapes import Chirp
 
 TS = 1e-4
@@ -29,20 +31,24 @@ def _chirp_input(start_hz, end_hz, sweep_s, segment_s, amplitude_v):
 
 
 def test_if_hysteresis_and_imperfections_are_off_then_the_plant_is_exactly_eq27():
-    """The shipped plant file with hysteresis and noise off: x(k+1) = Ad x + Bd u exactly."""
+    """The shipped plant file with hysteresis and noise off: each output is the sum of its
+    two Eq. 27 paths, every path discretised (ZOH) and simulated by scipy.signal, not by the
+    suite's own discretisation."""
     config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=3, overrides={
         'hysteresis_model': 'none', 'sensor_noise_rms_m': 0.0, 'sensor_quantization_m': 0.0})
-    plant = StagePlant(config)
     u = np.random.default_rng(0).uniform(-4, 4, size=(500, 2))
-    theta = plant.simulate(u)
-    model = discretize(eq27_model(), TS)
-    x = np.zeros(8)
-    expected = []
-    for row in u:
-        expected.append(model.c @ x)
-        x = model.ad @ x + model.bd @ row
-    expected = np.array(expected)
-    assert np.max(np.abs(theta - expected)) <= 1e-9 * np.max(np.abs(expected))
+    theta = StagePlant(config).simulate(u)
+    expected = np.zeros_like(theta)
+    for out, axis_out in enumerate('xy'):
+        for inp, axis_in in enumerate('xy'):
+            path = EQ27_PATHS_URAD[axis_out + axis_in]
+            a, b, c, d, _ = signal.cont2discrete(
+                (np.array([[0.0, 1.0], [-path.a0, -path.a1]]),
+                 np.array([[0.0], [path.gain * URAD]]), np.array([[1.0, 0.0]]),
+                 np.zeros((1, 1))), TS, method='zoh')
+            _, y, _ = signal.dlsim((a, b, c, d, TS), u[:, inp])
+            expected[:, out] += y.ravel()
+    assert np.max(np.abs(theta - expected)) <= 1e-10 * np.max(np.abs(expected))
 
 
 def test_if_sensors_are_noisy_then_the_tilt_noise_is_root2_sigma_over_baseline():
@@ -145,12 +151,34 @@ def test_if_the_seed_is_the_same_then_the_run_is_the_same_bit_for_bit():
     assert not np.array_equal(first, other)
 
 
-def test_if_creep_is_on_then_a_step_drifts_by_the_rate_per_decade():
-    chain = DriveChain(DriveConfig(creep=CreepConfig(per_decade=0.02)), TS)
-    out = np.array([chain.apply(np.array([1.0, 0.0]))[0] for _ in range(int(2.0 / TS))])
-    at = {t: out[int(round(t / TS)) - 1] for t in (0.1, 1.0)}
-    assert out[0] == pytest.approx(1.0, rel=1e-3)            # instantaneous gain is Eq. 27's
-    assert at[1.0] - at[0.1] == pytest.approx(0.02, rel=0.15)  # one decade of drift
+def _creep_step(min_time_s, max_time_s, duration_s):
+    chain = DriveChain(DriveConfig(creep=CreepConfig(0.02, min_time_s, max_time_s)), TS)
+    return np.array([chain.apply(np.array([1.0, 0.0]))[0]
+                     for _ in range(int(round(duration_s / TS)))])
+
+
+def _creep_law(t_s, min_time_s, max_time_s, per_decade=0.02):
+    """The continuous creep law the lags discretise: per_decade ∫ (1 − e^{−t/τ}) d log10 τ
+    over [min, max] (scipy.integrate.quad)."""
+    return per_decade * quad(lambda log_tau: 1.0 - math.exp(-t_s / 10.0**log_tau),
+                             math.log10(min_time_s), math.log10(max_time_s), limit=200)[0]
+
+
+def test_if_creep_is_on_then_a_step_settles_at_the_documented_final_value():
+    """Δh (1 + per_decade · log10(max/min)): 1.04 for two decades at 2 % (30 τ_max later)."""
+    out = _creep_step(1e-3, 0.1, 3.0)
+    assert out[0] == 1.0                                       # instantaneous gain: Eq. 27's
+    assert out[-1] == pytest.approx(1.0 + 0.02 * 2.0, rel=1e-12)
+
+
+def test_if_creep_is_on_then_the_drift_follows_the_logarithmic_law_per_decade():
+    """Within the range the lags' drift equals the continuous law to 0.1 % (2 lags per
+    decade), and one decade of time adds per_decade (the law's 0.4 % curvature aside)."""
+    out = _creep_step(0.01, 100.0, 3.0)
+    drift = {t: out[int(round(t / TS))] - 1.0 for t in (0.1, 0.3, 1.0, 2.9)}
+    for t, value in drift.items():
+        assert value == pytest.approx(_creep_law(t, 0.01, 100.0), rel=1e-3), t
+    assert drift[1.0] - drift[0.1] == pytest.approx(0.02, rel=0.005)
 
 
 def test_if_the_amplifier_has_a_bandwidth_then_a_step_rises_as_a_first_order_lag():

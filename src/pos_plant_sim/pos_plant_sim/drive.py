@@ -39,10 +39,13 @@ class CreepConfig:
     Defaults and ranges come from the parameters ``creep_*``
     (:mod:`pos_plant_sim.parameters`).
 
-    Realised as ``2 × decades`` first-order lags with time constants log-spaced from
-    ``min_time_s`` to ``max_time_s``: after a step Δh at t = 0 the elongation grows as
-    Δh (1 + per_decade · log10(t / min_time_s)) for min_time_s ≪ t ≪ max_time_s (the
-    classic piezo creep law), and settles at Δh (1 + per_decade · log10(max/min)).
+    Realised as ``2 × decades + 1`` first-order lags with time constants log-spaced from
+    ``min_time_s`` to ``max_time_s``, weighted by the trapezoid rule over log10 τ (half
+    weight at both ends): the drift Σ w_i (1 − e^{−t/τ_i}) is then the quadrature of
+    per_decade ∫ (1 − e^{−t/τ}) d log10 τ over [min, max]. After a step Δh at t = 0 the
+    elongation grows as Δh (1 + per_decade · log10(t / min_time_s) + c) for
+    min_time_s ≪ t ≪ max_time_s (the classic piezo creep law), and settles at exactly
+    Δh (1 + per_decade · log10(max/min)).
 
     Attributes
     ----------
@@ -72,7 +75,7 @@ class Creep:
         self.time_constants_s = np.logspace(math.log10(config.min_time_s),
                                             math.log10(config.max_time_s), count)
         per_lag = (count - 1) / decades   # lags per decade
-        self.weight = config.per_decade / per_lag
+        self.weight = config.per_decade / per_lag   # inner lags; the two end lags get half
         self.decay = np.exp(-sample_period_s / self.time_constants_s)
         self.lags = np.zeros((stacks, count))
         self.enabled = config.per_decade > 0
@@ -80,7 +83,8 @@ class Creep:
     def apply(self, h: np.ndarray) -> np.ndarray:
         if not self.enabled:
             return h
-        out = h + self.weight * row_sums(self.lags)
+        lags = self.lags
+        out = h + self.weight * (row_sums(lags) - 0.5 * lags[:, 0] - 0.5 * lags[:, -1])
         # ZOH update of each lag towards h over the coming step.
         self.lags[:] = h[:, None] + (self.lags - h[:, None]) * self.decay
         return out

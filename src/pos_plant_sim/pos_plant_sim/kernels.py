@@ -180,9 +180,11 @@ def plant_advance(u_x, u_y, x, ad, bd, c, c_rate, swing, stack, hysteresis, thre
     if ints[_CREEP]:
         weight = p[_CREEP_WEIGHT]
         for i in range(4):
+            last = lags.shape[1] - 1
             total = lags[i, 0]
-            for j in range(1, lags.shape[1]):
+            for j in range(1, last + 1):
                 total = total + lags[i, j]
+            total = total - 0.5 * lags[i, 0] - 0.5 * lags[i, last]   # trapezoid ends
             elongation = h[i] + weight * total
             for j in range(lags.shape[1]):
                 lags[i, j] = h[i] + (lags[i, j] - h[i]) * decay[j]
