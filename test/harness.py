@@ -20,6 +20,42 @@ from ament_index_python.packages import get_package_prefix
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def decode_with_rosbags(bag_dir) -> Dict[str, "np.ndarray"]:
+    """Per-step arrays of a recording, decoded by rosbags (independent of the suite's own
+    reader): ``truth``, ``measured`` (plant sample blocks), ``u`` (controller blocks),
+    ``aimed`` (the diagnostics' reference r((k+1) Ts), at each diagnostics step) and
+    ``reference`` (the trajectory's chunks, r(k Ts)), each (steps, 2) in step order."""
+    import numpy as np
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    columns = {name: {} for name in ('truth', 'measured', 'u', 'aimed', 'reference')}
+    with AnyReader([Path(bag_dir)], default_typestore=get_typestore(Stores.ROS2_JAZZY)) \
+            as reader:
+        for connection, _, raw in reader.messages():
+            topic = connection.topic
+            if topic not in ('/pos/plant/samples', '/pos/controller/samples',
+                             '/pos/reference'):
+                continue
+            m = reader.deserialize(raw, connection.msgtype)
+            if topic == '/pos/plant/samples':
+                for i, row in enumerate(zip(m.theta_x_rad, m.theta_y_rad, m.measured_x_rad,
+                                            m.measured_y_rad, strict=True)):
+                    columns['truth'][m.start_step + i] = row[:2]
+                    columns['measured'][m.start_step + i] = row[2:]
+            elif topic == '/pos/controller/samples':
+                for i, row in enumerate(zip(m.u_x_v, m.u_y_v, strict=True)):
+                    columns['u'][m.start_step + i] = row
+                for step, rx, ry in zip(m.diagnostics_step, m.reference_x_rad,
+                                        m.reference_y_rad, strict=True):
+                    columns['aimed'][step] = (rx, ry)
+            else:
+                for i, row in enumerate(zip(m.theta_x_rad, m.theta_y_rad, strict=True)):
+                    columns['reference'][m.start_step + i] = row
+    return {name: np.array([values[k] for k in sorted(values)]).reshape(-1, 2)
+            for name, values in columns.items()}
+
+
 def executable(package: str, name: str) -> Path:
     return Path(get_package_prefix(package)) / 'lib' / package / name
 

@@ -10,18 +10,25 @@ import io
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from harness import ROOT
+from harness import ROOT, decode_with_rosbags
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
+from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
+from pos_stage_model.hysteresis_ratio import loop_ratio
 from pos_analysis.summary import format_summary
 
 EXPERIMENTS = sorted((ROOT / 'config' / 'experiments').glob('*.yaml'))
 SHORTENED = {'duration_s': 0.3, 'report_window_s': [0.1, 0.3]}
 FULL = {path.stem for path in EXPERIMENTS
         if path.stem.startswith(('staircase', 'hysteresis', 'step'))}
+TS = 1e-4
+STEP_LIMITS = {'pid': (0.0026, 5.0), 'mvstc': (0.0050, 1.5)}
+"""(3 % settling time [s], overshoot [%]) of the shaped 200 urad steps: achieved PID
+2.2-2.3 ms and 3.8-4.2 %, MVSTC 4.7-4.8 ms and 0.8-1.2 % (seeds 1-5), plus a margin."""
 
 
 def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
@@ -44,11 +51,32 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
     assert summary.steps == config.total_steps
     assert (result.run_dir / 'plots' / 'tracking.png').is_file()
     metrics = config.metrics
+    # Every number again, from the recording decoded by rosbags and computed here.
+    decoded = decode_with_rosbags(result.bag_dir)
+    truth, reference = decoded['truth'], decoded['reference'][:len(decoded['truth'])]
+    assert len(truth) == config.total_steps
+    steps = np.arange(len(truth))
+    start, end = (np.round(np.array(config.report_window_s) / TS)).astype(int)
+    error = (truth - reference)[(steps >= start) & (steps <= end)] / 1e-6
+    for index, axis in enumerate('xy'):
+        stats = summary.errors[axis]
+        assert stats.max_abs_urad == pytest.approx(np.max(np.abs(error[:, index])), rel=1e-12)
+        assert stats.rms_urad == pytest.approx(np.sqrt(np.mean(error[:, index]**2)), rel=1e-9)
     if 'step_response' in metrics:
         (step,) = summary.step_metrics
+        axis = 'xy'.index(step.axis)
         assert step.axis == path.stem.split('_')[1]
         assert step.amplitude_urad == pytest.approx(200.0)
-        assert math.isfinite(step.settling_time_s) and step.overshoot_percent < 10
+        moving = np.flatnonzero(np.diff(reference[:, axis]) != 0)
+        first, final = moving[0] + 1, reference[moving[-1] + 1, axis]
+        after = truth[first:, axis] - final
+        outside = np.flatnonzero(np.abs(after) > 0.03 * 200e-6)
+        assert step.settling_time_s == pytest.approx((outside[-1] + 1) * TS, abs=1e-12)
+        assert step.overshoot_percent == pytest.approx(
+            max(0.0, after.max() / 200e-6 * 100), abs=1e-9)
+        # Achieved over seeds 1-5 (ROS-free, test_pid.py / test_mvstc.py) and here, seed 1.
+        limits = STEP_LIMITS[path.stem.rsplit('_', 1)[1]]
+        assert step.settling_time_s <= limits[0] and step.overshoot_percent <= limits[1]
         assert f'step {step.axis}' in text and (result.run_dir / 'plots/steps.png').is_file()
     if 'staircase' in metrics:
         assert [s.axis for s in summary.staircases] == ['x', 'y']
@@ -56,14 +84,26 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
         assert all(s.resolved and s.step_urad == pytest.approx(size)
                    for s in summary.staircases), text
         assert text.count('RESOLVED') == 2
+        for stairs in summary.staircases:
+            axis = 'xy'.index(stairs.axis)
+            edges = [0, *(np.flatnonzero(np.diff(reference[:, axis]) != 0) + 1), len(truth)]
+            means = [np.mean(truth[(a + b) // 2:b, axis]) / 1e-6
+                     for a, b in zip(edges[:-1], edges[1:], strict=True)]
+            assert [stair.mean_urad for stair in stairs.stairs] == pytest.approx(means,
+                                                                                  rel=1e-9)
     if 'hysteresis_loop' in metrics:
         (loop,) = summary.loops
         assert loop.input_amplitude_v == pytest.approx(5.0, rel=1e-3)
         assert loop.ratio == pytest.approx(0.13, abs=0.01)
+        u = decoded['u'][:, 0]                # θ(k+1) against u(k), over the last cycle
+        cycle = last_cycle(u[:-1])
+        assert loop.ratio == pytest.approx(loop_ratio(u[:-1][cycle], truth[1:, 0][cycle])[1],
+                                           rel=1e-12)
         assert 'hysteresis x' in text
     if 'frequency_response' in metrics:
         assert 'xx' in summary.responses and 'Gxx' in text
-    # The recording alone gives the same numbers (window and metrics stored in it).
+    # The recording alone gives the same summary: the window and the metrics are stored in
+    # it (a check of what the bag holds, not of the numbers, which are checked above).
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
         assert summarize_main([str(result.bag_dir)]) == 0

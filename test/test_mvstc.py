@@ -80,26 +80,55 @@ def test_if_the_weighting_is_the_papers_then_the_scalar_offset_formula_holds():
     assert offset == pytest.approx(predicted, rel=0.1)
 
 
+# Worst max |e| over seeds 1-10 (noise) or the one deterministic run (noise-free), as
+# achieved [urad]; the tests allow 15 % above.
+TRACKING_ACHIEVED = {
+    ('circle', 'bouc_wen', True): 3.81, ('circle', 'bouc_wen', False): 1.25,
+    ('circle', 'prandtl_ishlinskii', True): 3.43, ('circle', 'prandtl_ishlinskii', False): 0.76,
+    ('ellipse', 'bouc_wen', True): 4.48, ('ellipse', 'bouc_wen', False): 1.31,
+    ('ellipse', 'prandtl_ishlinskii', True): 3.64,
+    ('ellipse', 'prandtl_ishlinskii', False): 0.80,
+}
+MARGIN = 1.15
+
+
+def worst_over_seeds(make_law, shape, duration_s, window, seeds, **overrides):
+    """(worst max |e| over ``seeds``, the laws) of ``make_law()`` on the stage."""
+    worst, laws = 0.0, []
+    for seed in seeds:
+        config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed,
+                                        overrides=overrides)
+        law = make_law()
+        data = simulate(config, law, shape, duration_s)
+        worst = max(worst, *max_errors(data, window))
+        laws.append(law)
+    return worst, laws
+
+
 @pytest.mark.parametrize('shape', ['circle', 'ellipse'])
 @pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
 @pytest.mark.parametrize('noise', [True, False], ids=['noise', 'noise_free'])
-def test_if_mvstc_tracks_the_papers_shapes_then_the_error_is_within_5_urad(shape, model, noise):
+def test_if_mvstc_tracks_the_papers_shapes_then_the_worst_error_is_the_achieved_one(
+        shape, model, noise):
     phase = 0.0 if shape == 'circle' else math.pi / 5
     overrides = {'hysteresis_model': model, **({} if noise else NOISE_FREE)}
-    law = controller()
-    data = simulate(plant(**overrides), law, Ellipse(600e-6, 600e-6, 1.0, phase), 4.0)
-    assert law.active == 'mvstc' and not law.events       # no fallback: no bursting
-    assert max(max_errors(data)) <= 5.0
+    worst, laws = worst_over_seeds(controller, Ellipse(600e-6, 600e-6, 1.0, phase), 4.0,
+                                   (1.0, 4.0), range(1, 11) if noise else [1], **overrides)
+    assert all(law.active == 'mvstc' and not law.events for law in laws)   # no bursting
+    assert worst <= MARGIN * TRACKING_ACHIEVED[shape, model, noise]
 
 
 @pytest.mark.parametrize('axis', ['x', 'y'])
 def test_if_a_shaped_200_urad_step_is_commanded_then_it_settles_in_5_ms(axis):
-    """Reference shaping outside the law: a 2 ms raised-cosine rise (trajectory_step.yaml)."""
-    data = simulate(plant(), controller(), Step(axis, 200e-6, 0.01, rise_s=0.002), 0.06)
-    (step,) = step_responses(data.reference_rad, data.truth_rad, TS)
-    assert step.axis == axis and step.amplitude_urad == pytest.approx(200.0)
-    assert step.settling_time_s <= 0.005
-    assert step.overshoot_percent <= 10.0
+    """Reference shaping outside the law: a 2 ms raised-cosine rise (trajectory_step.yaml).
+    Achieved over seeds 1-5: settling 4.7-4.8 ms, overshoot 0.8-1.2 %."""
+    for seed in range(1, 6):
+        config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed)
+        data = simulate(config, controller(), Step(axis, 200e-6, 0.01, rise_s=0.002), 0.06)
+        (step,) = step_responses(data.reference_rad, data.truth_rad, TS)
+        assert step.axis == axis and step.amplitude_urad == pytest.approx(200.0)
+        assert step.settling_time_s <= 0.0050, seed
+        assert step.overshoot_percent <= 1.5, seed
 
 
 @pytest.mark.parametrize('size_urad', [15.0, 5.0])
@@ -171,3 +200,145 @@ def test_if_the_antenna_is_mounted_then_mvstc_from_the_unloaded_model_stays_stab
     assert max(max_errors(data, window)) <= 20.0
     b0 = law.b0
     assert np.all(np.diag(b0) < 1.5)           # from 23.5 urad/V towards the loaded 0.36
+
+
+def reference_law(**overrides):
+    """The shipped MVSTC under its guard, the numpy reference (to inspect its estimator)."""
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS,
+                                overrides)
+    return make_control_law(values, TS)
+
+
+FROZEN = {'mvstc.initial_covariance_y': 1e-30, 'mvstc.initial_covariance_u': 1e-30,
+          'mvstc.initial_covariance_c': 1e-30, 'mvstc.drift_c': 0.0}
+
+
+def test_if_the_implicit_form_starts_from_the_exact_parameters_then_it_is_the_explicit_law():
+    """Eq. 37 estimates H = B0 + B0⁻ᵀΛᵀΛ directly; with the initial model frozen it must give
+    the explicit paper law's input (Eq. 36 solved with the same B0) at every step."""
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    paper = {'mvstc.weighting': 'paper', **FROZEN}
+    explicit = simulate(plant(), controller(**paper), shape, 0.5)
+    implicit = simulate(plant(), controller(**paper, **{'mvstc.form': 'implicit'}), shape, 0.5)
+    np.testing.assert_allclose(implicit.u_v, explicit.u_v, rtol=1e-9, atol=1e-12)
+
+
+def test_if_the_implicit_form_adapts_on_the_circle_then_it_holds_the_papers_offset():
+    """Adapting, over seeds 1-10: 9.0-9.6 urad, the paper weighting's static offset (about
+    6 urad, the test above) plus noise; never bursts."""
+    worst, laws = worst_over_seeds(
+        lambda: controller(**{'mvstc.weighting': 'paper', 'mvstc.form': 'implicit'}),
+        Ellipse(600e-6, 600e-6, 1.0, 0.0), 4.0, (1.0, 4.0), range(1, 11))
+    assert all(law.active == 'mvstc' and not law.events for law in laws)
+    assert 7.0 < worst <= MARGIN * 9.6
+
+
+def test_if_the_estimator_is_least_squares_then_it_tracks_until_the_plant_changes():
+    """Least squares equals IV on the unloaded circle (3.5-3.8 urad over seeds 1-10) but is
+    biased under sensor noise: when the antenna is mounted at 2 s it loses the stage on some
+    seeds (the guard then hands over to the unloaded PID), where IV holds every seed (worst
+    30.4 urad over the last second, seed 3; issue 14 brings it down)."""
+    ls = {'mvstc.estimator': 'least_squares'}
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    worst, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (1.0, 4.0),
+                                range(1, 11))
+    assert worst <= MARGIN * 3.81
+    lost, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (3.0, 4.0), range(1, 11),
+                               antenna_load_at_s=2.0)
+    held, laws = worst_over_seeds(controller, shape, 4.0, (3.0, 4.0), range(1, 11),
+                                  antenna_load_at_s=2.0)
+    assert lost > 1000.0
+    assert held <= MARGIN * 30.4 and all(law.active == 'mvstc' for law in laws)
+
+
+def test_if_every_prediction_error_is_inside_the_dead_zone_then_the_estimator_never_updates():
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    still = reference_law(**{'mvstc.dead_zone_urad': 1000.0})
+    initial = still.mvstc.theta.copy()
+    simulate(plant(), still, shape, 0.05, compiled=False)
+    assert still.mvstc.rls.updates == 0
+    np.testing.assert_array_equal(still.mvstc.theta, initial)
+    learning = reference_law()
+    simulate(plant(), learning, shape, 0.05, compiled=False)
+    assert learning.mvstc.rls.updates == 500 - 3      # from the third step on (φ needs Y(k-1))
+    # 2 urad (about 2 sigma of the prediction error under the sensor noise): some skipped
+    some = reference_law(**{'mvstc.dead_zone_urad': 2.0})
+    simulate(plant(), some, shape, 0.05, compiled=False)
+    assert 0 < some.mvstc.rls.updates < 497 // 2
+
+
+def _faulty_loop(law, fault, steps=2000, seed=1):
+    """The loop by hand with ``fault(k, measured) -> measured`` on the sensor; returns
+    [(step, code, text)] of the law's events."""
+    from pos_plant_sim.plant import StagePlant
+    stage = StagePlant(plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed))
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    reference = np.column_stack(shape.sample(np.arange(steps + 1) * TS))
+    events = []
+    for k in range(steps):
+        measured = fault(k, stage.outputs().measured_rad.copy())
+        output = law.update(reference[k + 1], measured)
+        events += [(k, code, text) for code, text in law.take_events()]
+        stage.advance(np.nan_to_num(np.asarray(output[0], dtype=float)))
+    return events
+
+
+FAULT_AT = 1500
+
+
+def _nan_once(k, measured):
+    return np.array([np.nan, measured[1]]) if k == FAULT_AT else measured
+
+
+def _spike_once(k, measured):
+    return measured + np.array([5e-3, 0.0]) if k == FAULT_AT else measured
+
+
+def _chattering_from(k, measured):
+    """±60 urad alternating every step on both axes: no offset or slow term can follow it."""
+    return measured + (60e-6 if k % 2 else -60e-6) if k >= FAULT_AT else measured
+
+
+@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
+@pytest.mark.parametrize('fault, overrides, step, reason', [
+    (_nan_once, {}, FAULT_AT, 'non-finite estimate or input'),
+    (_spike_once, {}, FAULT_AT + 1, 'parameters jumped by'),
+    (_chattering_from, {'guard.max_prediction_error_urad': 20.0}, FAULT_AT + 49,
+     'above 20 urad for 50 steps'),
+], ids=['non_finite', 'parameter_jump', 'prediction_error'])
+def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
+        compiled, fault, overrides, step, reason):
+    """One NaN: at once. A 5 mrad spike: the update after it moves G, B by 1100 % (> 200 %).
+    60 urad of chatter against a 20 urad limit: after error_steps = 50 steps in a row.
+    Nothing before the fault (the normal step-to-step change is under 0.02 %)."""
+    law = reference_law(**overrides)
+    if compiled:
+        law = compile_law(law)
+    events = _faulty_loop(law, fault)
+    assert [(k, code) for k, code, _ in events] == [(step, 'estimator_fallback')]
+    assert reason in events[0][2]
+    assert law.active == 'pid'
+
+
+@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
+def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_steps(compiled):
+    """A reference beyond the stage's reach (1500 urad > 5 V x 240.6 urad/V) from 10 ms on:
+    MVSTC's demand stays beyond 5 V; with saturated_steps = 200 the guard hands over, with
+    the shipped 6000 (0.6 s) not within the 50 ms."""
+    def run(saturated_steps):
+        law = reference_law(**{'guard.saturated_steps': saturated_steps})
+        if compiled:
+            law = compile_law(law)
+        data = simulate(plant(**NOISE_FREE), law, Step('x', 1500e-6, 0.01), 0.05,
+                        compiled=compiled)
+        return law, data
+
+    law, data = run(200)
+    events = law.take_events()
+    assert [code for code, _ in events] == ['estimator_fallback']
+    assert 'input saturated for 200 steps' in events[0][1] and law.active == 'pid'
+    # u(99) aims at r(100 Ts), the step: saturated from step 99 on.
+    assert int(np.argmax(np.abs(data.u_v[:, 0]) == 5.0)) == 99
+    law, _ = run(6000)
+    assert not law.take_events() and law.active == 'mvstc'

@@ -136,3 +136,26 @@ def test_if_the_pid_tracks_the_circle_on_the_linear_stage_then_the_loop_predicts
         predicted = 600.0 * abs(control.frequency_response(error, [2 * np.pi]).complex[0])
         assert 0.3 < predicted < 600.0 / {'x': 804.2, 'y': 826.6}[axis]
         assert stats[axis].max_abs_urad == pytest.approx(predicted, rel=0.03), axis
+
+
+@pytest.mark.parametrize('rise_s, settling_s, overshoot_percent', [
+    (0.002, 0.0026, 5.0),      # shaped as the step experiments are: 2.2-2.3 ms, 3.8-4.2 %
+    (0.0, 0.0058, 60.0),       # a jump: 4.4-5.0 ms, 50-52 % (the integral action's price)
+], ids=['shaped', 'jump'])
+@pytest.mark.parametrize('axis', ['x', 'y'])
+def test_if_the_pid_steps_200_urad_then_settling_and_overshoot_are_the_achieved_ones(
+        axis, rise_s, settling_s, overshoot_percent):
+    """Default stage (Bouc-Wen, sensor noise), seeds 1-5; limits 15 % above the worst."""
+    from pos_analysis.metrics import step_responses
+    from pos_experiment.simulation import simulate
+    from pos_plant_sim.plant import plant_config_from_file
+    from pos_trajectory.shapes import Step
+    for seed in range(1, 6):
+        config = plant_config_from_file(ROOT / 'config' / 'plant.yaml', TS, seed=seed)
+        data = simulate(config, IndependentPid(*_shipped_gains(), TS),
+                        Step(axis, 200e-6, 0.01, rise_s=rise_s), 0.06)
+        (step,) = step_responses(data.reference_rad, data.truth_rad, TS)
+        assert step.axis == axis and step.amplitude_urad == pytest.approx(200.0)
+        assert step.settling_time_s <= settling_s, seed
+        assert step.overshoot_percent <= overshoot_percent, seed
+        assert step.cross_axis_peak_urad <= 3.1, seed      # 1.6-2.7 urad

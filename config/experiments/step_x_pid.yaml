@@ -1,5 +1,6 @@
-# A 200 urad step on x at t = 10 ms with PID: 3 % settling time, overshoot, on-target
-# time and the cross-axis response of y (the paper reports 26 ms for MVSTC on hardware).
+# A 200 urad step on x at t = 10 ms with PID, shaped as for MVSTC (2 ms raised-cosine rise):
+# 3 % settling time, overshoot, on-target time and the cross-axis response of y (the paper
+# reports 26 ms for MVSTC on hardware).
 experiment:
   name: step_x_pid
   duration_s: 0.3
@@ -16,6 +17,6 @@ experiment:
                  params_file: config/controller_pid.yaml}
     trajectory: {package: pos_trajectory, executable: trajectory_node,
                  params_file: config/trajectory_step.yaml,
-                 parameters: {axis: x}}
+                 parameters: {axis: x, step_rise_s: 0.002}}
     recorder: {package: pos_recording, executable: recorder_node,
                params_file: config/recorder.yaml}

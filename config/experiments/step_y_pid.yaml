@@ -1,4 +1,5 @@
-# A 200 urad step on y at t = 10 ms with PID (the paper reports 21 ms for MVSTC).
+# A 200 urad step on y at t = 10 ms with PID, shaped as for MVSTC (2 ms raised-cosine
+# rise); the paper reports 21 ms for MVSTC.
 experiment:
   name: step_y_pid
   duration_s: 0.3
@@ -15,6 +16,6 @@ experiment:
                  params_file: config/controller_pid.yaml}
     trajectory: {package: pos_trajectory, executable: trajectory_node,
                  params_file: config/trajectory_step.yaml,
-                 parameters: {axis: 'y'}}
+                 parameters: {axis: 'y', step_rise_s: 0.002}}
     recorder: {package: pos_recording, executable: recorder_node,
                params_file: config/recorder.yaml}

@@ -12,16 +12,25 @@ the law in one numba loop, :mod:`pos_experiment.loop_kernels`), which give the s
 bit for bit (``test/test_kernels.py``) hundreds of times faster.
 """
 
+from typing import Optional, Tuple
+
 import numpy as np
 
+from pos_common.errors import ConfigError
+
 from pos_analysis.summary import RunData
+from pos_common.param_spec import params_file_values
 from pos_controller.kernels import CompiledPid, CompiledSupervised, compiled_law
+from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
+from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_experiment.loop_kernels import run_open_loop, run_pid, run_supervised
 from pos_plant_sim.kernels import CompiledPlant
-from pos_plant_sim.plant import PlantConfig, StagePlant
+from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
+from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
 
-__all__ = ['simulate', 'compile_law']
+__all__ = ['simulate', 'compile_law', 'simulate_experiment']
 
 
 def compile_law(law):
@@ -91,3 +100,37 @@ def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
                        *law.kernel_arguments(), *arrays)
         for reason, value in reports[reports[:, 0] != 0]:
             law.report_fallback(int(reason), float(value))
+
+
+def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,
+                        on_step=None) -> Tuple[RunData, object]:
+    """Run an experiment (:class:`~pos_experiment.experiment.ExperimentConfig`) without ROS:
+    the plant, controller and trajectory built from the params files and overrides its nodes
+    would load, with its Ts and seed; return (data, law). The same numbers as the nodes bit
+    for bit (``test/test_mvstc_nodes.py``): for sweeps, tuning and report variants.
+
+    Raises
+    ------
+    ConfigError
+        A node is not one of the suite's plant, controller or trajectory, or a value is bad.
+    """
+    def values(role, specs, extra=None):
+        if role not in config.nodes:
+            raise ConfigError(f'experiment {config.name!r}: needs a {role!r} node to run '
+                              'without ROS')
+        node = config.nodes[role]
+        # The orchestrator names each node after its role unless the file names it.
+        return params_file_values(list(node.params_files), node.node_name or role, specs,
+                                  {**node.parameters, **(extra or {})})
+
+    ts = config.sample_period_s
+    plant = plant_config(values('plant', PLANT_PARAMETERS), ts, config.seed)
+    controller = values('controller', LAW_PARAMETERS,
+                        {'switchable': True} if config.switchable else None)
+    law = make_control_law(controller, ts)
+    if compiled:
+        law = compile_law(law)
+    shape = shape_from_parameters(values('trajectory', SHAPE_PARAMETERS))
+    data = simulate(plant, law, shape, config.duration_s if duration_s is None else duration_s,
+                    on_step=on_step, compiled=compiled)
+    return data, law
