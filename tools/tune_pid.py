@@ -15,12 +15,11 @@ from pathlib import Path
 from pos_common.param_spec import params_file_values
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.pid import PidGains
-from pos_controller.pid_design import coupled_pole_radius, loop_figures, paths, tune_axis
+from pos_controller.pid_design import (coupled_pole_radius, loop_figures, paper_gains, paths,
+                                       tune_axis)
 
 ROOT = Path(__file__).resolve().parents[1]
 TS = 1e-4
-PAPER_GAINS = (0.051, 20.56, 1e-5)
-"""The paper's printed Kp, Ki, Kd (Section 5.3), units not stated."""
 
 
 def _line(name: str, gains: PidGains, path) -> str:
@@ -49,9 +48,8 @@ def main() -> int:
           f"{coupled_pole_radius(shipped['x'], shipped['y'], TS):.6f}")
     print("the paper's printed gains (P 0.051, I 20.56, D 1e-5), read with the error in urad "
           '(x 1e6 in V/rad):')
-    kp, ki, kd = (g * 1e6 for g in PAPER_GAINS)
     for name, path in (('x', path_x), ('y', path_y)):
-        print(_line(name, PidGains(kp, ki, kd, 0.0), path))
+        print(_line(name, paper_gains(), path))
     return 0
 
 

@@ -1,15 +1,18 @@
 """The reproduction report's document (ROS-free): tables and figures from recorded runs.
 
-:func:`write_report` writes ``results.md`` (one table per case, PID beside MVSTC, one row per
-stage variant) and ``figures/`` (each run's plots on the default stage, and a PID-vs-MVSTC
-comparison for the circle, the ellipse and the loaded cases) from the runs' summaries and
-recordings. Running the cases is :mod:`pos_experiment.report`'s job.
+:func:`write_report` writes ``results.md`` (a one-table verdict, then one table per case, PID
+beside MVSTC, one row per stage variant) and ``figures/`` (each run's plots on the default
+stage, and a PID-vs-MVSTC comparison for the steps, the circle, the ellipse and the loaded
+cases) from the runs' summaries and recordings. Running the cases is
+:mod:`pos_experiment.report`'s job.
 """
 
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import List, Optional, Sequence, Tuple
+
+import numpy as np
 
 from pos_analysis.summary import RunSummary, load_run
 from pos_recording.bag import BagReader
@@ -17,7 +20,8 @@ from pos_stage_model.units import URAD
 
 __all__ = ['ReportCase', 'ReportRun', 'cell_text', 'recorded_events', 'write_report']
 
-COMPARED_CASES = ('circle', 'ellipse', 'loaded', 'load_switch')
+COMPARED_CASES = ('step_x', 'step_y', 'step_x_jump', 'circle', 'ellipse', 'loaded',
+                  'load_switch')
 """Cases that get a PID-vs-MVSTC comparison figure."""
 
 
@@ -87,6 +91,58 @@ def cell_text(run: ReportRun) -> str:
     return text
 
 
+def _figure_of_merit(run: ReportRun) -> Optional[Tuple[float, str]]:
+    """(the number the comparison ranks by — smaller is better —, its text), or None."""
+    summary = run.summary
+    if summary is None:
+        return None
+    if run.case.key.startswith('step'):
+        (step,) = summary.step_metrics or [None]
+        if step is None or step.settling_time_s != step.settling_time_s:
+            return None
+        return (step.settling_time_s, f'{step.settling_time_s * 1e3:.1f} ms settling, '
+                                      f'{step.overshoot_percent:.1f} % overshoot')
+    if run.case.key.startswith('staircase'):
+        worst = max(abs(st.rise_urad - s.step_urad) for s in summary.staircases
+                    for st in s.stairs[1:])
+        resolved = all(s.resolved for s in summary.staircases)
+        return (worst if resolved else float('inf'),
+                f"{'resolved' if resolved else 'NOT resolved'}, worst rise error "
+                f'{worst:.2f} µrad')
+    worst = max(summary.errors['x'].max_abs_urad, summary.errors['y'].max_abs_urad)
+    return (worst, f'{worst:.2f} µrad' + (' (unstable)' if worst > 1000 else ''))
+
+
+def _verdict_lines(runs: Sequence[ReportRun], cases: Sequence[ReportCase],
+                   default_plant: str) -> List[str]:
+    """The comparison in one table: each case on the default stage, which law does better
+    and by how much (the number each section's table details)."""
+    lines = ['## PID against MVSTC, in brief', '',
+             f'{default_plant}; the smaller number is better (settling time for steps, worst '
+             'stair rise error for staircases, max |e| on either axis otherwise). "≈" when '
+             'the two are within 10 %.', '',
+             '| case | PID | MVSTC | better |', '| --- | --- | --- | --- |']
+    for case in cases:
+        pair = {r.law: r for r in runs if r.case.key == case.key and r.plant == default_plant}
+        if set(pair) != {'pid', 'mvstc'}:
+            continue
+        merits = {law: _figure_of_merit(run) for law, run in pair.items()}
+        if merits['pid'] is None or merits['mvstc'] is None:
+            verdict = 'no comparison (a run failed)'
+        else:
+            pid, mvstc = merits['pid'][0], merits['mvstc'][0]
+            if abs(pid - mvstc) <= 0.1 * max(pid, mvstc):
+                verdict = '≈'
+            elif pid < mvstc:
+                verdict = f'PID ({mvstc / pid:.1f}× smaller)' if pid > 0 else 'PID'
+            else:
+                verdict = f'MVSTC ({pid / mvstc:.1f}× smaller)' if mvstc > 0 else 'MVSTC'
+        texts = {law: merits[law][1] if merits[law] else cell_text(pair[law])
+                 for law in pair}
+        lines.append(f"| {case.title} | {texts['pid']} | {texts['mvstc']} | {verdict} |")
+    return lines + ['']
+
+
 def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
@@ -94,6 +150,9 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     runs = {r.law: load_run(r.bag_dir) for r in compared
             if r.summary is not None and r.bag_dir is not None}
     if not runs:
+        return
+    if compared[0].case.key.startswith('step'):
+        _step_comparison(runs, compared[0].case.title, path, plt)
         return
     figure = plt.figure(figsize=(12, 5), layout='constrained')
     grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
@@ -122,6 +181,38 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     plt.close(figure)
 
 
+def _step_comparison(runs, title: str, path: Path, plt) -> None:
+    """The stepping axis of each law, and the reference, from 2 ms before the step to 30 ms
+    after it; the other axis's error below (the cross-axis response)."""
+    any_run = next(iter(runs.values()))
+    moving = np.flatnonzero(np.any(np.diff(any_run.reference_rad, axis=0) != 0, axis=1))
+    if moving.size == 0:
+        return
+    axis = int(np.argmax(np.ptp(any_run.reference_rad, axis=0)))
+    start = any_run.time_s[moving[0] + 1]
+    figure, (top, bottom) = plt.subplots(2, 1, figsize=(9, 6), sharex=True,
+                                         layout='constrained', height_ratios=(2, 1))
+    for law, data in runs.items():
+        inside = (data.time_s >= start - 0.002) & (data.time_s <= start + 0.03)
+        t_ms = (data.time_s[inside] - start) * 1e3
+        if law == next(iter(runs)):
+            top.plot(t_ms, data.reference_rad[inside, axis] / URAD, 'k--', lw=1,
+                     label='reference')
+        top.plot(t_ms, data.truth_rad[inside, axis] / URAD, lw=1, label=law.upper())
+        other = 1 - axis
+        bottom.plot(t_ms, (data.truth_rad[inside, other] - data.reference_rad[inside, other])
+                    / URAD, lw=0.8, label=law.upper())
+    top.set(ylabel=f"θ{'xy'[axis]} [µrad]", title=title)
+    top.legend(fontsize=8)
+    top.grid(alpha=0.3)
+    bottom.set(xlabel='t − step time [ms]', ylabel=f"e_{'xy'[1 - axis]} [µrad]",
+               title='cross-axis error')
+    bottom.legend(fontsize=8)
+    bottom.grid(alpha=0.3)
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+
+
 def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output: Path,
                  started: str, total_s: float, default_plant: str) -> None:
     """Write ``output/results.md`` and ``output/figures/`` (see module docstring)."""
@@ -138,10 +229,13 @@ def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output:
         'stroke (`hysteresis_model` as the column says), sensors with 0.71 µrad rms tilt noise '
         '(or none). Controllers: the shipped files, the same for every case — PID '
         '`config/controller_pid.yaml` (tuning: `tools/tune_pid.py`), MVSTC '
-        '`config/controller_pid.yaml` + `config/controller_mvstc.yaml`. Steps for MVSTC are '
-        'shaped outside the control law (2 ms raised-cosine rise); PID steps are jumps.',
+        '`config/controller_pid.yaml` + `config/controller_mvstc.yaml`. The PID is the '
+        'largest loop gain at 1 Hz under Ms ≤ 2 and a stable loop (|L(1 Hz)| ≈ 800, '
+        '`make tune-pid`): a baseline worth beating. Steps are shaped outside the control law '
+        '(2 ms raised-cosine rise) for both laws, except where a section says it is a jump.',
         '',
     ]
+    lines += _verdict_lines(runs, cases, default_plant)
     for case in cases:
         rows = [r for r in runs if r.case.key == case.key]
         if not rows:

@@ -20,7 +20,7 @@ Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad],
 """
 
 from dataclasses import dataclass, replace
-from typing import Any, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, Sequence, Tuple
 
 import numpy as np
 
@@ -63,6 +63,11 @@ class PidGains:
     def from_values(cls, values: Mapping[str, Any], axis: str) -> 'PidGains':
         """The gains of ``axis`` ('x' or 'y') from the controller's parameter values."""
         return cls(*(values[f'pid_{axis}.{name}'] for name in PID_GAIN_FIELDS))
+
+    def parameter_values(self, axis: str) -> Dict[str, float]:
+        """The parameters ``pid_<axis>.*`` holding these gains (the inverse of
+        :meth:`from_values`)."""
+        return {f'pid_{axis}.{name}': float(getattr(self, name)) for name in PID_GAIN_FIELDS}
 
 
 PID_GAIN_FIELDS = ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad', 'derivative_filter_s')

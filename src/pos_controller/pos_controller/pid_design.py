@@ -34,10 +34,21 @@ from pos_stage_model.response import path_response
 from pos_stage_model.units import URAD
 
 __all__ = ['LoopFigures', 'pid_response', 'loop_figures', 'coupled_pole_radius',
+           'PAPER_GAINS', 'paper_gains',
            'tune_axis', 'CIRCLE_FREQUENCY_HZ', 'MAX_PEAK_SENSITIVITY', 'frequency_grid']
 
 CIRCLE_FREQUENCY_HZ = 1.0
 MAX_PEAK_SENSITIVITY = 2.0
+PAPER_GAINS = (0.051, 20.56, 1e-5)
+"""The paper's printed Kp, Ki, Kd (Section 5.3), units not stated."""
+
+
+def paper_gains() -> PidGains:
+    """The printed gains read with the error in µrad (× 1e6 in V/rad), no derivative filter:
+    the reading closest to the paper's µrad-based model (unstable on the exact plant, |L|
+    far too large; ``make tune-pid`` prints its figures)."""
+    kp, ki, kd = (gain * 1e6 for gain in PAPER_GAINS)
+    return PidGains(kp, ki, kd, 0.0)
 
 
 def frequency_grid(sample_period_s: float, points: int = 20000) -> np.ndarray:

@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Dict, Optional
 
 from pos_analysis.report import ReportCase, ReportRun, cell_text, recorded_events, write_report
+from pos_controller.pid_design import paper_gains
 from pos_experiment.experiment import ExperimentConfig, load_experiment
 from pos_experiment.orchestrator import Orchestrator
 
@@ -47,7 +48,7 @@ class Case:
     files: Dict[str, str]
     trajectory: Optional[dict] = None
     paper: str = ''
-    loaded: bool = False
+    one_stage: bool = False       # the default stage only, not every variant of PLANTS
     controller: Optional[dict] = None
 
     @property
@@ -55,11 +56,17 @@ class Case:
         return ReportCase(self.key, self.title, self.paper)
 
 
+JUMP = {'step_rise_s': 0.0}
 CASES = (
-    Case('step_x', 'Step 200 µrad on x', {'pid': 'step_x_pid', 'mvstc': 'step_x_mvstc'},
+    Case('step_x', 'Step 200 µrad on x (2 ms raised-cosine rise)',
+         {'pid': 'step_x_pid', 'mvstc': 'step_x_mvstc'},
          paper='MVSTC settling (3 %) 26 ms on hardware'),
-    Case('step_y', 'Step 200 µrad on y', {'pid': 'step_y_pid', 'mvstc': 'step_y_mvstc'},
+    Case('step_y', 'Step 200 µrad on y (2 ms raised-cosine rise)',
+         {'pid': 'step_y_pid', 'mvstc': 'step_y_mvstc'},
          paper='MVSTC settling (3 %) 21 ms on hardware'),
+    Case('step_x_jump', 'Step 200 µrad on x, a jump (one sample)',
+         {'pid': 'step_x_pid', 'mvstc': 'step_x_mvstc'}, trajectory=JUMP, one_stage=True,
+         paper='(the paper does not say whether its steps were shaped)'),
     Case('staircase_15', 'Staircase, 15 µrad stairs',
          {'pid': 'staircase_15urad_pid', 'mvstc': 'staircase_15urad_mvstc'},
          paper='15 µrad resolved on both axes'),
@@ -73,21 +80,26 @@ CASES = (
          {'pid': 'ellipse_pid', 'mvstc': 'ellipse_mvstc'},
          paper='MVSTC < 10 µrad; PID close to 20 µrad'),
     Case('loaded', 'Circle, antenna mounted from the start, t ∈ [2, 4] s',
-         {'pid': 'circle_pid_loaded', 'mvstc': 'circle_mvstc_loaded'}, loaded=True,
+         {'pid': 'circle_pid_loaded', 'mvstc': 'circle_mvstc_loaded'}, one_stage=True,
          paper='(not in the paper; FEA: modes at 87 Hz)'),
     Case('load_switch', 'Circle, antenna mounted at t = 2 s, t ∈ [3, 4] s',
-         {'pid': 'circle_pid', 'mvstc': 'circle_mvstc_load_switch'}, loaded=True,
+         {'pid': 'circle_pid', 'mvstc': 'circle_mvstc_load_switch'}, one_stage=True,
          paper='(not in the paper)'),
     Case('circle_paper_weighting', "Circle, MVSTC with the paper's weighting (μ = 7.5)",
-         {'mvstc': 'circle_mvstc'}, loaded=True,
+         {'mvstc': 'circle_mvstc'}, one_stage=True,
          controller={'mvstc.weighting': 'paper', 'mvstc.mu': 7.5},
          paper='the static offset λA(1)/(B(1) + λA(1)) ≈ 1 %, about 6 µrad on 600 µrad'),
     Case('circle_implicit', "Circle, MVSTC in the paper's implicit form (Eq. 37, μ = 7.5)",
-         {'mvstc': 'circle_mvstc'}, loaded=True,
+         {'mvstc': 'circle_mvstc'}, one_stage=True,
          controller={'mvstc.weighting': 'paper', 'mvstc.form': 'implicit'},
          paper='as above'),
+    Case('circle_paper_pid', "Circle, PID with the paper's printed gains (× 1e6: V/rad)",
+         {'pid': 'circle_pid'}, one_stage=True,
+         controller={**paper_gains().parameter_values('x'),
+                     **paper_gains().parameter_values('y')},
+         paper='P 0.051, I 20.56, D 1e-5, units not stated; unstable on the exact plant'),
     Case('circle_eq30', "Circle, MVSTC started from the paper's printed Eq. 30",
-         {'mvstc': 'circle_mvstc'}, loaded=True,
+         {'mvstc': 'circle_mvstc'}, one_stage=True,
          controller={'mvstc.initial_model': 'eq30_printed'},
          paper="Eq. 30's A has a root near 2.92 (see the paper digest)"),
 )
@@ -126,7 +138,7 @@ def main(argv=None) -> int:
     (output / 'figures').mkdir(parents=True, exist_ok=True)
     plan = [(case, law, plant) for case in CASES if args.only in case.key
             for law in LAWS if law in case.files
-            for plant in ([DEFAULT_PLANT] if case.loaded else PLANTS)]
+            for plant in ([DEFAULT_PLANT] if case.one_stage else PLANTS)]
     runs_done = []
     begin = time.monotonic()
     for index, (case, law, plant) in enumerate(plan, start=1):
