@@ -27,11 +27,23 @@ controller:
       measurement_delay_steps: 0     # match the plant's sensor_delay_steps
       estimator: instrumental_variable   # least_squares is biased by sensor noise
       instrument_reset_urad: 50.0
-    guard:                           # loose: the PID fallback is unstable with the antenna
+      # Observer polynomial T = (1 - t z^-1)^2 of the predictor: 0 = T = 1 (the paper's C = I).
+      observer_pole: 0.0
+      # Model switching: a second candidate, the loaded stage (loaded_frequency_hz), taken
+      # when it predicts the measurements four times better (mean square) while the active
+      # model's rms prediction error is above 5 urad; a switched-to model keeps its dynamics
+      # and adapts its constant. With it, the loaded stage is within 3 urad (README).
+      model_switching: true
+      alternate_observer_pole: 0.8   # the loaded stage's noise gain is 65x larger: filter it
+      switch_ratio: 0.25
+      switch_min_error_urad: 5.0
+      switch_time_constant_steps: 20
+      loaded_frequency_hz: 87.0      # the FEA's loaded tilt mode
+    guard:                           # the hand-over is to a PID checked stable (or a hold)
       enabled: true
-      max_prediction_error_urad: 200.0
-      error_steps: 50
+      max_prediction_error_urad: 100.0   # a mount's transient reaches about 70 urad
+      error_steps: 20
       max_parameter_jump: 2.0
-      saturated_steps: 6000          # mounting the antenna saturates the input for up to ~0.5 s
+      saturated_steps: 1000          # a mount saturates the input for up to 240 steps
       handback_s: 0.005
     diagnostics_every_steps: 1

@@ -36,6 +36,12 @@ plant:
     # Antenna load (970 g): tilt modes at 87 Hz; < 0 = never mounted, 0 = from the start.
     antenna_load_at_s: -1.0
     loaded_frequency_hz: 87.0
+    # Model uncertainty: factors on each path's DC gain, natural frequency and damping ratio
+    # (paths xx, xy, yx, yy; 1 = Eq. 27), and a seeded random factor within +/- p % on all 12.
+    path_gain_scale: [1.0, 1.0, 1.0, 1.0]
+    path_frequency_scale: [1.0, 1.0, 1.0, 1.0]
+    path_damping_scale: [1.0, 1.0, 1.0, 1.0]
+    model_perturbation_percent: 0.0
     # Base vibration as an equivalent tilt (reaction-wheel harmonics and broadband noise).
     vibration_tone_frequencies_hz: [50.0, 100.0, 150.0]
     vibration_tone_amplitudes_x_urad: [0.0, 0.0, 0.0]

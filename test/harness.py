@@ -11,7 +11,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Dict, List, Optional
+from typing import Any, Dict, List, Optional
 
 import rclpy
 import yaml
@@ -20,7 +20,7 @@ from ament_index_python.packages import get_package_prefix
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def decode_with_rosbags(bag_dir) -> Dict[str, "np.ndarray"]:
+def decode_with_rosbags(bag_dir) -> Dict[str, Any]:
     """Per-step arrays of a recording, decoded by rosbags (independent of the suite's own
     reader): ``truth``, ``measured`` (plant sample blocks), ``u`` (controller blocks),
     ``aimed`` (the diagnostics' reference r((k+1) Ts), at each diagnostics step) and

@@ -7,7 +7,6 @@ axes, and the loop ratio the plant was calibrated to.
 
 import contextlib
 import io
-import math
 from pathlib import Path
 
 import numpy as np

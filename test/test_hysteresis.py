@@ -63,7 +63,7 @@ def _bouc_wen_by_ode(nu, alpha, beta, gamma, half_width=0.0):
             w[start:end + 1] = state
         else:
             solution = solve_ivp(
-                lambda _, y: [direction * alpha - beta * y[0] - gamma * direction * abs(y[0])],
+                lambda _, y, s=direction: [s * alpha - beta * y[0] - gamma * s * abs(y[0])],
                 (0.0, path[-1]), [state], t_eval=path, method='DOP853', rtol=1e-12,
                 atol=1e-15)
             w[start:end + 1] = solution.y[0]

@@ -112,17 +112,32 @@ def test_if_the_law_is_switched_and_retuned_then_the_compiled_law_follows_the_re
         assert np.array_equal(a, b)
 
 
-def test_if_the_guard_trips_in_the_compiled_loop_then_its_event_is_the_reference_event():
-    """A one-sample sensor delay the one-step predictor does not know: the input saturates
-    for good and the guard hands over to the PID (test_mvstc.py)."""
-    config = _plant(sensor_delay_steps=1)
-    reference = _law('mvstc', **{'guard.saturated_steps': 2000})
-    simulate(config, reference, CIRCLE, 0.4, compiled=False)
-    compiled = compile_law(_law('mvstc', **{'guard.saturated_steps': 2000}))
-    simulate(config, compiled, CIRCLE, 0.4)
-    expected = reference.take_events()
-    assert [code for code, _ in expected] == ['estimator_fallback']
-    assert compiled.take_events() == expected and compiled.active == 'pid'
+@pytest.mark.parametrize('case', ['scheduled_pid', 'hold', 'model_switch'])
+def test_if_the_guard_trips_in_the_compiled_loop_then_it_hands_over_as_the_reference(case):
+    """The hand-over after the guard trips, and a model switch, in the compiled loop: the
+    same events, the same law afterwards, and the same numbers to the last bit.
+    scheduled_pid: a one-sample sensor delay the one-step predictor does not know (the
+    PID scheduled on the record, the delay named); hold: the paper's Eq. 30 (no PID stable);
+    model_switch: the antenna mounted at 0.1 s."""
+    config, overrides, duration, codes, active = {
+        'scheduled_pid': (_plant(sensor_delay_steps=1), {}, 0.25,
+                          ['estimator_fallback', 'measurement_delay_suspected'], 'pid'),
+        'hold': (_plant(), {'mvstc.initial_model': 'eq30_printed',
+                            'mvstc.model_switching': False}, 0.2, ['estimator_fallback'],
+                 'hold'),
+        'model_switch': (_plant(antenna_load_at_s=0.1), {}, 0.3, ['model_switch'], 'mvstc'),
+    }[case]
+    reference = _law('mvstc', **overrides)
+    expected = simulate(config, reference, CIRCLE, duration, compiled=False)
+    compiled = compile_law(_law('mvstc', **overrides))
+    actual = simulate(config, compiled, CIRCLE, duration)
+    events = reference.take_events()
+    assert [code for code, _ in events] == codes
+    assert compiled.take_events() == events
+    assert compiled.active == reference.active == active
+    assert compiled.source == reference.source
+    for name in ('truth_rad', 'measured_rad', 'u_v'):
+        assert np.array_equal(getattr(actual, name), getattr(expected, name)), name
 
 
 def _bouc_wen_integrated(w0, change, alpha, beta, gamma):

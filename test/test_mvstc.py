@@ -19,6 +19,7 @@ from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_analysis.metrics import staircase, step_responses, tracking_error_stats
 from pos_experiment.simulation import compile_law, simulate
+from pos_experiment.sweeps import ADAPT_EVERYTHING
 from pos_plant_sim.plant import plant_config_from_file
 from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Ellipse, Staircase, Step
@@ -141,28 +142,47 @@ def test_if_a_staircase_is_commanded_then_every_stair_is_resolved_on_both_axes(s
 
 @pytest.mark.parametrize('seed', [1, 2, 3, 4, 5])
 def test_if_the_papers_printed_eq30_model_starts_the_loop_then_it_throws_the_stage_off(seed):
-    """Eq. 30's A has a root near 2.92: over every seed the loop starts by throwing the stage
-    millirad off; then either MVSTC stays at least 70 urad off (seeds 1, 5: hundreds of urad)
-    or the guard hands the stage to the PID. The fitted model tracks within a few urad."""
+    """Eq. 30's A has a root near 2.92 (model switching off, as the paper): over every seed
+    the loop starts by throwing the stage millirad off (2200-3200 urad), the guard trips
+    within 0.1 s, and no PID gains are stable on the record of that start: the guard holds
+    the last healthy input (717-759 urad off on the circle, bounded). The fitted model
+    tracks within a few urad."""
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed)
-    law = controller(**{'mvstc.initial_model': 'eq30_printed'})
+    law = controller(**{'mvstc.initial_model': 'eq30_printed', 'mvstc.model_switching': False})
     data = simulate(config, law, shape, 1.0)
     assert max(max_errors(data, (0.0, 0.1))) > 2000.0
-    if law.active == 'mvstc':
-        assert max(max_errors(data, (0.5, 1.0))) > 70.0
-    else:
-        assert [code for code, _ in law.events] == ['estimator_fallback']
+    assert [code for code, _ in law.events] == ['estimator_fallback']
+    assert 'MVSTC -> hold' in law.events[0][1] and law.active == 'hold'
+    assert max(max_errors(data, (0.5, 1.0))) <= MARGIN * 759.4
     fitted = controller()
     assert max(max_errors(simulate(config, fitted, shape, 1.0), (0.5, 1.0))) <= 4.0
     assert fitted.active == 'mvstc' and not fitted.events
 
 
+def test_if_the_sensor_lags_a_sample_then_the_guard_names_the_delay_and_a_stable_pid_holds():
+    """A one-sample sensor delay nobody configured: the one-step predictor saturates, the
+    guard trips, says a delay of 1 fits the record and which parameter sets it, and hands
+    over to the PID scaled to be stable, with 12 dB of gain margin, on that record (x 1/128:
+    105-115 urad once recovered, t in [1, 1.5] s, over seeds 1-10; the configured PID on the
+    delayed stage diverges)."""
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    worst = 0.0
+    for seed in range(1, 11):
+        law = controller()
+        data = simulate(plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed,
+                                               overrides={'sensor_delay_steps': 1}),
+                        law, shape, 1.5)
+        codes = [code for code, _ in law.events]
+        assert codes == ['estimator_fallback', 'measurement_delay_suspected'], seed
+        assert 'set mvstc.measurement_delay_steps to 1' in law.events[1][1]
+        assert 'PID gains x 0.0078125' in law.events[0][1] and law.active == 'pid'
+        worst = max(worst, *max_errors(data, (1.0, 1.5)))
+    assert worst <= MARGIN * 115.4
+
+
 def test_if_the_sensor_lags_a_sample_then_the_two_step_predictor_is_needed():
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
-    law = controller()
-    simulate(plant(sensor_delay_steps=1), law, shape, 1.0)
-    assert law.active == 'pid'                             # one-step predictor: falls back
     law = controller(**{'mvstc.measurement_delay_steps': 1})
     data = simulate(plant(sensor_delay_steps=1), law, shape, 1.5)
     assert law.active == 'mvstc'
@@ -187,19 +207,61 @@ def test_if_the_law_is_switched_while_running_then_the_input_does_not_jump():
     assert max(max_errors(data, (1.8, 2.0))) <= 5.0
 
 
-@pytest.mark.parametrize('load_at_s, window', [(0.0, (2.0, 4.0)), (2.0, (3.0, 4.0))],
-                         ids=['loaded_from_start', 'load_switch_at_2s'])
-def test_if_the_antenna_is_mounted_then_mvstc_from_the_unloaded_model_stays_stable(
-        load_at_s, window):
-    """B0 65x smaller, resonance 8x lower, same params file: rho follows |B0|^0.4 down
-    (10 -> about 2) and the loop holds 11-16 urad (seeds 1-3; README)."""
-    law = controller()
-    data = simulate(plant(antenna_load_at_s=load_at_s), law, Ellipse(600e-6, 600e-6, 1.0, 0.0),
-                    4.0)
-    assert law.active == 'mvstc' and not law.events
-    assert max(max_errors(data, window)) <= 20.0
-    b0 = law.b0
-    assert np.all(np.diag(b0) < 1.5)           # from 23.5 urad/V towards the loaded 0.36
+# Worst max |e| with the antenna mounted from the start, t in [2, 4] s, seeds 1-10 [urad].
+LOADED_ACHIEVED = {'bouc_wen': 2.56, 'prandtl_ishlinskii': 3.09}
+
+
+@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
+def test_if_the_antenna_is_mounted_from_the_start_then_mvstc_switches_and_holds_3_urad(model):
+    """Started from the unloaded model, MVSTC switches to the loaded candidate (B0 65x
+    smaller, modes at 87 Hz) within milliseconds, once, and with the observer polynomial
+    holds the circle within 2.2-3.1 urad over seeds 1-10 (the issue's goal: 10)."""
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    worst, laws = worst_over_seeds(controller, shape, 4.0, (2.0, 4.0), range(1, 11),
+                                   hysteresis_model=model, antenna_load_at_s=0.0)
+    for law in laws:
+        assert [code for code, _ in law.events] == ['model_switch']
+        assert law.active == 'mvstc' and np.all(np.diag(law.b0) < 0.4)   # loaded: 0.36
+    assert worst <= MARGIN * LOADED_ACHIEVED[model]
+
+
+MOUNT_TIMES_S = (0.5, 1.1, 1.7, 2.3, 2.5)
+
+
+@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
+def test_if_the_antenna_is_mounted_at_any_time_then_the_error_settles_within_the_goal(model):
+    """Mounted at 0.5-2.5 s of the 4 s circle (seeds 1-3): within 20 urad from 0.3 s after
+    the mount and 10 urad from 1 s after (achieved: 2.7 / 3.7 urad worst from 0.3 s after;
+    the report sweeps 21 mount times over seeds 1-10)."""
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    after_03 = after_1 = 0.0
+    for mount in MOUNT_TIMES_S:
+        for seed in (1, 2, 3):
+            config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed, overrides={
+                'hysteresis_model': model, 'antenna_load_at_s': mount})
+            law = controller()
+            data = simulate(config, law, shape, 4.0)
+            assert [code for code, _ in law.events] == ['model_switch'], (mount, seed)
+            after_03 = max(after_03, *max_errors(data, (mount + 0.3, 4.0)))
+            after_1 = max(after_1, *max_errors(data, (mount + 1.0, 4.0)))
+    assert after_03 <= 20.0 and after_1 <= 10.0
+    assert after_03 <= MARGIN * MOUNT_ACHIEVED[model]
+
+
+MOUNT_ACHIEVED = {'bouc_wen': 2.68, 'prandtl_ishlinskii': 3.70}
+
+
+def test_if_the_antenna_is_mounted_after_30_s_then_it_is_learned_as_fast():
+    """The switch does not depend on how long the run has been going: mounted after 30 s of
+    the unloaded circle, as at 2 s (seeds 1, 2)."""
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    worst, laws = worst_over_seeds(controller, shape, 31.5, (30.3, 31.5), (1, 2),
+                                   antenna_load_at_s=30.0)
+    assert all([code for code, _ in law.events] == ['model_switch'] for law in laws)
+    assert worst <= MARGIN * LATE_MOUNT_ACHIEVED
+
+
+LATE_MOUNT_ACHIEVED = 2.31
 
 
 def reference_law(**overrides):
@@ -220,7 +282,9 @@ def test_if_the_implicit_form_starts_from_the_exact_parameters_then_it_is_the_ex
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     paper = {'mvstc.weighting': 'paper', **FROZEN}
     explicit = simulate(plant(), controller(**paper), shape, 0.5)
-    implicit = simulate(plant(), controller(**paper, **{'mvstc.form': 'implicit'}), shape, 0.5)
+    implicit = simulate(plant(), controller(**paper, **{'mvstc.form': 'implicit',
+                                                       'mvstc.model_switching': False}),
+                        shape, 0.5)
     np.testing.assert_allclose(implicit.u_v, explicit.u_v, rtol=1e-9, atol=1e-12)
 
 
@@ -228,7 +292,8 @@ def test_if_the_implicit_form_adapts_on_the_circle_then_it_holds_the_papers_offs
     """Adapting, over seeds 1-10: 9.0-9.6 urad, the paper weighting's static offset (about
     6 urad, the test above) plus noise; never bursts."""
     worst, laws = worst_over_seeds(
-        lambda: controller(**{'mvstc.weighting': 'paper', 'mvstc.form': 'implicit'}),
+        lambda: controller(**{'mvstc.weighting': 'paper', 'mvstc.form': 'implicit',
+                               'mvstc.model_switching': False}),
         Ellipse(600e-6, 600e-6, 1.0, 0.0), 4.0, (1.0, 4.0), range(1, 11))
     assert all(law.active == 'mvstc' and not law.events for law in laws)
     assert 7.0 < worst <= MARGIN * 9.6
@@ -236,25 +301,29 @@ def test_if_the_implicit_form_adapts_on_the_circle_then_it_holds_the_papers_offs
 
 def test_if_the_estimator_is_least_squares_then_it_tracks_until_the_plant_changes():
     """Least squares equals IV on the unloaded circle (3.5-3.8 urad over seeds 1-10) but is
-    biased under sensor noise: when the antenna is mounted at 2 s it loses the stage on some
-    seeds (the guard then hands over to the unloaded PID), where IV holds every seed (worst
-    30.4 urad over the last second, seed 3; issue 14 brings it down)."""
-    ls = {'mvstc.estimator': 'least_squares'}
+    biased under sensor noise: when the antenna is mounted at 2 s (model switching off) it
+    loses the stage on some seeds (the guard hands over to a PID scheduled down to be stable,
+    hundreds of urad off), where IV holds every seed (worst 30.4 urad over the last second,
+    seed 3; model switching brings it to 3: the tests above)."""
+    # The estimator alone, as the paper, under the loose guard of before the checked
+    # fallback (the shipped guard hands the adaptation transient to a safe PID).
+    adapting = ADAPT_EVERYTHING
+    ls = {'mvstc.estimator': 'least_squares', **adapting}
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     worst, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (1.0, 4.0),
                                 range(1, 11))
     assert worst <= MARGIN * 3.81
-    lost, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (3.0, 4.0), range(1, 11),
-                               antenna_load_at_s=2.0)
-    held, laws = worst_over_seeds(controller, shape, 4.0, (3.0, 4.0), range(1, 11),
-                                  antenna_load_at_s=2.0)
-    assert lost > 1000.0
+    lost, lost_laws = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (3.0, 4.0),
+                                       range(1, 11), antenna_load_at_s=2.0)
+    held, laws = worst_over_seeds(lambda: controller(**adapting), shape, 4.0, (3.0, 4.0),
+                                  range(1, 11), antenna_load_at_s=2.0)
+    assert lost > 300.0 and any(law.active != 'mvstc' for law in lost_laws)
     assert held <= MARGIN * 30.4 and all(law.active == 'mvstc' for law in laws)
 
 
 def test_if_every_prediction_error_is_inside_the_dead_zone_then_the_estimator_never_updates():
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
-    still = reference_law(**{'mvstc.dead_zone_urad': 1000.0})
+    still = reference_law(**{'mvstc.dead_zone_urad': 1000.0, 'mvstc.model_switching': False})
     initial = still.mvstc.theta.copy()
     simulate(plant(), still, shape, 0.05, compiled=False)
     assert still.mvstc.rls.updates == 0
@@ -301,31 +370,36 @@ def _chattering_from(k, measured):
 
 
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
-@pytest.mark.parametrize('fault, overrides, step, reason', [
-    (_nan_once, {}, FAULT_AT, 'non-finite estimate or input'),
-    (_spike_once, {}, FAULT_AT + 1, 'parameters jumped by'),
-    (_chattering_from, {'guard.max_prediction_error_urad': 20.0}, FAULT_AT + 49,
-     'above 20 urad for 50 steps'),
+@pytest.mark.parametrize('fault, overrides, step, reason, then', [
+    (_nan_once, {}, FAULT_AT, 'non-finite estimate or input', 'pid'),
+    (_spike_once, {}, FAULT_AT + 1, 'parameters jumped by', 'pid'),
+    (_chattering_from, {'guard.max_prediction_error_urad': 20.0}, FAULT_AT + 19,
+     'above 20 urad for 20 steps', 'hold'),
 ], ids=['non_finite', 'parameter_jump', 'prediction_error'])
 def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
-        compiled, fault, overrides, step, reason):
+        compiled, fault, overrides, step, reason, then):
     """One NaN: at once. A 5 mrad spike: the update after it moves G, B by 1100 % (> 200 %).
-    60 urad of chatter against a 20 urad limit: after error_steps = 50 steps in a row.
-    Nothing before the fault (the normal step-to-step change is under 0.02 %)."""
+    60 urad of chatter against a 20 urad limit: after error_steps = 20 steps in a row.
+    Nothing before the fault (the normal step-to-step change is under 0.02 %). After the
+    NaN and the spike the PID takes over at half gain, stable with 12 dB of margin on the
+    last healthy model; the chatter's record fits no model on which a PID is stable: hold."""
     law = reference_law(**overrides)
     if compiled:
         law = compile_law(law)
     events = _faulty_loop(law, fault)
     assert [(k, code) for k, code, _ in events] == [(step, 'estimator_fallback')]
     assert reason in events[0][2]
-    assert law.active == 'pid'
+    assert law.active == then
+    if then == 'pid':
+        assert "PID gains x 0.5, the largest 2^-k stable with 12 dB of gain margin on MVSTC's " \
+               'last healthy model' in events[0][2]
 
 
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
 def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_steps(compiled):
     """A reference beyond the stage's reach (1500 urad > 5 V x 240.6 urad/V) from 10 ms on:
     MVSTC's demand stays beyond 5 V; with saturated_steps = 200 the guard hands over, with
-    the shipped 6000 (0.6 s) not within the 50 ms."""
+    the shipped 1000 (0.1 s) not within the 50 ms."""
     def run(saturated_steps):
         law = reference_law(**{'guard.saturated_steps': saturated_steps})
         if compiled:
@@ -340,5 +414,5 @@ def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_st
     assert 'input saturated for 200 steps' in events[0][1] and law.active == 'pid'
     # u(99) aims at r(100 Ts), the step: saturated from step 99 on.
     assert int(np.argmax(np.abs(data.u_v[:, 0]) == 5.0)) == 99
-    law, _ = run(6000)
+    law, _ = run(1000)
     assert not law.take_events() and law.active == 'mvstc'

@@ -81,3 +81,49 @@ def test_exact_zeros_sit_just_inside_the_unit_circle_but_printed_gyx_zero_is_out
         assert -b[1] / b[0] == pytest.approx(-0.9976, abs=6e-4)
     (b1, b2), _ = EQ28_PRINTED['yx']
     assert -b2 / b1 == pytest.approx(-1.0043, abs=1e-4)
+
+
+def test_if_paths_are_scaled_then_gain_frequency_and_damping_move_by_their_factors():
+    """scaled_model: each path's DC gain, natural frequency and damping ratio are multiplied
+    by exactly its factors (a closed form of the second-order path)."""
+    from pos_stage_model.model import PathScales, eq27_model, scaled_model
+    nominal = eq27_model()
+    scales = PathScales(gain=(1.1, 0.9, 1.0, 0.95), frequency=(0.92, 1.05, 1.0, 1.08),
+                        damping=(1.2, 0.8, 1.0, 0.9))
+    scaled = scaled_model(nominal, scales)
+    for index, name in enumerate(PATHS):
+        before, after = nominal.paths[name], scaled.paths[name]
+        assert after.dc_gain == pytest.approx(before.dc_gain * scales.gain[index], rel=1e-12)
+        assert after.natural_frequency_hz == pytest.approx(
+            before.natural_frequency_hz * scales.frequency[index], rel=1e-12)
+        assert after.damping_ratio == pytest.approx(
+            before.damping_ratio * scales.damping[index], rel=1e-12)
+
+
+def test_if_a_perturbation_is_drawn_then_every_factor_is_within_p_and_the_seed_repeats_it():
+    from pos_plant_sim.plant import plant_config_from_file
+    from harness import ROOT
+    configs = [plant_config_from_file(ROOT / 'config/plant.yaml', 1e-4, seed=seed,
+                                      overrides={'model_perturbation_percent': 10.0})
+               for seed in (1, 1, 2)]
+    draws = [c.effective_path_scales() for c in configs]
+    factors = np.array([draws[0].gain, draws[0].frequency, draws[0].damping])
+    assert np.all(np.abs(factors - 1.0) <= 0.1) and np.ptp(factors) > 0.05
+    assert draws[0] == draws[1] and draws[0] != draws[2]
+    # The perturbed stage's xx path rings where its frequency factor says.
+    plant = StagePlant(configs[0])
+    poles = np.abs(np.angle(np.linalg.eigvals(plant.unloaded_model.ad[:2, :2]))) / (2 * np.pi
+                                                                                   * 1e-4)
+    expected = EQ27_PATHS_URAD['xx'].natural_frequency_hz * draws[0].frequency[0]
+    assert poles.max() == pytest.approx(expected * np.sqrt(1 - (
+        EQ27_PATHS_URAD['xx'].damping_ratio * draws[0].damping[0]) ** 2), rel=1e-9)
+
+
+def test_if_the_path_factors_are_not_four_then_the_plant_refuses_them():
+    from pos_plant_sim.errors import StageConfigError
+    from pos_plant_sim.plant import plant_config_from_file
+    from harness import ROOT
+    with pytest.raises(StageConfigError, match=r'path gain scales = \[1.0, 1.0, 1.0\]: must be '
+                                               r'4 positive factors'):
+        plant_config_from_file(ROOT / 'config/plant.yaml', 1e-4,
+                               overrides={'path_gain_scale': [1.0, 1.0, 1.0]})

@@ -214,8 +214,10 @@ def _step_comparison(runs, title: str, path: Path, plt) -> None:
 
 
 def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output: Path,
-                 started: str, total_s: float, default_plant: str) -> None:
-    """Write ``output/results.md`` and ``output/figures/`` (see module docstring)."""
+                 started: str, total_s: float, default_plant: str,
+                 extra_markdown: str = '') -> None:
+    """Write ``output/results.md`` and ``output/figures/`` (see module docstring);
+    ``extra_markdown`` (the sweeps) goes before the list of runs."""
     figures = output / 'figures'
     lines = [
         '# Reproduction report: Shao et al. 2020 in simulation',
@@ -229,7 +231,9 @@ def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output:
         'stroke (`hysteresis_model` as the column says), sensors with 0.71 µrad rms tilt noise '
         '(or none). Controllers: the shipped files, the same for every case — PID '
         '`config/controller_pid.yaml` (tuning: `tools/tune_pid.py`), MVSTC '
-        '`config/controller_pid.yaml` + `config/controller_mvstc.yaml`. The PID is the '
+        '`config/controller_pid.yaml` + `config/controller_mvstc.yaml` (with model switching '
+        'to the loaded stage\'s candidate model and the observer polynomial there; the paper\'s '
+        'adapt-everything MVSTC is a row of its own). The PID is the '
         'largest loop gain at 1 Hz under Ms ≤ 2 and a stable loop (|L(1 Hz)| ≈ 800, '
         '`make tune-pid`): a baseline worth beating. Steps are shaped outside the control law '
         '(2 ms raised-cosine rise) for both laws, except where a section says it is a jump.',
@@ -261,6 +265,8 @@ def write_report(runs: Sequence[ReportRun], cases: Sequence[ReportCase], output:
             if target.exists():
                 lines.append(f'![{case.title}: PID and MVSTC](figures/{target.name})')
         lines.append('')
+    if extra_markdown:
+        lines += [extra_markdown, '']
     failed = [r for r in runs if not r.complete]
     lines += ['## Runs', '', f'{len(runs)} runs, {len(failed)} not complete.', '']
     for r in failed:

@@ -19,10 +19,11 @@ from numba import njit
 
 from pos_common.errors import ConfigError
 from pos_common.message_constants import (HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_OK,
-                                          SOURCE_MVSTC, SOURCE_PID)
+                                          SOURCE_MVSTC, SOURCE_OPEN_LOOP, SOURCE_PID)
 from pos_controller.law import Estimates, LawOutput
 from pos_controller.pid import PID_TERM_LAYOUT, IndependentPid, PidGains
-from pos_controller.supervisor import SupervisedController
+from pos_controller.mvstc import switch_text
+from pos_controller.supervisor import SupervisedController, hand_over, ordered_history
 from pos_stage_model.units import URAD
 
 __all__ = ['CompiledPid', 'CompiledSupervised', 'compiled_law']
@@ -35,10 +36,11 @@ _KP, _KI, _KD, _ALPHA = range(4)
 # MVSTC float settings, integer settings and counters.
 (_MU2, _RHO, _RHO_EXPONENT, _FORGETTING, _NOISE_VARIANCE, _DEAD_ZONE, _B0_MIN_FRACTION,
  _MAX_COUPLING, _INSTRUMENT_RESET, _U_LIMIT, _LAST_CHANGE, _MAX_PREDICTION_ERROR,
- _MAX_JUMP, _HANDBACK_DECAY) = range(14)
+ _MAX_JUMP, _HANDBACK_DECAY, _OBSERVER_POLE, _ALTERNATE_OBSERVER_POLE, _SWITCH_RATIO,
+ _SWITCH_MIN_ERROR2, _SWITCH_RATE, _SWITCH_STEPS) = range(20)
 (_DELAY, _PAPER, _INSTRUMENTAL, _IMPLICIT, _STEPS, _SELECTED_MVSTC, _FALLEN_BACK,
  _ERROR_RUN, _SATURATED_RUN, _WAS_MVSTC, _HEALTH, _GUARD, _ERROR_STEPS,
- _SATURATED_STEPS, _UPDATES) = range(15)
+ _SATURATED_STEPS, _UPDATES, _SWITCHING, _HOLD, _HISTORY_COUNT) = range(18)
 _NO_REASON, _NON_FINITE, _PREDICTION, _JUMP, _SATURATION = range(5)
 _ZERO_INPUT = np.zeros(2)
 
@@ -195,10 +197,67 @@ def _b0(theta, b0_initial, ints):
 
 
 @njit(cache=True, error_model='numpy')
+def _track_standby(phi, target, theta, switching, p, active, standby):
+    """Both candidates' prediction errors of the newest measurement, averaged; the
+    standby's constant follows its own residual (``active``, ``standby``: scratch (2,))."""
+    n = theta.shape[0]
+    rate = p[_SWITCH_RATE]
+    _vecmat(phi, theta, active)
+    _vecmat(phi, switching[:n], standby)
+    for i in range(2):
+        active[i] = target[i] - active[i]
+        standby[i] = target[i] - standby[i]
+    for i in range(2):
+        switching[n - 1, i] = switching[n - 1, i] + rate * standby[i]
+    for index in range(2):
+        error = active if index == 0 else standby
+        change0 = error[0] - switching[n + 2 + index, 0]
+        change1 = error[1] - switching[n + 2 + index, 1]
+        switching[n + 2 + index, 0], switching[n + 2 + index, 1] = error[0], error[1]
+        square = (change0 * change0 + change1 * change1) * 0.5
+        switching[n, index] = switching[n, index] + rate * (square - switching[n, index])
+
+
+@njit(cache=True, error_model='numpy')
+def _maybe_switch(theta, covariance, b0_initial, switching, p):
+    """Make the standby model the active one when it predicts clearly better."""
+    n = theta.shape[0]
+    active, standby = switching[n, 0], switching[n, 1]
+    switching[n + 1, 1] = 0.0
+    better = standby < p[_SWITCH_RATIO] * active and active > p[_SWITCH_MIN_ERROR2]
+    switching[n + 4, 0] = switching[n + 4, 0] + 1.0 if better else 0.0
+    if switching[n + 4, 0] < p[_SWITCH_STEPS]:
+        return
+    switching[n + 4, 0] = 0.0
+    for i in range(n):
+        for m in range(2):
+            theta[i, m], switching[i, m] = switching[i, m], theta[i, m]
+    for i in range(n - 1):
+        for j in range(n):
+            covariance[i, j] = 0.0
+            covariance[j, i] = 0.0
+    for r in range(2):
+        for c in range(2):
+            b0_initial[r, c] = theta[4 + c, r]
+    switching[n, 0], switching[n, 1] = standby, active
+    for m in range(2):
+        switching[n + 2, m], switching[n + 3, m] = switching[n + 3, m], switching[n + 2, m]
+    switching[n + 1, 0] = 1.0 - switching[n + 1, 0]
+    switching[n + 1, 1] = 1.0
+    p[_LAST_CHANGE] = 0.0
+
+
+@njit(cache=True, error_model='numpy')
 def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diagonal,
-                y_history, yhat_history, u_history, b0_initial, fixed_weight, p, ints,
-                prediction_error, demand, minimum_variance, rest, work, updated, before):
+                y_history, yhat_history, u_history, b0_initial, fixed_weight, observer,
+                switching, p, ints, prediction_error, demand, minimum_variance, rest, work,
+                updated, before):
     """Observe y(k) [rad] (learn, remember) and propose U(k) for r(k+1) [rad] (MVSTC).
+    ``observer`` (d + 3, 2): the observer's errors (rows 0, 1, newest first) and predictions
+    (rows 2 .., newest first). ``switching`` (n + 5, 2): the standby model (rows 0 .. n−1),
+    the mean squares of the errors' changes [active, standby] (row n), [active candidate,
+    switched this step] (row n + 1), the last errors of the active and the standby model
+    (rows n + 2, n + 3) and [steps in a row the standby was clearly better, 0] (row n + 4).
     ``work`` (6, n), ``updated`` (n, n) and ``before`` (n, 2) are scratch."""
     d = ints[_DELAY]
     n = theta.shape[0]
@@ -224,6 +283,8 @@ def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diago
                        d + 1, instrument)
             _vecmat(instrument, theta, minimum_variance)     # the auxiliary model's output
             yhat_x, yhat_y = minimum_variance[0], minimum_variance[1]
+        if ints[_SWITCHING]:
+            _track_standby(phi, target, theta, switching, p, demand, minimum_variance)
         _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, instrument,
                     prediction_error, work, updated)
         if not ints[_IMPLICIT]:
@@ -237,10 +298,15 @@ def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diago
             theta[4, 1] = min(max(theta[4, 1], -limit), limit)
         scale = max(_norm_rows(before, n - 1), 1e-12)
         p[_LAST_CHANGE] = _norm_difference_rows(theta, before, n - 1) / scale
+        if ints[_SWITCHING]:
+            _maybe_switch(theta, covariance, b0_initial, switching, p)
         learned = ints[_INSTRUMENTAL] == 1
     for i in range(y_history.shape[0] - 1, 0, -1):
         y_history[i, 0], y_history[i, 1] = y_history[i - 1, 0], y_history[i - 1, 1]
     y_history[0, 0], y_history[0, 1] = measured_x, measured_y
+    last = observer.shape[0] - 1
+    observer[1, 0], observer[1, 1] = observer[0, 0], observer[0, 1]
+    observer[0, 0], observer[0, 1] = measured_x - observer[last, 0], measured_y - observer[last, 1]
     if not learned or max(abs(yhat_x - measured_x),
                           abs(yhat_y - measured_y)) > p[_INSTRUMENT_RESET]:
         yhat_x, yhat_y = measured_x, measured_y
@@ -251,6 +317,10 @@ def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diago
     phi = work[0]
     _regressor(y_history[0], y_history[1], _ZERO_INPUT, u_history, d + 1, phi)
     _vecmat(phi, theta, rest)
+    t = p[_OBSERVER_POLE] if switching[n + 1, 0] == 0.0 else p[_ALTERNATE_OBSERVER_POLE]
+    if t != 0.0:
+        for i in range(2):
+            rest[i] = (rest[i] + (-2.0 * t) * observer[0, i]) + (t * t) * observer[1, i]
     reference_x, reference_y = reference_rad[0] * 1e6, reference_rad[1] * 1e6
     r0, r1 = reference_x - rest[0], reference_y - rest[1]
     b00, b01, b10, b11 = _b0(theta, b0_initial, ints)
@@ -296,7 +366,7 @@ def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diago
 
 
 @njit(cache=True, error_model='numpy')
-def mvstc_finish(u, theta, u_history, ints, rest, prediction):
+def mvstc_finish(u, theta, u_history, observer, ints, rest, prediction):
     """Record the input applied at step k [V]; the prediction of Y(k+1) with it [µrad]."""
     for i in range(u_history.shape[0] - 1, 0, -1):
         u_history[i, 0], u_history[i, 1] = u_history[i - 1, 0], u_history[i - 1, 1]
@@ -304,23 +374,32 @@ def mvstc_finish(u, theta, u_history, ints, rest, prediction):
     ints[_STEPS] += 1
     for i in range(2):
         prediction[i] = rest[i] + (theta[4, i] * u[0] + theta[5, i] * u[1])
+    for i in range(observer.shape[0] - 1, 2, -1):
+        observer[i, 0], observer[i, 1] = observer[i - 1, 0], observer[i - 1, 1]
+    observer[2, 0], observer[2, 1] = prediction[0], prediction[1]
 
 
 @njit(cache=True, error_model='numpy')
 def supervised_update(reference_rad, measured_rad, u, saturated, terms, report, theta,
                       covariance, drift, max_diagonal, y_history, yhat_history, u_history,
-                      b0_initial, fixed_weight, p, ints, prediction_error, pid_state,
-                      pid_gains, ts, handback, last_u, work, updated, before, small,
-                      saturated_pid):
+                      b0_initial, fixed_weight, observer, switching, p, ints, prediction_error,
+                      pid_state, pid_gains, ts, handback, last_u, safe_u, safe_theta, history,
+                      work, updated, before, small, saturated_pid):
     """One step of MVSTC under its guard, with the PID as bumpless fallback. ``report``
-    gets (reason code, value) when the guard trips this step. The arrays after ``report``
-    are :meth:`CompiledSupervised.kernel_arguments` (``work`` to ``saturated_pid``:
-    scratch)."""
+    gets (reason code, value) when the guard trips this step — the step then holds
+    ``safe_u``, the last input applied while healthy (``safe_theta``: the model then), and
+    the caller decides the next steps
+    (:func:`pos_controller.supervisor.hand_over`) — and ``report[2:5]`` (1 + the newly
+    active candidate, the mean squares of the step-to-step change of its and the other's
+    prediction errors) when MVSTC switched models. ``history`` is the ring of (measurement
+    [µrad], applied input [V]) the delay diagnosis reads. The arrays after ``report`` are
+    :meth:`CompiledSupervised.kernel_arguments` (``work`` to ``saturated_pid``: scratch)."""
     demand, minimum_variance, rest = small[0:2], small[2:4], small[4:6]
     prediction, u_pid = small[6:8], small[8:10]
     mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diagonal,
-                y_history, yhat_history, u_history, b0_initial, fixed_weight, p, ints,
-                prediction_error, demand, minimum_variance, rest, work, updated, before)
+                y_history, yhat_history, u_history, b0_initial, fixed_weight, observer,
+                switching, p, ints, prediction_error, demand, minimum_variance, rest, work,
+                updated, before)
     limit = p[_U_LIMIT]
     error = max(abs(prediction_error[0]), abs(prediction_error[1]))
     ints[_ERROR_RUN] = ints[_ERROR_RUN] + 1 if error > p[_MAX_PREDICTION_ERROR] else 0
@@ -341,9 +420,15 @@ def supervised_update(reference_rad, measured_rad, u, saturated, terms, report, 
     elif ints[_SATURATED_RUN] >= ints[_SATURATED_STEPS]:
         reason = _SATURATION
     active_mvstc = ints[_SELECTED_MVSTC] == 1 and ints[_FALLEN_BACK] == 0
+    n = theta.shape[0]
     report[0], report[1] = 0.0, 0.0
+    report[2], report[3], report[4] = 0.0, 0.0, 0.0
+    if switching[n + 1, 1] != 0.0:
+        report[2] = 1.0 + switching[n + 1, 0]
+        report[3], report[4] = switching[n, 0], switching[n, 1]
     if reason != _NO_REASON and ints[_GUARD] and active_mvstc:
         ints[_FALLEN_BACK] = 1
+        ints[_HOLD] = 1
         report[0], report[1] = reason, value
     if ints[_FALLEN_BACK]:
         ints[_HEALTH] = HEALTH_FALLBACK
@@ -354,7 +439,11 @@ def supervised_update(reference_rad, measured_rad, u, saturated, terms, report, 
     pid_update(pid_state, pid_gains, ts, limit, reference_rad, measured_rad, u_pid,
                saturated_pid, terms, 4)
     active_mvstc = ints[_SELECTED_MVSTC] == 1 and ints[_FALLEN_BACK] == 0
-    if active_mvstc and math.isfinite(demand[0]) and math.isfinite(demand[1]):
+    if ints[_FALLEN_BACK] == 1 and ints[_HOLD] == 1:
+        for axis in range(2):
+            u[axis], saturated[axis] = safe_u[axis], False
+            pid_state[axis, _INTEGRAL] = u[axis] - pid_state[axis, _OTHERS]
+    elif active_mvstc and math.isfinite(demand[0]) and math.isfinite(demand[1]):
         if ints[_WAS_MVSTC] == 0:
             handback[0], handback[1] = last_u[0] - demand[0], last_u[1] - demand[1]
         for i in range(2):
@@ -367,9 +456,17 @@ def supervised_update(reference_rad, measured_rad, u, saturated, terms, report, 
     else:
         for i in range(2):
             u[i], saturated[i] = u_pid[i], saturated_pid[i]
-    mvstc_finish(u, theta, u_history, ints, rest, prediction)
+    mvstc_finish(u, theta, u_history, observer, ints, rest, prediction)
     ints[_WAS_MVSTC] = 1 if active_mvstc else 0
     last_u[0], last_u[1] = u[0], u[1]
+    if ints[_HEALTH] == HEALTH_OK:
+        safe_u[0], safe_u[1] = u[0], u[1]
+        for i in range(theta.shape[0]):
+            safe_theta[i, 0], safe_theta[i, 1] = theta[i, 0], theta[i, 1]
+    row = ints[_HISTORY_COUNT] % history.shape[0]
+    history[row, 0], history[row, 1] = measured_rad[0] * 1e6, measured_rad[1] * 1e6
+    history[row, 2], history[row, 3] = u[0], u[1]
+    ints[_HISTORY_COUNT] += 1
     terms[0], terms[1] = prediction[0], prediction[1]
     terms[2], terms[3] = minimum_variance[0], minimum_variance[1]
 
@@ -454,8 +551,13 @@ class CompiledSupervised:
         self.b0_initial = mvstc.b0_initial.copy()
         self.fixed_weight = (np.zeros((2, 2)) if mvstc.fixed_weight is None
                              else mvstc.fixed_weight.copy())
-        self.p = np.zeros(14)
-        self.ints = np.zeros(15, dtype=np.int64)
+        self.observer = np.concatenate([mvstc.observer_errors, mvstc.observer_predictions])
+        self.switching = np.concatenate([mvstc.standby_theta, mvstc.switch_errors[None, :],
+                                         np.array([[float(mvstc.candidate), 0.0]]),
+                                         mvstc.previous_errors,
+                                         np.array([[float(mvstc.switch_run), 0.0]])])
+        self.p = np.zeros(20)
+        self.ints = np.zeros(18, dtype=np.int64)
         self._configure(config)
         self.p[_MAX_PREDICTION_ERROR] = guard.max_prediction_error_urad
         self.p[_MAX_JUMP] = guard.max_parameter_jump
@@ -465,6 +567,7 @@ class CompiledSupervised:
         ints[_PAPER] = int(config.weighting == 'paper')
         ints[_INSTRUMENTAL] = int(config.estimator == 'instrumental_variable')
         ints[_IMPLICIT] = int(mvstc.fixed_weight is not None)
+        ints[_SWITCHING] = int(config.model_switching)
         ints[_GUARD], ints[_ERROR_STEPS] = int(guard.enabled), guard.error_steps
         ints[_SATURATED_STEPS] = guard.saturated_steps
         self._sync_selection()
@@ -474,22 +577,29 @@ class CompiledSupervised:
         self.ts = reference.pid.axes[0].ts
         self.handback = reference._handback_offset.copy()
         self.last_u = reference._last_u.copy()
+        self.safe_u = reference._safe_u.copy()
+        self.safe_theta = reference._safe_theta.copy()
+        self.history = reference._history.copy()
+        self.ints[_HISTORY_COUNT] = reference._history_count
+        self.ints[_HOLD] = int(reference.holding)
         n = len(self.theta)
         self._work, self._updated, self._before = np.zeros((6, n)), np.zeros((n, n)), \
             np.zeros((n, 2))
         self._small, self._saturated_pid = np.zeros(10), np.zeros(2, dtype=np.bool_)
         self._u, self._saturated = np.empty(2), np.zeros(2, dtype=np.bool_)
         self._terms = np.empty(10)
-        self._report = np.zeros(2)
+        self._report = np.zeros(5)
         self.events: List[Tuple[str, str]] = []
 
     def kernel_arguments(self) -> tuple:
         """The arrays :func:`supervised_update` takes after ``report``."""
         return (self.theta, self.covariance, self.drift, self.max_diagonal, self.y_history,
-                self.yhat_history, self.u_history, self.b0_initial, self.fixed_weight, self.p,
+                self.yhat_history, self.u_history, self.b0_initial, self.fixed_weight,
+                self.observer, self.switching, self.p,
                 self.ints, self.prediction_error, self.pid_state, self.pid_gains, self.ts,
-                self.handback, self.last_u, self._work, self._updated, self._before,
-                self._small, self._saturated_pid)
+                self.handback, self.last_u, self.safe_u, self.safe_theta, self.history,
+                self._work,
+                self._updated, self._before, self._small, self._saturated_pid)
 
     def _configure(self, config) -> None:
         p = self.p
@@ -498,6 +608,12 @@ class CompiledSupervised:
         p[_DEAD_ZONE], p[_B0_MIN_FRACTION] = config.dead_zone_urad, config.b0_min_fraction
         p[_MAX_COUPLING], p[_INSTRUMENT_RESET] = config.max_coupling, config.instrument_reset_urad
         p[_U_LIMIT] = config.u_limit_v
+        p[_OBSERVER_POLE] = config.observer_pole
+        p[_ALTERNATE_OBSERVER_POLE] = config.alternate_observer_pole
+        p[_SWITCH_RATIO] = config.switch_ratio
+        p[_SWITCH_MIN_ERROR2] = config.switch_min_error_urad * config.switch_min_error_urad
+        p[_SWITCH_RATE] = 1.0 / config.switch_time_constant_steps
+        p[_SWITCH_STEPS] = float(config.switch_time_constant_steps)
 
     def _sync_selection(self) -> None:
         """The operator's choice and the fallback flag, from the reference's select()."""
@@ -507,12 +623,15 @@ class CompiledSupervised:
 
     @property
     def active(self) -> str:
+        """'mvstc', 'pid', or 'hold' (as the reference's)."""
+        if self.ints[_FALLEN_BACK] and self.ints[_HOLD]:
+            return 'hold'
         return ('mvstc' if self.ints[_SELECTED_MVSTC] and not self.ints[_FALLEN_BACK]
                 else 'pid')
 
     @property
     def source(self) -> int:
-        return SOURCE_MVSTC if self.active == 'mvstc' else SOURCE_PID
+        return {'pid': SOURCE_PID, 'mvstc': SOURCE_MVSTC, 'hold': SOURCE_OPEN_LOOP}[self.active]
 
     @property
     def health(self) -> int:
@@ -529,24 +648,50 @@ class CompiledSupervised:
         """Operator's choice ('mvstc' or 'pid'), as the reference's ``select``."""
         reference = self._reference
         reference.fallen_back = bool(self.ints[_FALLEN_BACK])
+        reference.holding = bool(self.ints[_HOLD])
         reference.select(law)
         self.events.extend(reference.take_events())
         self._sync_selection()
+        self.ints[_HOLD] = int(reference.holding)
+        self._sync_gains()
         if law == 'mvstc':
             self.ints[_ERROR_RUN] = self.ints[_SATURATED_RUN] = 0
+
+    def _sync_gains(self) -> None:
+        """The PID's gains in the kernel's array, from the reference's axes."""
+        for axis, reference in enumerate(self._reference.pid.axes):
+            _set_gains(self.pid_gains, axis, reference.gains, reference.alpha)
+
+    def schedule(self, scheduled) -> None:
+        """The hand-over's decision (see the reference's ``schedule``)."""
+        self._reference.schedule(scheduled)
+        self.ints[_HOLD] = int(self._reference.holding)
+        self._sync_gains()
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
         supervised_update(np.asarray(reference_rad, dtype=float),
                           np.asarray(measured_rad, dtype=float), self._u, self._saturated,
                           self._terms, self._report, *self.kernel_arguments())
+        if self._report[2]:
+            self.report_switch(*self._report[2:5])
         if self._report[0]:
             self.report_fallback(int(self._report[0]), float(self._report[1]))
         return LawOutput(self._u.copy(), list(self._saturated), self._terms.copy())
 
+    def report_switch(self, code: float, active: float, other: float) -> None:
+        """The event of MVSTC switching models: ``code`` 1 + the new candidate, the
+        mean-square prediction errors of it and of the other [µrad²] (as the reference's)."""
+        self.events.append(('model_switch', switch_text(int(code) - 1, active, other)))
+
     def report_fallback(self, reason: int, value: float) -> None:
-        """The event of the guard tripping (reason code and value from the kernel)."""
-        self.events.append(('estimator_fallback', 'MVSTC -> PID: ' + _REASONS[reason](
-            self._reference.guard, value)))
+        """The guard tripped (reason code and value from the kernel): the hand-over, with
+        the reference's rules and events."""
+        reference = self._reference
+        mvstc = reference.mvstc
+        self.events.extend(hand_over(
+            self, _REASONS[reason](reference.guard, value), self.safe_theta, mvstc.delay,
+            reference.configured_gains, mvstc.sample_period_s,
+            ordered_history(self.history, int(self.ints[_HISTORY_COUNT])), self.safe_u))
 
     def take_events(self) -> List[Tuple[str, str]]:
         events, self.events = self.events, []
@@ -573,6 +718,7 @@ class CompiledSupervised:
         for axis, (reference, axis_gains) in enumerate(zip(pid.axes, gains, strict=True)):
             reference.retune(axis_gains)
             _set_gains(self.pid_gains, axis, reference.gains, reference.alpha)
+        self._reference.configured_gains = tuple(gains)
         if mvstc_changes:
             mvstc = self._reference.mvstc
             mvstc.retune(**mvstc_changes)

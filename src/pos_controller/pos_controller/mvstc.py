@@ -71,6 +71,7 @@ is about 1e-4); ``eq30_printed`` — the paper's printed Eq. 30 (A with diag(−
 and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0, B1.
 """
 
+import math
 from dataclasses import dataclass, replace
 from typing import List, NamedTuple, Optional, Tuple
 
@@ -86,8 +87,8 @@ from pos_controller.rls import RecursiveLeastSquares, RlsConfig
 from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
 from pos_stage_model.units import URAD
 
-__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'WEIGHTINGS', 'FORMS', 'INITIAL_MODELS',
-           'ESTIMATORS']
+__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'switch_text', 'WEIGHTINGS', 'FORMS',
+           'INITIAL_MODELS', 'ESTIMATORS']
 
 URAD_PER_RAD = 1e6
 
@@ -149,6 +150,12 @@ class MvstcConfig:
     estimator: str
     instrument_reset_urad: float
     rho_gain_exponent: float
+    observer_pole: float
+    model_switching: bool
+    alternate_observer_pole: float
+    switch_ratio: float
+    switch_min_error_urad: float
+    switch_time_constant_steps: int
     loaded_frequency_hz: float
     u_limit_v: float
 
@@ -157,10 +164,22 @@ class MvstcConfig:
             raise ControllerConfigError(
                 "parameter 'mvstc.form' = 'implicit': needs 'mvstc.weighting' = 'paper' "
                 f"(it is {self.weighting!r})")
+        if self.model_switching and self.form == 'implicit':
+            raise ControllerConfigError(
+                "parameter 'mvstc.model_switching' = True: needs 'mvstc.form' = 'explicit' "
+                "(the implicit form identifies the controller, not a model to switch)")
         if self.initial_model == 'eq30_printed' and self.measurement_delay_steps:
             raise ControllerConfigError(
                 "parameter 'mvstc.initial_model' = 'eq30_printed': has no delayed form "
                 "(needs 'mvstc.measurement_delay_steps' = 0)")
+
+
+def switch_text(candidate: int, active: float, other: float) -> str:
+    """The text of a model switch to ``candidate`` (0: the initial model), with the mean
+    squares of the step-to-step change of its prediction error and of the other's [µrad²]."""
+    name = 'the initial model' if candidate == 0 else 'the alternate model'
+    return (f'MVSTC switched to {name}: its prediction error changes by {math.sqrt(active):.1f} '
+            f'urad rms per step, the other\'s by {math.sqrt(other):.1f} urad')
 
 
 class MvstcProposal(NamedTuple):
@@ -211,8 +230,22 @@ class Mvstc:
         self.yhat_history = np.zeros((history, 2))  # auxiliary-model outputs (instruments)
         self.u_history = np.zeros((2 * self.delay + 4, 2))   # applied inputs, newest first
         self.prediction_error = np.zeros(2)
+        # The observer's own prediction errors Y − Ŷ_T, newest first [µrad], and its
+        # prediction of the newest measurement (made d + 1 steps before).
+        self.observer_errors = np.zeros((2, 2))
+        self.observer_predictions = np.zeros((self.delay + 1, 2))
         self.last_parameter_change = 0.0
         self.steps = 0
+        # Model switching: the standby candidate (its dynamics fixed, its constant tracking
+        # its own residual), which candidate is active (0: the initial model), and the
+        # mean squares of the step-to-step changes of the prediction errors of [active,
+        # standby] [µrad²].
+        self.candidate = 0
+        self.standby_theta = self._alternate_theta(config, sample_period_s, theta0)
+        self.switch_errors = np.zeros(2)
+        self.previous_errors = np.zeros((2, 2))      # [active, standby] at the last step
+        self.switch_run = 0        # steps in a row the standby has been the clearly better
+        self.events: List[Tuple[str, str]] = []
 
     @staticmethod
     def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
@@ -221,6 +254,23 @@ class Mvstc:
         loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
                   else None)
         return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+
+    @staticmethod
+    def _alternate_theta(config: MvstcConfig, sample_period_s: float,
+                         theta0: np.ndarray) -> np.ndarray:
+        """The other candidate of model switching: the loaded fit, or the unloaded fit when
+        the initial model is the loaded one (zeros without switching)."""
+        if not config.model_switching:
+            return np.zeros_like(theta0)
+        loaded = (None if config.initial_model == 'zoh_fit_loaded'
+                  else config.loaded_frequency_hz)
+        return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+
+    @property
+    def observer_pole(self) -> float:
+        """The observer pole t of the active candidate model [-]."""
+        return (self.config.observer_pole if self.candidate == 0
+                else self.config.alternate_observer_pole)
 
     # -- model access ------------------------------------------------------------------------
     @property
@@ -286,12 +336,57 @@ class Mvstc:
             instrument = self._regressor(self.yhat_history[d:d + 2], self.u_history[d],
                                          self.u_history[d + 1:2 * d + 2])
             auxiliary = vecmat(instrument, self.rls.theta)
+        if self.config.model_switching:
+            self._track_standby(phi, target)
         self.prediction_error = self.rls.update(phi, target, instrument)
         self._project()
         # Relative change of the dynamics (G, B); the constant term may move fast by design.
         scale = max(norm(before[:-1]), 1e-12)
         self.last_parameter_change = norm(self.rls.theta[:-1] - before[:-1]) / scale
+        if self.config.model_switching:
+            self._maybe_switch()
         return auxiliary
+
+    def _track_standby(self, phi: np.ndarray, target: np.ndarray) -> None:
+        """Both candidates' prediction errors of the newest measurement; the mean square
+        of their step-to-step changes, averaged, decides (a constant offset cancels in the
+        change, so an adapting constant cannot make a wrong model look right); the
+        standby's constant follows its own residual, ready for a switch."""
+        rate = 1.0 / self.config.switch_time_constant_steps
+        active = target - vecmat(phi, self.rls.theta)
+        standby = target - vecmat(phi, self.standby_theta)
+        self.standby_theta[-1] = self.standby_theta[-1] + rate * standby
+        for index, error in enumerate((active, standby)):
+            change = error - self.previous_errors[index]
+            self.previous_errors[index] = error
+            square = (change[0] * change[0] + change[1] * change[1]) * 0.5
+            self.switch_errors[index] = (self.switch_errors[index]
+                                         + rate * (square - self.switch_errors[index]))
+
+    def _maybe_switch(self) -> None:
+        """Make the standby model the active one when it predicts clearly better."""
+        c = self.config
+        active, standby = self.switch_errors
+        better = (standby < c.switch_ratio * active
+                  and active > c.switch_min_error_urad * c.switch_min_error_urad)
+        # Sustained, not one outlier: a sensor spike must reach the guard, not a switch.
+        self.switch_run = self.switch_run + 1 if better else 0
+        if self.switch_run < c.switch_time_constant_steps:
+            return
+        self.switch_run = 0
+        theta = self.rls.theta
+        switched_to, self.standby_theta = self.standby_theta, theta.copy()
+        theta[:] = switched_to
+        # A candidate is used as it stands: its dynamics get no more updates.
+        covariance = self.rls.covariance
+        covariance[:-1, :] = 0.0
+        covariance[:, :-1] = 0.0
+        self.b0_initial = theta[4:6].T.copy()
+        self.switch_errors = np.array([standby, active])
+        self.previous_errors = self.previous_errors[::-1].copy()
+        self.candidate = 1 - self.candidate
+        self.last_parameter_change = 0.0     # a switch is not the estimates bursting
+        self.events.append(('model_switch', switch_text(self.candidate, standby, active)))
 
     def observe(self, measured_rad) -> None:
         """Take the measurement of step k [rad]: learn from it, then remember it."""
@@ -299,6 +394,8 @@ class Mvstc:
         yhat = self._learn(measured)
         self.y_history = np.roll(self.y_history, 1, axis=0)
         self.y_history[0] = measured
+        self.observer_errors = np.roll(self.observer_errors, 1, axis=0)
+        self.observer_errors[0] = measured - self.observer_predictions[-1]
         # The auxiliary model runs on its own outputs; it is pulled back to the measurement
         # when it strays (an unstable or badly wrong model must not feed the instruments).
         if yhat is None or np.max(np.abs(yhat - measured)) > self.config.instrument_reset_urad:
@@ -313,6 +410,9 @@ class Mvstc:
         # F(k): every term of Ŷ(k+1) but B0 U(k) (the "H" slot in the implicit form).
         rest = vecmat(self._regressor(self.y_history[:2], np.zeros(2),
                                       self.u_history[:self.delay + 1]), theta)
+        t = self.observer_pole
+        if t:
+            rest = rest + (-2.0 * t) * self.observer_errors[0] + (t * t) * self.observer_errors[1]
         if self.config.weighting == 'paper':
             h = theta[4:6].T if self.fixed_weight is not None else (
                 self.b0 + inv2(self.b0).T * self.config.mu**2)
@@ -359,8 +459,11 @@ class Mvstc:
         """Step k, second half: the input U(k) applied (ours or another law's) [V]; return
         the prediction of Y(k+1) with it [µrad]."""
         self.commit(u_v)
-        return proposal.rest_urad + matvec(self.rls.theta[4:6].T,
-                                           np.asarray(u_v, dtype=float))
+        prediction = proposal.rest_urad + matvec(self.rls.theta[4:6].T,
+                                                 np.asarray(u_v, dtype=float))
+        self.observer_predictions = np.roll(self.observer_predictions, 1, axis=0)
+        self.observer_predictions[0] = prediction
+        return prediction
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
         """The law on its own: (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
@@ -372,7 +475,8 @@ class Mvstc:
                          np.concatenate([prediction, proposal.minimum_variance_v]))
 
     def take_events(self) -> List[Tuple[str, str]]:
-        return []
+        events, self.events = self.events, []
+        return events
 
     def estimates(self) -> Estimates:
         """The parameter estimates, their covariance and the prediction error."""

@@ -106,17 +106,39 @@ PARAMETERS = SpecTable((
     ParamSpec('mvstc.rho_gain_exponent', 0.0,
               'MVSTC: rho scales with (|B0| / |B0 initial|) to this power [-]', -2.0, 2.0,
               read_only=False),
+    ParamSpec('mvstc.observer_pole', 0.0,
+              'MVSTC: pole t of the observer polynomial T = (1 - t z^-1)^2 of the predictor; '
+              '0 = T = 1, the paper [-]', 0.0, 0.999),
+    ParamSpec('mvstc.model_switching', True,
+              'MVSTC: hold a second candidate model (the loaded stage, or the unloaded one '
+              'if the initial model is the loaded fit) and switch to it when it predicts '
+              'better; a switched-to model keeps its dynamics, the constant adapts'),
+    ParamSpec('mvstc.alternate_observer_pole', 0.8,
+              'MVSTC: observer pole t while the alternate candidate model is active [-]',
+              0.0, 0.999),
+    ParamSpec('mvstc.switch_ratio', 0.25,
+              'MVSTC: switch when the mean square of the step-to-step change of the other '
+              'model\'s prediction error is below this fraction of the active one\'s [-]',
+              1e-6, 1.0),
+    ParamSpec('mvstc.switch_min_error_urad', 5.0,
+              'MVSTC: and only while that change is above this, rms, for the active model '
+              '[urad]', 0.0, 1e6),
+    ParamSpec('mvstc.switch_time_constant_steps', 20,
+              'MVSTC: time constant of the averages that decide a switch, of the other '
+              'model\'s constant, and how many steps in a row the other must be better '
+              '[steps]', 1, 1_000_000),
     ParamSpec('mvstc.loaded_frequency_hz', LOADED_FREQUENCY_HZ,
               "MVSTC: tilt-mode frequency of the loaded stage that initial_model "
               "'zoh_fit_loaded' fits (FEA: 87 Hz) [Hz]", 1.0, 5000.0),
-    ParamSpec('guard.enabled', True, 'Fall back to PID when the estimator fails'),
-    ParamSpec('guard.max_prediction_error_urad', 200.0,
+    ParamSpec('guard.enabled', True, 'Hand over to a PID checked stable (or hold) when the '
+              'estimator fails'),
+    ParamSpec('guard.max_prediction_error_urad', 100.0,
               'Guard: prediction error limit [urad]', 1e-3, 1e6),
-    ParamSpec('guard.error_steps', 50,
+    ParamSpec('guard.error_steps', 20,
               'Guard: steps above the limit that trip the fallback [steps]', 1, 1_000_000),
     ParamSpec('guard.max_parameter_jump', 2.0,
               'Guard: largest relative parameter change in one step [-]', 1e-6, 1e6),
-    ParamSpec('guard.saturated_steps', 6000,
+    ParamSpec('guard.saturated_steps', 1000,
               'Guard: steps of saturation that trip the fallback [steps]', 1, 1_000_000),
     ParamSpec('guard.handback_s', 0.005,
               'Guard: decay time of the input offset when MVSTC takes over again [s]',

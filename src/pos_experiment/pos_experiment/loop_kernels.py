@@ -59,29 +59,39 @@ def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
 
 
 @njit(cache=True, error_model='numpy')
-def run_supervised(steps, reference, truth, measured, u_out, reports, theta, covariance,
-                   drift, max_diagonal, y_history, yhat_history, u_history, b0_initial,
-                   fixed_weight, law_p, law_ints, prediction_error, pid_state, pid_gains, ts,
-                   handback, last_u, work, updated, before, small, saturated_pid,
+def run_supervised(start, steps, reference, truth, measured, u_out, reports, theta,
+                   covariance, drift, max_diagonal, y_history, yhat_history, u_history,
+                   b0_initial, fixed_weight, observer, switching, law_p, law_ints,
+                   prediction_error, pid_state, pid_gains, ts, handback, last_u, safe_u,
+                   safe_theta, history, work, updated, before, small, saturated_pid,
                    x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
                    ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
                    vibration_noise, out, scratch):
-    """``steps`` steps of MVSTC under its guard on the plant; reports (steps, 2) holds the
-    guard's (reason, value) of each step (0 when it did not trip). The law's arrays are
-    CompiledSupervised.kernel_arguments(), the plant's CompiledPlant.kernel_arguments()."""
+    """Steps ``start`` … ``steps`` − 1 of MVSTC under its guard on the plant; reports
+    (steps, 5) holds the guard's (reason, value) of each step (0 when it did not trip) and
+    MVSTC's model switches (see :func:`~pos_controller.kernels.supervised_update`). Returns
+    early, after the step at which the guard tripped, with the next step's index (the
+    caller decides the hand-over, then goes on); ``steps`` when it ran to the end. The law's
+    arrays are CompiledSupervised.kernel_arguments(), the plant's
+    CompiledPlant.kernel_arguments()."""
     u = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
-    report = np.zeros(2)
-    for k in range(steps):
+    report = np.zeros(5)
+    for k in range(start, steps):
         _record(out, k, truth, measured)
         supervised_update(reference[k + 1], measured[k], u, saturated, terms, report, theta,
                           covariance, drift, max_diagonal, y_history, yhat_history,
-                          u_history, b0_initial, fixed_weight, law_p, law_ints,
-                          prediction_error, pid_state, pid_gains, ts, handback, last_u, work,
-                          updated, before, small, saturated_pid)
-        reports[k, 0], reports[k, 1] = report[0], report[1]
+                          u_history, b0_initial, fixed_weight, observer, switching, law_p,
+                          law_ints, prediction_error, pid_state, pid_gains, ts, handback,
+                          last_u, safe_u, safe_theta, history, work, updated, before, small,
+                          saturated_pid)
+        for i in range(5):
+            reports[k, i] = report[i]
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
         plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
                       thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
                       tone_phase, sensor_noise, vibration_noise, out, scratch)
+        if report[0] != 0.0:
+            return k + 1
+    return steps

@@ -25,6 +25,7 @@ from pos_analysis.report import ReportCase, ReportRun, cell_text, recorded_event
 from pos_controller.pid_design import paper_gains
 from pos_experiment.experiment import ExperimentConfig, load_experiment
 from pos_experiment.orchestrator import Orchestrator
+from pos_experiment.sweeps import ADAPT_EVERYTHING, run_sweeps
 
 __all__ = ['main', 'CASES', 'PLANTS']
 
@@ -85,13 +86,18 @@ CASES = (
     Case('load_switch', 'Circle, antenna mounted at t = 2 s, t ∈ [3, 4] s',
          {'pid': 'circle_pid', 'mvstc': 'circle_mvstc_load_switch'}, one_stage=True,
          paper='(not in the paper)'),
+    Case('loaded_adaptive', 'Circle, antenna from the start, MVSTC adapting every parameter '
+         '(no model switching, as the paper; loose guard), t ∈ [2, 4] s',
+         {'mvstc': 'circle_mvstc_loaded'}, one_stage=True, controller=ADAPT_EVERYTHING,
+         paper='(not in the paper)'),
     Case('circle_paper_weighting', "Circle, MVSTC with the paper's weighting (μ = 7.5)",
          {'mvstc': 'circle_mvstc'}, one_stage=True,
          controller={'mvstc.weighting': 'paper', 'mvstc.mu': 7.5},
          paper='the static offset λA(1)/(B(1) + λA(1)) ≈ 1 %, about 6 µrad on 600 µrad'),
     Case('circle_implicit', "Circle, MVSTC in the paper's implicit form (Eq. 37, μ = 7.5)",
          {'mvstc': 'circle_mvstc'}, one_stage=True,
-         controller={'mvstc.weighting': 'paper', 'mvstc.form': 'implicit'},
+         controller={'mvstc.weighting': 'paper', 'mvstc.form': 'implicit',
+                     'mvstc.model_switching': False},
          paper='as above'),
     Case('circle_paper_pid', "Circle, PID with the paper's printed gains (× 1e6: V/rad)",
          {'pid': 'circle_pid'}, one_stage=True,
@@ -100,7 +106,7 @@ CASES = (
          paper='P 0.051, I 20.56, D 1e-5, units not stated; unstable on the exact plant'),
     Case('circle_eq30', "Circle, MVSTC started from the paper's printed Eq. 30",
          {'mvstc': 'circle_mvstc'}, one_stage=True,
-         controller={'mvstc.initial_model': 'eq30_printed'},
+         controller={'mvstc.initial_model': 'eq30_printed', 'mvstc.model_switching': False},
          paper="Eq. 30's A has a root near 2.92 (see the paper digest)"),
 )
 
@@ -125,12 +131,32 @@ def _configure(root: Path, case: Case, law: str, plant: Dict, runs: Path) -> Exp
     return replace(config, nodes=nodes)
 
 
+def _sweeps(root: Path) -> str:
+    """The sweep tables (:mod:`pos_experiment.sweeps`), with progress on stderr."""
+    count = [0]
+    begin = time.monotonic()
+
+    def progress(text: str) -> None:
+        count[0] += 1
+        if count[0] % 25 == 1:
+            print(f'[sweeps] run {count[0]}: {text} ({time.monotonic() - begin:.0f} s)',
+                  file=sys.stderr, flush=True)
+
+    markdown = run_sweeps(root, progress)
+    print(f'[sweeps] {count[0]} runs in {time.monotonic() - begin:.0f} s', file=sys.stderr,
+          flush=True)
+    return markdown
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='report', description=__doc__.splitlines()[0])
     parser.add_argument('--root', default='.', help='project root (holds config/)')
     parser.add_argument('--output', default='docs', help='where results.md and figures/ go')
     parser.add_argument('--runs', default='runs/report', help='where the recordings go')
     parser.add_argument('--only', default='', help='run only cases whose key contains this')
+    parser.add_argument('--no-sweeps', action='store_true',
+                        help='leave out the sweeps over seeds, mount times and perturbed '
+                             'stages (ROS-free, about 3 min)')
     args = parser.parse_args(argv)
     root, output = Path(args.root).resolve(), Path(args.output)
     stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
@@ -162,8 +188,9 @@ def main(argv=None) -> int:
         remaining = elapsed / index * (len(plan) - index)
         print(f'{label}: {cell_text(run)}  ({run.wall_s:.0f} s; about '
               f'{remaining / 60:.0f} min left)', file=sys.stderr, flush=True)
+    sweeps = '' if args.no_sweeps else _sweeps(root)
     write_report(runs_done, [case.section for case in CASES], output, stamp,
-                 time.monotonic() - begin, DEFAULT_PLANT)
+                 time.monotonic() - begin, DEFAULT_PLANT, sweeps)
     print(f'report: wrote {output / "results.md"} ({len(runs_done)} runs; recordings in {runs})')
     return 0 if all(run.complete for run in runs_done) else 1
 

@@ -95,11 +95,19 @@ def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
         run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
                       *arrays)
     else:
-        reports = np.zeros((steps, 2))
-        run_supervised(steps, reference, truth, measured, u, reports,
-                       *law.kernel_arguments(), *arrays)
-        for reason, value in reports[reports[:, 0] != 0]:
-            law.report_fallback(int(reason), float(value))
+        reports = np.zeros((steps, 5))
+        done = 0
+        while done < steps:
+            # The kernel stops after a step where the guard tripped: the hand-over is
+            # decided here, as the compiled law's update() does, before the next step.
+            start, done = done, run_supervised(done, steps, reference, truth, measured, u,
+                                               reports, *law.kernel_arguments(), *arrays)
+            block = reports[start:done]
+            for reason, value, *switch in block[(block[:, 0] != 0) | (block[:, 2] != 0)]:
+                if switch[0]:
+                    law.report_switch(*switch)
+                if reason:
+                    law.report_fallback(int(reason), float(value))
 
 
 def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,

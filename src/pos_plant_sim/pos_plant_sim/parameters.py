@@ -66,6 +66,18 @@ PARAMETERS = SpecTable((
               -1.0, 1e6),
     ParamSpec('loaded_frequency_hz', LOADED_FREQUENCY_HZ,
               'Tilt-mode frequency with the antenna mounted (FEA: 87 Hz) [Hz]', 1.0, 5000.0),
+    ParamSpec('path_gain_scale', [1.0, 1.0, 1.0, 1.0],
+              'Model uncertainty: factor on the DC gain of paths xx, xy, yx, yy [-]',
+              0.1, 10.0),
+    ParamSpec('path_frequency_scale', [1.0, 1.0, 1.0, 1.0],
+              'Model uncertainty: factor on the natural frequency of paths xx, xy, yx, yy '
+              '(unloaded and loaded) [-]', 0.1, 10.0),
+    ParamSpec('path_damping_scale', [1.0, 1.0, 1.0, 1.0],
+              'Model uncertainty: factor on the damping ratio of paths xx, xy, yx, yy [-]',
+              0.1, 10.0),
+    ParamSpec('model_perturbation_percent', 0.0,
+              'Model uncertainty: each of the 12 path factors above is further multiplied '
+              'by a draw in [1 - p/100, 1 + p/100] from the seed; 0 = none [%]', 0.0, 50.0),
     ParamSpec('vibration_tone_frequencies_hz', [50.0, 100.0, 150.0],
               'Base vibration: frequencies of the sinusoids (e.g. reaction-wheel '
               'harmonics) [Hz]', 1e-3, 5000.0),

@@ -33,7 +33,9 @@ from pos_common.param_spec import parameter_fields, params_file_values
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.sensor import DifferentialSensors, SensorConfig
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
-from pos_stage_model.model import discretize, eq27_model, loaded_model
+from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
+                                   random_path_scales, scaled_model)
+from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
 __all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'plant_config',
@@ -74,6 +76,11 @@ class PlantConfig:
     sensor : SensorConfig
     antenna : AntennaConfig
     disturbance : DisturbanceConfig
+    path_scales : PathScales
+        How this stage differs from Eq. 27: each path's gain, frequency and damping factors.
+    perturbation_percent : float in [0, 50]
+        A further random factor in [1 − p/100, 1 + p/100] on each of the 12, drawn from the
+        seed (its own stream, so noise and vibration are those of the unperturbed stage).
     seed : int
         Seed of all the plant's randomness.
     """
@@ -83,12 +90,25 @@ class PlantConfig:
     sensor: SensorConfig = field(default_factory=SensorConfig)
     antenna: AntennaConfig = field(default_factory=AntennaConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    path_scales: PathScales = field(default_factory=PathScales)
+    perturbation_percent: float = 0.0
     seed: int = 0
 
     def __post_init__(self):
         if not 0 < self.sample_period_s <= 0.01:
             raise StageConfigError(
                 f'sample_period_s = {self.sample_period_s!r}: must be in (0, 0.01] s')
+        if not 0 <= self.perturbation_percent <= 50:
+            raise StageConfigError(f'model_perturbation_percent = '
+                                   f'{self.perturbation_percent!r}: must be in [0, 50] %')
+
+    def effective_path_scales(self) -> PathScales:
+        """The path factors of this stage: ``path_scales`` times the seeded draw."""
+        if self.perturbation_percent == 0:
+            return self.path_scales
+        stream = np.random.SeedSequence(self.seed).spawn(3)[2]
+        return self.path_scales.times(random_path_scales(self.perturbation_percent,
+                                                         np.random.default_rng(stream)))
 
     @property
     def load_step(self) -> float:
@@ -119,10 +139,13 @@ class StagePlant:
     def __init__(self, config: PlantConfig):
         self.config = config
         ts = config.sample_period_s
-        unloaded = eq27_model()
-        self.unloaded_model = discretize(unloaded, ts)
-        self.loaded_model = discretize(loaded_model(unloaded, config.antenna.loaded_frequency_hz),
-                                       ts)
+        nominal = eq27_model()
+        scales = config.effective_path_scales()
+        # Loaded from the nominal stage, then perturbed: the antenna scales this stage's
+        # frequencies, so a stiffer path stays stiffer once loaded.
+        self.unloaded_model = discretize(scaled_model(nominal, scales), ts)
+        self.loaded_model = discretize(scaled_model(
+            loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
         self.drive = DriveChain(config.drive, ts)
         self.sensors = DifferentialSensors(config.sensor, np.random.default_rng(sensor_seed))
@@ -224,8 +247,14 @@ def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> P
         tone_amplitudes_y_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_y_urad']),
         noise_rms_rad=v['vibration_noise_rms_urad'] * URAD,
         noise_band_hz=tuple(v['vibration_noise_band_hz']))
+    try:
+        scales = PathScales(tuple(v['path_gain_scale']), tuple(v['path_frequency_scale']),
+                            tuple(v['path_damping_scale']))
+    except StageModelError as error:
+        raise StageConfigError(str(error)) from None
     return PlantConfig(sample_period_s=sample_period_s, drive=drive, sensor=sensor,
-                       antenna=antenna, disturbance=disturbance, seed=seed)
+                       antenna=antenna, disturbance=disturbance, path_scales=scales,
+                       perturbation_percent=v['model_perturbation_percent'], seed=seed)
 
 
 def plant_config_from_file(path, sample_period_s: float = 1e-4, seed: int = 0,

@@ -35,7 +35,8 @@ from pos_stage_model.units import URAD
 __all__ = [
     'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED', 'STAGE_RANGE_RAD',
     'LOADED_FREQUENCY_HZ', 'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model',
-    'zoh_discretize', 'discretize', 'path_zoh_coefficients', 'loaded_model',
+    'zoh_discretize', 'discretize', 'path_zoh_coefficients', 'loaded_model', 'scaled_model',
+    'PathScales', 'random_path_scales',
 ]
 
 PATHS = ('xx', 'xy', 'yx', 'yy')
@@ -206,3 +207,52 @@ def loaded_model(unloaded: ContinuousStageModel, frequency_hz: float) -> Continu
     return ContinuousStageModel({
         name: SecondOrderPath(p.gain * scale**2, p.a1 * scale, p.a0 * scale**2)
         for name, p in unloaded.paths.items()})
+
+
+@dataclass(frozen=True)
+class PathScales:
+    """Factors on each path's DC gain, natural frequency and damping ratio (``PATHS`` order).
+
+    A real stage differs from Eq. 27; these say by how much. 1 everywhere is Eq. 27.
+    """
+
+    gain: Tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    frequency: Tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    damping: Tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+
+    def __post_init__(self):
+        for kind in ('gain', 'frequency', 'damping'):
+            values = getattr(self, kind)
+            if len(values) != len(PATHS) or not all(np.isfinite(v) and v > 0 for v in values):
+                raise StageModelError(
+                    f'path {kind} scales = {list(values)!r}: must be {len(PATHS)} positive '
+                    f'factors, one per path {", ".join(PATHS)}')
+
+    def times(self, other: 'PathScales') -> 'PathScales':
+        """These factors multiplied, path by path, by ``other``'s."""
+        return PathScales(*(tuple(float(a * b) for a, b in zip(getattr(self, k),
+                                                               getattr(other, k), strict=True))
+                            for k in ('gain', 'frequency', 'damping')))
+
+
+def random_path_scales(percent: float, rng: np.random.Generator) -> PathScales:
+    """Every factor drawn uniformly in [1 − p/100, 1 + p/100] (12 draws, gain then frequency
+    then damping, each in ``PATHS`` order), ``percent`` = p in [0, 100)."""
+    if not 0 <= percent < 100:
+        raise StageModelError(f'perturbation percent = {percent!r}: must be in [0, 100)')
+    draws = 1.0 + percent / 100.0 * rng.uniform(-1.0, 1.0, size=(3, len(PATHS)))
+    return PathScales(*(tuple(float(v) for v in row) for row in draws))
+
+
+def scaled_model(model: ContinuousStageModel, scales: PathScales) -> ContinuousStageModel:
+    """Each path with its DC gain, natural frequency and damping ratio multiplied.
+
+    With ω' = f ω, ζ' = d ζ and DC' = g DC: a0' = f² a0, a1' = 2 ζ' ω' = f d a1 and
+    gain' = DC' a0' = g f² gain.
+    """
+    paths = {}
+    for index, name in enumerate(PATHS):
+        p = model.paths[name]
+        g, f, d = scales.gain[index], scales.frequency[index], scales.damping[index]
+        paths[name] = SecondOrderPath(p.gain * g * f * f, p.a1 * f * d, p.a0 * f * f)
+    return ContinuousStageModel(paths)
