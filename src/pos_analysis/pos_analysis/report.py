@@ -85,6 +85,9 @@ def cell_text(run: ReportRun) -> str:
         text += f' (failed: {run.failure})'
     if max(errors['x'].max_abs_urad, errors['y'].max_abs_urad) > 1000:
         text += ' (unstable)'
+    switches = [e for e in run.events if e.startswith('model_switch')]
+    if switches:
+        text += f" ({len(switches)} model switch{'es' if len(switches) > 1 else ''})"
     fallbacks = [e for e in run.events if e.startswith('estimator_fallback')]
     if fallbacks:
         text += f' — guard: {fallbacks[0]}'

@@ -44,6 +44,10 @@ from rclpy.node import Node
 __all__ = ['ControllerNode', 'main']
 
 
+WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
+"""Event codes published with SEVERITY_WARNING (the rest are INFO)."""
+
+
 class ControllerNode(Node):
     """The tilt controller (see module docstring)."""
 
@@ -139,7 +143,7 @@ class ControllerNode(Node):
         u, saturated, terms = self.law.update(reference, measured)
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
-                               if code == 'estimator_fallback' else SEVERITY_INFO)
+                               if code in WARNING_EVENTS else SEVERITY_INFO)
         self.command_pub.publish(encode_command(
             measurement.sec, measurement.nanosec, self.run_token, step, float(u[0]),
             float(u[1]), bool(saturated[0]), bool(saturated[1]), self.law.source))
