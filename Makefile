@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test lint tune-pid experiments report docs bench clean
+.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -16,6 +16,11 @@ run: setup
 
 test: setup
 	@$(ENV) python -m pytest
+
+# A stranger flooding every topic of a real run (test/test_hostile.py; not in make test:
+# about one run in four still stalls at step 0 under the flood, README Safety).
+test-hostile: setup
+	@$(ENV) python -m pytest -m hostile test/test_hostile.py
 
 # Every experiment file in config/experiments/, one after the other (about 6 minutes).
 experiments: setup

@@ -159,6 +159,20 @@ class NodeHarness:
             _ = self.node  # creates the harness node on first use
             self._executor.spin_once(timeout_sec=0.02)
 
+    def spin_for(self, seconds: float) -> None:
+        """Spin the harness's node(s) for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        _ = self.node
+        while time.monotonic() < deadline:
+            self._executor.spin_once(timeout_sec=min(0.01, max(deadline - time.monotonic(), 0)))
+
+    def extra_node(self, name: str):
+        """Another node in the harness's context (spun with it), named ``name``."""
+        _ = self.node
+        node = rclpy.create_node(name, context=self._context)
+        self._executor.add_node(node)
+        return node
+
     def wait_for_subscribers(self, topic: str, count: int = 1, timeout: float = 30.0) -> None:
         self.spin_until(lambda: self.node.count_subscribers(topic) >= count, timeout,
                         f'{count} subscriber(s) on {topic}')

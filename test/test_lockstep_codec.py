@@ -64,3 +64,18 @@ def test_if_the_codec_encodes_then_rclpy_reads_the_same_messages():
 def test_if_bytes_are_not_a_message_then_decoding_gives_none(data):
     assert decode_measurement(data) is None
     assert decode_command(data) is None
+
+
+@pytest.mark.parametrize('frame_id', ['', 'a', 'abc', 'abcdefgh', 'x' * 13])
+def test_if_a_message_has_its_token_after_the_header_then_run_token_of_reads_it(frame_id):
+    """The recorder counts a run's messages by their token: read from the bytes rclpy
+    serializes, whatever the frame_id's length (the field's alignment moves with it)."""
+    from pos_common.lockstep_codec import TOKEN_AFTER_HEADER, run_token_of
+    from pos_pointing_msgs.msg import Event, ExperimentStatus, PlantSamples, ReferenceChunk
+    for message_class in (Event, ExperimentStatus, PlantSamples, ReferenceChunk):
+        message = message_class(run_token=2**63 + 12345)
+        message.header.frame_id = frame_id
+        message.header.stamp.sec = 7
+        assert f'pos_pointing_msgs/msg/{message_class.__name__}' in TOKEN_AFTER_HEADER
+        assert run_token_of(serialize_message(message)) == 2**63 + 12345
+    assert run_token_of(b'\x00\x01\x00\x00\x00') is None

@@ -174,4 +174,4 @@ def test_if_a_run_is_repeated_from_its_recording_then_the_values_are_the_same(
 
 def _without_token(plain):
     """A plain message without its run token (each run has its own)."""
-    return tuple(field for field in plain if field[0] != '_run_token')
+    return tuple(field for field in plain if field[0] not in ('run_token', '_run_token'))

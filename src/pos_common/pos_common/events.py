@@ -4,14 +4,19 @@ Each event carries the step it happened at, its source node, a severity, a short
 text, and is logged as it is published.
 """
 
-from pos_common.message_constants import SEVERITY_INFO
+from collections import Counter
+
+from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.publishing import PublisherSet
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import EVENTS
 
 from pos_pointing_msgs.msg import Event
 
-__all__ = ['EventReporter']
+__all__ = ['EventReporter', 'Rejections', 'FULL_REPORTS']
+
+FULL_REPORTS = 5
+"""Rejections of one kind reported one by one; after that, one event per power of ten."""
 
 
 class EventReporter:
@@ -36,3 +41,34 @@ class EventReporter:
         self._publisher.publish(event)
         log = self._node.get_logger()
         (log.warning if severity else log.info)(f'{code}: {text}')
+
+
+class Rejections:
+    """Inputs a node refused, counted by kind and reported as ``input_rejected`` events,
+    rate-limited: the first ``FULL_REPORTS`` of a kind in full, then one at the 10th, 100th,
+    1000th …, so a flood cannot stall the run; :meth:`report_totals` at the end."""
+
+    def __init__(self, events: EventReporter):
+        self._events = events
+        self.counts: Counter = Counter()
+
+    def reject(self, step: int, kind: str, text: str) -> None:
+        """Count a refused input of ``kind`` (a short word) at ``step``; ``text`` says why."""
+        self.counts[kind] += 1
+        count = self.counts[kind]
+        if count <= FULL_REPORTS or _power_of_ten(count):
+            suffix = '' if count == 1 else f' ({count} {kind} rejections so far)'
+            self._events.report(step, 'input_rejected', f'{text}{suffix}', SEVERITY_WARNING)
+
+    def report_totals(self, step: int) -> None:
+        """One ``inputs_rejected`` event with every kind's count, if anything was refused."""
+        if self.counts:
+            self._events.report(step, 'inputs_rejected', ', '.join(
+                f'{kind}: {count}' for kind, count in sorted(self.counts.items())),
+                SEVERITY_WARNING)
+
+
+def _power_of_ten(count: int) -> bool:
+    while count % 10 == 0:
+        count //= 10
+    return count == 1

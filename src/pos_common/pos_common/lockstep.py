@@ -14,6 +14,7 @@ Every node of an experiment composes an :class:`ExperimentMember`. It
 Lockstep itself is driven by the step-indexed messages, never by ``/clock``.
 """
 
+import os
 import resource
 import time
 from typing import Callable, Optional, Sequence, Tuple
@@ -27,7 +28,19 @@ from pos_common.topics import STATUS, TOPICS
 
 from pos_pointing_msgs.msg import ExperimentStatus
 
-__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage']
+__all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage',
+           'RUN_TOKEN_VARIABLE', 'expected_run_token']
+
+RUN_TOKEN_VARIABLE = 'POS_RUN_TOKEN'
+"""Environment variable through which the orchestrator gives each node it starts the run's
+token: the node then takes part only in that run (its start signal, its lockstep messages),
+and strays — a replayed bag, another experiment, a ``ros2 topic pub`` — are ignored."""
+
+
+def expected_run_token() -> int:
+    """The run token this process was started for (0: any — a node run by hand)."""
+    value = os.environ.get(RUN_TOKEN_VARIABLE, '')
+    return int(value) if value.isdigit() else 0
 
 _POLL_PERIOD_S = 0.005
 
@@ -89,6 +102,8 @@ class ExperimentMember:
         self._status_sub = node.create_subscription(
             ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
         self._signal: Optional[StartSignal] = None
+        self.expected_token = expected_run_token()
+        self._strays_logged = False
         self._gate_deadline = 0.0
         self._gate_timer = None
         self._heartbeat = None
@@ -112,6 +127,13 @@ class ExperimentMember:
     def _on_status(self, message: ExperimentStatus) -> None:
         if (not self._follows_start_signal or self._signal is not None
                 or not is_start_signal(message)):
+            return
+        if self.expected_token and int(message.run_token) != self.expected_token:
+            if not self._strays_logged:       # once: a flood must not flood the log
+                self._strays_logged = True
+                self._node.get_logger().warning(
+                    f'ignoring a start signal for run token {message.run_token} from '
+                    f"'{message.reporter}' (this node was started for another run)")
             return
         self._signal = StartSignal(message)
         self.step_period_s = self._signal.step_period_s
@@ -162,6 +184,7 @@ class ExperimentMember:
         message.reporter = self._node.get_fully_qualified_name()
         message.state = state
         message.step = int(self.step)
+        message.run_token = self.expected_token
         if self._signal is not None:
             message.run_token = self._signal.run_token
             message.experiment = self._signal.experiment

@@ -18,7 +18,14 @@ import struct
 from typing import NamedTuple, Optional
 
 __all__ = ['Measurement', 'Command', 'encode_measurement', 'decode_measurement',
-           'encode_command', 'decode_command']
+           'encode_command', 'decode_command', 'run_token_of', 'TOKEN_AFTER_HEADER']
+
+TOKEN_AFTER_HEADER = frozenset({
+    'pos_pointing_msgs/msg/TiltMeasurement', 'pos_pointing_msgs/msg/DriveCommand',
+    'pos_pointing_msgs/msg/ExperimentStatus', 'pos_pointing_msgs/msg/Event',
+    'pos_pointing_msgs/msg/PlantSamples', 'pos_pointing_msgs/msg/ControllerSamples',
+    'pos_pointing_msgs/msg/ReferenceChunk'})
+"""The suite's message types whose first field after the header is ``uint64 run_token``."""
 
 _ENCAPSULATION = b'\x00\x01\x00\x00'     # CDR, little endian
 _STAMP = struct.Struct('<iI')
@@ -99,3 +106,17 @@ def decode_command(data: bytes) -> Optional[Command]:
     if at is None or len(data) < at + _COMMAND_FIELDS.size:
         return None
     return Command(*_STAMP.unpack_from(data, 4), *_COMMAND_FIELDS.unpack_from(data, at))
+
+
+def run_token_of(data: bytes) -> Optional[int]:
+    """The ``run_token`` of a serialized message of a ``TOKEN_AFTER_HEADER`` type (its first
+    field after the header, whatever the frame_id), or None if the bytes are too short."""
+    if len(data) < len(_ENCAPSULATION) + _FIXED_HEADER:
+        return None
+    body = memoryview(data)[len(_ENCAPSULATION):]
+    (length,) = _LENGTH.unpack_from(body, _STAMP.size)
+    end = _STAMP.size + _LENGTH.size + length
+    at = (end + 7) // 8 * 8
+    if len(body) < at + 8:
+        return None
+    return struct.unpack_from('<Q', body, at)[0]

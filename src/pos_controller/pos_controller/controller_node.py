@@ -18,11 +18,14 @@ standard parameter services (``ros2 param set``); a bad value is refused with th
 reason. Parameters: :mod:`pos_controller.parameters`.
 """
 
+import math
 from collections import deque
+
+import numpy as np
 
 from pos_common.env import compiled_kernels
 from pos_common.errors import ConfigError
-from pos_common.events import EventReporter
+from pos_common.events import EventReporter, Rejections
 from pos_common.lockstep import ExperimentMember
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
@@ -45,6 +48,8 @@ __all__ = ['ControllerNode', 'main']
 
 
 WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
+MAX_REFERENCE_RAD = 0.01
+"""Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
 """Event codes published with SEVERITY_WARNING (the rest are INFO)."""
 
 
@@ -65,8 +70,13 @@ class ControllerNode(Node):
         self.command_pub = self.outputs.add(COMMAND, DriveCommand)
         self.samples_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
         self.events = EventReporter(self, self.outputs)
+        self.rejections = Rejections(self.events)
         self.run_token = 0
         self._last_step = 0
+        self._next_step = 0          # the measurement's step the lockstep expects next
+        self._last_command = None    # the last command sent (bytes), repeated on request
+        self._early_chunks = []
+        self._last_answer = None     # (u, saturated, terms) of the last step answered
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
                                  TOPICS[MEASUREMENT].qos, raw=True)
@@ -113,45 +123,113 @@ class ControllerNode(Node):
              ('terms', len(self.law.term_layout.split(','))), ('parameters', parameters),
              ('covariance_diagonal', variances), ('covariance_trace', 1),
              ('prediction_error', 2)), -(-chunk // every) + 1)
+        early, self._early_chunks = self._early_chunks, []
+        for reference_chunk in early:
+            self._on_reference(reference_chunk)
         self._drain()
 
     def _on_reference(self, chunk: ReferenceChunk) -> None:
-        self.references.add(chunk.start_step, chunk.theta_x_rad, chunk.theta_y_rad)
+        if self.law is not None and not self.member.running:
+            return
+        if self.law is None:             # before the start signal: kept until its token is known
+            self._early_chunks.append(chunk)
+            return
+        if chunk.run_token != self.run_token:
+            self.rejections.reject(self._last_step, 'token', f'a reference chunk with run '
+                                   f'token {chunk.run_token} (this run: {self.run_token})')
+            return
+        x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
+        problem = None
+        if len(x) != len(y):
+            problem = f'x has {len(x)} samples, y {len(y)}'
+        elif not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            problem = 'a value is not finite'
+        elif len(x) and max(np.max(np.abs(x)), np.max(np.abs(y))) > MAX_REFERENCE_RAD:
+            problem = f'a value is beyond {MAX_REFERENCE_RAD:g} rad'
+        if problem is not None:
+            self.rejections.reject(self._last_step, 'reference', f'the reference chunk at '
+                                   f'step {chunk.start_step}: {problem}')
+            return
+        self.references.add(chunk.start_step, x, y)
         self._drain()
 
     def _on_measurement(self, data: bytes) -> None:
+        if self.law is not None and not self.member.running:
+            return                       # finished: the run's numbers and counts are closed
         measurement = decode_measurement(data)
         if measurement is None:
-            self.member.fail('a /pos/measurement message that is not a TiltMeasurement')
+            self.rejections.reject(self._next_step, 'malformed', 'a /pos/measurement message '
+                                   'that is not a TiltMeasurement')
+            return
         self.pending.append(measurement)
         self._drain()
 
     def _drain(self) -> None:
-        """Answer every queued measurement whose reference r(k+1) is known."""
+        """Answer every queued measurement whose reference r(k+1) is known.
+
+        Strays are refused before the law sees them (checked here, in order, as the run's
+        token is known only from the start signal on): the run's token, and exactly the next
+        step — a duplicate would be learned twice, a stale one would block the queue."""
         while self.pending and self.law is not None:
             measurement = self.pending[0]
+            if measurement.run_token != self.run_token:
+                self.pending.popleft()
+                self.rejections.reject(self._next_step, 'token', f'a measurement with run '
+                                       f'token {measurement.run_token} (this run: '
+                                       f'{self.run_token})')
+                continue
+            if measurement.step == self._next_step - 1 and self._last_command is not None:
+                # The plant repeats a measurement it got no answer to: repeat the answer
+                # (the law has learned from it once).
+                self.pending.popleft()
+                self.command_pub.publish(self._last_command)
+                continue
+            if measurement.step != self._next_step:
+                self.pending.popleft()
+                self.rejections.reject(self._next_step, 'step', f'a measurement for step '
+                                       f'{measurement.step} while expecting step '
+                                       f'{self._next_step}')
+                continue
             reference = self.references.get(measurement.step + 1)
             if reference is None:
                 return
             self.pending.popleft()
+            self._next_step = measurement.step + 1
             self._answer(measurement, reference)
 
     def _answer(self, measurement: Measurement, reference) -> None:
         step = measurement.step
         measured = (measurement.theta_x_rad, measurement.theta_y_rad)
         self._last_step = step
-        u, saturated, terms = self.law.update(reference, measured)
+        if math.isfinite(measured[0]) and math.isfinite(measured[1]):
+            u, saturated, terms = self._last_answer = self.law.update(reference, measured)
+        else:
+            # Neither the estimator nor the PID sees it: the last input is held.
+            u, saturated, terms = self._held_answer()
+            self.rejections.reject(step, 'non_finite', f'the measurement of step {step} is '
+                                   f'({measured[0]!r}, {measured[1]!r}) rad: the last input '
+                                   f'({float(u[0]):.3f}, {float(u[1]):.3f}) V is held')
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
                                if code in WARNING_EVENTS else SEVERITY_INFO)
-        self.command_pub.publish(encode_command(
+        self._last_command = encode_command(
             measurement.sec, measurement.nanosec, self.run_token, step, float(u[0]),
-            float(u[1]), bool(saturated[0]), bool(saturated[1]), self.law.source))
+            float(u[1]), bool(saturated[0]), bool(saturated[1]), self.law.source)
+        self.command_pub.publish(self._last_command)
         self._record(step, reference, measured, u, saturated, terms)
         self.member.step = step + 1
         if self.member.step >= self.total_steps:
             self._publish_samples()
+            self.rejections.report_totals(self.member.step)
             self.member.finish()
+
+    def _held_answer(self):
+        """(u, saturated, terms) holding the last answer's input (0 V before any)."""
+        if self._last_answer is None:
+            return np.zeros(2), [False, False], np.full(len(self.law.term_layout.split(',')),
+                                                        np.nan)
+        u, saturated, terms = self._last_answer
+        return np.array(u, dtype=float), list(saturated), np.array(terms, dtype=float)
 
     def _record(self, step, reference, measured, u, saturated, terms) -> None:
         row, columns = self.commands.row(step), self.commands.slices

@@ -21,8 +21,8 @@ together) whose full 2×2 closed loop has every pole strictly inside the unit ci
 gain margin of 4 (the gains four times larger still stable: ``GAIN_MARGIN``). On the
 unloaded stage's model that is half the configured gains (they have 6 dB of margin, not 12);
 with the antenna (B0 65× smaller, an 87 Hz mode with ζ = 0.008) 2⁻¹², where the integral
-loop gain at the resonance is a quarter. If no scale is stable, or no estimate is finite, the guard holds the last input applied
-while the estimator was healthy.
+loop gain at the resonance is a quarter. If no scale is stable, or no estimate is finite,
+the guard holds the last input applied while the estimator was healthy.
 
 The best-fitting delay is also the guard's diagnosis (:func:`likely_measurement_delay`):
 when it is not the configured one, the event names it and the parameter that sets it.

@@ -33,7 +33,8 @@ class _Reporter:
 class RunMonitor:
     """Watches one run from the orchestrator's own node (see pos_experiment.orchestrator)."""
 
-    def __init__(self, config: ExperimentConfig, processes: List[NodeProcess], progress):
+    def __init__(self, config: ExperimentConfig, processes: List[NodeProcess], progress,
+                 run_token: int = 0):
         self.config = config
         self.processes = processes
         self.progress = progress
@@ -46,8 +47,9 @@ class RunMonitor:
         self.roles = {name: role for role, name in self.names.items()}
         self.reporters: Dict[str, _Reporter] = {name: _Reporter() for name in self.roles}
         self.status_received = 0
+        self.strays = 0
         self.recorder_counts: Dict[str, int] = {}
-        self.run_token = secrets.randbits(63) + 1
+        self.run_token = run_token or secrets.randbits(63) + 1
         self.recorder_status: Optional[ExperimentStatus] = None
         self.node.create_subscription(ExperimentStatus, STATUS, self._on_status,
                                       TOPICS[STATUS].qos)
@@ -64,6 +66,11 @@ class RunMonitor:
 
     # -- callbacks ------------------------------------------------------------------------
     def _on_status(self, message: ExperimentStatus) -> None:
+        # Statuses of another run (a replayed bag, a stray publisher with a member's name)
+        # do not count: every member the orchestrator started carries this run's token.
+        if message.run_token != self.run_token:
+            self.strays += 1
+            return
         self.status_received += 1
         if (message.reporter == self.node.get_fully_qualified_name()
                 and message.state == ExperimentStatus.STATE_FINISHED):
@@ -77,7 +84,7 @@ class RunMonitor:
         reporter.message = message
 
     def _on_recorder_status(self, message: ExperimentStatus) -> None:
-        if message.reporter == self.names['recorder']:
+        if message.reporter == self.names['recorder'] and message.run_token == self.run_token:
             self.recorder_counts = dict(zip(message.topics, message.message_counts, strict=True))
             self.recorder_status = message
 

@@ -20,6 +20,8 @@ On any abort the nodes are still stopped by PID and the recording made so far is
 """
 
 import json
+import os
+import secrets
 import shutil
 import sys
 import time
@@ -31,6 +33,7 @@ from typing import Dict, List, Optional, Tuple
 import yaml
 
 from pos_common.env import apply_suite_environment
+from pos_common.lockstep import RUN_TOKEN_VARIABLE
 from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentConfigError, ExperimentFailed
 from pos_experiment.experiment import ExperimentConfig
@@ -170,12 +173,14 @@ class Orchestrator:
         monitor = None
         started = False
         try:
+            run_token = secrets.randbits(63) + 1
             for role in ('recorder', *[r for r in self.config.nodes if r != 'recorder']):
                 self.processes.append(NodeProcess(
                     role, self._command(role, run_dir, bag_dir),
-                    run_dir / 'logs' / f'{role}.log'))
+                    run_dir / 'logs' / f'{role}.log',
+                    environment={**os.environ, RUN_TOKEN_VARIABLE: str(run_token)}))
             from pos_experiment.monitor import RunMonitor
-            monitor = RunMonitor(self.config, self.processes, self.progress)
+            monitor = RunMonitor(self.config, self.processes, self.progress, run_token)
             monitor.wait_ready()
             started = True
             monitor.start()

@@ -34,11 +34,11 @@ _OUT_SIZE = 19
 
 # Integer settings and counters (one int64 array).
 (_STEP, _LOAD_STEP, _HYSTERESIS, _DELAY, _RING_AT, _NOISE_ROW, _VIBRATION_ROW, _CREEP,
- _VIBRATION, _SENSOR_NOISE, _QUANTISED, _VIBRATION_NOISE, _OPERATORS) = range(13)
+ _VIBRATION, _SENSOR_NOISE, _QUANTISED, _VIBRATION_NOISE, _OPERATORS, _REJECTED) = range(14)
 # Float settings (one float64 array).
 (_U_LIMIT, _GAIN, _LOWPASS, _MAX_SWING_STEP, _BIAS, _V_MAX, _STROKE, _ALPHA, _BETA, _GAMMA,
  _DEADBAND, _HYSTERESIS_GAIN, _PI_WEIGHT, _CREEP_WEIGHT, _BASELINE, _STANDOFF, _NOISE_RMS,
- _QUANTUM, _TS) = range(19)
+ _QUANTUM, _TS, _LAST_U_X, _LAST_U_Y) = range(21)
 _NONE, _BOUC_WEN, _PRANDTL_ISHLINSKII = 0, 1, 2
 
 
@@ -158,7 +158,13 @@ def plant_observe(x, c, c_rate, ring, ints, p, tone_amplitude, tone_frequency, t
 def plant_advance(u_x, u_y, x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds,
                   lags, decay, ring, ints, p, tone_amplitude, tone_frequency, tone_phase,
                   sensor_noise, vibration_noise, out, scratch):
-    """Apply u [V] over one period (step k → k+1), then observe step k+1."""
+    """Apply u [V] over one period (step k → k+1), then observe step k+1. A command with
+    a non-finite value is rejected: the last valid one is applied (0 V before any)."""
+    if math.isfinite(u_x) and math.isfinite(u_y):
+        p[_LAST_U_X], p[_LAST_U_Y] = u_x, u_y
+    else:
+        u_x, u_y = p[_LAST_U_X], p[_LAST_U_Y]
+        ints[_REJECTED] += 1
     gain = p[_GAIN]
     limit = p[_U_LIMIT]
     for axis in range(2):
@@ -247,7 +253,7 @@ class CompiledPlant:
         self.hysteresis_layout = hysteresis.layout
         self.thresholds = np.zeros(1)
         operators = 0
-        p = np.zeros(19)
+        p = np.zeros(21)
         if kind == _BOUC_WEN:
             self.hysteresis = np.concatenate([hysteresis.w, hysteresis.nu_w])
             p[_ALPHA], p[_BETA], p[_GAMMA] = hysteresis.alpha, hysteresis.beta, hysteresis.gamma
@@ -283,7 +289,7 @@ class CompiledPlant:
         self.tone_amplitude = vibration.amplitudes.copy()
         self.tone_frequency = vibration.frequencies.copy()
         self.tone_phase = vibration.phases.copy()
-        ints = np.zeros(13, dtype=np.int64)
+        ints = np.zeros(14, dtype=np.int64)
         load_step = config.load_step
         ints[_LOAD_STEP] = 2**62 if load_step == math.inf else int(load_step)
         ints[_HYSTERESIS], ints[_DELAY], ints[_CREEP] = kind, s.delay_steps, int(creep.enabled)
@@ -343,6 +349,11 @@ class CompiledPlant:
                 self.hysteresis, self.thresholds, self.lags, self.decay, self.ring, self.ints,
                 self.p, self.tone_amplitude, self.tone_frequency, self.tone_phase,
                 self.sensor_noise, self.vibration_noise, self.out, self.scratch)
+
+    @property
+    def rejected_inputs(self) -> int:
+        """Commands rejected for a non-finite value (the last valid one applied instead)."""
+        return int(self.ints[_REJECTED])
 
     def advance(self, u_v) -> None:
         """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1."""

@@ -154,6 +154,8 @@ class StagePlant:
         self.state = np.zeros(8)
         self.step_index = 0
         self.u_applied_v = np.zeros(2)
+        self._last_valid_u = np.zeros(2)
+        self.rejected_inputs = 0
         self._outputs = self._observe()
 
     @property
@@ -196,9 +198,20 @@ class StagePlant:
         )
 
     def advance(self, u_v) -> None:
-        """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1."""
+        """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1.
+
+        A command with a non-finite value is rejected (counted in ``rejected_inputs``): the
+        last valid one is applied instead, 0 V before any, so no input whatsoever makes the
+        stage's state non-finite (the drive chain clips every finite value).
+        """
         model = self.model
-        u_eff = self.drive.apply(np.asarray(u_v, dtype=float))
+        u = np.array([float(u_v[0]), float(u_v[1])])
+        if math.isfinite(u[0]) and math.isfinite(u[1]):
+            self._last_valid_u = u
+        else:
+            u = self._last_valid_u.copy()
+            self.rejected_inputs += 1
+        u_eff = self.drive.apply(u)
         self.state = matvec(model.ad, self.state) + matvec(model.bd, u_eff)
         self.u_applied_v = self.drive.swing_v / self.config.drive.amplifier_gain
         self.step_index += 1

@@ -11,7 +11,9 @@ start signal, which gives the run token, the run length, Ts and the seed. Parame
 :mod:`pos_plant_sim.parameters`.
 """
 
-from pos_common.events import EventReporter
+import time
+
+from pos_common.events import EventReporter, Rejections
 from pos_common.lockstep import ExperimentMember
 from pos_common.lockstep_codec import decode_command, encode_measurement
 from pos_common.node_main import run_node
@@ -29,7 +31,10 @@ from pos_pointing_msgs.msg import DriveCommand, PlantSamples, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-__all__ = ['PlantNode', 'main']
+__all__ = ['PlantNode', 'main', 'RESEND_AFTER_S']
+
+RESEND_AFTER_S = 0.5
+"""Wall time after which an unanswered measurement is sent again [s]."""
 
 
 class PlantNode(Node):
@@ -50,6 +55,7 @@ class PlantNode(Node):
         self.samples_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
         self.clock_pub = self.outputs.add(CLOCK, Clock)
         self.events = EventReporter(self, self.outputs)
+        self.rejections = Rejections(self.events)
         self.run_token = 0
         self.clock_message = Clock()
         self._was_loaded = None
@@ -57,6 +63,11 @@ class PlantNode(Node):
                                  raw=True)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=v['start_timeout_s'])
+        # The measurement waiting for its command, re-sent if no command comes: a reader
+        # matched a moment after the start (or a measurement lost) must not stall the run;
+        # the controller answers a repeat once (its step check) and repeats its answer.
+        self._waiting = None               # (bytes, wall time sent)
+        self.create_timer(RESEND_AFTER_S / 2, self._resend)
 
     def _on_start(self, signal) -> None:
         plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
@@ -77,16 +88,33 @@ class PlantNode(Node):
     def _on_command(self, data: bytes) -> None:
         if self.plant is None or not self.member.running:
             return
-        command = decode_command(data)
-        if command is None:
-            self.member.fail('a /pos/command message that is not a DriveCommand')
         expected = self.plant.step_index
+        command = decode_command(data)
+        # Strays (another run, a replayed bag, a mistyped ros2 topic pub) are refused before
+        # they touch the stage: the run's token and exactly the step the stage is at.
+        if command is None:
+            self.rejections.reject(expected, 'malformed', 'a /pos/command message that is '
+                                   'not a DriveCommand')
+            return
+        if command.run_token != self.run_token:
+            self.rejections.reject(expected, 'token', f'a command with run token '
+                                   f'{command.run_token} (this run: {self.run_token})')
+            return
         if command.step != expected:
-            self.member.fail(f'command for step {command.step} while at step {expected}')
+            self.rejections.reject(expected, 'step', f'a command for step {command.step} '
+                                   f'while at step {expected}')
+            return
+        rejected = self.plant.rejected_inputs
+        self._waiting = None
         self.plant.advance((command.u_x_v, command.u_y_v))
+        if self.plant.rejected_inputs != rejected:
+            self.rejections.reject(expected, 'non_finite', f'the command for step {expected} '
+                                   f'has u = ({command.u_x_v!r}, {command.u_y_v!r}) V: the '
+                                   'last valid input is applied instead')
         self.member.step = self.plant.step_index
         if self.plant.step_index >= self.total_steps:
             self._publish_samples()
+            self.rejections.report_totals(self.plant.step_index)
             self.member.finish()
             return
         self._step_outputs()
@@ -110,9 +138,18 @@ class PlantNode(Node):
             stamp_from_ns(self.clock_message.clock, stamp_ns)
             self.clock_pub.publish(self.clock_message)
         sec, nanosec = divmod(stamp_ns, NS_PER_S)
-        self.measurement_pub.publish(encode_measurement(
-            sec, nanosec, self.run_token, step, float(out.measured_rad[0]),
-            float(out.measured_rad[1])))
+        data = encode_measurement(sec, nanosec, self.run_token, step,
+                                  float(out.measured_rad[0]), float(out.measured_rad[1]))
+        self.measurement_pub.publish(data)
+        self._waiting = (data, time.monotonic())
+
+    def _resend(self) -> None:
+        if self._waiting is None or not self.member.running:
+            return
+        data, sent = self._waiting
+        if time.monotonic() - sent > RESEND_AFTER_S:
+            self.measurement_pub.publish(data)
+            self._waiting = (data, time.monotonic())
 
     def _record(self, out) -> None:
         row, columns = self.samples.row(out.step), self.samples.slices

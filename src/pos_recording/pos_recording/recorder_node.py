@@ -14,7 +14,8 @@ import json
 import re
 from pathlib import Path
 
-from pos_common.lockstep import ExperimentMember, process_usage
+from pos_common.lockstep import ExperimentMember, expected_run_token, process_usage
+from pos_common.lockstep_codec import TOKEN_AFTER_HEADER, run_token_of
 from pos_common.node_main import run_node
 from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import declare_parameters
@@ -107,6 +108,7 @@ class RecorderNode(Node):
             for key, value in extra.items():
                 self.bag.set_custom_data(f'{EXPERIMENT_RECORD}.{key}', value)
         self.connections = {}
+        self.run_counts = {}               # per topic: the messages of this run
         for topic in self.topics:
             spec = TOPICS[topic]
             self.connections[topic] = self.bag.add_connection(topic, spec.type_name,
@@ -123,17 +125,30 @@ class RecorderNode(Node):
     def _writer_for(self, topic: str):
         connection = self.connections[topic]
         bag = self.bag
+        token = expected_run_token()
+        self.run_counts[topic] = 0
+        if not token or TOPICS[topic].type_name not in TOKEN_AFTER_HEADER:
+            def write(data: bytes, info) -> None:
+                bag.write(connection, info['received_timestamp'], data,
+                          info['source_timestamp'])
+                self.run_counts[topic] += 1
+            return write
 
-        def write(data: bytes, info) -> None:
+        def write_counting_the_run(data: bytes, info) -> None:
+            # Everything is recorded; the counts the orchestrator checks for completeness
+            # are this run's messages (a stray's, with another token, are not the nodes').
             bag.write(connection, info['received_timestamp'], data, info['source_timestamp'])
-        return write
+            if run_token_of(data) == token:
+                self.run_counts[topic] += 1
+        return write_counting_the_run
 
     def _publish_counts(self) -> None:
         status = ExperimentStatus()
         status.reporter = self.get_fully_qualified_name()
+        status.run_token = self.member.expected_token
         status.state = ExperimentStatus.STATE_RUNNING
         status.topics = list(self.connections)
-        status.message_counts = [int(self.bag.counts[c.id]) for c in self.connections.values()]
+        status.message_counts = [int(self.run_counts[topic]) for topic in self.connections]
         status.cpu_time_s, status.peak_rss_bytes = process_usage()
         self.status_pub.publish(status)
 

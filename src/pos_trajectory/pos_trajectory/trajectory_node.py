@@ -44,7 +44,8 @@ class TrajectoryNode(Node):
 
     def _on_status(self, status: ExperimentStatus) -> None:
         if (self.member.running and status.reporter == self.values['plant_node']
-                and status.state == ExperimentStatus.STATE_RUNNING):
+                and status.state == ExperimentStatus.STATE_RUNNING
+                and status.run_token == self.member.signal.run_token):
             self._publish_until(int(status.step) + self.values['lookahead_steps'])
 
     def _publish_until(self, step: int) -> None:
@@ -55,6 +56,7 @@ class TrajectoryNode(Node):
             x, y = self.shape.sample(steps * ts)
             message = ReferenceChunk()
             stamp_from_ns(message.header.stamp, step_time_ns(int(steps[0]), ts))
+            message.run_token = self.member.signal.run_token
             message.start_step = int(steps[0])
             message.step_period_s = float(ts)
             message.theta_x_rad = x.tolist()

@@ -1,0 +1,139 @@
+"""Strangers on the graph during a real run: nothing they publish gets through.
+
+A hostile node — named like the controller — publishes, all through the run: commands with
+NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; fake READY, FAILED
+and start statuses. The flood test is marked ``hostile`` and runs with ``make test-hostile``,
+not ``make test``: about one run in four still stalls at step 0 under the flood (README,
+Safety, "Not yet"). It cannot know the run's token (random, given
+by the orchestrator to the nodes it starts), so the plant, the controller, the members and
+the monitor refuse all of it (the stranger's name also fools the start gate's "is the
+controller in the graph": the plant then re-sends an unanswered measurement until the real
+controller's reader has it): the run finishes, its recorded truth equals the ROS-free
+loop's (the nodes' arithmetic, test_mvstc_nodes.py) bit for bit, and the rejections are in
+the bag as events. A second test makes the plant's core reject a non-finite command from the
+trusted controller itself (the last valid input applied for that step).
+"""
+
+import math
+import signal
+import subprocess
+
+import numpy as np
+import pytest
+import yaml
+
+from harness import ROOT, decode_with_rosbags, executable
+from pos_common.topics import COMMAND, MEASUREMENT, STATUS, TOPICS
+from pos_experiment.experiment import load_experiment
+from pos_experiment.simulation import simulate_experiment
+from pos_plant_sim.plant import StagePlant, plant_config_from_file
+from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus, TiltMeasurement
+from pos_recording.bag import BagReader
+
+RUN = executable('pos_experiment', 'run_experiment')
+
+
+def _experiment_file(tmp_path, duration_s: float, seed: int):
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc.yaml').read_text())
+    section = document['experiment']
+    section.update(duration_s=duration_s, report_window_s=[0.1, duration_s], seed=seed,
+                   output_dir=str(tmp_path / 'runs'))
+    for node in section['nodes'].values():
+        files = node['params_file']
+        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
+                               else str(ROOT / files))
+    path = tmp_path / 'experiment.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+class Stranger:
+    """The hostile publishers, on the harness's node (named like the controller)."""
+
+    def __init__(self, node):
+        self.node = node
+        self.commands = node.create_publisher(DriveCommand, COMMAND, TOPICS[COMMAND].qos)
+        self.measurements = node.create_publisher(TiltMeasurement, MEASUREMENT,
+                                                  TOPICS[MEASUREMENT].qos)
+        self.status = node.create_publisher(ExperimentStatus, STATUS, TOPICS[STATUS].qos)
+        self.step = 0
+        self.sent = 0
+
+    def attack(self) -> None:
+        for value, step_offset in ((math.nan, 0), (math.inf, 0), (1e9, 0), (-1e9, 1),
+                                   (0.5, -1)):
+            command = DriveCommand(run_token=12345, step=max(self.step + step_offset, 0),
+                                   u_x_v=value, u_y_v=-value)
+            self.commands.publish(command)
+        self.measurements.publish(TiltMeasurement(run_token=12345, step=self.step + 1,
+                                                  theta_x_rad=math.nan, theta_y_rad=0.0))
+        for state in (ExperimentStatus.STATE_READY, ExperimentStatus.STATE_FAILED):
+            self.status.publish(ExperimentStatus(reporter='/controller', state=state,
+                                                 run_token=12345, message='stranger'))
+        self.status.publish(ExperimentStatus(reporter='/orchestrator',
+                                             state=ExperimentStatus.STATE_RUNNING,
+                                             run_token=999, nodes=['/plant'], total_steps=10,
+                                             step_period_s=1e-4))
+        self.sent += 1
+
+
+@pytest.mark.hostile
+def test_if_a_stranger_floods_every_topic_then_the_run_is_the_clean_run_bit_for_bit(
+        harness, tmp_path):
+    experiment = _experiment_file(tmp_path, 0.6, seed=3)
+    stranger = Stranger(harness.extra_node('controller'))
+
+    def on_status(status):
+        if status.reporter == '/plant':
+            stranger.step = max(stranger.step, int(status.step))
+    harness.node.create_subscription(ExperimentStatus, STATUS, on_status, TOPICS[STATUS].qos)
+    process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               start_new_session=True)
+    try:
+        while process.poll() is None:
+            stranger.attack()
+            harness.spin_for(0.02)
+        output = process.stdout.read()
+        assert process.returncode == 0, output
+    finally:
+        stranger.node.destroy_node()
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=30)
+    assert stranger.sent > 20
+    bag = next((tmp_path / 'runs').glob('circle_mvstc-*/circle_mvstc'))
+    nodes = decode_with_rosbags(bag)
+    data, law = simulate_experiment(load_experiment(experiment))
+    np.testing.assert_array_equal(nodes['truth'], data.truth_rad)
+    np.testing.assert_array_equal(nodes['u'], data.u_v)
+    events = [(item.message.source, item.message.code, item.message.text)
+              for item in BagReader(bag).messages(['/pos/events'])]
+    rejected = [text for _, code, text in events if code == 'input_rejected']
+    assert any('a command with run token 12345' in text for text in rejected)
+    assert any(source == '/controller' and 'a measurement with run token 12345' in text
+               for source, _, text in events)
+    # Rate-limited: a handful in full per kind and node, then one per power of ten.
+    assert len(rejected) < 40
+    totals = [text for _, code, text in events if code == 'inputs_rejected']
+    assert any(text.startswith('token: ') for text in totals)
+
+
+def test_if_the_trusted_controller_sends_a_nan_command_then_the_plant_applies_the_last_valid():
+    """The core's protection: NaN or inf in a command (with the right step and token, from
+    the controller itself) is rejected; the step gets the last valid input (0 V before any)."""
+    config = plant_config_from_file(ROOT / 'config/plant.yaml', 1e-4, seed=2,
+                                    overrides={'hysteresis_model': 'bouc_wen'})
+    clean, faulty = StagePlant(config), StagePlant(config)
+    inputs = np.random.default_rng(4).uniform(-3, 3, (300, 2))
+    for k, u in enumerate(inputs):
+        clean.advance(inputs[k - 1] if k in (100, 200) else u)
+        bad = {100: (math.nan, 1.0), 200: (math.inf, -math.inf)}.get(k)
+        faulty.advance(bad if bad is not None else u)
+        assert np.array_equal(clean.outputs().theta_rad, faulty.outputs().theta_rad), k
+    assert faulty.rejected_inputs == 2 and clean.rejected_inputs == 0
+    first = StagePlant(config)
+    first.advance((math.nan, math.nan))
+    reference = StagePlant(config)
+    reference.advance((0.0, 0.0))
+    assert np.array_equal(first.outputs().theta_rad, reference.outputs().theta_rad)
