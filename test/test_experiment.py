@@ -108,6 +108,37 @@ def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_
     assert (bag_dir.parent / 'summary.yaml').is_file()
 
 
+@pytest.mark.parametrize('number, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
+                         ids=['sigint', 'sigterm'])
+def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_128_plus_signal(
+        tmp_path, number, code):
+    """Ctrl-C (SIGINT) and SIGTERM: the nodes stopped, the bag closed and readable, and the
+    exit status a shell expects (130, 143)."""
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
+    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runs = tmp_path / 'runs'
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
+            if bags and bags[0].stat().st_size > 300_000:
+                break
+            time.sleep(0.2)
+        children = _children(orchestrator.pid)
+        orchestrator.send_signal(number)
+        _, stderr = orchestrator.communicate(timeout=90)
+    finally:
+        if orchestrator.poll() is None:
+            orchestrator.kill()
+            orchestrator.wait()
+    assert orchestrator.returncode == code, stderr
+    assert 'interrupted by the user' in stderr
+    assert children and not [pid for pid in children if _alive(pid)]
+    bag_dir = next(runs.glob('circle_pid-*/circle_pid'))
+    assert len(read_signals(bag_dir).truth.steps) > 0
+
+
 @pytest.mark.parametrize('fault, expected', [
     (signal.SIGKILL, "node 'controller' (pid"),        # the node died
     (signal.SIGSTOP, "node 'controller' stopped responding"),  # the node hangs

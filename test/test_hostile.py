@@ -137,3 +137,17 @@ def test_if_the_trusted_controller_sends_a_nan_command_then_the_plant_applies_th
     reference = StagePlant(config)
     reference.advance((0.0, 0.0))
     assert np.array_equal(first.outputs().theta_rad, reference.outputs().theta_rad)
+
+
+def test_if_a_node_reports_an_info_then_a_warning_event_then_both_are_published(harness):
+    """rclpy refuses a second severity from one logging call site; a plant that logged the
+    antenna's mount (INFO) died on its first rejected command (WARNING)."""
+    from pos_common.events import EventReporter, Rejections
+    from pos_common.publishing import PublisherSet
+    events = EventReporter(harness.node, PublisherSet(harness.node))
+    events.report(1, 'antenna_load_switch', 'mounted')
+    rejections = Rejections(events)
+    for step in range(2, 30):
+        rejections.reject(step, 'non_finite', 'a NaN command')
+    events.report(31, 'parameter_change', 'rho: 10.0 -> 5.0')
+    assert rejections.counts == {'non_finite': 28}

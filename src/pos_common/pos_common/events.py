@@ -40,7 +40,13 @@ class EventReporter:
         event.text = text
         self._publisher.publish(event)
         log = self._node.get_logger()
-        (log.warning if severity else log.info)(f'{code}: {text}')
+        # Two call sites: rclpy refuses a second severity from one site ("Logger severity
+        # cannot be changed between calls"), which killed a plant logging an INFO event
+        # (the antenna mounted) and then a WARNING one (a rejected command).
+        if severity:
+            log.warning(f'{code}: {text}')
+        else:
+            log.info(f'{code}: {text}')
 
 
 class Rejections:

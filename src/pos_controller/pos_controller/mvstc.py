@@ -64,6 +64,25 @@ the model becomes the (d+1)-step-ahead predictor Y(k+1) = G0 Y(k−d) + G1 Y(k�
 B0 U(k) + Σ_{j=1}^{d+1} Bj U(k−j) + c (exact for a second-order plant), and the same laws
 apply with F(k) holding every term but B0 U(k).
 
+Observer polynomial (``observer_pole`` t): the predictor with C = T = (1 − t z⁻¹)² instead
+of the paper's C = I — with T = 1 + t1 z⁻¹ + t2 z⁻², T Ŷ(k+1) = (T − A) Y(k+1) + B U(k) gives
+Ŷ(k+1) = F(k) + B0 U(k) + t1 ε(k) + t2 ε(k−1), ε the observer's own prediction errors of the
+measurements; the laws above then aim this Ŷ. It lowers the noise gain to the input (the
+closed loop keeps its reference response; measurement noise reaches the tilt as
+(1 − A/T) n instead of (1 − A) n) at the price of a slower rejection of model error (1/T(1)).
+With a delay (d > 0) the same correction is applied to the (d+1)-step predictor.
+
+Model switching (``model_switching``): a standby candidate model (the loaded stage's fit at
+``loaded_frequency_hz``, or the unloaded one when the initial model is the loaded fit) runs
+beside the estimate, its constant tracking its own residual. Both predict each newest
+measurement; the mean squares of the step-to-step change of each prediction error (a constant
+offset cancels in it) are averaged over ``switch_time_constant_steps``; when the standby's is
+below ``switch_ratio`` of the active's and the active's is above ``switch_min_error_urad``²,
+for ``switch_time_constant_steps`` steps in a row (an outlier does not switch), the standby
+becomes the active model, keeping its dynamics (their covariance is zeroed: a candidate is
+used as it stands, the constant adapts), with its own ``alternate_observer_pole``; a
+``model_switch`` event says so.
+
 Initial model (``initial_model``): ``zoh_fit`` (default) — [G0 G1 B0 B1] fitted by least
 squares to the exact ZOH of Eq. 27 excited by white noise (a single second-order A per row
 cannot match the exact plant, whose rows mix two denominators; the fit's relative residual

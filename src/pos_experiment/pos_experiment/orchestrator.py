@@ -43,6 +43,11 @@ from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
 __all__ = ['Orchestrator', 'RunResult', 'resolve_executable', 'dump_params_file']
 
+INTERRUPTED = 'interrupted by the user'
+"""The failure of a run stopped by SIGINT (Ctrl-C) or SIGTERM (the nodes are stopped, the
+bag closed)."""
+
+
 @dataclass
 class RunResult:
     """Outcome of a run."""
@@ -192,7 +197,7 @@ class Orchestrator:
         except ExperimentFailed as error:
             failure = str(error)
         except KeyboardInterrupt:
-            failure = 'interrupted by the user'
+            failure = INTERRUPTED
         finally:
             codes = {p.role: p.stop() for p in self.processes}
             usage = {}

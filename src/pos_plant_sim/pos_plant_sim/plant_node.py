@@ -100,6 +100,8 @@ class PlantNode(Node):
             self.rejections.reject(expected, 'token', f'a command with run token '
                                    f'{command.run_token} (this run: {self.run_token})')
             return
+        if command.step == expected - 1:
+            return      # the controller's repeat of an answer already applied (see _resend)
         if command.step != expected:
             self.rejections.reject(expected, 'step', f'a command for step {command.step} '
                                    f'while at step {expected}')
