@@ -23,6 +23,7 @@ import json
 import os
 import secrets
 import shutil
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -41,11 +42,36 @@ from pos_experiment.processes import NodeProcess, last_error_line
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
-__all__ = ['Orchestrator', 'RunResult', 'resolve_executable', 'dump_params_file']
+__all__ = ['InterruptSignals', 'INTERRUPTED', 'Orchestrator', 'RunResult', 'resolve_executable',
+           'dump_params_file']
 
 INTERRUPTED = 'interrupted by the user'
 """The failure of a run stopped by SIGINT (Ctrl-C) or SIGTERM (the nodes are stopped, the
 bag closed)."""
+
+
+class InterruptSignals:
+    """While active, SIGTERM stops a run as Ctrl-C does (the orchestrator's clean stop:
+    nodes stopped, bag closed); ``exit_status`` is then 128 + the signal (130, 143)."""
+
+    def __init__(self):
+        self.received = []
+        self._previous = None
+
+    def __enter__(self):
+        def on_sigterm(number, frame):
+            self.received.append(number)
+            raise KeyboardInterrupt
+        self._previous = signal.signal(signal.SIGTERM, on_sigterm)
+        return self
+
+    def __exit__(self, *exc):
+        signal.signal(signal.SIGTERM, self._previous)
+        return False
+
+    @property
+    def exit_status(self) -> int:
+        return 128 + (self.received[0] if self.received else signal.SIGINT)
 
 
 @dataclass

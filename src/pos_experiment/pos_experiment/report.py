@@ -24,7 +24,7 @@ from typing import Dict, Optional
 from pos_analysis.report import ReportCase, ReportRun, cell_text, recorded_events, write_report
 from pos_controller.pid_design import paper_gains
 from pos_experiment.experiment import ExperimentConfig, load_experiment
-from pos_experiment.orchestrator import Orchestrator
+from pos_experiment.orchestrator import INTERRUPTED, InterruptSignals, Orchestrator
 from pos_experiment.sweeps import ADAPT_EVERYTHING, run_sweeps
 
 __all__ = ['main', 'CASES', 'PLANTS']
@@ -167,6 +167,15 @@ def main(argv=None) -> int:
             for plant in ([DEFAULT_PLANT] if case.one_stage else PLANTS)]
     runs_done = []
     begin = time.monotonic()
+    with InterruptSignals() as interrupts:
+        try:
+            return _run_plan(plan, root, runs, output, stamp, begin, runs_done, args)
+        except KeyboardInterrupt:
+            print('report: interrupted; nothing written', file=sys.stderr)
+            return interrupts.exit_status
+
+
+def _run_plan(plan, root, runs, output, stamp, begin, runs_done, args) -> int:
     for index, (case, law, plant) in enumerate(plan, start=1):
         start = time.monotonic()
         label = f'[{index}/{len(plan)}] {case.key} {law} ({plant})'
@@ -174,6 +183,8 @@ def main(argv=None) -> int:
         try:
             config = _configure(root, case, law, PLANTS[plant], runs)
             result = Orchestrator(config, progress=None).run()
+            if result.failure == INTERRUPTED:
+                raise KeyboardInterrupt
             run = ReportRun(case.section, law, plant, result.summary,
                             result.failure or ('; '.join(f'LOST {t}: {x}'
                                                          for t, x in result.lost.items())),

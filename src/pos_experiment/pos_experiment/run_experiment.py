@@ -7,7 +7,6 @@ SIGTERM, as shells expect (the nodes stopped, the bag closed and summarised).
 """
 
 import argparse
-import signal
 import sys
 
 from pos_common.errors import ConfigError
@@ -27,29 +26,23 @@ def main(argv=None) -> int:
     overrides = {key: value for key, value in (('duration_s', args.duration_s),
                                                ('output_dir', args.output_dir),
                                                ('seed', args.seed)) if value is not None}
-    from pos_experiment.orchestrator import INTERRUPTED, Orchestrator, print_result
+    from pos_experiment.orchestrator import (INTERRUPTED, InterruptSignals, Orchestrator,
+                                             print_result)
     try:
         config = load_experiment(args.experiment, overrides)
         orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
     except ConfigError as error:
         print(f'run_experiment: {error}', file=sys.stderr)
         return 2
-    received = []
-
-    def on_sigterm(number, frame):
-        received.append(number)
-        raise KeyboardInterrupt            # the orchestrator's clean stop, as for Ctrl-C
-    previous = signal.signal(signal.SIGTERM, on_sigterm)
-    try:
-        result = orchestrator.run()
-    except KeyboardInterrupt:          # outside the run's own handling: before or after it
-        return 128 + (received[0] if received else signal.SIGINT)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with InterruptSignals() as interrupts:
+        try:
+            result = orchestrator.run()
+        except KeyboardInterrupt:      # outside the run's own handling: before or after it
+            return interrupts.exit_status
     print_result(result)
     if result.failure == INTERRUPTED:
         print(f'run_experiment: {result.failure}', file=sys.stderr)
-        return 128 + (received[0] if received else signal.SIGINT)
+        return interrupts.exit_status
     if result.failure is not None:
         print(f'run_experiment: FAILED: {result.failure}', file=sys.stderr)
         return 1 if result.started else 2
