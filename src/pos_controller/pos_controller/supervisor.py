@@ -21,11 +21,13 @@ Health: OK; DEGRADED (a symptom seen, not yet conclusive); FALLBACK (the PID dri
 the guard tripped); and the law chosen by the operator (``select``) is reported as OK.
 Each transition is an event (code, text) the node publishes on ``/pos/events``.
 
-The thresholds are loose on purpose: the PID is tuned for the unloaded stage and is unstable
-with the antenna mounted, so the guard must not hand over during the adaptation transient
-that follows a plant change (0.2–0.5 s of saturated input in a row when the antenna is
-mounted); it does hand over when the estimator truly diverges (a one-step predictor on a
-delayed sensor saturates for good).
+The hand-over is safe (:mod:`pos_controller.fallback`): the step the guard trips holds the
+last input applied while healthy; then the PID takes over with gains checked stable, with
+12 dB of gain margin, on MVSTC's last healthy model or on the recent record's fit (whichever
+describes the plant), or, if none is, the hold continues. So the thresholds can be tight:
+a mount of the antenna, handled by model switching, saturates the input for up to 240 steps
+and its prediction error stays under 70 µrad; a one-step predictor on a delayed sensor
+saturates for good and is caught at 0.1 s, with the delay named.
 """
 
 from dataclasses import dataclass
