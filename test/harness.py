@@ -20,6 +20,20 @@ from ament_index_python.packages import get_package_prefix
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def experiment_copy(tmp_path, name: str, **section) -> Path:
+    """``config/experiments/<name>.yaml`` written under ``tmp_path`` with its params files
+    made absolute (so it runs from anywhere) and the experiment's ``section`` keys replaced."""
+    document = yaml.safe_load((ROOT / 'config' / 'experiments' / f'{name}.yaml').read_text())
+    document['experiment'].update(section)
+    for node in document['experiment']['nodes'].values():
+        files = node['params_file']
+        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
+                               else str(ROOT / files))
+    path = tmp_path / 'experiment.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
 def decode_with_rosbags(bag_dir) -> Dict[str, Any]:
     """Per-step arrays of a recording, decoded by rosbags (independent of the suite's own
     reader): ``truth``, ``measured`` (plant sample blocks), ``u`` (controller blocks),

@@ -20,9 +20,8 @@ import subprocess
 
 import numpy as np
 import pytest
-import yaml
 
-from harness import ROOT, decode_with_rosbags, executable
+from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_common.topics import COMMAND, MEASUREMENT, STATUS, TOPICS
 from pos_experiment.experiment import load_experiment
 from pos_experiment.simulation import simulate_experiment
@@ -31,20 +30,6 @@ from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus, TiltMeasuremen
 from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
-
-
-def _experiment_file(tmp_path, duration_s: float, seed: int):
-    document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc.yaml').read_text())
-    section = document['experiment']
-    section.update(duration_s=duration_s, report_window_s=[0.1, duration_s], seed=seed,
-                   output_dir=str(tmp_path / 'runs'))
-    for node in section['nodes'].values():
-        files = node['params_file']
-        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
-                               else str(ROOT / files))
-    path = tmp_path / 'experiment.yaml'
-    path.write_text(yaml.safe_dump(document))
-    return path
 
 
 class Stranger:
@@ -80,7 +65,9 @@ class Stranger:
 @pytest.mark.hostile
 def test_if_a_stranger_floods_every_topic_then_the_run_is_the_clean_run_bit_for_bit(
         harness, tmp_path):
-    experiment = _experiment_file(tmp_path, 0.6, seed=3)
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.6,
+                                 report_window_s=[0.1, 0.6], seed=3,
+                                 output_dir=str(tmp_path / 'runs'))
     stranger = Stranger(harness.extra_node('controller'))
 
     def on_status(status):

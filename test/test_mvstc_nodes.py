@@ -6,11 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
-from harness import ROOT, decode_with_rosbags, executable
+from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_analysis.signals import read_signals
 from pos_recording.bag import BagReader
 from pos_experiment.experiment import load_experiment
@@ -60,15 +59,8 @@ def _parameter(name, value) -> Parameter:
 def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused(
         harness, tmp_path):
     """The SetParameters service ros2 param set calls: switch to PID and back, bad rho."""
-    document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc.yaml').read_text())
-    section = document['experiment']
-    section.update(duration_s=0.8, report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'))
-    for node in section['nodes'].values():
-        files = node['params_file']
-        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
-                               else str(ROOT / files))
-    experiment = tmp_path / 'experiment.yaml'
-    experiment.write_text(yaml.safe_dump(document))
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.8,
+                                 report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'))
     process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)

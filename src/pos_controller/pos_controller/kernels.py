@@ -17,13 +17,13 @@ from typing import Any, List, Mapping, Sequence, Tuple
 import numpy as np
 from numba import njit
 
-from pos_common.errors import ConfigError
 from pos_common.message_constants import (HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_OK,
                                           SOURCE_MVSTC, SOURCE_OPEN_LOOP, SOURCE_PID)
 from pos_controller.law import Estimates, LawOutput
 from pos_controller.pid import PID_TERM_LAYOUT, IndependentPid, PidGains
 from pos_controller.mvstc import switch_text
-from pos_controller.supervisor import SupervisedController, hand_over, ordered_history
+from pos_controller.supervisor import (SupervisedController, hand_over, ordered_history,
+                                       retune_request)
 from pos_stage_model.units import URAD
 
 __all__ = ['CompiledPid', 'CompiledSupervised', 'compiled_law']
@@ -706,12 +706,7 @@ class CompiledSupervised:
                          self.prediction_error * URAD)
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
-        if 'control_law' in changed and values['control_law'] == 'open_loop':
-            raise ConfigError("parameter 'control_law' = 'open_loop': switch only between "
-                              "'pid' and 'mvstc' while running")
-        gains = [PidGains.from_values(values, axis) for axis in 'xy']
-        mvstc_changes = {name.split('.', 1)[1]: values[name] for name in changed
-                         if name.startswith('mvstc.')}
+        gains, mvstc_changes = retune_request(values, changed)
         if 'control_law' in changed:
             self.select(values['control_law'])
         pid = self._reference.pid

@@ -51,11 +51,25 @@ from pos_controller.parameters import PARAMETERS
 from pos_controller.pid import IndependentPid, PidGains
 
 __all__ = ['GuardConfig', 'SupervisedController', 'hand_over', 'ordered_history',
+           'retune_request',
            'HISTORY_STEPS']
 
 HISTORY_STEPS = 2000
 """Steps of measurement and input the delay diagnosis reads at a hand-over (0.2 s)."""
 URAD_PER_RAD = 1e6
+
+
+def retune_request(values: Mapping[str, Any], changed: Sequence[str]
+                   ) -> Tuple[List[PidGains], dict]:
+    """(PID gains per axis, MVSTC's changed settings by field name) of a live retune,
+    refusing a switch to open loop (one check for the reference and the compiled law)."""
+    if 'control_law' in changed and values['control_law'] == 'open_loop':
+        raise ConfigError("parameter 'control_law' = 'open_loop': switch only between "
+                          "'pid' and 'mvstc' while running")
+    gains = [PidGains.from_values(values, axis) for axis in 'xy']
+    mvstc_changes = {name.split('.', 1)[1]: values[name] for name in changed
+                     if name.startswith('mvstc.')}
+    return gains, mvstc_changes
 
 
 def ordered_history(ring: np.ndarray, count: int) -> np.ndarray:
@@ -289,12 +303,7 @@ class SupervisedController:
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """``control_law`` (pid ↔ mvstc, bumpless), the PID gains and MVSTC's retunable
         settings while running; everything is checked before anything changes."""
-        if 'control_law' in changed and values['control_law'] == 'open_loop':
-            raise ConfigError("parameter 'control_law' = 'open_loop': switch only between "
-                              "'pid' and 'mvstc' while running")
-        gains = [PidGains.from_values(values, axis) for axis in 'xy']
-        mvstc_changes = {name.split('.', 1)[1]: values[name] for name in changed
-                         if name.startswith('mvstc.')}
+        gains, mvstc_changes = retune_request(values, changed)
         if 'control_law' in changed:
             self.select(values['control_law'])
         for axis, axis_gains in zip(self.pid.axes, gains, strict=True):
