@@ -1,5 +1,6 @@
 """The installed nodes, spawned by the harness: layout, parameter errors, the recorder."""
 
+import array
 import signal
 from pathlib import Path
 
@@ -9,7 +10,7 @@ from ament_index_python.packages import get_packages_with_prefixes
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from harness import executable
+from harness import ROOT, executable
 from pos_common.topics import MEASUREMENT, RECORDER_STATUS, TOPICS
 from pos_recording.bag import BagReader
 from pos_pointing_msgs.msg import ExperimentStatus, TiltMeasurement
@@ -59,6 +60,94 @@ def test_if_a_parameter_is_bad_then_the_node_exits_nonzero_with_one_line(
     assert code == 2
     assert len(lines) == 1, lines
     assert expected in lines[0]
+
+
+@pytest.mark.parametrize('override, expected', [
+    ('u_limt_v:=1.0', "unknown parameter 'u_limt_v' for node 'plant'"),
+    ('u_limit_v:=1', "parameter 'u_limit_v' = 1 (int): expected a double in [0.1, 10]"),
+    ('u_limit_v:=20.0', "parameter 'u_limit_v' = 20.0: allowed a double in [0.1, 10]"),
+])
+def test_if_a_command_line_override_is_bad_then_the_node_exits_2_with_one_line(
+        harness, override, expected):
+    spawned = harness.start('pos_plant_sim', 'plant_node',
+                            args=['--ros-args', '-p', override])
+    code = spawned.wait(timeout=60)
+    lines = [line for line in spawned.log().splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and expected in lines[0], lines
+
+
+@pytest.mark.parametrize('content, expected', [
+    (None, "params file '{path}': cannot read (No such file or directory)"),
+    ('plant: [\n', "params file '{path}': not valid YAML (while parsing"),
+    ('- 1.0\n', "params file '{path}': expected a mapping of node names"),
+])
+def test_if_a_params_file_is_missing_or_not_yaml_then_the_node_exits_2_with_one_line(
+        harness, tmp_path, content, expected):
+    path = tmp_path / 'plant.yaml'
+    if content is not None:
+        path.write_text(content)
+    spawned = harness.start('pos_plant_sim', 'plant_node',
+                            args=['--ros-args', '--params-file', str(path)])
+    code = spawned.wait(timeout=60)
+    lines = [line for line in spawned.log().splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1, lines
+    assert expected.format(path=path) in lines[0]
+
+
+def test_if_a_shared_section_names_an_unknown_parameter_then_the_node_exits_2(harness):
+    spawned = harness.start('pos_plant_sim', 'plant_node', params={'u_limt_v': 1.0})
+    code = spawned.wait(timeout=60)
+    lines = [line for line in spawned.log().splitlines() if line.strip()]
+    assert code == 2 and len(lines) == 1 and "unknown parameter 'u_limt_v'" in lines[0], lines
+
+
+def _parameters_of(harness, node_name: str) -> dict:
+    """Every parameter of a running node through its ListParameters and GetParameters
+    services, as ``ros2 param dump`` reads them."""
+    from rcl_interfaces.srv import GetParameters, ListParameters
+    from rclpy.parameter import parameter_value_to_python
+    listing = harness.node.create_client(ListParameters, f'/{node_name}/list_parameters')
+    getter = harness.node.create_client(GetParameters, f'/{node_name}/get_parameters')
+    harness.spin_until(lambda: listing.service_is_ready() and getter.service_is_ready(), 30,
+                       f'the parameter services of {node_name}')
+    future = listing.call_async(ListParameters.Request())
+    harness.spin_until(future.done, 30, 'ListParameters')
+    names = sorted(future.result().result.names)
+    future = getter.call_async(GetParameters.Request(names=names))
+    harness.spin_until(future.done, 30, 'GetParameters')
+    values = [parameter_value_to_python(value) for value in future.result().values]
+    harness.node.destroy_client(listing)
+    harness.node.destroy_client(getter)
+    return {name: list(value) if isinstance(value, (tuple, array.array)) else value
+            for name, value in zip(names, values, strict=True)}
+
+
+def _dump_document(node_name: str, parameters: dict) -> dict:
+    """ros2 param dump's YAML: ``{/node: {ros__parameters: {...}}}``, names nested by dots."""
+    tree: dict = {}
+    for name, value in parameters.items():
+        *groups, leaf = name.split('.')
+        branch = tree
+        for group in groups:
+            branch = branch.setdefault(group, {})
+        branch[leaf] = value
+    return {f'/{node_name}': {'ros__parameters': tree}}
+
+
+@pytest.mark.parametrize('package, name, node_name, config', [
+    ('pos_plant_sim', 'plant_node', 'plant', 'plant_loaded.yaml'),
+    ('pos_controller', 'controller_node', 'controller', 'controller_mvstc.yaml'),
+])
+def test_if_a_node_is_dumped_then_the_dump_loads_back_with_the_same_values(
+        harness, tmp_path, package, name, node_name, config):
+    first = harness.start(package, name, params_file=ROOT / 'config' / config)
+    dumped = _parameters_of(harness, node_name)
+    assert {'use_sim_time', 'start_type_description_service'} <= set(dumped)
+    harness.stop(first)
+    dump = tmp_path / 'dump.yaml'
+    dump.write_text(yaml.safe_dump(_dump_document(node_name, dumped)))
+    harness.start(package, name, params_file=dump)
+    assert _parameters_of(harness, node_name) == dumped
 
 
 def _measurement_feed(harness):

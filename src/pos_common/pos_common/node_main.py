@@ -7,8 +7,11 @@ through its normal ``close()`` (the recorder finalises its bag there).
 """
 
 import os
+import re
 import sys
 from typing import Callable, Optional, Sequence
+
+import yaml
 
 from pos_common.env import apply_suite_environment
 from pos_common.errors import ConfigError, LockstepError
@@ -41,6 +44,33 @@ def make_executor(kind: str = 'events'):
     return rclpy.executors.SingleThreadedExecutor()
 
 
+def params_file_problem(argv: Sequence[str]) -> Optional[str]:
+    """One line if a ``--params-file`` in ``argv`` cannot be read or is not a YAML mapping
+    (rcl would log an error and end in a traceback), else None."""
+    argv = list(argv)
+    for flag, path in zip(argv[:-1], argv[1:], strict=True):
+        if flag != '--params-file':
+            continue
+        try:
+            with open(path, 'rb') as stream:
+                document = yaml.safe_load(stream)
+        except OSError as error:
+            return f'params file {path!r}: cannot read ({error.strerror})'
+        except (yaml.YAMLError, UnicodeDecodeError) as error:
+            return f'params file {path!r}: not valid YAML ({" ".join(str(error).split())})'
+        if document is not None and not isinstance(document, dict):
+            return (f'params file {path!r}: expected a mapping of node names to '
+                    f'ros__parameters, got a {type(document).__name__}')
+    return None
+
+
+def rcl_error_line(error: Exception) -> str:
+    """rcl's initialisation error as one line, without its C source locations."""
+    text = ' '.join(str(error).split())
+    text = re.sub(r',? at [^,]*\.c:\d+', '', text)
+    return 'cannot start: ' + text.removeprefix('failed to initialize rcl: ').strip()
+
+
 def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None,
              run: Optional[Callable[[object, object], None]] = None,
              executor_kind: str = 'events') -> int:
@@ -56,7 +86,15 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     from rclpy.executors import ExternalShutdownException
 
     program = os.path.basename(sys.argv[0]) if sys.argv else 'node'
-    rclpy.init(args=args)
+    problem = params_file_problem(sys.argv if args is None else args)
+    if problem is None:
+        try:
+            rclpy.init(args=args)
+        except Exception as error:  # rclpy's RCLError (not public): bad arguments, YAML
+            problem = rcl_error_line(error)
+    if problem is not None:
+        print(f'{program}: {problem}', file=sys.stderr, flush=True)
+        return EXIT_CONFIG_ERROR
     node = None
     code = 0
     try:

@@ -16,7 +16,18 @@ import yaml
 from pos_common.errors import ConfigError
 
 __all__ = ['ParamSpec', 'SpecTable', 'check_value', 'check_fields', 'parameter_fields',
-           'params_file_values', 'flatten_parameters']
+           'params_file_values', 'flatten_parameters', 'RCLPY_OWN_PARAMETERS',
+           'rclpy_own_parameter']
+
+#: Parameters rclpy declares on every node itself (``ros2 param dump`` writes them, so a dump
+#: must load back): allowed in every override source.
+RCLPY_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
+
+
+def rclpy_own_parameter(name: str) -> bool:
+    """Whether ``name`` is one of rclpy's own parameters (QoS overrides included)."""
+    return name in RCLPY_OWN_PARAMETERS or name.startswith('qos_overrides.')
+
 
 _TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a double', str: 'a string'}
 
@@ -244,8 +255,8 @@ def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
 
     Defaults of ``specs``, replaced file by file (later files win, as with several
     ``--params-file``) by each file's ``/**`` section and then the node's own section, then
-    by ``overrides``; every value is checked. Unknown names in the node's own section are
-    errors, as in the node.
+    by ``overrides``; every value is checked. Unknown names are errors, as in the node
+    (rclpy's own parameters allowed).
 
     Raises
     ------
@@ -266,18 +277,17 @@ def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
         except (OSError, yaml.YAMLError) as error:
             raise ConfigError(f'{path}: cannot read params file ({error})'.replace('\n', ' ')
                               ) from None
-        shared = [(path, False, section.get('ros__parameters', {}))
-                  for key, section in document.items()
-                  if isinstance(section, dict) and key == '/**']
-        mine = [(path, True, section.get('ros__parameters', {}))
-                for key, section in document.items()
-                if isinstance(section, dict) and key in own]
-        layers += shared + mine
-    layers.append(('overrides', True, overrides or {}))
-    for where, strict, section in layers:
+        layers += [(path, section.get('ros__parameters', {}))
+                   for key, section in document.items()
+                   if isinstance(section, dict) and key == '/**']
+        layers += [(path, section.get('ros__parameters', {}))
+                   for key, section in document.items()
+                   if isinstance(section, dict) and key in own]
+    layers.append(('overrides', overrides or {}))
+    for where, section in layers:
         for name, value in flatten_parameters(section).items():
             if name not in specs:
-                if strict and name != 'use_sim_time':
+                if not rclpy_own_parameter(name):
                     raise ConfigError(f"{where}: unknown parameter '{name}' for node "
                                       f"'{node_name}'")
                 continue

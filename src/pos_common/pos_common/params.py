@@ -4,24 +4,27 @@ Each node lists its parameters as :class:`ParamSpec` entries. :func:`declare_par
 declares them with a descriptor (description with unit, range, read-only for structural
 ones) so ``ros2 param describe`` shows them, checks every value the params file or the
 command line gave, and raises :class:`~pos_common.errors.ConfigError` with one line naming
-the parameter, the value and what is allowed. A name in the params file that the node does
-not declare is an error too: a typo must not silently leave a default in place.
+the parameter, the value and what is allowed. A name the node does not declare, from any
+override source (a params file's own or ``/**`` section, ``-p``), is an error too: a typo
+must not silently leave a default in place. rclpy's own parameters (``use_sim_time``,
+``start_type_description_service``, QoS overrides) are allowed, so a ``ros2 param dump``
+loads back.
 """
 
 import array
-import sys
-from typing import Any, Dict, Iterable, Sequence
+from typing import Any, Dict, Iterable
 
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.exceptions import (InvalidParameterTypeException, InvalidParameterValueException,
                               ParameterException)
 from rclpy.node import Node
-import yaml
 
 from pos_common.errors import ConfigError
-from pos_common.param_spec import ParamSpec, check_value, flatten_parameters
+from pos_common.param_spec import (RCLPY_OWN_PARAMETERS, ParamSpec, check_value,
+                                   rclpy_own_parameter)
 
-__all__ = ['ParamSpec', 'declare_parameters', 'check_value', 'descriptor']
+__all__ = ['ParamSpec', 'declare_parameters', 'check_value', 'descriptor', 'NODE_OPTIONS',
+           'RCLPY_OWN_PARAMETERS', 'rclpy_own_parameter', 'given_overrides']
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -48,11 +51,18 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return result
 
 
-def _override_value(node: Node, name: str) -> Any:
-    overrides = getattr(node, '_parameter_overrides', {})
-    if name in overrides:
-        return overrides[name].value
-    return None
+#: Keyword arguments every node of the suite passes to ``Node.__init__``: rclpy then declares
+#: every override that reaches the node (params files, ``-p``, from the arguments given to
+#: ``rclpy.init``), so :func:`declare_parameters` sees them through the public parameter API
+#: and can refuse a name the node does not have, whichever way it came.
+NODE_OPTIONS = {'automatically_declare_parameters_from_overrides': True}
+
+def given_overrides(node: Node) -> Dict[str, Any]:
+    """The override values that reached ``node`` (created with :data:`NODE_OPTIONS`), by
+    name, rclpy's own parameters left out."""
+    names = [name for name in node.list_parameters([], 0).names
+             if not rclpy_own_parameter(name)]
+    return {parameter.name: parameter.value for parameter in node.get_parameters(names)}
 
 
 def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> Dict[str, Any]:
@@ -65,46 +75,27 @@ def declare_parameters(node: Node, specs: Iterable[ParamSpec]) -> Dict[str, Any]
         parameter the node does not have.
     """
     specs = list(specs)
+    known = {spec.name for spec in specs}
+    given = given_overrides(node)
+    unknown = sorted(set(given) - known)
+    if unknown:
+        raise ConfigError(f"unknown parameter '{unknown[0]}' for node '{node.get_name()}': "
+                          f"known parameters are {', '.join(sorted(known))}")
     values: Dict[str, Any] = {}
     for spec in specs:
-        given = _override_value(node, spec.name)
-        if given is not None:
-            check_value(spec, given)
+        value = given.get(spec.name)
+        if value is not None:
+            value = list(value) if isinstance(value, array.array) else value
+            check_value(spec, value)
+            # Declared by rclpy without a descriptor: declared again with the spec's (the
+            # override is applied again by declare_parameter).
+            node.undeclare_parameter(spec.name)
         try:
             parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except (InvalidParameterTypeException, InvalidParameterValueException,
                 ParameterException) as error:
-            raise ConfigError(f"parameter '{spec.name}' = {given!r}: expected {spec.allowed}"
+            raise ConfigError(f"parameter '{spec.name}' = {value!r}: expected {spec.allowed}"
                               f' ({error})') from None
         value = parameter.value
         values[spec.name] = list(value) if isinstance(value, array.array) else value
-    known = {spec.name for spec in specs} | {'use_sim_time'}
-    unknown = sorted(_params_file_names_for(node, sys.argv) - known)
-    if unknown:
-        raise ConfigError(f"unknown parameter '{unknown[0]}' for node '{node.get_name()}': "
-                          f"known parameters are {', '.join(sorted(known))}")
     return values
-
-
-def _params_file_names_for(node: Node, argv: Sequence[str]) -> set:
-    """Parameter names given for this node by name in the ``--params-file`` files.
-
-    Sections for ``/**`` (values shared by several nodes) are not counted: a shared value
-    need not apply to every node.
-    """
-    own_keys = {node.get_name(), node.get_fully_qualified_name(),
-                node.get_fully_qualified_name().lstrip('/')}
-    names = set()
-    args = list(argv)
-    for index, arg in enumerate(args[:-1]):
-        if arg != '--params-file':
-            continue
-        try:
-            with open(args[index + 1], encoding='utf-8') as stream:
-                document = yaml.safe_load(stream) or {}
-        except (OSError, yaml.YAMLError):
-            continue  # rcl has already refused an unreadable file
-        for key, section in document.items():
-            if key in own_keys and isinstance(section, dict):
-                names |= set(flatten_parameters(section.get('ros__parameters', {})))
-    return names

@@ -31,7 +31,7 @@ from pos_common.lockstep_codec import Measurement, decode_measurement, encode_co
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
-from pos_common.params import declare_parameters
+from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
@@ -57,7 +57,7 @@ class ControllerNode(Node):
     """The tilt controller (see module docstring)."""
 
     def __init__(self):
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, **NODE_OPTIONS)
         self.values = declare_parameters(self, PARAMETERS)
         make_control_law(self.values, 1e-4)  # fail on a bad combination before the run
         self.law = None

@@ -4,7 +4,7 @@ Each node runs as its own process in its own session (so a Ctrl-C in the termina
 the orchestrator alone, which then stops the nodes in order), with the suite's environment
 (localhost-only DDS discovery) and its output in a log file. Stopping sends SIGINT to the
 PID, then SIGTERM, then SIGKILL after grace periods: a wedged rclpy process can ignore the
-first two.
+first two. Each signal is followed by SIGCONT, so a stopped process handles it.
 """
 
 import os
@@ -56,6 +56,11 @@ class NodeProcess:
                 break
             try:
                 os.kill(self.process.pid, sig)
+                if sig != signal.SIGKILL:
+                    # A stopped process (SIGSTOP, a debugger) keeps the signal pending until
+                    # it runs again: let it run, so it can end cleanly instead of waiting out
+                    # both grace periods.
+                    os.kill(self.process.pid, signal.SIGCONT)
             except ProcessLookupError:
                 break
             deadline = time.monotonic() + grace_s

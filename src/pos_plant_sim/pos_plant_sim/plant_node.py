@@ -17,7 +17,7 @@ from pos_common.events import EventReporter, Rejections
 from pos_common.lockstep import ExperimentMember
 from pos_common.lockstep_codec import decode_command, encode_measurement
 from pos_common.node_main import run_node
-from pos_common.params import declare_parameters
+from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
@@ -41,7 +41,7 @@ class PlantNode(Node):
     """The stage simulator node (see module docstring)."""
 
     def __init__(self):
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, **NODE_OPTIONS)
         self.values = declare_parameters(self, PARAMETERS)
         v = self.values
         # Build once now so a bad combination fails before the run starts (the model is

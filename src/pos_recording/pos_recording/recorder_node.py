@@ -18,7 +18,7 @@ from pos_common.lockstep import ExperimentMember, expected_run_token, process_us
 from pos_common.lockstep_codec import TOKEN_AFTER_HEADER, run_token_of
 from pos_common.node_main import run_node
 from pos_common.param_spec import ParamSpec, SpecTable
-from pos_common.params import declare_parameters
+from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import RECORDABLE_TOPICS, RECORDED_TOPICS, RECORDER_STATUS, TOPICS
 from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
@@ -83,7 +83,7 @@ class RecorderNode(Node):
     """Records the suite's topics (see module docstring)."""
 
     def __init__(self):
-        super().__init__('recorder')
+        super().__init__('recorder', **NODE_OPTIONS)
         v = self.values = declare_parameters(self, PARAMETERS)
         if not v['bag_path']:
             raise RecordingConfigError("parameter 'bag_path' = '': a bag directory is "

@@ -21,7 +21,7 @@ import time
 
 from pos_common.node_main import run_node
 from pos_common.param_spec import ParamSpec, SpecTable
-from pos_common.params import declare_parameters
+from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import publish_with_retry
 from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
                                PLANT_SAMPLES, TOPICS, TRUTH)
@@ -66,7 +66,7 @@ class ReplayNode(Node):
     """Plays a recording (see module docstring)."""
 
     def __init__(self):
-        super().__init__('replay')
+        super().__init__('replay', **NODE_OPTIONS)
         v = self.values = declare_parameters(self, PARAMETERS)
         if not v['bag_path']:
             raise RecordingConfigError("parameter 'bag_path' = '': a recording is required")

@@ -11,7 +11,7 @@ at r(N)). Shapes: :mod:`pos_trajectory.shapes`; parameters:
 import numpy as np
 from pos_common.lockstep import ExperimentMember
 from pos_common.node_main import run_node
-from pos_common.params import declare_parameters
+from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import REFERENCE, STATUS, TOPICS
@@ -25,7 +25,7 @@ class TrajectoryNode(Node):
     """Publishes the reference in chunks, ahead of the plant (see module docstring)."""
 
     def __init__(self):
-        super().__init__(NODE_NAME)
+        super().__init__(NODE_NAME, **NODE_OPTIONS)
         v = self.values = declare_parameters(self, PARAMETERS)
         self.shape = shape_from_parameters(v)
         if v['lookahead_steps'] < v['chunk_steps']:
