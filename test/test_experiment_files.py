@@ -38,11 +38,17 @@ def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
 
 @pytest.mark.parametrize('path', EXPERIMENTS, ids=[p.stem for p in EXPERIMENTS])
 def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
-        tmp_path, path: Path):
-    overrides = {'output_dir': str(tmp_path / 'runs'), 'stall_timeout_s': 10.0}
+        tmp_path, monkeypatch, path: Path):
+    # By its installed name, from a directory that is not the repository: the copies
+    # colcon installed (test_config_files checks they equal config/) and their params files.
+    monkeypatch.chdir(tmp_path)
+    overrides = {'stall_timeout_s': 10.0}
     if path.stem not in FULL:
         overrides.update(SHORTENED)
-    config = load_experiment(path, overrides)
+    config = load_experiment(path.stem, overrides)
+    assert config.source_path.parts[-5:-1] == ('share', 'pos_experiment', 'config',
+                                               'experiments')
+    assert config.output_dir == tmp_path / 'runs'
     result = Orchestrator(config, progress=None).run()
     assert result.ok, result.failure
     summary = result.summary

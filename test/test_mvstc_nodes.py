@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 
 from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_analysis.signals import read_signals
@@ -91,6 +91,22 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         assert 'mvstc.rho' in refused.reason and 'out of range' in refused.reason
         read_only = call(_parameter('mvstc.form', 'implicit'))[0]
         assert not read_only.successful
+        assert call(_parameter('control_law', 'pid'))[0].successful   # already: no change
+        # All or nothing: a good rho with a refused law leaves both as they were.
+        atomic = node.create_client(SetParametersAtomically,
+                                    '/controller/set_parameters_atomically')
+        harness.spin_until(atomic.service_is_ready, 30, 'the atomic service')
+        future = atomic.call_async(SetParametersAtomically.Request(parameters=[
+            _parameter('mvstc.rho', 7.0), _parameter('control_law', 'open_loop')]))
+        harness.spin_until(future.done, 30, 'the SetParametersAtomically answer')
+        assert not future.result().result.successful
+        assert "'control_law' = 'open_loop'" in future.result().result.reason
+        getter = node.create_client(GetParameters, '/controller/get_parameters')
+        harness.spin_until(getter.service_is_ready, 30, 'the get service')
+        future = getter.call_async(GetParameters.Request(names=['mvstc.rho', 'control_law']))
+        harness.spin_until(future.done, 30, 'the GetParameters answer')
+        rho, law = future.result().values
+        assert (rho.double_value, law.string_value) == (10.0, 'pid')
         assert call(_parameter('mvstc.rho', 5.0), _parameter('control_law', 'mvstc'))[0].successful
         output, _ = process.communicate(timeout=120)
         assert process.returncode == 0, output
@@ -106,4 +122,5 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     assert sources[switches[0]] == DriveCommand.SOURCE_PID
     codes = [item.message.code for item in BagReader(bag).messages(['/pos/events'])]
     assert codes.count('law_switch') == 2
-    assert codes.count('parameter_change') == 3          # pid, rho 5.0, mvstc; not the refused
+    # pid, rho 5.0, mvstc; not the refused ones, not pid again, nothing of the atomic
+    assert codes.count('parameter_change') == 3

@@ -59,9 +59,10 @@ else
   echo "[bootstrap] cmake: include paths already repaired"
 fi
 
-# 4. colcon build (again only when something under src/ changed)
+# 4. colcon build (again only when something under src/ or config/ changed: config/ is
+#    installed into the packages' share/ directories)
 if [ -f "$stamp_dir/build" ] && [ -d install ] \
-   && [ -z "$(find src -newer "$stamp_dir/build" -print -quit)" ]; then
+   && [ -z "$(find src config -newer "$stamp_dir/build" -print -quit)" ]; then
   echo "[bootstrap] colcon: workspace up to date"
 else
   echo "[bootstrap] colcon: building the workspace (src/ -> install/)"

@@ -206,11 +206,23 @@ def _plain(value):
     return value
 
 
+def recorded_window(window_s: Tuple[float, float], data: RunData) -> Tuple[float, float]:
+    """``window_s`` [s] cut to the recorded run (a 2 s run summarised with the default
+    [1, 4] s window reports [1, 2] s, as it computes), or, if nothing of it was recorded,
+    the default window of the recorded length, [min(1, T/4), T]."""
+    end_s = float(data.steps[-1]) * data.sample_period_s if len(data.steps) else 0.0
+    start, end = float(window_s[0]), min(float(window_s[1]), end_s)
+    if start >= end:
+        start, end = min(1.0, end_s / 4), end_s
+    return start, end
+
+
 def summarize(data: RunData, window_s: Tuple[float, float],
               metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
     """Compute ``metrics`` (default: tracking only) from ``data``."""
     metrics = metrics or {'tracking': {}}
     ts = data.sample_period_s
+    window_s = recorded_window(window_s, data)
     errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, ts, window_s)
     summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
                          data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,

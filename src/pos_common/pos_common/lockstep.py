@@ -115,6 +115,10 @@ class ExperimentMember:
         self.step_period_s = 0.0
         self._wall_start = 0.0
         self.publish_state(ExperimentStatus.STATE_READY)
+        if follows_start_signal and not self.expected_token:
+            # Started by hand, not by the orchestrator: say what it is waiting for.
+            node.get_logger().info(f'ready; waiting for a start signal on {STATUS} '
+                                   '(run_experiment sends one)')
 
     @property
     def signal(self) -> Optional[StartSignal]:

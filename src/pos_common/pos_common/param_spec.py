@@ -274,13 +274,24 @@ def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
     for path in paths:
         try:
             document = yaml.safe_load(Path(path).read_text(encoding='utf-8')) or {}
-        except (OSError, yaml.YAMLError) as error:
-            raise ConfigError(f'{path}: cannot read params file ({error})'.replace('\n', ' ')
-                              ) from None
-        layers += [(path, section.get('ros__parameters', {}))
+        except OSError as error:
+            raise ConfigError(f'{path}: cannot read params file ({error.strerror})') from None
+        except (yaml.YAMLError, UnicodeDecodeError, RecursionError) as error:
+            raise ConfigError(f'{path}: params file is not valid YAML text ('
+                              + ' '.join(str(error).split()) + ')') from None
+        if not isinstance(document, dict):
+            raise ConfigError(f'{path}: params file: expected a mapping of node names to '
+                              f'{{ros__parameters: ...}}, got a {type(document).__name__}')
+        for key, section in document.items():
+            if (key == '/**' or key in own) and not (
+                    isinstance(section, dict)
+                    and isinstance(section.get('ros__parameters') or {}, dict)):
+                raise ConfigError(f'{path}: params file: {key}: expected '
+                                  '{ros__parameters: {name: value, ...}}')
+        layers += [(path, section.get('ros__parameters') or {})
                    for key, section in document.items()
                    if isinstance(section, dict) and key == '/**']
-        layers += [(path, section.get('ros__parameters', {}))
+        layers += [(path, section.get('ros__parameters') or {})
                    for key, section in document.items()
                    if isinstance(section, dict) and key in own]
     layers.append(('overrides', overrides or {}))

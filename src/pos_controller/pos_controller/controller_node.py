@@ -86,24 +86,27 @@ class ControllerNode(Node):
                                        start_timeout_s=self.values['start_timeout_s'])
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
-        """Validate and apply parameters set while running (SetParameters service)."""
-        for parameter in parameters:
-            spec = PARAMETERS.by_name.get(parameter.name)
-            if spec is None:
-                continue
-            try:
-                check_value(spec, parameter.value)
-                if self.law is not None:
-                    old = self.values[parameter.name]
-                    trial = dict(self.values, **{parameter.name: parameter.value})
-                    self.law.retune(trial, [parameter.name])
-                    self.values = trial
-                    self.events.report(self._last_step, 'parameter_change',
-                                       f'{parameter.name}: {old!r} -> {parameter.value!r}')
-                else:
-                    self.values[parameter.name] = parameter.value
-            except ConfigError as error:
-                return SetParametersResult(successful=False, reason=str(error))
+        """Validate and apply parameters set while running. The request is checked whole
+        before the law changes, so the law always equals the parameter server: rclpy calls
+        this once per parameter for SetParameters (ROS's per-parameter semantics) and once
+        for all of them for SetParametersAtomically (all or nothing). A value equal to the
+        current one changes nothing and records nothing."""
+        changes = {parameter.name: parameter.value for parameter in parameters
+                   if parameter.name in PARAMETERS.by_name
+                   and parameter.value != self.values[parameter.name]}
+        try:
+            for name, value in changes.items():
+                check_value(PARAMETERS[name], value)
+            trial = dict(self.values, **changes)
+            if self.law is not None and changes:
+                self.law.retune(trial, list(changes))
+        except ConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        if self.law is not None:
+            for name, value in changes.items():
+                self.events.report(self._last_step, 'parameter_change',
+                                   f'{name}: {self.values[name]!r} -> {value!r}')
+        self.values = trial
         return SetParametersResult(successful=True)
 
     def _on_start(self, signal) -> None:

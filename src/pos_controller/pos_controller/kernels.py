@@ -706,7 +706,8 @@ class CompiledSupervised:
                          self.prediction_error * URAD)
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
-        gains, mvstc_changes = retune_request(values, changed)
+        gains, mvstc_changes = retune_request(values, changed,
+                                              self._reference.mvstc.config)
         if 'control_law' in changed:
             self.select(values['control_law'])
         pid = self._reference.pid

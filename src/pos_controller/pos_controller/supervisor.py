@@ -30,7 +30,7 @@ and its prediction error stays under 70 µrad; a one-step predictor on a delayed
 saturates for good and is caught at 0.1 s, with the delay named.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
@@ -59,16 +59,20 @@ HISTORY_STEPS = 2000
 URAD_PER_RAD = 1e6
 
 
-def retune_request(values: Mapping[str, Any], changed: Sequence[str]
+def retune_request(values: Mapping[str, Any], changed: Sequence[str], mvstc_config
                    ) -> Tuple[List[PidGains], dict]:
     """(PID gains per axis, MVSTC's changed settings by field name) of a live retune,
-    refusing a switch to open loop (one check for the reference and the compiled law)."""
+    refusing a switch to open loop and checking every setting against ``mvstc_config``'s
+    rules, so nothing changes unless all of it can (one check for the reference and the
+    compiled law)."""
     if 'control_law' in changed and values['control_law'] == 'open_loop':
         raise ConfigError("parameter 'control_law' = 'open_loop': switch only between "
                           "'pid' and 'mvstc' while running")
     gains = [PidGains.from_values(values, axis) for axis in 'xy']
     mvstc_changes = {name.split('.', 1)[1]: values[name] for name in changed
                      if name.startswith('mvstc.')}
+    if mvstc_changes:
+        replace(mvstc_config, **mvstc_changes)    # raises on a bad combination
     return gains, mvstc_changes
 
 
@@ -303,7 +307,7 @@ class SupervisedController:
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """``control_law`` (pid ↔ mvstc, bumpless), the PID gains and MVSTC's retunable
         settings while running; everything is checked before anything changes."""
-        gains, mvstc_changes = retune_request(values, changed)
+        gains, mvstc_changes = retune_request(values, changed, self.mvstc.config)
         if 'control_law' in changed:
             self.select(values['control_law'])
         for axis, axis_gains in zip(self.pid.axes, gains, strict=True):

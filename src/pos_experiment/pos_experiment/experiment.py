@@ -31,7 +31,14 @@ the default window of the new duration if nothing of it is left.
 
 Relative paths (params files, output directory) are resolved against the project root,
 taken as the parent of the experiment file's ``config/`` directory, or else the file's own
-directory. Roles ``plant``, ``controller``, ``trajectory`` and ``recorder`` are required.
+directory. A params file not found there is looked up in the share directory of the node's
+package, where ``colcon build`` installs the shipped ones (``share/pos_plant_sim/config/
+plant.yaml``); ``{package: pos_plant_sim, file: config/plant.yaml}`` and
+``package://pos_plant_sim/config/plant.yaml`` name an installed file explicitly. The
+shipped experiments are installed too (``share/pos_experiment/config/experiments/``), and
+``run_experiment circle_pid`` runs one from any directory; its output directory is then
+relative to the current directory. Roles ``plant``, ``controller``, ``trajectory`` and
+``recorder`` are required.
 """
 
 import math
@@ -44,13 +51,15 @@ import yaml
 from pos_analysis.settings import metric_settings
 from pos_experiment.errors import ExperimentConfigError
 
-__all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES']
+__all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
+           'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
 MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
                      ('pos_experiment', 'replay_node'): 'pos_recording'}
 """(package, executable) of experiment files (and recordings) made before the packages were
 split by job → the package that holds the executable now."""
+PACKAGE_SCHEME = 'package://'
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable'}
@@ -96,6 +105,11 @@ class ExperimentConfig:
         return int(round(self.duration_s / self.sample_period_s))
 
 
+def _unknown_keys(mapping: dict, allowed) -> list:
+    """Keys of ``mapping`` not in ``allowed``, sorted (YAML keys need not be strings)."""
+    return sorted((key for key in mapping if key not in allowed), key=repr)
+
+
 def _number(section: dict, key: str, default, low: float, high: float, where: str) -> float:
     value = section.get(key, default)
     if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
@@ -113,20 +127,50 @@ def _project_root(path: Path) -> Path:
     return path.resolve().parent
 
 
+def find_experiment(given) -> Path:
+    """The experiment file ``given`` names: a path, ``package://<package>/<path>``, or the
+    bare name of an experiment installed with ``pos_experiment`` (``circle_pid`` →
+    ``share/pos_experiment/config/experiments/circle_pid.yaml``)."""
+    text = str(given)
+    installed = package_path(text, 'experiment')
+    if installed is not None:
+        return installed
+    path = Path(text)
+    if path.exists() or '/' in text or text.endswith(('.yaml', '.yml')):
+        return path
+    candidate = package_share('pos_experiment', f'experiment {text!r}') / 'config' / \
+        'experiments' / f'{text}.yaml'
+    return candidate if candidate.is_file() else path
+
+
+def _installed_experiment(root: Path) -> bool:
+    """Whether ``root`` is pos_experiment's installed share directory (an experiment
+    shipped with the suite, run from anywhere)."""
+    try:
+        return root.samefile(package_share('pos_experiment', ''))
+    except (ExperimentConfigError, OSError):
+        return False
+
+
 def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> ExperimentConfig:
     """Read and validate an experiment file; ``overrides`` replace top-level keys.
+
+    ``path`` may also be ``package://...`` or an installed experiment's bare name
+    (:func:`find_experiment`).
 
     Raises
     ------
     ExperimentConfigError
         With one line naming the file, the key, the value and what is allowed.
     """
-    path = Path(path)
+    path = find_experiment(path)
     try:
         text = path.read_text(encoding='utf-8')
         document = yaml.safe_load(text)
     except OSError as error:
         raise ExperimentConfigError(f'{path}: cannot read ({error.strerror})') from None
+    except UnicodeDecodeError as error:
+        raise ExperimentConfigError(f'{path}: not UTF-8 text (byte {error.start})') from None
     except yaml.YAMLError as error:
         raise ExperimentConfigError(f'{path}: not valid YAML ({error})'.replace('\n', ' ')
                                     ) from None
@@ -135,7 +179,7 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     section = dict(document['experiment'])
     section.update(overrides or {})
     where = str(path)
-    unknown = sorted(set(section) - _TOP_KEYS)
+    unknown = _unknown_keys(section, _TOP_KEYS)
     if unknown:
         raise ExperimentConfigError(f"{where}: unknown key '{unknown[0]}'; allowed: "
                                     + ', '.join(sorted(_TOP_KEYS)))
@@ -175,7 +219,9 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     root = _project_root(path)
     output_dir = Path(section.get('output_dir', 'runs'))
     if not output_dir.is_absolute():
-        output_dir = root / output_dir
+        # Never into the install tree: an installed experiment writes below the current
+        # directory.
+        output_dir = (Path.cwd() if _installed_experiment(root) else root) / output_dir
     nodes = _load_nodes(section.get('nodes'), root, where)
     metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
@@ -183,6 +229,54 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
                             switchable)
+
+
+def package_share(package: str, where: str) -> Path:
+    """The installed ``share/<package>`` directory (ament index)."""
+    from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+    try:
+        return Path(get_package_share_directory(package))
+    except (PackageNotFoundError, ValueError, LookupError):
+        raise ExperimentConfigError(f'{where}: package {package!r} is not installed (not in '
+                                    'the ament index: build the workspace and source '
+                                    'install/setup.bash)') from None
+
+
+def package_path(text: str, where: str) -> Optional[Path]:
+    """``package://<package>/<path>`` → the installed file; None for any other text."""
+    if not text.startswith(PACKAGE_SCHEME):
+        return None
+    package, _, inside = text[len(PACKAGE_SCHEME):].partition('/')
+    if not package or not inside:
+        raise ExperimentConfigError(f'{where} = {text!r}: expected '
+                                    f'{PACKAGE_SCHEME}<package>/<path in its share directory>')
+    return package_share(package, where) / inside
+
+
+def _params_file(item, node_package: str, root: Path, where: str) -> Path:
+    """One params file of a node entry: ``{package: P, file: F}``, ``package://P/F``, an
+    absolute path, or a path relative to the project root, else to the share directory of
+    the node's package (where ``colcon build`` installs the shipped params files)."""
+    if isinstance(item, dict):
+        unknown = _unknown_keys(item, {'package', 'file'})
+        if unknown or not all(isinstance(item.get(k), str) and item.get(k)
+                              for k in ('package', 'file')):
+            raise ExperimentConfigError(f'{where} = {item!r}: expected {{package: <package>, '
+                                        'file: <path in its share directory>}')
+        path = package_share(item['package'], where) / item['file']
+    elif isinstance(item, str) and item:
+        path = package_path(item, where) or Path(item)
+        if not path.is_absolute():
+            path = root / item
+            if not path.is_file():
+                installed = package_share(node_package, where) / item
+                path = installed if installed.is_file() else path
+    else:
+        raise ExperimentConfigError(f'{where} = {item!r}: expected a path, package://<package>/'
+                                    '<path>, {package: ..., file: ...} or a list of them')
+    if not path.is_file():
+        raise ExperimentConfigError(f'{where} = {str(path)!r}: no such file')
+    return path
 
 
 def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
@@ -196,7 +290,7 @@ def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
     for role, entry in nodes.items():
         if not isinstance(entry, dict):
             raise ExperimentConfigError(f'{where}: nodes.{role}: expected a mapping')
-        unknown = sorted(set(entry) - _NODE_KEYS)
+        unknown = _unknown_keys(entry, _NODE_KEYS)
         if unknown:
             raise ExperimentConfigError(f"{where}: nodes.{role}: unknown key '{unknown[0]}'; "
                                         f"allowed: {', '.join(sorted(_NODE_KEYS))}")
@@ -205,23 +299,13 @@ def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
                 raise ExperimentConfigError(f'{where}: nodes.{role}.{key} is required')
         given = entry.get('params_file')
         given = [] if given is None else given if isinstance(given, list) else [given]
-        params_files = []
-        for item in given:
-            if not isinstance(item, str):
-                raise ExperimentConfigError(f'{where}: nodes.{role}.params_file = {item!r}: '
-                                            'expected a path or a list of paths')
-            params_file = Path(item)
-            if not params_file.is_absolute():
-                params_file = root / params_file
-            if not params_file.is_file():
-                raise ExperimentConfigError(
-                    f'{where}: nodes.{role}.params_file = {str(params_file)!r}: no such file')
-            params_files.append(params_file)
+        package = MOVED_EXECUTABLES.get((entry['package'], entry['executable']),
+                                        entry['package'])
+        params_files = [_params_file(item, package, root, f'{where}: nodes.{role}.params_file')
+                        for item in given]
         parameters = entry.get('parameters') or {}
         if not isinstance(parameters, dict):
             raise ExperimentConfigError(f'{where}: nodes.{role}.parameters: expected a mapping')
-        package = MOVED_EXECUTABLES.get((entry['package'], entry['executable']),
-                                        entry['package'])
         specs[role] = NodeSpec(role, package, entry['executable'], tuple(params_files),
                                dict(parameters), str(entry.get('node_name', '')))
     return specs
