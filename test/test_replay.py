@@ -175,3 +175,37 @@ def test_if_a_run_is_repeated_from_its_recording_then_the_values_are_the_same(
 def _without_token(plain):
     """A plain message without its run token (each run has its own)."""
     return tuple(field for field in plain if field[0] not in ('run_token', '_run_token'))
+
+
+def test_if_a_replay_paces_by_simulated_time_then_each_message_is_due_at_its_stamp(recording):
+    """time_base sim: due = (recorded /clock − its first value) / rate, the clock decoded
+    independently by the bag reader, each message due with the clock before it; wall: by
+    log time."""
+    from pos_recording.replay import ReplayPlan
+    plan = ReplayPlan(recording)
+    assert plan.topics['/clock'].stamped and plan.topics['/pos/plant/samples'].stamped
+    decoded = list(BagReader(recording).messages())
+    scheduled = list(plan.schedule(2.0, 'sim'))
+    assert len(scheduled) == len(decoded)
+    latest, first = None, None
+    for item, (info, due, time_ns, _) in zip(decoded, scheduled, strict=True):
+        assert info.recorded == item.topic
+        if item.topic == '/clock':        # simulated time itself
+            stamp = item.message.clock.sec * 1_000_000_000 + item.message.clock.nanosec
+            latest = stamp if latest is None else max(latest, stamp)
+            first = latest if first is None else first
+        expected = 0 if latest is None else latest
+        assert time_ns == expected
+        assert due == pytest.approx((expected - (first or 0)) * 1e-9 / 2.0)
+    # The 0.1 s run is due within 0.05 s at rate 2 in simulated time, but over its recorded
+    # wall span in wall time.
+    assert scheduled[-1][1] == pytest.approx(0.05, abs=1e-3)
+    walls = [due for _, due, _, _ in plan.schedule(1.0, 'wall')]
+    logs = [item.log_time_ns for item in decoded]
+    assert max(walls) == pytest.approx((max(logs) - min(logs)) * 1e-9) and min(walls) == 0
+    assert max(walls) > 0.5      # recording the 0.1 s took longer in wall time
+    offset = list(ReplayPlan(recording, start_offset_s=0.05, duration_s=0.02).schedule(
+        1.0, 'sim'))
+    assert 0 < len(offset) < len(scheduled) / 2
+    assert offset[0][2] - first >= 50_000_000 and offset[-1][2] - first <= 70_000_000
+    assert offset[0][1] == 0.0

@@ -3,8 +3,11 @@
 Every selected topic gets a publisher with the QoS the recording stores for it
 (``offered_qos_profiles``) and receives the recorded serialized messages unchanged, in the
 recorded order. ``/clock`` (reliable) is replayed as recorded when the bag holds it;
-otherwise one is generated from the messages' log times. Timing: ``rate`` × recorded
-speed, or ``rate: 0.0`` — as fast as the subscribers take them: the writers are reliable
+otherwise one is generated from the messages' times. Timing: ``rate`` × recorded speed,
+where recorded time is ``time_base``: ``sim`` (default), simulated time — the recorded
+``/clock``, or the messages' own stamps without one — so a 4 s run replays in 4 s at rate 1,
+however long it took to record; or ``wall``, when the recorder received each message; or
+``rate: 0.0`` — as fast as the subscribers take them: the writers are reliable
 and keep all, a publish that finds the history full is retried (never dropped), and
 playback ends only when every reader has acknowledged everything. Also: ``loop``,
 ``start_offset_s``, ``duration_s``, ``topics`` (``['*']`` = all), ``remap``
@@ -27,7 +30,7 @@ from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASURE
                                PLANT_SAMPLES, TOPICS, TRUTH)
 from pos_recording.errors import BagError, RecordingConfigError
 from pos_recording.expansion import expand_controller_samples, expand_plant_samples
-from pos_recording.replay import ReplayPlan, parse_remaps
+from pos_recording.replay import TIME_BASES, ReplayPlan, parse_remaps
 from pos_recording.ros_interfaces import message_class, qos_profile
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -42,6 +45,9 @@ PARAMETERS = SpecTable((
     ParamSpec('bag_path', '', 'Bag directory or .mcap file to replay'),
     ParamSpec('rate', 1.0, 'Playback speed relative to recorded time; 0 = as fast as all '
               'subscribers acknowledge [-]', 0.0, 1000.0),
+    ParamSpec('time_base', 'sim', "What 'recorded time' is: 'sim', the messages' own stamps "
+              "(simulated time: a 4 s run replays in 4 s at rate 1), or 'wall', when the "
+              'recorder received them', choices=TIME_BASES),
     ParamSpec('loop', False, 'Start again at the end'),
     ParamSpec('start_offset_s', 0.0, 'Skip this much recorded time from the start [s]',
               0.0, 1e7),
@@ -151,18 +157,18 @@ class ReplayNode(Node):
     def play(self, executor) -> None:
         """Play (and loop) until the end; services are answered between messages."""
         self._wait_for_readers(executor)
-        rate = self.values['rate']
+        rate, time_base = self.values['rate'], self.values['time_base']
         timeout = self.values['wait_timeout_s']
         while True:
             start = time.monotonic()
-            for info, log_time, data in self.plan.messages():
+            for info, due_s, time_ns, data in self.plan.schedule(rate, time_base):
                 while self.paused and not self.step_requests:
                     pause_began = time.monotonic()
                     self._spin(executor, 0.05)
                     start += time.monotonic() - pause_began
                 if self.step_requests:
                     self.step_requests -= 1
-                due = start + self.plan.due_time(log_time, rate)
+                due = start + due_s
                 while time.monotonic() < due:
                     self._spin(executor, min(0.01, due - time.monotonic()))
                 publish_with_retry(self.publishers_by_topic[info.recorded], data,
@@ -170,7 +176,7 @@ class ReplayNode(Node):
                 self._publish_expanded(info, data)
                 if self.clock_pub is not None:
                     clock = Clock()
-                    clock.clock.sec, clock.clock.nanosec = divmod(log_time, 1_000_000_000)
+                    clock.clock.sec, clock.clock.nanosec = divmod(time_ns, 1_000_000_000)
                     self.clock_pub.publish(clock)
                 self.published += 1
                 executor.spin_once(timeout_sec=0.0)
