@@ -27,7 +27,9 @@ SIDEWAYS = {('pos_analysis', 'pos_recording')}
 """Same-layer imports allowed: (importer, imported)."""
 
 ROS = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs', 'builtin_interfaces',
-       'pos_pointing_msgs', 'ament_index_python')
+       'pos_pointing_msgs')
+"""What a ROS-free module must not reach. ``ament_index_python`` is allowed: a pure-Python
+file lookup (where a package is installed, for ``package://`` params files), no middleware."""
 ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_analysis')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
