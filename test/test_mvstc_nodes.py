@@ -11,6 +11,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 
 from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_analysis.signals import read_signals
+from pos_analysis.summary import load_signals, recorded_parameter_changes
 from pos_recording.bag import BagReader
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
@@ -124,3 +125,24 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     assert codes.count('law_switch') == 2
     # pid, rho 5.0, mvstc; not the refused ones, not pid again, nothing of the atomic
     assert codes.count('parameter_change') == 3
+    # The live changes are part of the record: summarize lists them, and rerun applies them
+    # at the same steps, so the re-run equals the run bit for bit.
+    changes = recorded_parameter_changes(bag)
+    assert [text for _, _, text in changes] == ['control_law: mvstc -> pid',
+                                                'mvstc.rho: 10.0 -> 5.0',
+                                                'control_law: pid -> mvstc']
+    assert changes[0][0] == switches[0] and changes[2][0] == switches[1]
+    listing = subprocess.run([str(executable('pos_analysis', 'summarize')), str(bag)],
+                             capture_output=True, text=True, timeout=120)
+    assert f'live change   /controller from step {changes[1][0]}' in listing.stdout
+    again_dir = tmp_path / 'again'
+    result = subprocess.run([str(executable('pos_experiment', 'rerun')), str(bag),
+                             '--output-dir', str(again_dir), '--quiet'],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr
+    (again,) = again_dir.glob('circle_mvstc-*/circle_mvstc')
+    assert [(s, t) for s, _, t in recorded_parameter_changes(again)] == \
+        [(s, t) for s, _, t in changes]
+    original, repeated = load_signals(bag), load_signals(again)
+    for name, values in original.items():
+        assert len(values) == 8000 and np.array_equal(repeated[name], values), name

@@ -11,6 +11,8 @@ from typing import Dict, Iterable, List, Optional, Tuple
 import numpy as np
 
 from pos_analysis.signals import read_signals
+from pos_common.live_changes import PARAMETER_CHANGE
+from pos_common.topic_names import EVENTS
 from pos_recording.bag import BagReader
 from pos_stage_model.units import URAD
 from pos_analysis.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
@@ -53,6 +55,8 @@ class RunData:
     processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
     """Per reporting node (its name without the leading /): cpu_time_s, peak_rss_bytes,
     wall_time_s and steps of its last FINISHED status."""
+    parameter_changes: List[Tuple[int, str, str]] = field(default_factory=list)
+    """(step it applies from, node, change) of every live parameter change."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -101,7 +105,21 @@ def load_run(path, progress=None) -> RunData:
                                            'peak_rss_bytes': int(m.peak_rss_bytes),
                                            'wall_time_s': float(m.wall_time_s),
                                            'steps': int(m.step)}
-                    for reporter, m in sorted(signals.finished.items())})
+                    for reporter, m in sorted(signals.finished.items())},
+                   recorded_parameter_changes(path))
+
+
+def recorded_parameter_changes(path, run_token: Optional[int] = None
+                               ) -> List[Tuple[int, str, str]]:
+    """(step, node, text) of the recording's ``parameter_change`` events in step order
+    (:mod:`pos_common.live_changes`); with ``run_token``, that run's only."""
+    changes = []
+    for item in BagReader(path).messages([EVENTS]):
+        event = item.message
+        if event.code == PARAMETER_CHANGE and (run_token is None
+                                               or int(event.run_token) == run_token):
+            changes.append((int(event.step), event.source, event.text))
+    return sorted(changes, key=lambda change: change[0])
 
 
 def load_signals(path, topics: Optional[Iterable[str]] = None) -> Dict[str, np.ndarray]:
@@ -163,6 +181,7 @@ class RunSummary:
     wall_time_s: Optional[float] = None
     real_time_factor: Optional[float] = None
     processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
+    parameter_changes: List[Tuple[int, str, str]] = field(default_factory=list)
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -191,6 +210,8 @@ class RunSummary:
                        'wall_time_s': self.wall_time_s,
                        'real_time_factor': self.real_time_factor,
                        'processes': {name: dict(usage) for name, usage in self.processes.items()},
+                       'parameter_changes': [{'step': step, 'node': node, 'change': text}
+                                             for step, node, text in self.parameter_changes],
                        'notes': list(self.notes)})
         return _plain(result)
 
@@ -227,7 +248,8 @@ def summarize(data: RunData, window_s: Tuple[float, float],
     summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
                          data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,
                          real_time_factor=data.real_time_factor,
-                         processes={name: dict(usage) for name, usage in data.processes.items()})
+                         processes={name: dict(usage) for name, usage in data.processes.items()},
+                         parameter_changes=list(data.parameter_changes))
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -292,6 +314,9 @@ def format_summary(summary: RunSummary) -> str:
         lines.append(f'theta_{axis}       max |e| = {stats.max_abs_urad:8.3f} urad   '
                      f'rms = {stats.rms_urad:8.3f} urad   ({stats.samples} samples)')
     lines.extend(_format_metrics(summary))
+    for step, node, text in summary.parameter_changes:
+        lines.append(f'live change   {node} from step {step} (t = '
+                     f'{step * summary.sample_period_s:g} s): {text}')
     if summary.wall_time_s is not None:
         lines.append(f'wall time     {summary.wall_time_s:.1f} s   real-time factor '
                      f'{summary.real_time_factor:.3f}')

@@ -26,6 +26,7 @@ import numpy as np
 from pos_common.env import compiled_kernels
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
+from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
 from pos_common.lockstep import ExperimentMember
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
@@ -43,6 +44,7 @@ from pos_controller.reference_buffer import ReferenceBuffer
 from pos_pointing_msgs.msg import ControllerSamples, DriveCommand, ReferenceChunk, TiltMeasurement
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 __all__ = ['ControllerNode', 'main']
 
@@ -60,6 +62,7 @@ class ControllerNode(Node):
         super().__init__(NODE_NAME, **NODE_OPTIONS)
         self.values = declare_parameters(self, PARAMETERS)
         make_control_law(self.values, 1e-4)  # fail on a bad combination before the run
+        self._schedule = deque(_checked_schedule(self.values['retune_schedule']))
         self.law = None
         self.total_steps = 0
         self.step_period_s = 0.0
@@ -90,7 +93,9 @@ class ControllerNode(Node):
         before the law changes, so the law always equals the parameter server: rclpy calls
         this once per parameter for SetParameters (ROS's per-parameter semantics) and once
         for all of them for SetParametersAtomically (all or nothing). A value equal to the
-        current one changes nothing and records nothing."""
+        current one changes nothing and records nothing. An accepted change applies from
+        the next step answered and is recorded at that step (:mod:`pos_common.live_changes`),
+        so rerun repeats it."""
         changes = {parameter.name: parameter.value for parameter in parameters
                    if parameter.name in PARAMETERS.by_name
                    and parameter.value != self.values[parameter.name]}
@@ -104,10 +109,23 @@ class ControllerNode(Node):
             return SetParametersResult(successful=False, reason=str(error))
         if self.law is not None:
             for name, value in changes.items():
-                self.events.report(self._last_step, 'parameter_change',
-                                   f'{name}: {self.values[name]!r} -> {value!r}')
+                self.events.report(self._next_step, PARAMETER_CHANGE,
+                                   change_text(name, self.values[name], value))
         self.values = trial
         return SetParametersResult(successful=True)
+
+    def _apply_scheduled(self, step: int) -> None:
+        """The ``retune_schedule`` entries due at ``step``, in their order, as live requests
+        (each through :meth:`_on_set_parameters`)."""
+        due = []
+        while self._schedule and self._schedule[0][0] <= step:
+            due.append(self._schedule.popleft())
+        results = self.set_parameters([Parameter(name, value=value) for _, name, value in due])
+        for (_, name, value), result in zip(due, results, strict=True):
+            if not result.successful:
+                self.events.report(step, 'retune_schedule_refused', f'{name} := {value!r} '
+                                   f'scheduled for step {step} was refused: {result.reason}',
+                                   SEVERITY_WARNING)
 
     def _on_start(self, signal) -> None:
         law = make_control_law(self.values, signal.step_period_s)
@@ -197,6 +215,8 @@ class ControllerNode(Node):
             if reference is None:
                 return
             self.pending.popleft()
+            if self._schedule:
+                self._apply_scheduled(measurement.step)
             self._next_step = measurement.step + 1
             self._answer(measurement, reference)
 
@@ -292,6 +312,19 @@ class ControllerNode(Node):
         self.samples_pub.publish(message)
         commands.clear()
         diagnostics.clear()
+
+
+def _checked_schedule(entries):
+    """The parsed ``retune_schedule``: every name a retunable parameter, every value
+    allowed (one line otherwise, at start)."""
+    schedule = parse_schedule(entries)
+    for step, name, value in schedule:
+        spec = PARAMETERS.by_name.get(name)
+        if spec is None or spec.read_only:
+            raise ConfigError(f"parameter 'retune_schedule' entry for step {step}: {name!r} "
+                              'is not a parameter that can change while running')
+        check_value(spec, value)
+    return schedule
 
 
 def main(args=None):

@@ -154,6 +154,10 @@ PARAMETERS = SpecTable((
               'Steps per ControllerSamples message of the recording [steps]', 1, 100_000),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
+    ParamSpec('retune_schedule', [''],
+              "Live changes to apply at given steps, 'STEP NAME:=VALUE' (YAML value), as "
+              'rerun writes them from a recording; applied like a live request before the '
+              'step is answered'),
 ))
 
 RETUNABLE = tuple(spec.name for spec in PARAMETERS if not spec.read_only)

@@ -145,6 +145,7 @@ class Orchestrator:
         self.config = config
         self.progress = progress
         self.processes: List[NodeProcess] = []
+        self.run_token = 0          # the run's token (POS_RUN_TOKEN), drawn when it starts
         self.executables = {role: resolve_executable(spec.package, spec.executable)
                             for role, spec in config.nodes.items()}
 
@@ -164,7 +165,8 @@ class Orchestrator:
         # experiment.source.yaml the file as written.
         files = {'experiment.yaml': self.config.effective_text,
                  'experiment.source.yaml': self.config.source_text,
-                 'seed': str(self.config.seed), 'suite_version': _suite_version()}
+                 'seed': str(self.config.seed), 'suite_version': _suite_version(),
+                 'run_token': str(self.run_token)}
         for role, spec in self.config.nodes.items():
             for index, params_file in enumerate(spec.params_files):
                 name = f'params/{role}.yaml' if index == 0 else f'params/{role}.{index}.yaml'
@@ -204,7 +206,7 @@ class Orchestrator:
         monitor = None
         started = False
         try:
-            run_token = secrets.randbits(63) + 1
+            run_token = self.run_token = secrets.randbits(63) + 1
             for role in ('recorder', *[r for r in self.config.nodes if r != 'recorder']):
                 self.processes.append(NodeProcess(
                     role, self._command(role, run_dir, bag_dir),

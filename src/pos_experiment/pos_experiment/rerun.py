@@ -5,7 +5,10 @@ The recording stores, in its MCAP metadata record ``pos_experiment``, the experi
 ``params/<role>.<i>.yaml`` for further files) and the seed. ``rerun`` writes them into
 ``<output-dir>/<name>-rerun-<time>.config/``, points the experiment at those copies and runs
 it: with the same seed the new recording's decoded values equal the old one's (lockstep in
-simulated time is deterministic). Exit status as for ``run_experiment``.
+simulated time is deterministic). Parameters changed live during the run (its
+``parameter_change`` events) are given to the new run's controller as ``retune_schedule``,
+applied at the same steps, so a retuned run repeats bit for bit too. Exit status as for
+``run_experiment``.
 """
 
 import argparse
@@ -15,6 +18,8 @@ from pathlib import Path
 
 import yaml
 
+from pos_analysis.summary import recorded_parameter_changes
+from pos_common.live_changes import parse_change_text, schedule_entry
 from pos_recording.bag import EXPERIMENT_RECORD, BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
@@ -46,6 +51,26 @@ def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
             node['params_file'] = paths
         else:
             node.pop('params_file', None)
+    controller = section['nodes'].get('controller')
+    if controller is not None:
+        # The live changes of the run, at the steps they applied from, replace any schedule
+        # the run itself was given (a re-run of a re-run records the same changes again).
+        token = stored.get('run_token', '')
+        source = '/' + str(controller.get('node_name') or 'controller')
+        schedule = []
+        for step, node, text in recorded_parameter_changes(
+                bag, int(token) if token.isdigit() else None):
+            change = parse_change_text(text)
+            if node == source and change is not None:
+                schedule.append(schedule_entry(step, *change))
+        parameters = dict(controller.get('parameters') or {})
+        parameters.pop('retune_schedule', None)
+        if schedule:
+            parameters['retune_schedule'] = schedule
+        if parameters:
+            controller['parameters'] = parameters
+        else:
+            controller.pop('parameters', None)
     section['seed'] = int(stored.get('seed', section.get('seed', 0)))
     section['output_dir'] = str(Path(output_dir).resolve()) if output_dir else str(
         Path(bag).resolve().parent.parent.parent)

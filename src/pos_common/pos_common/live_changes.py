@@ -1,0 +1,79 @@
+"""Live parameter changes as part of the record (ROS-free).
+
+A change accepted while running (``ros2 param set``, the SetParameters services) applies
+from the next step the controller answers. The controller records it as a
+``parameter_change`` event at that step, with the text :func:`change_text` writes. ``rerun``
+reads those events back (:func:`parse_change_text`) and gives the new run's controller the
+schedule ``retune_schedule`` (entries :func:`schedule_entry`, ``'STEP NAME:=VALUE'``, the
+value in YAML), which the controller applies at the same steps, through the same path as a
+live request, so the re-run equals the run bit for bit.
+"""
+
+import re
+from typing import Any, List, Optional, Sequence, Tuple
+
+import yaml
+
+from pos_common.errors import ConfigError
+
+__all__ = ['PARAMETER_CHANGE', 'change_text', 'parse_change_text', 'schedule_entry',
+           'parse_schedule']
+
+PARAMETER_CHANGE = 'parameter_change'
+"""The event code of an accepted live change."""
+
+_CHANGE = re.compile(r'^(?P<name>[A-Za-z_][\w.]*): (?P<old>.*) -> (?P<new>.*)$')
+_ENTRY = re.compile(r'^\s*(?P<step>\d+)\s+(?P<name>[A-Za-z_][\w.]*):=(?P<value>.*)$')
+
+
+def _yaml(value: Any) -> str:
+    """``value`` as one line of YAML flow style (floats keep every digit: repr)."""
+    return yaml.safe_dump(value, default_flow_style=True, width=10**6).strip().removesuffix(
+        '\n...').strip()
+
+
+def change_text(name: str, old: Any, new: Any) -> str:
+    """The event text of a change: ``'mvstc.rho: 10.0 -> 5.0'`` (values in YAML)."""
+    return f'{name}: {_yaml(old)} -> {_yaml(new)}'
+
+
+def parse_change_text(text: str) -> Optional[Tuple[str, Any]]:
+    """(name, new value) of a :func:`change_text` line; None for any other text."""
+    match = _CHANGE.match(text)
+    if match is None:
+        return None
+    try:
+        return match['name'], yaml.safe_load(match['new'])
+    except yaml.YAMLError:
+        return None
+
+
+def schedule_entry(step: int, name: str, value: Any) -> str:
+    """``'4000 mvstc.rho:=5.0'``: set ``name`` to ``value`` before answering ``step``."""
+    return f'{int(step)} {name}:={_yaml(value)}'
+
+
+def parse_schedule(entries: Sequence[str]) -> List[Tuple[int, str, Any]]:
+    """(step, name, value) of each non-empty entry, in step order (stable).
+
+    Raises
+    ------
+    ConfigError
+        An entry is not ``'STEP NAME:=VALUE'``.
+    """
+    changes = []
+    for entry in entries:
+        if not entry.strip():
+            continue
+        match = _ENTRY.match(entry)
+        value = None
+        if match is not None:
+            try:
+                value = yaml.safe_load(match['value'])
+            except yaml.YAMLError:
+                match = None
+        if match is None:
+            raise ConfigError(f"parameter 'retune_schedule' entry {entry!r}: expected "
+                              "'STEP NAME:=VALUE', e.g. '4000 mvstc.rho:=5.0'")
+        changes.append((int(match['step']), match['name'], value))
+    return sorted(changes, key=lambda change: change[0])
