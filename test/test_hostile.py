@@ -138,3 +138,75 @@ def test_if_a_node_reports_an_info_then_a_warning_event_then_both_are_published(
         rejections.reject(step, 'non_finite', 'a NaN command')
     events.report(31, 'parameter_change', 'rho: 10.0 -> 5.0')
     assert rejections.counts == {'non_finite': 28}
+
+
+def test_if_the_controller_sends_nan_and_strangers_publish_once_then_the_run_names_both(
+        harness, tmp_path):
+    """Through the nodes: the trusted controller sends one NaN command (step 1500) and
+    records one NaN loop state (step 1600), fault injection; a stranger publishes one /clock
+    (a topic without a run token) and one plant sample block with a foreign token. The run
+    completes; the plant rejected the NaN and applied what its core applies (the last valid
+    input: test above) — the recorded truth equals a plant core fed the recorded commands,
+    bit for bit; the stranger's messages are named FOREIGN, not LOST, and not analysed."""
+    import yaml
+    from pos_analysis.signals import read_signals
+    from pos_common.param_spec import params_file_values
+    from pos_common.topics import CLOCK, PLANT_SAMPLES
+    from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+    from pos_plant_sim.plant import plant_config
+    from pos_pointing_msgs.msg import PlantSamples
+    from rosgraph_msgs.msg import Clock
+
+    path = experiment_copy(tmp_path, 'circle_pid', duration_s=0.3, report_window_s=[0.1, 0.3],
+                           output_dir=str(tmp_path / 'runs'))
+    document = yaml.safe_load(path.read_text())
+    document['experiment']['nodes']['controller']['parameters'] = {
+        'fault_injection': {'nan_command_step': 1500, 'nan_diagnostic_step': 1600}}
+    path.write_text(yaml.safe_dump(document))
+    node = harness.node
+    clock = node.create_publisher(Clock, CLOCK, TOPICS[CLOCK].qos)
+    samples = node.create_publisher(PlantSamples, PLANT_SAMPLES, TOPICS[PLANT_SAMPLES].qos)
+    steps = {'plant': 0}
+    node.create_subscription(ExperimentStatus, STATUS, lambda m: steps.update(
+        plant=max(steps['plant'], m.step)) if m.reporter == '/plant' else None,
+        TOPICS[STATUS].qos)
+    process = subprocess.Popen([str(RUN), str(path)], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        harness.spin_until(lambda: steps['plant'] >= 500, 120, 'step 500')
+        harness.spin_until(lambda: clock.get_subscription_count() >= 1
+                           and samples.get_subscription_count() >= 1, 30, 'the recorder')
+        clock.publish(Clock())
+        samples.publish(PlantSamples(run_token=777, start_step=0, theta_x_rad=[1.0]))
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.send_signal(signal.SIGINT)
+            process.wait(timeout=30)
+    assert process.returncode == 0, stderr
+    assert 'FOREIGN       /clock: 1 message(s)' in stdout
+    assert 'FOREIGN       /pos/plant/samples: 1 message(s)' in stdout
+    assert 'LOST' not in stdout and 'complete' in stdout
+    (bag,) = (tmp_path / 'runs').glob('circle_pid-*/circle_pid')
+    events = [(m.message.source, m.message.step, m.message.code, m.message.text)
+              for m in BagReader(bag).messages(['/pos/events'])]
+    assert ('/controller', 1500, 'fault_injected') in [e[:3] for e in events]
+    assert ('/plant', 1500, 'input_rejected', 'the command for step 1500 has u = (nan, nan) '
+            'V: the last valid input is applied instead') in events, events
+    signals = read_signals(bag)
+    u = signals.command['u']
+    assert np.array_equal(signals.truth.steps, np.arange(3000))
+    assert np.all(np.isnan(u[1500])) and np.all(np.isfinite(np.delete(u, 1500, axis=0)))
+    diagnostics = signals.diagnostics
+    at = int(np.flatnonzero(diagnostics.steps == 1600)[0])
+    assert np.all(np.isnan(diagnostics['reference'][at]))
+    assert signals.foreign == {'/pos/plant/samples': 1}
+    config = load_experiment(path)
+    plant_node = config.nodes['plant']
+    plant = StagePlant(plant_config(params_file_values(
+        list(plant_node.params_files), 'plant', PLANT_PARAMETERS, plant_node.parameters),
+        config.sample_period_s, config.seed))
+    for k in range(3000):
+        assert np.array_equal(plant.outputs().theta_rad, signals.truth['theta'][k]), k
+        plant.advance(u[k])
+    assert plant.rejected_inputs == 1

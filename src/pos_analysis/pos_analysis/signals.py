@@ -15,7 +15,7 @@ import numpy as np
 from pos_common.message_constants import STATE_FINISHED
 from pos_common.topic_names import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
                                     PLANT_SAMPLES, REFERENCE, STATUS, TRUTH)
-from pos_recording.bag import BagReader
+from pos_recording.bag import EXPERIMENT_RECORD, BagReader
 
 __all__ = ['Table', 'RecordingSignals', 'read_signals']
 
@@ -90,6 +90,11 @@ class RecordingSignals:
     """The orchestrator's FINISHED status (wall time, real-time factor), if recorded."""
     finished: Dict[str, object] = field(default_factory=dict)
     """The last FINISHED status of each reporter (its CPU time, peak memory, wall time)."""
+    run_token: int = 0
+    """The run's token, stored with the experiment (0: not stored, every message read)."""
+    foreign: Dict[str, int] = field(default_factory=dict)
+    """Messages per topic from outside the run (another run token than the one stored
+    with the experiment: a stranger, a replay, another experiment): recorded, not read."""
 
 
 def _numbers(values) -> np.ndarray:
@@ -205,7 +210,9 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
     """Every per-step signal of the recording at ``path`` (see module docstring).
 
     ``progress(done, total)``, if given, is called every 1 000 messages and at the end;
-    ``topics``, if given, limits the reading to those topics.
+    ``topics``, if given, limits the reading to those topics. With the run token stored
+    with the experiment, messages carrying another token are counted in ``foreign`` and not
+    read, so a stranger's message cannot corrupt the run's signals.
 
     Raises
     ------
@@ -215,12 +222,17 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
     reader = BagReader(path)
     signals = RecordingSignals()
     total = reader.message_count()
+    stored = reader.stored_record(EXPERIMENT_RECORD).get('run_token', '')
+    run_token = signals.run_token = int(stored) if stored.isdigit() else 0
     done = 0
     for item in reader.messages(None if topics is None else list(topics)):
         done += 1
         if progress is not None and done % 1000 == 0:
             progress(done, total)
         signals.topic_counts[item.topic] = signals.topic_counts.get(item.topic, 0) + 1
+        if run_token and getattr(item.message, 'run_token', run_token) != run_token:
+            signals.foreign[item.topic] = signals.foreign.get(item.topic, 0) + 1
+            continue
         read = _READERS.get(item.topic)
         if read is not None:
             read(signals, item.message)

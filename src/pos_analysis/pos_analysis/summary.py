@@ -57,6 +57,8 @@ class RunData:
     wall_time_s and steps of its last FINISHED status."""
     parameter_changes: List[Tuple[int, str, str]] = field(default_factory=list)
     """(step it applies from, node, change) of every live parameter change."""
+    foreign: Dict[str, int] = field(default_factory=dict)
+    """Messages per topic from outside the run (recorded, not analysed)."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -106,7 +108,8 @@ def load_run(path, progress=None) -> RunData:
                                            'wall_time_s': float(m.wall_time_s),
                                            'steps': int(m.step)}
                     for reporter, m in sorted(signals.finished.items())},
-                   recorded_parameter_changes(path))
+                   recorded_parameter_changes(path, signals.run_token or None),
+                   dict(signals.foreign))
 
 
 def recorded_parameter_changes(path, run_token: Optional[int] = None
@@ -182,6 +185,7 @@ class RunSummary:
     real_time_factor: Optional[float] = None
     processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
     parameter_changes: List[Tuple[int, str, str]] = field(default_factory=list)
+    foreign: Dict[str, int] = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -212,6 +216,7 @@ class RunSummary:
                        'processes': {name: dict(usage) for name, usage in self.processes.items()},
                        'parameter_changes': [{'step': step, 'node': node, 'change': text}
                                              for step, node, text in self.parameter_changes],
+                       'foreign_messages': dict(self.foreign),
                        'notes': list(self.notes)})
         return _plain(result)
 
@@ -249,7 +254,8 @@ def summarize(data: RunData, window_s: Tuple[float, float],
                          data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,
                          real_time_factor=data.real_time_factor,
                          processes={name: dict(usage) for name, usage in data.processes.items()},
-                         parameter_changes=list(data.parameter_changes))
+                         parameter_changes=list(data.parameter_changes),
+                         foreign=dict(data.foreign))
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -327,5 +333,8 @@ def format_summary(summary: RunSummary) -> str:
     lines.append('messages      ' + ', '.join(f'{topic} {count}'
                                               for topic, count in sorted(
                                                   summary.topic_counts.items())))
+    for topic, count in sorted(summary.foreign.items()):
+        lines.append(f'FOREIGN       {topic}: {count} message(s) from outside this run (a '
+                     'stranger, a replay, another experiment): recorded, not analysed')
     lines.extend(summary.notes)
     return '\n'.join(lines)

@@ -235,6 +235,10 @@ class ControllerNode(Node):
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
                                if code in WARNING_EVENTS else SEVERITY_INFO)
+        if step == self.values['fault_injection.nan_command_step']:
+            u = np.full(2, math.nan)
+            self.events.report(step, 'fault_injected', f'the command of step {step} is sent '
+                               'as NaN (fault_injection.nan_command_step)', SEVERITY_WARNING)
         self._last_command = encode_command(
             measurement.sec, measurement.nanosec, self.run_token, step, float(u[0]),
             float(u[1]), bool(saturated[0]), bool(saturated[1]), self.law.source)
@@ -271,6 +275,8 @@ class ControllerNode(Node):
                 row[columns['covariance_diagonal']] = estimates.covariance_diagonal
                 row[columns['covariance_trace']] = estimates.covariance_trace
                 row[columns['prediction_error']] = estimates.prediction_error_rad
+            if step == self.values['fault_injection.nan_diagnostic_step']:
+                row[1:] = math.nan           # everything but the health
         if self.commands.full:
             self._publish_samples()
 

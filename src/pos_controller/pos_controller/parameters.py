@@ -154,6 +154,12 @@ PARAMETERS = SpecTable((
               'Steps per ControllerSamples message of the recording [steps]', 1, 100_000),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
+    ParamSpec('fault_injection.nan_command_step', -1,
+              'Fault injection, for testing the plant\'s defence: send NaN instead of the '
+              'command of this step (the law is not told); -1 = never [step]', -1, 2**62),
+    ParamSpec('fault_injection.nan_diagnostic_step', -1,
+              'Fault injection: record NaN for the loop state of this step; -1 = never [step]',
+              -1, 2**62),
     ParamSpec('retune_schedule', [''],
               "Live changes to apply at given steps, 'STEP NAME:=VALUE' (YAML value), as "
               'rerun writes them from a recording; applied like a live request before the '

@@ -233,8 +233,13 @@ class RunMonitor:
         return {topic: count for topic, count in expected.items()
                 if topic in self.recorder_counts}
 
-    def wait_recorded(self) -> Dict[str, str]:
-        """Until the recorder holds every message; return what is missing (empty if none)."""
+    def wait_recorded(self) -> Tuple[Dict[str, str], Dict[str, int]]:
+        """Until the recorder holds every message; return (what is missing, messages per
+        topic beyond what the run's nodes published).
+
+        The recorder counts only this run's messages where they carry its token; on a topic
+        without one (``/clock``) a stranger's message shows as one more than the nodes sent:
+        foreign, not lost."""
         deadline = time.monotonic() + _DRAIN_TIMEOUT_S
         while True:
             self._spin()
@@ -242,11 +247,13 @@ class RunMonitor:
             expected = self.expected_counts()
             missing = {topic: f'recorded {self.recorder_counts.get(topic, 0)} of {count}'
                        for topic, count in expected.items()
-                       if self.recorder_counts.get(topic, 0) != count}
+                       if self.recorder_counts.get(topic, 0) < count}
             if not missing and self.recorder_counts:
-                return {}
+                return {}, {topic: self.recorder_counts[topic] - count
+                            for topic, count in expected.items()
+                            if self.recorder_counts[topic] > count}
             if time.monotonic() > deadline:
-                return missing or {'(all)': 'the recorder never reported its counts'}
+                return missing or {'(all)': 'the recorder never reported its counts'}, {}
 
     def usage(self) -> Dict[str, Tuple[float, int]]:
         """(CPU time [s], peak RSS [bytes]) of each node's process, from its last status."""

@@ -203,6 +203,7 @@ class Orchestrator:
         wall_start = time.monotonic()
         failure = None
         lost: Dict[str, str] = {}
+        extra: Dict[str, int] = {}       # beyond the nodes' counts on topics without a token
         monitor = None
         started = False
         try:
@@ -218,10 +219,10 @@ class Orchestrator:
             started = True
             monitor.start()
             monitor.wait_finished()
-            lost = monitor.wait_recorded()
+            lost, extra = monitor.wait_recorded()
             if not lost:
                 monitor.publish_result(time.monotonic() - wall_start)
-                lost = monitor.wait_recorded()
+                lost, extra = monitor.wait_recorded()
         except ExperimentFailed as error:
             failure = str(error)
         except KeyboardInterrupt:
@@ -261,6 +262,8 @@ class Orchestrator:
                 summary.wall_time_s = wall
                 simulated = summary.steps * self.config.sample_period_s
                 summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
+            for topic, count in extra.items():
+                summary.foreign[topic] = summary.foreign.get(topic, 0) + count
             for topic, text in lost.items():
                 summary.notes.append(f'LOST          {topic}: {text}')
             if not lost and failure is None:
