@@ -371,17 +371,16 @@ def _chattering_from(k, measured):
 
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
 @pytest.mark.parametrize('fault, overrides, step, reason, then', [
-    (_nan_once, {}, FAULT_AT, 'non-finite estimate or input', 'pid'),
     (_spike_once, {}, FAULT_AT + 1, 'parameters jumped by', 'pid'),
     (_chattering_from, {'guard.max_prediction_error_urad': 20.0}, FAULT_AT + 19,
      'above 20 urad for 20 steps', 'hold'),
-], ids=['non_finite', 'parameter_jump', 'prediction_error'])
+], ids=['parameter_jump', 'prediction_error'])
 def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
         compiled, fault, overrides, step, reason, then):
-    """One NaN: at once. A 5 mrad spike: the update after it moves G, B by 1100 % (> 200 %).
+    """A 5 mrad spike: the update after it moves G, B by 1100 % (> 200 %).
     60 urad of chatter against a 20 urad limit: after error_steps = 20 steps in a row.
     Nothing before the fault (the normal step-to-step change is under 0.02 %). After the
-    NaN and the spike the PID takes over at half gain, stable with 12 dB of margin on the
+    spike the PID takes over at half gain, stable with 12 dB of margin on the
     last healthy model; the chatter's record fits no model on which a PID is stable: hold."""
     law = reference_law(**overrides)
     if compiled:
@@ -393,6 +392,57 @@ def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
     if then == 'pid':
         assert "PID gains x 0.5, the largest 2^-k stable with 12 dB of gain margin on MVSTC's " \
                'last healthy model' in events[0][2]
+
+
+@pytest.mark.parametrize('law_name', ['mvstc', 'pid', 'open_loop'])
+def test_if_a_sample_is_not_finite_then_the_law_ignores_it_and_holds_its_input(law_name):
+    """The cores defend themselves, whoever calls them: a NaN measurement (step 300; the
+    open loop reads none) or an inf reference (step 301) is ignored — the estimate, the
+    covariance and the PID's state do not change, the last input is held, one event — and
+    the law goes on as if the sample had not come; reference and compiled alike, bit for
+    bit."""
+    from pos_plant_sim.plant import StagePlant
+
+    def make(compiled):
+        values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                     CONFIG / 'controller_mvstc.yaml'], 'controller',
+                                    PARAMETERS, {'control_law': law_name})
+        law = make_control_law(values, TS)
+        return compile_law(law) if compiled else law
+
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    reference = np.column_stack(shape.sample(np.arange(801) * TS))
+    held_steps = (301,) if law_name == 'open_loop' else (300, 301)   # it reads no sensor
+    outputs = {}
+    for compiled in (False, True):
+        law = make(compiled)
+        stage = StagePlant(plant(**NOISE_FREE))
+        rows, events = [], []
+        for k in range(800):
+            measured = stage.outputs().measured_rad.copy()
+            target = reference[k + 1]
+            if k == 300:
+                measured = np.array([np.nan, measured[1]])
+            if k == 301:
+                target = np.array([np.inf, target[1]])
+            before = law.estimates()
+            u, saturated, terms = law.update(target, measured)
+            if k in held_steps:
+                assert np.array_equal(u, rows[-1]) and not any(saturated), (k, compiled)
+                assert np.all(np.isnan(terms))
+                if before is not None:
+                    assert np.array_equal(law.estimates().parameters, before.parameters)
+                    assert np.array_equal(law.estimates().covariance_diagonal,
+                                          before.covariance_diagonal)
+            events += [(k, code) for code, _ in law.take_events()]
+            rows.append(np.array(u))
+            stage.advance(u)
+        # One event, then at the 10th, 100th, ... ignored sample.
+        assert events == [(held_steps[0], 'non_finite_sample')]
+        assert law.defence.ignored == len(held_steps)
+        assert np.all(np.isfinite(rows))
+        outputs[compiled] = np.array(rows)
+    assert np.array_equal(outputs[False], outputs[True])
 
 
 @pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
@@ -416,3 +466,33 @@ def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_st
     assert int(np.argmax(np.abs(data.u_v[:, 0]) == 5.0)) == 99
     law, _ = run(1000)
     assert not law.take_events() and law.active == 'mvstc'
+
+
+@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
+def test_if_the_steady_state_gain_is_singular_then_the_step_is_finite_and_the_guard_acts(
+        compiled):
+    """B(1) = B0 + B1 + ... singular (the estimate's input blocks summing to zero): the
+    steady-state input U_ss is then inf/NaN; no exception, the stage gets a finite input
+    (the guard hands over at once: a non-finite demand), reference and compiled alike."""
+    from pos_plant_sim.plant import StagePlant
+    # A dead zone wider than any error: no update moves the crafted estimate.
+    law = reference_law(**{'mvstc.dead_zone_urad': 1000.0})
+    if compiled:
+        law = compile_law(law)
+    stage = StagePlant(plant(**NOISE_FREE))
+    shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    reference = np.column_stack(shape.sample(np.arange(401) * TS))
+    events = []
+    for k in range(400):
+        if k == 200:
+            theta = law.theta if compiled else law.mvstc.rls.theta
+            theta[6:8] = -theta[4:6]            # B1 = -B0, the further blocks 0: B(1) = 0
+            theta[8:-1] = 0.0
+        with np.errstate(divide='ignore', invalid='ignore'):
+            u, _, _ = law.update(reference[k + 1], stage.outputs().measured_rad)
+        assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= 5.0), k
+        events += [(k, code, text) for code, text in law.take_events()]
+        stage.advance(u)
+    assert events[0][:2] == (200, 'estimator_fallback') and 'non-finite' in events[0][2]
+    # (then the standby candidate predicts the stage better than the crafted model: a switch)
+    assert {code for _, code, _ in events[1:]} <= {'model_switch'}

@@ -142,10 +142,18 @@ def test_if_the_covariance_grows_past_its_bound_then_it_is_scaled_back_keeping_c
     assert np.all(np.linalg.eigvalsh(rls.covariance) > 0)
 
 
+@pytest.mark.parametrize('hostile', [False, True], ids=['clean', 'hostile'])
 @pytest.mark.parametrize('estimator', ['least_squares', 'instrumental_variable'])
 def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_bit_for_bit(
-        estimator):
+        estimator, hostile):
+    """Also with hostile samples (a regressor of 1e300, an inf target, a NaN regressor):
+    an update that would put a non-finite value into θ or P is skipped, in both."""
     phi, y, instruments, _ = _data(7)
+    if hostile:
+        phi, y = phi.copy(), y.copy()
+        phi[50::97] *= 1e300
+        y[70::97, 0] = np.inf
+        phi[90::97, 1] = np.nan
     drift = np.linspace(1e-6, 1e-4, N_PARAMETERS)
     bound = np.full(N_PARAMETERS, 3.0)
     config = RlsConfig(0.995, 0.3, 0.01)
@@ -161,9 +169,14 @@ def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_
     updated = np.zeros((N_PARAMETERS, N_PARAMETERS))
     for k in range(N_SAMPLES):
         z = instruments[k] if estimator == 'instrumental_variable' else phi[k]
-        reference.update(phi[k], y[k], None if estimator == 'least_squares' else z)
+        with np.errstate(over='ignore', invalid='ignore'):     # the hostile samples'
+            reference.update(phi[k], y[k], None if estimator == 'least_squares' else z)
         kernels._rls_update(theta, covariance, drift, bound, p, ints, phi[k], y[k], z, error,
                             work, updated)
     np.testing.assert_array_equal(theta, reference.theta)
     np.testing.assert_array_equal(covariance, reference.covariance)
     assert ints[kernels._UPDATES] == reference.updates > 0
+    assert np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))
+    skipped = N_SAMPLES - reference.updates
+    # The inf targets and NaN regressors always; the 1e300 regressors where they overflow.
+    assert skipped >= 2 * len(range(70, N_SAMPLES, 97)) if hostile else skipped < N_SAMPLES

@@ -79,7 +79,6 @@ class ControllerNode(Node):
         self._next_step = 0          # the measurement's step the lockstep expects next
         self._last_command = None    # the last command sent (bytes), repeated on request
         self._early_chunks = []
-        self._last_answer = None     # (u, saturated, terms) of the last step answered
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
                                  TOPICS[MEASUREMENT].qos, raw=True)
@@ -224,14 +223,12 @@ class ControllerNode(Node):
         step = measurement.step
         measured = (measurement.theta_x_rad, measurement.theta_y_rad)
         self._last_step = step
-        if math.isfinite(measured[0]) and math.isfinite(measured[1]):
-            u, saturated, terms = self._last_answer = self.law.update(reference, measured)
-        else:
-            # Neither the estimator nor the PID sees it: the last input is held.
-            u, saturated, terms = self._held_answer()
+        if not (math.isfinite(measured[0]) and math.isfinite(measured[1])):
+            # Counted here; the law itself ignores the sample and holds its last input
+            # (pos_controller.law.SampleDefence): neither the estimator nor the PID sees it.
             self.rejections.reject(step, 'non_finite', f'the measurement of step {step} is '
-                                   f'({measured[0]!r}, {measured[1]!r}) rad: the last input '
-                                   f'({float(u[0]):.3f}, {float(u[1]):.3f}) V is held')
+                                   f'({measured[0]!r}, {measured[1]!r}) rad: ignored')
+        u, saturated, terms = self.law.update(reference, measured)
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
                                if code in WARNING_EVENTS else SEVERITY_INFO)
@@ -249,14 +246,6 @@ class ControllerNode(Node):
             self._publish_samples()
             self.rejections.report_totals(self.member.step)
             self.member.finish()
-
-    def _held_answer(self):
-        """(u, saturated, terms) holding the last answer's input (0 V before any)."""
-        if self._last_answer is None:
-            return np.zeros(2), [False, False], np.full(len(self.law.term_layout.split(',')),
-                                                        np.nan)
-        u, saturated, terms = self._last_answer
-        return np.array(u, dtype=float), list(saturated), np.array(terms, dtype=float)
 
     def _record(self, step, reference, measured, u, saturated, terms) -> None:
         row, columns = self.commands.row(step), self.commands.slices

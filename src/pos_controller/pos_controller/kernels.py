@@ -19,7 +19,7 @@ from numba import njit
 
 from pos_common.message_constants import (HEALTH_DEGRADED, HEALTH_FALLBACK, HEALTH_OK,
                                           SOURCE_MVSTC, SOURCE_OPEN_LOOP, SOURCE_PID)
-from pos_controller.law import Estimates, LawOutput
+from pos_controller.law import Estimates, LawOutput, SampleDefence
 from pos_controller.pid import PID_TERM_LAYOUT, IndependentPid, PidGains
 from pos_controller.mvstc import switch_text
 from pos_controller.supervisor import (SupervisedController, hand_over, ordered_history,
@@ -156,9 +156,6 @@ def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z,
     denominator = lam * p[_NOISE_VARIANCE] + denominator
     for i in range(n):
         gain[i] = p_z[i] / denominator
-    for i in range(n):
-        for m in range(2):
-            theta[i, m] += gain[i] * error[m]
     _vecmat(phi, covariance, phi_p)
     for i in range(n):
         for j in range(n):
@@ -169,23 +166,35 @@ def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z,
                 updated[i, j] = updated[i, j] / lam
     for i in range(n):
         updated[i, i] += drift[i]
-    instrumental = ints[_INSTRUMENTAL] == 1
-    for i in range(n):
-        for j in range(n):
-            if instrumental:
-                covariance[i, j] = updated[i, j]
-            else:
-                covariance[i, j] = 0.5 * (updated[i, j] + updated[j, i])
+    if ints[_INSTRUMENTAL] != 1:
+        for i in range(n):
+            for j in range(i + 1, n):   # 0.5 (P + P^T), the diagonal unchanged (exactly)
+                value = 0.5 * (updated[i, j] + updated[j, i])
+                updated[i, j] = value
+                updated[j, i] = value
     above = False
     for i in range(n):
-        if covariance[i, i] > max_diagonal[i]:
+        if updated[i, i] > max_diagonal[i]:
             above = True
     if above:
         for i in range(n):
-            scale[i] = math.sqrt(min(1.0, max_diagonal[i] / max(covariance[i, i], 1e-300)))
+            scale[i] = math.sqrt(min(1.0, max_diagonal[i] / max(updated[i, i], 1e-300)))
         for i in range(n):
             for j in range(n):
-                covariance[i, j] *= scale[i] * scale[j]
+                updated[i, j] *= scale[i] * scale[j]
+    # Nothing non-finite enters theta or P: an update that would make one is skipped.
+    for i in range(n):
+        for m in range(2):
+            if not math.isfinite(theta[i, m] + gain[i] * error[m]):
+                return
+        for j in range(n):
+            if not math.isfinite(updated[i, j]):
+                return
+    for i in range(n):
+        for m in range(2):
+            theta[i, m] += gain[i] * error[m]
+        for j in range(n):
+            covariance[i, j] = updated[i, j]
     ints[_UPDATES] += 1
 
 
@@ -502,15 +511,22 @@ class CompiledPid:
         self.state, self.gains = _pid_arrays(reference)
         self._u, self._saturated = np.empty(2), np.zeros(2, dtype=np.bool_)
         self._terms = np.empty(6)
+        self.defence = SampleDefence(len(PID_TERM_LAYOUT.split(',')))
+        self.events: List[Tuple[str, str]] = []
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        if held is not None:
+            return held
         pid_update(self.state, self.gains, self.ts, self.u_limit_v,
                    np.asarray(reference_rad, dtype=float), np.asarray(measured_rad, dtype=float),
                    self._u, self._saturated, self._terms, 0)
-        return LawOutput(self._u.copy(), list(self._saturated), self._terms.copy())
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy()))
 
     def take_events(self) -> List[Tuple[str, str]]:
-        return []
+        events, self.events = self.events, []
+        return events
 
     def estimates(self):
         return None
@@ -590,6 +606,7 @@ class CompiledSupervised:
         self._terms = np.empty(10)
         self._report = np.zeros(5)
         self.events: List[Tuple[str, str]] = []
+        self.defence = SampleDefence(len(self.term_layout.split(',')))
 
     def kernel_arguments(self) -> tuple:
         """The arrays :func:`supervised_update` takes after ``report``."""
@@ -669,6 +686,9 @@ class CompiledSupervised:
         self._sync_gains()
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        if held is not None:
+            return held
         supervised_update(np.asarray(reference_rad, dtype=float),
                           np.asarray(measured_rad, dtype=float), self._u, self._saturated,
                           self._terms, self._report, *self.kernel_arguments())
@@ -676,7 +696,8 @@ class CompiledSupervised:
             self.report_switch(*self._report[2:5])
         if self._report[0]:
             self.report_fallback(int(self._report[0]), float(self._report[1]))
-        return LawOutput(self._u.copy(), list(self._saturated), self._terms.copy())
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy()))
 
     def report_switch(self, code: float, active: float, other: float) -> None:
         """The event of MVSTC switching models: ``code`` 1 + the new candidate, the

@@ -6,11 +6,12 @@ plant applies over [k·Ts, (k+1)·Ts). The node holds no control logic: it reads
 publishes from this interface (:mod:`pos_controller.controller_node`).
 """
 
+import math
 from typing import Any, List, Mapping, NamedTuple, Optional, Protocol, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ['ControlLaw', 'LawOutput', 'Estimates']
+__all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE']
 
 
 class LawOutput(NamedTuple):
@@ -74,3 +75,48 @@ class ControlLaw(Protocol):
         the change) while running. Checks everything first and raises
         :class:`~pos_common.errors.ConfigError` without changing anything if one of them
         cannot be taken."""
+
+
+NON_FINITE_SAMPLE = 'non_finite_sample'
+"""Event code of a sample a law ignored."""
+
+
+class SampleDefence:
+    """A law's own defence against a non-finite sample (a NaN or ±inf measurement or
+    reference), whoever calls it: the law ignores the sample — its state does not change,
+    no estimator sees it — and holds its last input (0 V before any). Reported as a
+    ``non_finite_sample`` event the first time and at the 10th, 100th, … (a node also counts
+    each in its own rejections).
+
+    Each law calls :meth:`held` first in ``update`` and, if that returns None, steps as usual
+    and passes its output through :meth:`remember`.
+    """
+
+    def __init__(self, term_count: int):
+        self.term_count = term_count
+        self.last_u: Optional[np.ndarray] = None
+        self.ignored = 0
+
+    def held(self, reference_rad, measured_rad, events: list) -> Optional[LawOutput]:
+        """None for a finite sample; else the held output (terms NaN), the event appended
+        to ``events``."""
+        r0, r1 = float(reference_rad[0]), float(reference_rad[1])
+        y0, y1 = float(measured_rad[0]), float(measured_rad[1])
+        if math.isfinite(r0) and math.isfinite(r1) and math.isfinite(y0) \
+                and math.isfinite(y1):
+            return None
+        self.ignored += 1
+        u = np.zeros(2) if self.last_u is None else self.last_u.copy()
+        count = self.ignored
+        while count % 10 == 0:
+            count //= 10
+        if count == 1:
+            events.append((NON_FINITE_SAMPLE, (
+                f'reference ({r0!r}, {r1!r}) rad, measurement ({y0!r}, {y1!r}) rad: sample '
+                f'ignored, the last input ({u[0]:.3f}, {u[1]:.3f}) V held'
+                + ('' if self.ignored == 1 else f' ({self.ignored} ignored so far)'))))
+        return LawOutput(u, [False, False], np.full(self.term_count, np.nan))
+
+    def remember(self, output: LawOutput) -> LawOutput:
+        self.last_u = np.array(output.u_v, dtype=float)
+        return output

@@ -13,7 +13,7 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_OPEN_LOOP
-from pos_controller.law import LawOutput
+from pos_controller.law import LawOutput, SampleDefence
 
 __all__ = ['OpenLoop', 'OPEN_LOOP_TERM_LAYOUT']
 
@@ -30,15 +30,23 @@ class OpenLoop:
     def __init__(self, gains_v_per_rad, u_limit_v: float = 5.0):
         self.gains = np.asarray(gains_v_per_rad, dtype=float)
         self.u_limit_v = u_limit_v
+        self.defence = SampleDefence(len(OPEN_LOOP_TERM_LAYOUT.split(',')))
+        self.events: List[Tuple[str, str]] = []
 
     def update(self, reference_rad, measurement_rad) -> LawOutput:
-        """Return (u (2,) [V], saturated (2,) bool, terms (2,) [V])."""
+        """Return (u (2,) [V], saturated (2,) bool, terms (2,) [V]); the measurement is not
+        used, a non-finite reference is ignored (the last input held)."""
+        held = self.defence.held(reference_rad, (0.0, 0.0), self.events)
+        if held is not None:
+            return held
         demand = self.gains * np.asarray(reference_rad, dtype=float)
         u = np.clip(demand, -self.u_limit_v, self.u_limit_v)
-        return LawOutput(u, list(np.abs(demand) > self.u_limit_v), demand)
+        return self.defence.remember(LawOutput(u, list(np.abs(demand) > self.u_limit_v),
+                                               demand))
 
     def take_events(self) -> List[Tuple[str, str]]:
-        return []
+        events, self.events = self.events, []
+        return events
 
     def estimates(self):
         return None

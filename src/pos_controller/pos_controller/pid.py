@@ -28,7 +28,7 @@ from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
 from pos_common.param_spec import check_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import LawOutput
+from pos_controller.law import LawOutput, SampleDefence
 from pos_controller.parameters import PARAMETERS
 
 __all__ = ['PidGains', 'AxisPid', 'IndependentPid', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS']
@@ -149,6 +149,8 @@ class IndependentPid:
                  u_limit_v: float = 5.0):
         self.axes = (AxisPid(gains_x, sample_period_s, u_limit_v),
                      AxisPid(gains_y, sample_period_s, u_limit_v))
+        self.defence = SampleDefence(len(PID_TERM_LAYOUT.split(',')))
+        self.events: List[Tuple[str, str]] = []
 
     def track(self, applied_v) -> None:
         """Another law applied ``applied_v`` (2,) [V] this step (see AxisPid.track)."""
@@ -156,7 +158,11 @@ class IndependentPid:
             axis.track(value)
 
     def update(self, reference_rad, measurement_rad) -> LawOutput:
-        """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT)."""
+        """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT); a
+        non-finite sample is ignored (:class:`~pos_controller.law.SampleDefence`)."""
+        held = self.defence.held(reference_rad, measurement_rad, self.events)
+        if held is not None:
+            return held
         u = np.empty(2)
         saturated = [False, False]
         terms = []
@@ -164,10 +170,11 @@ class IndependentPid:
             u[i], saturated[i], axis_terms = axis.update(float(reference_rad[i]),
                                                          float(measurement_rad[i]))
             terms.extend(axis_terms)
-        return LawOutput(u, saturated, np.array(terms))
+        return self.defence.remember(LawOutput(u, saturated, np.array(terms)))
 
     def take_events(self) -> List[Tuple[str, str]]:
-        return []
+        events, self.events = self.events, []
+        return events
 
     def estimates(self):
         return None

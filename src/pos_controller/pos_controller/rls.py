@@ -82,7 +82,7 @@ class RecursiveLeastSquares:
         z = phi if instrument is None else instrument
         p_z = matvec(self.covariance, z)
         gain = p_z / (lam * self.config.noise_variance + dot(phi, p_z))
-        self.theta += np.outer(gain, error)
+        theta = self.theta + np.outer(gain, error)
         covariance = (self.covariance - np.outer(gain, vecmat(phi, self.covariance))) / lam
         covariance[np.diag_indices_from(covariance)] += self.drift
         if instrument is None:
@@ -91,6 +91,9 @@ class RecursiveLeastSquares:
         if np.any(diagonal > self.max_diagonal):
             scale = np.sqrt(np.minimum(1.0, self.max_diagonal / np.maximum(diagonal, 1e-300)))
             covariance *= np.outer(scale, scale)
+        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))):
+            return error      # nothing non-finite enters θ or P: the update is skipped
+        self.theta[:] = theta
         self.covariance = covariance
         self.updates += 1
         return error

@@ -45,7 +45,7 @@ from pos_controller.fallback import (MAX_HALVINGS, MIN_RECORD_STEPS, RECORD_BETT
                                      closed_loop_radius, likely_measurement_delay,
                                      model_residual, record_model, record_radius,
                                      schedule_pid)
-from pos_controller.law import Estimates, LawOutput
+from pos_controller.law import Estimates, LawOutput, SampleDefence
 from pos_controller.mvstc import Mvstc
 from pos_controller.parameters import PARAMETERS
 from pos_controller.pid import IndependentPid, PidGains
@@ -157,6 +157,7 @@ class SupervisedController:
         self.fallen_back = False
         self.health = HEALTH_OK
         self.events: List[Tuple[str, str]] = []
+        self.defence = SampleDefence(len(self.term_layout.split(',')))
         self._error_run = 0
         self._saturated_run = 0
         self._handback_offset = np.zeros(2)
@@ -241,7 +242,12 @@ class SupervisedController:
             self.health = HEALTH_OK
 
     def update(self, reference_rad, measured_rad) -> LawOutput:
-        """Return (u (2,) [V], saturated (2,), terms) like every law."""
+        """Return (u (2,) [V], saturated (2,), terms) like every law; a non-finite sample
+        is ignored, the last input held (:class:`~pos_controller.law.SampleDefence`): no
+        estimator, guard or PID sees it."""
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        if held is not None:
+            return held
         proposal = self.mvstc.begin(reference_rad, measured_rad)
         self.events.extend(self.mvstc.take_events())
         demand = proposal.demand_v
@@ -271,8 +277,8 @@ class SupervisedController:
         if self._trip_reason is not None:
             self._hand_over(self._trip_reason)
             self._trip_reason = None
-        return LawOutput(u, saturated, np.concatenate([prediction,
-                                                       proposal.minimum_variance_v, pid_terms]))
+        return self.defence.remember(LawOutput(u, saturated, np.concatenate([
+            prediction, proposal.minimum_variance_v, pid_terms])))
 
     def take_events(self) -> List[Tuple[str, str]]:
         events, self.events = self.events, []
