@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench clean
+.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench soak clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -38,6 +38,11 @@ report: setup
 # lines and a table. Not part of make test.
 bench: setup
 	@$(ENV) python tools/bench.py
+
+# 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
+# 50 % and the end (flat), messages lost (0), the run's numbers. Not part of make test.
+soak: setup
+	@$(ENV) python tools/soak.py
 
 lint: setup
 	@$(ENV) ruff check src test tools

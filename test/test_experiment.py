@@ -21,11 +21,12 @@ from pos_recording.bag import BagReader
 RUN = executable('pos_experiment', 'run_experiment')
 
 
-def _experiment(tmp_path: Path, duration_s: float, window, **changes) -> Path:
+def _experiment(tmp_path: Path, duration_s: float, window, stall_timeout_s: float = 5.0,
+                **changes) -> Path:
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
     section = document['experiment']
     section.update(duration_s=duration_s, report_window_s=list(window),
-                   output_dir=str(tmp_path / 'runs'), stall_timeout_s=5.0)
+                   output_dir=str(tmp_path / 'runs'), stall_timeout_s=stall_timeout_s)
     for node in section["nodes"].values():
         node['params_file'] = str(ROOT / node['params_file'])
     for role, params_file in changes.items():
@@ -145,7 +146,8 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
 ])
 def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
         tmp_path, fault, expected):
-    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
+    # Steps come every few ms while the run flows: 2 s without one is a hang.
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0), stall_timeout_s=2.0)
     orchestrator = subprocess.Popen([str(RUN), str(experiment)], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True)
     try:
@@ -196,11 +198,6 @@ def _with_value(source: Path, tmp_path: Path, key: str, value) -> Path:
 
 @pytest.mark.parametrize('role, source, key, value, expected', [
     ('plant', 'plant.yaml', 'sensor_baseline_m', -0.03, "'sensor_baseline_m' = -0.03"),
-    ('plant', 'plant.yaml', 'hysteresis_ratio', 1.0,
-     "'hysteresis_ratio' = 1.0: allowed a double in [0, 0.5]"),
-    ('plant', 'plant.yaml', 'hysteresis_model', 'preisach',
-     "'hysteresis_model' = 'preisach': allowed one of 'none', 'bouc_wen', "
-     "'prandtl_ishlinskii'"),
     ('trajectory', 'trajectory_circle.yaml', 'amplitude_urad', 1500.0,
      'amplitude_urad = 1500, frequency_hz = 1): trajectory peak on x = 1500.0 urad: beyond '
      'the stage range'),

@@ -15,10 +15,11 @@ import pytest
 from harness import ROOT, decode_with_rosbags
 from pos_experiment.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
+from pos_experiment.simulation import simulate_experiment
 from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
 from pos_stage_model.hysteresis_ratio import loop_ratio
-from pos_analysis.summary import format_summary
+from pos_analysis.summary import format_summary, summarize
 
 EXPERIMENTS = sorted((ROOT / 'config' / 'experiments').glob('*.yaml'))
 SHORTENED = {'duration_s': 0.3, 'report_window_s': [0.1, 0.3]}
@@ -36,7 +37,26 @@ def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
             'hysteresis_open_loop', 'chirp_open_loop'} <= names
 
 
-@pytest.mark.parametrize('path', EXPERIMENTS, ids=[p.stem for p in EXPERIMENTS])
+MIRRORED = {'step_y_pid': 'step_x_pid', 'step_y_mvstc': 'step_x_mvstc'}
+"""Experiments whose node run would repeat another's code path (the other axis): checked
+without ROS below; the nodes run the one they mirror."""
+THROUGH_NODES = [path for path in EXPERIMENTS if path.stem not in MIRRORED]
+
+
+@pytest.mark.parametrize('name', sorted(MIRRORED))
+def test_if_a_mirrored_step_runs_without_ros_then_it_meets_the_same_limits(name):
+    """The y-axis steps: the same experiment file, the ROS-free loop (the nodes' numbers
+    bit for bit: test_mvstc_nodes.py), the same settling and overshoot limits."""
+    config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
+    data, _ = simulate_experiment(config)
+    summary = summarize(data, config.report_window_s, config.metrics)
+    (step,) = summary.step_metrics
+    settling, overshoot = STEP_LIMITS[name.rsplit('_', 1)[1]]
+    assert step.axis == 'y' and step.amplitude_urad == pytest.approx(200.0)
+    assert step.settling_time_s < settling and step.overshoot_percent < overshoot
+
+
+@pytest.mark.parametrize('path', THROUGH_NODES, ids=[p.stem for p in THROUGH_NODES])
 def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
         tmp_path, monkeypatch, path: Path):
     # By its installed name, from a directory that is not the repository: the copies

@@ -146,3 +146,10 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     original, repeated = load_signals(bag), load_signals(again)
     for name, values in original.items():
         assert len(values) == 8000 and np.array_equal(repeated[name], values), name
+    fields = {'/pos/reference': lambda m: (m.start_step, list(m.theta_x_rad),
+                                           list(m.theta_y_rad)),
+              '/clock': lambda m: (m.clock.sec, m.clock.nanosec)}
+    for topic, plain in fields.items():      # the messages too, all but the run's token
+        first, second = ([plain(item.message) for item in BagReader(b).messages([topic])]
+                         for b in (bag, again))
+        assert len(first) > 0 and first == second, topic

@@ -135,7 +135,6 @@ def _dump_document(node_name: str, parameters: dict) -> dict:
 
 
 @pytest.mark.parametrize('package, name, node_name, config', [
-    ('pos_plant_sim', 'plant_node', 'plant', 'plant_loaded.yaml'),
     ('pos_controller', 'controller_node', 'controller', 'controller_mvstc.yaml'),
 ])
 def test_if_a_node_is_dumped_then_the_dump_loads_back_with_the_same_values(

@@ -154,29 +154,6 @@ def test_if_the_recording_is_missing_then_the_replay_says_so_in_one_line(harness
     assert len(lines) == 1 and 'no such recording' in lines[0], lines
 
 
-def test_if_a_run_is_repeated_from_its_recording_then_the_values_are_the_same(
-        tmp_path, recording):
-    """rerun BAG: the stored experiment, params files and seed; deterministic lockstep."""
-    rerun = executable('pos_experiment', 'rerun')
-    result = subprocess.run([str(rerun), str(recording), '--output-dir', str(tmp_path),
-                             '--quiet'], capture_output=True, text=True, timeout=300)
-    assert result.returncode == 0, result.stderr
-    (again,) = tmp_path.glob('circle_pid-*/circle_pid')
-    original, repeated = load_signals(recording), load_signals(again)
-    for signal, values in original.items():
-        assert len(values) == 1000 and np.array_equal(repeated[signal], values), signal
-    original, repeated = _decoded_by_topic(recording), _decoded_by_topic(again)
-    for topic in ('/pos/reference', '/clock'):
-        assert len(repeated[topic]) == len(original[topic]) > 0, topic
-        assert ([_without_token(m) for m in repeated[topic]]
-                == [_without_token(m) for m in original[topic]]), topic
-
-
-def _without_token(plain):
-    """A plain message without its run token (each run has its own)."""
-    return tuple(field for field in plain if field[0] not in ('run_token', '_run_token'))
-
-
 def test_if_a_replay_paces_by_simulated_time_then_each_message_is_due_at_its_stamp(recording):
     """time_base sim: due = (recorded /clock − its first value) / rate, the clock decoded
     independently by the bag reader, each message due with the clock before it; wall: by
