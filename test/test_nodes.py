@@ -225,3 +225,38 @@ def test_if_the_recorder_compresses_with_zstd_then_both_readers_read_the_bag(har
     assert [m.message.step for m in BagReader(bag_dir).messages()] == list(range(200))
     with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
         assert {c.topic: c.msgcount for c in reader.connections} == {MEASUREMENT: 200}
+
+
+def test_if_a_node_starts_in_enforced_secure_mode_then_the_pinned_middleware_refuses(
+        harness, tmp_path, monkeypatch):
+    """The evidence for README 'Secure mode': a keystore for the node's enclave and
+    ROS_SECURITY_ENABLE/Enforce make rcl ask Fast DDS for its security plugins, which the
+    pinned wheels lack (built without -DSECURITY=ON). The node says so in one line and
+    exits 2 — it never runs unsecured while Enforce was asked for. When the wheels gain DDS
+    Security this test fails, and secure mode can be built."""
+    enclave = tmp_path / 'keystore' / 'enclaves' / 'plant'
+    enclave.mkdir(parents=True)
+    for name in ('identity_ca.cert.pem', 'cert.pem', 'key.pem', 'permissions_ca.cert.pem',
+                 'governance.p7s', 'permissions.p7s'):
+        (enclave / name).write_text('not a real key\n')
+    monkeypatch.setenv('ROS_SECURITY_KEYSTORE', str(tmp_path / 'keystore'))
+    monkeypatch.setenv('ROS_SECURITY_ENABLE', 'true')
+    monkeypatch.setenv('ROS_SECURITY_STRATEGY', 'Enforce')
+    spawned = harness.start('pos_plant_sim', 'plant_node',
+                            args=['--ros-args', '--enclave', '/plant'])
+    assert spawned.wait(timeout=60) == 2
+    last = [line for line in spawned.log().splitlines() if line.strip()][-1]
+    assert last.startswith('plant_node: cannot create the node: error creating node: This '
+                           "Fast DDS version doesn't have the security libraries"), last
+
+
+def test_if_an_experiment_asks_for_security_then_it_is_refused_in_one_line(tmp_path):
+    from pos_common.errors import ConfigError
+    from pos_experiment.experiment import load_experiment
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
+    document['experiment']['security'] = True
+    path = tmp_path / 'secure.yaml'
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ConfigError, match=r"security = True: DDS Security \(SROS2\) needs "
+                                          'Fast DDS built with -DSECURITY=ON'):
+        load_experiment(path)

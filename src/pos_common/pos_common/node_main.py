@@ -67,7 +67,7 @@ def params_file_problem(argv: Sequence[str]) -> Optional[str]:
 def rcl_error_line(error: Exception) -> str:
     """rcl's initialisation error as one line, without its C source locations."""
     text = ' '.join(str(error).split())
-    text = re.sub(r',? at [^,]*\.c:\d+', '', text)
+    text = re.sub(r',? at [^,]*\.c(?:pp)?:\d+', '', text)
     return 'cannot start: ' + text.removeprefix('failed to initialize rcl: ').strip()
 
 
@@ -98,7 +98,15 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     node = None
     code = 0
     try:
-        node = make_node()
+        try:
+            node = make_node()
+        except Exception as error:
+            if type(error).__name__ != 'RCLError':
+                raise
+            # rcl refused to create the node (e.g. ROS_SECURITY_ENABLE with a middleware
+            # built without DDS Security): one line, not a traceback.
+            raise ConfigError('cannot create the node: ' + rcl_error_line(error).removeprefix(
+                'cannot start: ')) from None
         executor = make_executor(executor_kind)
         executor.add_node(node)
         if run is None:

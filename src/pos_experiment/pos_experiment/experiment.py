@@ -62,7 +62,8 @@ split by job → the package that holds the executable now."""
 PACKAGE_SCHEME = 'package://'
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
-             'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable'}
+             'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
+             'security'}
 
 
 @dataclass(frozen=True)
@@ -212,6 +213,12 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
         raise ExperimentConfigError(
             f'{where}: report_window_s = {window!r}: expected [start, end] with '
             f'0 <= start < end and start < duration_s = {duration:g}')
+    security = section.get('security', False)
+    if security is not False:
+        raise ExperimentConfigError(
+            f'{where}: security = {security!r}: DDS Security (SROS2) needs Fast DDS built '
+            "with -DSECURITY=ON, and the pinned ROS wheels are not (README, 'Secure mode'): "
+            'the suite cannot run a secured experiment; allowed: false')
     switchable = section.get('switchable', False)
     if not isinstance(switchable, bool):
         raise ExperimentConfigError(f'{where}: switchable = {switchable!r}: expected true or '
