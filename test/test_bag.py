@@ -213,3 +213,48 @@ def test_if_an_experiment_is_stored_then_rerun_finds_it_and_maps_moved_executabl
     recorder = config.nodes['recorder']
     assert (recorder.package, recorder.executable) == ('pos_recording', 'recorder_node')
     assert config.nodes['plant'].params_files[0].read_text() == stored['params/plant.yaml']
+
+
+_LIMITED_WRITER = """
+import resource, signal, sys
+sys.path.insert(0, {test_dir!r})
+signal.signal(signal.SIGXFSZ, signal.SIG_IGN)     # as the recorder does: EFBIG, not death
+resource.setrlimit(resource.RLIMIT_FSIZE, ({limit}, {limit}))
+from pos_recording.errors import BagWriteError
+from test_bag import _write_bag
+try:
+    _write_bag({path!r}, steps=400)
+except BagWriteError as error:
+    print(error)
+    sys.exit(3)
+"""
+
+
+@pytest.mark.parametrize('where', ['data', 'summary'])
+def test_if_the_file_system_refuses_a_write_then_the_bag_is_closed_validly_so_far(tmp_path,
+                                                                                where):
+    """A file-size limit (RLIMIT_FSIZE, SIGXFSZ ignored: write() fails with EFBIG, as on a
+    full disk) hit in the middle of the data, or while the summary is written: one error
+    naming the file, and a bag that every reader reads, holding every message written before
+    (contiguous steps), its metadata.yaml counting exactly those."""
+    import subprocess
+    import sys
+    complete = _write_bag(tmp_path / 'complete', steps=400) / 'complete_0.mcap'
+    size = complete.stat().st_size
+    limit = size // 2 if where == 'data' else size - 60
+    path = tmp_path / 'limited'
+    result = subprocess.run([sys.executable, '-c', _LIMITED_WRITER.format(
+        test_dir=str(ROOT / 'test'), limit=limit, path=str(path))],
+        capture_output=True, text=True, timeout=120)
+    assert result.returncode == 3, result.stderr
+    assert f'{path}/limited_0.mcap: cannot write (File too large): recording stopped' in \
+        result.stdout
+    steps = [item.message.step for item in BagReader(path).messages(['/pos/truth'])]
+    assert 0 < len(steps) and steps == list(range(len(steps)))
+    assert len(steps) < 400 if where == 'data' else len(steps) == 400
+    with AnyReader([path], default_typestore=_serializer()) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        decoded = [reader.deserialize(raw, c.msgtype).step for c, _, raw in reader.messages()
+                   if c.topic == '/pos/truth']
+    assert decoded == steps and counts['/pos/truth'] == len(steps)
+    assert (path / 'limited_0.mcap').stat().st_size <= limit

@@ -228,3 +228,45 @@ def test_if_the_antenna_is_mounted_mid_run_then_truth_flags_it_and_an_event_is_r
     events = [item.message for item in BagReader(bag_dir).messages(['/pos/events'])]
     (event,) = events
     assert (event.step, event.code, event.source) == (1000, 'antenna_load_switch', '/plant')
+
+
+def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in_one_line(
+        tmp_path):
+    """A file-size limit put on the recorder mid-run (prlimit RLIMIT_FSIZE; the recorder
+    ignores SIGXFSZ, so its writes fail with EFBIG as on a full disk): the recorder says so in
+    one line and exits; the orchestrator names it, stops the others and exits 1; the bag
+    reads in both readers up to what was written, steps contiguous from 0."""
+    import resource
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
+    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    runs = tmp_path / 'runs'
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
+            if bags and bags[0].stat().st_size > 300_000:
+                break
+            time.sleep(0.1)
+        children = _children(orchestrator.pid)
+        (recorder,) = [pid for pid in children
+                       if b'recorder_node' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        limit = bags[0].stat().st_size + 200_000
+        resource.prlimit(recorder, resource.RLIMIT_FSIZE, (limit, limit))
+        _, stderr = orchestrator.communicate(timeout=120)
+    finally:
+        if orchestrator.poll() is None:
+            orchestrator.kill()
+            orchestrator.wait()
+    assert orchestrator.returncode == 1, stderr
+    failure = [line for line in stderr.splitlines() if 'FAILED' in line]
+    assert len(failure) == 1 and "node 'recorder'" in failure[0], stderr
+    assert 'cannot write (File too large): recording stopped' in failure[0], failure
+    assert not [pid for pid in children if _alive(pid)]
+    bag_dir = bags[0].parent
+    assert bags[0].stat().st_size <= limit
+    steps = read_signals(bag_dir).truth.steps
+    assert len(steps) >= 1000 and np.array_equal(steps, np.arange(len(steps)))
+    with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic: c.msgcount for c in reader.connections}['/pos/plant/samples'] == \
+            BagReader(bag_dir).topic_counts()['/pos/plant/samples'] > 0

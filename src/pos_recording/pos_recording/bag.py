@@ -33,7 +33,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
-from pos_recording.errors import BagError
+from pos_recording.errors import BagError, BagWriteError
 from pos_recording.msgdefs import MessageDefinitions
 
 __all__ = ['Connection', 'BagWriter', 'BagReader', 'qos_to_yaml', 'bag_file_path',
@@ -105,6 +105,61 @@ class _FileInfo:
                 'duration': {'nanoseconds': duration}, 'message_count': self.message_count}
 
 
+class _RecordStream:
+    """The MCAP file, written unbuffered and completely: each ``write`` is one call of the
+    MCAP writer, which hands over whole records, so after a failure the file can be cut
+    back to the last whole write and closed validly (:meth:`salvage`)."""
+
+    # DataEnd (crc 0: not computed); a Footer without a summary section and the magic.
+    _DATA_END = b'\x0f' + struct.pack('<QI', 4, 0)
+    _FOOTER = b'\x02' + struct.pack('<QQQI', 20, 0, 0, 0) + b'\x89MCAP0\r\n'
+
+    def __init__(self, path: Path):
+        self.path = path
+        self._file = open(path, 'wb', buffering=0)
+        self.committed = 0          # bytes in the file after the last complete write
+        self.data_end = None        # offset after the DataEnd record, once written
+        self.failure: Optional[OSError] = None
+
+    def write(self, data) -> int:
+        if self.failure is not None:
+            raise self.failure
+        view = memoryview(data).cast('B')
+        try:
+            while len(view):
+                written = self._file.write(view)    # may be short (a file-size limit)
+                view = view[written:]
+        except OSError as error:
+            self.failure = error
+            raise
+        self.committed += len(data)
+        if self.data_end is None and len(data) == len(self._DATA_END) and data[0] == 0x0F:
+            self.data_end = self.committed      # the writer's finish(): DataEnd on its own
+        return len(data)
+
+    def tell(self) -> int:
+        return self.committed
+
+    def flush(self) -> None:
+        pass
+
+    def close(self) -> None:
+        self._file.close()
+
+    def salvage(self) -> None:
+        """Cut the file back to the last complete write and end it with DataEnd and a
+        Footer: a valid MCAP of every complete record (readers scan it; the summary and its
+        index, which could not be written, are absent)."""
+        end = self.committed if self.data_end is None else self.data_end
+        tail = self._FOOTER if self.data_end is not None else self._DATA_END + self._FOOTER
+        try:
+            self._file.truncate(end)
+            self._file.seek(end)
+            self._file.write(tail)
+        finally:
+            self._file.close()
+
+
 class BagWriter:
     """Writes a bag directory; use as a context manager.
 
@@ -168,13 +223,14 @@ class BagWriter:
 
     def _open_file(self) -> None:
         self.files.append(_FileInfo(bag_file_path(self.bag_dir, len(self.files))))
-        self._stream = open(self.path, 'wb')
+        self._stream = _RecordStream(self.path)
         self._writer = Writer(self._stream, chunk_size=self.chunk_size_bytes,
                               compression=(CompressionType.ZSTD if self.compression == 'zstd'
                                            else CompressionType.NONE))
         self._writer.start(profile='ros2', library='pos_recording')
         self._schemas = {}
         self._channel_ids = {c.id: self._register(c) for c in self.connections}
+        self._counts_at_open = dict(self.counts)
 
     def _register(self, connection: Connection) -> int:
         """Register ``connection``'s schema (once per file) and channel in the open file."""
@@ -232,18 +288,45 @@ class BagWriter:
 
     def write(self, connection: Connection, log_time_ns: int, data: bytes,
               publish_time_ns: Optional[int] = None) -> None:
-        """Write one serialized (CDR) message (in a new file first, if it is time to split)."""
+        """Write one serialized (CDR) message (in a new file first, if it is time to split).
+
+        Raises
+        ------
+        BagWriteError
+            The file system refused the data (disk full, a file-size limit, an I/O error):
+            the bag is then closed validly up to what was written, and takes nothing more.
+        """
+        if self._writer is None:
+            raise BagWriteError(f'{self.bag_dir}: the recording was closed')
         log_time_ns = int(log_time_ns)
-        if self._should_split(log_time_ns):
-            self._write_metadata_yaml(self._finish_file())
-            self._open_file()
-        sequence = self.counts[connection.id]
-        self._writer.add_message(
-            channel_id=self._channel_ids[connection.id], log_time=log_time_ns, data=data,
-            publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
-            sequence=sequence)
+        try:
+            if self._should_split(log_time_ns):
+                self._write_metadata_yaml(self._finish_file())
+                self._open_file()
+            sequence = self.counts[connection.id]
+            self._writer.add_message(
+                channel_id=self._channel_ids[connection.id], log_time=log_time_ns, data=data,
+                publish_time=int(log_time_ns if publish_time_ns is None else publish_time_ns),
+                sequence=sequence)
+        except OSError as error:
+            raise self._salvage(error) from None
         self.counts[connection.id] = sequence + 1
         self.files[-1].note(log_time_ns)
+
+    def _salvage(self, error: OSError) -> BagWriteError:
+        """After a failed write: the open file cut back to its last complete record and
+        ended validly, metadata.yaml written if it can be; the error to raise."""
+        stream, self._writer = self._stream, None
+        kept = stream.committed
+        try:
+            stream.salvage()
+            self._recount()
+            self._write_metadata_yaml(yaml.safe_dump(self.bag_metadata(), sort_keys=False))
+        except (OSError, McapError):
+            pass                          # the file's own tail is what matters
+        reason = error.strerror or str(error)
+        return BagWriteError(f'{stream.path}: cannot write ({reason}): recording stopped, '
+                             f'the bag closed validly with the {kept} bytes written before')
 
     def add_metadata(self, name: str, values: Dict[str, str]) -> None:
         """Store a named string map in the MCAP file (written at close; of a split bag, in
@@ -284,11 +367,35 @@ class BagWriter:
             'ros_distro': 'jazzy',
         }}
 
+    def _recount(self) -> None:
+        """The counts of the salvaged file from what it holds (the messages of the chunk
+        that could not be written are not in it)."""
+        connection_of = {channel: connection
+                         for connection, channel in self._channel_ids.items()}
+        counts = dict(self._counts_at_open)
+        info = self.files[-1] = _FileInfo(self.files[-1].path)
+        with open(info.path, 'rb') as stream:
+            for _, channel, message in NonSeekingReader(stream, validate_crcs=False
+                                                        ).iter_messages():
+                connection = connection_of[channel.id]
+                counts[connection] = counts.get(connection, 0) + 1
+                info.note(message.log_time)
+        self.counts = {connection: counts.get(connection, 0) for connection in self.counts}
+
     def close(self) -> None:
-        """Finish the MCAP file (summary, metadata record) and write metadata.yaml."""
+        """Finish the MCAP file (summary, metadata record) and write metadata.yaml.
+
+        Raises
+        ------
+        BagWriteError
+            The summary could not be written: the file is closed validly without it.
+        """
         if self._writer is None:
             return
-        self._write_metadata_yaml(self._finish_file())
+        try:
+            self._write_metadata_yaml(self._finish_file())
+        except OSError as error:
+            raise self._salvage(error) from None
 
 
 @dataclass

@@ -12,6 +12,8 @@ several files by size or duration. Parameters: see ``PARAMETERS``.
 
 import json
 import re
+import signal
+import sys
 from pathlib import Path
 
 from pos_common.lockstep import ExperimentMember, expected_run_token, process_usage
@@ -22,7 +24,8 @@ from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import RECORDABLE_TOPICS, RECORDED_TOPICS, RECORDER_STATUS, TOPICS
 from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
-from pos_recording.errors import BagError, RecordingConfigError
+from pos_common.errors import LockstepError
+from pos_recording.errors import BagError, BagWriteError, RecordingConfigError
 from pos_pointing_msgs.msg import ExperimentStatus
 from pos_recording.ros_interfaces import message_class, offered_qos_yaml
 from rclpy.node import Node
@@ -127,17 +130,25 @@ class RecorderNode(Node):
         bag = self.bag
         token = expected_run_token()
         self.run_counts[topic] = 0
-        if not token or TOPICS[topic].type_name not in TOKEN_AFTER_HEADER:
-            def write(data: bytes, info) -> None:
+        def record(data: bytes, info) -> None:
+            try:
                 bag.write(connection, info['received_timestamp'], data,
                           info['source_timestamp'])
+            except BagWriteError as error:
+                # Disk full, a file-size limit, an I/O error: the bag is closed validly up
+                # to here; the node ends (exit 3) and the orchestrator reports it.
+                raise LockstepError(str(error)) from None
+
+        if not token or TOPICS[topic].type_name not in TOKEN_AFTER_HEADER:
+            def write(data: bytes, info) -> None:
+                record(data, info)
                 self.run_counts[topic] += 1
             return write
 
         def write_counting_the_run(data: bytes, info) -> None:
             # Everything is recorded; the counts the orchestrator checks for completeness
             # are this run's messages (a stray's, with another token, are not the nodes').
-            bag.write(connection, info['received_timestamp'], data, info['source_timestamp'])
+            record(data, info)
             if run_token_of(data) == token:
                 self.run_counts[topic] += 1
         return write_counting_the_run
@@ -154,10 +165,16 @@ class RecorderNode(Node):
 
     def close(self) -> None:
         """Finalise the bag (called on shutdown, also after SIGINT/SIGTERM)."""
-        self.bag.close()
+        try:
+            self.bag.close()
+        except BagWriteError as error:
+            print(f'recorder_node: {error}', file=sys.stderr, flush=True)
 
 
 def main(args=None):
+    # A file-size limit must fail the write (EFBIG), which the bag handles, not kill the
+    # process (SIGXFSZ's default) with a half-written file.
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
     return run_node(RecorderNode, args, executor_kind='single_threaded')
 
 
