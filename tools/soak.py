@@ -2,9 +2,10 @@
 
 Runs the MVSTC circle for 60 s simulated (600,000 steps at 10 kHz) through the separate
 nodes, recorder on, and prints ``name=value`` lines: the peak resident memory (VmHWM) of
-every process at 10 % and 50 % of the run (read from /proc while it runs) and at its end
-(the nodes' own accounting in their final statuses), the messages lost (0), the wall time
-and the run's numbers. Not part of ``make test``. ``--duration-s`` runs another length.
+every process at 10 %, 50 % and 100 % of the run (read from /proc while it runs; the
+orchestrator's also after it has analysed the recording, which holds every step in memory),
+the messages lost (0), the wall time and the run's numbers. Not part of ``make test``.
+``--duration-s`` runs another length.
 """
 
 import argparse
@@ -13,10 +14,8 @@ import resource
 import sys
 from pathlib import Path
 
-import yaml
-
 ROOT = Path(__file__).resolve().parents[1]
-MILESTONES = (0.1, 0.5)
+MILESTONES = (0.1, 0.5, 1.0)
 
 
 def _peak_rss_bytes(pid: int) -> int:
@@ -66,6 +65,7 @@ def main(argv=None) -> int:
     from pos_experiment.experiment import load_experiment
     from pos_experiment.orchestrator import Orchestrator, print_result
     config = load_experiment(args.experiment, {'duration_s': args.duration_s,
+                                               'report_window_s': [1.0, args.duration_s],
                                                'output_dir': args.output_dir})
     holder = [None]
     milestones = Milestones(holder, sys.stderr)
@@ -75,10 +75,7 @@ def main(argv=None) -> int:
     if result.failure is not None or result.summary is None:
         print(f'soak: FAILED: {result.failure}', file=sys.stderr)
         return 1
-    document = yaml.safe_load((result.run_dir / 'summary.yaml').read_text())
-    final = {name: int(usage['peak_rss_bytes'])
-             for name, usage in document.get('processes', {}).items()}
-    final['orchestrator'] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    analysed = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     lines = [f'soak_steps={result.summary.steps}',
              f'soak_simulated_s={result.summary.steps * config.sample_period_s:g}',
              f'soak_wall_s={result.wall_time_s:.1f}',
@@ -87,19 +84,18 @@ def main(argv=None) -> int:
     for axis, stats in result.summary.errors.items():
         lines.append(f'soak_max_error_{axis}_urad={stats.max_abs_urad:.3f}')
         lines.append(f'soak_rms_error_{axis}_urad={stats.rms_urad:.3f}')
-    processes = sorted(set(final) | {p for s in milestones.samples.values() for p in s})
+    processes = sorted({p for sample in milestones.samples.values() for p in sample})
     for process in processes:
-        for label, sample in (('10pct', milestones.samples.get(0.1, {})),
-                              ('50pct', milestones.samples.get(0.5, {})),
-                              ('end', final)):
-            if process in sample:
-                lines.append(f'soak_peak_rss_mib_{process}_{label}='
-                             f'{sample[process] / 2**20:.1f}')
+        for milestone in MILESTONES:
+            value = milestones.samples.get(milestone, {}).get(process)
+            if value is not None:
+                lines.append(f'soak_peak_rss_mib_{process}_{round(100 * milestone)}pct='
+                             f'{value / 2**20:.1f}')
+    lines.append(f'soak_peak_rss_mib_orchestrator_after_analysis={analysed / 2**20:.1f}')
     print('\n'.join(lines))
-    print('\n| process | peak RSS at 10 % | at 50 % | at the end |\n| --- | --- | --- | --- |')
+    print('\n| process | peak RSS at 10 % | at 50 % | at 100 % |\n| --- | --- | --- | --- |')
     for process in processes:
-        cells = [milestones.samples.get(0.1, {}).get(process),
-                 milestones.samples.get(0.5, {}).get(process), final.get(process)]
+        cells = [milestones.samples.get(m, {}).get(process) for m in MILESTONES]
         print(f'| {process} | ' + ' | '.join('-' if c is None else f'{c / 2**20:.1f} MiB'
                                               for c in cells) + ' |')
     return 1 if result.lost else 0

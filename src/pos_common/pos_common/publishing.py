@@ -26,7 +26,12 @@ def publish_with_retry(publisher, message, topic: str) -> None:
         try:
             publisher.publish(message)
             return
-        except Exception as error:  # rclpy raises RCLError, which is not exported
+        except Exception as error:
+            # Only the middleware's refusal (rclpy's RCLError, not exported: "cannot publish
+            # data" while the history is full) is back-pressure; a malformed message
+            # (TypeError, AttributeError, ...) is a bug and raises at once.
+            if type(error).__name__ != 'RCLError':
+                raise
             now = time.monotonic()
             deadline = deadline or now + _RETRY_LIMIT_S
             if now > deadline:
