@@ -146,8 +146,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
 ])
 def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
         tmp_path, fault, expected):
-    # Steps come every few ms while the run flows: 2 s without one is a hang.
-    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0), stall_timeout_s=2.0)
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
     orchestrator = subprocess.Popen([str(RUN), str(experiment)], stdout=subprocess.PIPE,
                                     stderr=subprocess.PIPE, text=True)
     try:
