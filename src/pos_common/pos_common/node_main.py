@@ -6,8 +6,10 @@ always destroys the node and shuts the context down, so a SIGINT or SIGTERM ends
 through its normal ``close()`` (the recorder finalises its bag there).
 """
 
+import faulthandler
 import os
 import re
+import signal
 import sys
 from typing import Callable, Optional, Sequence
 
@@ -82,6 +84,9 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     after SIGINT/SIGTERM.
     """
     apply_suite_environment()
+    # `kill -USR1 <pid>` prints every thread's Python stack to the node's log: what a hung
+    # node is doing, without a debugger.
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
