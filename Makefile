@@ -18,7 +18,8 @@ test: setup
 	@$(ENV) python -m pytest
 
 # A stranger flooding every topic of a real run (test/test_hostile.py; not in make test:
-# about one run in four still stalls at step 0 under the flood, README Safety).
+# on a loaded machine about one run in eight still stalls at step 0, the cause found and
+# the fix to come: README Safety, "Not yet").
 test-hostile: setup
 	@$(ENV) python -m pytest -m hostile test/test_hostile.py
 
