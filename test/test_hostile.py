@@ -2,11 +2,11 @@
 
 A hostile node — named like the controller — publishes, all through the run: commands with
 NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; fake READY, FAILED
-and start statuses. The flood test is marked ``hostile`` and runs with ``make test-
-hostile``, not ``make test``: on a loaded machine about one run in eight still stalls at
-step 0 (the trajectory's start gate is fooled by the stranger's name; README, Safety, "Not
-yet"). It cannot know the run's token (random, given by the orchestrator to the nodes it
-starts), so the plant, the controller, the members and the monitor refuse all of it (the
+and start statuses. The flood test is marked ``hostile`` and runs with ``make
+test-hostile``, not ``make test``: on a loaded machine about one run in eight still stalls
+at step 0 (the trajectory's start gate is fooled by the stranger's name; README, Safety,
+"Not yet"). It cannot know the run's token (random, given by the orchestrator to the nodes
+it starts), so the plant, the controller, the members and the monitor refuse all of it (the
 stranger's name also fools the start gate's "is the controller in the graph": the plant then
 re-sends an unanswered measurement until the real controller's reader has it): the run
 finishes, its recorded truth equals the ROS-free loop's (the nodes' arithmetic,
