@@ -50,6 +50,19 @@ def _children(pid: int):
     return found
 
 
+def _growing_bag(runs: Path, size_bytes: int, deadline: float) -> Path:
+    """The run's first MCAP file once it holds more than ``size_bytes`` (steps are flowing),
+    or the last one seen when ``deadline`` (monotonic time) passes."""
+    bag = None
+    while time.monotonic() < deadline:
+        bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
+        bag = bags[0] if bags else None
+        if bag is not None and bag.stat().st_size > size_bytes:
+            break
+        time.sleep(0.1)
+    return bag
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
@@ -120,12 +133,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
-            if bags and bags[0].stat().st_size > 300_000:
-                break
-            time.sleep(0.2)
+        _growing_bag(runs, 300_000, time.monotonic() + 120)
         children = _children(orchestrator.pid)
         orchestrator.send_signal(number)
         _, stderr = orchestrator.communicate(timeout=90)
@@ -161,11 +169,7 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
         assert controller is not None, 'controller process never appeared'
         children = _children(orchestrator.pid)
         # Wait until steps are flowing (the recording grows), then kill the controller.
-        while time.monotonic() < deadline:
-            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
-            if bags and bags[0].stat().st_size > 600_000:
-                break
-            time.sleep(0.2)
+        _growing_bag(runs, 600_000, deadline)
         os.kill(controller, fault)
         stdout, stderr = orchestrator.communicate(timeout=90)
     finally:
@@ -241,16 +245,11 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
     try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline:
-            bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
-            if bags and bags[0].stat().st_size > 300_000:
-                break
-            time.sleep(0.1)
+        bag = _growing_bag(runs, 300_000, time.monotonic() + 120)
         children = _children(orchestrator.pid)
         (recorder,) = [pid for pid in children
                        if b'recorder_node' in Path(f'/proc/{pid}/cmdline').read_bytes()]
-        limit = bags[0].stat().st_size + 200_000
+        limit = bag.stat().st_size + 200_000
         resource.prlimit(recorder, resource.RLIMIT_FSIZE, (limit, limit))
         _, stderr = orchestrator.communicate(timeout=120)
     finally:
@@ -262,8 +261,8 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
     assert len(failure) == 1 and "node 'recorder'" in failure[0], stderr
     assert 'cannot write (File too large): recording stopped' in failure[0], failure
     assert not [pid for pid in children if _alive(pid)]
-    bag_dir = bags[0].parent
-    assert bags[0].stat().st_size <= limit
+    bag_dir = bag.parent
+    assert bag.stat().st_size <= limit
     steps = read_signals(bag_dir).truth.steps
     assert len(steps) >= 1000 and np.array_equal(steps, np.arange(len(steps)))
     with AnyReader([bag_dir], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:

@@ -57,6 +57,7 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
 #: and can refuse a name the node does not have, whichever way it came.
 NODE_OPTIONS = {'automatically_declare_parameters_from_overrides': True}
 
+
 def given_overrides(node: Node) -> Dict[str, Any]:
     """The override values that reached ``node`` (created with :data:`NODE_OPTIONS`), by
     name, rclpy's own parameters left out."""

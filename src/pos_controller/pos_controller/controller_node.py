@@ -50,9 +50,9 @@ __all__ = ['ControllerNode', 'main']
 
 
 WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
+"""Event codes published with SEVERITY_WARNING (the rest are INFO)."""
 MAX_REFERENCE_RAD = 0.01
 """Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
-"""Event codes published with SEVERITY_WARNING (the rest are INFO)."""
 
 
 class ControllerNode(Node):
