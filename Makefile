@@ -17,11 +17,11 @@ run: setup
 test: setup
 	@$(ENV) python -m pytest
 
-# A stranger flooding every topic of a real run (test/test_hostile.py; not in make test:
-# on a loaded machine about one run in eight still stalls at step 0, the cause found and
-# the fix to come: README Safety, "Not yet").
+# The flood test ten times over (a stranger floods every topic of a real run; in make test
+# once): for a machine under load, where a start-up race would show.
 test-hostile: setup
-	@$(ENV) python -m pytest -m hostile test/test_hostile.py
+	@for i in 1 2 3 4 5 6 7 8 9 10; do \
+	  $(ENV) python -m pytest -q test/test_hostile.py -k floods || exit 1; done
 
 # Every experiment file in config/experiments/, one after the other (about 6 minutes).
 experiments: setup

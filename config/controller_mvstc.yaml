@@ -22,6 +22,11 @@ controller:
       drift_c: 1.0e-3                # the offset the hysteresis leaves moves fast
       noise_variance_urad2: 0.5      # sensor noise (0.71 urad rms)
       dead_zone_urad: 0.0
+      # A sensor glitch is not learned: a prediction error above 20 x 0.71 = 14.1 urad with no
+      # other in the 20 samples before it (after 100 updates: the initial model converging).
+      outlier_threshold_sigma: 20.0
+      outlier_window: 20
+      outlier_warmup_updates: 100
       b0_min_fraction: 1.0e-3
       max_coupling: 0.2
       measurement_delay_steps: 0     # match the plant's sensor_delay_steps

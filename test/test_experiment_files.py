@@ -46,7 +46,7 @@ THROUGH_NODES = [path for path in EXPERIMENTS if path.stem not in MIRRORED]
 @pytest.mark.parametrize('name', sorted(MIRRORED))
 def test_if_a_mirrored_step_runs_without_ros_then_it_meets_the_same_limits(name):
     """The y-axis steps: the same experiment file, the ROS-free loop (the nodes' numbers
-    bit for bit: test_mvstc_nodes.py), the same settling and overshoot limits."""
+    bit for bit: test_hostile.py), the same settling and overshoot limits."""
     config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
     data, _ = simulate_experiment(config)
     summary = summarize(data, config.report_window_s, config.metrics)

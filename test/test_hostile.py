@@ -1,18 +1,16 @@
 """Strangers on the graph during a real run: nothing they publish gets through.
 
 A hostile node — named like the controller — publishes, all through the run: commands with
-NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; fake READY, FAILED
-and start statuses. The flood test is marked ``hostile`` and runs with ``make
-test-hostile``, not ``make test``: on a loaded machine about one run in eight still stalls
-at step 0 (the trajectory's start gate is fooled by the stranger's name; README, Safety,
-"Not yet"). It cannot know the run's token (random, given by the orchestrator to the nodes
-it starts), so the plant, the controller, the members and the monitor refuse all of it (the
-stranger's name also fools the start gate's "is the controller in the graph": the plant then
-re-sends an unanswered measurement until the real controller's reader has it): the run
-finishes, its recorded truth equals the ROS-free loop's (the nodes' arithmetic,
-test_mvstc_nodes.py) bit for bit, and the rejections are in the bag as events. A second test
-makes the plant's core reject a non-finite command from the trusted controller itself (the
-last valid input applied for that step).
+NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; reference chunks;
+fake READY, FAILED and start statuses. It cannot know the run's token (random, given by the
+orchestrator to the nodes it starts), so the plant, the controller, the members and the
+monitor refuse all of it, and its name cannot fool the start gate (which waits for the
+members' readers by DDS identity: README, Safety). The run finishes, and its recorded truth,
+measurements, commands and aimed reference equal the ROS-free loop's bit for bit — which
+also makes every ROS-free test speak for the nodes — and the rejections are in the bag as
+events and as counts. Other tests: the plant's core rejects a non-finite command from the
+trusted controller itself (the last valid input applied for that step); fault injection
+through the nodes; one-off stranger messages named FOREIGN.
 """
 
 import math
@@ -20,15 +18,17 @@ import signal
 import subprocess
 
 import numpy as np
-import pytest
 
 from harness import ROOT, decode_with_rosbags, executable, experiment_copy
-from pos_common.topics import COMMAND, MEASUREMENT, STATUS, TOPICS
+from pos_analysis.signals import read_signals
+from pos_common.topics import COMMAND, MEASUREMENT, REFERENCE, STATUS, TOPICS
 from pos_experiment.experiment import load_experiment
 from pos_experiment.simulation import simulate_experiment
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
-from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus, TiltMeasurement
+from pos_pointing_msgs.msg import (DriveCommand, ExperimentStatus, ReferenceChunk,
+                                   TiltMeasurement)
 from pos_recording.bag import BagReader
+from pos_trajectory.shapes import Ellipse
 
 RUN = executable('pos_experiment', 'run_experiment')
 
@@ -42,6 +42,7 @@ class Stranger:
         self.measurements = node.create_publisher(TiltMeasurement, MEASUREMENT,
                                                   TOPICS[MEASUREMENT].qos)
         self.status = node.create_publisher(ExperimentStatus, STATUS, TOPICS[STATUS].qos)
+        self.reference = node.create_publisher(ReferenceChunk, REFERENCE, TOPICS[REFERENCE].qos)
         self.step = 0
         self.sent = 0
 
@@ -53,6 +54,9 @@ class Stranger:
             self.commands.publish(command)
         self.measurements.publish(TiltMeasurement(run_token=12345, step=self.step + 1,
                                                   theta_x_rad=math.nan, theta_y_rad=0.0))
+        self.reference.publish(ReferenceChunk(run_token=12345, start_step=self.step,
+                                              step_period_s=1e-4, theta_x_rad=[1e-3] * 10,
+                                              theta_y_rad=[math.nan] * 10))
         for state in (ExperimentStatus.STATE_READY, ExperimentStatus.STATE_FAILED):
             self.status.publish(ExperimentStatus(reporter='/controller', state=state,
                                                  run_token=12345, message='stranger'))
@@ -63,11 +67,10 @@ class Stranger:
         self.sent += 1
 
 
-@pytest.mark.hostile
-def test_if_a_stranger_floods_every_topic_then_the_run_is_the_clean_run_bit_for_bit(
+def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_for_bit(
         harness, tmp_path):
-    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.6,
-                                 report_window_s=[0.1, 0.6], seed=3,
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=1.5,
+                                 report_window_s=[1.0, 1.5], seed=7,
                                  output_dir=str(tmp_path / 'runs'))
     stranger = Stranger(harness.extra_node('controller'))
 
@@ -92,19 +95,40 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_clean_run_bit_for_
     assert stranger.sent > 20
     bag = next((tmp_path / 'runs').glob('circle_mvstc-*/circle_mvstc'))
     nodes = decode_with_rosbags(bag)
+    assert len(nodes['u']) == len(nodes['aimed']) == 15000
     data, law = simulate_experiment(load_experiment(experiment))
+    assert law.active == 'mvstc' and not law.events
     np.testing.assert_array_equal(nodes['truth'], data.truth_rad)
+    np.testing.assert_array_equal(nodes['measured'], data.measured_rad)
     np.testing.assert_array_equal(nodes['u'], data.u_v)
+    # The controller aims at r((k+1) Ts): its recorded reference at step k is the shape's
+    # value one step ahead, exactly.
+    ahead = Ellipse(600e-6, 600e-6, 1.0, 0.0).sample(np.arange(1, 15001) * 1e-4)
+    np.testing.assert_array_equal(nodes['aimed'], np.column_stack(ahead))
+    assert set(read_signals(bag).command['source'][:, 0]) == {DriveCommand.SOURCE_MVSTC}
+    assert '(5000 samples)' in output                    # steps 10000 .. 14999
     events = [(item.message.source, item.message.code, item.message.text)
               for item in BagReader(bag).messages(['/pos/events'])]
     rejected = [text for _, code, text in events if code == 'input_rejected']
     assert any('a command with run token 12345' in text for text in rejected)
     assert any(source == '/controller' and 'a measurement with run token 12345' in text
                for source, _, text in events)
+    assert any(source == '/controller' and 'a reference chunk with run token 12345' in text
+               for source, _, text in events)
     # Rate-limited: a handful in full per kind and node, then one per power of ten.
     assert len(rejected) < 40
     totals = [text for _, code, text in events if code == 'inputs_rejected']
     assert any(text.startswith('token: ') for text in totals)
+    # The counts in the recorded sample blocks (up to each node's last block; the totals
+    # events come at the very end): every kind the events named, at least the ones the
+    # events reported in full, and no more than the totals.
+    counts = read_signals(bag).rejected
+    final = {source: dict(item.split(': ') for item in text.split(', '))
+             for source, code, text in events if code == 'inputs_rejected'}
+    for node, kinds in (('plant', ['token']), ('controller', ['reference_token', 'token'])):
+        for kind in kinds:
+            assert 5 <= counts[node][kind] <= int(final['/' + node][kind]), (counts, final)
+    assert 'REJECTED      controller: reference_token ' in output
 
 
 def test_if_the_trusted_controller_sends_a_nan_command_then_the_plant_applies_the_last_valid():
@@ -150,7 +174,6 @@ def test_if_the_controller_sends_nan_and_strangers_publish_once_then_the_run_nam
     input: test above) — the recorded truth equals a plant core fed the recorded commands,
     bit for bit; the stranger's messages are named FOREIGN, not LOST, and not analysed."""
     import yaml
-    from pos_analysis.signals import read_signals
     from pos_common.param_spec import params_file_values
     from pos_common.topics import CLOCK, PLANT_SAMPLES
     from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS

@@ -304,10 +304,11 @@ def test_if_the_estimator_is_least_squares_then_it_tracks_until_the_plant_change
     biased under sensor noise: when the antenna is mounted at 2 s (model switching off) it
     loses the stage on some seeds (the guard hands over to a PID scheduled down to be stable,
     hundreds of urad off), where IV holds every seed (worst 30.4 urad over the last second,
-    seed 3; model switching brings it to 3: the tests above)."""
+    seed 3; model switching brings it to 3: the tests above). With the outlier test (on by
+    default, off here) least squares holds every seed too (worst 21.9 urad)."""
     # The estimator alone, as the paper, under the loose guard of before the checked
     # fallback (the shipped guard hands the adaptation transient to a safe PID).
-    adapting = ADAPT_EVERYTHING
+    adapting = {**ADAPT_EVERYTHING, 'mvstc.outlier_threshold_sigma': 0.0}
     ls = {'mvstc.estimator': 'least_squares', **adapting}
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     worst, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (1.0, 4.0),

@@ -1,52 +1,21 @@
-"""MVSTC through the separate nodes: the circle end to end, and live retuning by service."""
+"""MVSTC through the separate nodes: live retuning by service. (The circle end to end, bit
+for bit with the ROS-free loop, is in test_hostile.py, under a stranger's flood.)"""
 
 import signal
 import subprocess
 from pathlib import Path
 
 import numpy as np
-import pytest
 from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
 
-from harness import ROOT, decode_with_rosbags, executable, experiment_copy
+from harness import executable, experiment_copy
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_signals, recorded_parameter_changes
 from pos_recording.bag import BagReader
-from pos_experiment.experiment import load_experiment
-from pos_experiment.orchestrator import Orchestrator
-from pos_experiment.simulation import simulate_experiment
-from pos_trajectory.shapes import Ellipse
 from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus
 
 RUN = executable('pos_experiment', 'run_experiment')
-
-
-@pytest.mark.parametrize('seed', [7])
-def test_if_mvstc_runs_the_circle_through_the_nodes_then_it_equals_the_ros_free_loop_bit_for_bit(
-        tmp_path, seed):
-    """The separate nodes and simulate_experiment() give the same numbers, step for step: so
-    every ROS-free test (tracking over seeds, guard, load switch) speaks for the nodes too.
-    The controller aims at r((k+1) Ts): its recorded reference at step k is the shape's value
-    one step ahead, exactly."""
-    config = load_experiment(ROOT / 'config/experiments/circle_mvstc.yaml', {
-        'duration_s': 1.5, 'report_window_s': [1.0, 1.5], 'output_dir': str(tmp_path),
-        'seed': seed})
-    result = Orchestrator(config, progress=None).run()
-    assert result.ok, result.failure
-    nodes = decode_with_rosbags(result.bag_dir)
-    assert len(nodes['u']) == len(nodes['aimed']) == 15000
-    data, law = simulate_experiment(config)
-    assert law.active == 'mvstc' and not law.events
-    np.testing.assert_array_equal(nodes['truth'], data.truth_rad)
-    np.testing.assert_array_equal(nodes['measured'], data.measured_rad)
-    np.testing.assert_array_equal(nodes['u'], data.u_v)
-    ahead = Ellipse(600e-6, 600e-6, 1.0, 0.0).sample(np.arange(1, 15001) * 1e-4)
-    np.testing.assert_array_equal(nodes['aimed'], np.column_stack(ahead))
-    errors = result.summary.errors
-    assert errors['x'].samples == 5000            # steps 10000 .. 14999
-    assert set(read_signals(result.bag_dir).command['source'][:, 0]) == {
-        DriveCommand.SOURCE_MVSTC}
 
 
 def _parameter(name, value) -> Parameter:

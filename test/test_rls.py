@@ -142,29 +142,38 @@ def test_if_the_covariance_grows_past_its_bound_then_it_is_scaled_back_keeping_c
     assert np.all(np.linalg.eigvalsh(rls.covariance) > 0)
 
 
-@pytest.mark.parametrize('hostile', [False, True], ids=['clean', 'hostile'])
+@pytest.mark.parametrize('samples', ['clean', 'hostile', 'outliers'])
 @pytest.mark.parametrize('estimator', ['least_squares', 'instrumental_variable'])
 def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_bit_for_bit(
-        estimator, hostile):
+        estimator, samples):
     """Also with hostile samples (a regressor of 1e300, an inf target, a NaN regressor):
-    an update that would put a non-finite value into θ or P is skipped, in both."""
+    an update that would put a non-finite value into θ or P is skipped, in both; and with
+    isolated outliers and runs of them (the outlier test on)."""
     phi, y, instruments, _ = _data(7)
-    if hostile:
-        phi, y = phi.copy(), y.copy()
+    phi, y = phi.copy(), y.copy()
+    config = RlsConfig(0.995, 0.3, 0.01)
+    if samples == 'hostile':
         phi[50::97] *= 1e300
         y[70::97, 0] = np.inf
         phi[90::97, 1] = np.nan
+    elif samples == 'outliers':
+        y[150:300:97, 1] += 40.0                 # isolated
+        y[320:326] -= 40.0                       # six in a row: learned from the second
+        config = RlsConfig(0.995, 0.3, 0.01, outlier_threshold=20.0, outlier_window=20,
+                           outlier_warmup_updates=100)
     drift = np.linspace(1e-6, 1e-4, N_PARAMETERS)
     bound = np.full(N_PARAMETERS, 3.0)
-    config = RlsConfig(0.995, 0.3, 0.01)
     reference = RecursiveLeastSquares(np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS),
                                       config, drift=drift, max_diagonal=bound)
     theta, covariance = np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS)
-    p = np.zeros(14)
+    p = np.zeros(kernels._FLOAT_SLOTS)
     p[kernels._FORGETTING], p[kernels._NOISE_VARIANCE] = config.forgetting, config.noise_variance
     p[kernels._DEAD_ZONE] = config.dead_zone
-    ints = np.zeros(15, dtype=np.int64)
+    p[kernels._OUTLIER_THRESHOLD] = config.outlier_threshold
+    ints = np.zeros(kernels._INT_SLOTS, dtype=np.int64)
     ints[kernels._INSTRUMENTAL] = int(estimator == 'instrumental_variable')
+    ints[kernels._OUTLIER_WINDOW] = config.outlier_window
+    ints[kernels._OUTLIER_WARMUP] = config.outlier_warmup_updates
     error, work = np.zeros(2), np.zeros((6, N_PARAMETERS))
     updated = np.zeros((N_PARAMETERS, N_PARAMETERS))
     for k in range(N_SAMPLES):
@@ -176,7 +185,42 @@ def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_
     np.testing.assert_array_equal(theta, reference.theta)
     np.testing.assert_array_equal(covariance, reference.covariance)
     assert ints[kernels._UPDATES] == reference.updates > 0
+    assert ints[kernels._OUTLIERS] == reference.outliers_ignored
     assert np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))
+    if samples == 'outliers':
+        # Every isolated one after the warm-up, and the first of the run of six.
+        assert reference.outliers_ignored == len(range(150, 300, 97)) + 1
+        return
+    hostile = samples == 'hostile'
     skipped = N_SAMPLES - reference.updates
     # The inf targets and NaN regressors always; the 1e300 regressors where they overflow.
     assert skipped >= 2 * len(range(70, N_SAMPLES, 97)) if hostile else skipped < N_SAMPLES
+
+
+def test_if_an_isolated_outlier_arrives_then_the_estimate_is_as_if_it_never_came():
+    """After the warm-up, one sample 40 off (800 σ of the noise) changes neither θ nor P:
+    bit for bit the estimator that never saw it. A lasting offset is a real change: from its
+    second sample on every sample is learned, and it converges to the shifted model."""
+    phi, y, _, theta_true = _data(3)
+    config = RlsConfig(1.0, 0.05**2, 0.0, outlier_threshold=1.0, outlier_window=20,
+                       outlier_warmup_updates=50)
+    glitched, clean = y.copy(), np.delete(y, 120, axis=0)
+    glitched[120, 0] += 40.0
+    seen = _recursive(phi, glitched, None, np.zeros((9, 2)), np.eye(9) * 100, config)
+    without = _recursive(np.delete(phi, 120, axis=0), clean, None, np.zeros((9, 2)),
+                         np.eye(9) * 100, config)
+    np.testing.assert_array_equal(seen.theta, without.theta)
+    np.testing.assert_array_equal(seen.covariance, without.covariance)
+    assert seen.outliers_ignored == 1 and without.outliers_ignored == 0
+    # A real change: the offset of output 0 moves by 2 (40 σ) at sample 200 and stays.
+    phi_c = np.column_stack([phi[:, :8], np.ones(N_SAMPLES)])
+    shifted = phi_c @ np.vstack([theta_true[:8], np.zeros((1, 2))])
+    shifted += 0.05 * np.random.default_rng(5).standard_normal(shifted.shape)
+    shifted[200:, 0] += 2.0
+    rls = _recursive(phi_c, shifted, None, np.zeros((9, 2)), np.eye(9) * 100, config,
+                     drift=np.r_[np.zeros(8), 1e-2])
+    ungated = _recursive(phi_c, shifted, None, np.zeros((9, 2)), np.eye(9) * 100,
+                         RlsConfig(1.0, 0.05**2, 0.0), drift=np.r_[np.zeros(8), 1e-2])
+    assert rls.outliers_ignored == 1               # the change's first sample only
+    assert rls.theta[8, 0] == pytest.approx(2.0, abs=0.1)     # 2 σ of this drift's estimate
+    assert rls.theta[8, 0] == pytest.approx(ungated.theta[8, 0], abs=0.005)  # 0.0022

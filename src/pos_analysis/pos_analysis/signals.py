@@ -95,6 +95,16 @@ class RecordingSignals:
     foreign: Dict[str, int] = field(default_factory=dict)
     """Messages per topic from outside the run (another run token than the one stored
     with the experiment: a stranger, a replay, another experiment): recorded, not read."""
+    rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
+    """Inputs each node refused, by kind (``plant``, ``controller``: the counts of its last
+    sample block)."""
+
+
+def _rejected(signals: RecordingSignals, node: str, m) -> None:
+    kinds = getattr(m, 'rejected_kinds', None)       # absent in bags of older versions
+    if kinds:
+        signals.rejected[node] = dict(zip(kinds, (int(c) for c in m.rejected_counts),
+                                          strict=True))
 
 
 def _numbers(values) -> np.ndarray:
@@ -110,6 +120,7 @@ def _xy(x, y) -> np.ndarray:
 
 def _plant_samples(signals: RecordingSignals, m) -> None:
     steps = m.start_step + np.arange(len(m.theta_x_rad))
+    _rejected(signals, 'plant', m)
     signals.sample_period_s = signals.sample_period_s or m.step_period_s
     signals.hysteresis_layout = m.hysteresis_layout
     signals.truth.add_block(
@@ -126,6 +137,7 @@ def _plant_samples(signals: RecordingSignals, m) -> None:
 
 def _controller_samples(signals: RecordingSignals, m) -> None:
     steps = m.start_step + np.arange(len(m.u_x_v))
+    _rejected(signals, 'controller', m)
     signals.command.add_block(steps, u=_xy(m.u_x_v, m.u_y_v),
                               saturated=_xy(m.saturated_x, m.saturated_y),
                               source=_numbers(m.source))

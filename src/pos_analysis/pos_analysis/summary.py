@@ -59,6 +59,8 @@ class RunData:
     """(step it applies from, node, change) of every live parameter change."""
     foreign: Dict[str, int] = field(default_factory=dict)
     """Messages per topic from outside the run (recorded, not analysed)."""
+    rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
+    """Inputs each node refused, by kind."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -109,7 +111,7 @@ def load_run(path, progress=None) -> RunData:
                                            'steps': int(m.step)}
                     for reporter, m in sorted(signals.finished.items())},
                    recorded_parameter_changes(path, signals.run_token or None),
-                   dict(signals.foreign))
+                   dict(signals.foreign), dict(signals.rejected))
 
 
 def recorded_parameter_changes(path, run_token: Optional[int] = None
@@ -186,6 +188,7 @@ class RunSummary:
     processes: Dict[str, Dict[str, float]] = field(default_factory=dict)
     parameter_changes: List[Tuple[int, str, str]] = field(default_factory=list)
     foreign: Dict[str, int] = field(default_factory=dict)
+    rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
     notes: list = field(default_factory=list)
 
     def as_dict(self) -> dict:
@@ -217,6 +220,8 @@ class RunSummary:
                        'parameter_changes': [{'step': step, 'node': node, 'change': text}
                                              for step, node, text in self.parameter_changes],
                        'foreign_messages': dict(self.foreign),
+                       'rejected_inputs': {node: dict(kinds)
+                                           for node, kinds in self.rejected.items()},
                        'notes': list(self.notes)})
         return _plain(result)
 
@@ -255,7 +260,7 @@ def summarize(data: RunData, window_s: Tuple[float, float],
                          real_time_factor=data.real_time_factor,
                          processes={name: dict(usage) for name, usage in data.processes.items()},
                          parameter_changes=list(data.parameter_changes),
-                         foreign=dict(data.foreign))
+                         foreign=dict(data.foreign), rejected=dict(data.rejected))
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -336,5 +341,10 @@ def format_summary(summary: RunSummary) -> str:
     for topic, count in sorted(summary.foreign.items()):
         lines.append(f'FOREIGN       {topic}: {count} message(s) from outside this run (a '
                      'stranger, a replay, another experiment): recorded, not analysed')
+    if summary.rejected:
+        lines.append('REJECTED      ' + '; '.join(
+            f'{node}: ' + ', '.join(f'{kind} {count}' for kind, count in sorted(kinds.items()))
+            for node, kinds in sorted(summary.rejected.items()))
+            + ' (inputs refused; the events say why)')
     lines.extend(summary.notes)
     return '\n'.join(lines)

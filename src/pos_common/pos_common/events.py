@@ -6,6 +6,7 @@ text, and is logged as it is published.
 
 from collections import Counter
 
+from pos_common.lockstep import expected_run_token
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.publishing import PublisherSet
 from pos_common.sim_time import stamp_from_ns, step_time_ns
@@ -25,7 +26,9 @@ class EventReporter:
     def __init__(self, node, publishers: PublisherSet):
         self._node = node
         self._publisher = publishers.add(EVENTS, Event)
-        self.run_token = 0
+        # Known from the start when the orchestrator started the node, so that even an event
+        # before the start signal (a stranger's message refused) belongs to the run.
+        self.run_token = expected_run_token()
         self.step_period_s = 0.0
 
     def report(self, step: int, code: str, text: str, severity: int = SEVERITY_INFO) -> None:
@@ -65,6 +68,14 @@ class Rejections:
         if count <= FULL_REPORTS or _power_of_ten(count):
             suffix = '' if count == 1 else f' ({count} {kind} rejections so far)'
             self._events.report(step, 'input_rejected', f'{text}{suffix}', SEVERITY_WARNING)
+
+    def fill(self, message, **more: int) -> None:
+        """Put the counts so far into a samples message (``rejected_kinds/counts``), with
+        ``more`` counts kept elsewhere (by a core) where they are not 0."""
+        counts = {**self.counts, **{kind: count for kind, count in more.items() if count}}
+        kinds = sorted(counts)
+        message.rejected_kinds = kinds
+        message.rejected_counts = [int(counts[kind]) for kind in kinds]
 
     def report_totals(self, step: int) -> None:
         """One ``inputs_rejected`` event with every kind's count, if anything was refused."""

@@ -7,17 +7,27 @@ Every node of an experiment composes an :class:`ExperimentMember`. It
   node's per-topic published counts when its part is done, FAILED with the reason;
 - waits for the orchestrator's start signal (a RUNNING status that lists the experiment's
   nodes and the run length), then, before calling the node's ``on_start``, waits until every
-  listed node is in the graph and every publisher of this node is matched with all the
-  readers the graph shows for its topic. So the first lockstep message reaches every reader,
-  and the recorder loses nothing (readiness by graph matching, not by sleeping).
+  listed node has reported with this run's token, the graph shows, for each topic this node
+  publishes, the reader of every listed node that reads it, and every publisher of this node
+  is matched with all the readers the graph shows for its topic. So the first lockstep
+  message reaches every reader, and the recorder loses nothing (readiness by graph matching,
+  not by sleeping).
+
+Readers are recognised by their DDS identity, not by node name: each member's statuses carry
+the GUID prefix that every endpoint of its process shares and the topics it subscribes to.
+A stranger that takes a member's node name (a leftover process, a ``ros2 topic pub``, a node
+of another run) therefore cannot make a writer start before the real reader is discovered;
+only one that also copies the run's token, which is the adversary that DDS Security is for,
+could.
 
 Lockstep itself is driven by the step-indexed messages, never by ``/clock``.
 """
 
 import os
 import resource
+import secrets
 import time
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Callable, Dict, FrozenSet, NamedTuple, Optional, Tuple
 
 from rclpy.node import Node
 
@@ -29,7 +39,8 @@ from pos_common.topics import STATUS, TOPICS
 from pos_pointing_msgs.msg import ExperimentStatus
 
 __all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage',
-           'RUN_TOKEN_VARIABLE', 'expected_run_token']
+           'RUN_TOKEN_VARIABLE', 'expected_run_token', 'MemberRecord', 'gid_prefix',
+           'own_guid_prefix', 'GUID_PREFIX_BYTES']
 
 RUN_TOKEN_VARIABLE = 'POS_RUN_TOKEN'
 """Environment variable through which the orchestrator gives each node it starts the run's
@@ -43,6 +54,40 @@ def expected_run_token() -> int:
     return int(value) if value.isdigit() else 0
 
 _POLL_PERIOD_S = 0.005
+GUID_PREFIX_BYTES = 12
+"""The leading bytes of an endpoint's gid that name its DDS participant (one per process)."""
+_MAX_MEMBER_RECORDS = 256     # a flood of invented reporter names cannot grow memory
+
+
+class MemberRecord(NamedTuple):
+    """What a member's status says about it on the graph."""
+
+    guid_prefix: bytes
+    subscribed_topics: FrozenSet[str]
+
+
+def gid_prefix(endpoint_gid) -> bytes:
+    """The participant part of an endpoint gid (a ``TopicEndpointInfo.endpoint_gid``)."""
+    return bytes(endpoint_gid[:GUID_PREFIX_BYTES])
+
+
+def own_guid_prefix(node: Node) -> bytes:
+    """The GUID prefix of this node's endpoints.
+
+    Read from a throwaway publisher on a topic name no other process has: the local graph
+    learns of an endpoint when it is created, so the publisher's gid is there at once, and
+    no stranger can share the name.
+    """
+    topic = f'/_pos_identity_{os.getpid()}_{secrets.token_hex(8)}'
+    publisher = node.create_publisher(ExperimentStatus, topic, 1)
+    try:
+        infos = node.get_publishers_info_by_topic(topic)
+    finally:
+        node.destroy_publisher(publisher)
+    if len(infos) != 1:
+        raise LockstepError(f'cannot find this node on the graph: {len(infos)} publishers '
+                            f'on its identity topic {topic}')
+    return gid_prefix(infos[0].endpoint_gid)
 
 
 def is_start_signal(message: ExperimentStatus) -> bool:
@@ -103,6 +148,9 @@ class ExperimentMember:
             ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
         self._signal: Optional[StartSignal] = None
         self.expected_token = expected_run_token()
+        self.guid_prefix = own_guid_prefix(node)
+        # The members' latest records, by reporter, from statuses of this run only.
+        self._records: Dict[str, MemberRecord] = {}
         self._strays_logged = False
         self._gate_deadline = 0.0
         self._gate_timer = None
@@ -128,7 +176,24 @@ class ExperimentMember:
     def running(self) -> bool:
         return self.state == ExperimentStatus.STATE_RUNNING
 
+    def _belongs_to_run(self, token: int) -> bool:
+        if self.expected_token:
+            return token == self.expected_token
+        # Started by hand: the others' READY carries no token until the start signal.
+        return token == 0 or (self._signal is not None and token == self._signal.run_token)
+
+    def _remember(self, message: ExperimentStatus) -> None:
+        if not message.guid_prefix or not self._belongs_to_run(int(message.run_token)):
+            return
+        if (message.reporter not in self._records
+                and len(self._records) >= _MAX_MEMBER_RECORDS):
+            return
+        self._records[message.reporter] = MemberRecord(
+            bytes(message.guid_prefix), frozenset(message.subscribed_topics))
+
     def _on_status(self, message: ExperimentStatus) -> None:
+        if self._follows_start_signal:
+            self._remember(message)
         if (not self._follows_start_signal or self._signal is not None
                 or not is_start_signal(message)):
             return
@@ -144,21 +209,28 @@ class ExperimentMember:
         self._gate_deadline = time.monotonic() + self._start_timeout_s
         self._gate_timer = self._node.create_timer(_POLL_PERIOD_S, self._poll_gate)
 
-    def _unmatched(self, wanted_nodes: Sequence[str]) -> Optional[str]:
-        present = {(ns.rstrip('/') + '/' + name)
-                   for name, ns in self._node.get_node_names_and_namespaces()}
-        for name in wanted_nodes:
-            if name not in present:
-                return f"node '{name}' not in the graph"
+    def _unmatched(self) -> Optional[str]:
+        """Why this node cannot start yet, or None (see module docstring)."""
+        members = []
+        for name in self._signal.nodes:
+            record = self._records.get(name)
+            if record is None:
+                return f"no status from node '{name}' of this run"
+            members.append((name, record))
         for publisher in self._publishers:
-            readers = self._node.count_subscribers(publisher.topic)
-            if publisher.matched() < readers:
+            readers = self._node.get_subscriptions_info_by_topic(publisher.topic)
+            present = {gid_prefix(info.endpoint_gid) for info in readers}
+            for name, record in members:
+                if publisher.topic in record.subscribed_topics and \
+                        record.guid_prefix not in present:
+                    return f"'{publisher.topic}': the reader of '{name}' is not yet discovered"
+            if publisher.matched() < len(readers):
                 return (f"'{publisher.topic}' matched {publisher.matched()} of "
-                        f'{readers} readers')
+                        f'{len(readers)} readers')
         return None
 
     def _poll_gate(self) -> None:
-        missing = self._unmatched(self._signal.nodes)
+        missing = self._unmatched()
         if missing is None:
             self._gate_timer.cancel()
             self._node.destroy_timer(self._gate_timer)
@@ -206,6 +278,9 @@ class ExperimentMember:
         message.topics = list(counts)
         message.message_counts = [int(c) for c in counts.values()]
         message.message = text
+        message.guid_prefix = list(self.guid_prefix)
+        message.subscribed_topics = sorted({sub.topic_name for sub in self._node.subscriptions})
+        self._remember(message)       # this node is one of the members it waits for
         self._status.publish(message)
 
     def finish(self) -> None:

@@ -53,6 +53,7 @@ WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
 """Event codes published with SEVERITY_WARNING (the rest are INFO)."""
 MAX_REFERENCE_RAD = 0.01
 """Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
+_MAX_EARLY_CHUNKS = 10_000    # a node started by hand keeps no more before its start signal
 
 
 class ControllerNode(Node):
@@ -79,6 +80,7 @@ class ControllerNode(Node):
         self._next_step = 0          # the measurement's step the lockstep expects next
         self._last_command = None    # the last command sent (bytes), repeated on request
         self._early_chunks = []
+        self._outliers_reported = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
                                  TOPICS[MEASUREMENT].qos, raw=True)
@@ -152,11 +154,19 @@ class ControllerNode(Node):
         if self.law is not None and not self.member.running:
             return
         if self.law is None:             # before the start signal: kept until its token is known
-            self._early_chunks.append(chunk)
+            expected = self.member.expected_token
+            if expected and chunk.run_token != expected:
+                self.rejections.reject(0, 'reference_token', f'a reference chunk with run token '
+                                       f'{chunk.run_token} (this run: {expected})')
+            elif len(self._early_chunks) >= _MAX_EARLY_CHUNKS:
+                self.rejections.reject(0, 'early_reference', 'a reference chunk before the start '
+                                       f'signal, beyond the first {_MAX_EARLY_CHUNKS}')
+            else:
+                self._early_chunks.append(chunk)
             return
         if chunk.run_token != self.run_token:
-            self.rejections.reject(self._last_step, 'token', f'a reference chunk with run '
-                                   f'token {chunk.run_token} (this run: {self.run_token})')
+            self.rejections.reject(self._last_step, 'reference_token', 'a reference chunk with '
+                                   f'run token {chunk.run_token} (this run: {self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
         problem = None
@@ -304,6 +314,14 @@ class ControllerNode(Node):
             message.parameter_count = len(estimates.parameters)
             message.variance_count = len(estimates.covariance_diagonal)
             message.parameter_layout = estimates.parameter_layout
+        outliers = 0 if estimates is None else estimates.outliers_ignored
+        if outliers > self._outliers_reported:
+            self._outliers_reported = outliers
+            self.events.report(self._last_step, 'estimator_outliers', (
+                f'the estimator has not learned {outliers} isolated sample(s) so far: '
+                'prediction error above the outlier threshold, no other in the '
+                "'mvstc.outlier_window' samples before"), SEVERITY_WARNING)
+        self.rejections.fill(message, estimator_outlier=outliers)
         self.samples_pub.publish(message)
         commands.clear()
         diagnostics.clear()

@@ -21,7 +21,7 @@ from pos_common.message_constants import (HEALTH_DEGRADED, HEALTH_FALLBACK, HEAL
                                           SOURCE_MVSTC, SOURCE_OPEN_LOOP, SOURCE_PID)
 from pos_controller.law import Estimates, LawOutput, SampleDefence
 from pos_controller.pid import PID_TERM_LAYOUT, IndependentPid, PidGains
-from pos_controller.mvstc import switch_text
+from pos_controller.mvstc import outlier_threshold, switch_text
 from pos_controller.supervisor import (SupervisedController, hand_over, ordered_history,
                                        retune_request)
 from pos_stage_model.units import URAD
@@ -37,10 +37,11 @@ _KP, _KI, _KD, _ALPHA = range(4)
 (_MU2, _RHO, _RHO_EXPONENT, _FORGETTING, _NOISE_VARIANCE, _DEAD_ZONE, _B0_MIN_FRACTION,
  _MAX_COUPLING, _INSTRUMENT_RESET, _U_LIMIT, _LAST_CHANGE, _MAX_PREDICTION_ERROR,
  _MAX_JUMP, _HANDBACK_DECAY, _OBSERVER_POLE, _ALTERNATE_OBSERVER_POLE, _SWITCH_RATIO,
- _SWITCH_MIN_ERROR2, _SWITCH_RATE, _SWITCH_STEPS) = range(20)
+ _SWITCH_MIN_ERROR2, _SWITCH_RATE, _SWITCH_STEPS, _OUTLIER_THRESHOLD, _FLOAT_SLOTS) = range(22)
 (_DELAY, _PAPER, _INSTRUMENTAL, _IMPLICIT, _STEPS, _SELECTED_MVSTC, _FALLEN_BACK,
  _ERROR_RUN, _SATURATED_RUN, _WAS_MVSTC, _HEALTH, _GUARD, _ERROR_STEPS,
- _SATURATED_STEPS, _UPDATES, _SWITCHING, _HOLD, _HISTORY_COUNT) = range(18)
+ _SATURATED_STEPS, _UPDATES, _SWITCHING, _HOLD, _HISTORY_COUNT, _OUTLIER_WINDOW,
+ _OUTLIER_WARMUP, _SINCE_OUTLIER, _OUTLIERS, _INT_SLOTS) = range(23)
 _NO_REASON, _NON_FINITE, _PREDICTION, _JUMP, _SATURATION = range(5)
 _ZERO_INPUT = np.zeros(2)
 
@@ -131,6 +132,22 @@ def _solve2(a00, a01, a10, a11, b0, b1):
 
 
 @njit(cache=True, error_model='numpy')
+def _isolated_outlier(p, ints, largest):
+    """RecursiveLeastSquares._isolated_outlier on the kernel's counters."""
+    if p[_OUTLIER_THRESHOLD] <= 0.0:
+        return False
+    if largest <= p[_OUTLIER_THRESHOLD]:
+        ints[_SINCE_OUTLIER] += 1
+        return False
+    isolated = (ints[_SINCE_OUTLIER] >= ints[_OUTLIER_WINDOW]
+                and ints[_UPDATES] >= ints[_OUTLIER_WARMUP])
+    ints[_SINCE_OUTLIER] = 0
+    if isolated:
+        ints[_OUTLIERS] += 1
+    return isolated
+
+
+@njit(cache=True, error_model='numpy')
 def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z, error, work,
                 updated):
     """Recursive least squares (instrumental variables when z is not phi) on (theta, P);
@@ -141,7 +158,8 @@ def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z,
         for i in range(1, n):
             acc += phi[i] * theta[i, m]
         error[m] = target[m] - acc
-    if max(abs(error[0]), abs(error[1])) <= p[_DEAD_ZONE]:
+    largest = max(abs(error[0]), abs(error[1]))
+    if _isolated_outlier(p, ints, largest) or largest <= p[_DEAD_ZONE]:
         return
     lam = p[_FORGETTING]
     p_z, gain, phi_p, scale = work[2], work[3], work[4], work[5]
@@ -572,8 +590,8 @@ class CompiledSupervised:
                                          np.array([[float(mvstc.candidate), 0.0]]),
                                          mvstc.previous_errors,
                                          np.array([[float(mvstc.switch_run), 0.0]])])
-        self.p = np.zeros(20)
-        self.ints = np.zeros(18, dtype=np.int64)
+        self.p = np.zeros(_FLOAT_SLOTS)
+        self.ints = np.zeros(_INT_SLOTS, dtype=np.int64)
         self._configure(config)
         self.p[_MAX_PREDICTION_ERROR] = guard.max_prediction_error_urad
         self.p[_MAX_JUMP] = guard.max_parameter_jump
@@ -631,6 +649,9 @@ class CompiledSupervised:
         p[_SWITCH_MIN_ERROR2] = config.switch_min_error_urad * config.switch_min_error_urad
         p[_SWITCH_RATE] = 1.0 / config.switch_time_constant_steps
         p[_SWITCH_STEPS] = float(config.switch_time_constant_steps)
+        p[_OUTLIER_THRESHOLD] = outlier_threshold(config)
+        self.ints[_OUTLIER_WINDOW] = config.outlier_window
+        self.ints[_OUTLIER_WARMUP] = config.outlier_warmup_updates
 
     def _sync_selection(self) -> None:
         """The operator's choice and the fallback flag, from the reference's select()."""
@@ -724,7 +745,7 @@ class CompiledSupervised:
         for value in diagonal[1:]:
             trace = trace + value
         return Estimates(self.theta.T.ravel(), self.parameter_layout, diagonal, float(trace),
-                         self.prediction_error * URAD)
+                         self.prediction_error * URAD, int(self.ints[_OUTLIERS]))
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         gains, mvstc_changes = retune_request(values, changed,

@@ -35,6 +35,7 @@ class Estimates(NamedTuple):
     covariance_diagonal : (P,) their variances
     covariance_trace : trace of the covariance
     prediction_error_rad : (2,) one-step prediction error of the newest measurement [rad]
+    outliers_ignored : isolated outliers the estimator has not learned so far
     """
 
     parameters: np.ndarray
@@ -42,6 +43,7 @@ class Estimates(NamedTuple):
     covariance_diagonal: np.ndarray
     covariance_trace: float
     prediction_error_rad: np.ndarray
+    outliers_ignored: int = 0
 
 
 class ControlLaw(Protocol):

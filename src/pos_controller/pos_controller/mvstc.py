@@ -106,8 +106,8 @@ from pos_controller.rls import RecursiveLeastSquares, RlsConfig
 from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
 from pos_stage_model.units import URAD
 
-__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'switch_text', 'WEIGHTINGS', 'FORMS',
-           'INITIAL_MODELS', 'ESTIMATORS']
+__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'switch_text', 'outlier_threshold',
+           'WEIGHTINGS', 'FORMS', 'INITIAL_MODELS', 'ESTIMATORS']
 
 URAD_PER_RAD = 1e6
 
@@ -139,6 +139,11 @@ class MvstcConfig:
     noise_variance_urad2 : float > 0
         Variance of the equation error [µrad²] (the sensor noise, about 0.5).
     dead_zone_urad : float >= 0
+    outlier_threshold_sigma : float >= 0
+        Outlier test of the RLS at this many √noise_variance (0: off) [-].
+    outlier_window, outlier_warmup_updates : int
+        Samples without an outlier that make the next one isolated; updates before the
+        test begins [-].
     b0_min_fraction, max_coupling : float
         B0 projection: diagonal ≥ fraction × initial, |off-diagonal| ≤ coupling × diagonal.
     measurement_delay_steps : int >= 0
@@ -163,6 +168,9 @@ class MvstcConfig:
     drift_c: float
     noise_variance_urad2: float
     dead_zone_urad: float
+    outlier_threshold_sigma: float
+    outlier_window: int
+    outlier_warmup_updates: int
     b0_min_fraction: float
     max_coupling: float
     measurement_delay_steps: int
@@ -191,6 +199,11 @@ class MvstcConfig:
             raise ControllerConfigError(
                 "parameter 'mvstc.initial_model' = 'eq30_printed': has no delayed form "
                 "(needs 'mvstc.measurement_delay_steps' = 0)")
+
+
+def outlier_threshold(config: MvstcConfig) -> float:
+    """The RLS outlier threshold of ``config`` [µrad] (0: no outlier test)."""
+    return config.outlier_threshold_sigma * math.sqrt(config.noise_variance_urad2)
 
 
 def switch_text(candidate: int, active: float, other: float) -> str:
@@ -242,7 +255,9 @@ class Mvstc:
             theta0[4:6] = (self.b0_initial + self.fixed_weight).T
         self.rls = RecursiveLeastSquares(
             theta0, np.diag(rows),
-            RlsConfig(config.forgetting, config.noise_variance_urad2, config.dead_zone_urad),
+            RlsConfig(config.forgetting, config.noise_variance_urad2, config.dead_zone_urad,
+                      outlier_threshold(config), config.outlier_window,
+                      config.outlier_warmup_updates),
             drift=drift, max_diagonal=rows)
         history = self.delay + 3
         self.y_history = np.zeros((history, 2))     # measurements, newest first [µrad]
@@ -501,4 +516,5 @@ class Mvstc:
         """The parameter estimates, their covariance and the prediction error."""
         covariance = self.rls.covariance
         return Estimates(self.theta.T.ravel(), self.parameter_layout, np.diag(covariance),
-                         total(np.diag(covariance)), self.prediction_error * URAD)
+                         total(np.diag(covariance)), self.prediction_error * URAD,
+                         self.rls.outliers_ignored)

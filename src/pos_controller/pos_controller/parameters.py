@@ -90,6 +90,16 @@ PARAMETERS = SpecTable((
               'MVSTC: variance of the equation error [urad^2]', 1e-6, 1e6),
     ParamSpec('mvstc.dead_zone_urad', 0.0,
               'MVSTC: no RLS update while |prediction error| is below this [urad]', 0.0, 1e3),
+    ParamSpec('mvstc.outlier_threshold_sigma', 20.0,
+              'MVSTC: an RLS sample whose |prediction error| is above this many '
+              'sqrt(noise_variance_urad2) is an outlier, not learned if isolated (0: none) '
+              '[-]', 0.0, 1e6),
+    ParamSpec('mvstc.outlier_window', 20,
+              'MVSTC: an outlier is isolated, and not learned, when no other came in this '
+              'many samples before it [samples]', 1, 1_000_000_000),
+    ParamSpec('mvstc.outlier_warmup_updates', 100,
+              'MVSTC: RLS updates before the outlier test begins (the initial model '
+              'converging) [-]', 0, 1_000_000_000),
     ParamSpec('mvstc.b0_min_fraction', 1e-3,
               'MVSTC: B0 diagonal kept above this fraction of its initial value [-]', 1e-6, 1.0),
     ParamSpec('mvstc.max_coupling', 0.2,

@@ -21,6 +21,11 @@ stays bounded. Safeguards:
   instrumental-variable estimate (tested, as least squares against its batch form);
 - dead zone: no update while every |ε| is within ``dead_zone`` (noise alone does not drift
   the estimates);
+- isolated outliers: once ``outlier_warmup_updates`` updates are done, a sample with
+  max |ε| above ``outlier_threshold`` is not learned (a sensor glitch, a stray value) if no
+  other outlier came in the ``outlier_window`` samples before it. After a real change (a
+  load mounted) the samples disagree with the old model again and again — not necessarily
+  each one: an oscillating error crosses zero — so only the first of them is lost;
 - the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
 
 Products and sums run in the order :mod:`pos_common.ordered` states, which the compiled
@@ -47,11 +52,21 @@ class RlsConfig:
         Variance r of the equation error (output units squared).
     dead_zone : float >= 0
         No update while max |ε| <= dead_zone (output units).
+    outlier_threshold : float >= 0
+        A sample with max |ε| above it is an outlier (output units; 0: none is).
+    outlier_window : int >= 1
+        An outlier is isolated (not learned) when none came in this many samples before
+        it [samples].
+    outlier_warmup_updates : int >= 0
+        Updates before the outlier test begins (the initial model converging) [-].
     """
 
     forgetting: float = 1.0
     noise_variance: float = 1.0
     dead_zone: float = 0.0
+    outlier_threshold: float = 0.0
+    outlier_window: int = 1
+    outlier_warmup_updates: int = 0
 
 
 class RecursiveLeastSquares:
@@ -67,6 +82,8 @@ class RecursiveLeastSquares:
         self.max_diagonal = (np.diag(self.covariance).copy() if max_diagonal is None
                              else np.asarray(max_diagonal, dtype=float))
         self.updates = 0
+        self.since_outlier = 0        # samples since the last outlier
+        self.outliers_ignored = 0     # isolated outliers not learned
 
     def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
                ) -> np.ndarray:
@@ -76,7 +93,8 @@ class RecursiveLeastSquares:
         P ← (P − K φᵀ P) / λ + Q — consistent when φ holds noisy measurements and z does not.
         """
         error = np.asarray(y, dtype=float) - vecmat(phi, self.theta)
-        if np.max(np.abs(error)) <= self.config.dead_zone:
+        largest = np.max(np.abs(error))
+        if self._isolated_outlier(largest) or largest <= self.config.dead_zone:
             return error
         lam = self.config.forgetting
         z = phi if instrument is None else instrument
@@ -97,3 +115,17 @@ class RecursiveLeastSquares:
         self.covariance = covariance
         self.updates += 1
         return error
+
+    def _isolated_outlier(self, largest: float) -> bool:
+        """Whether a sample of max |ε| = ``largest`` is an isolated outlier (not learned)."""
+        config = self.config
+        if config.outlier_threshold <= 0:
+            return False
+        if largest <= config.outlier_threshold:
+            self.since_outlier += 1
+            return False
+        isolated = (self.since_outlier >= config.outlier_window
+                    and self.updates >= config.outlier_warmup_updates)
+        self.since_outlier = 0
+        self.outliers_ignored += isolated
+        return isolated

@@ -115,7 +115,8 @@ def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bo
     """Run an experiment (:class:`~pos_experiment.experiment.ExperimentConfig`) without ROS:
     the plant, controller and trajectory built from the params files and overrides its nodes
     would load, with its Ts and seed; return (data, law). The same numbers as the nodes bit
-    for bit (``test/test_mvstc_nodes.py``): for sweeps, tuning and report variants.
+    for bit (``test/test_hostile.py``, the circle under a flood): for sweeps, tuning and
+    report variants.
 
     Raises
     ------

@@ -2,7 +2,7 @@
 
 Each run is an experiment file of ``config/experiments`` with overrides, run by
 :func:`~pos_experiment.simulation.simulate_experiment` — the nodes' arithmetic bit for bit
-(``test/test_mvstc_nodes.py``) hundreds of times faster — so that a table can give the
+(``test/test_hostile.py``) hundreds of times faster — so that a table can give the
 worst case over seeds rather than one draw:
 
 - the loaded stage (antenna from the start) over seeds 1–10, both hysteresis models;
@@ -97,7 +97,7 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
     """The sweep tables as markdown (see the module docstring)."""
     lines = ['## Sweeps (without ROS, the nodes\' arithmetic)', '',
              'Each row runs an experiment file through `simulate_experiment`, which gives the '
-             'same numbers as the nodes bit for bit (`test/test_mvstc_nodes.py`); max |e| is '
+             'same numbers as the nodes bit for bit (`test/test_hostile.py`); max |e| is '
              'true tilt minus reference, both axes. "lost": max |e| above '
              f'{UNSTABLE_URAD:g} µrad on the 600 µrad circle.', '']
 

@@ -190,6 +190,7 @@ class PlantNode(Node):
         message.antenna_loaded = (block.column('antenna_loaded') != 0).tolist()
         message.sensor_displacement_m = float64_array(block.flat('sensor_displacement'))
         message.sensor_layout = SENSOR_LAYOUT
+        self.rejections.fill(message)
         self.samples_pub.publish(message)
         block.clear()
 

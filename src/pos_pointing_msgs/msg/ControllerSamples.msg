@@ -47,3 +47,7 @@ uint32 variance_count
 float64[] covariance_trace
 float64[] prediction_error_x_rad
 float64[] prediction_error_y_rad
+# Inputs this node has refused in the run so far (a foreign token, a wrong step, a non-finite
+# or out-of-range value ...), by kind, paired by index; the events say why, one by one.
+string[] rejected_kinds
+uint64[] rejected_counts

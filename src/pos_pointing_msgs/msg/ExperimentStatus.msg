@@ -35,6 +35,13 @@ string[] nodes
 string[] topics
 uint64[] message_counts
 
+# Who the reporter is on the DDS graph and what it reads (in every status of a node taking
+# part): the GUID prefix that all endpoints of its process share (the first 12 bytes of an
+# endpoint's gid) and the topics it subscribes to. A writer's start gate waits for exactly
+# these readers of the run's own nodes, so nothing rests on a node name a stranger can choose.
+uint8[] guid_prefix
+string[] subscribed_topics
+
 # Random seed of the run, as given to the nodes.
 uint64 seed
 

@@ -47,3 +47,7 @@ float64[] measured_x_rad
 float64[] measured_y_rad
 float64[] sensor_displacement_m
 string sensor_layout
+# Inputs this node has refused in the run so far (a foreign token, a wrong step, a non-finite
+# or out-of-range value ...), by kind, paired by index; the events say why, one by one.
+string[] rejected_kinds
+uint64[] rejected_counts
