@@ -2,7 +2,7 @@
 # explicit form, with the independent PID as the guard's bumpless fallback: experiments list
 # controller_pid.yaml (the PID gains) first, then this file. One file for the unloaded and
 # the loaded stage. How the values were chosen: README, "MVSTC".
-controller:
+/**/controller:
   ros__parameters:
     control_law: mvstc               # 'pid' <-> 'mvstc' can be switched while running
     u_limit_v: 5.0

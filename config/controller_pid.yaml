@@ -6,7 +6,7 @@
 # The search drives P and the derivative filter to zero: an integral controller with
 # derivative damping, |L(1 Hz)| = 804 (x) and 827 (y). The paper's gains (P 0.051,
 # I 20.56, D 1e-5) are unstable in these units (README, "PID").
-controller:
+/**/controller:
   ros__parameters:
     control_law: pid
     u_limit_v: 5.0

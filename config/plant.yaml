@@ -3,7 +3,7 @@
 # about 13 % PZT hysteresis at full stroke, and differential laser sensors giving
 # 0.71 urad rms tilt noise (sqrt(2) * 15 nm / 30 mm). Every parameter is listed;
 # see pos_plant_sim/parameters.py for ranges. Disturbances are off.
-plant:
+/**/plant:
   ros__parameters:
     # Drive chain: u in [-5, +5] V, x10 amplifier, stacks at 60 V +/- 10 u in 0..120 V.
     u_limit_v: 5.0

@@ -1,5 +1,5 @@
 # MCAP recorder (pos_recording/recorder_node). The orchestrator sets bag_path per run.
-recorder:
+/**/recorder:
   ros__parameters:
     chunk_size_bytes: 262144
     compression: none            # or zstd

@@ -1,6 +1,6 @@
 # Circle of Eq. 38 (pos_trajectory/trajectory_node): theta_x = R sin(2 pi f t),
 # theta_y = R cos(2 pi f t), R = 600 urad, f = 1 Hz.
-trajectory:
+/**/trajectory:
   ros__parameters:
     shape: circle
     amplitude_urad: 600.0

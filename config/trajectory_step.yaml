@@ -1,6 +1,6 @@
 # A 200 urad step at t = 10 ms (pos_trajectory/trajectory_node); the experiment picks the
 # axis with a parameter override (axis: x or y).
-trajectory:
+/**/trajectory:
   ros__parameters:
     shape: step
     axis: x

@@ -103,7 +103,8 @@ class NodeHarness:
     # -- processes -------------------------------------------------------------------------
     def start(self, package: str, name: str, *, params_file: Optional[Path] = None,
               params: Optional[Dict] = None, node_name: Optional[str] = None,
-              args: Optional[List[str]] = None) -> Spawned:
+              args: Optional[List[str]] = None,
+              environment: Optional[Dict[str, str]] = None) -> Spawned:
         command = [str(executable(package, name))]
         if args is not None:
             command += args
@@ -120,7 +121,7 @@ class NodeHarness:
                 command += ['--params-file', str(path)]
         log_path = self.workdir / f'{name}-{len(self.spawned)}.log'
         log = open(log_path, 'wb')
-        env = dict(os.environ, PYTHONUNBUFFERED='1')
+        env = dict(os.environ, PYTHONUNBUFFERED='1', **(environment or {}))
         process = subprocess.Popen(command, stdin=subprocess.DEVNULL, stdout=log,
                                    stderr=subprocess.STDOUT, env=env, start_new_session=True)
         log.close()

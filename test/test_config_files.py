@@ -15,10 +15,11 @@ from ament_index_python.packages import get_package_share_directory
 from hypothesis import HealthCheck, given, seed, settings
 from hypothesis import strategies as st
 
-from harness import ROOT, executable
+from harness import ROOT, executable, experiment_copy
 from pos_common.errors import ConfigError
 from pos_common.node_main import params_file_problem
 from pos_common.param_spec import params_file_values
+from pos_experiment.errors import ExperimentConfigError
 from pos_experiment.experiment import load_experiment
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 
@@ -98,6 +99,30 @@ def test_if_a_params_file_entry_is_bad_then_one_line_names_it(tmp_path, entry, e
     assert '\n' not in message
 
 
+@pytest.mark.parametrize('key, value, expected', [
+    ('namespace', '1stage', "namespace = '1stage': '1stage' is not a ROS namespace"),
+    ('namespace', 'a//b', "namespace = 'a//b': 'a//b' is not a ROS namespace"),
+    ('namespace', 7, 'namespace = 7: 7 is not a string'),
+    ('publish_clock', 'yes', "publish_clock = 'yes': expected true or false"),
+])
+def test_if_a_namespace_or_publish_clock_is_bad_then_one_line_names_it(tmp_path, key, value,
+                                                                          expected):
+    path = experiment_copy(tmp_path, 'circle_pid', **{key: value})
+    with pytest.raises(ExperimentConfigError) as caught:
+        load_experiment(path)
+    assert expected in str(caught.value) and '\n' not in str(caught.value)
+
+
+def test_if_a_namespace_is_given_then_nodes_are_under_it_and_the_clock_is_off_by_default(
+        tmp_path):
+    config = load_experiment(experiment_copy(tmp_path, 'circle_pid', namespace='stage_a/'))
+    assert config.namespace == '/stage_a' and not config.publish_clock
+    assert config.nodes['plant'].fully_qualified_name == '/stage_a/plant'
+    plain = load_experiment(experiment_copy(tmp_path, 'circle_pid'))
+    assert plain.namespace == '' and plain.publish_clock
+    assert plain.nodes['plant'].fully_qualified_name == '/plant'
+
+
 # -- fuzzing ----------------------------------------------------------------------------------
 SCALARS = st.one_of(
     st.none(), st.booleans(), st.integers(-2**70, 2**70), st.text(max_size=12),
@@ -108,7 +133,8 @@ KEYS = st.one_of(st.text(max_size=12), st.sampled_from(
     ['experiment', 'name', 'duration_s', 'sample_period_s', 'seed', 'nodes', 'plant',
      'controller', 'trajectory', 'recorder', 'params_file', 'package', 'executable',
      'parameters', 'report_window_s', 'metrics', '/**', '/plant', 'plant', 'ros__parameters',
-     'u_limit_v', 'hysteresis_model', 'file']), st.integers(-3, 3))
+     'u_limit_v', 'hysteresis_model', 'file', 'namespace', 'publish_clock', '/**/plant']),
+    st.integers(-3, 3))
 TREES = st.recursive(SCALARS, lambda children: st.one_of(
     st.lists(children, max_size=4), st.dictionaries(KEYS, children, max_size=5)),
     max_leaves=25)

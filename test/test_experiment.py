@@ -16,17 +16,25 @@ from rosbags.typesys import Stores, get_typestore
 
 from harness import ROOT, executable
 from pos_analysis.signals import read_signals
+from pos_common.topics import RECORDED_TOPICS
+from pos_experiment.experiment import load_experiment
+from pos_experiment.simulation import simulate_experiment
 from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
+SUMMARIZE = executable('pos_analysis', 'summarize')
 
 
 def _experiment(tmp_path: Path, duration_s: float, window, stall_timeout_s: float = 5.0,
+                namespace: str = '', seed: int = 1, publish_clock: bool = True,
                 **changes) -> Path:
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
     section = document['experiment']
     section.update(duration_s=duration_s, report_window_s=list(window),
-                   output_dir=str(tmp_path / 'runs'), stall_timeout_s=stall_timeout_s)
+                   output_dir=str(tmp_path / 'runs'), stall_timeout_s=stall_timeout_s,
+                   seed=seed)
+    if namespace:
+        section.update(namespace=namespace, publish_clock=publish_clock)
     for node in section["nodes"].values():
         node['params_file'] = str(ROOT / node['params_file'])
     for role, params_file in changes.items():
@@ -71,55 +79,123 @@ def _alive(pid: int) -> bool:
     return state != 'Z'
 
 
-def test_if_the_circle_runs_through_the_nodes_then_the_bag_holds_every_step_and_the_summary_is_right(  # noqa: E501
+def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_exactly(
         tmp_path):
-    experiment = _experiment(tmp_path, 0.3, (0.1, 0.3))
-    result = subprocess.run([str(RUN), str(experiment), '--quiet'], capture_output=True,
-                            text=True, timeout=300)
-    assert result.returncode == 0, result.stderr + result.stdout
-    bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
-
-    # Independent reader: the sample blocks hold exactly one sample per step, in order.
+    """Two experiments on one graph at the same time, under /stage_a (publishing /clock) and
+    /stage_b (not: /clock is global). Each completes with the numbers it has alone (the
+    ROS-free loop's, bit for bit, which equal a lone run's: test_hostile.py), holds nothing
+    of the other (every topic under its namespace, no foreign message) and exactly one
+    sample per step, read by rosbags; the printed summary equals errors recomputed from the
+    rosbags-decoded values, and ``summarize`` maps the names back."""
+    runs = {}
+    for namespace, seed, clock in (('/stage_a', 3, True), ('stage_b', 4, False)):
+        directory = tmp_path / namespace.strip('/')
+        directory.mkdir()
+        path = _experiment(directory, 0.3, (0.1, 0.3), namespace=namespace, seed=seed,
+                           publish_clock=clock)
+        runs['/' + namespace.strip('/')] = (path, directory, clock, subprocess.Popen(
+            [str(RUN), str(path), '--quiet'], stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT, text=True))
+    try:
+        outputs = {ns: run[3].communicate(timeout=300)[0] for ns, run in runs.items()}
+    finally:
+        for *_, process in runs.values():
+            if process.poll() is None:
+                process.send_signal(signal.SIGINT)
+                process.wait(timeout=30)
     typestore = get_typestore(Stores.ROS2_JAZZY)
-    truth, reference, commands = {}, {}, []
-    with AnyReader([bag_dir], default_typestore=typestore) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-        assert counts['/pos/plant/samples'] == counts['/pos/controller/samples'] == 3
-        assert counts['/clock'] == 300                   # every 10th step
-        for connection, _, raw in reader.messages():
-            message = reader.deserialize(raw, connection.msgtype)
-            if connection.topic == '/pos/plant/samples':
-                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
-                                           strict=True)):
-                    assert message.start_step + i not in truth
-                    truth[message.start_step + i] = xy
-            elif connection.topic == '/pos/controller/samples':
-                commands.extend(range(message.start_step,
-                                      message.start_step + len(message.u_x_v)))
-            elif connection.topic == '/pos/reference':
-                for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
-                                           strict=True)):
-                    reference[message.start_step + i] = xy
-    assert sorted(truth) == list(range(3000)) and commands == list(range(3000))
-    # The reference is the circle of Eq. 38.
-    assert reference[2500] == pytest.approx((600e-6 * math.sin(2 * math.pi * 0.25),
-                                             600e-6 * math.cos(2 * math.pi * 0.25)), abs=1e-15)
-    # The printed summary equals errors recomputed here from the rosbags-decoded values.
-    steps = np.arange(1000, 3000)
-    error = np.array([truth[k] for k in steps]) - np.array([reference[k] for k in steps])
-    printed = re.findall(r'theta_([xy]) +max \|e\| = +([\d.]+) urad +rms = +([\d.]+)',
-                         result.stdout)
-    assert len(printed) == 2
-    for axis, max_text, rms_text in printed:
-        column = 'xy'.index(axis)
-        assert float(max_text) == pytest.approx(np.max(np.abs(error[:, column])) / 1e-6,
-                                                abs=1e-3)
-        assert float(rms_text) == pytest.approx(np.sqrt(np.mean(error[:, column]**2)) / 1e-6,
-                                                abs=1e-3)
-    # mcap-ros2-support decodes every message of the same file.
-    decoded = sum(1 for _ in BagReader(bag_dir).messages())
-    assert decoded == sum(counts.values())
-    assert (bag_dir.parent / 'summary.yaml').is_file()
+    for namespace, (path, directory, clock, process) in runs.items():
+        output = outputs[namespace]
+        assert process.returncode == 0, output
+        assert 'complete' in output and 'FOREIGN' not in output, output
+        bag_dir = next((directory / 'runs').glob('circle_pid-*/circle_pid'))
+        truth, reference, commands = {}, {}, []
+        with AnyReader([bag_dir], default_typestore=typestore) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+            assert all(topic.startswith(namespace + '/pos/') or topic == '/clock'
+                       for topic in counts), counts
+            assert counts[f'{namespace}/pos/plant/samples'] == 3
+            assert counts[f'{namespace}/pos/controller/samples'] == 3
+            assert counts.get('/clock', 0) == (300 if clock else 0)    # every 10th step
+            for connection, _, raw in reader.messages():
+                message = reader.deserialize(raw, connection.msgtype)
+                topic = connection.topic.removeprefix(namespace)
+                if topic == '/pos/plant/samples':
+                    for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
+                                               strict=True)):
+                        assert message.start_step + i not in truth
+                        truth[message.start_step + i] = xy
+                elif topic == '/pos/controller/samples':
+                    commands.extend(range(message.start_step,
+                                          message.start_step + len(message.u_x_v)))
+                elif topic == '/pos/reference':
+                    for i, xy in enumerate(zip(message.theta_x_rad, message.theta_y_rad,
+                                               strict=True)):
+                        reference[message.start_step + i] = xy
+        assert sorted(truth) == list(range(3000)) and commands == list(range(3000))
+        # The reference is the circle of Eq. 38.
+        assert reference[2500] == pytest.approx((600e-6 * math.sin(2 * math.pi * 0.25),
+                                                 600e-6 * math.cos(2 * math.pi * 0.25)),
+                                                abs=1e-15)
+        data, _ = simulate_experiment(load_experiment(path))
+        np.testing.assert_array_equal(np.array([truth[k] for k in range(3000)]),
+                                      data.truth_rad)
+        signals = read_signals(bag_dir)
+        assert not signals.foreign
+        np.testing.assert_array_equal(signals.command['u'], data.u_v)
+        # The printed summary equals errors recomputed here from the rosbags-decoded values.
+        steps = np.arange(1000, 3000)
+        error = np.array([truth[k] for k in steps]) - np.array([reference[k] for k in steps])
+        printed = re.findall(r'theta_([xy]) +max \|e\| = +([\d.]+) urad +rms = +([\d.]+)',
+                             output)
+        assert len(printed) == 2
+        for axis, max_text, rms_text in printed:
+            column = 'xy'.index(axis)
+            assert float(max_text) == pytest.approx(
+                np.max(np.abs(error[:, column])) / 1e-6, abs=1e-3)
+            assert float(rms_text) == pytest.approx(
+                np.sqrt(np.mean(error[:, column]**2)) / 1e-6, abs=1e-3)
+        # mcap-ros2-support decodes every message of the same file, under the suite's names.
+        decoded = [item.topic for item in BagReader(bag_dir).messages()]
+        assert len(decoded) == sum(counts.values())
+        assert {topic for topic in decoded if topic != '/clock'} <= set(RECORDED_TOPICS)
+        assert (bag_dir.parent / 'summary.yaml').is_file()
+        summarized = subprocess.run([str(SUMMARIZE), str(bag_dir)], capture_output=True,
+                                    text=True, timeout=120)
+        assert summarized.returncode == 0, summarized.stderr
+        assert re.findall(r'theta_[xy] .*', summarized.stdout) == re.findall(
+            r'theta_[xy] .*', output)
+
+
+def test_if_the_controller_is_external_then_the_run_joins_it_by_the_shared_token(
+        harness, tmp_path):
+    """The controller as if on another host: started by hand under the experiment's
+    namespace with POS_RUN_TOKEN, marked ``external`` in the experiment; run_experiment,
+    given the same token, waits for it, runs with it and leaves its process alone. Without a
+    token to share, the run is refused in one line."""
+    path = _experiment(tmp_path, 0.3, (0.1, 0.3), namespace='/remote')
+    document = yaml.safe_load(path.read_text())
+    document['experiment']['nodes']['controller']['external'] = True
+    path.write_text(yaml.safe_dump(document))
+    refused = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
+                             text=True, timeout=120)
+    assert refused.returncode == 2 and not (tmp_path / 'runs').exists()
+    assert refused.stderr.count('\n') == 1
+    assert 'nodes.controller is external: set POS_RUN_TOKEN' in refused.stderr
+    token = {'POS_RUN_TOKEN': '424242'}
+    controller = harness.start('pos_controller', 'controller_node', args=[
+        '--ros-args', '-r', '__node:=controller', '-r', '__ns:=/remote',
+        '--params-file', str(ROOT / 'config/controller_pid.yaml')], environment=token)
+    result = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
+                            text=True, timeout=300, env={**os.environ, **token})
+    assert result.returncode == 0, result.stdout + result.stderr + controller.log()
+    assert controller.process.poll() is None        # not the orchestrator's to stop
+    assert harness.stop(controller) == 0
+    bag = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
+    data, _ = simulate_experiment(load_experiment(path))
+    signals = read_signals(bag)
+    np.testing.assert_array_equal(signals.truth['theta'], data.truth_rad)
+    assert signals.run_token == 424242 and not signals.foreign
 
 
 @pytest.mark.parametrize('number, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)],

@@ -28,9 +28,12 @@ def _parameter(name, value) -> Parameter:
 
 def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused(
         harness, tmp_path):
-    """The SetParameters service ros2 param set calls: switch to PID and back, bad rho."""
+    """The SetParameters service ros2 param set calls: switch to PID and back, bad rho. The
+    run is under a namespace (/tuned): its services and topics are there, and summarize and
+    rerun map the recorded names back (the rerun runs under it again)."""
     experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.8,
-                                 report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'))
+                                 report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'),
+                                 namespace='/tuned', publish_clock=True)
     process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)
@@ -39,12 +42,13 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         steps = {'plant': 0}
 
         def on_status(status):
-            if status.reporter == '/plant':
+            if status.reporter == '/tuned/plant':
                 steps['plant'] = max(steps['plant'], status.step)
 
         from pos_common.topics import STATUS, TOPICS
-        node.create_subscription(ExperimentStatus, STATUS, on_status, TOPICS[STATUS].qos)
-        client = node.create_client(SetParameters, '/controller/set_parameters')
+        node.create_subscription(ExperimentStatus, '/tuned' + STATUS, on_status,
+                                 TOPICS[STATUS].qos)
+        client = node.create_client(SetParameters, '/tuned/controller/set_parameters')
         harness.spin_until(lambda: client.service_is_ready(), 60, 'the controller service')
 
         def call(*parameters):
@@ -64,14 +68,14 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         assert call(_parameter('control_law', 'pid'))[0].successful   # already: no change
         # All or nothing: a good rho with a refused law leaves both as they were.
         atomic = node.create_client(SetParametersAtomically,
-                                    '/controller/set_parameters_atomically')
+                                    '/tuned/controller/set_parameters_atomically')
         harness.spin_until(atomic.service_is_ready, 30, 'the atomic service')
         future = atomic.call_async(SetParametersAtomically.Request(parameters=[
             _parameter('mvstc.rho', 7.0), _parameter('control_law', 'open_loop')]))
         harness.spin_until(future.done, 30, 'the SetParametersAtomically answer')
         assert not future.result().result.successful
         assert "'control_law' = 'open_loop'" in future.result().result.reason
-        getter = node.create_client(GetParameters, '/controller/get_parameters')
+        getter = node.create_client(GetParameters, '/tuned/controller/get_parameters')
         harness.spin_until(getter.service_is_ready, 30, 'the get service')
         future = getter.call_async(GetParameters.Request(names=['mvstc.rho', 'control_law']))
         harness.spin_until(future.done, 30, 'the GetParameters answer')

@@ -39,7 +39,7 @@ def test_if_the_output_saturates_then_the_integrator_stops_at_the_limit_and_reco
 
 def _shipped_gains():
     params = yaml.safe_load((ROOT / 'config' / 'controller_pid.yaml').read_text())
-    values = params['controller']['ros__parameters']
+    values = params['/**/controller']['ros__parameters']
     return [PidGains(**{name: float(value) for name, value in values[f'pid_{axis}'].items()})
             for axis in 'xy']
 

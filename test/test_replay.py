@@ -12,6 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 from harness import ROOT, executable
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_signals
+from pos_common.topics import RECORDED_TOPICS
 from pos_recording.bag import BagReader
 from std_srvs.srv import Trigger
 
@@ -21,11 +22,14 @@ RUN = executable('pos_experiment', 'run_experiment')
 @pytest.fixture(scope='module')
 def recording(tmp_path_factory):
     """A short circle through the nodes (0.1 s: 1000 steps, two sample blocks of 500 steps
-    each per node, 100 /clock messages)."""
+    each per node, 100 /clock messages), run under the namespace /recorded: the bag holds
+    /recorded/pos/..., and every replay below plays it back under the suite's names (the
+    replay node's own namespace), mapped through the namespace stored with the run."""
     tmp = tmp_path_factory.mktemp('recording')
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
     section = document['experiment']
-    section.update(duration_s=0.1, report_window_s=[0.0, 0.1], output_dir=str(tmp / 'runs'))
+    section.update(duration_s=0.1, report_window_s=[0.0, 0.1], output_dir=str(tmp / 'runs'),
+                   namespace='/recorded', publish_clock=True)
     for node in section['nodes'].values():
         node['params_file'] = str(ROOT / node['params_file'])
     for role in ('plant', 'controller'):
@@ -64,6 +68,9 @@ def _decoded_by_topic(bag, skip_reporter=None):
 def test_if_a_bag_is_replayed_into_a_recorder_then_every_topic_is_the_same_in_order(
         harness, tmp_path, recording):
     copy = tmp_path / 'copy'
+    with AnyReader([recording], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        assert {c.topic for c in reader.connections} == {
+            '/clock', *(f'/recorded{topic}' for topic in RECORDED_TOPICS if topic != '/clock')}
     # Named apart from the recorded run's recorder: its own READY status is in the copy.
     # The copy is split into files of 128 KiB: the comparison reads across them.
     recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder_copy',

@@ -12,7 +12,7 @@ import numpy as np
 
 from pos_analysis.signals import read_signals
 from pos_common.live_changes import PARAMETER_CHANGE
-from pos_common.topic_names import EVENTS
+from pos_common.topic_names import EVENTS, suite_topic
 from pos_recording.bag import BagReader
 from pos_stage_model.units import URAD
 from pos_analysis.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
@@ -79,6 +79,7 @@ def load_run(path, progress=None) -> RunData:
         The recording is missing, truncated before any data, or corrupted.
     """
     signals = read_signals(path, progress)
+    namespace = BagReader(path).namespace
     tables = (signals.truth, signals.reference, signals.measurement, signals.command)
     steps = signals.truth.steps
     for table in tables[1:]:
@@ -105,10 +106,10 @@ def load_run(path, progress=None) -> RunData:
                    diagnostics['parameters'] if estimated else None,
                    signals.parameter_layout,
                    diagnostics['covariance_trace'][:, 0] if estimated else None,
-                   {reporter.lstrip('/'): {'cpu_time_s': float(m.cpu_time_s),
-                                           'peak_rss_bytes': int(m.peak_rss_bytes),
-                                           'wall_time_s': float(m.wall_time_s),
-                                           'steps': int(m.step)}
+                   {suite_topic(reporter, namespace).lstrip('/'): {
+                       'cpu_time_s': float(m.cpu_time_s),
+                       'peak_rss_bytes': int(m.peak_rss_bytes),
+                       'wall_time_s': float(m.wall_time_s), 'steps': int(m.step)}
                     for reporter, m in sorted(signals.finished.items())},
                    recorded_parameter_changes(path, signals.run_token or None),
                    dict(signals.foreign), dict(signals.rejected))
@@ -119,11 +120,14 @@ def recorded_parameter_changes(path, run_token: Optional[int] = None
     """(step, node, text) of the recording's ``parameter_change`` events in step order
     (:mod:`pos_common.live_changes`); with ``run_token``, that run's only."""
     changes = []
-    for item in BagReader(path).messages([EVENTS]):
+    reader = BagReader(path)
+    for item in reader.messages([EVENTS]):
         event = item.message
         if event.code == PARAMETER_CHANGE and (run_token is None
                                                or int(event.run_token) == run_token):
-            changes.append((int(event.step), event.source, event.text))
+            # A namespaced run's node names, mapped back as its topics are.
+            changes.append((int(event.step), suite_topic(event.source, reader.namespace),
+                            event.text))
     return sorted(changes, key=lambda change: change[0])
 
 

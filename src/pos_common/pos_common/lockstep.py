@@ -34,7 +34,7 @@ from rclpy.node import Node
 from pos_common.errors import LockstepError
 from pos_common.publishing import CountingPublisher, PublisherSet
 from pos_common.sim_time import stamp_from_ns, step_time_ns
-from pos_common.topics import STATUS, TOPICS
+from pos_common.topics import STATUS, subscribe
 
 from pos_pointing_msgs.msg import ExperimentStatus
 
@@ -144,8 +144,7 @@ class ExperimentMember:
         # act on a start signal, not even one a replay plays back.
         self._follows_start_signal = follows_start_signal
         self._status: CountingPublisher = publishers.add(STATUS, ExperimentStatus)
-        self._status_sub = node.create_subscription(
-            ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
+        self._status_sub = subscribe(node, STATUS, ExperimentStatus, self._on_status)
         self._signal: Optional[StartSignal] = None
         self.expected_token = expected_run_token()
         self.guid_prefix = own_guid_prefix(node)
@@ -218,15 +217,14 @@ class ExperimentMember:
                 return f"no status from node '{name}' of this run"
             members.append((name, record))
         for publisher in self._publishers:
-            readers = self._node.get_subscriptions_info_by_topic(publisher.topic)
+            topic = publisher.graph_topic
+            readers = self._node.get_subscriptions_info_by_topic(topic)
             present = {gid_prefix(info.endpoint_gid) for info in readers}
             for name, record in members:
-                if publisher.topic in record.subscribed_topics and \
-                        record.guid_prefix not in present:
-                    return f"'{publisher.topic}': the reader of '{name}' is not yet discovered"
+                if topic in record.subscribed_topics and record.guid_prefix not in present:
+                    return f"'{topic}': the reader of '{name}' is not yet discovered"
             if publisher.matched() < len(readers):
-                return (f"'{publisher.topic}' matched {publisher.matched()} of "
-                        f'{len(readers)} readers')
+                return f"'{topic}' matched {publisher.matched()} of {len(readers)} readers"
         return None
 
     def _poll_gate(self) -> None:

@@ -7,6 +7,7 @@ nodes. :mod:`pos_common.params` declares the specs on a node.
 """
 
 import array
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Dict, Iterable, Optional, Sequence, Tuple, Union
@@ -249,14 +250,29 @@ def flatten_parameters(tree: dict, prefix: str = '') -> Dict[str, Any]:
     return flat
 
 
+def _section_match(key, fqn: str) -> Optional[str]:
+    """'exact', 'wildcard' or None: whether params-file section ``key`` applies to the node
+    ``fqn`` (rcl's rules: a key without a leading / is absolute; ``/**`` matches any tokens,
+    none included, ``/*`` exactly one)."""
+    if not isinstance(key, str) or not key:
+        return None
+    text = key if key.startswith('/') else '/' + key
+    if '*' not in text:
+        return 'exact' if text == fqn else None
+    pattern = re.escape(text).replace(r'/\*\*', '(?:/[^/]+)*').replace(r'/\*', '/[^/]+')
+    return 'wildcard' if re.fullmatch(pattern, fqn) else None
+
+
 def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
                        overrides: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
     """The values a node named ``node_name`` would get from the params file(s) ``paths``.
 
     Defaults of ``specs``, replaced file by file (later files win, as with several
-    ``--params-file``) by each file's ``/**`` section and then the node's own section, then
-    by ``overrides``; every value is checked. Unknown names are errors, as in the node
-    (rclpy's own parameters allowed).
+    ``--params-file``) by each file's sections whose key matches the node with wildcards
+    (``/**``, ``/**/plant``: rcl's ``/**`` any namespace, ``/*`` one token) and then the
+    node's own section, then by ``overrides``; every value is checked. ``node_name`` is the
+    node's name or fully qualified name (``/stage_a/plant``). Unknown names are errors, as
+    in the node (rclpy's own parameters allowed).
 
     Raises
     ------
@@ -269,7 +285,7 @@ def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
         paths = []
     elif isinstance(paths, (str, Path)):
         paths = [paths]
-    own = {node_name, '/' + node_name.lstrip('/'), node_name.lstrip('/')}
+    fqn = '/' + node_name.lstrip('/')
     layers = []
     for path in paths:
         try:
@@ -282,18 +298,16 @@ def params_file_values(paths, node_name: str, specs: Iterable[ParamSpec],
         if not isinstance(document, dict):
             raise ConfigError(f'{path}: params file: expected a mapping of node names to '
                               f'{{ros__parameters: ...}}, got a {type(document).__name__}')
+        matches = {key: _section_match(key, fqn) for key in document}
         for key, section in document.items():
-            if (key == '/**' or key in own) and not (
+            if matches[key] is not None and not (
                     isinstance(section, dict)
                     and isinstance(section.get('ros__parameters') or {}, dict)):
                 raise ConfigError(f'{path}: params file: {key}: expected '
                                   '{ros__parameters: {name: value, ...}}')
-        layers += [(path, section.get('ros__parameters') or {})
-                   for key, section in document.items()
-                   if isinstance(section, dict) and key == '/**']
-        layers += [(path, section.get('ros__parameters') or {})
-                   for key, section in document.items()
-                   if isinstance(section, dict) and key in own]
+        for kind in ('wildcard', 'exact'):
+            layers += [(path, section.get('ros__parameters') or {})
+                       for key, section in document.items() if matches[key] == kind]
     layers.append(('overrides', overrides or {}))
     for where, section in layers:
         for name, value in flatten_parameters(section).items():

@@ -11,7 +11,7 @@ from typing import Dict
 from rclpy.node import Node
 
 from pos_common.errors import LockstepError
-from pos_common.topics import TOPICS
+from pos_common.topics import TOPICS, relative_name
 
 __all__ = ['CountingPublisher', 'PublisherSet', 'publish_with_retry']
 
@@ -41,12 +41,16 @@ def publish_with_retry(publisher, message, topic: str) -> None:
 
 
 class CountingPublisher:
-    """A publisher on one of the suite's topics that counts what it sent."""
+    """A publisher on one of the suite's topics that counts what it sent.
+
+    ``topic`` is the suite's name (the key of counts); the writer is created under the
+    node's namespace, its name on the graph is ``graph_topic``."""
 
     def __init__(self, node: Node, topic: str, message_type: type):
         spec = TOPICS[topic]
         self.topic = topic
-        self.publisher = node.create_publisher(message_type, topic, spec.qos)
+        self.publisher = node.create_publisher(message_type, relative_name(topic), spec.qos)
+        self.graph_topic = self.publisher.topic_name
         self.count = 0
 
     def publish(self, message) -> None:

@@ -20,12 +20,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from pos_common.topic_names import (CLOCK, COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, EVENTS,
                                     MEASUREMENT, PLANT_SAMPLES, RECORDER_STATUS, REFERENCE,
-                                    STATUS, TRUTH)
+                                    RECORDED_TOPICS, STATUS, TRUTH, relative_name)
 
 __all__ = [
     'TopicSpec', 'TOPICS', 'RECORDED_TOPICS', 'RECORDABLE_TOPICS', 'EXPANDED_TOPICS',
     'MEASUREMENT', 'COMMAND', 'TRUTH', 'REFERENCE', 'DIAGNOSTICS', 'PLANT_SAMPLES',
-    'CONTROLLER_SAMPLES', 'STATUS', 'EVENTS', 'CLOCK', 'RECORDER_STATUS',
+    'CONTROLLER_SAMPLES', 'STATUS', 'EVENTS', 'CLOCK', 'RECORDER_STATUS', 'subscribe',
+    'relative_name',
 ]
 
 
@@ -84,8 +85,13 @@ TOPICS: Dict[str, TopicSpec] = {spec.name: spec for spec in (
 EXPANDED_TOPICS = (MEASUREMENT, TRUTH, COMMAND, DIAGNOSTICS)
 """Per-step topics: the loop's own two, and the two a replay expands the sample blocks into."""
 
-RECORDED_TOPICS = (PLANT_SAMPLES, CONTROLLER_SAMPLES, REFERENCE, STATUS, EVENTS, CLOCK)
-"""What the recorder records by default: every sample of a run, and what happened."""
 
 RECORDABLE_TOPICS = tuple(name for name in TOPICS if name != RECORDER_STATUS)
 """What the recorder can record: also the per-step topics (of a replay, say)."""
+
+
+def subscribe(node, topic: str, message_type, callback, raw: bool = False):
+    """A subscription of ``node`` to suite topic ``topic`` (its QoS, under the node's
+    namespace: :func:`~pos_common.topic_names.relative_name`)."""
+    return node.create_subscription(message_type, relative_name(topic), callback,
+                                    TOPICS[topic].qos, raw=raw)

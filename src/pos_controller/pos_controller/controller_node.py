@@ -36,7 +36,7 @@ from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
-from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, TOPICS
+from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, subscribe
 from pos_controller.kernels import compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import NODE_NAME, PARAMETERS
@@ -82,10 +82,8 @@ class ControllerNode(Node):
         self._early_chunks = []
         self._outliers_reported = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.create_subscription(TiltMeasurement, MEASUREMENT, self._on_measurement,
-                                 TOPICS[MEASUREMENT].qos, raw=True)
-        self.create_subscription(ReferenceChunk, REFERENCE, self._on_reference,
-                                 TOPICS[REFERENCE].qos)
+        subscribe(self, MEASUREMENT, TiltMeasurement, self._on_measurement, raw=True)
+        subscribe(self, REFERENCE, ReferenceChunk, self._on_reference)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=self.values['start_timeout_s'])
 

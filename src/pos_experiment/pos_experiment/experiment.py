@@ -13,6 +13,9 @@ An experiment file is YAML (``yaml.safe_load``)::
       switchable: false               # a PID run under MVSTC's supervisor (law switchable
                                       # while running); MVSTC runs always are
       metrics: {tracking: {}}         # what the summary reports (pos_analysis.settings)
+      namespace: ''                   # ROS namespace of every node and topic ('' none);
+                                      # /clock stays global, so a namespaced run publishes
+      publish_clock: true             # it only if this says true (default: no namespace)
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -21,7 +24,9 @@ An experiment file is YAML (``yaml.safe_load``)::
         trajectory: {package: pos_trajectory, executable: trajectory_node,
                      params_file: config/trajectory_circle.yaml,
                      parameters: {amplitude_urad: 600.0}}     # optional overrides
-        # params_file may be a list: later files override earlier ones, as with ros2 run
+        # params_file may be a list: later files override earlier ones, as with ros2 run;
+        # external: true — started by someone else (another host) with the run's token in
+        # POS_RUN_TOKEN (run_experiment then needs the same one); not for the recorder
         recorder:   {package: pos_experiment, executable: recorder_node,
                      params_file: config/recorder.yaml}
 
@@ -49,6 +54,7 @@ from typing import Any, Dict, Optional, Tuple
 import yaml
 
 from pos_analysis.settings import metric_settings
+from pos_common.topic_names import normalize_namespace
 from pos_experiment.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
@@ -60,10 +66,10 @@ MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
 """(package, executable) of experiment files (and recordings) made before the packages were
 split by job → the package that holds the executable now."""
 PACKAGE_SCHEME = 'package://'
-_NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name'}
+_NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
-             'security'}
+             'security', 'namespace', 'publish_clock'}
 
 
 @dataclass(frozen=True)
@@ -76,10 +82,19 @@ class NodeSpec:
     params_files: Tuple[Path, ...]
     parameters: Dict[str, Any] = field(default_factory=dict)
     node_name: str = ''
+    namespace: str = ''           # the experiment's (normalized: '' or '/a/b')
+    external: bool = False
+    """Started by someone else (on another host, say), with the run's token in its
+    environment (``POS_RUN_TOKEN``): the orchestrator waits for it and starts the run with
+    it, but does not start or stop its process."""
+
+    @property
+    def name(self) -> str:
+        return self.node_name or self.role
 
     @property
     def fully_qualified_name(self) -> str:
-        return '/' + (self.node_name or self.role)
+        return self.namespace + '/' + self.name
 
 
 @dataclass(frozen=True)
@@ -100,6 +115,10 @@ class ExperimentConfig:
     effective_text: str = ''
     metrics: Dict[str, Dict[str, Any]] = field(default_factory=lambda: {'tracking': {}})
     switchable: bool = False
+    namespace: str = ''
+    """ROS namespace of the nodes and their topics, normalized ('' or ``/a/b``)."""
+    publish_clock: bool = True
+    """Whether the plant publishes the global ``/clock`` (and the recorder records it)."""
 
     @property
     def total_steps(self) -> int:
@@ -223,19 +242,31 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     if not isinstance(switchable, bool):
         raise ExperimentConfigError(f'{where}: switchable = {switchable!r}: expected true or '
                                     'false')
+    namespace = section.get('namespace', '')
+    try:
+        if not isinstance(namespace, str):
+            raise ValueError(f'{namespace!r} is not a string')
+        namespace = normalize_namespace(namespace)
+    except ValueError as error:
+        raise ExperimentConfigError(f'{where}: namespace = {section.get("namespace")!r}: '
+                                    f'{error}') from None
+    publish_clock = section.get('publish_clock', not namespace)
+    if not isinstance(publish_clock, bool):
+        raise ExperimentConfigError(f'{where}: publish_clock = {publish_clock!r}: expected '
+                                    'true or false')
     root = _project_root(path)
     output_dir = Path(section.get('output_dir', 'runs'))
     if not output_dir.is_absolute():
         # Never into the install tree: an installed experiment writes below the current
         # directory.
         output_dir = (Path.cwd() if _installed_experiment(root) else root) / output_dir
-    nodes = _load_nodes(section.get('nodes'), root, where)
+    nodes = _load_nodes(section.get('nodes'), root, where, namespace)
     metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             (float(window[0]), float(window[1])), stall, startup, nodes,
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
-                            switchable)
+                            switchable, namespace, publish_clock)
 
 
 def package_share(package: str, where: str) -> Path:
@@ -286,7 +317,7 @@ def _params_file(item, node_package: str, root: Path, where: str) -> Path:
     return path
 
 
-def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
+def _load_nodes(nodes, root: Path, where: str, namespace: str = '') -> Dict[str, NodeSpec]:
     if not isinstance(nodes, dict):
         raise ExperimentConfigError(f"{where}: 'nodes' must map roles to node entries")
     missing = [role for role in REQUIRED_ROLES if role not in nodes]
@@ -313,6 +344,13 @@ def _load_nodes(nodes, root: Path, where: str) -> Dict[str, NodeSpec]:
         parameters = entry.get('parameters') or {}
         if not isinstance(parameters, dict):
             raise ExperimentConfigError(f'{where}: nodes.{role}.parameters: expected a mapping')
+        external = entry.get('external', False)
+        if not isinstance(external, bool) or (external and role == 'recorder'):
+            raise ExperimentConfigError(
+                f'{where}: nodes.{role}.external = {external!r}: expected true or false'
+                + (' (the recorder is always started by the orchestrator: it writes the '
+                   "run's bag)" if role == 'recorder' else ''))
         specs[role] = NodeSpec(role, package, entry['executable'], tuple(params_files),
-                               dict(parameters), str(entry.get('node_name', '')))
+                               dict(parameters), str(entry.get('node_name', '')), namespace,
+                               external)
     return specs

@@ -7,7 +7,7 @@ from typing import Dict, List, Optional, Tuple
 import rclpy
 from pos_common.lockstep import process_usage
 from pos_common.sim_time import stamp_from_ns, step_time_ns
-from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS
+from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS, relative_name, subscribe
 from pos_experiment.errors import ExperimentFailed
 from pos_experiment.experiment import ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
@@ -40,7 +40,8 @@ class RunMonitor:
         self.progress = progress
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context)
-        self.node = rclpy.create_node('orchestrator', context=self.context)
+        self.node = rclpy.create_node('orchestrator', namespace=config.namespace or None,
+                                      context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.names = {role: spec.fully_qualified_name for role, spec in config.nodes.items()}
@@ -51,11 +52,9 @@ class RunMonitor:
         self.recorder_counts: Dict[str, int] = {}
         self.run_token = run_token or secrets.randbits(63) + 1
         self.recorder_status: Optional[ExperimentStatus] = None
-        self.node.create_subscription(ExperimentStatus, STATUS, self._on_status,
-                                      TOPICS[STATUS].qos)
-        self.node.create_subscription(ExperimentStatus, RECORDER_STATUS,
-                                      self._on_recorder_status, TOPICS[RECORDER_STATUS].qos)
-        self.status_pub = self.node.create_publisher(ExperimentStatus, STATUS,
+        subscribe(self.node, STATUS, ExperimentStatus, self._on_status)
+        subscribe(self.node, RECORDER_STATUS, ExperimentStatus, self._on_recorder_status)
+        self.status_pub = self.node.create_publisher(ExperimentStatus, relative_name(STATUS),
                                                      TOPICS[STATUS].qos)
         self.started_at = 0.0
 
@@ -138,7 +137,9 @@ class RunMonitor:
     def start(self) -> None:
         """Publish the start signal once the orchestrator's writer reaches every reader."""
         deadline = time.monotonic() + self.config.startup_timeout_s
-        while self.status_pub.get_subscription_count() < self.node.count_subscribers(STATUS):
+        status_topic = self.status_pub.topic_name
+        while (self.status_pub.get_subscription_count()
+               < self.node.count_subscribers(status_topic)):
             self._spin()
             self._check_processes('start-up')
             if time.monotonic() > deadline:

@@ -131,6 +131,48 @@ def _suite_version() -> str:
         return 'unknown'
 
 
+def _without_clock(role: str, spec) -> Dict[str, object]:
+    """Overrides that keep a run off the global ``/clock`` (``publish_clock: false``): the
+    plant does not publish it, the recorder does not record it (another run's clock would be
+    all it got)."""
+    if role == 'plant':
+        return {'publish_clock': False}
+    if role != 'recorder':
+        return {}
+    from pos_common.param_spec import params_file_values
+    from pos_common.topics import CLOCK
+    from pos_recording.recorder_parameters import PARAMETERS as RECORDER_PARAMETERS
+    values = params_file_values(list(spec.params_files), spec.fully_qualified_name,
+                                RECORDER_PARAMETERS, spec.parameters)
+    excluded = values['exclude_regex']
+    return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
+            'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}
+
+
+def _run_token(config: ExperimentConfig) -> int:
+    """The run's token: ``POS_RUN_TOKEN`` from the environment if set (external nodes were
+    started with it), else a fresh random one.
+
+    Raises
+    ------
+    ExperimentConfigError
+        An external node, and no token to share with it; or a token that is no number.
+    """
+    given = os.environ.get(RUN_TOKEN_VARIABLE, '')
+    if given:
+        if not given.isdigit() or not 0 < int(given) < 2**63:
+            raise ExperimentConfigError(f'environment {RUN_TOKEN_VARIABLE} = {given!r}: '
+                                        'expected an integer in [1, 2^63)')
+        return int(given)
+    external = [role for role, spec in config.nodes.items() if spec.external]
+    if external:
+        raise ExperimentConfigError(
+            f'experiment {config.name!r}: nodes.{external[0]} is external: set '
+            f'{RUN_TOKEN_VARIABLE} to a number, here and in its environment, so that it joins '
+            'this run')
+    return secrets.randbits(63) + 1
+
+
 class Orchestrator:
     """Runs one experiment (see module docstring).
 
@@ -146,6 +188,7 @@ class Orchestrator:
         self.progress = progress
         self.processes: List[NodeProcess] = []
         self.run_token = 0          # the run's token (POS_RUN_TOKEN), drawn when it starts
+        _run_token(config)          # an external node without a token: refused here, at once
         self.executables = {role: resolve_executable(spec.package, spec.executable)
                             for role, spec in config.nodes.items()}
 
@@ -166,7 +209,7 @@ class Orchestrator:
         files = {'experiment.yaml': self.config.effective_text,
                  'experiment.source.yaml': self.config.source_text,
                  'seed': str(self.config.seed), 'suite_version': _suite_version(),
-                 'run_token': str(self.run_token)}
+                 'run_token': str(self.run_token), 'namespace': self.config.namespace}
         for role, spec in self.config.nodes.items():
             for index, params_file in enumerate(spec.params_files):
                 name = f'params/{role}.yaml' if index == 0 else f'params/{role}.{index}.yaml'
@@ -177,20 +220,24 @@ class Orchestrator:
 
     def _command(self, role: str, run_dir: Path, bag_dir: Path) -> List[str]:
         spec = self.config.nodes[role]
-        name = (spec.node_name or role)
+        name = spec.name
         overrides = dict(spec.parameters)
+        if not self.config.publish_clock:
+            overrides.update(_without_clock(role, spec))
         if role == 'controller' and self.config.switchable:
             overrides['switchable'] = True
         if role == 'recorder':
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
         command = [str(self.executables[role]), '--ros-args', '-r', f'__node:={name}']
+        if self.config.namespace:
+            command += ['-r', f'__ns:={self.config.namespace}']
         for params_file in spec.params_files:
             command += ['--params-file', str(params_file)]
         if overrides:
             path = run_dir / 'logs' / f'{role}.overrides.yaml'
-            path.write_text(dump_params_file({name: {'ros__parameters': overrides}}),
-                            encoding='utf-8')
+            path.write_text(dump_params_file(
+                {spec.fully_qualified_name: {'ros__parameters': overrides}}), encoding='utf-8')
             command += ['--params-file', str(path)]
         return command
 
@@ -198,6 +245,7 @@ class Orchestrator:
     def run(self) -> RunResult:
         """Run the experiment; never leaves a node process behind."""
         apply_suite_environment()
+        run_token = self.run_token = _run_token(self.config)
         run_dir = self._make_run_dir()
         bag_dir = run_dir / self.config.name
         wall_start = time.monotonic()
@@ -207,8 +255,9 @@ class Orchestrator:
         monitor = None
         started = False
         try:
-            run_token = self.run_token = secrets.randbits(63) + 1
             for role in ('recorder', *[r for r in self.config.nodes if r != 'recorder']):
+                if self.config.nodes[role].external:
+                    continue
                 self.processes.append(NodeProcess(
                     role, self._command(role, run_dir, bag_dir),
                     run_dir / 'logs' / f'{role}.log',

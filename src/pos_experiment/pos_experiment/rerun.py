@@ -56,7 +56,7 @@ def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
         # The live changes of the run, at the steps they applied from, replace any schedule
         # the run itself was given (a re-run of a re-run records the same changes again).
         token = stored.get('run_token', '')
-        source = '/' + str(controller.get('node_name') or 'controller')
+        source = '/' + str(controller.get('node_name') or 'controller')   # mapped back
         schedule = []
         for step, node, text in recorded_parameter_changes(
                 bag, int(token) if token.isdigit() else None):

@@ -129,7 +129,7 @@ def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bo
                               'without ROS')
         node = config.nodes[role]
         # The orchestrator names each node after its role unless the file names it.
-        return params_file_values(list(node.params_files), node.node_name or role, specs,
+        return params_file_values(list(node.params_files), node.fully_qualified_name, specs,
                                   {**node.parameters, **(extra or {})})
 
     ts = config.sample_period_s

@@ -96,6 +96,9 @@ PARAMETERS = SpecTable((
               'Publish a RUNNING status every this many steps [steps]', 1, 10_000_000),
     ParamSpec('chunk_steps', 1000,
               'Steps per PlantSamples message of the recording [steps]', 1, 100_000),
+    ParamSpec('publish_clock', True,
+              'Publish /clock (global: an experiment under a namespace publishes it only if it '
+              'says publish_clock: true)'),
     ParamSpec('clock_every_steps', 10,
               'Publish /clock every this many steps (10: 1 kHz of simulated time at 10 kHz) '
               '[steps]', 1, 10_000_000),

@@ -21,7 +21,7 @@ from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
-from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, TOPICS
+from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, subscribe
 from pos_common.env import compiled_kernels
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
@@ -53,14 +53,13 @@ class PlantNode(Node):
         self.outputs = PublisherSet(self)
         self.measurement_pub = self.outputs.add(MEASUREMENT, TiltMeasurement)
         self.samples_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
-        self.clock_pub = self.outputs.add(CLOCK, Clock)
+        self.clock_pub = self.outputs.add(CLOCK, Clock) if v['publish_clock'] else None
         self.events = EventReporter(self, self.outputs)
         self.rejections = Rejections(self.events)
         self.run_token = 0
         self.clock_message = Clock()
         self._was_loaded = None
-        self.create_subscription(DriveCommand, COMMAND, self._on_command, TOPICS[COMMAND].qos,
-                                 raw=True)
+        subscribe(self, COMMAND, DriveCommand, self._on_command, raw=True)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=v['start_timeout_s'])
         # The measurement waiting for its command, re-sent if no command comes: a reader
@@ -136,7 +135,7 @@ class PlantNode(Node):
         self._was_loaded = out.antenna_loaded
         if self.samples.full:
             self._publish_samples()
-        if step % self.values['clock_every_steps'] == 0:
+        if self.clock_pub is not None and step % self.values['clock_every_steps'] == 0:
             stamp_from_ns(self.clock_message.clock, stamp_ns)
             self.clock_pub.publish(self.clock_message)
         sec, nanosec = divmod(stamp_ns, NS_PER_S)

@@ -33,6 +33,7 @@ from mcap.reader import NonSeekingReader, make_reader
 from mcap.writer import CompressionType, Writer
 from mcap_ros2.decoder import DecoderFactory
 
+from pos_common.topic_names import in_namespace, suite_topic
 from pos_recording.errors import BagError, BagWriteError
 from pos_recording.msgdefs import MessageDefinitions
 
@@ -450,6 +451,10 @@ class BagReader:
     """Reads a bag directory (one or several MCAP files) or a bare ``.mcap`` file, decoding
     with mcap-ros2-support.
 
+    Topics are named as the suite names them (``/pos/...``): a run under a namespace holds
+    ``/stage_a/pos/...``, and the reader maps those names back (and the names asked for
+    forth) through the namespace stored with the experiment.
+
     Errors (missing, truncated or corrupted file) raise BagError naming the file.
     """
 
@@ -462,6 +467,22 @@ class BagReader:
         else:
             raise BagError(f'{path}: no such recording')
         self.path = self.files[0]
+        self._namespace: Optional[str] = None
+
+    @property
+    def namespace(self) -> str:
+        """The namespace the recorded run had ('' for none or not stored)."""
+        if self._namespace is None:
+            try:
+                self._namespace = self.stored_record(EXPERIMENT_RECORD).get('namespace', '')
+            except BagError:
+                self._namespace = ''        # unreadable metadata: the names as recorded
+        return self._namespace
+
+    def _wanted(self, topics: Optional[Iterable[str]]):
+        if topics is None:
+            return None
+        return [in_namespace(topic, self.namespace) for topic in topics]
 
     def summary(self, file: Optional[Path] = None):
         """The MCAP summary of ``file`` (default: the first file)."""
@@ -537,28 +558,33 @@ class BagReader:
                      ) -> Iterator[Tuple[str, int, bytes]]:
         """(topic, log_time_ns, data) in file order, file after file; a damaged tail raises
         BagError after everything before it was yielded."""
-        wanted = set(topics) if topics is not None else None
+        wanted = self._wanted(topics)
+        wanted = set(wanted) if wanted is not None else None
+        namespace = self.namespace
         for file in self.files:
             with open(file, 'rb') as stream:
                 reader = self._reader(stream)
                 try:
                     for _, channel, message in reader.iter_messages(log_time_order=False):
                         if wanted is None or channel.topic in wanted:
-                            yield channel.topic, message.log_time, message.data
+                            yield (suite_topic(channel.topic, namespace), message.log_time,
+                                   message.data)
                 except _DAMAGE_ERRORS as error:
                     raise BagError(f'{file}: damaged after the readable part ({error})'
                                    ) from None
 
     def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[DecodedMessage]:
         """Decoded messages in file order, file after file."""
-        wanted = list(topics) if topics is not None else None
+        wanted = self._wanted(topics)
+        namespace = self.namespace
         for file in self.files:
             with open(file, 'rb') as stream:
                 reader = self._reader(stream, [DecoderFactory()])
                 try:
                     for _, channel, message, decoded in reader.iter_decoded_messages(
                             topics=wanted, log_time_order=False):
-                        yield DecodedMessage(channel.topic, message.log_time,
+                        yield DecodedMessage(suite_topic(channel.topic, namespace),
+                                             message.log_time,
                                              message.publish_time, decoded)
                 except _DAMAGE_ERRORS as error:
                     raise BagError(f'{file}: damaged after the readable part ({error})'

@@ -19,11 +19,12 @@ from pathlib import Path
 from pos_common.lockstep import ExperimentMember, expected_run_token, process_usage
 from pos_common.lockstep_codec import TOKEN_AFTER_HEADER, run_token_of
 from pos_common.node_main import run_node
-from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.topics import RECORDABLE_TOPICS, RECORDED_TOPICS, RECORDER_STATUS, TOPICS
+from pos_common.topics import (RECORDABLE_TOPICS, RECORDER_STATUS, TOPICS,
+                               relative_name, subscribe)
 from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
+from pos_recording.recorder_parameters import PARAMETERS
 from pos_common.errors import LockstepError
 from pos_recording.errors import BagError, BagWriteError, RecordingConfigError
 from pos_pointing_msgs.msg import ExperimentStatus
@@ -32,28 +33,6 @@ from rclpy.node import Node
 
 __all__ = ['RecorderNode', 'main', 'PARAMETERS', 'select_topics']
 
-
-PARAMETERS = SpecTable((
-    ParamSpec('bag_path', '', 'Bag directory to create (must not exist)'),
-    ParamSpec('topics', list(RECORDED_TOPICS), "Topics to record; [''] = none by name"),
-    ParamSpec('topics_regex', '',
-              'Also record every suite topic whose name matches this regular expression'),
-    ParamSpec('exclude_regex', '',
-              'Do not record topics whose name matches this regular expression'),
-    ParamSpec('chunk_size_bytes', 256 * 1024, 'MCAP chunk size [bytes]', 1024, 64 * 2**20),
-    ParamSpec('compression', 'none', 'MCAP chunk compression', choices=('none', 'zstd')),
-    ParamSpec('max_bagfile_size_bytes', 0,
-              'Start the next MCAP file of the bag once the current one has this many bytes '
-              '(0: one file), as ros2 bag record --max-bag-size', 0, 2**62),
-    ParamSpec('max_bagfile_duration_s', 0.0,
-              'Start the next MCAP file of the bag for a message more than this after the '
-              "file's first (0: one file) [s], as ros2 bag record --max-bag-duration",
-              0.0, 1e9),
-    ParamSpec('status_period_s', 0.2, 'Period of the recorder status [s]', 0.01, 60.0),
-    ParamSpec('metadata_json', '',
-              'Extra metadata stored in the bag as the MCAP metadata record "pos_experiment" '
-              '(a JSON object of strings)'),
-))
 
 def _compile(name: str, pattern: str):
     try:
@@ -113,11 +92,14 @@ class RecorderNode(Node):
         self.connections = {}
         self.run_counts = {}               # per topic: the messages of this run
         for topic in self.topics:
+            # The bag holds the names as they are on the graph (under this node's namespace);
+            # readers map them back through the namespace stored with the experiment.
             spec = TOPICS[topic]
-            self.connections[topic] = self.bag.add_connection(topic, spec.type_name,
-                                                              offered_qos_yaml(spec.qos))
-            self.create_subscription(message_class(spec.type_name), topic,
-                                     self._writer_for(topic), spec.qos, raw=True)
+            self.connections[topic] = self.bag.add_connection(
+                self.resolve_topic_name(relative_name(topic)), spec.type_name,
+                offered_qos_yaml(spec.qos))
+            subscribe(self, topic, message_class(spec.type_name), self._writer_for(topic),
+                      raw=True)
         self.status_publishers = PublisherSet(self)
         self.status_pub = self.status_publishers.add(RECORDER_STATUS, ExperimentStatus)
         self.create_timer(v['status_period_s'], self._publish_counts)

@@ -15,6 +15,7 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple
 
 import yaml
 
+from pos_common.topic_names import suite_topic
 from pos_recording.bag import BagReader
 from pos_recording.errors import BagError, RecordingConfigError
 
@@ -111,9 +112,11 @@ class ReplayPlan:
         available, schemas = {}, {}
         for summary in summaries:
             for channel in (summary.channels.values() if summary else ()):
-                if channel.topic not in available:
-                    available[channel.topic] = channel
-                    schemas[channel.topic] = summary.schemas[channel.schema_id]
+                # By the suite's name: a namespaced run's topics are mapped back.
+                topic = suite_topic(channel.topic, self.reader.namespace)
+                if topic not in available:
+                    available[topic] = channel
+                    schemas[topic] = summary.schemas[channel.schema_id]
         if not available:
             raise BagError(f'{self.reader.path}: no channels to replay')
         wanted = list(available) if not topics or list(topics) == ['*'] else list(topics)

@@ -27,7 +27,7 @@ from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import publish_with_retry
 from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
-                               PLANT_SAMPLES, TOPICS, TRUTH)
+                               PLANT_SAMPLES, TOPICS, TRUTH, relative_name)
 from pos_recording.errors import BagError, RecordingConfigError
 from pos_recording.expansion import expand_controller_samples, expand_plant_samples
 from pos_recording.replay import TIME_BASES, ReplayPlan, parse_remaps
@@ -82,16 +82,22 @@ class ReplayNode(Node):
                                    v['start_offset_s'], v['duration_s'])
         except BagError as error:
             raise RecordingConfigError(f"parameter 'bag_path': {error}") from None
+        # The suite's names (a namespaced run's mapped back by the reader) go out under this
+        # node's namespace; a name remapped to goes out as given.
+        def graph_name(recorded: str, published: str) -> str:
+            return published if recorded in remaps else relative_name(published)
         self.publishers_by_topic = {
             info.recorded: self.create_publisher(message_class(info.type_name),
-                                                 info.published, qos_profile(info.qos))
+                                                 graph_name(info.recorded, info.published),
+                                                 qos_profile(info.qos))
             for info in self.plan.topics.values()}
         # Sample blocks → the per-step messages they hold (expand_samples).
         self._expanders = {topic: expand for topic, (expand, _) in _EXPANSIONS.items()
                            if v['expand_samples'] and topic in self.plan.topics}
         self.expanded_publishers = {
             topic: self.create_publisher(message_class(TOPICS[topic].type_name),
-                                         remaps.get(topic, topic), TOPICS[topic].qos)
+                                         graph_name(topic, remaps.get(topic, topic)),
+                                         TOPICS[topic].qos)
             for block in self._expanders for topic in _EXPANSIONS[block][1]}
         self.clock_pub = None
         if not self.plan.has_clock:

@@ -52,7 +52,9 @@ PARAMETERS = (
     ParamSpec('chunk_steps', 1000, 'Samples per ReferenceChunk [steps]', 1, 1_000_000),
     ParamSpec('lookahead_steps', 5000, 'How far ahead of the plant to publish [steps]',
               1, 100_000_000),
-    ParamSpec('plant_node', '/plant', 'Node whose RUNNING statuses give the progress'),
+    ParamSpec('plant_node', 'plant',
+              "Node whose RUNNING statuses give the progress (relative: in this node's "
+              'namespace)'),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
 )

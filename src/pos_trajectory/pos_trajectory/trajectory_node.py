@@ -14,7 +14,7 @@ from pos_common.node_main import run_node
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.sim_time import stamp_from_ns, step_time_ns
-from pos_common.topics import REFERENCE, STATUS, TOPICS
+from pos_common.topics import REFERENCE, STATUS, subscribe
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk
 from pos_trajectory.parameters import NODE_NAME, PARAMETERS, shape_from_parameters
 from rclpy.node import Node
@@ -34,7 +34,10 @@ class TrajectoryNode(Node):
         self.reference_pub = self.outputs.add(REFERENCE, ReferenceChunk)
         self.next_step = 0
         self.end_step = 0
-        self.create_subscription(ExperimentStatus, STATUS, self._on_status, TOPICS[STATUS].qos)
+        plant = v['plant_node']
+        self.plant_name = plant if plant.startswith('/') else \
+            self.get_namespace().rstrip('/') + '/' + plant
+        subscribe(self, STATUS, ExperimentStatus, self._on_status)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=v['start_timeout_s'])
 
@@ -43,7 +46,7 @@ class TrajectoryNode(Node):
         self._publish_until(self.values['lookahead_steps'])
 
     def _on_status(self, status: ExperimentStatus) -> None:
-        if (self.member.running and status.reporter == self.values['plant_node']
+        if (self.member.running and status.reporter == self.plant_name
                 and status.state == ExperimentStatus.STATE_RUNNING
                 and status.run_token == self.member.signal.run_token):
             self._publish_until(int(status.step) + self.values['lookahead_steps'])
