@@ -8,7 +8,11 @@ operations in the same order (:mod:`pos_common.ordered`), so that each gives the
 as its reference bit for bit (``test/test_kernels.py``). Both implement
 :class:`~pos_controller.law.ControlLaw` and are built from a reference law before its first
 step, whose configuration and initial model they take over. Kernels are compiled with
-``fastmath`` off and cached on disk (``cache=True``; warmed by ``make setup``).
+``fastmath`` off and cached on disk (``cache=True``; warmed by ``make setup``). The helpers
+are inlined into the step functions (``inline='always'``, numba's IR inlining): a call
+between compiled functions passes every array by value and counts its references, which
+cost about a fifth of the MVSTC step; inlining changes no operation (``fastmath`` stays off,
+so nothing is reassociated or fused) and the numbers stay the same bit for bit.
 """
 
 import math
@@ -46,7 +50,7 @@ _NO_REASON, _NON_FINITE, _PREDICTION, _JUMP, _SATURATION = range(5)
 _ZERO_INPUT = np.zeros(2)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _pid_axis(state, gains, ts, limit, reference, measurement, terms, at):
     error = reference - measurement
     proportional = gains[_KP] * error
@@ -73,7 +77,7 @@ def _pid_axis(state, gains, ts, limit, reference, measurement, terms, at):
     return u, abs(demand) > limit
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def pid_update(state, gains, ts, limit, reference, measured, u, saturated, terms, at):
     """Both axes of the PID: u (2,) [V], saturated (2,), terms[at:at+6] (P, I, D per axis)."""
     for axis in range(2):
@@ -82,7 +86,7 @@ def pid_update(state, gains, ts, limit, reference, measured, u, saturated, terms
                                              at + 3 * axis)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _regressor(y0, y1, u_now, u_past, count, out):
     out[0], out[1], out[2], out[3] = y0[0], y0[1], y1[0], y1[1]
     out[4], out[5] = u_now[0], u_now[1]
@@ -92,7 +96,7 @@ def _regressor(y0, y1, u_now, u_past, count, out):
     out[out.shape[0] - 1] = 1.0
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _vecmat(x, a, out):
     for j in range(a.shape[1]):
         acc = x[0] * a[0, j]
@@ -101,7 +105,7 @@ def _vecmat(x, a, out):
         out[j] = acc
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _norm_rows(a, rows):
     """Frobenius norm of a[:rows] (row-major sum of squares)."""
     total = a[0, 0] * a[0, 0]
@@ -112,7 +116,7 @@ def _norm_rows(a, rows):
     return math.sqrt(total)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _norm_difference_rows(a, b, rows):
     """Frobenius norm of (a − b)[:rows] (row-major sum of squares)."""
     first = a[0, 0] - b[0, 0]
@@ -125,13 +129,13 @@ def _norm_difference_rows(a, b, rows):
     return math.sqrt(total)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _solve2(a00, a01, a10, a11, b0, b1):
     det = a00 * a11 - a01 * a10
     return (b0 * a11 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _isolated_outlier(p, ints, largest):
     """RecursiveLeastSquares._isolated_outlier on the kernel's counters."""
     if p[_OUTLIER_THRESHOLD] <= 0.0:
@@ -147,7 +151,7 @@ def _isolated_outlier(p, ints, largest):
     return isolated
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z, error, work,
                 updated):
     """Recursive least squares (instrumental variables when z is not phi) on (theta, P);
@@ -216,14 +220,14 @@ def _rls_update(theta, covariance, drift, max_diagonal, p, ints, phi, target, z,
     ints[_UPDATES] += 1
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _b0(theta, b0_initial, ints):
     if ints[_IMPLICIT]:
         return b0_initial[0, 0], b0_initial[0, 1], b0_initial[1, 0], b0_initial[1, 1]
     return theta[4, 0], theta[5, 0], theta[4, 1], theta[5, 1]
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _track_standby(phi, target, theta, switching, p, active, standby):
     """Both candidates' prediction errors of the newest measurement, averaged; the
     standby's constant follows its own residual (``active``, ``standby``: scratch (2,))."""
@@ -245,7 +249,7 @@ def _track_standby(phi, target, theta, switching, p, active, standby):
         switching[n, index] = switching[n, index] + rate * (square - switching[n, index])
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _maybe_switch(theta, covariance, b0_initial, switching, p):
     """Make the standby model the active one when it predicts clearly better."""
     n = theta.shape[0]
@@ -274,7 +278,7 @@ def _maybe_switch(theta, covariance, b0_initial, switching, p):
     p[_LAST_CHANGE] = 0.0
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diagonal,
                 y_history, yhat_history, u_history, b0_initial, fixed_weight, observer,
                 switching, p, ints, prediction_error, demand, minimum_variance, rest, work,
@@ -392,7 +396,7 @@ def mvstc_begin(reference_rad, measured_rad, theta, covariance, drift, max_diago
     demand[1] = (minimum_variance[1] + rho * ss1) / (1.0 + rho)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def mvstc_finish(u, theta, u_history, observer, ints, rest, prediction):
     """Record the input applied at step k [V]; the prediction of Y(k+1) with it [µrad]."""
     for i in range(u_history.shape[0] - 1, 0, -1):

@@ -42,7 +42,7 @@ _OUT_SIZE = 19
 _NONE, _BOUC_WEN, _PRANDTL_ISHLINSKII = 0, 1, 2
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _bouc_wen_state(w, change, alpha, beta, gamma):
     if change == 0.0:
         return w
@@ -63,7 +63,7 @@ def _bouc_wen_state(w, change, alpha, beta, gamma):
     return w_inf + (w - w_inf) * math.exp(-kappa * size)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def _hysteresis(v, hysteresis, thresholds, ints, p, h):
     """h(v) of the four stacks (centred voltage in, effective voltage out) [V]."""
     kind = ints[_HYSTERESIS]
@@ -97,7 +97,7 @@ def _hysteresis(v, hysteresis, thresholds, ints, p, h):
         h[i] = scale * (nu + weight * row)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def plant_observe(x, c, c_rate, ring, ints, p, tone_amplitude, tone_frequency, tone_phase,
                   sensor_noise, vibration_noise, out):
     """What the plant shows at its current step (true tilt, rate, readings, measurement)."""
@@ -154,7 +154,7 @@ def plant_observe(x, c, c_rate, ring, ints, p, tone_amplitude, tone_frequency, t
         out[_MEASURED + axis] = math.asin(min(max(ratio, -1.0), 1.0))
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, error_model='numpy', inline='always')
 def plant_advance(u_x, u_y, x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds,
                   lags, decay, ring, ints, p, tone_amplitude, tone_frequency, tone_phase,
                   sensor_noise, vibration_noise, out, scratch):
