@@ -80,22 +80,41 @@ def _alive(pid: int) -> bool:
 
 
 def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_exactly(
-        tmp_path):
+        harness, tmp_path):
     """Two experiments on one graph at the same time, under /stage_a (publishing /clock) and
-    /stage_b (not: /clock is global). Each completes with the numbers it has alone (the
-    ROS-free loop's, bit for bit, which equal a lone run's: test_hostile.py), holds nothing
-    of the other (every topic under its namespace, no foreign message) and exactly one
-    sample per step, read by rosbags; the printed summary equals errors recomputed from the
-    rosbags-decoded values, and ``summarize`` maps the names back."""
+    /stage_b (not: /clock is global), stage_b's controller started by hand as if on another
+    host (``external``, joined by the run token both were given; without one to share, the
+    run is refused in one line). Each completes with the numbers it has alone (the ROS-free
+    loop's, bit for bit, which equal a lone run's: test_hostile.py), holds nothing of the
+    other (every topic under its namespace, no foreign message) and exactly one sample per
+    step, read by rosbags; the printed summary equals errors recomputed from the
+    rosbags-decoded values, and ``summarize`` maps the names back. The external controller's
+    process is left running by its run."""
     runs = {}
+    token = {'POS_RUN_TOKEN': '424242'}
     for namespace, seed, clock in (('/stage_a', 3, True), ('stage_b', 4, False)):
         directory = tmp_path / namespace.strip('/')
         directory.mkdir()
         path = _experiment(directory, 0.3, (0.1, 0.3), namespace=namespace, seed=seed,
                            publish_clock=clock)
+        environment = dict(os.environ)
+        if not clock:
+            document = yaml.safe_load(path.read_text())
+            document['experiment']['nodes']['controller']['external'] = True
+            path.write_text(yaml.safe_dump(document))
+            refused = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
+                                     text=True, timeout=120)
+            assert refused.returncode == 2 and not (directory / 'runs').exists()
+            assert refused.stderr.count('\n') == 1
+            assert 'nodes.controller is external: set POS_RUN_TOKEN' in refused.stderr
+            controller = harness.start('pos_controller', 'controller_node', args=[
+                '--ros-args', '-r', '__node:=controller', '-r', '__ns:=/stage_b',
+                '--params-file', str(ROOT / 'config/controller_pid.yaml')],
+                environment=token)
+            environment.update(token)
         runs['/' + namespace.strip('/')] = (path, directory, clock, subprocess.Popen(
             [str(RUN), str(path), '--quiet'], stdout=subprocess.PIPE,
-            stderr=subprocess.STDOUT, text=True))
+            stderr=subprocess.STDOUT, text=True, env=environment))
     try:
         outputs = {ns: run[3].communicate(timeout=300)[0] for ns, run in runs.items()}
     finally:
@@ -103,6 +122,8 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
             if process.poll() is None:
                 process.send_signal(signal.SIGINT)
                 process.wait(timeout=30)
+    assert controller.process.poll() is None, controller.log()  # not its run's to stop
+    assert harness.stop(controller) == 0
     typestore = get_typestore(Stores.ROS2_JAZZY)
     for namespace, (path, directory, clock, process) in runs.items():
         output = outputs[namespace]
@@ -142,6 +163,7 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
                                       data.truth_rad)
         signals = read_signals(bag_dir)
         assert not signals.foreign
+        assert (signals.run_token == 424242) == (not clock)
         np.testing.assert_array_equal(signals.command['u'], data.u_v)
         # The printed summary equals errors recomputed here from the rosbags-decoded values.
         steps = np.arange(1000, 3000)
@@ -165,37 +187,6 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
         assert summarized.returncode == 0, summarized.stderr
         assert re.findall(r'theta_[xy] .*', summarized.stdout) == re.findall(
             r'theta_[xy] .*', output)
-
-
-def test_if_the_controller_is_external_then_the_run_joins_it_by_the_shared_token(
-        harness, tmp_path):
-    """The controller as if on another host: started by hand under the experiment's
-    namespace with POS_RUN_TOKEN, marked ``external`` in the experiment; run_experiment,
-    given the same token, waits for it, runs with it and leaves its process alone. Without a
-    token to share, the run is refused in one line."""
-    path = _experiment(tmp_path, 0.3, (0.1, 0.3), namespace='/remote')
-    document = yaml.safe_load(path.read_text())
-    document['experiment']['nodes']['controller']['external'] = True
-    path.write_text(yaml.safe_dump(document))
-    refused = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
-                             text=True, timeout=120)
-    assert refused.returncode == 2 and not (tmp_path / 'runs').exists()
-    assert refused.stderr.count('\n') == 1
-    assert 'nodes.controller is external: set POS_RUN_TOKEN' in refused.stderr
-    token = {'POS_RUN_TOKEN': '424242'}
-    controller = harness.start('pos_controller', 'controller_node', args=[
-        '--ros-args', '-r', '__node:=controller', '-r', '__ns:=/remote',
-        '--params-file', str(ROOT / 'config/controller_pid.yaml')], environment=token)
-    result = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
-                            text=True, timeout=300, env={**os.environ, **token})
-    assert result.returncode == 0, result.stdout + result.stderr + controller.log()
-    assert controller.process.poll() is None        # not the orchestrator's to stop
-    assert harness.stop(controller) == 0
-    bag = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
-    data, _ = simulate_experiment(load_experiment(path))
-    signals = read_signals(bag)
-    np.testing.assert_array_equal(signals.truth['theta'], data.truth_rad)
-    assert signals.run_token == 424242 and not signals.foreign
 
 
 @pytest.mark.parametrize('number, code', [(signal.SIGINT, 130), (signal.SIGTERM, 143)],
