@@ -1,4 +1,6 @@
-"""Every shipped experiment file runs through the separate nodes and prints its metrics.
+"""Every shipped experiment file runs and prints its metrics: through the separate nodes, or,
+where another test already takes its code path through the nodes (``MIRRORED``), on the
+ROS-free loop, which gives the nodes' numbers bit for bit.
 
 Long experiments are shortened (duration and window overridden); the staircase and the
 hysteresis cycle run in full, since their acceptance is a number: 15 urad resolved on both
@@ -37,23 +39,37 @@ def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
             'hysteresis_open_loop', 'chirp_open_loop'} <= names
 
 
-MIRRORED = {'step_y_pid': 'step_x_pid', 'step_y_mvstc': 'step_x_mvstc'}
-"""Experiments whose node run would repeat another's code path (the other axis): checked
-without ROS below; the nodes run the one they mirror."""
+MIRRORED = {'step_y_pid': 'step_x_pid', 'step_y_mvstc': 'step_x_mvstc',
+            'staircase_5urad_mvstc': 'staircase_15urad_mvstc',
+            'circle_mvstc': "test_hostile.py's circle under a flood"}
+"""Experiments whose node run would repeat another's code path (the other axis, a smaller
+stair, the circle another test runs through the nodes): checked without ROS below."""
 THROUGH_NODES = [path for path in EXPERIMENTS if path.stem not in MIRRORED]
+CIRCLE_MVSTC_LIMIT_URAD = 4.0
+"""Max |e| of the MVSTC circle, seed 1, t in [1, 4] s: 3.30 / 3.51 urad achieved, plus 15 %."""
 
 
 @pytest.mark.parametrize('name', sorted(MIRRORED))
-def test_if_a_mirrored_step_runs_without_ros_then_it_meets_the_same_limits(name):
-    """The y-axis steps: the same experiment file, the ROS-free loop (the nodes' numbers
-    bit for bit: test_hostile.py), the same settling and overshoot limits."""
+def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits(name):
+    """The same experiment file on the ROS-free loop (the nodes' numbers bit for bit:
+    test_hostile.py): the y-axis steps' settling and overshoot limits, the 5 urad staircase
+    resolved on both axes, the MVSTC circle's error."""
     config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
     data, _ = simulate_experiment(config)
     summary = summarize(data, config.report_window_s, config.metrics)
-    (step,) = summary.step_metrics
-    settling, overshoot = STEP_LIMITS[name.rsplit('_', 1)[1]]
-    assert step.axis == 'y' and step.amplitude_urad == pytest.approx(200.0)
-    assert step.settling_time_s < settling and step.overshoot_percent < overshoot
+    if 'step_response' in config.metrics:
+        (step,) = summary.step_metrics
+        settling, overshoot = STEP_LIMITS[name.rsplit('_', 1)[1]]
+        assert step.axis == 'y' and step.amplitude_urad == pytest.approx(200.0)
+        assert step.settling_time_s < settling and step.overshoot_percent < overshoot
+    elif 'staircase' in config.metrics:
+        assert [s.axis for s in summary.staircases] == ['x', 'y']
+        assert all(s.resolved and s.step_urad == pytest.approx(5.0)
+                   for s in summary.staircases)
+    else:
+        assert summary.window_s == pytest.approx((1.0, 4.0), abs=TS)
+        assert all(stats.max_abs_urad < CIRCLE_MVSTC_LIMIT_URAD
+                   for stats in summary.errors.values()), summary.errors
 
 
 @pytest.mark.parametrize('path', THROUGH_NODES, ids=[p.stem for p in THROUGH_NODES])
