@@ -174,6 +174,24 @@ class NodeHarness:
             _ = self.node  # creates the harness node on first use
             self._executor.spin_once(timeout_sec=0.02)
 
+    def call(self, client, request, what: str, timeout: float = 30.0,
+             resend_after_s: float = 3.0):
+        """The response of ``client`` to ``request``, sent again every ``resend_after_s``
+        while none came (for requests that may be repeated). A service can answer before it
+        has discovered the client's response reader; rmw_fastrtps then drops the response
+        ("failed to send response (timeout)") and the client waits for ever."""
+        deadline = time.monotonic() + timeout
+        while True:
+            future = client.call_async(request)
+            try:
+                self.spin_until(future.done, min(resend_after_s, deadline - time.monotonic()),
+                                what)
+                return future.result()
+            except AssertionError:
+                client.remove_pending_request(future)
+                if time.monotonic() >= deadline:
+                    raise
+
     def spin_for(self, seconds: float) -> None:
         """Spin the harness's node(s) for ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds

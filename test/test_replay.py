@@ -141,12 +141,11 @@ def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time
                for name in ('play_next', 'resume')}
     harness.spin_until(lambda: all(c.service_is_ready() for c in clients.values()), 60,
                        'the replay services')
+    # A lost response is sent again: a repeated play_next releases one more message, which
+    # changes nothing below (resume plays the rest, and every message is checked).
     for _ in range(3):
-        future = clients['play_next'].call_async(Trigger.Request())
-        harness.spin_until(future.done, 30, 'play_next')
-        assert future.result().success
-    future = clients['resume'].call_async(Trigger.Request())
-    harness.spin_until(future.done, 30, 'resume')
+        assert harness.call(clients['play_next'], Trigger.Request(), 'play_next').success
+    assert harness.call(clients['resume'], Trigger.Request(), 'resume').success
     assert replay.wait(timeout=300) == 0, replay.log()
     harness.stop(recorder)
     stamps = [m.message.clock.nanosec for m in BagReader(copy).messages()]
