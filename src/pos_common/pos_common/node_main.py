@@ -136,14 +136,6 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         # set: rclpy then raises RCLError rather than ExternalShutdownException. A normal
         # shutdown all the same.
     finally:
-        # rclpy shuts the context down in its signal handler at once and then calls Python's
-        # SIGINT handler: the KeyboardInterrupt can arrive after the spin has ended, inside
-        # this clean-up, and cut the recorder's bag closing short (exit -2). From here on a
-        # SIGINT changes nothing (a pending one is dropped with the handler).
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-        except KeyboardInterrupt:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:
