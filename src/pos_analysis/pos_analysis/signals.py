@@ -15,7 +15,7 @@ import numpy as np
 from pos_common.message_constants import STATE_FINISHED
 from pos_common.topic_names import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
                                     PLANT_SAMPLES, REFERENCE, STATUS, TRUTH)
-from pos_recording.bag import EXPERIMENT_RECORD, BagReader
+from pos_recording.bag import BagReader
 
 __all__ = ['Table', 'RecordingSignals', 'read_signals']
 
@@ -95,6 +95,8 @@ class RecordingSignals:
     foreign: Dict[str, int] = field(default_factory=dict)
     """Messages per topic from outside the run (another run token than the one stored
     with the experiment: a stranger, a replay, another experiment): recorded, not read."""
+    namespace: str = ''
+    """The namespace the run had, stored with the experiment ('' for none)."""
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
     """Inputs each node refused, by kind (``plant``, ``controller``: the counts of its last
     sample block)."""
@@ -234,8 +236,9 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
     reader = BagReader(path)
     signals = RecordingSignals()
     total = reader.message_count()
-    stored = reader.stored_record(EXPERIMENT_RECORD).get('run_token', '')
+    stored = reader.experiment_record.get('run_token', '')
     run_token = signals.run_token = int(stored) if stored.isdigit() else 0
+    signals.namespace = reader.namespace
     done = 0
     for item in reader.messages(None if topics is None else list(topics)):
         done += 1

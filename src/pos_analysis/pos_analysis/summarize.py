@@ -11,7 +11,7 @@ import sys
 import yaml
 
 from pos_analysis.settings import metric_settings
-from pos_recording.bag import EXPERIMENT_RECORD, BagReader
+from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
 from pos_analysis.summary import format_summary, load_run, summarize
@@ -21,7 +21,7 @@ __all__ = ['main', 'stored_analysis']
 
 def stored_analysis(path):
     """(report window, metrics) from the experiment file stored in the bag, else defaults."""
-    stored = BagReader(path).stored_record(EXPERIMENT_RECORD)
+    stored = BagReader(path).experiment_record
     document = yaml.safe_load(stored.get('experiment.yaml', '') or '{}') or {}
     section = document.get('experiment', {}) if isinstance(document, dict) else {}
     window = section.get('report_window_s', (1.0, 4.0))

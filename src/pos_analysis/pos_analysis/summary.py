@@ -79,7 +79,6 @@ def load_run(path, progress=None) -> RunData:
         The recording is missing, truncated before any data, or corrupted.
     """
     signals = read_signals(path, progress)
-    namespace = BagReader(path).namespace
     tables = (signals.truth, signals.reference, signals.measurement, signals.command)
     steps = signals.truth.steps
     for table in tables[1:]:
@@ -106,7 +105,7 @@ def load_run(path, progress=None) -> RunData:
                    diagnostics['parameters'] if estimated else None,
                    signals.parameter_layout,
                    diagnostics['covariance_trace'][:, 0] if estimated else None,
-                   {suite_topic(reporter, namespace).lstrip('/'): {
+                   {suite_topic(reporter, signals.namespace).lstrip('/'): {
                        'cpu_time_s': float(m.cpu_time_s),
                        'peak_rss_bytes': int(m.peak_rss_bytes),
                        'wall_time_s': float(m.wall_time_s), 'steps': int(m.step)}

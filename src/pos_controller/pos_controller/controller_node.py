@@ -151,20 +151,20 @@ class ControllerNode(Node):
     def _on_reference(self, chunk: ReferenceChunk) -> None:
         if self.law is not None and not self.member.running:
             return
-        if self.law is None:             # before the start signal: kept until its token is known
-            expected = self.member.expected_token
-            if expected and chunk.run_token != expected:
-                self.rejections.reject(0, 'reference_token', f'a reference chunk with run token '
-                                       f'{chunk.run_token} (this run: {expected})')
-            elif len(self._early_chunks) >= _MAX_EARLY_CHUNKS:
+        started = self.law is not None
+        # Before the start signal only a node the orchestrator started knows its run's token
+        # (0: started by hand; its chunks are kept until the signal gives the token).
+        token = self.run_token if started else self.member.expected_token
+        if (started or token) and chunk.run_token != token:
+            self.rejections.reject(self._last_step, 'reference_token', 'a reference chunk with '
+                                   f'run token {chunk.run_token} (this run: {token})')
+            return
+        if not started:
+            if len(self._early_chunks) >= _MAX_EARLY_CHUNKS:
                 self.rejections.reject(0, 'early_reference', 'a reference chunk before the start '
                                        f'signal, beyond the first {_MAX_EARLY_CHUNKS}')
             else:
                 self._early_chunks.append(chunk)
-            return
-        if chunk.run_token != self.run_token:
-            self.rejections.reject(self._last_step, 'reference_token', 'a reference chunk with '
-                                   f'run token {chunk.run_token} (this run: {self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
         problem = None

@@ -20,7 +20,7 @@ import yaml
 
 from pos_analysis.summary import recorded_parameter_changes
 from pos_common.live_changes import parse_change_text, schedule_entry
-from pos_recording.bag import EXPERIMENT_RECORD, BagReader
+from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
 from pos_experiment.experiment import load_experiment
@@ -31,7 +31,7 @@ __all__ = ['main', 'extract_configuration']
 def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
     """Write the stored experiment and params files into ``directory``; return the
     experiment file, rewritten to use them (and ``output_dir`` if given)."""
-    stored = BagReader(bag).stored_record(EXPERIMENT_RECORD)
+    stored = BagReader(bag).experiment_record
     if not stored or 'experiment.yaml' not in stored:
         raise BagError(f'{bag}: holds no stored experiment configuration (metadata record '
                        "'pos_experiment' with 'experiment.yaml')")

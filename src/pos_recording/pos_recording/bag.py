@@ -467,17 +467,22 @@ class BagReader:
         else:
             raise BagError(f'{path}: no such recording')
         self.path = self.files[0]
-        self._namespace: Optional[str] = None
+        self._experiment: Optional[Dict[str, str]] = None
+
+    @property
+    def experiment_record(self) -> Dict[str, str]:
+        """The experiment stored with the recording (:data:`EXPERIMENT_RECORD`), read once."""
+        if self._experiment is None:
+            self._experiment = self.stored_record(EXPERIMENT_RECORD)
+        return self._experiment
 
     @property
     def namespace(self) -> str:
         """The namespace the recorded run had ('' for none or not stored)."""
-        if self._namespace is None:
-            try:
-                self._namespace = self.stored_record(EXPERIMENT_RECORD).get('namespace', '')
-            except BagError:
-                self._namespace = ''        # unreadable metadata: the names as recorded
-        return self._namespace
+        try:
+            return self.experiment_record.get('namespace', '')
+        except BagError:
+            return ''                  # unreadable metadata: the names as recorded
 
     def _wanted(self, topics: Optional[Iterable[str]]):
         if topics is None:
