@@ -73,6 +73,23 @@ def rcl_error_line(error: Exception) -> str:
     return 'cannot start: ' + text.removeprefix('failed to initialize rcl: ').strip()
 
 
+def _ignore_sigint_from_here() -> None:
+    """Make a SIGINT, from now on or already pending, change nothing (the clean-up runs to
+    its end).
+
+    rclpy's signal handler shuts the context down first and calls Python's handler after it,
+    from whichever thread took the signal: the spin can end on the shutdown and the
+    KeyboardInterrupt arrive later, inside ``close()`` (a recorder exited with -2 and its bag
+    half-closed). With the handler SIG_IGN, Python drops a pending interrupt when it checks
+    for it; one raised before the handler is set is caught here."""
+    while True:
+        try:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            return
+        except KeyboardInterrupt:
+            continue
+
+
 def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None,
              run: Optional[Callable[[object, object], None]] = None,
              executor_kind: str = 'events') -> int:
@@ -136,6 +153,7 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         # set: rclpy then raises RCLError rather than ExternalShutdownException. A normal
         # shutdown all the same.
     finally:
+        _ignore_sigint_from_here()
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:
