@@ -70,11 +70,11 @@ def _pingpong_once(count: int, serialized: bool) -> float:
     return float(ping.stdout.strip().split('=')[1])
 
 
-def lockstep(experiment: str, duration_s: float, runs: Path) -> dict:
+def lockstep(experiment: str, duration_s: float, runs: Path, tag: str = '') -> dict:
     """Run an experiment through the separate nodes (run_experiment), return its summary."""
     executable = ROOT / 'install' / 'pos_experiment' / 'lib' / 'pos_experiment' / \
         'run_experiment'
-    output = runs / f'{Path(experiment).stem}-{duration_s:g}s'
+    output = runs / f'{Path(experiment).stem}-{duration_s:g}s{tag}'
     result = subprocess.run(
         [str(executable), '--quiet', '--duration-s', str(duration_s), '--output-dir',
          str(output), str(ROOT / experiment)], env=_environment(), capture_output=True,
@@ -86,18 +86,40 @@ def lockstep(experiment: str, duration_s: float, runs: Path) -> dict:
     return summary
 
 
-def lockstep_figures(law: str, summary: dict) -> float:
-    processes = summary['processes']
+def paired_lockstep(law: str, experiment: str, rounds: int, round_trips: int,
+                    runs: Path) -> dict:
+    """``rounds`` times: the ping-pong, then the 4 s circle through the nodes, back to back.
+
+    The ratio of a round divides its steps/s by the ping-pong measured just before it: this
+    VM's speed drifts by tens of per cent (the same ping-pong, unchanged code: 2 700 to
+    4 000 round trips/s), so a ratio of two figures measured minutes apart says more about
+    the drift than about the loop. The figures are the round with the
+    median ratio, and the lowest and highest ratio; returns that round's summary."""
+    paired = []
+    for index in range(rounds):
+        limit = pingpong(round_trips, serialized=False)
+        summary = lockstep(experiment, 4.0, runs, tag=f'-{law}-{index}')
+        rate = summary['steps'] / summary['processes']['plant']['wall_time_s']
+        print(f'  round {index + 1}/{rounds} {law}: ping-pong {limit:.0f} round trips/s, '
+              f'lockstep {rate:.0f} steps/s, ratio {rate / limit:.3f}', flush=True)
+        paired.append((rate / limit, rate, limit, summary))
+    paired.sort(key=lambda entry: entry[0])
+    ratio, rate, limit, summary = paired[len(paired) // 2]
+    figure(f'lockstep_steps_per_s_{law}', rate, 'steps/s', 'the median round')
+    figure(f'lockstep_pingpong_round_trips_per_s_{law}', limit, 'round trips/s',
+           "that round's ping-pong")
+    figure(f'lockstep_ratio_{law}', ratio, '', f'>= 0.8 (median of {rounds} rounds)')
+    figure(f'lockstep_ratio_{law}_min', paired[0][0], '', 'the lowest round')
+    figure(f'lockstep_ratio_{law}_max', paired[-1][0], '', 'the highest round')
+    figure(f'lockstep_complete_{law}', int(all(entry[3]['complete'] for entry in paired)),
+           '1 = every round lossless')
     steps = summary['steps']
-    rate = steps / processes['plant']['wall_time_s']
-    figure(f'lockstep_steps_per_s_{law}', rate, 'steps/s')
-    figure(f'lockstep_complete_{law}', int(summary['complete']), '1 = lossless')
-    for name, usage in processes.items():
+    for name, usage in summary['processes'].items():
         figure(f'cpu_us_per_step_{name}_{law}', 1e6 * usage['cpu_time_s'] / steps, 'µs')
     recorded = sum(summary['topic_counts'].values())
-    figure(f'recorder_load_msgs_per_s_{law}', recorded / processes['plant']['wall_time_s'],
-           'msgs/s')
-    return rate
+    figure(f'recorder_load_msgs_per_s_{law}', recorded / summary['processes']['plant'][
+        'wall_time_s'], 'msgs/s')
+    return summary
 
 
 def recorder_throughput(count: int) -> float:
@@ -122,14 +144,13 @@ def main(argv=None) -> int:
            'objects, SingleThreadedExecutor each')
     figure('pingpong_round_trips_per_s_serialized', pingpong(round_trips, serialized=True),
            'round trips/s', "the nodes' path: CDR bytes, EventsExecutor")
+    rounds = 1 if args.quick else 3
     with tempfile.TemporaryDirectory() as directory:
         runs = Path(directory)
-        pid = lockstep('config/experiments/circle_pid.yaml', 4.0, runs)
-        rate = lockstep_figures('pid', pid)
-        figure('lockstep_ratio_pid', rate / limit, '', '>= 0.8')
-        mvstc = lockstep('config/experiments/circle_mvstc.yaml', 4.0, runs)
-        rate = lockstep_figures('mvstc', mvstc)
-        figure('lockstep_ratio_mvstc', rate / limit, '', '>= 0.8')
+        pid = paired_lockstep('pid', 'config/experiments/circle_pid.yaml', rounds,
+                              round_trips, runs)
+        mvstc = paired_lockstep('mvstc', 'config/experiments/circle_mvstc.yaml', rounds,
+                                round_trips, runs)
         figure('make_run_wall_s', pid['wall_time_s'], 's', 'the PID circle, whole run')
         for duration in ((0.5, 20.0) if not args.quick else (0.5,)):
             summary = lockstep('config/experiments/circle_mvstc.yaml', duration, runs)
@@ -146,7 +167,7 @@ def main(argv=None) -> int:
         throughput = recorder_throughput(5000 if args.quick else 30000)
         figure('recorder_msgs_per_s', throughput, 'msgs/s', '>= 4 x recorder load')
         figure('recorder_headroom', throughput / load, 'x', '>= 4')
-        bag = next((runs / 'circle_mvstc-4s').glob('*/circle_mvstc'))
+        bag = next((runs / 'circle_mvstc-4s-mvstc-0').glob('*/circle_mvstc'))
         from bench_bag_writers import load_messages, time_rosbags_writer, time_suite_writer
         messages = load_messages(bag)
         suite, _ = time_suite_writer(messages, runs)

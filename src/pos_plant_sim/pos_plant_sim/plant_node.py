@@ -123,10 +123,17 @@ class PlantNode(Node):
             self.member.publish_state(self.member.state)
 
     def _step_outputs(self) -> None:
-        """Record step k, publish its measurement (and the clock, and a full block)."""
+        """Publish step k's measurement, then record step k (and publish the clock, and a
+        full block): the controller waits for the measurement alone, so the bookkeeping
+        runs while it computes."""
         out = self.plant.outputs()
         step = out.step
         stamp_ns = step_time_ns(step, self.plant.config.sample_period_s)
+        sec, nanosec = divmod(stamp_ns, NS_PER_S)
+        data = encode_measurement(sec, nanosec, self.run_token, step,
+                                  float(out.measured_rad[0]), float(out.measured_rad[1]))
+        self.measurement_pub.publish(data)
+        self._waiting = (data, time.monotonic())
         self._record(out)
         if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
             self.events.report(step, 'antenna_load_switch',
@@ -138,11 +145,6 @@ class PlantNode(Node):
         if self.clock_pub is not None and step % self.values['clock_every_steps'] == 0:
             stamp_from_ns(self.clock_message.clock, stamp_ns)
             self.clock_pub.publish(self.clock_message)
-        sec, nanosec = divmod(stamp_ns, NS_PER_S)
-        data = encode_measurement(sec, nanosec, self.run_token, step,
-                                  float(out.measured_rad[0]), float(out.measured_rad[1]))
-        self.measurement_pub.publish(data)
-        self._waiting = (data, time.monotonic())
 
     def _resend(self) -> None:
         if self._waiting is None or not self.member.running:
