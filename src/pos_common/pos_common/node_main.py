@@ -73,23 +73,6 @@ def rcl_error_line(error: Exception) -> str:
     return 'cannot start: ' + text.removeprefix('failed to initialize rcl: ').strip()
 
 
-def _ignore_sigint_from_here() -> None:
-    """Make a SIGINT, from now on or already pending, change nothing (the clean-up runs to
-    its end).
-
-    rclpy's signal handler shuts the context down first and calls Python's handler after it,
-    from whichever thread took the signal: the spin can end on the shutdown and the
-    KeyboardInterrupt arrive later, inside ``close()`` (a recorder exited with -2 and its bag
-    half-closed). With the handler SIG_IGN, Python drops a pending interrupt when it checks
-    for it; one raised before the handler is set is caught here."""
-    while True:
-        try:
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            return
-        except KeyboardInterrupt:
-            continue
-
-
 def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = None,
              run: Optional[Callable[[object, object], None]] = None,
              executor_kind: str = 'events') -> int:
@@ -110,6 +93,13 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     program = os.path.basename(sys.argv[0]) if sys.argv else 'node'
     problem = params_file_problem(sys.argv if args is None else args)
     if problem is None:
+        # A SIGINT stops the node through rclpy alone: rclpy.init installs a handler that
+        # shuts the context down (the spin ends, close() runs) and then calls the handler it
+        # found, unless that is SIG_IGN. With Python's default one the KeyboardInterrupt came
+        # after the shutdown, at whatever line the main thread had reached — also inside
+        # close() (a recorder exited with -2, its bag half-closed). With SIG_IGN there is
+        # none (rclpy's try_shutdown puts SIG_IGN back).
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             rclpy.init(args=args)
         except Exception as error:  # rclpy's RCLError (not public): bad arguments, YAML
@@ -123,8 +113,8 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         try:
             node = make_node()
         except Exception as error:
-            if type(error).__name__ != 'RCLError':
-                raise
+            if type(error).__name__ != 'RCLError' or not rclpy.ok():
+                raise                    # not rcl's refusal, or a shutdown while creating
             # rcl refused to create the node (e.g. ROS_SECURITY_ENABLE with a middleware
             # built without DDS Security): one line, not a traceback.
             raise ConfigError('cannot create the node: ' + rcl_error_line(error).removeprefix(
@@ -139,7 +129,7 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         else:
             run(node, executor)
     except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        pass                 # KeyboardInterrupt only if something reinstalled Python's handler
     except ConfigError as error:
         print(f'{program}: {error}', file=sys.stderr, flush=True)
         code = EXIT_CONFIG_ERROR
@@ -153,7 +143,6 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         # set: rclpy then raises RCLError rather than ExternalShutdownException. A normal
         # shutdown all the same.
     finally:
-        _ignore_sigint_from_here()
         if node is not None:
             close = getattr(node, 'close', None)
             if close is not None:

@@ -8,6 +8,8 @@ the error says which topic, instead of the sample being lost.
 import time
 from typing import Dict
 
+import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 
 from pos_common.errors import LockstepError
@@ -32,6 +34,10 @@ def publish_with_retry(publisher, message, topic: str) -> None:
             # (TypeError, AttributeError, ...) is a bug and raises at once.
             if type(error).__name__ != 'RCLError':
                 raise
+            if not rclpy.ok():
+                # A SIGINT/SIGTERM shut the context down (pos_common.node_main): the node
+                # is stopping, not lagging.
+                raise ExternalShutdownException() from None
             now = time.monotonic()
             deadline = deadline or now + _RETRY_LIMIT_S
             if now > deadline:

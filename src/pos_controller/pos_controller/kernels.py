@@ -744,11 +744,14 @@ class CompiledSupervised:
         return events
 
     def estimates(self) -> Estimates:
-        diagonal = np.diag(self.covariance).copy()
-        trace = diagonal[0]
-        for value in diagonal[1:]:
+        diagonal = self.covariance.diagonal().copy()
+        # The trace added in the reference's order, on Python floats (the same IEEE doubles
+        # as numpy's scalars, at a third of the cost: this runs every recorded step).
+        variances = diagonal.tolist()
+        trace = variances[0]
+        for value in variances[1:]:
             trace = trace + value
-        return Estimates(self.theta.T.ravel(), self.parameter_layout, diagonal, float(trace),
+        return Estimates(self.theta.T.ravel(), self.parameter_layout, diagonal, trace,
                          self.prediction_error * URAD, int(self.ints[_OUTLIERS]))
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
