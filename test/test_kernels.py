@@ -106,6 +106,15 @@ def test_if_the_law_is_switched_and_retuned_then_the_compiled_law_follows_the_re
         assert np.array_equal(u_compiled, u) and list(saturated_compiled) == list(saturated), k
         assert np.array_equal(terms_compiled, terms), k
         assert (compiled.source, compiled.health) == (reference.source, reference.health), k
+        # What the node records every step: the compiled kernel's row and the reference's
+        # through write_estimates, both equal to the reference's estimates() laid end to end.
+        expected = reference.estimates()
+        expected = np.concatenate([expected.parameters, expected.covariance_diagonal,
+                                   [expected.covariance_trace], expected.prediction_error_rad])
+        rows = np.full((2, len(expected)), np.nan)
+        compiled.estimates_into(rows[0])
+        reference.estimates_into(rows[1])
+        assert np.array_equal(rows[0], expected) and np.array_equal(rows[1], expected), k
     assert events[0] == events[1] and [c for c, _ in events[0]] == ['law_switch'] * 2
     mine, theirs = compiled.estimates(), reference.estimates()
     for a, b in zip(mine, theirs, strict=True):

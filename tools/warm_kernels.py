@@ -32,6 +32,10 @@ def main() -> int:
         simulate(plant, make_control_law(values, TS), shape, 1e-3)
         law = compiled_law(make_control_law(values, TS))
         law.update(np.zeros(2), np.zeros(2))
+        estimates = law.estimates()
+        if estimates is not None:      # the recording's per-step copy of them
+            law.estimates_into(np.empty(len(estimates.parameters)
+                                        + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
     CompiledPlant(StagePlant(plant)).advance((0.0, 0.0))
     print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')

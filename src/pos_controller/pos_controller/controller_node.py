@@ -70,6 +70,7 @@ class ControllerNode(Node):
         self.references = ReferenceBuffer()
         self.pending = deque()
         self.commands = self.diagnostics = None
+        self._estimate_columns = None
         self.outputs = PublisherSet(self)
         self.command_pub = self.outputs.add(COMMAND, DriveCommand)
         self.samples_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
@@ -143,6 +144,11 @@ class ControllerNode(Node):
              ('terms', len(self.law.term_layout.split(','))), ('parameters', parameters),
              ('covariance_diagonal', variances), ('covariance_trace', 1),
              ('prediction_error', 2)), -(-chunk // every) + 1)
+        columns = self.diagnostics.slices
+        # The estimates' columns, contiguous in write_estimates' order (laws with an
+        # estimator only): one call fills them every recorded step.
+        self._estimate_columns = None if estimates is None else slice(
+            columns['parameters'].start, columns['prediction_error'].stop)
         early, self._early_chunks = self._early_chunks, []
         for reference_chunk in early:
             self._on_reference(reference_chunk)
@@ -266,12 +272,8 @@ class ControllerNode(Node):
             row[columns['reference']] = reference
             row[columns['measured']] = measured
             row[columns['terms']] = terms
-            estimates = self.law.estimates()
-            if estimates is not None:
-                row[columns['parameters']] = estimates.parameters
-                row[columns['covariance_diagonal']] = estimates.covariance_diagonal
-                row[columns['covariance_trace']] = estimates.covariance_trace
-                row[columns['prediction_error']] = estimates.prediction_error_rad
+            if self._estimate_columns is not None:
+                self.law.estimates_into(row[self._estimate_columns])
             if step == self.values['fault_injection.nan_diagnostic_step']:
                 row[1:] = math.nan           # everything but the health
         if self.commands.full:

@@ -553,6 +553,9 @@ class CompiledPid:
     def estimates(self):
         return None
 
+    def estimates_into(self, out) -> None:
+        raise TypeError('the PID has no estimator (its estimates() is None)')
+
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         self._reference.retune(values, changed)
         for axis, reference in enumerate(self._reference.axes):
@@ -743,6 +746,9 @@ class CompiledSupervised:
         events, self.events = self.events, []
         return events
 
+    def estimates_into(self, out: np.ndarray) -> None:
+        fill_estimates(self.theta, self.covariance, self.prediction_error, out)
+
     def estimates(self) -> Estimates:
         diagonal = self.covariance.diagonal().copy()
         # The trace added in the reference's order, on Python floats (the same IEEE doubles
@@ -770,6 +776,28 @@ class CompiledSupervised:
             self._configure(mvstc.config)
             if mvstc.fixed_weight is not None:
                 self.fixed_weight[:] = mvstc.fixed_weight
+
+
+@njit(cache=True)
+def fill_estimates(theta, covariance, prediction_error, out):
+    """The reference's estimates in ``write_estimates``' layout (pos_controller.law): θ
+    column after column (``theta.T.ravel()``), the covariance's diagonal, its trace added
+    from the first to the last, and the prediction error [µrad] in rad."""
+    rows, columns = theta.shape
+    k = 0
+    for j in range(columns):
+        for i in range(rows):
+            out[k] = theta[i, j]
+            k += 1
+    n = covariance.shape[0]
+    trace = covariance[0, 0]
+    for i in range(n):
+        out[k + i] = covariance[i, i]
+        if i > 0:
+            trace = trace + covariance[i, i]
+    out[k + n] = trace
+    out[k + n + 1] = prediction_error[0] * URAD
+    out[k + n + 2] = prediction_error[1] * URAD
 
 
 def compiled_law(law):

@@ -11,7 +11,8 @@ from typing import Any, List, Mapping, NamedTuple, Optional, Protocol, Sequence,
 
 import numpy as np
 
-__all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE']
+__all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
+           'write_estimates']
 
 
 class LawOutput(NamedTuple):
@@ -72,11 +73,28 @@ class ControlLaw(Protocol):
     def estimates(self) -> Optional[Estimates]:
         """The adaptive model, or None for a law without one."""
 
+    def estimates_into(self, out: np.ndarray) -> None:
+        """The numbers of :meth:`estimates` written into ``out`` (:func:`write_estimates`'s
+        layout), allocating nothing: what a node records every step. Only for a law whose
+        ``estimates()`` is not None."""
+
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """Take the parameters ``changed`` from ``values`` (all of the node's values after
         the change) while running. Checks everything first and raises
         :class:`~pos_common.errors.ConfigError` without changing anything if one of them
         cannot be taken."""
+
+
+def write_estimates(estimates: Estimates, out: np.ndarray) -> None:
+    """``estimates`` into ``out`` (P + V + 3,): the parameters, the covariance
+    diagonal, the covariance trace and the prediction error [rad] (x, y), in that order —
+    the recording's columns."""
+    parameters, variances = len(estimates.parameters), len(estimates.covariance_diagonal)
+    end = parameters + variances
+    out[:parameters] = estimates.parameters
+    out[parameters:end] = estimates.covariance_diagonal
+    out[end] = estimates.covariance_trace
+    out[end + 1:end + 3] = estimates.prediction_error_rad
 
 
 NON_FINITE_SAMPLE = 'non_finite_sample'

@@ -100,7 +100,7 @@ from pos_common.message_constants import HEALTH_OK, SOURCE_MVSTC
 from pos_common.ordered import inv2, matvec, norm, solve2, total, vecmat
 from pos_common.param_spec import parameter_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import Estimates, LawOutput
+from pos_controller.law import Estimates, LawOutput, write_estimates
 from pos_controller.parameters import ESTIMATORS, FORMS, INITIAL_MODELS, PARAMETERS, WEIGHTINGS
 from pos_controller.rls import RecursiveLeastSquares, RlsConfig
 from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
@@ -518,3 +518,6 @@ class Mvstc:
         return Estimates(self.theta.T.ravel(), self.parameter_layout, np.diag(covariance),
                          total(np.diag(covariance)), self.prediction_error * URAD,
                          self.rls.outliers_ignored)
+
+    def estimates_into(self, out: np.ndarray) -> None:
+        write_estimates(self.estimates(), out)

@@ -51,6 +51,9 @@ class OpenLoop:
     def estimates(self):
         return None
 
+    def estimates_into(self, out) -> None:
+        raise TypeError('the open loop has no estimator (its estimates() is None)')
+
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """Nothing of the open loop changes while running; ``control_law`` cannot switch."""
         if 'control_law' in changed and values['control_law'] != 'open_loop':

@@ -179,6 +179,9 @@ class IndependentPid:
     def estimates(self):
         return None
 
+    def estimates_into(self, out) -> None:
+        raise TypeError('the PID has no estimator (its estimates() is None)')
+
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """New PID gains (``pid_<axis>.*``) while running; the integrators keep their values.
 

@@ -310,6 +310,9 @@ class SupervisedController:
     def estimates(self) -> Estimates:
         return self.mvstc.estimates()
 
+    def estimates_into(self, out: np.ndarray) -> None:
+        self.mvstc.estimates_into(out)
+
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """``control_law`` (pid ↔ mvstc, bumpless), the PID gains and MVSTC's retunable
         settings while running; everything is checked before anything changes."""
