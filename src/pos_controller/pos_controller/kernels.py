@@ -750,15 +750,12 @@ class CompiledSupervised:
         fill_estimates(self.theta, self.covariance, self.prediction_error, out)
 
     def estimates(self) -> Estimates:
-        diagonal = self.covariance.diagonal().copy()
-        # The trace added in the reference's order, on Python floats (the same IEEE doubles
-        # as numpy's scalars, at a third of the cost: this runs every recorded step).
-        variances = diagonal.tolist()
-        trace = variances[0]
-        for value in variances[1:]:
-            trace = trace + value
-        return Estimates(self.theta.T.ravel(), self.parameter_layout, diagonal, trace,
-                         self.prediction_error * URAD, int(self.ints[_OUTLIERS]))
+        parameters, variances = self.theta.size, self.covariance.shape[0]
+        values = np.empty(parameters + variances + 3)
+        self.estimates_into(values)
+        end = parameters + variances
+        return Estimates(values[:parameters], self.parameter_layout, values[parameters:end],
+                         float(values[end]), values[end + 1:], int(self.ints[_OUTLIERS]))
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         gains, mvstc_changes = retune_request(values, changed,
