@@ -131,3 +131,61 @@ def test_if_the_path_factors_are_not_four_then_the_plant_refuses_them():
                                                r'4 positive factors'):
         plant_config_from_file(ROOT / 'config/plant.yaml', 1e-4,
                                overrides={'path_gain_scale': [1.0, 1.0, 1.0]})
+
+
+@pytest.mark.parametrize('a1, a0', [(71.38, 1.99e7),        # Eq. 27 xx: ζ = 0.008
+                                    (2 * 0.7 * 4000.0, 4000.0**2),   # well damped
+                                    (2 * 4000.0, 4000.0**2),         # critically damped
+                                    (2 * 3.0 * 4000.0, 4000.0**2)])  # overdamped
+def test_if_a_path_is_held_then_the_closed_form_equals_scipys_matrix_exponential(a1, a0):
+    """The scalar ZOH (no BLAS) against expm of the augmented matrix, an independent
+    computation: equal to the last bits of each entry's scale."""
+    from scipy.linalg import expm
+
+    from pos_stage_model.model import SecondOrderPath, path_zoh
+    path = SecondOrderPath(4.788e9, a1, a0)
+    augmented = np.zeros((3, 3))
+    augmented[:2, :2] = [[0.0, 1.0], [-a0, -a1]]
+    augmented[1, 2] = path.gain
+    exact = expm(augmented * TS)
+    ad, bd = path_zoh(path, TS)
+    np.testing.assert_allclose(np.array(ad), exact[:2, :2],
+                               atol=4e-15 * np.max(np.abs(exact[:2, :2])), rtol=0)
+    np.testing.assert_allclose(np.array(bd), exact[:2, 2],
+                               atol=4e-15 * np.max(np.abs(exact[:2, 2])), rtol=0)
+
+
+def test_if_the_initial_model_is_fitted_in_scalar_code_then_it_is_numpys_least_squares():
+    """The BLAS-free Householder least squares of the CARMA fit equals LAPACK's on the same
+    data, to 1e-12 of the largest coefficient (test_mvstc.py checks the fit's predictions)."""
+    from pos_stage_model.carma import _least_squares
+    rng = np.random.default_rng(3)
+    a = rng.standard_normal((500, 6)) @ np.diag([1.0, 1e2, 1e-2, 3.0, 1.0, 7.0])
+    b = a @ rng.standard_normal((6, 2)) + 1e-3 * rng.standard_normal((500, 2))
+    lapack, *_ = np.linalg.lstsq(a, b, rcond=None)
+    np.testing.assert_allclose(_least_squares(a, b), lapack, rtol=0,
+                               atol=1e-12 * np.max(np.abs(lapack)))
+
+
+def test_if_the_last_bits_are_perturbed_then_by_at_most_that_much_and_reproducibly(
+        monkeypatch):
+    from pos_stage_model.carma import fit_initial_model
+    from pos_stage_model.errors import StageModelError
+    from pos_stage_model.model import discretize, eq27_model
+    from pos_stage_model.perturbation import PERTURB_VARIABLE, perturb_last_bits
+    plain = discretize(eq27_model(), TS)
+    theta = fit_initial_model(TS)
+    values = np.arange(1.0, 7.0)
+    assert perturb_last_bits(values, 'x') is values          # off: the very same numbers
+    monkeypatch.setenv(PERTURB_VARIABLE, '1e-12')
+    moved = discretize(eq27_model(), TS)
+    moved_theta = fit_initial_model(TS)
+    for before, after in ((plain.ad, moved.ad), (plain.bd, moved.bd), (theta, moved_theta)):
+        relative = np.abs(after - before) / np.where(before == 0, 1.0, np.abs(before))
+        assert np.all(relative <= 1e-12) and np.count_nonzero(relative) > 0
+        assert np.all(after[before == 0] == 0)
+    np.testing.assert_array_equal(discretize(eq27_model(), TS).ad, moved.ad)   # repeatable
+    for bad in ('big', '-1e-12', '1e-3', 'nan'):
+        monkeypatch.setenv(PERTURB_VARIABLE, bad)
+        with pytest.raises(StageModelError, match=PERTURB_VARIABLE):
+            perturb_last_bits(values, 'x')

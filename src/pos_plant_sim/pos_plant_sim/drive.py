@@ -72,11 +72,13 @@ class Creep:
     def __init__(self, config: CreepConfig, sample_period_s: float, stacks: int = 4):
         decades = math.log10(config.max_time_s / config.min_time_s)
         count = max(2, int(round(2 * decades)) + 1)
-        self.time_constants_s = np.logspace(math.log10(config.min_time_s),
-                                            math.log10(config.max_time_s), count)
+        low, high = math.log10(config.min_time_s), math.log10(config.max_time_s)
+        # math (glibc), not numpy's pow and exp, whose SIMD code is chosen by CPU.
+        self.time_constants_s = np.array([10.0 ** (low + (high - low) * i / (count - 1))
+                                          for i in range(count)])
         per_lag = (count - 1) / decades   # lags per decade
         self.weight = config.per_decade / per_lag   # inner lags; the two end lags get half
-        self.decay = np.exp(-sample_period_s / self.time_constants_s)
+        self.decay = np.array([math.exp(-sample_period_s / tau) for tau in self.time_constants_s])
         self.lags = np.zeros((stacks, count))
         self.enabled = config.per_decade > 0
 

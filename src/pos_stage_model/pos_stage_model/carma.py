@@ -9,18 +9,23 @@ parameter matrix Θ (n × 2, one column per output) multiplies the regressor
 - :func:`fit_initial_model`: least squares on the exact ZOH of Eq. 27 (or of the loaded
   stage) excited by white noise. A single second-order A per row cannot match the exact
   plant, whose rows mix two denominators (Gxx 710 Hz, Gxy 701 Hz); the fit's relative
-  residual is about 1e-4.
+  residual is about 1e-4. Computed in scalar code — the paths' difference equations, a
+  Householder QR whose inner products are ``math.fsum`` (correctly rounded) — so the fit is
+  the same on every CPU (LAPACK's least squares calls BLAS, whose kernels, chosen by CPU,
+  round differently).
 - ``EQ30_PRINTED``: the paper's printed Eq. 30 (A with diag(−3.599, −3.598) and
   diag(1.983, 1.984), an unstable A: the sums of each row's two Eq. 28 denominators, see
   the paper digest) with the printed B0, B1 of Eq. 29.
 """
 
+import math
 from functools import lru_cache
 from typing import Optional, Tuple
 
 import numpy as np
 
-from pos_stage_model.model import discretize, eq27_model, loaded_model
+from pos_stage_model.model import PATHS, eq27_model, loaded_model, path_zoh_coefficients
+from pos_stage_model.perturbation import perturb_last_bits
 
 __all__ = ['EQ30_PRINTED', 'regressor_names', 'fit_initial_model', 'printed_initial_model']
 
@@ -53,10 +58,12 @@ def fit_initial_model(sample_period_s: float, delay: int = 0,
 
     The plant is excited by white noise in u; Θ solves the least-squares problem
     Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). With ``loaded_frequency_hz`` [Hz]
-    the loaded stage is fitted instead. Cached: the fit takes about 50 ms.
+    the loaded stage is fitted instead. Cached. Under ``POS_PERTURB_LAST_BITS``
+    (:mod:`pos_stage_model.perturbation`) Θ is perturbed by that relative amount.
     """
-    return _fitted_model(float(sample_period_s), int(delay), loaded_frequency_hz, int(samples),
-                         int(seed)).copy()
+    theta = _fitted_model(float(sample_period_s), int(delay), loaded_frequency_hz,
+                          int(samples), int(seed)).copy()
+    return perturb_last_bits(theta, f'carma.fit.{delay}.{loaded_frequency_hz}')
 
 
 @lru_cache(maxsize=16)
@@ -65,21 +72,54 @@ def _fitted_model(sample_period_s: float, delay: int, loaded_frequency_hz, sampl
     continuous = eq27_model(gain_scale=1.0)
     if loaded_frequency_hz is not None:
         continuous = loaded_model(continuous, loaded_frequency_hz)
-    model = discretize(continuous, sample_period_s)
     rng = np.random.default_rng(seed)
     u = rng.standard_normal((samples, 2))
-    x = np.zeros(8)
-    y = np.empty((samples, 2))
-    for k in range(samples):
-        y[k] = model.c @ x
-        x = model.ad @ x + model.bd @ u[k]
+    y = np.zeros((samples, 2))
+    for name in PATHS:
+        (b1, b2), (_, a1, a2) = path_zoh_coefficients(continuous.paths[name], sample_period_s)
+        y[:, 0 if name[0] == 'x' else 1] += _path_response(
+            float(b1), float(b2), float(a1), float(a2), u[:, 0 if name[1] == 'x' else 1])
     start = delay + 2 + delay
-    rows, targets = [], []
-    for k in range(start, samples - 1):
-        rows.append(np.concatenate([y[k - delay], y[k - delay - 1], u[k],
-                                    *[u[k - lag] for lag in range(1, delay + 2)], [0.0]]))
-        targets.append(y[k + 1])
-    phi = np.array(rows)
-    theta = np.zeros((phi.shape[1], 2))
-    theta[:-1], *_ = np.linalg.lstsq(phi[:, :-1], np.array(targets), rcond=None)
+    k = np.arange(start, samples - 1)
+    phi = np.column_stack([y[k - delay], y[k - delay - 1], u[k]]
+                          + [u[k - lag] for lag in range(1, delay + 2)])
+    theta = np.zeros((phi.shape[1] + 1, 2))
+    theta[:-1] = _least_squares(phi, y[k + 1])
     return theta
+
+
+def _path_response(b1: float, b2: float, a1: float, a2: float, u: np.ndarray) -> np.ndarray:
+    """y(k) = b1 u(k−1) + b2 u(k−2) − a1 y(k−1) − a2 y(k−2), from rest, in that order of
+    operations (scalar: the same on every CPU)."""
+    y = [0.0] * len(u)
+    values = u.tolist()
+    for k in range(1, len(values)):
+        acc = b1 * values[k - 1] - a1 * y[k - 1]
+        if k >= 2:
+            acc = acc + b2 * values[k - 2] - a2 * y[k - 2]
+        y[k] = acc
+    return np.array(y)
+
+
+def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """x minimising ‖a x − b‖ (a (N, p) of full column rank, b (N, m)) by Householder QR
+    with correctly rounded inner products (``math.fsum``): no BLAS, the same on every CPU."""
+    work = np.column_stack([a, b]).astype(float)
+    rows, columns = a.shape
+    for j in range(columns):
+        x = work[j:, j]
+        alpha = -math.copysign(math.sqrt(math.fsum(x * x)), x[0])
+        v = x.copy()
+        v[0] = v[0] - alpha
+        length2 = math.fsum(v * v)
+        if length2 == 0.0:
+            continue
+        for c in range(j, work.shape[1]):
+            column = work[j:, c]
+            work[j:, c] = column - (2.0 * math.fsum(v * column) / length2) * v
+    solution = np.zeros((columns, b.shape[1]))
+    for m in range(b.shape[1]):
+        for i in range(columns - 1, -1, -1):
+            known = math.fsum(work[i, i + 1:columns] * solution[i + 1:, m])
+            solution[i, m] = (work[i, columns + m] - known) / work[i, i]
+    return solution

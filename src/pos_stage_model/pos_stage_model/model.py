@@ -9,9 +9,14 @@ Eq. 27, control signal u [V] to tilt [µrad]::
 
     [θx, θy]ᵀ = G(s) [ux, uy]ᵀ
 
-The suite discretises this at full precision (zero-order hold, ``expm`` of the augmented
-matrix). Eq. 28 as printed differs from the exact ZOH in several coefficients (see
-``EQ28_PRINTED`` and the paper digest), so it is kept only as a cross-check.
+The suite discretises this at full precision: the exact zero-order hold of each second-order
+path in closed form (:func:`path_zoh`, scalar ``math`` only), so that the plant's and the
+controllers' starting numbers are the same on every CPU (a matrix exponential calls BLAS,
+whose kernels, chosen by CPU, round differently in the last bits; an adaptive loop near its
+edge of stability amplifies that into a different outcome). ``scipy.linalg.expm`` of the
+augmented matrix stays the tests' independent check. Eq. 28 as printed differs from the
+exact ZOH in several coefficients (see ``EQ28_PRINTED`` and the paper digest), so it is kept
+only as a cross-check.
 
 Loaded antenna: the 970 g antenna lowers the tilt modes to about 87 Hz (the paper's FEA).
 Its inertia multiplies the stage's by s⁻² with s = f_loaded / f_xx (710 Hz), so every path
@@ -23,19 +28,20 @@ below every other package of the suite: the plant, the controllers, the analysis
 tools share it, and nothing else computes these.
 """
 
+import math
 from dataclasses import dataclass
 from typing import Dict, Tuple
 
 import numpy as np
-from scipy.linalg import expm
 
 from pos_stage_model.errors import StageModelError
+from pos_stage_model.perturbation import perturb_last_bits
 from pos_stage_model.units import URAD
 
 __all__ = [
     'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED', 'STAGE_RANGE_RAD',
     'LOADED_FREQUENCY_HZ', 'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model',
-    'zoh_discretize', 'discretize', 'path_zoh_coefficients', 'loaded_model', 'scaled_model',
+    'path_zoh', 'discretize', 'path_zoh_coefficients', 'loaded_model', 'scaled_model',
     'PathScales', 'random_path_scales',
 ]
 
@@ -143,20 +149,6 @@ class DiscreteStageModel:
     sample_period_s: float
 
 
-def zoh_discretize(a: np.ndarray, b: np.ndarray, sample_period_s: float
-                   ) -> Tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretisation via the matrix exponential.
-
-    expm([[A, B], [0, 0]] Ts) = [[Ad, Bd], [0, I]].
-    """
-    n, m = b.shape
-    augmented = np.zeros((n + m, n + m))
-    augmented[:n, :n] = a
-    augmented[:n, n:] = b
-    phi = expm(augmented * sample_period_s)
-    return phi[:n, :n], phi[:n, n:]
-
-
 def eq27_model(gain_scale: float = URAD) -> ContinuousStageModel:
     """Eq. 27 with gains converted by ``gain_scale`` (default µrad → rad)."""
     return ContinuousStageModel({
@@ -164,11 +156,59 @@ def eq27_model(gain_scale: float = URAD) -> ContinuousStageModel:
         for name, path in EQ27_PATHS_URAD.items()})
 
 
+def path_zoh(path: SecondOrderPath, sample_period_s: float
+             ) -> Tuple[Tuple[Tuple[float, float], Tuple[float, float]], Tuple[float, float]]:
+    """Exact zero-order hold of one path ``gain / (s² + a1 s + a0)``, in closed form.
+
+    State [y, ẏ]; with σ = a1/2, ω² = a0 and T = Ts, e^{AT} = e^{−σT} [[c + σ s, s],
+    [−ω² s, c − σ s]] where, for ω² > σ² (every path of the stage: ζ < 0.1), ω_d = √(ω² − σ²),
+    c = cos ω_d T and s = sin(ω_d T) / ω_d (cosh and sinh over √(σ² − ω²) when overdamped;
+    c = 1, s = T when critically damped). The input column is ∫₀ᵀ e^{Aτ} dτ [0, gain]ᵀ =
+    gain [(1 − e^{−σT}(c + σ s)) / ω², e^{−σT} s].
+
+    Only ``math`` (correctly rounded IEEE arithmetic and glibc's exp, sin, cos): no BLAS, so
+    the same on every CPU.
+
+    Returns
+    -------
+    (ad, bd) : ((ad00, ad01), (ad10, ad11)) and (bd0, bd1), in the path's units.
+    """
+    t = float(sample_period_s)
+    sigma = 0.5 * path.a1
+    omega2 = float(path.a0)
+    discriminant = omega2 - sigma * sigma
+    if discriminant > 0.0:
+        damped = math.sqrt(discriminant)
+        c, s = math.cos(damped * t), math.sin(damped * t) / damped
+    elif discriminant < 0.0:
+        rate = math.sqrt(-discriminant)
+        c, s = math.cosh(rate * t), math.sinh(rate * t) / rate
+    else:
+        c, s = 1.0, t
+    decay = math.exp(-sigma * t)
+    ad = ((decay * (c + sigma * s), decay * s),
+          (decay * (-omega2 * s), decay * (c - sigma * s)))
+    bd = (path.gain * (1.0 - decay * (c + sigma * s)) / omega2, path.gain * (decay * s))
+    return ad, bd
+
+
 def discretize(model: ContinuousStageModel, sample_period_s: float) -> DiscreteStageModel:
-    """ZOH-discretise a continuous stage model at Ts = ``sample_period_s`` [s]."""
-    a, b, c, c_rate = model.matrices()
-    ad, bd = zoh_discretize(a, b, sample_period_s)
-    return DiscreteStageModel(ad, bd, c, c_rate, sample_period_s)
+    """ZOH-discretise a continuous stage model at Ts = ``sample_period_s`` [s], path by path
+    (:func:`path_zoh`; the 8-state matrices are block diagonal in ``PATHS`` order).
+
+    Under ``POS_PERTURB_LAST_BITS`` (:mod:`pos_stage_model.perturbation`) Ad and Bd are
+    perturbed by that relative amount, as another CPU's rounding would.
+    """
+    _, _, c, c_rate = model.matrices()
+    ad = np.zeros((8, 8))
+    bd = np.zeros((8, 2))
+    for index, name in enumerate(PATHS):
+        block, column = path_zoh(model.paths[name], sample_period_s)
+        i = 2 * index
+        ad[i:i + 2, i:i + 2] = block
+        bd[i:i + 2, 0 if name[1] == 'x' else 1] = column
+    return DiscreteStageModel(perturb_last_bits(ad, 'plant.ad'), perturb_last_bits(bd, 'plant.bd'),
+                              c, c_rate, sample_period_s)
 
 
 def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
@@ -176,16 +216,13 @@ def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
     """Exact ZOH of one path as (b, a) with b = [b1, b2], a = [1, a1, a2].
 
     The discrete transfer function is (b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²), the form
-    Eq. 28 prints. Computed from the 2-state realisation of that path alone.
+    Eq. 28 prints: a1 = −trace(Ad), a2 = det(Ad), and the numerator from the Markov
+    parameters h1 = C Bd, h2 = C Ad Bd (C = [1, 0]) of :func:`path_zoh`.
     """
-    a = np.array([[0.0, 1.0], [-path.a0, -path.a1]])
-    b = np.array([[0.0], [path.gain]])
-    ad, bd = zoh_discretize(a, b, sample_period_s)
-    c = np.array([1.0, 0.0])
-    # Characteristic polynomial z² + a1 z + a2 of Ad, numerator from the Markov parameters.
-    den = np.poly(ad)
-    h1 = c @ bd[:, 0]
-    h2 = c @ ad @ bd[:, 0]
+    ((a00, a01), (a10, a11)), (b0, b1) = path_zoh(path, sample_period_s)
+    den = np.array([1.0, -(a00 + a11), a00 * a11 - a01 * a10])
+    h1 = b0
+    h2 = a00 * b0 + a01 * b1
     num = np.array([h1, h2 + den[1] * h1])
     return num, den
 

@@ -47,6 +47,14 @@ def _axis_mask(axis: str, allowed=('x', 'y', 'both')) -> np.ndarray:
     return np.array([axis in ('x', 'both'), axis in ('y', 'both')], dtype=float)
 
 
+
+def _libm(function, values) -> np.ndarray:
+    """``function`` (of ``math``: glibc's) applied to each element of ``values``. numpy's own
+    vectorised sin, cos and pow pick SIMD code by CPU (AVX-512 or not) and differ in the last
+    bit; these are the same on every x86-64 machine, so a reference is too."""
+    return np.asarray(np.frompyfunc(function, 1, 1)(np.asarray(values, dtype=float)),
+                      dtype=float)
+
 class Shape:
     """A reference trajectory θ(t) = (θx(t), θy(t)) [rad]."""
 
@@ -92,8 +100,8 @@ class Ellipse(Shape):
 
     def sample(self, time_s):
         phase = 2 * math.pi * self.frequency_hz * np.asarray(time_s, dtype=float)
-        return (self.amplitude_x_rad * np.sin(phase),
-                self.amplitude_y_rad * np.cos(phase + self.phase_y_rad))
+        return (self.amplitude_x_rad * _libm(math.sin, phase),
+                self.amplitude_y_rad * _libm(math.cos, phase + self.phase_y_rad))
 
     def peak_rad(self):
         return self.amplitude_x_rad, self.amplitude_y_rad
@@ -138,7 +146,7 @@ class Step(Shape):
         time_s = np.asarray(time_s, dtype=float)
         if self.rise_s > 0:
             progress = np.clip((time_s - self.time_s) / self.rise_s, 0.0, 1.0)
-            level = self.amplitude_rad * 0.5 * (1 - np.cos(math.pi * progress))
+            level = self.amplitude_rad * 0.5 * (1 - _libm(math.cos, math.pi * progress))
         else:
             level = np.where(time_s >= self.time_s - 1e-12, self.amplitude_rad, 0.0)
         mask = _axis_mask(self.axis)
@@ -190,8 +198,8 @@ class Sine(Shape):
             raise TrajectoryConfigError(f'frequency_hz = {self.frequency_hz!r}: must be > 0 Hz')
 
     def sample(self, time_s):
-        wave = self.amplitude_rad * np.sin(2 * math.pi * self.frequency_hz
-                                           * np.asarray(time_s, dtype=float))
+        wave = self.amplitude_rad * _libm(math.sin, 2 * math.pi * self.frequency_hz
+                                          * np.asarray(time_s, dtype=float))
         mask = _axis_mask(self.axis)
         return mask[0] * wave, mask[1] * wave
 
@@ -230,8 +238,8 @@ class Chirp(Shape):
         ratio = self.end_hz / self.start_hz
         inside = (time_s >= 0) & (time_s < self.sweep_s)
         phase = (2 * math.pi * self.start_hz * self.sweep_s / math.log(ratio)
-                 * (np.power(ratio, time_s / self.sweep_s) - 1.0))
-        return np.where(inside, self.amplitude_rad * np.sin(phase), 0.0)
+                 * (_libm(lambda v: math.pow(ratio, v), time_s / self.sweep_s) - 1.0))
+        return np.where(inside, self.amplitude_rad * _libm(math.sin, phase), 0.0)
 
     def sample(self, time_s):
         time_s = np.asarray(time_s, dtype=float)
@@ -312,8 +320,8 @@ class SmoothStart(Shape):
     def sample(self, time_s):
         time_s = np.asarray(time_s, dtype=float)
         ramp = np.where(time_s < self.duration_s,
-                        0.5 * (1 - np.cos(math.pi * np.clip(time_s, 0, None)
-                                          / self.duration_s)), 1.0)
+                        0.5 * (1 - _libm(math.cos, math.pi * np.clip(time_s, 0, None)
+                                         / self.duration_s)), 1.0)
         x, y = self.shape.sample(time_s)
         return ramp * x, ramp * y
 
