@@ -7,6 +7,7 @@ reference over t in [1, 4] s unless stated.
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -14,6 +15,7 @@ import pytest
 from harness import ROOT
 from pos_common.param_spec import params_file_values
 from pos_controller.mvstc import Mvstc, MvstcConfig
+from pos_controller.open_loop import OpenLoop
 from pos_stage_model.carma import fit_initial_model
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
@@ -23,6 +25,7 @@ from pos_experiment.sweeps import ADAPT_EVERYTHING
 from pos_plant_sim.plant import plant_config_from_file
 from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Ellipse, Staircase, Step
+from pos_stage_model.units import URAD
 
 TS = 1e-4
 CONFIG = ROOT / 'config'
@@ -299,13 +302,19 @@ def test_if_the_implicit_form_adapts_on_the_circle_then_it_holds_the_papers_offs
     assert 7.0 < worst <= MARGIN * 9.6
 
 
-def test_if_the_estimator_is_least_squares_then_it_tracks_until_the_plant_changes():
-    """Least squares equals IV on the unloaded circle (3.5-3.8 urad over seeds 1-10) but is
-    biased under sensor noise: when the antenna is mounted at 2 s (model switching off) it
-    loses the stage on some seeds (the guard hands over to a PID scheduled down to be stable,
-    hundreds of urad off), where IV holds every seed (worst 30.4 urad over the last second,
-    seed 3; model switching brings it to 3: the tests above). With the outlier test (on by
-    default, off here) least squares holds every seed too (worst 21.9 urad)."""
+def test_if_the_estimator_is_least_squares_then_it_tracks_but_is_biased_by_sensor_noise():
+    """Least squares equals IV on the unloaded circle (3.5-3.8 urad over seeds 1-10), but its
+    estimates are biased under sensor noise (errors in variables: at 10 kHz the step-to-step
+    change of Y is far below the noise in the regressor), which is why IV is the default. The
+    bias, measured: fitted by least squares (what the RLS converges to without drift or
+    forgetting: test_rls.py) on the loaded stage's record under the circle's excitation, open
+    loop, A(1) = 1 - g0 - g1 of the xx row comes out near 0.5 on every seed, against 0.003 for
+    the stage (and 0.003 from the noise-free record): the model takes the noise for fast
+    dynamics. With the antenna mounted at 2 s (model switching off) IV holds every seed (worst
+    30.4 urad over the last second, seed 3; model switching brings it to 3: the tests above).
+    No outcome here hangs on one trajectory: each claim holds for every seed with a wide
+    margin (whether least squares, biased, also loses the stage on some seed does: it did on
+    one CPU and not on another, so it is not asserted)."""
     # The estimator alone, as the paper, under the loose guard of before the checked
     # fallback (the shipped guard hands the adaptation transient to a safe PID).
     adapting = {**ADAPT_EVERYTHING, 'mvstc.outlier_threshold_sigma': 0.0}
@@ -314,12 +323,42 @@ def test_if_the_estimator_is_least_squares_then_it_tracks_until_the_plant_change
     worst, _ = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (1.0, 4.0),
                                 range(1, 11))
     assert worst <= MARGIN * 3.81
-    lost, lost_laws = worst_over_seeds(lambda: controller(**ls), shape, 4.0, (3.0, 4.0),
-                                       range(1, 11), antenna_load_at_s=2.0)
+    true_a1 = _a_at_1(fit_initial_model(TS, 0, LOADED_HZ))
+    assert true_a1 == pytest.approx(0.003, abs=0.0005)
+    drive = OpenLoop((1 / 240.6e-6, 1 / 235.0e-6))
+    biased = []
+    for seed in range(1, 11):
+        stage = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed, overrides={
+            'antenna_load_at_s': 0.0, 'hysteresis_model': 'none'})
+        data = simulate(stage, drive, shape, 2.0)
+        biased.append(_a_at_1(_least_squares_fit(data.measured_rad / URAD, data.u_v)))
+        if seed == 1:
+            clean = simulate(replace(stage, sensor=replace(stage.sensor, noise_rms_m=0.0,
+                                                           quantization_m=0.0)),
+                             drive, shape, 2.0)
+            assert _a_at_1(_least_squares_fit(clean.measured_rad / URAD, clean.u_v)) == \
+                pytest.approx(true_a1, abs=1e-4)
+    assert min(biased) > 0.3 and max(biased) < 0.8, biased
     held, laws = worst_over_seeds(lambda: controller(**adapting), shape, 4.0, (3.0, 4.0),
                                   range(1, 11), antenna_load_at_s=2.0)
-    assert lost > 300.0 and any(law.active != 'mvstc' for law in lost_laws)
     assert held <= MARGIN * 30.4 and all(law.active == 'mvstc' for law in laws)
+
+
+LOADED_HZ = 87.0
+
+
+def _least_squares_fit(measured_urad, u_v):
+    """Θ of Y(k+1) = G0 Y(k) + G1 Y(k-1) + B0 U(k) + B1 U(k-1) + c by batch least squares."""
+    k = np.arange(1, len(u_v) - 1)
+    phi = np.column_stack([measured_urad[k], measured_urad[k - 1], u_v[k], u_v[k - 1],
+                           np.ones(len(k))])
+    theta, *_ = np.linalg.lstsq(phi, measured_urad[k + 1], rcond=None)
+    return theta
+
+
+def _a_at_1(theta):
+    """1 - g0 - g1 of the xx row: the AR part's static gain (small for a slow stage)."""
+    return 1.0 - theta[0, 0] - theta[2, 0]
 
 
 def test_if_every_prediction_error_is_inside_the_dead_zone_then_the_estimator_never_updates():
