@@ -113,6 +113,9 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
                              '--output-dir', str(again_dir), '--quiet'],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
+    # rerun compares by itself: the same machine, the same numbers
+    assert "machine       the same as the recording's" in result.stdout
+    assert 'numbers       bit for bit (8000 steps' in result.stdout
     (again,) = again_dir.glob('circle_mvstc-*/circle_mvstc')
     assert [(s, t) for s, _, t in recorded_parameter_changes(again)] == \
         [(s, t) for s, _, t in changes]

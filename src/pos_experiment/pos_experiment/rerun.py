@@ -7,18 +7,26 @@ The recording stores, in its MCAP metadata record ``pos_experiment``, the experi
 it: with the same seed the new recording's decoded values equal the old one's (lockstep in
 simulated time is deterministic). Parameters changed live during the run (its
 ``parameter_change`` events) are given to the new run's controller as ``retune_schedule``,
-applied at the same steps, so a retuned run repeats bit for bit too. Exit status as for
-``run_experiment``.
+applied at the same steps, so a retuned run repeats bit for bit too.
+
+Then it compares: the machine the recording names (:mod:`pos_common.machine`) with this
+one, and the two recordings step by step (:mod:`pos_analysis.comparison`): "bit for bit",
+or, on another kind of machine, "equal up to step k, not comparable after it"; numbers
+that differ on the same kind of machine are a failure (exit 1). Otherwise exit status as
+for ``run_experiment``.
 """
 
 import argparse
+import json
 import sys
 from datetime import datetime, timezone
 from pathlib import Path
 
 import yaml
 
+from pos_analysis.comparison import compare_recordings, rerun_verdict
 from pos_analysis.summary import recorded_parameter_changes
+from pos_common.machine import machine_fingerprint
 from pos_common.live_changes import parse_change_text, schedule_entry
 from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
@@ -104,6 +112,18 @@ def main(argv=None) -> int:
     if result.failure is not None or result.lost:
         print(f'rerun: FAILED: {result.failure or "the recording lost messages"}',
               file=sys.stderr)
+        return 1
+    recorded = BagReader(bag).experiment_record.get('machine', '')
+    try:
+        lines, failed = rerun_verdict(json.loads(recorded) if recorded else {},
+                                      machine_fingerprint(),
+                                      compare_recordings(bag, result.bag_dir))
+    except BagError as error:
+        print(f'rerun: cannot compare with the recording: {error}', file=sys.stderr)
+        return 1
+    print('\n'.join(lines))
+    if failed:
+        print('rerun: FAILED: the numbers differ from the recording\'s', file=sys.stderr)
         return 1
     return 0
 

@@ -23,6 +23,7 @@ from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
 from pos_common.topics import (RECORDABLE_TOPICS, RECORDER_STATUS, TOPICS,
                                relative_name, subscribe)
+from pos_common.machine import fingerprint_json
 from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
 from pos_recording.recorder_parameters import PARAMETERS
 from pos_common.errors import LockstepError
@@ -78,6 +79,9 @@ class RecorderNode(Node):
             except (ValueError, AttributeError) as error:
                 raise RecordingConfigError(
                     f"parameter 'metadata_json': not a JSON object ({error})") from None
+        # What the numbers depend on besides the configuration (pos_common.machine), so that
+        # a re-run can tell whether it may expect them bit for bit.
+        extra.setdefault('machine', fingerprint_json())
         try:
             self.bag = BagWriter(Path(v['bag_path']), chunk_size_bytes=v['chunk_size_bytes'],
                                  compression=v['compression'],
