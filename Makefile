@@ -6,7 +6,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench soak clean
+.PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid \
+	experiments report docs bench soak clean
 
 setup:
 	@bash tools/bootstrap.sh
@@ -16,6 +17,25 @@ run: setup
 
 test: setup
 	@$(ENV) python -m pytest
+
+# The ROS-free tier (no node process): under a minute.
+test-ros-free: setup
+	@$(ENV) python -m pytest -q -m "not nodes and not long"
+
+# The ROS-free tier with the loop's starting numbers perturbed in their last bits, as another
+# CPU's libraries would round them (pos_stage_model.perturbation): no test may depend on
+# them. CI runs it after make test.
+test-perturbed: setup
+	@$(ENV) POS_PERTURB_LAST_BITS=1e-12 python -m pytest -q -m "not nodes and not long"
+
+# What make test leaves out for time (not run by CI): the tests marked long.
+test-long: setup
+	@$(ENV) python -m pytest -q -m long
+
+# The shipped experiments' figures, ROS-free; with BASE=<commit>, compared figure by figure
+# with that commit built beside this tree on this machine (tools/experiment_figures.py).
+numbers: setup
+	@$(ENV) python tools/experiment_figures.py $(if $(BASE),--base $(BASE))
 
 # The flood test ten times over (a stranger floods every topic of a real run; in make test
 # once): for a machine under load, where a start-up race would show.

@@ -19,6 +19,19 @@ from harness import NodeHarness  # noqa: E402
 pytest_plugins = []
 
 
+NODE_MODULES = {'test_nodes', 'test_experiment', 'test_mvstc_nodes', 'test_hostile',
+                'test_replay'}
+"""Test modules whose every test starts ROS node processes (marker ``nodes``); elsewhere a
+test is marked by using the ``harness`` fixture or by its own ``@pytest.mark.nodes``."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if (item.module.__name__ in NODE_MODULES
+                or 'harness' in getattr(item, 'fixturenames', ())):
+            item.add_marker(pytest.mark.nodes)
+
+
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)
 def pytest_runtest_makereport(item, call):
     outcome = yield

@@ -219,6 +219,7 @@ def test_if_a_file_is_random_bytes_then_both_loaders_give_one_line(tmp_path, con
     assert problem is None or '\n' not in problem
 
 
+@pytest.mark.nodes
 @pytest.mark.parametrize('make', ['empty', 'directory', 'latin-1', 'missing'])
 def test_if_run_experiment_gets_a_file_that_is_no_experiment_then_exit_2_and_nothing_written(
         tmp_path, make):

@@ -72,6 +72,7 @@ def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits
                    for stats in summary.errors.values()), summary.errors
 
 
+@pytest.mark.nodes
 @pytest.mark.parametrize('path', THROUGH_NODES, ids=[p.stem for p in THROUGH_NODES])
 def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
         tmp_path, monkeypatch, path: Path):
