@@ -23,20 +23,23 @@ test-hostile: setup
 	@for i in 1 2 3 4 5 6 7 8 9 10; do \
 	  $(ENV) python -m pytest -q test/test_hostile.py -k floods || exit 1; done
 
-# Every experiment file in config/experiments/, one after the other (about 6 minutes).
+# Every experiment file in config/experiments/ (16 files, 37 s simulated in all), one after
+# the other (about 4 minutes).
 experiments: setup
 	@$(ENV) status=0; for experiment in config/experiments/*.yaml; do \
 	  echo "=== $$experiment"; \
 	  install/pos_experiment/lib/pos_experiment/run_experiment --quiet $$experiment || status=1; \
 	done; exit $$status
 
-# The reproduction report (docs/results.md, docs/figures/): 55 runs through the nodes,
-# PID and MVSTC, both hysteresis models, with and without noise, loaded stage (~45 min).
+# The reproduction report (docs/results.md, docs/figures/): 59 runs through the nodes (PID and
+# MVSTC, both hysteresis models, with and without noise, the loaded stage, the paper's
+# variants) and the ROS-free sweeps (about 14 minutes).
 report: setup
 	@$(ENV) install/pos_experiment/lib/pos_experiment/report --output docs --runs runs/report
 
 # Speed, measured here and now (ping-pong, lockstep through the nodes, recorder, cores): name=value
-# lines and a table. Not part of make test.
+# lines and a table, which it writes into docs/performance.md between its markers. Not part
+# of make test.
 bench: setup
 	@$(ENV) python tools/bench.py
 

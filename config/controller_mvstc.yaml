@@ -1,7 +1,7 @@
 # MVSTC (pos_controller/controller_node): the paper's multivariable self-tuning controller,
 # explicit form, with the independent PID as the guard's bumpless fallback: experiments list
 # controller_pid.yaml (the PID gains) first, then this file. One file for the unloaded and
-# the loaded stage. How the values were chosen: README, "MVSTC".
+# the loaded stage. How the values were chosen: docs/mvstc.md.
 /**/controller:
   ros__parameters:
     control_law: mvstc               # 'pid' <-> 'mvstc' can be switched while running
@@ -37,7 +37,7 @@
       # Model switching: a second candidate, the loaded stage (loaded_frequency_hz), taken
       # when it predicts the measurements four times better (mean square) while the active
       # model's rms prediction error is above 5 urad; a switched-to model keeps its dynamics
-      # and adapts its constant. With it, the loaded stage is within 3 urad (README).
+      # and adapts its constant. With it, the loaded stage is within 3 urad (docs/mvstc.md).
       model_switching: true
       alternate_observer_pole: 0.8   # the loaded stage's noise gain is 65x larger: filter it
       switch_ratio: 0.25

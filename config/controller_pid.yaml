@@ -5,7 +5,7 @@
 # Kp >= 0, Ki, Kd and tau >= 0 on the exact ZOH of Eq. 27; the full 2x2 loop is stable.
 # The search drives P and the derivative filter to zero: an integral controller with
 # derivative damping, |L(1 Hz)| = 804 (x) and 827 (y). The paper's gains (P 0.051,
-# I 20.56, D 1e-5) are unstable in these units (README, "PID").
+# I 20.56, D 1e-5) are unstable in these units (docs/mvstc.md, "The PID baseline").
 /**/controller:
   ros__parameters:
     control_law: pid

@@ -14,7 +14,7 @@
     stack_voltage_max_v: 120.0
     # Hysteresis of each stack: none, bouc_wen or prandtl_ishlinskii, calibrated so a
     # quasi-static full-stroke cycle has this ratio and keeps Eq. 27's average gain.
-    # Measured through the plant (README): Bouc-Wen 13.0 % full / 8.0 % at +/-20 % stroke;
+    # Measured through the plant (docs/stage.md): Bouc-Wen 13.0 % full / 8.1 % at +/-20 % stroke;
     # Prandtl-Ishlinskii 13.0 % / 3.3 %.
     hysteresis_model: bouc_wen
     hysteresis_ratio: 0.13

@@ -1,7 +1,7 @@
 # Open-loop identification sweep, 10 Hz - 1 kHz on x then y: the estimated frequency
 # response of all four paths against Eq. 27. Hysteresis is off here: the sweep identifies
 # the linear dynamics Eq. 27 describes (with hysteresis the 42 mV sweep sees the stacks'
-# small-signal gain, about 0.77 of the full-stroke average: see the README).
+# small-signal gain, about 0.77 of the full-stroke average: see docs/stage.md).
 experiment:
   name: chirp_open_loop
   duration_s: 4.0
