@@ -1,15 +1,19 @@
 """``make bench``: the suite's speed, measured in one run on this machine.
 
-Prints one ``name=value`` line per figure as it is measured, then a table. Every figure
-comes from this run: the transport limit (a ping-pong of the suite's messages), the
-lockstep loop through the separate nodes with the recorder on (the 4 s circle with PID and
-MVSTC; 0.5 s, 4 s and 20 s MVSTC runs for how cost grows), each node's CPU time per step
-and peak memory (from the nodes' own FINISHED statuses), the recorder's lossless
-throughput, the ROS-free loop's real-time factor, and the bag writers on the recorder's real
-load. Nothing is asserted: see the README's Performance section for what the figures mean.
+Prints one ``name=value`` line per figure as it is measured, then a table, which it also
+writes into ``docs/performance.md`` between the ``<!-- bench:begin -->`` and
+``<!-- bench:end -->`` markers (with the date, the commit and the machine), so the page
+cannot drift from what was measured. Every figure comes from this run: the transport limit
+(a ping-pong of the suite's messages), the lockstep loop through the separate nodes with the
+recorder on (the 4 s circle with PID and MVSTC; 0.5 s, 4 s and 20 s MVSTC runs for how cost
+grows), each node's CPU time per step and peak memory (from the nodes' own FINISHED
+statuses), the recorder's lossless throughput, the ROS-free loop's real-time factor, and the
+bag writers on the recorder's real load. Nothing is asserted: docs/performance.md says what
+the figures mean.
 
-    make bench                  # everything (several minutes)
-    python tools/bench.py --quick   # fewer and shorter runs
+    make bench                      # everything (several minutes), and the page
+    python tools/bench.py --quick   # fewer and shorter runs, printed only
+    python tools/bench.py --no-page # everything, printed only
 """
 
 import argparse
@@ -18,6 +22,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from datetime import datetime, timezone
 from pathlib import Path
 
 import yaml
@@ -29,6 +34,64 @@ from pos_common.env import child_environment  # noqa: E402
 
 FIGURES = {}
 TABLE = []
+PAGE = ROOT / 'docs' / 'performance.md'
+BEGIN_MARKER = '<!-- bench:begin -->'
+END_MARKER = '<!-- bench:end -->'
+
+
+def replace_between_markers(text: str, content: str, begin: str = BEGIN_MARKER,
+                            end: str = END_MARKER, where: str = 'the page') -> str:
+    """``text`` with what lies between the lines ``begin`` and ``end`` replaced by
+    ``content``; the markers and everything outside them are kept as they are.
+
+    Raises ValueError naming ``where`` and the marker when a marker is missing, appears more
+    than once, or ``end`` comes before ``begin``: a page without its markers is never
+    rewritten, nor appended to.
+    """
+    lines = text.splitlines(keepends=True)
+    found = {}
+    for marker in (begin, end):
+        indices = [i for i, line in enumerate(lines) if line.strip() == marker]
+        if len(indices) != 1:
+            problem = 'has no line' if not indices else f'has {len(indices)} lines'
+            raise ValueError(f'{where} {problem} {marker!r}: expected exactly one, on a line '
+                             'of its own')
+        found[marker] = indices[0]
+    if found[end] < found[begin]:
+        raise ValueError(f'{where}: {end!r} comes before {begin!r}')
+    body = content if content.endswith('\n') or not content else content + '\n'
+    return ''.join(lines[:found[begin] + 1]) + body + ''.join(lines[found[end]:])
+
+
+def _commit() -> str:
+    """The short commit id of the checkout, and whether tracked files differ from it."""
+    def git(*args):
+        return subprocess.run(['git', '-C', str(ROOT), *args], capture_output=True,
+                              text=True, timeout=30)
+    head = git('rev-parse', '--short', 'HEAD')
+    if head.returncode != 0:
+        return 'an unknown commit'
+    dirty = git('status', '--porcelain', '--untracked-files=no').stdout.strip()
+    return head.stdout.strip() + (' with uncommitted changes' if dirty else '')
+
+
+def table_markdown(machine: str, took_s: float) -> str:
+    """The page's block: when, on what and at which commit, then the table of figures."""
+    when = datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')
+    lines = [f'Measured by `make bench` on {when} at {_commit()} ({machine}); the bench took '
+             f'{took_s / 60:.0f} min.', '',
+             '| figure | value | unit | goal / note |', '| --- | --- | --- | --- |']
+    lines += [f'| `{name}` | {text} | {unit} | {goal} |' for name, text, unit, goal in TABLE]
+    return '\n'.join(lines) + '\n'
+
+
+def write_page(page: Path, block: str) -> None:
+    """Put ``block`` between the bench markers of ``page``; the rest of the page is kept.
+    The new text goes to a temporary file first, so a failure leaves the page as it was."""
+    text = replace_between_markers(page.read_text(encoding='utf-8'), block, where=str(page))
+    temporary = page.with_name(page.name + '.tmp')
+    temporary.write_text(text, encoding='utf-8')
+    temporary.replace(page)
 
 
 def figure(name: str, value, unit: str = '', goal: str = '') -> None:
@@ -134,11 +197,23 @@ def recorder_throughput(count: int) -> float:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog='bench', description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='fewer and shorter runs')
+    parser.add_argument('--quick', action='store_true',
+                        help='fewer and shorter runs (printed only, not written to the page)')
+    parser.add_argument('--no-page', action='store_true',
+                        help=f'print the table only; do not write it into {PAGE.name}')
     args = parser.parse_args(argv)
+    started = time.monotonic()
+    write = not (args.quick or args.no_page)
+    if write:   # before minutes of measuring: a page without its markers fails now
+        try:
+            replace_between_markers(PAGE.read_text(encoding='utf-8'), '', where=str(PAGE))
+        except (OSError, ValueError) as error:
+            print(f'bench: {error} (or run with --no-page)', file=sys.stderr)
+            return 2
     round_trips = 5000 if args.quick else 20000
-    print(f'machine: {os.cpu_count()} cores, {os.uname().machine}, Python '
-          f'{sys.version.split()[0]}', flush=True)
+    machine = (f'{os.cpu_count()} cores, {os.uname().machine}, Python '
+               f'{sys.version.split()[0]}')
+    print(f'machine: {machine}', flush=True)
     limit = pingpong(round_trips, serialized=False)
     figure('pingpong_round_trips_per_s', limit, 'round trips/s',
            'objects, SingleThreadedExecutor each')
@@ -180,15 +255,16 @@ def main(argv=None) -> int:
         core_figures = None
     if core_figures is not None:
         core_figures(figure, quick=args.quick)
+    took_s = time.monotonic() - started
+    block = table_markdown(machine, took_s)
     print()
-    print("| figure | value | unit | goal / note |\n| --- | --- | --- | --- |")
-    for name, text, unit, goal in TABLE:
-        print(f'| `{name}` | {text} | {unit} | {goal} |')
+    print(block, end='')
+    if write:
+        write_page(PAGE, block)
+        print(f'\nwritten into {PAGE.relative_to(ROOT)}', flush=True)
+    print(f'\nbench took {took_s:.0f} s', file=sys.stderr)
     return 0
 
 
 if __name__ == '__main__':
-    started = time.monotonic()
-    code = main()
-    print(f'\nbench took {time.monotonic() - started:.0f} s', file=sys.stderr)
-    raise SystemExit(code)
+    raise SystemExit(main())
