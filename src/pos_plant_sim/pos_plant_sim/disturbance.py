@@ -17,7 +17,6 @@ from dataclasses import dataclass
 from typing import Tuple
 
 import numpy as np
-from scipy import signal
 
 from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
@@ -98,6 +97,10 @@ class BaseVibration:
         self.phases = rng.uniform(0.0, 2 * math.pi, size=self.amplitudes.shape)
         self._sos = None
         if config.noise_rms_rad > 0:
+            # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
+            # scipy.stats), which every plant node would pay at its start.
+            from scipy import signal
+            self._signal = signal
             self._sos = signal.butter(2, config.noise_band_hz, btype='bandpass',
                                       fs=1.0 / sample_period_s, output='sos')
             impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
@@ -131,6 +134,6 @@ class BaseVibration:
         white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
         filtered = np.empty_like(white)
         for axis in range(2):
-            filtered[axis], self._zi[axis] = signal.sosfilt(self._sos, white[axis],
+            filtered[axis], self._zi[axis] = self._signal.sosfilt(self._sos, white[axis],
                                                             zi=self._zi[axis])
         return filtered.T
