@@ -285,21 +285,6 @@ def test_if_a_params_file_has_a_bad_value_then_the_run_stops_with_one_line_and_w
     assert not list((tmp_path / 'runs').glob('*'))
 
 
-def test_if_the_antenna_is_mounted_mid_run_then_truth_flags_it_and_an_event_is_recorded(
-        tmp_path):
-    plant = _with_value(ROOT / 'config/plant.yaml', tmp_path, 'antenna_load_at_s', 0.1)
-    experiment = _experiment(tmp_path, 0.2, (0.05, 0.2), plant=plant)
-    result = subprocess.run([str(RUN), str(experiment), '--quiet'], capture_output=True,
-                            text=True, timeout=300)
-    assert result.returncode == 0, result.stderr + result.stdout
-    bag_dir = next((tmp_path / 'runs').glob('circle_pid-*/circle_pid'))
-    truth = read_signals(bag_dir).truth
-    assert truth.steps[truth['antenna_loaded'][:, 0] == 1].tolist() == list(range(1000, 2000))
-    events = [item.message for item in BagReader(bag_dir).messages(['/pos/events'])]
-    (event,) = events
-    assert (event.step, event.code, event.source) == (1000, 'antenna_load_switch', '/plant')
-
-
 def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in_one_line(
         tmp_path):
     """A file-size limit put on the recorder mid-run (prlimit RLIMIT_FSIZE; the recorder

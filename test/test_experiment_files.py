@@ -9,6 +9,7 @@ axes, and the loop ratio the plant was calibrated to.
 
 import contextlib
 import io
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -21,7 +22,9 @@ from pos_experiment.simulation import simulate_experiment
 from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
 from pos_stage_model.hysteresis_ratio import loop_ratio
+from pos_analysis.signals import read_signals
 from pos_analysis.summary import format_summary, summarize
+from pos_recording.bag import BagReader
 
 EXPERIMENTS = sorted((ROOT / 'config' / 'experiments').glob('*.yaml'))
 SHORTENED = {'duration_s': 0.3, 'report_window_s': [0.1, 0.3]}
@@ -39,36 +42,58 @@ def test_if_the_experiments_are_listed_then_every_paper_experiment_has_a_file():
             'hysteresis_open_loop', 'chirp_open_loop'} <= names
 
 
-MIRRORED = {'step_y_pid': 'step_x_pid', 'step_y_mvstc': 'step_x_mvstc',
-            'staircase_5urad_mvstc': 'staircase_15urad_mvstc',
-            'circle_mvstc': "test_hostile.py's circle under a flood"}
-"""Experiments whose node run would repeat another's code path (the other axis, a smaller
-stair, the circle another test runs through the nodes): checked without ROS below."""
+MIRRORED = {
+    'step_y_pid': 'step_x_pid (the other axis)',
+    'step_y_mvstc': 'step_x_pid (the other axis, the other law: staircase_15urad_mvstc)',
+    'step_x_mvstc': 'step_x_pid (the same shape; MVSTC: staircase_15urad_mvstc)',
+    'staircase_5urad_mvstc': 'staircase_15urad_mvstc (a smaller stair)',
+    'staircase_15urad_pid': 'staircase_15urad_mvstc (the same shape; PID: step_x_pid)',
+    'circle_mvstc': "test_hostile.py's circle under a flood, test_mvstc_nodes.py's retunes",
+    'circle_pid': "test_experiment.py's two namespaced circles",
+    'ellipse_mvstc': 'the circle (the same shape with a phase)',
+    'ellipse_pid': 'the circle (the same shape with a phase)',
+    'circle_pid_loaded': 'circle_mvstc_loaded (the loaded stage; PID: step_x_pid)',
+}
+"""Experiments whose node run would repeat another's code path (the node run named here):
+checked on the ROS-free loop below, which gives the nodes' numbers bit for bit
+(test_hostile.py). What stays through the nodes covers every law (PID, MVSTC, open loop),
+every trajectory the trajectory node samples (step, staircase, circle, hysteresis cycle,
+chirp), the stage unloaded, loaded and mounted mid-run, and every metric read back from a
+recording."""
 THROUGH_NODES = [path for path in EXPERIMENTS if path.stem not in MIRRORED]
-CIRCLE_MVSTC_LIMIT_URAD = 4.0
-"""Max |e| of the MVSTC circle, seed 1, t in [1, 4] s: 3.30 / 3.51 urad achieved, plus 15 %."""
+TRACKING_LIMIT_URAD = 4.0
+"""Max |e| of the unloaded circles and ellipses, seed 1, t in [1, 4] s: at most 3.54 urad
+achieved (MVSTC ellipse, y), plus 13 %."""
+MOUNT_AT_S = 0.15
+"""When the shortened load-switch run mounts the antenna (it ships at 2 s, after the 0.3 s
+the run is shortened to)."""
 
 
 @pytest.mark.parametrize('name', sorted(MIRRORED))
 def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits(name):
     """The same experiment file on the ROS-free loop (the nodes' numbers bit for bit:
-    test_hostile.py): the y-axis steps' settling and overshoot limits, the 5 urad staircase
-    resolved on both axes, the MVSTC circle's error."""
+    test_hostile.py): the steps' settling and overshoot limits on their axis, the
+    staircases resolved on both axes, the unloaded circles' and ellipses' error; the PID on
+    the loaded stage runs (it is unstable there: the unloaded gains)."""
     config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
     data, _ = simulate_experiment(config)
     summary = summarize(data, config.report_window_s, config.metrics)
+    assert summary.steps == config.total_steps
     if 'step_response' in config.metrics:
         (step,) = summary.step_metrics
         settling, overshoot = STEP_LIMITS[name.rsplit('_', 1)[1]]
-        assert step.axis == 'y' and step.amplitude_urad == pytest.approx(200.0)
+        assert step.axis == name.split('_')[1] and step.amplitude_urad == pytest.approx(200.0)
         assert step.settling_time_s < settling and step.overshoot_percent < overshoot
     elif 'staircase' in config.metrics:
         assert [s.axis for s in summary.staircases] == ['x', 'y']
-        assert all(s.resolved and s.step_urad == pytest.approx(5.0)
+        size = 5.0 if name.startswith('staircase_5urad') else 15.0
+        assert all(s.resolved and s.step_urad == pytest.approx(size)
                    for s in summary.staircases)
+    elif name.endswith('_loaded'):
+        assert all(stats.max_abs_urad > 1000.0 for stats in summary.errors.values())
     else:
         assert summary.window_s == pytest.approx((1.0, 4.0), abs=TS)
-        assert all(stats.max_abs_urad < CIRCLE_MVSTC_LIMIT_URAD
+        assert all(stats.max_abs_urad < TRACKING_LIMIT_URAD
                    for stats in summary.errors.values()), summary.errors
 
 
@@ -85,6 +110,11 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
     config = load_experiment(path.stem, overrides)
     assert config.source_path.parts[-5:-1] == ('share', 'pos_experiment', 'config',
                                                'experiments')
+    mounting = path.stem == 'circle_mvstc_load_switch'
+    if mounting:       # the mount inside the shortened run
+        plant = config.nodes['plant']
+        config = replace(config, nodes={**config.nodes, 'plant': replace(
+            plant, parameters={**plant.parameters, 'antenna_load_at_s': MOUNT_AT_S})})
     assert config.output_dir == tmp_path / 'runs'
     result = Orchestrator(config, progress=None).run()
     assert result.ok, result.failure
@@ -144,6 +174,14 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
         assert 'hysteresis x' in text
     if 'frequency_response' in metrics:
         assert 'xx' in summary.responses and 'Gxx' in text
+    if mounting:       # the truth flags the mount from its step on, and one event says so
+        mount = round(MOUNT_AT_S / TS)
+        loaded = read_signals(result.bag_dir).truth
+        assert loaded.steps[loaded['antenna_loaded'][:, 0] == 1].tolist() == \
+            list(range(mount, config.total_steps))
+        switches = [item.message for item in BagReader(result.bag_dir).messages(['/pos/events'])
+                    if item.message.code == 'antenna_load_switch']
+        assert [(e.step, e.source) for e in switches] == [(mount, '/plant')]
     # The recording alone gives the same summary: the window and the metrics are stored in
     # it (a check of what the bag holds, not of the numbers, which are checked above).
     printed = io.StringIO()
