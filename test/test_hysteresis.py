@@ -9,6 +9,7 @@ from pos_analysis.metrics import hysteresis_loops, last_cycle
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import (HysteresisConfig, PrandtlIshlinskii, cycle_input,
                                       loop_ratio, make_hysteresis)
+from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import PlantConfig, StagePlant
 from pos_plant_sim.drive import DriveConfig
 from pos_stage_model.model import EQ27_PATHS_URAD
@@ -138,12 +139,17 @@ def test_if_the_input_is_resampled_then_the_loop_is_the_same(model):
 def _plant_loop(model, amplitude_v):
     """Two 1 Hz sine cycles of u on x through the whole plant: (u, θ, loop metrics)."""
     ts = 1e-4
-    plant = StagePlant(PlantConfig(
-        sample_period_s=ts, drive=DriveConfig(hysteresis=HysteresisConfig(model=model))))
+    # The compiled plant: the numpy reference's numbers bit for bit (test_kernels.py), at a
+    # tenth of its cost.
+    plant = CompiledPlant(StagePlant(PlantConfig(
+        sample_period_s=ts, drive=DriveConfig(hysteresis=HysteresisConfig(model=model)))))
     t = np.arange(int(2.0 / ts)) * ts
     u = np.zeros((t.size, 2))
     u[:, 0] = amplitude_v * np.sin(2 * np.pi * t)
-    theta = plant.simulate(u)
+    theta = np.empty_like(u)
+    for k, command in enumerate(u):
+        theta[k] = plant.outputs().theta_rad
+        plant.advance(command)
     (loop,) = hysteresis_loops(u, theta)
     return u[:, 0], theta[:, 0], loop
 

@@ -1,8 +1,8 @@
 """The compiled kernels against the numpy references, bit for bit.
 
-Each combination of law (PID, MVSTC under its guard), stack hysteresis (Bouc-Wen,
-Prandtl-Ishlinskii, none) and stage (unloaded, antenna from the start) runs 0.5 s of the
-circle on the default stage with sensor noise, once through the references and once
+Law (PID, MVSTC under its guard), stack hysteresis (Bouc-Wen, Prandtl-Ishlinskii, none) and
+stage (unloaded, antenna from the start), every pair of their values at least once, run 0.5 s
+of the circle on the default stage with sensor noise, once through the references and once
 through the compiled loop: truth, measurement and input are equal to the last bit. The
 plant's features the default stage leaves off (amplifier bandwidth and slew, creep, base
 vibration, sensor delay) and the guard's switches and retunes are checked the same way, and
@@ -43,9 +43,16 @@ def _plant(seed=1, **overrides):
     return plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed, overrides=overrides)
 
 
-@pytest.mark.parametrize('loaded', [False, True], ids=['unloaded', 'loaded'])
-@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii', 'none'])
-@pytest.mark.parametrize('control_law', ['pid', 'mvstc'])
+PAIRWISE = [('mvstc', 'bouc_wen', False), ('mvstc', 'prandtl_ishlinskii', True),
+            ('mvstc', 'none', True), ('pid', 'bouc_wen', True),
+            ('pid', 'prandtl_ishlinskii', False), ('pid', 'none', False)]
+"""Law x hysteresis x stage, every pair of their values at least once (a pairwise design:
+the law's kernel does not branch on the hysteresis model, nor the plant's on the law)."""
+
+
+@pytest.mark.parametrize('control_law, model, loaded', PAIRWISE,
+                         ids=[f'{law}-{model}-{"loaded" if loaded else "unloaded"}'
+                              for law, model, loaded in PAIRWISE])
 def test_if_the_loop_is_compiled_then_every_number_equals_the_reference(control_law, model,
                                                                        loaded):
     plant = _plant(hysteresis_model=model, antenna_load_at_s=0.0 if loaded else -1.0)
@@ -167,3 +174,21 @@ def test_if_bouc_wen_moves_then_the_closed_form_equals_the_integrated_ode(w0, ch
     alpha, beta, gamma = 0.26, 2.0, 0.5
     assert bouc_wen_state(w0, change, alpha, beta, gamma) == pytest.approx(
         _bouc_wen_integrated(w0, change, alpha, beta, gamma), abs=1e-9)
+
+
+@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
+def test_if_a_model_is_calibrated_then_the_compiled_response_is_its_apply_bit_for_bit(model):
+    """The calibration's cycle runs compiled (hysteresis_response): the same numbers as the
+    reference model's apply, point by point, on a cycle with small reversals too."""
+    from pos_plant_sim.hysteresis import HysteresisConfig, calibration, make_hysteresis
+    from pos_plant_sim.kernels import hysteresis_response
+    config = HysteresisConfig(model=model)
+    parameter, gain = calibration(config, 50.0)
+    rng = np.random.default_rng(2)
+    v = np.concatenate([np.linspace(0, 50, 300), np.linspace(50, -50, 600),
+                        np.cumsum(rng.normal(0, 1.5, 900)).clip(-50, 50)])
+    reference = make_hysteresis(config, 50.0, stacks=1)
+    expected = np.array([reference.apply(np.array([value]))[0] for value in v])
+    actual = hysteresis_response(make_hysteresis(config, 50.0, stacks=1), v)
+    assert np.array_equal(actual, expected)
+    assert np.ptp(expected) > 90.0 and 0 < parameter and 0.5 < gain < 1.5

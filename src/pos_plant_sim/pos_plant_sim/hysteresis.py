@@ -205,9 +205,11 @@ class PrandtlIshlinskii:
 
 def _full_stroke_response(build: Callable[[float], object], parameter: float,
                           stroke_v: float) -> Tuple[np.ndarray, np.ndarray]:
-    model = build(parameter)
+    # The compiled kernel, the same numbers as model.apply point by point (imported here:
+    # the kernels' module builds on this one).
+    from pos_plant_sim.kernels import hysteresis_response
     v = cycle_input(stroke_v)
-    out = np.array([model.apply(np.array([value]))[0] for value in v])
+    out = hysteresis_response(build(parameter), v)
     last = slice(len(v) - 2 * _CALIBRATION_POINTS_PER_HALF_CYCLE - 1, None)
     return v[last], out[last]
 

@@ -19,9 +19,10 @@ import math
 import numpy as np
 from numba import njit
 
+from pos_plant_sim.hysteresis import BoucWen
 from pos_plant_sim.plant import PlantOutputs, StagePlant
 
-__all__ = ['CompiledPlant', 'OUT', 'plant_advance', 'plant_observe']
+__all__ = ['CompiledPlant', 'OUT', 'plant_advance', 'plant_observe', 'hysteresis_response']
 
 # The layout of the output vector of a step (see OUT).
 _THETA, _OMEGA, _MEASURED, _READINGS, _U_APPLIED, _STACK, _DISTURBANCE, _LOADED = (
@@ -95,6 +96,43 @@ def _hysteresis(v, hysteresis, thresholds, ints, p, h):
             hysteresis[at] = z
             row = z if j == 0 else row + z
         h[i] = scale * (nu + weight * row)
+
+
+@njit(cache=True, error_model='numpy')
+def _hysteresis_sequence(v, state, thresholds, ints, p, out):
+    """h(v[k]) of the first stack for each k, the four stacks driven alike [V]."""
+    centred = np.empty(4)
+    h = np.empty(4)
+    for k in range(v.shape[0]):
+        for i in range(4):
+            centred[i] = v[k]
+        _hysteresis(centred, state, thresholds, ints, p, h)
+        out[k] = h[0]
+
+
+def hysteresis_response(model, v_volts: np.ndarray) -> np.ndarray:
+    """The output of a fresh reference hysteresis ``model`` (BoucWen or PrandtlIshlinskii, at
+    rest) over the centred voltages ``v_volts`` [V], compiled: the numbers of calling
+    ``model.apply`` point by point (the plant's kernel is that arithmetic bit for bit,
+    test_kernels.py), a hundred times faster — what calibrating a model costs."""
+    p = np.zeros(21)
+    ints = np.zeros(14, dtype=np.int64)
+    thresholds = np.zeros(1)
+    p[_STROKE], p[_HYSTERESIS_GAIN] = model.stroke_v, model.gain
+    if isinstance(model, BoucWen):
+        ints[_HYSTERESIS] = _BOUC_WEN
+        p[_ALPHA], p[_BETA], p[_GAMMA], p[_DEADBAND] = (model.alpha, model.beta, model.gamma,
+                                                        model.deadband)
+        state = np.zeros(8)
+    else:
+        ints[_HYSTERESIS] = _PRANDTL_ISHLINSKII
+        thresholds = model.thresholds.copy()
+        ints[_OPERATORS] = len(thresholds)
+        p[_PI_WEIGHT] = model.weight
+        state = np.zeros(4 * len(thresholds))
+    out = np.empty(len(v_volts))
+    _hysteresis_sequence(np.asarray(v_volts, dtype=float), state, thresholds, ints, p, out)
+    return out
 
 
 @njit(cache=True, error_model='numpy', inline='always')
