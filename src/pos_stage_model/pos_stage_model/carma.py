@@ -114,9 +114,11 @@ def _least_squares(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         length2 = math.fsum(v * v)
         if length2 == 0.0:
             continue
-        for c in range(j, work.shape[1]):
-            column = work[j:, c]
-            work[j:, c] = column - (2.0 * math.fsum(v * column) / length2) * v
+        block = work[j:, j:]
+        # Each column's inner product with v correctly rounded, then its reflection.
+        scales = np.array([2.0 * math.fsum(products) / length2
+                           for products in (v[:, None] * block).T.tolist()])
+        work[j:, j:] = block - np.outer(v, scales)
     solution = np.zeros((columns, b.shape[1]))
     for m in range(b.shape[1]):
         for i in range(columns - 1, -1, -1):
