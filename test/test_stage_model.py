@@ -173,6 +173,7 @@ def test_if_the_last_bits_are_perturbed_then_by_at_most_that_much_and_reproducib
     from pos_stage_model.errors import StageModelError
     from pos_stage_model.model import discretize, eq27_model
     from pos_stage_model.perturbation import PERTURB_VARIABLE, perturb_last_bits
+    monkeypatch.delenv(PERTURB_VARIABLE, raising=False)    # off, even under make test-perturbed
     plain = discretize(eq27_model(), TS)
     theta = fit_initial_model(TS)
     values = np.arange(1.0, 7.0)
