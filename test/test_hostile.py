@@ -5,7 +5,7 @@ NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; refere
 fake READY, FAILED and start statuses. It cannot know the run's token (random, given by the
 orchestrator to the nodes it starts), so the plant, the controller, the members and the
 monitor refuse all of it, and its name cannot fool the start gate (which waits for the
-members' readers by DDS identity: README, Safety). The run finishes, and its recorded truth,
+members' readers by DDS identity: docs/safety.md). The run finishes, and its recorded truth,
 measurements, commands and aimed reference equal the ROS-free loop's bit for bit — which
 also makes every ROS-free test speak for the nodes — and the rejections are in the bag as
 events and as counts. Other tests: the plant's core rejects a non-finite command from the

@@ -17,7 +17,7 @@ from pos_stage_model.units import URAD
 
 STROKE_V = 50.0          # G_amp * u_limit: centred stack voltage at full stroke
 MODELS = ('bouc_wen', 'prandtl_ishlinskii')
-# The ratios the README documents for the default configuration (ratio 0.13 at full stroke).
+# The ratios docs/stage.md documents for the default configuration (ratio 0.13 at full stroke).
 DOCUMENTED = {'bouc_wen': {5.0: 0.130, 1.0: 0.081},
               'prandtl_ishlinskii': {5.0: 0.130, 1.0: 0.033}}
 SMALL_SIGNAL_GAIN = {'bouc_wen': 0.77, 'prandtl_ishlinskii': 0.75}
@@ -178,7 +178,7 @@ def test_if_the_plant_cycles_quasi_statically_then_the_ratio_is_the_stacks_own(
         model, amplitude_v):
     """Full stroke (u from -5 to +5 V) and +/-20 % stroke, through drive, dynamics, truth:
     the ratio the stacks' loop has by an independent computation (ODE / closed form), within
-    1 % (sampling and the 1 Hz dynamics); the README's table rounds these."""
+    1 % (sampling and the 1 Hz dynamics); docs/stage.md's table rounds these."""
     u, _, loop = _plant_loop(model, amplitude_v)
     assert loop.input_amplitude_v == pytest.approx(amplitude_v, rel=1e-3)
     expected = _independent_ratio(model, u)
@@ -190,7 +190,7 @@ def test_if_the_plant_cycles_quasi_statically_then_the_ratio_is_the_stacks_own(
 def test_if_the_input_is_small_then_the_gain_is_the_models_small_signal_slope(model):
     """±0.04 V (0.4 V of stack voltage, inside Bouc-Wen's 0.5 V dead band and under the
     smallest play threshold, 2.5 V): the stage's gain is g (1 − α) for Bouc-Wen and g for
-    Prandtl-Ishlinskii, 0.77 and 0.75 of Eq. 27 (the README's figures)."""
+    Prandtl-Ishlinskii, 0.77 and 0.75 of Eq. 27 (docs/stage.md's figures)."""
     hysteresis = make_hysteresis(HysteresisConfig(model=model), STROKE_V)
     slope = (hysteresis.gain * (1 - hysteresis.alpha) if model == 'bouc_wen'
              else hysteresis.gain)

@@ -229,7 +229,7 @@ def test_if_the_recorder_compresses_with_zstd_then_both_readers_read_the_bag(har
 
 def test_if_a_node_starts_in_enforced_secure_mode_then_the_pinned_middleware_refuses(
         harness, tmp_path, monkeypatch):
-    """The evidence for README 'Secure mode': a keystore for the node's enclave and
+    """The evidence for docs/safety.md, 'Secure mode': a keystore for the node's enclave and
     ROS_SECURITY_ENABLE/Enforce make rcl ask Fast DDS for its security plugins, which the
     pinned wheels lack (built without -DSECURITY=ON). The node says so in one line and
     exits 2 — it never runs unsecured while Enforce was asked for. When the wheels gain DDS
