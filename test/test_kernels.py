@@ -192,3 +192,12 @@ def test_if_a_model_is_calibrated_then_the_compiled_response_is_its_apply_bit_fo
     actual = hysteresis_response(make_hysteresis(config, 50.0, stacks=1), v)
     assert np.array_equal(actual, expected)
     assert np.ptp(expected) > 90.0 and 0 < parameter and 0.5 < gain < 1.5
+
+
+def test_if_the_compiled_plant_simulates_then_it_is_the_references_simulate():
+    config = _plant(seed=3)
+    u = np.random.default_rng(4).uniform(-5.0, 5.0, (3000, 2))
+    for measured in (False, True):
+        expected = StagePlant(config).simulate(u, measured=measured)
+        assert np.array_equal(CompiledPlant(StagePlant(config)).simulate(u, measured=measured),
+                              expected)

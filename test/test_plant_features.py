@@ -12,6 +12,7 @@ from scipy.integrate import quad
 from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
 from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
+from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import plant_config_from_file
 from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
 from pos_plant_sim.sensor import SensorConfig
@@ -53,7 +54,7 @@ def test_if_hysteresis_and_imperfections_are_off_then_the_plant_is_exactly_eq27(
 
 def test_if_sensors_are_noisy_then_the_tilt_noise_is_root2_sigma_over_baseline():
     sensor = SensorConfig(baseline_m=0.03, noise_rms_m=15e-9)
-    plant = StagePlant(PlantConfig(sensor=sensor, seed=11))
+    plant = CompiledPlant(StagePlant(PlantConfig(sensor=sensor, seed=11)))  # the same numbers
     measured = plant.simulate(np.zeros((20000, 2)), measured=True)
     expected = math.sqrt(2) * 15e-9 / 0.03                      # 0.707 urad
     assert sensor.tilt_noise_rms_rad == pytest.approx(expected)

@@ -398,6 +398,18 @@ class CompiledPlant:
         self._refill()
         plant_advance(float(u_v[0]), float(u_v[1]), *self.kernel_arguments())
 
+    def simulate(self, u_sequence_v: np.ndarray, measured: bool = False) -> np.ndarray:
+        """:meth:`StagePlant.simulate <pos_plant_sim.plant.StagePlant.simulate>`, compiled:
+        θ (N, 2) [rad] over ``u_sequence_v`` (N, 2) [V], θ[k] before u[k] is applied (the
+        measured tilt with ``measured=True``)."""
+        u_sequence_v = np.asarray(u_sequence_v, dtype=float)
+        theta = np.empty_like(u_sequence_v)
+        at = OUT['measured'] if measured else OUT['theta']
+        for k, u in enumerate(u_sequence_v):
+            theta[k] = self.out[at]
+            self.advance(u)
+        return theta
+
     def outputs(self) -> PlantOutputs:
         """Truth and measurement at the current step, as the reference gives them."""
         out = self.out
