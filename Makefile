@@ -41,9 +41,12 @@ bench: setup
 	@$(ENV) python tools/bench.py
 
 # 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
-# 50 % and the end (flat), messages lost (0), the run's numbers. Not part of make test.
+# 50 % and the end (flat), messages lost (0), the run's numbers; then the property tests with
+# thousands of fresh cases each (hypothesis profile explore; make test draws a fixed few
+# hundred). Not part of make test.
 soak: setup
 	@$(ENV) python tools/soak.py
+	@$(ENV) HYPOTHESIS_PROFILE=explore python -m pytest -q
 
 lint: setup
 	@$(ENV) ruff check src test tools

@@ -1,9 +1,13 @@
 """Test set-up shared by the whole suite, and the node harness fixtures.
 
 Every ROS process the tests start runs with localhost-only discovery and a ROS_DOMAIN_ID of
-this test run's own, so parallel runs never cross-talk and no DDS traffic leaves the host.
-``ROS_PYTHON_CHECK_FIELDS=1`` makes rclpy reject a wrongly typed field instead of silently
-serialising it as NaN.
+this test run's own, so parallel runs never cross-talk and no DDS traffic leaves the host. ``ROS_PYTHON_CHECK_FIELDS=1`` makes
+rclpy reject a wrongly typed field instead of silently serialising it as NaN.
+
+Hypothesis profiles (``HYPOTHESIS_PROFILE``): ``ci``, the default (``make test``), draws
+each property test's cases from a fixed seed, the same every run
+(:func:`harness.fuzzed`); ``explore`` (``make soak``) draws thousands, fresh every run, and
+the session then runs the property tests only.
 """
 
 import os
@@ -13,10 +17,28 @@ os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 80))
 os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 from harness import NodeHarness  # noqa: E402
 
 pytest_plugins = []
+
+_SLOW_IS_FINE = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+settings.register_profile('ci', derandomize=True, deadline=None, database=None,
+                          suppress_health_check=_SLOW_IS_FINE)
+settings.register_profile('explore', derandomize=False, max_examples=5000, deadline=None,
+                          database=None, print_blob=True, suppress_health_check=_SLOW_IS_FINE)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci'))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under the explore profile, the property tests only (the rest gains nothing)."""
+    if settings.get_current_profile_name() != 'explore':
+        return
+    chosen = [item for item in items
+              if getattr(getattr(item, 'obj', None), 'is_hypothesis_test', False)]
+    config.hook.pytest_deselected(items=[item for item in items if item not in chosen])
+    items[:] = chosen
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

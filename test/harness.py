@@ -70,6 +70,28 @@ def decode_with_rosbags(bag_dir) -> Dict[str, Any]:
             for name, values in columns.items()}
 
 
+FUZZ_SEED = 20261215
+"""The seed the property tests draw their cases from under the ``ci`` profile."""
+
+
+def fuzzed(examples: int):
+    """The settings of a property test (a decorator, above ``@given``).
+
+    Under ``make test`` (hypothesis profile ``ci``, test/conftest.py): ``examples`` cases
+    drawn from :data:`FUZZ_SEED`, the same every run, so a failure repeats. Under
+    ``make soak`` (``HYPOTHESIS_PROFILE=explore``): the explore profile's thousands of cases,
+    fresh every run, so over many runs the fuzzing reaches inputs a fixed sample never
+    does (a 401-digit ``duration_s`` was one).
+    """
+    from hypothesis import seed, settings
+
+    def decorate(test):
+        if settings.get_current_profile_name() == 'explore':
+            return settings(max_examples=max(examples, settings.default.max_examples))(test)
+        return seed(FUZZ_SEED)(settings(max_examples=examples)(test))
+    return decorate
+
+
 def executable(package: str, name: str) -> Path:
     return Path(get_package_prefix(package)) / 'lib' / package / name
 

@@ -1,8 +1,9 @@
 """Configuration files: installed with the packages, found from any directory, and no file
 whatsoever gets past the loaders as anything but one line.
 
-The loaders are fuzzed with hypothesis (seeded, bounded): random YAML structures, wrong
-types, NaN, inf, huge numbers, unknown keys, non-UTF-8 bytes, empty files and directories.
+The loaders are fuzzed with hypothesis (seeded under make test, exploring under make soak:
+harness.fuzzed): random YAML structures, wrong types, NaN, inf, huge numbers, unknown keys,
+non-UTF-8 bytes, empty files and directories.
 """
 
 import math
@@ -12,10 +13,10 @@ from pathlib import Path
 import pytest
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
-from harness import ROOT, executable, experiment_copy
+from harness import ROOT, executable, experiment_copy, fuzzed
 from pos_common.errors import ConfigError
 from pos_common.node_main import params_file_problem
 from pos_common.param_spec import params_file_values
@@ -123,6 +124,58 @@ def test_if_a_namespace_is_given_then_nodes_are_under_it_and_the_clock_is_off_by
     assert plain.nodes['plant'].fully_qualified_name == '/plant'
 
 
+HUGE = 10**401       # an integer YAML reads exactly, beyond every float (1.8e308)
+
+
+def _short_id(value):
+    return 'huge' if isinstance(value, int) and abs(value) > 1e300 else None
+
+
+@pytest.mark.parametrize('key, value, expected', [
+    ('duration_s', HUGE, 'duration_s = 1000000000'),
+    ('duration_s', True, 'duration_s = True: expected a number in (0, 86400]'),
+    ('sample_period_s', HUGE, 'sample_period_s = 1000000000'),
+    ('sample_period_s', 5e-324, 'duration_s / sample_period_s'),   # inf steps
+    ('duration_s', 1e-9, 'duration_s / sample_period_s'),          # no step at all
+    ('stall_timeout_s', HUGE, 'stall_timeout_s = 1000000000'),
+    ('startup_timeout_s', -HUGE, 'startup_timeout_s = -1000000000'),
+    ('report_window_s', [0, HUGE], 'report_window_s = [0, 1000000000'),
+    ('report_window_s', [False, 1.0], 'report_window_s = [False, 1.0]'),
+    ('seed', HUGE, 'seed = 1000000000'),
+    ('metrics', {'step_response': {'tolerance': HUGE}},
+     'metrics.step_response.tolerance = 1000000000'),
+    ('metrics', {'frequency_response': {'band_hz': [10.0, HUGE]}},
+     'metrics.frequency_response.band_hz = [10.0, 1000000000'),
+    ('metrics', {'frequency_response': {'band_hz': [10.0, math.nan]}},
+     'metrics.frequency_response.band_hz = [10.0, nan]'),
+    ('metrics', {'staircase': {'min_step_urad': True}},
+     'metrics.staircase.min_step_urad = True'),
+], ids=_short_id)
+def test_if_a_number_of_the_experiment_is_huge_or_no_number_then_one_line_names_it(
+        tmp_path, key, value, expected):
+    """Integers beyond a float's range (YAML reads 401 digits exactly), booleans, NaN, and
+    a length that gives no step or more than 2^63: one line naming the key and the value,
+    never an OverflowError."""
+    path = experiment_copy(tmp_path, 'circle_pid', **{key: value})
+    with pytest.raises(ConfigError) as raised:
+        load_experiment(path)
+    message = str(raised.value)
+    assert expected in message and '\n' not in message, message
+    assert len(message) < 300, message        # a 401-digit value is shortened
+
+
+def test_if_a_yaml_integer_has_more_digits_than_python_converts_then_one_line_names_it(
+        tmp_path):
+    """Python refuses to read an integer of more than 4300 digits (int_max_str_digits):
+    yaml.safe_load raises ValueError, which must not escape as a traceback."""
+    path = experiment_copy(tmp_path, 'circle_pid')
+    path.write_text(path.read_text().replace('seed: 1', 'seed: ' + '9' * 5000))
+    with pytest.raises(ConfigError) as raised:
+        load_experiment(path)
+    assert str(path) in str(raised.value) and '\n' not in str(raised.value)
+    assert len(str(raised.value)) < 400
+
+
 # -- fuzzing ----------------------------------------------------------------------------------
 SCALARS = st.one_of(
     st.none(), st.booleans(), st.integers(-2**70, 2**70), st.text(max_size=12),
@@ -145,12 +198,7 @@ def _one_line(error: Exception) -> None:
     assert text and '\n' not in text, text
 
 
-FUZZ = dict(max_examples=300, deadline=None, derandomize=True,
-            suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
-
-
-@seed(20261215)
-@settings(**FUZZ)
+@fuzzed(300)
 @given(tree=TREES, where=st.sampled_from(['document', 'experiment', 'nodes', 'plant',
                                           'params_file', 'metrics', 'window']))
 def test_if_an_experiment_file_is_random_yaml_then_the_loader_gives_one_line(tmp_path, tree,
@@ -182,8 +230,7 @@ def test_if_an_experiment_file_is_random_yaml_then_the_loader_gives_one_line(tmp
         _one_line(error)
 
 
-@seed(20261215)
-@settings(**FUZZ)
+@fuzzed(300)
 @given(tree=TREES, section=st.sampled_from(['document', 'node', 'shared', 'parameters']))
 def test_if_a_params_file_is_random_yaml_then_both_checks_give_one_line(tmp_path, tree,
                                                                       section):
@@ -203,8 +250,7 @@ def test_if_a_params_file_is_random_yaml_then_both_checks_give_one_line(tmp_path
         _one_line(error)
 
 
-@seed(20261215)
-@settings(**FUZZ)
+@fuzzed(300)
 @given(content=st.binary(max_size=200))
 def test_if_a_file_is_random_bytes_then_both_loaders_give_one_line(tmp_path, content):
     path = tmp_path / 'bytes.yaml'
@@ -219,7 +265,8 @@ def test_if_a_file_is_random_bytes_then_both_loaders_give_one_line(tmp_path, con
     assert problem is None or '\n' not in problem
 
 
-@pytest.mark.parametrize('make', ['empty', 'directory', 'latin-1', 'missing'])
+@pytest.mark.parametrize('make', ['empty', 'directory', 'latin-1', 'missing',
+                                  'huge duration'])
 def test_if_run_experiment_gets_a_file_that_is_no_experiment_then_exit_2_and_nothing_written(
         tmp_path, make):
     path = tmp_path / 'experiment.yaml'
@@ -229,6 +276,9 @@ def test_if_run_experiment_gets_a_file_that_is_no_experiment_then_exit_2_and_not
         path.mkdir()
     elif make == 'latin-1':
         path.write_bytes('experiment: {name: caf\xe9}\n'.encode('latin-1'))
+    elif make == 'huge duration':
+        path = experiment_copy(tmp_path, 'circle_pid', duration_s=HUGE,
+                               output_dir=str(tmp_path / 'runs'))
     before = sorted(tmp_path.rglob('*'))
     result = subprocess.run([str(executable('pos_experiment', 'run_experiment')), str(path)],
                             capture_output=True, text=True, timeout=60, cwd=tmp_path)

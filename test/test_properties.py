@@ -1,5 +1,5 @@
-"""Property-based tests (hypothesis, seeded, bounded): no input whatsoever gets through the
-stage's protection.
+"""Property-based tests (hypothesis; seeded under make test, exploring under make soak:
+harness.fuzzed): no input whatsoever gets through the stage's protection.
 
 For any sequence of commands — NaN, ±inf, ±1e300, denormals, alternating extremes, ordinary
 values — and each hysteresis model, the numpy plant and the compiled one:
@@ -14,10 +14,10 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, seed, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
-from harness import ROOT
+from harness import ROOT, fuzzed
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 
@@ -48,9 +48,7 @@ def _check(outputs, limit_v: float, v_max: float) -> None:
 
 
 @pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii', 'none'])
-@seed(20261215)
-@settings(max_examples=40, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
+@fuzzed(40)
 @given(commands=COMMANDS)
 def test_if_any_commands_arrive_then_the_stage_stays_within_its_limits_and_finite(model,
                                                                                  commands):

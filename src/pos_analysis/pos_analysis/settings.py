@@ -14,9 +14,11 @@ settings are errors that name what is allowed.
 """
 
 import copy
+import math
 from typing import Any, Dict
 
 from pos_analysis.errors import AnalysisConfigError
+from pos_common.param_spec import real_number, shown
 
 __all__ = ['METRICS', 'metric_settings']
 
@@ -33,17 +35,19 @@ METRICS: Dict[str, Dict[str, Any]] = {
 
 def _check_setting(metric: str, key: str, value, default, where: str):
     if isinstance(default, list):
-        ok = (isinstance(value, list) and len(value) == len(default)
-              and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)
-              and list(value) == sorted(value) and value[0] >= 0)
+        numbers = ([real_number(v) for v in value]
+                   if isinstance(value, list) and len(value) == len(default) else [None])
+        ok = (None not in numbers and not any(math.isnan(n) for n in numbers)
+              and numbers == sorted(numbers) and numbers[0] >= 0)
         allowed = '[low, high] with 0 <= low <= high'
     else:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool) and value > 0
+        numbers = real_number(value)
+        ok = numbers is not None and numbers > 0        # NaN is not
         allowed = 'a number > 0'
     if not ok:
-        raise AnalysisConfigError(f'{where}: metrics.{metric}.{key} = {value!r}: '
-                                    f'expected {allowed}')
-    return [float(v) for v in value] if isinstance(default, list) else float(value)
+        raise AnalysisConfigError(f'{where}: metrics.{metric}.{key} = {shown(value)}: '
+                                  f'expected {allowed}')
+    return numbers
 
 
 def metric_settings(section, where: str) -> Dict[str, Dict[str, Any]]:

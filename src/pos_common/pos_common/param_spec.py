@@ -18,7 +18,7 @@ from pos_common.errors import ConfigError
 
 __all__ = ['ParamSpec', 'SpecTable', 'check_value', 'check_fields', 'parameter_fields',
            'params_file_values', 'flatten_parameters', 'RCLPY_OWN_PARAMETERS',
-           'rclpy_own_parameter']
+           'rclpy_own_parameter', 'real_number', 'shown']
 
 #: Parameters rclpy declares on every node itself (``ros2 param dump`` writes them, so a dump
 #: must load back): allowed in every override source.
@@ -28,6 +28,28 @@ RCLPY_OWN_PARAMETERS = ('use_sim_time', 'start_type_description_service')
 def rclpy_own_parameter(name: str) -> bool:
     """Whether ``name`` is one of rclpy's own parameters (QoS overrides included)."""
     return name in RCLPY_OWN_PARAMETERS or name.startswith('qos_overrides.')
+
+
+def real_number(value: Any) -> Optional[float]:
+    """``value`` as a float if it is a number a float holds, else None.
+
+    An int or a float, not a bool (YAML's true is no number here); NaN and ±inf are returned
+    as they are, for the caller's range check. An integer beyond a float's range (YAML reads
+    10**401 exactly) is None: ``float()`` of it, or ``math.isnan``, raises OverflowError.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
+def shown(value: Any, limit: int = 40) -> str:
+    """``repr(value)`` for an error line, a long one cut (a 401-digit integer: its first
+    digits and its length)."""
+    text = repr(value)
+    return text if len(text) <= limit else f'{text[:limit - 20]}... ({len(text)} characters)'
 
 
 _TYPE_NAMES = {bool: 'a boolean', int: 'an integer', float: 'a double', str: 'a string'}

@@ -54,6 +54,7 @@ from typing import Any, Dict, Optional, Tuple
 import yaml
 
 from pos_analysis.settings import metric_settings
+from pos_common.param_spec import real_number, shown
 from pos_common.topic_names import normalize_namespace
 from pos_experiment.errors import ExperimentConfigError
 
@@ -132,12 +133,22 @@ def _unknown_keys(mapping: dict, allowed) -> list:
 
 def _number(section: dict, key: str, default, low: float, high: float, where: str) -> float:
     value = section.get(key, default)
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
-        raise ExperimentConfigError(f'{where}: {key} = {value!r}: expected a number in '
+    number = real_number(value)
+    if number is None or math.isnan(number):
+        raise ExperimentConfigError(f'{where}: {key} = {shown(value)}: expected a number in '
                                     f'({low:g}, {high:g}]')
-    if not low < value <= high:
-        raise ExperimentConfigError(f'{where}: {key} = {value!r}: allowed ({low:g}, {high:g}]')
-    return float(value)
+    if not low < number <= high:
+        raise ExperimentConfigError(f'{where}: {key} = {shown(value)}: allowed '
+                                    f'({low:g}, {high:g}]')
+    return number
+
+
+def _window(value) -> Optional[Tuple[float, float]]:
+    """``report_window_s`` as two floats, or None if it is no pair of numbers."""
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        return None
+    numbers = tuple(real_number(w) for w in value)
+    return None if None in numbers else numbers
 
 
 def _project_root(path: Path) -> Path:
@@ -194,6 +205,10 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     except yaml.YAMLError as error:
         raise ExperimentConfigError(f'{path}: not valid YAML ({error})'.replace('\n', ' ')
                                     ) from None
+    except ValueError as error:
+        # Python's own limit: an integer of more than 4300 digits (int_max_str_digits).
+        raise ExperimentConfigError(f'{path}: a value YAML cannot read ({error})'.replace(
+            '\n', ' ')) from None
     if not isinstance(document, dict) or not isinstance(document.get('experiment'), dict):
         raise ExperimentConfigError(f"{path}: expected a mapping with key 'experiment'")
     section = dict(document['experiment'])
@@ -208,29 +223,33 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
         raise ExperimentConfigError(f'{where}: name = {name!r}: letters, digits, _ and - only')
     duration = _number(section, 'duration_s', None, 0.0, 86400.0, where)
     period = _number(section, 'sample_period_s', 1e-4, 0.0, 0.01, where)
+    steps = duration / period
+    if not 0.5 <= steps < 2.0**63:
+        # round(steps) is the run's length: at least one step, and a uint64 in the messages
+        # (a denormal period gives inf, which round() cannot take).
+        raise ExperimentConfigError(
+            f'{where}: duration_s / sample_period_s = {duration:g} / {period:g} = {steps:g} '
+            'steps: allowed 1 to 2^63 - 1 steps')
     seed = section.get('seed', 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
-        raise ExperimentConfigError(f'{where}: seed = {seed!r}: an integer in [0, 2^63)')
+        raise ExperimentConfigError(f'{where}: seed = {shown(seed)}: an integer in [0, 2^63)')
     stall = _number(section, 'stall_timeout_s', 10.0, 0.0, 3600.0, where)
     startup = _number(section, 'startup_timeout_s', 60.0, 0.0, 3600.0, where)
     default_window = [min(1.0, duration / 4), duration]
     window = section.get('report_window_s', default_window)
     overrides = overrides or {}
-    if ('duration_s' in overrides and 'report_window_s' not in overrides
-            and isinstance(window, (list, tuple)) and len(window) == 2
-            and all(isinstance(w, (int, float)) and not isinstance(w, bool) for w in window)):
+    numbers = _window(window)
+    if 'duration_s' in overrides and 'report_window_s' not in overrides and numbers:
         # A run made shorter or longer than the file says: the file's window is cut to the
         # run, or, if nothing of it is left, the default window of the new duration.
         window = [window[0], min(window[1], duration)]
         if not window[0] < window[1]:
             window = default_window
         section['report_window_s'] = list(window)
-    if (not isinstance(window, (list, tuple)) or len(window) != 2
-            or not all(isinstance(w, (int, float)) and not isinstance(w, bool)
-                       for w in window)
-            or not 0 <= window[0] < window[1] or window[0] >= duration):
+        numbers = _window(window)
+    if numbers is None or not 0 <= numbers[0] < numbers[1] or numbers[0] >= duration:
         raise ExperimentConfigError(
-            f'{where}: report_window_s = {window!r}: expected [start, end] with '
+            f'{where}: report_window_s = {shown(window)}: expected [start, end] with '
             f'0 <= start < end and start < duration_s = {duration:g}')
     security = section.get('security', False)
     if security is not False:
@@ -263,7 +282,7 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     nodes = _load_nodes(section.get('nodes'), root, where, namespace)
     metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
-                            (float(window[0]), float(window[1])), stall, startup, nodes,
+                            numbers, stall, startup, nodes,
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
                             switchable, namespace, publish_clock)
