@@ -1,7 +1,9 @@
 """Test set-up shared by the whole suite, and the node harness fixtures.
 
 Every ROS process the tests start runs with localhost-only discovery and a ROS_DOMAIN_ID of
-this test run's own, so parallel runs never cross-talk and no DDS traffic leaves the host. ``ROS_PYTHON_CHECK_FIELDS=1`` makes
+this test session's own, claimed for as long as it runs (:mod:`domains`; an explicit
+ROS_DOMAIN_ID in the environment is used as given), so two sessions side by side never
+share a domain and no DDS traffic leaves the host. ``ROS_PYTHON_CHECK_FIELDS=1`` makes
 rclpy reject a wrongly typed field instead of silently serialising it as NaN.
 
 Hypothesis profiles (``HYPOTHESIS_PROFILE``): ``ci``, the default (``make test``), draws
@@ -12,8 +14,10 @@ the session then runs the property tests only.
 
 import os
 
+from domains import session_domain_id
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 80))
+_DOMAIN_LOCK = session_domain_id(os.environ)     # held (open) until the session ends
 os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
 import pytest  # noqa: E402
