@@ -1,6 +1,7 @@
 """Metrics from recorded signals, against closed forms and an independent discretisation."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -60,6 +61,34 @@ def test_if_a_step_response_is_underdamped_then_overshoot_is_the_closed_form():
     (step,) = step_responses(reference, truth, TS)
     expected = 100 * math.exp(-math.pi * zeta / math.sqrt(1 - zeta**2))   # 37.2 %
     assert step.overshoot_percent == pytest.approx(expected, rel=1e-3)
+
+
+def test_if_a_transition_returns_to_its_start_level_then_its_relative_metrics_are_undefined():
+    """A pulse (0 -> 50 urad -> 0 in two samples) is a transition of size 0: settling band
+    and overshoot are relative to the size, so they have no value (NaN, as the metrics give
+    for what they cannot define) and the summary says why instead of printing nan; the
+    absolute ones are computed. No ZeroDivisionError."""
+    from pos_analysis.summary import RunSummary, format_summary
+    n = 400
+    reference = np.zeros((n, 2))
+    reference[100, 0] = 50e-6
+    truth = np.zeros((n, 2))
+    truth[101:, 0] = 30e-6 * np.exp(-np.arange(n - 101) / 20.0)   # the stage's reply decays
+    truth[:, 1] = 1e-6
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')             # no 0/0 behind the scenes either
+        (step,) = step_responses(reference, truth, TS)
+    assert step.axis == 'x' and step.amplitude_urad == 0.0 and step.time_s == 100 * TS
+    assert math.isnan(step.settling_time_s) and math.isnan(step.overshoot_percent)
+    # |e| <= 2 urad from 30 e^{-i/20} <= 2, i >= 20 ln 15 = 54.2: from index 1 + 55 = 56
+    # on (sample 100 is index 0), for 50 samples (5 ms): raised at index 105
+    assert step.on_target_time_s == pytest.approx(105 * TS)
+    assert step.cross_axis_peak_urad == pytest.approx(1.0)
+    summary = RunSummary('bag', n, TS, (0.0, n * TS), {}, {}, step_metrics=[step])
+    (line,) = [line for line in format_summary(summary).splitlines()
+               if line.startswith('step x')]
+    assert 'back to its start level' in line and 'nan' not in line, line
+    assert 'on target 10.50 ms' in line
 
 
 def test_if_the_error_dwells_in_tolerance_then_on_target_rises_after_the_dwell():

@@ -86,11 +86,14 @@ class StepMetrics:
     time_s : float
         When the reference stepped [s].
     amplitude_urad : float
-        Size of the step [µrad].
+        Size of the step [µrad]; 0 for a transition back to its start level (a pulse),
+        whose relative metrics (settling, overshoot) are then NaN: see :attr:`back_to_start`.
     settling_time_s : float
-        From the step until |e| stays within ``tolerance`` × |step| (3 %) [s]; NaN if never.
+        From the step until |e| stays within ``tolerance`` × |step| (3 %) [s]; NaN if never,
+        or if the step has no size.
     overshoot_percent : float
-        Largest excursion beyond the new level, as a percentage of the step (≥ 0).
+        Largest excursion beyond the new level, as a percentage of the step (≥ 0); NaN if
+        the step has no size.
     cross_axis_peak_urad : float
         Largest |error| of the other axis while this step settles (until the next step) [µrad].
     on_target_time_s : float
@@ -105,6 +108,11 @@ class StepMetrics:
     overshoot_percent: float
     cross_axis_peak_urad: float
     on_target_time_s: float
+
+    @property
+    def back_to_start(self) -> bool:
+        """A transition back to its start level: no size, no relative metrics."""
+        return self.amplitude_urad == 0
 
 
 def on_target_time(error_rad: np.ndarray, sample_period_s: float, tolerance_rad: float,
@@ -176,8 +184,13 @@ def step_responses(reference_rad: np.ndarray, truth_rad: np.ndarray, sample_peri
         other = 1 - axis
         final = reference_rad[last, axis]
         error = truth_rad[first:end, axis] - final
-        settle = _settling_index(error, tolerance * abs(jump))
-        overshoot = max(0.0, float(np.max(np.sign(jump) * error)) / abs(jump) * 100.0)
+        if jump == 0:
+            # Back to its start level (a pulse): no size for the band or the overshoot to be
+            # relative to, so no value (the summary line says so).
+            settle, overshoot = None, float('nan')
+        else:
+            settle = _settling_index(error, tolerance * abs(jump))
+            overshoot = max(0.0, float(np.max(np.sign(jump) * error)) / abs(jump) * 100.0)
         cross = float(np.max(np.abs(truth_rad[first:end, other]
                                     - reference_rad[first:end, other])))
         results.append(StepMetrics(

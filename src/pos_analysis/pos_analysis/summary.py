@@ -288,10 +288,14 @@ def summarize(data: RunData, window_s: Tuple[float, float],
 def _format_metrics(summary: RunSummary) -> List[str]:
     lines = []
     for s in summary.step_metrics:
+        if s.back_to_start:
+            relative = 'back to its start level: no settling or overshoot (relative to size 0)'
+        else:
+            relative = (f'settling (3 %) {s.settling_time_s * 1e3:.2f} ms, overshoot '
+                        f'{s.overshoot_percent:.1f} %')
         lines.append(
             f'step {s.axis}        {s.amplitude_urad:+.1f} urad at t = {s.time_s:g} s: '
-            f'settling (3 %) {s.settling_time_s * 1e3:.2f} ms, overshoot '
-            f'{s.overshoot_percent:.1f} %, on target {s.on_target_time_s * 1e3:.2f} ms, '
+            f'{relative}, on target {s.on_target_time_s * 1e3:.2f} ms, '
             f'cross-axis peak {s.cross_axis_peak_urad:.2f} urad')
     for s in summary.staircases:
         rises = ', '.join(f'{stair.rise_urad:.2f}' for stair in s.stairs[1:])
