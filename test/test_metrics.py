@@ -141,18 +141,22 @@ def test_if_the_unloaded_stage_is_swept_then_the_estimate_is_eq27_at_every_bin()
         assert db < 1e-4 and deg < 1e-3
 
 
-@pytest.mark.parametrize('window, expected', [((1.0, 4.0), (1.0, 1.9999)),
+@pytest.mark.parametrize('window, expected', [((1.0, 4.0), (1.0, 2.0)),
                                               ((0.5, 1.5), (0.5, 1.5)),
-                                              ((3.0, 4.0), (0.499975, 1.9999))])
+                                              ((3.0, 4.0), (0.5, 2.0)),
+                                              ((1.0, 2.0), (1.0, 2.0))])
 def test_if_the_window_reaches_past_the_run_then_the_summary_says_the_window_computed(
         window, expected):
+    """A 2 s run (steps 0 .. 19999 at 0.1 ms) ends at 2 s, its nominal length, not at its
+    last sample's 1.9999 s: its window reads [1, 2] s (the samples in it are the same)."""
     from pos_analysis.summary import RunData, format_summary, summarize
     steps = np.arange(20000)
     ramp = np.stack([steps * 1e-9, -steps * 1e-9], axis=1)       # error = 1e-9 rad per step
     data = RunData('bag', steps, ramp, ramp, np.zeros_like(ramp), np.zeros_like(ramp), 1e-4,
                    {}, truth_steps=20000)
     summary = summarize(data, window)
-    assert summary.window_s == pytest.approx(expected)
-    end_step = round(expected[1] / 1e-4)
-    assert summary.errors['x'].max_abs_urad == pytest.approx(end_step * 1e-3)
+    assert summary.window_s == expected
+    last_step = min(round(expected[1] / 1e-4), 19999)
+    assert summary.errors['x'].max_abs_urad == pytest.approx(last_step * 1e-3)
+    assert summary.errors['x'].samples == last_step - round(expected[0] / 1e-4) + 1
     assert f't in [{expected[0]:g}, {expected[1]:g}] s' in format_summary(summary)

@@ -243,8 +243,13 @@ def _plain(value):
 def recorded_window(window_s: Tuple[float, float], data: RunData) -> Tuple[float, float]:
     """``window_s`` [s] cut to the recorded run (a 2 s run summarised with the default
     [1, 4] s window reports [1, 2] s, as it computes), or, if nothing of it was recorded,
-    the default window of the recorded length, [min(1, T/4), T]."""
-    end_s = float(data.steps[-1]) * data.sample_period_s if len(data.steps) else 0.0
+    the default window of the recorded length, [min(1, T/4), T].
+
+    The recorded length T is the run's nominal one, steps × Ts (a 4 s run's steps are
+    0 … 39999: it ends at 4 s, not at its last sample's 3.9999 s); the window is inclusive,
+    so it holds the same samples either way.
+    """
+    end_s = (float(data.steps[-1]) + 1) * data.sample_period_s if len(data.steps) else 0.0
     start, end = float(window_s[0]), min(float(window_s[1]), end_s)
     if start >= end:
         start, end = min(1.0, end_s / 4), end_s
