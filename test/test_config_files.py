@@ -176,6 +176,31 @@ def test_if_a_yaml_integer_has_more_digits_than_python_converts_then_one_line_na
     assert len(str(raised.value)) < 400
 
 
+@pytest.mark.parametrize('where', ['experiment', 'plant', 'metrics', 'params file'])
+def test_if_an_unknown_key_holds_a_line_break_then_the_error_is_still_one_line(tmp_path, where):
+    """Found by the explore profile (make soak): a YAML key of a line break, {"\\n": null},
+    named in the error split it over two lines. Any line break Python's splitlines knows."""
+    for key in ('\n', 'a\rb', 'x\u2028y', '\x85'):
+        if where == 'params file':
+            path = tmp_path / 'broken.params.yaml'
+            path.write_text(yaml.safe_dump({'/**': {'ros__parameters': {key: None}}}))
+            with pytest.raises(ConfigError) as raised:
+                params_file_values(path, 'plant', PLANT_PARAMETERS)
+        else:
+            document = yaml.safe_load((CONFIG / 'experiments/circle_pid.yaml').read_text())
+            section = document['experiment']
+            target = {'experiment': section, 'plant': section['nodes']['plant']}.get(where)
+            if target is None:
+                section['metrics'] = target = {}
+            target[key] = None
+            path = tmp_path / 'broken.yaml'
+            path.write_text(yaml.safe_dump(document))
+            with pytest.raises(ConfigError) as raised:
+                load_experiment(path)
+        assert len(str(raised.value).splitlines()) == 1, repr(str(raised.value))
+        assert repr(key)[1:-1] in str(raised.value)
+
+
 # -- fuzzing ----------------------------------------------------------------------------------
 SCALARS = st.one_of(
     st.none(), st.booleans(), st.integers(-2**70, 2**70), st.text(max_size=12),
