@@ -40,7 +40,7 @@ from pos_pointing_msgs.msg import ExperimentStatus
 
 __all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage',
            'RUN_TOKEN_VARIABLE', 'expected_run_token', 'MemberRecord', 'gid_prefix',
-           'own_guid_prefix', 'GUID_PREFIX_BYTES']
+           'own_guid_prefix', 'GUID_PREFIX_BYTES', 'EarlyInputs']
 
 RUN_TOKEN_VARIABLE = 'POS_RUN_TOKEN'
 """Environment variable through which the orchestrator gives each node it starts the run's
@@ -113,6 +113,56 @@ class StartSignal:
         self.nodes = tuple(message.nodes)
 
 
+class EarlyInputs:
+    """Inputs of one kind that arrive before the start signal, kept for it.
+
+    Checked as the run's inputs are, as far as they can be before the signal: a node the
+    orchestrator started knows its run's token from its environment and refuses another at
+    once; a node started by hand (token 0) learns it only from the signal, so keeps them,
+    and its own check refuses the strangers' then. Bounded, so that a flood before the
+    start cannot grow the node's memory. Every refusal is counted in ``rejections``
+    (:class:`pos_common.events.Rejections`) like the run's, at step 0.
+
+    Parameters
+    ----------
+    rejections : Rejections
+    expected_token : int
+        The run's token from the environment (:func:`expected_run_token`); 0 for any.
+    what : str
+        The input, for the refusal's text (``'a measurement'``).
+    token_kind, early_kind : str
+        The rejection kinds of another run's token and of one beyond ``limit``.
+    limit : int
+        How many are kept at most.
+    """
+
+    def __init__(self, rejections, expected_token: int, what: str, token_kind: str,
+                 early_kind: str, limit: int):
+        self._rejections = rejections
+        self._expected_token = expected_token
+        self._what = what
+        self._token_kind = token_kind
+        self._early_kind = early_kind
+        self._limit = limit
+        self._kept = []
+
+    def keep(self, item, run_token: int) -> None:
+        """Keep ``item`` (which carries ``run_token``) for the start, or refuse it."""
+        if self._expected_token and run_token != self._expected_token:
+            self._rejections.reject(0, self._token_kind, f'{self._what} with run token '
+                                    f'{run_token} (this run: {self._expected_token})')
+        elif len(self._kept) >= self._limit:
+            self._rejections.reject(0, self._early_kind, f'{self._what} before the start '
+                                    f'signal, beyond the first {self._limit}')
+        else:
+            self._kept.append(item)
+
+    def take(self) -> list:
+        """What was kept, in arrival order; none is kept from now on."""
+        kept, self._kept = self._kept, []
+        return kept
+
+
 class ExperimentMember:
     """Status, heartbeat and start handshake of one node (see module docstring).
 
@@ -164,8 +214,8 @@ class ExperimentMember:
         self.publish_state(ExperimentStatus.STATE_READY)
         if follows_start_signal and not self.expected_token:
             # Started by hand, not by the orchestrator: say what it is waiting for.
-            node.get_logger().info(f'ready; waiting for a start signal on {STATUS} '
-                                   '(run_experiment sends one)')
+            node.get_logger().info('ready; waiting for a start signal on '
+                                   f'{self._status.graph_topic} (run_experiment sends one)')
 
     @property
     def signal(self) -> Optional[StartSignal]:

@@ -27,7 +27,7 @@ from pos_common.env import compiled_kernels
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
 from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
-from pos_common.lockstep import ExperimentMember
+from pos_common.lockstep import EarlyInputs, ExperimentMember, expected_run_token
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
@@ -53,7 +53,11 @@ WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
 """Event codes published with SEVERITY_WARNING (the rest are INFO)."""
 MAX_REFERENCE_RAD = 0.01
 """Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
-_MAX_EARLY_CHUNKS = 10_000    # a node started by hand keeps no more before its start signal
+_MAX_EARLY_INPUTS = 10_000
+"""Measurements, and reference chunks, kept at most before the start signal (each)."""
+_VALIDATION_PERIOD_S = 1e-4
+"""Ts the law is first built at, to check the parameters before the run (the suite's Ts:
+the law built then is the one the run uses, unless its start signal gives another)."""
 
 
 class ControllerNode(Node):
@@ -62,7 +66,10 @@ class ControllerNode(Node):
     def __init__(self):
         super().__init__(NODE_NAME, **NODE_OPTIONS)
         self.values = declare_parameters(self, PARAMETERS)
-        make_control_law(self.values, 1e-4)  # fail on a bad combination before the run
+        # Fails on a bad combination before the run; kept for the start (building fits the
+        # MVSTC initial models).
+        self._built_law = (_VALIDATION_PERIOD_S, dict(self.values),
+                           make_control_law(self.values, _VALIDATION_PERIOD_S))
         self._schedule = deque(_checked_schedule(self.values['retune_schedule']))
         self.law = None
         self.total_steps = 0
@@ -80,7 +87,13 @@ class ControllerNode(Node):
         self._last_step = 0
         self._next_step = 0          # the measurement's step the lockstep expects next
         self._last_command = None    # the last command sent (bytes), repeated on request
-        self._early_chunks = []
+        token = expected_run_token()
+        self._early_chunks = EarlyInputs(self.rejections, token, 'a reference chunk',
+                                         'reference_token', 'early_reference',
+                                         _MAX_EARLY_INPUTS)
+        self._early_measurements = EarlyInputs(self.rejections, token, 'a measurement',
+                                               'token', 'early_measurement',
+                                               _MAX_EARLY_INPUTS)
         self._outliers_reported = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         subscribe(self, MEASUREMENT, TiltMeasurement, self._on_measurement, raw=True)
@@ -99,6 +112,11 @@ class ControllerNode(Node):
         changes = {parameter.name: parameter.value for parameter in parameters
                    if parameter.name in PARAMETERS.by_name
                    and parameter.value != self.values[parameter.name]}
+        if changes and self.law is not None and not self.member.running:
+            # Finished (or failed): no step is left for a change to apply from.
+            return SetParametersResult(successful=False, reason=(
+                f'the run is over (it ended at step {self.member.step}): a change would '
+                'apply to no step'))
         try:
             for name, value in changes.items():
                 check_value(PARAMETERS[name], value)
@@ -128,7 +146,10 @@ class ControllerNode(Node):
                                    SEVERITY_WARNING)
 
     def _on_start(self, signal) -> None:
-        law = make_control_law(self.values, signal.step_period_s)
+        period, values, law = self._built_law
+        self._built_law = None
+        if period != signal.step_period_s or values != self.values:
+            law = make_control_law(self.values, signal.step_period_s)  # another Ts, retuned
         self.law = compiled_law(law) if compiled_kernels() else law
         self.total_steps = signal.total_steps
         self.step_period_s = signal.step_period_s
@@ -149,28 +170,21 @@ class ControllerNode(Node):
         # estimator only): one call fills them every recorded step.
         self._estimate_columns = None if estimates is None else slice(
             columns['parameters'].start, columns['prediction_error'].stop)
-        early, self._early_chunks = self._early_chunks, []
-        for reference_chunk in early:
+        for reference_chunk in self._early_chunks.take():
             self._on_reference(reference_chunk)
+        # Checked by _drain now that the token is known (a node started by hand kept all).
+        self.pending.extend(self._early_measurements.take())
         self._drain()
 
     def _on_reference(self, chunk: ReferenceChunk) -> None:
         if self.law is not None and not self.member.running:
             return
-        started = self.law is not None
-        # Before the start signal only a node the orchestrator started knows its run's token
-        # (0: started by hand; its chunks are kept until the signal gives the token).
-        token = self.run_token if started else self.member.expected_token
-        if (started or token) and chunk.run_token != token:
-            self.rejections.reject(self._last_step, 'reference_token', 'a reference chunk with '
-                                   f'run token {chunk.run_token} (this run: {token})')
+        if self.law is None:
+            self._early_chunks.keep(chunk, chunk.run_token)
             return
-        if not started:
-            if len(self._early_chunks) >= _MAX_EARLY_CHUNKS:
-                self.rejections.reject(0, 'early_reference', 'a reference chunk before the start '
-                                       f'signal, beyond the first {_MAX_EARLY_CHUNKS}')
-            else:
-                self._early_chunks.append(chunk)
+        if chunk.run_token != self.run_token:
+            self.rejections.reject(self._last_step, 'reference_token', 'a reference chunk with '
+                                   f'run token {chunk.run_token} (this run: {self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
         problem = None
@@ -194,6 +208,9 @@ class ControllerNode(Node):
         if measurement is None:
             self.rejections.reject(self._next_step, 'malformed', 'a /pos/measurement message '
                                    'that is not a TiltMeasurement')
+            return
+        if self.law is None:
+            self._early_measurements.keep(measurement, measurement.run_token)
             return
         self.pending.append(measurement)
         self._drain()
