@@ -165,6 +165,26 @@ def test_if_a_node_reports_an_info_then_a_warning_event_then_both_are_published(
     assert rejections.counts == {'non_finite': 28}
 
 
+def test_if_a_message_carries_the_run_token_then_it_is_never_foreign_even_past_the_counts():
+    """The one account of FOREIGN messages (orchestrator and summarize alike): another run
+    token is foreign; a message with the run's token is the run's, even one its node sent
+    after the counts of its FINISHED status (a late event once showed as 'FOREIGN
+    /pos/events: 1'); on /clock, which carries no token, what is beyond the nodes' counts
+    is another's, once the run completed (before, the counts are not final)."""
+    from types import SimpleNamespace
+    from pos_analysis.signals import foreign_messages
+    finished = {'/plant': SimpleNamespace(topics=['/clock', '/pos/events'],
+                                          message_counts=[300, 4]),
+                '/orchestrator': SimpleNamespace(topics=[], message_counts=[])}
+    other = {'/pos/plant/samples': 2, '/pos/events': 0}
+    assert foreign_messages(other, {'/clock': 302}, finished, complete=True) == {
+        '/clock': 2, '/pos/plant/samples': 2}
+    assert foreign_messages(other, {'/clock': 300}, finished, complete=True) == {
+        '/pos/plant/samples': 2}
+    assert foreign_messages(other, {'/clock': 302}, finished, complete=False) == {
+        '/pos/plant/samples': 2}
+
+
 def test_if_the_controller_sends_nan_and_strangers_publish_once_then_the_run_names_both(
         harness, tmp_path):
     """Through the nodes: the trusted controller sends one NaN command (step 1500) and
@@ -224,7 +244,12 @@ def test_if_the_controller_sends_nan_and_strangers_publish_once_then_the_run_nam
     diagnostics = signals.diagnostics
     at = int(np.flatnonzero(diagnostics.steps == 1600)[0])
     assert np.all(np.isnan(diagnostics['reference'][at]))
-    assert signals.foreign == {'/pos/plant/samples': 1}
+    # One account of what is foreign: the recording's own (summarize) is the orchestrator's.
+    assert signals.foreign == {'/clock': 1, '/pos/plant/samples': 1}
+    from pos_analysis.summary import format_summary, load_run, summarize
+    again = format_summary(summarize(load_run(bag), (0.1, 0.3))).splitlines()
+    assert [line for line in again if line.startswith('FOREIGN')] == \
+        [line for line in stdout.splitlines() if line.startswith('FOREIGN')]
     config = load_experiment(path)
     plant_node = config.nodes['plant']
     plant = StagePlant(plant_config(params_file_values(

@@ -17,7 +17,7 @@ from pos_common.topic_names import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, ME
                                     PLANT_SAMPLES, REFERENCE, STATUS, TRUTH)
 from pos_recording.bag import BagReader
 
-__all__ = ['Table', 'RecordingSignals', 'read_signals']
+__all__ = ['Table', 'RecordingSignals', 'read_signals', 'foreign_messages']
 
 
 class Table:
@@ -93,8 +93,8 @@ class RecordingSignals:
     run_token: int = 0
     """The run's token, stored with the experiment (0: not stored, every message read)."""
     foreign: Dict[str, int] = field(default_factory=dict)
-    """Messages per topic from outside the run (another run token than the one stored
-    with the experiment: a stranger, a replay, another experiment): recorded, not read."""
+    """Messages per topic from outside the run (a stranger, a replay, another experiment):
+    recorded, not read (:func:`foreign_messages`, the one account of them)."""
     namespace: str = ''
     """The namespace the run had, stored with the experiment ('' for none)."""
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
@@ -219,6 +219,42 @@ _READERS = {PLANT_SAMPLES: _plant_samples, CONTROLLER_SAMPLES: _controller_sampl
             DIAGNOSTICS: _diagnostics, REFERENCE: _reference, STATUS: _status}
 
 
+def foreign_messages(other_token: Dict[str, int], without_token: Dict[str, int],
+                     finished: Dict[str, object], complete: bool) -> Dict[str, int]:
+    """Messages per topic from outside the run: the one account of them, which the
+    orchestrator prints and ``summarize`` prints from the same recording.
+
+    Parameters
+    ----------
+    other_token : dict
+        Messages per topic that carry another run token than the run's.
+    without_token : dict
+        Messages per topic of types that carry none (``/clock``): anyone's.
+    finished : dict
+        The last FINISHED status of each of the run's reporters (its per-topic published
+        counts).
+    complete : bool
+        Whether the run completed (the orchestrator recorded its result): only then are
+        the counts of what its nodes published final.
+
+    A message with the run's token is the run's, also one its node sent after its FINISHED
+    status. On a topic without a token, the messages beyond what the run's nodes published
+    are another's; before the run completed that cannot be told, and none is counted.
+    """
+    foreign = {topic: count for topic, count in other_token.items() if count}
+    if not complete:
+        return foreign
+    published: Dict[str, int] = {}
+    for status in finished.values():
+        for topic, count in zip(status.topics, status.message_counts, strict=True):
+            published[topic] = published.get(topic, 0) + int(count)
+    for topic, count in without_token.items():
+        beyond = count - published.get(topic, 0)
+        if beyond > 0:
+            foreign[topic] = foreign.get(topic, 0) + beyond
+    return dict(sorted(foreign.items()))
+
+
 def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] = None,
                  topics: Optional[Iterable[str]] = None) -> RecordingSignals:
     """Every per-step signal of the recording at ``path`` (see module docstring).
@@ -240,19 +276,26 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
     run_token = signals.run_token = int(stored) if stored.isdigit() else 0
     signals.namespace = reader.namespace
     done = 0
+    other_token: Dict[str, int] = {}
+    without_token: Dict[str, int] = {}
     for item in reader.messages(None if topics is None else list(topics)):
         done += 1
         if progress is not None and done % 1000 == 0:
             progress(done, total)
         signals.topic_counts[item.topic] = signals.topic_counts.get(item.topic, 0) + 1
-        if run_token and getattr(item.message, 'run_token', run_token) != run_token:
-            signals.foreign[item.topic] = signals.foreign.get(item.topic, 0) + 1
+        token = getattr(item.message, 'run_token', None)
+        if token is None:
+            without_token[item.topic] = without_token.get(item.topic, 0) + 1
+        elif run_token and token != run_token:
+            other_token[item.topic] = other_token.get(item.topic, 0) + 1
             continue
         read = _READERS.get(item.topic)
         if read is not None:
             read(signals, item.message)
     if progress is not None:
         progress(done, total)
+    signals.foreign = foreign_messages(other_token, without_token, signals.finished,
+                                       complete=signals.result is not None)
     for table in (signals.truth, signals.measurement, signals.command, signals.diagnostics,
                   signals.reference):
         table.finish()

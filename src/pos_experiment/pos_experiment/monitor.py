@@ -234,13 +234,13 @@ class RunMonitor:
         return {topic: count for topic, count in expected.items()
                 if topic in self.recorder_counts}
 
-    def wait_recorded(self) -> Tuple[Dict[str, str], Dict[str, int]]:
-        """Until the recorder holds every message; return (what is missing, messages per
-        topic beyond what the run's nodes published).
+    def wait_recorded(self) -> Dict[str, str]:
+        """Until the recorder holds every message; return what is missing (topic -> text).
 
         The recorder counts only this run's messages where they carry its token; on a topic
-        without one (``/clock``) a stranger's message shows as one more than the nodes sent:
-        foreign, not lost."""
+        without one (``/clock``) a stranger's message makes its count exceed the nodes':
+        foreign, not lost, and the recording tells it as such
+        (:func:`pos_analysis.signals.foreign_messages`)."""
         deadline = time.monotonic() + _DRAIN_TIMEOUT_S
         while True:
             self._spin()
@@ -250,11 +250,9 @@ class RunMonitor:
                        for topic, count in expected.items()
                        if self.recorder_counts.get(topic, 0) < count}
             if not missing and self.recorder_counts:
-                return {}, {topic: self.recorder_counts[topic] - count
-                            for topic, count in expected.items()
-                            if self.recorder_counts[topic] > count}
+                return {}
             if time.monotonic() > deadline:
-                return missing or {'(all)': 'the recorder never reported its counts'}, {}
+                return missing or {'(all)': 'the recorder never reported its counts'}
 
     def usage(self) -> Dict[str, Tuple[float, int]]:
         """(CPU time [s], peak RSS [bytes]) of each node's process, from its last status."""

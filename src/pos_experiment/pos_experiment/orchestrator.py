@@ -251,7 +251,6 @@ class Orchestrator:
         wall_start = time.monotonic()
         failure = None
         lost: Dict[str, str] = {}
-        extra: Dict[str, int] = {}       # beyond the nodes' counts on topics without a token
         monitor = None
         started = False
         try:
@@ -268,10 +267,10 @@ class Orchestrator:
             started = True
             monitor.start()
             monitor.wait_finished()
-            lost, extra = monitor.wait_recorded()
+            lost = monitor.wait_recorded()
             if not lost:
                 monitor.publish_result(time.monotonic() - wall_start)
-                lost, extra = monitor.wait_recorded()
+                lost = monitor.wait_recorded()
         except ExperimentFailed as error:
             failure = str(error)
         except KeyboardInterrupt:
@@ -311,8 +310,8 @@ class Orchestrator:
                 summary.wall_time_s = wall
                 simulated = summary.steps * self.config.sample_period_s
                 summary.real_time_factor = simulated / wall if wall > 0 else float('nan')
-            for topic, count in extra.items():
-                summary.foreign[topic] = summary.foreign.get(topic, 0) + count
+            # Foreign messages: the recording's account (pos_analysis.signals.foreign_messages),
+            # as summarize prints it from the same bag.
             for topic, text in lost.items():
                 summary.notes.append(f'LOST          {topic}: {text}')
             if not lost and failure is None:
