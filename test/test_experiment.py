@@ -194,23 +194,38 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
 def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_128_plus_signal(
         tmp_path, number, code):
     """Ctrl-C (SIGINT) and SIGTERM: the nodes stopped, the bag closed and readable, and the
-    exit status a shell expects (130, 143)."""
+    exit status a shell expects (130, 143) — also when the signal comes again, 10 ms later
+    and once more while the nodes are being stopped (each node is in a process group of
+    its own: one the orchestrator does not stop runs on)."""
     experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
     orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
+    children = []
     try:
         _growing_bag(runs, 300_000, time.monotonic() + 120)
         children = _children(orchestrator.pid)
+        (recorder,) = [pid for pid in children
+                       if b'recorder_node' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        orchestrator.send_signal(number)
+        time.sleep(0.01)
+        orchestrator.send_signal(number)
+        # The recorder is stopped first: once it has exited, the others are being stopped.
+        deadline = time.monotonic() + 60
+        while _alive(recorder) and time.monotonic() < deadline:
+            time.sleep(0.001)
         orchestrator.send_signal(number)
         _, stderr = orchestrator.communicate(timeout=90)
     finally:
         if orchestrator.poll() is None:
             orchestrator.kill()
             orchestrator.wait()
+        left = [pid for pid in children if _alive(pid)]
+        for pid in left:                     # never leave them running after the test
+            os.kill(pid, signal.SIGKILL)
+    assert len(children) == 4 and not left, (left, stderr)
     assert orchestrator.returncode == code, stderr
     assert 'interrupted by the user' in stderr
-    assert children and not [pid for pid in children if _alive(pid)]
     bag_dir = next(runs.glob('circle_pid-*/circle_pid'))
     assert len(read_signals(bag_dir).truth.steps) > 0
 
