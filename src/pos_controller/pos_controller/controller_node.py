@@ -6,7 +6,9 @@ critical path, read raw and sent pre-serialized (:mod:`pos_common.lockstep_codec
 recording it keeps every command and, every ``diagnostics_every_steps`` steps, the loop
 state (the law's terms, MVSTC's estimates and covariance), and publishes them in blocks of
 ``chunk_steps`` steps on ``/pos/controller/samples`` (ControllerSamples). A measurement
-whose reference has not arrived yet waits for it. Control laws
+whose reference has not arrived yet waits for it; measurements and chunks that arrive
+before the start signal are kept for it, checked and bounded
+(:class:`pos_common.lockstep.EarlyInputs`). Control laws
 (:mod:`pos_controller.laws`): the independent-axis PID (:mod:`pos_controller.pid`; gains
 chosen with ``tools/tune_pid.py``); MVSTC (:mod:`pos_controller.mvstc`) under its guard
 with the PID as bumpless fallback (:mod:`pos_controller.supervisor`), which also serves a
@@ -15,7 +17,8 @@ loop (:mod:`pos_controller.open_loop`). Fallbacks, law switches and retunes are 
 on ``/pos/events``. Parameters marked retunable (``control_law``, ``mvstc.rho``,
 ``mvstc.mu``, ``mvstc.forgetting``, the PID gains) can be set while running through the
 standard parameter services (``ros2 param set``); a bad value is refused with the one-line
-reason. Parameters: :mod:`pos_controller.parameters`.
+reason, and so is any change once the run is over (no step is left for it to apply from).
+Parameters: :mod:`pos_controller.parameters`.
 """
 
 import math
@@ -218,9 +221,10 @@ class ControllerNode(Node):
     def _drain(self) -> None:
         """Answer every queued measurement whose reference r(k+1) is known.
 
-        Strays are refused before the law sees them (checked here, in order, as the run's
-        token is known only from the start signal on): the run's token, and exactly the next
-        step — a duplicate would be learned twice, a stale one would block the queue."""
+        Strays are refused before the law sees them (checked here, in order: a node started
+        by hand knows the run's token only from the start signal on): the run's token, and
+        exactly the next step — a duplicate would be learned twice, a stale one would block
+        the queue."""
         while self.pending and self.law is not None:
             measurement = self.pending[0]
             if measurement.run_token != self.run_token:
