@@ -1,22 +1,40 @@
 """Test set-up shared by the whole suite, and the node harness fixtures.
 
 Every ROS process the tests start runs with localhost-only discovery and a ROS_DOMAIN_ID of
-this test run's own, so parallel runs never cross-talk and no DDS traffic leaves the host.
-``ROS_PYTHON_CHECK_FIELDS=1`` makes rclpy reject a wrongly typed field instead of silently
-serialising it as NaN.
+this test session's own, claimed for as long as it runs (:mod:`domains`; an explicit
+ROS_DOMAIN_ID in the environment is used as given), so two sessions side by side never
+share a domain and no DDS traffic leaves the host. ``ROS_PYTHON_CHECK_FIELDS=1`` makes
+rclpy reject a wrongly typed field instead of silently serialising it as NaN.
+
+Hypothesis profiles (``HYPOTHESIS_PROFILE``): ``ci``, the default (``make test``), draws
+each property test's cases from a fixed seed, the same every run
+(:func:`harness.fuzzed`); ``explore`` (``make soak``) draws thousands, fresh every run, and
+the session then runs the property tests only.
 """
 
 import os
 
+from domains import session_domain_id
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-os.environ.setdefault('ROS_DOMAIN_ID', str(20 + os.getpid() % 80))
+_DOMAIN_LOCK = session_domain_id(os.environ)     # held (open) until the session ends
 os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
 import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 from harness import NodeHarness  # noqa: E402
 
 pytest_plugins = []
+
+_SLOW_IS_FINE = [HealthCheck.too_slow, HealthCheck.function_scoped_fixture]
+settings.register_profile('ci', derandomize=True, deadline=None, database=None,
+                          suppress_health_check=_SLOW_IS_FINE)
+settings.register_profile('explore', derandomize=False, max_examples=5000, deadline=None,
+                          database=None, print_blob=True, suppress_health_check=_SLOW_IS_FINE)
+settings.load_profile(os.environ.get('HYPOTHESIS_PROFILE', 'ci'))
+
+
 
 
 NODE_MODULES = {'test_nodes', 'test_experiment', 'test_mvstc_nodes', 'test_hostile',
@@ -26,10 +44,18 @@ test is marked by using the ``harness`` fixture or by its own ``@pytest.mark.nod
 
 
 def pytest_collection_modifyitems(config, items):
+    """Marks the node tests; under the explore profile keeps the property tests only (the
+    rest gains nothing from it)."""
     for item in items:
         if (item.module.__name__ in NODE_MODULES
                 or 'harness' in getattr(item, 'fixturenames', ())):
             item.add_marker(pytest.mark.nodes)
+    if settings.get_current_profile_name() != 'explore':
+        return
+    chosen = [item for item in items
+              if getattr(getattr(item, 'obj', None), 'is_hypothesis_test', False)]
+    config.hook.pytest_deselected(items=[item for item in items if item not in chosen])
+    items[:] = chosen
 
 
 @pytest.hookimpl(hookwrapper=True, tryfirst=True)

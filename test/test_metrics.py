@@ -1,6 +1,7 @@
 """Metrics from recorded signals, against closed forms and an independent discretisation."""
 
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -63,6 +64,34 @@ def test_if_a_step_response_is_underdamped_then_overshoot_is_the_closed_form():
     assert step.overshoot_percent == pytest.approx(expected, rel=1e-3)
 
 
+def test_if_a_transition_returns_to_its_start_level_then_its_relative_metrics_are_undefined():
+    """A pulse (0 -> 50 urad -> 0 in two samples) is a transition of size 0: settling band
+    and overshoot are relative to the size, so they have no value (NaN, as the metrics give
+    for what they cannot define) and the summary says why instead of printing nan; the
+    absolute ones are computed. No ZeroDivisionError."""
+    from pos_analysis.summary import RunSummary, format_summary
+    n = 400
+    reference = np.zeros((n, 2))
+    reference[100, 0] = 50e-6
+    truth = np.zeros((n, 2))
+    truth[101:, 0] = 30e-6 * np.exp(-np.arange(n - 101) / 20.0)   # the stage's reply decays
+    truth[:, 1] = 1e-6
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')             # no 0/0 behind the scenes either
+        (step,) = step_responses(reference, truth, TS)
+    assert step.axis == 'x' and step.amplitude_urad == 0.0 and step.time_s == 100 * TS
+    assert math.isnan(step.settling_time_s) and math.isnan(step.overshoot_percent)
+    # |e| <= 2 urad from 30 e^{-i/20} <= 2, i >= 20 ln 15 = 54.2: from index 1 + 55 = 56
+    # on (sample 100 is index 0), for 50 samples (5 ms): raised at index 105
+    assert step.on_target_time_s == pytest.approx(105 * TS)
+    assert step.cross_axis_peak_urad == pytest.approx(1.0)
+    summary = RunSummary('bag', n, TS, (0.0, n * TS), {}, {}, step_metrics=[step])
+    (line,) = [line for line in format_summary(summary).splitlines()
+               if line.startswith('step x')]
+    assert 'back to its start level' in line and 'nan' not in line, line
+    assert 'on target 10.50 ms' in line
+
+
 def test_if_the_error_dwells_in_tolerance_then_on_target_rises_after_the_dwell():
     error = np.array([5, 3, 1, 1, 3, 1, 1, 1, 1, 0.5]) * 1e-6
     # in tolerance (2 urad) from index 5 on; a dwell of 3 samples completes at index 7
@@ -113,18 +142,22 @@ def test_if_the_unloaded_stage_is_swept_then_the_estimate_is_eq27_at_every_bin()
         assert db < 1e-4 and deg < 1e-3
 
 
-@pytest.mark.parametrize('window, expected', [((1.0, 4.0), (1.0, 1.9999)),
+@pytest.mark.parametrize('window, expected', [((1.0, 4.0), (1.0, 2.0)),
                                               ((0.5, 1.5), (0.5, 1.5)),
-                                              ((3.0, 4.0), (0.499975, 1.9999))])
+                                              ((3.0, 4.0), (0.5, 2.0)),
+                                              ((1.0, 2.0), (1.0, 2.0))])
 def test_if_the_window_reaches_past_the_run_then_the_summary_says_the_window_computed(
         window, expected):
+    """A 2 s run (steps 0 .. 19999 at 0.1 ms) ends at 2 s, its nominal length, not at its
+    last sample's 1.9999 s: its window reads [1, 2] s (the samples in it are the same)."""
     from pos_analysis.summary import RunData, format_summary, summarize
     steps = np.arange(20000)
     ramp = np.stack([steps * 1e-9, -steps * 1e-9], axis=1)       # error = 1e-9 rad per step
     data = RunData('bag', steps, ramp, ramp, np.zeros_like(ramp), np.zeros_like(ramp), 1e-4,
                    {}, truth_steps=20000)
     summary = summarize(data, window)
-    assert summary.window_s == pytest.approx(expected)
-    end_step = round(expected[1] / 1e-4)
-    assert summary.errors['x'].max_abs_urad == pytest.approx(end_step * 1e-3)
+    assert summary.window_s == expected
+    last_step = min(round(expected[1] / 1e-4), 19999)
+    assert summary.errors['x'].max_abs_urad == pytest.approx(last_step * 1e-3)
+    assert summary.errors['x'].samples == last_step - round(expected[0] / 1e-4) + 1
     assert f't in [{expected[0]:g}, {expected[1]:g}] s' in format_summary(summary)
