@@ -19,19 +19,19 @@ run: setup
 # of its own that need the machine); both run, and either failing fails.
 test: setup
 	@$(ENV) status=0; \
-	python -m pytest -q -m "not nodes and not long" -n 2 || status=1; \
+	python -m pytest -q -m "not nodes and not long" -n 2 --dist worksteal || status=1; \
 	python -m pytest -q -m "nodes and not long" || status=1; \
 	exit $$status
 
 # The ROS-free tier (no node process): under a minute.
 test-ros-free: setup
-	@$(ENV) python -m pytest -q -m "not nodes and not long" -n 2
+	@$(ENV) python -m pytest -q -m "not nodes and not long" -n 2 --dist worksteal
 
 # The ROS-free tier with the loop's starting numbers perturbed in their last bits, as another
 # CPU's libraries would round them (pos_stage_model.perturbation): no test may depend on
 # them. CI runs it after make test.
 test-perturbed: setup
-	@$(ENV) POS_PERTURB_LAST_BITS=1e-12 python -m pytest -q -m "not nodes and not long" -n 2
+	@$(ENV) POS_PERTURB_LAST_BITS=1e-12 python -m pytest -q -m "not nodes and not long" -n 2 --dist worksteal
 
 # What make test leaves out for time (not run by CI): the tests marked long.
 test-long: setup
