@@ -27,7 +27,7 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from pos_common.publishing import publish_with_retry  # noqa: E402
 from pos_common.samples import float64_array  # noqa: E402
 from pos_common.topics import (CLOCK, CONTROLLER_SAMPLES, RECORDER_STATUS,  # noqa: E402
-                               TOPICS)
+                               TOPICS, keep_all)
 from pos_pointing_msgs.msg import ControllerSamples, ExperimentStatus  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,9 +64,11 @@ def main(argv=None) -> int:
             received.update(zip(status.topics, status.message_counts, strict=True))
         node.create_subscription(ExperimentStatus, RECORDER_STATUS, on_status,
                                  TOPICS[RECORDER_STATUS].qos)
-        clock_pub = node.create_publisher(Clock, CLOCK, TOPICS[CLOCK].qos)
+        # Keeping all, so that the recorder paces the feed (the nodes' bounded histories
+        # would drop what it has not yet taken, at this speed).
+        clock_pub = node.create_publisher(Clock, CLOCK, keep_all(TOPICS[CLOCK].qos))
         block_pub = node.create_publisher(ControllerSamples, CONTROLLER_SAMPLES,
-                                          TOPICS[CONTROLLER_SAMPLES].qos)
+                                          keep_all(TOPICS[CONTROLLER_SAMPLES].qos))
         deadline = time.monotonic() + _TIMEOUT_S
         while (clock_pub.get_subscription_count() < 1 or block_pub.get_subscription_count() < 1
                or not received):

@@ -1,8 +1,9 @@
 """Recorder node: writes the suite's topics into a rosbag2-style MCAP bag, losslessly.
 
-Subscribes raw (serialized CDR, no decoding) to every recorded topic with the suite's QoS
-(RELIABLE, KEEP_ALL), writes each message with its receive time as log time and its source
-timestamp as publish time, and publishes its per-topic received counts on
+Subscribes raw (serialized CDR, no decoding) to every recorded topic with the suite's reader
+QoS (RELIABLE, KEEP_ALL), stores the suite's writer profile per topic as its offered QoS
+(:mod:`pos_common.topics`), writes each message with its receive time as log time and its
+source timestamp as publish time, and publishes its per-topic received counts on
 ``/pos/recorder/status`` (not recorded) so the orchestrator can check that nothing was
 lost before it stops the run. The bag is closed (summary, ``metadata.yaml``) on SIGINT or
 SIGTERM. Topics: a list, plus a regular expression, minus an exclusion expression

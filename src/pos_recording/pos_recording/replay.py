@@ -64,7 +64,8 @@ def stamp_ns(data: bytes) -> int:
 def qos_from_yaml(text: str) -> Dict[str, object]:
     """history, depth, reliability, durability of the first offered profile (rosbag2 YAML).
 
-    A channel without profiles gets the suite's lockstep QoS (reliable, keep_all, volatile).
+    A channel without profiles gets reliable, keep_all, volatile (what a replay publishes
+    with: it keeps all whatever the recording offered).
     """
     default = {'history': 'keep_all', 'depth': 0, 'reliability': 'reliable',
                'durability': 'volatile'}

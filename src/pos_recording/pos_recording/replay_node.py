@@ -1,15 +1,18 @@
 """Replay node: publishes a recording back onto its topics, like ``ros2 bag play``.
 
-Every selected topic gets a publisher with the QoS the recording stores for it
-(``offered_qos_profiles``) and receives the recorded serialized messages unchanged, in the
-recorded order. ``/clock`` (reliable) is replayed as recorded when the bag holds it;
-otherwise one is generated from the messages' times. Timing: ``rate`` × recorded speed,
-where recorded time is ``time_base``: ``sim`` (default), simulated time — the recorded
-``/clock``, or the messages' own stamps without one — so a 4 s run replays in 4 s at rate 1,
-however long it took to record; or ``wall``, when the recorder received each message; or
-``rate: 0.0`` — as fast as the subscribers take them: the writers are reliable
-and keep all, a publish that finds the history full is retried (never dropped), and
-playback ends only when every reader has acknowledged everything. Also: ``loop``,
+Every selected topic gets a publisher with the reliability and durability the recording
+stores for it (``offered_qos_profiles``), keeping all whatever history was offered: its
+readers pace the replay (a bounded history would drop what a slow reader has not yet
+taken, and the replay publishes a block's per-step messages in bursts). It receives the
+recorded serialized messages unchanged, in the recorded order. ``/clock`` (reliable) is
+replayed as recorded when the bag holds it; otherwise one is generated from the messages'
+times. Timing: ``rate`` × recorded speed, where recorded time is ``time_base``: ``sim``
+(default), simulated time — the recorded ``/clock``, or the messages' own stamps without
+one — so a 4 s run replays in 4 s at rate 1, however long it took to record; or ``wall``,
+when the recorder received each message; or ``rate: 0.0`` — as fast as the subscribers
+take them: the writers are reliable and keep all, a publish that finds the history full is
+retried (never dropped), and playback ends only when every reader has acknowledged
+everything. Also: ``loop``,
 ``start_offset_s``, ``duration_s``, ``topics`` (``['*']`` = all), ``remap``
 (``['/from:=/to', ...]``), ``subscribers`` (wait until each topic has that many readers
 before playing), ``paused``, and ``expand_samples`` (default true): each PlantSamples and
@@ -27,7 +30,7 @@ from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import publish_with_retry
 from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
-                               PLANT_SAMPLES, TOPICS, TRUTH, relative_name)
+                               PLANT_SAMPLES, TOPICS, TRUTH, keep_all, relative_name)
 from pos_recording.errors import BagError, RecordingConfigError
 from pos_recording.expansion import expand_controller_samples, expand_plant_samples
 from pos_recording.replay import TIME_BASES, ReplayPlan, parse_remaps
@@ -89,7 +92,7 @@ class ReplayNode(Node):
         self.publishers_by_topic = {
             info.recorded: self.create_publisher(message_class(info.type_name),
                                                  graph_name(info.recorded, info.published),
-                                                 qos_profile(info.qos))
+                                                 keep_all(qos_profile(info.qos)))
             for info in self.plan.topics.values()}
         # Sample blocks → the per-step messages they hold (expand_samples).
         self._expanders = {topic: expand for topic, (expand, _) in _EXPANSIONS.items()
@@ -97,7 +100,7 @@ class ReplayNode(Node):
         self.expanded_publishers = {
             topic: self.create_publisher(message_class(TOPICS[topic].type_name),
                                          graph_name(topic, remaps.get(topic, topic)),
-                                         TOPICS[topic].qos)
+                                         keep_all(TOPICS[topic].qos))
             for block in self._expanders for topic in _EXPANSIONS[block][1]}
         self.clock_pub = None
         if not self.plan.has_clock:

@@ -35,8 +35,8 @@ def offered_qos_yaml(qos: QoSProfile) -> str:
 
 def qos_profile(profile: Dict[str, object]) -> QoSProfile:
     """The QoSProfile of a profile read from ``offered_qos_profiles``
-    (:func:`pos_recording.replay.qos_from_yaml`); unknown names fall back to the suite's
-    lockstep QoS (keep all, reliable, volatile)."""
+    (:func:`pos_recording.replay.qos_from_yaml`); unknown names fall back to keep all,
+    reliable, volatile."""
     history = _HISTORY.get(profile['history'], HistoryPolicy.KEEP_ALL)
     return QoSProfile(history=history, depth=max(1, int(profile['depth'] or 1)),
                       reliability=_RELIABILITY.get(profile['reliability'],
