@@ -6,10 +6,7 @@ import pytest
 
 from pos_common.errors import LockstepError
 from pos_common.publishing import publish_with_retry
-
-
-class RCLError(Exception):
-    """Named like rclpy's (not exported) error for a refused publish."""
+from pos_common.rcl_error import RCLError
 
 
 class Publisher:
@@ -32,9 +29,13 @@ def running(monkeypatch):
 
 def test_if_the_history_is_full_for_a_while_then_the_message_is_published_after_retries(
         running):
+    import pos_common.publishing as publishing
     publisher = Publisher([RCLError('cannot publish data')] * 3)
-    publish_with_retry(publisher, 'm', '/pos/command')
+    held_s = publish_with_retry(publisher, 'm', '/pos/command')
     assert publisher.published == ['m']
+    # Three pauses at least: what the caller reports as the publish's delay.
+    assert held_s >= 3 * publishing._RETRY_PAUSE_S
+    assert publish_with_retry(Publisher([]), 'n', '/pos/command') == 0.0
 
 
 def test_if_the_message_is_malformed_then_the_error_is_raised_at_once():

@@ -1,4 +1,5 @@
-"""Publishing one-off events (``/pos/events``): fallbacks, load switches, parameter changes.
+"""Publishing one-off events (``/pos/events``): fallbacks, load switches, parameter changes,
+publishes held back by a reader that does not keep up (``publish_delayed``).
 
 Each event carries the step it happened at, its source node, a severity, a short code and a
 text, and is logged as it is published.
@@ -21,11 +22,15 @@ FULL_REPORTS = 5
 
 
 class EventReporter:
-    """The events of one node; its publisher joins the node's PublisherSet (counted)."""
+    """The events of one node; its publisher joins the node's PublisherSet (counted), whose
+    delayed publishes it reports as ``publish_delayed`` events, rate-limited per topic like
+    :class:`Rejections`."""
 
     def __init__(self, node, publishers: PublisherSet):
         self._node = node
+        self._publishers = publishers
         self._publisher = publishers.add(EVENTS, Event)
+        publishers.report_delay = self._report_delay
         # Known from the start when the orchestrator started the node, so that even an event
         # before the start signal (a stranger's message refused) belongs to the run.
         self.run_token = expected_run_token()
@@ -50,6 +55,26 @@ class EventReporter:
             log.warning(f'{code}: {text}')
         else:
             log.info(f'{code}: {text}')
+
+    def _report_delay(self, publisher, held_s: float, published: bool, readers: str,
+                      count: int) -> None:
+        topic = publisher.topic
+        if published:
+            text = (f"a publish on '{topic}' was held back {held_s:.2f} s: a reader does not "
+                    f'take its messages; {readers}')
+        else:
+            text = f"a publish on '{topic}' was refused for {held_s:g} s; {readers}"
+        if topic == EVENTS:
+            # The events writer itself: an event about it would wait on the same reader.
+            self._node.get_logger().warning(f'publish_delayed: {text}',
+                                            throttle_duration_sec=1.0)
+            return
+        if published and not (count <= FULL_REPORTS or _power_of_ten(count)):
+            return
+        suffix = '' if count == 1 else f' ({count} delays on this topic so far)'
+        member = self._publishers.member
+        self.report(member.step if member is not None else 0, 'publish_delayed',
+                    text + suffix, SEVERITY_WARNING)
 
 
 class Rejections:

@@ -20,6 +20,11 @@ of another run) therefore cannot make a writer start before the real reader is d
 only one that also copies the run's token, which is the adversary that DDS Security is for,
 could.
 
+The same identity tells who is not of the run: a reader on one of this node's topics whose
+GUID prefix is none of this run's statuses' (the members', the orchestrator's) is foreign,
+and a publish held back is reported naming those (:meth:`ExperimentMember.foreign_readers`,
+:class:`~pos_common.publishing.PublisherSet`).
+
 Lockstep itself is driven by the step-indexed messages, never by ``/clock``.
 """
 
@@ -27,12 +32,12 @@ import os
 import resource
 import secrets
 import time
-from typing import Callable, Dict, FrozenSet, NamedTuple, Optional, Tuple
+from typing import Callable, Dict, FrozenSet, List, NamedTuple, Optional, Tuple
 
 from rclpy.node import Node
 
 from pos_common.errors import LockstepError
-from pos_common.publishing import CountingPublisher, PublisherSet
+from pos_common.publishing import CountingPublisher, PublisherSet, reader_names
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import STATUS, subscribe
 
@@ -138,6 +143,7 @@ class ExperimentMember:
                  follows_start_signal: bool = True):
         self._node = node
         self._publishers = publishers
+        publishers.member = self          # names foreign readers, dates delay events
         self._on_start = on_start
         self._start_timeout_s = start_timeout_s
         # A member without lockstep outputs (the recorder) only reports READY: it must not
@@ -207,6 +213,15 @@ class ExperimentMember:
         self.step_period_s = self._signal.step_period_s
         self._gate_deadline = time.monotonic() + self._start_timeout_s
         self._gate_timer = self._node.create_timer(_POLL_PERIOD_S, self._poll_gate)
+
+    def foreign_readers(self, graph_topic: str) -> List[str]:
+        """The nodes reading ``graph_topic`` that are not of this run, by the graph
+        (``/namespace/name``, sorted): readers whose GUID prefix is neither this node's nor
+        that of any status of this run (a member's, the orchestrator's)."""
+        run = {record.guid_prefix for record in self._records.values()}
+        run.add(self.guid_prefix)
+        return reader_names(self._node, graph_topic,
+                            lambda info: gid_prefix(info.endpoint_gid) not in run)
 
     def _unmatched(self) -> Optional[str]:
         """Why this node cannot start yet, or None (see module docstring)."""

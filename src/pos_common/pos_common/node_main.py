@@ -90,6 +90,8 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
+    from pos_common.rcl_error import RCLError
+
     program = os.path.basename(sys.argv[0]) if sys.argv else 'node'
     problem = params_file_problem(sys.argv if args is None else args)
     if problem is None:
@@ -102,7 +104,7 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         try:
             rclpy.init(args=args)
-        except Exception as error:  # rclpy's RCLError (not public): bad arguments, YAML
+        except RCLError as error:              # bad arguments, a params file rcl refuses
             problem = rcl_error_line(error)
     if problem is not None:
         print(f'{program}: {problem}', file=sys.stderr, flush=True)
@@ -112,9 +114,9 @@ def run_node(make_node: Callable[[], object], args: Optional[Sequence[str]] = No
     try:
         try:
             node = make_node()
-        except Exception as error:
-            if type(error).__name__ != 'RCLError' or not rclpy.ok():
-                raise                    # not rcl's refusal, or a shutdown while creating
+        except RCLError as error:
+            if not rclpy.ok():
+                raise                                 # a shutdown while creating
             # rcl refused to create the node (e.g. ROS_SECURITY_ENABLE with a middleware
             # built without DDS Security): one line, not a traceback.
             raise ConfigError('cannot create the node: ' + rcl_error_line(error).removeprefix(

@@ -5,7 +5,7 @@ import time
 from typing import Dict, List, Optional, Tuple
 
 import rclpy
-from pos_common.lockstep import process_usage
+from pos_common.lockstep import own_guid_prefix, process_usage
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS, relative_name, subscribe
 from pos_experiment.errors import ExperimentFailed
@@ -56,6 +56,9 @@ class RunMonitor:
         subscribe(self.node, RECORDER_STATUS, ExperimentStatus, self._on_recorder_status)
         self.status_pub = self.node.create_publisher(ExperimentStatus, relative_name(STATUS),
                                                      TOPICS[STATUS].qos)
+        # In its statuses, so the members count the orchestrator's readers as the run's own
+        # (not foreign) when they name who holds a publish back.
+        self.guid_prefix = list(own_guid_prefix(self.node))
         self.started_at = 0.0
 
     def close(self) -> None:
@@ -132,6 +135,7 @@ class RunMonitor:
         status.total_steps = self.config.total_steps
         status.step_period_s = self.config.sample_period_s
         status.seed = self.config.seed
+        status.guid_prefix = self.guid_prefix
         return status
 
     def start(self) -> None:
