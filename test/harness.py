@@ -119,6 +119,12 @@ class NodeHarness:
                 path.write_text(yaml.safe_dump({node_name or '/**': {'ros__parameters':
                                                                      params}}))
                 command += ['--params-file', str(path)]
+        return self.run(name, command, environment)
+
+    def run(self, name: str, command: List[str],
+            environment: Optional[Dict[str, str]] = None) -> Spawned:
+        """Start ``command`` (a process of the test's own, like a foreign tool) with the
+        harness's environment; logged and stopped like the nodes."""
         log_path = self.workdir / f'{name}-{len(self.spawned)}.log'
         log = open(log_path, 'wb')
         env = dict(os.environ, PYTHONUNBUFFERED='1', **(environment or {}))
