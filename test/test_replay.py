@@ -12,8 +12,9 @@ from rosbags.typesys import Stores, get_typestore
 from harness import ROOT, executable
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_signals
-from pos_common.topics import RECORDED_TOPICS
+from pos_common.topics import RECORDED_TOPICS, RECORDER_STATUS, TOPICS
 from pos_recording.bag import BagReader
+from pos_pointing_msgs.msg import ExperimentStatus
 from std_srvs.srv import Trigger
 
 RUN = executable('pos_experiment', 'run_experiment')
@@ -115,9 +116,17 @@ def test_if_a_replay_expands_the_sample_blocks_then_the_per_step_messages_hold_e
     assert replay.wait(timeout=300) == 0, replay.log()
     harness.spin_until(lambda: harness.node.count_publishers('/pos/truth') == 0, 30,
                        'the replay to leave')
+    # Acknowledged by the recorder's readers is not yet written: under load its executor
+    # was still taking measurements when it was stopped (the last 149 were missing).
+    expected = {**{topic: 1000 for topic in per_step}, **{topic: 2 for topic in blocks}}
+    counts = {}
+    harness.node.create_subscription(
+        ExperimentStatus, RECORDER_STATUS,
+        lambda m: counts.update(zip(m.topics, m.message_counts, strict=True)),
+        TOPICS[RECORDER_STATUS].reader_qos)
+    harness.spin_until(lambda: counts == expected, 120, f'the recorder to write {expected}')
     harness.stop(recorder)
-    assert BagReader(copy).topic_counts() == {**{topic: 1000 for topic in per_step},
-                                              **{topic: 2 for topic in blocks}}
+    assert BagReader(copy).topic_counts() == expected
     original = load_signals(recording)
     expanded = load_signals(copy, BagReader(copy).topic_counts().keys() - set(blocks))
     for signal in ('truth', 'command', 'diagnostics'):
