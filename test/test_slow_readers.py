@@ -116,13 +116,14 @@ def test_if_a_publish_is_held_back_then_an_event_and_the_error_name_the_foreign_
     from pos_pointing_msgs.msg import Event, PlantTruth
 
     monkeypatch.setattr(publishing.rclpy, 'ok', lambda: True)     # its own contexts below
-    contexts = []
+    contexts, nodes = [], []
 
     def node_of_its_own(name):
         context = rclpy.context.Context()
         rclpy.init(context=context)
         contexts.append(context)
-        return rclpy.create_node(name, context=context)
+        nodes.append(rclpy.create_node(name, context=context))
+        return nodes[-1]
     try:
         member_node, stranger = node_of_its_own('member'), node_of_its_own('stranger')
         publishers = PublisherSet(member_node)
@@ -138,9 +139,11 @@ def test_if_a_publish_is_held_back_then_an_event_and_the_error_name_the_foreign_
         harness.node.create_subscription(Event, EVENTS, events.append,
                                          TOPICS[EVENTS].reader_qos)
         event_writer = next(p for p in publishers if p.topic == EVENTS)
-        harness.spin_until(lambda: len(member_node.get_subscriptions_info_by_topic(TRUTH))
-                           == 2 and truth.matched() == 2 and event_writer.matched() == 1,
-                           30, 'the readers on the graph')
+        # Named: a reader's node name reaches the graph after the reader itself.
+        harness.spin_until(lambda: sorted(info.node_name for info in
+                                          member_node.get_subscriptions_info_by_topic(TRUTH))
+                           == ['member', 'stranger'] and truth.matched() == 2
+                           and event_writer.matched() == 1, 30, 'the readers on the graph')
         assert member.foreign_readers(TRUTH) == ['/stranger']
 
         truth.publisher = _Refusing(truth.publisher, 3)
@@ -162,5 +165,9 @@ def test_if_a_publish_is_held_back_then_an_event_and_the_error_name_the_foreign_
         assert events[1].text == (f"a publish on '{TRUTH}' was refused for 0.05 s; readers "
                                   'not of this run: /stranger (2 delays on this topic so far)')
     finally:
+        # Destroyed, not left to the garbage collector: a failed test's traceback keeps
+        # them alive, and their latched READY would reach the next test's recorder.
+        for node in nodes:
+            node.destroy_node()
         for context in contexts:
             rclpy.try_shutdown(context=context)
