@@ -33,7 +33,8 @@ file lookup (where a package is installed, for ``package://`` params files), no 
 ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_analysis')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
-    'pos_common.publishing', 'pos_common.topics', 'pos_recording.expansion',
+    'pos_common.publishing', 'pos_common.rcl_error', 'pos_common.topics',
+    'pos_recording.expansion',
     'pos_recording.ros_interfaces',
     'pos_experiment.monitor', 'pos_experiment.orchestrator', 'pos_experiment.report',
     'pos_experiment.rerun', 'pos_experiment.run_experiment',
