@@ -1,27 +1,35 @@
-"""Strangers on the graph during a real run: nothing they publish gets through.
+"""Strangers on the graph during a real run: nothing they publish gets through, nothing they
+fail to read holds it back.
 
 A hostile node — named like the controller — publishes, all through the run: commands with
 NaN, inf, 1e9 V, the expected step and wrong ones; measurements with NaN; reference chunks;
 fake READY, FAILED and start statuses. It cannot know the run's token (random, given by the
 orchestrator to the nodes it starts), so the plant, the controller, the members and the
 monitor refuse all of it, and its name cannot fool the start gate (which waits for the
-members' readers by DDS identity: docs/safety.md). The run finishes, and its recorded truth,
-measurements, commands and aimed reference equal the ROS-free loop's bit for bit — which
-also makes every ROS-free test speak for the nodes — and the rejections are in the bag as
-events and as counts. Other tests: the plant's core rejects a non-finite command from the
-trusted controller itself (the last valid input applied for that step); fault injection
-through the nodes; one-off stranger messages named FOREIGN.
+members' readers by DDS identity: docs/safety.md). In the same run two foreign processes
+read every suite topic with RELIABLE + KEEP_ALL, one taking about 50 messages a second (a
+careless debugging script), one never taking anything (a tool stopped in a debugger): with
+keep-all writers they held the plant's measurement back until its publish failed (the run
+died near step 10,000); the writers now keep a bounded history (pos_common.topics). The run
+finishes, the recording holds every message, and its recorded truth, measurements, commands
+and aimed reference equal the ROS-free loop's bit for bit — which also makes every ROS-free
+test speak for the nodes — and the rejections are in the bag as events and as counts. Other
+tests: the plant's core rejects a non-finite command from the trusted controller itself (the
+last valid input applied for that step); fault injection through the nodes; one-off stranger
+messages named FOREIGN.
 """
 
 import math
 import signal
 import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
 from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_analysis.signals import read_signals
-from pos_common.topics import COMMAND, MEASUREMENT, REFERENCE, STATUS, TOPICS
+from pos_common.topics import COMMAND, MEASUREMENT, RECORDED_TOPICS, REFERENCE, STATUS, TOPICS
 from pos_experiment.experiment import load_experiment
 from pos_experiment.simulation import simulate_experiment
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
@@ -67,11 +75,24 @@ class Stranger:
         self.sent += 1
 
 
+FOREIGN_READER = Path(__file__).with_name('foreign_reader.py')
+FOREIGN_READERS = {'slow_reader': 'slow', 'stalled_reader': 'never'}
+
+
 def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_for_bit(
         harness, tmp_path):
+    """The flood and the lagging readers in one run (see the module docstring)."""
     experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=1.5,
                                  report_window_s=[1.0, 1.5], seed=7,
                                  output_dir=str(tmp_path / 'runs'))
+    for name, mode in FOREIGN_READERS.items():
+        harness.run(name, [sys.executable, str(FOREIGN_READER), name, mode])
+
+    def every_topic_read_by_both() -> bool:
+        return all(set(FOREIGN_READERS) <= {
+            info.node_name for info in harness.node.get_subscriptions_info_by_topic(topic)}
+            for topic in TOPICS)
+    harness.spin_until(every_topic_read_by_both, 60, 'the foreign readers on every topic')
     stranger = Stranger(harness.extra_node('controller'))
 
     def on_status(status):
@@ -93,7 +114,22 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
             process.send_signal(signal.SIGINT)
             process.wait(timeout=30)
     assert stranger.sent > 20
+    assert 'complete      the recording holds every message' in output, output
+    assert 'LOST' not in output
+    # Both readers were there all along, never ended by what they held back.
+    assert all(spawned.process.poll() is None for spawned in harness.spawned)
     bag = next((tmp_path / 'runs').glob('circle_mvstc-*/circle_mvstc'))
+    _check_offered_profiles(bag)
+    # Bounded writer histories never wait for a reader; if a publish did wait (a reader of
+    # the run's own, lagging), its event names who else reads the topic: only strangers
+    # (the readers and this test's own node).
+    strangers = {'/' + name for name in FOREIGN_READERS} | {'/test_harness'}
+    for item in BagReader(bag).messages(['/pos/events']):
+        if item.message.code == 'publish_delayed':
+            text = item.message.text
+            assert 'readers not of this run: ' in text, text
+            named = text.split('readers not of this run: ')[1].split(' (')[0].split(', ')
+            assert set(named) <= strangers, text
     nodes = decode_with_rosbags(bag)
     assert len(nodes['u']) == len(nodes['aimed']) == 15000
     data, law = simulate_experiment(load_experiment(experiment))
@@ -129,6 +165,22 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
         for kind in kinds:
             assert 5 <= counts[node][kind] <= int(final['/' + node][kind]), (counts, final)
     assert 'REJECTED      controller: reference_token ' in output
+
+
+def _check_offered_profiles(bag) -> None:
+    """The recording says what the nodes' writers offered: a bounded history."""
+    from mcap.reader import make_reader
+    from rclpy.qos import DurabilityPolicy
+    from pos_recording.replay import qos_from_yaml
+    with open(next(bag.glob('*.mcap')), 'rb') as stream:
+        channels = make_reader(stream).get_summary().channels.values()
+    offered = {c.topic: qos_from_yaml(c.metadata['offered_qos_profiles']) for c in channels}
+    assert set(offered) == set(RECORDED_TOPICS)
+    for topic, profile in offered.items():
+        latched = TOPICS[topic].qos.durability == DurabilityPolicy.TRANSIENT_LOCAL
+        assert profile == {'history': 'keep_last', 'depth': TOPICS[topic].qos.depth,
+                           'reliability': 'reliable',
+                           'durability': 'transient_local' if latched else 'volatile'}, topic
 
 
 def test_if_the_trusted_controller_sends_a_nan_command_then_the_plant_applies_the_last_valid():
