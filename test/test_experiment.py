@@ -102,8 +102,8 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
             document = yaml.safe_load(path.read_text())
             document['experiment']['nodes']['controller']['external'] = True
             path.write_text(yaml.safe_dump(document))
-            refused = subprocess.run([str(RUN), str(path), '--quiet'], capture_output=True,
-                                     text=True, timeout=120)
+            refused = subprocess.run([str(RUN), str(path), '--quiet', '--no-plots'],
+                                     capture_output=True, text=True, timeout=120)
             assert refused.returncode == 2 and not (directory / 'runs').exists()
             assert refused.stderr.count('\n') == 1
             assert 'nodes.controller is external: set POS_RUN_TOKEN' in refused.stderr
@@ -113,7 +113,7 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
                 environment=token)
             environment.update(token)
         runs['/' + namespace.strip('/')] = (path, directory, clock, subprocess.Popen(
-            [str(RUN), str(path), '--quiet'], stdout=subprocess.PIPE,
+            [str(RUN), str(path), '--quiet', '--no-plots'], stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT, text=True, env=environment))
     try:
         outputs = {ns: run[3].communicate(timeout=300)[0] for ns, run in runs.items()}
@@ -198,7 +198,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
     and once more while the nodes are being stopped (each node is in a process group of
     its own: one the orchestrator does not stop runs on)."""
     experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
-    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
     children = []
@@ -237,8 +237,8 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
 def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
         tmp_path, fault, expected):
     experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
-    orchestrator = subprocess.Popen([str(RUN), str(experiment)], stdout=subprocess.PIPE,
-                                    stderr=subprocess.PIPE, text=True)
+    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--no-plots'],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 120
         controller = None
@@ -291,8 +291,8 @@ def test_if_a_params_file_has_a_bad_value_then_the_run_stops_with_one_line_and_w
         tmp_path, role, source, key, value, expected):
     bad = _with_value(ROOT / 'config' / source, tmp_path, key, value)
     experiment = _experiment(tmp_path, 0.3, (0.1, 0.3), **{role: bad})
-    result = subprocess.run([str(RUN), str(experiment)], capture_output=True, text=True,
-                            timeout=120)
+    result = subprocess.run([str(RUN), str(experiment), '--no-plots'], capture_output=True,
+                            text=True, timeout=120)
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, lines
@@ -308,7 +308,7 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
     reads in both readers up to what was written, steps contiguous from 0."""
     import resource
     experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
-    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+    orchestrator = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
     try:

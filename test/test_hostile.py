@@ -99,7 +99,7 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
         if status.reporter == '/plant':
             stranger.step = max(stranger.step, int(status.step))
     harness.node.create_subscription(ExperimentStatus, STATUS, on_status, TOPICS[STATUS].qos)
-    process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+    process = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)
     try:
@@ -266,7 +266,7 @@ def test_if_the_controller_sends_nan_and_strangers_publish_once_then_the_run_nam
     node.create_subscription(ExperimentStatus, STATUS, lambda m: steps.update(
         plant=max(steps['plant'], m.step)) if m.reporter == '/plant' else None,
         TOPICS[STATUS].qos)
-    process = subprocess.Popen([str(RUN), str(path)], stdout=subprocess.PIPE,
+    process = subprocess.Popen([str(RUN), str(path), '--no-plots'], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
         harness.spin_until(lambda: steps['plant'] >= 500, 120, 'step 500')

@@ -34,7 +34,7 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.8,
                                  report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'),
                                  namespace='/tuned', publish_clock=True)
-    process = subprocess.Popen([str(RUN), str(experiment), '--quiet'],
+    process = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)
     try:
@@ -110,7 +110,7 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     assert f'live change   /controller from step {changes[1][0]}' in listing.stdout
     again_dir = tmp_path / 'again'
     result = subprocess.run([str(executable('pos_experiment', 'rerun')), str(bag),
-                             '--output-dir', str(again_dir), '--quiet'],
+                             '--output-dir', str(again_dir), '--quiet', '--no-plots'],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stderr
     # rerun compares by itself: the same machine, the same numbers

@@ -37,7 +37,7 @@ def recording(tmp_path_factory):
         section['nodes'][role]['parameters'] = {'chunk_steps': 500}
     path = tmp / 'experiment.yaml'
     path.write_text(yaml.safe_dump(document))
-    subprocess.run([str(RUN), str(path), '--quiet'], check=True, capture_output=True,
+    subprocess.run([str(RUN), str(path), '--quiet', '--no-plots'], check=True, capture_output=True,
                    timeout=300)
     return next((tmp / 'runs').glob('circle_pid-*/circle_pid'))
 

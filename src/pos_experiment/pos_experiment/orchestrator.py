@@ -226,11 +226,15 @@ class Orchestrator:
     config : ExperimentConfig
     progress : file-like, optional
         Where progress lines go (stderr by default); None for quiet.
+    plots : bool
+        Whether to draw ``plots/`` at the end (``summarize --plots`` draws them later from
+        the bag alone).
     """
 
-    def __init__(self, config: ExperimentConfig, progress=sys.stderr):
+    def __init__(self, config: ExperimentConfig, progress=sys.stderr, plots: bool = True):
         self.config = config
         self.progress = progress
+        self.plots = plots
         self.processes: List[NodeProcess] = []
         self.run_token = 0          # the run's token (POS_RUN_TOKEN), drawn when it starts
         _run_token(config)          # an external node without a token: refused here, at once
@@ -347,7 +351,7 @@ class Orchestrator:
             summary = summarize(data, self.config.report_window_s, self.config.metrics)
         except Exception as error:  # a damaged bag must not hide the run's own failure
             failure = failure or f'cannot summarise the recording: {error}'
-        if summary is not None and len(data.steps) > 1:
+        if summary is not None and len(data.steps) > 1 and self.plots:
             try:
                 plots = write_plots(data, summary, run_dir / 'plots')
             except Exception as error:  # plots are a view: never lose the run over them

@@ -93,6 +93,7 @@ def main(argv=None) -> int:
     parser.add_argument('--output-dir', help='where the new run goes (default: beside the '
                                              'old run directory)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    parser.add_argument('--no-plots', action='store_true', help='draw no plots at the end')
     args = parser.parse_args(argv)
     from pos_experiment.orchestrator import Orchestrator, print_result
     stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
@@ -103,7 +104,8 @@ def main(argv=None) -> int:
         experiment = extract_configuration(bag, base / f'{name}-rerun-{stamp}.config',
                                            args.output_dir)
         config = load_experiment(experiment)
-        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
+        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr,
+                                    plots=not args.no_plots)
     except (BagError, ConfigError, OSError) as error:
         print(f'rerun: {error}', file=sys.stderr)
         return 2

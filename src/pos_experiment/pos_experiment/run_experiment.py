@@ -22,6 +22,8 @@ def main(argv=None) -> int:
     parser.add_argument('--output-dir', help='override the output directory')
     parser.add_argument('--seed', type=int, help='override the seed')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
+    parser.add_argument('--no-plots', action='store_true',
+                        help='draw no plots at the end (summarize --plots draws them later)')
     args = parser.parse_args(argv)
     overrides = {key: value for key, value in (('duration_s', args.duration_s),
                                                ('output_dir', args.output_dir),
@@ -30,7 +32,8 @@ def main(argv=None) -> int:
                                              print_result)
     try:
         config = load_experiment(args.experiment, overrides)
-        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr)
+        orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr,
+                                    plots=not args.no_plots)
     except ConfigError as error:
         print(f'run_experiment: {error}', file=sys.stderr)
         return 2
