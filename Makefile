@@ -6,7 +6,8 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench soak clean
+.PHONY: setup run test test-hostile lint tune-pid experiments report docs bench soak clean \
+	design-data design-data-check
 
 setup:
 	@bash tools/bootstrap.sh
@@ -44,6 +45,17 @@ bench: setup
 # 50 % and the end (flat), messages lost (0), the run's numbers. Not part of make test.
 soak: setup
 	@$(ENV) python tools/soak.py
+
+# The flexures' finite-element training and validation data and the mesh-convergence table
+# (src/pos_design/data/, docs/design.md), regenerated in place; prints how far each file moved
+# from the shipped one (about 25 minutes on the 2-core machine). design-data-check regenerates
+# into runs/design-data instead and fails if any entry moved by 0.1 % or more.
+design-data: setup
+	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data
+
+design-data-check: setup
+	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data \
+	  --check runs/design-data
 
 lint: setup
 	@$(ENV) ruff check src test tools

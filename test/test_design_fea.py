@@ -1,0 +1,145 @@
+"""The flexure FEA (pos_design) against closed forms and its own data, at the shipped element
+order and density: a slender cantilever (L^3 / 3EI), a wide leaf hinge (L / E'I with the plate
+modulus), the patch test, the library's own elasticity form, reciprocity and positive
+definiteness of a part's compliance, and the shipped training data with their provenance."""
+
+import numpy as np
+import pytest
+
+skfem = pytest.importorskip('skfem')
+
+from pos_design import data  # noqa: E402
+from pos_design.errors import DesignInputError  # noqa: E402
+from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
+    scalar_basis, solve_displacement, stiffness_matrix  # noqa: E402
+from pos_design.geometry import SHIPPED_DENSITY, TABLE2, FlexureHinge, MeshDensity, \
+    RhombicAmplifier, box_mesh  # noqa: E402
+from pos_design.parts import fh_compliance, ra_compliance  # noqa: E402
+
+
+def _clamped_beam(length_m, width_m, thick_m, density=SHIPPED_DENSITY):
+    """A box along z, thin in y, clamped at z = 0, loaded through its rigid end z = L."""
+    mesh = box_mesh((width_m, thick_m, length_m), density, thin_axis=1)
+    clamped = mesh.facets_satisfying(lambda x: np.isclose(x[2], 0.0), boundaries_only=True)
+    loaded = mesh.facets_satisfying(lambda x: np.isclose(x[2], length_m), boundaries_only=True)
+    return part_compliance(mesh, clamped, loaded, np.array([0.0, 0.0, length_m]))
+
+
+def test_slender_cantilever_tip_compliance_is_l3_over_3ei():
+    # L/t = 20: shear adds 0.2 % to Euler-Bernoulli; the 3D clamp takes off about as much.
+    L, b, t = 20e-3, 2e-3, 1e-3
+    c = _clamped_beam(L, b, t).matrix
+    inertia = b * t ** 3 / 12
+    np.testing.assert_allclose(c[1, 1], L ** 3 / (3 * STEEL.E_pa * inertia), rtol=0.02)
+    # and the rotation per end moment, L / EI, the same beam
+    np.testing.assert_allclose(c[3, 3], L / (STEEL.E_pa * inertia), rtol=0.02)
+
+
+def test_wide_leaf_hinge_rotational_compliance_uses_the_plate_modulus():
+    # L/t = 10, b/t = 20, b = 2 L: the clamps hold the leaf's anticlastic curvature off, so the
+    # leaf bends as a plate (E' = E / (1 - nu^2)), 9 % stiffer than the beam value.
+    L, b, t = 5e-3, 10e-3, 0.5e-3
+    c = _clamped_beam(L, b, t).matrix
+    plate = STEEL.E_pa / (1 - STEEL.nu ** 2)
+    theta_per_moment = L / (plate * b * t ** 3 / 12)
+    np.testing.assert_allclose(c[3, 3], theta_per_moment, rtol=0.03)
+    assert abs(c[3, 3] / (L / (STEEL.E_pa * b * t ** 3 / 12)) - 1) > 0.05
+
+
+def test_patch_test_reproduces_a_uniform_strain_on_distorted_elements():
+    mesh = skfem.MeshHex.init_tensor(*(np.linspace(0, 1e-3, 4),) * 3)
+    rng = np.random.default_rng(7)
+    interior = np.nonzero(np.all((mesh.p > 1e-9) & (mesh.p < 1e-3 - 1e-9), axis=0))[0]
+    mesh = skfem.MeshHex(mesh.p + np.isin(np.arange(mesh.p.shape[1]), interior)
+                         * rng.uniform(-1e-4, 1e-4, mesh.p.shape), mesh.t)
+    strain = np.array([[1.0, 0.3, -0.2], [0.1, -0.5, 0.4], [0.25, 0.0, 0.7]]) * 1e-3
+
+    def linear(x):
+        return strain @ x + np.array([[1e-6], [-2e-6], [3e-6]])
+
+    basis, u = solve_displacement(mesh, STEEL, linear)
+    exact = linear(basis.doflocs)
+    np.testing.assert_allclose(u.reshape(-1, 3).T, exact, rtol=0, atol=1e-15 * 1e-3)
+
+
+def test_fast_assembly_is_the_librarys_linear_elasticity_form():
+    mesh = box_mesh((2e-3, 1e-3, 3e-3), MeshDensity(1e-3, 2), thin_axis=1)
+    fast = stiffness_matrix(scalar_basis(mesh), STEEL)
+    reference = reference_stiffness_matrix(mesh, STEEL)
+    assert abs(fast - reference).max() <= 1e-13 * abs(reference).max()
+
+
+COARSE = MeshDensity(2e-3, 1)
+
+
+@pytest.fixture(scope='module')
+def fh_table2():
+    return fh_compliance(TABLE2['lf_m'], TABLE2['tf_m'], density=COARSE)
+
+
+@pytest.fixture(scope='module')
+def fh_stout_whole():
+    # the whole mesh (no symmetry used), so reciprocity is the solver's, not the assembly's
+    return fh_compliance(3e-3, 3e-3, density=COARSE, quarter=False)
+
+
+def test_the_quarter_model_by_symmetry_gives_the_whole_models_compliance(fh_stout_whole):
+    quarter = fh_compliance(3e-3, 3e-3, density=COARSE, quarter=True)
+    assert data.max_normalised_difference(quarter.matrix, fh_stout_whole.matrix) < 1e-9
+    np.testing.assert_allclose(quarter.volume_m3, fh_stout_whole.volume_m3, rtol=1e-12)
+
+
+def test_the_ra_quarter_model_keeps_the_stack_port_and_its_couplings():
+    density = MeshDensity(3e-3, 1)
+    whole = ra_compliance(1.5e-3, 20.0, density=density, quarter=False).matrix
+    quarter = ra_compliance(1.5e-3, 20.0, density=density, quarter=True).matrix
+    assert data.max_normalised_difference(quarter, whole) < 1e-9
+    # pushing the seats apart pulls the top block down (the rhombus closes): C[z, stack] < 0
+    assert whole[2, 6] < 0 and whole[6, 6] > 0
+
+
+def test_a_parts_compliance_is_symmetric_and_positive_definite(fh_stout_whole):
+    c = fh_stout_whole.matrix
+    scale = np.sqrt(np.outer(np.diag(c), np.diag(c)))
+    assert np.max(np.abs(c - c.T) / scale) < 1e-9
+    assert np.linalg.eigvalsh(0.5 * (c + c.T)).min() > 0
+
+
+def test_the_fh_bends_in_its_leaves_about_both_axes(fh_table2):
+    # Each leaf (lf x tf x bf) is far more compliant about its own axis than anything else:
+    # theta_x and theta_y dominate the rotations, theta_z (torsion of both) and z follow.
+    c = fh_table2.matrix
+    lf, tf, bf = TABLE2['lf_m'], TABLE2['tf_m'], 5e-3
+    leaf = lf / (STEEL.E_pa * bf * tf ** 3 / 12)
+    for k in (3, 4):
+        assert 0.7 * leaf < c[k, k] < 1.3 * leaf
+    assert c[5, 5] < c[3, 3]
+
+
+def test_shipped_training_data_carry_their_provenance_and_the_grid():
+    for part in ('RA', 'FH'):
+        shipped = data.load(part)
+        prov = shipped['provenance']
+        for key in ('geometry_version', 'mesh', 'element', 'libraries', 'generated_utc',
+                    'material', 'solver'):
+            assert key in prov, key
+        assert len(shipped['training']) == 25 and len(shipped['validation']) == 9
+        for row in shipped['training'] + shipped['validation']:
+            c = np.asarray(row['compliance'])
+            assert np.all(np.diag(c) > 0)
+
+
+def test_one_shipped_point_is_reproduced_by_recomputing_it():
+    shipped = data.load('FH')
+    row = shipped['training'][-1]  # the stoutest hinge: the smallest mesh
+    fresh = fh_compliance(*row['point']).matrix
+    assert data.max_normalised_difference(fresh, np.asarray(row['compliance'])) < 1e-3
+
+
+def test_a_dimension_outside_table_1_is_refused_with_its_name():
+    with pytest.raises(DesignInputError, match='tr_m'):
+        RhombicAmplifier(0.2e-3, 10.0)
+    with pytest.raises(DesignInputError, match='alpha_deg'):
+        RhombicAmplifier(1e-3, 50.0)
+    with pytest.raises(DesignInputError, match='tf_m'):
+        FlexureHinge(1e-3, 4e-3)
