@@ -5,16 +5,15 @@ definiteness of a part's compliance, and the shipped training data with their pr
 
 import numpy as np
 import pytest
+import skfem
 
-skfem = pytest.importorskip('skfem')
-
-from pos_design import data  # noqa: E402
-from pos_design.errors import DesignInputError  # noqa: E402
+from pos_design import data
+from pos_design.errors import DesignInputError
 from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
-    scalar_basis, solve_displacement, stiffness_matrix  # noqa: E402
+    scalar_basis, solve_displacement, stiffness_matrix
 from pos_design.geometry import SHIPPED_DENSITY, TABLE2, FlexureHinge, MeshDensity, \
-    RhombicAmplifier, box_mesh  # noqa: E402
-from pos_design.parts import fh_compliance, ra_compliance  # noqa: E402
+    RhombicAmplifier, box_mesh
+from pos_design.parts import fh_compliance, ra_compliance
 
 
 def _clamped_beam(length_m, width_m, thick_m, density=SHIPPED_DENSITY):

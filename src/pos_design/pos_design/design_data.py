@@ -13,6 +13,7 @@ point. Entries are compared on their row's and column's scale
 """
 
 import argparse
+import concurrent.futures
 import datetime
 import os
 import platform
@@ -37,8 +38,10 @@ TOLERANCE = 1e-3  # regenerated data must agree with the shipped within 0.1 %
 
 # Coarser, shipped, finer (size and elements across a thin feature both scale).
 CONVERGENCE_DENSITIES = (MeshDensity(1.5e-3, 1), SHIPPED_DENSITY, MeshDensity(0.7e-3, 3))
+# Table 2's point of each part, and the FH's shortest, thinnest leaves (the corners' share of its
+# compliance is the largest there).
 CONVERGENCE_POINTS = {
-    'RA': ((TABLE2['tr_m'], TABLE2['alpha_deg']), (0.5e-3, 45.0)),
+    'RA': ((TABLE2['tr_m'], TABLE2['alpha_deg']),),
     'FH': ((TABLE2['lf_m'], TABLE2['tf_m']), (0.5e-3, 0.5e-3)),
 }
 
@@ -87,18 +90,18 @@ def _row(part, point, density):
             'volume_m3': _round(c.volume_m3), 'solve_s': round(c.solve_s, 2)}
 
 
-def generate_part(part, density=SHIPPED_DENSITY, log=print):
-    """The data file's content for ``part``: training (5 x 5) and validation (9) rows."""
+def generate_part(part, density=SHIPPED_DENSITY, log=print, jobs=1):
+    """The data file's content for ``part``: training (5 x 5) and validation (9) rows,
+    computed by ``jobs`` worker processes (each point is independent)."""
     t0 = time.perf_counter()
     sets = {'training': grid_points(part), 'validation': validation_points(part)}
-    total = sum(len(v) for v in sets.values())
-    rows, k = {}, 0
-    for name, points in sets.items():
-        rows[name] = []
-        for point in points:
-            k += 1
-            rows[name].append(_row(part, point, density))
-            log(f'{part} {name} {k}/{total} point={point[0]:.6g},{point[1]:.6g} '
+    tasks = [(name, point) for name, points in sets.items() for point in points]
+    rows = {name: [] for name in sets}
+    with concurrent.futures.ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = [pool.submit(_row, part, point, density) for _, point in tasks]
+        for k, ((name, point), future) in enumerate(zip(tasks, futures, strict=True)):
+            rows[name].append(future.result())
+            log(f'{part} {name} {k + 1}/{len(tasks)} point={point[0]:.6g},{point[1]:.6g} '
                 f'{rows[name][-1]["solve_s"]:.1f} s', flush=True)
     content = {'provenance': provenance(density, time.perf_counter() - t0),
                'part': part, 'variables': list(PARTS[part]['variables']),
@@ -122,7 +125,8 @@ def generate_convergence(log=print):
                 levels.append(row)
                 log(f'convergence {part} point={point[0]:.6g},{point[1]:.6g} '
                     f'size={density.size_m * 1e3:g} mm n_thin={density.n_thin} '
-                    f'{row["solve_s"]:.1f} s', flush=True)
+                    f'{row["solve_s"]:.1f} s diagonal={np.diag(row["compliance"]).tolist()}',
+                    flush=True)
             studies.append({'part': part, 'point': [float(v) for v in point],
                             'levels': levels, 'changes': _changes(levels)})
     return {'provenance': provenance(SHIPPED_DENSITY, time.perf_counter() - t0),
@@ -149,16 +153,30 @@ def _changes(levels):
     return out
 
 
+def _point_text(part, point):
+    """'tr = 1.16 mm, alpha_r = 10.36 deg' style text of a point."""
+    parts = []
+    for name, value in zip(PARTS[part]['variables'], point, strict=True):
+        if name.endswith('_deg'):
+            parts.append(f'{name[:-4]} = {value:.4g} deg')
+        else:
+            parts.append(f'{name[:-2]} = {value * 1e3:.4g} mm')
+    return ', '.join(parts)
+
+
 def convergence_table(content):
-    """The convergence study as a markdown table (largest |change| per part and point)."""
+    """The convergence study as a markdown table: per part, point and entry not zero by
+    symmetry, the change between successive densities (%)."""
     dens = content['densities']
-    head = ' -> '.join(f'{d["size_m"] * 1e3:g} mm/{d["n_thin"]}' for d in dens)
-    lines = [f'| part | point | entry | change {head} (%) |', '|---|---|---|---|']
+    steps = [f'{a["size_m"] * 1e3:g}/{a["n_thin"]} -> {b["size_m"] * 1e3:g}/{b["n_thin"]}'
+             for a, b in zip(dens[:-1], dens[1:], strict=True)]
+    lines = ['| part | point | entry | ' + ' | '.join(f'change {s} (%)' for s in steps) + ' |',
+             '|---|---|---|' + '---|' * len(steps)]
     for s in content['studies']:
-        point = ', '.join(f'{v:.4g}' for v in s['point'])
+        point = _point_text(s['part'], s['point'])
         for name, ch in s['changes'].items():
             lines.append(f'| {s["part"]} | {point} | {name} | '
-                         + ' / '.join(f'{v:+.2f}' for v in ch) + ' |')
+                         + ' | '.join(f'{v:+.2f}' for v in ch) + ' |')
     return '\n'.join(lines)
 
 
@@ -186,12 +204,17 @@ def main(argv=None):
                         help='the shipped data folder (default: the package\'s)')
     parser.add_argument('--only', choices=('RA', 'FH', 'convergence'), action='append',
                         help='regenerate only these (repeatable)')
+    parser.add_argument('--jobs', type=int, default=2,
+                        help='worker processes per part (default 2, the machine\'s cores)')
     args = parser.parse_args(argv)
+    if args.jobs < 1:
+        parser.error(f'--jobs = {args.jobs}; allowed: an integer >= 1')
     names = args.only or ['RA', 'FH', 'convergence']
     t0 = time.perf_counter()
     failed = False
     for name in names:
-        content = generate_convergence() if name == 'convergence' else generate_part(name)
+        content = (generate_convergence() if name == 'convergence'
+                   else generate_part(name, jobs=args.jobs))
         try:
             shipped = data.load(name, folder=args.data_dir)
         except data.DesignDataError:
