@@ -145,7 +145,8 @@ class MeshDensity:
 # Element size growth per unit distance from a graded end (see MeshDensity.spacing).
 GROWTH = 0.5
 
-# The density of the shipped data, chosen by the convergence study (docs/design.md).
+# The density of the shipped data: the finest whose 68 points fit make design-data's time budget;
+# its convergence (how far a finer mesh moves each entry) is tabled in docs/design.md.
 SHIPPED_DENSITY = MeshDensity(size_m=1.0e-3, n_thin=2)
 
 
