@@ -48,7 +48,8 @@ soak: setup
 
 # The flexures' finite-element training and validation data and the mesh-convergence table
 # (src/pos_design/data/, docs/design.md), regenerated in place; prints how far each file moved
-# from the shipped one (about 25 minutes on the 2-core machine). design-data-check regenerates
+# from the shipped one (about 12 minutes on the 2-core machine unshared, 40-60 under heavy
+# load; docs/design.md). design-data-check regenerates
 # into runs/design-data instead and fails if any entry moved by 0.1 % or more.
 design-data: setup
 	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data

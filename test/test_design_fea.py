@@ -58,7 +58,8 @@ def test_patch_test_reproduces_a_uniform_strain_on_distorted_elements():
 
     basis, u = solve_displacement(mesh, STEEL, linear)
     exact = linear(basis.doflocs)
-    np.testing.assert_allclose(u.reshape(-1, 3).T, exact, rtol=0, atol=1e-15 * 1e-3)
+    # displacements of a few micrometres, reproduced to round-off (7e-21 m when written)
+    np.testing.assert_allclose(u.reshape(-1, 3).T, exact, rtol=0, atol=1e-18)
 
 
 def test_fast_assembly_is_the_librarys_linear_elasticity_form():

@@ -230,8 +230,8 @@ def part_compliance(mesh, clamped_facets, loaded_facets, x_ref, material=STEEL,
         each with its symmetry class ('SS', 'AS', 'SA' or 'AA', see ``SYMMETRY_CLASSES``; used
         with ``quarter`` only).
     quarter : bool
-        Solve the quarter as four symmetry classes (four systems a quarter the size, about five
-        times faster than the whole) and assemble the whole part's compliance.
+        Solve the quarter as four symmetry classes (four systems a quarter the size, two to
+        three times faster than the whole) and assemble the whole part's compliance.
 
     Returns
     -------
