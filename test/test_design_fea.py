@@ -11,9 +11,9 @@ from pos_design import data
 from pos_design.errors import DesignInputError
 from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
     scalar_basis, solve_displacement, stiffness_matrix
-from pos_design.geometry import SHIPPED_DENSITY, TABLE2, FlexureHinge, MeshDensity, \
-    RhombicAmplifier, box_mesh
-from pos_design.parts import fh_compliance, ra_compliance
+from pos_design.geometry import GEOMETRY_VERSION, SHIPPED_DENSITY, TABLE2, FlexureHinge, \
+    MeshDensity, RhombicAmplifier, box_mesh
+from pos_design.parts import fh_compliance, grid_points, ra_compliance, validation_points
 
 
 def _clamped_beam(length_m, width_m, thick_m, density=SHIPPED_DENSITY):
@@ -124,6 +124,11 @@ def test_shipped_training_data_carry_their_provenance_and_the_grid():
                     'material', 'solver'):
             assert key in prov, key
         assert len(shipped['training']) == 25 and len(shipped['validation']) == 9
+        # Table 1's grid, and the seeded Latin hypercube drawn again gives the same points
+        assert [tuple(r['point']) for r in shipped['training']] == grid_points(part)
+        np.testing.assert_allclose([r['point'] for r in shipped['validation']],
+                                   validation_points(part), rtol=1e-15)
+        assert prov['geometry_version'] == GEOMETRY_VERSION
         for row in shipped['training'] + shipped['validation']:
             c = np.asarray(row['compliance'])
             assert np.all(np.diag(c) > 0)
