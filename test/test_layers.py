@@ -1,6 +1,6 @@
 """The packages keep to their layers (docs/architecture.md), read from the source's imports.
 
-Layers, lowest first: messages; ``pos_stage_model``; ``pos_common``; the cores with their
+Layers, lowest first: messages; ``pos_stage_model`` and ``pos_design``; ``pos_common``; the cores with their
 nodes (``pos_trajectory``, ``pos_plant_sim``, ``pos_controller``, ``pos_recording``,
 ``pos_analysis``); ``pos_experiment`` on top. A package imports only packages below it (and
 ``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it); no module imports
@@ -17,7 +17,7 @@ import pytest
 from harness import ROOT
 
 LAYERS = {
-    'pos_stage_model': 1,
+    'pos_stage_model': 1, 'pos_design': 1,
     'pos_common': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
     'pos_analysis': 3,
@@ -30,7 +30,7 @@ ROS = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs', 'buil
        'pos_pointing_msgs')
 """What a ROS-free module must not reach. ``ament_index_python`` is allowed: a pure-Python
 file lookup (where a package is installed, for ``package://`` params files), no middleware."""
-ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_analysis')
+ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
     'pos_common.publishing', 'pos_common.topics', 'pos_recording.expansion',
