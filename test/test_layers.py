@@ -1,11 +1,11 @@
 """The packages keep to their layers (docs/architecture.md), read from the source's imports.
 
-Layers, lowest first: messages; ``pos_stage_model`` and ``pos_design``; ``pos_common``; the cores with their
-nodes (``pos_trajectory``, ``pos_plant_sim``, ``pos_controller``, ``pos_recording``,
-``pos_analysis``); ``pos_experiment`` on top. A package imports only packages below it (and
-``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it); no module imports
-another package's node; the ROS-free packages and modules never import rclpy or a message
-package, not even through another module.
+Layers, lowest first: messages; ``pos_stage_model`` and ``pos_design``; ``pos_common``; the
+cores with their nodes (``pos_trajectory``, ``pos_plant_sim``, ``pos_controller``,
+``pos_recording``, ``pos_analysis``); ``pos_experiment`` on top. A package imports only
+packages below it (and ``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside
+it); no module imports another package's node; the ROS-free packages and modules never import
+rclpy or a message package, not even through another module.
 """
 
 import ast
