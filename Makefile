@@ -7,7 +7,7 @@ ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
 .PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid \
-	experiments report docs bench soak clean
+	experiments report docs bench soak clean design-data design-data-check
 
 setup:
 	@bash tools/bootstrap.sh
@@ -75,6 +75,18 @@ bench: setup
 soak: setup
 	@$(ENV) python tools/soak.py
 	@$(ENV) HYPOTHESIS_PROFILE=explore python -m pytest -q
+
+# The flexures' finite-element training and validation data and the mesh-convergence table
+# (src/pos_design/data/, docs/design.md), regenerated in place; prints how far each file moved
+# from the shipped one (about 12 minutes on the 2-core machine unshared, 40-60 under heavy
+# load; docs/design.md). design-data-check regenerates
+# into runs/design-data instead and fails if any entry moved by 0.1 % or more.
+design-data: setup
+	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data
+
+design-data-check: setup
+	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data \
+	  --check runs/design-data
 
 lint: setup
 	@$(ENV) ruff check src test tools
