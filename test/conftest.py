@@ -16,8 +16,18 @@ import os
 
 from domains import session_domain_id
 
+CLAIMED_DOMAIN = 'POS_TEST_CLAIMED_DOMAIN_ID'
+"""The id this session claimed (not one the user gave), for the sessions it starts."""
+
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+if (os.environ.get('PYTEST_XDIST_WORKER')
+        and os.environ.get(CLAIMED_DOMAIN) == os.environ.get('ROS_DOMAIN_ID')):
+    # A pytest-xdist worker inherits the id its controller claimed: each worker is a session
+    # of its own, so it claims its own (two workers' nodes must not cross-talk either).
+    del os.environ['ROS_DOMAIN_ID']
 _DOMAIN_LOCK = session_domain_id(os.environ)     # held (open) until the session ends
+if _DOMAIN_LOCK is not None:
+    os.environ[CLAIMED_DOMAIN] = os.environ['ROS_DOMAIN_ID']
 os.environ['ROS_PYTHON_CHECK_FIELDS'] = '1'
 
 import pytest  # noqa: E402
