@@ -15,12 +15,13 @@ setup:
 run: setup
 	@$(ENV) install/pos_experiment/lib/pos_experiment/run_experiment $(EXPERIMENT)
 
-# The ROS-free tier on both cores, then the node tests one at a time (each starts processes
-# of its own that need the machine); both run, and either failing fails.
+# The ROS-free tier on both cores, then the node tests two files at a time (a lockstep run
+# keeps about one core busy: its plant and controller take turns), each worker in a DDS
+# domain of its own; both tiers run, and either failing fails.
 test: setup
 	@$(ENV) status=0; \
 	python -m pytest -q -m "not nodes and not long" -n 2 --dist worksteal || status=1; \
-	python -m pytest -q -m "nodes and not long" || status=1; \
+	python -m pytest -q -m "nodes and not long" -n 2 --dist loadfile || status=1; \
 	exit $$status
 
 # The ROS-free tier (no node process): under a minute.
