@@ -71,6 +71,15 @@ def _growing_bag(runs: Path, size_bytes: int, deadline: float) -> Path:
     return bag
 
 
+def _cmdline(pid: int) -> bytes:
+    """The command line of ``pid``; empty if it ended since it was listed (a short-lived
+    child of the orchestrator's, or one ending as the test looks)."""
+    try:
+        return Path(f'/proc/{pid}/cmdline').read_bytes()
+    except OSError:
+        return b''
+
+
 def _alive(pid: int) -> bool:
     try:
         state = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0]
@@ -205,8 +214,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
     try:
         _growing_bag(runs, 300_000, time.monotonic() + 120)
         children = _children(orchestrator.pid)
-        (recorder,) = [pid for pid in children
-                       if b'recorder_node' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         orchestrator.send_signal(number)
         time.sleep(0.01)
         orchestrator.send_signal(number)
@@ -245,7 +253,7 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
         runs = tmp_path / 'runs'
         while controller is None and time.monotonic() < deadline:
             for pid in _children(orchestrator.pid):
-                if b'controller_node' in Path(f'/proc/{pid}/cmdline').read_bytes():
+                if b'controller_node' in _cmdline(pid):
                     controller = pid
             time.sleep(0.1)
         assert controller is not None, 'controller process never appeared'
@@ -314,8 +322,7 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
     try:
         bag = _growing_bag(runs, 300_000, time.monotonic() + 120)
         children = _children(orchestrator.pid)
-        (recorder,) = [pid for pid in children
-                       if b'recorder_node' in Path(f'/proc/{pid}/cmdline').read_bytes()]
+        (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         limit = bag.stat().st_size + 200_000
         resource.prlimit(recorder, resource.RLIMIT_FSIZE, (limit, limit))
         _, stderr = orchestrator.communicate(timeout=120)
