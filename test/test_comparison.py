@@ -54,3 +54,16 @@ def test_if_the_machine_differs_then_the_verdict_says_from_which_step_it_is_not_
     assert 'equal up to step 311' in lines[-1]
     lines, failed = rerun_verdict(there, here, Divergence(None, '', 40000))
     assert not failed and 'bit for bit' in lines[-1]
+
+
+def test_if_the_code_differs_or_the_recording_names_no_machine_then_a_difference_is_reported():
+    """Another version of the suite may give other numbers (its sources' hash is in the
+    fingerprint); an old recording without a fingerprint cannot be judged: both report
+    where the numbers part, neither fails."""
+    here = machine_fingerprint()
+    assert len(here['suite_sources']) == 16
+    older = dict(here, suite_sources='0' * 16)
+    lines, failed = rerun_verdict(older, here, Divergence(5, 'truth', 100))
+    assert not failed and 'suite_sources' in lines[0] and 'not comparable after it' in lines[-1]
+    lines, failed = rerun_verdict({}, here, Divergence(5, 'truth', 100))
+    assert not failed and 'names none' in lines[0] and 'equal up to step 5' in lines[-1]

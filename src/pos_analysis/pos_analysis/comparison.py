@@ -62,25 +62,31 @@ def rerun_verdict(recorded_machine: Dict[str, str], this_machine: Dict[str, str]
     differences = fingerprint_differences(recorded_machine, this_machine)
     lines = []
     if not recorded_machine:
-        lines.append('machine       the recording names no machine (recorded before '
-                     'fingerprints were stored): compared as if the same')
+        lines.append('machine       the recording names none (recorded before fingerprints '
+                     'were stored)')
     elif differences:
-        lines.append('machine       differs from the recording\'s: ' + '; '.join(
-            f'{key} {old!r} -> {new!r}' for key, (old, new) in differences.items()))
+        lines.append('machine       differs from the recording\'s (machine, libraries or the '
+                     'suite\'s code): ' + '; '.join(
+                         f'{key} {old!r} -> {new!r}' for key, (old, new) in differences.items()))
     else:
         lines.append('machine       the same as the recording\'s '
                      f"({this_machine.get('cpu', '?')}, {this_machine.get('blas_core', '?')})")
-    same = not differences or not recorded_machine
+    same = bool(recorded_machine) and not differences
     if divergence.step is None:
         lines.append(f'numbers       bit for bit ({divergence.steps_compared} steps of '
                      'truth, measurement, command and diagnostics)')
         return lines, False
     if same:
         lines.append(f'numbers       DIFFER from step {divergence.step} ({divergence.signal}) '
-                     'on the same kind of machine: a defect (same configuration, seed and '
-                     'libraries must give the same numbers)')
+                     'on the same kind of machine with the same libraries and code: a defect '
+                     '(the same configuration and seed must give the same numbers)')
         return lines, True
+    if not recorded_machine:
+        lines.append(f'numbers       equal up to step {divergence.step}, not comparable after it '
+                     f'({divergence.signal} parts there; the recording names no machine or '
+                     'code to compare with)')
+        return lines, False
     lines.append(f'numbers       equal up to step {divergence.step}, not comparable after it '
-                 f'({divergence.signal} parts there; the machines differ, so the last bits '
-                 'may, and the loop carries them on)')
+                 f'({divergence.signal} parts there; the machine, its libraries or the code '
+                 'differ, so the last bits may, and the loop carries them on)')
     return lines, False

@@ -1,4 +1,4 @@
-"""What a run's numbers depend on besides its configuration: the machine and its libraries.
+"""What a run's numbers depend on besides its configuration: the machine, its libraries, the code.
 
 The same configuration and seed give the same numbers bit for bit on one kind of machine
 with the pinned wheels. Across CPUs they may part in the last bits: OpenBLAS picks its
@@ -9,6 +9,8 @@ are comparable bit for bit before it compares them. ROS-free.
 """
 
 import ctypes
+import hashlib
+import importlib.util
 import json
 import platform
 from importlib import metadata
@@ -55,10 +57,32 @@ def _version(distribution: str) -> str:
         return 'not installed'
 
 
+SUITE_PACKAGES = ('pos_stage_model', 'pos_common', 'pos_trajectory', 'pos_plant_sim',
+                  'pos_controller', 'pos_recording', 'pos_analysis', 'pos_experiment')
+"""The packages whose code computes a run's numbers or reads them."""
+
+
+def suite_sources_hash() -> str:
+    """SHA-256 (first 16 hex digits) of the installed suite's Python sources, file names and
+    contents in a fixed order: another version of the code may give other numbers."""
+    digest = hashlib.sha256()
+    for package in SUITE_PACKAGES:
+        spec = importlib.util.find_spec(package)
+        if spec is None or not spec.submodule_search_locations:
+            digest.update(f'{package}: not installed'.encode())
+            continue
+        directory = Path(list(spec.submodule_search_locations)[0])
+        for path in sorted(directory.glob('*.py')):
+            digest.update(f'{package}/{path.name}'.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def machine_fingerprint() -> Dict[str, str]:
-    """CPU model and SIMD features numpy dispatches on, the OpenBLAS kernel set, and the
+    """CPU model and SIMD features numpy dispatches on, the OpenBLAS kernel set, the
     versions of Python, numpy (with its BLAS), scipy and numba (read from the installed
-    distributions: the recorder does not import scipy or numba for this)."""
+    distributions: the recorder does not import scipy or numba for this), and a hash of
+    the suite's own sources."""
     import numpy
     from numpy._core._multiarray_umath import __cpu_features__
     blas = numpy.show_config(mode='dicts').get('Build Dependencies', {}).get('blas', {})
@@ -72,6 +96,7 @@ def machine_fingerprint() -> Dict[str, str]:
         'numpy': numpy.__version__,
         'scipy': _version('scipy'),
         'numba': _version('numba'),
+        'suite_sources': suite_sources_hash(),
     }
 
 
