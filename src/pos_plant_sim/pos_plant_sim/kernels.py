@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from pos_plant_sim.hysteresis import BoucWen
+from pos_plant_sim.hysteresis import BoucWen, PrandtlIshlinskii
 from pos_plant_sim.plant import PlantOutputs, StagePlant
 
 __all__ = ['CompiledPlant', 'OUT', 'plant_advance', 'plant_observe', 'hysteresis_response']
@@ -110,6 +110,23 @@ def _hysteresis_sequence(v, state, thresholds, ints, p, out):
         out[k] = h[0]
 
 
+def _hysteresis_settings(model, p: np.ndarray, ints: np.ndarray) -> np.ndarray:
+    """A reference hysteresis model's settings written into the kernels' ``p`` and ``ints``
+    (one home for both the plant and the calibration); returns its thresholds (Prandtl-
+    Ishlinskii's, a placeholder otherwise)."""
+    if isinstance(model, BoucWen):
+        ints[_HYSTERESIS] = _BOUC_WEN
+        p[_ALPHA], p[_BETA], p[_GAMMA] = model.alpha, model.beta, model.gamma
+        p[_DEADBAND], p[_HYSTERESIS_GAIN], p[_STROKE] = model.deadband, model.gain, model.stroke_v
+        return np.zeros(1)
+    if isinstance(model, PrandtlIshlinskii):
+        ints[_HYSTERESIS], ints[_OPERATORS] = _PRANDTL_ISHLINSKII, len(model.thresholds)
+        p[_PI_WEIGHT], p[_HYSTERESIS_GAIN], p[_STROKE] = model.weight, model.gain, model.stroke_v
+        return model.thresholds.copy()
+    ints[_HYSTERESIS] = _NONE
+    return np.zeros(1)
+
+
 def hysteresis_response(model, v_volts: np.ndarray) -> np.ndarray:
     """The output of a fresh reference hysteresis ``model`` (BoucWen or PrandtlIshlinskii, at
     rest) over the centred voltages ``v_volts`` [V], compiled: the numbers of calling
@@ -117,19 +134,8 @@ def hysteresis_response(model, v_volts: np.ndarray) -> np.ndarray:
     test_kernels.py), a hundred times faster — what calibrating a model costs."""
     p = np.zeros(21)
     ints = np.zeros(14, dtype=np.int64)
-    thresholds = np.zeros(1)
-    p[_STROKE], p[_HYSTERESIS_GAIN] = model.stroke_v, model.gain
-    if isinstance(model, BoucWen):
-        ints[_HYSTERESIS] = _BOUC_WEN
-        p[_ALPHA], p[_BETA], p[_GAMMA], p[_DEADBAND] = (model.alpha, model.beta, model.gamma,
-                                                        model.deadband)
-        state = np.zeros(8)
-    else:
-        ints[_HYSTERESIS] = _PRANDTL_ISHLINSKII
-        thresholds = model.thresholds.copy()
-        ints[_OPERATORS] = len(thresholds)
-        p[_PI_WEIGHT] = model.weight
-        state = np.zeros(4 * len(thresholds))
+    thresholds = _hysteresis_settings(model, p, ints)
+    state = np.zeros(8 if isinstance(model, BoucWen) else 4 * len(model.thresholds))
     out = np.empty(len(v_volts))
     _hysteresis_sequence(np.asarray(v_volts, dtype=float), state, thresholds, ints, p, out)
     return out
@@ -286,25 +292,11 @@ class CompiledPlant:
         self.swing = drive.swing_v.copy()
         self.stack = drive.stack_voltage_v.copy()
         hysteresis = drive.hysteresis
-        kind = {'none': _NONE, 'bouc_wen': _BOUC_WEN,
-                'prandtl_ishlinskii': _PRANDTL_ISHLINSKII}[config.drive.hysteresis.model]
         self.hysteresis_layout = hysteresis.layout
-        self.thresholds = np.zeros(1)
-        operators = 0
         p = np.zeros(21)
-        if kind == _BOUC_WEN:
-            self.hysteresis = np.concatenate([hysteresis.w, hysteresis.nu_w])
-            p[_ALPHA], p[_BETA], p[_GAMMA] = hysteresis.alpha, hysteresis.beta, hysteresis.gamma
-            p[_DEADBAND], p[_HYSTERESIS_GAIN] = hysteresis.deadband, hysteresis.gain
-            p[_STROKE] = hysteresis.stroke_v
-        elif kind == _PRANDTL_ISHLINSKII:
-            self.hysteresis = hysteresis.z.ravel().copy()
-            self.thresholds = hysteresis.thresholds.copy()
-            operators = len(self.thresholds)
-            p[_PI_WEIGHT], p[_HYSTERESIS_GAIN] = hysteresis.weight, hysteresis.gain
-            p[_STROKE] = hysteresis.stroke_v
-        else:
-            self.hysteresis = np.zeros(0)
+        ints = np.zeros(14, dtype=np.int64)
+        self.thresholds = _hysteresis_settings(hysteresis, p, ints)
+        self.hysteresis = hysteresis.state.copy()
         creep = drive.creep
         self.lags = creep.lags.copy()
         self.decay = creep.decay.copy()
@@ -327,14 +319,12 @@ class CompiledPlant:
         self.tone_amplitude = vibration.amplitudes.copy()
         self.tone_frequency = vibration.frequencies.copy()
         self.tone_phase = vibration.phases.copy()
-        ints = np.zeros(14, dtype=np.int64)
         load_step = config.load_step
         ints[_LOAD_STEP] = 2**62 if load_step == math.inf else int(load_step)
-        ints[_HYSTERESIS], ints[_DELAY], ints[_CREEP] = kind, s.delay_steps, int(creep.enabled)
+        ints[_DELAY], ints[_CREEP] = s.delay_steps, int(creep.enabled)
         ints[_VIBRATION] = int(vibration.enabled)
         ints[_VIBRATION_NOISE] = int(vibration._sos is not None)
         ints[_SENSOR_NOISE], ints[_QUANTISED] = int(s.noise_rms_m > 0), int(s.quantization_m > 0)
-        ints[_OPERATORS] = operators
         self.ints = ints
         self._rng = sensors.rng
         self._noise_rows = int(noise_rows)
