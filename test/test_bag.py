@@ -15,7 +15,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from harness import ROOT
-from pos_experiment.experiment import load_experiment
+from pos_simulation.experiment import load_experiment
 from pos_experiment.rerun import extract_configuration
 from pos_recording.bag import EXPERIMENT_RECORD, BagReader, BagWriter, qos_to_yaml
 from pos_recording.errors import BagError

@@ -20,8 +20,8 @@ from harness import ROOT, executable, experiment_copy, fuzzed
 from pos_common.errors import ConfigError
 from pos_common.node_main import params_file_problem
 from pos_common.param_spec import params_file_values
-from pos_experiment.errors import ExperimentConfigError
-from pos_experiment.experiment import load_experiment
+from pos_simulation.errors import ExperimentConfigError
+from pos_simulation.experiment import load_experiment
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 
 CONFIG = ROOT / 'config'

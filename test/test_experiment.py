@@ -17,8 +17,8 @@ from rosbags.typesys import Stores, get_typestore
 from harness import ROOT, executable
 from pos_analysis.signals import read_signals
 from pos_common.topics import RECORDED_TOPICS
-from pos_experiment.experiment import load_experiment
-from pos_experiment.simulation import simulate_experiment
+from pos_simulation.experiment import load_experiment
+from pos_simulation.simulation import simulate_experiment
 from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from harness import ROOT, decode_with_rosbags
-from pos_experiment.experiment import load_experiment
+from pos_simulation.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
-from pos_experiment.simulation import simulate_experiment
+from pos_simulation.simulation import simulate_experiment
 from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
 from pos_stage_model.hysteresis_ratio import loop_ratio

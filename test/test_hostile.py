@@ -30,8 +30,8 @@ import numpy as np
 from harness import ROOT, decode_with_rosbags, executable, experiment_copy
 from pos_analysis.signals import read_signals
 from pos_common.topics import COMMAND, MEASUREMENT, RECORDED_TOPICS, REFERENCE, STATUS, TOPICS
-from pos_experiment.experiment import load_experiment
-from pos_experiment.simulation import simulate_experiment
+from pos_simulation.experiment import load_experiment
+from pos_simulation.simulation import simulate_experiment
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_pointing_msgs.msg import (DriveCommand, ExperimentStatus, ReferenceChunk,
                                    TiltMeasurement)

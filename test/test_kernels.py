@@ -20,7 +20,7 @@ from pos_common.param_spec import params_file_values
 from pos_controller.kernels import CompiledSupervised, compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
-from pos_experiment.simulation import compile_law, simulate
+from pos_simulation.simulation import compile_law, simulate
 from pos_plant_sim.hysteresis import bouc_wen_state
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import StagePlant, plant_config_from_file

@@ -20,8 +20,8 @@ from pos_stage_model.carma import fit_initial_model
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_analysis.metrics import staircase, step_responses, tracking_error_stats
-from pos_experiment.simulation import compile_law, simulate
-from pos_experiment.sweeps import ADAPT_EVERYTHING
+from pos_simulation.simulation import compile_law, simulate
+from pos_simulation.sweeps import ADAPT_EVERYTHING
 from pos_plant_sim.plant import plant_config_from_file
 from pos_stage_model.model import discretize, eq27_model
 from pos_trajectory.shapes import Ellipse, Staircase, Step

@@ -22,7 +22,7 @@ NODES = [('pos_plant_sim', 'plant_node'), ('pos_controller', 'controller_node'),
          ('pos_analysis', 'summarize')]
 PACKAGES = ('pos_pointing_msgs', 'pos_stage_model', 'pos_common', 'pos_plant_sim',
             'pos_controller', 'pos_trajectory', 'pos_recording', 'pos_analysis',
-            'pos_experiment')
+            'pos_simulation', 'pos_experiment')
 
 
 def test_every_package_is_in_the_ament_index_and_every_executable_in_lib_pkg():
@@ -252,7 +252,7 @@ def test_if_a_node_starts_in_enforced_secure_mode_then_the_pinned_middleware_ref
 
 def test_if_an_experiment_asks_for_security_then_it_is_refused_in_one_line(tmp_path):
     from pos_common.errors import ConfigError
-    from pos_experiment.experiment import load_experiment
+    from pos_simulation.experiment import load_experiment
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
     document['experiment']['security'] = True
     path = tmp_path / 'secure.yaml'

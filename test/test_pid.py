@@ -119,7 +119,7 @@ def test_if_the_pid_tracks_the_circle_on_the_linear_stage_then_the_loop_predicts
     0.37 urad, half of 600 / |L(1 Hz)| (the one-step preview cancels part of the lag); the
     simulated circle shows it."""
     import control
-    from pos_experiment.simulation import simulate
+    from pos_simulation.simulation import simulate
     from pos_plant_sim.plant import plant_config_from_file
     from pos_analysis.metrics import tracking_error_stats
     from pos_trajectory.shapes import Ellipse
@@ -147,7 +147,7 @@ def test_if_the_pid_steps_200_urad_then_settling_and_overshoot_are_the_achieved_
         axis, rise_s, settling_s, overshoot_percent):
     """Default stage (Bouc-Wen, sensor noise), seeds 1-5; limits 15 % above the worst."""
     from pos_analysis.metrics import step_responses
-    from pos_experiment.simulation import simulate
+    from pos_simulation.simulation import simulate
     from pos_plant_sim.plant import plant_config_from_file
     from pos_trajectory.shapes import Step
     for seed in range(1, 6):

@@ -8,8 +8,8 @@ import pytest
 from harness import ROOT
 from pos_common.errors import ConfigError
 from pos_controller.open_loop import OpenLoop
-from pos_experiment.experiment import load_experiment
-from pos_experiment.simulation import simulate, simulate_experiment
+from pos_simulation.experiment import load_experiment
+from pos_simulation.simulation import simulate, simulate_experiment
 from pos_plant_sim.plant import plant_config_from_file
 from pos_trajectory.shapes import Shape
 

@@ -24,7 +24,7 @@ TS = 1e-4
 _STARTUP = '''
 import time
 start = time.perf_counter()
-from pos_experiment.simulation import simulate
+from pos_simulation.simulation import simulate
 from pos_plant_sim.plant import plant_config_from_file
 from pos_controller.laws import make_control_law
 from pos_common.param_spec import params_file_values
@@ -64,7 +64,7 @@ def _setup():
 
 
 def _rt_factor(plant, law, duration_s: float, compiled: bool = True) -> float:
-    from pos_experiment.simulation import simulate
+    from pos_simulation.simulation import simulate
     from pos_trajectory.shapes import Ellipse
     start = time.perf_counter()
     simulate(plant, law, Ellipse(600e-6, 600e-6, 1.0, 0.0), duration_s, compiled=compiled)
@@ -73,7 +73,7 @@ def _rt_factor(plant, law, duration_s: float, compiled: bool = True) -> float:
 
 def _loaded_errors(law, plant, seeds, compiled: bool):
     from pos_analysis.metrics import tracking_error_stats
-    from pos_experiment.simulation import simulate
+    from pos_simulation.simulation import simulate
     from pos_trajectory.shapes import Ellipse
     worst = []
     for seed in seeds:

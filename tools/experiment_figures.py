@@ -45,8 +45,8 @@ def _flatten(value, prefix: str, out: dict) -> None:
 def experiment_figures(root: Path, progress=print) -> dict:
     """{"<experiment>.<figure>": value} of every experiment file under ``root``."""
     from pos_analysis.summary import summarize
-    from pos_experiment.experiment import load_experiment
-    from pos_experiment.simulation import simulate_experiment
+    from pos_simulation.experiment import load_experiment
+    from pos_simulation.simulation import simulate_experiment
     figures = {}
     for path in sorted((root / 'config' / 'experiments').glob('*.yaml')):
         start = time.perf_counter()

@@ -62,7 +62,7 @@ def main(argv=None) -> int:
                                                     'circle_mvstc.yaml'))
     parser.add_argument('--output-dir', default=str(ROOT / 'runs' / 'soak'))
     args = parser.parse_args(argv)
-    from pos_experiment.experiment import load_experiment
+    from pos_simulation.experiment import load_experiment
     from pos_experiment.orchestrator import Orchestrator, print_result
     config = load_experiment(args.experiment, {'duration_s': args.duration_s,
                                                'report_window_s': [1.0, args.duration_s],

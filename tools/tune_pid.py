@@ -3,7 +3,7 @@
 For each axis, the gains with the largest loop gain at the circle's 1 Hz under peak
 sensitivity Ms ≤ 2 (gain margin ≥ 6 dB, phase margin ≥ 29°) on a dense grid up to Nyquist
 and every closed-loop pole inside the unit circle, found by a global search over Kp ≥ 0,
-Ki, Kd and τ ≥ 0 (``pos_controller.pid_design.tune_axis``: differential evolution, seeded);
+Ki, Kd and τ ≥ 0 (``pos_simulation.pid_design.tune_axis``: differential evolution, seeded);
 then the full 2×2 loop (coupling included) checked stable. Prints the optimum, the gains
 config/controller_pid.yaml ships (the optimum rounded to three significant digits, P and τ
 at the zero the search drives them to) with their figures, and what the paper's printed
@@ -15,7 +15,7 @@ from pathlib import Path
 from pos_common.param_spec import params_file_values
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.pid import PidGains
-from pos_controller.pid_design import (coupled_pole_radius, loop_figures, paper_gains, paths,
+from pos_simulation.pid_design import (coupled_pole_radius, loop_figures, paper_gains, paths,
                                        tune_axis)
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ from pos_controller.kernels import compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
-from pos_experiment.simulation import simulate
+from pos_simulation.simulation import simulate
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pos_experiment</name>
   <version>0.1.0</version>
-  <description>Experiments of the POS suite: experiment files, the orchestrator that runs them through the separate nodes, re-runs from a recording, the ROS-free lockstep loop, and the reproduction report.</description>
+  <description>Experiments of the POS suite: the orchestrator that runs experiment files through the separate nodes, process supervision, re-runs from a recording, and the reproduction report (the files, the ROS-free loop and the sweeps are pos_simulation).</description>
   <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -16,6 +16,7 @@
   <exec_depend>pos_trajectory</exec_depend>
   <exec_depend>pos_recording</exec_depend>
   <exec_depend>pos_analysis</exec_depend>
+  <exec_depend>pos_simulation</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

@@ -1,12 +1,7 @@
-"""Errors of the experiment tools."""
+"""Errors of the orchestrator (an invalid experiment file is
+:class:`pos_simulation.errors.ExperimentConfigError`)."""
 
-from pos_common.errors import ConfigError
-
-__all__ = ['ExperimentConfigError', 'ExperimentFailed']
-
-
-class ExperimentConfigError(ConfigError):
-    """The experiment file is invalid."""
+__all__ = ['ExperimentFailed']
 
 
 class ExperimentFailed(RuntimeError):

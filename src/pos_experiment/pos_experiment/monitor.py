@@ -9,7 +9,7 @@ from pos_common.lockstep import own_guid_prefix, process_usage
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS, relative_name, subscribe
 from pos_experiment.errors import ExperimentFailed
-from pos_experiment.experiment import ExperimentConfig
+from pos_simulation.experiment import ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
 from pos_pointing_msgs.msg import ExperimentStatus
 

@@ -38,8 +38,9 @@ import yaml
 from pos_common.env import apply_suite_environment
 from pos_common.lockstep import RUN_TOKEN_VARIABLE
 from pos_common.node_main import EXIT_CONFIG_ERROR
-from pos_experiment.errors import ExperimentConfigError, ExperimentFailed
-from pos_experiment.experiment import ExperimentConfig
+from pos_experiment.errors import ExperimentFailed
+from pos_simulation.errors import ExperimentConfigError
+from pos_simulation.experiment import ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, format_summary, load_run, summarize

@@ -22,10 +22,10 @@ from pathlib import Path
 from typing import Dict, Optional
 
 from pos_analysis.report import ReportCase, ReportRun, cell_text, recorded_events, write_report
-from pos_controller.pid_design import paper_gains
-from pos_experiment.experiment import ExperimentConfig, load_experiment
+from pos_simulation.pid_design import paper_gains
+from pos_simulation.experiment import ExperimentConfig, load_experiment
 from pos_experiment.orchestrator import INTERRUPTED, InterruptSignals, Orchestrator
-from pos_experiment.sweeps import ADAPT_EVERYTHING, run_sweeps
+from pos_simulation.sweeps import ADAPT_EVERYTHING, run_sweeps
 
 __all__ = ['main', 'CASES', 'PLANTS']
 
@@ -132,7 +132,7 @@ def _configure(root: Path, case: Case, law: str, plant: Dict, runs: Path) -> Exp
 
 
 def _sweeps(root: Path) -> str:
-    """The sweep tables (:mod:`pos_experiment.sweeps`), with progress on stderr."""
+    """The sweep tables (:mod:`pos_simulation.sweeps`), with progress on stderr."""
     count = [0]
     begin = time.monotonic()
 

@@ -31,7 +31,7 @@ from pos_common.live_changes import parse_change_text, schedule_entry
 from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
-from pos_experiment.experiment import load_experiment
+from pos_simulation.experiment import load_experiment
 
 __all__ = ['main', 'extract_configuration']
 

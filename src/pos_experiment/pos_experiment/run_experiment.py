@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from pos_common.errors import ConfigError
-from pos_experiment.experiment import load_experiment
+from pos_simulation.experiment import load_experiment
 
 __all__ = ['main']
 

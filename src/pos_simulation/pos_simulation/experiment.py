@@ -56,7 +56,7 @@ import yaml
 from pos_analysis.settings import metric_settings
 from pos_common.param_spec import real_number, shown
 from pos_common.topic_names import normalize_namespace
-from pos_experiment.errors import ExperimentConfigError
+from pos_simulation.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
            'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME']

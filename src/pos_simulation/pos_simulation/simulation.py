@@ -8,7 +8,7 @@ nodes.
 
 Two implementations of the same arithmetic: the numpy reference (``StagePlant`` and the
 reference laws), and the compiled kernels (``compiled=True``, the default: the plant and
-the law in one numba loop, :mod:`pos_experiment.loop_kernels`), which give the same numbers
+the law in one numba loop, :mod:`pos_simulation.loop_kernels`), which give the same numbers
 bit for bit (``test/test_kernels.py``) hundreds of times faster.
 """
 
@@ -24,7 +24,7 @@ from pos_controller.kernels import CompiledPid, CompiledSupervised, compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
-from pos_experiment.loop_kernels import run_open_loop, run_pid, run_supervised
+from pos_simulation.loop_kernels import run_open_loop, run_pid, run_supervised
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
@@ -112,7 +112,7 @@ def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
 
 def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,
                         on_step=None) -> Tuple[RunData, object]:
-    """Run an experiment (:class:`~pos_experiment.experiment.ExperimentConfig`) without ROS:
+    """Run an experiment (:class:`~pos_simulation.experiment.ExperimentConfig`) without ROS:
     the plant, controller and trajectory built from the params files and overrides its nodes
     would load, with its Ts and seed; return (data, law). The same numbers as the nodes bit
     for bit (``test/test_hostile.py``, the circle under a flood): for sweeps, tuning and

@@ -1,7 +1,7 @@
 """The report's sweeps: many seeds, mount times and perturbed stages, without ROS.
 
 Each run is an experiment file of ``config/experiments`` with overrides, run by
-:func:`~pos_experiment.simulation.simulate_experiment` — the nodes' arithmetic bit for bit
+:func:`~pos_simulation.simulation.simulate_experiment` — the nodes' arithmetic bit for bit
 (``test/test_hostile.py``) hundreds of times faster — so that a table can give the
 worst case over seeds rather than one draw:
 
@@ -22,8 +22,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from pos_analysis.metrics import tracking_error_stats
-from pos_experiment.experiment import ExperimentConfig, load_experiment
-from pos_experiment.simulation import simulate_experiment
+from pos_simulation.experiment import ExperimentConfig, load_experiment
+from pos_simulation.simulation import simulate_experiment
 
 __all__ = ['SweepRun', 'sweep_config', 'run_case', 'run_sweeps', 'MOUNT_TIMES_S',
            'ADAPT_EVERYTHING']
