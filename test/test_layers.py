@@ -1,36 +1,47 @@
 """The packages keep to their layers (docs/architecture.md), read from the source's imports.
 
-Layers, lowest first: messages; ``pos_stage_model`` and ``pos_design``; ``pos_common``; the
-cores with their nodes (``pos_trajectory``, ``pos_plant_sim``, ``pos_controller``,
-``pos_recording``, ``pos_analysis``); ``pos_experiment`` on top. A package imports only
-packages below it (and ``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside
-it); no module imports another package's node; the ROS-free packages and modules never import
-rclpy or a message package, not even through another module.
+Layers, lowest first: messages (``pos_pointing_msgs``); ``pos_stage_model`` and
+``pos_design``; ``pos_common``; the cores with their nodes (``pos_trajectory``,
+``pos_plant_sim``, ``pos_controller``, ``pos_recording``, ``pos_analysis``); the ROS-free
+loop (``pos_simulation``: experiment files, the loop, the sweeps, the offline PID design);
+``pos_experiment`` (the orchestrator) on top. Every package in ``src/`` has its layer here:
+a new one fails until it is placed. A package imports only packages below it (and
+``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it); no module imports
+another package's node; the ROS-free packages and modules never import rclpy or a message
+package, not even through another module; a control law's tests never import the
+orchestrator.
 """
 
 import ast
 from pathlib import Path
-from typing import Dict, Set
+from typing import Dict, Iterable, List, Set
 
 import pytest
 
 from harness import ROOT
 
 LAYERS = {
+    'pos_pointing_msgs': 0,
     'pos_stage_model': 1, 'pos_design': 1,
     'pos_common': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
     'pos_analysis': 3,
-    'pos_experiment': 4,
+    'pos_simulation': 4,
+    'pos_experiment': 5,
 }
+"""Every package of ``src/`` and its layer (0: messages, no Python of its own)."""
 SIDEWAYS = {('pos_analysis', 'pos_recording')}
 """Same-layer imports allowed: (importer, imported)."""
+LAW_TESTS = ('test_pid.py', 'test_rls.py', 'test_mvstc.py', 'test_kernels.py',
+             'test_simulation.py', 'test_fallback.py')
+"""The control laws' tests (ROS-free): they run the laws and the ROS-free loop, never the
+orchestrator."""
 
 ROS = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs', 'builtin_interfaces',
        'pos_pointing_msgs')
 """What a ROS-free module must not reach. ``ament_index_python`` is allowed: a pure-Python
 file lookup (where a package is installed, for ``package://`` params files), no middleware."""
-ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis')
+ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis', 'pos_simulation')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
     'pos_common.publishing', 'pos_common.rcl_error', 'pos_common.topics',
@@ -40,6 +51,16 @@ ROS_MODULES = {
     'pos_experiment.rerun', 'pos_experiment.run_experiment',
 }
 """Modules besides the ``*_node`` ones that may use ROS (plumbing and orchestration)."""
+
+
+def source_packages(src: Path) -> List[str]:
+    """The colcon packages in ``src`` (each directory with a ``package.xml``), sorted."""
+    return sorted(p.name for p in src.iterdir() if (p / 'package.xml').is_file())
+
+
+def unlisted(packages: Iterable[str], layers: Dict[str, int]) -> List[str]:
+    """The packages that have no layer in ``layers``, sorted."""
+    return sorted(set(packages) - set(layers))
 
 
 def _modules() -> Dict[str, Path]:
@@ -91,8 +112,33 @@ def _is_ros(name: str) -> bool:
 
 
 def test_the_source_tree_holds_every_package_of_the_layers():
-    assert set(LAYERS) <= {p.name for p in (ROOT / 'src').iterdir() if p.is_dir()}
-    assert all(any(m.startswith(package) for m in MODULES) for package in LAYERS)
+    assert set(LAYERS) <= set(source_packages(ROOT / 'src'))
+    assert all(any(m.startswith(package) for m in MODULES) for package in LAYERS
+               if LAYERS[package] > 0)
+
+
+def test_if_a_package_in_src_has_no_layer_then_the_layer_test_fails():
+    missing = unlisted(source_packages(ROOT / 'src'), LAYERS)
+    assert not missing, (f'src/ holds {missing}, which test/test_layers.py does not place: '
+                         'give each its layer in LAYERS (and docs/architecture.md)')
+
+
+def test_if_a_new_package_appears_in_src_then_it_is_reported_unlisted(tmp_path):
+    for name in ('pos_common', 'pos_new', 'notes'):
+        (tmp_path / name).mkdir()
+    for name in ('pos_common', 'pos_new'):
+        (tmp_path / name / 'package.xml').write_text('<package format="3"/>')
+    (tmp_path / 'README.md').write_text('not a package')
+    assert source_packages(tmp_path) == ['pos_common', 'pos_new']
+    assert unlisted(source_packages(tmp_path), LAYERS) == ['pos_new']
+    assert unlisted(source_packages(tmp_path), {**LAYERS, 'pos_new': 3}) == []
+
+
+@pytest.mark.parametrize('name', LAW_TESTS)
+def test_if_a_control_law_is_tested_then_the_orchestrator_is_not_imported(name):
+    imported = sorted(n for n in _imports(ROOT / 'test' / name)
+                      if n.split('.')[0] == 'pos_experiment')
+    assert not imported, f'test/{name} imports {imported}'
 
 
 @pytest.mark.parametrize('module', sorted(MODULES))
