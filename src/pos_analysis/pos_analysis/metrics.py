@@ -162,8 +162,8 @@ def _transitions(reference: np.ndarray, min_step_rad: float) -> List[Tuple[int, 
 
 
 def step_responses(reference_rad: np.ndarray, truth_rad: np.ndarray, sample_period_s: float,
-                   tolerance: float = 0.03, min_step_rad: float = 1e-6,
-                   on_target_tolerance_rad: float = 2e-6, on_target_dwell_s: float = 0.005
+                   tolerance: float = 0.03, min_step_rad: float = URAD,
+                   on_target_tolerance_rad: float = 2 * URAD, on_target_dwell_s: float = 0.005
                    ) -> List[StepMetrics]:
     """Metrics of every reference step (a transition of more than ``min_step_rad``).
 

@@ -41,13 +41,15 @@ CIRCLE_FREQUENCY_HZ = 1.0
 MAX_PEAK_SENSITIVITY = 2.0
 PAPER_GAINS = (0.051, 20.56, 1e-5)
 """The paper's printed Kp, Ki, Kd (Section 5.3), units not stated."""
+_PER_URAD = 1.0 / URAD
+"""V/rad per V/µrad (1.0 / 1e-6 is 1e6 exactly in binary64, so the gains are unchanged)."""
 
 
 def paper_gains() -> PidGains:
     """The printed gains read with the error in µrad (× 1e6 in V/rad), no derivative filter:
     the reading closest to the paper's µrad-based model (unstable on the exact plant, |L|
     far too large; ``make tune-pid`` prints its figures)."""
-    kp, ki, kd = (gain * 1e6 for gain in PAPER_GAINS)
+    kp, ki, kd = (gain * _PER_URAD for gain in PAPER_GAINS)
     return PidGains(kp, ki, kd, 0.0)
 
 
