@@ -122,6 +122,60 @@ def _parameters_of(harness, node_name: str) -> dict:
             for name, value in zip(names, values, strict=True)}
 
 
+def _descriptions_of(harness, node_name: str, names) -> dict:
+    """{name: ParameterDescriptor} of a running node through its DescribeParameters service,
+    as ``ros2 param describe`` reads them."""
+    from rcl_interfaces.srv import DescribeParameters
+    client = harness.node.create_client(DescribeParameters,
+                                        f'/{node_name}/describe_parameters')
+    harness.spin_until(client.service_is_ready, 30, f'the describe service of {node_name}')
+    future = client.call_async(DescribeParameters.Request(names=list(names)))
+    harness.spin_until(future.done, 30, 'DescribeParameters')
+    harness.node.destroy_client(client)
+    return {d.name: d for d in future.result().descriptors}
+
+
+def _one_message_bag(path: Path) -> Path:
+    """A bag of one measurement, written by the suite's writer (enough for a replay to
+    start)."""
+    from rclpy.serialization import serialize_message
+    from pos_recording.bag import BagWriter, qos_to_yaml
+    with BagWriter(path) as bag:
+        connection = bag.add_connection(MEASUREMENT, 'pos_pointing_msgs/msg/TiltMeasurement',
+                                        qos_to_yaml('keep_all', 0, 'reliable', 'volatile'))
+        bag.write(connection, 1000, serialize_message(TiltMeasurement(step=0)), 1000)
+    return path
+
+
+@pytest.mark.parametrize('package, name, node_name, table', [
+    ('pos_trajectory', 'trajectory_node', 'trajectory', 'pos_trajectory.parameters'),
+    ('pos_recording', 'replay_node', 'replay', 'pos_recording.replay_parameters'),
+])
+def test_if_a_node_is_listed_and_described_then_it_shows_its_parameters_table(
+        harness, tmp_path, package, name, node_name, table):
+    import importlib
+    from pos_common.param_spec import SpecTable
+    from pos_common.params import descriptor
+    specs = importlib.import_module(table).PARAMETERS
+    assert isinstance(specs, SpecTable)
+    given = ({'bag_path': str(_one_message_bag(tmp_path / 'bag')), 'paused': True}
+             if name == 'replay_node' else {})
+    harness.start(package, name, params=given or None, node_name=node_name)
+    listed = _parameters_of(harness, node_name)
+    assert set(listed) == set(specs.by_name) | {'use_sim_time',
+                                                'start_type_description_service'}
+    assert {key: listed[key] for key in specs.by_name} == {**specs.defaults(), **given}
+    described = _descriptions_of(harness, node_name, specs.by_name)
+    for spec in specs:
+        expected = descriptor(spec)
+        got = described[spec.name]
+        assert (got.description, got.read_only) == (expected.description, expected.read_only)
+        assert [(r.from_value, r.to_value) for r in got.floating_point_range] == \
+            [(r.from_value, r.to_value) for r in expected.floating_point_range], spec.name
+        assert [(r.from_value, r.to_value) for r in got.integer_range] == \
+            [(r.from_value, r.to_value) for r in expected.integer_range], spec.name
+
+
 def _dump_document(node_name: str, parameters: dict) -> dict:
     """ros2 param dump's YAML: ``{/node: {ros__parameters: {...}}}``, names nested by dots."""
     tree: dict = {}

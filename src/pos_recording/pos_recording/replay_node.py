@@ -19,21 +19,22 @@ before playing), ``paused``, and ``expand_samples`` (default true): each PlantSa
 ControllerSamples block is also published as the per-step messages it holds (``/pos/truth``,
 ``/pos/measurement``, ``/pos/command``, ``/pos/controller/diagnostics``), which is what
 ``ros2 topic echo`` and Foxglove show step by step.
-Services (std_srvs/Trigger): ``~/pause``, ``~/resume``, ``~/play_next`` (one message, while
-paused). The node exits with status 0 when playback ends (never, with ``loop``).
+Parameters: :mod:`pos_recording.replay_parameters`. Services (std_srvs/Trigger):
+``~/pause``, ``~/resume``, ``~/play_next`` (one message, while paused). The node exits with
+status 0 when playback ends (never, with ``loop``).
 """
 
 import time
 
 from pos_common.node_main import run_node
-from pos_common.param_spec import ParamSpec, SpecTable
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import publish_with_retry
 from pos_common.topics import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, MEASUREMENT,
                                PLANT_SAMPLES, TOPICS, TRUTH, keep_all, relative_name)
 from pos_recording.errors import BagError, RecordingConfigError
 from pos_recording.expansion import expand_controller_samples, expand_plant_samples
-from pos_recording.replay import TIME_BASES, ReplayPlan, parse_remaps
+from pos_recording.replay import ReplayPlan, parse_remaps
+from pos_recording.replay_parameters import PARAMETERS
 from pos_recording.ros_interfaces import message_class, qos_profile
 from rclpy.duration import Duration
 from rclpy.node import Node
@@ -42,29 +43,7 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
-__all__ = ['ReplayNode', 'main', 'PARAMETERS']
-
-PARAMETERS = SpecTable((
-    ParamSpec('bag_path', '', 'Bag directory or .mcap file to replay'),
-    ParamSpec('rate', 1.0, 'Playback speed relative to recorded time; 0 = as fast as all '
-              'subscribers acknowledge [-]', 0.0, 1000.0),
-    ParamSpec('time_base', 'sim', "What 'recorded time' is: 'sim', the messages' own stamps "
-              "(simulated time: a 4 s run replays in 4 s at rate 1), or 'wall', when the "
-              'recorder received them', choices=TIME_BASES),
-    ParamSpec('loop', False, 'Start again at the end'),
-    ParamSpec('start_offset_s', 0.0, 'Skip this much recorded time from the start [s]',
-              0.0, 1e7),
-    ParamSpec('duration_s', 0.0, 'Play this much recorded time; 0 = to the end [s]', 0.0, 1e7),
-    ParamSpec('topics', ['*'], "Topics to play; ['*'] = all"),
-    ParamSpec('remap', [''], "Remaps '/from:=/to' of recorded topics"),
-    ParamSpec('subscribers', 0, 'Wait until every topic has this many readers [-]', 0, 1000),
-    ParamSpec('paused', False, 'Start paused (resume or play_next by service)', ),
-    ParamSpec('expand_samples', True,
-              'Also publish each sample block as the per-step messages it holds '
-              '(/pos/truth, /pos/measurement, /pos/command, /pos/controller/diagnostics)'),
-    ParamSpec('wait_timeout_s', 60.0, 'Longest wait for subscribers or acknowledgements [s]',
-              0.1, 3600.0),
-))
+__all__ = ['ReplayNode', 'main']
 
 _EXPANSIONS = {PLANT_SAMPLES: (expand_plant_samples, (TRUTH, MEASUREMENT)),
                CONTROLLER_SAMPLES: (expand_controller_samples, (COMMAND, DIAGNOSTICS))}

@@ -8,7 +8,7 @@ in µrad (the names say so); the shape works in rad.
 import math
 from typing import Any, Dict
 
-from pos_common.param_spec import ParamSpec
+from pos_common.param_spec import ParamSpec, SpecTable
 from pos_stage_model.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
 from pos_trajectory.shapes import (AXES, Chirp, CsvTrajectory, Ellipse, Hold, Shape, Sine,
@@ -19,7 +19,7 @@ __all__ = ['PARAMETERS', 'SHAPES', 'shape_from_parameters', 'NODE_NAME']
 NODE_NAME = 'trajectory'
 SHAPES = ('circle', 'ellipse', 'hold', 'step', 'staircase', 'sine', 'chirp', 'csv')
 
-PARAMETERS = (
+PARAMETERS = SpecTable((
     ParamSpec('shape', 'circle', 'Reference shape', choices=SHAPES),
     ParamSpec('axis', 'x', "Axis of step, staircase, sine and chirp ('xy': chirp x then y)",
               choices=AXES),
@@ -57,7 +57,7 @@ PARAMETERS = (
               'namespace)'),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
-)
+))
 
 
 _SETTINGS = {
