@@ -65,9 +65,11 @@ report: setup
 
 # Speed, measured here and now (ping-pong, lockstep through the nodes, recorder, cores): name=value
 # lines and a table, which it writes into docs/performance.md between its markers. Not part
-# of make test.
+# of make test. With BASE=<commit>, also the ROS-free core factors of that commit (built
+# beside this tree, as make numbers BASE= does) and of this tree in paired rounds:
+# core_rt_factor_<law>_vs_base lines.
 bench: setup
-	@$(ENV) python tools/bench.py
+	@$(ENV) python tools/bench.py $(if $(BASE),--base $(BASE))
 
 # 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
 # 50 % and the end (flat), messages lost (0), the run's numbers; then the property tests with

@@ -12,8 +12,16 @@ bag writers on the recorder's real load. Nothing is asserted: docs/performance.m
 the figures mean.
 
     make bench                      # everything (several minutes), and the page
+    make bench BASE=<commit>        # and the core factors against that commit, paired
     python tools/bench.py --quick   # fewer and shorter runs, printed only
     python tools/bench.py --no-page # everything, printed only
+
+With ``--base COMMIT`` (``make bench BASE=<commit>``), COMMIT is built beside the tree
+(tools/base_tree.py, as ``make numbers BASE=`` does) and the ROS-free core real-time factors
+of COMMIT and of the work tree are measured in alternating paired rounds, each tree's own
+tools/bench_core.py in a process of its own tree (tools/bench_core.py
+``core_factors_vs_base``): ``core_rt_factor_<law>_vs_base`` is the median of the rounds'
+ratios (work tree / base), printed next to the absolute factors.
 """
 
 import argparse
@@ -201,6 +209,8 @@ def main(argv=None) -> int:
                         help='fewer and shorter runs (printed only, not written to the page)')
     parser.add_argument('--no-page', action='store_true',
                         help=f'print the table only; do not write it into {PAGE.name}')
+    parser.add_argument('--base', metavar='COMMIT',
+                        help='also compare the core factors with COMMIT, built beside the tree')
     args = parser.parse_args(argv)
     started = time.monotonic()
     write = not (args.quick or args.no_page)
@@ -210,10 +220,33 @@ def main(argv=None) -> int:
         except (OSError, ValueError) as error:
             print(f'bench: {error} (or run with --no-page)', file=sys.stderr)
             return 2
+    with tempfile.TemporaryDirectory(prefix='pos-bench-base-') as base_directory:
+        base_tree = None
+        if args.base is not None:     # first: a bad commit or a failed build stops it now
+            from base_tree import build_base
+            base_tree = Path(base_directory) / 'base'
+            base_tree.mkdir()
+            build_base(args.base, base_tree, 'bench')
+        _measure(args, base_tree)
+    took_s = time.monotonic() - started
+    block = table_markdown(MACHINE, took_s)
+    print()
+    print(block, end='')
+    if write:
+        write_page(PAGE, block)
+        print(f'\nwritten into {PAGE.relative_to(ROOT)}', flush=True)
+    print(f'\nbench took {took_s:.0f} s', file=sys.stderr)
+    return 0
+
+
+MACHINE = (f'{os.cpu_count()} cores, {os.uname().machine}, Python '
+           f'{sys.version.split()[0]}')
+
+
+def _measure(args, base_tree) -> None:
+    """Every figure of the bench; the core factors against ``base_tree`` if one is given."""
     round_trips = 5000 if args.quick else 20000
-    machine = (f'{os.cpu_count()} cores, {os.uname().machine}, Python '
-               f'{sys.version.split()[0]}')
-    print(f'machine: {machine}', flush=True)
+    print(f'machine: {MACHINE}', flush=True)
     limit = pingpong(round_trips, serialized=False)
     figure('pingpong_round_trips_per_s', limit, 'round trips/s',
            'objects, SingleThreadedExecutor each')
@@ -255,15 +288,9 @@ def main(argv=None) -> int:
         core_figures = None
     if core_figures is not None:
         core_figures(figure, quick=args.quick)
-    took_s = time.monotonic() - started
-    block = table_markdown(machine, took_s)
-    print()
-    print(block, end='')
-    if write:
-        write_page(PAGE, block)
-        print(f'\nwritten into {PAGE.relative_to(ROOT)}', flush=True)
-    print(f'\nbench took {took_s:.0f} s', file=sys.stderr)
-    return 0
+    if base_tree is not None:
+        from bench_core import core_factors_vs_base
+        core_factors_vs_base(figure, base_tree, args.base, rounds=2 if args.quick else 5)
 
 
 if __name__ == '__main__':

@@ -8,18 +8,51 @@
 - ``core_rt_factor_mvstc_reference``: the numpy reference, for comparison;
 - the 4 s loaded circle over seeds, reference and compiled: worst and median max error over
   t ∈ [2, 4] s (over long horizons the loaded loop amplifies rounding, so runs are compared
-  as distributions, while 0.5 s runs are equal bit for bit: test/test_kernels.py).
+  as distributions, while 0.5 s runs are equal bit for bit: test/test_kernels.py);
+- with a base commit (``make bench BASE=<commit>``, :func:`core_factors_vs_base`):
+  ``core_rt_factor_<law>_vs_base``, the work tree's factor over the base's, the median of
+  paired rounds measured in the same bench run.
 """
 
+import json
+import os
 import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Callable, Dict, List, Tuple
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 TS = 1e-4
+CORE_LAWS = ('pid', 'mvstc', 'mvstc_loaded')
+"""The core factors compared with a base: ``core_rt_factor_<law>``."""
+CORE_NAMES = tuple(f'core_rt_factor_{law}' for law in CORE_LAWS)
+
+_ROUND = '''
+import json, sys
+sys.path.insert(0, 'tools')
+import bench_core
+NAMES = {names!r}
+found = {{}}
+class Enough(Exception):
+    pass
+def figure(name, value, *args, **kwargs):
+    found[name] = value
+    if all(n in found for n in NAMES):
+        raise Enough
+try:
+    bench_core.core_figures(figure, quick=True)
+except Enough:
+    pass
+print('core-round ' + json.dumps({{n: found.get(n) for n in NAMES}}))
+'''
+"""One round in a fresh process of the tree in the current directory: that tree's own
+tools/bench_core.py, through ``core_figures(figure, quick=...)`` (what tools/bench.py has
+always called), stopped once the three core factors are out. Nothing but those names is
+assumed of the tree's code, so a base with other modules or another loop is measured the
+same way."""
 
 _STARTUP = '''
 import time
@@ -106,3 +139,87 @@ def core_figures(figure, quick: bool = False) -> None:
         figure(f'loaded_circle_worst_urad_{name}', max(errors), 'µrad',
                f'seeds {seeds.start}-{seeds.stop - 1}, t in [2, 4] s')
         figure(f'loaded_circle_median_urad_{name}', float(np.median(errors)), 'µrad')
+
+
+def core_round(command_runner: Callable[[List[str]], str]) -> Dict[str, float]:
+    """One round of the three core factors in a fresh process: ``command_runner(argv)``
+    runs argv in a tree and returns its stdout. Raises ValueError naming a factor the
+    tree's bench_core did not give."""
+    stdout = command_runner([sys.executable, '-c', _ROUND.format(names=CORE_NAMES)])
+    lines = [line for line in stdout.splitlines() if line.startswith('core-round ')]
+    if not lines:
+        raise ValueError('its tools/bench_core.py printed no core factors')
+    found = json.loads(lines[-1][len('core-round '):])
+    missing = [name for name in CORE_NAMES if not isinstance(found.get(name), (int, float))]
+    if missing:
+        raise ValueError(f'its tools/bench_core.py gives no {missing[0]}')
+    return {name: float(found[name]) for name in CORE_NAMES}
+
+
+def paired_rounds(measure_base: Callable[[], Dict[str, float]],
+                  measure_work: Callable[[], Dict[str, float]], rounds: int
+                  ) -> List[Tuple[Dict[str, float], Dict[str, float]]]:
+    """``rounds`` pairs (base, work), measured back to back, the order alternating (base
+    first in rounds 0, 2, ..., the work tree first in 1, 3, ...) so that neither side is
+    always the one measured on a machine that has just warmed up or slowed down."""
+    pairs = []
+    for index in range(rounds):
+        if index % 2 == 0:
+            base = measure_base()
+            work = measure_work()
+        else:
+            work = measure_work()
+            base = measure_base()
+        pairs.append((base, work))
+    return pairs
+
+
+def ratios_vs_base(pairs: List[Tuple[Dict[str, float], Dict[str, float]]]
+                   ) -> Dict[str, float]:
+    """{name: the median over the rounds of work / base} for every name both sides have.
+
+    A ratio is taken within each round, of two figures measured a few seconds apart: this
+    VM's speed drifts by tens of per cent over minutes, which cancels in a round's ratio but
+    not in the ratio of two medians taken apart."""
+    if not pairs:
+        raise ValueError('no rounds to compare')
+    names = [name for name in pairs[0][0] if all(name in b and name in w for b, w in pairs)]
+    return {name: float(np.median([work[name] / base[name] for base, work in pairs]))
+            for name in names}
+
+
+def _run_here(command: List[str]) -> str:
+    return subprocess.run(command, cwd=ROOT, env=dict(os.environ), check=True, text=True,
+                          capture_output=True, timeout=1800).stdout
+
+
+def core_factors_vs_base(figure, base_tree: Path, base: str, rounds: int) -> None:
+    """Measure the three core factors of the built ``base_tree`` (commit ``base``) and of
+    this tree in ``rounds`` alternating paired rounds, each in a fresh process of its own
+    tree, after one unrecorded round each (which also compiles the base's kernels into its
+    own cache); report each tree's median factor and ``<name>_vs_base``, the median of the
+    paired ratios, through ``figure``."""
+    from base_tree import run_in_base
+
+    def run_base(command):
+        return run_in_base(base_tree, command, capture=True).stdout
+
+    def measure(runner, where):
+        try:
+            return core_round(runner)
+        except ValueError as error:
+            raise SystemExit(f'bench: --base {base}: {where}: {error}') from None
+    print(f'# core factors: {base} and the work tree, {rounds} paired rounds', flush=True)
+    measure(run_base, base)
+    measure(_run_here, 'the work tree')
+    pairs = paired_rounds(lambda: measure(run_base, base),
+                          lambda: measure(_run_here, 'the work tree'), rounds)
+    for index, (b, w) in enumerate(pairs):
+        print(f'  round {index + 1}/{rounds}: ' + ', '.join(
+            f'{name[len("core_rt_factor_"):]} {w[name]:.0f}/{b[name]:.0f}'
+            for name in CORE_NAMES), flush=True)
+    for name, ratio in ratios_vs_base(pairs).items():
+        figure(f'{name}_base', float(np.median([b[name] for b, _ in pairs])), 'x real time',
+               f'{base}, median of {rounds} rounds')
+        figure(f'{name}_vs_base', ratio, '', f'>= 0.95 (median of {rounds} paired ratios)')
+

@@ -6,25 +6,27 @@
 
 Each experiment runs on the compiled ROS-free loop (the nodes' arithmetic bit for bit,
 ``test/test_hostile.py``) with the metrics its file asks for; every number of its summary
-is printed as ``<experiment>.<figure>=<value>`` with all its digits. ``--base`` exports
-COMMIT with ``git archive`` into a temporary directory, builds it with colcon against this
-venv, runs this same script there (its experiment files, its code), and prints each figure
-that differs, by how much, and a last line with the count and the largest relative change.
-"Unchanged" is thereby checked against a commit on the same machine, never against numbers
-stored from another one. ``make numbers`` and ``make numbers BASE=<commit>`` call this.
+is printed as ``<experiment>.<figure>=<value>`` with all its digits. ``--base`` builds
+COMMIT beside this tree (tools/base_tree.py: ``git archive`` into a temporary directory,
+colcon against this venv), runs that commit's own copy of this script there (its experiment
+files, its code, whatever its modules are called), and prints each figure that differs, by
+how much, and a last line with the count and the largest relative change. "Unchanged" is
+thereby checked against a commit on the same machine, never against numbers stored from
+another one. ``make numbers`` and ``make numbers BASE=<commit>`` call this.
 """
 
 import argparse
 import json
 import math
-import os
-import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / 'tools'))
+
+from base_tree import build_base, run_in_base  # noqa: E402
 _LEFT_OUT = ('bag', 'topic_counts', 'wall_time_s', 'real_time_factor', 'processes', 'notes',
              'foreign_messages', 'rejected_inputs', 'parameter_changes')
 
@@ -89,42 +91,10 @@ def compare(base: dict, now: dict) -> list:
     return lines
 
 
-def _build(commit: str, directory: Path) -> None:
-    archive = subprocess.run(['git', '-C', str(ROOT), 'archive', commit],
-                             capture_output=True, check=False)
-    if archive.returncode:
-        raise SystemExit(f'numbers: --base {commit!r}: not a commit of this repository '
-                         f'({archive.stderr.decode().strip()})')
-    subprocess.run(['tar', '-x', '-C', str(directory)], input=archive.stdout, check=True)
-    venv = Path(sys.prefix)
-    env = _clean_environment()
-    env.update(AMENT_PREFIX_PATH=str(venv), CMAKE_PREFIX_PATH=str(venv))
-    print(f'# building {commit} in a temporary directory (colcon, about a minute)', flush=True)
-    build = subprocess.run(
-        ['colcon', '--log-base', 'log', 'build', '--event-handlers', 'console_cohesion-',
-         'summary-', '--cmake-args', f'-DPython3_EXECUTABLE={sys.executable}',
-         '-DBUILD_TESTING=OFF'], cwd=directory, env=env, capture_output=True, text=True)
-    if build.returncode:
-        sys.stderr.write(build.stdout[-3000:] + build.stderr[-3000:])
-        raise SystemExit(f'numbers: colcon build of {commit} failed')
-
-
-def _clean_environment() -> dict:
-    """This environment without the work tree's install space on any path."""
-    env = dict(os.environ)
-    for name in ('PYTHONPATH', 'AMENT_PREFIX_PATH', 'COLCON_PREFIX_PATH', 'CMAKE_PREFIX_PATH',
-                 'LD_LIBRARY_PATH'):
-        env.pop(name, None)
-    return env
-
-
 def _figures_of(directory: Path, output: Path) -> dict:
-    """Run this script in the built tree ``directory``; its figures."""
-    venv = Path(sys.prefix)
-    script = (f'source {directory}/install/setup.bash && '
-              f'export AMENT_PREFIX_PATH="$AMENT_PREFIX_PATH:{venv}" && '
-              f'{sys.executable} {Path(__file__).resolve()} --json {output}')
-    subprocess.run(['bash', '-c', script], cwd=directory, env=_clean_environment(), check=True)
+    """Run the base's own copy of this script in the built tree ``directory``; its figures."""
+    run_in_base(directory, [sys.executable, str(directory / 'tools' / Path(__file__).name),
+                            '--json', str(output)])
     return json.loads(output.read_text())
 
 
@@ -143,7 +113,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix='pos-numbers-') as temporary:
         base_tree = Path(temporary) / 'base'
         base_tree.mkdir()
-        _build(args.base, base_tree)
+        build_base(args.base, base_tree, 'numbers')
         print(f'# figures of {args.base}', flush=True)
         base = _figures_of(base_tree, Path(temporary) / 'base.json')
     print('# figures of the work tree', flush=True)
