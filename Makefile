@@ -94,10 +94,13 @@ design-data-check: setup
 lint: setup
 	@$(ENV) ruff check src test tools
 
-# The architecture picture from its Graphviz source (Debian package graphviz).
+# The architecture pictures from their Graphviz sources (Debian package graphviz): the nodes
+# and topics of a run, and the packages by layer.
 docs:
 	dot -Tsvg docs/architecture.dot -o docs/architecture.svg
 	dot -Tpng -Gdpi=80 docs/architecture.dot -o docs/architecture.png
+	dot -Tsvg docs/packages.dot -o docs/packages.svg
+	dot -Tpng -Gdpi=80 docs/packages.dot -o docs/packages.png
 
 tune-pid: setup
 	@$(ENV) python tools/tune_pid.py
