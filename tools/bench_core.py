@@ -156,6 +156,11 @@ def core_round(command_runner: Callable[[List[str]], str]) -> Dict[str, float]:
     return {name: float(found[name]) for name in CORE_NAMES}
 
 
+def base_first(index: int) -> bool:
+    """Whether round ``index`` (from 0) measures the base before the work tree."""
+    return index % 2 == 0
+
+
 def paired_rounds(measure_base: Callable[[], Dict[str, float]],
                   measure_work: Callable[[], Dict[str, float]], rounds: int
                   ) -> List[Tuple[Dict[str, float], Dict[str, float]]]:
@@ -164,7 +169,7 @@ def paired_rounds(measure_base: Callable[[], Dict[str, float]],
     always the one measured on a machine that has just warmed up or slowed down."""
     pairs = []
     for index in range(rounds):
-        if index % 2 == 0:
+        if base_first(index):
             base = measure_base()
             work = measure_work()
         else:
@@ -215,7 +220,8 @@ def core_factors_vs_base(figure, base_tree: Path, base: str, rounds: int) -> Non
     pairs = paired_rounds(lambda: measure(run_base, base),
                           lambda: measure(_run_here, 'the work tree'), rounds)
     for index, (b, w) in enumerate(pairs):
-        print(f'  round {index + 1}/{rounds}: ' + ', '.join(
+        first = 'base' if base_first(index) else 'work tree'
+        print(f'  round {index + 1}/{rounds} ({first} first), work tree/base: ' + ', '.join(
             f'{name[len("core_rt_factor_"):]} {w[name]:.0f}/{b[name]:.0f}'
             for name in CORE_NAMES), flush=True)
     for name, ratio in ratios_vs_base(pairs).items():
