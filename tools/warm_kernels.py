@@ -10,7 +10,6 @@ import time
 
 import numpy as np
 
-from pos_controller.kernels import compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
@@ -30,7 +29,7 @@ def main() -> int:
     for control_law in ('pid', 'mvstc'):
         values = dict(PARAMETERS.defaults(), control_law=control_law)
         simulate(plant, make_control_law(values, TS), shape, 1e-3)
-        law = compiled_law(make_control_law(values, TS))
+        law = make_control_law(values, TS)
         law.update(np.zeros(2), np.zeros(2))
         estimates = law.estimates()
         if estimates is not None:      # the recording's per-step copy of them

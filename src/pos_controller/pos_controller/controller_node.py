@@ -26,7 +26,6 @@ from collections import deque
 
 import numpy as np
 
-from pos_common.env import compiled_kernels
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
 from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
@@ -40,7 +39,6 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, subscribe
-from pos_controller.kernels import compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
@@ -153,7 +151,7 @@ class ControllerNode(Node):
         self._built_law = None
         if period != signal.step_period_s or values != self.values:
             law = make_control_law(self.values, signal.step_period_s)  # another Ts, retuned
-        self.law = compiled_law(law) if compiled_kernels() else law
+        self.law = law
         self.total_steps = signal.total_steps
         self.step_period_s = signal.step_period_s
         self.run_token = self.events.run_token = signal.run_token

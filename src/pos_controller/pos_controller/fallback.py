@@ -34,6 +34,7 @@ from typing import Callable, Optional, Sequence, Tuple
 import numpy as np
 
 from pos_controller.pid import PidGains
+from pos_stage_model.units import URAD
 
 __all__ = ['ScheduledGains', 'recursion_radius', 'closed_loop_radius', 'record_model',
            'record_radius', 'schedule_pid', 'likely_measurement_delay', 'MAX_HALVINGS',
@@ -46,7 +47,6 @@ GAIN_MARGIN = 4.0
 """The scheduled gains times this must still be stable on the model (12 dB of gain margin):
 a fit from 0.2 s of a failing loop is not exact (at the antenna's mount, without the margin,
 a third of the seeds got gains unstable on the real stage)."""
-URAD_PER_RAD = 1e6
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def recursion_radius(a: Sequence[np.ndarray], b: Sequence[np.ndarray], measured_
         alpha = axis_gains.derivative_filter_s / (axis_gains.derivative_filter_s + ts)
         integral, derivative, previous = pid0 + 3 * axis, pid0 + 3 * axis + 1, pid0 + 3 * axis + 2
         y = np.zeros(n)
-        y[2 * measured_lag + axis] = 1.0 / URAD_PER_RAD
+        y[2 * measured_lag + axis] = URAD
         new_integral = -axis_gains.ki_v_per_rad_s * ts * y
         new_integral[integral] += 1.0
         rate = axis_gains.kd_v_s_per_rad * (1 - alpha) / ts

@@ -10,9 +10,56 @@ import math
 from typing import Any, List, Mapping, NamedTuple, Optional, Protocol, Sequence, Tuple
 
 import numpy as np
+from numba import njit
 
 __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
-           'write_estimates']
+           'write_estimates', 'CONTROL', 'new_control', 'live_parameters', 'pending_slot',
+           'request']
+
+CONTROL = np.dtype([('active', np.int64), ('pending', np.bool_), ('landed_step', np.int64),
+                    ('step', np.int64)])
+"""The control record of a law's double-buffered live parameters (shape (1,)): the slot
+the kernel reads (``active``, 0 or 1), whether the other slot holds a change waiting
+(``pending``), the step at which the last change took effect (``landed_step``, -1: none)
+and the steps the kernel has begun (``step``)."""
+
+
+def new_control() -> np.ndarray:
+    """A control record: slot 0 active, nothing pending, no change landed yet."""
+    control = np.zeros(1, CONTROL)
+    control[0]['landed_step'] = -1
+    return control
+
+
+def pending_slot(parameters: np.ndarray, control: np.ndarray) -> np.void:
+    """The slot (a view) a live change writes into: the inactive one, first made a copy
+    of the active unless a change is already pending there. Raise ``control['pending']``
+    after writing (:func:`request`), and the kernel takes it at the start of its next step."""
+    record = control[0]
+    inactive = 1 - int(record['active'])
+    if not record['pending']:
+        parameters[inactive] = parameters[int(record['active'])]
+    return parameters[inactive]
+
+
+def request(control: np.ndarray) -> None:
+    """The change written into :func:`pending_slot` is complete: take it at the next step."""
+    control[0]['pending'] = True
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def live_parameters(parameters, control):
+    """At the start of a step: the parameters to use (a record), after taking a pending
+    change (the active slot swapped, the step it lands at recorded). The step is written
+    into the same record every step, so no compiled loop can hoist the flag's load."""
+    record = control[0]
+    step = record.step
+    if record.pending:
+        record.active = 1 - record.active
+        record.pending = False
+        record.landed_step = step
+    record.step = step + 1
+    return parameters[record.active]
 
 
 class LawOutput(NamedTuple):

@@ -13,7 +13,7 @@ law can be switched at run time, bumplessly. ``open_loop`` builds
 from typing import Any, Dict
 
 from pos_controller.law import ControlLaw
-from pos_controller.mvstc import Mvstc, MvstcConfig
+from pos_controller.mvstc import MvstcConfig
 from pos_controller.open_loop import OpenLoop
 from pos_controller.pid import IndependentPid, PidGains
 from pos_controller.supervisor import GuardConfig, SupervisedController
@@ -39,11 +39,10 @@ def make_control_law(values: Dict[str, Any], sample_period_s: float) -> ControlL
     if values['control_law'] == 'open_loop':
         return OpenLoop((values['open_loop.gain_x_v_per_rad'],
                          values['open_loop.gain_y_v_per_rad']), values['u_limit_v'])
-    pid = IndependentPid(PidGains.from_values(values, 'x'), PidGains.from_values(values, 'y'),
-                         sample_period_s, values['u_limit_v'])
+    gains = (PidGains.from_values(values, 'x'), PidGains.from_values(values, 'y'))
     if values['control_law'] == 'pid' and not values['switchable']:
-        return pid
-    mvstc = Mvstc(mvstc_config(values), sample_period_s)
+        return IndependentPid(*gains, sample_period_s, values['u_limit_v'])
     guard = GuardConfig(**{name: values[f'guard.{name}']
                            for name in GuardConfig.__dataclass_fields__})
-    return SupervisedController(mvstc, pid, guard, values['control_law'])
+    return SupervisedController(mvstc_config(values), gains, guard, sample_period_s,
+                                values['control_law'])

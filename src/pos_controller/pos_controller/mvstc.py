@@ -72,44 +72,44 @@ closed loop keeps its reference response; measurement noise reaches the tilt as
 (1 − A/T) n instead of (1 − A) n) at the price of a slower rejection of model error (1/T(1)).
 With a delay (d > 0) the same correction is applied to the (d+1)-step predictor.
 
-Model switching (``model_switching``): a standby candidate model (the loaded stage's fit at
-``loaded_frequency_hz``, or the unloaded one when the initial model is the loaded fit) runs
-beside the estimate, its constant tracking its own residual. Both predict each newest
-measurement; the mean squares of the step-to-step change of each prediction error (a constant
-offset cancels in it) are averaged over ``switch_time_constant_steps``; when the standby's is
-below ``switch_ratio`` of the active's and the active's is above ``switch_min_error_urad``²,
-for ``switch_time_constant_steps`` steps in a row (an outlier does not switch), the standby
-becomes the active model, keeping its dynamics (their covariance is zeroed: a candidate is
-used as it stands, the constant adapts), with its own ``alternate_observer_pole``; a
-``model_switch`` event says so.
+Model switching (``model_switching``): :mod:`pos_controller.switching`.
 
 Initial model (``initial_model``): ``zoh_fit`` (default) — [G0 G1 B0 B1] fitted by least
 squares to the exact ZOH of Eq. 27 excited by white noise (a single second-order A per row
 cannot match the exact plant, whose rows mix two denominators; the fit's relative residual
 is about 1e-4); ``eq30_printed`` — the paper's printed Eq. 30 (A with diag(−3.599, −3.598)
 and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0, B1.
+
+The step is written once, as numba kernels inlined into the supervised law's step
+(:mod:`pos_controller.supervisor`): :func:`mvstc_begin` (learn from y(k), propose U(k)) and
+:func:`mvstc_finish` (the applied U(k) recorded). The state is an :class:`MvstcState` of
+arrays and records read by field name; the test oracles (``test/oracles/laws.py``) are the
+same equations as matrices.
 """
 
 import math
-from dataclasses import dataclass, replace
-from typing import List, NamedTuple, Optional, Tuple
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
-from pos_common.message_constants import HEALTH_OK, SOURCE_MVSTC
-from pos_common.ordered import inv2, matvec, norm, solve2, total, vecmat
 from pos_common.param_spec import parameter_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import Estimates, LawOutput, write_estimates
 from pos_controller.parameters import ESTIMATORS, FORMS, INITIAL_MODELS, PARAMETERS, WEIGHTINGS
-from pos_controller.rls import RecursiveLeastSquares, RlsConfig
+from pos_controller.rls import (RLS_COUNTS, RLS_SETTINGS, norm_difference_rows, norm_rows,
+                                 rls_update, vecmat)
+from pos_controller.switching import alternate_theta, maybe_switch, switch_text, track_standby
 from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
 from pos_stage_model.units import URAD
 
-__all__ = ['MvstcConfig', 'Mvstc', 'MvstcProposal', 'switch_text', 'outlier_threshold',
-           'WEIGHTINGS', 'FORMS', 'INITIAL_MODELS', 'ESTIMATORS']
+__all__ = ['MvstcConfig', 'MvstcState', 'mvstc_state', 'mvstc_begin', 'mvstc_finish',
+           'switch_text', 'outlier_threshold', 'parameter_layout', 'MVSTC_SETTINGS',
+           'MVSTC_PARAMETERS', 'MVSTC_COUNTS', 'WEIGHTINGS', 'FORMS', 'INITIAL_MODELS',
+           'ESTIMATORS']
 
-URAD_PER_RAD = 1e6
+_PER_URAD = 1.0 / URAD      # rad → µrad (1.0 / 1e-6 is 1e6 exactly)
+_ZERO_INPUT = np.zeros(2)
 
 
 @dataclass(frozen=True)
@@ -201,323 +201,298 @@ class MvstcConfig:
                 "(needs 'mvstc.measurement_delay_steps' = 0)")
 
 
+MVSTC_SETTINGS = RLS_SETTINGS + [
+    ('delay', np.int64), ('paper', np.bool_), ('implicit', np.bool_), ('switching', np.bool_),
+    ('b0_min_fraction', np.float64), ('max_coupling', np.float64),
+    ('instrument_reset', np.float64), ('u_limit', np.float64), ('observer_pole', np.float64),
+    ('alternate_observer_pole', np.float64), ('switch_ratio', np.float64),
+    ('switch_min_error2', np.float64), ('switch_rate', np.float64), ('switch_steps', np.int64)]
+"""MVSTC's fixed settings (from MvstcConfig; ``switch_min_error2`` is its square [µrad²],
+``switch_rate`` 1 / switch_time_constant_steps)."""
+MVSTC_PARAMETERS = [('mu2', np.float64), ('rho', np.float64), ('rho_exponent', np.float64),
+                    ('forgetting', np.float64), ('fixed_weight', np.float64, (2, 2))]
+"""MVSTC's live settings: μ², ρ, γ, λ, and B0⁻ᵀ μ² of the implicit form (else 0)."""
+MVSTC_COUNTS = RLS_COUNTS + [
+    ('steps', np.int64), ('last_change', np.float64), ('candidate', np.int64),
+    ('switched', np.bool_), ('switch_run', np.int64), ('switch_error_active', np.float64),
+    ('switch_error_standby', np.float64)]
+"""Steps done, the relative change of (G, B) in the last update, the active candidate
+(0: the initial model), whether it switched this step, the steps in a row the standby was
+clearly better, and the mean squares of the step-to-step change of each candidate's
+prediction error [µrad²]."""
+
+
+class MvstcState(NamedTuple):
+    """MVSTC's arrays (µrad and V, newest first): Θ (n, 2) and P (n, n), the drift Q and the
+    bound on P's diagonal (n,), Y, the instruments' Ŷ (d + 3, 2) and U (2d + 4, 2) histories,
+    the initial B0 (2, 2; rows = outputs), the observer's errors (2, 2) and its predictions
+    of the next measurements (d + 1, 2), the standby model (n, 2) and the last prediction
+    errors of [active, standby] (2, 2), the newest prediction error (2,), and scratch."""
+
+    theta: np.ndarray
+    covariance: np.ndarray
+    drift: np.ndarray
+    max_diagonal: np.ndarray
+    y_history: np.ndarray
+    yhat_history: np.ndarray
+    u_history: np.ndarray
+    b0_initial: np.ndarray
+    observer_errors: np.ndarray
+    observer_predictions: np.ndarray
+    standby_theta: np.ndarray
+    previous_errors: np.ndarray
+    prediction_error: np.ndarray
+    work: np.ndarray
+    updated: np.ndarray
+    before: np.ndarray
+
+
 def outlier_threshold(config: MvstcConfig) -> float:
     """The RLS outlier threshold of ``config`` [µrad] (0: no outlier test)."""
     return config.outlier_threshold_sigma * math.sqrt(config.noise_variance_urad2)
 
 
-def switch_text(candidate: int, active: float, other: float) -> str:
-    """The text of a model switch to ``candidate`` (0: the initial model), with the mean
-    squares of the step-to-step change of its prediction error and of the other's [µrad²]."""
-    name = 'the initial model' if candidate == 0 else 'the alternate model'
-    return (f'MVSTC switched to {name}: its prediction error changes by {math.sqrt(active):.1f} '
-            f'urad rms per step, the other\'s by {math.sqrt(other):.1f} urad')
+def parameter_layout(delay: int) -> str:
+    """Names of ``theta.T.ravel()``: output row, then regressor element."""
+    return ','.join(f'{row}:{name}' for row in 'xy' for name in regressor_names(delay))
 
 
-class MvstcProposal(NamedTuple):
-    """What MVSTC demands for step k, before the input is decided (see :meth:`Mvstc.begin`).
-
-    demand_v : (2,) input the law asks for, unsaturated [V]
-    minimum_variance_v : (2,) the minimum-variance input B0⁻¹ (Yr − F) [V]
-    rest_urad : (2,) F(k), the prediction of Y(k+1) without B0 U(k) [µrad]
-    """
-
-    demand_v: np.ndarray
-    minimum_variance_v: np.ndarray
-    rest_urad: np.ndarray
+def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
+    if config.initial_model == 'eq30_printed':
+        return printed_initial_model()
+    loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
+              else None)
+    return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
 
 
-class Mvstc:
-    """The controller: ``update(reference, measured) → (u, saturated, terms)`` (SI in/out).
+def fixed_weight(b0_initial: np.ndarray, mu: float) -> np.ndarray:
+    """B0⁻ᵀ μ² (the implicit form's weight; B0 inverted by its adjugate)."""
+    a = b0_initial
+    det = a[0, 0] * a[1, 1] - a[0, 1] * a[1, 0]
+    inverse = np.array([[a[1, 1] / det, -a[0, 1] / det], [-a[1, 0] / det, a[0, 0] / det]])
+    return inverse.T * mu**2
 
-    ``reference`` is r(k+1) [rad] and ``measured`` the measurement of step k [rad].
-    """
 
-    source = SOURCE_MVSTC
-    health = HEALTH_OK
-    term_layout = 'prediction_x_urad,prediction_y_urad,mv_x_v,mv_y_v'
+def write_parameters(slot: np.void, config: MvstcConfig, b0_initial: np.ndarray) -> None:
+    """MVSTC's live settings of ``config`` into a parameters record."""
+    slot['mu2'], slot['rho'] = config.mu**2, config.rho
+    slot['rho_exponent'], slot['forgetting'] = config.rho_gain_exponent, config.forgetting
+    slot['fixed_weight'] = (fixed_weight(b0_initial, config.mu) if config.form == 'implicit'
+                            else 0.0)
 
-    def __init__(self, config: MvstcConfig, sample_period_s: float):
-        self.config = config
-        self.sample_period_s = sample_period_s
-        self.delay = config.measurement_delay_steps
-        self.names = regressor_names(self.delay)
-        theta0 = self._initial_theta(config, sample_period_s)
-        self.b0_initial = theta0[4:6].T.copy()
-        inputs = 2 * (self.delay + 2)
-        rows = np.array([config.initial_covariance_y] * 4 + [config.initial_covariance_u] * inputs
-                        + [config.initial_covariance_c])
-        drift = np.array([config.drift_y] * 4 + [config.drift_u] * inputs + [config.drift_c])
-        self.fixed_weight = None
-        if config.form == 'implicit':
-            # Implicit: the B0 slot holds H = B0 + B0⁻ᵀΛᵀΛ, with B0 fixed at its initial value.
-            self.fixed_weight = inv2(self.b0_initial).T * config.mu**2
-            theta0[4:6] = (self.b0_initial + self.fixed_weight).T
-        self.rls = RecursiveLeastSquares(
-            theta0, np.diag(rows),
-            RlsConfig(config.forgetting, config.noise_variance_urad2, config.dead_zone_urad,
-                      outlier_threshold(config), config.outlier_window,
-                      config.outlier_warmup_updates),
-            drift=drift, max_diagonal=rows)
-        history = self.delay + 3
-        self.y_history = np.zeros((history, 2))     # measurements, newest first [µrad]
-        self.yhat_history = np.zeros((history, 2))  # auxiliary-model outputs (instruments)
-        self.u_history = np.zeros((2 * self.delay + 4, 2))   # applied inputs, newest first
-        self.prediction_error = np.zeros(2)
-        # The observer's own prediction errors Y − Ŷ_T, newest first [µrad], and its
-        # prediction of the newest measurement (made d + 1 steps before).
-        self.observer_errors = np.zeros((2, 2))
-        self.observer_predictions = np.zeros((self.delay + 1, 2))
-        self.last_parameter_change = 0.0
-        self.steps = 0
-        # Model switching: the standby candidate (its dynamics fixed, its constant tracking
-        # its own residual), which candidate is active (0: the initial model), and the
-        # mean squares of the step-to-step changes of the prediction errors of [active,
-        # standby] [µrad²].
-        self.candidate = 0
-        self.standby_theta = self._alternate_theta(config, sample_period_s, theta0)
-        self.switch_errors = np.zeros(2)
-        self.previous_errors = np.zeros((2, 2))      # [active, standby] at the last step
-        self.switch_run = 0        # steps in a row the standby has been the clearly better
-        self.events: List[Tuple[str, str]] = []
 
-    @staticmethod
-    def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
-        if config.initial_model == 'eq30_printed':
-            return printed_initial_model()
-        loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
-                  else None)
-        return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+def write_settings(settings: np.void, config: MvstcConfig) -> None:
+    """MVSTC's fixed settings of ``config`` into a settings record."""
+    values = dict(
+        noise_variance=config.noise_variance_urad2, dead_zone=config.dead_zone_urad,
+        outlier_threshold=outlier_threshold(config), outlier_window=config.outlier_window,
+        outlier_warmup=config.outlier_warmup_updates,
+        instrumental=config.estimator == 'instrumental_variable',
+        delay=config.measurement_delay_steps, paper=config.weighting == 'paper',
+        implicit=config.form == 'implicit', switching=config.model_switching,
+        b0_min_fraction=config.b0_min_fraction, max_coupling=config.max_coupling,
+        instrument_reset=config.instrument_reset_urad, u_limit=config.u_limit_v,
+        observer_pole=config.observer_pole,
+        alternate_observer_pole=config.alternate_observer_pole,
+        switch_ratio=config.switch_ratio,
+        switch_min_error2=config.switch_min_error_urad * config.switch_min_error_urad,
+        switch_rate=1.0 / config.switch_time_constant_steps,
+        switch_steps=config.switch_time_constant_steps)
+    for name, value in values.items():
+        settings[name] = value
 
-    @staticmethod
-    def _alternate_theta(config: MvstcConfig, sample_period_s: float,
-                         theta0: np.ndarray) -> np.ndarray:
-        """The other candidate of model switching: the loaded fit, or the unloaded fit when
-        the initial model is the loaded one (zeros without switching)."""
-        if not config.model_switching:
-            return np.zeros_like(theta0)
-        loaded = (None if config.initial_model == 'zoh_fit_loaded'
-                  else config.loaded_frequency_hz)
-        return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
 
-    @property
-    def observer_pole(self) -> float:
-        """The observer pole t of the active candidate model [-]."""
-        return (self.config.observer_pole if self.candidate == 0
-                else self.config.alternate_observer_pole)
+def mvstc_state(config: MvstcConfig, sample_period_s: float) -> MvstcState:
+    """MVSTC's arrays before its first step: the initial model, P0 = Q bound, zeros."""
+    d = config.measurement_delay_steps
+    theta0 = _initial_theta(config, sample_period_s)
+    b0_initial = theta0[4:6].T.copy()
+    inputs = 2 * (d + 2)
+    rows = np.array([config.initial_covariance_y] * 4 + [config.initial_covariance_u] * inputs
+                    + [config.initial_covariance_c])
+    drift = np.array([config.drift_y] * 4 + [config.drift_u] * inputs + [config.drift_c])
+    if config.form == 'implicit':
+        # Implicit: the B0 slot holds H = B0 + B0⁻ᵀΛᵀΛ, with B0 fixed at its initial value.
+        theta0[4:6] = (b0_initial + fixed_weight(b0_initial, config.mu)).T
+    n = len(theta0)
+    return MvstcState(
+        theta=np.array(theta0, dtype=float), covariance=np.diag(rows), drift=drift,
+        max_diagonal=rows.copy(), y_history=np.zeros((d + 3, 2)),
+        yhat_history=np.zeros((d + 3, 2)), u_history=np.zeros((2 * d + 4, 2)),
+        b0_initial=b0_initial, observer_errors=np.zeros((2, 2)),
+        observer_predictions=np.zeros((d + 1, 2)),
+        standby_theta=alternate_theta(config, sample_period_s, theta0),
+        previous_errors=np.zeros((2, 2)), prediction_error=np.zeros(2),
+        work=np.zeros((6, n)), updated=np.zeros((n, n)), before=np.zeros((n, 2)))
 
-    # -- model access ------------------------------------------------------------------------
-    @property
-    def theta(self) -> np.ndarray:
-        return self.rls.theta
 
-    @property
-    def parameter_layout(self) -> str:
-        """Names of ``theta.T.ravel()``: output row, then regressor element."""
-        return ','.join(f'{row}:{name}' for row in 'xy' for name in self.names)
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _regressor(y0, y1, u_now, u_past, count, out):
+    out[0], out[1], out[2], out[3] = y0[0], y0[1], y1[0], y1[1]
+    out[4], out[5] = u_now[0], u_now[1]
+    for lag in range(count):
+        out[6 + 2 * lag] = u_past[lag, 0]
+        out[7 + 2 * lag] = u_past[lag, 1]
+    out[out.shape[0] - 1] = 1.0
 
-    def retune(self, **changes) -> None:
-        """Change ρ, μ, ρ's gain exponent or the forgetting factor while running."""
-        self.config = replace(self.config, **changes)
-        if 'forgetting' in changes:
-            self.rls.config = replace(self.rls.config, forgetting=changes['forgetting'])
-        if 'mu' in changes and self.fixed_weight is not None:
-            self.fixed_weight = inv2(self.b0_initial).T * self.config.mu**2
 
-    @property
-    def b0(self) -> np.ndarray:
-        """Current B0 (2×2, µrad/V); in the implicit form, the fixed initial B0."""
-        if self.fixed_weight is not None:
-            return self.b0_initial
-        return self.rls.theta[4:6].T
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def solve2(a00, a01, a10, a11, b0, b1):
+    """x of [[a00, a01], [a10, a11]] x = b (Cramer's rule)."""
+    det = a00 * a11 - a01 * a10
+    return (b0 * a11 - a01 * b1) / det, (a00 * b1 - a10 * b0) / det
 
-    def _regressor(self, y_newest_first, u_now, u_past_newest_first) -> np.ndarray:
-        d = self.delay
-        return np.concatenate([y_newest_first[0], y_newest_first[1], u_now,
-                               *u_past_newest_first[:d + 1], [1.0]])
 
-    def _project(self) -> None:
-        """Keep B0 invertible and well conditioned (explicit form)."""
-        if self.fixed_weight is not None:
-            return
-        b0 = self.rls.theta[4:6].T.copy()
-        floor = self.config.b0_min_fraction * np.abs(np.diag(self.b0_initial))
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _learn(measured_x, measured_y, s, settings, p, counts, scratch0, scratch1, target):
+    """Update the estimates with the newest measurement Y(k − d) [µrad]; return (whether
+    the auxiliary model's output is the instrument's, its output x, y)."""
+    d = settings.delay
+    theta, u_history = s.theta, s.u_history
+    n = theta.shape[0]
+    # The regressor that predicted Y(k−d): Y(k−2d−1), Y(k−2d−2) are y_history[d], [d+1]
+    # (before this step's insert); U(k−d−1) .. U(k−2d−2) are u_history[d] .. [2d+1].
+    phi = s.work[0]
+    _regressor(s.y_history[d], s.y_history[d + 1], u_history[d], u_history[d + 1:], d + 1,
+               phi)
+    target[0], target[1] = measured_x, measured_y
+    if settings.implicit:
+        ud = u_history[d]
+        w = p.fixed_weight
         for i in range(2):
-            b0[i, i] = max(b0[i, i], floor[i])
-        for i, j in ((0, 1), (1, 0)):
-            limit = self.config.max_coupling * b0[i, i]
-            b0[i, j] = float(np.clip(b0[i, j], -limit, limit))
-        self.rls.theta[4:6] = b0.T
+            target[i] = target[i] + (w[i, 0] * ud[0] + w[i, 1] * ud[1])
+    before = s.before
+    for i in range(n):
+        before[i, 0], before[i, 1] = theta[i, 0], theta[i, 1]
+    instrument = phi
+    yhat_x, yhat_y = measured_x, measured_y
+    if settings.instrumental:
+        instrument = s.work[1]
+        _regressor(s.yhat_history[d], s.yhat_history[d + 1], u_history[d], u_history[d + 1:],
+                   d + 1, instrument)
+        vecmat(instrument, theta, scratch1)     # the auxiliary model's output
+        yhat_x, yhat_y = scratch1[0], scratch1[1]
+    if settings.switching:
+        track_standby(phi, target, s, settings, counts, scratch0, scratch1)
+    rls_update(theta, s.covariance, s.drift, s.max_diagonal, p.forgetting, settings, counts,
+               phi, target, instrument, s.prediction_error, s.work, s.updated)
+    if not settings.implicit:           # B0 kept invertible and well conditioned
+        floor0 = settings.b0_min_fraction * abs(s.b0_initial[0, 0])
+        floor1 = settings.b0_min_fraction * abs(s.b0_initial[1, 1])
+        theta[4, 0] = max(theta[4, 0], floor0)
+        theta[5, 1] = max(theta[5, 1], floor1)
+        limit = settings.max_coupling * theta[4, 0]
+        theta[5, 0] = min(max(theta[5, 0], -limit), limit)
+        limit = settings.max_coupling * theta[5, 1]
+        theta[4, 1] = min(max(theta[4, 1], -limit), limit)
+    # Relative change of the dynamics (G, B); the constant term may move fast by design.
+    scale = max(norm_rows(before, n - 1), 1e-12)
+    counts.last_change = norm_difference_rows(theta, before, n - 1) / scale
+    if settings.switching:
+        maybe_switch(s, settings, counts)
+    return settings.instrumental, yhat_x, yhat_y
 
-    # -- one step ----------------------------------------------------------------------------
-    def _learn(self, measured_urad: np.ndarray) -> Optional[np.ndarray]:
-        """Update the estimates with the newest measurement Y(k − d); return the auxiliary
-        model's output for it (instrumental variables; None without)."""
-        d = self.delay
-        if self.steps < 2 * d + 3:
-            return None
-        # The regressor that predicted Y(k−d): measurements Y(k−2d−1), Y(k−2d−2) are
-        # y_history[d], y_history[d+1] (newest first, before this step's insert);
-        # inputs U(k−d−1) .. U(k−2d−2) are u_history[d] .. u_history[2d+1].
-        phi = self._regressor(self.y_history[d:d + 2], self.u_history[d],
-                              self.u_history[d + 1:2 * d + 2])
-        target = measured_urad.copy()
-        if self.fixed_weight is not None:
-            target = target + matvec(self.fixed_weight, self.u_history[d])
-        before = self.rls.theta.copy()
-        instrument = auxiliary = None
-        if self.config.estimator == 'instrumental_variable':
-            instrument = self._regressor(self.yhat_history[d:d + 2], self.u_history[d],
-                                         self.u_history[d + 1:2 * d + 2])
-            auxiliary = vecmat(instrument, self.rls.theta)
-        if self.config.model_switching:
-            self._track_standby(phi, target)
-        self.prediction_error = self.rls.update(phi, target, instrument)
-        self._project()
-        # Relative change of the dynamics (G, B); the constant term may move fast by design.
-        scale = max(norm(before[:-1]), 1e-12)
-        self.last_parameter_change = norm(self.rls.theta[:-1] - before[:-1]) / scale
-        if self.config.model_switching:
-            self._maybe_switch()
-        return auxiliary
 
-    def _track_standby(self, phi: np.ndarray, target: np.ndarray) -> None:
-        """Both candidates' prediction errors of the newest measurement; the mean square
-        of their step-to-step changes, averaged, decides (a constant offset cancels in the
-        change, so an adapting constant cannot make a wrong model look right); the
-        standby's constant follows its own residual, ready for a switch."""
-        rate = 1.0 / self.config.switch_time_constant_steps
-        active = target - vecmat(phi, self.rls.theta)
-        standby = target - vecmat(phi, self.standby_theta)
-        self.standby_theta[-1] = self.standby_theta[-1] + rate * standby
-        for index, error in enumerate((active, standby)):
-            change = error - self.previous_errors[index]
-            self.previous_errors[index] = error
-            square = (change[0] * change[0] + change[1] * change[1]) * 0.5
-            self.switch_errors[index] = (self.switch_errors[index]
-                                         + rate * (square - self.switch_errors[index]))
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _shift(history):
+    for i in range(history.shape[0] - 1, 0, -1):
+        history[i, 0], history[i, 1] = history[i - 1, 0], history[i - 1, 1]
 
-    def _maybe_switch(self) -> None:
-        """Make the standby model the active one when it predicts clearly better."""
-        c = self.config
-        active, standby = self.switch_errors
-        better = (standby < c.switch_ratio * active
-                  and active > c.switch_min_error_urad * c.switch_min_error_urad)
-        # Sustained, not one outlier: a sensor spike must reach the guard, not a switch.
-        self.switch_run = self.switch_run + 1 if better else 0
-        if self.switch_run < c.switch_time_constant_steps:
-            return
-        self.switch_run = 0
-        theta = self.rls.theta
-        switched_to, self.standby_theta = self.standby_theta, theta.copy()
-        theta[:] = switched_to
-        # A candidate is used as it stands: its dynamics get no more updates.
-        covariance = self.rls.covariance
-        covariance[:-1, :] = 0.0
-        covariance[:, :-1] = 0.0
-        self.b0_initial = theta[4:6].T.copy()
-        self.switch_errors = np.array([standby, active])
-        self.previous_errors = self.previous_errors[::-1].copy()
-        self.candidate = 1 - self.candidate
-        self.last_parameter_change = 0.0     # a switch is not the estimates bursting
-        self.events.append(('model_switch', switch_text(self.candidate, standby, active)))
 
-    def observe(self, measured_rad) -> None:
-        """Take the measurement of step k [rad]: learn from it, then remember it."""
-        measured = np.asarray(measured_rad, dtype=float) * URAD_PER_RAD
-        yhat = self._learn(measured)
-        self.y_history = np.roll(self.y_history, 1, axis=0)
-        self.y_history[0] = measured
-        self.observer_errors = np.roll(self.observer_errors, 1, axis=0)
-        self.observer_errors[0] = measured - self.observer_predictions[-1]
-        # The auxiliary model runs on its own outputs; it is pulled back to the measurement
-        # when it strays (an unstable or badly wrong model must not feed the instruments).
-        if yhat is None or np.max(np.abs(yhat - measured)) > self.config.instrument_reset_urad:
-            yhat = measured
-        self.yhat_history = np.roll(self.yhat_history, 1, axis=0)
-        self.yhat_history[0] = yhat
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def mvstc_begin(reference_rad, measured_rad, s, settings, p, counts, demand, minimum_variance,
+                rest):
+    """Step k, first half: learn from y(k) [rad] and propose U(k) for r(k+1) [rad]: the
+    demanded input and the minimum-variance one B0⁻¹ (Yr − F) [V], and F(k), the
+    prediction of Y(k+1) without B0 U(k) [µrad] (each (2,), written)."""
+    d = settings.delay
+    theta, b0_initial = s.theta, s.b0_initial
+    n = theta.shape[0]
+    measured_x, measured_y = measured_rad[0] * _PER_URAD, measured_rad[1] * _PER_URAD
+    yhat_x, yhat_y = measured_x, measured_y
+    learned = False
+    counts.switched = False
+    if counts.steps >= 2 * d + 3:
+        learned, yhat_x, yhat_y = _learn(measured_x, measured_y, s, settings, p, counts,
+                                         demand, minimum_variance, rest)
+    _shift(s.y_history)
+    s.y_history[0, 0], s.y_history[0, 1] = measured_x, measured_y
+    errors, last = s.observer_errors, s.observer_predictions.shape[0] - 1
+    errors[1, 0], errors[1, 1] = errors[0, 0], errors[0, 1]
+    errors[0, 0] = measured_x - s.observer_predictions[last, 0]
+    errors[0, 1] = measured_y - s.observer_predictions[last, 1]
+    # The auxiliary model runs on its own outputs; it is pulled back to the measurement
+    # when it strays (an unstable or badly wrong model must not feed the instruments).
+    if not learned or max(abs(yhat_x - measured_x),
+                          abs(yhat_y - measured_y)) > settings.instrument_reset:
+        yhat_x, yhat_y = measured_x, measured_y
+    _shift(s.yhat_history)
+    s.yhat_history[0, 0], s.yhat_history[0, 1] = yhat_x, yhat_y
+    # F(k): every term of Ŷ(k+1) but B0 U(k) (the "H" slot in the implicit form).
+    phi = s.work[0]
+    _regressor(s.y_history[0], s.y_history[1], _ZERO_INPUT, s.u_history, d + 1, phi)
+    vecmat(phi, theta, rest)
+    t = settings.observer_pole if counts.candidate == 0 else settings.alternate_observer_pole
+    if t != 0.0:
+        for i in range(2):
+            rest[i] = (rest[i] + (-2.0 * t) * errors[0, i]) + (t * t) * errors[1, i]
+    reference_x, reference_y = reference_rad[0] * _PER_URAD, reference_rad[1] * _PER_URAD
+    r0, r1 = reference_x - rest[0], reference_y - rest[1]
+    if settings.implicit:
+        b00, b01, b10, b11 = b0_initial[0, 0], b0_initial[0, 1], b0_initial[1, 0], \
+            b0_initial[1, 1]
+    else:
+        b00, b01, b10, b11 = theta[4, 0], theta[5, 0], theta[4, 1], theta[5, 1]
+    if settings.paper:
+        if settings.implicit:
+            h00, h01, h10, h11 = theta[4, 0], theta[5, 0], theta[4, 1], theta[5, 1]
+        else:
+            det = b00 * b11 - b01 * b10
+            mu2 = p.mu2
+            # B0 + inv(B0)ᵀ μ²: inv(B0) = [[b11, -b01], [-b10, b00]] / det
+            h00 = b00 + (b11 / det) * mu2
+            h01 = b01 + (-b10 / det) * mu2
+            h10 = b10 + (-b01 / det) * mu2
+            h11 = b11 + (b00 / det) * mu2
+        minimum_variance[0], minimum_variance[1] = solve2(h00, h01, h10, h11, r0, r1)
+        demand[0], demand[1] = minimum_variance[0], minimum_variance[1]
+        return
+    rho = p.rho
+    exponent = p.rho_exponent
+    if exponent != 0.0:            # ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ
+        norm_b0 = math.sqrt(b00 * b00 + b01 * b01 + b10 * b10 + b11 * b11)
+        i00, i01, i10, i11 = (b0_initial[0, 0], b0_initial[0, 1], b0_initial[1, 0],
+                              b0_initial[1, 1])
+        norm_initial = math.sqrt(i00 * i00 + i01 * i01 + i10 * i10 + i11 * i11)
+        rho = rho * (norm_b0 / norm_initial) ** exponent
+    minimum_variance[0], minimum_variance[1] = solve2(b00, b01, b10, b11, r0, r1)
+    # U_ss: (I − G0 − G1) Yr = (B0 + Σ Bj) U_ss + c
+    a00 = 1.0 - theta[0, 0] - theta[2, 0]
+    a01 = 0.0 - theta[1, 0] - theta[3, 0]
+    a10 = 0.0 - theta[0, 1] - theta[2, 1]
+    a11 = 1.0 - theta[1, 1] - theta[3, 1]
+    s00 = s01 = s10 = s11 = 0.0
+    for j in range(d + 2):
+        s00 = s00 + theta[4 + 2 * j, 0]
+        s01 = s01 + theta[5 + 2 * j, 0]
+        s10 = s10 + theta[4 + 2 * j, 1]
+        s11 = s11 + theta[5 + 2 * j, 1]
+    c0 = (a00 * reference_x + a01 * reference_y) - theta[n - 1, 0]
+    c1 = (a10 * reference_x + a11 * reference_y) - theta[n - 1, 1]
+    ss0, ss1 = solve2(s00, s01, s10, s11, c0, c1)
+    demand[0] = (minimum_variance[0] + rho * ss0) / (1.0 + rho)
+    demand[1] = (minimum_variance[1] + rho * ss1) / (1.0 + rho)
 
-    def propose(self, reference_rad) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(demanded U(k) [V], minimum-variance U [V], prediction without B0 U(k) [µrad])."""
-        reference = np.asarray(reference_rad, dtype=float) * URAD_PER_RAD
-        theta = self.rls.theta
-        # F(k): every term of Ŷ(k+1) but B0 U(k) (the "H" slot in the implicit form).
-        rest = vecmat(self._regressor(self.y_history[:2], np.zeros(2),
-                                      self.u_history[:self.delay + 1]), theta)
-        t = self.observer_pole
-        if t:
-            rest = rest + (-2.0 * t) * self.observer_errors[0] + (t * t) * self.observer_errors[1]
-        if self.config.weighting == 'paper':
-            h = theta[4:6].T if self.fixed_weight is not None else (
-                self.b0 + inv2(self.b0).T * self.config.mu**2)
-            mv = solve2(h, reference - rest)
-            return mv, mv, rest
-        rho = self.effective_rho
-        mv = solve2(self.b0, reference - rest)
-        return (mv + rho * self.steady_state_input(reference)) / (1.0 + rho), mv, rest
 
-    @property
-    def effective_rho(self) -> float:
-        """ρ scaled by (‖B0‖ / ‖B0 initial‖)^γ, γ = ``rho_gain_exponent``."""
-        gamma = self.config.rho_gain_exponent
-        if not gamma:
-            return self.config.rho
-        ratio = norm(self.b0) / norm(self.b0_initial)
-        return self.config.rho * ratio ** gamma
-
-    def steady_state_input(self, reference_urad: np.ndarray) -> np.ndarray:
-        """U_ss holding Y = Yr at rest in the current model [V] (explicit form).
-
-        (I − G0 − G1) Yr = (B0 + Σ Bj) U_ss + c.
-        """
-        theta = self.rls.theta
-        a_at_1 = np.eye(2) - theta[0:2].T - theta[2:4].T
-        b_at_1 = np.zeros((2, 2))
-        for j in range(self.delay + 2):
-            b_at_1 = b_at_1 + theta[4 + 2 * j:6 + 2 * j].T
-        return solve2(b_at_1, matvec(a_at_1, reference_urad) - theta[-1])
-
-    def commit(self, u_v) -> None:
-        """Record the input actually applied at step k (ours, or the fallback's) [V]."""
-        self.u_history = np.roll(self.u_history, 1, axis=0)
-        self.u_history[0] = u_v
-        self.steps += 1
-
-    def begin(self, reference_rad, measured_rad) -> MvstcProposal:
-        """Step k, first half: learn from the measurement of step k [rad] and propose U(k)
-        for the reference r(k+1) [rad]."""
-        self.observe(measured_rad)
-        return MvstcProposal(*self.propose(reference_rad))
-
-    def finish(self, u_v, proposal: MvstcProposal) -> np.ndarray:
-        """Step k, second half: the input U(k) applied (ours or another law's) [V]; return
-        the prediction of Y(k+1) with it [µrad]."""
-        self.commit(u_v)
-        prediction = proposal.rest_urad + matvec(self.rls.theta[4:6].T,
-                                                 np.asarray(u_v, dtype=float))
-        self.observer_predictions = np.roll(self.observer_predictions, 1, axis=0)
-        self.observer_predictions[0] = prediction
-        return prediction
-
-    def update(self, reference_rad, measured_rad) -> LawOutput:
-        """The law on its own: (u (2,) [V], saturated (2,), terms (4,) in ``term_layout``)."""
-        proposal = self.begin(reference_rad, measured_rad)
-        limit = self.config.u_limit_v
-        u = np.clip(proposal.demand_v, -limit, limit)
-        prediction = self.finish(u, proposal)
-        return LawOutput(u, list(np.abs(proposal.demand_v) > limit),
-                         np.concatenate([prediction, proposal.minimum_variance_v]))
-
-    def take_events(self) -> List[Tuple[str, str]]:
-        events, self.events = self.events, []
-        return events
-
-    def estimates(self) -> Estimates:
-        """The parameter estimates, their covariance and the prediction error."""
-        covariance = self.rls.covariance
-        return Estimates(self.theta.T.ravel(), self.parameter_layout, np.diag(covariance),
-                         total(np.diag(covariance)), self.prediction_error * URAD,
-                         self.rls.outliers_ignored)
-
-    def estimates_into(self, out: np.ndarray) -> None:
-        write_estimates(self.estimates(), out)
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def mvstc_finish(u, s, counts, rest, prediction):
+    """Step k, second half: the input U(k) applied (ours or another law's) [V]; the
+    prediction of Y(k+1) with it into ``prediction`` [µrad]."""
+    _shift(s.u_history)
+    s.u_history[0, 0], s.u_history[0, 1] = u[0], u[1]
+    counts.steps += 1
+    theta = s.theta
+    for i in range(2):
+        prediction[i] = rest[i] + (theta[4, i] * u[0] + theta[5, i] * u[1])
+    _shift(s.observer_predictions)
+    s.observer_predictions[0, 0], s.observer_predictions[0, 1] = prediction[0], prediction[1]

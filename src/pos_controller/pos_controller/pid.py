@@ -17,23 +17,55 @@ that puts the output at its limit and stops there, so when the error reverses af
 saturation the output leaves the limit at once.
 
 Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s].
+
+The step is one numba kernel (:func:`pid_update`, inlined into the laws' steps;
+:func:`law_step` is the PID alone, for a compiled loop). Its state is a :class:`PidState`
+of structured arrays read by name; the gains are double-buffered (``params`` (2,), slot
+``control['active']``): a live change is written into the other slot and taken at the
+start of the next step (:func:`pos_controller.law.live_parameters`).
 """
 
 from dataclasses import dataclass, replace
-from typing import Any, Dict, List, Mapping, Sequence, Tuple
+from typing import Any, Dict, List, Mapping, NamedTuple, Sequence, Tuple
 
 import numpy as np
+from numba import njit
 
 from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
 from pos_common.param_spec import check_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import LawOutput, SampleDefence
+from pos_controller.law import (LawOutput, SampleDefence, live_parameters, new_control,
+                                pending_slot, request)
 from pos_controller.parameters import PARAMETERS
 
-__all__ = ['PidGains', 'AxisPid', 'IndependentPid', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS']
+__all__ = ['PidGains', 'IndependentPid', 'PidState', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS',
+           'PID_AXIS', 'PID_GAINS', 'pid_update', 'law_step', 'check_pid_settings',
+           'write_gains']
 
 PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
+
+PID_AXIS = np.dtype([('integral', np.float64), ('derivative', np.float64),
+                     ('previous', np.float64), ('has_previous', np.bool_),
+                     ('others', np.float64)])
+"""One axis's state: I(k) [V], D(k) [V], y(k−1) [rad] (once there is one) and P + D of the
+last step [V] (what the integrator takes when another law drives: bumpless)."""
+PID_GAINS = [('kp', np.float64, (2,)), ('ki', np.float64, (2,)), ('kd', np.float64, (2,)),
+             ('alpha', np.float64, (2,))]
+"""The gains per axis (x, y) as the kernel reads them: Kp, Ki, Kd and α = τ / (τ + Ts)."""
+PID_PARAMETERS = np.dtype(PID_GAINS)
+PID_SETTINGS = np.dtype([('ts', np.float64), ('u_limit', np.float64)])
+
+
+class PidState(NamedTuple):
+    """The PID's state: ``axes`` (2,) PID_AXIS, ``params`` (2,) PID_PARAMETERS (the double
+    buffer), ``control`` (1,) :data:`~pos_controller.law.CONTROL`, ``settings`` (1,)
+    PID_SETTINGS (Ts [s], u_limit [V])."""
+
+    axes: np.ndarray
+    params: np.ndarray
+    control: np.ndarray
+    settings: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -74,69 +106,85 @@ PID_GAIN_FIELDS = ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad', 'derivati
 """PidGains fields, named as the parameters ``pid_<axis>.<field>``."""
 
 
-class AxisPid:
-    """One axis of the PID (see module docstring)."""
+def check_pid_settings(sample_period_s: float, u_limit_v: float) -> None:
+    """Raise ControllerConfigError unless Ts > 0 and u_limit > 0."""
+    if not sample_period_s > 0:
+        raise ControllerConfigError(
+            f'sample_period_s = {sample_period_s!r}: must be > 0 s')
+    if not u_limit_v > 0:
+        raise ControllerConfigError(f"parameter 'u_limit_v' = {u_limit_v!r}: must be > 0 V")
 
-    def __init__(self, gains: PidGains, sample_period_s: float, u_limit_v: float):
-        if not sample_period_s > 0:
-            raise ControllerConfigError(
-                f'sample_period_s = {sample_period_s!r}: must be > 0 s')
-        if not u_limit_v > 0:
-            raise ControllerConfigError(f"parameter 'u_limit_v' = {u_limit_v!r}: must be > 0 V")
-        self.gains = gains
-        self.ts = sample_period_s
-        self.u_limit_v = u_limit_v
-        tau = gains.derivative_filter_s
-        self.alpha = tau / (tau + sample_period_s)
-        self.integral_v = 0.0
-        self.derivative_v = 0.0
-        self.previous_measurement_rad = None
-        self._others_v = 0.0   # P + D of the last update [V]
 
-    def retune(self, gains: PidGains) -> None:
-        """New gains while running; the integrator keeps its value (no bump)."""
-        self.gains = gains
-        tau = gains.derivative_filter_s
-        self.alpha = tau / (tau + self.ts)
+def write_gains(slot: np.void, gains: Sequence[PidGains], sample_period_s: float) -> None:
+    """Both axes' gains into a parameters record (a slot of a double buffer)."""
+    for axis, axis_gains in enumerate(gains):
+        tau = axis_gains.derivative_filter_s
+        slot['kp'][axis] = axis_gains.kp_v_per_rad
+        slot['ki'][axis] = axis_gains.ki_v_per_rad_s
+        slot['kd'][axis] = axis_gains.kd_v_s_per_rad
+        slot['alpha'][axis] = tau / (tau + sample_period_s)
 
-    def track(self, applied_v: float) -> None:
-        """After ``update``: another law drove the stage with ``applied_v`` [V] this step.
 
-        The integrator takes the value that would have produced it, so handing the stage to
-        this PID later is bumpless.
-        """
-        self.integral_v = float(applied_v) - self._others_v
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _pid_axis(state, gains, axis, ts, limit, reference, measurement, terms, at):
+    error = reference - measurement
+    proportional = gains.kp[axis] * error
+    if not state.has_previous:
+        state.previous = measurement
+        state.has_previous = True
+    rate = (measurement - state.previous) / ts
+    alpha = gains.alpha[axis]
+    state.derivative = alpha * state.derivative - gains.kd[axis] * (1.0 - alpha) * rate
+    state.previous = measurement
+    candidate = state.integral + gains.ki[axis] * ts * error
+    others = proportional + state.derivative
+    demand = others + candidate
+    if demand > limit and error > 0:
+        candidate = max(state.integral, limit - others)
+    elif demand < -limit and error < 0:
+        candidate = min(state.integral, -limit - others)
+    state.integral = candidate
+    state.others = others
+    u = min(max(others + candidate, -limit), limit)
+    terms[at] = proportional
+    terms[at + 1] = candidate
+    terms[at + 2] = state.derivative
+    return u, abs(demand) > limit
 
-    def update(self, reference_rad: float, measurement_rad: float
-               ) -> Tuple[float, bool, Tuple[float, float, float]]:
-        """One step; return (u [V], saturated, (P, I, D) [V])."""
-        g = self.gains
-        error = reference_rad - measurement_rad
-        proportional = g.kp_v_per_rad * error
-        if self.previous_measurement_rad is None:
-            self.previous_measurement_rad = measurement_rad
-        rate = (measurement_rad - self.previous_measurement_rad) / self.ts
-        self.derivative_v = (self.alpha * self.derivative_v
-                             - g.kd_v_s_per_rad * (1.0 - self.alpha) * rate)
-        self.previous_measurement_rad = measurement_rad
 
-        candidate = self.integral_v + g.ki_v_per_rad_s * self.ts * error
-        others = proportional + self.derivative_v
-        demand = others + candidate
-        if demand > self.u_limit_v and error > 0:
-            candidate = max(self.integral_v, self.u_limit_v - others)
-        elif demand < -self.u_limit_v and error < 0:
-            candidate = min(self.integral_v, -self.u_limit_v - others)
-        self.integral_v = candidate
-        self._others_v = others
-        unsaturated = others + candidate
-        u = min(max(unsaturated, -self.u_limit_v), self.u_limit_v)
-        saturated = abs(demand) > self.u_limit_v
-        return u, saturated, (proportional, self.integral_v, self.derivative_v)
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def pid_update(axes, gains, ts, limit, reference, measured, u, saturated, terms, at):
+    """Both axes (``axes`` (2,) PID_AXIS; ``gains`` a record with PID_GAINS' fields): u (2,)
+    [V], saturated (2,), terms[at:at+6] (P, I, D per axis [V])."""
+    for axis in range(2):
+        u[axis], saturated[axis] = _pid_axis(axes[axis], gains, axis, ts, limit,
+                                             reference[axis], measured[axis], terms,
+                                             at + 3 * axis)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def law_step(reference_rad, measured_rad, state, u_out, saturated_out, terms_out):
+    """One step of the PID alone: r(k+1), y(k) (2,) [rad] → u_out (2,) [V], saturated_out
+    (2,), terms_out (6,) [V] in PID_TERM_LAYOUT; a pending change of gains lands first."""
+    gains = live_parameters(state.params, state.control)
+    settings = state.settings[0]
+    pid_update(state.axes, gains, settings.ts, settings.u_limit, reference_rad, measured_rad,
+               u_out, saturated_out, terms_out, 0)
+
+
+def pid_state(gains: Sequence[PidGains], sample_period_s: float, u_limit_v: float
+              ) -> PidState:
+    """A PID's state before its first step."""
+    check_pid_settings(sample_period_s, u_limit_v)
+    params = np.zeros(2, PID_PARAMETERS)
+    write_gains(params[0], gains, sample_period_s)
+    settings = np.zeros(1, PID_SETTINGS)
+    settings[0] = (sample_period_s, u_limit_v)
+    return PidState(np.zeros(2, PID_AXIS), params, new_control(), settings)
 
 
 class IndependentPid:
-    """The paper's baseline: one AxisPid per axis, cross-coupling left as a disturbance.
+    """The paper's baseline: one PID per axis, cross-coupling left as a disturbance.
 
     A :class:`~pos_controller.law.ControlLaw`; its gains can be retuned while running.
     """
@@ -147,30 +195,28 @@ class IndependentPid:
 
     def __init__(self, gains_x: PidGains, gains_y: PidGains, sample_period_s: float,
                  u_limit_v: float = 5.0):
-        self.axes = (AxisPid(gains_x, sample_period_s, u_limit_v),
-                     AxisPid(gains_y, sample_period_s, u_limit_v))
+        self.gains = (gains_x, gains_y)
+        self.sample_period_s = sample_period_s
+        self.state = pid_state(self.gains, sample_period_s, u_limit_v)
+        self._u, self._saturated = np.empty(2), np.zeros(2, dtype=np.bool_)
+        self._terms = np.empty(6)
         self.defence = SampleDefence(len(PID_TERM_LAYOUT.split(',')))
         self.events: List[Tuple[str, str]] = []
 
-    def track(self, applied_v) -> None:
-        """Another law applied ``applied_v`` (2,) [V] this step (see AxisPid.track)."""
-        for axis, value in zip(self.axes, applied_v, strict=True):
-            axis.track(value)
+    @property
+    def u_limit_v(self) -> float:
+        return float(self.state.settings[0]['u_limit'])
 
-    def update(self, reference_rad, measurement_rad) -> LawOutput:
+    def update(self, reference_rad, measured_rad) -> LawOutput:
         """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT); a
         non-finite sample is ignored (:class:`~pos_controller.law.SampleDefence`)."""
-        held = self.defence.held(reference_rad, measurement_rad, self.events)
+        held = self.defence.held(reference_rad, measured_rad, self.events)
         if held is not None:
             return held
-        u = np.empty(2)
-        saturated = [False, False]
-        terms = []
-        for i, axis in enumerate(self.axes):
-            u[i], saturated[i], axis_terms = axis.update(float(reference_rad[i]),
-                                                         float(measurement_rad[i]))
-            terms.extend(axis_terms)
-        return self.defence.remember(LawOutput(u, saturated, np.array(terms)))
+        law_step(np.asarray(reference_rad, dtype=float), np.asarray(measured_rad, dtype=float),
+                 self.state, self._u, self._saturated, self._terms)
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy()))
 
     def take_events(self) -> List[Tuple[str, str]]:
         events, self.events = self.events, []
@@ -183,7 +229,8 @@ class IndependentPid:
         raise TypeError('the PID has no estimator (its estimates() is None)')
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
-        """New PID gains (``pid_<axis>.*``) while running; the integrators keep their values.
+        """New PID gains (``pid_<axis>.*``) while running, from the next step on; the
+        integrators keep their values.
 
         ``control_law`` cannot change: a plain PID run has no MVSTC to switch to.
         """
@@ -192,6 +239,7 @@ class IndependentPid:
                               "has the plain PID, which cannot switch laws; run with "
                               "'switchable: true' in the experiment (controller parameter "
                               "'switchable') to switch while running")
-        gains = [PidGains.from_values(values, axis) for axis in 'xy']
-        for axis, axis_gains in zip(self.axes, gains, strict=True):
-            axis.retune(axis_gains)
+        self.gains = tuple(PidGains.from_values(values, axis) for axis in 'xy')
+        write_gains(pending_slot(self.state.params, self.state.control), self.gains,
+                    self.sample_period_s)
+        request(self.state.control)

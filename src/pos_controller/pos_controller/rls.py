@@ -28,17 +28,30 @@ stays bounded. Safeguards:
   each one: an oscillating error crosses zero — so only the first of them is lost;
 - the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
 
-Products and sums run in the order :mod:`pos_common.ordered` states, which the compiled
-kernel (:mod:`pos_controller.kernels`) repeats, so that both give the same numbers.
+The update is one numba kernel (:func:`rls_update`), inlined into MVSTC's step
+(:mod:`pos_controller.mvstc`); :class:`RecursiveLeastSquares` runs it on its own. Its
+settings and counters are records read by field name (``RLS_SETTINGS``, ``RLS_COUNTS``:
+a law's records hold these fields among their own). Sums run from the first index to the
+last, one addition at a time (the shipped numbers depend on that order).
 """
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from pos_common.ordered import dot, matvec, vecmat
+__all__ = ['RlsConfig', 'RecursiveLeastSquares', 'rls_update', 'vecmat', 'norm_rows',
+           'norm_difference_rows', 'RLS_SETTINGS',
+           'RLS_COUNTS']
 
-__all__ = ['RlsConfig', 'RecursiveLeastSquares']
+RLS_SETTINGS = [('noise_variance', np.float64), ('dead_zone', np.float64),
+                ('outlier_threshold', np.float64), ('outlier_window', np.int64),
+                ('outlier_warmup', np.int64), ('instrumental', np.bool_)]
+"""r, the dead zone and the outlier test (see :class:`RlsConfig`), and whether the
+covariance is left unsymmetric (instrumental variables)."""
+RLS_COUNTS = [('updates', np.int64), ('since_outlier', np.int64), ('outliers', np.int64)]
+"""Updates made, samples since the last outlier, isolated outliers not learned."""
 
 
 @dataclass(frozen=True)
@@ -69,11 +82,140 @@ class RlsConfig:
     outlier_warmup_updates: int = 0
 
 
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def vecmat(x, a, out):
+    """out = x @ a (x (n,), a (n, m)), each sum from the first index to the last."""
+    for j in range(a.shape[1]):
+        acc = x[0] * a[0, j]
+        for i in range(1, a.shape[0]):
+            acc += x[i] * a[i, j]
+        out[j] = acc
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def norm_rows(a, rows):
+    """Frobenius norm of a[:rows] (row-major sum of squares)."""
+    total = a[0, 0] * a[0, 0]
+    for i in range(rows):
+        for j in range(a.shape[1]):
+            if i or j:
+                total = total + a[i, j] * a[i, j]
+    return math.sqrt(total)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def norm_difference_rows(a, b, rows):
+    """Frobenius norm of (a − b)[:rows] (row-major sum of squares)."""
+    first = a[0, 0] - b[0, 0]
+    total = first * first
+    for i in range(rows):
+        for j in range(a.shape[1]):
+            if i or j:
+                difference = a[i, j] - b[i, j]
+                total = total + difference * difference
+    return math.sqrt(total)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _isolated_outlier(settings, counts, largest):
+    """Whether a sample of max |ε| = ``largest`` is an isolated outlier (not learned)."""
+    if settings.outlier_threshold <= 0.0:
+        return False
+    if largest <= settings.outlier_threshold:
+        counts.since_outlier += 1
+        return False
+    isolated = (counts.since_outlier >= settings.outlier_window
+                and counts.updates >= settings.outlier_warmup)
+    counts.since_outlier = 0
+    if isolated:
+        counts.outliers += 1
+    return isolated
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def rls_update(theta, covariance, drift, max_diagonal, forgetting, settings, counts, phi,
+               target, z, error, work, updated):
+    """One sample: ε = target − Θᵀφ into ``error`` (m,), then (unless it is skipped) Θ and
+    P updated in place, with the instruments ``z`` (``phi`` itself for least squares).
+    ``settings``/``counts``: records with RLS_SETTINGS'/RLS_COUNTS' fields; ``work`` rows
+    2-5 and ``updated`` (n, n) are scratch."""
+    n = theta.shape[0]
+    for m in range(2):
+        acc = phi[0] * theta[0, m]
+        for i in range(1, n):
+            acc += phi[i] * theta[i, m]
+        error[m] = target[m] - acc
+    largest = max(abs(error[0]), abs(error[1]))
+    if _isolated_outlier(settings, counts, largest) or largest <= settings.dead_zone:
+        return
+    lam = forgetting
+    p_z, gain, phi_p, scale = work[2], work[3], work[4], work[5]
+    for i in range(n):
+        acc = covariance[i, 0] * z[0]
+        for j in range(1, n):
+            acc += covariance[i, j] * z[j]
+        p_z[i] = acc
+    denominator = phi[0] * p_z[0]
+    for i in range(1, n):
+        denominator = denominator + phi[i] * p_z[i]
+    denominator = lam * settings.noise_variance + denominator
+    for i in range(n):
+        gain[i] = p_z[i] / denominator
+    vecmat(phi, covariance, phi_p)
+    for i in range(n):
+        for j in range(n):
+            updated[i, j] = covariance[i, j] - gain[i] * phi_p[j]
+    if lam != 1.0:              # x / 1.0 is x: skipping the division changes no bit
+        for i in range(n):
+            for j in range(n):
+                updated[i, j] = updated[i, j] / lam
+    for i in range(n):
+        updated[i, i] += drift[i]
+    if not settings.instrumental:
+        for i in range(n):
+            for j in range(i + 1, n):   # 0.5 (P + P^T), the diagonal unchanged (exactly)
+                value = 0.5 * (updated[i, j] + updated[j, i])
+                updated[i, j] = value
+                updated[j, i] = value
+    above = False
+    for i in range(n):
+        if updated[i, i] > max_diagonal[i]:
+            above = True
+    if above:
+        for i in range(n):
+            scale[i] = math.sqrt(min(1.0, max_diagonal[i] / max(updated[i, i], 1e-300)))
+        for i in range(n):
+            for j in range(n):
+                updated[i, j] *= scale[i] * scale[j]
+    # Nothing non-finite enters theta or P: an update that would make one is skipped.
+    for i in range(n):
+        for m in range(2):
+            if not math.isfinite(theta[i, m] + gain[i] * error[m]):
+                return
+        for j in range(n):
+            if not math.isfinite(updated[i, j]):
+                return
+    for i in range(n):
+        for m in range(2):
+            theta[i, m] += gain[i] * error[m]
+        for j in range(n):
+            covariance[i, j] = updated[i, j]
+    counts.updates += 1
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _update(theta, covariance, drift, max_diagonal, forgetting, settings, counts, phi, target,
+            z, error, work, updated):
+    rls_update(theta, covariance, drift, max_diagonal, forgetting, settings[0], counts[0], phi,
+               target, z, error, work, updated)
+
+
 class RecursiveLeastSquares:
-    """Multi-output RLS with a shared covariance (see module docstring)."""
+    """The estimator on its own (two outputs; see module docstring): the kernel MVSTC runs."""
 
     def __init__(self, theta0: np.ndarray, covariance0: np.ndarray, config: RlsConfig,
-                 drift: np.ndarray = None, max_diagonal: np.ndarray = None):
+                 drift: np.ndarray = None, max_diagonal: np.ndarray = None,
+                 instrumental: bool = False):
         n = len(theta0)
         self.config = config
         self.theta = np.array(theta0, dtype=float)
@@ -81,51 +223,28 @@ class RecursiveLeastSquares:
         self.drift = np.zeros(n) if drift is None else np.asarray(drift, dtype=float)
         self.max_diagonal = (np.diag(self.covariance).copy() if max_diagonal is None
                              else np.asarray(max_diagonal, dtype=float))
-        self.updates = 0
-        self.since_outlier = 0        # samples since the last outlier
-        self.outliers_ignored = 0     # isolated outliers not learned
+        self.settings = np.zeros(1, np.dtype(RLS_SETTINGS))
+        self.settings[0] = (config.noise_variance, config.dead_zone, config.outlier_threshold,
+                            config.outlier_window, config.outlier_warmup_updates, instrumental)
+        self.counts = np.zeros(1, np.dtype(RLS_COUNTS))
+        self._error, self._work, self._updated = np.zeros(2), np.zeros((6, n)), np.zeros((n, n))
+
+    @property
+    def updates(self) -> int:
+        return int(self.counts[0]['updates'])
+
+    @property
+    def outliers_ignored(self) -> int:
+        return int(self.counts[0]['outliers'])
 
     def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
                ) -> np.ndarray:
-        """One sample; return the prediction error ε (m,) made before the update.
-
-        With ``instrument`` z (n,), the instrumental-variable form: K = P z / (λ r + φᵀ P z),
-        P ← (P − K φᵀ P) / λ + Q — consistent when φ holds noisy measurements and z does not.
-        """
-        error = np.asarray(y, dtype=float) - vecmat(phi, self.theta)
-        largest = np.max(np.abs(error))
-        if self._isolated_outlier(largest) or largest <= self.config.dead_zone:
-            return error
-        lam = self.config.forgetting
-        z = phi if instrument is None else instrument
-        p_z = matvec(self.covariance, z)
-        gain = p_z / (lam * self.config.noise_variance + dot(phi, p_z))
-        theta = self.theta + np.outer(gain, error)
-        covariance = (self.covariance - np.outer(gain, vecmat(phi, self.covariance))) / lam
-        covariance[np.diag_indices_from(covariance)] += self.drift
-        if instrument is None:
-            covariance = 0.5 * (covariance + covariance.T)
-        diagonal = np.diag(covariance)
-        if np.any(diagonal > self.max_diagonal):
-            scale = np.sqrt(np.minimum(1.0, self.max_diagonal / np.maximum(diagonal, 1e-300)))
-            covariance *= np.outer(scale, scale)
-        if not (np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))):
-            return error      # nothing non-finite enters θ or P: the update is skipped
-        self.theta[:] = theta
-        self.covariance = covariance
-        self.updates += 1
-        return error
-
-    def _isolated_outlier(self, largest: float) -> bool:
-        """Whether a sample of max |ε| = ``largest`` is an isolated outlier (not learned)."""
-        config = self.config
-        if config.outlier_threshold <= 0:
-            return False
-        if largest <= config.outlier_threshold:
-            self.since_outlier += 1
-            return False
-        isolated = (self.since_outlier >= config.outlier_window
-                    and self.updates >= config.outlier_warmup_updates)
-        self.since_outlier = 0
-        self.outliers_ignored += isolated
-        return isolated
+        """One sample; return the prediction error ε (2,) made before the update. With
+        ``instrument`` z (n,) the instrumental-variable form (P left unsymmetric: build
+        with ``instrumental=True``): K = P z / (λ r + φᵀ P z), P ← (P − K φᵀ P) / λ + Q."""
+        phi = np.asarray(phi, dtype=float)
+        z = phi if instrument is None else np.asarray(instrument, dtype=float)
+        _update(self.theta, self.covariance, self.drift, self.max_diagonal,
+                float(self.config.forgetting), self.settings, self.counts, phi,
+                np.asarray(y, dtype=float), z, self._error, self._work, self._updated)
+        return self._error.copy()

@@ -2,14 +2,16 @@
 
 Step k as the nodes do it: the plant shows step k, the law answers u(k) aiming at r(k+1),
 the plant applies u(k). One function per kind of law, so that nothing is dispatched per
-step in Python; the plant's arrays come from
-:meth:`pos_plant_sim.kernels.CompiledPlant.kernel_arguments` in that order.
+step in Python; a law's state is its own (``law.state``: :class:`~pos_controller.pid.PidState`,
+:class:`~pos_controller.supervisor.SupervisedState`), stepped by its ``law_step``; the
+plant's arrays come from :meth:`pos_plant_sim.kernels.CompiledPlant.kernel_arguments` in
+that order. Every loop runs with the GIL released.
 """
 
 import numpy as np
 from numba import njit
 
-from pos_controller.kernels import pid_update, supervised_update
+from pos_controller import pid, supervisor
 from pos_plant_sim.kernels import OUT, plant_advance
 
 __all__ = ['run_pid', 'run_supervised', 'run_open_loop']
@@ -18,14 +20,14 @@ _THETA = OUT['theta'].start
 _MEASURED = OUT['measured'].start
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy')
 def _record(out, k, truth, measured):
     truth[k, 0], truth[k, 1] = out[_THETA], out[_THETA + 1]
     measured[k, 0], measured[k, 1] = out[_MEASURED], out[_MEASURED + 1]
 
 
-@njit(cache=True, error_model='numpy')
-def run_pid(steps, reference, pid_state, pid_gains, ts, limit, truth, measured, u_out,
+@njit(cache=True, nogil=True, error_model='numpy')
+def run_pid(steps, reference, law_state, truth, measured, u_out,
             x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay, ring,
             ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
             vibration_noise, out, scratch):
@@ -35,15 +37,14 @@ def run_pid(steps, reference, pid_state, pid_gains, ts, limit, truth, measured, 
     terms = np.empty(6)
     for k in range(steps):
         _record(out, k, truth, measured)
-        pid_update(pid_state, pid_gains, ts, limit, reference[k + 1], measured[k], u,
-                   saturated, terms, 0)
+        pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
         plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
                       thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
                       tone_phase, sensor_noise, vibration_noise, out, scratch)
 
 
-@njit(cache=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy')
 def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
                   x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
                   ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
@@ -58,40 +59,26 @@ def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
                       tone_frequency, tone_phase, sensor_noise, vibration_noise, out, scratch)
 
 
-@njit(cache=True, error_model='numpy')
-def run_supervised(start, steps, reference, truth, measured, u_out, reports, theta,
-                   covariance, drift, max_diagonal, y_history, yhat_history, u_history,
-                   b0_initial, fixed_weight, observer, switching, law_p, law_ints,
-                   prediction_error, pid_state, pid_gains, ts, handback, last_u, safe_u,
-                   safe_theta, history, work, updated, before, small, saturated_pid,
+@njit(cache=True, nogil=True, error_model='numpy')
+def run_supervised(start, steps, reference, truth, measured, u_out, law_state,
                    x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
                    ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
                    vibration_noise, out, scratch):
-    """Steps ``start`` … ``steps`` − 1 of MVSTC under its guard on the plant; reports
-    (steps, 5) holds the guard's (reason, value) of each step (0 when it did not trip) and
-    MVSTC's model switches (see :func:`~pos_controller.kernels.supervised_update`). Returns
-    early, after the step at which the guard tripped, with the next step's index (the
-    caller decides the hand-over, then goes on); ``steps`` when it ran to the end. The law's
-    arrays are CompiledSupervised.kernel_arguments(), the plant's
-    CompiledPlant.kernel_arguments()."""
+    """Steps ``start`` … ``steps`` − 1 of MVSTC under its guard on the plant. Returns early,
+    after a step at which the guard tripped or MVSTC switched models (``law_state.counts``
+    says which), with the next step's index (the caller reports it and decides the
+    hand-over, then goes on); ``steps`` when it ran to the end."""
     u = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
-    report = np.zeros(5)
+    counts = law_state.counts[0]
     for k in range(start, steps):
         _record(out, k, truth, measured)
-        supervised_update(reference[k + 1], measured[k], u, saturated, terms, report, theta,
-                          covariance, drift, max_diagonal, y_history, yhat_history,
-                          u_history, b0_initial, fixed_weight, observer, switching, law_p,
-                          law_ints, prediction_error, pid_state, pid_gains, ts, handback,
-                          last_u, safe_u, safe_theta, history, work, updated, before, small,
-                          saturated_pid)
-        for i in range(5):
-            reports[k, i] = report[i]
+        supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
         plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
                       thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
                       tone_phase, sensor_noise, vibration_noise, out, scratch)
-        if report[0] != 0.0:
+        if counts.trip_reason != 0 or counts.switched:
             return k + 1
     return steps

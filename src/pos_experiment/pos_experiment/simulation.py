@@ -6,10 +6,11 @@ The result is a :class:`~pos_analysis.summary.RunData`, so the same metrics appl
 recording. For fast, deterministic tests, tuning and sweeps; experiments run through the
 nodes.
 
-Two implementations of the same arithmetic: the numpy reference (``StagePlant`` and the
-reference laws), and the compiled kernels (``compiled=True``, the default: the plant and
-the law in one numba loop, :mod:`pos_experiment.loop_kernels`), which give the same numbers
-bit for bit (``test/test_kernels.py``) hundreds of times faster.
+The laws are compiled kernels (:mod:`pos_controller.pid`, :mod:`pos_controller.supervisor`).
+With ``compiled=True`` (the default) the plant and the law run in one numba loop
+(:mod:`pos_experiment.loop_kernels`); with ``compiled=False`` the law is stepped from
+Python on the numpy reference plant (``StagePlant``), the same numbers bit for bit
+(``test/test_kernels.py``).
 """
 
 from typing import Optional, Tuple
@@ -20,9 +21,10 @@ from pos_common.errors import ConfigError
 
 from pos_analysis.summary import RunData
 from pos_common.param_spec import params_file_values
-from pos_controller.kernels import CompiledPid, CompiledSupervised, compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
+from pos_controller.pid import IndependentPid
+from pos_controller.supervisor import SupervisedController
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_experiment.loop_kernels import run_open_loop, run_pid, run_supervised
 from pos_plant_sim.kernels import CompiledPlant
@@ -30,15 +32,7 @@ from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
 
-__all__ = ['simulate', 'compile_law', 'simulate_experiment']
-
-
-def compile_law(law):
-    """The compiled twin of a reference law (see :func:`pos_controller.kernels.compiled_law`);
-    a compiled law as it is."""
-    if isinstance(law, (CompiledPid, CompiledSupervised)):
-        return law
-    return compiled_law(law)
+__all__ = ['simulate', 'simulate_experiment']
 
 
 def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
@@ -46,10 +40,9 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
     """Run ``law`` on the plant over ``duration_s`` [s] of reference ``shape``.
 
     ``on_step(k, law)``, if given, is called before each step (to switch or retune; the
-    compiled loop then runs step by step from Python). With ``compiled`` (default) a
-    reference law is replaced by its compiled twin, which the caller can get with
-    :func:`compile_law` beforehand to inspect it afterwards; with ``compiled=False`` the
-    numpy reference runs, and a compiled law is refused.
+    loop then runs step by step from Python). With ``compiled`` (default) plant and law run
+    in one compiled loop; with ``compiled=False`` the law is stepped from Python on the
+    numpy reference plant.
     """
     ts = plant_config.sample_period_s
     steps = int(round(duration_s / ts))
@@ -59,16 +52,12 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
     measured = np.empty((steps, 2))
     u = np.empty((steps, 2))
     if not compiled:
-        if isinstance(law, (CompiledPid, CompiledSupervised)):
-            raise TypeError('simulate(compiled=False) runs the reference laws only')
         _reference_loop(StagePlant(plant_config), law, reference, on_step, truth, measured, u)
     else:
         plant = CompiledPlant(StagePlant(plant_config), noise_rows=steps + 1)
-        law = compile_law(law)
-        if on_step is not None or not isinstance(law, (CompiledPid, CompiledSupervised,
+        if on_step is not None or not isinstance(law, (IndependentPid, SupervisedController,
                                                        OpenLoop)):
-            # Step by step from Python: a law without a compiled twin (MVSTC on its own)
-            # runs as it is, on the compiled plant.
+            # Step by step from Python, on the compiled plant.
             _reference_loop(plant, law, reference, on_step, truth, measured, u)
         else:
             _compiled_loop(plant, law, reference, steps, truth, measured, u)
@@ -88,26 +77,20 @@ def _reference_loop(plant, law, reference, on_step, truth, measured, u) -> None:
 
 def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
     arrays = plant.kernel_arguments()
-    if isinstance(law, CompiledPid):
-        run_pid(steps, reference, law.state, law.gains, law.ts, law.u_limit_v, truth,
-                measured, u, *arrays)
+    if isinstance(law, IndependentPid):
+        run_pid(steps, reference, law.state, truth, measured, u, *arrays)
     elif isinstance(law, OpenLoop):
         run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
                       *arrays)
     else:
-        reports = np.zeros((steps, 5))
         done = 0
         while done < steps:
-            # The kernel stops after a step where the guard tripped: the hand-over is
-            # decided here, as the compiled law's update() does, before the next step.
-            start, done = done, run_supervised(done, steps, reference, truth, measured, u,
-                                               reports, *law.kernel_arguments(), *arrays)
-            block = reports[start:done]
-            for reason, value, *switch in block[(block[:, 0] != 0) | (block[:, 2] != 0)]:
-                if switch[0]:
-                    law.report_switch(*switch)
-                if reason:
-                    law.report_fallback(int(reason), float(value))
+            # The kernel stops after a step where the guard tripped or MVSTC switched
+            # models: reported (and the hand-over decided) here, as the law's update() does,
+            # before the next step.
+            done = run_supervised(done, steps, reference, truth, measured, u, law.state,
+                                  *arrays)
+            law.report()
 
 
 def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,
@@ -137,8 +120,6 @@ def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bo
     controller = values('controller', LAW_PARAMETERS,
                         {'switchable': True} if config.switchable else None)
     law = make_control_law(controller, ts)
-    if compiled:
-        law = compile_law(law)
     shape = shape_from_parameters(values('trajectory', SHAPE_PARAMETERS))
     data = simulate(plant, law, shape, config.duration_s if duration_s is None else duration_s,
                     on_step=on_step, compiled=compiled)
