@@ -99,8 +99,9 @@ from pos_controller.errors import ControllerConfigError
 from pos_controller.parameters import ESTIMATORS, FORMS, INITIAL_MODELS, PARAMETERS, WEIGHTINGS
 from pos_controller.rls import (RLS_COUNTS, RLS_SETTINGS, norm_difference_rows, norm_rows,
                                  rls_update, vecmat)
-from pos_controller.switching import alternate_theta, maybe_switch, switch_text, track_standby
-from pos_stage_model.carma import fit_initial_model, printed_initial_model, regressor_names
+from pos_controller.switching import (alternate_theta, fitted_model, maybe_switch, switch_text,
+                                      track_standby)
+from pos_stage_model.carma import printed_initial_model, regressor_names
 from pos_stage_model.units import URAD
 
 __all__ = ['MvstcConfig', 'MvstcState', 'mvstc_state', 'mvstc_begin', 'mvstc_finish',
@@ -262,7 +263,7 @@ def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
         return printed_initial_model()
     loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
               else None)
-    return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded)
 
 
 def fixed_weight(b0_initial: np.ndarray, mu: float) -> np.ndarray:

@@ -16,14 +16,16 @@ state is MVSTC's (``standby_theta``, ``previous_errors``, the ``switch_*`` count
 """
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
 
 from pos_controller.rls import vecmat
 from pos_stage_model.carma import fit_initial_model
+from pos_stage_model.perturbation import perturbation
 
-__all__ = ['switch_text', 'alternate_theta', 'track_standby', 'maybe_switch']
+__all__ = ['switch_text', 'fitted_model', 'alternate_theta', 'track_standby', 'maybe_switch']
 
 
 def switch_text(candidate: int, active: float, other: float) -> str:
@@ -34,6 +36,20 @@ def switch_text(candidate: int, active: float, other: float) -> str:
             f'urad rms per step, the other\'s by {math.sqrt(other):.1f} urad')
 
 
+@lru_cache(maxsize=16)
+def _fitted(sample_period_s: float, delay: int, loaded_hz, perturbed: float) -> np.ndarray:
+    model = fit_initial_model(sample_period_s, delay, loaded_hz)
+    model.flags.writeable = False
+    return model
+
+
+def fitted_model(sample_period_s: float, delay: int, loaded_hz=None) -> np.ndarray:
+    """A copy of :func:`~pos_stage_model.carma.fit_initial_model` (fitted once per setting
+    and perturbation: a fit takes a tenth of a second, and every law built needs one or
+    two)."""
+    return _fitted(sample_period_s, delay, loaded_hz, perturbation()).copy()
+
+
 def alternate_theta(config, sample_period_s: float,
                      theta0: np.ndarray) -> np.ndarray:
     """The other candidate of model switching: the loaded fit, or the unloaded fit when the
@@ -41,7 +57,7 @@ def alternate_theta(config, sample_period_s: float,
     if not config.model_switching:
         return np.zeros_like(theta0)
     loaded = None if config.initial_model == 'zoh_fit_loaded' else config.loaded_frequency_hz
-    return fit_initial_model(sample_period_s, config.measurement_delay_steps, loaded)
+    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
