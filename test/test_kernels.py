@@ -1,11 +1,14 @@
-"""The compiled kernels against the numpy references, bit for bit.
+"""The compiled loop against the step-by-step one, bit for bit, and the plant's kernels
+against the numpy references.
 
 Law (PID, MVSTC under its guard), stack hysteresis (Bouc-Wen, Prandtl-Ishlinskii, none) and
 stage (unloaded, antenna from the start), every pair of their values at least once, run 0.5 s
-of the circle on the default stage with sensor noise, once through the references and once
-through the compiled loop: truth, measurement and input are equal to the last bit. The
-plant's features the default stage leaves off (amplifier bandwidth and slew, creep, base
-vibration, sensor delay) and the guard's switches and retunes are checked the same way, and
+of the circle on the default stage with sensor noise, once stepped from Python on the numpy
+plant (what the nodes do) and once in the compiled loop: truth, measurement and input are
+equal to the last bit (the laws' arithmetic itself is checked against the paper's equations
+by test_law_oracles.py). The plant's features the default stage leaves off (amplifier
+bandwidth and slew, creep, base vibration, sensor delay), the guard's hand-over and the live
+changes (double-buffered, landing at a step boundary) are checked the same way, and
 Bouc-Wen's closed form against a fine numerical integration of its ODE.
 """
 
@@ -17,10 +20,9 @@ from scipy.integrate import solve_ivp
 
 from harness import ROOT
 from pos_common.param_spec import params_file_values
-from pos_controller.kernels import CompiledSupervised, compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
-from pos_experiment.simulation import compile_law, simulate
+from pos_experiment.simulation import simulate
 from pos_plant_sim.hysteresis import bouc_wen_state
 from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
@@ -85,47 +87,64 @@ def test_if_the_plant_has_every_feature_on_then_the_compiled_plant_equals_the_re
     assert reference.step_index == compiled.step_index == 2500
 
 
-def test_if_the_law_is_switched_and_retuned_then_the_compiled_law_follows_the_reference():
+def test_if_the_law_is_switched_and_retuned_then_each_change_lands_at_the_next_step():
+    """Live changes between steps: the operator's law switches (events, bumpless) and
+    retunes are written into the inactive slot of the double-buffered parameters and land
+    at the start of the next step, recorded with that step; the run equals the compiled
+    loop's run in blocks between the changes, bit for bit; the recording's per-step
+    estimates are estimates() laid end to end."""
+    from pos_experiment.loop_kernels import run_supervised
     config = _plant()
-    reference, compiled = _law('mvstc'), compiled_law(_law('mvstc'))
-    assert isinstance(compiled, CompiledSupervised)
-    plants = StagePlant(config), CompiledPlant(StagePlant(config))
+    laws = _law('mvstc'), _law('mvstc')
     changes = {1500: ('control_law', 'pid'), 2500: ('control_law', 'mvstc'),
                3000: ('mvstc.rho', 4.0), 3500: ('pid_x.ki_v_per_rad_s', 3e5)}
     values = params_file_values([CONFIG / 'controller_pid.yaml',
                                  CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS)
-    reference_circle = np.column_stack(CIRCLE.sample(np.arange(4001) * TS))
-    events = ([], [])
+    circle = np.column_stack(CIRCLE.sample(np.arange(4001) * TS))
+    stepped, plant = laws[0], CompiledPlant(StagePlant(config), noise_rows=4001)
+    u_stepped = np.empty((4000, 2))
     for k in range(4000):
         if k in changes:
             name, value = changes[k]
             values = dict(values, **{name: value})
-            for law in (reference, compiled):
-                law.retune(values, [name])
-        results = []
-        for law, plant, log in zip((reference, compiled), plants, events, strict=True):
-            out = plant.outputs()
-            result = law.update(reference_circle[k + 1], out.measured_rad)
-            plant.advance(result.u_v)
-            log.extend(law.take_events())
-            results.append(result)
-        (u, saturated, terms), (u_compiled, saturated_compiled, terms_compiled) = results
-        assert np.array_equal(u_compiled, u) and list(saturated_compiled) == list(saturated), k
-        assert np.array_equal(terms_compiled, terms), k
-        assert (compiled.source, compiled.health) == (reference.source, reference.health), k
-        # What the node records every step: the compiled kernel's row and the reference's
-        # through write_estimates, both equal to the reference's estimates() laid end to end.
-        expected = reference.estimates()
+            stepped.retune(values, [name])
+            control = stepped.state.control[0]
+            assert control['pending'] and control['landed_step'] == (-1 if k == 1500 else
+                                                                     max(c for c in changes
+                                                                         if c < k))
+        result = stepped.update(circle[k + 1], plant.outputs().measured_rad)
+        plant.advance(result.u_v)
+        u_stepped[k] = result.u_v
+        if k in changes:
+            control = stepped.state.control[0]
+            assert not control['pending'] and control['landed_step'] == k == control['step'] - 1
+        expected = stepped.estimates()
         expected = np.concatenate([expected.parameters, expected.covariance_diagonal,
                                    [expected.covariance_trace], expected.prediction_error_rad])
-        rows = np.full((2, len(expected)), np.nan)
-        compiled.estimates_into(rows[0])
-        reference.estimates_into(rows[1])
-        assert np.array_equal(rows[0], expected) and np.array_equal(rows[1], expected), k
-    assert events[0] == events[1] and [c for c, _ in events[0]] == ['law_switch'] * 2
-    mine, theirs = compiled.estimates(), reference.estimates()
-    for a, b in zip(mine, theirs, strict=True):
-        assert np.array_equal(a, b)
+        row = np.full(len(expected), np.nan)
+        stepped.estimates_into(row)
+        assert np.array_equal(row, expected), k
+    live = stepped.state.params[stepped.state.control[0]['active']]
+    assert live['rho'] == 4.0 and live['ki'][0] == 3e5
+    assert [c for c, _ in stepped.take_events()] == ['law_switch'] * 2
+    # The compiled loop, the same changes between its blocks.
+    blocked = laws[1]
+    plant = CompiledPlant(StagePlant(config), noise_rows=4001)
+    truth, measured, u = np.empty((4000, 2)), np.empty((4000, 2)), np.empty((4000, 2))
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS)
+    done = 0
+    for end in (*sorted(changes), 4000):
+        while done < end:
+            done = run_supervised(done, end, circle, truth, measured, u, blocked.state,
+                                  *plant.kernel_arguments())
+            blocked.report()
+        if end in changes:
+            name, value = changes[end]
+            values = dict(values, **{name: value})
+            blocked.retune(values, [name])
+    assert np.array_equal(u, u_stepped)
+    assert [c for c, _ in blocked.take_events()] == ['law_switch'] * 2
 
 
 @pytest.mark.parametrize('case', ['scheduled_pid', 'hold', 'model_switch'])
@@ -145,7 +164,7 @@ def test_if_the_guard_trips_in_the_compiled_loop_then_it_hands_over_as_the_refer
     }[case]
     reference = _law('mvstc', **overrides)
     expected = simulate(config, reference, CIRCLE, duration, compiled=False)
-    compiled = compile_law(_law('mvstc', **overrides))
+    compiled = _law('mvstc', **overrides)
     actual = simulate(config, compiled, CIRCLE, duration)
     events = reference.take_events()
     assert [code for code, _ in events] == codes

@@ -14,13 +14,12 @@ import pytest
 
 from harness import ROOT
 from pos_common.param_spec import params_file_values
-from pos_controller.mvstc import Mvstc, MvstcConfig
 from pos_controller.open_loop import OpenLoop
 from pos_stage_model.carma import fit_initial_model
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_analysis.metrics import staircase, step_responses, tracking_error_stats
-from pos_experiment.simulation import compile_law, simulate
+from pos_experiment.simulation import simulate
 from pos_experiment.sweeps import ADAPT_EVERYTHING
 from pos_plant_sim.plant import plant_config_from_file
 from pos_stage_model.model import discretize, eq27_model
@@ -33,12 +32,11 @@ NOISE_FREE = {'sensor_noise_rms_m': 0.0, 'sensor_quantization_m': 0.0}
 
 
 def controller(**overrides):
-    """The shipped MVSTC under its guard, compiled (the same numbers as the reference:
-    test_kernels.py), so that the law simulate() steps is the one the test inspects."""
+    """The shipped MVSTC under its guard."""
     values = params_file_values([CONFIG / 'controller_pid.yaml',
                                  CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS,
                                 overrides)
-    return compile_law(make_control_law(values, TS))
+    return make_control_law(values, TS)
 
 
 def plant(**overrides):
@@ -75,9 +73,11 @@ def test_if_the_weighting_is_the_papers_then_the_scalar_offset_formula_holds():
     lam = 7.5**2 / theta[4, 0]
     predicted = lam * a1 / (b1 + lam * a1)
     assert predicted == pytest.approx(0.01, abs=0.002)
-    law = Mvstc(MvstcConfig(weighting='paper', mu=7.5, initial_covariance_y=1e-30,
-                            initial_covariance_u=1e-30, initial_covariance_c=1e-30,
-                            drift_c=0.0), TS)
+    law = make_control_law(dict(PARAMETERS.defaults(), **{
+        'control_law': 'mvstc', 'mvstc.weighting': 'paper', 'mvstc.mu': 7.5,
+        'mvstc.initial_covariance_y': 1e-30, 'mvstc.initial_covariance_u': 1e-30,
+        'mvstc.initial_covariance_c': 1e-30, 'mvstc.drift_c': 0.0,
+        'guard.enabled': False}), TS)       # the law alone
     hold = Step('x', 100e-6, 0.0)
     data = simulate(plant(hysteresis_model='none', **NOISE_FREE), law, hold, 0.2)
     offset = 1 - data.truth_rad[-1, 0] / 100e-6
@@ -267,14 +267,6 @@ def test_if_the_antenna_is_mounted_after_30_s_then_it_is_learned_as_fast():
 LATE_MOUNT_ACHIEVED = 2.31
 
 
-def reference_law(**overrides):
-    """The shipped MVSTC under its guard, the numpy reference (to inspect its estimator)."""
-    values = params_file_values([CONFIG / 'controller_pid.yaml',
-                                 CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS,
-                                overrides)
-    return make_control_law(values, TS)
-
-
 FROZEN = {'mvstc.initial_covariance_y': 1e-30, 'mvstc.initial_covariance_u': 1e-30,
           'mvstc.initial_covariance_c': 1e-30, 'mvstc.drift_c': 0.0}
 
@@ -363,18 +355,18 @@ def _a_at_1(theta):
 
 def test_if_every_prediction_error_is_inside_the_dead_zone_then_the_estimator_never_updates():
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
-    still = reference_law(**{'mvstc.dead_zone_urad': 1000.0, 'mvstc.model_switching': False})
-    initial = still.mvstc.theta.copy()
-    simulate(plant(), still, shape, 0.05, compiled=False)
-    assert still.mvstc.rls.updates == 0
-    np.testing.assert_array_equal(still.mvstc.theta, initial)
-    learning = reference_law()
-    simulate(plant(), learning, shape, 0.05, compiled=False)
-    assert learning.mvstc.rls.updates == 500 - 3      # from the third step on (φ needs Y(k-1))
+    still = controller(**{'mvstc.dead_zone_urad': 1000.0, 'mvstc.model_switching': False})
+    initial = still.theta.copy()
+    simulate(plant(), still, shape, 0.05)
+    assert still.counts['updates'] == 0
+    np.testing.assert_array_equal(still.theta, initial)
+    learning = controller()
+    simulate(plant(), learning, shape, 0.05)
+    assert learning.counts['updates'] == 500 - 3    # from the third step on (φ needs Y(k-1))
     # 2 urad (about 2 sigma of the prediction error under the sensor noise): some skipped
-    some = reference_law(**{'mvstc.dead_zone_urad': 2.0})
-    simulate(plant(), some, shape, 0.05, compiled=False)
-    assert 0 < some.mvstc.rls.updates < 497 // 2
+    some = controller(**{'mvstc.dead_zone_urad': 2.0})
+    simulate(plant(), some, shape, 0.05)
+    assert 0 < some.counts['updates'] < 497 // 2
 
 
 def _faulty_loop(law, fault, steps=2000, seed=1):
@@ -409,22 +401,19 @@ def _chattering_from(k, measured):
     return measured + (60e-6 if k % 2 else -60e-6) if k >= FAULT_AT else measured
 
 
-@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
 @pytest.mark.parametrize('fault, overrides, step, reason, then', [
     (_spike_once, {}, FAULT_AT + 1, 'parameters jumped by', 'pid'),
     (_chattering_from, {'guard.max_prediction_error_urad': 20.0}, FAULT_AT + 19,
      'above 20 urad for 20 steps', 'hold'),
 ], ids=['parameter_jump', 'prediction_error'])
 def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
-        compiled, fault, overrides, step, reason, then):
+        fault, overrides, step, reason, then):
     """A 5 mrad spike: the update after it moves G, B by 1100 % (> 200 %).
     60 urad of chatter against a 20 urad limit: after error_steps = 20 steps in a row.
     Nothing before the fault (the normal step-to-step change is under 0.02 %). After the
     spike the PID takes over at half gain, stable with 12 dB of margin on the
     last healthy model; the chatter's record fits no model on which a PID is stable: hold."""
-    law = reference_law(**overrides)
-    if compiled:
-        law = compile_law(law)
+    law = controller(**overrides)
     events = _faulty_loop(law, fault)
     assert [(k, code) for k, code, _ in events] == [(step, 'estimator_fallback')]
     assert reason in events[0][2]
@@ -437,63 +426,49 @@ def test_if_the_sensor_fails_then_the_guard_trips_at_the_step_its_rule_says(
 @pytest.mark.parametrize('law_name', ['mvstc', 'pid', 'open_loop'])
 def test_if_a_sample_is_not_finite_then_the_law_ignores_it_and_holds_its_input(law_name):
     """The cores defend themselves, whoever calls them: a NaN measurement (step 300; the
-    open loop reads none) or an inf reference (step 301) is ignored — the estimate, the
-    covariance and the PID's state do not change, the last input is held, one event — and
-    the law goes on as if the sample had not come; reference and compiled alike, bit for
-    bit."""
+    open loop reads none) or an inf reference (step 301) is ignored — no array of the law's
+    state changes (the estimate, the covariance, the PID's), the last input is held, one
+    event — and the law goes on."""
     from pos_plant_sim.plant import StagePlant
-
-    def make(compiled):
-        values = params_file_values([CONFIG / 'controller_pid.yaml',
-                                     CONFIG / 'controller_mvstc.yaml'], 'controller',
-                                    PARAMETERS, {'control_law': law_name})
-        law = make_control_law(values, TS)
-        return compile_law(law) if compiled else law
-
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml'], 'controller',
+                                PARAMETERS, {'control_law': law_name})
+    law = make_control_law(values, TS)
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     reference = np.column_stack(shape.sample(np.arange(801) * TS))
     held_steps = (301,) if law_name == 'open_loop' else (300, 301)   # it reads no sensor
-    outputs = {}
-    for compiled in (False, True):
-        law = make(compiled)
-        stage = StagePlant(plant(**NOISE_FREE))
-        rows, events = [], []
-        for k in range(800):
-            measured = stage.outputs().measured_rad.copy()
-            target = reference[k + 1]
-            if k == 300:
-                measured = np.array([np.nan, measured[1]])
-            if k == 301:
-                target = np.array([np.inf, target[1]])
-            before = law.estimates()
-            u, saturated, terms = law.update(target, measured)
-            if k in held_steps:
-                assert np.array_equal(u, rows[-1]) and not any(saturated), (k, compiled)
-                assert np.all(np.isnan(terms))
-                if before is not None:
-                    assert np.array_equal(law.estimates().parameters, before.parameters)
-                    assert np.array_equal(law.estimates().covariance_diagonal,
-                                          before.covariance_diagonal)
-            events += [(k, code) for code, _ in law.take_events()]
-            rows.append(np.array(u))
-            stage.advance(u)
-        # One event, then at the 10th, 100th, ... ignored sample.
-        assert events == [(held_steps[0], 'non_finite_sample')]
-        assert law.defence.ignored == len(held_steps)
-        assert np.all(np.isfinite(rows))
-        outputs[compiled] = np.array(rows)
-    assert np.array_equal(outputs[False], outputs[True])
+    stage = StagePlant(plant(**NOISE_FREE))
+    rows, events = [], []
+    for k in range(800):
+        measured = stage.outputs().measured_rad.copy()
+        target = reference[k + 1]
+        if k == 300:
+            measured = np.array([np.nan, measured[1]])
+        if k == 301:
+            target = np.array([np.inf, target[1]])
+        before = [a.copy() for a in getattr(law, 'state', ())]
+        u, saturated, terms = law.update(target, measured)
+        if k in held_steps:
+            assert np.array_equal(u, rows[-1]) and not any(saturated), k
+            assert np.all(np.isnan(terms))
+            for old, new in zip(before, getattr(law, 'state', ()), strict=True):
+                assert np.array_equal(old, new), k
+        events += [(k, code) for code, _ in law.take_events()]
+        rows.append(np.array(u))
+        stage.advance(u)
+    # One event, then at the 10th, 100th, ... ignored sample.
+    assert events == [(held_steps[0], 'non_finite_sample')]
+    assert law.defence.ignored == len(held_steps)
+    assert np.all(np.isfinite(rows)) and np.ptp(np.array(rows)[302:]) > 0.1   # goes on
 
 
-@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
+@pytest.mark.parametrize('compiled', [False, True], ids=['python_loop', 'compiled_loop'])
 def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_steps(compiled):
     """A reference beyond the stage's reach (1500 urad > 5 V x 240.6 urad/V) from 10 ms on:
     MVSTC's demand stays beyond 5 V; with saturated_steps = 200 the guard hands over, with
     the shipped 1000 (0.1 s) not within the 50 ms."""
     def run(saturated_steps):
-        law = reference_law(**{'guard.saturated_steps': saturated_steps})
-        if compiled:
-            law = compile_law(law)
+        law = controller(**{'guard.saturated_steps': saturated_steps})
         data = simulate(plant(**NOISE_FREE), law, Step('x', 1500e-6, 0.01), 0.05,
                         compiled=compiled)
         return law, data
@@ -508,24 +483,20 @@ def test_if_the_input_saturates_for_long_then_the_guard_trips_after_saturated_st
     assert not law.take_events() and law.active == 'mvstc'
 
 
-@pytest.mark.parametrize('compiled', [False, True], ids=['reference', 'compiled'])
-def test_if_the_steady_state_gain_is_singular_then_the_step_is_finite_and_the_guard_acts(
-        compiled):
+def test_if_the_steady_state_gain_is_singular_then_the_step_is_finite_and_the_guard_acts():
     """B(1) = B0 + B1 + ... singular (the estimate's input blocks summing to zero): the
     steady-state input U_ss is then inf/NaN; no exception, the stage gets a finite input
-    (the guard hands over at once: a non-finite demand), reference and compiled alike."""
+    (the guard hands over at once: a non-finite demand)."""
     from pos_plant_sim.plant import StagePlant
     # A dead zone wider than any error: no update moves the crafted estimate.
-    law = reference_law(**{'mvstc.dead_zone_urad': 1000.0})
-    if compiled:
-        law = compile_law(law)
+    law = controller(**{'mvstc.dead_zone_urad': 1000.0})
     stage = StagePlant(plant(**NOISE_FREE))
     shape = Ellipse(600e-6, 600e-6, 1.0, 0.0)
     reference = np.column_stack(shape.sample(np.arange(401) * TS))
     events = []
     for k in range(400):
         if k == 200:
-            theta = law.theta if compiled else law.mvstc.rls.theta
+            theta = law.theta
             theta[6:8] = -theta[4:6]            # B1 = -B0, the further blocks 0: B(1) = 0
             theta[8:-1] = 0.0
         with np.errstate(divide='ignore', invalid='ignore'):

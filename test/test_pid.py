@@ -7,7 +7,7 @@ import pytest
 import yaml
 from scipy import signal
 
-from pos_controller.pid import AxisPid, IndependentPid, PidGains
+from pos_controller.pid import IndependentPid, PidGains
 from pos_plant_sim.plant import PlantConfig, StagePlant
 from pos_stage_model.model import EQ27_PATHS_URAD
 from pos_stage_model.units import URAD
@@ -16,9 +16,22 @@ ROOT = Path(__file__).resolve().parents[1]
 TS = 1e-4
 
 
+class _Axis:
+    """One axis of the PID (x; y runs the same numbers and must give the same)."""
+
+    def __init__(self, gains: PidGains, sample_period_s: float, u_limit_v: float):
+        self.pid = IndependentPid(gains, gains, sample_period_s, u_limit_v)
+
+    def update(self, reference, measurement):
+        u, saturated, terms = self.pid.update(np.full(2, reference), np.full(2, measurement))
+        assert u[0] == u[1] and saturated[0] == saturated[1]
+        assert np.array_equal(terms[:3], terms[3:])
+        return u[0], saturated[0], tuple(terms[:3])
+
+
 def test_if_three_steps_are_computed_by_hand_then_the_pid_matches():
     # Ts = 1 ms, tau = 1 ms -> alpha = 0.5; see the module docstring's law.
-    pid = AxisPid(PidGains(2.0, 100.0, 0.01, 1e-3), 1e-3, u_limit_v=10.0)
+    pid = _Axis(PidGains(2.0, 100.0, 0.01, 1e-3), 1e-3, u_limit_v=10.0)
     u1, _, terms1 = pid.update(1.0, 0.0)    # P 2, I 0.1, D 0
     u2, _, terms2 = pid.update(1.0, 0.5)    # P 1, I 0.15, D -0.01*0.5*500 = -2.5
     u3, _, terms3 = pid.update(1.0, 0.75)   # P 0.5, I 0.175, D 0.5*-2.5 - 0.01*0.5*250
@@ -29,12 +42,32 @@ def test_if_three_steps_are_computed_by_hand_then_the_pid_matches():
 
 
 def test_if_the_output_saturates_then_the_integrator_stops_at_the_limit_and_recovers_at_once():
-    pid = AxisPid(PidGains(0.0, 1000.0, 0.0, 0.0), 1e-3, u_limit_v=1.0)
+    pid = _Axis(PidGains(0.0, 1000.0, 0.0, 0.0), 1e-3, u_limit_v=1.0)
     for _ in range(100):
         u, saturated, (_, integral, _) = pid.update(10.0, 0.0)
     assert (u, saturated, integral) == (1.0, True, pytest.approx(1.0))
     u, _, _ = pid.update(-10.0, 0.0)  # without anti-windup the integral would be 100 V
     assert u == -1.0
+
+
+def test_if_the_gains_are_retuned_between_steps_then_the_next_step_uses_them_and_says_when():
+    """The gains are double-buffered: a retune writes the inactive slot, and the kernel takes
+    it at the start of the next step, recording that step; the integrator keeps its value."""
+    from pos_controller.parameters import PARAMETERS
+    values = dict(PARAMETERS.defaults(), control_law='pid')
+    pid = IndependentPid(PidGains.from_values(values, 'x'), PidGains.from_values(values, 'y'),
+                         1e-3)
+    for _ in range(3):
+        pid.update(np.full(2, 1e-6), np.zeros(2))
+    integral = pid.state.axes['integral'].copy()
+    control = pid.state.control[0]
+    pid.retune(dict(values, **{'pid_x.kp_v_per_rad': 1000.0}), ['pid_x.kp_v_per_rad'])
+    assert control['pending'] and control['active'] == 0 and control['landed_step'] == -1
+    assert pid.state.params[0]['kp'][0] == 0.0 and pid.state.params[1]['kp'][0] == 1000.0
+    _, _, terms = pid.update(np.full(2, 1e-6), np.zeros(2))
+    assert not control['pending'] and control['active'] == 1 and control['landed_step'] == 3
+    assert terms[0] == pytest.approx(1000.0 * 1e-6) and terms[3] == 0.0   # P, x only
+    assert terms[1] == pytest.approx(integral[0] + values['pid_x.ki_v_per_rad_s'] * 1e-3 * 1e-6)
 
 
 def _shipped_gains():

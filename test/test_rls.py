@@ -6,14 +6,14 @@ With prior (Θ0, P0), noise variance r and forgetting λ, n samples give (inform
     Θ_n   = P_n (λⁿ P0⁻¹ Θ0 + Σ_k λ^{n−k} z_k y_kᵀ / r)
 
 with z = φ for least squares and z the instruments for instrumental variables: the batch
-estimates computed here with numpy.linalg.solve, independently of the recursion. The compiled
-kernel's update must equal the reference class bit for bit.
+estimates computed here with numpy.linalg.solve, independently of the recursion; and the
+kernel's update, sample by sample, against the oracle's (test/oracles/laws.py).
 """
 
 import numpy as np
 import pytest
 
-from pos_controller import kernels
+from oracles import laws as oracle
 from pos_controller.rls import RecursiveLeastSquares, RlsConfig
 
 N_PARAMETERS, N_OUTPUTS, N_SAMPLES = 9, 2, 400
@@ -42,7 +42,8 @@ def _batch(phi, y, z, theta0, covariance0, r, lam):
 
 def _recursive(phi, y, z, theta0, covariance0, config, **kwargs):
     rls = RecursiveLeastSquares(theta0, covariance0, config,
-                                max_diagonal=np.full(N_PARAMETERS, np.inf), **kwargs)
+                                max_diagonal=np.full(N_PARAMETERS, np.inf),
+                                instrumental=z is not None, **kwargs)
     for k in range(len(phi)):
         rls.update(phi[k], y[k], None if z is None else z[k])
     return rls
@@ -72,12 +73,12 @@ def test_if_the_regressor_holds_noisy_measurements_then_iv_is_consistent_and_ls_
     from the noise-free regressor is not (both checked against the truth)."""
     rng = np.random.default_rng(4)
     true_phi = rng.standard_normal((20000, 2))
-    theta_true = np.array([[1.5], [-0.7]])
-    y = true_phi @ theta_true + 0.01 * rng.standard_normal((20000, 1))
+    theta_true = np.array([[1.5, 0.4], [-0.7, 1.1]])
+    y = true_phi @ theta_true + 0.01 * rng.standard_normal((20000, 2))
     noisy_phi = true_phi + 0.5 * rng.standard_normal(true_phi.shape)
     config = RlsConfig(1.0, 1.0, 0.0)
-    ls = RecursiveLeastSquares(np.zeros((2, 1)), np.eye(2) * 100, config)
-    iv = RecursiveLeastSquares(np.zeros((2, 1)), np.eye(2) * 100, config)
+    ls = RecursiveLeastSquares(np.zeros((2, 2)), np.eye(2) * 100, config)
+    iv = RecursiveLeastSquares(np.zeros((2, 2)), np.eye(2) * 100, config, instrumental=True)
     for k in range(len(y)):
         ls.update(noisy_phi[k], y[k])
         iv.update(noisy_phi[k], y[k], instrument=true_phi[k])
@@ -110,9 +111,9 @@ def test_if_parameters_drift_then_q_is_added_to_the_diagonal_after_the_update():
     covariance0 = np.diag([2.0, 1.0, 0.5])
     phi = np.array([1.0, -2.0, 0.5])
     drift = np.array([1e-3, 0.0, 5e-2])
-    rls = RecursiveLeastSquares(np.zeros((3, 1)), covariance0, RlsConfig(1.0, 0.25, 0.0),
+    rls = RecursiveLeastSquares(np.zeros((3, 2)), covariance0, RlsConfig(1.0, 0.25, 0.0),
                                 drift=drift, max_diagonal=np.full(3, 10.0))
-    rls.update(phi, np.array([1.0]))
+    rls.update(phi, np.array([1.0, 0.0]))
     p_phi = covariance0 @ phi
     expected = covariance0 - np.outer(p_phi, p_phi) / (0.25 + phi @ p_phi) + np.diag(drift)
     np.testing.assert_allclose(rls.covariance, expected, rtol=1e-14)
@@ -125,12 +126,12 @@ def test_if_the_covariance_grows_past_its_bound_then_it_is_scaled_back_keeping_c
     correlation matrix is unchanged."""
     rng = np.random.default_rng(6)
     bound = np.array([4.0, 4.0, 1.0])
-    rls = RecursiveLeastSquares(np.zeros((3, 1)), np.eye(3), RlsConfig(0.5, 1.0, 0.0),
+    rls = RecursiveLeastSquares(np.zeros((3, 2)), np.eye(3), RlsConfig(0.5, 1.0, 0.0),
                                 max_diagonal=bound)
     for _ in range(50):
         phi = np.array([1.0, 0.0, 0.0]) + 0.1 * rng.standard_normal(3)
         before = rls.covariance.copy()
-        rls.update(phi, np.array([rng.standard_normal()]))
+        rls.update(phi, np.array([rng.standard_normal(), 0.0]))
         unbounded = (before - np.outer(before @ phi, phi @ before)
                      / (0.5 + phi @ before @ phi)) / 0.5
         scale = np.sqrt(np.minimum(1.0, bound / np.diag(unbounded)))
@@ -144,11 +145,13 @@ def test_if_the_covariance_grows_past_its_bound_then_it_is_scaled_back_keeping_c
 
 @pytest.mark.parametrize('samples', ['clean', 'hostile', 'outliers'])
 @pytest.mark.parametrize('estimator', ['least_squares', 'instrumental_variable'])
-def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_bit_for_bit(
+def test_if_the_kernel_runs_a_data_set_then_each_update_is_the_oracles_and_none_is_unsafe(
         estimator, samples):
-    """Also with hostile samples (a regressor of 1e300, an inf target, a NaN regressor):
-    an update that would put a non-finite value into θ or P is skipped, in both; and with
-    isolated outliers and runs of them (the outlier test on)."""
+    """Each sample's update (with drift, forgetting, the dead zone and the bound on P)
+    equals the oracle's from the same state within 1e-9 of the largest value; hostile
+    samples (a regressor of 1e300, an inf target, a NaN regressor) are skipped, nothing
+    non-finite enters θ or P; isolated outliers and runs of them (the outlier test on):
+    each isolated one ignored, a run learned from its second sample."""
     phi, y, instruments, _ = _data(7)
     phi, y = phi.copy(), y.copy()
     config = RlsConfig(0.995, 0.3, 0.01)
@@ -163,38 +166,35 @@ def test_if_the_compiled_update_runs_the_same_data_then_it_equals_the_reference_
                            outlier_warmup_updates=100)
     drift = np.linspace(1e-6, 1e-4, N_PARAMETERS)
     bound = np.full(N_PARAMETERS, 3.0)
-    reference = RecursiveLeastSquares(np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS),
-                                      config, drift=drift, max_diagonal=bound)
-    theta, covariance = np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS)
-    p = np.zeros(kernels._FLOAT_SLOTS)
-    p[kernels._FORGETTING], p[kernels._NOISE_VARIANCE] = config.forgetting, config.noise_variance
-    p[kernels._DEAD_ZONE] = config.dead_zone
-    p[kernels._OUTLIER_THRESHOLD] = config.outlier_threshold
-    ints = np.zeros(kernels._INT_SLOTS, dtype=np.int64)
-    ints[kernels._INSTRUMENTAL] = int(estimator == 'instrumental_variable')
-    ints[kernels._OUTLIER_WINDOW] = config.outlier_window
-    ints[kernels._OUTLIER_WARMUP] = config.outlier_warmup_updates
-    error, work = np.zeros(2), np.zeros((6, N_PARAMETERS))
-    updated = np.zeros((N_PARAMETERS, N_PARAMETERS))
+    instrumental = estimator == 'instrumental_variable'
+    rls = RecursiveLeastSquares(np.zeros((N_PARAMETERS, 2)), np.eye(N_PARAMETERS), config,
+                                drift=drift, max_diagonal=bound, instrumental=instrumental)
+    compared = 0
     for k in range(N_SAMPLES):
-        z = instruments[k] if estimator == 'instrumental_variable' else phi[k]
+        z = instruments[k] if instrumental else phi[k]
+        theta, covariance, updates = rls.theta.copy(), rls.covariance.copy(), rls.updates
         with np.errstate(over='ignore', invalid='ignore'):     # the hostile samples'
-            reference.update(phi[k], y[k], None if estimator == 'least_squares' else z)
-        kernels._rls_update(theta, covariance, drift, bound, p, ints, phi[k], y[k], z, error,
-                            work, updated)
-    np.testing.assert_array_equal(theta, reference.theta)
-    np.testing.assert_array_equal(covariance, reference.covariance)
-    assert ints[kernels._UPDATES] == reference.updates > 0
-    assert ints[kernels._OUTLIERS] == reference.outliers_ignored
-    assert np.all(np.isfinite(theta)) and np.all(np.isfinite(covariance))
+            error = rls.update(phi[k], y[k], z if instrumental else None)
+            if rls.updates == updates:
+                continue
+            expected = oracle.rls(theta, covariance, phi[k], y[k], z, config.forgetting,
+                                  config.noise_variance, drift, bound, config.dead_zone,
+                                  not instrumental)
+        for name, actual, wanted in zip(('theta', 'P', 'error'), (rls.theta, rls.covariance,
+                                                                  error), expected):
+            np.testing.assert_allclose(actual, wanted, rtol=0,
+                                       atol=1e-9 * np.max(np.abs(actual)), err_msg=(name, k))
+        compared += 1
+    assert compared == rls.updates > N_SAMPLES // 2
+    assert np.all(np.isfinite(rls.theta)) and np.all(np.isfinite(rls.covariance))
     if samples == 'outliers':
         # Every isolated one after the warm-up, and the first of the run of six.
-        assert reference.outliers_ignored == len(range(150, 300, 97)) + 1
+        assert rls.outliers_ignored == len(range(150, 300, 97)) + 1
         return
-    hostile = samples == 'hostile'
-    skipped = N_SAMPLES - reference.updates
+    skipped = N_SAMPLES - rls.updates
     # The inf targets and NaN regressors always; the 1e300 regressors where they overflow.
-    assert skipped >= 2 * len(range(70, N_SAMPLES, 97)) if hostile else skipped < N_SAMPLES
+    assert skipped >= 2 * len(range(70, N_SAMPLES, 97)) if samples == 'hostile' else \
+        skipped < N_SAMPLES // 10
 
 
 def test_if_an_isolated_outlier_arrives_then_the_estimate_is_as_if_it_never_came():
