@@ -17,7 +17,7 @@ from rclpy.serialization import serialize_message
 
 from harness import ROOT
 from pos_common.topics import EVENTS
-from pos_controller import controller_node, mvstc
+from pos_controller import controller_node, supervisor
 from pos_controller.laws import make_control_law
 from pos_pointing_msgs.msg import ExperimentStatus, ReferenceChunk, TiltMeasurement
 
@@ -30,7 +30,6 @@ def make_controller(monkeypatch):
     its own, started by the orchestrator (POS_RUN_TOKEN = token) or, with token 0, by
     hand; destroyed afterwards."""
     made = []
-    monkeypatch.setenv('POS_KERNELS', 'reference')    # numba stays out of this process
 
     def make(params_file, token=TOKEN, namespace=None):
         if token:
@@ -108,23 +107,21 @@ def test_if_inputs_arrive_before_the_start_then_measurements_are_checked_and_bou
                                             'early_reference': 7 - kept}
 
 
-def test_if_the_controller_starts_then_each_initial_model_is_fitted_once(make_controller,
-                                                                         monkeypatch):
-    """The law the node checks its parameters with is the one it runs: the MVSTC initial
-    model and the standby one (model switching) are fitted once each, not again at the
-    start signal; and the law starts from the same numbers as one built afresh."""
-    fits = []
-    fit = mvstc.fit_initial_model
-    monkeypatch.setattr(mvstc, 'fit_initial_model',
-                        lambda *args: fits.append(args) or fit(*args))
+def test_if_the_controller_starts_then_the_law_it_checked_is_the_one_it_runs(make_controller,
+                                                                              monkeypatch):
+    """The law the node checks its parameters with is the one it runs: its state is built
+    once, not again at the start signal; and the law starts from the same numbers as one
+    built afresh."""
+    builds = []
+    build = supervisor.supervised_state
+    monkeypatch.setattr(supervisor, 'supervised_state',
+                        lambda *args: builds.append(args) or build(*args))
     node, executor = make_controller(ROOT / 'config/controller_mvstc.yaml')
-    by_node = len(fits)
+    assert len(builds) == 1                 # the node checked its parameters by building one
     fresh = make_control_law(node.values, 1e-4)
-    per_law = len(fits) - by_node
-    assert per_law == 2                     # the initial model and the standby one
-    assert by_node == per_law               # the node checked its parameters by building one
+    assert len(builds) == 2
     _start(node, executor, total_steps=100)
-    assert len(fits) == by_node + per_law   # and ran that one: no fit at the start
+    assert len(builds) == 2                 # and ran that one: nothing built at the start
     ours, theirs = node.law.estimates(), fresh.estimates()
     assert np.array_equal(ours.parameters, theirs.parameters)
     assert np.array_equal(ours.covariance_diagonal, theirs.covariance_diagonal)

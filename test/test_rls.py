@@ -180,8 +180,8 @@ def test_if_the_kernel_runs_a_data_set_then_each_update_is_the_oracles_and_none_
             expected = oracle.rls(theta, covariance, phi[k], y[k], z, config.forgetting,
                                   config.noise_variance, drift, bound, config.dead_zone,
                                   not instrumental)
-        for name, actual, wanted in zip(('theta', 'P', 'error'), (rls.theta, rls.covariance,
-                                                                  error), expected):
+        actuals = (rls.theta, rls.covariance, error)
+        for name, actual, wanted in zip(('theta', 'P', 'error'), actuals, expected, strict=True):
             np.testing.assert_allclose(actual, wanted, rtol=0,
                                        atol=1e-9 * np.max(np.abs(actual)), err_msg=(name, k))
         compared += 1

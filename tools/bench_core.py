@@ -5,10 +5,9 @@
 - ``core_rt_factor_pid``, ``core_rt_factor_mvstc``, ``core_rt_factor_mvstc_loaded``:
   simulated time over wall time of the compiled loop on the default stage (Bouc-Wen, sensor
   noise; the loaded one with the antenna), 4 s of the circle each;
-- ``core_rt_factor_mvstc_reference``: the numpy reference, for comparison;
-- the 4 s loaded circle over seeds, reference and compiled: worst and median max error over
-  t ∈ [2, 4] s (over long horizons the loaded loop amplifies rounding, so runs are compared
-  as distributions, while 0.5 s runs are equal bit for bit: test/test_kernels.py).
+- ``core_rt_factor_mvstc_stepped``: the same law and plant stepped one step at a time from
+  Python (what a node pays per step for the law and the plant, without the transport);
+- the 4 s loaded circle over seeds: worst and median max error over t ∈ [2, 4] s.
 """
 
 import subprocess
@@ -63,22 +62,24 @@ def _setup():
     return law, plant
 
 
-def _rt_factor(plant, law, duration_s: float, compiled: bool = True) -> float:
+def _rt_factor(plant, law, duration_s: float, stepped: bool = False) -> float:
     from pos_experiment.simulation import simulate
     from pos_trajectory.shapes import Ellipse
     start = time.perf_counter()
-    simulate(plant, law, Ellipse(600e-6, 600e-6, 1.0, 0.0), duration_s, compiled=compiled)
+    # An on_step hook makes the loop step the law from Python.
+    simulate(plant, law, Ellipse(600e-6, 600e-6, 1.0, 0.0), duration_s,
+             on_step=(lambda k, running: None) if stepped else None)
     return duration_s / (time.perf_counter() - start)
 
 
-def _loaded_errors(law, plant, seeds, compiled: bool):
+def _loaded_errors(law, plant, seeds):
     from pos_analysis.metrics import tracking_error_stats
     from pos_experiment.simulation import simulate
     from pos_trajectory.shapes import Ellipse
     worst = []
     for seed in seeds:
         data = simulate(plant(seed, antenna_load_at_s=0.0), law('mvstc'),
-                        Ellipse(600e-6, 600e-6, 1.0, 0.0), 4.0, compiled=compiled)
+                        Ellipse(600e-6, 600e-6, 1.0, 0.0), 4.0)
         stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, TS,
                                      (2.0, 4.0))
         worst.append(max(stats['x'].max_abs_urad, stats['y'].max_abs_urad))
@@ -97,12 +98,11 @@ def core_figures(figure, quick: bool = False) -> None:
     figure('core_rt_factor_mvstc_loaded',
            _rt_factor(plant(antenna_load_at_s=0.0), law('mvstc'), 4.0), 'x real time',
            '>= 50')
-    figure('core_rt_factor_mvstc_reference',
-           _rt_factor(plant(), law('mvstc'), 0.2, compiled=False), 'x real time',
-           'the numpy reference')
+    figure('core_rt_factor_mvstc_stepped',
+           _rt_factor(plant(), law('mvstc'), 1.0, stepped=True), 'x real time',
+           'law and plant stepped from Python')
     seeds = range(1, 3 if quick else 6)
-    for name, compiled in (('reference', False), ('compiled', True)):
-        errors = _loaded_errors(law, plant, seeds, compiled)
-        figure(f'loaded_circle_worst_urad_{name}', max(errors), 'µrad',
-               f'seeds {seeds.start}-{seeds.stop - 1}, t in [2, 4] s')
-        figure(f'loaded_circle_median_urad_{name}', float(np.median(errors)), 'µrad')
+    errors = _loaded_errors(law, plant, seeds)
+    figure('loaded_circle_worst_urad', max(errors), 'µrad',
+           f'seeds {seeds.start}-{seeds.stop - 1}, t in [2, 4] s')
+    figure('loaded_circle_median_urad', float(np.median(errors)), 'µrad')

@@ -157,7 +157,8 @@ def _track_standby(s, settings, phi, target):
     s['standby_theta'][-1] += rate * errors[1]
     squares = 0.5 * np.sum((errors - s['previous_errors']) ** 2, axis=1)
     s['previous_errors'] = errors
-    for name, square in zip(('switch_error_active', 'switch_error_standby'), squares):
+    for name, square in zip(('switch_error_active', 'switch_error_standby'), squares,
+                            strict=True):
         counts[name] = counts[name] + rate * (square - counts[name])
 
 
