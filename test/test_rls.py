@@ -10,13 +10,93 @@ estimates computed here with numpy.linalg.solve, independently of the recursion;
 kernel's update, sample by sample, against the oracle's (test/oracles/laws.py).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 import pytest
+from numba import njit
 
 from oracles import laws as oracle
-from pos_controller.rls import RecursiveLeastSquares, RlsConfig
+from pos_controller.rls import RLS_COUNTS, RLS_SETTINGS, rls_update
 
 N_PARAMETERS, N_OUTPUTS, N_SAMPLES = 9, 2, 400
+
+
+@dataclass(frozen=True)
+class RlsConfig:
+    """RLS settings (units follow the regressor's and the outputs').
+
+    Attributes
+    ----------
+    forgetting : float in (0, 1]
+    noise_variance : float > 0
+        Variance r of the equation error (output units squared).
+    dead_zone : float >= 0
+        No update while max |ε| <= dead_zone (output units).
+    outlier_threshold : float >= 0
+        A sample with max |ε| above it is an outlier (output units; 0: none is).
+    outlier_window : int >= 1
+        An outlier is isolated (not learned) when none came in this many samples before
+        it [samples].
+    outlier_warmup_updates : int >= 0
+        Updates before the outlier test begins (the initial model converging) [-].
+    """
+
+    forgetting: float = 1.0
+    noise_variance: float = 1.0
+    dead_zone: float = 0.0
+    outlier_threshold: float = 0.0
+    outlier_window: int = 1
+    outlier_warmup_updates: int = 0
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _update(theta, covariance, drift, max_diagonal, forgetting, settings, counts, phi, target,
+            z, error, work, updated):
+    rls_update(theta, covariance, drift, max_diagonal, forgetting, settings[0], counts[0], phi,
+               target, z, error, work, updated)
+
+
+class RecursiveLeastSquares:
+    """The kernel MVSTC runs (pos_controller.rls.rls_update), on its own: two outputs."""
+
+    def __init__(self, theta0: np.ndarray, covariance0: np.ndarray, config: RlsConfig,
+                 drift: np.ndarray = None, max_diagonal: np.ndarray = None,
+                 instrumental: bool = False):
+        n = len(theta0)
+        self.config = config
+        self.theta = np.array(theta0, dtype=float)
+        self.covariance = np.array(covariance0, dtype=float)
+        self.drift = np.zeros(n) if drift is None else np.asarray(drift, dtype=float)
+        self.max_diagonal = (np.diag(self.covariance).copy() if max_diagonal is None
+                             else np.asarray(max_diagonal, dtype=float))
+        self.settings = np.zeros(1, np.dtype(RLS_SETTINGS))
+        self.settings[0] = (config.noise_variance, config.dead_zone, config.outlier_threshold,
+                            config.outlier_window, config.outlier_warmup_updates, instrumental)
+        self.counts = np.zeros(1, np.dtype(RLS_COUNTS))
+        self._error, self._work, self._updated = np.zeros(2), np.zeros((6, n)), np.zeros((n, n))
+
+    @property
+    def updates(self) -> int:
+        return int(self.counts[0]['updates'])
+
+    @property
+    def outliers_ignored(self) -> int:
+        return int(self.counts[0]['outliers'])
+
+    def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
+               ) -> np.ndarray:
+        """One sample; return the prediction error ε (2,) made before the update. With
+        ``instrument`` z (n,) the instrumental-variable form (P left unsymmetric: build
+        with ``instrumental=True``): K = P z / (λ r + φᵀ P z), P ← (P − K φᵀ P) / λ + Q."""
+        phi = np.asarray(phi, dtype=float)
+        z = phi if instrument is None else np.asarray(instrument, dtype=float)
+        _update(self.theta, self.covariance, self.drift, self.max_diagonal,
+                float(self.config.forgetting), self.settings, self.counts, phi,
+                np.asarray(y, dtype=float), z, self._error, self._work, self._updated)
+        return self._error.copy()
+
+
 
 
 def _data(seed: int, noise: float = 0.05):

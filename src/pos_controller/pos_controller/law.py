@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
-           'write_estimates', 'CONTROL', 'new_control', 'live_parameters', 'pending_slot',
-           'request']
+           'write_estimates', 'WithoutEstimator', 'CONTROL', 'new_control', 'live_parameters',
+           'pending_slot', 'request']
 
 CONTROL = np.dtype([('active', np.int64), ('pending', np.bool_), ('landed_step', np.int64),
                     ('step', np.int64)])
@@ -130,6 +130,22 @@ class ControlLaw(Protocol):
         the change) while running. Checks everything first and raises
         :class:`~pos_common.errors.ConfigError` without changing anything if one of them
         cannot be taken."""
+
+
+class WithoutEstimator:
+    """What a law without an estimator answers (PID, open loop): its events, no estimates."""
+
+    events: List[Tuple[str, str]]
+
+    def take_events(self) -> List[Tuple[str, str]]:
+        events, self.events = self.events, []
+        return events
+
+    def estimates(self):
+        return None
+
+    def estimates_into(self, out) -> None:
+        raise TypeError(f'{type(self).__name__} has no estimator (its estimates() is None)')
 
 
 def write_estimates(estimates: Estimates, out: np.ndarray) -> None:

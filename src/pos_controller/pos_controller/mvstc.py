@@ -1,90 +1,30 @@
 """MVSTC: the multivariable self-tuning controller of Shao et al. (2020), Eqs. 29–37.
 
-Notation of the paper (Y = [θx, θy]ᵀ in µrad — the controller works in µrad internally, as
-the paper's coefficients do — and U = [ux, uy]ᵀ in V). CARMA model, C = I::
+Y = [θx, θy]ᵀ in µrad (the paper's units, inside the law), U = [ux, uy]ᵀ in V. The model, a
+(d+1)-step predictor for a measurement delay of d steps (d = 0: the paper's Eq. 33)::
 
-    A(z⁻¹) Y(k) = z⁻¹ B(z⁻¹) U(k) + e(k),   A = I − z⁻¹ (G0 + G1 z⁻¹),   B = B0 + B1 z⁻¹
-    ⇒  Y(k+1) = G0 Y(k) + G1 Y(k−1) + B0 U(k) + B1 U(k−1) + e(k+1)            (Eq. 33)
+    Y(k+1) = G0 Y(k−d) + G1 Y(k−d−1) + B0 U(k) + Σ_{j=1}^{d+1} Bj U(k−j) + c + e(k+1)
 
-with full 2×2 G0, G1, B0, B1 (cross-coupling is in the model) and, here, a constant term
-c (the mean of e: it absorbs slowly varying offsets such as the hysteresis of the stacks).
-One-step-ahead cost (Eq. 31), with Yr(k) = r((k+1)Ts) the reference for Y(k+1)::
+full 2×2 blocks, c a constant (slow offsets, the stacks' hysteresis). With F(k) every term
+but B0 U(k), plus t1 ε(k) + t2 ε(k−1) with the observer polynomial T = (1 − t z⁻¹)² (ε its
+own prediction errors; t = ``observer_pole``, 0: the paper's C = I), and Yr(k) = r(k+1),
+the one-step cost J = ‖Ŷ(k+1) − Yr(k)‖² + W(U(k)) (Eq. 31) gives (Eq. 35):
 
-    J = ‖Ŷ(k+1) − Yr(k)‖² + W(U(k))
+- ``weighting: paper`` (Eq. 36), W = ‖μ U‖²: H U(k) = Yr(k) − F(k), H = B0 + B0⁻ᵀ μ²;
+- ``relative_steady_state``, W = ρ ‖B0 (U − U_ss)‖² with (I − G0 − G1) Yr = B(1) U_ss + c:
+  U(k) = [B0⁻¹ (Yr(k) − F(k)) + ρ U_ss] / (1 + ρ), ρ = ρ0 (‖B0‖ / ‖B0 initial‖)^γ.
 
-Write Ŷ(k+1) = B0 U(k) + F(k), F(k) = G0 Y(k) + G1 Y(k−1) + B1 U(k−1) + c. Setting
-∂J/∂U(k) = 0 (Eq. 35) gives, for the two weightings (``weighting`` in YAML):
-
-- ``paper`` — W = ‖Λ U(k)‖², Λ = μ I (the paper, faithful; Eq. 36 written out)::
-
-      H U(k) = Yr(k) − G0 Y(k) − G1 Y(k−1) − B1 U(k−1) − c,    H = B0 + B0⁻ᵀ ΛᵀΛ
-
-  It leaves a static offset: for a scalar loop λA(1) / (B(1) + λA(1)), λ = μ² / b0 (about
-  1 % at μ = 7.5), and μ does not scale with the plant (B0 is 65× smaller with the antenna).
-- ``relative_steady_state`` (default) — W = ρ ‖B0 (U(k) − U_ss(k))‖², with U_ss the input
-  that holds Y = Yr at rest in the current model, (I − G0 − G1) Yr = B(1) U_ss + c::
-
-      U(k) = [ B0⁻¹ (Yr(k) − F(k)) + ρ U_ss(k) ] / (1 + ρ)
-
-  The weight is measured in output units through the current B0, so it scales with the
-  plant gain (ρ plays the part of μ² / b0², ρ = 0.1 ↔ the paper's μ = 7.5 on the unloaded
-  stage), and it vanishes when U = U_ss, so there is no static offset. The closed loop's
-  characteristic polynomial is that of the paper's weighting, B(z⁻¹)/b0 + ρ A(z⁻¹): the
-  zeros at z ≈ −0.9976 are not cancelled, and ρ also divides the noise gain by 1 + ρ.
-  The best ρ depends on the plant (the noise gain grows as 1/B0, the damping falls with ρ),
-  so ρ follows the estimate: ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ, γ = ``rho_gain_exponent``
-  (0.4 shipped: ρ = 10 on the unloaded stage, about 2 on the loaded one, where ρ = 10 leaves
-  the closed-loop poles at 706 Hz with ζ = 0.11 and the noise rings there).
-  (Weighting the increment U(k) − U(k−1) instead is offset-free too, but slows the input
-  against a 710 Hz mode with ζ = 0.008: the loop is unstable for ρ above about 0.3.)
-
-Self-tuning, two forms (``form``):
-
-- ``explicit`` (default): RLS estimates [G0 G1 B0 B1 c] per output row from the regressor
-  φ(k) = [Y(k); Y(k−1); U(k); U(k−1); 1], and the law is built from the current B0 each
-  step. B0 is projected after each update so it stays invertible and well conditioned
-  (diagonal ≥ ``b0_min_fraction`` of its initial value, off-diagonal ≤ ``max_coupling`` of
-  the diagonal).
-- ``implicit`` (the paper's Eq. 37, only with ``weighting: paper``): with the fixed initial
-  B0 in the weighting term, Y(k+1) + B0⁻ᵀΛᵀΛ U(k) = G0 Y(k) + G1 Y(k−1) + H U(k) + B1 U(k−1)
-  + c is measurable at k+1, so RLS estimates the controller's own parameters [G0 G1 H B1 c]
-  and U(k) = H⁻¹(Yr − G0 Y − G1 Y(k−1) − B1 U(k−1) − c).
-
-Estimator (``estimator``): ``least_squares`` is plain RLS on φ. Its regressor holds noisy
-measurements, and at 10 kHz the step-to-step change of Y is far below the sensor noise, so
-least squares is biased (errors in variables) — harmless while the initial model is kept,
-fatal when the plant changes (the antenna). ``instrumental_variable`` (default) uses as
-instruments the same regressor with the measurements replaced by the outputs of an auxiliary
-model driven by U (the current estimate run on its own outputs, pulled back to the
-measurement when it strays by more than ``instrument_reset_urad``): noise-free, so the
-estimates are consistent.
-
-Measurement delay (``measurement_delay_steps`` d): the measurement at step k is Y(k − d);
-the model becomes the (d+1)-step-ahead predictor Y(k+1) = G0 Y(k−d) + G1 Y(k−d−1) +
-B0 U(k) + Σ_{j=1}^{d+1} Bj U(k−j) + c (exact for a second-order plant), and the same laws
-apply with F(k) holding every term but B0 U(k).
-
-Observer polynomial (``observer_pole`` t): the predictor with C = T = (1 − t z⁻¹)² instead
-of the paper's C = I — with T = 1 + t1 z⁻¹ + t2 z⁻², T Ŷ(k+1) = (T − A) Y(k+1) + B U(k) gives
-Ŷ(k+1) = F(k) + B0 U(k) + t1 ε(k) + t2 ε(k−1), ε the observer's own prediction errors of the
-measurements; the laws above then aim this Ŷ. It lowers the noise gain to the input (the
-closed loop keeps its reference response; measurement noise reaches the tilt as
-(1 − A/T) n instead of (1 − A) n) at the price of a slower rejection of model error (1/T(1)).
-With a delay (d > 0) the same correction is applied to the (d+1)-step predictor.
-
-Model switching (``model_switching``): :mod:`pos_controller.switching`.
-
-Initial model (``initial_model``): ``zoh_fit`` (default) — [G0 G1 B0 B1] fitted by least
-squares to the exact ZOH of Eq. 27 excited by white noise (a single second-order A per row
-cannot match the exact plant, whose rows mix two denominators; the fit's relative residual
-is about 1e-4); ``eq30_printed`` — the paper's printed Eq. 30 (A with diag(−3.599, −3.598)
-and diag(1.983, 1.984), an unstable A: see the paper digest) with its printed B0, B1.
-
-The step is written once, as numba kernels inlined into the supervised law's step
-(:mod:`pos_controller.supervisor`): :func:`mvstc_begin` (learn from y(k), propose U(k)) and
-:func:`mvstc_finish` (the applied U(k) recorded). The state is an :class:`MvstcState` of
-arrays and records read by field name; the test oracles (``test/oracles/laws.py``) are the
-same equations as matrices.
+``form: explicit`` estimates [G0 G1 B0 … c] by RLS (:mod:`pos_controller.rls`; least squares
+or instrumental variables from an auxiliary model pulled back to the measurement beyond
+``instrument_reset_urad``) and projects B0 after each update (diagonal ≥
+``b0_min_fraction`` of its initial value, |off-diagonal| ≤ ``max_coupling`` × diagonal);
+``implicit`` (Eq. 37, paper weighting only) estimates H in B0's place from
+Y(k+1) + B0⁻ᵀ μ² U(k), B0 fixed at its initial value. Initial model: ``zoh_fit``, least
+squares on Eq. 27's exact ZOH (``zoh_fit_loaded``: the loaded stage's), or ``eq30_printed``,
+the paper's Eq. 30 (an unstable A). Model switching: :mod:`pos_controller.switching`. Why
+each choice, and what it achieves: ``docs/mvstc.md``. The step is numba kernels inlined into
+the supervised law's (:func:`mvstc_begin`, :func:`mvstc_finish`), the state an
+:class:`MvstcState` of arrays and records; ``test/oracles/laws.py`` is the same as matrices.
 """
 
 import math
@@ -117,43 +57,9 @@ _ZERO_INPUT = np.zeros(2)
 @parameter_fields(PARAMETERS, prefix='mvstc.', error=ControllerConfigError,
                   names={'u_limit_v': 'u_limit_v'})
 class MvstcConfig:
-    """MVSTC settings (see the module docstring for each).
-
-    Defaults and ranges come from the parameters ``mvstc.*`` and ``u_limit_v``
-    (:mod:`pos_controller.parameters`).
-
-    Attributes
-    ----------
-    form, weighting, initial_model : str
-    mu : float >= 0
-        Λ = μ I of the ``paper`` weighting [µrad/V].
-    rho : float >= 0
-        Relative weight of ``relative_steady_state`` at the initial B0 [-].
-    rho_gain_exponent : float
-        γ of ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ (0: ρ fixed) [-].
-    forgetting : float in (0, 1]
-    initial_covariance_y, initial_covariance_u, initial_covariance_c : float > 0
-        Initial variance of the Y, U and constant coefficients [1, µrad²/V², µrad²]; also
-        the bound on each one's variance.
-    drift_y, drift_u, drift_c : float >= 0
-        Random-walk variance per step of the same coefficients (how fast each may change).
-    noise_variance_urad2 : float > 0
-        Variance of the equation error [µrad²] (the sensor noise, about 0.5).
-    dead_zone_urad : float >= 0
-    outlier_threshold_sigma : float >= 0
-        Outlier test of the RLS at this many √noise_variance (0: off) [-].
-    outlier_window, outlier_warmup_updates : int
-        Samples without an outlier that make the next one isolated; updates before the
-        test begins [-].
-    b0_min_fraction, max_coupling : float
-        B0 projection: diagonal ≥ fraction × initial, |off-diagonal| ≤ coupling × diagonal.
-    measurement_delay_steps : int >= 0
-    estimator : str
-        One of ``ESTIMATORS``.
-    instrument_reset_urad : float > 0
-        Largest gap between the auxiliary model and the measurement [µrad].
-    u_limit_v : float > 0
-    """
+    """MVSTC settings: the parameters ``mvstc.*`` and ``u_limit_v``
+    (:mod:`pos_controller.parameters`), whose descriptions give each field's meaning and
+    units and whose defaults and ranges these fields take (see the module docstring)."""
 
     form: str
     weighting: str

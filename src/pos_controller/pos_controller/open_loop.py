@@ -13,14 +13,14 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_OPEN_LOOP
-from pos_controller.law import LawOutput, SampleDefence
+from pos_controller.law import LawOutput, SampleDefence, WithoutEstimator
 
 __all__ = ['OpenLoop', 'OPEN_LOOP_TERM_LAYOUT']
 
 OPEN_LOOP_TERM_LAYOUT = 'feedforward_x,feedforward_y'
 
 
-class OpenLoop:
+class OpenLoop(WithoutEstimator):
     """u = clip(K r, ±u_limit); same interface as :class:`~pos_controller.pid.IndependentPid`."""
 
     source = SOURCE_OPEN_LOOP
@@ -43,16 +43,6 @@ class OpenLoop:
         u = np.clip(demand, -self.u_limit_v, self.u_limit_v)
         return self.defence.remember(LawOutput(u, list(np.abs(demand) > self.u_limit_v),
                                                demand))
-
-    def take_events(self) -> List[Tuple[str, str]]:
-        events, self.events = self.events, []
-        return events
-
-    def estimates(self):
-        return None
-
-    def estimates_into(self, out) -> None:
-        raise TypeError('the open loop has no estimator (its estimates() is None)')
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """Nothing of the open loop changes while running; ``control_law`` cannot switch."""

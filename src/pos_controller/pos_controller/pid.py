@@ -35,8 +35,8 @@ from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
 from pos_common.param_spec import check_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import (LawOutput, SampleDefence, live_parameters, new_control,
-                                pending_slot, request)
+from pos_controller.law import (LawOutput, SampleDefence, WithoutEstimator, live_parameters,
+                                new_control, pending_slot, request)
 from pos_controller.parameters import PARAMETERS
 
 __all__ = ['PidGains', 'IndependentPid', 'PidState', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS',
@@ -183,7 +183,7 @@ def pid_state(gains: Sequence[PidGains], sample_period_s: float, u_limit_v: floa
     return PidState(np.zeros(2, PID_AXIS), params, new_control(), settings)
 
 
-class IndependentPid:
+class IndependentPid(WithoutEstimator):
     """The paper's baseline: one PID per axis, cross-coupling left as a disturbance.
 
     A :class:`~pos_controller.law.ControlLaw`; its gains can be retuned while running.
@@ -217,16 +217,6 @@ class IndependentPid:
                  self.state, self._u, self._saturated, self._terms)
         return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
                                                self._terms.copy()))
-
-    def take_events(self) -> List[Tuple[str, str]]:
-        events, self.events = self.events, []
-        return events
-
-    def estimates(self):
-        return None
-
-    def estimates_into(self, out) -> None:
-        raise TypeError('the PID has no estimator (its estimates() is None)')
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """New PID gains (``pid_<axis>.*``) while running, from the next step on; the

@@ -29,57 +29,29 @@ stays bounded. Safeguards:
 - the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
 
 The update is one numba kernel (:func:`rls_update`), inlined into MVSTC's step
-(:mod:`pos_controller.mvstc`); :class:`RecursiveLeastSquares` runs it on its own. Its
+(:mod:`pos_controller.mvstc`; ``test/test_rls.py`` runs it on its own). Its
 settings and counters are records read by field name (``RLS_SETTINGS``, ``RLS_COUNTS``:
 a law's records hold these fields among their own). Sums run from the first index to the
 last, one addition at a time (the shipped numbers depend on that order).
 """
 
 import math
-from dataclasses import dataclass
-
 import numpy as np
 from numba import njit
 
-__all__ = ['RlsConfig', 'RecursiveLeastSquares', 'rls_update', 'vecmat', 'norm_rows',
+__all__ = ['rls_update', 'vecmat', 'norm_rows',
            'norm_difference_rows', 'RLS_SETTINGS',
            'RLS_COUNTS']
 
 RLS_SETTINGS = [('noise_variance', np.float64), ('dead_zone', np.float64),
                 ('outlier_threshold', np.float64), ('outlier_window', np.int64),
                 ('outlier_warmup', np.int64), ('instrumental', np.bool_)]
-"""r, the dead zone and the outlier test (see :class:`RlsConfig`), and whether the
+"""r, the dead zone [output units] and the outlier test: a sample whose max |ε| is above
+``outlier_threshold`` (0: none is) is not learned if none came in ``outlier_window``
+samples before it, once ``outlier_warmup`` updates are done; and whether the
 covariance is left unsymmetric (instrumental variables)."""
 RLS_COUNTS = [('updates', np.int64), ('since_outlier', np.int64), ('outliers', np.int64)]
 """Updates made, samples since the last outlier, isolated outliers not learned."""
-
-
-@dataclass(frozen=True)
-class RlsConfig:
-    """RLS settings (units follow the regressor's and the outputs').
-
-    Attributes
-    ----------
-    forgetting : float in (0, 1]
-    noise_variance : float > 0
-        Variance r of the equation error (output units squared).
-    dead_zone : float >= 0
-        No update while max |ε| <= dead_zone (output units).
-    outlier_threshold : float >= 0
-        A sample with max |ε| above it is an outlier (output units; 0: none is).
-    outlier_window : int >= 1
-        An outlier is isolated (not learned) when none came in this many samples before
-        it [samples].
-    outlier_warmup_updates : int >= 0
-        Updates before the outlier test begins (the initial model converging) [-].
-    """
-
-    forgetting: float = 1.0
-    noise_variance: float = 1.0
-    dead_zone: float = 0.0
-    outlier_threshold: float = 0.0
-    outlier_window: int = 1
-    outlier_warmup_updates: int = 0
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
@@ -201,50 +173,3 @@ def rls_update(theta, covariance, drift, max_diagonal, forgetting, settings, cou
         for j in range(n):
             covariance[i, j] = updated[i, j]
     counts.updates += 1
-
-
-@njit(cache=True, nogil=True, error_model='numpy')
-def _update(theta, covariance, drift, max_diagonal, forgetting, settings, counts, phi, target,
-            z, error, work, updated):
-    rls_update(theta, covariance, drift, max_diagonal, forgetting, settings[0], counts[0], phi,
-               target, z, error, work, updated)
-
-
-class RecursiveLeastSquares:
-    """The estimator on its own (two outputs; see module docstring): the kernel MVSTC runs."""
-
-    def __init__(self, theta0: np.ndarray, covariance0: np.ndarray, config: RlsConfig,
-                 drift: np.ndarray = None, max_diagonal: np.ndarray = None,
-                 instrumental: bool = False):
-        n = len(theta0)
-        self.config = config
-        self.theta = np.array(theta0, dtype=float)
-        self.covariance = np.array(covariance0, dtype=float)
-        self.drift = np.zeros(n) if drift is None else np.asarray(drift, dtype=float)
-        self.max_diagonal = (np.diag(self.covariance).copy() if max_diagonal is None
-                             else np.asarray(max_diagonal, dtype=float))
-        self.settings = np.zeros(1, np.dtype(RLS_SETTINGS))
-        self.settings[0] = (config.noise_variance, config.dead_zone, config.outlier_threshold,
-                            config.outlier_window, config.outlier_warmup_updates, instrumental)
-        self.counts = np.zeros(1, np.dtype(RLS_COUNTS))
-        self._error, self._work, self._updated = np.zeros(2), np.zeros((6, n)), np.zeros((n, n))
-
-    @property
-    def updates(self) -> int:
-        return int(self.counts[0]['updates'])
-
-    @property
-    def outliers_ignored(self) -> int:
-        return int(self.counts[0]['outliers'])
-
-    def update(self, phi: np.ndarray, y: np.ndarray, instrument: np.ndarray = None
-               ) -> np.ndarray:
-        """One sample; return the prediction error ε (2,) made before the update. With
-        ``instrument`` z (n,) the instrumental-variable form (P left unsymmetric: build
-        with ``instrumental=True``): K = P z / (λ r + φᵀ P z), P ← (P − K φᵀ P) / λ + Q."""
-        phi = np.asarray(phi, dtype=float)
-        z = phi if instrument is None else np.asarray(instrument, dtype=float)
-        _update(self.theta, self.covariance, self.drift, self.max_diagonal,
-                float(self.config.forgetting), self.settings, self.counts, phi,
-                np.asarray(y, dtype=float), z, self._error, self._work, self._updated)
-        return self._error.copy()

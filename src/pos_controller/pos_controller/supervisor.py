@@ -178,41 +178,14 @@ the last step, HEALTH_*, the guard's runs, the record's rows written, and the gu
 of this step (reason, value)."""
 
 
-class SupervisedState(NamedTuple):
-    """MVSTC's arrays (:class:`~pos_controller.mvstc.MvstcState`' fields), the PID's axes,
-    the hand-back offset [V], the last input, the last one while healthy [V] and the model
-    then, the record (HISTORY_STEPS, 4) of (measurement [µrad], input [V]) — a ring —,
-    scratch, and the records ``settings`` (1,), ``params`` (2,), ``control`` (1,),
-    ``counts`` (1,)."""
-
-    theta: np.ndarray
-    covariance: np.ndarray
-    drift: np.ndarray
-    max_diagonal: np.ndarray
-    y_history: np.ndarray
-    yhat_history: np.ndarray
-    u_history: np.ndarray
-    b0_initial: np.ndarray
-    observer_errors: np.ndarray
-    observer_predictions: np.ndarray
-    standby_theta: np.ndarray
-    previous_errors: np.ndarray
-    prediction_error: np.ndarray
-    work: np.ndarray
-    updated: np.ndarray
-    before: np.ndarray
-    pid_axes: np.ndarray
-    handback: np.ndarray
-    last_u: np.ndarray
-    safe_u: np.ndarray
-    safe_theta: np.ndarray
-    history: np.ndarray
-    small: np.ndarray
-    saturated_pid: np.ndarray
-    settings: np.ndarray
-    params: np.ndarray
-    control: np.ndarray
-    counts: np.ndarray
+SupervisedState = NamedTuple('SupervisedState', [(name, np.ndarray) for name in (
+    *MvstcState._fields, 'pid_axes', 'handback', 'last_u', 'safe_u', 'safe_theta', 'history',
+    'small', 'saturated_pid', 'settings', 'params', 'control', 'counts')])
+SupervisedState.__doc__ = """MVSTC's arrays (:class:`~pos_controller.mvstc.MvstcState`'s
+fields), the PID's axes (PID_AXIS), the hand-back offset [V], the last input, the last one
+while healthy [V] and the model then, the record (HISTORY_STEPS, 4) of (measurement [µrad],
+input [V]) — a ring —, scratch, and the records ``settings`` (1,), ``params`` (2,: the
+double buffer), ``control`` (1,) and ``counts`` (1,)."""
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
