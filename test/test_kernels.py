@@ -220,3 +220,47 @@ def test_if_the_compiled_plant_simulates_then_it_is_the_references_simulate():
         expected = StagePlant(config).simulate(u, measured=measured)
         assert np.array_equal(CompiledPlant(StagePlant(config)).simulate(u, measured=measured),
                               expected)
+
+
+def test_if_a_block_runs_without_the_gil_then_a_change_requested_meanwhile_lands_at_a_step():
+    """50,000 steps of plant + MVSTC in one compiled call on another thread, the GIL released:
+    this thread runs meanwhile (it watches the kernel's step counter move, which it could
+    not if the block held the GIL), requests a change of ρ mid-block, and the change lands
+    at the start of a step inside the block, recorded with that step; the block's inputs
+    equal a run that makes the same change at that step from Python."""
+    import threading
+    from pos_experiment.loop_kernels import run_supervised
+    steps, config = 50_000, _plant()
+    circle = np.column_stack(CIRCLE.sample(np.arange(steps + 1) * TS))
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS)
+    changed = dict(values, **{'mvstc.rho': 4.0})
+
+    def block(law):
+        plant = CompiledPlant(StagePlant(config), noise_rows=steps + 1)
+        arrays = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
+        return arrays[2], threading.Thread(target=run_supervised, args=(
+            0, steps, circle, *arrays, law.state, *plant.kernel_arguments()))
+
+    law = _law('mvstc')
+    u, worker = block(law)
+    control = law.state.control[0]
+    worker.start()
+    seen = 0
+    while control['step'] < steps // 2 and worker.is_alive():
+        seen += 0 < control['step'] < steps     # the block runs while this thread does
+    law.retune(changed, ['mvstc.rho'])
+    worker.join()
+    landed = int(control['landed_step'])
+    assert seen > 0 and steps // 2 <= landed < steps and not control['pending']
+    assert control['step'] == steps
+    # The same change made at that step from Python, the block cut there.
+    again = _law('mvstc')
+    plant = CompiledPlant(StagePlant(config), noise_rows=steps + 1)
+    arrays = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
+    u_again = arrays[2]
+    run_supervised(0, landed, circle, *arrays, again.state, *plant.kernel_arguments())
+    again.retune(changed, ['mvstc.rho'])
+    run_supervised(landed, steps, circle, *arrays, again.state, *plant.kernel_arguments())
+    assert np.array_equal(u, u_again)
+    assert again.state.control[0]['landed_step'] == landed

@@ -1,7 +1,7 @@
 """MVSTC under a guard, with the PID as a bumpless fallback (ROS-free).
 
 Every step both laws see the measurement: the MVSTC estimator keeps learning from the input
-actually applied, and the PID's integrator tracks that input (``AxisPid.track``), so
+actually applied, and the PID's integrator tracks that input (it takes u − (P + D)), so
 whichever law drives the stage, the other can take over without a jump. Handing back from
 PID to MVSTC is bumpless too with the ``relative_steady_state`` weighting, whose input is
 continuous in the model (the paper's weighting may step): at the hand-back the difference
