@@ -15,7 +15,6 @@ from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
 from pos_experiment.simulation import simulate
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_trajectory.shapes import Ellipse
@@ -37,7 +36,9 @@ def main() -> int:
             law.estimates_into(np.empty(len(estimates.parameters)
                                         + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
-    CompiledPlant(StagePlant(plant)).advance((0.0, 0.0))
+    stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
+    stage.advance((0.0, 0.0))
+    stage.simulate(np.zeros((2, 2)))
     print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')
     return 0
 

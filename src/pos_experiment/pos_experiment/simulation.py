@@ -6,10 +6,11 @@ The result is a :class:`~pos_analysis.summary.RunData`, so the same metrics appl
 recording. For fast, deterministic tests, tuning and sweeps; experiments run through the
 nodes.
 
-Two implementations of the same arithmetic: the numpy reference (``StagePlant`` and the
-reference laws), and the compiled kernels (``compiled=True``, the default: the plant and
-the law in one numba loop, :mod:`pos_experiment.loop_kernels`), which give the same numbers
-bit for bit (``test/test_kernels.py``) hundreds of times faster.
+The plant is the one compiled stage (:class:`~pos_plant_sim.plant.StagePlant`). The laws
+run as their numpy reference stepped from Python (``compiled=False``) or as compiled
+kernels (``compiled=True``, the default: the plant and the law in one numba loop,
+:mod:`pos_experiment.loop_kernels`), which give the same numbers bit for bit
+(``test/test_kernels.py``) hundreds of times faster.
 """
 
 from typing import Optional, Tuple
@@ -25,7 +26,6 @@ from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_experiment.loop_kernels import run_open_loop, run_pid, run_supervised
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
@@ -63,7 +63,7 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
             raise TypeError('simulate(compiled=False) runs the reference laws only')
         _reference_loop(StagePlant(plant_config), law, reference, on_step, truth, measured, u)
     else:
-        plant = CompiledPlant(StagePlant(plant_config), noise_rows=steps + 1)
+        plant = StagePlant(plant_config)
         law = compile_law(law)
         if on_step is not None or not isinstance(law, (CompiledPid, CompiledSupervised,
                                                        OpenLoop)):
@@ -87,13 +87,13 @@ def _reference_loop(plant, law, reference, on_step, truth, measured, u) -> None:
 
 
 def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
-    arrays = plant.kernel_arguments()
+    plant.reserve(steps)
     if isinstance(law, CompiledPid):
         run_pid(steps, reference, law.state, law.gains, law.ts, law.u_limit_v, truth,
-                measured, u, *arrays)
+                measured, u, plant.state)
     elif isinstance(law, OpenLoop):
         run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
-                      *arrays)
+                      plant.state)
     else:
         reports = np.zeros((steps, 5))
         done = 0
@@ -101,7 +101,8 @@ def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
             # The kernel stops after a step where the guard tripped: the hand-over is
             # decided here, as the compiled law's update() does, before the next step.
             start, done = done, run_supervised(done, steps, reference, truth, measured, u,
-                                               reports, *law.kernel_arguments(), *arrays)
+                                               reports, *law.kernel_arguments(),
+                                               plant.state)
             block = reports[start:done]
             for reason, value, *switch in block[(block[:, 0] != 0) | (block[:, 2] != 0)]:
                 if switch[0]:

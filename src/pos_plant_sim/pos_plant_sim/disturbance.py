@@ -18,7 +18,6 @@ from typing import Tuple
 
 import numpy as np
 
-from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
@@ -78,7 +77,8 @@ class DisturbanceConfig:
 
 
 class BaseVibration:
-    """Generates d(k) (2,) [rad] step by step; ``rng`` gives the phases and the noise."""
+    """The tones' phases and the noise, drawn by ``rng`` (d(k) itself is summed by
+    :func:`pos_plant_sim.kernels.plant_observe`)."""
 
     def __init__(self, config: DisturbanceConfig, sample_period_s: float,
                  rng: np.random.Generator):
@@ -96,7 +96,8 @@ class BaseVibration:
                                     config.tone_amplitudes_y_rad], dtype=float)
         self.phases = rng.uniform(0.0, 2 * math.pi, size=self.amplitudes.shape)
         self._sos = None
-        if config.noise_rms_rad > 0:
+        self.noisy = config.noise_rms_rad > 0
+        if self.noisy:
             # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
             # scipy.stats), which every plant node would pay at its start.
             from scipy import signal
@@ -108,25 +109,6 @@ class BaseVibration:
             energy = float(np.sum(signal.sosfilt(self._sos, impulse) ** 2))
             self._noise_scale = config.noise_rms_rad / math.sqrt(energy)
             self._zi = np.zeros((2, self._sos.shape[0], 2))
-        self._block = np.zeros((0, 2))
-        self._block_start = 0
-
-    def at(self, step: int) -> np.ndarray:
-        """Disturbance at step ``step`` (steps must be asked for in increasing order)."""
-        if not self.enabled:
-            return np.zeros(2)
-        t = step * self.sample_period_s
-        phases = 2 * math.pi * self.frequencies * t + self.phases
-        tones = row_sums(self.amplitudes * np.vectorize(math.sin)(phases))
-        return tones + self._noise(step)
-
-    def _noise(self, step: int) -> np.ndarray:
-        if self._sos is None:
-            return np.zeros(2)
-        while step >= self._block_start + len(self._block):
-            self._block_start += len(self._block)
-            self._block = self.next_noise_block()
-        return self._block[step - self._block_start]
 
     def next_noise_block(self) -> np.ndarray:
         """The band-limited noise of the next 1024 steps, (1024, 2) [rad] (the filter's

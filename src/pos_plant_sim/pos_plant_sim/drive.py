@@ -8,7 +8,7 @@ that axis push-pull (FM-1/FM-2 tilt about x, FM-3/FM-4 about y)::
     V_plus  = V_bias + s        V_minus = V_bias − s        each limited to [0, V_max]
 
 Each stack's centred voltage v = V − V_bias passes through its hysteresis h(v)
-(:mod:`pos_plant_sim.hysteresis`) and, optionally, creep c(·) (:class:`Creep`). The stage's
+(:mod:`pos_plant_sim.hysteresis`) and, optionally, creep c(·) (:class:`CreepConfig`). The stage's
 dynamics (Eq. 27) are identified from u, so the effective input that drives them is the
 differential stack elongation mapped back to u::
 
@@ -19,16 +19,16 @@ which equals the saturated u while no limit is hit, hysteresis is 'none' and cre
 
 import math
 from dataclasses import dataclass, field
+from typing import Tuple
 
 import numpy as np
 
-from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
+from pos_plant_sim.hysteresis import HysteresisConfig
 from pos_plant_sim.parameters import HYSTERESIS_MODELS, PARAMETERS
 
-__all__ = ['DriveConfig', 'DriveChain', 'CreepConfig', 'Creep', 'HYSTERESIS_MODELS']
+__all__ = ['DriveConfig', 'CreepConfig', 'creep_lags', 'amplifier_steps', 'HYSTERESIS_MODELS']
 
 
 @dataclass(frozen=True)
@@ -66,30 +66,16 @@ class CreepConfig:
                 'need 0 < min_time_s < max_time_s')
 
 
-class Creep:
-    """Creep lags per stack (see :class:`CreepConfig`); centred voltage in and out [V]."""
-
-    def __init__(self, config: CreepConfig, sample_period_s: float, stacks: int = 4):
-        decades = math.log10(config.max_time_s / config.min_time_s)
-        count = max(2, int(round(2 * decades)) + 1)
-        low, high = math.log10(config.min_time_s), math.log10(config.max_time_s)
-        # math (glibc), not numpy's pow and exp, whose SIMD code is chosen by CPU.
-        self.time_constants_s = np.array([10.0 ** (low + (high - low) * i / (count - 1))
-                                          for i in range(count)])
-        per_lag = (count - 1) / decades   # lags per decade
-        self.weight = config.per_decade / per_lag   # inner lags; the two end lags get half
-        self.decay = np.array([math.exp(-sample_period_s / tau) for tau in self.time_constants_s])
-        self.lags = np.zeros((stacks, count))
-        self.enabled = config.per_decade > 0
-
-    def apply(self, h: np.ndarray) -> np.ndarray:
-        if not self.enabled:
-            return h
-        lags = self.lags
-        out = h + self.weight * (row_sums(lags) - 0.5 * lags[:, 0] - 0.5 * lags[:, -1])
-        # ZOH update of each lag towards h over the coming step.
-        self.lags[:] = h[:, None] + (self.lags - h[:, None]) * self.decay
-        return out
+def creep_lags(config: CreepConfig, sample_period_s: float) -> Tuple[np.ndarray, float]:
+    """(e^{−Ts/τ_i} of each lag, the inner lags' weight; the two end lags get half)."""
+    decades = math.log10(config.max_time_s / config.min_time_s)
+    count = max(2, int(round(2 * decades)) + 1)
+    low, high = math.log10(config.min_time_s), math.log10(config.max_time_s)
+    # math (glibc), not numpy's pow and exp, whose SIMD code is chosen by CPU.
+    time_constants_s = [10.0 ** (low + (high - low) * i / (count - 1)) for i in range(count)]
+    per_lag = (count - 1) / decades   # lags per decade
+    decay = np.array([math.exp(-sample_period_s / tau) for tau in time_constants_s])
+    return decay, config.per_decade / per_lag
 
 
 @dataclass(frozen=True)
@@ -139,48 +125,11 @@ class DriveConfig:
         return self.amplifier_gain * self.u_limit_v
 
 
-class DriveChain:
-    """Maps the control signal to stack voltages and to the effective plant input."""
-
-    def __init__(self, config: DriveConfig, sample_period_s: float = 1e-4):
-        self.config = config
-        self.sample_period_s = sample_period_s
-        self.hysteresis = make_hysteresis(config.hysteresis, config.stroke_v)
-        self.creep = Creep(config.creep, sample_period_s)
-        bandwidth = config.amplifier_bandwidth_hz
-        self._lowpass = (1.0 - math.exp(-2 * math.pi * bandwidth * sample_period_s)
-                         if bandwidth > 0 else 1.0)
-        self._max_swing_step = (config.amplifier_slew_rate_v_per_s * sample_period_s
-                                if config.amplifier_slew_rate_v_per_s > 0 else math.inf)
-        self.swing_v = np.zeros(2)
-        self.stack_voltage_v = np.full(4, config.bias_voltage_v)
-
-    @property
-    def hysteresis_state(self) -> np.ndarray:
-        """Flattened hysteresis state (empty without hysteresis); see ``hysteresis_layout``."""
-        return self.hysteresis.state
-
-    @property
-    def hysteresis_layout(self) -> str:
-        return self.hysteresis.layout
-
-    def saturate(self, u_v: np.ndarray) -> np.ndarray:
-        """Control signal clipped to ±u_limit_v [V]."""
-        limit = self.config.u_limit_v
-        return np.clip(u_v, -limit, limit)
-
-    def apply(self, u_v: np.ndarray) -> np.ndarray:
-        """Drive the stacks with control signal ``u_v`` (2,) [V]; return u_eff (2,) [V]."""
-        c = self.config
-        target = c.amplifier_gain * self.saturate(np.asarray(u_v, dtype=float))
-        change = self._lowpass * (target - self.swing_v)
-        self.swing_v = self.swing_v + np.clip(change, -self._max_swing_step,
-                                              self._max_swing_step)
-        swing = self.swing_v
-        # FM-1, FM-2 (axis x), FM-3, FM-4 (axis y): push-pull about the bias.
-        volts = c.bias_voltage_v + np.array([swing[0], -swing[0], swing[1], -swing[1]])
-        np.clip(volts, 0.0, c.stack_voltage_max_v, out=volts)
-        self.stack_voltage_v[:] = volts
-        elongation = self.creep.apply(self.hysteresis.apply(volts - c.bias_voltage_v))
-        return np.array([elongation[0] - elongation[1],
-                         elongation[2] - elongation[3]]) / (2 * c.amplifier_gain)
+def amplifier_steps(config: DriveConfig, sample_period_s: float) -> Tuple[float, float]:
+    """(the swing's first-order lag factor per step, its largest change per step [V])."""
+    bandwidth = config.amplifier_bandwidth_hz
+    lowpass = (1.0 - math.exp(-2 * math.pi * bandwidth * sample_period_s)
+               if bandwidth > 0 else 1.0)
+    max_swing_step = (config.amplifier_slew_rate_v_per_s * sample_period_s
+                      if config.amplifier_slew_rate_v_per_s > 0 else math.inf)
+    return lowpass, max_swing_step

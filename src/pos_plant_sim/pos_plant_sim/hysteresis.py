@@ -11,13 +11,14 @@ Bouc-Wen (first order, n = 1; Low & Guo's form for piezo actuators)::
     h(v) = g A (ν − w)        dw = α dν − β |dν| w − γ dν |w|
 
 Rate-independent because w moves only with dν. Each step integrates it exactly
-(:func:`bouc_wen_state`: the ODE is linear in w while sgn w and sgn dν hold, and within a
-step sgn w changes at most once, at a point found in closed form). A known artefact: small fast
-reversals (sensor-noise chatter in u) drain w — a symmetric chatter cycle of amplitude δ
-changes w by −2βδw — so the hysteresis state is wiped out and the stage looks linear. The
-``reversal_deadband_v`` option (half-width ε) feeds w's evolution through a play operator,
-ν_w = P_ε[ν], so reversals smaller than the dead band leave w alone, and inside the band
-the output follows the slope the classic model has just after a reversal at w = 0::
+(:func:`~pos_plant_sim.kernels.bouc_wen_state`: the ODE is linear in w while sgn w and sgn
+dν hold, and within a step sgn w changes at most once, at a point found in closed form). A
+known artefact: small fast reversals (sensor-noise chatter in u) drain w — a symmetric
+chatter cycle of amplitude δ changes w by −2βδw — so the hysteresis state is wiped out and
+the stage looks linear. The ``reversal_deadband_v`` option (half-width ε) feeds w's
+evolution through a play operator, ν_w = P_ε[ν], so reversals smaller than the dead band
+leave w alone, and inside the band the output follows the slope the classic model has just
+after a reversal at w = 0::
 
     h(v) = g A (ν − w − α (ν − ν_w))        dw = α dν_w − β |dν_w| w − γ dν_w |w|
 
@@ -39,22 +40,22 @@ in the tests.
 """
 
 import functools
-import math
 from dataclasses import dataclass
 from typing import Callable, Tuple
 
 import numpy as np
 from scipy.optimize import brentq
 
-from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
+from pos_plant_sim.kernels import (BOUC_WEN, HYSTERESIS, NONE, PRANDTL_ISHLINSKII,
+                                   hysteresis_sequence)
 from pos_plant_sim.parameters import HYSTERESIS_MODELS, MAX_HYSTERESIS_RATIO, PARAMETERS
 from pos_stage_model.hysteresis_ratio import loop_ratio
 
-__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'make_hysteresis', 'bouc_wen_state',
-           'cycle_input', 'NoHysteresis', 'BoucWen', 'PrandtlIshlinskii',
-           'MAX_HYSTERESIS_RATIO', 'calibration']
+__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'Hysteresis', 'make_hysteresis',
+           'hysteresis_response', 'cycle_input', 'loop_ratio', 'MAX_HYSTERESIS_RATIO',
+           'calibration']
 
 
 _CALIBRATION_POINTS_PER_HALF_CYCLE = 400
@@ -109,117 +110,91 @@ def cycle_input(amplitude: float, cycles: int = 2,
     return np.concatenate([rise] + [np.concatenate([down, up])] * cycles)
 
 
-class NoHysteresis:
-    """h(v) = v."""
+@dataclass(frozen=True)
+class Hysteresis:
+    """A calibrated hysteresis model of the stacks (see module docstring).
 
-    layout = ''
-
-    def __init__(self, stacks: int = 4):
-        self.stacks = stacks
-
-    def apply(self, v: np.ndarray) -> np.ndarray:
-        return np.array(v, dtype=float)
-
-    @property
-    def state(self) -> np.ndarray:
-        return np.zeros(0)
-
-
-class BoucWen:
-    """Bouc-Wen per stack (see module docstring); centred stack voltage in and out [V]."""
-
-    def __init__(self, stroke_v: float, alpha: float, beta: float, gamma: float,
-                 deadband_v: float, gain: float = 1.0, stacks: int = 4):
-        self.stroke_v = stroke_v
-        self.alpha, self.beta, self.gamma = alpha, beta, gamma
-        self.deadband = deadband_v / stroke_v
-        self.gain = gain
-        self.w = np.zeros(stacks)
-        self.nu_w = np.zeros(stacks)      # input seen by w (after the dead band)
-        self.layout = f'bouc_wen:w[{stacks}],nu_w[{stacks}]'
-
-    @property
-    def state(self) -> np.ndarray:
-        return np.concatenate([self.w, self.nu_w])
-
-    def apply(self, v: np.ndarray) -> np.ndarray:
-        nu = np.asarray(v, dtype=float) / self.stroke_v
-        target = np.clip(self.nu_w, nu - self.deadband, nu + self.deadband)
-        total = target - self.nu_w
-        self.w = np.array([bouc_wen_state(float(w), float(change), self.alpha, self.beta,
-                                          self.gamma)
-                           for w, change in zip(self.w, total, strict=True)])
-        self.nu_w = target
-        # Inside the dead band the stack follows the slope classic Bouc-Wen has just after
-        # a reversal at w = 0, 1 − α, rather than the anhysteretic slope 1.
-        return self.gain * self.stroke_v * (nu - self.w - self.alpha * (nu - self.nu_w))
-
-
-def bouc_wen_state(w: float, change: float, alpha: float, beta: float, gamma: float) -> float:
-    """Bouc-Wen's w after its input moved by ``change`` (normalised), exactly.
-
-    dw/d|ν| = sα − κ w with s = sgn(dν) and κ = β + γ s sgn(w) (> 0, since β > |γ|) has the
-    exact solution w = w∞ + (w0 − w∞) exp(−κ |Δν|), w∞ = sα/κ, while sgn(w) holds. w runs
-    towards w∞, whose sign is s; so sgn(w) changes at most once, when w starts on the other
-    side: it reaches 0 after |Δν|* = ln((w0 − w∞)/(−w∞)) / κ, and runs on from 0 with
-    κ = β + γ. At most two segments, with no step-size error. (w0 = 0 counts as the side of
-    s.) The compiled plant (:mod:`pos_plant_sim.kernels`) repeats this arithmetic.
+    Attributes
+    ----------
+    model : str
+        One of ``HYSTERESIS_MODELS``.
+    stroke_v : float
+        Full stroke A [V].
+    gain : float
+        g.
+    alpha, beta, gamma : float
+        Bouc-Wen's shape (0 for the other models).
+    deadband : float
+        Bouc-Wen's dead band ε / A (normalised).
+    operators : int
+        Prandtl-Ishlinskii's n (0 for the other models).
+    weight : float
+        Prandtl-Ishlinskii's k.
     """
-    if change == 0.0:
-        return w
-    s = 1.0 if change > 0.0 else -1.0
-    size = abs(change)
-    side = s if w == 0.0 else (1.0 if w > 0.0 else -1.0)
-    kappa = beta + gamma * s * side
-    w_inf = s * alpha / kappa
-    if side != s and w_inf != 0.0:
-        to_zero = math.log((w - w_inf) / (0.0 - w_inf)) / kappa
-        if to_zero < size:
-            kappa = beta + gamma
-            w_inf = s * alpha / kappa
-            return w_inf + (0.0 - w_inf) * math.exp(-kappa * (size - to_zero))
-    return w_inf + (w - w_inf) * math.exp(-kappa * size)
 
-
-class PrandtlIshlinskii:
-    """Prandtl-Ishlinskii per stack (see module docstring); centred voltage in and out [V]."""
-
-    def __init__(self, stroke_v: float, operators: int, weight: float, gain: float = 1.0,
-                 stacks: int = 4):
-        self.stroke_v = stroke_v
-        self.thresholds = np.arange(1, operators) / operators
-        self.weight = weight
-        self.gain = gain
-        self.z = np.zeros((stacks, operators - 1))
-        self.layout = f'prandtl_ishlinskii:z[{stacks}x{operators - 1}]'
+    model: str
+    stroke_v: float
+    gain: float = 1.0
+    alpha: float = 0.0
+    beta: float = 0.0
+    gamma: float = 0.0
+    deadband: float = 0.0
+    operators: int = 0
+    weight: float = 0.0
 
     @property
-    def state(self) -> np.ndarray:
-        return self.z.ravel().copy()
+    def thresholds(self) -> np.ndarray:
+        """Prandtl-Ishlinskii's r_i = i / n, i = 1..n−1 (normalised)."""
+        return np.arange(1, self.operators) / self.operators
 
-    def apply(self, v: np.ndarray) -> np.ndarray:
-        nu = np.asarray(v, dtype=float)[:, None] / self.stroke_v
-        np.clip(self.z, nu - self.thresholds, nu + self.thresholds, out=self.z)
-        return self.gain * self.stroke_v * (nu[:, 0] + self.weight * row_sums(self.z))
+    @property
+    def layout(self) -> str:
+        """Names of the four stacks' state (the recording's ``hysteresis_layout``)."""
+        if self.model == 'bouc_wen':
+            return 'bouc_wen:w[4],nu_w[4]'
+        if self.model == 'prandtl_ishlinskii':
+            return f'prandtl_ishlinskii:z[4x{self.operators - 1}]'
+        return ''
+
+    def initial_state(self) -> np.ndarray:
+        """The four stacks' state at rest, flat in ``layout`` order."""
+        size = {'bouc_wen': 8, 'prandtl_ishlinskii': 4 * (self.operators - 1)}
+        return np.zeros(size.get(self.model, 0))
+
+    def kernel_settings(self) -> Tuple[np.ndarray, np.ndarray]:
+        """(HYSTERESIS record (1,), thresholds) for the kernels."""
+        record = np.zeros(1, dtype=HYSTERESIS)
+        record[0] = (KINDS[self.model], max(self.operators - 1, 0), self.stroke_v, self.gain,
+                     self.alpha, self.beta, self.gamma, self.deadband, self.weight)
+        thresholds = self.thresholds if self.model == 'prandtl_ishlinskii' else np.zeros(1)
+        return record, thresholds
 
 
-def _full_stroke_response(build: Callable[[float], object], parameter: float,
-                          stroke_v: float) -> Tuple[np.ndarray, np.ndarray]:
-    # The compiled kernel, the same numbers as model.apply point by point (imported here:
-    # the kernels' module builds on this one).
-    from pos_plant_sim.kernels import hysteresis_response
-    v = cycle_input(stroke_v)
-    out = hysteresis_response(build(parameter), v)
+KINDS = {'none': NONE, 'bouc_wen': BOUC_WEN, 'prandtl_ishlinskii': PRANDTL_ISHLINSKII}
+
+
+def hysteresis_response(model: Hysteresis, v_volts: np.ndarray) -> np.ndarray:
+    """The output h [V] of ``model`` from rest over the centred voltages ``v_volts`` [V]
+    (the plant's kernel, the four stacks driven alike): what calibrating a model costs."""
+    record, thresholds = model.kernel_settings()
+    out = np.empty(len(v_volts))
+    hysteresis_sequence(np.asarray(v_volts, dtype=float), model.initial_state(), thresholds,
+                        record, out)
+    return out
+
+
+def _full_stroke_response(model: Hysteresis) -> Tuple[np.ndarray, np.ndarray]:
+    v = cycle_input(model.stroke_v)
+    out = hysteresis_response(model, v)
     last = slice(len(v) - 2 * _CALIBRATION_POINTS_PER_HALF_CYCLE - 1, None)
     return v[last], out[last]
 
 
-def _calibrate(build: Callable[[float, float], object], ratio: float, stroke_v: float,
+def _calibrate(build: Callable[[float], Hysteresis], ratio: float,
                upper: float) -> Tuple[float, float]:
     """(shape parameter giving ``ratio``, gain normalising the full-stroke peak-to-peak)."""
     def ratio_at(parameter):
-        x, y = _full_stroke_response(lambda p: build(p, 1.0), parameter, stroke_v)
-        return loop_ratio(x, y)[1]
+        return loop_ratio(*_full_stroke_response(build(parameter)))[1]
 
     if ratio == 0:
         parameter = 0.0
@@ -229,32 +204,30 @@ def _calibrate(build: Callable[[float, float], object], ratio: float, stroke_v: 
             raise StageConfigError(f'hysteresis ratio = {ratio:g}: beyond what this model '
                                    f'reaches with its shape parameters ({reachable:.3f})')
         parameter = brentq(lambda p: ratio_at(p) - ratio, 0.0, upper, xtol=1e-12)
-    x, y = _full_stroke_response(lambda p: build(p, 1.0), parameter, stroke_v)
+    x, y = _full_stroke_response(build(parameter))
     return parameter, float((x.max() - x.min()) / (y.max() - y.min()))
+
+
+def _model(config: HysteresisConfig, stroke_v: float, parameter: float,
+           gain: float) -> Hysteresis:
+    if config.model == 'bouc_wen':
+        return Hysteresis('bouc_wen', stroke_v, gain, alpha=parameter,
+                          beta=config.bouc_wen_beta, gamma=config.bouc_wen_gamma,
+                          deadband=config.bouc_wen_reversal_deadband_v / stroke_v)
+    return Hysteresis('prandtl_ishlinskii', stroke_v, gain, operators=config.pi_operators,
+                      weight=parameter)
 
 
 @functools.lru_cache(maxsize=32)
 def calibration(config: HysteresisConfig, stroke_v: float) -> Tuple[float, float]:
     """(α or k, gain g) of ``config`` for a full stroke of ±``stroke_v`` [V] (cached)."""
-    if config.model == 'bouc_wen':
-        return _calibrate(lambda alpha, gain: _bouc_wen(config, stroke_v, alpha, gain, 1),
-                          config.ratio, stroke_v, upper=config.bouc_wen_beta * 2.0)
-    return _calibrate(lambda weight, gain: _prandtl_ishlinskii(config, stroke_v, weight,
-                                                               gain, 1),
-                      config.ratio, stroke_v, upper=1e3)
+    upper = config.bouc_wen_beta * 2.0 if config.model == 'bouc_wen' else 1e3
+    return _calibrate(lambda parameter: _model(config, stroke_v, parameter, 1.0),
+                      config.ratio, upper)
 
 
-def _bouc_wen(config, stroke_v, alpha, gain, stacks):
-    return BoucWen(stroke_v, alpha, config.bouc_wen_beta, config.bouc_wen_gamma,
-                   config.bouc_wen_reversal_deadband_v, gain, stacks)
-
-
-def _prandtl_ishlinskii(config, stroke_v, weight, gain, stacks):
-    return PrandtlIshlinskii(stroke_v, config.pi_operators, weight, gain, stacks)
-
-
-def make_hysteresis(config: HysteresisConfig, stroke_v: float, stacks: int = 4):
-    """Build the calibrated model of ``config`` for a full stroke of ±``stroke_v`` [V].
+def make_hysteresis(config: HysteresisConfig, stroke_v: float) -> Hysteresis:
+    """The calibrated model of ``config`` for a full stroke of ±``stroke_v`` [V].
 
     Raises
     ------
@@ -262,8 +235,6 @@ def make_hysteresis(config: HysteresisConfig, stroke_v: float, stacks: int = 4):
         The ratio is beyond what the model's shape parameters can reach.
     """
     if config.model == 'none':
-        return NoHysteresis(stacks)
+        return Hysteresis('none', float(stroke_v))
     parameter, gain = calibration(config, float(stroke_v))
-    if config.model == 'bouc_wen':
-        return _bouc_wen(config, stroke_v, parameter, gain, stacks)
-    return _prandtl_ishlinskii(config, stroke_v, parameter, gain, stacks)
+    return _model(config, float(stroke_v), parameter, gain)

@@ -25,13 +25,14 @@ from typing import Any, Dict, Optional
 
 import numpy as np
 
-from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
-from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
-from pos_plant_sim.hysteresis import HysteresisConfig
-from pos_common.ordered import matvec
 from pos_common.param_spec import parameter_fields, params_file_values
+from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
+from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.sensor import DifferentialSensors, SensorConfig
+from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
+from pos_plant_sim.kernels import (COUNTS, OUTPUTS, SETTINGS, PlantState, plant_advance,
+                                   plant_observe, plant_run)
+from pos_plant_sim.sensor import SensorConfig
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
                                    random_path_scales, scaled_model)
@@ -131,12 +132,31 @@ class PlantOutputs:
     stack_voltage_v: np.ndarray    # (4,) FM-1..FM-4
     disturbance_rad: np.ndarray    # base-vibration tilt included in theta (2,)
     antenna_loaded: bool
+    u_effective_v: np.ndarray      # the input that drove Eq. 27 over the previous step (2,)
+
+
+_BLOCK_ROWS = 4096
+_NEVER = 2**62
 
 
 class StagePlant:
-    """The simulated stage, stepped one sample at a time."""
+    """The simulated stage, stepped one sample at a time (:mod:`pos_plant_sim.kernels`).
 
-    def __init__(self, config: PlantConfig):
+    Parameters
+    ----------
+    config : PlantConfig
+    noise_rows : int, optional
+        Rows of sensor noise drawn at a time (see :meth:`reserve`).
+
+    Attributes
+    ----------
+    state : PlantState
+        Everything the kernels read and write (for a compiled loop: :meth:`reserve` first).
+    unloaded_model, loaded_model : pos_stage_model.model.DiscreteModel
+        The discrete Eq. 27 dynamics without and with the antenna.
+    """
+
+    def __init__(self, config: PlantConfig, noise_rows: int = _BLOCK_ROWS):
         self.config = config
         ts = config.sample_period_s
         nominal = eq27_model()
@@ -146,30 +166,88 @@ class StagePlant:
         self.unloaded_model = discretize(scaled_model(nominal, scales), ts)
         self.loaded_model = discretize(scaled_model(
             loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts)
+        models = (self.unloaded_model, self.loaded_model)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self.drive = DriveChain(config.drive, ts)
-        self.sensors = DifferentialSensors(config.sensor, np.random.default_rng(sensor_seed))
-        self.vibration = BaseVibration(config.disturbance, ts,
-                                       np.random.default_rng(vibration_seed))
-        self.state = np.zeros(8)
-        self.step_index = 0
-        self.u_applied_v = np.zeros(2)
-        self._last_valid_u = np.zeros(2)
-        self.rejected_inputs = 0
-        self._outputs = self._observe()
+        self._sensor_rng = np.random.default_rng(sensor_seed)
+        self._noise_rows = int(noise_rows)
+        vibration = BaseVibration(config.disturbance, ts, np.random.default_rng(vibration_seed))
+        self._vibration = vibration
+        d, s = config.drive, config.sensor
+        self.hysteresis = make_hysteresis(d.hysteresis, d.stroke_v)
+        hysteresis_model, thresholds = self.hysteresis.kernel_settings()
+        decay, creep_weight = creep_lags(d.creep, ts)
+        lowpass, max_swing_step = amplifier_steps(d, ts)
+        settings = np.zeros(1, dtype=SETTINGS)
+        load_step = config.load_step
+        settings[0] = (
+            _NEVER if load_step == math.inf else int(load_step), s.delay_steps,
+            d.creep.per_decade > 0, vibration.enabled, vibration.noisy, s.noise_rms_m > 0,
+            s.quantization_m > 0, d.u_limit_v, d.amplifier_gain, lowpass, max_swing_step,
+            d.bias_voltage_v, d.stack_voltage_max_v, creep_weight, s.baseline_m, s.standoff_m,
+            s.noise_rms_m, s.quantization_m, ts)
+        out = np.zeros(1, dtype=OUTPUTS)
+        out[0]['stack_voltage'] = d.bias_voltage_v
+        self.state = PlantState(
+            x=np.zeros(8), ad=np.array([m.ad for m in models]),
+            bd=np.array([m.bd for m in models]), c=np.array([m.c for m in models]),
+            c_rate=np.array([m.c_rate for m in models]), swing=np.zeros(2),
+            hysteresis=self.hysteresis.initial_state(), thresholds=thresholds,
+            model=hysteresis_model, lags=np.zeros((4, len(decay))), decay=decay,
+            ring=np.full((max(s.delay_steps, 1), 4), s.standoff_m),
+            tone_amplitude=vibration.amplitudes, tone_frequency=vibration.frequencies,
+            tone_phase=vibration.phases, sensor_noise=np.zeros((0, 4)),
+            vibration_noise=np.zeros((0, 2)), settings=settings,
+            counts=np.zeros(1, dtype=COUNTS), out=out, scratch=np.zeros(16))
+        self.reserve(1)
+        plant_observe(self.state)
+
+    def reserve(self, steps: int) -> None:
+        """Make sure the noise for the next ``steps`` steps is drawn: a block of N steps
+        needs N rows of each noise that is on, from the current row on. Rows are drawn in
+        the order of the steps (the vibration's in its blocks of 1024), so the numbers do
+        not depend on how a run is cut into blocks."""
+        state, counts = self.state, self.state.counts[0]
+        settings = state.settings[0]
+        if settings['sensor_noise']:
+            row = int(counts['noise_row'])
+            short = steps - (len(state.sensor_noise) - row)
+            if short > 0:
+                drawn = self._sensor_rng.standard_normal((max(short, self._noise_rows), 4))
+                state = state._replace(sensor_noise=np.concatenate(
+                    [state.sensor_noise[row:], drawn]))
+                counts['noise_row'] = 0
+        if settings['vibration'] and settings['vibration_noise']:
+            row = int(counts['vibration_row'])
+            blocks = [state.vibration_noise[row:]]
+            while sum(len(block) for block in blocks) < steps:
+                blocks.append(self._vibration.next_noise_block())
+            if len(blocks) > 1:
+                state = state._replace(vibration_noise=np.ascontiguousarray(
+                    np.concatenate(blocks)))
+                counts['vibration_row'] = 0
+        self.state = state
+
+    @property
+    def step_index(self) -> int:
+        return int(self.state.counts[0]['step'])
+
+    @property
+    def rejected_inputs(self) -> int:
+        """Commands rejected for a non-finite value (the last valid one applied instead)."""
+        return int(self.state.counts[0]['rejected'])
 
     @property
     def antenna_loaded(self) -> bool:
-        return self.step_index >= self.config.load_step
+        return bool(self.state.out[0]['loaded'])
 
     @property
     def hysteresis_state(self) -> np.ndarray:
         """Flattened hysteresis state of the stacks, named by ``hysteresis_layout``."""
-        return self.drive.hysteresis_state
+        return self.state.hysteresis.copy()
 
     @property
     def hysteresis_layout(self) -> str:
-        return self.drive.hysteresis_layout
+        return self.hysteresis.layout
 
     @property
     def model(self):
@@ -177,25 +255,15 @@ class StagePlant:
         return self.loaded_model if self.antenna_loaded else self.unloaded_model
 
     def outputs(self) -> PlantOutputs:
-        """Truth and measurement at the current step (computed once per step)."""
-        return self._outputs
-
-    def _observe(self) -> PlantOutputs:
-        model = self.model
-        disturbance = self.vibration.at(self.step_index)
-        theta = matvec(model.c, self.state) + disturbance
-        readings, measured = self.sensors.read(theta)
+        """Truth and measurement at the current step."""
+        out = self.state.out[0]
         return PlantOutputs(
-            step=self.step_index,
-            theta_rad=theta,
-            omega_rad_s=matvec(model.c_rate, self.state),
-            measured_rad=measured,
-            sensor_readings_m=readings,
-            u_applied_v=self.u_applied_v.copy(),
-            stack_voltage_v=self.drive.stack_voltage_v.copy(),
-            disturbance_rad=disturbance,
-            antenna_loaded=self.antenna_loaded,
-        )
+            step=self.step_index, theta_rad=out['theta'].copy(),
+            omega_rad_s=out['omega'].copy(), measured_rad=out['measured'].copy(),
+            sensor_readings_m=out['readings'].copy(), u_applied_v=out['u_applied'].copy(),
+            stack_voltage_v=out['stack_voltage'].copy(),
+            disturbance_rad=out['disturbance'].copy(), antenna_loaded=bool(out['loaded']),
+            u_effective_v=out['u_effective'].copy())
 
     def advance(self, u_v) -> None:
         """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1.
@@ -204,18 +272,8 @@ class StagePlant:
         last valid one is applied instead, 0 V before any, so no input whatsoever makes the
         stage's state non-finite (the drive chain clips every finite value).
         """
-        model = self.model
-        u = np.array([float(u_v[0]), float(u_v[1])])
-        if math.isfinite(u[0]) and math.isfinite(u[1]):
-            self._last_valid_u = u
-        else:
-            u = self._last_valid_u.copy()
-            self.rejected_inputs += 1
-        u_eff = self.drive.apply(u)
-        self.state = matvec(model.ad, self.state) + matvec(model.bd, u_eff)
-        self.u_applied_v = self.drive.swing_v / self.config.drive.amplifier_gain
-        self.step_index += 1
-        self._outputs = self._observe()
+        self.reserve(1)
+        plant_advance(float(u_v[0]), float(u_v[1]), self.state)
 
     def simulate(self, u_sequence_v: np.ndarray, measured: bool = False) -> np.ndarray:
         """Run from the current state over ``u_sequence_v`` (N, 2); return θ (N, 2) [rad].
@@ -223,13 +281,11 @@ class StagePlant:
         θ[k] is the true tilt at step k, before u[k] is applied (the measured tilt with
         ``measured=True``).
         """
-        u_sequence_v = np.asarray(u_sequence_v, dtype=float)
-        theta = np.empty_like(u_sequence_v)
-        for k, u in enumerate(u_sequence_v):
-            out = self._outputs
-            theta[k] = out.measured_rad if measured else out.theta_rad
-            self.advance(u)
-        return theta
+        u = np.ascontiguousarray(u_sequence_v, dtype=float).reshape(-1, 2)
+        theta, measured_rad = np.empty_like(u), np.empty_like(u)
+        self.reserve(len(u))
+        plant_run(u, self.state, theta, measured_rad)
+        return measured_rad if measured else theta
 
 
 def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:

@@ -22,8 +22,6 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import SampleBlock, float64_array
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, subscribe
-from pos_common.env import compiled_kernels
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_plant_sim.sensor import SENSOR_LAYOUT
@@ -69,8 +67,7 @@ class PlantNode(Node):
         self.create_timer(RESEND_AFTER_S / 2, self._resend)
 
     def _on_start(self, signal) -> None:
-        plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
-        self.plant = CompiledPlant(plant) if compiled_kernels() else plant
+        self.plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
         self.total_steps = signal.total_steps
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = signal.step_period_s

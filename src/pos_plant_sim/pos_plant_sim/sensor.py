@@ -11,22 +11,18 @@ sensor's resolution q (round to the nearest multiple), and the measured tilt is
 θ_m = asin((d_a − d_b) / L): independent of d0 and of a common (piston) motion. The tilt
 noise this gives is √2 σ / L rms (plus √2 q / (√12 L) from quantisation when q ≫ 0).
 An optional delay of whole samples returns the readings of step k − delay at step k (the
-first ``delay`` steps see the plate at rest). sin and asin are glibc's (``math``), as in the
-compiled plant.
+first ``delay`` steps see the plate at rest). Computed by
+:func:`pos_plant_sim.kernels.plant_observe` (sin and asin: glibc's).
 """
 
 import math
-from collections import deque
 from dataclasses import dataclass
-from typing import Tuple
-
-import numpy as np
 
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
 
-__all__ = ['SensorConfig', 'DifferentialSensors', 'SENSOR_LAYOUT']
+__all__ = ['SensorConfig', 'SENSOR_LAYOUT']
 
 SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
 
@@ -64,34 +60,3 @@ class SensorConfig:
         """Rms noise of the measured tilt from reading noise and quantisation [rad]."""
         per_reading = self.noise_rms_m**2 + self.quantization_m**2 / 12.0
         return math.sqrt(2.0 * per_reading) / self.baseline_m
-
-
-class DifferentialSensors:
-    """Both axes' sensor pairs; ``rng`` draws the reading noise (seeded by the plant)."""
-
-    def __init__(self, config: SensorConfig, rng: np.random.Generator = None):
-        self.config = config
-        self.rng = rng if rng is not None else np.random.default_rng(0)
-        self._delayed = deque()
-
-    def read(self, theta_rad: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Readings [m] (SENSOR_LAYOUT order) and measured tilt (2,) [rad] for true tilt θ.
-
-        Call once per step: noise is drawn and the delay line advances on every call.
-        """
-        c = self.config
-        half = 0.5 * c.baseline_m * np.array([math.sin(float(x)) for x in theta_rad])
-        readings = np.array([c.standoff_m + half[0], c.standoff_m - half[0],
-                             c.standoff_m + half[1], c.standoff_m - half[1]])
-        if c.noise_rms_m > 0:
-            readings += c.noise_rms_m * self.rng.standard_normal(4)
-        if c.quantization_m > 0:
-            readings = np.round(readings / c.quantization_m) * c.quantization_m
-        if c.delay_steps:
-            if not self._delayed:
-                rest = np.full(4, c.standoff_m)
-                self._delayed.extend([rest] * c.delay_steps)
-            self._delayed.append(readings)
-            readings = self._delayed.popleft()
-        ratio = (readings[[0, 2]] - readings[[1, 3]]) / c.baseline_m
-        return readings, np.array([math.asin(float(x)) for x in np.clip(ratio, -1.0, 1.0)])
