@@ -7,9 +7,8 @@ from scipy.integrate import solve_ivp
 
 from pos_analysis.metrics import hysteresis_loops, last_cycle
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.hysteresis import (HysteresisConfig, PrandtlIshlinskii, cycle_input,
+from pos_plant_sim.hysteresis import (HysteresisConfig, cycle_input, hysteresis_response,
                                       loop_ratio, make_hysteresis)
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import PlantConfig, StagePlant
 from pos_plant_sim.drive import DriveConfig
 from pos_stage_model.model import EQ27_PATHS_URAD
@@ -25,7 +24,7 @@ SMALL_SIGNAL_GAIN = {'bouc_wen': 0.77, 'prandtl_ishlinskii': 0.75}
 
 def _loop(model, amplitude_v, cycles=2, points=400):
     v = cycle_input(amplitude_v, cycles, points)
-    out = np.array([model.apply(np.full(4, value))[0] for value in v])
+    out = hysteresis_response(model, v)
     last = slice(len(v) - 2 * points - 1, None)
     return v[last], out[last]
 
@@ -79,11 +78,10 @@ def test_if_bouc_wen_is_integrated_by_scipy_then_the_model_and_its_calibration_h
     full-stroke loop — ascending and descending branches compared at the same inputs, no
     interpolation — has the calibrated ratio 0.13 and the input's peak-to-peak."""
     hysteresis = make_hysteresis(HysteresisConfig(
-        model='bouc_wen', ratio=0.13, bouc_wen_reversal_deadband_v=deadband_v), STROKE_V,
-        stacks=1)
+        model='bouc_wen', ratio=0.13, bouc_wen_reversal_deadband_v=deadband_v), STROKE_V)
     points = 2000
     v = cycle_input(STROKE_V, 2, points)
-    model = np.array([hysteresis.apply(np.array([value]))[0] for value in v])
+    model = hysteresis_response(hysteresis, v)
     shape = _bouc_wen_by_ode(v / STROKE_V, hysteresis.alpha, hysteresis.beta,
                              hysteresis.gamma, deadband_v / STROKE_V)
     ode = hysteresis.gain * STROKE_V * shape
@@ -101,10 +99,10 @@ def test_if_prandtl_ishlinskii_cycles_at_full_stroke_then_gap_and_span_are_the_c
     n = 20
     r = np.arange(1, n) / n
     hysteresis = make_hysteresis(HysteresisConfig('prandtl_ishlinskii', 0.13, pi_operators=n),
-                                 STROKE_V, stacks=1)
+                                 STROKE_V)
     k, g = hysteresis.weight, hysteresis.gain
     v = cycle_input(STROKE_V, 1, 400)                 # 0 -> +A -> -A -> +A
-    out = np.array([hysteresis.apply(np.array([value]))[0] for value in v])
+    out = hysteresis_response(hysteresis, v)
     at_zero = out[np.flatnonzero(v == 0.0)]           # start, descending, ascending
     assert at_zero[1] - at_zero[2] == pytest.approx(
         g * STROKE_V * k * np.sum(2 * np.minimum(r, 1 - r)), rel=1e-12)
@@ -122,7 +120,7 @@ def test_if_prandtl_ishlinskii_is_calibrated_then_its_weight_matches_the_closed_
     k = 0.13 * 2 / (gap_per_k - 0.13 * span_per_k)
     hysteresis = make_hysteresis(HysteresisConfig('prandtl_ishlinskii', 0.13, pi_operators=n),
                                  STROKE_V)
-    assert isinstance(hysteresis, PrandtlIshlinskii)
+    assert hysteresis.model == 'prandtl_ishlinskii'
     assert hysteresis.weight == pytest.approx(k, rel=1e-8)
     assert hysteresis.gain == pytest.approx(2 / (2 + k * span_per_k), rel=1e-8)
 
@@ -139,17 +137,12 @@ def test_if_the_input_is_resampled_then_the_loop_is_the_same(model):
 def _plant_loop(model, amplitude_v):
     """Two 1 Hz sine cycles of u on x through the whole plant: (u, θ, loop metrics)."""
     ts = 1e-4
-    # The compiled plant: the numpy reference's numbers bit for bit (test_kernels.py), at a
-    # tenth of its cost.
-    plant = CompiledPlant(StagePlant(PlantConfig(
-        sample_period_s=ts, drive=DriveConfig(hysteresis=HysteresisConfig(model=model)))))
+    plant = StagePlant(PlantConfig(
+        sample_period_s=ts, drive=DriveConfig(hysteresis=HysteresisConfig(model=model))))
     t = np.arange(int(2.0 / ts)) * ts
     u = np.zeros((t.size, 2))
     u[:, 0] = amplitude_v * np.sin(2 * np.pi * t)
-    theta = np.empty_like(u)
-    for k, command in enumerate(u):
-        theta[k] = plant.outputs().theta_rad
-        plant.advance(command)
+    theta = plant.simulate(u)
     (loop,) = hysteresis_loops(u, theta)
     return u[:, 0], theta[:, 0], loop
 
@@ -159,7 +152,7 @@ def _independent_ratio(model, u_v):
     or the closed-form play operators (Prandtl-Ishlinskii, normalised input ν = u / 5 V):
     for a cycle of amplitude a, gap k Σ_{r<a} 2 min(r, a − r), span 2a + 2k Σ_{r<a} (a − r)."""
     stroke_v = STROKE_V
-    hysteresis = make_hysteresis(HysteresisConfig(model=model), stroke_v, stacks=1)
+    hysteresis = make_hysteresis(HysteresisConfig(model=model), stroke_v)
     if model == 'prandtl_ishlinskii':
         a = np.max(np.abs(u_v)) / 5.0
         r = hysteresis.thresholds[hysteresis.thresholds < a]
@@ -205,13 +198,10 @@ def _chattered(model, deadband_v):
     hysteresis = make_hysteresis(HysteresisConfig(
         model=model, ratio=0.13, bouc_wen_reversal_deadband_v=deadband_v), STROKE_V)
     rise_and_fall = cycle_input(STROKE_V, 1)[:401]       # 0 -> +50 V -> 0 V
-    for value in rise_and_fall:
-        before = hysteresis.apply(np.full(4, value))[0]
-    rng = np.random.default_rng(7)
-    for _ in range(2000):     # 0.15 V rms of stack voltage: noise-driven chatter of u
-        hysteresis.apply(np.full(4, 0.15 * rng.standard_normal()))
-    after = hysteresis.apply(np.zeros(4))[0]
-    return before, after
+    # 0.15 V rms of stack voltage: noise-driven chatter of u
+    chatter = 0.15 * np.random.default_rng(7).standard_normal(2000)
+    out = hysteresis_response(hysteresis, np.concatenate([rise_and_fall, chatter, [0.0]]))
+    return out[len(rise_and_fall) - 1], out[-1]
 
 
 def test_if_classic_bouc_wen_sees_chatter_then_its_hysteresis_is_wiped_out():

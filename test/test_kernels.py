@@ -2,11 +2,12 @@
 
 Law (PID, MVSTC under its guard), stack hysteresis (Bouc-Wen, Prandtl-Ishlinskii, none) and
 stage (unloaded, antenna from the start), every pair of their values at least once, run 0.5 s
-of the circle on the default stage with sensor noise, once through the references and once
-through the compiled loop: truth, measurement and input are equal to the last bit. The
-plant's features the default stage leaves off (amplifier bandwidth and slew, creep, base
-vibration, sensor delay) and the guard's switches and retunes are checked the same way, and
-Bouc-Wen's closed form against a fine numerical integration of its ODE.
+of the circle on the default stage with sensor noise, once through the reference laws and
+once through the compiled loop (the plant is the one compiled stage in both): truth,
+measurement and input are equal to the last bit. The guard's switches and retunes are checked
+the same way; the plant's simulate() against stepping it from Python, and Bouc-Wen's closed
+form against a fine numerical integration of its ODE. (The plant's step against its numpy
+oracle: test_plant_oracles.py.)
 """
 
 import math
@@ -21,8 +22,7 @@ from pos_controller.kernels import CompiledSupervised, compiled_law
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_experiment.simulation import compile_law, simulate
-from pos_plant_sim.hysteresis import bouc_wen_state
-from pos_plant_sim.kernels import CompiledPlant
+from pos_plant_sim.kernels import bouc_wen_state
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_trajectory.shapes import Ellipse
 
@@ -63,33 +63,11 @@ def test_if_the_loop_is_compiled_then_every_number_equals_the_reference(control_
     assert np.ptp(reference.u_v) > 0.1          # the loop moved the stage
 
 
-def test_if_the_plant_has_every_feature_on_then_the_compiled_plant_equals_the_reference():
-    config = _plant(seed=4, hysteresis_model='bouc_wen', amplifier_bandwidth_hz=3000.0,
-                    amplifier_slew_rate_v_per_s=2e5, creep_per_decade=0.02,
-                    sensor_delay_steps=2, antenna_load_at_s=0.05,
-                    vibration_tone_amplitudes_x_urad=[2.0, 1.0, 0.5],
-                    vibration_tone_amplitudes_y_urad=[1.0, 0.0, 3.0],
-                    vibration_noise_rms_urad=0.5)
-    reference = StagePlant(config)
-    compiled = CompiledPlant(StagePlant(config), noise_rows=700)   # refills mid-run
-    inputs = np.random.default_rng(8).uniform(-6.0, 6.0, (2500, 2))   # beyond the limit
-    for u in inputs:
-        expected, actual = reference.outputs(), compiled.outputs()
-        for field in ('theta_rad', 'omega_rad_s', 'measured_rad', 'sensor_readings_m',
-                      'u_applied_v', 'stack_voltage_v', 'disturbance_rad'):
-            assert np.array_equal(getattr(actual, field), getattr(expected, field)), field
-        assert actual.antenna_loaded == expected.antenna_loaded
-        assert np.array_equal(compiled.hysteresis_state, reference.drive.hysteresis_state)
-        reference.advance(u)
-        compiled.advance(u)
-    assert reference.step_index == compiled.step_index == 2500
-
-
 def test_if_the_law_is_switched_and_retuned_then_the_compiled_law_follows_the_reference():
     config = _plant()
     reference, compiled = _law('mvstc'), compiled_law(_law('mvstc'))
     assert isinstance(compiled, CompiledSupervised)
-    plants = StagePlant(config), CompiledPlant(StagePlant(config))
+    plants = StagePlant(config), StagePlant(config)
     changes = {1500: ('control_law', 'pid'), 2500: ('control_law', 'mvstc'),
                3000: ('mvstc.rho', 4.0), 3500: ('pid_x.ki_v_per_rad_s', 3e5)}
     values = params_file_values([CONFIG / 'controller_pid.yaml',
@@ -176,28 +154,16 @@ def test_if_bouc_wen_moves_then_the_closed_form_equals_the_integrated_ode(w0, ch
         _bouc_wen_integrated(w0, change, alpha, beta, gamma), abs=1e-9)
 
 
-@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
-def test_if_a_model_is_calibrated_then_the_compiled_response_is_its_apply_bit_for_bit(model):
-    """The calibration's cycle runs compiled (hysteresis_response): the same numbers as the
-    reference model's apply, point by point, on a cycle with small reversals too."""
-    from pos_plant_sim.hysteresis import HysteresisConfig, calibration, make_hysteresis
-    from pos_plant_sim.kernels import hysteresis_response
-    config = HysteresisConfig(model=model)
-    parameter, gain = calibration(config, 50.0)
-    rng = np.random.default_rng(2)
-    v = np.concatenate([np.linspace(0, 50, 300), np.linspace(50, -50, 600),
-                        np.cumsum(rng.normal(0, 1.5, 900)).clip(-50, 50)])
-    reference = make_hysteresis(config, 50.0, stacks=1)
-    expected = np.array([reference.apply(np.array([value]))[0] for value in v])
-    actual = hysteresis_response(make_hysteresis(config, 50.0, stacks=1), v)
-    assert np.array_equal(actual, expected)
-    assert np.ptp(expected) > 90.0 and 0 < parameter and 0.5 < gain < 1.5
-
-
-def test_if_the_compiled_plant_simulates_then_it_is_the_references_simulate():
-    config = _plant(seed=3)
-    u = np.random.default_rng(4).uniform(-5.0, 5.0, (3000, 2))
+def test_if_the_plant_simulates_in_one_block_then_it_is_stepping_it_from_python():
+    """simulate() (one compiled loop, the run's noise reserved at once) and advance() step
+    by step (noise refilled every 700 rows) give the same numbers bit for bit."""
+    config = _plant(seed=3, sensor_delay_steps=2, vibration_noise_rms_urad=0.5)
+    u = np.random.default_rng(4).uniform(-6.0, 6.0, (3000, 2))
     for measured in (False, True):
-        expected = StagePlant(config).simulate(u, measured=measured)
-        assert np.array_equal(CompiledPlant(StagePlant(config)).simulate(u, measured=measured),
-                              expected)
+        stepped = StagePlant(config, noise_rows=700)
+        expected = np.empty_like(u)
+        for k, command in enumerate(u):
+            out = stepped.outputs()
+            expected[k] = out.measured_rad if measured else out.theta_rad
+            stepped.advance(command)
+        assert np.array_equal(StagePlant(config).simulate(u, measured=measured), expected)

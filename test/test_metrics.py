@@ -9,7 +9,6 @@ from scipy import signal
 
 from pos_analysis.metrics import (compare_with_eq27, frequency_responses, on_target_time,
                                     staircase, step_responses, tracking_error_stats)
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.plant import PlantConfig, StagePlant
 from pos_stage_model.model import EQ27_PATHS_URAD
 from pos_trajectory.shapes import Chirp
@@ -125,7 +124,7 @@ def test_if_the_unloaded_stage_is_swept_then_the_estimate_is_eq27_at_every_bin()
     u = np.column_stack(chirp.sample(t)) * 0.02                 # 20 mV: well inside range
     config = PlantConfig(sample_period_s=TS)
     assert config.drive.hysteresis.model == 'none' and config.sensor.noise_rms_m == 0.0
-    theta = CompiledPlant(StagePlant(config)).simulate(u)    # the reference's numbers
+    theta = StagePlant(config).simulate(u)
     estimates = frequency_responses(u, theta, TS, (10.0, 1000.0))
     assert sorted(estimates) == ['xx', 'xy', 'yx', 'yy']
     for name, estimate in estimates.items():

@@ -11,8 +11,7 @@ from scipy.integrate import quad
 
 from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
-from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
-from pos_plant_sim.kernels import CompiledPlant
+from pos_plant_sim.drive import CreepConfig, DriveConfig
 from pos_plant_sim.plant import plant_config_from_file
 from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
 from pos_plant_sim.sensor import SensorConfig
@@ -54,7 +53,7 @@ def test_if_hysteresis_and_imperfections_are_off_then_the_plant_is_exactly_eq27(
 
 def test_if_sensors_are_noisy_then_the_tilt_noise_is_root2_sigma_over_baseline():
     sensor = SensorConfig(baseline_m=0.03, noise_rms_m=15e-9)
-    plant = CompiledPlant(StagePlant(PlantConfig(sensor=sensor, seed=11)))  # the same numbers
+    plant = StagePlant(PlantConfig(sensor=sensor, seed=11))
     measured = plant.simulate(np.zeros((20000, 2)), measured=True)
     expected = math.sqrt(2) * 15e-9 / 0.03                      # 0.707 urad
     assert sensor.tilt_noise_rms_rad == pytest.approx(expected)
@@ -101,13 +100,13 @@ def test_if_the_load_switches_mid_run_then_tilt_and_rate_are_continuous():
     plant.simulate(u)
     before = plant.outputs()
     assert not before.antenna_loaded
-    x_before = plant.state.copy()
+    x_before = plant.state.x.copy()
     plant.advance([1.0, -1.0])
     after = plant.outputs()
     assert after.antenna_loaded
     # One step of either model from the same state: the state itself does not jump.
     unloaded_step = plant.unloaded_model.ad @ x_before + plant.unloaded_model.bd @ [1.0, -1.0]
-    np.testing.assert_allclose(plant.state, unloaded_step, rtol=1e-12)
+    np.testing.assert_allclose(plant.state.x, unloaded_step, rtol=1e-12)
     # Tilt and rate at the switch are those the unloaded dynamics reached (same C: the
     # state is each path's tilt and rate) ...
     unloaded = plant.unloaded_model
@@ -116,7 +115,7 @@ def test_if_the_load_switches_mid_run_then_tilt_and_rate_are_continuous():
     # ... and from there on the loaded dynamics act.
     plant.advance([1.0, -1.0])
     loaded = plant.loaded_model
-    np.testing.assert_allclose(plant.state, loaded.ad @ unloaded_step + loaded.bd @ [1.0, -1.0],
+    np.testing.assert_allclose(plant.state.x, loaded.ad @ unloaded_step + loaded.bd @ [1.0, -1.0],
                                rtol=1e-12)
 
 
@@ -125,12 +124,10 @@ def test_if_the_base_vibrates_then_the_tones_and_the_noise_have_their_amplitudes
                               tone_amplitudes_x_rad=(2e-6, 0.0),
                               tone_amplitudes_y_rad=(0.0, 1e-6),
                               noise_rms_rad=0.5e-6, noise_band_hz=(5.0, 200.0))
-    plant = StagePlant(PlantConfig(disturbance=tones, seed=5))
-    plant.simulate(np.zeros((1, 2)))
-    d = np.array([plant.vibration.at(k) for k in range(1, 40001)])
-    tones_only = StagePlant(PlantConfig(disturbance=replace(tones, noise_rms_rad=0.0),
-                                        seed=5)).vibration
-    pure = np.array([tones_only.at(k) for k in range(1, 40001)])
+    # The stage at rest (u = 0): the true tilt is the disturbance alone.
+    d = StagePlant(PlantConfig(disturbance=tones, seed=5)).simulate(np.zeros((40001, 2)))[1:]
+    tones_only = StagePlant(PlantConfig(disturbance=replace(tones, noise_rms_rad=0.0), seed=5))
+    pure = tones_only.simulate(np.zeros((40001, 2)))[1:]
     assert np.sqrt(np.mean(pure[:, 0]**2)) == pytest.approx(2e-6 / math.sqrt(2), rel=1e-3)
     assert np.sqrt(np.mean(pure[:, 1]**2)) == pytest.approx(1e-6 / math.sqrt(2), rel=1e-3)
     noise = d - pure
@@ -152,10 +149,19 @@ def test_if_the_seed_is_the_same_then_the_run_is_the_same_bit_for_bit():
     assert not np.array_equal(first, other)
 
 
+def _effective_input(drive, u_v, steps):
+    """u_eff of axis x [V] over each of ``steps`` steps of command ``u_v``."""
+    plant = StagePlant(PlantConfig(sample_period_s=TS, drive=drive))
+    out, record = np.empty(steps), plant.state.out[0]
+    for k in range(steps):
+        plant.advance(u_v)
+        out[k] = record['u_effective'][0]
+    return out
+
+
 def _creep_step(min_time_s, max_time_s, duration_s):
-    chain = DriveChain(DriveConfig(creep=CreepConfig(0.02, min_time_s, max_time_s)), TS)
-    return np.array([chain.apply(np.array([1.0, 0.0]))[0]
-                     for _ in range(int(round(duration_s / TS)))])
+    return _effective_input(DriveConfig(creep=CreepConfig(0.02, min_time_s, max_time_s)),
+                            (1.0, 0.0), int(round(duration_s / TS)))
 
 
 def _creep_law(t_s, min_time_s, max_time_s, per_decade=0.02):
@@ -183,13 +189,11 @@ def test_if_creep_is_on_then_the_drift_follows_the_logarithmic_law_per_decade():
 
 
 def test_if_the_amplifier_has_a_bandwidth_then_a_step_rises_as_a_first_order_lag():
-    chain = DriveChain(DriveConfig(amplifier_bandwidth_hz=1000.0), TS)
-    out = np.array([chain.apply(np.array([1.0, 0.0]))[0] for _ in range(20)])
+    out = _effective_input(DriveConfig(amplifier_bandwidth_hz=1000.0), (1.0, 0.0), 20)
     k = np.arange(1, 21)
     np.testing.assert_allclose(out, 1 - np.exp(-2 * np.pi * 1000.0 * TS * k), rtol=1e-12)
 
 
 def test_if_the_amplifier_slews_then_the_swing_ramps_at_the_limit():
-    chain = DriveChain(DriveConfig(amplifier_slew_rate_v_per_s=1e5), TS)   # 10 V per step
-    out = [chain.apply(np.array([4.0, 0.0]))[0] for _ in range(6)]
+    out = _effective_input(DriveConfig(amplifier_slew_rate_v_per_s=1e5), (4.0, 0.0), 6)
     np.testing.assert_allclose(out, [1.0, 2.0, 3.0, 4.0, 4.0, 4.0])

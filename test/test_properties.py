@@ -2,12 +2,12 @@
 harness.fuzzed): no input whatsoever gets through the stage's protection.
 
 For any sequence of commands — NaN, ±inf, ±1e300, denormals, alternating extremes, ordinary
-values — and each hysteresis model, the numpy plant and the compiled one:
+values — and each hysteresis model, the plant:
 
-- never apply more than the ±5 V limit (the amplifier's swing / gain),
-- never drive a stack outside 0–120 V,
-- keep every state, tilt and measurement finite,
-- and agree bit for bit with each other.
+- never applies more than the ±5 V limit (the amplifier's swing / gain),
+- never drives a stack outside 0–120 V,
+- keeps every state, tilt and measurement finite,
+- and agrees with the numpy oracle (test/oracles/plant.py) step by step.
 """
 
 import math
@@ -18,7 +18,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from harness import ROOT, fuzzed
-from pos_plant_sim.kernels import CompiledPlant
+from oracles import plant as oracle
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 
 HOSTILE = st.one_of(
@@ -53,16 +53,18 @@ def _check(outputs, limit_v: float, v_max: float) -> None:
 def test_if_any_commands_arrive_then_the_stage_stays_within_its_limits_and_finite(model,
                                                                                  commands):
     config = _config(model)
-    reference = StagePlant(config)
-    compiled = CompiledPlant(StagePlant(config), noise_rows=64)
+    plant = StagePlant(config, noise_rows=64)
     limit, v_max = config.drive.u_limit_v, config.drive.stack_voltage_max_v
     for command in commands:
-        reference.advance(command)
-        compiled.advance(command)
-        expected, actual = reference.outputs(), compiled.outputs()
-        _check(expected, limit, v_max)
-        assert np.all(np.isfinite(reference.state))
-        for field in ('theta_rad', 'measured_rad', 'stack_voltage_v', 'u_applied_v'):
-            assert np.array_equal(getattr(actual, field), getattr(expected, field)), field
+        before = {name: np.array(value) for name, value in plant.state._asdict().items()}
+        plant.advance(command)
+        actual, expected = plant.outputs(), oracle.step(before, command)
+        _check(actual, limit, v_max)
+        assert np.all(np.isfinite(plant.state.x)) and np.all(np.isfinite(plant.state.lags))
+        for field, name in (('theta_rad', 'theta'), ('measured_rad', 'measured'),
+                            ('stack_voltage_v', 'stack_voltage'), ('u_applied_v', 'u_applied')):
+            value = getattr(actual, field)
+            assert np.allclose(value, expected[name], rtol=0,
+                               atol=1e-9 * np.max(np.abs(value))), field
     rejected = sum(not (math.isfinite(u) and math.isfinite(v)) for u, v in commands)
-    assert reference.rejected_inputs == compiled.rejected_inputs == rejected
+    assert plant.rejected_inputs == rejected

@@ -33,11 +33,8 @@ def test_if_hysteresis_is_off_then_plant_equals_scipy_zoh_of_eq27():
 
 
 def test_if_a_constant_input_is_held_then_tilt_settles_at_eq27_dc_gains():
-    # The compiled plant (the numpy one's numbers bit for bit, test_kernels.py): 20 s of it.
-    from pos_plant_sim.kernels import CompiledPlant
-    plant = CompiledPlant(StagePlant(PlantConfig(sample_period_s=TS)))
-    for _ in range(200_000):
-        plant.advance((1.0, 0.0))
+    plant = StagePlant(PlantConfig(sample_period_s=TS))        # 20 s of it
+    plant.simulate(np.tile([1.0, 0.0], (200_000, 1)))
     theta = plant.outputs().theta_rad[None, :]
     # Gxx(0) = 4.788e9 / 1.99e7, Gyx(0) = 5.681e7 / 1.97e7 [µrad/V]
     np.testing.assert_allclose(theta[-1] / URAD, [4.788e9 / 1.99e7, 5.681e7 / 1.97e7],

@@ -1,0 +1,1 @@
+"""Numpy oracles: the suite's per-step arithmetic in the paper's notation, for the tests."""
