@@ -14,7 +14,7 @@ blocks of 1024 steps with the filter state carried over. Everything is off by de
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Iterator, Tuple
 
 import numpy as np
 
@@ -23,7 +23,7 @@ from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
 from pos_stage_model.units import URAD
 
-__all__ = ['DisturbanceConfig', 'BaseVibration']
+__all__ = ['DisturbanceConfig', 'tone_phases', 'noise_blocks']
 
 _BLOCK_STEPS = 1024
 
@@ -35,22 +35,8 @@ _BLOCK_STEPS = 1024
     'noise_rms_rad': 'vibration_noise_rms_urad'}, scales={
     'tone_amplitudes_x_rad': URAD, 'tone_amplitudes_y_rad': URAD, 'noise_rms_rad': URAD})
 class DisturbanceConfig:
-    """Base-vibration settings.
-
-    Defaults and ranges come from the parameters ``vibration_*``
-    (:mod:`pos_plant_sim.parameters`; amplitudes there in µrad).
-
-    Attributes
-    ----------
-    tone_frequencies_hz : tuple of float > 0
-        Frequencies of the sinusoids [Hz].
-    tone_amplitudes_x_rad, tone_amplitudes_y_rad : tuple of float >= 0
-        Their amplitudes per axis [rad] (same length as the frequencies).
-    noise_rms_rad : float >= 0
-        Rms of the band-limited noise per axis [rad].
-    noise_band_hz : (low, high)
-        Pass band of the noise [Hz], 0 < low < high < Nyquist.
-    """
+    """Base-vibration settings: the parameters ``vibration_*`` (meaning, default and range:
+    :mod:`pos_plant_sim.parameters`), amplitudes and rms in rad here (µrad there)."""
 
     tone_frequencies_hz: Tuple[float, ...]
     tone_amplitudes_x_rad: Tuple[float, ...]
@@ -76,46 +62,38 @@ class DisturbanceConfig:
                 or self.noise_rms_rad > 0)
 
 
-class BaseVibration:
-    """The tones' phases and the noise, drawn by ``rng`` (d(k) itself is summed by
-    :func:`pos_plant_sim.kernels.plant_observe`)."""
+def tone_phases(config: DisturbanceConfig, rng: np.random.Generator) -> np.ndarray:
+    """φ (2, tones) [rad], drawn first from the vibration's stream."""
+    return rng.uniform(0.0, 2 * math.pi, size=(2, len(config.tone_frequencies_hz)))
 
-    def __init__(self, config: DisturbanceConfig, sample_period_s: float,
-                 rng: np.random.Generator):
-        self.config = config
-        self.sample_period_s = sample_period_s
-        self.rng = rng
-        self.enabled = config.enabled
-        nyquist = 0.5 / sample_period_s
-        if config.noise_rms_rad > 0 and not config.noise_band_hz[1] < nyquist:
-            raise StageConfigError(
-                f'vibration noise_band_hz = {list(config.noise_band_hz)!r}: the upper edge '
-                f'must be below the Nyquist frequency {nyquist:g} Hz')
-        self.frequencies = np.asarray(config.tone_frequencies_hz, dtype=float)
-        self.amplitudes = np.array([config.tone_amplitudes_x_rad,
-                                    config.tone_amplitudes_y_rad], dtype=float)
-        self.phases = rng.uniform(0.0, 2 * math.pi, size=self.amplitudes.shape)
-        self._sos = None
-        self.noisy = config.noise_rms_rad > 0
-        if self.noisy:
-            # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
-            # scipy.stats), which every plant node would pay at its start.
-            from scipy import signal
-            self._signal = signal
-            self._sos = signal.butter(2, config.noise_band_hz, btype='bandpass',
-                                      fs=1.0 / sample_period_s, output='sos')
-            impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
-            impulse[0] = 1.0
-            energy = float(np.sum(signal.sosfilt(self._sos, impulse) ** 2))
-            self._noise_scale = config.noise_rms_rad / math.sqrt(energy)
-            self._zi = np.zeros((2, self._sos.shape[0], 2))
 
-    def next_noise_block(self) -> np.ndarray:
-        """The band-limited noise of the next 1024 steps, (1024, 2) [rad] (the filter's
-        state carries over from block to block)."""
-        white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
+def noise_blocks(config: DisturbanceConfig, sample_period_s: float,
+                 rng: np.random.Generator) -> Iterator[np.ndarray]:
+    """The band-limited noise n(k) in blocks of 1024 steps, (1024, 2) [rad] each (the
+    filter's state carries over from block to block).
+
+    Raises
+    ------
+    StageConfigError
+        The pass band reaches the Nyquist frequency.
+    """
+    nyquist = 0.5 / sample_period_s
+    if not config.noise_band_hz[1] < nyquist:
+        raise StageConfigError(
+            f'vibration noise_band_hz = {list(config.noise_band_hz)!r}: the upper edge '
+            f'must be below the Nyquist frequency {nyquist:g} Hz')
+    # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
+    # scipy.stats), which every plant node would pay at its start.
+    from scipy import signal
+    sos = signal.butter(2, config.noise_band_hz, btype='bandpass', fs=1.0 / sample_period_s,
+                        output='sos')
+    impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
+    impulse[0] = 1.0
+    scale = config.noise_rms_rad / math.sqrt(float(np.sum(signal.sosfilt(sos, impulse) ** 2)))
+    zi = np.zeros((2, sos.shape[0], 2))
+    while True:
+        white = scale * rng.standard_normal((2, _BLOCK_STEPS))
         filtered = np.empty_like(white)
         for axis in range(2):
-            filtered[axis], self._zi[axis] = self._signal.sosfilt(self._sos, white[axis],
-                                                            zi=self._zi[axis])
-        return filtered.T
+            filtered[axis], zi[axis] = signal.sosfilt(sos, white[axis], zi=zi[axis])
+        yield filtered.T

@@ -81,28 +81,9 @@ def creep_lags(config: CreepConfig, sample_period_s: float) -> Tuple[np.ndarray,
 @dataclass(frozen=True)
 @parameter_fields(PARAMETERS, error=StageConfigError)
 class DriveConfig:
-    """Drive-chain settings.
-
-    Defaults and ranges come from the parameters of the same names
-    (:mod:`pos_plant_sim.parameters`).
-
-    Attributes
-    ----------
-    u_limit_v : float > 0
-        Saturation of the control signal per axis [V] (the suite's range is ±5 V).
-    amplifier_gain : float > 0
-        High-voltage amplifier gain [V/V].
-    amplifier_bandwidth_hz : float >= 0
-        First-order bandwidth of the amplifier [Hz]; 0 = ideal.
-    amplifier_slew_rate_v_per_s : float >= 0
-        Largest rate of change of the amplifier's swing [V/s]; 0 = unlimited.
-    bias_voltage_v : float
-        Stack bias voltage V_bias [V].
-    stack_voltage_max_v : float > 0
-        Upper limit of each stack's voltage [V]; the lower limit is 0 V.
-    hysteresis : HysteresisConfig
-    creep : CreepConfig
-    """
+    """Drive-chain settings: the fields are the parameters of the same names (meaning, units,
+    default and range: :mod:`pos_plant_sim.parameters`), and the stacks' ``hysteresis`` and
+    ``creep``."""
 
     u_limit_v: float
     amplifier_gain: float

@@ -68,24 +68,9 @@ _CALIBRATION_POINTS_PER_HALF_CYCLE = 400
     'bouc_wen_reversal_deadband_v': 'bouc_wen.reversal_deadband_v',
     'pi_operators': 'prandtl_ishlinskii.operators'})
 class HysteresisConfig:
-    """Stack hysteresis settings.
-
-    Defaults and ranges come from the parameters ``hysteresis_*``, ``bouc_wen.*`` and
-    ``prandtl_ishlinskii.*`` (:mod:`pos_plant_sim.parameters`).
-
-    Attributes
-    ----------
-    model : str
-        One of ``HYSTERESIS_MODELS``.
-    ratio : float in [0, MAX_HYSTERESIS_RATIO]
-        Hysteresis ratio of a quasi-static full-stroke cycle (dimensionless).
-    bouc_wen_beta, bouc_wen_gamma : float
-        Bouc-Wen shape per unit of normalised stroke; β > |γ| keeps the loop closed.
-    bouc_wen_reversal_deadband_v : float >= 0
-        Half-width of the play operator in front of w's evolution [V of stack voltage].
-    pi_operators : int >= 2
-        Number of play operators of Prandtl-Ishlinskii, including the linear one.
-    """
+    """Stack hysteresis settings: the parameters ``hysteresis_*``, ``bouc_wen.*`` and
+    ``prandtl_ishlinskii.*`` (meaning, default and range: :mod:`pos_plant_sim.parameters`);
+    β > |γ| keeps Bouc-Wen's loop closed."""
 
     model: str
     ratio: float
@@ -112,25 +97,9 @@ def cycle_input(amplitude: float, cycles: int = 2,
 
 @dataclass(frozen=True)
 class Hysteresis:
-    """A calibrated hysteresis model of the stacks (see module docstring).
-
-    Attributes
-    ----------
-    model : str
-        One of ``HYSTERESIS_MODELS``.
-    stroke_v : float
-        Full stroke A [V].
-    gain : float
-        g.
-    alpha, beta, gamma : float
-        Bouc-Wen's shape (0 for the other models).
-    deadband : float
-        Bouc-Wen's dead band ε / A (normalised).
-    operators : int
-        Prandtl-Ishlinskii's n (0 for the other models).
-    weight : float
-        Prandtl-Ishlinskii's k.
-    """
+    """A calibrated hysteresis model of the stacks (see module docstring): full stroke A
+    [V], gain g, Bouc-Wen's α, β, γ and dead band ε / A, Prandtl-Ishlinskii's n and k (the
+    fields of the other model 0)."""
 
     model: str
     stroke_v: float

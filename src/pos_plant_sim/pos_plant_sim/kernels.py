@@ -1,19 +1,15 @@
 """The plant's step (numba): the one implementation of the simulated stage's arithmetic.
 
-:func:`plant_advance` applies a command over one period: the drive chain (saturation,
-amplifier bandwidth and slew, push-pull stacks clipped to 0–V_max), the stacks' hysteresis
-(none, Bouc-Wen in closed form, Prandtl-Ishlinskii) and creep, the Eq. 27 dynamics
-(unloaded or loaded); :func:`plant_observe` shows the step: base vibration and the
-differential sensors (noise, quantisation, delay). The equations are in the docstrings of
-:mod:`~pos_plant_sim.drive`, :mod:`~pos_plant_sim.hysteresis`, :mod:`~pos_plant_sim.sensor`
-and :mod:`~pos_plant_sim.disturbance`; ``test/oracles/plant.py`` writes them in numpy.
-
-All state and settings are in one :class:`PlantState` (arrays and one-element structured
-arrays, read by name), so a compiled loop runs the step without the GIL (``nogil``). The
-random numbers are drawn in Python in blocks (:meth:`pos_plant_sim.plant.StagePlant.reserve`)
-and read here row by row: a block of N steps needs N rows of each noise available. Compiled
-with ``fastmath`` off and cached on disk (warmed by ``make setup``); the same functions
-uncompiled (``.py_func`` or ``NUMBA_DISABLE_JIT=1``) are the debugging view.
+:func:`plant_advance` applies a command over one period (drive chain, hysteresis, creep,
+Eq. 27 unloaded or loaded), :func:`plant_observe` shows the step (base vibration, the
+differential sensors); the equations are in :mod:`~pos_plant_sim.drive`,
+:mod:`~pos_plant_sim.hysteresis`, :mod:`~pos_plant_sim.sensor`,
+:mod:`~pos_plant_sim.disturbance`, and in numpy in ``test/oracles/plant.py``. All state and
+settings are in one :class:`PlantState` (arrays and one-element structured arrays, read by
+name), so a compiled loop runs the step without the GIL. Random numbers are drawn in Python
+in blocks (:meth:`pos_plant_sim.plant.StagePlant.reserve`): a block of N steps needs N rows
+of each noise. ``fastmath`` off; cached on disk (warmed by ``make setup``); uncompiled
+(``.py_func``, ``NUMBA_DISABLE_JIT=1``) for debugging.
 """
 
 import math
@@ -85,15 +81,9 @@ class PlantState(NamedTuple):
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def bouc_wen_state(w, change, alpha, beta, gamma):
-    """Bouc-Wen's w after its input moved by ``change`` (normalised), exactly.
-
-    dw/d|ν| = sα − κ w with s = sgn(dν) and κ = β + γ s sgn(w) (> 0, since β > |γ|) has the
-    exact solution w = w∞ + (w0 − w∞) exp(−κ |Δν|), w∞ = sα/κ, while sgn(w) holds. w runs
-    towards w∞, whose sign is s; so sgn(w) changes at most once, when w starts on the other
-    side: it reaches 0 after |Δν|* = ln((w0 − w∞)/(−w∞)) / κ, and runs on from 0 with
-    κ = β + γ. At most two segments, with no step-size error. (w0 = 0 counts as the side of
-    s.)
-    """
+    """Bouc-Wen's w after its input moved by ``change`` (normalised), exactly: w runs
+    towards w∞ = sα/κ, κ = β + γ s sgn w, as w∞ + (w0 − w∞) e^{−κ|Δν|} while sgn w holds,
+    and crosses 0 at most once (then on with κ = β + γ); w0 = 0 counts as the side of s."""
     if change == 0.0:
         return w
     s = 1.0 if change > 0.0 else -1.0

@@ -26,7 +26,7 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from pos_common.param_spec import parameter_fields, params_file_values
-from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
+from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks, tone_phases
 from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
@@ -47,19 +47,8 @@ __all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'plant_
 @parameter_fields(PARAMETERS, prefix='antenna_', error=StageConfigError,
                   names={'loaded_frequency_hz': 'loaded_frequency_hz'})
 class AntennaConfig:
-    """The antenna load.
-
-    Defaults and ranges come from the parameters ``antenna_load_at_s`` and
-    ``loaded_frequency_hz`` (:mod:`pos_plant_sim.parameters`).
-
-    Attributes
-    ----------
-    load_at_s : float
-        Simulated time at which the antenna is mounted [s]; 0 = loaded from the start,
-        negative = never.
-    loaded_frequency_hz : float > 0
-        Tilt-mode frequency of the xx path with the antenna mounted [Hz] (FEA: 87 Hz).
-    """
+    """The antenna load: fields, units, defaults and ranges are those of the parameters
+    ``antenna_load_at_s`` and ``loaded_frequency_hz`` (:mod:`pos_plant_sim.parameters`)."""
 
     load_at_s: float
     loaded_frequency_hz: float
@@ -67,24 +56,11 @@ class AntennaConfig:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Settings of the simulated stage.
-
-    Attributes
-    ----------
-    sample_period_s : float > 0
-        Loop period Ts [s] (the paper's is 1e-4 s).
-    drive : DriveConfig
-    sensor : SensorConfig
-    antenna : AntennaConfig
-    disturbance : DisturbanceConfig
-    path_scales : PathScales
-        How this stage differs from Eq. 27: each path's gain, frequency and damping factors.
-    perturbation_percent : float in [0, 50]
-        A further random factor in [1 − p/100, 1 + p/100] on each of the 12, drawn from the
-        seed (its own stream, so noise and vibration are those of the unperturbed stage).
-    seed : int
-        Seed of all the plant's randomness.
-    """
+    """Settings of the simulated stage: Ts [s] (the paper's 1e-4 s), the parts' settings,
+    ``path_scales`` (how this stage differs from Eq. 27: each path's gain, frequency and
+    damping factors), ``perturbation_percent`` (a further factor in [1 − p/100, 1 + p/100] on
+    each of the 12, drawn from the seed on a stream of its own, so noise and vibration are
+    those of the unperturbed stage) and the seed of all the plant's randomness."""
 
     sample_period_s: float = 1e-4
     drive: DriveConfig = field(default_factory=DriveConfig)
@@ -142,18 +118,10 @@ _NEVER = 2**62
 class StagePlant:
     """The simulated stage, stepped one sample at a time (:mod:`pos_plant_sim.kernels`).
 
-    Parameters
-    ----------
-    config : PlantConfig
-    noise_rows : int, optional
-        Rows of sensor noise drawn at a time (see :meth:`reserve`).
-
-    Attributes
-    ----------
-    state : PlantState
-        Everything the kernels read and write (for a compiled loop: :meth:`reserve` first).
-    unloaded_model, loaded_model : pos_stage_model.model.DiscreteModel
-        The discrete Eq. 27 dynamics without and with the antenna.
+    ``state`` (a :class:`~pos_plant_sim.kernels.PlantState`) is everything the kernels read
+    and write (a compiled loop takes it after :meth:`reserve`); ``unloaded_model`` and
+    ``loaded_model`` are the discrete Eq. 27 dynamics; ``noise_rows``: rows of sensor noise
+    drawn at a time.
     """
 
     def __init__(self, config: PlantConfig, noise_rows: int = _BLOCK_ROWS):
@@ -168,10 +136,16 @@ class StagePlant:
             loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts)
         models = (self.unloaded_model, self.loaded_model)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self._sensor_rng = np.random.default_rng(sensor_seed)
-        self._noise_rows = int(noise_rows)
-        vibration = BaseVibration(config.disturbance, ts, np.random.default_rng(vibration_seed))
-        self._vibration = vibration
+        vibration, rng = config.disturbance, np.random.default_rng(vibration_seed)
+        phases, self._noise_sources = tone_phases(vibration, rng), []
+        if config.sensor.noise_rms_m > 0:
+            sensor = np.random.default_rng(sensor_seed)
+            self._noise_sources.append(('sensor_noise', 'noise_row', lambda short: (
+                sensor.standard_normal((max(short, noise_rows), 4)))))
+        if vibration.noise_rms_rad > 0:     # in the filter's blocks of 1024 steps
+            blocks = noise_blocks(vibration, ts, rng)
+            self._noise_sources.append(('vibration_noise', 'vibration_row', lambda short: (
+                np.concatenate([next(blocks) for _ in range(-(-short // 1024))]))))
         d, s = config.drive, config.sensor
         self.hysteresis = make_hysteresis(d.hysteresis, d.stroke_v)
         hysteresis_model, thresholds = self.hysteresis.kernel_settings()
@@ -181,7 +155,8 @@ class StagePlant:
         load_step = config.load_step
         settings[0] = (
             _NEVER if load_step == math.inf else int(load_step), s.delay_steps,
-            d.creep.per_decade > 0, vibration.enabled, vibration.noisy, s.noise_rms_m > 0,
+            d.creep.per_decade > 0, vibration.enabled, vibration.noise_rms_rad > 0,
+            s.noise_rms_m > 0,
             s.quantization_m > 0, d.u_limit_v, d.amplifier_gain, lowpass, max_swing_step,
             d.bias_voltage_v, d.stack_voltage_max_v, creep_weight, s.baseline_m, s.standoff_m,
             s.noise_rms_m, s.quantization_m, ts)
@@ -194,38 +169,27 @@ class StagePlant:
             hysteresis=self.hysteresis.initial_state(), thresholds=thresholds,
             model=hysteresis_model, lags=np.zeros((4, len(decay))), decay=decay,
             ring=np.full((max(s.delay_steps, 1), 4), s.standoff_m),
-            tone_amplitude=vibration.amplitudes, tone_frequency=vibration.frequencies,
-            tone_phase=vibration.phases, sensor_noise=np.zeros((0, 4)),
+            tone_amplitude=np.array([vibration.tone_amplitudes_x_rad,
+                                     vibration.tone_amplitudes_y_rad], dtype=float),
+            tone_frequency=np.array(vibration.tone_frequencies_hz, dtype=float),
+            tone_phase=phases, sensor_noise=np.zeros((0, 4)),
             vibration_noise=np.zeros((0, 2)), settings=settings,
             counts=np.zeros(1, dtype=COUNTS), out=out, scratch=np.zeros(16))
         self.reserve(1)
         plant_observe(self.state)
 
     def reserve(self, steps: int) -> None:
-        """Make sure the noise for the next ``steps`` steps is drawn: a block of N steps
-        needs N rows of each noise that is on, from the current row on. Rows are drawn in
-        the order of the steps (the vibration's in its blocks of 1024), so the numbers do
-        not depend on how a run is cut into blocks."""
-        state, counts = self.state, self.state.counts[0]
-        settings = state.settings[0]
-        if settings['sensor_noise']:
-            row = int(counts['noise_row'])
-            short = steps - (len(state.sensor_noise) - row)
+        """Make sure the noise of the next ``steps`` steps is drawn: a block of N steps
+        needs N rows of each noise that is on, from its current row on. Rows are drawn in
+        the order of the steps, so the numbers do not depend on how a run is cut."""
+        for name, counter, draw in self._noise_sources:
+            counts, rows = self.state.counts[0], getattr(self.state, name)
+            row = int(counts[counter])
+            short = steps - (len(rows) - row)
             if short > 0:
-                drawn = self._sensor_rng.standard_normal((max(short, self._noise_rows), 4))
-                state = state._replace(sensor_noise=np.concatenate(
-                    [state.sensor_noise[row:], drawn]))
-                counts['noise_row'] = 0
-        if settings['vibration'] and settings['vibration_noise']:
-            row = int(counts['vibration_row'])
-            blocks = [state.vibration_noise[row:]]
-            while sum(len(block) for block in blocks) < steps:
-                blocks.append(self._vibration.next_noise_block())
-            if len(blocks) > 1:
-                state = state._replace(vibration_noise=np.ascontiguousarray(
-                    np.concatenate(blocks)))
-                counts['vibration_row'] = 0
-        self.state = state
+                fresh = np.concatenate([rows[row:], draw(short)])
+                self.state = self.state._replace(**{name: fresh})
+                counts[counter] = 0
 
     @property
     def step_index(self) -> int:
@@ -237,10 +201,6 @@ class StagePlant:
         return int(self.state.counts[0]['rejected'])
 
     @property
-    def antenna_loaded(self) -> bool:
-        return bool(self.state.out[0]['loaded'])
-
-    @property
     def hysteresis_state(self) -> np.ndarray:
         """Flattened hysteresis state of the stacks, named by ``hysteresis_layout``."""
         return self.state.hysteresis.copy()
@@ -248,11 +208,6 @@ class StagePlant:
     @property
     def hysteresis_layout(self) -> str:
         return self.hysteresis.layout
-
-    @property
-    def model(self):
-        """The discrete dynamics in effect at the current step."""
-        return self.loaded_model if self.antenna_loaded else self.unloaded_model
 
     def outputs(self) -> PlantOutputs:
         """Truth and measurement at the current step."""
@@ -288,41 +243,31 @@ class StagePlant:
         return measured_rad if measured else theta
 
 
+def _from_values(cls, values: Dict[str, Any], **given):
+    """A ``parameter_fields`` dataclass from parameter values (lists as tuples, µrad as rad)."""
+    fields = {}
+    for field_name, name in cls.PARAMETER_NAMES.items():
+        value, scale = values[name], URAD if name.endswith('_urad') else None
+        if isinstance(value, (list, tuple)):
+            value = tuple(v * scale for v in value) if scale else tuple(value)
+        fields[field_name] = value * scale if scale and not isinstance(value, tuple) else value
+    return cls(**fields, **given)
+
+
 def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:
     """PlantConfig from parameter values (names of ``PARAMETERS``), Ts [s] and the seed."""
     v = values
-    hysteresis = HysteresisConfig(
-        model=v['hysteresis_model'], ratio=v['hysteresis_ratio'],
-        bouc_wen_beta=v['bouc_wen.beta'], bouc_wen_gamma=v['bouc_wen.gamma'],
-        bouc_wen_reversal_deadband_v=v['bouc_wen.reversal_deadband_v'],
-        pi_operators=v['prandtl_ishlinskii.operators'])
-    creep = CreepConfig(per_decade=v['creep_per_decade'], min_time_s=v['creep_min_time_s'],
-                        max_time_s=v['creep_max_time_s'])
-    drive = DriveConfig(
-        u_limit_v=v['u_limit_v'], amplifier_gain=v['amplifier_gain'],
-        amplifier_bandwidth_hz=v['amplifier_bandwidth_hz'],
-        amplifier_slew_rate_v_per_s=v['amplifier_slew_rate_v_per_s'],
-        bias_voltage_v=v['bias_voltage_v'], stack_voltage_max_v=v['stack_voltage_max_v'],
-        hysteresis=hysteresis, creep=creep)
-    sensor = SensorConfig(baseline_m=v['sensor_baseline_m'], standoff_m=v['sensor_standoff_m'],
-                          noise_rms_m=v['sensor_noise_rms_m'],
-                          quantization_m=v['sensor_quantization_m'],
-                          delay_steps=v['sensor_delay_steps'])
-    antenna = AntennaConfig(load_at_s=v['antenna_load_at_s'],
-                            loaded_frequency_hz=v['loaded_frequency_hz'])
-    disturbance = DisturbanceConfig(
-        tone_frequencies_hz=tuple(v['vibration_tone_frequencies_hz']),
-        tone_amplitudes_x_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_x_urad']),
-        tone_amplitudes_y_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_y_urad']),
-        noise_rms_rad=v['vibration_noise_rms_urad'] * URAD,
-        noise_band_hz=tuple(v['vibration_noise_band_hz']))
+    drive = _from_values(DriveConfig, v, hysteresis=_from_values(HysteresisConfig, v),
+                         creep=_from_values(CreepConfig, v))
     try:
         scales = PathScales(tuple(v['path_gain_scale']), tuple(v['path_frequency_scale']),
                             tuple(v['path_damping_scale']))
     except StageModelError as error:
         raise StageConfigError(str(error)) from None
-    return PlantConfig(sample_period_s=sample_period_s, drive=drive, sensor=sensor,
-                       antenna=antenna, disturbance=disturbance, path_scales=scales,
+    return PlantConfig(sample_period_s=sample_period_s, drive=drive,
+                       sensor=_from_values(SensorConfig, v),
+                       antenna=_from_values(AntennaConfig, v),
+                       disturbance=_from_values(DisturbanceConfig, v), path_scales=scales,
                        perturbation_percent=v['model_perturbation_percent'], seed=seed)
 
 

@@ -30,24 +30,8 @@ SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
 @dataclass(frozen=True)
 @parameter_fields(PARAMETERS, prefix='sensor_', error=StageConfigError)
 class SensorConfig:
-    """Sensor geometry and imperfections.
-
-    Defaults and ranges come from the parameters ``sensor_*``
-    (:mod:`pos_plant_sim.parameters`).
-
-    Attributes
-    ----------
-    baseline_m : float > 0
-        Distance L between the two sensors of an axis [m].
-    standoff_m : float > 0
-        Nominal gap d0 between a sensor and the plate [m].
-    noise_rms_m : float >= 0
-        White noise of each reading, rms [m].
-    quantization_m : float >= 0
-        Resolution of each reading [m]; 0 = continuous.
-    delay_steps : int >= 0
-        Extra delay of the readings [samples].
-    """
+    """Sensor geometry and imperfections: the parameters ``sensor_*`` (meaning, units,
+    default and range: :mod:`pos_plant_sim.parameters`)."""
 
     baseline_m: float
     standoff_m: float
