@@ -34,10 +34,8 @@ __all__ = ['DriveConfig', 'CreepConfig', 'creep_lags', 'amplifier_steps', 'HYSTE
 @dataclass(frozen=True)
 @parameter_fields(PARAMETERS, prefix='creep_', error=StageConfigError)
 class CreepConfig:
-    """PZT creep: a slow logarithmic drift after a step, off when ``per_decade`` is 0.
-
-    Defaults and ranges come from the parameters ``creep_*``
-    (:mod:`pos_plant_sim.parameters`).
+    """PZT creep: a slow logarithmic drift after a step, off when ``per_decade`` is 0 (the
+    parameters ``creep_*``: meaning, units, default and range in :mod:`pos_plant_sim.parameters`).
 
     Realised as ``2 × decades + 1`` first-order lags with time constants log-spaced from
     ``min_time_s`` to ``max_time_s``, weighted by the trapezoid rule over log10 τ (half
@@ -46,13 +44,6 @@ class CreepConfig:
     elongation grows as Δh (1 + per_decade · log10(t / min_time_s) + c) for
     min_time_s ≪ t ≪ max_time_s (the classic piezo creep law), and settles at exactly
     Δh (1 + per_decade · log10(max/min)).
-
-    Attributes
-    ----------
-    per_decade : float >= 0
-        Drift per decade of time, as a fraction of the step (0.01–0.02 is typical).
-    min_time_s, max_time_s : float, 0 < min < max
-        Range of time over which the drift is logarithmic [s].
     """
 
     per_decade: float

@@ -34,6 +34,10 @@ __all__ = ['PlantNode', 'main', 'RESEND_AFTER_S']
 RESEND_AFTER_S = 0.5
 """Wall time after which an unanswered measurement is sent again [s]."""
 
+_RECORDED = (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4), ('loaded', 1),
+             ('disturbance', 2), ('measured', 2), ('readings', 4))
+"""The plant's outputs (:data:`pos_plant_sim.kernels.OUTPUTS`) the recording keeps."""
+
 
 class PlantNode(Node):
     """The stage simulator node (see module docstring)."""
@@ -71,11 +75,8 @@ class PlantNode(Node):
         self.total_steps = signal.total_steps
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = signal.step_period_s
-        self.samples = SampleBlock(
-            (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
-             ('hysteresis_state', len(self.plant.hysteresis_state)), ('antenna_loaded', 1),
-             ('disturbance', 2), ('measured', 2), ('sensor_displacement', 4)),
-            self.values['chunk_steps'])
+        self.samples = SampleBlock(_RECORDED + (('hysteresis', len(self.plant.state.hysteresis)),),
+                                   self.values['chunk_steps'])
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s, '
             f'seed {signal.seed}')
@@ -131,7 +132,10 @@ class PlantNode(Node):
                                   float(out.measured_rad[0]), float(out.measured_rad[1]))
         self.measurement_pub.publish(data)
         self._waiting = (data, time.monotonic())
-        self._record(out)
+        row, columns, record = self.samples.row(step), self.samples.slices, self.plant.state.out[0]
+        for name, _ in _RECORDED:
+            row[columns[name]] = record[name]
+        row[columns['hysteresis']] = self.plant.state.hysteresis
         if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
             self.events.report(step, 'antenna_load_switch',
                                f'antenna mounted at step {step}: tilt modes now at '
@@ -150,18 +154,6 @@ class PlantNode(Node):
         if time.monotonic() - sent > RESEND_AFTER_S:
             self.measurement_pub.publish(data)
             self._waiting = (data, time.monotonic())
-
-    def _record(self, out) -> None:
-        row, columns = self.samples.row(out.step), self.samples.slices
-        row[columns['theta']] = out.theta_rad
-        row[columns['omega']] = out.omega_rad_s
-        row[columns['u_applied']] = out.u_applied_v
-        row[columns['stack_voltage']] = out.stack_voltage_v
-        row[columns['hysteresis_state']] = self.plant.hysteresis_state
-        row[columns['antenna_loaded']] = out.antenna_loaded
-        row[columns['disturbance']] = out.disturbance_rad
-        row[columns['measured']] = out.measured_rad
-        row[columns['sensor_displacement']] = out.sensor_readings_m
 
     def _publish_samples(self) -> None:
         block = self.samples
@@ -182,11 +174,11 @@ class PlantNode(Node):
                 ('measured_x_rad', 'measured', 0), ('measured_y_rad', 'measured', 1)):
             setattr(message, field, float64_array(block.column(column, index)))
         message.stack_voltage_v = float64_array(block.flat('stack_voltage'))
-        message.hysteresis_state = float64_array(block.flat('hysteresis_state'))
-        message.hysteresis_size = len(self.plant.hysteresis_state)
+        message.hysteresis_state = float64_array(block.flat('hysteresis'))
+        message.hysteresis_size = len(self.plant.state.hysteresis)
         message.hysteresis_layout = self.plant.hysteresis_layout
-        message.antenna_loaded = (block.column('antenna_loaded') != 0).tolist()
-        message.sensor_displacement_m = float64_array(block.flat('sensor_displacement'))
+        message.antenna_loaded = (block.column('loaded') != 0).tolist()
+        message.sensor_displacement_m = float64_array(block.flat('readings'))
         message.sensor_layout = SENSOR_LAYOUT
         self.rejections.fill(message)
         self.samples_pub.publish(message)
