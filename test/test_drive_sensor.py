@@ -6,8 +6,7 @@ import pytest
 from pos_plant_sim.drive import DriveConfig
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.kernels import plant_observe
-from pos_plant_sim.plant import PlantConfig, StagePlant
-from pos_plant_sim.sensor import SensorConfig
+from pos_plant_sim.plant import PlantConfig, SensorConfig, StagePlant
 
 
 def _applied(drive, u_v):

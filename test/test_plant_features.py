@@ -13,8 +13,8 @@ from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
 from pos_plant_sim.drive import CreepConfig, DriveConfig
 from pos_plant_sim.plant import plant_config_from_file
-from pos_plant_sim.plant import AntennaConfig, PlantConfig, StagePlant
-from pos_plant_sim.sensor import SensorConfig
+from pos_plant_sim.plant import AntennaConfig, PlantConfig, SensorConfig, StagePlant
+
 from pos_stage_model.model import EQ27_PATHS_URAD
 from pos_stage_model.units import URAD
 from pos_trajectory.shapes import Chirp

@@ -6,10 +6,10 @@ added to the stage's own tilt, so the true pointing is θ = θ_stage + d and the
 
     d_axis(k) = Σ_i a_axis,i sin(2π f_i k Ts + φ_axis,i) + n_axis(k)
 
-with phases φ drawn from the seed and n white Gaussian noise through a 4th-order Butterworth
-band-pass (``noise_band_hz``), scaled to ``noise_rms_rad`` rms. The noise is generated in
-blocks of 1024 steps with the filter state carried over. Everything is off by default
-(amplitudes and rms 0).
+with phases φ drawn from the seed (then the noise, on the same stream) and n white Gaussian
+noise through a 4th-order Butterworth band-pass (``noise_band_hz``), scaled to
+``noise_rms_rad`` rms, in blocks of 1024 steps with the filter state carried over. Off by
+default (amplitudes and rms 0).
 """
 
 import math
@@ -23,7 +23,7 @@ from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
 from pos_stage_model.units import URAD
 
-__all__ = ['DisturbanceConfig', 'tone_phases', 'noise_blocks']
+__all__ = ['DisturbanceConfig', 'noise_blocks']
 
 _BLOCK_STEPS = 1024
 
@@ -60,11 +60,6 @@ class DisturbanceConfig:
     def enabled(self) -> bool:
         return (any(self.tone_amplitudes_x_rad) or any(self.tone_amplitudes_y_rad)
                 or self.noise_rms_rad > 0)
-
-
-def tone_phases(config: DisturbanceConfig, rng: np.random.Generator) -> np.ndarray:
-    """φ (2, tones) [rad], drawn first from the vibration's stream."""
-    return rng.uniform(0.0, 2 * math.pi, size=(2, len(config.tone_frequencies_hz)))
 
 
 def noise_blocks(config: DisturbanceConfig, sample_period_s: float,

@@ -26,9 +26,9 @@ import numpy as np
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import HysteresisConfig
-from pos_plant_sim.parameters import HYSTERESIS_MODELS, PARAMETERS
+from pos_plant_sim.parameters import PARAMETERS
 
-__all__ = ['DriveConfig', 'CreepConfig', 'creep_lags', 'amplifier_steps', 'HYSTERESIS_MODELS']
+__all__ = ['DriveConfig', 'CreepConfig', 'creep_lags', 'amplifier_steps']
 
 
 @dataclass(frozen=True)

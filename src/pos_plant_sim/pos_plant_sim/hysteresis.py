@@ -31,12 +31,10 @@ Prandtl-Ishlinskii (play operators with thresholds r_i = i / n of the stroke, i 
 Play operators are exactly rate-independent and keep their state under reversals smaller
 than their threshold, so chatter below r_1 = A / n does not touch them.
 
-Calibration: α (Bouc-Wen) or k (Prandtl-Ishlinskii) is found so that a quasi-static
-full-stroke cycle has the configured hysteresis ratio (docs/architecture.md: the largest gap
-between the ascending and descending branches over the output's peak-to-peak), and the gain
-g so that the cycle's output peak-to-peak equals its input's: a full-stroke cycle keeps
-Eq. 27's average gain. :func:`loop_ratio` is that definition, used here, in the metrics and
-in the tests.
+Calibration: α (Bouc-Wen) or k (Prandtl-Ishlinskii) so that a quasi-static full-stroke
+cycle has the configured hysteresis ratio (:func:`loop_ratio`, the one definition: the
+largest gap between the branches over the output's peak-to-peak), and g so that the cycle's
+output peak-to-peak equals its input's (a full-stroke cycle keeps Eq. 27's average gain).
 """
 
 import functools
@@ -48,15 +46,12 @@ from scipy.optimize import brentq
 
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.kernels import (BOUC_WEN, HYSTERESIS, NONE, PRANDTL_ISHLINSKII,
-                                   hysteresis_sequence)
+from pos_plant_sim.kernels import HYSTERESIS, hysteresis_sequence
 from pos_plant_sim.parameters import HYSTERESIS_MODELS, MAX_HYSTERESIS_RATIO, PARAMETERS
 from pos_stage_model.hysteresis_ratio import loop_ratio
 
-__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'Hysteresis', 'make_hysteresis',
-           'hysteresis_response', 'cycle_input', 'loop_ratio', 'MAX_HYSTERESIS_RATIO',
-           'calibration']
-
+__all__ = ['HYSTERESIS_MODELS', 'HysteresisConfig', 'Hysteresis', 'make_hysteresis', 'calibration',
+           'hysteresis_response', 'cycle_input', 'loop_ratio', 'MAX_HYSTERESIS_RATIO']
 
 _CALIBRATION_POINTS_PER_HALF_CYCLE = 400
 
@@ -119,27 +114,21 @@ class Hysteresis:
     @property
     def layout(self) -> str:
         """Names of the four stacks' state (the recording's ``hysteresis_layout``)."""
-        if self.model == 'bouc_wen':
-            return 'bouc_wen:w[4],nu_w[4]'
-        if self.model == 'prandtl_ishlinskii':
-            return f'prandtl_ishlinskii:z[4x{self.operators - 1}]'
-        return ''
+        return {'bouc_wen': 'bouc_wen:w[4],nu_w[4]', 'none': '',
+                'prandtl_ishlinskii': f'prandtl_ishlinskii:z[4x{self.operators - 1}]'}[self.model]
 
     def initial_state(self) -> np.ndarray:
         """The four stacks' state at rest, flat in ``layout`` order."""
-        size = {'bouc_wen': 8, 'prandtl_ishlinskii': 4 * (self.operators - 1)}
-        return np.zeros(size.get(self.model, 0))
+        return np.zeros({'bouc_wen': 8, 'none': 0}.get(self.model, 4 * (self.operators - 1)))
 
     def kernel_settings(self) -> Tuple[np.ndarray, np.ndarray]:
         """(HYSTERESIS record (1,), thresholds) for the kernels."""
         record = np.zeros(1, dtype=HYSTERESIS)
-        record[0] = (KINDS[self.model], max(self.operators - 1, 0), self.stroke_v, self.gain,
-                     self.alpha, self.beta, self.gamma, self.deadband, self.weight)
+        record[0] = (HYSTERESIS_MODELS.index(self.model), max(self.operators - 1, 0),
+                     self.stroke_v, self.gain, self.alpha, self.beta, self.gamma, self.deadband,
+                     self.weight)
         thresholds = self.thresholds if self.model == 'prandtl_ishlinskii' else np.zeros(1)
         return record, thresholds
-
-
-KINDS = {'none': NONE, 'bouc_wen': BOUC_WEN, 'prandtl_ishlinskii': PRANDTL_ISHLINSKII}
 
 
 def hysteresis_response(model: Hysteresis, v_volts: np.ndarray) -> np.ndarray:

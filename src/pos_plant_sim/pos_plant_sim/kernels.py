@@ -3,7 +3,7 @@
 :func:`plant_advance` applies a command over one period (drive chain, hysteresis, creep,
 Eq. 27 unloaded or loaded), :func:`plant_observe` shows the step (base vibration, the
 differential sensors); the equations are in :mod:`~pos_plant_sim.drive`,
-:mod:`~pos_plant_sim.hysteresis`, :mod:`~pos_plant_sim.sensor`,
+:mod:`~pos_plant_sim.hysteresis`, :class:`~pos_plant_sim.plant.SensorConfig`,
 :mod:`~pos_plant_sim.disturbance`, and in numpy in ``test/oracles/plant.py``. All state and
 settings are in one :class:`PlantState` (arrays and one-element structured arrays, read by
 name), so a compiled loop runs the step without the GIL. Random numbers are drawn in Python
@@ -18,12 +18,10 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ['PlantState', 'SETTINGS', 'HYSTERESIS', 'COUNTS', 'OUTPUTS', 'NONE', 'BOUC_WEN',
-           'PRANDTL_ISHLINSKII', 'plant_advance', 'plant_observe', 'bouc_wen_state',
-           'hysteresis_sequence']
+__all__ = ['PlantState', 'SETTINGS', 'HYSTERESIS', 'COUNTS', 'OUTPUTS', 'plant_advance',
+           'plant_observe', 'plant_run', 'bouc_wen_state', 'hysteresis_sequence']
 
-NONE, BOUC_WEN, PRANDTL_ISHLINSKII = 0, 1, 2
-"""Hysteresis kinds (``HYSTERESIS['kind']``)."""
+NONE, BOUC_WEN, PRANDTL_ISHLINSKII = 0, 1, 2     # HYSTERESIS['kind']: HYSTERESIS_MODELS' order
 
 HYSTERESIS = np.dtype([
     ('kind', 'i8'), ('plays', 'i8'),          # plays: Prandtl-Ishlinskii's thresholds r ≥ 1/n
@@ -280,8 +278,7 @@ def plant_advance(u_x, u_y, plant):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def plant_run(u, plant, theta, measured):
-    """Apply u (N, 2) [V] step by step; theta and measured (N, 2) [rad] get each step's
-    tilt and measurement before its command (N rows of each noise must be available)."""
+    """Apply u (N, 2) [V]; theta, measured (N, 2) [rad]: each step's before its command."""
     o = plant.out[0]
     for k in range(u.shape[0]):
         for axis in range(2):

@@ -4,7 +4,7 @@ One step of the lockstep loop, with x the 8-state realisation of Eq. 27
 (:mod:`pos_stage_model.model`), whose state per path is that path's tilt and tilt rate::
 
     θ(k)      = C x(k) + d(k)             true tilt [rad], d = base vibration (off by default)
-    θ_m(k)    = sensors(θ(k))             measured tilt [rad] (noise, quantisation, delay)
+    θ_m(k)    = sensors(θ(k))             measured tilt [rad] (:class:`SensorConfig`)
     u_eff(k)  = drive(u(k))               saturation, amplifier, stacks, hysteresis, creep
     x(k+1)    = Ad x(k) + Bd u_eff(k)
 
@@ -15,8 +15,7 @@ Loaded antenna (:func:`pos_stage_model.model.loaded_model`): the plant can switc
 loaded dynamics at a given step; the state is physical (tilt and tilt rate of each path), so
 both stay continuous across the switch.
 
-Randomness (sensor noise, vibration phases and noise) comes from one seed, split into
-independent streams, so the same configuration and seed give the same numbers bit for bit.
+Randomness comes from one seed, split into independent streams (sensor noise; vibration).
 """
 
 import math
@@ -26,21 +25,51 @@ from typing import Any, Dict, Optional
 import numpy as np
 
 from pos_common.param_spec import parameter_fields, params_file_values
-from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks, tone_phases
+from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks
 from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
 from pos_plant_sim.kernels import (COUNTS, OUTPUTS, SETTINGS, PlantState, plant_advance,
                                    plant_observe, plant_run)
-from pos_plant_sim.sensor import SensorConfig
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
                                    random_path_scales, scaled_model)
 from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
-__all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'plant_config',
-           'plant_config_from_file']
+__all__ = ['PlantConfig', 'AntennaConfig', 'SensorConfig', 'SENSOR_LAYOUT', 'StagePlant',
+           'PlantOutputs', 'plant_config', 'plant_config_from_file']
+
+
+SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
+
+
+@dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='sensor_', error=StageConfigError)
+class SensorConfig:
+    """The differential sensors (the parameters ``sensor_*``: meaning, units, default and
+    range in :mod:`pos_plant_sim.parameters`), two per axis at ±L/2 from the pivot. A tilt θ
+    moves the plate under sensor A (at −L/2) by −(L/2) sin θ and under B by +(L/2) sin θ::
+
+        d_a = d0 + (L/2) sin θ + n_a      d_b = d0 − (L/2) sin θ + n_b
+
+    n white Gaussian reading noise (rms σ, seeded), each reading then quantised to the
+    resolution q and optionally delayed by whole samples (the first steps see the plate at
+    rest); θ_m = asin((d_a − d_b) / L), independent of d0 and of a common (piston) motion.
+    Tilt noise: √2 σ / L rms (plus √2 q / (√12 L) from quantisation when q ≫ 0).
+    """
+
+    baseline_m: float
+    standoff_m: float
+    noise_rms_m: float
+    quantization_m: float
+    delay_steps: int
+
+    @property
+    def tilt_noise_rms_rad(self) -> float:
+        """Rms noise of the measured tilt from reading noise and quantisation [rad]."""
+        per_reading = self.noise_rms_m**2 + self.quantization_m**2 / 12.0
+        return math.sqrt(2.0 * per_reading) / self.baseline_m
 
 
 @dataclass(frozen=True)
@@ -137,7 +166,8 @@ class StagePlant:
         models = (self.unloaded_model, self.loaded_model)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
         vibration, rng = config.disturbance, np.random.default_rng(vibration_seed)
-        phases, self._noise_sources = tone_phases(vibration, rng), []
+        phases = rng.uniform(0.0, 2 * math.pi, size=(2, len(vibration.tone_frequencies_hz)))
+        self._noise_sources = []
         if config.sensor.noise_rms_m > 0:
             sensor = np.random.default_rng(sensor_seed)
             self._noise_sources.append(('sensor_noise', 'noise_row', lambda short: (

@@ -3,12 +3,11 @@
 Per step k it publishes ``/pos/measurement`` (TiltMeasurement) — the one message of the
 critical path, sent pre-serialized (:mod:`pos_common.lockstep_codec`) — and applies the
 ``/pos/command`` (DriveCommand, read raw) answering step k over [k·Ts, (k+1)·Ts) before
-publishing step k+1. For the recording it keeps every step's true
-state and measurement and publishes them in blocks of ``chunk_steps`` steps on
-``/pos/plant/samples`` (PlantSamples); ``/clock`` goes out every ``clock_every_steps`` steps
-(it is for tools using sim time; lockstep never waits on it). Starts on the orchestrator's
-start signal, which gives the run token, the run length, Ts and the seed. Parameters:
-:mod:`pos_plant_sim.parameters`.
+publishing step k+1. For the recording it keeps every step's true state and measurement
+and publishes them in blocks of ``chunk_steps`` steps on ``/pos/plant/samples``
+(PlantSamples); ``/clock`` goes out every ``clock_every_steps`` steps (for tools using sim
+time; lockstep never waits on it). Starts on the orchestrator's start signal (run token,
+run length, Ts, seed). Parameters: :mod:`pos_plant_sim.parameters`.
 """
 
 import time
@@ -23,8 +22,7 @@ from pos_common.samples import SampleBlock, float64_array
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, subscribe
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
-from pos_plant_sim.plant import StagePlant, plant_config
-from pos_plant_sim.sensor import SENSOR_LAYOUT
+from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, plant_config
 from pos_pointing_msgs.msg import DriveCommand, PlantSamples, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -49,9 +47,7 @@ class PlantNode(Node):
         # Build once now so a bad combination fails before the run starts (the model is
         # rebuilt on the start signal with the run's Ts and seed).
         StagePlant(plant_config(v, 1e-4, 0))
-        self.plant = None
-        self.total_steps = 0
-        self.samples = None
+        self.plant, self.samples, self.total_steps = None, None, 0
         self.outputs = PublisherSet(self)
         self.measurement_pub = self.outputs.add(MEASUREMENT, TiltMeasurement)
         self.samples_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
