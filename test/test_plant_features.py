@@ -1,4 +1,5 @@
-"""The plant beyond Eq. 27: sensors, loaded antenna, disturbances, creep, amplifier, seeds."""
+"""The plant beyond Eq. 27: sensors, loaded antenna, disturbances, creep, amplifier, seeds;
+its step in a loop without the GIL."""
 
 import math
 from dataclasses import replace
@@ -6,12 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from numba import njit, types
 from scipy import signal
 from scipy.integrate import quad
 
 from pos_analysis.metrics import frequency_responses
 from pos_plant_sim.disturbance import DisturbanceConfig
 from pos_plant_sim.drive import CreepConfig, DriveConfig
+from pos_plant_sim.kernels import plant_advance
 from pos_plant_sim.plant import plant_config_from_file
 from pos_plant_sim.plant import AntennaConfig, PlantConfig, SensorConfig, StagePlant
 
@@ -197,3 +200,39 @@ def test_if_the_amplifier_has_a_bandwidth_then_a_step_rises_as_a_first_order_lag
 def test_if_the_amplifier_slews_then_the_swing_ramps_at_the_limit():
     out = _effective_input(DriveConfig(amplifier_slew_rate_v_per_s=1e5), (4.0, 0.0), 6)
     np.testing.assert_allclose(out, [1.0, 2.0, 3.0, 4.0, 4.0, 4.0])
+
+
+_HOLDS_GIL = types.ExternalFunction('PyGILState_Check', types.intc())
+"""CPython's own answer to "does this thread hold the GIL?" (1 or 0), callable in a kernel."""
+
+
+@njit(cache=True, nogil=True)
+def _steps_without_gil(u, plant):
+    """Steps the plant inside a nogil kernel; how many steps the GIL was held at."""
+    held = 0
+    for k in range(u.shape[0]):
+        plant_advance(u[k, 0], u[k, 1], plant)
+        held += _HOLDS_GIL()
+    return held
+
+
+@njit(cache=True)
+def _holds_gil():
+    return _HOLDS_GIL()
+
+
+def test_if_a_compiled_loop_steps_the_plant_then_it_holds_no_gil_and_gives_the_same_numbers():
+    """plant_advance takes no Python object, so a nogil loop runs it with the GIL released
+    (CPython's PyGILState_Check, called inside the loop, says so at every step), and the numbers are
+    those of stepping the plant from Python."""
+    config = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=2,
+                                    overrides={'vibration_noise_rms_urad': 0.3})
+    u = np.random.default_rng(1).uniform(-5.0, 5.0, (500, 2))
+    loop, stepped = StagePlant(config), StagePlant(config)
+    assert _holds_gil() == 1                  # the check itself: a kernel with the GIL
+    loop.reserve(len(u))
+    assert _steps_without_gil(u, loop.state) == 0
+    for command in u:
+        stepped.advance(command)
+    assert np.array_equal(loop.state.x, stepped.state.x)
+    assert np.array_equal(loop.outputs().measured_rad, stepped.outputs().measured_rad)
