@@ -27,7 +27,7 @@ HYSTERESIS = np.dtype([
     ('kind', 'i8'), ('plays', 'i8'),          # plays: Prandtl-Ishlinskii's thresholds r ≥ 1/n
     ('stroke', 'f8'), ('gain', 'f8'),         # A [V], g
     ('alpha', 'f8'), ('beta', 'f8'), ('gamma', 'f8'), ('deadband', 'f8'),   # Bouc-Wen (ε / A)
-    ('weight', 'f8')])                        # Prandtl-Ishlinskii's k
+    ('weight', 'f8')], align=True)            # Prandtl-Ishlinskii's k
 """A calibrated hysteresis model's settings."""
 
 SETTINGS = np.dtype([
@@ -36,18 +36,18 @@ SETTINGS = np.dtype([
     ('quantised', 'b1'),
     ('u_limit', 'f8'), ('gain', 'f8'), ('lowpass', 'f8'), ('max_swing_step', 'f8'),
     ('bias', 'f8'), ('v_max', 'f8'), ('creep_weight', 'f8'), ('baseline', 'f8'),
-    ('standoff', 'f8'), ('noise_rms', 'f8'), ('quantum', 'f8'), ('ts', 'f8')])
+    ('standoff', 'f8'), ('noise_rms', 'f8'), ('quantum', 'f8'), ('ts', 'f8')], align=True)
 """The stage's settings (SI; ``load_step`` 2**62 = never)."""
 
 COUNTS = np.dtype([('step', 'i8'), ('ring_at', 'i8'), ('noise_row', 'i8'),
-                   ('vibration_row', 'i8'), ('rejected', 'i8'), ('last_u', 'f8', (2,))])
-"""Counters: the step, the delay line's slot, the next noise rows, rejected commands, and
-the last valid command [V]."""
+                   ('vibration_row', 'i8'), ('rejected', 'i8'), ('last_u', 'f8', (2,))],
+                  align=True)
+"""The step, the delay line's slot, the next noise rows, rejected commands, last valid u [V]."""
 
 OUTPUTS = np.dtype([
     ('theta', 'f8', (2,)), ('omega', 'f8', (2,)), ('measured', 'f8', (2,)),
     ('readings', 'f8', (4,)), ('u_applied', 'f8', (2,)), ('u_effective', 'f8', (2,)),
-    ('stack_voltage', 'f8', (4,)), ('disturbance', 'f8', (2,)), ('loaded', 'b1')])
+    ('stack_voltage', 'f8', (4,)), ('disturbance', 'f8', (2,)), ('loaded', 'b1')], align=True)
 """What the plant shows at its step (see :class:`pos_plant_sim.plant.PlantOutputs`)."""
 
 
@@ -102,15 +102,14 @@ def bouc_wen_state(w, change, alpha, beta, gamma):
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _hysteresis(v, state, thresholds, m, h):
-    """h(v) of the four stacks (centred voltage in, effective voltage out) [V]; ``m`` a
-    HYSTERESIS record."""
+def _hysteresis(v, state, thresholds, model, h):
+    """h(v) of the four stacks (centred voltage in, out) [V]; ``model`` a (1,) HYSTERESIS."""
+    m = model[0]
     if m.kind == NONE:
         for i in range(4):
             h[i] = v[i]
         return
-    stroke = m.stroke
-    scale = m.gain * stroke
+    stroke, scale = m.stroke, m.gain * m.stroke
     if m.kind == BOUC_WEN:
         alpha, beta, gamma, deadband = m.alpha, m.beta, m.gamma, m.deadband
         for i in range(4):
@@ -123,8 +122,7 @@ def _hysteresis(v, state, thresholds, m, h):
             # Inside the dead band: the slope classic Bouc-Wen has just after a reversal.
             h[i] = scale * (nu - w - alpha * (nu - target))
         return
-    plays = m.plays
-    weight = m.weight
+    plays, weight = m.plays, m.weight
     for i in range(4):
         nu = v[i] / stroke
         row = 0.0
@@ -140,13 +138,11 @@ def _hysteresis(v, state, thresholds, m, h):
 def hysteresis_sequence(v, state, thresholds, model, out):
     """h(v[k]) [V] of the first stack for each k, the four stacks driven alike by the
     centred voltages ``v`` [V] from ``state`` (updated); ``model`` a (1,) HYSTERESIS."""
-    centred = np.empty(4)
-    h = np.empty(4)
-    m = model[0]
+    centred, h = np.empty(4), np.empty(4)
     for k in range(v.shape[0]):
         for i in range(4):
             centred[i] = v[k]
-        _hysteresis(centred, state, thresholds, m, h)
+        _hysteresis(centred, state, thresholds, model, h)
         out[k] = h[0]
 
 
@@ -154,46 +150,52 @@ def hysteresis_sequence(v, state, thresholds, model, out):
 def plant_observe(plant):
     """What the plant shows at its current step (true tilt, rate, readings, measurement);
     draws a row of each noise that is on and advances the delay line."""
-    s = plant.settings[0]
-    n = plant.counts[0]
-    o = plant.out[0]
-    x, c, c_rate = plant.x, plant.c, plant.c_rate
-    tone_frequency = plant.tone_frequency
+    # The arrays out of the tuple once: read through it in loops they cost twice (numba 0.68).
+    _observe(plant.x, plant.c, plant.c_rate, plant.ring, plant.tone_amplitude,
+             plant.tone_frequency, plant.tone_phase, plant.sensor_noise, plant.vibration_noise,
+             plant.settings, plant.counts, plant.out)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _observe(x, c, c_rate, ring, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
+             vibration_noise, settings, counts, out):
+    s, n, o = settings[0], counts[0], out[0]
     step = n.step
     model = 1 if step >= s.load_step else 0
+    theta, omega, shown, readings, measured = (o.theta, o.omega, o.disturbance, o.readings,
+                                               o.measured)
     for axis in range(2):
         disturbance = 0.0
         if s.vibration:
             t = step * s.ts
             for i in range(tone_frequency.shape[0]):
-                phase = 2 * math.pi * tone_frequency[i] * t + plant.tone_phase[axis, i]
-                term = plant.tone_amplitude[axis, i] * math.sin(phase)
+                phase = 2 * math.pi * tone_frequency[i] * t + tone_phase[axis, i]
+                term = tone_amplitude[axis, i] * math.sin(phase)
                 disturbance = term if i == 0 else disturbance + term
             noise = 0.0
             if s.vibration_noise:
-                noise = plant.vibration_noise[n.vibration_row, axis]
+                noise = vibration_noise[n.vibration_row, axis]
             disturbance = disturbance + noise
         tilt = c[model, axis, 0] * x[0]
         rate = c_rate[model, axis, 0] * x[0]
         for j in range(1, 8):
             tilt += c[model, axis, j] * x[j]
             rate += c_rate[model, axis, j] * x[j]
-        o.theta[axis] = tilt + disturbance
-        o.omega[axis] = rate
-        o.disturbance[axis] = disturbance
+        theta[axis] = tilt + disturbance
+        omega[axis] = rate
+        shown[axis] = disturbance
     if s.vibration and s.vibration_noise:
         n.vibration_row += 1
     o.loaded = model == 1
-    readings = o.readings
     half_scale = 0.5 * s.baseline
     for axis in range(2):
-        half = half_scale * math.sin(o.theta[axis])
+        half = half_scale * math.sin(theta[axis])
         readings[2 * axis] = s.standoff + half
         readings[2 * axis + 1] = s.standoff - half
     if s.sensor_noise:
         row = n.noise_row
         for i in range(4):
-            readings[i] = readings[i] + s.noise_rms * plant.sensor_noise[row, i]
+            readings[i] = readings[i] + s.noise_rms * sensor_noise[row, i]
         n.noise_row = row + 1
     if s.quantised:
         for i in range(4):
@@ -201,48 +203,52 @@ def plant_observe(plant):
     if s.delay:
         at = n.ring_at
         for i in range(4):
-            late = plant.ring[at, i]
-            plant.ring[at, i] = readings[i]
+            late = ring[at, i]
+            ring[at, i] = readings[i]
             readings[i] = late
         n.ring_at = (at + 1) % s.delay
     for axis in range(2):
         ratio = (readings[2 * axis] - readings[2 * axis + 1]) / s.baseline
-        o.measured[axis] = math.asin(min(max(ratio, -1.0), 1.0))
+        measured[axis] = math.asin(min(max(ratio, -1.0), 1.0))
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def plant_advance(u_x, u_y, plant):
     """Apply u [V] over one period (step k → k+1), then observe step k+1. A command with
     a non-finite value is rejected: the last valid one is applied (0 V before any)."""
-    s = plant.settings[0]
-    n = plant.counts[0]
-    o = plant.out[0]
+    _advance(u_x, u_y, plant.x, plant.ad, plant.bd, plant.swing, plant.hysteresis,
+             plant.thresholds, plant.model, plant.lags, plant.decay, plant.settings,
+             plant.counts, plant.out, plant.scratch)
+    plant_observe(plant)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _advance(u_x, u_y, x, ad, bd, swing, hysteresis, thresholds, model, lags, decay, settings,
+             counts, out, scratch):
+    s, n, o = settings[0], counts[0], out[0]
+    last_u = n.last_u
     if math.isfinite(u_x) and math.isfinite(u_y):
-        n.last_u[0], n.last_u[1] = u_x, u_y
+        last_u[0], last_u[1] = u_x, u_y
     else:
-        u_x, u_y = n.last_u[0], n.last_u[1]
+        u_x, u_y = last_u[0], last_u[1]
         n.rejected += 1
-    swing = plant.swing
-    gain = s.gain
-    limit = s.u_limit
+    gain, limit = s.gain, s.u_limit
     for axis in range(2):
         target = gain * min(max(u_x if axis == 0 else u_y, -limit), limit)
         change = s.lowpass * (target - swing[axis])
         swing[axis] = swing[axis] + min(max(change, -s.max_swing_step), s.max_swing_step)
-    bias = s.bias
-    v_max = s.v_max
-    scratch = plant.scratch
+    bias, v_max = s.bias, s.v_max
     centred = scratch[0:4]
+    stacks = o.stack_voltage
     for axis in range(2):
         for side in range(2):
             swing_side = swing[axis] if side == 0 else -swing[axis]
             volts = min(max(bias + swing_side, 0.0), v_max)
-            o.stack_voltage[2 * axis + side] = volts
+            stacks[2 * axis + side] = volts
             centred[2 * axis + side] = volts - bias
     h = scratch[4:8]
-    _hysteresis(centred, plant.hysteresis, plant.thresholds, plant.model[0], h)
+    _hysteresis(centred, hysteresis, thresholds, model, h)
     if s.creep:
-        lags, decay = plant.lags, plant.decay
         weight = s.creep_weight
         for i in range(4):
             last = lags.shape[1] - 1
@@ -257,15 +263,14 @@ def plant_advance(u_x, u_y, plant):
     twice_gain = 2 * gain
     u_eff_x = (h[0] - h[1]) / twice_gain
     u_eff_y = (h[2] - h[3]) / twice_gain
-    model = 1 if n.step >= s.load_step else 0
-    ad, bd, x = plant.ad, plant.bd, plant.x
+    loaded = 1 if n.step >= s.load_step else 0
     state = scratch[8:16]
     for i in range(8):
-        acc = ad[model, i, 0] * x[0]
+        acc = ad[loaded, i, 0] * x[0]
         for j in range(1, 8):
-            acc += ad[model, i, j] * x[j]
-        drive = bd[model, i, 0] * u_eff_x
-        drive += bd[model, i, 1] * u_eff_y
+            acc += ad[loaded, i, j] * x[j]
+        drive = bd[loaded, i, 0] * u_eff_x
+        drive += bd[loaded, i, 1] * u_eff_y
         state[i] = acc + drive
     for i in range(8):
         x[i] = state[i]
@@ -273,7 +278,6 @@ def plant_advance(u_x, u_y, plant):
     o.u_applied[1] = swing[1] / gain
     o.u_effective[0], o.u_effective[1] = u_eff_x, u_eff_y
     n.step += 1
-    plant_observe(plant)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')

@@ -141,17 +141,14 @@ class PlantOutputs:
 
 
 _BLOCK_ROWS = 4096
-_NEVER = 2**62
 
 
 class StagePlant:
     """The simulated stage, stepped one sample at a time (:mod:`pos_plant_sim.kernels`).
 
-    ``state`` (a :class:`~pos_plant_sim.kernels.PlantState`) is everything the kernels read
-    and write (a compiled loop takes it after :meth:`reserve`); ``unloaded_model`` and
-    ``loaded_model`` are the discrete Eq. 27 dynamics; ``noise_rows``: rows of sensor noise
-    drawn at a time.
-    """
+    ``state`` (a :class:`~pos_plant_sim.kernels.PlantState`): all the kernels read and write
+    (a compiled loop takes it after :meth:`reserve`); ``unloaded_model``, ``loaded_model``: the
+    discrete Eq. 27 dynamics; ``noise_rows``: rows of sensor noise drawn at a time."""
 
     def __init__(self, config: PlantConfig, noise_rows: int = _BLOCK_ROWS):
         self.config = config
@@ -184,7 +181,7 @@ class StagePlant:
         settings = np.zeros(1, dtype=SETTINGS)
         load_step = config.load_step
         settings[0] = (
-            _NEVER if load_step == math.inf else int(load_step), s.delay_steps,
+            2**62 if load_step == math.inf else int(load_step), s.delay_steps,   # 2**62: never
             d.creep.per_decade > 0, vibration.enabled, vibration.noise_rms_rad > 0,
             s.noise_rms_m > 0,
             s.quantization_m > 0, d.u_limit_v, d.amplifier_gain, lowpass, max_swing_step,
@@ -275,13 +272,12 @@ class StagePlant:
 
 def _from_values(cls, values: Dict[str, Any], **given):
     """A ``parameter_fields`` dataclass from parameter values (lists as tuples, µrad as rad)."""
-    fields = {}
-    for field_name, name in cls.PARAMETER_NAMES.items():
-        value, scale = values[name], URAD if name.endswith('_urad') else None
-        if isinstance(value, (list, tuple)):
-            value = tuple(v * scale for v in value) if scale else tuple(value)
-        fields[field_name] = value * scale if scale and not isinstance(value, tuple) else value
-    return cls(**fields, **given)
+    def converted(name):
+        value, listed = values[name], isinstance(values[name], (list, tuple))
+        if name.endswith('_urad'):
+            return tuple(v * URAD for v in value) if listed else value * URAD
+        return tuple(value) if listed else value
+    return cls(**{field: converted(name) for field, name in cls.PARAMETER_NAMES.items()}, **given)
 
 
 def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:
