@@ -16,8 +16,8 @@ __all__ = ['run_pid', 'run_supervised', 'run_open_loop']
 
 
 @njit(cache=True, error_model='numpy')
-def _record(plant, k, truth, measured):
-    o = plant.out[0]
+def _record(out, k, truth, measured):
+    o = out[0]
     truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
     measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
 
@@ -30,7 +30,7 @@ def run_pid(steps, reference, pid_state, pid_gains, ts, limit, truth, measured, 
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
     for k in range(steps):
-        _record(plant, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         pid_update(pid_state, pid_gains, ts, limit, reference[k + 1], measured[k], u,
                    saturated, terms, 0)
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
@@ -42,7 +42,7 @@ def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
                   plant):
     """``steps`` steps of u = clip(K r(k+1)) on the plant."""
     for k in range(steps):
-        _record(plant, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         for axis in range(2):
             u_out[k, axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
         plant_advance(u_out[k, 0], u_out[k, 1], plant)
@@ -66,7 +66,7 @@ def run_supervised(start, steps, reference, truth, measured, u_out, reports, the
     terms = np.empty(10)
     report = np.zeros(5)
     for k in range(start, steps):
-        _record(plant, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         supervised_update(reference[k + 1], measured[k], u, saturated, terms, report, theta,
                           covariance, drift, max_diagonal, y_history, yhat_history,
                           u_history, b0_initial, fixed_weight, observer, switching, law_p,
