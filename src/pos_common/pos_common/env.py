@@ -10,8 +10,7 @@ starts. A value the user set explicitly is kept.
 import os
 from typing import Mapping, MutableMapping, Optional
 
-__all__ = ['SUITE_ENVIRONMENT_DEFAULTS', 'apply_suite_environment', 'child_environment',
-           'compiled_kernels']
+__all__ = ['SUITE_ENVIRONMENT_DEFAULTS', 'apply_suite_environment', 'child_environment']
 
 SUITE_ENVIRONMENT_DEFAULTS = {
     'ROS_AUTOMATIC_DISCOVERY_RANGE': 'LOCALHOST',
@@ -36,16 +35,3 @@ def child_environment(base: Optional[Mapping[str, str]] = None,
     env.update(overrides)
     return env
 
-
-KERNELS = ('compiled', 'reference')
-
-
-def compiled_kernels() -> bool:
-    """Whether the nodes step the compiled kernels (default) or the numpy reference
-    (``POS_KERNELS=reference``: the same numbers, bit for bit, far slower; for checking)."""
-    from pos_common.errors import ConfigError
-    choice = os.environ.get('POS_KERNELS') or 'compiled'
-    if choice not in KERNELS:
-        raise ConfigError(f'environment POS_KERNELS = {choice!r}: allowed '
-                          + ', '.join(repr(k) for k in KERNELS))
-    return choice == 'compiled'

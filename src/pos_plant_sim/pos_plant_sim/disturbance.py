@@ -6,25 +6,24 @@ added to the stage's own tilt, so the true pointing is θ = θ_stage + d and the
 
     d_axis(k) = Σ_i a_axis,i sin(2π f_i k Ts + φ_axis,i) + n_axis(k)
 
-with phases φ drawn from the seed and n white Gaussian noise through a 4th-order Butterworth
-band-pass (``noise_band_hz``), scaled to ``noise_rms_rad`` rms. The noise is generated in
-blocks of 1024 steps with the filter state carried over. Everything is off by default
-(amplitudes and rms 0).
+with phases φ drawn from the seed (then the noise, on the same stream) and n white Gaussian
+noise through a 4th-order Butterworth band-pass (``noise_band_hz``), scaled to
+``noise_rms_rad`` rms, in blocks of 1024 steps with the filter state carried over. Off by
+default (amplitudes and rms 0).
 """
 
 import math
 from dataclasses import dataclass
-from typing import Tuple
+from typing import Iterator, Tuple
 
 import numpy as np
 
-from pos_common.ordered import row_sums
 from pos_common.param_spec import parameter_fields
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
 from pos_stage_model.units import URAD
 
-__all__ = ['DisturbanceConfig', 'BaseVibration']
+__all__ = ['DisturbanceConfig', 'noise_blocks']
 
 _BLOCK_STEPS = 1024
 
@@ -36,22 +35,8 @@ _BLOCK_STEPS = 1024
     'noise_rms_rad': 'vibration_noise_rms_urad'}, scales={
     'tone_amplitudes_x_rad': URAD, 'tone_amplitudes_y_rad': URAD, 'noise_rms_rad': URAD})
 class DisturbanceConfig:
-    """Base-vibration settings.
-
-    Defaults and ranges come from the parameters ``vibration_*``
-    (:mod:`pos_plant_sim.parameters`; amplitudes there in µrad).
-
-    Attributes
-    ----------
-    tone_frequencies_hz : tuple of float > 0
-        Frequencies of the sinusoids [Hz].
-    tone_amplitudes_x_rad, tone_amplitudes_y_rad : tuple of float >= 0
-        Their amplitudes per axis [rad] (same length as the frequencies).
-    noise_rms_rad : float >= 0
-        Rms of the band-limited noise per axis [rad].
-    noise_band_hz : (low, high)
-        Pass band of the noise [Hz], 0 < low < high < Nyquist.
-    """
+    """Base-vibration settings: the parameters ``vibration_*`` (meaning, default and range:
+    :mod:`pos_plant_sim.parameters`), amplitudes and rms in rad here (µrad there)."""
 
     tone_frequencies_hz: Tuple[float, ...]
     tone_amplitudes_x_rad: Tuple[float, ...]
@@ -77,63 +62,33 @@ class DisturbanceConfig:
                 or self.noise_rms_rad > 0)
 
 
-class BaseVibration:
-    """Generates d(k) (2,) [rad] step by step; ``rng`` gives the phases and the noise."""
+def noise_blocks(config: DisturbanceConfig, sample_period_s: float,
+                 rng: np.random.Generator) -> Iterator[np.ndarray]:
+    """The band-limited noise n(k) in blocks of 1024 steps, (1024, 2) [rad] each (the
+    filter's state carries over from block to block).
 
-    def __init__(self, config: DisturbanceConfig, sample_period_s: float,
-                 rng: np.random.Generator):
-        self.config = config
-        self.sample_period_s = sample_period_s
-        self.rng = rng
-        self.enabled = config.enabled
-        nyquist = 0.5 / sample_period_s
-        if config.noise_rms_rad > 0 and not config.noise_band_hz[1] < nyquist:
-            raise StageConfigError(
-                f'vibration noise_band_hz = {list(config.noise_band_hz)!r}: the upper edge '
-                f'must be below the Nyquist frequency {nyquist:g} Hz')
-        self.frequencies = np.asarray(config.tone_frequencies_hz, dtype=float)
-        self.amplitudes = np.array([config.tone_amplitudes_x_rad,
-                                    config.tone_amplitudes_y_rad], dtype=float)
-        self.phases = rng.uniform(0.0, 2 * math.pi, size=self.amplitudes.shape)
-        self._sos = None
-        if config.noise_rms_rad > 0:
-            # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
-            # scipy.stats), which every plant node would pay at its start.
-            from scipy import signal
-            self._signal = signal
-            self._sos = signal.butter(2, config.noise_band_hz, btype='bandpass',
-                                      fs=1.0 / sample_period_s, output='sos')
-            impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
-            impulse[0] = 1.0
-            energy = float(np.sum(signal.sosfilt(self._sos, impulse) ** 2))
-            self._noise_scale = config.noise_rms_rad / math.sqrt(energy)
-            self._zi = np.zeros((2, self._sos.shape[0], 2))
-        self._block = np.zeros((0, 2))
-        self._block_start = 0
-
-    def at(self, step: int) -> np.ndarray:
-        """Disturbance at step ``step`` (steps must be asked for in increasing order)."""
-        if not self.enabled:
-            return np.zeros(2)
-        t = step * self.sample_period_s
-        phases = 2 * math.pi * self.frequencies * t + self.phases
-        tones = row_sums(self.amplitudes * np.vectorize(math.sin)(phases))
-        return tones + self._noise(step)
-
-    def _noise(self, step: int) -> np.ndarray:
-        if self._sos is None:
-            return np.zeros(2)
-        while step >= self._block_start + len(self._block):
-            self._block_start += len(self._block)
-            self._block = self.next_noise_block()
-        return self._block[step - self._block_start]
-
-    def next_noise_block(self) -> np.ndarray:
-        """The band-limited noise of the next 1024 steps, (1024, 2) [rad] (the filter's
-        state carries over from block to block)."""
-        white = self._noise_scale * self.rng.standard_normal((2, _BLOCK_STEPS))
+    Raises
+    ------
+    StageConfigError
+        The pass band reaches the Nyquist frequency.
+    """
+    nyquist = 0.5 / sample_period_s
+    if not config.noise_band_hz[1] < nyquist:
+        raise StageConfigError(
+            f'vibration noise_band_hz = {list(config.noise_band_hz)!r}: the upper edge '
+            f'must be below the Nyquist frequency {nyquist:g} Hz')
+    # scipy.signal only when the noise is on: importing it takes seconds (it pulls in
+    # scipy.stats), which every plant node would pay at its start.
+    from scipy import signal
+    sos = signal.butter(2, config.noise_band_hz, btype='bandpass', fs=1.0 / sample_period_s,
+                        output='sos')
+    impulse = np.zeros(int(20.0 / (config.noise_band_hz[0] * sample_period_s)))
+    impulse[0] = 1.0
+    scale = config.noise_rms_rad / math.sqrt(float(np.sum(signal.sosfilt(sos, impulse) ** 2)))
+    zi = np.zeros((2, sos.shape[0], 2))
+    while True:
+        white = scale * rng.standard_normal((2, _BLOCK_STEPS))
         filtered = np.empty_like(white)
         for axis in range(2):
-            filtered[axis], self._zi[axis] = self._signal.sosfilt(self._sos, white[axis],
-                                                            zi=self._zi[axis])
-        return filtered.T
+            filtered[axis], zi[axis] = signal.sosfilt(sos, white[axis], zi=zi[axis])
+        yield filtered.T

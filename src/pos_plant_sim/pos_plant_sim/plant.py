@@ -4,7 +4,7 @@ One step of the lockstep loop, with x the 8-state realisation of Eq. 27
 (:mod:`pos_stage_model.model`), whose state per path is that path's tilt and tilt rate::
 
     θ(k)      = C x(k) + d(k)             true tilt [rad], d = base vibration (off by default)
-    θ_m(k)    = sensors(θ(k))             measured tilt [rad] (noise, quantisation, delay)
+    θ_m(k)    = sensors(θ(k))             measured tilt [rad] (:class:`SensorConfig`)
     u_eff(k)  = drive(u(k))               saturation, amplifier, stacks, hysteresis, creep
     x(k+1)    = Ad x(k) + Bd u_eff(k)
 
@@ -15,8 +15,7 @@ Loaded antenna (:func:`pos_stage_model.model.loaded_model`): the plant can switc
 loaded dynamics at a given step; the state is physical (tilt and tilt rate of each path), so
 both stay continuous across the switch.
 
-Randomness (sensor noise, vibration phases and noise) comes from one seed, split into
-independent streams, so the same configuration and seed give the same numbers bit for bit.
+Randomness comes from one seed, split into independent streams (sensor noise; vibration).
 """
 
 import math
@@ -25,40 +24,60 @@ from typing import Any, Dict, Optional
 
 import numpy as np
 
-from pos_plant_sim.disturbance import BaseVibration, DisturbanceConfig
-from pos_plant_sim.drive import CreepConfig, DriveChain, DriveConfig
-from pos_plant_sim.hysteresis import HysteresisConfig
-from pos_common.ordered import matvec
 from pos_common.param_spec import parameter_fields, params_file_values
+from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks
+from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
 from pos_plant_sim.errors import StageConfigError
-from pos_plant_sim.sensor import DifferentialSensors, SensorConfig
+from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
+from pos_plant_sim.kernels import (COUNTS, OUTPUTS, SETTINGS, PlantState, plant_advance,
+                                   plant_observe, plant_run)
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
                                    random_path_scales, scaled_model)
 from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
-__all__ = ['PlantConfig', 'AntennaConfig', 'StagePlant', 'PlantOutputs', 'plant_config',
-           'plant_config_from_file']
+__all__ = ['PlantConfig', 'AntennaConfig', 'SensorConfig', 'SENSOR_LAYOUT', 'StagePlant',
+           'PlantOutputs', 'plant_config', 'plant_config_from_file']
+
+
+SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
+
+
+@dataclass(frozen=True)
+@parameter_fields(PARAMETERS, prefix='sensor_', error=StageConfigError)
+class SensorConfig:
+    """The differential sensors (the parameters ``sensor_*``: meaning, units, default and
+    range in :mod:`pos_plant_sim.parameters`), two per axis at ±L/2 from the pivot. A tilt θ
+    moves the plate under sensor A (at −L/2) by −(L/2) sin θ and under B by +(L/2) sin θ::
+
+        d_a = d0 + (L/2) sin θ + n_a      d_b = d0 − (L/2) sin θ + n_b
+
+    n white Gaussian reading noise (rms σ, seeded), each reading then quantised to the
+    resolution q and optionally delayed by whole samples (the first steps see the plate at
+    rest); θ_m = asin((d_a − d_b) / L), independent of d0 and of a common (piston) motion.
+    Tilt noise: √2 σ / L rms (plus √2 q / (√12 L) from quantisation when q ≫ 0).
+    """
+
+    baseline_m: float
+    standoff_m: float
+    noise_rms_m: float
+    quantization_m: float
+    delay_steps: int
+
+    @property
+    def tilt_noise_rms_rad(self) -> float:
+        """Rms noise of the measured tilt from reading noise and quantisation [rad]."""
+        per_reading = self.noise_rms_m**2 + self.quantization_m**2 / 12.0
+        return math.sqrt(2.0 * per_reading) / self.baseline_m
 
 
 @dataclass(frozen=True)
 @parameter_fields(PARAMETERS, prefix='antenna_', error=StageConfigError,
                   names={'loaded_frequency_hz': 'loaded_frequency_hz'})
 class AntennaConfig:
-    """The antenna load.
-
-    Defaults and ranges come from the parameters ``antenna_load_at_s`` and
-    ``loaded_frequency_hz`` (:mod:`pos_plant_sim.parameters`).
-
-    Attributes
-    ----------
-    load_at_s : float
-        Simulated time at which the antenna is mounted [s]; 0 = loaded from the start,
-        negative = never.
-    loaded_frequency_hz : float > 0
-        Tilt-mode frequency of the xx path with the antenna mounted [Hz] (FEA: 87 Hz).
-    """
+    """The antenna load: fields, units, defaults and ranges are those of the parameters
+    ``antenna_load_at_s`` and ``loaded_frequency_hz`` (:mod:`pos_plant_sim.parameters`)."""
 
     load_at_s: float
     loaded_frequency_hz: float
@@ -66,24 +85,11 @@ class AntennaConfig:
 
 @dataclass(frozen=True)
 class PlantConfig:
-    """Settings of the simulated stage.
-
-    Attributes
-    ----------
-    sample_period_s : float > 0
-        Loop period Ts [s] (the paper's is 1e-4 s).
-    drive : DriveConfig
-    sensor : SensorConfig
-    antenna : AntennaConfig
-    disturbance : DisturbanceConfig
-    path_scales : PathScales
-        How this stage differs from Eq. 27: each path's gain, frequency and damping factors.
-    perturbation_percent : float in [0, 50]
-        A further random factor in [1 − p/100, 1 + p/100] on each of the 12, drawn from the
-        seed (its own stream, so noise and vibration are those of the unperturbed stage).
-    seed : int
-        Seed of all the plant's randomness.
-    """
+    """Settings of the simulated stage: Ts [s] (the paper's 1e-4 s), the parts' settings,
+    ``path_scales`` (how this stage differs from Eq. 27: each path's gain, frequency and
+    damping factors), ``perturbation_percent`` (a further factor in [1 − p/100, 1 + p/100] on
+    each of the 12, drawn from the seed on a stream of its own, so noise and vibration are
+    those of the unperturbed stage) and the seed of all the plant's randomness."""
 
     sample_period_s: float = 1e-4
     drive: DriveConfig = field(default_factory=DriveConfig)
@@ -131,12 +137,20 @@ class PlantOutputs:
     stack_voltage_v: np.ndarray    # (4,) FM-1..FM-4
     disturbance_rad: np.ndarray    # base-vibration tilt included in theta (2,)
     antenna_loaded: bool
+    u_effective_v: np.ndarray      # the input that drove Eq. 27 over the previous step (2,)
+
+
+_BLOCK_ROWS = 4096
 
 
 class StagePlant:
-    """The simulated stage, stepped one sample at a time."""
+    """The simulated stage, stepped one sample at a time (:mod:`pos_plant_sim.kernels`).
 
-    def __init__(self, config: PlantConfig):
+    ``state`` (a :class:`~pos_plant_sim.kernels.PlantState`): all the kernels read and write
+    (a compiled loop takes it after :meth:`reserve`); ``unloaded_model``, ``loaded_model``: the
+    discrete Eq. 27 dynamics; ``noise_rows``: rows of sensor noise drawn at a time."""
+
+    def __init__(self, config: PlantConfig, noise_rows: int = _BLOCK_ROWS):
         self.config = config
         ts = config.sample_period_s
         nominal = eq27_model()
@@ -146,56 +160,92 @@ class StagePlant:
         self.unloaded_model = discretize(scaled_model(nominal, scales), ts)
         self.loaded_model = discretize(scaled_model(
             loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts)
+        models = (self.unloaded_model, self.loaded_model)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
-        self.drive = DriveChain(config.drive, ts)
-        self.sensors = DifferentialSensors(config.sensor, np.random.default_rng(sensor_seed))
-        self.vibration = BaseVibration(config.disturbance, ts,
-                                       np.random.default_rng(vibration_seed))
-        self.state = np.zeros(8)
-        self.step_index = 0
-        self.u_applied_v = np.zeros(2)
-        self._last_valid_u = np.zeros(2)
-        self.rejected_inputs = 0
-        self._outputs = self._observe()
+        vibration, rng = config.disturbance, np.random.default_rng(vibration_seed)
+        phases = rng.uniform(0.0, 2 * math.pi, size=(2, len(vibration.tone_frequencies_hz)))
+        self._noise_sources = []
+        if config.sensor.noise_rms_m > 0:
+            sensor = np.random.default_rng(sensor_seed)
+            self._noise_sources.append(('sensor_noise', 'noise_row', lambda short: (
+                sensor.standard_normal((max(short, noise_rows), 4)))))
+        if vibration.noise_rms_rad > 0:     # in the filter's blocks of 1024 steps
+            blocks = noise_blocks(vibration, ts, rng)
+            self._noise_sources.append(('vibration_noise', 'vibration_row', lambda short: (
+                np.concatenate([next(blocks) for _ in range(-(-short // 1024))]))))
+        d, s = config.drive, config.sensor
+        self.hysteresis = make_hysteresis(d.hysteresis, d.stroke_v)
+        hysteresis_model, thresholds = self.hysteresis.kernel_settings()
+        decay, creep_weight = creep_lags(d.creep, ts)
+        lowpass, max_swing_step = amplifier_steps(d, ts)
+        settings = np.zeros(1, dtype=SETTINGS)
+        load_step = config.load_step
+        settings[0] = (
+            2**62 if load_step == math.inf else int(load_step), s.delay_steps,   # 2**62: never
+            d.creep.per_decade > 0, vibration.enabled, vibration.noise_rms_rad > 0,
+            s.noise_rms_m > 0,
+            s.quantization_m > 0, d.u_limit_v, d.amplifier_gain, lowpass, max_swing_step,
+            d.bias_voltage_v, d.stack_voltage_max_v, creep_weight, s.baseline_m, s.standoff_m,
+            s.noise_rms_m, s.quantization_m, ts)
+        out = np.zeros(1, dtype=OUTPUTS)
+        out[0]['stack_voltage'] = d.bias_voltage_v
+        self.state = PlantState(
+            x=np.zeros(8), ad=np.array([m.ad for m in models]),
+            bd=np.array([m.bd for m in models]), c=np.array([m.c for m in models]),
+            c_rate=np.array([m.c_rate for m in models]), swing=np.zeros(2),
+            hysteresis=self.hysteresis.initial_state(), thresholds=thresholds,
+            model=hysteresis_model, lags=np.zeros((4, len(decay))), decay=decay,
+            ring=np.full((max(s.delay_steps, 1), 4), s.standoff_m),
+            tone_amplitude=np.array([vibration.tone_amplitudes_x_rad,
+                                     vibration.tone_amplitudes_y_rad], dtype=float),
+            tone_frequency=np.array(vibration.tone_frequencies_hz, dtype=float),
+            tone_phase=phases, sensor_noise=np.zeros((0, 4)),
+            vibration_noise=np.zeros((0, 2)), settings=settings,
+            counts=np.zeros(1, dtype=COUNTS), out=out, scratch=np.zeros(16))
+        self.reserve(1)
+        plant_observe(self.state)
+
+    def reserve(self, steps: int) -> None:
+        """Make sure the noise of the next ``steps`` steps is drawn: a block of N steps
+        needs N rows of each noise that is on, from its current row on. Rows are drawn in
+        the order of the steps, so the numbers do not depend on how a run is cut."""
+        for name, counter, draw in self._noise_sources:
+            counts, rows = self.state.counts[0], getattr(self.state, name)
+            row = int(counts[counter])
+            short = steps - (len(rows) - row)
+            if short > 0:
+                fresh = np.concatenate([rows[row:], draw(short)])
+                self.state = self.state._replace(**{name: fresh})
+                counts[counter] = 0
 
     @property
-    def antenna_loaded(self) -> bool:
-        return self.step_index >= self.config.load_step
+    def step_index(self) -> int:
+        return int(self.state.counts[0]['step'])
+
+    @property
+    def rejected_inputs(self) -> int:
+        """Commands rejected for a non-finite value (the last valid one applied instead)."""
+        return int(self.state.counts[0]['rejected'])
 
     @property
     def hysteresis_state(self) -> np.ndarray:
         """Flattened hysteresis state of the stacks, named by ``hysteresis_layout``."""
-        return self.drive.hysteresis_state
+        return self.state.hysteresis.copy()
 
     @property
     def hysteresis_layout(self) -> str:
-        return self.drive.hysteresis_layout
-
-    @property
-    def model(self):
-        """The discrete dynamics in effect at the current step."""
-        return self.loaded_model if self.antenna_loaded else self.unloaded_model
+        return self.hysteresis.layout
 
     def outputs(self) -> PlantOutputs:
-        """Truth and measurement at the current step (computed once per step)."""
-        return self._outputs
-
-    def _observe(self) -> PlantOutputs:
-        model = self.model
-        disturbance = self.vibration.at(self.step_index)
-        theta = matvec(model.c, self.state) + disturbance
-        readings, measured = self.sensors.read(theta)
+        """Truth and measurement at the current step."""
+        out = self.state.out[0]
         return PlantOutputs(
-            step=self.step_index,
-            theta_rad=theta,
-            omega_rad_s=matvec(model.c_rate, self.state),
-            measured_rad=measured,
-            sensor_readings_m=readings,
-            u_applied_v=self.u_applied_v.copy(),
-            stack_voltage_v=self.drive.stack_voltage_v.copy(),
-            disturbance_rad=disturbance,
-            antenna_loaded=self.antenna_loaded,
-        )
+            step=self.step_index, theta_rad=out['theta'].copy(),
+            omega_rad_s=out['omega'].copy(), measured_rad=out['measured'].copy(),
+            sensor_readings_m=out['readings'].copy(), u_applied_v=out['u_applied'].copy(),
+            stack_voltage_v=out['stack_voltage'].copy(),
+            disturbance_rad=out['disturbance'].copy(), antenna_loaded=bool(out['loaded']),
+            u_effective_v=out['u_effective'].copy())
 
     def advance(self, u_v) -> None:
         """Apply control signal ``u_v`` (2,) [V] over one period; step k → k+1.
@@ -204,18 +254,8 @@ class StagePlant:
         last valid one is applied instead, 0 V before any, so no input whatsoever makes the
         stage's state non-finite (the drive chain clips every finite value).
         """
-        model = self.model
-        u = np.array([float(u_v[0]), float(u_v[1])])
-        if math.isfinite(u[0]) and math.isfinite(u[1]):
-            self._last_valid_u = u
-        else:
-            u = self._last_valid_u.copy()
-            self.rejected_inputs += 1
-        u_eff = self.drive.apply(u)
-        self.state = matvec(model.ad, self.state) + matvec(model.bd, u_eff)
-        self.u_applied_v = self.drive.swing_v / self.config.drive.amplifier_gain
-        self.step_index += 1
-        self._outputs = self._observe()
+        self.reserve(1)
+        plant_advance(float(u_v[0]), float(u_v[1]), self.state)
 
     def simulate(self, u_sequence_v: np.ndarray, measured: bool = False) -> np.ndarray:
         """Run from the current state over ``u_sequence_v`` (N, 2); return θ (N, 2) [rad].
@@ -223,50 +263,37 @@ class StagePlant:
         θ[k] is the true tilt at step k, before u[k] is applied (the measured tilt with
         ``measured=True``).
         """
-        u_sequence_v = np.asarray(u_sequence_v, dtype=float)
-        theta = np.empty_like(u_sequence_v)
-        for k, u in enumerate(u_sequence_v):
-            out = self._outputs
-            theta[k] = out.measured_rad if measured else out.theta_rad
-            self.advance(u)
-        return theta
+        u = np.ascontiguousarray(u_sequence_v, dtype=float).reshape(-1, 2)
+        theta, measured_rad = np.empty_like(u), np.empty_like(u)
+        self.reserve(len(u))
+        plant_run(u, self.state, theta, measured_rad)
+        return measured_rad if measured else theta
+
+
+def _from_values(cls, values: Dict[str, Any], **given):
+    """A ``parameter_fields`` dataclass from parameter values (lists as tuples, µrad as rad)."""
+    def converted(name):
+        value, listed = values[name], isinstance(values[name], (list, tuple))
+        if name.endswith('_urad'):
+            return tuple(v * URAD for v in value) if listed else value * URAD
+        return tuple(value) if listed else value
+    return cls(**{field: converted(name) for field, name in cls.PARAMETER_NAMES.items()}, **given)
 
 
 def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> PlantConfig:
     """PlantConfig from parameter values (names of ``PARAMETERS``), Ts [s] and the seed."""
     v = values
-    hysteresis = HysteresisConfig(
-        model=v['hysteresis_model'], ratio=v['hysteresis_ratio'],
-        bouc_wen_beta=v['bouc_wen.beta'], bouc_wen_gamma=v['bouc_wen.gamma'],
-        bouc_wen_reversal_deadband_v=v['bouc_wen.reversal_deadband_v'],
-        pi_operators=v['prandtl_ishlinskii.operators'])
-    creep = CreepConfig(per_decade=v['creep_per_decade'], min_time_s=v['creep_min_time_s'],
-                        max_time_s=v['creep_max_time_s'])
-    drive = DriveConfig(
-        u_limit_v=v['u_limit_v'], amplifier_gain=v['amplifier_gain'],
-        amplifier_bandwidth_hz=v['amplifier_bandwidth_hz'],
-        amplifier_slew_rate_v_per_s=v['amplifier_slew_rate_v_per_s'],
-        bias_voltage_v=v['bias_voltage_v'], stack_voltage_max_v=v['stack_voltage_max_v'],
-        hysteresis=hysteresis, creep=creep)
-    sensor = SensorConfig(baseline_m=v['sensor_baseline_m'], standoff_m=v['sensor_standoff_m'],
-                          noise_rms_m=v['sensor_noise_rms_m'],
-                          quantization_m=v['sensor_quantization_m'],
-                          delay_steps=v['sensor_delay_steps'])
-    antenna = AntennaConfig(load_at_s=v['antenna_load_at_s'],
-                            loaded_frequency_hz=v['loaded_frequency_hz'])
-    disturbance = DisturbanceConfig(
-        tone_frequencies_hz=tuple(v['vibration_tone_frequencies_hz']),
-        tone_amplitudes_x_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_x_urad']),
-        tone_amplitudes_y_rad=tuple(a * URAD for a in v['vibration_tone_amplitudes_y_urad']),
-        noise_rms_rad=v['vibration_noise_rms_urad'] * URAD,
-        noise_band_hz=tuple(v['vibration_noise_band_hz']))
+    drive = _from_values(DriveConfig, v, hysteresis=_from_values(HysteresisConfig, v),
+                         creep=_from_values(CreepConfig, v))
     try:
         scales = PathScales(tuple(v['path_gain_scale']), tuple(v['path_frequency_scale']),
                             tuple(v['path_damping_scale']))
     except StageModelError as error:
         raise StageConfigError(str(error)) from None
-    return PlantConfig(sample_period_s=sample_period_s, drive=drive, sensor=sensor,
-                       antenna=antenna, disturbance=disturbance, path_scales=scales,
+    return PlantConfig(sample_period_s=sample_period_s, drive=drive,
+                       sensor=_from_values(SensorConfig, v),
+                       antenna=_from_values(AntennaConfig, v),
+                       disturbance=_from_values(DisturbanceConfig, v), path_scales=scales,
                        perturbation_percent=v['model_perturbation_percent'], seed=seed)
 
 

@@ -3,67 +3,53 @@
 Step k as the nodes do it: the plant shows step k, the law answers u(k) aiming at r(k+1),
 the plant applies u(k). One function per kind of law, so that nothing is dispatched per
 step in Python; a law's state is its own (``law.state``: :class:`~pos_controller.pid.PidState`,
-:class:`~pos_controller.supervisor.SupervisedState`), stepped by its ``law_step``; the
-plant's arrays come from :meth:`pos_plant_sim.kernels.CompiledPlant.kernel_arguments` in
-that order. Every loop runs with the GIL released.
+:class:`~pos_controller.supervisor.SupervisedState`), stepped by its ``law_step``; the plant
+is a :class:`pos_plant_sim.kernels.PlantState` with the noise of the whole run reserved
+(:meth:`pos_plant_sim.plant.StagePlant.reserve`). Every loop runs with the GIL released.
 """
 
 import numpy as np
 from numba import njit
 
 from pos_controller import pid, supervisor
-from pos_plant_sim.kernels import OUT, plant_advance
+from pos_plant_sim.kernels import plant_advance
 
 __all__ = ['run_pid', 'run_supervised', 'run_open_loop']
-
-_THETA = OUT['theta'].start
-_MEASURED = OUT['measured'].start
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def _record(out, k, truth, measured):
-    truth[k, 0], truth[k, 1] = out[_THETA], out[_THETA + 1]
-    measured[k, 0], measured[k, 1] = out[_MEASURED], out[_MEASURED + 1]
+    o = out[0]
+    truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
+    measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def run_pid(steps, reference, law_state, truth, measured, u_out,
-            x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay, ring,
-            ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
-            vibration_noise, out, scratch):
+def run_pid(steps, reference, law_state, truth, measured, u_out, plant):
     """``steps`` steps of the PID on the plant; truth, measured, u_out (steps, 2)."""
     u = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
     for k in range(steps):
-        _record(out, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
-                      thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
-                      tone_phase, sensor_noise, vibration_noise, out, scratch)
+        plant_advance(u[0], u[1], plant)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
-                  x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
-                  ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
-                  vibration_noise, out, scratch):
+                  plant):
     """``steps`` steps of u = clip(K r(k+1)) on the plant."""
     for k in range(steps):
-        _record(out, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         for axis in range(2):
             u_out[k, axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
-        plant_advance(u_out[k, 0], u_out[k, 1], x, ad, bd, c, c_rate, swing, stack,
-                      hysteresis, thresholds, lags, decay, ring, ints, p, tone_amplitude,
-                      tone_frequency, tone_phase, sensor_noise, vibration_noise, out, scratch)
+        plant_advance(u_out[k, 0], u_out[k, 1], plant)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def run_supervised(start, steps, reference, truth, measured, u_out, law_state,
-                   x, ad, bd, c, c_rate, swing, stack, hysteresis, thresholds, lags, decay,
-                   ring, ints, p, tone_amplitude, tone_frequency, tone_phase, sensor_noise,
-                   vibration_noise, out, scratch):
+def run_supervised(start, steps, reference, truth, measured, u_out, law_state, plant):
     """Steps ``start`` … ``steps`` − 1 of MVSTC under its guard on the plant. Returns early,
     after a step at which the guard tripped or MVSTC switched models (``law_state.counts``
     says which), with the next step's index (the caller reports it and decides the
@@ -73,12 +59,10 @@ def run_supervised(start, steps, reference, truth, measured, u_out, law_state,
     terms = np.empty(10)
     counts = law_state.counts[0]
     for k in range(start, steps):
-        _record(out, k, truth, measured)
+        _record(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], x, ad, bd, c, c_rate, swing, stack, hysteresis,
-                      thresholds, lags, decay, ring, ints, p, tone_amplitude, tone_frequency,
-                      tone_phase, sensor_noise, vibration_noise, out, scratch)
+        plant_advance(u[0], u[1], plant)
         if counts.trip_reason != 0 or counts.switched:
             return k + 1
     return steps

@@ -6,11 +6,11 @@ The result is a :class:`~pos_analysis.summary.RunData`, so the same metrics appl
 recording. For fast, deterministic tests, tuning and sweeps; experiments run through the
 nodes.
 
-The laws are compiled kernels (:mod:`pos_controller.pid`, :mod:`pos_controller.supervisor`).
-With ``compiled=True`` (the default) the plant and the law run in one numba loop
-(:mod:`pos_simulation.loop_kernels`); with ``compiled=False`` the law is stepped from
-Python on the numpy reference plant (``StagePlant``), the same numbers bit for bit
-(``test/test_kernels.py``).
+The plant (:class:`~pos_plant_sim.plant.StagePlant`) and the laws (:mod:`pos_controller.pid`,
+:mod:`pos_controller.supervisor`) are compiled kernels, written once. With ``compiled=True``
+(the default) the plant and the law run in one numba loop (:mod:`pos_simulation.loop_kernels`);
+with ``compiled=False`` both are stepped one step at a time from Python, as the nodes step
+them: the same numbers bit for bit (``test/test_kernels.py``).
 """
 
 from typing import Optional, Tuple
@@ -27,7 +27,6 @@ from pos_controller.pid import IndependentPid
 from pos_controller.supervisor import SupervisedController
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_simulation.loop_kernels import run_open_loop, run_pid, run_supervised
-from pos_plant_sim.kernels import CompiledPlant
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
@@ -41,8 +40,8 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
 
     ``on_step(k, law)``, if given, is called before each step (to switch or retune; the
     loop then runs step by step from Python). With ``compiled`` (default) plant and law run
-    in one compiled loop; with ``compiled=False`` the law is stepped from Python on the
-    numpy reference plant.
+    in one compiled loop; with ``compiled=False`` both are stepped from Python, one step at a
+    time, as the nodes step them.
     """
     ts = plant_config.sample_period_s
     steps = int(round(duration_s / ts))
@@ -51,21 +50,17 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
     truth = np.empty((steps, 2))
     measured = np.empty((steps, 2))
     u = np.empty((steps, 2))
-    if not compiled:
-        _reference_loop(StagePlant(plant_config), law, reference, on_step, truth, measured, u)
+    plant = StagePlant(plant_config)
+    if compiled and on_step is None and isinstance(law, (IndependentPid, SupervisedController,
+                                                         OpenLoop)):
+        _compiled_loop(plant, law, reference, steps, truth, measured, u)
     else:
-        plant = CompiledPlant(StagePlant(plant_config), noise_rows=steps + 1)
-        if on_step is not None or not isinstance(law, (IndependentPid, SupervisedController,
-                                                       OpenLoop)):
-            # Step by step from Python, on the compiled plant.
-            _reference_loop(plant, law, reference, on_step, truth, measured, u)
-        else:
-            _compiled_loop(plant, law, reference, steps, truth, measured, u)
+        _stepped_loop(plant, law, reference, on_step, truth, measured, u)
     return RunData('simulation', np.arange(steps), truth, measured, reference[:steps], u, ts,
                    {}, steps)
 
 
-def _reference_loop(plant, law, reference, on_step, truth, measured, u) -> None:
+def _stepped_loop(plant, law, reference, on_step, truth, measured, u) -> None:
     for k in range(len(u)):
         if on_step is not None:
             on_step(k, law)
@@ -76,12 +71,12 @@ def _reference_loop(plant, law, reference, on_step, truth, measured, u) -> None:
 
 
 def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
-    arrays = plant.kernel_arguments()
+    plant.reserve(steps)
     if isinstance(law, IndependentPid):
-        run_pid(steps, reference, law.state, truth, measured, u, *arrays)
+        run_pid(steps, reference, law.state, truth, measured, u, plant.state)
     elif isinstance(law, OpenLoop):
         run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
-                      *arrays)
+                      plant.state)
     else:
         done = 0
         while done < steps:
@@ -89,7 +84,7 @@ def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
             # models: reported (and the hand-over decided) here, as the law's update() does,
             # before the next step.
             done = run_supervised(done, steps, reference, truth, measured, u, law.state,
-                                  *arrays)
+                                  plant.state)
             law.report()
 
 
