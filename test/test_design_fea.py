@@ -11,14 +11,17 @@ from pos_design import data
 from pos_design.errors import DesignInputError
 from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
     scalar_basis, solve_displacement, stiffness_matrix
-from pos_design.geometry import GEOMETRY_VERSION, SHIPPED_DENSITY, TABLE2, FlexureHinge, \
+from pos_design.design_data import mesh_record
+from pos_design.geometry import GEOMETRY_VERSION, SHIPPED_DENSITIES, TABLE2, FlexureHinge, \
     MeshDensity, RhombicAmplifier, box_mesh
 from pos_design.parts import fh_compliance, grid_points, ra_compliance, validation_points
 
 
-def _clamped_beam(length_m, width_m, thick_m, density=SHIPPED_DENSITY):
-    """A box along z, thin in y, clamped at z = 0, loaded through its rigid end z = L."""
-    mesh = box_mesh((width_m, thick_m, length_m), density, thin_axis=1)
+def _clamped_beam(length_m, width_m, thick_m, density=SHIPPED_DENSITIES['FH']):
+    """A box along z, thin in y, clamped at z = 0, loaded through its rigid end z = L; meshed
+    as the FH's leaves are (graded towards both ends, where the free surface meets the clamp
+    and the rigid face)."""
+    mesh = box_mesh((width_m, thick_m, length_m), density, thin_axis=1, graded_axis=2)
     clamped = mesh.facets_satisfying(lambda x: np.isclose(x[2], 0.0), boundaries_only=True)
     loaded = mesh.facets_satisfying(lambda x: np.isclose(x[2], length_m), boundaries_only=True)
     return part_compliance(mesh, clamped, loaded, np.array([0.0, 0.0, length_m]))
@@ -67,6 +70,20 @@ def test_fast_assembly_is_the_librarys_linear_elasticity_form():
     fast = stiffness_matrix(scalar_basis(mesh), STEEL)
     reference = reference_stiffness_matrix(mesh, STEEL)
     assert abs(fast - reference).max() <= 1e-13 * abs(reference).max()
+
+
+def test_corner_layers_split_a_graded_ends_element_geometrically():
+    plain = MeshDensity(1e-3, 2).spacing(2e-3, 0.25e-3, 0.25e-3)
+    layered = MeshDensity(1e-3, 2, corner_layers=2, corner_ratio=0.3).spacing(
+        2e-3, 0.25e-3, 0.25e-3)
+    h0, h1 = plain[1], plain[-1] - plain[-2]
+    # nodes at h r^2 and h r from each end, the rest of the grading unchanged
+    np.testing.assert_allclose(layered[1:3], [0.09 * h0, 0.3 * h0], rtol=1e-12)
+    np.testing.assert_allclose(layered[-3:-1], plain[-1] - [0.3 * h1, 0.09 * h1], rtol=1e-12)
+    assert np.setdiff1d(layered, plain).size == 4
+    assert np.isin(plain, layered).all()
+    # an ungraded end and a density without layers are left alone
+    assert np.array_equal(MeshDensity(1e-3, 2, 3).spacing(2e-3), MeshDensity(1e-3, 2).spacing(2e-3))
 
 
 COARSE = MeshDensity(2e-3, 1)
@@ -129,6 +146,12 @@ def test_shipped_training_data_carry_their_provenance_and_the_grid():
         np.testing.assert_allclose([r['point'] for r in shipped['validation']],
                                    validation_points(part), rtol=1e-15)
         assert prov['geometry_version'] == GEOMETRY_VERSION
+        # made with the part's shipped mesh (a file older than the corner layers has neither
+        # field: no layers, and without layers the ratio does not matter)
+        mesh = {'corner_layers': 0, 'corner_ratio': SHIPPED_DENSITIES[part].corner_ratio,
+                **prov['mesh']}
+        assert {k: mesh[k] for k in mesh_record(SHIPPED_DENSITIES[part])} \
+            == mesh_record(SHIPPED_DENSITIES[part])
         for row in shipped['training'] + shipped['validation']:
             c = np.asarray(row['compliance'])
             assert np.all(np.diag(c) > 0)

@@ -3,11 +3,14 @@
     python -m pos_design.design_data [--data-dir DIR]   # regenerate DIR in place, compare
     python -m pos_design.design_data --check OUT_DIR    # regenerate into OUT_DIR, fail if any
                                                         # entry moved by >= 0.1 % from DIR
+    ... --part FH                                       # one part only: its data file and its
+                                                        # convergence studies (the other part's
+                                                        # studies are kept as shipped)
 
 DIR defaults to the package's data folder (the source tree's, or the installed share).
 
-Per part (RA, FH): Table 1's 5 x 5 points and 9 seeded interior points, at the shipped mesh
-density; then the convergence study (three densities at a few points). A progress line per
+Per part (RA, FH): Table 1's 5 x 5 points and 9 seeded interior points, at the part's shipped
+mesh density; then the convergence study (three densities at a few points). A progress line per
 point. Entries are compared on their row's and column's scale
 (:func:`pos_design.data.max_normalised_difference`).
 """
@@ -25,7 +28,7 @@ import scipy
 
 from . import data
 from .fea import INTORDER, SOLVER, STEEL
-from .geometry import ASSUMED, GEOMETRY_VERSION, PAPER_FIXED, SHIPPED_DENSITY, TABLE2, \
+from .geometry import ASSUMED, GEOMETRY_VERSION, PAPER_FIXED, SHIPPED_DENSITIES, TABLE2, \
     MeshDensity
 from .parts import DOF_NAMES, PARTS, VALIDATION_SEED, compliance_of, grid_points, \
     validation_points
@@ -36,13 +39,20 @@ __all__ = ['CONVERGENCE_DENSITIES', 'CONVERGENCE_POINTS', 'TOLERANCE', 'provenan
 
 TOLERANCE = 1e-3  # regenerated data must agree with the shipped within 0.1 %
 
-# Coarser, shipped, finer (size and elements across a thin feature both scale).
-CONVERGENCE_DENSITIES = (MeshDensity(1.5e-3, 1), SHIPPED_DENSITY, MeshDensity(0.7e-3, 3))
-# Table 2's point of each part, and the FH's shortest, thinnest leaves (the corners' share of its
-# compliance is the largest there).
+# Per part: coarser, shipped, finer (the element size, the elements across a thin feature and,
+# where the part is graded, the corner layers all refine together).
+CONVERGENCE_DENSITIES = {
+    'RA': (MeshDensity(1.5e-3, 1), SHIPPED_DENSITIES['RA'], MeshDensity(0.7e-3, 3)),
+    'FH': (MeshDensity(1.5e-3, 1, corner_layers=0), SHIPPED_DENSITIES['FH'],
+           MeshDensity(0.7e-3, 3, corner_layers=2)),
+}
+# Table 2's point of each part; for the FH also three corners of Table 1: the shortest, thinnest
+# leaves (the root corners' share of the compliance is the largest there), the longest thin ones
+# and the shortest thick ones.
 CONVERGENCE_POINTS = {
     'RA': ((TABLE2['tr_m'], TABLE2['alpha_deg']),),
-    'FH': ((TABLE2['lf_m'], TABLE2['tf_m']), (0.5e-3, 0.5e-3)),
+    'FH': ((TABLE2['lf_m'], TABLE2['tf_m']), (0.5e-3, 0.5e-3), (3.0e-3, 0.5e-3),
+           (0.5e-3, 3.0e-3)),
 }
 
 
@@ -50,15 +60,27 @@ def _round(x):
     return float(f'{x:.7e}')
 
 
+def mesh_record(density):
+    """A MeshDensity as the data files record it."""
+    return {'size_m': density.size_m, 'n_thin': density.n_thin,
+            'corner_layers': density.corner_layers, 'corner_ratio': density.corner_ratio}
+
+
 def provenance(density, wall_s=None):
-    """The facts a data file needs to be reproduced."""
+    """The facts a data file needs to be reproduced (``density``: a MeshDensity, or for the
+    convergence file a mapping of part to its densities)."""
+    if isinstance(density, MeshDensity):
+        mesh = mesh_record(density)
+    else:
+        mesh = {'densities': {part: [mesh_record(d) for d in ds]
+                              for part, ds in density.items()}}
     return {
         'generator': 'python -m pos_design.design_data (make design-data)',
         'geometry_version': GEOMETRY_VERSION,
         'paper_fixed': dict(PAPER_FIXED),
         'assumed': dict(ASSUMED),
-        'mesh': {'rule': 'pos_design.geometry.MeshDensity', 'size_m': density.size_m,
-                 'n_thin': density.n_thin, 'model': 'quarter (symmetry planes x = 0, y = 0)',
+        'mesh': {'rule': 'pos_design.geometry.MeshDensity', **mesh,
+                 'model': 'quarter (symmetry planes x = 0, y = 0)',
                  'cells': 'hexahedra, grid lines on every face of the solid'},
         'element': {'name': f'ElementVector({fea.SCALAR_ELEMENT.__name__})', 'order': 2,
                     'quadrature': f'Gauss, intorder = {INTORDER} (3 x 3 x 3 points)'},
@@ -90,9 +112,11 @@ def _row(part, point, density):
             'volume_m3': _round(c.volume_m3), 'solve_s': round(c.solve_s, 2)}
 
 
-def generate_part(part, density=SHIPPED_DENSITY, log=print, jobs=1):
-    """The data file's content for ``part``: training (5 x 5) and validation (9) rows,
-    computed by ``jobs`` worker processes (each point is independent)."""
+def generate_part(part, density=None, log=print, jobs=1):
+    """The data file's content for ``part``: training (5 x 5) and validation (9) rows at
+    ``density`` (default the part's shipped one), computed by ``jobs`` worker processes (each
+    point is independent)."""
+    density = density or SHIPPED_DENSITIES[part]
     t0 = time.perf_counter()
     sets = {'training': grid_points(part), 'validation': validation_points(part)}
     tasks = [(name, point) for name, points in sets.items() for point in points]
@@ -111,27 +135,46 @@ def generate_part(part, density=SHIPPED_DENSITY, log=print, jobs=1):
     return content
 
 
-def generate_convergence(log=print):
-    """The convergence study: each point's compliance at the three densities, and the largest
-    change of an entry that is not zero by symmetry between successive densities."""
+def generate_convergence(parts=tuple(CONVERGENCE_POINTS), shipped=None, log=print):
+    """The convergence study: each point's compliance at its part's three densities, and the
+    change of every entry not zero by symmetry between successive densities.
+
+    Only the studies of ``parts`` are computed; the other parts' are taken unchanged from
+    ``shipped`` (the shipped convergence content), each with the time it was generated.
+    """
     t0 = time.perf_counter()
+    kept = {}
+    for s in (shipped or {}).get('studies', []):
+        if s['part'] not in parts:
+            s = dict(s)
+            s.setdefault('generated_utc', shipped['provenance']['generated_utc'])
+            kept.setdefault(s['part'], []).append(s)
     studies = []
     for part, points in CONVERGENCE_POINTS.items():
+        if part not in parts:
+            if part not in kept:
+                raise data.DesignDataError(
+                    f'convergence: no shipped study of {part} to keep; regenerate it too')
+            studies += kept[part]
+            continue
         for point in points:
             levels = []
-            for density in CONVERGENCE_DENSITIES:
+            t_point = time.perf_counter()
+            for density in CONVERGENCE_DENSITIES[part]:
                 row = _row(part, point, density)
-                row.update({'size_m': density.size_m, 'n_thin': density.n_thin})
+                row.update(mesh_record(density))
                 levels.append(row)
                 log(f'convergence {part} point={point[0]:.6g},{point[1]:.6g} '
                     f'size={density.size_m * 1e3:g} mm n_thin={density.n_thin} '
+                    f'corner_layers={density.corner_layers} '
                     f'{row["solve_s"]:.1f} s diagonal={np.diag(row["compliance"]).tolist()}',
                     flush=True)
             studies.append({'part': part, 'point': [float(v) for v in point],
+                            'generated_utc': provenance(SHIPPED_DENSITIES[part])[
+                                'generated_utc'],
+                            'wall_s': round(time.perf_counter() - t_point, 1),
                             'levels': levels, 'changes': _changes(levels)})
-    return {'provenance': provenance(SHIPPED_DENSITY, time.perf_counter() - t0),
-            'densities': [{'size_m': d.size_m, 'n_thin': d.n_thin}
-                          for d in CONVERGENCE_DENSITIES],
+    return {'provenance': provenance(CONVERGENCE_DENSITIES, time.perf_counter() - t0),
             'studies': studies}
 
 
@@ -164,36 +207,56 @@ def _point_text(part, point):
     return ', '.join(parts)
 
 
+def _density_text(level):
+    """'1/2/1' style text of a level's density: size [mm] / n_thin / corner layers."""
+    return (f'{level["size_m"] * 1e3:g}/{level["n_thin"]}/{level.get("corner_layers", 0)}')
+
+
 def convergence_table(content):
     """The convergence study as a markdown table: per part, point and entry not zero by
-    symmetry, the change between successive densities (%)."""
-    dens = content['densities']
-    steps = [f'{a["size_m"] * 1e3:g}/{a["n_thin"]} -> {b["size_m"] * 1e3:g}/{b["n_thin"]}'
-             for a, b in zip(dens[:-1], dens[1:], strict=True)]
-    lines = ['| part | point | entry | ' + ' | '.join(f'change {s} (%)' for s in steps) + ' |',
-             '|---|---|---|' + '---|' * len(steps)]
+    symmetry, the change between successive densities (%), the densities written
+    size [mm] / n_thin / corner layers."""
+    lines = ['| part | point | densities | entry | change coarser -> shipped (%) '
+             '| change shipped -> finer (%) |',
+             '|---|---|---|---|---|---|']
     for s in content['studies']:
         point = _point_text(s['part'], s['point'])
+        dens = ', '.join(_density_text(lv) for lv in s['levels'])
         for name, ch in s['changes'].items():
-            lines.append(f'| {s["part"]} | {point} | {name} | '
+            lines.append(f'| {s["part"]} | {point} | {dens} | {name} | '
                          + ' | '.join(f'{v:+.2f}' for v in ch) + ' |')
     return '\n'.join(lines)
 
 
 def _compare(name, fresh, shipped):
-    worst = 0.0
-    keys = ('training', 'validation') if name != 'convergence' else ()
-    for key in keys:
-        for a, b in zip(fresh[key], shipped[key], strict=True):
-            if a['point'] != b['point']:
-                raise data.DesignDataError(f'{name} {key}: point {a["point"]} != {b["point"]}')
-            worst = max(worst, data.max_normalised_difference(a['compliance'], b['compliance']))
-    if name == 'convergence':
-        for s, t in zip(fresh['studies'], shipped['studies'], strict=True):
-            for a, b in zip(s['levels'], t['levels'], strict=True):
+    """Largest normalised change of ``fresh`` from ``shipped``, over what both hold at the same
+    mesh, and a list of what could not be compared (a different mesh, a new study)."""
+    worst, apart = 0.0, []
+    if name != 'convergence':
+        if fresh['provenance']['mesh'] != shipped['provenance']['mesh']:
+            return None, [f'the mesh differs from the shipped file\'s '
+                          f'({shipped["provenance"]["mesh"]})']
+        for key in ('training', 'validation'):
+            for a, b in zip(fresh[key], shipped[key], strict=True):
+                if a['point'] != b['point']:
+                    raise data.DesignDataError(
+                        f'{name} {key}: point {a["point"]} != {b["point"]}')
                 worst = max(worst, data.max_normalised_difference(a['compliance'],
                                                                   b['compliance']))
-    return worst
+        return worst, apart
+    old = {(t['part'], tuple(t['point'])): t for t in shipped['studies']}
+    for s in fresh['studies']:
+        key = (s['part'], tuple(s['point']))
+        t = old.get(key)
+        if t is None or [_density_text(lv) for lv in s['levels']] != \
+                [_density_text(lv) for lv in t['levels']]:
+            apart.append(f'{s["part"]} {_point_text(*key)}: '
+                         + ('new' if t is None else 'other densities'))
+            continue
+        for a, b in zip(s['levels'], t['levels'], strict=True):
+            worst = max(worst, data.max_normalised_difference(a['compliance'],
+                                                              b['compliance']))
+    return worst, apart
 
 
 def main(argv=None):
@@ -204,30 +267,38 @@ def main(argv=None):
                         help='the shipped data folder (default: the package\'s)')
     parser.add_argument('--only', choices=('RA', 'FH', 'convergence'), action='append',
                         help='regenerate only these (repeatable)')
+    parser.add_argument('--part', choices=tuple(CONVERGENCE_POINTS), action='append',
+                        help='only this part (repeatable): its data file and its convergence '
+                             'studies; the other part\'s studies are kept as shipped')
     parser.add_argument('--jobs', type=int, default=2,
                         help='worker processes per part (default 2, the machine\'s cores)')
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f'--jobs = {args.jobs}; allowed: an integer >= 1')
-    names = args.only or ['RA', 'FH', 'convergence']
+    parts = tuple(args.part or CONVERGENCE_POINTS)
+    names = [n for n in (args.only or ['RA', 'FH', 'convergence'])
+             if n == 'convergence' or n in parts]
     t0 = time.perf_counter()
     failed = False
     for name in names:
-        content = (generate_convergence() if name == 'convergence'
-                   else generate_part(name, jobs=args.jobs))
         try:
             shipped = data.load(name, folder=args.data_dir)
         except data.DesignDataError:
             shipped = None
+        content = (generate_convergence(parts, shipped) if name == 'convergence'
+                   else generate_part(name, jobs=args.jobs))
         path = data.save(name, content, folder=args.check or args.data_dir)
+        worst, apart = (None, []) if shipped is None else _compare(name, content, shipped)
         if shipped is None:
             print(f'{name}: wrote {path} (nothing shipped to compare with)')
-        else:
-            worst = _compare(name, content, shipped)
+        elif worst is not None:
             ok = worst < TOLERANCE
             failed |= not ok
             print(f'{name}: wrote {path}; largest change from the shipped data '
                   f'{100 * worst:.4f} % ({"within" if ok else "NOT within"} 0.1 %)')
+        for note in apart:  # stale shipped data: a --check fails on them
+            print(f'{name}: not compared: {note}')
+        failed |= bool(apart)
         if name == 'convergence':
             print(convergence_table(content))
     print(f'design data: {time.perf_counter() - t0:.0f} s in all')

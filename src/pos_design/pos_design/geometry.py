@@ -36,11 +36,17 @@ from .errors import DesignInputError
 __all__ = [
     'GEOMETRY_VERSION', 'PAPER_FIXED', 'ASSUMED', 'STAGE_ASSUMED', 'TABLE1_LEVELS',
     'TABLE1_RANGES', 'TABLE2',
-    'MeshDensity', 'SHIPPED_DENSITY', 'RhombicAmplifier', 'FlexureHinge', 'box_mesh',
+    'MeshDensity', 'CORNER_RATIO', 'SHIPPED_DENSITIES', 'RhombicAmplifier', 'FlexureHinge',
+    'box_mesh',
 ]
 
-# Bumped whenever a dimension or the meshing rule changes: the data files record it.
+# Bumped whenever a dimension changes: the data files record it (and, in their provenance's
+# ``mesh``, the MeshDensity they were made with).
 GEOMETRY_VERSION = 2
+
+# The ratio of successive corner layers (MeshDensity.corner_ratio), chosen by measurement
+# (docs/design.md, "Mesh convergence").
+CORNER_RATIO = 0.3
 
 # The paper's fixed dimensions (Section 3.3), metres.
 PAPER_FIXED = {
@@ -92,7 +98,8 @@ def _check_range(name, value, lo, hi):
 
 @dataclass(frozen=True)
 class MeshDensity:
-    """The one sizing rule of every mesh: target edge length and elements across thin features.
+    """The one sizing rule of every mesh: element size, elements across thin features, and the
+    geometric grading towards the re-entrant corners.
 
     Parameters
     ----------
@@ -101,16 +108,31 @@ class MeshDensity:
     n_thin : int >= 1
         Minimum number of elements across a leg's or leaf's thickness (and along the
         cantilever's thickness in the tests).
+    corner_layers : int >= 0
+        Geometric layers towards every graded end (a re-entrant corner line, where a leg or a
+        leaf meets a block): the element next to the corner, of about the through-thickness
+        size e, is split at e r, e r^2, ..., e r^corner_layers from the corner, so the corner
+        element is e r^corner_layers (Babuska & Guo's geometric mesh towards a singularity).
+    corner_ratio : float in (0, 1)
+        The ratio r of successive layers towards the corner.
     """
 
     size_m: float
     n_thin: int
+    corner_layers: int = 0
+    corner_ratio: float = CORNER_RATIO
 
     def __post_init__(self):
         if not (self.size_m > 0 and np.isfinite(self.size_m)):
             raise DesignInputError(f'MeshDensity.size_m = {self.size_m!r} must be > 0')
         if int(self.n_thin) != self.n_thin or self.n_thin < 1:
             raise DesignInputError(f'MeshDensity.n_thin = {self.n_thin!r} must be an int >= 1')
+        if int(self.corner_layers) != self.corner_layers or self.corner_layers < 0:
+            raise DesignInputError(
+                f'MeshDensity.corner_layers = {self.corner_layers!r} must be an int >= 0')
+        if not 0.0 < self.corner_ratio < 1.0:
+            raise DesignInputError(
+                f'MeshDensity.corner_ratio = {self.corner_ratio!r} must lie in (0, 1)')
 
     def divisions(self, length_m, thin=False):
         """Number of elements on a segment of ``length_m`` [m] (at least n_thin if ``thin``)."""
@@ -122,9 +144,9 @@ class MeshDensity:
 
         Element sizes follow g(s) = min(size_m, e0 + GROWTH s, e1 + GROWTH (L - s)): about
         ``end0_m`` (``end1_m``) at the start (end), growing by GROWTH per unit distance (a
-        geometric grading of ratio ~1.5), never above ``size_m``; ungraded ends drop out.
-        Grading resolves the re-entrant corners where a leg or leaf meets a block (their
-        singular stresses make a uniform mesh converge slowly).
+        grading of ratio ~1.5), never above ``size_m``; ungraded ends drop out. A graded end
+        is a re-entrant corner line: its element is then split into ``corner_layers``
+        geometric layers (:meth:`layered`).
         """
         s = np.linspace(0.0, length_m, 2001)
         g = np.full_like(s, self.size_m)
@@ -135,19 +157,36 @@ class MeshDensity:
         density = 1.0 / g
         cum = np.concatenate([[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(s))])
         n = max(minimum, math.ceil(cum[-1] - 1e-9))
-        return np.interp(np.linspace(0.0, cum[-1], n + 1), cum, s)
+        nodes = np.interp(np.linspace(0.0, cum[-1], n + 1), cum, s)
+        return self.layered(nodes, start=end0_m is not None, end=end1_m is not None)
 
-    def refined(self, factor):
-        """The density ``factor`` times finer in both size and thin-feature count."""
-        return MeshDensity(self.size_m / factor, self.n_thin * factor)
+    def layered(self, nodes, start=False, end=False):
+        """``nodes`` (increasing offsets [m]) with the first (``start``) and/or the last
+        (``end``) element split geometrically towards its outer node: an element of size h
+        gets nodes at h r^k, k = 1 ... corner_layers, from that end (r = corner_ratio)."""
+        nodes = np.asarray(nodes, dtype=float)
+        if self.corner_layers == 0:
+            return nodes
+        steps = self.corner_ratio ** np.arange(self.corner_layers, 0, -1)  # r^m ... r
+        extra = []
+        if start:
+            extra.append(nodes[0] + (nodes[1] - nodes[0]) * steps)
+        if end:
+            extra.append(nodes[-1] - (nodes[-1] - nodes[-2]) * steps)
+        return np.unique(np.concatenate([nodes] + extra))
 
 
 # Element size growth per unit distance from a graded end (see MeshDensity.spacing).
 GROWTH = 0.5
 
-# The density of the shipped data: the finest whose 68 points fit make design-data's time budget;
-# its convergence (how far a finer mesh moves each entry) is tabled in docs/design.md.
-SHIPPED_DENSITY = MeshDensity(size_m=1.0e-3, n_thin=2)
+# The densities of the shipped data, per part: 1 mm elements, two across a leg or a leaf; the
+# FH's leaves are graded by one geometric layer towards their root corners, the RA's legs are not
+# (the RA's Table 2 convergence holds without, and a layer there would cost more than
+# make design-data's budget allows). Their convergence is tabled in docs/design.md.
+SHIPPED_DENSITIES = {
+    'RA': MeshDensity(size_m=1.0e-3, n_thin=2),
+    'FH': MeshDensity(size_m=1.0e-3, n_thin=2, corner_layers=1),
+}
 
 
 def _grid(breaks, density, thin_segments=()):
@@ -165,7 +204,7 @@ def _mirrored(half):
     return np.concatenate([-half[:0:-1], half])
 
 
-def box_mesh(lengths_m, density, thin_axis=None):
+def box_mesh(lengths_m, density, thin_axis=None, graded_axis=None):
     """A box [-lx/2, lx/2] x [-ly/2, ly/2] x [0, lz], meshed by the shared sizing rule.
 
     Parameters
@@ -175,17 +214,26 @@ def box_mesh(lengths_m, density, thin_axis=None):
     density : MeshDensity
     thin_axis : int or None
         The axis (0, 1 or 2) that gets at least ``density.n_thin`` elements.
+    graded_axis : int or None
+        The axis whose two end faces meet the free surface in corner lines (a clamp, a rigid
+        loading face): graded towards both ends from the thin axis's element size, with the
+        density's corner layers, as a flexure's leaf is towards its blocks.
 
     Returns
     -------
     skfem.MeshHex
     """
-    lx, ly, lz = lengths_m
-    axes = [
-        _grid([-lx / 2, lx / 2], density, (0,) if thin_axis == 0 else ()),
-        _grid([-ly / 2, ly / 2], density, (0,) if thin_axis == 1 else ()),
-        _grid([0.0, lz], density, (0,) if thin_axis == 2 else ()),
-    ]
+    axes = []
+    for axis, length in enumerate(lengths_m):
+        start = 0.0 if axis == 2 else -length / 2
+        if axis == graded_axis:
+            if thin_axis is None:
+                raise DesignInputError('box_mesh: graded_axis needs a thin_axis')
+            e = lengths_m[thin_axis] / density.divisions(lengths_m[thin_axis], thin=True)
+            axes.append(start + density.spacing(length, e, e))
+        else:
+            axes.append(_grid([start, start + length], density,
+                              (0,) if thin_axis == axis else ()))
     return skfem.MeshHex.init_tensor(*axes)
 
 
@@ -228,7 +276,8 @@ class FlexureHinge:
         bf, tf = PAPER_FIXED['bf_m'], self.tf_m
         e = tf / density.n_thin  # element size at a leaf's root corners
         n_half = math.ceil(density.n_thin / 2)
-        core = np.linspace(0.0, tf / 2, max(n_half, density.divisions(tf / 2)) + 1)
+        core = density.layered(
+            np.linspace(0.0, tf / 2, max(n_half, density.divisions(tf / 2)) + 1), end=True)
         across = np.concatenate([core, tf / 2 + density.spacing(bf / 2 - tf / 2, e)[1:]])
         x = y = across if quarter else _mirrored(across)
         zb = self.z_breaks()

@@ -11,7 +11,7 @@ tilt model of the next step needs (Eqs. 5-8).
 import numpy as np
 
 from .fea import STEEL, part_compliance, seat_push_load
-from .geometry import SHIPPED_DENSITY, TABLE1_LEVELS, TABLE1_RANGES, FlexureHinge, \
+from .geometry import SHIPPED_DENSITIES, TABLE1_LEVELS, TABLE1_RANGES, FlexureHinge, \
     RhombicAmplifier
 
 __all__ = ['PARTS', 'DOF_NAMES', 'ra_compliance', 'fh_compliance', 'grid_points',
@@ -25,28 +25,32 @@ DOF_NAMES = ('x', 'y', 'z', 'theta_x', 'theta_y', 'theta_z', 'stack')
 VALIDATION_SEED = 31
 
 
-def ra_compliance(tr_m, alpha_deg, density=SHIPPED_DENSITY, material=STEEL, quarter=True):
+def ra_compliance(tr_m, alpha_deg, density=None, material=STEEL, quarter=True):
     """RA compliance (7 x 7, SI) at leg thickness ``tr_m`` [m] and angle ``alpha_deg`` [deg].
 
-    ``quarter``: solve the quarter model by symmetry (the same numbers as the whole mesh, to
-    round-off; the tests check it)."""
+    ``density``: a MeshDensity (default the RA's shipped one). ``quarter``: solve the quarter
+    model by symmetry (the same numbers as the whole mesh, to round-off; the tests check it)."""
     ra = RhombicAmplifier(tr_m, alpha_deg)
+    density = density or SHIPPED_DENSITIES['RA']
     mesh = ra.mesh(density, quarter=quarter)
     push = (lambda m: seat_push_load(m, ra.seat_facets(m), ra.seat_area_m2), 'SS')
     return part_compliance(mesh, ra.clamped_facets(mesh), ra.loading_facets(mesh),
                            ra.reference_point(), material, extra_loads=[push], quarter=quarter)
 
 
-def fh_compliance(lf_m, tf_m, density=SHIPPED_DENSITY, material=STEEL, quarter=True):
-    """FH compliance (6 x 6, SI) at leaf length ``lf_m`` [m] and thickness ``tf_m`` [m]."""
+def fh_compliance(lf_m, tf_m, density=None, material=STEEL, quarter=True):
+    """FH compliance (6 x 6, SI) at leaf length ``lf_m`` [m] and thickness ``tf_m`` [m]
+    (``density``: a MeshDensity, default the FH's shipped one)."""
     fh = FlexureHinge(lf_m, tf_m)
+    density = density or SHIPPED_DENSITIES['FH']
     mesh = fh.mesh(density, quarter=quarter)
     return part_compliance(mesh, fh.clamped_facets(mesh), fh.loading_facets(mesh),
                            fh.reference_point(), material, quarter=quarter)
 
 
-def compliance_of(part, point, density=SHIPPED_DENSITY, material=STEEL):
-    """Compliance of ``part`` ('RA' or 'FH') at ``point`` (its two variables, SI and deg)."""
+def compliance_of(part, point, density=None, material=STEEL):
+    """Compliance of ``part`` ('RA' or 'FH') at ``point`` (its two variables, SI and deg;
+    ``density`` default the part's shipped one)."""
     if part == 'RA':
         return ra_compliance(*point, density=density, material=material)
     if part == 'FH':
