@@ -135,9 +135,29 @@ def generate_part(part, density=None, log=print, jobs=1):
     return content
 
 
-def generate_convergence(parts=tuple(CONVERGENCE_POINTS), shipped=None, log=print):
+def _study(part, point, log=print):
+    """One convergence study: ``point``'s compliance at ``part``'s three densities."""
+    t0 = time.perf_counter()
+    levels = []
+    for density in CONVERGENCE_DENSITIES[part]:
+        row = _row(part, point, density)
+        row.update(mesh_record(density))
+        levels.append(row)
+        log(f'convergence {part} point={point[0]:.6g},{point[1]:.6g} '
+            f'size={density.size_m * 1e3:g} mm n_thin={density.n_thin} '
+            f'corner_layers={density.corner_layers} '
+            f'{row["solve_s"]:.1f} s diagonal={np.diag(row["compliance"]).tolist()}',
+            flush=True)
+    return {'part': part, 'point': [float(v) for v in point],
+            'generated_utc': provenance(SHIPPED_DENSITIES[part])['generated_utc'],
+            'wall_s': round(time.perf_counter() - t0, 1),
+            'levels': levels, 'changes': _changes(levels)}
+
+
+def generate_convergence(parts=tuple(CONVERGENCE_POINTS), shipped=None, log=print, jobs=1):
     """The convergence study: each point's compliance at its part's three densities, and the
-    change of every entry not zero by symmetry between successive densities.
+    change of every entry not zero by symmetry between successive densities; ``jobs`` worker
+    processes take one point each.
 
     Only the studies of ``parts`` are computed; the other parts' are taken unchanged from
     ``shipped`` (the shipped convergence content), each with the time it was generated.
@@ -149,31 +169,17 @@ def generate_convergence(parts=tuple(CONVERGENCE_POINTS), shipped=None, log=prin
             s = dict(s)
             s.setdefault('generated_utc', shipped['provenance']['generated_utc'])
             kept.setdefault(s['part'], []).append(s)
-    studies = []
-    for part, points in CONVERGENCE_POINTS.items():
-        if part not in parts:
-            if part not in kept:
-                raise data.DesignDataError(
-                    f'convergence: no shipped study of {part} to keep; regenerate it too')
-            studies += kept[part]
-            continue
-        for point in points:
-            levels = []
-            t_point = time.perf_counter()
-            for density in CONVERGENCE_DENSITIES[part]:
-                row = _row(part, point, density)
-                row.update(mesh_record(density))
-                levels.append(row)
-                log(f'convergence {part} point={point[0]:.6g},{point[1]:.6g} '
-                    f'size={density.size_m * 1e3:g} mm n_thin={density.n_thin} '
-                    f'corner_layers={density.corner_layers} '
-                    f'{row["solve_s"]:.1f} s diagonal={np.diag(row["compliance"]).tolist()}',
-                    flush=True)
-            studies.append({'part': part, 'point': [float(v) for v in point],
-                            'generated_utc': provenance(SHIPPED_DENSITIES[part])[
-                                'generated_utc'],
-                            'wall_s': round(time.perf_counter() - t_point, 1),
-                            'levels': levels, 'changes': _changes(levels)})
+    for part in CONVERGENCE_POINTS:
+        if part not in parts and part not in kept:
+            raise data.DesignDataError(
+                f'convergence: no shipped study of {part} to keep; regenerate it too')
+    with concurrent.futures.ProcessPoolExecutor(max_workers=jobs) as pool:
+        futures = {part: [pool.submit(_study, part, point) for point in points]
+                   for part, points in CONVERGENCE_POINTS.items() if part in parts}
+        studies = []
+        for part in CONVERGENCE_POINTS:
+            studies += ([f.result() for f in futures[part]] if part in futures
+                        else kept[part])
     return {'provenance': provenance(CONVERGENCE_DENSITIES, time.perf_counter() - t0),
             'studies': studies}
 
@@ -271,7 +277,8 @@ def main(argv=None):
                         help='only this part (repeatable): its data file and its convergence '
                              'studies; the other part\'s studies are kept as shipped')
     parser.add_argument('--jobs', type=int, default=2,
-                        help='worker processes per part (default 2, the machine\'s cores)')
+                        help='worker processes per part, and for the convergence study '
+                             '(default 2, the machine\'s cores)')
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f'--jobs = {args.jobs}; allowed: an integer >= 1')
@@ -285,7 +292,8 @@ def main(argv=None):
             shipped = data.load(name, folder=args.data_dir)
         except data.DesignDataError:
             shipped = None
-        content = (generate_convergence(parts, shipped) if name == 'convergence'
+        content = (generate_convergence(parts, shipped, jobs=args.jobs)
+                   if name == 'convergence'
                    else generate_part(name, jobs=args.jobs))
         path = data.save(name, content, folder=args.check or args.data_dir)
         worst, apart = (None, []) if shipped is None else _compare(name, content, shipped)
