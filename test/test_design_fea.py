@@ -11,7 +11,7 @@ from pos_design import data
 from pos_design.errors import DesignInputError
 from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
     scalar_basis, solve_displacement, stiffness_matrix
-from pos_design.design_data import mesh_record
+from pos_design.design_data import compare_with_shipped, mesh_record, same_mesh
 from pos_design.geometry import GEOMETRY_VERSION, SHIPPED_DENSITIES, TABLE2, FlexureHinge, \
     MeshDensity, RhombicAmplifier, box_mesh
 from pos_design.parts import fh_compliance, grid_points, ra_compliance, validation_points
@@ -146,15 +146,23 @@ def test_shipped_training_data_carry_their_provenance_and_the_grid():
         np.testing.assert_allclose([r['point'] for r in shipped['validation']],
                                    validation_points(part), rtol=1e-15)
         assert prov['geometry_version'] == GEOMETRY_VERSION
-        # made with the part's shipped mesh (a file older than the corner layers has neither
-        # field: no layers, and without layers the ratio does not matter)
-        mesh = {'corner_layers': 0, 'corner_ratio': SHIPPED_DENSITIES[part].corner_ratio,
-                **prov['mesh']}
-        assert {k: mesh[k] for k in mesh_record(SHIPPED_DENSITIES[part])} \
-            == mesh_record(SHIPPED_DENSITIES[part])
+        # made with the part's shipped mesh
+        assert same_mesh(prov['mesh'], mesh_record(SHIPPED_DENSITIES[part]))
         for row in shipped['training'] + shipped['validation']:
             c = np.asarray(row['compliance'])
             assert np.all(np.diag(c) > 0)
+
+
+def test_the_data_check_compares_a_file_made_with_the_same_mesh_and_only_that():
+    # the RA's file predates the corner-layer fields; regenerated now it records them (as none)
+    shipped = data.load('RA')
+    fresh = dict(shipped, provenance=dict(shipped['provenance'],
+                                          mesh=mesh_record(SHIPPED_DENSITIES['RA'])))
+    assert compare_with_shipped('RA', fresh, shipped) == (0.0, [])
+    other = dict(fresh, provenance=dict(fresh['provenance'],
+                                        mesh=mesh_record(SHIPPED_DENSITIES['FH'])))
+    worst, apart = compare_with_shipped('RA', other, shipped)
+    assert worst is None and len(apart) == 1
 
 
 def test_one_shipped_point_is_reproduced_by_recomputing_it():

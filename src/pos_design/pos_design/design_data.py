@@ -34,7 +34,8 @@ from .parts import DOF_NAMES, PARTS, VALIDATION_SEED, compliance_of, grid_points
     validation_points
 from . import fea
 
-__all__ = ['CONVERGENCE_DENSITIES', 'CONVERGENCE_POINTS', 'TOLERANCE', 'provenance',
+__all__ = ['CONVERGENCE_DENSITIES', 'CONVERGENCE_POINTS', 'TOLERANCE', 'compare_with_shipped',
+           'mesh_record', 'same_mesh', 'provenance',
            'generate_part', 'generate_convergence', 'main']
 
 TOLERANCE = 1e-3  # regenerated data must agree with the shipped within 0.1 %
@@ -64,6 +65,16 @@ def mesh_record(density):
     """A MeshDensity as the data files record it."""
     return {'size_m': density.size_m, 'n_thin': density.n_thin,
             'corner_layers': density.corner_layers, 'corner_ratio': density.corner_ratio}
+
+
+def same_mesh(a, b):
+    """Whether two recorded meshes (a provenance's ``mesh``) are the same: a record without
+    corner layers (older files have neither field) means none, and without layers their ratio
+    does not matter."""
+    def key(m):
+        layers = m.get('corner_layers', 0)
+        return (m['size_m'], m['n_thin'], layers, m.get('corner_ratio') if layers else None)
+    return key(a) == key(b)
 
 
 def provenance(density, wall_s=None):
@@ -234,12 +245,12 @@ def convergence_table(content):
     return '\n'.join(lines)
 
 
-def _compare(name, fresh, shipped):
+def compare_with_shipped(name, fresh, shipped):
     """Largest normalised change of ``fresh`` from ``shipped``, over what both hold at the same
     mesh, and a list of what could not be compared (a different mesh, a new study)."""
     worst, apart = 0.0, []
     if name != 'convergence':
-        if fresh['provenance']['mesh'] != shipped['provenance']['mesh']:
+        if not same_mesh(fresh['provenance']['mesh'], shipped['provenance']['mesh']):
             return None, [f'the mesh differs from the shipped file\'s '
                           f'({shipped["provenance"]["mesh"]})']
         for key in ('training', 'validation'):
@@ -296,7 +307,8 @@ def main(argv=None):
                    if name == 'convergence'
                    else generate_part(name, jobs=args.jobs))
         path = data.save(name, content, folder=args.check or args.data_dir)
-        worst, apart = (None, []) if shipped is None else _compare(name, content, shipped)
+        worst, apart = ((None, []) if shipped is None
+                        else compare_with_shipped(name, content, shipped))
         if shipped is None:
             print(f'{name}: wrote {path} (nothing shipped to compare with)')
         elif worst is not None:
