@@ -181,8 +181,8 @@ GROWTH = 0.5
 
 # The densities of the shipped data, per part: 1 mm elements, two across a leg or a leaf; the
 # FH's leaves are graded by one geometric layer towards their root corners, the RA's legs are not
-# (the RA's Table 2 convergence holds without, and a layer there would cost more than
-# make design-data's budget allows). Their convergence is tabled in docs/design.md.
+# (the RA's Table 2 convergence holds without, and a layer there, not measured, would likely
+# take its data past make design-data's budget). Their convergence is tabled in docs/design.md.
 SHIPPED_DENSITIES = {
     'RA': MeshDensity(size_m=1.0e-3, n_thin=2),
     'FH': MeshDensity(size_m=1.0e-3, n_thin=2, corner_layers=1),
