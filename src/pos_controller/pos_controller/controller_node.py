@@ -8,16 +8,10 @@ state (the law's terms, MVSTC's estimates and covariance), and publishes them in
 ``chunk_steps`` steps on ``/pos/controller/samples`` (ControllerSamples). A measurement
 whose reference has not arrived yet waits for it; measurements and chunks that arrive
 before the start signal are kept for it, checked and bounded
-(:class:`pos_common.lockstep.EarlyInputs`). Control laws
-(:mod:`pos_controller.laws`): the independent-axis PID (:mod:`pos_controller.pid`; gains
-chosen with ``tools/tune_pid.py``); MVSTC (:mod:`pos_controller.mvstc`) under its guard
-with the PID as bumpless fallback (:mod:`pos_controller.supervisor`), which also serves a
-PID run with ``switchable: true`` so that the law can be switched while running; and open
-loop (:mod:`pos_controller.open_loop`). Fallbacks, law switches and retunes are published
-on ``/pos/events``. Parameters marked retunable (``control_law``, ``mvstc.rho``,
-``mvstc.mu``, ``mvstc.forgetting``, the PID gains) can be set while running through the
-standard parameter services (``ros2 param set``); a bad value is refused with the one-line
-reason, and so is any change once the run is over (no step is left for it to apply from).
+(:class:`pos_common.lockstep.EarlyInputs`). The law is the one the parameters describe
+(:mod:`pos_controller.laws`); fallbacks, law switches and retunes are events on
+``/pos/events``. Retunable parameters can be set while running (``ros2 param set``); a bad
+value, or any change once the run is over, is refused with a one-line reason.
 Parameters: :mod:`pos_controller.parameters`.
 """
 

@@ -1,28 +1,14 @@
 """What the guard may hand the stage to (ROS-free).
 
-When the guard trips, the PID takes over only if its loop is stable on the plant as it is
-known at that moment:
-
-- MVSTC's last healthy model Θ (:mod:`pos_controller.mvstc`; the estimate at the last step
-  the guard saw nothing wrong — not the one that just failed), unless
-- the record — the last steps' measurements and inputs (0.2 s) — is fitted far better (a
-  quarter of the rms residual, ``RECORD_BETTER``: a free fit always fits a short record
-  somewhat better, closed-loop data being poor in excitation) by least squares of
-  Y(k+1) = G0 Y(k) + G1 Y(k−1) + B0 U(k−d) + B1 U(k−d−1) + c for some measurement delay
-  d = 0 … 4 (:func:`record_model`): then the plant is no longer the one MVSTC knew (a
-  sensor delay nobody configured, an antenna mounted), and the PID must be stable on that
-  fit over the whole record and over its newest ``MIN_RECORD_STEPS`` (if the plant changed
-  inside the record, the two differ).
-
-The PID is as implemented (:mod:`pos_controller.pid`, derivative on the measurement, filter
-α = τ/(τ + Ts); the constant c and the reference do not change stability). The gains are
-scheduled: the configured ones, or the largest of them scaled by 2⁻ᵏ (k ≤ 20, all three
-together) whose full 2×2 closed loop has every pole strictly inside the unit circle with a
-gain margin of 4 (the gains four times larger still stable: ``GAIN_MARGIN``). On the
-unloaded stage's model that is half the configured gains (they have 6 dB of margin, not 12);
-with the antenna (B0 65× smaller, an 87 Hz mode with ζ = 0.008) 2⁻¹², where the integral
-loop gain at the resonance is a quarter. If no scale is stable, or no estimate is finite,
-the guard holds the last input applied while the estimator was healthy.
+When the guard trips, the PID takes over only if its loop is stable on the plant as known
+then: MVSTC's last healthy model Θ, unless the record of the last 0.2 s (measurements and
+inputs) is fitted far better (``RECORD_BETTER`` of the rms residual) by least squares of
+Y(k+1) = G0 Y(k) + G1 Y(k−1) + B0 U(k−d) + B1 U(k−d−1) + c for some delay d = 0 … 4
+(:func:`record_model`; then the PID must be stable on that fit, over the whole record and
+its newest ``MIN_RECORD_STEPS``). The gains: the configured ones or the largest 2⁻ᵏ of them
+(k ≤ 20) whose full 2×2 closed loop (the PID as implemented) is stable with the gains
+``GAIN_MARGIN`` times larger; if none is, or no estimate is finite, the guard holds the last
+healthy input. The margins measured on the shipped models: docs/mvstc.md.
 
 The best-fitting delay is also the guard's diagnosis (:func:`likely_measurement_delay`):
 when it is not the configured one, the event names it and the parameter that sets it.

@@ -12,21 +12,12 @@ Kalman-filter view of RLS). Each sample::
 with forgetting factor λ ∈ (0, 1] (1 = none). Forgetting alone inflates P in every direction
 the data do not excite — a 1 Hz circle excites few — until an estimate bursts; Q instead
 lets each parameter drift at its own rate (fast for an offset, slow for the dynamics), and P
-stays bounded. Safeguards:
-
-- covariance bounding: least squares keeps P symmetric (against rounding), and each P_ii
-  is held at or below ``max_diagonal`` (rows and columns scaled, which keeps P positive
-  definite). With instruments P = (P0⁻¹ + Σ z φᵀ / r)⁻¹ is not symmetric, and is not made
-  so: without drift, forgetting and bounds the recursion is then exactly the batch
-  instrumental-variable estimate (tested, as least squares against its batch form);
-- dead zone: no update while every |ε| is within ``dead_zone`` (noise alone does not drift
-  the estimates);
-- isolated outliers: once ``outlier_warmup_updates`` updates are done, a sample with
-  max |ε| above ``outlier_threshold`` is not learned (a sensor glitch, a stray value) if no
-  other outlier came in the ``outlier_window`` samples before it. After a real change (a
-  load mounted) the samples disagree with the old model again and again — not necessarily
-  each one: an oscillating error crosses zero — so only the first of them is lost;
-- the caller may project Θ after the update (see :mod:`pos_controller.mvstc`).
+stays bounded. Safeguards (their reasons: docs/mvstc.md): P symmetrised for least squares
+(not for instruments, whose P is not symmetric: the recursion is then exactly the batch IV
+estimate), each P_ii bounded by ``max_diagonal`` (rows and columns scaled, P stays positive
+definite); a dead zone; isolated outliers (max |ε| above ``outlier_threshold`` with none in
+the ``outlier_window`` samples before, after ``outlier_warmup_updates`` updates) not
+learned; no update that would make θ or P non-finite.
 
 The update is one numba kernel (:func:`rls_update`), inlined into MVSTC's step
 (:mod:`pos_controller.mvstc`; ``test/test_rls.py`` runs it on its own). Its

@@ -8,26 +8,13 @@ continuous in the model (the paper's weighting may step): at the hand-back the d
 between the last applied input and MVSTC's first one is added to MVSTC's input and decays
 with time constant ``handback_s``, so the input itself never jumps.
 
-The guard watches the estimator and falls back to PID when it diverges or bursts:
-
-- the prediction error exceeds ``max_prediction_error_urad`` for ``error_steps`` steps in a
-  row (divergence, or a plant the model no longer describes);
-- the dynamic parameters (G, B) jump by more than ``max_parameter_jump`` (relative norm) in
-  one step (bursting);
-- the input saturates for ``saturated_steps`` steps in a row;
-- a non-finite value appears anywhere.
-
-Health: OK; DEGRADED (a symptom seen, not yet conclusive); FALLBACK (the PID drives after
-the guard tripped); and the law chosen by the operator (``select``) is reported as OK.
-Each transition is an event (code, text) the node publishes on ``/pos/events``.
-
-The hand-over is safe (:mod:`pos_controller.fallback`): the step the guard trips holds the
-last input applied while healthy; then the PID takes over with gains checked stable, with
-12 dB of gain margin, on MVSTC's last healthy model or on the recent record's fit (whichever
-describes the plant), or, if none is, the hold continues. So the thresholds can be tight:
-a mount of the antenna, handled by model switching, saturates the input for up to 240 steps
-and its prediction error stays under 70 µrad; a one-step predictor on a delayed sensor
-saturates for good and is caught at 0.1 s, with the delay named.
+The guard falls back to the PID when the prediction error stays above
+``max_prediction_error_urad`` for ``error_steps`` steps (divergence), the dynamic parameters
+jump by more than ``max_parameter_jump`` in one step (bursting), the input saturates for
+``saturated_steps`` steps, or a value is not finite. Health: OK, DEGRADED (a symptom seen),
+FALLBACK; each transition an event. The step it trips holds the last healthy input; then a
+PID checked stable takes over, or the hold continues (:mod:`pos_controller.fallback`; the
+reasons and the measured margins: docs/mvstc.md, "Guard and fallback").
 
 One step is one numba kernel, :func:`law_step` (MVSTC's step, the guard, the PID and the
 choice of input, with the GIL released; a compiled loop calls it as it is); its state is a

@@ -12,17 +12,13 @@ Bouc-Wen (first order, n = 1; Low & Guo's form for piezo actuators)::
 
 Rate-independent because w moves only with dν. Each step integrates it exactly
 (:func:`~pos_plant_sim.kernels.bouc_wen_state`: the ODE is linear in w while sgn w and sgn
-dν hold, and within a step sgn w changes at most once, at a point found in closed form). A
-known artefact: small fast reversals (sensor-noise chatter in u) drain w — a symmetric
-chatter cycle of amplitude δ changes w by −2βδw — so the hysteresis state is wiped out and
-the stage looks linear. The ``reversal_deadband_v`` option (half-width ε) feeds w's
-evolution through a play operator, ν_w = P_ε[ν], so reversals smaller than the dead band
-leave w alone, and inside the band the output follows the slope the classic model has just
-after a reversal at w = 0::
+dν hold, and within a step sgn w changes at most once, at a point found in closed form).
+Small fast reversals drain w (docs/stage.md, "Chatter"); ``reversal_deadband_v`` (half-width
+ε) feeds w through a play operator, ν_w = P_ε[ν] (ε = 0: the classic model)::
 
     h(v) = g A (ν − w − α (ν − ν_w))        dw = α dν_w − β |dν_w| w − γ dν_w |w|
 
-ε = 0 gives the classic model. ``test_hysteresis.py`` shows both under chatter.
+``test_hysteresis.py`` shows both under chatter.
 
 Prandtl-Ishlinskii (play operators with thresholds r_i = i / n of the stroke, i = 0..n−1)::
 
