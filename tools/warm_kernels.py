@@ -4,9 +4,16 @@ The kernels are compiled on first use and cached beside their modules in the ins
 (``cache=True``), so neither a node's start nor a test pays the compilation; this runs each
 of them once: the plant stepped from Python, the control laws stepped from Python, and the
 ROS-free loop for each kind of law. Prints the time it took.
+
+numba checks a cached kernel against its own module's file only: a kernel that inlines
+another module's kernel (the loop inlines the plant's and the laws' steps) would survive a
+change to that module. So the caches are dropped whenever the installed suite's sources
+differ from those they were compiled from (their hash is kept beside the install space).
 """
 
+import importlib.util
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -21,8 +28,28 @@ from pos_trajectory.shapes import Ellipse
 TS = 1e-4
 
 
+def _drop_stale_caches() -> Path:
+    """Delete every numba cache file of the suite's packages unless the sources' hash
+    matches the one the caches were made from; return the stamp file to write after."""
+    from pos_common.machine import SUITE_PACKAGES, suite_sources_hash
+    directories = []
+    for package in SUITE_PACKAGES:
+        spec = importlib.util.find_spec(package)
+        if spec is not None and spec.submodule_search_locations:
+            directories.append(Path(list(spec.submodule_search_locations)[0]))
+    # install/<package>/lib/pythonX.Y/site-packages/<package>: the stamp sits in install/
+    stamp = directories[0].parents[4] / '.numba_sources_hash'
+    if not stamp.exists() or stamp.read_text().strip() != suite_sources_hash():
+        for directory in directories:
+            for cached in [*directory.glob('__pycache__/*.nbi'),
+                           *directory.glob('__pycache__/*.nbc')]:
+                cached.unlink()
+    return stamp
+
+
 def main() -> int:
     start = time.perf_counter()
+    stamp = _drop_stale_caches()
     plant = plant_config(PLANT_PARAMETERS.defaults(), TS, 0)
     shape = Ellipse(1e-4, 1e-4, 1.0, 0.0)
     for control_law in ('pid', 'mvstc'):
@@ -38,6 +65,8 @@ def main() -> int:
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))
+    from pos_common.machine import suite_sources_hash
+    stamp.write_text(suite_sources_hash() + '\n')
     print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')
     return 0
 
