@@ -105,3 +105,19 @@ def test_if_smooth_start_is_on_then_the_circle_fades_in_without_a_jump():
 def test_if_a_trajectory_is_invalid_or_beyond_range_then_it_is_refused(values, match):
     with pytest.raises(TrajectoryConfigError, match=match):
         shape(**values)
+
+
+def test_if_the_shapes_take_sin_cos_and_pow_compiled_then_they_are_glibcs_bit_for_bit():
+    # The known answer: CPython's math module, which calls glibc directly (numpy's SIMD
+    # sin differs in the last bit by CPU; the compiled kernels must not).
+    from pos_trajectory import shapes
+    rng = np.random.default_rng(7)
+    phases = np.concatenate([rng.uniform(-1e4, 1e4, 20000), rng.uniform(-4, 4, 20000),
+                             2 * math.pi * 5.0 * np.arange(40000) * 1e-4])
+    for function in (math.sin, math.cos):
+        expected = np.array([function(v) for v in phases])
+        assert np.array_equal(shapes._libm(function, phases.reshape(2, -1)).reshape(-1),
+                              expected)
+    exponents = rng.uniform(0.0, 1.0, 20000)
+    assert np.array_equal(shapes._libm_pow(100.0, exponents),
+                          np.array([math.pow(100.0, v) for v in exponents]))

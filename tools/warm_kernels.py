@@ -23,6 +23,7 @@ from pos_controller.open_loop import OpenLoop
 from pos_simulation.simulation import simulate
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
+from pos_trajectory.parameters import PARAMETERS as TRAJECTORY_PARAMETERS, shape_from_parameters
 from pos_trajectory.shapes import Ellipse
 
 TS = 1e-4
@@ -65,6 +66,8 @@ def main() -> int:
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))
+    chirp = {spec.name: spec.default for spec in TRAJECTORY_PARAMETERS}   # sin, cos and pow
+    shape_from_parameters(dict(chirp, shape='chirp', smooth_start_s=0.1)).sample(np.zeros(2))
     from pos_common.machine import suite_sources_hash
     stamp.write_text(suite_sources_hash() + '\n')
     print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')

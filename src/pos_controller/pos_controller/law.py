@@ -17,7 +17,7 @@ __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_
            'pending_slot', 'request']
 
 CONTROL = np.dtype([('active', np.int64), ('pending', np.bool_), ('landed_step', np.int64),
-                    ('step', np.int64)])
+                    ('step', np.int64)], align=True)
 """The control record of a law's double-buffered live parameters (shape (1,)): the slot
 the kernel reads (``active``, 0 or 1), whether the other slot holds a change waiting
 (``pending``), the step at which the last change took effect (``landed_step``, -1: none)

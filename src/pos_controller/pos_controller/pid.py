@@ -47,14 +47,14 @@ PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
 
 PID_AXIS = np.dtype([('integral', np.float64), ('derivative', np.float64),
                      ('previous', np.float64), ('has_previous', np.bool_),
-                     ('others', np.float64)])
+                     ('others', np.float64)], align=True)
 """One axis's state: I(k) [V], D(k) [V], y(k−1) [rad] (once there is one) and P + D of the
 last step [V] (what the integrator takes when another law drives: bumpless)."""
 PID_GAINS = [('kp', np.float64, (2,)), ('ki', np.float64, (2,)), ('kd', np.float64, (2,)),
              ('alpha', np.float64, (2,))]
 """The gains per axis (x, y) as the kernel reads them: Kp, Ki, Kd and α = τ / (τ + Ts)."""
-PID_PARAMETERS = np.dtype(PID_GAINS)
-PID_SETTINGS = np.dtype([('ts', np.float64), ('u_limit', np.float64)])
+PID_PARAMETERS = np.dtype(PID_GAINS, align=True)
+PID_SETTINGS = np.dtype([('ts', np.float64), ('u_limit', np.float64)], align=True)
 
 
 class PidState(NamedTuple):
@@ -162,7 +162,7 @@ def pid_update(axes, gains, ts, limit, reference, measured, u, saturated, terms,
                                              at + 3 * axis)
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def law_step(reference_rad, measured_rad, state, u_out, saturated_out, terms_out):
     """One step of the PID alone: r(k+1), y(k) (2,) [rad] → u_out (2,) [V], saturated_out
     (2,), terms_out (6,) [V] in PID_TERM_LAYOUT; a pending change of gains lands first."""

@@ -150,16 +150,16 @@ class GuardConfig:
 SUPERVISED_SETTINGS = np.dtype(MVSTC_SETTINGS + [
     ('guard', np.bool_), ('error_steps', np.int64), ('saturated_steps', np.int64),
     ('max_prediction_error', np.float64), ('max_jump', np.float64),
-    ('handback_decay', np.float64), ('ts', np.float64)])
+    ('handback_decay', np.float64), ('ts', np.float64)], align=True)
 """MVSTC's settings, the guard's (GuardConfig; ``handback_decay`` = exp(−Ts / handback_s))
 and Ts [s]."""
-SUPERVISED_PARAMETERS = np.dtype(PID_GAINS + MVSTC_PARAMETERS)
+SUPERVISED_PARAMETERS = np.dtype(PID_GAINS + MVSTC_PARAMETERS, align=True)
 """The live settings (double-buffered, shape (2,)): the PID's gains and MVSTC's."""
 SUPERVISED_COUNTS = np.dtype(MVSTC_COUNTS + [
     ('selected_mvstc', np.bool_), ('fallen_back', np.bool_), ('hold', np.bool_),
     ('was_mvstc', np.bool_), ('health', np.int64), ('error_run', np.int64),
     ('saturated_run', np.int64), ('history_count', np.int64), ('trip_reason', np.int64),
-    ('trip_value', np.float64)])
+    ('trip_value', np.float64)], align=True)
 """MVSTC's counters; the operator's choice, the fallback and its hold, whether MVSTC drove
 the last step, HEALTH_*, the guard's runs, the record's rows written, and the guard's trip
 of this step (reason, value)."""
@@ -175,7 +175,7 @@ input [V]) — a ring —, scratch, and the records ``settings`` (1,), ``params`
 double buffer), ``control`` (1,) and ``counts`` (1,)."""
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def law_step(reference_rad, measured_rad, state, u, saturated, terms):
     """One step of MVSTC under its guard, with the PID as bumpless fallback: r(k+1), y(k)
     (2,) [rad] → u (2,) [V], saturated (2,), terms (10,) (MVSTC_TERM_LAYOUT then the PID's).

@@ -26,6 +26,8 @@ from pathlib import Path
 from typing import Tuple
 
 import numpy as np
+from numba import njit
+from numba.core.config import USING_SVML
 
 from pos_stage_model.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
@@ -48,12 +50,53 @@ def _axis_mask(axis: str, allowed=('x', 'y', 'both')) -> np.ndarray:
 
 
 
+@njit(cache=True, nogil=True)
+def _sin_each(values, out):
+    for i in range(values.size):
+        out[i] = math.sin(values[i])
+
+
+@njit(cache=True, nogil=True)
+def _cos_each(values, out):
+    for i in range(values.size):
+        out[i] = math.cos(values[i])
+
+
+@njit(cache=True, nogil=True)
+def _pow_each(base, values, out):
+    for i in range(values.size):
+        out[i] = math.pow(base, values[i])
+
+
+_COMPILED = {math.sin: _sin_each, math.cos: _cos_each}
+
+
 def _libm(function, values) -> np.ndarray:
-    """``function`` (of ``math``: glibc's) applied to each element of ``values``. numpy's own
-    vectorised sin, cos and pow pick SIMD code by CPU (AVX-512 or not) and differ in the last
-    bit; these are the same on every x86-64 machine, so a reference is too."""
-    return np.asarray(np.frompyfunc(function, 1, 1)(np.asarray(values, dtype=float)),
-                      dtype=float)
+    """``function`` (``math.sin`` or ``math.cos``: glibc's) of each element of ``values``.
+    numpy's own vectorised sin, cos and pow pick SIMD code by CPU (AVX-512 or not) and
+    differ in the last bit; glibc's are the same on every x86-64 machine, so a reference is
+    too. Compiled, they are the same calls (numba lowers ``math.sin`` to glibc's ``sin``;
+    test_trajectory.py checks the bits), 30 times faster than calling ``math`` per element
+    from Python — unless numba would vectorise them with Intel's SVML, which rounds
+    otherwise."""
+    values = np.ascontiguousarray(values, dtype=float)
+    if USING_SVML:
+        return np.asarray(np.frompyfunc(function, 1, 1)(values), dtype=float)
+    out = np.empty_like(values)
+    _COMPILED[function](values.reshape(-1), out.reshape(-1))
+    return out
+
+
+def _libm_pow(base: float, values) -> np.ndarray:
+    """glibc's ``pow(base, v)`` of each element of ``values`` (see :func:`_libm`)."""
+    values = np.ascontiguousarray(values, dtype=float)
+    if USING_SVML:
+        return np.asarray(np.frompyfunc(lambda v: math.pow(base, v), 1, 1)(values),
+                          dtype=float)
+    out = np.empty_like(values)
+    _pow_each(float(base), values.reshape(-1), out.reshape(-1))
+    return out
+
 
 class Shape:
     """A reference trajectory θ(t) = (θx(t), θy(t)) [rad]."""
@@ -238,7 +281,7 @@ class Chirp(Shape):
         ratio = self.end_hz / self.start_hz
         inside = (time_s >= 0) & (time_s < self.sweep_s)
         phase = (2 * math.pi * self.start_hz * self.sweep_s / math.log(ratio)
-                 * (_libm(lambda v: math.pow(ratio, v), time_s / self.sweep_s) - 1.0))
+                 * (_libm_pow(ratio, time_s / self.sweep_s) - 1.0))
         return np.where(inside, self.amplitude_rad * _libm(math.sin, phase), 0.0)
 
     def sample(self, time_s):
