@@ -17,7 +17,8 @@ from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 from harness import ROOT
 from pos_simulation.experiment import load_experiment
 from pos_experiment.rerun import extract_configuration
-from pos_recording.bag import EXPERIMENT_RECORD, BagReader, BagWriter, qos_to_yaml
+from pos_recording.bag import EXPERIMENT_RECORD, BagReader, qos_to_yaml
+from pos_recording.bag_writer import BagWriter
 from pos_recording.errors import BagError
 from pos_recording.msgdefs import MessageDefinitions
 

@@ -139,7 +139,8 @@ def _one_message_bag(path: Path) -> Path:
     """A bag of one measurement, written by the suite's writer (enough for a replay to
     start)."""
     from rclpy.serialization import serialize_message
-    from pos_recording.bag import BagWriter, qos_to_yaml
+    from pos_recording.bag import qos_to_yaml
+    from pos_recording.bag_writer import BagWriter
     with BagWriter(path) as bag:
         connection = bag.add_connection(MEASUREMENT, 'pos_pointing_msgs/msg/TiltMeasurement',
                                         qos_to_yaml('keep_all', 0, 'reliable', 'volatile'))

@@ -19,7 +19,8 @@ from rosbags.interfaces import QosTime
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from pos_recording.bag import BagReader, BagWriter
+from pos_recording.bag import BagReader
+from pos_recording.bag_writer import BagWriter
 from pos_recording.msgdefs import MessageDefinitions
 
 __all__ = ['load_messages', 'time_suite_writer', 'time_rosbags_writer', 'main']

@@ -25,7 +25,8 @@ from pos_common.publishing import PublisherSet
 from pos_common.topics import (RECORDABLE_TOPICS, RECORDER_STATUS, TOPICS,
                                relative_name, subscribe)
 from pos_common.machine import fingerprint_json
-from pos_recording.bag import EXPERIMENT_RECORD, BagWriter
+from pos_recording.bag import EXPERIMENT_RECORD
+from pos_recording.bag_writer import BagWriter
 from pos_recording.recorder_parameters import PARAMETERS
 from pos_common.errors import LockstepError
 from pos_recording.errors import BagError, BagWriteError, RecordingConfigError
