@@ -192,3 +192,53 @@ def test_if_the_pid_steps_200_urad_then_settling_and_overshoot_are_the_achieved_
         assert step.settling_time_s <= settling_s, seed
         assert step.overshoot_percent <= overshoot_percent, seed
         assert step.cross_axis_peak_urad <= 3.1, seed      # 1.6-2.7 urad
+
+
+def _closed_loop_matrix(gains_x: PidGains, gains_y: PidGains) -> np.ndarray:
+    """The 2×2 loop as one matrix, written out by hand (independent of pid_design, which
+    takes python-control's feedback): the state is the plant's 8 (Eq. 27's ZOH by scipy's
+    expm) and each PID's integral, derivative and last measurement; r = 0."""
+    from scipy.linalg import expm
+    from pos_stage_model.model import eq27_model
+    a, b, c, _ = eq27_model().matrices()        # rad/V
+    n = a.shape[0]
+    block = expm(np.block([[a, b], [np.zeros((2, n + 2))]]) * TS)
+    ad, bd = block[:n, :n], block[:n, n:]
+    closed, inputs = np.zeros((n + 6, n + 6)), []
+    for axis, gains in enumerate((gains_x, gains_y)):
+        alpha = gains.derivative_filter_s / (gains.derivative_filter_s + TS)
+        integral, derivative, previous = n + 3 * axis, n + 3 * axis + 1, n + 3 * axis + 2
+        kd = gains.kd_v_s_per_rad * (1 - alpha) / TS
+        closed[derivative, derivative], closed[derivative, previous] = alpha, kd
+        closed[derivative, :n] = -kd * c[axis]
+        closed[integral, integral] = 1.0
+        closed[integral, :n] = -gains.ki_v_per_rad_s * TS * c[axis]
+        closed[previous, :n] = c[axis]
+        inputs.append(closed[integral] + closed[derivative]
+                      - gains.kp_v_per_rad * np.concatenate([c[axis], np.zeros(6)]))
+    closed[:n] = np.hstack([ad, np.zeros((n, 6))]) + bd @ np.array(inputs)
+    return closed
+
+
+def test_if_pid_design_computes_the_loop_then_it_equals_the_hand_built_closed_loop():
+    """pid_design's figures against independent ones, for the shipped gains and, worst case,
+    for 100 seeded random gains over the tuner's whole search box: the coupled spectral
+    radius against the hand-built matrix, one axis's against the test's own python-control
+    loop (scipy's ZOH)."""
+    import control
+    from pos_simulation import pid_design
+    rng = np.random.default_rng(2024)
+    cases = [_shipped_gains()] + [
+        tuple(pid_design._gains([rng.uniform(lo, hi) for lo, hi in pid_design._BOUNDS], TS)
+              for _ in 'xy') for _ in range(100)]
+    worst_coupled = worst_axis = 0.0
+    for gains_x, gains_y in cases:
+        expected = np.max(np.abs(np.linalg.eigvals(_closed_loop_matrix(gains_x, gains_y))))
+        got = pid_design.coupled_pole_radius(gains_x, gains_y, TS)
+        worst_coupled = max(worst_coupled, abs(got - expected) / expected)
+        loop, _, _ = _loop(gains_x, 'xx')
+        expected = np.max(np.abs(control.feedback(loop, 1).poles()))
+        got = pid_design.loop_figures(gains_x, EQ27_PATHS_URAD['xx'], TS).pole_radius
+        worst_axis = max(worst_axis, abs(got - expected) / expected)
+    assert worst_coupled < 1e-12 and worst_axis < 1e-9   # achieved: 6e-15, 8e-11 (roots)
+    assert pid_design.coupled_pole_radius(*_shipped_gains(), TS) < 1.0

@@ -23,8 +23,8 @@ log-scaled gains: the feasible set is not convex, and a grid misses its best cor
 from dataclasses import dataclass
 from typing import Tuple
 
+import control
 import numpy as np
-from numpy.polynomial import polynomial as P
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from pos_controller.pid import PidGains
@@ -72,25 +72,24 @@ def pid_response(gains: PidGains, frequency_hz, sample_period_s: float) -> np.nd
             / (1 - alpha * z_inv))
 
 
+def _pid_tf(gains: PidGains, ts: float) -> control.TransferFunction:
+    """C(z) of the PID as implemented [V/rad] (python-control, discrete, period ts)."""
+    alpha = _alpha(gains, ts)
+    z = control.tf([1, 0], [1], ts)
+    return (gains.kp_v_per_rad + gains.ki_v_per_rad_s * ts * z / (z - 1)
+            + gains.kd_v_s_per_rad * (1 - alpha) / ts * (z - 1) / (z - alpha))
+
+
 def _plant(path: SecondOrderPath) -> SecondOrderPath:
     """The path in rad/V (Eq. 27 is in µrad/V)."""
     return SecondOrderPath(path.gain * URAD, path.a1, path.a0)
 
 
 def _pole_radius(gains: PidGains, path: SecondOrderPath, sample_period_s: float) -> float:
-    """Largest closed-loop pole modulus of one axis (polynomials in z⁻¹, ascending)."""
-    b, a = path_zoh_coefficients(_plant(path), sample_period_s)
-    ts = sample_period_s
-    alpha = _alpha(gains, ts)
-    difference, lag = [1.0, -1.0], [1.0, -alpha]
-    numerator = P.polyadd(P.polyadd(gains.kp_v_per_rad * P.polymul(difference, lag),
-                                    gains.ki_v_per_rad_s * ts * np.array(lag)),
-                          gains.kd_v_s_per_rad * (1 - alpha) / ts
-                          * P.polymul(difference, difference))
-    characteristic = P.polyadd(P.polymul(P.polymul(difference, lag), a),
-                               P.polymul(numerator, [0.0, b[0], b[1]]))
-    roots = P.polyroots(characteristic)        # roots in w = z⁻¹
-    return float(np.max(1 / np.abs(roots)))
+    """Largest closed-loop pole modulus of one axis."""
+    b, a = path_zoh_coefficients(_plant(path), sample_period_s)    # z⁻¹ ascending: ×z²
+    loop = _pid_tf(gains, sample_period_s) * control.tf(b, a, sample_period_s)
+    return float(np.max(np.abs(control.feedback(loop, 1).poles())))
 
 
 @dataclass(frozen=True)
@@ -121,36 +120,12 @@ def loop_figures(gains: PidGains, path: SecondOrderPath, sample_period_s: float,
 
 def coupled_pole_radius(gains_x: PidGains, gains_y: PidGains, sample_period_s: float) -> float:
     """Spectral radius of the full 2×2 discrete loop: both PIDs on all four paths of
-    Eq. 27's exact ZOH (the state: the plant's 8, each PID's integral, derivative and last
-    measurement)."""
+    Eq. 27's exact ZOH."""
     ts = sample_period_s
     model = discretize(eq27_model(), ts)
-    n = 8
-    size = n + 6
-    closed = np.zeros((size, size))
-    rows = []
-    for axis, gains in enumerate((gains_x, gains_y)):
-        c = model.c[axis]
-        alpha = _alpha(gains, ts)
-        integral, derivative, previous = n + 3 * axis, n + 3 * axis + 1, n + 3 * axis + 2
-        # With r = 0: D' = α D − Kd (1 − α)/Ts (y − y_prev), I' = I − Ki Ts y, y = c x.
-        new_derivative = np.zeros(size)
-        new_derivative[derivative] = alpha
-        new_derivative[:n] += -gains.kd_v_s_per_rad * (1 - alpha) / ts * c
-        new_derivative[previous] += gains.kd_v_s_per_rad * (1 - alpha) / ts
-        new_integral = np.zeros(size)
-        new_integral[integral] = 1.0
-        new_integral[:n] += -gains.ki_v_per_rad_s * ts * c
-        u = -gains.kp_v_per_rad * np.concatenate([c, np.zeros(6)]) + new_integral \
-            + new_derivative
-        rows.append((integral, derivative, previous, new_integral, new_derivative, c, u))
-    closed[:n] = np.hstack([model.ad, np.zeros((n, 6))]) + model.bd @ np.array(
-        [r[6] for r in rows])
-    for integral, derivative, previous, new_integral, new_derivative, c, _ in rows:
-        closed[integral] = new_integral
-        closed[derivative] = new_derivative
-        closed[previous, :n] = c
-    return float(np.max(np.abs(np.linalg.eigvals(closed))))
+    plant = control.ss(model.ad, model.bd, model.c, np.zeros((2, 2)), ts)
+    pids = control.append(*(control.tf2ss(_pid_tf(gains, ts)) for gains in (gains_x, gains_y)))
+    return float(np.max(np.abs(control.feedback(plant * pids, np.eye(2)).poles())))
 
 
 _BOUNDS = ((-3.0, 6.0),     # log10 Kp [V/rad] (P small or off: Kp = 10^x − 10^-3 ≥ 0)
