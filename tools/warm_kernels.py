@@ -22,6 +22,8 @@ from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
 from pos_simulation.simulation import simulate
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+from pos_plant_sim.hysteresis import hysteresis_response
+from pos_plant_sim.kernels import bouc_wen_state
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as TRAJECTORY_PARAMETERS, shape_from_parameters
 from pos_trajectory.shapes import Ellipse
@@ -66,6 +68,8 @@ def main() -> int:
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))
+    hysteresis_response(stage.hysteresis, np.zeros(2))     # what a calibration runs
+    bouc_wen_state(0.0, 0.1, 0.5, 1.0, 0.5)                # what the tests check alone
     chirp = {spec.name: spec.default for spec in TRAJECTORY_PARAMETERS}   # sin, cos and pow
     shape_from_parameters(dict(chirp, shape='chirp', smooth_start_s=0.1)).sample(np.zeros(2))
     from pos_common.machine import suite_sources_hash

@@ -212,7 +212,8 @@ def write_settings(settings: np.void, config: MvstcConfig) -> None:
 def mvstc_state(config: MvstcConfig, sample_period_s: float) -> MvstcState:
     """MVSTC's arrays before its first step: the initial model, P0 = Q bound, zeros."""
     d = config.measurement_delay_steps
-    theta0 = _initial_theta(config, sample_period_s)
+    # C order whatever the source (the printed model is not): one compiled signature.
+    theta0 = np.ascontiguousarray(_initial_theta(config, sample_period_s), dtype=float)
     b0_initial = theta0[4:6].T.copy()
     inputs = 2 * (d + 2)
     rows = np.array([config.initial_covariance_y] * 4 + [config.initial_covariance_u] * inputs
