@@ -3,7 +3,8 @@
 Layers, lowest first: messages (``pos_pointing_msgs``); ``pos_stage_model`` and
 ``pos_design``; ``pos_common``; the cores with their nodes (``pos_trajectory``,
 ``pos_plant_sim``, ``pos_controller``, ``pos_recording``, ``pos_analysis``); the ROS-free
-loop (``pos_simulation``: experiment files, the loop, the sweeps, the offline PID design);
+loop (``pos_simulation``: experiment files, the loop, the sweeps, the offline PID design) and
+the real-time core beside it (``pos_realtime``: the paced loop, the hardware seam);
 ``pos_experiment`` (the orchestrator) on top. Every package in ``src/`` has its layer here:
 a new one fails until it is placed. A package imports only packages below it (and
 ``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it); no module imports
@@ -26,7 +27,7 @@ LAYERS = {
     'pos_common': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
     'pos_analysis': 3,
-    'pos_simulation': 4,
+    'pos_simulation': 4, 'pos_realtime': 4,
     'pos_experiment': 5,
 }
 """Every package of ``src/`` and its layer (0: messages, no Python of its own)."""
@@ -41,7 +42,8 @@ ROS = ('rclpy', 'rcl_interfaces', 'rosgraph_msgs', 'std_msgs', 'std_srvs', 'buil
        'pos_pointing_msgs')
 """What a ROS-free module must not reach. ``ament_index_python`` is allowed: a pure-Python
 file lookup (where a package is installed, for ``package://`` params files), no middleware."""
-ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis', 'pos_simulation')
+ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis', 'pos_simulation',
+                     'pos_realtime')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
     'pos_common.publishing', 'pos_common.rcl_error', 'pos_common.topics',

@@ -1,0 +1,190 @@
+"""The paced block loop: law and simulated stage on the wall clock, compiled, without the GIL.
+
+Step k: wait for its deadline t0 + k·P (P = Ts / pace; :func:`pos_realtime.clock.wait_until_ns`),
+stamp its lateness [ns] (the time its I/O began minus the deadline), then exactly the step of
+:func:`pos_simulation.loop_kernels.run_pid` / :func:`~pos_simulation.loop_kernels.run_supervised`
+(record the stage's outputs, the law's step, the stage's advance — the drive written), then
+``missed`` = the drive was written after the period ended (t0 + (k+1)·P). The deadlines are
+absolute: a late step does not shift the next ones. ``pace`` 1.0 is real time, 0.1 ten times
+slower; ``'max'`` does not wait (no deadline: lateness 0, never missed). The numbers do not
+depend on the pace: a paced run equals :func:`pos_simulation.simulation.simulate` bit for bit
+(``test/test_realtime_loop.py``).
+
+The loop runs in blocks of steps, each one compiled call with the GIL released, so other
+Python threads (a ROS executor) run meanwhile and cannot delay a step inside a block;
+between blocks the caller draws the next block's noise and, after a guard trip or a model
+switch (the supervised kernel returns early like ``run_supervised``), runs
+``law.report()``.
+"""
+
+from dataclasses import dataclass
+from typing import Union
+
+import numpy as np
+from numba import njit
+
+from pos_controller import pid, supervisor
+from pos_controller.pid import IndependentPid
+from pos_controller.supervisor import SupervisedController
+from pos_plant_sim.kernels import plant_advance
+from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
+from pos_realtime.seam import SimulatedStage
+
+__all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'period_ns',
+           'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN']
+
+TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
+"""Slots of the kernels' ``timing`` (int64 (3,)): t0 [ns] (CLOCK_MONOTONIC), the period P
+[ns] (0: pace max, no waiting), the wait's spin margin [ns]."""
+_NOT_STAMPED = np.iinfo(np.int64).min
+"""Lateness of a step not run (so a caller can tell a stamped 0 from none)."""
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _begin(k, timing, lateness):
+    """Wait for step k's deadline; stamp its lateness [ns]."""
+    period = timing[TIMING_PERIOD]
+    if period > 0:
+        deadline = timing[TIMING_T0] + k * period
+        lateness[k] = wait_until_ns(deadline, timing[TIMING_SPIN]) - deadline
+    else:
+        lateness[k] = 0
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _end(k, timing, missed):
+    """Step k's drive is written: missed if its period has ended."""
+    period = timing[TIMING_PERIOD]
+    missed[k] = period > 0 and monotonic_ns() > timing[TIMING_T0] + (k + 1) * period
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _record(out, k, truth, measured):
+    o = out[0]
+    truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
+    measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out, lateness,
+              missed, plant):
+    """Steps ``start`` … ``stop`` − 1 of the PID on the plant, paced by ``timing``; truth,
+    measured, u_out (steps, 2), lateness (steps,) [ns], missed (steps,). Returns ``stop``."""
+    u = np.empty(2)
+    saturated = np.zeros(2, dtype=np.bool_)
+    terms = np.empty(6)
+    for k in range(start, stop):
+        _begin(k, timing, lateness)
+        _record(plant.out, k, truth, measured)
+        pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
+        u_out[k, 0], u_out[k, 1] = u[0], u[1]
+        plant_advance(u[0], u[1], plant)
+        _end(k, timing, missed)
+    return stop
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def paced_supervised(start, stop, timing, reference, law_state, truth, measured, u_out,
+                     lateness, missed, plant):
+    """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard, paced by ``timing``. Returns
+    early, after a step at which the guard tripped or MVSTC switched models, with the next
+    step's index (the caller runs ``law.report()``); ``stop`` when it ran to the end."""
+    u = np.empty(2)
+    saturated = np.zeros(2, dtype=np.bool_)
+    terms = np.empty(10)
+    counts = law_state.counts[0]
+    for k in range(start, stop):
+        _begin(k, timing, lateness)
+        _record(plant.out, k, truth, measured)
+        supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
+        u_out[k, 0], u_out[k, 1] = u[0], u[1]
+        plant_advance(u[0], u[1], plant)
+        _end(k, timing, missed)
+        if counts.trip_reason != 0 or counts.switched:
+            return k + 1
+    return stop
+
+
+@dataclass
+class PacedRun:
+    """A paced run's per-step record: truth, measured [rad], u [V] (steps, 2); lateness
+    [ns] and missed (steps,); t0 [ns] (CLOCK_MONOTONIC, step 0's deadline), the period P
+    [ns] (0: pace max) and ``wall_s``, t0 to the end of the last step [s]."""
+
+    truth: np.ndarray
+    measured: np.ndarray
+    u: np.ndarray
+    lateness_ns: np.ndarray
+    missed: np.ndarray
+    t0_ns: int
+    period_ns: int
+    wall_s: float
+
+
+def period_ns(sample_period_s: float, pace: Union[float, str]) -> int:
+    """The wall-clock period [ns] of a step of Ts = ``sample_period_s`` at ``pace`` (a
+    factor > 0, 1.0 real time, 0.1 ten times slower; or 'max': 0, no waiting).
+
+    Raises
+    ------
+    ValueError
+        ``pace`` is neither 'max' nor a finite number > 0.
+    """
+    if pace == 'max':
+        return 0
+    if isinstance(pace, bool) or not isinstance(pace, (int, float)) or not 0 < pace < np.inf:
+        raise ValueError(f"pace = {pace!r}: must be 'max' or a number > 0 "
+                         '(1.0 real time, 0.1 ten times slower)')
+    return int(round(sample_period_s * 1e9 / pace))
+
+
+def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
+              pace: Union[float, str] = 1.0, block_steps: int = 1000,
+              spin_ns: int = DEFAULT_SPIN_NS, timer_slack_ns: int = 1,
+              lead_ns: int = 1_000_000) -> PacedRun:
+    """Run ``law`` (an :class:`~pos_controller.pid.IndependentPid` or a
+    :class:`~pos_controller.supervisor.SupervisedController`) on the simulated ``stage`` for
+    ``steps`` steps of ``reference`` ((steps + 1, 2) [rad], r(k) at row k), paced.
+
+    Blocks of ``block_steps`` steps, each a compiled call without the GIL; the calling
+    thread's timer slack is set to ``timer_slack_ns``
+    (:func:`~pos_realtime.clock.set_timer_slack_ns`; None leaves it); step 0's deadline is
+    ``lead_ns`` after the call.
+
+    Raises
+    ------
+    ValueError
+        A bad ``pace``, ``steps`` < 0, ``block_steps`` < 1, a reference too short, or a law
+        with no compiled step.
+    """
+    ts = stage.sample_period_s
+    period = period_ns(ts, pace)
+    if steps < 0 or block_steps < 1:
+        raise ValueError(f'steps = {steps!r}, block_steps = {block_steps!r}: must be ≥ 0, ≥ 1')
+    reference = np.ascontiguousarray(reference, dtype=float)
+    if reference.shape[0] < steps + 1 or reference.shape[1:] != (2,):
+        raise ValueError(f'reference of shape {reference.shape}: must be ({steps + 1}, 2)')
+    if isinstance(law, IndependentPid):
+        kernel, supervised = paced_pid, False
+    elif isinstance(law, SupervisedController):
+        kernel, supervised = paced_supervised, True
+    else:
+        raise ValueError(f'law {type(law).__name__}: the paced loop runs IndependentPid or '
+                         'SupervisedController')
+    if timer_slack_ns is not None:
+        set_timer_slack_ns(timer_slack_ns)
+    truth, measured, u = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
+    lateness = np.full(steps, _NOT_STAMPED, dtype=np.int64)
+    missed = np.zeros(steps, dtype=np.bool_)
+    timing = np.array([monotonic_ns() + lead_ns, period, spin_ns], dtype=np.int64)
+    done = 0
+    while done < steps:
+        stop = min(done + block_steps, steps)
+        plant = stage.kernel_state(stop - done)
+        done = kernel(done, stop, timing, reference, law.state, truth, measured, u,
+                      lateness, missed, plant)
+        if supervised:
+            law.report()
+    wall_s = (monotonic_ns() - timing[TIMING_T0]) / 1e9
+    return PacedRun(truth, measured, u, lateness, missed, int(timing[TIMING_T0]), period,
+                    wall_s)
