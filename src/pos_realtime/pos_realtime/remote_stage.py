@@ -1,0 +1,423 @@
+"""The remote stage: the simulated stage in its own process, on its own clock, over UDP.
+
+Like a DAQ box or an EtherCAT drive, the stage (``remote_stage``, :class:`RemoteStageServer`)
+keeps time itself: at every period boundary t0 + k·Ts it applies the drive it holds (the
+last command received), advances the simulated stage one step whether or not a command
+came, and sends the sample of step k (its measured tilt) to the client. Between boundaries
+it blocks on receive with a timeout up to the next boundary (``select``, µs resolution; no
+busy polling). Its link watchdog arms at the first command: no command for
+``link_timeout_s`` → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
+(latched: later commands are counted, not applied), as a drive that lost its master does.
+
+The client (:class:`RemoteStageClient`, a :class:`~pos_realtime.seam.Stage`) reads the
+newest sample (blocking, with a timeout) and writes the drive for that step. The loop over
+it (:func:`run_remote`) runs the law's own step from Python each period (``law.update``):
+the loop is paced by the stage's samples, as a hardware-timed single-point DAQ paces its
+reader.
+
+Packets (little-endian): a hello (the client's address), commands (step, u_x, u_y [V]) and
+samples (step, its deadline [ns, CLOCK_MONOTONIC of this machine], measured and true tilt
+[rad], the held drive [V], counters). Loopback only, unless ``--allow-non-loopback``.
+
+Fault injection, for tests: ``--delay-ms`` delays the samples of ``--delay-steps`` steps from
+``--delay-at-step`` on; ``--drop-fraction`` drops that fraction of received commands
+(a seeded draw per command: ``--fault-seed``); ``--die-at-step`` ends the process there
+abruptly (exit status 3, no report), as a crash would.
+
+On ending (``--steps`` done, SIGTERM or SIGINT) the stage writes ``--report`` (an ``.npz``:
+per step k the drive held over the period before it (applied to reach step k), truth and
+measured tilt, the stage's own wake-up lateness, the commands applied so far
+(``commands_so_far``); the counters and the watchdog's step) and one line to stdout.
+"""
+
+import argparse
+import ipaddress
+import math
+import os
+import select
+import signal
+import socket
+import struct
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Sequence, Tuple
+
+import numpy as np
+
+from pos_common.errors import ConfigError
+from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config, plant_config_from_file
+from pos_realtime.clock import set_timer_slack_ns
+from pos_realtime.seam import Stage, StageLimits
+
+__all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost', 'run_remote',
+           'HELLO', 'COMMAND', 'SAMPLE', 'DIE_STATUS', 'main']
+
+HELLO = struct.Struct('<4s')
+COMMAND = struct.Struct('<4sqdd')
+"""b'PCMD', the step the command answers, u_x, u_y [V]."""
+SAMPLE = struct.Struct('<4sqqddddddqqqq')
+"""b'PSMP', step, its deadline [ns], measured x, y, truth x, y [rad], held drive x, y [V],
+commands applied, commands dropped, commands late, watchdog step (−1: not tripped)."""
+_HELLO, _COMMAND, _SAMPLE = b'PHEL', b'PCMD', b'PSMP'
+DIE_STATUS = 3
+"""Exit status of ``--die-at-step``."""
+
+
+class LinkLost(TimeoutError):
+    """No sample from the remote stage within the client's timeout."""
+
+
+@dataclass(frozen=True)
+class StageOptions:
+    """The remote stage's clock, watchdog and faults (units in the names)."""
+
+    period_s: float = 1e-4
+    steps: int = 0                      # 0: until SIGTERM / SIGINT
+    link_timeout_s: float = 0.005
+    ramp_v_per_s: float = 100.0
+    delay_ms: float = 0.0
+    delay_at_step: int = 0
+    delay_steps: int = 0
+    drop_fraction: float = 0.0
+    fault_seed: int = 0
+    die_at_step: int = -1
+
+    def __post_init__(self):
+        checks = [('period_s', 0 < self.period_s <= 0.01, 'in (0, 0.01] s'),
+                  ('steps', self.steps >= 0, '≥ 0 (0: until stopped)'),
+                  ('link_timeout_s', 0 < self.link_timeout_s < math.inf, '> 0 s'),
+                  ('ramp_v_per_s', 0 < self.ramp_v_per_s < math.inf, '> 0 V/s'),
+                  ('delay_ms', 0 <= self.delay_ms < 10_000, 'in [0, 10000) ms'),
+                  ('delay_at_step', self.delay_at_step >= 0, '≥ 0'),
+                  ('delay_steps', self.delay_steps >= 0, '≥ 0'),
+                  ('drop_fraction', 0 <= self.drop_fraction <= 1, 'in [0, 1]'),
+                  ('die_at_step', self.die_at_step >= -1, '≥ 0, or −1 (never)')]
+        for name, good, allowed in checks:
+            if not good:
+                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be {allowed}')
+
+
+class RemoteStageServer:
+    """The stage's side: ``config``'s simulated stage behind ``sock`` (bound, blocking
+    mode off), on its own clock (:class:`StageOptions`)."""
+
+    def __init__(self, config: PlantConfig, sock: socket.socket, options: StageOptions):
+        self.plant, self.sock, self.options = StagePlant(config), sock, options
+        self.u_limit_v = float(config.drive.u_limit_v)
+        self.client: Optional[Tuple[str, int]] = None
+        self.drive = np.zeros(2)
+        self.commands = self.dropped = self.late = 0
+        self.watchdog_step = -1
+        self._last_command_ns: Optional[int] = None
+        self._rng = np.random.default_rng(options.fault_seed)
+        self._delayed: deque = deque()
+        self._stop = False
+        self.step = 0
+        self.t0_ns = 0
+
+    def stop(self, *_):
+        """End at the next boundary (a signal handler)."""
+        self._stop = True
+
+    def run(self):
+        """Run until ``options.steps`` steps are done or :meth:`stop`; return the record
+        (a dict of arrays and counters, see the module's docstring)."""
+        o = self.options
+        period = int(round(o.period_s * 1e9))
+        capacity = o.steps if o.steps else 1 << 16
+        record = _Record(capacity)
+        self.t0_ns = time.monotonic_ns() + period
+        while not self._stop and (o.steps == 0 or self.step < o.steps):
+            k = self.step
+            if k == o.die_at_step:
+                os._exit(DIE_STATUS)
+            deadline = self.t0_ns + k * period
+            self._receive_until(deadline, k)
+            woke = time.monotonic_ns()
+            if k > 0:
+                self._watchdog(woke, o.period_s)
+                self.plant.advance(self.drive)
+            out = self.plant.state.out[0]
+            record.add(k, out, self.drive, woke - deadline, self.commands)
+            self._send_sample(k, deadline, out)
+            self.step += 1
+        self._drain(self.step)      # the commands already sent count, though not applied
+        return record.result(self)
+
+    def _receive_until(self, deadline_ns: int, step: int) -> None:
+        """Take commands until ``deadline_ns``, blocking in select (and send delayed
+        samples when they are due). Whatever has arrived is taken even when the stage is
+        late (a stage behind its clock would otherwise leave them queued until the socket
+        overflows)."""
+        while True:
+            self._drain(step)
+            now = time.monotonic_ns()
+            while self._delayed and self._delayed[0][0] <= now:
+                self._transmit(self._delayed.popleft()[1])
+            if now >= deadline_ns:
+                return
+            wake = min(deadline_ns, self._delayed[0][0]) if self._delayed else deadline_ns
+            select.select([self.sock], [], [], max(wake - now, 0) / 1e9)
+
+    def _drain(self, step: int) -> None:
+        while True:
+            try:
+                packet, address = self.sock.recvfrom(64)
+            except BlockingIOError:
+                return
+            if len(packet) == HELLO.size and packet == _HELLO:
+                self.client = address
+            elif len(packet) == COMMAND.size and packet[:4] == _COMMAND:
+                self._command(*COMMAND.unpack(packet)[1:], address, step)
+
+    def _command(self, answers: int, u_x: float, u_y: float, address, step: int) -> None:
+        if self.options.drop_fraction and self._rng.random() < self.options.drop_fraction:
+            self.dropped += 1
+            return
+        self.client = address
+        self.commands += 1
+        if answers < step - 1:      # the answer to a step before the one ending now
+            self.late += 1
+        if self.watchdog_step >= 0 or not (math.isfinite(u_x) and math.isfinite(u_y)):
+            return                  # latched at 0 V; a non-finite command is not applied
+        self._last_command_ns = time.monotonic_ns()
+        self.drive[:] = (min(max(u_x, -self.u_limit_v), self.u_limit_v),
+                         min(max(u_y, -self.u_limit_v), self.u_limit_v))
+
+    def _watchdog(self, now_ns: int, period_s: float) -> None:
+        o = self.options
+        if (self.watchdog_step < 0 and self._last_command_ns is not None
+                and now_ns - self._last_command_ns > o.link_timeout_s * 1e9):
+            self.watchdog_step = self.step
+        if self.watchdog_step >= 0:
+            change = o.ramp_v_per_s * period_s
+            self.drive -= np.clip(self.drive, -change, change)
+
+    def _send_sample(self, step: int, deadline: int, out) -> None:
+        packet = SAMPLE.pack(_SAMPLE, step, deadline, *out['measured'], *out['theta'],
+                             *self.drive, self.commands, self.dropped, self.late,
+                             self.watchdog_step)
+        o = self.options
+        if o.delay_ms > 0 and o.delay_at_step <= step < o.delay_at_step + o.delay_steps:
+            self._delayed.append((time.monotonic_ns() + int(o.delay_ms * 1e6), packet))
+        elif not self._delayed:
+            self._transmit(packet)
+        else:                       # keep the order behind the delayed ones
+            self._delayed.append((self._delayed[-1][0], packet))
+
+    def _transmit(self, packet: bytes) -> None:
+        if self.client is not None:
+            try:
+                self.sock.sendto(packet, self.client)
+            except OSError:         # the client is gone (ICMP unreachable): keep time
+                pass
+
+
+class _Record:
+    """The stage's per-step record, grown as it runs."""
+
+    def __init__(self, capacity: int):
+        self.rows = 0
+        self.arrays = {name: np.zeros((capacity, 2)) for name in ('drive_v', 'truth_rad',
+                                                                   'measured_rad')}
+        self.arrays['lateness_ns'] = np.zeros(capacity, dtype=np.int64)
+        self.arrays['commands_so_far'] = np.zeros(capacity, dtype=np.int64)
+
+    def add(self, k, out, drive, lateness_ns, commands):
+        if k >= len(self.arrays['lateness_ns']):
+            self.arrays = {n: np.concatenate([a, np.zeros_like(a)]) for n, a in
+                           self.arrays.items()}
+        a = self.arrays
+        a['drive_v'][k], a['truth_rad'][k], a['measured_rad'][k] = (drive, out['theta'],
+                                                                    out['measured'])
+        a['lateness_ns'][k], a['commands_so_far'][k] = lateness_ns, commands
+        self.rows = k + 1
+
+    def result(self, server: RemoteStageServer):
+        result = {name: a[:self.rows].copy() for name, a in self.arrays.items()}
+        result.update(steps=self.rows, commands=server.commands, dropped=server.dropped,
+                      late=server.late, watchdog_step=server.watchdog_step,
+                      t0_ns=server.t0_ns, period_s=server.options.period_s)
+        return result
+
+
+class RemoteStageClient(Stage):
+    """The loop's side of the remote stage at ``address`` (host, port): :meth:`read` blocks
+    until a newer sample arrives (``timeout_s``, then :class:`LinkLost`) and returns the
+    newest; :meth:`write` sends the drive answering it. ``sample`` is the newest sample's
+    fields, ``received_ns`` when it was read (CLOCK_MONOTONIC)."""
+
+    def __init__(self, address: Tuple[str, int], sample_period_s: float = 1e-4,
+                 u_limit_v: float = 5.0, timeout_s: float = 0.1):
+        self.sample_period_s = sample_period_s
+        self._limits = StageLimits(u_limit_v)
+        self.timeout_s = timeout_s
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(('127.0.0.1', 0))
+        self.sock.connect(address)
+        self.sock.setblocking(False)
+        self.sock.send(HELLO.pack(_HELLO))
+        self.step = -1
+        self.sample: Optional[tuple] = None
+        self.received_ns = 0
+
+    @property
+    def limits(self) -> StageLimits:
+        return self._limits
+
+    def read(self) -> np.ndarray:
+        end = time.monotonic_ns() + int(self.timeout_s * 1e9)
+        newest = None
+        while newest is None:
+            newest = self._newest()
+            if newest is not None:
+                break
+            left = end - time.monotonic_ns()
+            if left <= 0:
+                raise LinkLost(f'remote stage: no sample after step {self.step} within '
+                               f'{self.timeout_s} s')
+            select.select([self.sock], [], [], left / 1e9)
+        self.received_ns = time.monotonic_ns()
+        self.sample, self.step = newest, newest[1]
+        return np.array(newest[3:5])
+
+    def _newest(self):
+        newest = None
+        while True:
+            try:
+                packet = self.sock.recv(SAMPLE.size + 1)
+            except (BlockingIOError, ConnectionRefusedError):
+                return newest
+            if len(packet) == SAMPLE.size and packet[:4] == _SAMPLE:
+                sample = SAMPLE.unpack(packet)
+                if sample[1] > self.step and (newest is None or sample[1] > newest[1]):
+                    newest = sample
+
+    def write(self, u_v) -> None:
+        try:
+            self.sock.send(COMMAND.pack(_COMMAND, self.step, float(u_v[0]), float(u_v[1])))
+        except ConnectionRefusedError:      # the stage is gone: read() will say so
+            pass
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def run_remote(client: RemoteStageClient, law, reference: np.ndarray, steps: int):
+    """``steps`` steps of the stage's clock with ``law`` on the remote stage; reference
+    (≥ steps + 1, 2) [rad] indexed by the stage's step counted from the first sample read.
+    Returns (measured, u (steps, 2), lateness_ns (steps,): the sample's arrival minus its
+    deadline, missed (steps,): the drive sent after the period ended, or the step skipped
+    (the loop read a newer sample; lateness of a skipped step: int64 min)).
+
+    Raises
+    ------
+    LinkLost
+        No sample within the client's timeout (the stage died, or its link).
+    """
+    measured, u = np.full((steps, 2), np.nan), np.full((steps, 2), np.nan)
+    lateness = np.full(steps, np.iinfo(np.int64).min, dtype=np.int64)
+    missed = np.ones(steps, dtype=bool)
+    period_ns = int(round(client.sample_period_s * 1e9))
+    first = None
+    while True:
+        y = client.read()
+        first = client.step if first is None else first
+        i = client.step - first
+        if i >= steps:
+            return measured, u, lateness, missed
+        deadline = client.sample[2]
+        lateness[i] = client.received_ns - deadline
+        measured[i] = y
+        u[i] = law.update(reference[i + 1], y)[0]
+        client.write(u[i])
+        missed[i] = time.monotonic_ns() > deadline + period_ns
+
+
+class _OneLineParser(argparse.ArgumentParser):
+    def error(self, message):
+        self.exit(2, f'{self.prog}: error: {message}\n')
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _OneLineParser(prog='remote_stage', description=__doc__.split('\n\n')[0])
+    p.add_argument('--host', default='127.0.0.1', help='address to bind (loopback only '
+                   'unless --allow-non-loopback)')
+    p.add_argument('--port', type=int, default=0, help='UDP port (0: any free one, printed)')
+    p.add_argument('--allow-non-loopback', action='store_true')
+    p.add_argument('--plant-params', type=Path, help='plant params file (default: defaults)')
+    p.add_argument('--seed', type=int, default=0, help="the plant's seed")
+    defaults = StageOptions()
+    for name in ('period_s', 'steps', 'link_timeout_s', 'ramp_v_per_s', 'delay_ms',
+                 'delay_at_step', 'delay_steps', 'drop_fraction', 'fault_seed', 'die_at_step'):
+        value = getattr(defaults, name)
+        p.add_argument('--' + name.replace('_', '-'), type=type(value), default=value)
+    p.add_argument('--report', type=Path, help='write the record here (.npz) on ending')
+    return p
+
+
+def _bind(host: str, port: int, allow_non_loopback: bool) -> socket.socket:
+    try:
+        loopback = ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        raise ConfigError(f'host = {host!r}: must be an IPv4 address (127.0.0.1)') from None
+    if not (loopback or allow_non_loopback):
+        raise ConfigError(f'host = {host!r}: must be a loopback address (127.0.0.0/8) '
+                          'unless --allow-non-loopback')
+    if not 0 <= port <= 65535:
+        raise ConfigError(f'port = {port!r}: must be in [0, 65535]')
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, port))
+    except OSError as error:
+        sock.close()
+        raise ConfigError(f'host:port = {host}:{port}: cannot bind ({error.strerror})') from None
+    sock.setblocking(False)
+    return sock
+
+
+def _write_report(path: Path, record) -> None:
+    """Written whole or not at all: to a temporary file, then renamed."""
+    partial = path.with_name(path.name + '.partial.npz')
+    np.savez(partial, **record)
+    os.replace(partial, path)
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        options = StageOptions(**{name: getattr(args, name) for name in (
+            'period_s', 'steps', 'link_timeout_s', 'ramp_v_per_s', 'delay_ms', 'delay_at_step',
+            'delay_steps', 'drop_fraction', 'fault_seed', 'die_at_step')})
+        if args.plant_params is not None:
+            config = plant_config_from_file(args.plant_params, options.period_s, args.seed)
+        else:
+            config = plant_config(PLANT_PARAMETERS.defaults(), options.period_s, args.seed)
+        if args.report is not None and not args.report.parent.is_dir():
+            raise ConfigError(f'report = {str(args.report)!r}: its directory does not exist')
+        sock = _bind(args.host, args.port, args.allow_non_loopback)
+    except (ConfigError, OSError) as error:
+        print(f'remote_stage: {error}', file=sys.stderr)
+        return 2
+    server = RemoteStageServer(config, sock, options)
+    signal.signal(signal.SIGTERM, server.stop)
+    signal.signal(signal.SIGINT, server.stop)
+    set_timer_slack_ns(1)
+    host, port = sock.getsockname()
+    print(f'remote_stage: listening on {host}:{port}', flush=True)
+    record = server.run()
+    sock.close()
+    if args.report is not None:
+        _write_report(args.report, record)
+    print(f"remote_stage: {record['steps']} steps, {record['commands']} commands applied, "
+          f"{record['dropped']} dropped, {record['late']} late, watchdog at step "
+          f"{record['watchdog_step']}", flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

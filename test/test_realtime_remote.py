@@ -1,0 +1,131 @@
+"""The remote stage (pos_realtime.remote_stage) through real processes on the loopback.
+
+The installed ``remote_stage`` runs on its own clock; a client drives it at a constant
+drive, the stage drops 20 % of the commands by a seeded draw, the client stops sending and
+watches the stage's samples until they show 0 V, then ends it (SIGTERM): the stage's record
+shows the drive held while commands came, the dropped commands counted exactly as the seeded
+draw says, and its own watchdog ramping the drive to 0 V at the configured rate once the
+link timed out. A stage told to die ends with its status and the client says the link is
+lost. Bad input: one line naming the value, status 2, no process left. Each process is
+ended by its PID in a finally; no timed assertion (the stage's lateness depends on the
+machine: its structure only).
+"""
+
+import math
+import subprocess
+
+import numpy as np
+import pytest
+from ament_index_python.packages import get_package_prefix
+
+from pos_realtime.remote_stage import DIE_STATUS, LinkLost, RemoteStageClient, main
+
+TS = 1e-4
+
+
+def _executable() -> str:
+    return f"{get_package_prefix('pos_realtime')}/lib/pos_realtime/remote_stage"
+
+
+class _Stage:
+    """A remote_stage process; its port read from its first line."""
+
+    def __init__(self, *args):
+        self.process = subprocess.Popen([_executable(), '--port', '0', *map(str, args)],
+                                        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                        text=True)
+        line = self.process.stdout.readline()
+        assert line.startswith('remote_stage: listening on 127.0.0.1:'), (
+            line + self.process.stderr.read())
+        self.address = ('127.0.0.1', int(line.rsplit(':', 1)[1]))
+
+    def end(self):
+        if self.process.poll() is None:
+            self.process.kill()
+        self.process.wait(timeout=10)
+        self.process.stdout.close()
+        self.process.stderr.close()
+
+
+@pytest.fixture
+def stages():
+    started = []
+    yield lambda *args: started.append(_Stage(*args)) or started[-1]
+    for stage in started:
+        stage.end()
+
+
+def test_if_the_client_stops_sending_then_the_stages_watchdog_ramps_the_drive_to_zero(
+        stages, tmp_path):
+    ramp, timeout, drive, sent = 200.0, 0.2, (2.0, -1.0), 1000
+    report = tmp_path / 'stage.npz'
+    stage = stages('--link-timeout-s', timeout, '--ramp-v-per-s', ramp,
+                   '--drop-fraction', 0.2, '--fault-seed', 7, '--report', report)
+    client = RemoteStageClient(stage.address, TS, timeout_s=2.0)
+    try:
+        for _ in range(sent):
+            client.read()
+            client.write(drive)
+        # Then silence: the stage's samples tell when its watchdog has the drive at 0 V.
+        while not (client.sample[-1] >= 0 and client.sample[7] == client.sample[8] == 0.0):
+            client.read()
+    finally:
+        client.close()
+    stage.process.terminate()                       # SIGTERM: the stage ends and reports
+    assert stage.process.wait(timeout=30) == 0
+    summary = stage.process.stdout.read().strip().splitlines()
+    assert len(summary) == 1 and summary[0].startswith('remote_stage: ')
+    record = np.load(report)
+    # Every command arrived (loopback); the seeded draw, one per command, dropped these.
+    dropped = int(np.count_nonzero(np.random.default_rng(7).random(sent) < 0.2))
+    assert (int(record['dropped']), int(record['commands'])) == (dropped, sent - dropped)
+    drive_v, commands = record['drive_v'], record['commands_so_far']
+    first = int(np.argmax(commands > 0))            # the step the first command was taken
+    last = int(np.argmax(commands == commands[-1]))  # ... and the last
+    trip = int(record['watchdog_step'])
+    assert 0 < first < last < trip
+    # Held while commands came (the drive over the period before step k is row k).
+    assert np.array_equal(drive_v[first:trip], np.tile(drive, (trip - first, 1)))
+    # Then ramped at the bounded rate, every step, to exactly 0 V, and held there.
+    change = ramp * TS
+    ramp_steps = math.ceil(max(abs(d) for d in drive) / change - 1e-9)
+    after = drive_v[trip:]
+    steps_down = np.abs(np.diff(np.vstack([drive_v[trip - 1], after]), axis=0))
+    assert np.all(steps_down <= change + 1e-12)
+    assert np.all(np.abs(after[:ramp_steps - 1, 0]) > 0)
+    assert not after[ramp_steps:].any()           # (one more step: rounding of the sum)
+    steps = int(record['steps'])
+    assert record['lateness_ns'].shape == (steps,) and np.all(record['lateness_ns'] >= 0)
+
+
+def test_if_the_stage_dies_then_it_exits_with_its_status_and_the_client_loses_the_link(
+        stages):
+    stage = stages('--die-at-step', 300)
+    client = RemoteStageClient(stage.address, TS, timeout_s=0.5)
+    try:
+        with pytest.raises(LinkLost, match='no sample after step'):
+            while True:
+                client.read()
+                client.write((0.0, 0.0))
+    finally:
+        client.close()
+    assert stage.process.wait(timeout=30) == DIE_STATUS
+    assert client.step < 300
+
+
+@pytest.mark.parametrize('argv, message', [
+    (['--drop-fraction', '1.5'], 'drop_fraction = 1.5: must be in [0, 1]'),
+    (['--host', '0.0.0.0'], "host = '0.0.0.0': must be a loopback address"),
+    (['--host', 'localhost'], "host = 'localhost': must be an IPv4 address"),
+    (['--link-timeout-s', '0'], 'link_timeout_s = 0.0: must be > 0 s'),
+    (['--period-s', 'abc'], "argument --period-s: invalid float value: 'abc'"),
+])
+def test_if_the_input_is_bad_then_one_line_names_it_and_the_status_is_two(argv, message,
+                                                                         capsys):
+    try:
+        status = main(argv)
+    except SystemExit as exit_:          # argparse's own errors
+        status = exit_.code
+    assert status == 2
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('remote_stage: ') and message in lines[0]
