@@ -18,7 +18,10 @@ import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix
 
-from pos_realtime.remote_stage import DIE_STATUS, LinkLost, RemoteStageClient, main
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import PARAMETERS
+from pos_realtime.deadline import longest_run
+from pos_realtime.remote_stage import DIE_STATUS, LinkLost, RemoteStageClient, main, run_remote
 
 TS = 1e-4
 
@@ -111,6 +114,28 @@ def test_if_the_stage_dies_then_it_exits_with_its_status_and_the_client_loses_th
         client.close()
     assert stage.process.wait(timeout=30) == DIE_STATUS
     assert client.step < 300
+
+
+def test_if_the_stages_samples_are_delayed_for_a_burst_then_those_steps_are_missed(stages):
+    """The samples of stage steps 300-304 held back 2 ms (and those queued behind them):
+    the PID over the link gets none of steps 300-319 within its period (2 ms is 20
+    periods), so each is missed, one run of at least 20; the loop reads steps before the
+    burst and after it (stamped), and the stage's watchdog (0.5 s) does not trip."""
+    stage = stages('--delay-ms', 2, '--delay-at-step', 300, '--delay-steps', 5,
+                   '--link-timeout-s', 0.5)
+    law = make_control_law(dict(PARAMETERS.defaults(), control_law='pid'), TS)
+    client = RemoteStageClient(stage.address, TS, timeout_s=2.0)
+    try:
+        run = run_remote(client, law, np.zeros((2001, 2)), 2000)
+    finally:
+        client.close()
+    assert run.first_step < 300
+    burst = slice(300 - run.first_step, 320 - run.first_step)
+    assert run.missed[burst].all() and longest_run(run.missed) >= 20
+    stamped = run.lateness_ns != np.iinfo(np.int64).min
+    assert stamped[:burst.start].any() and stamped[burst.stop:].any()
+    assert np.isfinite(run.u[stamped]).all() and np.isnan(run.u[~stamped]).all()
+    assert client.sample[-1] == -1                  # the stage's watchdog step: none
 
 
 @pytest.mark.parametrize('argv, message', [

@@ -30,7 +30,7 @@ from pos_plant_sim.kernels import plant_advance
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
 
-__all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'period_ns',
+__all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
            'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN']
 
 TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
@@ -63,6 +63,17 @@ def _record(out, k, truth, measured):
     o = out[0]
     truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
     measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def paced_empty(start, stop, timing, lateness, missed):
+    """Steps ``start`` … ``stop`` − 1 of nothing but the deadline wait and the stamps: the
+    limit a loop with work is measured against (the machine's own lateness under its load).
+    Returns ``stop``."""
+    for k in range(start, stop):
+        _begin(k, timing, lateness)
+        _end(k, timing, missed)
+    return stop
 
 
 @njit(cache=True, nogil=True, error_model='numpy')

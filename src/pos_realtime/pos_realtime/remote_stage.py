@@ -1,9 +1,12 @@
 """The remote stage: the simulated stage in its own process, on its own clock, over UDP.
 
 Like a DAQ box or an EtherCAT drive, the stage (``remote_stage``, :class:`RemoteStageServer`)
-keeps time itself: at every period boundary t0 + k·Ts it applies the drive it holds (the
+keeps time itself, from the moment its host (the client) says hello, as a DAQ task is
+started by its host: at every period boundary t0 + k·Ts it applies the drive it holds (the
 last command received), advances the simulated stage one step whether or not a command
-came, and sends the sample of step k (its measured tilt) to the client. Between boundaries
+came, and sends the sample of step k (its measured tilt) to the client. Woken late by
+several periods (a loaded machine), it advances by each of them, holding the drive, and
+sends the newest sample only. Between boundaries
 it blocks on receive with a timeout up to the next boundary (``select``, µs resolution; no
 busy polling). Its link watchdog arms at the first command: no command for
 ``link_timeout_s`` → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
@@ -31,6 +34,7 @@ measured tilt, the stage's own wake-up lateness, the commands applied so far
 """
 
 import argparse
+import copy
 import ipaddress
 import math
 import os
@@ -54,7 +58,7 @@ from pos_realtime.clock import set_timer_slack_ns
 from pos_realtime.seam import Stage, StageLimits
 
 __all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost', 'run_remote',
-           'HELLO', 'COMMAND', 'SAMPLE', 'DIE_STATUS', 'main']
+           'RemoteRun', 'HELLO', 'COMMAND', 'SAMPLE', 'DIE_STATUS', 'main']
 
 HELLO = struct.Struct('<4s')
 COMMAND = struct.Struct('<4sqdd')
@@ -130,21 +134,30 @@ class RemoteStageServer:
         period = int(round(o.period_s * 1e9))
         capacity = o.steps if o.steps else 1 << 16
         record = _Record(capacity)
+        while self.client is None and not self._stop:      # started by its host's hello
+            if select.select([self.sock], [], [], 0.1)[0]:
+                self._drain(0)
         self.t0_ns = time.monotonic_ns() + period
-        while not self._stop and (o.steps == 0 or self.step < o.steps):
+        end = o.steps if o.steps else math.inf
+        while not self._stop and self.step < end:
             k = self.step
-            if k == o.die_at_step:
-                os._exit(DIE_STATUS)
             deadline = self.t0_ns + k * period
             self._receive_until(deadline, k)
             woke = time.monotonic_ns()
-            if k > 0:
-                self._watchdog(woke, o.period_s)
-                self.plant.advance(self.drive)
-            out = self.plant.state.out[0]
-            record.add(k, out, self.drive, woke - deadline, self.commands)
-            self._send_sample(k, deadline, out)
-            self.step += 1
+            # Every step whose deadline has passed is advanced now (a stage late by several
+            # periods still moves by each of them, holding its drive); only the newest
+            # sample goes out, as a DAQ's newest reading overwrites those not read.
+            newest = int(min(max(k, (woke - self.t0_ns) // period), end - 1))
+            for j in range(k, newest + 1):
+                if j == o.die_at_step:
+                    os._exit(DIE_STATUS)
+                if j > 0:
+                    self._watchdog(woke, o.period_s, j)
+                    self.plant.advance(self.drive)
+                record.add(j, self.plant.state.out[0], self.drive,
+                           woke - (self.t0_ns + j * period), self.commands)
+            self._send_sample(newest, self.t0_ns + newest * period, self.plant.state.out[0])
+            self.step = newest + 1
         self._drain(self.step)      # the commands already sent count, though not applied
         return record.result(self)
 
@@ -188,11 +201,11 @@ class RemoteStageServer:
         self.drive[:] = (min(max(u_x, -self.u_limit_v), self.u_limit_v),
                          min(max(u_y, -self.u_limit_v), self.u_limit_v))
 
-    def _watchdog(self, now_ns: int, period_s: float) -> None:
+    def _watchdog(self, now_ns: int, period_s: float, step: int) -> None:
         o = self.options
         if (self.watchdog_step < 0 and self._last_command_ns is not None
                 and now_ns - self._last_command_ns > o.link_timeout_s * 1e9):
-            self.watchdog_step = self.step
+            self.watchdog_step = step
         if self.watchdog_step >= 0:
             change = o.ramp_v_per_s * period_s
             self.drive -= np.clip(self.drive, -change, change)
@@ -246,8 +259,9 @@ class _Record:
 
 
 class RemoteStageClient(Stage):
-    """The loop's side of the remote stage at ``address`` (host, port): :meth:`read` blocks
-    until a newer sample arrives (``timeout_s``, then :class:`LinkLost`) and returns the
+    """The loop's side of the remote stage at ``address`` (host, port): the first
+    :meth:`read` says hello (the stage's clock starts); :meth:`read` blocks until a newer
+    sample arrives (``timeout_s``, then :class:`LinkLost`) and returns the
     newest; :meth:`write` sends the drive answering it. ``sample`` is the newest sample's
     fields, ``received_ns`` when it was read (CLOCK_MONOTONIC)."""
 
@@ -260,7 +274,7 @@ class RemoteStageClient(Stage):
         self.sock.bind(('127.0.0.1', 0))
         self.sock.connect(address)
         self.sock.setblocking(False)
-        self.sock.send(HELLO.pack(_HELLO))
+        self._said_hello = False
         self.step = -1
         self.sample: Optional[tuple] = None
         self.received_ns = 0
@@ -270,6 +284,9 @@ class RemoteStageClient(Stage):
         return self._limits
 
     def read(self) -> np.ndarray:
+        if not self._said_hello:        # the first read starts the stage's clock
+            self.sock.send(HELLO.pack(_HELLO))
+            self._said_hello = True
         end = time.monotonic_ns() + int(self.timeout_s * 1e9)
         newest = None
         while newest is None:
@@ -307,18 +324,34 @@ class RemoteStageClient(Stage):
         self.sock.close()
 
 
-def run_remote(client: RemoteStageClient, law, reference: np.ndarray, steps: int):
-    """``steps`` steps of the stage's clock with ``law`` on the remote stage; reference
-    (≥ steps + 1, 2) [rad] indexed by the stage's step counted from the first sample read.
-    Returns (measured, u (steps, 2), lateness_ns (steps,): the sample's arrival minus its
-    deadline, missed (steps,): the drive sent after the period ended, or the step skipped
-    (the loop read a newer sample; lateness of a skipped step: int64 min)).
+@dataclass
+class RemoteRun:
+    """A loop over the remote stage, one row per step of the stage's clock from
+    ``first_step`` (the first sample read) on: measured [rad], u [V] (steps, 2; NaN where
+    skipped), lateness_ns (the sample's arrival minus its deadline; int64 min where
+    skipped), missed (the drive sent after the period ended, or the step skipped: the loop
+    read a newer sample)."""
+
+    first_step: int
+    measured: np.ndarray
+    u: np.ndarray
+    lateness_ns: np.ndarray
+    missed: np.ndarray
+
+
+def run_remote(client: RemoteStageClient, law, reference: np.ndarray, steps: int) -> RemoteRun:
+    """``steps`` steps of the stage's clock with ``law`` (its ``update``, stepped from
+    Python) on the remote stage; reference (≥ steps + 1, 2) [rad] indexed by the stage's
+    step counted from the first sample read.
 
     Raises
     ------
     LinkLost
         No sample within the client's timeout (the stage died, or its link).
     """
+    # The law's compiled step loads on its first call in a process (≈ 1 s from the cache):
+    # taken on a copy before the stage's first sample, not in the loop.
+    copy.deepcopy(law).update(np.asarray(reference[1], dtype=float), np.zeros(2))
     measured, u = np.full((steps, 2), np.nan), np.full((steps, 2), np.nan)
     lateness = np.full(steps, np.iinfo(np.int64).min, dtype=np.int64)
     missed = np.ones(steps, dtype=bool)
@@ -329,7 +362,7 @@ def run_remote(client: RemoteStageClient, law, reference: np.ndarray, steps: int
         first = client.step if first is None else first
         i = client.step - first
         if i >= steps:
-            return measured, u, lateness, missed
+            return RemoteRun(first, measured, u, lateness, missed)
         deadline = client.sample[2]
         lateness[i] = client.received_ns - deadline
         measured[i] = y
