@@ -12,10 +12,11 @@ does not push the next one) and spins on the clock only for the last ``spin_ns``
 thread wakes late by the kernel's timer slack (50 µs by default for a normal thread) plus the
 scheduler's wake-up latency; :func:`set_timer_slack_ns` lowers the slack of the calling
 thread (the loop's). :data:`DEFAULT_SPIN_NS` is the margin measured on the suite's 2-core VM
-(docs/realtime.md, ``tools/bench_realtime.py``): with the slack at 1 ns, the sleep's
-wake-up is late by p50 ≈ 10 µs and p99.9 ≈ 40-60 µs, so a 30 µs margin makes most waits end
-on the spin while spinning at most 30 % of a 100 µs period (two threads spinning a whole
-period on 2 cores starve everything else).
+(docs/realtime.md, ``tools/bench_realtime.py``): with the slack at 1 ns, the sleep alone
+wakes late by p50 5.6-13 µs, so a 30 µs margin makes the median wait end on the spin (0.02 µs
+late) while spinning at most 30 % of a 100 µs period (two threads spinning a whole period on
+2 cores starve everything else). The tail (ms) is the scheduler preempting the thread on a
+loaded machine, which no margin short of the whole period avoids.
 """
 
 import ctypes
