@@ -5,7 +5,8 @@ A paced run of the circle on the default stage with sensor noise — PID and MVS
 seeds, at pace 1.0 (real time: 0.2 s of wall clock each) and pace max — equals
 pos_simulation.simulation.simulate to the last bit (truth, measured, u), whatever the
 blocks it is cut into; so do runs where the guard trips and hands over, or MVSTC switches
-models (the kernel returns early, the caller reports). Every step's lateness is stamped. A
+models (the kernel returns early, the caller reports); so does the simulated stage stepped
+from Python through the seam. Every step's lateness is stamped. A
 paced block runs with the GIL released: this thread watches its steps being stamped. No
 assertion on speed: lateness depends on the machine and its load; only the structure and
 the numbers are asserted.
@@ -104,6 +105,28 @@ def test_if_the_guard_trips_or_the_model_switches_then_the_paced_run_reports_as_
     assert paced.take_events() == events
     assert paced.active == reference.active
     _assert_equal_to_lockstep(run, expected, steps)
+
+
+@pytest.mark.parametrize('control_law', ['pid', 'mvstc'])
+def test_if_the_simulated_stage_is_stepped_through_the_seam_then_it_is_the_lockstep_run(
+        control_law):
+    """read(), the law's update, write(), from Python through the seam: the lockstep
+    numbers bit for bit, and the seam's limits and safe drive are the stage's."""
+    steps, reference = 500, _circle(500)
+    expected = simulate(_plant(5), _law(control_law), CIRCLE, steps * TS)
+    stage, law = SimulatedStage(_plant(5)), _law(control_law)
+    measured, truth, u = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
+    for k in range(steps):
+        assert stage.step_index == k
+        measured[k], truth[k] = stage.read(), stage.truth()
+        u[k] = law.update(reference[k + 1], measured[k])[0]
+        stage.write(u[k])
+    stage.close()
+    assert np.array_equal(measured, expected.measured_rad)
+    assert np.array_equal(truth, expected.truth_rad)
+    assert np.array_equal(u, expected.u_v)
+    assert stage.limits.drive_limit_v == _plant(5).drive.u_limit_v
+    assert np.array_equal(stage.safe_drive_v, [0.0, 0.0])
 
 
 def test_if_a_paced_block_runs_then_the_gil_is_released_meanwhile():
