@@ -30,13 +30,28 @@ def _executable() -> str:
     return f"{get_package_prefix('pos_realtime')}/lib/pos_realtime/remote_stage"
 
 
+RAMP_V_PER_S, LINK_TIMEOUT_S = 200.0, 0.2
+STAGES = {
+    'watchdog': ['--link-timeout-s', LINK_TIMEOUT_S, '--ramp-v-per-s', RAMP_V_PER_S,
+                 '--drop-fraction', 0.2, '--fault-seed', 7],
+    'die': ['--die-at-step', 300],
+    'delay': ['--delay-ms', 2, '--delay-at-step', 300, '--delay-steps', 5,
+              '--link-timeout-s', 0.5],
+}
+"""The stages the tests drive: started together (each waits for its client's hello before
+its clock starts), so their start-up (imports, the plant) overlaps."""
+
+
 class _Stage:
-    """A remote_stage process; its port read from its first line."""
+    """A remote_stage process; its port read from its first line (:meth:`listen`)."""
 
     def __init__(self, *args):
         self.process = subprocess.Popen([_executable(), '--port', '0', *map(str, args)],
                                         stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                         text=True)
+        self.address = None
+
+    def listen(self):
         line = self.process.stdout.readline()
         assert line.startswith('remote_stage: listening on 127.0.0.1:'), (
             line + self.process.stderr.read())
@@ -50,20 +65,28 @@ class _Stage:
         self.process.stderr.close()
 
 
-@pytest.fixture
-def stages():
-    started = []
-    yield lambda *args: started.append(_Stage(*args)) or started[-1]
-    for stage in started:
-        stage.end()
+@pytest.fixture(scope='module')
+def stages(tmp_path_factory):
+    """The STAGES, each a running process, ended by its PID after the module's tests;
+    the watchdog stage's report in ``stages['report']``."""
+    report = tmp_path_factory.mktemp('remote_stage') / 'stage.npz'
+    started = {}
+    try:
+        for name, args in STAGES.items():
+            extra = ['--report', report] if name == 'watchdog' else []
+            started[name] = _Stage(*args, *extra)
+        for stage in started.values():
+            stage.listen()
+        yield dict(started, report=report)
+    finally:
+        for stage in started.values():
+            stage.end()
 
 
 def test_if_the_client_stops_sending_then_the_stages_watchdog_ramps_the_drive_to_zero(
-        stages, tmp_path):
-    ramp, timeout, drive, sent = 200.0, 0.2, (2.0, -1.0), 1000
-    report = tmp_path / 'stage.npz'
-    stage = stages('--link-timeout-s', timeout, '--ramp-v-per-s', ramp,
-                   '--drop-fraction', 0.2, '--fault-seed', 7, '--report', report)
+        stages):
+    ramp, drive, sent = RAMP_V_PER_S, (2.0, -1.0), 1000
+    stage, report = stages['watchdog'], stages['report']
     client = RemoteStageClient(stage.address, TS, timeout_s=2.0)
     try:
         for _ in range(sent):
@@ -103,7 +126,7 @@ def test_if_the_client_stops_sending_then_the_stages_watchdog_ramps_the_drive_to
 
 def test_if_the_stage_dies_then_it_exits_with_its_status_and_the_client_loses_the_link(
         stages):
-    stage = stages('--die-at-step', 300)
+    stage = stages['die']
     client = RemoteStageClient(stage.address, TS, timeout_s=0.5)
     try:
         with pytest.raises(LinkLost, match='no sample after step'):
@@ -121,8 +144,7 @@ def test_if_the_stages_samples_are_delayed_for_a_burst_then_those_steps_are_miss
     the PID over the link gets none of steps 300-319 within its period (2 ms is 20
     periods), so each is missed, one run of at least 20; the loop reads steps before the
     burst and after it (stamped), and the stage's watchdog (0.5 s) does not trip."""
-    stage = stages('--delay-ms', 2, '--delay-at-step', 300, '--delay-steps', 5,
-                   '--link-timeout-s', 0.5)
+    stage = stages['delay']
     law = make_control_law(dict(PARAMETERS.defaults(), control_law='pid'), TS)
     client = RemoteStageClient(stage.address, TS, timeout_s=2.0)
     try:
