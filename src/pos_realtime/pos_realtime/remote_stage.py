@@ -182,6 +182,8 @@ class RemoteStageServer:
                 packet, address = self.sock.recvfrom(64)
             except BlockingIOError:
                 return
+            except ConnectionRefusedError:  # an ICMP error of an earlier send: keep time
+                continue
             if len(packet) == HELLO.size and packet == _HELLO:
                 self.client = address
             elif len(packet) == COMMAND.size and packet[:4] == _COMMAND:
