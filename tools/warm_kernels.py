@@ -3,7 +3,7 @@
 The kernels are compiled on first use and cached beside their modules in the install space
 (``cache=True``), so neither a node's start nor a test pays the compilation; this runs each
 of them once: the plant stepped from Python, the control laws stepped from Python, and the
-ROS-free loop for each kind of law. Prints the time it took.
+ROS-free loop for each kind of law, and the real-time loop's. Prints the time it took.
 
 numba checks a cached kernel against its own module's file only: a kernel that inlines
 another module's kernel (the loop inlines the plant's and the laws' steps) would survive a
@@ -20,6 +20,8 @@ import numpy as np
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
+from pos_realtime.loop import paced_empty, run_paced
+from pos_realtime.seam import SimulatedStage
 from pos_simulation.simulation import simulate
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.hysteresis import hysteresis_response
@@ -58,6 +60,8 @@ def main() -> int:
     for control_law in ('pid', 'mvstc'):
         values = dict(PARAMETERS.defaults(), control_law=control_law)
         simulate(plant, make_control_law(values, TS), shape, 1e-3)
+        run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
+                  pace='max')            # the real-time loop's kernels
         law = make_control_law(values, TS)
         law.update(np.zeros(2), np.zeros(2))
         estimates = law.estimates()
@@ -65,6 +69,7 @@ def main() -> int:
             law.estimates_into(np.empty(len(estimates.parameters)
                                         + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
+    paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))

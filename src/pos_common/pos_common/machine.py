@@ -59,7 +59,7 @@ def _version(distribution: str) -> str:
 
 SUITE_PACKAGES = ('pos_stage_model', 'pos_common', 'pos_trajectory', 'pos_plant_sim',
                   'pos_controller', 'pos_recording', 'pos_analysis', 'pos_simulation',
-                  'pos_experiment')
+                  'pos_realtime', 'pos_experiment')
 """The packages whose code computes a run's numbers or reads them."""
 
 
