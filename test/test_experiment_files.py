@@ -18,7 +18,7 @@ import pytest
 from harness import ROOT, decode_with_rosbags
 from pos_simulation.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
-from pos_simulation.simulation import simulate_experiment
+from pos_simulation.simulation import run_experiment
 from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
 from pos_stage_model.hysteresis_ratio import loop_ratio
@@ -74,11 +74,15 @@ def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits
     """The same experiment file on the ROS-free loop (the nodes' numbers bit for bit:
     test_hostile.py): the steps' settling and overshoot limits on their axis, the
     staircases resolved on both axes, the unloaded circles' and ellipses' error; the PID on
-    the loaded stage runs (it is unstable there: the unloaded gains)."""
+    the loaded stage (unstable there: the unloaded gains) stops safely, as its file expects."""
     config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
-    data, _ = simulate_experiment(config)
-    summary = summarize(data, config.report_window_s, config.metrics)
-    assert summary.steps == config.total_steps
+    run = run_experiment(config)
+    summary = summarize(run.data, config.report_window_s, config.metrics)
+    if config.expect == 'stopped_safely':
+        assert run.trip is not None and run.trip.done
+        assert summary.steps == run.trip.step + len(run.safety.ramp) - 1 < config.total_steps
+        return
+    assert run.trip is None and summary.steps == config.total_steps
     if 'step_response' in config.metrics:
         (step,) = summary.step_metrics
         settling, overshoot = STEP_LIMITS[name.rsplit('_', 1)[1]]
@@ -89,8 +93,6 @@ def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits
         size = 5.0 if name.startswith('staircase_5urad') else 15.0
         assert all(s.resolved and s.step_urad == pytest.approx(size)
                    for s in summary.staircases)
-    elif name.endswith('_loaded'):
-        assert all(stats.max_abs_urad > 1000.0 for stats in summary.errors.values())
     else:
         assert summary.window_s == pytest.approx((1.0, 4.0), abs=TS)
         assert all(stats.max_abs_urad < TRACKING_LIMIT_URAD

@@ -22,7 +22,7 @@ from harness import ROOT
 from pos_common.param_spec import params_file_values
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
-from pos_simulation.simulation import simulate
+from pos_simulation.simulation import default_safety, simulate
 from pos_plant_sim.kernels import bouc_wen_state
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_trajectory.shapes import Ellipse
@@ -112,10 +112,11 @@ def test_if_the_law_is_switched_and_retuned_then_each_change_lands_at_the_next_s
     values = params_file_values([CONFIG / 'controller_pid.yaml',
                                  CONFIG / 'controller_mvstc.yaml'], 'controller', PARAMETERS)
     done = 0
+    safety = default_safety(blocked, TS)
     for end in (*sorted(changes), 4000):
         while done < end:
             done = run_supervised(done, end, circle, truth, measured, u, blocked.state,
-                                  plant.state)
+                                  plant.state, safety)
             blocked.report()
         if end in changes:
             name, value = changes[end]
@@ -207,7 +208,7 @@ def test_if_a_block_runs_without_the_gil_then_a_change_requested_meanwhile_lands
         plant.reserve(steps)
         arrays = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
         return arrays[2], threading.Thread(target=run_supervised, args=(
-            0, steps, circle, *arrays, law.state, plant.state))
+            0, steps, circle, *arrays, law.state, plant.state, default_safety(law, TS)))
 
     law = _law('mvstc')
     u, worker = block(law)
@@ -227,8 +228,9 @@ def test_if_a_block_runs_without_the_gil_then_a_change_requested_meanwhile_lands
     plant.reserve(steps)
     arrays = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
     u_again = arrays[2]
-    run_supervised(0, landed, circle, *arrays, again.state, plant.state)
+    safety = default_safety(again, TS)
+    run_supervised(0, landed, circle, *arrays, again.state, plant.state, safety)
     again.retune(changed, ['mvstc.rho'])
-    run_supervised(landed, steps, circle, *arrays, again.state, plant.state)
+    run_supervised(landed, steps, circle, *arrays, again.state, plant.state, safety)
     assert np.array_equal(u, u_again)
     assert again.state.control[0]['landed_step'] == landed

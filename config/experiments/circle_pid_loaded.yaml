@@ -1,6 +1,10 @@
-# The circle with the 970 g antenna mounted (tilt modes at 87 Hz) and the same PID gains.
+# The circle with the 970 g antenna mounted (tilt modes at 87 Hz) and the same PID gains:
+# unstable there (without the safety step it reaches 13.8 mrad). The safety step's tilt
+# envelope stops it at t = 3.4 ms and ramps the drive to 0 V (docs/safety.md): its result
+# is "stopped safely at t = ...", not its tracking error.
 experiment:
   name: circle_pid_loaded
+  expect: stopped_safely
   duration_s: 4.0
   sample_period_s: 1.0e-4
   seed: 1

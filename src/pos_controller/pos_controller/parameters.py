@@ -16,7 +16,8 @@ from pos_stage_model.model import EQ27_PATHS_URAD, LOADED_FREQUENCY_HZ
 from pos_stage_model.units import URAD
 
 __all__ = ['PARAMETERS', 'CONTROL_LAWS', 'NODE_NAME', 'RETUNABLE', 'WEIGHTINGS', 'FORMS',
-           'INITIAL_MODELS', 'ESTIMATORS', 'DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD']
+           'INITIAL_MODELS', 'ESTIMATORS', 'DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD',
+           'SAFETY_MODE_FREQUENCY_HZ', 'SAFETY_MODE_DAMPING']
 
 NODE_NAME = 'controller'
 CONTROL_LAWS = ('pid', 'mvstc', 'open_loop')
@@ -28,6 +29,10 @@ ESTIMATORS = ('least_squares', 'instrumental_variable')
 DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD = tuple(1.0 / (EQ27_PATHS_URAD[p].dc_gain * URAD)
                                           for p in ('xx', 'yy'))
 """Open loop's default u = K r: the inverse of Eq. 27's DC gain per axis [V/rad]."""
+
+SAFETY_MODE_FREQUENCY_HZ = EQ27_PATHS_URAD['xx'].natural_frequency_hz
+SAFETY_MODE_DAMPING = EQ27_PATHS_URAD['xx'].damping_ratio
+"""The tilt mode the safety step's envelope and ramp are for: Eq. 27's Gxx, 710 Hz, ζ 0.008."""
 
 _SHIPPED_PID = {'x': (0.0, 2.10e7, 1.13, 0.0), 'y': (0.0, 2.21e7, 1.19, 0.0)}
 
@@ -153,6 +158,42 @@ PARAMETERS = SpecTable((
     ParamSpec('guard.handback_s', 0.005,
               'Guard: decay time of the input offset when MVSTC takes over again [s]',
               0.0, 10.0),
+    ParamSpec('safety.enabled', True,
+              'Safety step (pos_controller/safety.py): check the readings (envelope, '
+              'growing oscillation, non-finite or out of range) and ramp to 0 V on a trip; '
+              'a trip from outside ramps even when false'),
+    ParamSpec('safety.envelope_urad', 1300.0,
+              'Safety: trip when the predicted amplitude sqrt(theta^2 + (theta_dot/wn)^2) '
+              'of an axis is above this [urad]', 1.0, 1e5),
+    ParamSpec('safety.mode_frequency_hz', SAFETY_MODE_FREQUENCY_HZ,
+              'Safety: frequency of the tilt mode wn / (2 pi) of the predicted amplitude '
+              'and the detector (default: Eq. 27 Gxx) [Hz]', 1.0, 5000.0),
+    ParamSpec('safety.mode_damping', SAFETY_MODE_DAMPING,
+              'Safety: damping ratio of that mode, for the ramp\'s ZVD shaper (default: '
+              'Eq. 27 Gxx) [-]', 0.0, 0.99),
+    ParamSpec('safety.shaped', True,
+              'Safety: shape the ramp with a ZVD shaper for the mode (false: the '
+              'raised-cosine ramp alone)'),
+    ParamSpec('safety.max_reading_urad', 10000.0,
+              'Safety: a reading beyond this is a sensor fault and trips [urad]', 1.0, 1e6),
+    ParamSpec('safety.ramp_s', 0.001,
+              'Safety: duration of the raised-cosine step from the drive at the trip to '
+              '0 V before the ZVD shaper (fastest change pi |u| / (2 ramp_s)) [s]',
+              1e-4, 10.0),
+    ParamSpec('safety.oscillation.enabled', True,
+              'Safety: the growing-oscillation detector (closed loop only)'),
+    ParamSpec('safety.oscillation.window_steps', 200,
+              'Safety detector: steps per window of the peak of the rate term '
+              '|theta_dot / wn| [steps]', 1, 1_000_000),
+    ParamSpec('safety.oscillation.windows', 6,
+              'Safety detector: trip after the peak rose in this many windows in a row '
+              '[-]', 1, 1000),
+    ParamSpec('safety.oscillation.growth', 3.0,
+              'Safety detector: and grew by at least this factor since the rise began [-]',
+              1.0, 1e6),
+    ParamSpec('safety.oscillation.floor_urad', 50.0,
+              'Safety detector: and is at least this [urad]',
+              0.0, 1e6),
     ParamSpec('open_loop.gain_x_v_per_rad', DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD[0],
               'Open loop: u_x = gain r_x (default: 1 / Eq. 27 DC gain) [V/rad]', -1e7, 1e7),
     ParamSpec('open_loop.gain_y_v_per_rad', DEFAULT_OPEN_LOOP_GAINS_V_PER_RAD[1],

@@ -16,6 +16,8 @@ An experiment file is YAML (``yaml.safe_load``)::
       namespace: ''                   # ROS namespace of every node and topic ('' none);
                                       # /clock stays global, so a namespaced run publishes
       publish_clock: true             # it only if this says true (default: no namespace)
+      expect: completes               # or stopped_safely: the run is expected to end in
+                                      # the safe state (pos_controller.safety), its result
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -59,7 +61,8 @@ from pos_common.topic_names import normalize_namespace
 from pos_simulation.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
-           'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME']
+           'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME',
+           'EXPECTATIONS']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
 MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
@@ -70,7 +73,10 @@ PACKAGE_SCHEME = 'package://'
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
-             'security', 'namespace', 'publish_clock'}
+             'security', 'namespace', 'publish_clock', 'expect'}
+EXPECTATIONS = ('completes', 'stopped_safely')
+"""What an experiment is expected to do: run to its end, or be stopped by the safety step
+(its ramp to 0 V done) — then "stopped safely at t = …" is its result, not a failure."""
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,8 @@ class ExperimentConfig:
     """ROS namespace of the nodes and their topics, normalized ('' or ``/a/b``)."""
     publish_clock: bool = True
     """Whether the plant publishes the global ``/clock`` (and the recorder records it)."""
+    expect: str = 'completes'
+    """One of :data:`EXPECTATIONS`."""
 
     @property
     def total_steps(self) -> int:
@@ -273,6 +281,10 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     if not isinstance(publish_clock, bool):
         raise ExperimentConfigError(f'{where}: publish_clock = {publish_clock!r}: expected '
                                     'true or false')
+    expect = section.get('expect', 'completes')
+    if not isinstance(expect, str) or expect not in EXPECTATIONS:
+        raise ExperimentConfigError(f'{where}: expect = {shown(expect)}: allowed '
+                                    + ', '.join(EXPECTATIONS))
     root = _project_root(path)
     output_dir = Path(section.get('output_dir', 'runs'))
     if not output_dir.is_absolute():
@@ -285,7 +297,7 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
                             numbers, stall, startup, nodes,
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
-                            switchable, namespace, publish_clock)
+                            switchable, namespace, publish_clock, expect)
 
 
 def package_share(package: str, where: str) -> Path:

@@ -6,12 +6,18 @@ step in Python; a law's state is its own (``law.state``: :class:`~pos_controller
 :class:`~pos_controller.supervisor.SupervisedState`), stepped by its ``law_step``; the plant
 is a :class:`pos_plant_sim.kernels.PlantState` with the noise of the whole run reserved
 (:meth:`pos_plant_sim.plant.StagePlant.reserve`). Every loop runs with the GIL released.
+
+Every loop applies the safety step (:func:`pos_controller.safety.safety_step`) after the law
+and before the plant: the stage gets the law's drive bit for bit until it trips, then the
+safe ramp; the loop returns after the step at which the ramp reached 0 V, with the steps
+done.
 """
 
 import numpy as np
 from numba import njit
 
 from pos_controller import pid, supervisor
+from pos_controller.safety import safety_step
 from pos_plant_sim.kernels import plant_advance
 
 __all__ = ['run_pid', 'run_supervised', 'run_open_loop']
@@ -25,44 +31,64 @@ def _record(out, k, truth, measured):
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def run_pid(steps, reference, law_state, truth, measured, u_out, plant):
-    """``steps`` steps of the PID on the plant; truth, measured, u_out (steps, 2)."""
+def run_pid(steps, reference, law_state, truth, measured, u_out, plant, safety):
+    """``steps`` steps of the PID on the plant; truth, measured, u_out (steps, 2) (u_out
+    the drive applied). Returns the steps done (fewer once the safe ramp is done)."""
     u = np.empty(2)
+    applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
+    status = safety.status[0]
     for k in range(steps):
         _record(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], plant)
+        safety_step(measured[k], u, safety, applied)
+        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+        plant_advance(applied[0], applied[1], plant)
+        if status.done:
+            return k + 1
+    return steps
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
-                  plant):
-    """``steps`` steps of u = clip(K r(k+1)) on the plant."""
+                  plant, safety):
+    """``steps`` steps of u = clip(K r(k+1)) on the plant. Returns the steps done."""
+    u = np.empty(2)
+    applied = np.empty(2)
+    status = safety.status[0]
     for k in range(steps):
         _record(plant.out, k, truth, measured)
         for axis in range(2):
-            u_out[k, axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
-        plant_advance(u_out[k, 0], u_out[k, 1], plant)
+            u[axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
+        safety_step(measured[k], u, safety, applied)
+        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+        plant_advance(applied[0], applied[1], plant)
+        if status.done:
+            return k + 1
+    return steps
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def run_supervised(start, steps, reference, truth, measured, u_out, law_state, plant):
+def run_supervised(start, steps, reference, truth, measured, u_out, law_state, plant,
+                   safety):
     """Steps ``start`` … ``steps`` − 1 of MVSTC under its guard on the plant. Returns early,
     after a step at which the guard tripped or MVSTC switched models (``law_state.counts``
-    says which), with the next step's index (the caller reports it and decides the
-    hand-over, then goes on); ``steps`` when it ran to the end."""
+    says which), or the safe ramp is done (``safety.status``), with the next step's index
+    (the caller reports it and decides the hand-over, then goes on); ``steps`` when it ran
+    to the end."""
     u = np.empty(2)
+    applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
     counts = law_state.counts[0]
+    status = safety.status[0]
     for k in range(start, steps):
         _record(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], plant)
-        if counts.trip_reason != 0 or counts.switched:
+        safety_step(measured[k], u, safety, applied)
+        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+        plant_advance(applied[0], applied[1], plant)
+        if counts.trip_reason != 0 or counts.switched or status.done:
             return k + 1
     return steps

@@ -11,9 +11,15 @@ The plant (:class:`~pos_plant_sim.plant.StagePlant`) and the laws (:mod:`pos_con
 (the default) the plant and the law run in one numba loop (:mod:`pos_simulation.loop_kernels`);
 with ``compiled=False`` both are stepped one step at a time from Python, as the nodes step
 them: the same numbers bit for bit (``test/test_kernels.py``).
+
+Either way the safety step (:mod:`pos_controller.safety`) sits between the law and the
+plant (its checks on in an experiment, :func:`run_experiment`, as in the nodes; off by
+default in :func:`simulate`); once it trips, the run goes on until its ramp has brought the
+drive to 0 V and stops there: the data then hold the steps done, and :func:`run_experiment`
+says what tripped.
 """
 
-from typing import Optional, Tuple
+from typing import NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -26,22 +32,38 @@ from pos_controller.open_loop import OpenLoop
 from pos_controller.pid import IndependentPid
 from pos_controller.supervisor import SupervisedController
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
+from pos_controller.safety import (SafetyState, SafetyTrip, safety_state_from_values,
+                                   safety_step, safety_trip)
 from pos_simulation.loop_kernels import run_open_loop, run_pid, run_supervised
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
 
-__all__ = ['simulate', 'simulate_experiment']
+__all__ = ['simulate', 'simulate_experiment', 'run_experiment', 'ExperimentRun',
+           'default_safety']
+
+
+def default_safety(law, sample_period_s: float, enabled: bool = True) -> SafetyState:
+    """The safety step with the controller's default parameters (the detector on unless
+    ``law`` is the open loop), its checks on or off."""
+    values = dict(LAW_PARAMETERS.defaults(), **{'safety.enabled': enabled})
+    return safety_state_from_values(values, sample_period_s,
+                                    closed_loop=not isinstance(law, OpenLoop))
 
 
 def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
-             on_step=None, compiled: bool = True) -> RunData:
+             on_step=None, compiled: bool = True,
+             safety: Optional[SafetyState] = None) -> RunData:
     """Run ``law`` on the plant over ``duration_s`` [s] of reference ``shape``.
 
     ``on_step(k, law)``, if given, is called before each step (to switch or retune; the
     loop then runs step by step from Python). With ``compiled`` (default) plant and law run
     in one compiled loop; with ``compiled=False`` both are stepped from Python, one step at a
-    time, as the nodes step them.
+    time, as the nodes step them. ``safety`` is stepped after the law; after a trip the
+    data end at the step its ramp reached 0 V (:func:`~pos_controller.safety.safety_trip`
+    of it says what tripped). By default its checks are off (the law on the stage as given:
+    tuning, sweeps, the laws' own tests; the numbers bit for bit as without it); an
+    experiment (:func:`run_experiment`, the nodes) has the controller's ``safety.*``.
     """
     ts = plant_config.sample_period_s
     steps = int(round(duration_s / ts))
@@ -51,50 +73,75 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
     measured = np.empty((steps, 2))
     u = np.empty((steps, 2))
     plant = StagePlant(plant_config)
+    if safety is None:
+        safety = default_safety(law, ts, enabled=False)
     if compiled and on_step is None and isinstance(law, (IndependentPid, SupervisedController,
                                                          OpenLoop)):
-        _compiled_loop(plant, law, reference, steps, truth, measured, u)
+        done = _compiled_loop(plant, law, reference, steps, truth, measured, u, safety)
     else:
-        _stepped_loop(plant, law, reference, on_step, truth, measured, u)
-    return RunData('simulation', np.arange(steps), truth, measured, reference[:steps], u, ts,
-                   {}, steps)
+        done = _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety)
+    return RunData('simulation', np.arange(done), truth[:done], measured[:done],
+                   reference[:done], u[:done], ts, {}, done)
 
 
-def _stepped_loop(plant, law, reference, on_step, truth, measured, u) -> None:
+def _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety) -> int:
+    status = safety.status[0]
     for k in range(len(u)):
         if on_step is not None:
             on_step(k, law)
         out = plant.outputs()
         truth[k], measured[k] = out.theta_rad, out.measured_rad
-        u[k], _, _ = law.update(reference[k + 1], out.measured_rad)
+        u_law, _, _ = law.update(reference[k + 1], out.measured_rad)
+        safety_step(measured[k], np.asarray(u_law, dtype=float), safety, u[k])
         plant.advance(u[k])
+        if status['done']:
+            return k + 1
+    return len(u)
 
 
-def _compiled_loop(plant, law, reference, steps, truth, measured, u) -> None:
+def _compiled_loop(plant, law, reference, steps, truth, measured, u, safety) -> int:
     plant.reserve(steps)
     if isinstance(law, IndependentPid):
-        run_pid(steps, reference, law.state, truth, measured, u, plant.state)
-    elif isinstance(law, OpenLoop):
-        run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth, measured, u,
-                      plant.state)
-    else:
-        done = 0
-        while done < steps:
-            # The kernel stops after a step where the guard tripped or MVSTC switched
-            # models: reported (and the hand-over decided) here, as the law's update() does,
-            # before the next step.
-            done = run_supervised(done, steps, reference, truth, measured, u, law.state,
-                                  plant.state)
-            law.report()
+        return run_pid(steps, reference, law.state, truth, measured, u, plant.state, safety)
+    if isinstance(law, OpenLoop):
+        return run_open_loop(steps, reference, law.gains, float(law.u_limit_v), truth,
+                             measured, u, plant.state, safety)
+    done = 0
+    while done < steps and not safety.status[0]['done']:
+        # The kernel stops after a step where the guard tripped or MVSTC switched models:
+        # reported (and the hand-over decided) here, as the law's update() does, before the
+        # next step; or after the step where the safe ramp reached 0 V: the run ends.
+        done = run_supervised(done, steps, reference, truth, measured, u, law.state,
+                              plant.state, safety)
+        law.report()
+    return done
+
+
+class ExperimentRun(NamedTuple):
+    """An experiment run without ROS: its data, its law, what tripped the safety step
+    (None: nothing) and the safety step's state (its largest amplitudes, its detector)."""
+
+    data: RunData
+    law: object
+    trip: Optional[SafetyTrip]
+    safety: SafetyState
 
 
 def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,
                         on_step=None) -> Tuple[RunData, object]:
+    """(data, law) of :func:`run_experiment`."""
+    run = run_experiment(config, duration_s, compiled, on_step)
+    return run.data, run.law
+
+
+def run_experiment(config, duration_s: Optional[float] = None, compiled: bool = True,
+                   on_step=None, hold_after_ramp_s: float = 0.0) -> ExperimentRun:
     """Run an experiment (:class:`~pos_simulation.experiment.ExperimentConfig`) without ROS:
     the plant, controller and trajectory built from the params files and overrides its nodes
-    would load, with its Ts and seed; return (data, law). The same numbers as the nodes bit
+    would load, with its Ts and seed, and its safety step. The same numbers as the nodes bit
     for bit (``test/test_hostile.py``, the circle under a flood): for sweeps, tuning and
-    report variants.
+    report variants. ``hold_after_ramp_s`` [s]: after a trip, the run goes on this long
+    at 0 V once the ramp is done (to watch the stage settle; the nodes stop at once).
 
     Raises
     ------
@@ -115,7 +162,12 @@ def simulate_experiment(config, duration_s: Optional[float] = None, compiled: bo
     controller = values('controller', LAW_PARAMETERS,
                         {'switchable': True} if config.switchable else None)
     law = make_control_law(controller, ts)
+    safety = safety_state_from_values(controller, ts,
+                                      closed_loop=not isinstance(law, OpenLoop))
+    if hold_after_ramp_s > 0:
+        hold = np.zeros(int(round(hold_after_ramp_s / ts)))
+        safety = safety._replace(ramp=np.concatenate([safety.ramp, hold]))
     shape = shape_from_parameters(values('trajectory', SHAPE_PARAMETERS))
     data = simulate(plant, law, shape, config.duration_s if duration_s is None else duration_s,
-                    on_step=on_step, compiled=compiled)
-    return data, law
+                    on_step=on_step, compiled=compiled, safety=safety)
+    return ExperimentRun(data, law, safety_trip(safety, ts), safety)
