@@ -13,6 +13,11 @@ before the start signal are kept for it, checked and bounded
 ``/pos/events``. Retunable parameters can be set while running (``ros2 param set``); a bad
 value, or any change once the run is over, is refused with a one-line reason.
 Parameters: :mod:`pos_controller.parameters`.
+
+Every command passes the safety step (:mod:`pos_controller.safety`) after the law, as in
+the ROS-free loop (the same numbers bit for bit): once it trips, a ``safety_stop`` event
+(WARNING) names the cause and the node answers with the shaped ramp to 0 V; once the ramp is
+done, a ``safety_ramp_done`` event, and the node answers 0 V until the run's end.
 """
 
 import math
@@ -34,8 +39,10 @@ from pos_common.samples import SampleBlock, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, subscribe
 from pos_controller.laws import make_control_law
+from pos_controller.open_loop import OpenLoop
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
+from pos_controller.safety import safety_state_from_values, safety_step, safety_trip
 from pos_pointing_msgs.msg import ControllerSamples, DriveCommand, ReferenceChunk, TiltMeasurement
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -67,6 +74,9 @@ class ControllerNode(Node):
                            make_control_law(self.values, _VALIDATION_PERIOD_S))
         self._schedule = deque(_checked_schedule(self.values['retune_schedule']))
         self.law = None
+        self.safety = None
+        self._applied = np.empty(2)
+        self._ramp_reported = False
         self.total_steps = 0
         self.step_period_s = 0.0
         self.references = ReferenceBuffer()
@@ -146,6 +156,8 @@ class ControllerNode(Node):
         if period != signal.step_period_s or values != self.values:
             law = make_control_law(self.values, signal.step_period_s)  # another Ts, retuned
         self.law = law
+        self.safety = safety_state_from_values(self.values, signal.step_period_s,
+                                               closed_loop=not isinstance(law, OpenLoop))
         self.total_steps = signal.total_steps
         self.step_period_s = signal.step_period_s
         self.run_token = self.events.run_token = signal.run_token
@@ -259,6 +271,7 @@ class ControllerNode(Node):
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
                                if code in WARNING_EVENTS else SEVERITY_INFO)
+        u = self._safe(step, measured, u)
         if step == self.values['fault_injection.nan_command_step']:
             u = np.full(2, math.nan)
             self.events.report(step, 'fault_injected', f'the command of step {step} is sent '
@@ -273,6 +286,21 @@ class ControllerNode(Node):
             self._publish_samples()
             self.rejections.report_totals(self.member.step)
             self.member.finish()
+
+    def _safe(self, step: int, measured, u_law):
+        """The drive after the safety step (the law's until it trips), and its events."""
+        applied = self._applied
+        if safety_step(np.array(measured, dtype=float), np.asarray(u_law, dtype=float),
+                       self.safety, applied):
+            trip = safety_trip(self.safety, self.step_period_s)
+            self.events.report(step, 'safety_stop', f'safety stop: {trip.line()}; the drive '
+                               'ramps to 0 V', SEVERITY_WARNING)
+        if self.safety.status[0]['done'] and not self._ramp_reported:
+            self._ramp_reported = True
+            self.events.report(step, 'safety_ramp_done', f'the drive is at 0 V from step '
+                               f'{step} on (safety stop at step '
+                               f'{int(self.safety.status[0]["trip_step"])})', SEVERITY_WARNING)
+        return applied.copy()
 
     def _record(self, step, reference, measured, u, saturated, terms) -> None:
         row, columns = self.commands.row(step), self.commands.slices
