@@ -16,15 +16,20 @@ pytestmark = pytest.mark.nodes
 
 
 def test_if_the_envelope_trips_in_the_nodes_then_they_ramp_as_the_ros_free_loop(tmp_path):
-    """circle_pid_loaded for 0.05 s (its trip at step 34, the ramp done at step 58): the
+    """circle_pid_loaded for 0.05 s (its trip at step 34, the ramp done at step 57): the
     recorded drive and true tilt equal the ROS-free loop's held at 0 V after the ramp, bit
-    for bit; a safety_stop event names the envelope at step 34, safety_ramp_done follows."""
+    for bit; a safety_stop event names the envelope at step 34, safety_ramp_done follows;
+    the run ends with 'stopped safely at t = 0.0034 s', exit 0, as its file expects."""
     experiment = experiment_copy(tmp_path, 'circle_pid_loaded', duration_s=0.05,
                                  report_window_s=[0.0, 0.05],
                                  output_dir=str(tmp_path / 'runs'))
     result = subprocess.run([str(RUN), str(experiment), '--quiet', '--no-plots'],
                             capture_output=True, text=True, timeout=300)
     assert result.returncode == 0, result.stdout + result.stderr
+    assert result.stderr.strip().splitlines()[-1] == (
+        'run_experiment: stopped safely at t = 0.0034 s: tilt_envelope (axis y, 1326 urad), '
+        'the drive at 0 V from t = 0.0057 s'), result.stderr
+    assert 'complete      the recording holds every message' in result.stdout
     (bag,) = (tmp_path / 'runs').glob('circle_pid_loaded-*/circle_pid_loaded')
     recorded = decode_with_rosbags(bag)
     stopped = run_experiment(load_experiment(experiment))      # ends with the ramp
@@ -41,3 +46,18 @@ def test_if_the_envelope_trips_in_the_nodes_then_they_ramp_as_the_ros_free_loop(
     assert [(step, code) for step, code, _ in events] == [
         (34, 'safety_stop'), (done, 'safety_ramp_done')]
     assert events[0][2].startswith('safety stop: tilt_envelope (axis y, ')
+
+
+def test_if_an_experiment_not_expecting_it_stops_safely_then_it_fails_in_one_line(tmp_path):
+    """The same run without ``expect: stopped_safely``: exit 1 and one line naming the
+    cause; the recording still complete."""
+    experiment = experiment_copy(tmp_path, 'circle_pid_loaded', duration_s=0.02,
+                                 report_window_s=[0.0, 0.02], expect='completes',
+                                 output_dir=str(tmp_path / 'runs'))
+    result = subprocess.run([str(RUN), str(experiment), '--quiet', '--no-plots'],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 1, result.stdout + result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith('run_experiment')]
+    assert lines == ['run_experiment: SAFETY STOP at t = 0.0034 s: tilt_envelope (axis y, '
+                     '1326 urad), the drive at 0 V from t = 0.0057 s'], result.stderr
+    assert 'complete      the recording holds every message' in result.stdout

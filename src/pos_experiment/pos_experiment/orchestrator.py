@@ -134,6 +134,8 @@ class RunResult:
     plots: List[Path] = field(default_factory=list)
     usage: Dict[str, Tuple[float, int]] = field(default_factory=dict)
     """(CPU time [s], peak RSS [bytes]) per node role, from the nodes' last statuses."""
+    safety_stop: Optional[str] = None
+    """The controller's safety stop, if any: 'at t = … s: <cause> …' (its events)."""
 
     @property
     def ok(self) -> bool:
@@ -347,6 +349,11 @@ class Orchestrator:
                        f"{last_error_line(run_dir / 'logs' / 'recorder.log')}")
         summary = None
         plots: List[Path] = []
+        stop = None
+        try:
+            stop = safety_stop(bag_dir, self.config.sample_period_s)
+        except Exception as error:  # a damaged bag must not hide the run's own failure
+            failure = failure or f'cannot read the events of the recording: {error}'
         try:
             data = load_run(bag_dir)
             summary = summarize(data, self.config.report_window_s, self.config.metrics)
@@ -377,7 +384,29 @@ class Orchestrator:
             (run_dir / 'summary.yaml').write_text(
                 yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
         return RunResult(run_dir, bag_dir, summary, failure, wall, lost, plots=plots,
-                         usage=usage)
+                         usage=usage, safety_stop=stop)
+
+
+def safety_stop(bag_dir: Path, sample_period_s: float) -> Optional[str]:
+    """'at t = … s: <cause> (axis, value), the drive at 0 V from t = … s' from the
+    controller's ``safety_stop`` and ``safety_ramp_done`` events in the recording, or
+    None when the safety step did not trip."""
+    from pos_recording.bag import BagReader
+    trip = done = None
+    for item in BagReader(bag_dir).messages(['/pos/events']):
+        code = item.message.code
+        if code == 'safety_stop' and trip is None:
+            trip = item.message
+        elif code == 'safety_ramp_done' and done is None:
+            done = item.message
+    if trip is None:
+        return None
+    # The event's text: 'safety stop: <cause> (axis …, … urad) at t = … s (step …); …'
+    cause = trip.text.removeprefix('safety stop: ').split(' at t = ')[0]
+    line = f'at t = {trip.step * sample_period_s:.4f} s: {cause}'
+    if done is not None:
+        line += f', the drive at 0 V from t = {done.step * sample_period_s:.4f} s'
+    return line
 
 
 def print_result(result: RunResult, stream=sys.stdout) -> None:

@@ -1,7 +1,10 @@
 """``run_experiment EXPERIMENT.yaml``: run an experiment and print its summary.
 
 Exit status: 0 when the run completed and the recording holds every message; 1 when the
-run failed (a node died or stalled: the line says which) or lost messages; 2 for a bad
+run failed (a node died or stalled: the line says which), lost messages, or the safety
+step stopped the stage (``run_experiment: SAFETY STOP at t = …``) — 0 with ``stopped safely
+at t = …`` when the experiment file says ``expect: stopped_safely``, and 1 when such an
+experiment ran to its end without the stop; 2 for a bad
 experiment file or parameter (nothing is written); 130 after Ctrl-C (SIGINT) and 143 after
 SIGTERM, as shells expect (the nodes stopped, the bag closed and summarised).
 """
@@ -51,6 +54,17 @@ def main(argv=None) -> int:
         return 1 if result.started else 2
     if result.lost:
         print('run_experiment: FAILED: the recording lost messages', file=sys.stderr)
+        return 1
+    expected = config.expect == 'stopped_safely'
+    if result.safety_stop is not None:
+        if expected:
+            print(f'run_experiment: stopped safely {result.safety_stop}', file=sys.stderr)
+            return 0
+        print(f'run_experiment: SAFETY STOP {result.safety_stop}', file=sys.stderr)
+        return 1
+    if expected:
+        print('run_experiment: FAILED: expected to stop safely (expect: stopped_safely), '
+              'ran to its end', file=sys.stderr)
         return 1
     return 0
 
