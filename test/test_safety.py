@@ -31,7 +31,7 @@ class Oracle:
     """The safety step in numpy, written from the module's docstring, not its code."""
 
     def __init__(self, envelope=ENVELOPE, fn=FN, max_reading=0.01, ramp=None, detector=True,
-                 window=200, windows=6, growth=3.0, floor=5e-5):
+                 window=200, windows=8, growth=3.0, floor=5e-5):
         self.envelope, self.max_reading = envelope, max_reading
         half = math.pi * fn * TS
         self.cos, self.sin = math.cos(half), math.sin(half)
@@ -308,18 +308,18 @@ def test_detector_trips_on_a_growing_oscillation_when_the_hand_count_says():
     """×1.5 per 20 ms window at 300 Hz from 20 µrad: the rate term is about 300/710 of the
     tilt amplitude, so its peak at the end of window j (steps 200 j + 1 … 200 (j + 1): the
     rate needs two samples) is about 8.5 µrad · 1.5^(j+1). Window 0 is the first peak,
-    windows 1 … 6 rise: at the end of window 6 (step 1400) six rises, ×11 since window 0 (≥ 3)
-    and 145 µrad (≥ 50 µrad): the trip — while the tilt is 20 µrad · 1.5^7 = 342 µrad, a
-    quarter of the envelope."""
-    y = _growing(1.5, 9)
+    windows 1 … 8 rise: at the end of window 8 (step 1800) eight rises, ×26 since window 0
+    (≥ 3) and 327 µrad (≥ 50 µrad): the trip — while the tilt is 20 µrad · 1.5^9 = 769 µrad,
+    inside the envelope."""
+    y = _growing(1.5, 10)
     state = safety_state(TS, True)
     u = np.empty(2)
     for k in range(len(y)):
         safety_step(y[k], np.zeros(2), state, u)
     found = safety_trip(state, TS)
     assert found.cause == 'growing_oscillation' and found.axis == 0
-    assert found.step == 7 * 200
-    assert state.status[0]['peak_amplitude'][0] < 0.4 * ENVELOPE
+    assert found.step == 9 * 200
+    assert state.status[0]['peak_amplitude'][0] < 0.65 * ENVELOPE
     # The same signal in open loop: no detector, no trip (the envelope is not reached).
     state = safety_state(TS, False)
     for k in range(len(y)):

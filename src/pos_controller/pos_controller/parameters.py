@@ -185,7 +185,7 @@ PARAMETERS = SpecTable((
     ParamSpec('safety.oscillation.window_steps', 200,
               'Safety detector: steps per window of the peak of the rate term '
               '|theta_dot / wn| [steps]', 1, 1_000_000),
-    ParamSpec('safety.oscillation.windows', 6,
+    ParamSpec('safety.oscillation.windows', 8,
               'Safety detector: trip after the peak rose in this many windows in a row '
               '[-]', 1, 1000),
     ParamSpec('safety.oscillation.growth', 3.0,

@@ -30,9 +30,10 @@ Checks (``docs/safety.md`` has the figures):
   window of ``window_steps`` steps; the detector trips when the peak has risen in each of
   the last ``windows`` windows, by at least ``growth`` in all since the rise began, and is at
   least ``floor`` [rad]. A step's or a load change's ringing rises for a window or two and
-  decays; noise (2.3 µrad rms) stays far below the floor; an unstable loop grows window after
-  window (the unloaded PID on the loaded stage: at 0.12 s, 40 ms after its 92 Hz
-  oscillation passed the floor).
+  decays (the antenna's mount on circle_mvstc_load_switch: at most 5 windows in a row);
+  noise (2.3 µrad rms) stays far below the floor; an unstable loop grows window after window
+  (the unloaded PID on the loaded stage, its 92 Hz oscillation). It is for slow growth
+  below the envelope: a loop that grows within a window is the envelope's.
 
 Safe state: the drive held at the trip, u_trip (the last drive the stage was given, 0 V
 before any), goes to 0 V along u(j) = u_trip (1 + cos(π j / N)) / 2, j = 1 … N, N =
@@ -95,10 +96,12 @@ largest so far [rad]."""
 
 DETECTOR_AXIS = np.dtype([
     ('window_peak', np.float64), ('in_window', np.int64), ('last_peak', np.float64),
-    ('rising', np.int64), ('rise_base', np.float64), ('largest', np.float64)], align=True)
+    ('rising', np.int64), ('rise_base', np.float64), ('largest', np.float64),
+    ('most_rises', np.int64)], align=True)
 """One axis of the oscillation detector: the current window's peak and its steps so far,
 the last complete window's peak [rad], windows risen in a row, the peak the rise began
-from [rad], and the largest detector value so far [rad]."""
+from [rad], the largest detector value so far [rad] and the most windows risen in a row to
+a peak at or above the floor (the margin to ``windows``)."""
 
 
 class SafetyState(NamedTuple):
@@ -152,6 +155,8 @@ def _detect(axis_state, value, settings):
     else:
         axis_state.rising = 0
     axis_state.last_peak = peak
+    if peak >= settings.floor and axis_state.rising > axis_state.most_rises:
+        axis_state.most_rises = axis_state.rising
     axis_state.window_peak = 0.0
     axis_state.in_window = 0
     return (axis_state.rising >= settings.windows and peak >= settings.floor
