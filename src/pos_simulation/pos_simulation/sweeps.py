@@ -12,9 +12,14 @@ worst case over seeds rather than one draw:
 - model uncertainty: every path's gain, frequency and damping perturbed within ±10 %
   (``model_perturbation_percent``), 20 seeds, MVSTC and the PID, unloaded and loaded.
 
+The runs have the controller's safety step (:mod:`pos_controller.safety`), as the nodes: a
+run it stops ends when its ramp is done, counts as "stopped safely" and has no error
+figures.
+
 :func:`run_sweeps` returns the markdown of these tables; ``progress`` is told each run.
 """
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Tuple
@@ -23,7 +28,7 @@ import numpy as np
 
 from pos_analysis.metrics import tracking_error_stats
 from pos_simulation.experiment import ExperimentConfig, load_experiment
-from pos_simulation.simulation import simulate_experiment
+from pos_simulation.simulation import run_experiment
 
 __all__ = ['SweepRun', 'sweep_config', 'run_case', 'run_sweeps', 'MOUNT_TIMES_S',
            'ADAPT_EVERYTHING']
@@ -45,6 +50,8 @@ class SweepRun:
     errors_urad: Tuple[float, ...]
     event_codes: Tuple[str, ...]
     active: str
+    stopped_at_s: Optional[float] = None
+    """When the safety step stopped the run [s] (None: it ran to its end)."""
 
 
 def sweep_config(root: Path, experiment: str, seed: int, plant: Optional[Dict] = None,
@@ -65,8 +72,13 @@ def sweep_config(root: Path, experiment: str, seed: int, plant: Optional[Dict] =
 
 
 def run_case(config: ExperimentConfig, windows: Sequence[Tuple[float, float]]) -> SweepRun:
-    """Run ``config`` without ROS; the worst max |e| (both axes) over each window [s]."""
-    data, law = simulate_experiment(config)
+    """Run ``config`` without ROS; the worst max |e| (both axes) over each window [s] (NaN
+    for a run the safety step stopped)."""
+    data, law, trip, _ = run_experiment(config)
+    if trip is not None:
+        codes = tuple(code for code, _ in law.take_events())
+        return SweepRun(tuple(math.nan for _ in windows), codes + ('safety_stop',),
+                        getattr(law, 'active', 'pid'), trip.time_s)
     errors = []
     for window in windows:
         stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
@@ -77,16 +89,28 @@ def run_case(config: ExperimentConfig, windows: Sequence[Tuple[float, float]]) -
 
 
 def _summary(runs: List[SweepRun], index: int = 0) -> Tuple[float, float, int, int]:
-    """(worst, median max |e| [µrad], fallbacks, lost) over runs."""
-    values = np.array([run.errors_urad[index] for run in runs])
+    """(worst, median max |e| [µrad] of the runs not stopped safely (NaN: none), fallbacks,
+    lost) over runs; a run stopped safely counts as lost."""
+    values = np.array([run.errors_urad[index] for run in runs if run.stopped_at_s is None])
     fallbacks = sum('estimator_fallback' in run.event_codes for run in runs)
-    lost = int(np.sum(~np.isfinite(values) | (values > UNSTABLE_URAD)))
+    lost = int(np.sum(~np.isfinite(values) | (values > UNSTABLE_URAD))) + _stopped(runs)
+    if not len(values):
+        return math.nan, math.nan, fallbacks, lost
     return float(np.nanmax(values)), float(np.nanmedian(values)), fallbacks, lost
+
+
+def _stopped(runs: List[SweepRun]) -> int:
+    return sum(run.stopped_at_s is not None for run in runs)
+
+
+def _stopped_note(runs: List[SweepRun]) -> str:
+    stopped = _stopped(runs)
+    return f' ({stopped} stopped safely)' if stopped else ''
 
 
 def _number(value: float) -> str:
     if not np.isfinite(value):
-        return 'not finite'
+        return 'not finite' if not math.isnan(value) else '-'
     return f'{value:.1f}' if value < 1e4 else f'{value:.2g}'
 
 
@@ -99,7 +123,8 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
              'Each row runs an experiment file through `simulate_experiment`, which gives the '
              'same numbers as the nodes bit for bit (`test/test_hostile.py`); max |e| is '
              'true tilt minus reference, both axes. "lost": max |e| above '
-             f'{UNSTABLE_URAD:g} µrad on the 600 µrad circle.', '']
+             f'{UNSTABLE_URAD:g} µrad on the 600 µrad circle, or stopped safely (the '
+             'safety step: no error figures; worst and median are of the other runs).', '']
 
     lines += ['### The loaded stage over seeds', '',
               f'Circle, antenna mounted from the start, t ∈ [2, 4] s, seeds '
@@ -118,8 +143,8 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
                                      [(2.0, 4.0)]))
             worst, median, fallbacks, _ = _summary(runs)
             switches = sum(run.event_codes.count('model_switch') for run in runs)
-            lines.append(f'| {label} | {name} | {_number(worst)} | {_number(median)} | '
-                         f'{switches} | {fallbacks} |')
+            lines.append(f'| {label} | {name} | {_number(worst)}{_stopped_note(runs)} | '
+                         f'{_number(median)} | {switches} | {fallbacks} |')
 
     lines += ['', '### The antenna mounted mid-run', '',
               f'Circle (4 s), antenna mounted at t_m = {mount_times[0]}–{mount_times[-1]} s '
@@ -142,7 +167,7 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
                     {'hysteresis_model': model, 'antenna_load_at_s': mount}), windows))
             early, late = _summary(runs, 0)[0], _summary(runs, 1)[0]
             overall[name] = [max(overall[name][0], early), max(overall[name][1], late)]
-            cells += [_number(early), _number(late)]
+            cells += [_number(early) + _stopped_note(runs), _number(late)]
         lines.append(f'| {mount:.1f} | ' + ' | '.join(cells) + ' |')
     lines.append('| **worst** | ' + ' | '.join(f'**{_number(a)}** | **{_number(b)}**'
                                                for a, b in overall.values()) + ' |')
@@ -156,8 +181,11 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
         run = run_case(sweep_config(root, 'circle_mvstc_load_switch', seed,
                                     {'antenna_load_at_s': 30.0}, duration_s=34.0),
                        [(30.3, 34.0), (31.0, 34.0)])
-        lines.append(f'| {seed} | {_number(run.errors_urad[0])} | '
-                     f'{_number(run.errors_urad[1])} | {", ".join(run.event_codes) or "-"} |')
+        if run.stopped_at_s is not None:
+            cells = f'stopped safely at t = {run.stopped_at_s:.4f} s | -'
+        else:
+            cells = f'{_number(run.errors_urad[0])} | {_number(run.errors_urad[1])}'
+        lines.append(f'| {seed} | {cells} | {", ".join(run.event_codes) or "-"} |')
 
     lines += ['', '### Model uncertainty', '',
               'Every path\'s DC gain, natural frequency and damping ratio multiplied by a '
@@ -180,5 +208,5 @@ def run_sweeps(root: Path, progress: Callable[[str], None] = lambda text: None,
                                      [window]))
             worst, median, fallbacks, lost = _summary(runs)
             lines.append(f'| {stage} | {law} | {_number(worst)} | {_number(median)} | '
-                         f'{fallbacks} | {lost} of {len(runs)} |')
+                         f'{fallbacks} | {lost} of {len(runs)}{_stopped_note(runs)} |')
     return '\n'.join(lines) + '\n'
