@@ -20,6 +20,7 @@ import numpy as np
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
+from pos_controller.safety import safety_state, safety_step, trip
 from pos_simulation.simulation import simulate
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
@@ -63,6 +64,9 @@ def main() -> int:
             law.estimates_into(np.empty(len(estimates.parameters)
                                         + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
+    safety = safety_state(TS, True)       # the controller node's per-step call
+    safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))
+    trip(safety, 0, 0)
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))
