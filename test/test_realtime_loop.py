@@ -20,6 +20,7 @@ import pytest
 
 from harness import ROOT
 from pos_common.param_spec import params_file_values
+from pos_controller.safety import default_safety
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_plant_sim.plant import plant_config_from_file
@@ -141,7 +142,7 @@ def test_if_a_paced_block_runs_then_the_gil_is_released_meanwhile():
     timing = np.array([monotonic_ns() + 20_000_000, period_ns(TS, 1.0), 30_000])
     worker = threading.Thread(target=paced_pid, args=(
         0, steps, timing, _circle(steps), law.state, *arrays, lateness, missed,
-        stage.kernel_state(steps)))
+        stage.kernel_state(steps), default_safety(law, TS)))
     worker.start()
     partial = set()
     while worker.is_alive():
@@ -199,3 +200,26 @@ def test_if_deadline_stats_are_taken_then_they_are_the_hand_computed_ones():
     assert empty.steps == 0 and empty.missed == 0
     with pytest.raises(ValueError, match='equal length'):
         deadline_stats(np.zeros(3), np.zeros(2, dtype=bool))
+
+
+@pytest.mark.parametrize('control_law, pace, seed', [('pid', 'max', 1), ('pid', 1.0, 2),
+                                                      ('mvstc', 'max', 3)])
+def test_if_the_safety_step_trips_in_a_paced_run_then_it_stops_as_the_lockstep_run(
+        control_law, pace, seed):
+    """The unloaded tuning on the loaded stage (circle_pid_loaded's case) with one sample of
+    sensor delay the laws were not told of: the envelope trips; the paced run applies the
+    same safety step, so it ramps to 0 V and ends at the same step with the same numbers."""
+    from pos_controller.safety import safety_trip
+    steps = 2000
+    plant = _plant(seed, antenna_load_at_s=0.0, sensor_delay_steps=1)
+    lockstep_safety = default_safety(_law(control_law), TS)
+    expected = simulate(plant, _law(control_law), CIRCLE, steps * TS, safety=lockstep_safety)
+    law = _law(control_law)
+    safety = default_safety(law, TS)
+    run = run_paced(SimulatedStage(plant), law, _circle(steps), steps, pace=pace,
+                    block_steps=500, safety=safety)
+    tripped = safety_trip(safety, TS)
+    assert tripped is not None and tripped == safety_trip(lockstep_safety, TS)
+    assert len(expected.u_v) < steps                  # it stopped: the ramp reached 0 V
+    _assert_equal_to_lockstep(run, expected, len(expected.u_v))
+    assert np.all(run.u[-1] == 0.0)

@@ -22,6 +22,7 @@ from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
 from pos_realtime.loop import paced_empty, run_paced
 from pos_realtime.seam import SimulatedStage
+from pos_controller.safety import safety_state, safety_step, trip
 from pos_simulation.simulation import simulate
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.hysteresis import hysteresis_response
@@ -70,6 +71,9 @@ def main() -> int:
                                         + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
     paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
+    safety = safety_state(TS, True)       # the controller node's per-step call
+    safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))
+    trip(safety, 0, 0)
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop
     stage.advance((0.0, 0.0))
     stage.simulate(np.zeros((2, 2)))

@@ -18,13 +18,14 @@ switch (the supervised kernel returns early like ``run_supervised``), runs
 """
 
 from dataclasses import dataclass
-from typing import Union
+from typing import Optional, Union
 
 import numpy as np
 from numba import njit
 
 from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
+from pos_controller.safety import SafetyState, default_safety, safety_step
 from pos_controller.supervisor import SupervisedController
 from pos_plant_sim.kernels import plant_advance
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
@@ -78,40 +79,51 @@ def paced_empty(start, stop, timing, lateness, missed):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out, lateness,
-              missed, plant):
+              missed, plant, safety):
     """Steps ``start`` … ``stop`` − 1 of the PID on the plant, paced by ``timing``; truth,
-    measured, u_out (steps, 2), lateness (steps,) [ns], missed (steps,). Returns ``stop``."""
+    measured, u_out (steps, 2) (the drive applied, after the safety step), lateness (steps,)
+    [ns], missed (steps,). Returns ``stop``, or the next step's index once the safe ramp is
+    done."""
     u = np.empty(2)
+    applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
+    status = safety.status[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
         _record(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], plant)
+        safety_step(measured[k], u, safety, applied)
+        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+        plant_advance(applied[0], applied[1], plant)
         _end(k, timing, missed)
+        if status.done:
+            return k + 1
     return stop
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_supervised(start, stop, timing, reference, law_state, truth, measured, u_out,
-                     lateness, missed, plant):
+                     lateness, missed, plant, safety):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard, paced by ``timing``. Returns
-    early, after a step at which the guard tripped or MVSTC switched models, with the next
-    step's index (the caller runs ``law.report()``); ``stop`` when it ran to the end."""
+    early, after a step at which the guard tripped, MVSTC switched models or the safe ramp
+    was done, with the next step's index (the caller runs ``law.report()``); ``stop`` when
+    it ran to the end."""
     u = np.empty(2)
+    applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
     counts = law_state.counts[0]
+    status = safety.status[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
         _record(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        u_out[k, 0], u_out[k, 1] = u[0], u[1]
-        plant_advance(u[0], u[1], plant)
+        safety_step(measured[k], u, safety, applied)
+        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+        plant_advance(applied[0], applied[1], plant)
         _end(k, timing, missed)
-        if counts.trip_reason != 0 or counts.switched:
+        if counts.trip_reason != 0 or counts.switched or status.done:
             return k + 1
     return stop
 
@@ -152,7 +164,7 @@ def period_ns(sample_period_s: float, pace: Union[float, str]) -> int:
 def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
               pace: Union[float, str] = 1.0, block_steps: int = 1000,
               spin_ns: int = DEFAULT_SPIN_NS, timer_slack_ns: int = 1,
-              lead_ns: int = 1_000_000) -> PacedRun:
+              lead_ns: int = 1_000_000, safety: Optional[SafetyState] = None) -> PacedRun:
     """Run ``law`` (an :class:`~pos_controller.pid.IndependentPid` or a
     :class:`~pos_controller.supervisor.SupervisedController`) on the simulated ``stage`` for
     ``steps`` steps of ``reference`` ((steps + 1, 2) [rad], r(k) at row k), paced.
@@ -160,7 +172,9 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     Blocks of ``block_steps`` steps, each a compiled call without the GIL; the calling
     thread's timer slack is set to ``timer_slack_ns``
     (:func:`~pos_realtime.clock.set_timer_slack_ns`; None leaves it); step 0's deadline is
-    ``lead_ns`` after the call.
+    ``lead_ns`` after the call. ``safety`` is stepped after the law, as in
+    :func:`pos_simulation.simulation.simulate` (by default with its checks off); after a trip
+    the run ends at the step its safe ramp reached 0 V (the arrays are cut there).
 
     Raises
     ------
@@ -182,6 +196,8 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     else:
         raise ValueError(f'law {type(law).__name__}: the paced loop runs IndependentPid or '
                          'SupervisedController')
+    if safety is None:
+        safety = default_safety(law, ts, enabled=False)
     if timer_slack_ns is not None:
         set_timer_slack_ns(timer_slack_ns)
     truth, measured, u = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
@@ -189,13 +205,14 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     missed = np.zeros(steps, dtype=np.bool_)
     timing = np.array([monotonic_ns() + lead_ns, period, spin_ns], dtype=np.int64)
     done = 0
-    while done < steps:
+    status = safety.status[0]
+    while done < steps and not status['done']:
         stop = min(done + block_steps, steps)
         plant = stage.kernel_state(stop - done)
         done = kernel(done, stop, timing, reference, law.state, truth, measured, u,
-                      lateness, missed, plant)
+                      lateness, missed, plant, safety)
         if supervised:
             law.report()
     wall_s = (monotonic_ns() - timing[TIMING_T0]) / 1e9
-    return PacedRun(truth, measured, u, lateness, missed, int(timing[TIMING_T0]), period,
-                    wall_s)
+    return PacedRun(truth[:done], measured[:done], u[:done], lateness[:done], missed[:done],
+                    int(timing[TIMING_T0]), period, wall_s)
