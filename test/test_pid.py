@@ -240,5 +240,9 @@ def test_if_pid_design_computes_the_loop_then_it_equals_the_hand_built_closed_lo
         expected = np.max(np.abs(control.feedback(loop, 1).poles()))
         got = pid_design.loop_figures(gains_x, EQ27_PATHS_URAD['xx'], TS).pole_radius
         worst_axis = max(worst_axis, abs(got - expected) / expected)
-    assert worst_coupled < 1e-12 and worst_axis < 1e-9   # achieved: 6e-15, 8e-11 (roots)
+    # Achieved 6e-15 and 8e-11 (polynomial roots); the coupled one 4e-12 when the plant's
+    # discretisation is perturbed by 1e-12 in its last bits (make test-perturbed), which the
+    # hand-built matrix's own expm is not: 1e-9 holds on any CPU, and a wrong matrix entry
+    # moves the radius by far more.
+    assert worst_coupled < 1e-9 and worst_axis < 1e-9
     assert pid_design.coupled_pole_radius(*_shipped_gains(), TS) < 1.0
