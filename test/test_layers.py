@@ -7,7 +7,8 @@ loop (``pos_simulation``: experiment files, the loop, the sweeps, the offline PI
 the real-time core beside it (``pos_realtime``: the paced loop, the hardware seam);
 ``pos_experiment`` (the orchestrator) on top. Every package in ``src/`` has its layer here:
 a new one fails until it is placed. A package imports only packages below it (and
-``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it); no module imports
+``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it, ``pos_realtime``
+the lockstep loop's step parts of ``pos_simulation`` beside it); no module imports
 another package's node; the ROS-free packages and modules never import rclpy or a message
 package, not even through another module; a control law's tests never import the
 orchestrator.
@@ -31,8 +32,9 @@ LAYERS = {
     'pos_experiment': 5,
 }
 """Every package of ``src/`` and its layer (0: messages, no Python of its own)."""
-SIDEWAYS = {('pos_analysis', 'pos_recording')}
-"""Same-layer imports allowed: (importer, imported)."""
+SIDEWAYS = {('pos_analysis', 'pos_recording'), ('pos_realtime', 'pos_simulation')}
+"""Same-layer imports allowed: (importer, imported). The paced loop takes the lockstep
+loop's step parts (``record_step``, ``drive_step``), so the two run one step."""
 LAW_TESTS = ('test_pid.py', 'test_rls.py', 'test_mvstc.py', 'test_kernels.py',
              'test_simulation.py', 'test_fallback.py')
 """The control laws' tests (ROS-free): they run the laws and the ROS-free loop, never the

@@ -25,11 +25,11 @@ from numba import njit
 
 from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
-from pos_controller.safety import SafetyState, default_safety, safety_step
+from pos_controller.safety import SafetyState, default_safety
 from pos_controller.supervisor import SupervisedController
-from pos_plant_sim.kernels import plant_advance
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
+from pos_simulation.loop_kernels import drive_step, record_step
 
 __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
            'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN']
@@ -59,13 +59,6 @@ def _end(k, timing, missed):
     missed[k] = period > 0 and monotonic_ns() > timing[TIMING_T0] + (k + 1) * period
 
 
-@njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _record(out, k, truth, measured):
-    o = out[0]
-    truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
-    measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
-
-
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_empty(start, stop, timing, lateness, missed):
     """Steps ``start`` … ``stop`` − 1 of nothing but the deadline wait and the stamps: the
@@ -88,16 +81,13 @@ def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out,
     applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
-    status = safety.status[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
-        _record(plant.out, k, truth, measured)
+        record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        safety_step(measured[k], u, safety, applied)
-        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-        plant_advance(applied[0], applied[1], plant)
+        ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, missed)
-        if status.done:
+        if ramp_done:
             return k + 1
     return stop
 
@@ -114,16 +104,13 @@ def paced_supervised(start, stop, timing, reference, law_state, truth, measured,
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
     counts = law_state.counts[0]
-    status = safety.status[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
-        _record(plant.out, k, truth, measured)
+        record_step(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        safety_step(measured[k], u, safety, applied)
-        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-        plant_advance(applied[0], applied[1], plant)
+        ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, missed)
-        if counts.trip_reason != 0 or counts.switched or status.done:
+        if counts.trip_reason != 0 or counts.switched or ramp_done:
             return k + 1
     return stop
 

@@ -20,14 +20,25 @@ from pos_controller import pid, supervisor
 from pos_controller.safety import safety_step
 from pos_plant_sim.kernels import plant_advance
 
-__all__ = ['run_pid', 'run_supervised', 'run_open_loop']
+__all__ = ['run_pid', 'run_supervised', 'run_open_loop', 'record_step', 'drive_step']
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
-def _record(out, k, truth, measured):
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def record_step(out, k, truth, measured):
+    """Step k's true and measured tilt [rad] from the plant's outputs into row k."""
     o = out[0]
     truth[k, 0], truth[k, 1] = o.theta[0], o.theta[1]
     measured[k, 0], measured[k, 1] = o.measured[0], o.measured[1]
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def drive_step(k, measured, u, safety, applied, u_out, plant):
+    """The law's drive u [V] of step k through the safety step to the plant (the drive
+    applied into ``u_out[k]``); whether the safe ramp is done (the loop ends there)."""
+    safety_step(measured[k], u, safety, applied)
+    u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
+    plant_advance(applied[0], applied[1], plant)
+    return safety.status[0].done
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -38,14 +49,10 @@ def run_pid(steps, reference, law_state, truth, measured, u_out, plant, safety):
     applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
-    status = safety.status[0]
     for k in range(steps):
-        _record(plant.out, k, truth, measured)
+        record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        safety_step(measured[k], u, safety, applied)
-        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-        plant_advance(applied[0], applied[1], plant)
-        if status.done:
+        if drive_step(k, measured, u, safety, applied, u_out, plant):
             return k + 1
     return steps
 
@@ -56,15 +63,11 @@ def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
     """``steps`` steps of u = clip(K r(k+1)) on the plant. Returns the steps done."""
     u = np.empty(2)
     applied = np.empty(2)
-    status = safety.status[0]
     for k in range(steps):
-        _record(plant.out, k, truth, measured)
+        record_step(plant.out, k, truth, measured)
         for axis in range(2):
             u[axis] = min(max(gains[axis] * reference[k + 1, axis], -limit), limit)
-        safety_step(measured[k], u, safety, applied)
-        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-        plant_advance(applied[0], applied[1], plant)
-        if status.done:
+        if drive_step(k, measured, u, safety, applied, u_out, plant):
             return k + 1
     return steps
 
@@ -82,13 +85,10 @@ def run_supervised(start, steps, reference, truth, measured, u_out, law_state, p
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(10)
     counts = law_state.counts[0]
-    status = safety.status[0]
     for k in range(start, steps):
-        _record(plant.out, k, truth, measured)
+        record_step(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
-        safety_step(measured[k], u, safety, applied)
-        u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-        plant_advance(applied[0], applied[1], plant)
-        if counts.trip_reason != 0 or counts.switched or status.done:
+        ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
+        if counts.trip_reason != 0 or counts.switched or ramp_done:
             return k + 1
     return steps
