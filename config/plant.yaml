@@ -12,6 +12,8 @@
     amplifier_slew_rate_v_per_s: 0.0   # 0 = unlimited
     bias_voltage_v: 60.0
     stack_voltage_max_v: 120.0
+    # Command-to-stage latency (whole periods and a fraction; docs/stage.md): 0 = none.
+    drive_delay_s: 0.0
     # Hysteresis of each stack: none, bouc_wen or prandtl_ishlinskii, calibrated so a
     # quasi-static full-stroke cycle has this ratio and keeps Eq. 27's average gain.
     # Measured through the plant (docs/stage.md): Bouc-Wen 13.0 % full / 8.1 % at +/-20 % stroke;

@@ -2,7 +2,8 @@
 
 From each recorded state of runs over seeds 1–10 and every configuration the stage has
 (hysteresis none / Bouc-Wen / Prandtl-Ishlinskii, creep on and off, base vibration tones
-and noise, sensor noise, quantisation, delay 0 and 3, the antenna mounted mid-run, the
+and noise, sensor noise, quantisation, delay 0 and 3, a drive delay of a fraction of a period,
+of whole periods and of both, the antenna mounted mid-run, the
 amplifier's bandwidth and slew, commands beyond the limit and non-finite), the oracle's
 next step equals the compiled one within 1e-9 of each signal's largest value in the run.
 """
@@ -35,8 +36,14 @@ CONFIGURATIONS = {
     'prandtl_ishlinskii_switch': {'hysteresis_model': 'prandtl_ishlinskii',
                                   'sensor_quantization_m': 2e-9, 'sensor_delay_steps': 3,
                                   'antenna_load_at_s': 0.005},
+    'drive_delay_fraction': {'hysteresis_model': 'bouc_wen', 'drive_delay_s': 3.7e-5},
+    'drive_delay_periods_and_fraction': dict(VIBRATION, hysteresis_model='none',
+                                             drive_delay_s=2.35e-4, creep_per_decade=0.02,
+                                             antenna_load_at_s=0.005),
+    'drive_delay_whole_periods': {'hysteresis_model': 'prandtl_ishlinskii',
+                                  'drive_delay_s': 3e-4, 'sensor_delay_steps': 2},
 }
-STATE = ('x', 'swing', 'hysteresis', 'lags', 'ring')
+STATE = ('x', 'swing', 'hysteresis', 'lags', 'ring', 'inputs')
 SIGNALS = ('theta', 'omega', 'measured', 'readings', 'disturbance', 'u_applied',
            'u_effective', 'stack_voltage') + STATE
 

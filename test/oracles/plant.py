@@ -12,6 +12,7 @@ the tests compare it with the compiled step within 1e-9 of each signal's size.
     h_c    = h + w_c (Σ_i ℓ_i − ℓ_0/2 − ℓ_n/2),  ℓ ← h + (ℓ − h) e^{−Ts/τ}    creep
     u_eff  = [h_1 − h_2, h_3 − h_4] / (2 G)
     x      ← Ad x + Bd u_eff                                      Eq. 27, unloaded or loaded
+             delayed by n periods and τ: Ad x + Bd u_eff(k−n) + Bd_late u_eff(k−n−1)
     θ      = C x + d,  d = Σ_i a_i sin(2π f_i k Ts + φ_i) + n_d
     r      = d0 ± (L/2) sin θ + σ n,  quantised to q, delayed
     θ_m    = asin(clip((r_a − r_b) / L, ±1))
@@ -109,9 +110,19 @@ def step(p, u):
         h, lags = creep(h, lags, p['decay'], s['creep_weight'])
     u_eff = np.array([h[0] - h[1], h[2] - h[3]]) / (2 * s['gain'])
     model = int(n['step'] >= s['load_step'])
-    x = p['ad'][model] @ p['x'] + p['bd'][model] @ u_eff
+    inputs = p['inputs'].copy()
+    if s['drive_delayed']:
+        # The past inputs by step: slot k % (n + 2) holds u_eff(k).
+        k, periods, length = int(n['step']), int(s['drive_delay']), len(inputs)
+        inputs[k % length] = u_eff
+        now, before = inputs[(k - periods) % length], inputs[(k - periods - 1) % length]
+        x = (p['ad'][model] @ p['x'] + p['bd'][model] @ now
+             + p['bd_late'][model] @ before)
+    else:
+        x = p['ad'][model] @ p['x'] + p['bd'][model] @ u_eff
     out, ring = observe(p, n['step'] + 1, x, p['ring'], n['ring_at'], n['noise_row'],
                         n['vibration_row'])
-    out.update(x=x, swing=swing, hysteresis=state, lags=lags, ring=ring, u_effective=u_eff,
+    out.update(x=x, swing=swing, hysteresis=state, lags=lags, ring=ring, inputs=inputs,
+               u_effective=u_eff,
                u_applied=swing / s['gain'], stack_voltage=stacks)
     return out

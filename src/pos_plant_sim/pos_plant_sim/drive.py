@@ -82,6 +82,7 @@ class DriveConfig:
     amplifier_slew_rate_v_per_s: float
     bias_voltage_v: float
     stack_voltage_max_v: float
+    drive_delay_s: float
     hysteresis: HysteresisConfig = field(default_factory=HysteresisConfig)
     creep: CreepConfig = field(default_factory=CreepConfig)
 

@@ -31,13 +31,16 @@ HYSTERESIS = np.dtype([
 """A calibrated hysteresis model's settings."""
 
 SETTINGS = np.dtype([
-    ('load_step', 'i8'), ('delay', 'i8'),
+    ('load_step', 'i8'), ('delay', 'i8'), ('drive_delay', 'i8'), ('drive_delayed', 'b1'),
+    ('drive_late', 'b1'),
     ('creep', 'b1'), ('vibration', 'b1'), ('vibration_noise', 'b1'), ('sensor_noise', 'b1'),
     ('quantised', 'b1'),
     ('u_limit', 'f8'), ('gain', 'f8'), ('lowpass', 'f8'), ('max_swing_step', 'f8'),
     ('bias', 'f8'), ('v_max', 'f8'), ('creep_weight', 'f8'), ('baseline', 'f8'),
     ('standoff', 'f8'), ('noise_rms', 'f8'), ('quantum', 'f8'), ('ts', 'f8')], align=True)
-"""The stage's settings (SI; ``load_step`` 2**62 = never)."""
+"""The stage's settings (SI; ``load_step`` 2**62 = never; ``delay`` the sensors' whole
+periods; ``drive_delay`` the drive's whole periods n, ``drive_delayed`` whether the drive is
+delayed at all, ``drive_late`` whether by a fraction τ of a period too)."""
 
 COUNTS = np.dtype([('step', 'i8'), ('ring_at', 'i8'), ('noise_row', 'i8'),
                    ('vibration_row', 'i8'), ('rejected', 'i8'), ('last_u', 'f8', (2,))],
@@ -56,7 +59,9 @@ class PlantState(NamedTuple):
 
     x: np.ndarray                # (8,) Eq. 27 state: each path's tilt and tilt rate
     ad: np.ndarray               # (2, 8, 8) unloaded, loaded
-    bd: np.ndarray               # (2, 8, 2)
+    bd: np.ndarray               # (2, 8, 2) input u(k − n) (Γ(Ts − τ) with a drive delay τ)
+    bd_late: np.ndarray          # (2, 8, 2) input u(k − n − 1) over [0, τ) (zero if τ = 0)
+    inputs: np.ndarray           # (n + 2, 2) past effective inputs u_eff [V], slot k % (n + 2)
     c: np.ndarray                # (2, 2, 8) tilt
     c_rate: np.ndarray           # (2, 2, 8) tilt rate
     swing: np.ndarray            # (2,) amplifier output swing [V]
@@ -215,16 +220,24 @@ def _observe(x, c, c_rate, ring, tone_amplitude, tone_frequency, tone_phase, sen
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def plant_advance(u_x, u_y, plant):
     """Apply u [V] over one period (step k → k+1), then observe step k+1. A command with
-    a non-finite value is rejected: the last valid one is applied (0 V before any)."""
-    _advance(u_x, u_y, plant.x, plant.ad, plant.bd, plant.swing, plant.hysteresis,
-             plant.thresholds, plant.model, plant.lags, plant.decay, plant.settings,
-             plant.counts, plant.out, plant.scratch)
+    a non-finite value is rejected: the last valid one is applied (0 V before any).
+
+    With a drive delay of n periods and a fraction τ (``drive_delay_s``), the drive chain's
+    output u_eff(k) reaches Eq. 27 n periods and τ later: over step k the input is
+    u_eff(k − n − 1) on [0, τ) and u_eff(k − n) on [τ, Ts) (zero before step 0), exact for the
+    held input (:func:`pos_stage_model.model.path_zoh_delayed`). The drive chain itself
+    (amplifier, stacks, hysteresis, creep) is discrete in the steps, so delaying its output
+    is delaying the command. ``u_applied`` and the stack voltages are the chain's, undelayed.
+    """
+    _advance(u_x, u_y, plant.x, plant.ad, plant.bd, plant.bd_late, plant.inputs, plant.swing,
+             plant.hysteresis, plant.thresholds, plant.model, plant.lags, plant.decay,
+             plant.settings, plant.counts, plant.out, plant.scratch)
     plant_observe(plant)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _advance(u_x, u_y, x, ad, bd, swing, hysteresis, thresholds, model, lags, decay, settings,
-             counts, out, scratch):
+def _advance(u_x, u_y, x, ad, bd, bd_late, inputs, swing, hysteresis, thresholds, model, lags,
+             decay, settings, counts, out, scratch):
     s, n, o = settings[0], counts[0], out[0]
     last_u = n.last_u
     if math.isfinite(u_x) and math.isfinite(u_y):
@@ -264,14 +277,29 @@ def _advance(u_x, u_y, x, ad, bd, swing, hysteresis, thresholds, model, lags, de
     u_eff_x = (h[0] - h[1]) / twice_gain
     u_eff_y = (h[2] - h[3]) / twice_gain
     loaded = 1 if n.step >= s.load_step else 0
+    in_x, in_y = u_eff_x, u_eff_y
+    late_x = late_y = 0.0
+    if s.drive_delayed:
+        # Slot k % L holds u_eff(k), L = n + 2: u_eff(k − n) is in slot (k + 2) % L and
+        # u_eff(k − n − 1) in (k + 1) % L (zeros before step 0).
+        length = inputs.shape[0]
+        inputs[n.step % length, 0], inputs[n.step % length, 1] = u_eff_x, u_eff_y
+        now, before = (n.step + 2) % length, (n.step + 1) % length
+        in_x, in_y = inputs[now, 0], inputs[now, 1]
+        late_x, late_y = inputs[before, 0], inputs[before, 1]
     state = scratch[8:16]
     for i in range(8):
         acc = ad[loaded, i, 0] * x[0]
         for j in range(1, 8):
             acc += ad[loaded, i, j] * x[j]
-        drive = bd[loaded, i, 0] * u_eff_x
-        drive += bd[loaded, i, 1] * u_eff_y
+        drive = bd[loaded, i, 0] * in_x
+        drive += bd[loaded, i, 1] * in_y
         state[i] = acc + drive
+    if s.drive_late:        # the part of the step still driven by the previous input
+        for i in range(8):
+            late = bd_late[loaded, i, 0] * late_x
+            late += bd_late[loaded, i, 1] * late_y
+            state[i] = state[i] + late
     for i in range(8):
         x[i] = state[i]
     o.u_applied[0] = swing[0] / gain

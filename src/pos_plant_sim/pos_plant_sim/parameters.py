@@ -30,6 +30,10 @@ PARAMETERS = SpecTable((
               'Amplifier output slew-rate limit [V/s]; 0 = unlimited', 0.0, 1e9),
     ParamSpec('bias_voltage_v', 60.0, 'PZT stack bias voltage [V]', 0.0, 1000.0),
     ParamSpec('stack_voltage_max_v', 120.0, 'PZT stack voltage upper limit [V]', 1.0, 1000.0),
+    ParamSpec('drive_delay_s', 0.0,
+              "Delay from a command to the stage's input changing: whole periods and a "
+              'fraction of one, the input held at the previous command until then (a real '
+              "loop's I/O latency) [s]", 0.0, 0.01),
     ParamSpec('hysteresis_model', 'none', 'PZT stack hysteresis model',
               choices=HYSTERESIS_MODELS),
     ParamSpec('hysteresis_ratio', 0.13,

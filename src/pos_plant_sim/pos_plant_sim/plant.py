@@ -7,6 +7,7 @@ One step of the lockstep loop, with x the 8-state realisation of Eq. 27
     θ_m(k)    = sensors(θ(k))             measured tilt [rad] (:class:`SensorConfig`)
     u_eff(k)  = drive(u(k))               saturation, amplifier, stacks, hysteresis, creep
     x(k+1)    = Ad x(k) + Bd u_eff(k)
+                (a drive delay of n periods and τ: Ad x(k) + Bd u_eff(k−n) + Bd_late u_eff(k−n−1))
 
 θ(k) does not depend on u(k) (Eq. 27 is strictly proper), so the measurement of step k is
 available before the command for step k is computed.
@@ -33,7 +34,7 @@ from pos_plant_sim.kernels import (COUNTS, OUTPUTS, SETTINGS, PlantState, plant_
                                    plant_observe, plant_run)
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
 from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
-                                   random_path_scales, scaled_model)
+                                   random_path_scales, scaled_model, split_delay)
 from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
@@ -155,11 +156,13 @@ class StagePlant:
         ts = config.sample_period_s
         nominal = eq27_model()
         scales = config.effective_path_scales()
+        drive_periods, drive_fraction_s = split_delay(config.drive.drive_delay_s, ts)
         # Loaded from the nominal stage, then perturbed: the antenna scales this stage's
         # frequencies, so a stiffer path stays stiffer once loaded.
-        self.unloaded_model = discretize(scaled_model(nominal, scales), ts)
+        self.unloaded_model = discretize(scaled_model(nominal, scales), ts, drive_fraction_s)
         self.loaded_model = discretize(scaled_model(
-            loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts)
+            loaded_model(nominal, config.antenna.loaded_frequency_hz), scales), ts,
+            drive_fraction_s)
         models = (self.unloaded_model, self.loaded_model)
         sensor_seed, vibration_seed = np.random.SeedSequence(config.seed).spawn(2)
         vibration, rng = config.disturbance, np.random.default_rng(vibration_seed)
@@ -182,6 +185,7 @@ class StagePlant:
         load_step = config.load_step
         settings[0] = (
             2**62 if load_step == math.inf else int(load_step), s.delay_steps,   # 2**62: never
+            drive_periods, d.drive_delay_s > 0, drive_fraction_s > 0,
             d.creep.per_decade > 0, vibration.enabled, vibration.noise_rms_rad > 0,
             s.noise_rms_m > 0,
             s.quantization_m > 0, d.u_limit_v, d.amplifier_gain, lowpass, max_swing_step,
@@ -191,7 +195,8 @@ class StagePlant:
         out[0]['stack_voltage'] = d.bias_voltage_v
         self.state = PlantState(
             x=np.zeros(8), ad=np.array([m.ad for m in models]),
-            bd=np.array([m.bd for m in models]), c=np.array([m.c for m in models]),
+            bd=np.array([m.bd for m in models]), bd_late=np.array([m.bd_late for m in models]),
+            inputs=np.zeros((drive_periods + 2, 2)), c=np.array([m.c for m in models]),
             c_rate=np.array([m.c_rate for m in models]), swing=np.zeros(2),
             hysteresis=self.hysteresis.initial_state(), thresholds=thresholds,
             model=hysteresis_model, lags=np.zeros((4, len(decay))), decay=decay,

@@ -41,8 +41,8 @@ from pos_stage_model.units import URAD
 __all__ = [
     'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED', 'STAGE_RANGE_RAD',
     'LOADED_FREQUENCY_HZ', 'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model',
-    'path_zoh', 'discretize', 'path_zoh_coefficients', 'loaded_model', 'scaled_model',
-    'PathScales', 'random_path_scales',
+    'path_zoh', 'path_zoh_delayed', 'split_delay', 'discretize', 'path_zoh_coefficients',
+    'loaded_model', 'scaled_model', 'PathScales', 'random_path_scales',
 ]
 
 PATHS = ('xx', 'xy', 'yx', 'yy')
@@ -134,12 +134,19 @@ class ContinuousStageModel:
 class DiscreteStageModel:
     """ZOH-discretised stage: x(k+1) = Ad x(k) + Bd u(k), θ(k) = C x(k), ω(k) = C_rate x(k).
 
+    With an input delay of a fraction τ of the period (:func:`discretize`'s
+    ``input_delay_s``), the input changes τ into the step: x(k+1) = Ad x(k) + Bd u(k) +
+    Bd_late u(k − 1), Bd = Γ(Ts − τ) and Bd_late = e^{A(Ts − τ)} Γ(τ), Γ(t) = ∫₀ᵗ e^{Aσ} dσ B
+    (:func:`path_zoh_delayed`); without one Bd_late is zero.
+
     Attributes
     ----------
-    ad, bd, c, c_rate : ndarray
-        Shapes (8, 8), (8, 2), (2, 8), (2, 8); tilt in rad, u in V.
+    ad, bd, c, c_rate, bd_late : ndarray
+        Shapes (8, 8), (8, 2), (2, 8), (2, 8), (8, 2); tilt in rad, u in V.
     sample_period_s : float
         Ts [s].
+    input_delay_s : float
+        τ [s], in [0, Ts).
     """
 
     ad: np.ndarray
@@ -147,6 +154,12 @@ class DiscreteStageModel:
     c: np.ndarray
     c_rate: np.ndarray
     sample_period_s: float
+    bd_late: np.ndarray = None
+    input_delay_s: float = 0.0
+
+    def __post_init__(self):
+        if self.bd_late is None:
+            object.__setattr__(self, 'bd_late', np.zeros_like(self.bd))
 
 
 def eq27_model(gain_scale: float = URAD) -> ContinuousStageModel:
@@ -192,23 +205,65 @@ def path_zoh(path: SecondOrderPath, sample_period_s: float
     return ad, bd
 
 
-def discretize(model: ContinuousStageModel, sample_period_s: float) -> DiscreteStageModel:
+def path_zoh_delayed(path: SecondOrderPath, sample_period_s: float, delay_s: float
+                     ) -> Tuple[Tuple[Tuple[float, float], Tuple[float, float]],
+                                Tuple[float, float], Tuple[float, float]]:
+    """Exact ZOH of one path whose input changes ``delay_s`` = τ ∈ [0, Ts) into the step
+    (held at the previous value until then): y over the step is driven by u(k − 1) on
+    [0, τ) and u(k) on [τ, Ts), so x(k+1) = Ad x(k) + b u(k) + b_late u(k − 1) with
+    b = Γ(Ts − τ) and b_late = e^{A(Ts − τ)} Γ(τ) (Γ(t) = ∫₀ᵗ e^{Aσ} dσ B; b + b_late = Γ(Ts)).
+    Closed forms of :func:`path_zoh` at Ts, Ts − τ and τ; scalar ``math`` only.
+
+    Returns
+    -------
+    (ad, b, b_late) in the path's units; at τ = 0, :func:`path_zoh`'s (ad, bd) and (0, 0).
+    """
+    ad, bd = path_zoh(path, sample_period_s)
+    if delay_s == 0.0:
+        return ad, bd, (0.0, 0.0)
+    ((e00, e01), (e10, e11)), now = path_zoh(path, sample_period_s - delay_s)
+    g0, g1 = path_zoh(path, delay_s)[1]
+    return ad, now, (e00 * g0 + e01 * g1, e10 * g0 + e11 * g1)
+
+
+def split_delay(delay_s: float, sample_period_s: float) -> Tuple[int, float]:
+    """A delay [s] as (whole periods n, the fraction τ [s] in [0, Ts)). A delay within 1e-9
+    of a period of a whole number counts as whole (3e-4 / 1e-4 is 2.9999999999999996)."""
+    periods = delay_s / sample_period_s
+    whole = round(periods)
+    if abs(periods - whole) < 1e-9:
+        return int(whole), 0.0
+    whole = math.floor(periods)
+    return int(whole), delay_s - whole * sample_period_s
+
+
+def discretize(model: ContinuousStageModel, sample_period_s: float,
+               input_delay_s: float = 0.0) -> DiscreteStageModel:
     """ZOH-discretise a continuous stage model at Ts = ``sample_period_s`` [s], path by path
-    (:func:`path_zoh`; the 8-state matrices are block diagonal in ``PATHS`` order).
+    (:func:`path_zoh`; the 8-state matrices are block diagonal in ``PATHS`` order), the input
+    delayed by ``input_delay_s`` = τ ∈ [0, Ts) within the step (:func:`path_zoh_delayed`;
+    whole periods of delay are the caller's: a line of past inputs).
 
     Under ``POS_PERTURB_LAST_BITS`` (:mod:`pos_stage_model.perturbation`) Ad and Bd are
     perturbed by that relative amount, as another CPU's rounding would.
     """
+    if not 0.0 <= input_delay_s < sample_period_s:
+        raise StageModelError(f'input_delay_s = {input_delay_s!r}: must be in [0, Ts = '
+                              f'{sample_period_s!r}) s')
     _, _, c, c_rate = model.matrices()
     ad = np.zeros((8, 8))
     bd = np.zeros((8, 2))
+    bd_late = np.zeros((8, 2))
     for index, name in enumerate(PATHS):
-        block, column = path_zoh(model.paths[name], sample_period_s)
-        i = 2 * index
+        block, column, late = path_zoh_delayed(model.paths[name], sample_period_s,
+                                               input_delay_s)
+        i, j = 2 * index, 0 if name[1] == 'x' else 1
         ad[i:i + 2, i:i + 2] = block
-        bd[i:i + 2, 0 if name[1] == 'x' else 1] = column
+        bd[i:i + 2, j] = column
+        bd_late[i:i + 2, j] = late
     return DiscreteStageModel(perturb_last_bits(ad, 'plant.ad'), perturb_last_bits(bd, 'plant.bd'),
-                              c, c_rate, sample_period_s)
+                              c, c_rate, sample_period_s,
+                              perturb_last_bits(bd_late, 'plant.bd_late'), input_delay_s)
 
 
 def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
