@@ -28,12 +28,12 @@ import numpy as np
 from scipy.optimize import NonlinearConstraint, differential_evolution
 
 from pos_controller.pid import PidGains
-from pos_stage_model.model import (EQ27_PATHS_URAD, SecondOrderPath, discretize, eq27_model,
-                                   path_zoh_coefficients)
+from pos_simulation.delay_margin import closed_loop_radius
+from pos_stage_model.model import EQ27_PATHS_URAD, SecondOrderPath, path_zoh_coefficients
 from pos_stage_model.response import path_response
 from pos_stage_model.units import URAD
 
-__all__ = ['LoopFigures', 'pid_response', 'loop_figures', 'coupled_pole_radius',
+__all__ = ['LoopFigures', 'pid_response', 'loop_figures', 'coupled_pole_radius', 'pid_controller',
            'PAPER_GAINS', 'paper_gains',
            'tune_axis', 'CIRCLE_FREQUENCY_HZ', 'MAX_PEAK_SENSITIVITY', 'frequency_grid']
 
@@ -118,14 +118,20 @@ def loop_figures(gains: PidGains, path: SecondOrderPath, sample_period_s: float,
                        _pole_radius(gains, path, sample_period_s))
 
 
-def coupled_pole_radius(gains_x: PidGains, gains_y: PidGains, sample_period_s: float) -> float:
-    """Spectral radius of the full 2×2 discrete loop: both PIDs on all four paths of
-    Eq. 27's exact ZOH."""
+def pid_controller(gains_x: PidGains, gains_y: PidGains,
+                   sample_period_s: float) -> control.StateSpace:
+    """Both axes' PIDs as one discrete 2 × 2 controller, error [rad] → u [V]."""
     ts = sample_period_s
-    model = discretize(eq27_model(), ts)
-    plant = control.ss(model.ad, model.bd, model.c, np.zeros((2, 2)), ts)
-    pids = control.append(*(control.tf2ss(_pid_tf(gains, ts)) for gains in (gains_x, gains_y)))
-    return float(np.max(np.abs(control.feedback(plant * pids, np.eye(2)).poles())))
+    return control.append(*(control.tf2ss(_pid_tf(gains, ts)) for gains in (gains_x, gains_y)))
+
+
+def coupled_pole_radius(gains_x: PidGains, gains_y: PidGains, sample_period_s: float,
+                        delay_s: float = 0.0) -> float:
+    """Spectral radius of the full 2×2 discrete loop: both PIDs on all four paths of
+    Eq. 27's exact ZOH, the drive ``delay_s`` [s] late
+    (:func:`pos_simulation.delay_margin.closed_loop_radius`)."""
+    return closed_loop_radius(pid_controller(gains_x, gains_y, sample_period_s),
+                              sample_period_s, delay_s)
 
 
 _BOUNDS = ((-3.0, 6.0),     # log10 Kp [V/rad] (P small or off: Kp = 10^x − 10^-3 ≥ 0)
