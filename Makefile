@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
-.PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid \
+.PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid delay-margins \
 	experiments report docs bench soak clean design-data design-data-check
 
 setup:
@@ -104,6 +104,10 @@ docs:
 
 tune-pid: setup
 	@$(ENV) python tools/tune_pid.py
+
+# The shipped closed-loop experiments' delay margins (docs/latency.md; about ten seconds).
+delay-margins: setup
+	@$(ENV) python tools/delay_margins.py
 
 clean:
 	rm -rf build install log .venv
