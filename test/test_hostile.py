@@ -10,7 +10,9 @@ members' readers by DDS identity: docs/safety.md). In the same run two foreign p
 read every suite topic with RELIABLE + KEEP_ALL, one taking about 50 messages a second (a
 careless debugging script), one never taking anything (a tool stopped in a debugger): with
 keep-all writers they held the plant's measurement back until its publish failed (the run
-died near step 10,000); the writers now keep a bounded history (pos_common.topics). The run
+died near step 10,000: the 10,001st publish to a reader that takes nothing is refused,
+pos_common.topics); the writers now keep a bounded history. The run is 12,000 steps, 2,000
+past that point, so a keep-all writer fails it again (checked by putting one back). The run
 finishes, the recording holds every message, and its recorded truth, measurements, commands
 and aimed reference equal the ROS-free loop's bit for bit — which also makes every ROS-free
 test speak for the nodes — and the rejections are in the bag as events and as counts. Other
@@ -82,8 +84,9 @@ FOREIGN_READERS = {'slow_reader': 'slow', 'stalled_reader': 'never'}
 def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_for_bit(
         harness, tmp_path):
     """The flood and the lagging readers in one run (see the module docstring)."""
-    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=1.5,
-                                 report_window_s=[1.0, 1.5], seed=7,
+    # 12,000 steps: past the 10,001st publish a keep-all writer refuses (module docstring).
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=1.2,
+                                 report_window_s=[1.0, 1.2], seed=7,
                                  output_dir=str(tmp_path / 'runs'))
     for name, mode in FOREIGN_READERS.items():
         harness.run(name, [sys.executable, str(FOREIGN_READER), name, mode])
@@ -103,9 +106,11 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                                start_new_session=True)
     try:
+        # Ten attacks a second (each ten messages): every node rejects hundreds through the
+        # run, past the events' rate limit, without the flood's own cost slowing the run more.
         while process.poll() is None:
             stranger.attack()
-            harness.spin_for(0.02)
+            harness.spin_for(0.1)
         output = process.stdout.read()
         assert process.returncode == 0, output
     finally:
@@ -131,7 +136,7 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
             named = text.split('readers not of this run: ')[1].split(' (')[0].split(', ')
             assert set(named) <= strangers, text
     nodes = decode_with_rosbags(bag)
-    assert len(nodes['u']) == len(nodes['aimed']) == 15000
+    assert len(nodes['u']) == len(nodes['aimed']) == 12000
     data, law = simulate_experiment(load_experiment(experiment))
     assert law.active == 'mvstc' and not law.events
     np.testing.assert_array_equal(nodes['truth'], data.truth_rad)
@@ -139,10 +144,10 @@ def test_if_a_stranger_floods_every_topic_then_the_run_is_the_ros_free_loop_bit_
     np.testing.assert_array_equal(nodes['u'], data.u_v)
     # The controller aims at r((k+1) Ts): its recorded reference at step k is the shape's
     # value one step ahead, exactly.
-    ahead = Ellipse(600e-6, 600e-6, 1.0, 0.0).sample(np.arange(1, 15001) * 1e-4)
+    ahead = Ellipse(600e-6, 600e-6, 1.0, 0.0).sample(np.arange(1, 12001) * 1e-4)
     np.testing.assert_array_equal(nodes['aimed'], np.column_stack(ahead))
     assert set(read_signals(bag).command['source'][:, 0]) == {DriveCommand.SOURCE_MVSTC}
-    assert '(5000 samples)' in output                    # steps 10000 .. 14999
+    assert '(2000 samples)' in output                    # steps 10000 .. 11999
     events = [(item.message.source, item.message.code, item.message.text)
               for item in BagReader(bag).messages(['/pos/events'])]
     rejected = [text for _, code, text in events if code == 'input_rejected']
