@@ -1,6 +1,6 @@
 """Every shipped experiment file runs and prints its metrics: through the separate nodes, or,
 where another test already takes its code path through the nodes (``MIRRORED``), on the
-ROS-free loop, which gives the nodes' numbers bit for bit.
+ROS-free loop, which gives the nodes' numbers bit for bit (checked on every node run here).
 
 Long experiments are shortened (duration and window overridden); the staircase and the
 hysteresis cycle run in full, since their acceptance is a number: 15 urad resolved on both
@@ -18,7 +18,7 @@ import pytest
 from harness import ROOT, decode_with_rosbags
 from pos_simulation.experiment import load_experiment
 from pos_experiment.orchestrator import Orchestrator
-from pos_simulation.simulation import run_experiment
+from pos_simulation.simulation import run_experiment, simulate_experiment
 from pos_analysis.metrics import last_cycle
 from pos_analysis.summarize import main as summarize_main
 from pos_stage_model.hysteresis_ratio import loop_ratio
@@ -52,18 +52,21 @@ MIRRORED = {
     'circle_pid': "test_experiment.py's two namespaced circles",
     'ellipse_mvstc': 'the circle (the same shape with a phase)',
     'ellipse_pid': 'the circle (the same shape with a phase)',
-    'circle_pid_loaded': 'circle_mvstc_loaded (the loaded stage; PID: step_x_pid)',
+    'circle_mvstc_loaded': 'circle_mvstc_load_switch (the same antenna_load_at_s, there mid-run, '
+                           'here 0; two params files a node merges: staircase_15urad_mvstc)',
+    'circle_pid_loaded': 'circle_mvstc_load_switch (the loaded stage; PID: step_x_pid)',
 }
 """Experiments whose node run would repeat another's code path (the node run named here):
 checked on the ROS-free loop below, which gives the nodes' numbers bit for bit
 (test_hostile.py). What stays through the nodes covers every law (PID, MVSTC, open loop),
 every trajectory the trajectory node samples (step, staircase, circle, hysteresis cycle,
-chirp), the stage unloaded, loaded and mounted mid-run, and every metric read back from a
-recording."""
+chirp), the stage unloaded and loaded (the antenna mounted mid-run), and every metric read
+back from a recording."""
 THROUGH_NODES = [path for path in EXPERIMENTS if path.stem not in MIRRORED]
 TRACKING_LIMIT_URAD = 4.0
-"""Max |e| of the unloaded circles and ellipses, seed 1, t in [1, 4] s: at most 3.54 urad
-achieved (MVSTC ellipse, y), plus 13 %."""
+"""Max |e| of the circles and ellipses, seed 1, over their report windows: at most 3.54 urad
+achieved (MVSTC ellipse, y, t in [1, 4] s; the loaded MVSTC circle 2.21 in [2, 4] s), plus
+13 %."""
 MOUNT_AT_S = 0.15
 """When the shortened load-switch run mounts the antenna (it ships at 2 s, after the 0.3 s
 the run is shortened to)."""
@@ -72,9 +75,10 @@ the run is shortened to)."""
 @pytest.mark.parametrize('name', sorted(MIRRORED))
 def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits(name):
     """The same experiment file on the ROS-free loop (the nodes' numbers bit for bit:
-    test_hostile.py): the steps' settling and overshoot limits on their axis, the
-    staircases resolved on both axes, the unloaded circles' and ellipses' error; the PID on
-    the loaded stage (unstable there: the unloaded gains) stops safely, as its file expects."""
+    test_hostile.py, and every node run below): the steps' settling and overshoot limits on
+    their axis, the staircases resolved on both axes, the circles' and ellipses' error (the
+    loaded MVSTC circle too); the PID on the loaded stage (unstable there: the unloaded
+    gains) stops safely, as its file expects."""
     config = load_experiment(ROOT / 'config' / 'experiments' / f'{name}.yaml')
     run = run_experiment(config)
     summary = summarize(run.data, config.report_window_s, config.metrics)
@@ -94,7 +98,7 @@ def test_if_a_mirrored_experiment_runs_without_ros_then_it_meets_the_same_limits
         assert all(s.resolved and s.step_urad == pytest.approx(size)
                    for s in summary.staircases)
     else:
-        assert summary.window_s == pytest.approx((1.0, 4.0), abs=TS)
+        assert summary.window_s == pytest.approx(tuple(config.report_window_s), abs=TS)
         assert all(stats.max_abs_urad < TRACKING_LIMIT_URAD
                    for stats in summary.errors.values()), summary.errors
 
@@ -129,6 +133,12 @@ def test_if_an_experiment_file_runs_then_it_completes_and_reports_its_metrics(
     decoded = decode_with_rosbags(result.bag_dir)
     truth, reference = decoded['truth'], decoded['reference'][:len(decoded['truth'])]
     assert len(truth) == config.total_steps
+    # The nodes are the ROS-free loop bit for bit, on this experiment's stage, law and shape
+    # (what lets MIRRORED run there).
+    data, _ = simulate_experiment(config)
+    np.testing.assert_array_equal(truth, data.truth_rad)
+    np.testing.assert_array_equal(decoded['measured'], data.measured_rad)
+    np.testing.assert_array_equal(decoded['u'], data.u_v)
     steps = np.arange(len(truth))
     start, end = (np.round(np.array(config.report_window_s) / TS)).astype(int)
     error = (truth - reference)[(steps >= start) & (steps <= end)] / 1e-6
