@@ -1,6 +1,8 @@
 """MVSTC through the separate nodes: live retuning by service. (The circle end to end, bit
 for bit with the ROS-free loop, is in test_hostile.py, under a stranger's flood.)"""
 
+import contextlib
+import io
 import signal
 import subprocess
 from pathlib import Path
@@ -11,6 +13,7 @@ from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomic
 
 from harness import executable, experiment_copy
 from pos_analysis.signals import read_signals
+from pos_analysis.summarize import main as summarize_main
 from pos_analysis.summary import load_signals, recorded_parameter_changes
 from pos_recording.bag import BagReader
 from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus
@@ -31,8 +34,8 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     """The SetParameters service ros2 param set calls: switch to PID and back, bad rho. The
     run is under a namespace (/tuned): its services and topics are there, and summarize and
     rerun map the recorded names back (the rerun runs under it again)."""
-    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.8,
-                                 report_window_s=[0.1, 0.8], output_dir=str(tmp_path / 'r'),
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=0.6,
+                                 report_window_s=[0.1, 0.6], output_dir=str(tmp_path / 'r'),
                                  namespace='/tuned', publish_clock=True)
     process = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
@@ -56,9 +59,10 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
             harness.spin_until(future.done, 30, 'the SetParameters answer')
             return future.result().results
 
-        harness.spin_until(lambda: steps['plant'] >= 2000, 120, 'step 2000')
+        # 4,000 steps after the second wait for the calls below (as many as at 0.8 s).
+        harness.spin_until(lambda: steps['plant'] >= 1000, 120, 'step 1000')
         assert call(_parameter('control_law', 'pid'))[0].successful
-        harness.spin_until(lambda: steps['plant'] >= 4000, 120, 'step 4000')
+        harness.spin_until(lambda: steps['plant'] >= 2000, 120, 'step 2000')
         refused = call(_parameter('mvstc.rho', -1.0))[0]
         assert not refused.successful
         # rclpy checks the declared range before the node's callback sees the value
@@ -92,7 +96,7 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     sources = read_signals(bag).command['source'][:, 0].tolist()
     switches = [k for k in range(1, len(sources)) if sources[k] != sources[k - 1]]
     assert sources[0] == DriveCommand.SOURCE_MVSTC and sources[-1] == DriveCommand.SOURCE_MVSTC
-    assert len(switches) == 2 and 2000 <= switches[0] < switches[1]
+    assert len(switches) == 2 and 1000 <= switches[0] < switches[1]
     assert sources[switches[0]] == DriveCommand.SOURCE_PID
     codes = [item.message.code for item in BagReader(bag).messages(['/pos/events'])]
     assert codes.count('law_switch') == 2
@@ -105,9 +109,11 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
                                                 'mvstc.rho: 10.0 -> 5.0',
                                                 'control_law: pid -> mvstc']
     assert changes[0][0] == switches[0] and changes[2][0] == switches[1]
-    listing = subprocess.run([str(executable('pos_analysis', 'summarize')), str(bag)],
-                             capture_output=True, text=True, timeout=120)
-    assert f'live change   /controller from step {changes[1][0]}' in listing.stdout
+    # summarize's entry point in this process (its executable: test_experiment.py)
+    listing = io.StringIO()
+    with contextlib.redirect_stdout(listing):
+        assert summarize_main([str(bag)]) == 0
+    assert f'live change   /controller from step {changes[1][0]}' in listing.getvalue()
     again_dir = tmp_path / 'again'
     result = subprocess.run([str(executable('pos_experiment', 'rerun')), str(bag),
                              '--output-dir', str(again_dir), '--quiet', '--no-plots'],
@@ -115,13 +121,13 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
     assert result.returncode == 0, result.stderr
     # rerun compares by itself: the same machine, the same numbers
     assert "machine       the same as the recording's" in result.stdout
-    assert 'numbers       bit for bit (8000 steps' in result.stdout
+    assert 'numbers       bit for bit (6000 steps' in result.stdout
     (again,) = again_dir.glob('circle_mvstc-*/circle_mvstc')
     assert [(s, t) for s, _, t in recorded_parameter_changes(again)] == \
         [(s, t) for s, _, t in changes]
     original, repeated = load_signals(bag), load_signals(again)
     for name, values in original.items():
-        assert len(values) == 8000 and np.array_equal(repeated[name], values), name
+        assert len(values) == 6000 and np.array_equal(repeated[name], values), name
     fields = {'/pos/reference': lambda m: (m.start_step, list(m.theta_x_rad),
                                            list(m.theta_y_rad)),
               '/clock': lambda m: (m.clock.sec, m.clock.nanosec)}
