@@ -291,12 +291,13 @@ def _with_value(source: Path, tmp_path: Path, key: str, value) -> Path:
 
 @pytest.mark.parametrize('role, source, key, value, expected', [
     ('plant', 'plant.yaml', 'sensor_baseline_m', -0.03, "'sensor_baseline_m' = -0.03"),
-    ('trajectory', 'trajectory_circle.yaml', 'amplitude_urad', 1500.0,
-     'amplitude_urad = 1500, frequency_hz = 1): trajectory peak on x = 1500.0 urad: beyond '
-     'the stage range'),
 ])
 def test_if_a_params_file_has_a_bad_value_then_the_run_stops_with_one_line_and_writes_nothing(
         tmp_path, role, source, key, value, expected):
+    """The orchestrator's path for any node refusing its params file (the others already
+    started and stopped, the run directory removed); each node's own one-line refusal of
+    its bad values is in test_nodes.py (the trajectory's peak beyond the stage range
+    there)."""
     bad = _with_value(ROOT / 'config' / source, tmp_path, key, value)
     experiment = _experiment(tmp_path, 0.3, (0.1, 0.3), **{role: bad})
     result = subprocess.run([str(RUN), str(experiment), '--no-plots'], capture_output=True,

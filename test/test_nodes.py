@@ -46,7 +46,8 @@ def test_every_package_is_in_the_ament_index_and_every_executable_in_lib_pkg():
     ('pos_controller', 'controller_node', {'pid_x': {'ki_v_per_rad_s': 'abc'}},
      "parameter 'pid_x.ki_v_per_rad_s' = 'abc' (str)"),
     ('pos_trajectory', 'trajectory_node', {'amplitude_urad': 2000.0},
-     'amplitude_urad = 2000'),
+     'amplitude_urad = 2000, frequency_hz = 1): trajectory peak on x = 2000.0 urad: beyond '
+     'the stage range'),
     ('pos_recording', 'recorder_node', {'compression': 'gzip'},
      "parameter 'compression' = 'gzip': allowed one of 'none', 'zstd'"),
 ])
