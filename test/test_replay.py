@@ -136,11 +136,15 @@ def test_if_a_replay_expands_the_sample_blocks_then_the_per_step_messages_hold_e
 
 
 def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time(
-        harness, tmp_path, recording):
-    copy = tmp_path / 'copy'
-    recorder = harness.start('pos_recording', 'recorder_node', node_name='recorder',
-                             params={'bag_path': str(copy), 'topics': ['/clock']})
-    harness.wait_for_subscribers('/clock')
+        harness, recording):
+    """Read by the test's own node (a KEEP_ALL reader: the replay waits for its
+    acknowledgements before it exits); a recorder as the reader is the tests above."""
+    from rosgraph_msgs.msg import Clock
+    from pos_common.topics import CLOCK
+    stamps = []
+    harness.node.create_subscription(
+        Clock, CLOCK, lambda m: stamps.append(m.clock.sec * 1_000_000_000 + m.clock.nanosec),
+        TOPICS[CLOCK].reader_qos)
     replay = harness.start('pos_recording', 'replay_node', node_name='replay',
                            params={'bag_path': str(recording), 'rate': 0.0, 'paused': True,
                                    'topics': ['/clock'], 'subscribers': 1,
@@ -156,8 +160,8 @@ def test_if_a_replay_starts_paused_then_play_next_releases_one_message_at_a_time
         assert harness.call(clients['play_next'], Trigger.Request(), 'play_next').success
     assert harness.call(clients['resume'], Trigger.Request(), 'resume').success
     assert replay.wait(timeout=300) == 0, replay.log()
-    harness.stop(recorder)
-    stamps = [m.message.clock.nanosec for m in BagReader(copy).messages()]
+    harness.spin_until(lambda: len(stamps) >= 100, 30, 'the 100 /clock messages')
+    harness.spin_for(0.2)                                       # nothing more comes
     assert stamps == [k * 1_000_000 for k in range(100)]       # every 10th step, in order
 
 
