@@ -104,8 +104,10 @@ def test_if_two_namespaced_circles_run_at_once_then_each_bag_holds_its_own_run_e
     for namespace, seed, clock in (('/stage_a', 3, True), ('stage_b', 4, False)):
         directory = tmp_path / namespace.strip('/')
         directory.mkdir()
-        path = _experiment(directory, 0.3, (0.1, 0.3), namespace=namespace, seed=seed,
-                           publish_clock=clock)
+        # The shipped stall timeout (10 s), not the fault tests' 5: two runs at once on a
+        # loaded 2-core machine once sat 5 s at step 0 and were aborted.
+        path = _experiment(directory, 0.3, (0.1, 0.3), stall_timeout_s=10.0,
+                           namespace=namespace, seed=seed, publish_clock=clock)
         environment = dict(os.environ)
         if not clock:
             document = yaml.safe_load(path.read_text())
