@@ -41,7 +41,7 @@ from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentFailed
 from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import ExperimentConfig
-from pos_experiment.processes import NodeProcess, last_error_line
+from pos_experiment.processes import NodeProcess, last_error_line, stop_together
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
@@ -330,7 +330,11 @@ class Orchestrator:
             failure = INTERRUPTED
         finally:
             with signals_deferred():       # every node is stopped, whatever arrives now
-                codes = {p.role: p.stop() for p in self.processes}
+                # The recorder first (it closes the bag on what the run published), then
+                # the other nodes together.
+                recorder = [p for p in self.processes if p.role == 'recorder']
+                codes = {**stop_together(recorder),
+                         **stop_together([p for p in self.processes if p.role != 'recorder'])}
                 usage = {}
                 if monitor is not None:
                     usage = monitor.usage()

@@ -12,11 +12,13 @@ import signal
 import subprocess
 import time
 from pathlib import Path
-from typing import List, Mapping, Optional
+from typing import Dict, List, Mapping, Optional, Sequence
 
 from pos_common.env import child_environment
 
-__all__ = ['NodeProcess', 'last_error_line']
+__all__ = ['NodeProcess', 'last_error_line', 'stop_together']
+
+_ESCALATION = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
 
 
 def last_error_line(log_path: Path) -> str:
@@ -51,21 +53,40 @@ class NodeProcess:
 
     def stop(self, grace_s: float = 5.0) -> int:
         """End the process by its PID (SIGINT, then SIGTERM, then SIGKILL); return its code."""
-        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
-            if self.process.poll() is not None:
-                break
-            try:
-                os.kill(self.process.pid, sig)
-                if sig != signal.SIGKILL:
-                    # A stopped process (SIGSTOP, a debugger) keeps the signal pending until
-                    # it runs again: let it run, so it can end cleanly instead of waiting out
-                    # both grace periods.
-                    os.kill(self.process.pid, signal.SIGCONT)
-            except ProcessLookupError:
-                break
-            deadline = time.monotonic() + grace_s
-            while time.monotonic() < deadline and self.process.poll() is None:
-                time.sleep(0.02)
+        return stop_together([self], grace_s)[self.role]
+
+    def signal(self, sig: int) -> None:
+        """Send ``sig`` to the process by its PID (and SIGCONT after it unless it is
+        SIGKILL); nothing if it has ended."""
+        try:
+            os.kill(self.process.pid, sig)
+            if sig != signal.SIGKILL:
+                # A stopped process (SIGSTOP, a debugger) keeps the signal pending until it
+                # runs again: let it run, so it can end cleanly instead of waiting out both
+                # grace periods.
+                os.kill(self.process.pid, signal.SIGCONT)
+        except ProcessLookupError:
+            pass
+
+    def wait_closed(self) -> int:
+        """Wait for the ended process, close its log; its exit code."""
         code = self.process.wait()
         self._log.close()
         return code
+
+
+def stop_together(processes: Sequence[NodeProcess], grace_s: float = 5.0) -> Dict[str, int]:
+    """End ``processes`` by their PIDs at the same time: SIGINT to every one still running,
+    then SIGTERM and SIGKILL to those still running after each grace period [s]; their exit
+    codes by role. Together, not one after the other: each node's clean shutdown (rclpy's,
+    the recorder's bag) takes its own second or two."""
+    for sig in _ESCALATION:
+        running = [p for p in processes if p.poll() is None]
+        if not running:
+            break
+        for process in running:
+            process.signal(sig)
+        deadline = time.monotonic() + grace_s
+        while time.monotonic() < deadline and any(p.poll() is None for p in running):
+            time.sleep(0.02)
+    return {p.role: p.wait_closed() for p in processes}
