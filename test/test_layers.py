@@ -10,8 +10,9 @@ a new one fails until it is placed. A package imports only packages below it (an
 ``pos_analysis`` the ROS-free bag reader of ``pos_recording`` beside it, ``pos_realtime``
 the lockstep loop's step parts of ``pos_simulation`` beside it); no module imports
 another package's node; the ROS-free packages and modules never import rclpy or a message
-package, not even through another module; a control law's tests never import the
-orchestrator.
+package, not even through another module (a ROS-free package's own ``*_node`` module
+excepted: ``pos_realtime.loop_node`` puts the real-time core on ROS); a control law's tests
+never import the orchestrator.
 """
 
 import ast
@@ -166,7 +167,8 @@ def test_if_the_controller_or_the_trajectory_is_installed_then_the_simulator_is_
             assert not any(name.startswith('pos_plant_sim') for name in _closure(module)), module
 
 
-@pytest.mark.parametrize('module', sorted(m for m in MODULES if m.startswith(ROS_FREE_PACKAGES)))
+@pytest.mark.parametrize('module', sorted(m for m in MODULES if m.startswith(ROS_FREE_PACKAGES)
+                                           and not m.endswith('_node')))
 def test_if_a_package_is_ros_free_then_none_of_its_modules_reaches_ros(module):
     reached = sorted(name for name in _closure(module) if _is_ros(name))
     assert not reached, f'{module} reaches {reached}'

@@ -3,7 +3,7 @@
 <package format="3">
   <name>pos_realtime</name>
   <version>0.1.0</version>
-  <description>The POS suite's real-time core, ROS-free: the monotonic clock and deadline wait in compiled code, the hardware seam (the simulated stage in-process, the remote stage over UDP), the paced block loop and the deadline statistics.</description>
+  <description>The POS suite's real-time core, ROS-free: the monotonic clock and deadline wait in compiled code, the hardware seam (the simulated stage in-process, the remote stage over UDP), the paced block loop and the deadline statistics; and the loop node (ROS), law and stage in one process on the wall clock.</description>
   <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -13,6 +13,11 @@
   <exec_depend>pos_controller</exec_depend>
   <exec_depend>pos_trajectory</exec_depend>
   <exec_depend>pos_simulation</exec_depend>
+  <exec_depend>pos_analysis</exec_depend>
+  <exec_depend>pos_pointing_msgs</exec_depend>
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-numba</exec_depend>
 

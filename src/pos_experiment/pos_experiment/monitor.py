@@ -16,6 +16,9 @@ from pos_pointing_msgs.msg import ExperimentStatus
 __all__ = ['RunMonitor']
 
 _LOCKSTEP_ROLES = ('plant', 'controller', 'trajectory')
+_REALTIME_ROLES = ('loop', 'trajectory')
+"""The roles that run the steps: lockstep, and the real-time mode (the loop node in the
+plant's and the controller's place)."""
 _SPIN_S = 0.02
 _PROGRESS_PERIOD_S = 5.0
 _DRAIN_TIMEOUT_S = 30.0
@@ -45,6 +48,8 @@ class RunMonitor:
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.names = {role: spec.fully_qualified_name for role, spec in config.nodes.items()}
+        self.stepping = _REALTIME_ROLES if 'loop' in self.names else _LOCKSTEP_ROLES
+        self.progress_role = self.stepping[0]      # whose status step is the run's progress
         self.roles = {name: role for role, name in self.names.items()}
         self.reporters: Dict[str, _Reporter] = {name: _Reporter() for name in self.roles}
         self.status_received = 0
@@ -98,7 +103,7 @@ class RunMonitor:
         for process in self.processes:
             code = process.poll()
             if code is not None:
-                step = self.reporters[self.names['plant']].step
+                step = self.reporters[self.names[self.progress_role]].step
                 detail = last_error_line(process.log_path)
                 where = f'at step {step}' if phase == 'run' else 'during start-up'
                 raise ExperimentFailed(
@@ -168,12 +173,13 @@ class RunMonitor:
               file=self.progress, flush=True)
 
     def wait_finished(self) -> None:
-        """Until plant, controller and trajectory report FINISHED; abort on any stall."""
-        plant = self.reporters[self.names['plant']]
+        """Until plant, controller and trajectory (or the loop node and the trajectory)
+        report FINISHED; abort on any stall."""
+        plant = self.reporters[self.names[self.progress_role]]
         last_step, last_progress = -1, time.monotonic()
         next_print = time.monotonic() + _PROGRESS_PERIOD_S
         stall = self.config.stall_timeout_s
-        lockstep = [self.names[r] for r in _LOCKSTEP_ROLES]
+        lockstep = [self.names[r] for r in self.stepping]
         while True:
             self._spin()
             self._check_processes('run')
@@ -230,7 +236,7 @@ class RunMonitor:
         received. Topics the recorder does not record (the per-step lockstep topics, whose
         samples it holds in blocks) are not counted."""
         expected: Dict[str, int] = {}
-        for name in (self.names[r] for r in _LOCKSTEP_ROLES):
+        for name in (self.names[r] for r in self.stepping):
             message = self.reporters[name].message
             for topic, count in zip(message.topics, message.message_counts, strict=True):
                 expected[topic] = expected.get(topic, 0) + int(count)

@@ -28,7 +28,7 @@ import sys
 import threading
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -40,13 +40,14 @@ from pos_common.lockstep import RUN_TOKEN_VARIABLE
 from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentFailed
 from pos_simulation.errors import ExperimentConfigError
-from pos_simulation.experiment import ExperimentConfig
+from pos_common.errors import ConfigError
+from pos_simulation.experiment import LOOP_ROLE, ExperimentConfig, NodeSpec
 from pos_experiment.processes import NodeProcess, last_error_line
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
 __all__ = ['InterruptSignals', 'INTERRUPTED', 'Orchestrator', 'RunResult', 'resolve_executable',
-           'dump_params_file', 'signals_deferred', 'STOP_SIGNALS']
+           'dump_params_file', 'signals_deferred', 'STOP_SIGNALS', 'realtime_config']
 
 INTERRUPTED = 'interrupted by the user'
 """The failure of a run stopped by SIGINT (Ctrl-C) or SIGTERM (the nodes are stopped, the
@@ -181,10 +182,12 @@ def _suite_version() -> str:
 
 def _without_clock(role: str, spec) -> Dict[str, object]:
     """Overrides that keep a run off the global ``/clock`` (``publish_clock: false``): the
-    plant does not publish it, the recorder does not record it (another run's clock would be
-    all it got)."""
+    plant (or the loop node) does not publish it, the recorder does not record it (another
+    run's clock would be all it got)."""
     if role == 'plant':
         return {'publish_clock': False}
+    if role == LOOP_ROLE:
+        return {'plant.publish_clock': False}
     if role != 'recorder':
         return {}
     from pos_common.param_spec import params_file_values
@@ -195,6 +198,46 @@ def _without_clock(role: str, spec) -> Dict[str, object]:
     excluded = values['exclude_regex']
     return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
             'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}
+
+
+def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
+    """The experiment as the real-time mode runs it: the loop node (role ``loop``) in the
+    plant's and the controller's place, with their parameters as their params files and
+    overrides give them (under ``plant.`` and ``controller.``:
+    :mod:`pos_realtime.parameters`) and the pace; the trajectory follows the loop node's
+    progress (its ``plant_node``).
+
+    Raises
+    ------
+    ExperimentConfigError
+        A params file of the plant or the controller that its node would refuse.
+    """
+    from pos_common.param_spec import params_file_values
+    from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
+    from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+    from pos_realtime.parameters import CONTROLLER_PREFIX, PLANT_PREFIX, prefixed_values
+    nodes = dict(config.nodes)
+    plant, controller = nodes.pop('plant'), nodes.pop('controller')
+    try:
+        values = {
+            **prefixed_values(PLANT_PREFIX, params_file_values(
+                list(plant.params_files), plant.fully_qualified_name, PLANT_PARAMETERS,
+                plant.parameters)),
+            **prefixed_values(CONTROLLER_PREFIX, params_file_values(
+                list(controller.params_files), controller.fully_qualified_name,
+                CONTROLLER_PARAMETERS, controller.parameters))}
+    except ConfigError as error:
+        raise ExperimentConfigError(f'{config.source_path}: {error}') from None
+    loop = nodes.pop(LOOP_ROLE, None) or NodeSpec(LOOP_ROLE, 'pos_realtime', 'loop_node', (),
+                                                  namespace=config.namespace)
+    # The lists ROS cannot take empty, as the nodes' own params files give them.
+    values = {name: value for name, value in values.items() if value != []}
+    nodes[LOOP_ROLE] = replace(loop, parameters={**values, **loop.parameters,
+                                                 'pace': config.pace})
+    trajectory = nodes['trajectory']
+    nodes['trajectory'] = replace(trajectory, parameters={**trajectory.parameters,
+                                                          'plant_node': loop.name})
+    return replace(config, nodes=nodes)
 
 
 def _run_token(config: ExperimentConfig) -> int:
@@ -235,7 +278,8 @@ class Orchestrator:
     """
 
     def __init__(self, config: ExperimentConfig, progress=sys.stderr, plots: bool = True):
-        self.config = config
+        self.source_config = config       # as the file says (recorded with the run)
+        config = self.config = realtime_config(config) if config.pace is not None else config
         self.progress = progress
         self.plots = plots
         self.processes: List[NodeProcess] = []
@@ -262,7 +306,7 @@ class Orchestrator:
                  'experiment.source.yaml': self.config.source_text,
                  'seed': str(self.config.seed), 'suite_version': _suite_version(),
                  'run_token': str(self.run_token), 'namespace': self.config.namespace}
-        for role, spec in self.config.nodes.items():
+        for role, spec in self.source_config.nodes.items():
             for index, params_file in enumerate(spec.params_files):
                 name = f'params/{role}.yaml' if index == 0 else f'params/{role}.{index}.yaml'
                 files[name] = params_file.read_text(encoding='utf-8')
@@ -278,6 +322,8 @@ class Orchestrator:
             overrides.update(_without_clock(role, spec))
         if role == 'controller' and self.config.switchable:
             overrides['switchable'] = True
+        if role == LOOP_ROLE and self.config.switchable:
+            overrides['controller.switchable'] = True
         if role == 'recorder':
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())

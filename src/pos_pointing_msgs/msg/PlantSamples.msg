@@ -51,3 +51,10 @@ string sensor_layout
 # or out-of-range value ...), by kind, paired by index; the events say why, one by one.
 string[] rejected_kinds
 uint64[] rejected_counts
+
+# Deadlines of a real-time run (pos_realtime's loop node), one element per step; EMPTY in
+# lockstep runs (and absent in recordings made before them): how long after its deadline
+# t0 + k Ts the step's I/O began [ns], and whether its drive was written after its period
+# ended (t0 + (k+1) Ts).
+int64[] lateness_ns
+bool[] missed

@@ -18,11 +18,13 @@ switch (the supervised kernel returns early like ``run_supervised``), runs
 """
 
 from dataclasses import dataclass
-from typing import Optional, Union
+from typing import NamedTuple, Optional, Union
 
 import numpy as np
 from numba import njit
 
+from pos_common.message_constants import (HEALTH_OK, SOURCE_MVSTC, SOURCE_OPEN_LOOP,
+                                          SOURCE_PID)
 from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
 from pos_controller.safety import SafetyState, default_safety
@@ -32,13 +34,108 @@ from pos_realtime.seam import SimulatedStage
 from pos_simulation.loop_kernels import drive_step, record_step
 
 __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
-           'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN']
+           'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN', 'PacedRecord', 'new_record',
+           'PLANT_COLUMNS', 'COMMAND_COLUMNS', 'kernel_of', 'record_for',
+           'after_supervised_block']
 
 TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
 """Slots of the kernels' ``timing`` (int64 (3,)): t0 [ns] (CLOCK_MONOTONIC), the period P
 [ns] (0: pace max, no waiting), the wait's spin margin [ns]."""
 _NOT_STAMPED = np.iinfo(np.int64).min
 """Lateness of a step not run (so a caller can tell a stamped 0 from none)."""
+
+
+PLANT_COLUMNS = (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
+                 ('loaded', 1), ('disturbance', 2), ('measured', 2), ('readings', 4))
+"""The plant's outputs a paced step records, in the plant node's order and widths
+(``pos_plant_sim.plant_node``); the stacks' hysteresis state follows them."""
+COMMAND_COLUMNS = (('u', 2), ('saturated', 2), ('source', 1))
+"""What a paced step records of the controller's answer, as the controller node does: the
+drive applied [V] (after the safety step), the law's saturation flags, DriveCommand.SOURCE_*."""
+_DIAGNOSTIC_HEAD = 5
+"""Diagnostics columns before the law's terms: health, reference r(k+1) (2), measured (2)."""
+
+
+class PacedRecord(NamedTuple):
+    """What the paced kernels record per step, in rings (row k % rows), as the lockstep
+    nodes record it for their sample blocks:
+
+    ``plant`` (rows, 19 + H): :data:`PLANT_COLUMNS` then the hysteresis state (H) of step k
+    (before its advance); ``command`` (rows, 5): :data:`COMMAND_COLUMNS`; ``diagnostics``
+    (diagnostic rows, 5 + T + E), every ``every[0]``-th step (row (k // every) % rows):
+    health, r(k+1) [rad], y(k) [rad], the law's T terms, and E estimates in
+    :func:`pos_controller.law.write_estimates`' layout (laws with an estimator)."""
+
+    plant: np.ndarray
+    command: np.ndarray
+    diagnostics: np.ndarray
+    every: np.ndarray
+
+
+def new_record(rows: int, hysteresis: int, terms: int, estimates: int, every: int,
+               diagnostic_rows: Optional[int] = None) -> PacedRecord:
+    """A record of ``rows`` steps (a ring), diagnostics every ``every`` steps."""
+    plant_width = sum(width for _, width in PLANT_COLUMNS) + hysteresis
+    if diagnostic_rows is None:
+        diagnostic_rows = -(-rows // every) + 1
+    return PacedRecord(np.zeros((rows, plant_width)), np.zeros((rows, 5)),
+                       np.zeros((diagnostic_rows, _DIAGNOSTIC_HEAD + terms + estimates)),
+                       np.array([every], dtype=np.int64))
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _record_plant(plant, k, record):
+    """Step k's plant outputs and hysteresis state into its row (before the advance)."""
+    row = record.plant[k % record.plant.shape[0]]
+    o = plant.out[0]
+    row[0], row[1], row[2], row[3] = o.theta[0], o.theta[1], o.omega[0], o.omega[1]
+    row[4], row[5] = o.u_applied[0], o.u_applied[1]
+    for i in range(4):
+        row[6 + i] = o.stack_voltage[i]
+    row[10] = 1.0 if o.loaded else 0.0
+    row[11], row[12] = o.disturbance[0], o.disturbance[1]
+    row[13], row[14] = o.measured[0], o.measured[1]
+    for i in range(4):
+        row[15 + i] = o.readings[i]
+    h = plant.hysteresis
+    for i in range(h.shape[0]):
+        row[19 + i] = h[i]
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _record_command(k, u_out, saturated, source, record):
+    row = record.command[k % record.command.shape[0]]
+    row[0], row[1] = u_out[k, 0], u_out[k, 1]
+    row[2] = 1.0 if saturated[0] else 0.0
+    row[3] = 1.0 if saturated[1] else 0.0
+    row[4] = source
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _diagnostics_row(k, health, reference, measured, terms, record):
+    """Step k's diagnostics row (health, r(k+1), y(k), terms) if k is a recorded step, with
+    the index its estimates start at; else an empty row."""
+    every = record.every[0]
+    diagnostics = record.diagnostics
+    if k % every != 0:
+        return diagnostics[0, 0:0]
+    row = diagnostics[(k // every) % diagnostics.shape[0]]
+    row[0] = health
+    row[1], row[2] = reference[k + 1, 0], reference[k + 1, 1]
+    row[3], row[4] = measured[k, 0], measured[k, 1]
+    for i in range(terms.shape[0]):
+        row[_DIAGNOSTIC_HEAD + i] = terms[i]
+    return row[_DIAGNOSTIC_HEAD + terms.shape[0]:]
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _supervised_source(counts):
+    """DriveCommand.SOURCE_* of the supervised law now (``SupervisedController.source``)."""
+    if counts.fallen_back and counts.hold:
+        return SOURCE_OPEN_LOOP
+    if counts.fallen_back or not counts.selected_mvstc:
+        return SOURCE_PID
+    return SOURCE_MVSTC
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
@@ -72,21 +169,24 @@ def paced_empty(start, stop, timing, lateness, missed):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out, lateness,
-              missed, plant, safety):
+              missed, plant, safety, record):
     """Steps ``start`` … ``stop`` − 1 of the PID on the plant, paced by ``timing``; truth,
     measured, u_out (steps, 2) (the drive applied, after the safety step), lateness (steps,)
-    [ns], missed (steps,). Returns ``stop``, or the next step's index once the safe ramp is
-    done."""
+    [ns], missed (steps,); ``record`` (:class:`PacedRecord`) what the nodes record. Returns
+    ``stop``, or the next step's index once the safe ramp is done."""
     u = np.empty(2)
     applied = np.empty(2)
     saturated = np.zeros(2, dtype=np.bool_)
     terms = np.empty(6)
     for k in range(start, stop):
         _begin(k, timing, lateness)
+        _record_plant(plant, k, record)
         record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, missed)
+        _record_command(k, u_out, saturated, SOURCE_PID, record)
+        _diagnostics_row(k, HEALTH_OK, reference, measured, terms, record)
         if ramp_done:
             return k + 1
     return stop
@@ -94,7 +194,7 @@ def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out,
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_supervised(start, stop, timing, reference, law_state, truth, measured, u_out,
-                     lateness, missed, plant, safety):
+                     lateness, missed, plant, safety, record):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard, paced by ``timing``. Returns
     early, after a step at which the guard tripped, MVSTC switched models or the safe ramp
     was done, with the next step's index (the caller runs ``law.report()``); ``stop`` when
@@ -106,10 +206,16 @@ def paced_supervised(start, stop, timing, reference, law_state, truth, measured,
     counts = law_state.counts[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
+        _record_plant(plant, k, record)
         record_step(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, missed)
+        _record_command(k, u_out, saturated, _supervised_source(counts), record)
+        estimates = _diagnostics_row(k, counts.health, reference, measured, terms, record)
+        if estimates.shape[0] > 0:
+            supervisor.fill_estimates(law_state.theta, law_state.covariance,
+                                      law_state.prediction_error, estimates)
         if counts.trip_reason != 0 or counts.switched or ramp_done:
             return k + 1
     return stop
@@ -129,6 +235,46 @@ class PacedRun:
     t0_ns: int
     period_ns: int
     wall_s: float
+
+
+_NEVER = 2 ** 62
+"""A diagnostics period no run reaches (only step 0 is recorded)."""
+
+
+def kernel_of(law):
+    """(the paced kernel, whether it is the supervised one) of ``law``.
+
+    Raises
+    ------
+    ValueError
+        A law with no paced kernel (the open loop).
+    """
+    if isinstance(law, IndependentPid):
+        return paced_pid, False
+    if isinstance(law, SupervisedController):
+        return paced_supervised, True
+    raise ValueError(f'law {type(law).__name__}: the paced loop runs IndependentPid or '
+                     'SupervisedController')
+
+
+def record_for(law, plant, rows: int, every: int,
+               diagnostic_rows: Optional[int] = None) -> PacedRecord:
+    """A :class:`PacedRecord` sized for ``law`` (its terms and estimates) and the plant
+    state ``plant`` (its hysteresis state): ``rows`` steps, diagnostics every ``every``."""
+    estimates = law.estimates()
+    size = 0 if estimates is None else (len(estimates.parameters)
+                                        + len(estimates.covariance_diagonal) + 3)
+    return new_record(rows, len(plant.hysteresis), len(law.term_layout.split(',')), size,
+                      every, diagnostic_rows)
+
+
+def after_supervised_block(law: SupervisedController, done: int, record: PacedRecord) -> None:
+    """After a supervised block that ended at step ``done``: ``law.report()`` (its switch
+    and hand-over events), and step done − 1's source recorded as the controller node
+    records it, after the hand-over (which may schedule the PID in the hold's place)."""
+    law.report()
+    if done > 0:
+        record.command[(done - 1) % record.command.shape[0], 4] = law.source
 
 
 def period_ns(sample_period_s: float, pace: Union[float, str]) -> int:
@@ -151,7 +297,8 @@ def period_ns(sample_period_s: float, pace: Union[float, str]) -> int:
 def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
               pace: Union[float, str] = 1.0, block_steps: int = 1000,
               spin_ns: int = DEFAULT_SPIN_NS, timer_slack_ns: int = 1,
-              lead_ns: int = 1_000_000, safety: Optional[SafetyState] = None) -> PacedRun:
+              lead_ns: int = 1_000_000, safety: Optional[SafetyState] = None,
+              record: Optional[PacedRecord] = None) -> PacedRun:
     """Run ``law`` (an :class:`~pos_controller.pid.IndependentPid` or a
     :class:`~pos_controller.supervisor.SupervisedController`) on the simulated ``stage`` for
     ``steps`` steps of ``reference`` ((steps + 1, 2) [rad], r(k) at row k), paced.
@@ -162,6 +309,8 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     ``lead_ns`` after the call. ``safety`` is stepped after the law, as in
     :func:`pos_simulation.simulation.simulate` (by default with its checks off); after a trip
     the run ends at the step its safe ramp reached 0 V (the arrays are cut there).
+    ``record`` (:func:`record_for`) receives what the nodes record (by default nothing is
+    kept).
 
     Raises
     ------
@@ -176,13 +325,7 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     reference = np.ascontiguousarray(reference, dtype=float)
     if reference.shape[0] < steps + 1 or reference.shape[1:] != (2,):
         raise ValueError(f'reference of shape {reference.shape}: must be ({steps + 1}, 2)')
-    if isinstance(law, IndependentPid):
-        kernel, supervised = paced_pid, False
-    elif isinstance(law, SupervisedController):
-        kernel, supervised = paced_supervised, True
-    else:
-        raise ValueError(f'law {type(law).__name__}: the paced loop runs IndependentPid or '
-                         'SupervisedController')
+    kernel, supervised = kernel_of(law)
     if safety is None:
         safety = default_safety(law, ts, enabled=False)
     if timer_slack_ns is not None:
@@ -190,6 +333,9 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     truth, measured, u = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
     lateness = np.full(steps, _NOT_STAMPED, dtype=np.int64)
     missed = np.zeros(steps, dtype=np.bool_)
+    if record is None:
+        # What the nodes record is not wanted here: a ring of one row, diagnostics at step 0.
+        record = record_for(law, stage.plant.state, 1, _NEVER)
     timing = np.array([monotonic_ns() + lead_ns, period, spin_ns], dtype=np.int64)
     done = 0
     status = safety.status[0]
@@ -197,9 +343,9 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
         stop = min(done + block_steps, steps)
         plant = stage.kernel_state(stop - done)
         done = kernel(done, stop, timing, reference, law.state, truth, measured, u,
-                      lateness, missed, plant, safety)
+                      lateness, missed, plant, safety, record)
         if supervised:
-            law.report()
+            after_supervised_block(law, done, record)
     wall_s = (monotonic_ns() - timing[TIMING_T0]) / 1e9
     return PacedRun(truth[:done], measured[:done], u[:done], lateness[:done], missed[:done],
                     int(timing[TIMING_T0]), period, wall_s)

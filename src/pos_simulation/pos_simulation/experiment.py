@@ -18,6 +18,11 @@ An experiment file is YAML (``yaml.safe_load``)::
       publish_clock: true             # it only if this says true (default: no namespace)
       expect: completes               # or stopped_safely: the run is expected to end in
                                       # the safe state (pos_controller.safety), its result
+      pace: realtime                  # optional: the real-time mode (docs/realtime.md):
+                                      # the loop node (pos_realtime) runs law and stage in
+                                      # one process on the wall clock instead of the plant
+                                      # and controller nodes in lockstep; realtime, max (as
+                                      # fast as it goes) or a factor (0.1: 10x slower)
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -62,9 +67,12 @@ from pos_simulation.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
            'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME',
-           'EXPECTATIONS']
+           'EXPECTATIONS', 'LOOP_ROLE']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
+LOOP_ROLE = 'loop'
+"""The optional role of the real-time mode's loop node (with ``pace``: its package,
+executable and own parameters; plant and controller give theirs)."""
 MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
                      ('pos_experiment', 'replay_node'): 'pos_recording'}
 """(package, executable) of experiment files (and recordings) made before the packages were
@@ -73,7 +81,7 @@ PACKAGE_SCHEME = 'package://'
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
-             'security', 'namespace', 'publish_clock', 'expect'}
+             'security', 'namespace', 'publish_clock', 'expect', 'pace'}
 EXPECTATIONS = ('completes', 'stopped_safely')
 """What an experiment is expected to do: run to its end, or be stopped by the safety step
 (its ramp to 0 V done) — then "stopped safely at t = …" is its result, not a failure."""
@@ -128,6 +136,9 @@ class ExperimentConfig:
     """Whether the plant publishes the global ``/clock`` (and the recorder records it)."""
     expect: str = 'completes'
     """One of :data:`EXPECTATIONS`."""
+    pace: Optional[str] = None
+    """None: lockstep (the plant and controller nodes); else the real-time mode's pace
+    ('realtime', 'max' or a factor > 0 as text), run by the loop node."""
 
     @property
     def total_steps(self) -> int:
@@ -285,6 +296,7 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
     if not isinstance(expect, str) or expect not in EXPECTATIONS:
         raise ExperimentConfigError(f'{where}: expect = {shown(expect)}: allowed '
                                     + ', '.join(EXPECTATIONS))
+    pace = _pace(section.get('pace'), where)
     root = _project_root(path)
     output_dir = Path(section.get('output_dir', 'runs'))
     if not output_dir.is_absolute():
@@ -292,12 +304,37 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
         # directory.
         output_dir = (Path.cwd() if _installed_experiment(root) else root) / output_dir
     nodes = _load_nodes(section.get('nodes'), root, where, namespace)
+    if pace is None and LOOP_ROLE in nodes:
+        raise ExperimentConfigError(f'{where}: nodes.{LOOP_ROLE} is the real-time mode\'s '
+                                    'loop node: give pace (realtime, max or a factor) to run '
+                                    'it, or remove it')
+    if pace is not None:
+        external = [role for role in ('plant', 'controller') if nodes[role].external]
+        if external:
+            raise ExperimentConfigError(
+                f'{where}: pace = {section["pace"]!r} with nodes.{external[0]}.external: true:'
+                ' the real-time mode runs plant and controller in the loop node, in one '
+                'process; allowed: no pace, or external: false')
     metrics = metric_settings(section.get('metrics'), where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             numbers, stall, startup, nodes,
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
-                            switchable, namespace, publish_clock, expect)
+                            switchable, namespace, publish_clock, expect, pace)
+
+
+def _pace(value, where: str) -> Optional[str]:
+    """The ``pace`` key as the loop node's parameter text, or None (lockstep)."""
+    if value is None:
+        return None
+    if value in ('realtime', 'max'):
+        return value
+    number = real_number(value)
+    if isinstance(value, bool) or number is None or not 0 < number < math.inf:
+        raise ExperimentConfigError(f"{where}: pace = {shown(value)}: allowed 'realtime', "
+                                    "'max' or a factor > 0 (0.1: ten times slower than real "
+                                    'time)')
+    return repr(float(number))
 
 
 def package_share(package: str, where: str) -> Path:

@@ -1,0 +1,541 @@
+"""Loop node: the law and the simulated stage in one process, on the wall clock.
+
+The real-time mode of an experiment (``pace:`` in the experiment file; docs/realtime.md).
+One node takes the controller's and the plant's parts (their parameters under
+``controller.`` and ``plant.``: :mod:`pos_realtime.parameters`). The loop runs in its own
+thread, in compiled blocks of ``block_steps`` steps without the GIL
+(:mod:`pos_realtime.loop`: absolute deadlines t0 + k·P on CLOCK_MONOTONIC, P = Ts / pace);
+the rclpy executor in the main thread takes the reference chunks (``/pos/reference``) and
+parameter changes in, and puts out the same ``/pos/plant/samples`` (PlantSamples, with the
+steps' lateness and missed flags) and ``/pos/controller/samples`` (ControllerSamples)
+blocks as the plant and controller nodes, the status (its progress, which the trajectory
+node keeps ``lookahead_steps`` ahead of: set its ``plant_node`` to this node's name), the
+events and ``/clock``. Nothing the executor does runs inside a block: between blocks the
+loop thread takes the GIL briefly (the switch interval is lowered to 100 µs so that it gets
+it in time) to hand over its progress, take parameter changes and check the watchdogs.
+
+Between blocks, at a step boundary: live parameter changes (``ros2 param set /loop
+controller.mvstc.rho 5.0``, checked at once, applied before the next block's first step,
+recorded there as ``parameter_change`` events as the controller node records them) and the
+``controller.retune_schedule`` entries (a block is cut at the step an entry is due). The
+watchdogs (tripping :func:`pos_controller.safety.trip`): the reference ran dry — the last
+setpoint is held for ``reference_hold_s``, then ``reference_watchdog``; more than
+``max_missed_in_row`` missed steps in a row — ``missed_deadlines``. The run ends when the
+safe ramp reached 0 V (as the ROS-free loops do), with ``safety_stop`` and
+``safety_ramp_done`` events naming the cause.
+"""
+
+import os
+import sys
+import threading
+from collections import deque
+
+import numpy as np
+
+from pos_common.errors import ConfigError
+from pos_common.events import EventReporter, Rejections
+from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
+from pos_common.lockstep import ExperimentMember
+from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
+from pos_common.node_main import run_node
+from pos_common.param_spec import check_value
+from pos_common.params import NODE_OPTIONS, declare_parameters
+from pos_common.publishing import PublisherSet
+from pos_common.samples import float64_array, uint8_array
+from pos_common.sim_time import stamp_from_ns, step_time_ns
+from pos_common.topics import CLOCK, CONTROLLER_SAMPLES, PLANT_SAMPLES, REFERENCE, subscribe
+from pos_analysis.deadline import longest_run
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
+from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG,
+                                   safety_state_from_values, safety_trip, trip)
+from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, plant_config
+from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
+from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
+from pos_realtime.loop import (PLANT_COLUMNS, after_supervised_block, kernel_of, period_ns,
+                               record_for)
+from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
+                                     parse_pace, section_values)
+from pos_realtime.seam import SimulatedStage
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+
+__all__ = ['LoopNode', 'main', 'MAX_REFERENCE_RAD', 'missed_runs']
+
+MAX_REFERENCE_RAD = 0.01
+"""Largest |setpoint| a reference chunk may hold [rad] (as the controller node)."""
+_VALIDATION_PERIOD_S = 1e-4
+"""Ts the law and the stage are first built at, to check the parameters before the run."""
+_LEAD_NS = 2_000_000
+"""Step 0's deadline after the loop's first reference is in [ns]."""
+_TICK_S = 0.002
+"""Period of the executor's look at the loop's progress [s]."""
+_SWITCH_INTERVAL_S = 1e-4
+"""CPython's thread switch interval in this process (5 ms by default): the loop thread
+waits at most about this long for the GIL between blocks."""
+_DRY_WAIT_S = 0.005
+"""Wall time the loop waits for a chunk before it looks again [s]."""
+_MAX_PACE_DRY_S = 2.0
+"""At pace max, wall time the loop waits for a late chunk before its watchdog trips [s]:
+the loop outruns the trajectory there by design, and it is not a stage kept moving."""
+_HOLD_BLOCK_STEPS = 50
+"""Steps run at a time on a held setpoint (the reference dry): a chunk that comes back is
+taken within this many steps."""
+_PLANT_NAMES = [name for name, _ in PLANT_COLUMNS]
+
+
+def _columns(widths):
+    """name → slice of the record's columns, in ``widths`` order."""
+    slices, start = {}, 0
+    for name, width in widths:
+        slices[name] = slice(start, start + width)
+        start += width
+    return slices
+
+
+_PLANT_SLICES = _columns(PLANT_COLUMNS)
+
+
+class LoopNode(Node):
+    """The real-time loop (see module docstring)."""
+
+    def __init__(self):
+        super().__init__(NODE_NAME, **NODE_OPTIONS)
+        self.values = declare_parameters(self, PARAMETERS)
+        self.controller_values = section_values(CONTROLLER_PREFIX, self.values)
+        self.plant_values = section_values(PLANT_PREFIX, self.values)
+        self.pace = parse_pace(self.values['pace'])
+        for name in ('fault_injection.nan_command_step', 'fault_injection.nan_diagnostic_step'):
+            if self.controller_values[name] != -1:
+                raise ConfigError(f"parameter '{CONTROLLER_PREFIX}{name}' = "
+                                  f'{self.controller_values[name]!r}: the loop node injects '
+                                  'no such fault; allowed: -1')
+        law = make_control_law(self.controller_values, _VALIDATION_PERIOD_S)
+        try:
+            kernel_of(law)
+        except ValueError:
+            raise ConfigError(f"parameter '{CONTROLLER_PREFIX}control_law' = "
+                              f"{self.controller_values['control_law']!r}: the loop node runs "
+                              "'pid' or 'mvstc' (the open loop has no paced kernel)") from None
+        self._built_law = (_VALIDATION_PERIOD_S, dict(self.controller_values), law)
+        self._schedule = deque(_checked_schedule(self.controller_values['retune_schedule']))
+        StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
+        self.outputs = PublisherSet(self)
+        self.plant_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
+        self.controller_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
+        self.clock_pub = (self.outputs.add(CLOCK, Clock) if self.plant_values['publish_clock']
+                          else None)
+        self.events = EventReporter(self, self.outputs)
+        self.rejections = Rejections(self.events)
+        self.law = self.stage = self.safety = self.record = None
+        self.run_token = 0
+        self.total_steps = 0
+        self.step_period_s = 0.0
+        self.reference = None
+        self._period_ns = 0
+        self._lateness = self._missed = None
+        self._filled = None
+        self._available = 0          # rows 0 … available − 1 of the reference are in
+        self._lock = threading.Lock()
+        self._wake = threading.Event()
+        self._stop = threading.Event()
+        self._thread = None
+        self._done = 0               # steps the loop has done (published by the loop thread)
+        self._loop_events = []       # (step, code, text, severity) from the loop thread
+        self._changes = deque()      # accepted live changes, for the loop thread
+        self._loop_over = False
+        self._failure = None
+        self._plant_published = self._controller_published = 0
+        self._progress_reported = 0
+        self._clock_reported = -1
+        self._trip_reported = self._ramp_reported = False
+        self._outliers_reported = 0
+        self._was_loaded = None
+        self._timer = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        subscribe(self, REFERENCE, ReferenceChunk, self._on_reference)
+        self.member = ExperimentMember(self, self.outputs, self._on_start,
+                                       start_timeout_s=self.values['start_timeout_s'])
+
+    # -- executor side ----------------------------------------------------------------------
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        """Check a change of the controller's retunable parameters at once; the loop
+        thread applies it before its next block (the first step it applies to records it)."""
+        changes = {}
+        for parameter in parameters:
+            if not parameter.name.startswith(CONTROLLER_PREFIX):
+                continue
+            name = parameter.name[len(CONTROLLER_PREFIX):]
+            if name in CONTROLLER_PARAMETERS.by_name and parameter.value != \
+                    self.controller_values[name]:
+                changes[name] = parameter.value
+        if not changes:
+            return SetParametersResult(successful=True)
+        if self.law is not None and (not self.member.running or self._loop_over):
+            return SetParametersResult(successful=False, reason=(
+                f'the run is over (it ended at step {self._done}): a change would apply to '
+                'no step'))
+        try:
+            for name, value in changes.items():
+                check_value(CONTROLLER_PARAMETERS[name], value)
+        except ConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        if self.law is None:
+            self.controller_values.update(changes)
+        else:
+            self._changes.append(changes)
+        return SetParametersResult(successful=True)
+
+    def _on_start(self, signal) -> None:
+        ts = signal.step_period_s
+        period, values, law = self._built_law
+        self._built_law = None
+        if period != ts or values != self.controller_values:
+            law = make_control_law(self.controller_values, ts)
+        self.law = law
+        self.stage = SimulatedStage(plant_config(self.plant_values, ts, signal.seed))
+        self.safety = safety_state_from_values(self.controller_values, ts, closed_loop=True)
+        self.total_steps = signal.total_steps
+        self.step_period_s = ts
+        self.run_token = self.events.run_token = signal.run_token
+        self.events.step_period_s = ts
+        every = self.controller_values['diagnostics_every_steps']
+        self.record = record_for(law, self.stage.plant.state, max(self.total_steps, 1), every,
+                                 -(-self.total_steps // every) + 1)
+        self.reference = np.zeros((self.total_steps + 1, 2))
+        self._period_ns = period_ns(ts, self.pace)
+        self._lateness = np.zeros(self.total_steps, dtype=np.int64)
+        self._missed = np.zeros(self.total_steps, dtype=np.bool_)
+        self._filled = np.zeros(self.total_steps + 1, dtype=bool)
+        self.get_logger().info(
+            f'running {self.total_steps} steps at Ts = {ts:g} s, seed {signal.seed}, pace '
+            f"{self.values['pace']}")
+        sys.setswitchinterval(_SWITCH_INTERVAL_S)
+        self._thread = threading.Thread(target=self._run_loop, name='pos_loop', daemon=True)
+        self._thread.start()
+        self._timer = self.create_timer(_TICK_S, self._on_tick)
+
+    def _on_reference(self, chunk: ReferenceChunk) -> None:
+        if self.reference is None or self._loop_over:
+            return
+        if chunk.run_token != self.run_token:
+            self.rejections.reject(self._done, 'reference_token', 'a reference chunk with run '
+                                   f'token {chunk.run_token} (this run: {self.run_token})')
+            return
+        x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
+        problem = None
+        if len(x) != len(y):
+            problem = f'x has {len(x)} samples, y {len(y)}'
+        elif not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+            problem = 'a value is not finite'
+        elif len(x) and max(np.max(np.abs(x)), np.max(np.abs(y))) > MAX_REFERENCE_RAD:
+            problem = f'a value is beyond {MAX_REFERENCE_RAD:g} rad'
+        if problem is not None:
+            self.rejections.reject(self._done, 'reference', f'the reference chunk at step '
+                                   f'{chunk.start_step}: {problem}')
+            return
+        start = int(chunk.start_step)
+        stop = min(start + len(x), self.total_steps + 1)
+        if stop <= start:
+            return
+        # Rows the loop has not reached yet only (a held setpoint may stand in them).
+        self.reference[start:stop, 0] = x[:stop - start]
+        self.reference[start:stop, 1] = y[:stop - start]
+        self._filled[start:stop] = True
+        available = self._available
+        while available <= self.total_steps and self._filled[available]:
+            available += 1
+        self._available = available
+        self._wake.set()
+
+    def _on_tick(self) -> None:
+        """The loop's progress out: events, sample blocks, status, clock; the end."""
+        with self._lock:
+            done, over, failure = self._done, self._loop_over, self._failure
+            events, self._loop_events = self._loop_events, []
+        for step, code, text, severity in events:
+            self.events.report(step, code, text, severity)
+        self._report_safety(done)
+        self._publish_plant(done, over)
+        self._publish_controller(done, over)
+        if self.clock_pub is not None:
+            every = self.plant_values['clock_every_steps']
+            if done // every != self._clock_reported:
+                self._clock_reported = done // every
+                message = Clock()
+                stamp_from_ns(message.clock, step_time_ns(done, self.step_period_s))
+                self.clock_pub.publish(message)
+        self.member.step = done
+        progress = self.plant_values['progress_every_steps']
+        if failure is not None:
+            self._timer.cancel()
+            self.member.fail(failure)
+        if over:
+            self._timer.cancel()
+            self.rejections.report_totals(done)
+            self.member.finish()
+        elif done // progress != self._progress_reported // progress:
+            self._progress_reported = done
+            self.member.publish_state(self.member.state)
+
+    def _report_safety(self, done: int) -> None:
+        status = self.safety.status[0]
+        if status['tripped'] and not self._trip_reported:
+            self._trip_reported = True
+            found = safety_trip(self.safety, self.step_period_s)
+            self.events.report(found.step, 'safety_stop', f'safety stop: {found.line()}; the '
+                               'drive ramps to 0 V', SEVERITY_WARNING)
+        if status['done'] and not self._ramp_reported and self._loop_over:
+            self._ramp_reported = True
+            self.events.report(done - 1, 'safety_ramp_done', f'the drive is at 0 V from step '
+                               f'{done - 1} on (safety stop at step '
+                               f'{int(status["trip_step"])})', SEVERITY_WARNING)
+
+    def _publish_plant(self, done: int, over: bool) -> None:
+        chunk = self.plant_values['chunk_steps']
+        while done - self._plant_published >= chunk or (over and done > self._plant_published):
+            start = self._plant_published
+            stop = min(start + chunk, done)
+            self.plant_pub.publish(self._plant_message(start, stop))
+            self._plant_published = stop
+
+    def _plant_message(self, start: int, stop: int) -> PlantSamples:
+        rows = self.record.plant[start:stop]
+        ts = self.step_period_s
+        message = PlantSamples()
+        stamp_from_ns(message.header.stamp, step_time_ns(start, ts))
+        message.run_token = self.run_token
+        message.start_step = start
+        message.step_period_s = ts
+        for field, column, index in (
+                ('theta_x_rad', 'theta', 0), ('theta_y_rad', 'theta', 1),
+                ('omega_x_rad_s', 'omega', 0), ('omega_y_rad_s', 'omega', 1),
+                ('u_applied_x_v', 'u_applied', 0), ('u_applied_y_v', 'u_applied', 1),
+                ('disturbance_x_rad', 'disturbance', 0),
+                ('disturbance_y_rad', 'disturbance', 1),
+                ('measured_x_rad', 'measured', 0), ('measured_y_rad', 'measured', 1)):
+            setattr(message, field, float64_array(rows[:, _PLANT_SLICES[column].start + index]))
+        message.stack_voltage_v = float64_array(rows[:, _PLANT_SLICES['stack_voltage']].ravel())
+        hysteresis = rows[:, _PLANT_SLICES['readings'].stop:]
+        message.hysteresis_state = float64_array(hysteresis.ravel())
+        message.hysteresis_size = hysteresis.shape[1]
+        message.hysteresis_layout = self.stage.plant.hysteresis_layout
+        loaded = rows[:, _PLANT_SLICES['loaded'].start] != 0
+        message.antenna_loaded = loaded.tolist()
+        message.sensor_displacement_m = float64_array(rows[:, _PLANT_SLICES['readings']].ravel())
+        message.sensor_layout = SENSOR_LAYOUT
+        if self._period_ns:
+            message.lateness_ns = self._lateness[start:stop].tolist()
+            message.missed = self._missed[start:stop].tolist()
+        for offset, now_loaded in enumerate(loaded.tolist()):
+            if self._was_loaded is not None and now_loaded != self._was_loaded:
+                self.events.report(start + offset, 'antenna_load_switch',
+                                   f'antenna mounted at step {start + offset}: tilt modes now '
+                                   f'at {self.stage.plant.config.antenna.loaded_frequency_hz:g}'
+                                   ' Hz')
+            self._was_loaded = now_loaded
+        self.rejections.fill(message)
+        return message
+
+    def _publish_controller(self, done: int, over: bool) -> None:
+        chunk = self.controller_values['chunk_steps']
+        while (done - self._controller_published >= chunk
+               or (over and done > self._controller_published)):
+            start = self._controller_published
+            stop = min(start + chunk, done)
+            self.controller_pub.publish(self._controller_message(start, stop))
+            self._controller_published = stop
+
+    def _controller_message(self, start: int, stop: int) -> ControllerSamples:
+        commands = self.record.command[start:stop]
+        every = int(self.record.every[0])
+        steps = np.arange(-(-start // every) * every, stop, every)
+        diagnostics = self.record.diagnostics[steps // every]
+        law = self.law
+        terms = len(law.term_layout.split(','))
+        message = ControllerSamples()
+        stamp_from_ns(message.header.stamp, step_time_ns(start, self.step_period_s))
+        message.run_token = self.run_token
+        message.start_step = start
+        message.step_period_s = self.step_period_s
+        message.u_x_v = float64_array(commands[:, 0])
+        message.u_y_v = float64_array(commands[:, 1])
+        message.saturated_x = (commands[:, 2] != 0).tolist()
+        message.saturated_y = (commands[:, 3] != 0).tolist()
+        message.source = uint8_array(commands[:, 4])
+        message.diagnostics_step = steps.tolist()
+        message.health = uint8_array(diagnostics[:, 0])
+        message.reference_x_rad = float64_array(diagnostics[:, 1])
+        message.reference_y_rad = float64_array(diagnostics[:, 2])
+        message.measured_x_rad = float64_array(diagnostics[:, 3])
+        message.measured_y_rad = float64_array(diagnostics[:, 4])
+        message.terms = float64_array(diagnostics[:, 5:5 + terms].ravel())
+        message.term_count = terms
+        message.term_layout = law.term_layout
+        estimates = law.estimates()
+        if estimates is not None:
+            parameters = len(estimates.parameters)
+            variances = len(estimates.covariance_diagonal)
+            at = 5 + terms
+            message.parameters = float64_array(diagnostics[:, at:at + parameters].ravel())
+            at += parameters
+            message.covariance_diagonal = float64_array(
+                diagnostics[:, at:at + variances].ravel())
+            at += variances
+            message.covariance_trace = float64_array(diagnostics[:, at])
+            message.prediction_error_x_rad = float64_array(diagnostics[:, at + 1])
+            message.prediction_error_y_rad = float64_array(diagnostics[:, at + 2])
+            message.parameter_count = parameters
+            message.variance_count = variances
+            message.parameter_layout = estimates.parameter_layout
+        outliers = 0 if estimates is None else estimates.outliers_ignored
+        if outliers > self._outliers_reported:
+            self._outliers_reported = outliers
+            self.events.report(stop - 1, 'estimator_outliers', (
+                f'the estimator has not learned {outliers} isolated sample(s) so far: '
+                'prediction error above the outlier threshold, no other in the '
+                "'mvstc.outlier_window' samples before"), SEVERITY_WARNING)
+        self.rejections.fill(message, estimator_outlier=outliers)
+        return message
+
+    def close(self) -> None:
+        """Stop the loop thread (a SIGINT or SIGTERM mid-run)."""
+        self._stop.set()
+        self._wake.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+
+    # -- loop thread ------------------------------------------------------------------------
+    def _note(self, step: int, code: str, text: str, severity: int = SEVERITY_INFO) -> None:
+        with self._lock:
+            self._loop_events.append((step, code, text, severity))
+
+    def _run_loop(self) -> None:
+        try:
+            self._loop()
+        except Exception as error:        # the node reports it and ends with one line
+            with self._lock:
+                self._failure = f'the loop stopped: {type(error).__name__}: {error}'
+        finally:
+            with self._lock:
+                self._loop_over = True
+
+    def _apply_changes(self, step: int) -> None:
+        """The live changes accepted so far and the schedule's entries due at ``step``, in
+        their order, before step ``step`` runs."""
+        batches = []
+        while self._changes:
+            batches.append(self._changes.popleft())
+        while self._schedule and self._schedule[0][0] <= step:
+            _, name, value = self._schedule.popleft()
+            batches.append({name: value})
+        for changes in batches:
+            trial = dict(self.controller_values, **changes)
+            try:
+                self.law.retune(trial, list(changes))
+            except ConfigError as error:
+                self._note(step, 'parameter_change_refused', str(error), SEVERITY_WARNING)
+                continue
+            for name, value in changes.items():
+                self._note(step, PARAMETER_CHANGE,
+                           change_text(name, self.controller_values[name], value))
+            self.controller_values = trial
+
+    def _loop(self) -> None:
+        values = self.values
+        total, ts = self.total_steps, self.step_period_s
+        block = values['block_steps']
+        period, lateness, missed = self._period_ns, self._lateness, self._missed
+        law, stage, safety, record = self.law, self.stage, self.safety, self.record
+        kernel, supervised = kernel_of(law)
+        truth, measured, u = (np.empty((total, 2)) for _ in range(3))
+        set_timer_slack_ns(1)
+        if values['cpu_affinity'] >= 0:
+            os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
+        first = min(total, block) + 1
+        while self._available < first and not self._stop.is_set():
+            self._wake.wait(_DRY_WAIT_S)
+            self._wake.clear()
+        timing = np.array([monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS], dtype=np.int64)
+        hold_steps = int(round(values['reference_hold_s'] / ts))
+        max_in_row = values['max_missed_in_row']
+        status = safety.status[0]
+        done, dry_since, missed_run = 0, None, 0
+        while done < total and not status['done'] and not self._stop.is_set():
+            self._apply_changes(done)
+            stop = min(done + block, total)
+            if self._schedule and done < self._schedule[0][0] < stop:
+                stop = self._schedule[0][0]
+            available = self._available
+            if available >= done + 2:
+                stop = min(stop, available - 1)
+                dry_since = None
+            else:
+                # The reference ran dry: r(done + 1) has not come.
+                if period == 0:
+                    # Pace max: no wall clock to keep; the trajectory may be a moment behind.
+                    self._wake.wait(max(values['reference_hold_s'], _MAX_PACE_DRY_S))
+                    self._wake.clear()
+                    if self._available >= done + 2 or self._stop.is_set():
+                        continue
+                if dry_since is None:
+                    dry_since = done
+                    self._note(done, 'reference_held', f'no reference for step {done + 1}: the '
+                               f'setpoint of step {done} is held (reference_hold_s = '
+                               f"{values['reference_hold_s']:g} s)", SEVERITY_WARNING)
+                stop = min(done + _HOLD_BLOCK_STEPS, total)
+                self.reference[done + 1:stop + 1] = self.reference[done]
+                if (done - dry_since >= hold_steps or period == 0) and not status['tripped']:
+                    trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
+            plant = stage.kernel_state(stop - done)
+            start = done
+            done = kernel(start, stop, timing, self.reference, law.state, truth, measured, u,
+                          lateness, missed, plant, safety, record)
+            if supervised:
+                after_supervised_block(law, done, record)
+            for code, text in law.take_events():
+                self._note(done - 1, code, text, SEVERITY_WARNING
+                           if code in ('estimator_fallback', 'measurement_delay_suspected')
+                           else SEVERITY_INFO)
+            if period and max_in_row:
+                longest, missed_run = missed_runs(missed[start:done], missed_run)
+                if longest > max_in_row and not status['tripped']:
+                    trip(safety, CAUSE_MISSED_DEADLINES, done)
+            with self._lock:
+                self._done = done
+        with self._lock:
+            self._done = done
+
+
+def missed_runs(flags: np.ndarray, carried: int):
+    """(the longest run of missed steps in ``flags`` counting the ``carried`` run that ended
+    just before it, the run at its end — to carry into the next block)."""
+    flags = np.asarray(flags, dtype=bool)
+    false = np.flatnonzero(~flags)
+    if len(false) == 0:
+        return carried + len(flags), carried + len(flags)
+    inside = longest_run(flags[false[0]:])
+    return max(carried + int(false[0]), inside), len(flags) - 1 - int(false[-1])
+
+
+def _checked_schedule(entries):
+    """The parsed ``controller.retune_schedule``: every name a retunable parameter, every
+    value allowed (one line otherwise, at start)."""
+    schedule = parse_schedule(entries)
+    for step, name, value in schedule:
+        spec = CONTROLLER_PARAMETERS.by_name.get(name)
+        if spec is None or spec.read_only:
+            raise ConfigError(f"parameter '{CONTROLLER_PREFIX}retune_schedule' entry for step "
+                              f'{step}: {name!r} is not a parameter that can change while '
+                              'running')
+        check_value(spec, value)
+    return schedule
+
+
+def main(args=None):
+    return run_node(LoopNode, args)
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
