@@ -7,12 +7,20 @@ missed steps and the longest run of consecutive missed steps (what a watchdog's
 ``max_missed_in_row`` is compared with).
 """
 
+import re
 from dataclasses import asdict, dataclass
-from typing import Dict
+from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-__all__ = ['DeadlineStats', 'deadline_stats', 'longest_run']
+__all__ = ['DeadlineStats', 'deadline_stats', 'longest_run', 'PACED_RUN_EVENT',
+           'paced_run_text', 'paced_run_times']
+
+PACED_RUN_EVENT = 'paced_run_done'
+"""The event code of a real-time run's end (the loop node's): its text carries the paced
+wall time (:func:`paced_run_text`), which the summary reads back (:func:`paced_run_times`)."""
+_PACED_TEXT = re.compile(r'in (?P<wall>[0-9.eE+-]+) s of wall time .* came '
+                         r'(?P<delay>[0-9.eE+-]+) s after the start signal')
 
 
 @dataclass(frozen=True)
@@ -64,3 +72,20 @@ def deadline_stats(lateness_ns, missed) -> DeadlineStats:
     p50, p99, p999 = np.percentile(lateness, [50.0, 99.0, 99.9]) / 1e3
     return DeadlineStats(len(lateness), float(p50), float(p99), float(p999),
                          float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed))
+
+
+def paced_run_text(steps: int, wall_s: float, start_delay_s: float, pace: str) -> str:
+    """The text of the :data:`PACED_RUN_EVENT` event: ``steps`` steps at ``pace`` in
+    ``wall_s`` [s] from step 0's deadline to the end of the last step, which deadline came
+    ``start_delay_s`` [s] after the start signal (the loop waits for its first reference)."""
+    return (f"{steps} steps at pace {pace} in {wall_s:.6f} s of wall time (step 0's deadline "
+            f"to the end of the last step); step 0's deadline came {start_delay_s:.6f} s "
+            'after the start signal')
+
+
+def paced_run_times(text: str) -> Optional[Tuple[float, float]]:
+    """(wall_s, start_delay_s) from a :func:`paced_run_text` text, or None."""
+    match = _PACED_TEXT.search(text)
+    if match is None:
+        return None
+    return float(match['wall']), float(match['delay'])

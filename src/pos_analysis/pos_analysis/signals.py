@@ -100,6 +100,9 @@ class RecordingSignals:
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
     """Inputs each node refused, by kind (``plant``, ``controller``: the counts of its last
     sample block)."""
+    deadline: Table = field(default_factory=Table)
+    """A real-time run's per-step deadlines (PlantSamples' ``lateness_ns``, ``missed`` as
+    0/1); empty for lockstep runs and for recordings made before the fields existed."""
 
 
 def _rejected(signals: RecordingSignals, node: str, m) -> None:
@@ -135,6 +138,10 @@ def _plant_samples(signals: RecordingSignals, m) -> None:
         disturbance=_xy(m.disturbance_x_rad, m.disturbance_y_rad))
     signals.measurement.add_block(steps, measured=_xy(m.measured_x_rad, m.measured_y_rad),
                                   sensor_displacement=m.sensor_displacement_m)
+    lateness = getattr(m, 'lateness_ns', None)       # absent in bags of older versions
+    if lateness is not None and len(lateness):
+        signals.deadline.add_block(steps, lateness_ns=np.asarray(lateness, dtype=np.int64),
+                                   missed=np.asarray(m.missed, dtype=bool))
 
 
 def _controller_samples(signals: RecordingSignals, m) -> None:
@@ -297,6 +304,6 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
     signals.foreign = foreign_messages(other_token, without_token, signals.finished,
                                        complete=signals.result is not None)
     for table in (signals.truth, signals.measurement, signals.command, signals.diagnostics,
-                  signals.reference):
+                  signals.reference, signals.deadline):
         table.finish()
     return signals

@@ -10,6 +10,8 @@ from typing import Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
+from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineStats, deadline_stats,
+                                   paced_run_times)
 from pos_analysis.signals import read_signals
 from pos_common.live_changes import PARAMETER_CHANGE
 from pos_common.topic_names import EVENTS, suite_topic
@@ -61,6 +63,12 @@ class RunData:
     """Messages per topic from outside the run (recorded, not analysed)."""
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
     """Inputs each node refused, by kind."""
+    deadline: Optional[DeadlineStats] = None
+    """A real-time run's deadline statistics (None for lockstep runs)."""
+    paced_wall_s: Optional[float] = None
+    """A real-time run's wall time from step 0's deadline to the end of its last step [s]."""
+    paced_start_delay_s: Optional[float] = None
+    """… and from the start signal to step 0's deadline (the first reference awaited) [s]."""
 
     @property
     def time_s(self) -> np.ndarray:
@@ -111,7 +119,27 @@ def load_run(path, progress=None) -> RunData:
                        'wall_time_s': float(m.wall_time_s), 'steps': int(m.step)}
                     for reporter, m in sorted(signals.finished.items())},
                    recorded_parameter_changes(path, signals.run_token or None),
-                   dict(signals.foreign), dict(signals.rejected))
+                   dict(signals.foreign), dict(signals.rejected),
+                   _deadline(signals.deadline), *(_paced_times(path, signals.run_token or None)
+                                                  or (None, None)))
+
+
+def _deadline(table) -> Optional[DeadlineStats]:
+    """The deadline statistics of a real-time run's steps, None without any."""
+    if not len(table):
+        return None
+    return deadline_stats(table['lateness_ns'][:, 0].astype(np.int64),
+                          table['missed'][:, 0] != 0)
+
+
+def _paced_times(path, run_token: Optional[int]) -> Optional[Tuple[float, float]]:
+    """(paced wall time, start delay) [s] from the loop node's ``paced_run_done`` event."""
+    for item in BagReader(path).messages([EVENTS]):
+        event = item.message
+        if event.code == PACED_RUN_EVENT and (run_token is None
+                                             or int(event.run_token) == run_token):
+            return paced_run_times(event.text)
+    return None
 
 
 def recorded_parameter_changes(path, run_token: Optional[int] = None
@@ -193,6 +221,9 @@ class RunSummary:
     foreign: Dict[str, int] = field(default_factory=dict)
     rejected: Dict[str, Dict[str, int]] = field(default_factory=dict)
     notes: list = field(default_factory=list)
+    deadline: Optional[DeadlineStats] = None
+    paced_wall_s: Optional[float] = None
+    paced_start_delay_s: Optional[float] = None
 
     def as_dict(self) -> dict:
         result = {
@@ -226,6 +257,17 @@ class RunSummary:
                        'rejected_inputs': {node: dict(kinds)
                                            for node, kinds in self.rejected.items()},
                        'notes': list(self.notes)})
+        if self.paced_wall_s is not None:     # real-time runs only: lockstep's unchanged
+            result['paced_wall_s'] = self.paced_wall_s
+            result['paced_start_delay_s'] = self.paced_start_delay_s
+        if self.deadline is not None:
+            result['deadline'] = {
+                'steps': self.deadline.steps, 'p50_late_us': self.deadline.p50_late_us,
+                'p99_late_us': self.deadline.p99_late_us,
+                'p999_late_us': self.deadline.p999_late_us,
+                'max_late_us': self.deadline.max_late_us, 'missed': self.deadline.missed,
+                'missed_ppm': self.deadline.missed_ppm,
+                'longest_missed_run': self.deadline.longest_missed_run}
         return _plain(result)
 
 
@@ -268,7 +310,9 @@ def summarize(data: RunData, window_s: Tuple[float, float],
                          real_time_factor=data.real_time_factor,
                          processes={name: dict(usage) for name, usage in data.processes.items()},
                          parameter_changes=list(data.parameter_changes),
-                         foreign=dict(data.foreign), rejected=dict(data.rejected))
+                         foreign=dict(data.foreign), rejected=dict(data.rejected),
+                         deadline=data.deadline, paced_wall_s=data.paced_wall_s,
+                         paced_start_delay_s=data.paced_start_delay_s)
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -343,6 +387,18 @@ def format_summary(summary: RunSummary) -> str:
     if summary.wall_time_s is not None:
         lines.append(f'wall time     {summary.wall_time_s:.1f} s   real-time factor '
                      f'{summary.real_time_factor:.3f}')
+    if summary.paced_wall_s is not None:
+        lines.append(f'paced wall    {summary.paced_wall_s:.4f} s from step 0\'s deadline to the '
+                     f'end of the last step (real-time factor '
+                     f'{summary.steps * summary.sample_period_s / summary.paced_wall_s:.4f}); '
+                     f'step 0 {summary.paced_start_delay_s:.3f} s after the start signal')
+    deadline = summary.deadline
+    if deadline is not None:
+        lines.append(f'deadline      lateness p50 {deadline.p50_late_us:.2f} us, p99 '
+                     f'{deadline.p99_late_us:.1f} us, p99.9 {deadline.p999_late_us:.1f} us, max '
+                     f'{deadline.max_late_us:.1f} us; missed {deadline.missed} of '
+                     f'{deadline.steps} steps ({deadline.missed_ppm:.0f} ppm), longest run '
+                     f'{deadline.longest_missed_run}')
     if summary.processes:
         lines.append('processes     ' + '; '.join(
             f"{name} {1e6 * u['cpu_time_s'] / max(summary.steps, 1):.0f} us cpu/step, "

@@ -23,6 +23,9 @@ _SPIN_S = 0.02
 _PROGRESS_PERIOD_S = 5.0
 _DRAIN_TIMEOUT_S = 30.0
 _SILENT_S = 2.0
+_SAFE_STOP_S = 10.0
+"""Real-time mode: wall time the loop node is given to take the stage to its safe state
+after another node (the trajectory) died, before the run is stopped [s]."""
 
 
 class _Reporter:
@@ -65,6 +68,7 @@ class RunMonitor:
         # (not foreign) when they name who holds a publish back.
         self.guid_prefix = list(own_guid_prefix(self.node))
         self.started_at = 0.0
+        self._deferred: Optional[Tuple[str, float]] = None
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -106,9 +110,42 @@ class RunMonitor:
                 step = self.reporters[self.names[self.progress_role]].step
                 detail = last_error_line(process.log_path)
                 where = f'at step {step}' if phase == 'run' else 'during start-up'
-                raise ExperimentFailed(
-                    f"node '{process.role}' (pid {process.pid}) exited with code {code} "
-                    f'{where}' + (f': {detail}' if detail else ''))
+                text = (f"node '{process.role}' (pid {process.pid}) exited with code {code} "
+                        f'{where}' + (f': {detail}' if detail else ''))
+                if phase == 'run' and self._loop_stops_safely(process.role):
+                    # The real-time loop keeps the stage moving: it holds, then ramps to
+                    # 0 V on its own watchdog (pos_realtime.loop_node); the run ends then.
+                    if self._deferred is None:
+                        self._deferred = (text, time.monotonic())
+                    continue
+                raise ExperimentFailed(text)
+
+    def _loop_stops_safely(self, role: str) -> bool:
+        """Whether the loop node still runs and will take the stage to its safe state
+        itself after ``role``'s process died."""
+        if 'loop' not in self.names or role in ('loop', 'recorder'):
+            return False
+        loop = self.reporters[self.names['loop']]
+        return loop.state == ExperimentStatus.STATE_RUNNING
+
+    def _check_deferred(self) -> None:
+        """After a node died in the real-time mode: once the loop node has finished (its
+        safe stop done, its last blocks recorded) or after _SAFE_STOP_S, the run fails."""
+        if self._deferred is None:
+            return
+        text, since = self._deferred
+        loop = self.reporters[self.names['loop']]
+        if loop.state == ExperimentStatus.STATE_RUNNING and \
+                time.monotonic() - since < _SAFE_STOP_S:
+            return
+        if loop.state == ExperimentStatus.STATE_FINISHED:
+            counts = dict(zip(loop.message.topics, loop.message.message_counts, strict=True))
+            deadline = time.monotonic() + _SILENT_S
+            while time.monotonic() < deadline and any(
+                    self.recorder_counts.get(topic, 0) < count for topic, count in counts.items()
+                    if topic in self.recorder_counts):
+                self._spin()
+        raise ExperimentFailed(text)
 
     def _check_failed(self) -> None:
         for name, reporter in self.reporters.items():
@@ -184,7 +221,10 @@ class RunMonitor:
             self._spin()
             self._check_processes('run')
             self._check_failed()
+            self._check_deferred()
             now = time.monotonic()
+            if self._deferred is not None:
+                continue                 # the dead node's silence is known; the loop stops
             if all(self.reporters[n].state == ExperimentStatus.STATE_FINISHED
                    for n in lockstep):
                 self._print_progress(self.config.total_steps)

@@ -44,7 +44,7 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, CONTROLLER_SAMPLES, PLANT_SAMPLES, REFERENCE, subscribe
-from pos_analysis.deadline import longest_run
+from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG,
@@ -52,8 +52,8 @@ from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCH
 from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, plant_config
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
-from pos_realtime.loop import (PLANT_COLUMNS, after_supervised_block, kernel_of, period_ns,
-                               record_for)
+from pos_realtime.loop import (PLANT_COLUMNS, TIMING_T0, after_supervised_block, kernel_of,
+                               period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
                                      parse_pace, section_values)
 from pos_realtime.seam import SimulatedStage
@@ -153,6 +153,7 @@ class LoopNode(Node):
         self._outliers_reported = 0
         self._was_loaded = None
         self._timer = None
+        self._start_ns = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         subscribe(self, REFERENCE, ReferenceChunk, self._on_reference)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
@@ -212,6 +213,7 @@ class LoopNode(Node):
             f'running {self.total_steps} steps at Ts = {ts:g} s, seed {signal.seed}, pace '
             f"{self.values['pace']}")
         sys.setswitchinterval(_SWITCH_INTERVAL_S)
+        self._start_ns = monotonic_ns()
         self._thread = threading.Thread(target=self._run_loop, name='pos_loop', daemon=True)
         self._thread.start()
         self._timer = self.create_timer(_TICK_S, self._on_tick)
@@ -453,11 +455,19 @@ class LoopNode(Node):
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
-        first = min(total, block) + 1
+        # The kernel loaded from numba's cache before any deadline (a zero-step call): the
+        # first call of a process types it and loads it, which takes 0.1-1 s.
+        kernel(0, 0, np.zeros(3, dtype=np.int64), self.reference, law.state, truth, measured,
+               u, lateness, missed, stage.kernel_state(0), safety, record)
+        # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
+        # blocks are cut to the reference in.
+        first = min(total, 1) + 1
         while self._available < first and not self._stop.is_set():
             self._wake.wait(_DRY_WAIT_S)
             self._wake.clear()
         timing = np.array([monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS], dtype=np.int64)
+        self.get_logger().info(f'the reference is in: step 0 at t0 = {int(timing[0])} ns '
+                               f'(CLOCK_MONOTONIC), period {period} ns')
         hold_steps = int(round(values['reference_hold_s'] / ts))
         max_in_row = values['max_missed_in_row']
         status = safety.status[0]
@@ -504,6 +514,10 @@ class LoopNode(Node):
                     trip(safety, CAUSE_MISSED_DEADLINES, done)
             with self._lock:
                 self._done = done
+        end_ns = monotonic_ns()
+        self._note(max(done - 1, 0), PACED_RUN_EVENT, paced_run_text(
+            done, (end_ns - int(timing[TIMING_T0])) / 1e9,
+            (int(timing[TIMING_T0]) - self._start_ns) / 1e9, values['pace']))
         with self._lock:
             self._done = done
 

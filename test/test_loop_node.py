@@ -1,0 +1,227 @@
+"""The real-time mode end to end: ``pace:`` in the experiment file, the loop node
+(pos_realtime.loop_node) in the plant's and the controller's place, through the orchestrator
+with the trajectory node and the recorder as real processes; the recording's sample blocks
+against the lockstep numbers."""
+
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from harness import ROOT, executable, experiment_copy
+from pos_analysis.deadline import deadline_stats
+from pos_analysis.signals import read_signals
+from pos_analysis.summary import load_run, summarize
+from pos_controller.safety import SAFETY_CAUSES
+from pos_realtime.loop_node import missed_runs
+from pos_recording.bag import BagReader
+from pos_simulation.errors import ExperimentConfigError
+from pos_simulation.experiment import load_experiment
+from pos_simulation.simulation import run_experiment
+
+RUN = executable('pos_experiment', 'run_experiment')
+
+
+def _run(path: Path, timeout: float = 240):
+    """Run the experiment file ``path``; (exit status, stderr, the bag's directory)."""
+    result = subprocess.run([str(RUN), str(path), '--no-plots'], capture_output=True,
+                            text=True, timeout=timeout)
+    runs = sorted((path.parent / 'runs').glob('*/'))
+    bag = None
+    if runs:
+        bag = next((d for d in runs[-1].iterdir() if d.is_dir() and d.name != 'logs'), None)
+    return result.returncode, result.stdout + result.stderr, bag
+
+
+def _real_time_copy(tmp_path, name, duration_s, pace='max', **section):
+    return experiment_copy(tmp_path, name, duration_s=duration_s, pace=pace,
+                           report_window_s=[0.0, duration_s],
+                           output_dir=str(tmp_path / 'runs'), **section)
+
+
+@pytest.mark.nodes
+@pytest.mark.parametrize('name', ['circle_mvstc', 'circle_pid'])
+def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lockstep(
+        tmp_path, name):
+    """MVSTC (its model switches on the way) and the PID, 0.3 s of the circle at pace max:
+    every step's truth, measurement and drive in the recorded blocks equal the lockstep run
+    of the same file bit for bit (pos_simulation's, which equals the nodes' bit for bit:
+    test_experiment, test_hostile), the diagnostics hold the reference each step aimed at,
+    and the blocks carry no deadline fields (pace max has no deadlines)."""
+    duration = 0.3
+    path = _real_time_copy(tmp_path, name, duration)
+    code, output, bag = _run(path)
+    assert code == 0, output
+    signals = read_signals(bag)
+    lockstep = run_experiment(load_experiment(experiment_copy(tmp_path, name)), duration)
+    steps = lockstep.data.steps
+    assert len(steps) == 3000
+    np.testing.assert_array_equal(signals.truth.steps, steps)
+    np.testing.assert_array_equal(signals.truth['theta'], lockstep.data.truth_rad)
+    np.testing.assert_array_equal(signals.measurement['measured'], lockstep.data.measured_rad)
+    np.testing.assert_array_equal(signals.command['u'], lockstep.data.u_v)
+    diagnostics = signals.diagnostics
+    np.testing.assert_array_equal(diagnostics.steps, steps)     # every step (the default)
+    np.testing.assert_array_equal(diagnostics['reference'][:-1],
+                                  lockstep.data.reference_rad[1:len(steps)])
+    np.testing.assert_array_equal(diagnostics['measured'], lockstep.data.measured_rad)
+    assert diagnostics['parameters'].shape[1] == (18 if name == 'circle_mvstc' else 0)
+    assert len(signals.deadline) == 0
+    summary = summarize(load_run(bag), (0.0, duration))
+    assert summary.deadline is None
+    assert 0 < summary.paced_wall_s < 30 and summary.paced_start_delay_s >= 0
+    assert 'paced_wall_s' in summary.as_dict() and 'deadline' not in summary.as_dict()
+    assert signals.finished['/loop'].step == 3000
+
+
+@pytest.mark.nodes
+def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_and_says_why(
+        tmp_path):
+    """At pace realtime the trajectory node is killed (SIGKILL) 0.3 s into a 4 s circle
+    whose lookahead is 0.1 s: the loop holds the last setpoint for ``reference_hold_s``
+    (0.05 s), then trips ``reference_watchdog``; the drive ramps to 0 V over the shaped ramp
+    (safety.ramp_s), the bag holds it; the orchestrator waits for that safe stop, then ends
+    the run with one line naming the dead node and status 1, no node left behind."""
+    path = _real_time_copy(tmp_path, 'circle_pid', 4.0, pace='realtime', stall_timeout_s=5.0)
+    document = yaml.safe_load(path.read_text())
+    document['experiment']['nodes']['trajectory']['parameters'] = {'lookahead_steps': 1000}
+    path.write_text(yaml.safe_dump(document))
+    orchestrator = subprocess.Popen([str(RUN), str(path), '--no-plots'],
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        trajectory = _wait_for_child(orchestrator.pid, 'trajectory_node', timeout_s=60)
+        _wait_for_log(tmp_path, 'the reference is in: step 0', timeout_s=60)
+        import time
+        time.sleep(0.3)
+        os.kill(trajectory, 9)
+        stdout, stderr = orchestrator.communicate(timeout=120)
+    finally:
+        if orchestrator.poll() is None:
+            orchestrator.kill()
+            orchestrator.wait()
+    assert orchestrator.returncode != 0
+    assert not _children(orchestrator.pid)
+    runs = sorted((tmp_path / 'runs').glob('*/'))
+    bag = next(d for d in runs[-1].iterdir() if d.is_dir() and d.name != 'logs')
+    events = [item.message for item in BagReader(bag).messages(['/pos/events'])]
+    stop = next(e for e in events if e.code == 'safety_stop')
+    assert SAFETY_CAUSES[5] in stop.text                # reference_watchdog
+    # The last hold before the trip (a chunk a moment late is held and taken back too).
+    held = [e for e in events if e.code == 'reference_held' and e.step <= stop.step][-1]
+    assert 500 <= stop.step - held.step < 550          # 0.05 s, to a hold block of 50
+    signals = read_signals(bag)
+    u = signals.command['u']
+    end = int(signals.command.steps[-1])
+    assert np.all(u[-1] == 0.0)
+    np.testing.assert_array_equal(signals.command.steps, np.arange(end + 1))
+    # The shaped ramp: 1 ms (10 steps) of a smooth ramp through the ZVD shaper of the 710 Hz
+    # mode (two half periods, 14 steps): done within 25 steps of the trip, each step's
+    # change at most the smooth ramp's steepest (pi/2 / 10) times the shaper's largest
+    # impulse (1/2) of the drive at the trip: 0.0785 of it.
+    ramp = u[stop.step - 1:end + 1]
+    assert end - stop.step <= 25
+    assert np.all(np.max(np.abs(np.diff(ramp, axis=0)), axis=0)
+                  <= 0.0786 * np.abs(u[stop.step - 1]))
+    lines = [line for line in stderr.splitlines() if line.startswith('run_experiment:')]
+    assert len(lines) == 1 and "FAILED: node 'trajectory'" in lines[0], stderr
+
+
+def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():
+    flags = np.array([1, 1, 0, 1, 1, 1], dtype=bool)
+    assert missed_runs(flags, 4) == (6, 3)               # 4 carried + 2 leading
+    assert missed_runs(np.ones(5, dtype=bool), 3) == (8, 8)
+    assert missed_runs(np.zeros(3, dtype=bool), 7) == (7, 0)
+    stats = deadline_stats(np.array([0, 10_000, 20_000, 300_000]), flags[:4])
+    assert stats.longest_missed_run == 2 and stats.missed == 3
+    assert stats.max_late_us == 300.0
+
+
+@pytest.mark.parametrize('pace', ['slow', 0, -1.0, True, float('inf')])
+def test_if_the_pace_is_bad_then_the_experiment_is_refused_in_one_line(tmp_path, pace):
+    path = experiment_copy(tmp_path, 'circle_mvstc', pace=pace)
+    with pytest.raises(ExperimentConfigError) as error:
+        load_experiment(path)
+    assert 'pace = ' in str(error.value) and "'realtime', 'max'" in str(error.value)
+    assert '\n' not in str(error.value)
+
+
+def test_if_the_realtime_circle_is_loaded_then_it_is_the_lockstep_circle_at_pace_realtime():
+    realtime = load_experiment(ROOT / 'config/experiments/circle_mvstc_realtime.yaml')
+    lockstep = load_experiment(ROOT / 'config/experiments/circle_mvstc.yaml')
+    assert realtime.pace == 'realtime' and lockstep.pace is None
+    for field in ('duration_s', 'sample_period_s', 'seed', 'report_window_s', 'metrics'):
+        assert getattr(realtime, field) == getattr(lockstep, field)
+    for role in lockstep.nodes:
+        assert realtime.nodes[role].params_files == lockstep.nodes[role].params_files
+
+
+@pytest.mark.nodes
+@pytest.mark.long
+def test_if_the_realtime_circle_runs_then_it_takes_4_s_and_equals_the_lockstep_nodes_bag(
+        tmp_path):
+    """The issue's acceptance: circle_mvstc at pace realtime (make run
+    EXPERIMENT=config/experiments/circle_mvstc_realtime.yaml) and circle_mvstc in lockstep
+    through the plant and controller nodes: every recorded column equal bit for bit, the
+    summaries' metrics equal, the paced run 4.0 s ± 1 % of wall time."""
+    bags = {}
+    for name in ('circle_mvstc_realtime', 'circle_mvstc'):
+        directory = tmp_path / name
+        directory.mkdir()
+        path = experiment_copy(directory, name, output_dir=str(directory / 'runs'))
+        code, output, bags[name] = _run(path, timeout=600)
+        assert code == 0, output
+    realtime, lockstep = (read_signals(bags[n]) for n in ('circle_mvstc_realtime',
+                                                           'circle_mvstc'))
+    for table in ('truth', 'measurement', 'command', 'diagnostics'):
+        ours, theirs = getattr(realtime, table), getattr(lockstep, table)
+        np.testing.assert_array_equal(ours.steps, theirs.steps)
+        assert set(ours.columns) == set(theirs.columns)
+        for column in theirs.columns:
+            np.testing.assert_array_equal(ours[column], theirs[column], err_msg=column)
+    summaries = {n: summarize(load_run(b), (1.0, 4.0)) for n, b in bags.items()}
+    assert summaries['circle_mvstc_realtime'].errors == summaries['circle_mvstc'].errors
+    assert summaries['circle_mvstc_realtime'].paced_wall_s == pytest.approx(4.0, rel=0.01)
+    assert summaries['circle_mvstc_realtime'].deadline.steps == 40000
+    assert summaries['circle_mvstc'].deadline is None
+
+
+def _children(pid: int):
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                stat = Path(f'/proc/{entry}/stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+def _wait_for_child(pid: int, name: str, timeout_s: float) -> int:
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for child in _children(pid):
+            try:
+                command = Path(f'/proc/{child}/cmdline').read_bytes()
+            except OSError:
+                continue
+            if name.encode() in command:
+                return child
+        time.sleep(0.05)
+    raise AssertionError(f'no {name} process under {pid} within {timeout_s} s')
+
+
+def _wait_for_log(tmp_path: Path, text: str, timeout_s: float) -> None:
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for log in (tmp_path / 'runs').glob('*/logs/loop.log'):
+            if text in log.read_text(errors='replace'):
+                return
+        time.sleep(0.02)
+    raise AssertionError(f'the loop node did not log {text!r} within {timeout_s} s')
