@@ -4,6 +4,7 @@ with the trajectory node and the recorder as real processes; the recording's sam
 against the lockstep numbers."""
 
 import os
+import time
 import subprocess
 from pathlib import Path
 
@@ -43,7 +44,8 @@ def _real_time_copy(tmp_path, name, duration_s, pace='max', **section):
 
 
 @pytest.mark.nodes
-@pytest.mark.parametrize('name', ['circle_mvstc', 'circle_pid'])
+@pytest.mark.parametrize('name', ['circle_mvstc',
+                                  pytest.param('circle_pid', marks=pytest.mark.long)])
 def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lockstep(
         tmp_path, name):
     """MVSTC (its model switches on the way) and the PID, 0.3 s of the circle at pace max:
@@ -80,21 +82,23 @@ def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lock
 @pytest.mark.nodes
 def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_and_says_why(
         tmp_path):
-    """At pace realtime the trajectory node is killed (SIGKILL) 0.3 s into a 4 s circle
+    """At pace realtime the trajectory node is killed (SIGKILL) 0.3 s into a 2 s circle
     whose lookahead is 0.1 s: the loop holds the last setpoint for ``reference_hold_s``
     (0.05 s), then trips ``reference_watchdog``; the drive ramps to 0 V over the shaped ramp
     (safety.ramp_s), the bag holds it; the orchestrator waits for that safe stop, then ends
     the run with one line naming the dead node and status 1, no node left behind."""
-    path = _real_time_copy(tmp_path, 'circle_pid', 4.0, pace='realtime', stall_timeout_s=5.0)
+    path = _real_time_copy(tmp_path, 'circle_pid', 2.0, pace='realtime', stall_timeout_s=5.0)
     document = yaml.safe_load(path.read_text())
     document['experiment']['nodes']['trajectory']['parameters'] = {'lookahead_steps': 1000}
+    # A scheduled retune on the way: applied at its step, recorded as the controller records.
+    document['experiment']['nodes']['controller']['parameters'] = {
+        'retune_schedule': ['1234 pid_x.ki_v_per_rad_s:=2.0e+7']}
     path.write_text(yaml.safe_dump(document))
     orchestrator = subprocess.Popen([str(RUN), str(path), '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         trajectory = _wait_for_child(orchestrator.pid, 'trajectory_node', timeout_s=60)
         _wait_for_log(tmp_path, 'the reference is in: step 0', timeout_s=60)
-        import time
         time.sleep(0.3)
         os.kill(trajectory, 9)
         stdout, stderr = orchestrator.communicate(timeout=120)
@@ -107,6 +111,10 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
     runs = sorted((tmp_path / 'runs').glob('*/'))
     bag = next(d for d in runs[-1].iterdir() if d.is_dir() and d.name != 'logs')
     events = [item.message for item in BagReader(bag).messages(['/pos/events'])]
+    change = next(e for e in events if e.code == 'parameter_change')
+    assert (change.step, change.source, change.text) == (
+        1234, '/loop', 'pid_x.ki_v_per_rad_s: 21000000.0 -> 20000000.0')
+    assert load_run(bag).parameter_changes == [(1234, '/loop', change.text)]
     stop = next(e for e in events if e.code == 'safety_stop')
     assert SAFETY_CAUSES[5] in stop.text                # reference_watchdog
     # The last hold before the trip (a chunk a moment late is held and taken back too).
@@ -202,7 +210,7 @@ def _children(pid: int):
 
 
 def _wait_for_child(pid: int, name: str, timeout_s: float) -> int:
-    import time
+
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for child in _children(pid):
@@ -217,7 +225,7 @@ def _wait_for_child(pid: int, name: str, timeout_s: float) -> int:
 
 
 def _wait_for_log(tmp_path: Path, text: str, timeout_s: float) -> None:
-    import time
+
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for log in (tmp_path / 'runs').glob('*/logs/loop.log'):

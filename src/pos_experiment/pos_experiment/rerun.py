@@ -65,6 +65,10 @@ def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
         # the run itself was given (a re-run of a re-run records the same changes again).
         token = stored.get('run_token', '')
         source = '/' + str(controller.get('node_name') or 'controller')   # mapped back
+        if section.get('pace') is not None:
+            # The real-time mode: the loop node ran the law (pos_realtime.loop_node).
+            loop = section['nodes'].get('loop') or {}
+            source = '/' + str(loop.get('node_name') or 'loop')
         schedule = []
         for step, node, text in recorded_parameter_changes(
                 bag, int(token) if token.isdigit() else None):
