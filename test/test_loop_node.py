@@ -55,6 +55,15 @@ def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lock
     and the blocks carry no deadline fields (pace max has no deadlines)."""
     duration = 0.3
     path = _real_time_copy(tmp_path, name, duration)
+    # Blocks of 100 steps everywhere: the loop's record (a ring of 16 blocks, 1600 steps)
+    # wraps within the run; the loop node's own parameters from a nodes.loop entry.
+    document = yaml.safe_load(path.read_text())
+    nodes = document['experiment']['nodes']
+    for role in ('plant', 'controller'):
+        nodes[role]['parameters'] = {'chunk_steps': 100}
+    nodes['loop'] = {'package': 'pos_realtime', 'executable': 'loop_node',
+                     'parameters': {'block_steps': 100}}
+    path.write_text(yaml.safe_dump(document))
     code, output, bag = _run(path)
     assert code == 0, output
     signals = read_signals(bag)
@@ -77,6 +86,7 @@ def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lock
     assert 0 < summary.paced_wall_s < 30 and summary.paced_start_delay_s >= 0
     assert 'paced_wall_s' in summary.as_dict() and 'deadline' not in summary.as_dict()
     assert signals.finished['/loop'].step == 3000
+    assert signals.topic_counts['/pos/plant/samples'] == 30
 
 
 @pytest.mark.nodes

@@ -205,7 +205,7 @@ def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
     plant's and the controller's place, with their parameters as their params files and
     overrides give them (under ``plant.`` and ``controller.``:
     :mod:`pos_realtime.parameters`) and the pace; the trajectory follows the loop node's
-    progress (its ``plant_node``).
+    progress (its ``plant_node``), or, at pace max, publishes the whole reference at once.
 
     Raises
     ------
@@ -235,8 +235,13 @@ def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
     nodes[LOOP_ROLE] = replace(loop, parameters={**values, **loop.parameters,
                                                  'pace': config.pace})
     trajectory = nodes['trajectory']
+    following = {'plant_node': loop.name}
+    if config.pace == 'max':
+        # As fast as it goes: the whole reference at the start. Following the loop's
+        # status, the trajectory lags a loop that outruns the middleware carrying it.
+        following['lookahead_steps'] = config.total_steps + 1
     nodes['trajectory'] = replace(trajectory, parameters={**trajectory.parameters,
-                                                          'plant_node': loop.name})
+                                                          **following})
     return replace(config, nodes=nodes)
 
 

@@ -76,9 +76,8 @@ _SWITCH_INTERVAL_S = 1e-4
 waits at most about this long for the GIL between blocks."""
 _DRY_WAIT_S = 0.005
 """Wall time the loop waits for a chunk before it looks again [s]."""
-_MAX_PACE_DRY_S = 2.0
-"""At pace max, wall time the loop waits for a late chunk before its watchdog trips [s]:
-the loop outruns the trajectory there by design, and it is not a stage kept moving."""
+_RING_BLOCKS = 16
+"""The record's ring holds this many blocks (1.6 s at 10 kHz with blocks of 1000 steps)."""
 _HOLD_BLOCK_STEPS = 50
 """Steps run at a time on a held setpoint (the reference dry): a chunk that comes back is
 taken within this many steps."""
@@ -202,8 +201,12 @@ class LoopNode(Node):
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = ts
         every = self.controller_values['diagnostics_every_steps']
-        self.record = record_for(law, self.stage.plant.state, max(self.total_steps, 1), every,
-                                 -(-self.total_steps // every) + 1)
+        # The record is a ring of RING_BLOCKS blocks (of the loop's and the sample blocks'
+        # sizes): the loop does not run into rows the executor has not published yet.
+        rows = _RING_BLOCKS * max(self.values['block_steps'], self.plant_values['chunk_steps'],
+                                  self.controller_values['chunk_steps'])
+        rows = max(1, min(rows, self.total_steps))
+        self.record = record_for(law, self.stage.plant.state, rows, every, -(-rows // every) + 1)
         self.reference = np.zeros((self.total_steps + 1, 2))
         self._period_ns = period_ns(ts, self.pace)
         self._lateness = np.zeros(self.total_steps, dtype=np.int64)
@@ -303,7 +306,7 @@ class LoopNode(Node):
             self._plant_published = stop
 
     def _plant_message(self, start: int, stop: int) -> PlantSamples:
-        rows = self.record.plant[start:stop]
+        rows = self.record.plant[np.arange(start, stop) % len(self.record.plant)]
         ts = self.step_period_s
         message = PlantSamples()
         stamp_from_ns(message.header.stamp, step_time_ns(start, ts))
@@ -350,10 +353,10 @@ class LoopNode(Node):
             self._controller_published = stop
 
     def _controller_message(self, start: int, stop: int) -> ControllerSamples:
-        commands = self.record.command[start:stop]
+        commands = self.record.command[np.arange(start, stop) % len(self.record.command)]
         every = int(self.record.every[0])
         steps = np.arange(-(-start // every) * every, stop, every)
-        diagnostics = self.record.diagnostics[steps // every]
+        diagnostics = self.record.diagnostics[(steps // every) % len(self.record.diagnostics)]
         law = self.law
         terms = len(law.term_layout.split(','))
         message = ControllerSamples()
@@ -484,11 +487,15 @@ class LoopNode(Node):
             else:
                 # The reference ran dry: r(done + 1) has not come.
                 if period == 0:
-                    # Pace max: no wall clock to keep; the trajectory may be a moment behind.
-                    self._wake.wait(max(values['reference_hold_s'], _MAX_PACE_DRY_S))
+                    # Pace max: no wall clock to keep and no stage kept moving; the loop
+                    # outruns the trajectory by design (and its own blocks, which the
+                    # middleware delivers behind it, carry the progress the trajectory
+                    # follows), so it waits; the orchestrator's stall_timeout_s ends a run
+                    # whose trajectory is gone.
                     self._wake.clear()
-                    if self._available >= done + 2 or self._stop.is_set():
-                        continue
+                    if self._available < done + 2:
+                        self._wake.wait(_DRY_WAIT_S)
+                    continue
                 if dry_since is None:
                     dry_since = done
                     self._note(done, 'reference_held', f'no reference for step {done + 1}: the '
@@ -496,8 +503,18 @@ class LoopNode(Node):
                                f"{values['reference_hold_s']:g} s)", SEVERITY_WARNING)
                 stop = min(done + _HOLD_BLOCK_STEPS, total)
                 self.reference[done + 1:stop + 1] = self.reference[done]
-                if (done - dry_since >= hold_steps or period == 0) and not status['tripped']:
+                if done - dry_since >= hold_steps and not status['tripped']:
                     trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
+            ring = len(record.plant)
+            while True:
+                # The rows the executor has still to publish are not overwritten: with the
+                # executor a ring behind, the loop waits (at a pace, its steps are missed).
+                behind = min(self._plant_published, self._controller_published)
+                if done + 1 - behind <= ring or self._stop.is_set():
+                    break
+                self._wake.wait(_DRY_WAIT_S)
+                self._wake.clear()
+            stop = max(done + 1, min(stop, behind + ring))
             plant = stage.kernel_state(stop - done)
             start = done
             done = kernel(start, stop, timing, self.reference, law.state, truth, measured, u,
