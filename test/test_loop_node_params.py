@@ -1,0 +1,75 @@
+"""Live parameter changes of the loop node (``ros2 param set /loop controller.…``) while a
+real-time run goes on: checked at once, applied at a block boundary, recorded at the step
+they applied from, as the controller node records them."""
+
+import subprocess
+
+import numpy as np
+import pytest
+from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+from harness import executable, experiment_copy
+from pos_analysis.signals import read_signals
+from pos_analysis.summary import recorded_parameter_changes
+from pos_common.message_constants import SOURCE_MVSTC, SOURCE_PID
+from pos_common.topics import STATUS, TOPICS
+from pos_pointing_msgs.msg import ExperimentStatus
+
+RUN = executable('pos_experiment', 'run_experiment')
+
+
+def _parameter(name, value) -> Parameter:
+    if isinstance(value, str):
+        return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
+                                                         string_value=value))
+    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
+                                                     double_value=value))
+
+
+@pytest.mark.long
+def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harness, tmp_path):
+    """MVSTC at pace realtime for 2 s; at step 5000 or later ``controller.control_law`` :=
+    'pid' is accepted, a negative rho and a read-only form are refused; the run records one
+    ``parameter_change`` at a block boundary (a multiple of block_steps), and the drive's
+    source is MVSTC's on every step before it and the PID's from it on."""
+    experiment = experiment_copy(tmp_path, 'circle_mvstc_realtime', duration_s=2.0,
+                                 report_window_s=[0.5, 2.0], output_dir=str(tmp_path / 'r'))
+    process = subprocess.Popen([str(RUN), str(experiment), '--quiet', '--no-plots'],
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                               start_new_session=True)
+    try:
+        node = harness.node
+        steps = {'loop': 0}
+
+        def on_status(status):
+            if status.reporter == '/loop':
+                steps['loop'] = max(steps['loop'], status.step)
+
+        node.create_subscription(ExperimentStatus, STATUS, on_status, TOPICS[STATUS].qos)
+        client = node.create_client(SetParameters, '/loop/set_parameters')
+        harness.spin_until(lambda: client.service_is_ready(), 60, 'the loop node service')
+
+        def call(*parameters):
+            future = client.call_async(SetParameters.Request(parameters=list(parameters)))
+            harness.spin_until(future.done, 30, 'the SetParameters answer')
+            return future.result().results
+
+        harness.spin_until(lambda: steps['loop'] >= 5000, 120, 'step 5000')
+        assert call(_parameter('controller.control_law', 'pid'))[0].successful
+        refused = call(_parameter('controller.mvstc.rho', -1.0))[0]
+        assert not refused.successful and 'controller.mvstc.rho' in refused.reason
+        assert not call(_parameter('controller.mvstc.form', 'implicit'))[0].successful
+        output, _ = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.wait()
+    assert process.returncode == 0, output
+    bag = next(p for p in (tmp_path / 'r').glob('*/*') if p.is_dir() and p.name != 'logs')
+    changes = recorded_parameter_changes(bag)
+    assert [(node, text) for _, node, text in changes] == [('/loop', 'control_law: mvstc -> pid')]
+    step = changes[0][0]
+    assert step >= 5000 and step % 1000 == 0
+    source = read_signals(bag).command['source'][:, 0]
+    assert np.all(source[:step] == SOURCE_MVSTC) and np.all(source[step:] == SOURCE_PID)
