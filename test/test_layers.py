@@ -49,7 +49,8 @@ ROS_FREE_PACKAGES = ('pos_stage_model', 'pos_design', 'pos_analysis', 'pos_simul
                      'pos_realtime')
 ROS_MODULES = {
     'pos_common.events', 'pos_common.lockstep', 'pos_common.node_main', 'pos_common.params',
-    'pos_common.publishing', 'pos_common.rcl_error', 'pos_common.topics',
+    'pos_common.publishing', 'pos_common.rcl_error', 'pos_common.sample_messages',
+    'pos_common.topics',
     'pos_recording.expansion',
     'pos_recording.ros_interfaces',
     'pos_experiment.monitor', 'pos_experiment.orchestrator', 'pos_experiment.report',

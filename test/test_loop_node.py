@@ -100,9 +100,10 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
     path = _real_time_copy(tmp_path, 'circle_pid', 2.0, pace='realtime', stall_timeout_s=5.0)
     document = yaml.safe_load(path.read_text())
     document['experiment']['nodes']['trajectory']['parameters'] = {'lookahead_steps': 1000}
-    # A scheduled retune on the way: applied at its step, recorded as the controller records.
+    # A scheduled retune on the way: applied at its step, recorded as the controller records
+    # (at a step inside the trajectory's first lookahead, so before any possible hold).
     document['experiment']['nodes']['controller']['parameters'] = {
-        'retune_schedule': ['1234 pid_x.ki_v_per_rad_s:=2.0e+7']}
+        'retune_schedule': ['567 pid_x.ki_v_per_rad_s:=2.0e+7']}
     path.write_text(yaml.safe_dump(document))
     orchestrator = subprocess.Popen([str(RUN), str(path), '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -123,8 +124,8 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
     events = [item.message for item in BagReader(bag).messages(['/pos/events'])]
     change = next(e for e in events if e.code == 'parameter_change')
     assert (change.step, change.source, change.text) == (
-        1234, '/loop', 'pid_x.ki_v_per_rad_s: 21000000.0 -> 20000000.0')
-    assert load_run(bag).parameter_changes == [(1234, '/loop', change.text)]
+        567, '/loop', 'pid_x.ki_v_per_rad_s: 21000000.0 -> 20000000.0')
+    assert load_run(bag).parameter_changes == [(567, '/loop', change.text)]
     stop = next(e for e in events if e.code == 'safety_stop')
     assert SAFETY_CAUSES[5] in stop.text                # reference_watchdog
     # The last hold before the trip (a chunk a moment late is held and taken back too).

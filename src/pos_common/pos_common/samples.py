@@ -11,7 +11,7 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ['SampleBlock', 'float64_array', 'uint8_array']
+__all__ = ['SampleBlock', 'column_slices', 'float64_array', 'uint8_array']
 
 
 def float64_array(values: np.ndarray) -> array.array:
@@ -28,6 +28,16 @@ def uint8_array(values: np.ndarray) -> array.array:
     return result
 
 
+def column_slices(columns: Sequence[Tuple[str, int]]) -> Dict[str, slice]:
+    """name → the slice of a row its values take, for ``columns`` (name, width) in row
+    order."""
+    slices, start = {}, 0
+    for name, width in columns:
+        slices[name] = slice(start, start + width)
+        start += width
+    return slices
+
+
 class SampleBlock:
     """The rows of one block of consecutive steps.
 
@@ -42,13 +52,10 @@ class SampleBlock:
     def __init__(self, columns: Sequence[Tuple[str, int]], capacity: int):
         if capacity < 1:
             raise ValueError(f'capacity = {capacity!r}: must be >= 1')
-        self.slices: Dict[str, slice] = {}
-        start = 0
-        for name, width in columns:
-            self.slices[name] = slice(start, start + width)
-            start += width
+        self.slices: Dict[str, slice] = column_slices(columns)
         self.capacity = int(capacity)
-        self.values = np.zeros((self.capacity, start))
+        width = max((part.stop for part in self.slices.values()), default=0)
+        self.values = np.zeros((self.capacity, width))
         self.steps = np.zeros(self.capacity, dtype=np.uint64)
         self.count = 0
 

@@ -18,7 +18,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-__all__ = ['PlantState', 'SETTINGS', 'HYSTERESIS', 'COUNTS', 'OUTPUTS', 'plant_advance',
+__all__ = ['PlantState', 'SETTINGS', 'HYSTERESIS', 'COUNTS', 'OUTPUTS', 'RECORDED_OUTPUTS',
+           'plant_advance',
            'plant_observe', 'plant_run', 'bouc_wen_state', 'hysteresis_sequence']
 
 NONE, BOUC_WEN, PRANDTL_ISHLINSKII = 0, 1, 2     # HYSTERESIS['kind']: HYSTERESIS_MODELS' order
@@ -52,6 +53,10 @@ OUTPUTS = np.dtype([
     ('readings', 'f8', (4,)), ('u_applied', 'f8', (2,)), ('u_effective', 'f8', (2,)),
     ('stack_voltage', 'f8', (4,)), ('disturbance', 'f8', (2,)), ('loaded', 'b1')], align=True)
 """What the plant shows at its step (see :class:`pos_plant_sim.plant.PlantOutputs`)."""
+RECORDED_OUTPUTS = (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
+                    ('loaded', 1), ('disturbance', 2), ('measured', 2), ('readings', 4))
+"""The outputs a recording keeps per step, in the order and widths of its rows (the plant
+node's sample blocks, the loop node's record); the stacks' hysteresis state follows them."""
 
 
 class PlantState(NamedTuple):

@@ -39,7 +39,7 @@ from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
 __all__ = ['PlantConfig', 'AntennaConfig', 'SensorConfig', 'SENSOR_LAYOUT', 'StagePlant',
-           'PlantOutputs', 'plant_config', 'plant_config_from_file']
+           'PlantOutputs', 'plant_config', 'plant_config_from_file', 'load_switch_text']
 
 
 SENSOR_LAYOUT = 'x_a,x_b,y_a,y_b'
@@ -307,3 +307,8 @@ def plant_config_from_file(path, sample_period_s: float = 1e-4, seed: int = 0,
     """PlantConfig from a plant params file (as the node would read it), Ts and seed."""
     return plant_config(params_file_values(path, NODE_NAME, PARAMETERS, overrides),
                         sample_period_s, seed)
+
+
+def load_switch_text(step: int, loaded_frequency_hz: float) -> str:
+    """The ``antenna_load_switch`` event's text (the plant node's, the loop node's)."""
+    return f'antenna mounted at step {step}: tilt modes now at {loaded_frequency_hz:g} Hz'

@@ -18,11 +18,13 @@ from pos_common.lockstep_codec import decode_command, encode_measurement
 from pos_common.node_main import run_node
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.samples import SampleBlock, float64_array
+from pos_common.sample_messages import plant_samples_message
+from pos_common.samples import SampleBlock
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, subscribe
+from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
-from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, plant_config
+from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import DriveCommand, PlantSamples, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -32,9 +34,6 @@ __all__ = ['PlantNode', 'main', 'RESEND_AFTER_S']
 RESEND_AFTER_S = 0.5
 """Wall time after which an unanswered measurement is sent again [s]."""
 
-_RECORDED = (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4), ('loaded', 1),
-             ('disturbance', 2), ('measured', 2), ('readings', 4))
-"""The plant's outputs (:data:`pos_plant_sim.kernels.OUTPUTS`) the recording keeps."""
 
 
 class PlantNode(Node):
@@ -71,8 +70,9 @@ class PlantNode(Node):
         self.total_steps = signal.total_steps
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = signal.step_period_s
-        self.samples = SampleBlock(_RECORDED + (('hysteresis', len(self.plant.state.hysteresis)),),
-                                   self.values['chunk_steps'])
+        self.samples = SampleBlock(
+            RECORDED_OUTPUTS + (('hysteresis', len(self.plant.state.hysteresis)),),
+            self.values['chunk_steps'])
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s, '
             f'seed {signal.seed}')
@@ -129,13 +129,12 @@ class PlantNode(Node):
         self.measurement_pub.publish(data)
         self._waiting = (data, time.monotonic())
         row, columns, record = self.samples.row(step), self.samples.slices, self.plant.state.out[0]
-        for name, _ in _RECORDED:
+        for name, _ in RECORDED_OUTPUTS:
             row[columns[name]] = record[name]
         row[columns['hysteresis']] = self.plant.state.hysteresis
         if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
-            self.events.report(step, 'antenna_load_switch',
-                               f'antenna mounted at step {step}: tilt modes now at '
-                               f'{self.plant.config.antenna.loaded_frequency_hz:g} Hz')
+            self.events.report(step, 'antenna_load_switch', load_switch_text(
+                step, self.plant.config.antenna.loaded_frequency_hz))
         self._was_loaded = out.antenna_loaded
         if self.samples.full:
             self._publish_samples()
@@ -155,27 +154,10 @@ class PlantNode(Node):
         block = self.samples
         if block.count == 0:
             return
-        ts = self.plant.config.sample_period_s
-        message = PlantSamples()
-        stamp_from_ns(message.header.stamp, step_time_ns(block.start_step, ts))
-        message.run_token = self.run_token
-        message.start_step = block.start_step
-        message.step_period_s = ts
-        for field, column, index in (
-                ('theta_x_rad', 'theta', 0), ('theta_y_rad', 'theta', 1),
-                ('omega_x_rad_s', 'omega', 0), ('omega_y_rad_s', 'omega', 1),
-                ('u_applied_x_v', 'u_applied', 0), ('u_applied_y_v', 'u_applied', 1),
-                ('disturbance_x_rad', 'disturbance', 0),
-                ('disturbance_y_rad', 'disturbance', 1),
-                ('measured_x_rad', 'measured', 0), ('measured_y_rad', 'measured', 1)):
-            setattr(message, field, float64_array(block.column(column, index)))
-        message.stack_voltage_v = float64_array(block.flat('stack_voltage'))
-        message.hysteresis_state = float64_array(block.flat('hysteresis'))
-        message.hysteresis_size = len(self.plant.state.hysteresis)
-        message.hysteresis_layout = self.plant.hysteresis_layout
-        message.antenna_loaded = (block.column('loaded') != 0).tolist()
-        message.sensor_displacement_m = float64_array(block.flat('readings'))
-        message.sensor_layout = SENSOR_LAYOUT
+        message = plant_samples_message(block.values[:block.count], block.slices,
+                                        block.start_step, self.plant.config.sample_period_s,
+                                        self.run_token, self.plant.hysteresis_layout,
+                                        SENSOR_LAYOUT)
         self.rejections.fill(message)
         self.samples_pub.publish(message)
         block.clear()

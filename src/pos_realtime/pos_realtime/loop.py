@@ -29,6 +29,7 @@ from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
 from pos_controller.safety import SafetyState, default_safety
 from pos_controller.supervisor import SupervisedController
+from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
 from pos_simulation.loop_kernels import drive_step, record_step
@@ -45,10 +46,9 @@ _NOT_STAMPED = np.iinfo(np.int64).min
 """Lateness of a step not run (so a caller can tell a stamped 0 from none)."""
 
 
-PLANT_COLUMNS = (('theta', 2), ('omega', 2), ('u_applied', 2), ('stack_voltage', 4),
-                 ('loaded', 1), ('disturbance', 2), ('measured', 2), ('readings', 4))
-"""The plant's outputs a paced step records, in the plant node's order and widths
-(``pos_plant_sim.plant_node``); the stacks' hysteresis state follows them."""
+PLANT_COLUMNS = RECORDED_OUTPUTS
+"""The plant's outputs a paced step records (:data:`pos_plant_sim.kernels.RECORDED_OUTPUTS`,
+the plant node's rows); the stacks' hysteresis state follows them."""
 COMMAND_COLUMNS = (('u', 2), ('saturated', 2), ('source', 1))
 """What a paced step records of the controller's answer, as the controller node does: the
 drive applied [V] (after the safety step), the law's saturation flags, DriveCommand.SOURCE_*."""

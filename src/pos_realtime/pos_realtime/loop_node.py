@@ -41,7 +41,7 @@ from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.samples import float64_array, uint8_array
+from pos_common.samples import column_slices, float64_array, uint8_array
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, CONTROLLER_SAMPLES, PLANT_SAMPLES, REFERENCE, subscribe
 from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
@@ -49,7 +49,8 @@ from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG,
                                    safety_state_from_values, safety_trip, trip)
-from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, plant_config
+from pos_common.sample_messages import plant_samples_message
+from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
 from pos_realtime.loop import (PLANT_COLUMNS, TIMING_T0, after_supervised_block, kernel_of,
@@ -81,19 +82,7 @@ _RING_BLOCKS = 16
 _HOLD_BLOCK_STEPS = 50
 """Steps run at a time on a held setpoint (the reference dry): a chunk that comes back is
 taken within this many steps."""
-_PLANT_NAMES = [name for name, _ in PLANT_COLUMNS]
-
-
-def _columns(widths):
-    """name → slice of the record's columns, in ``widths`` order."""
-    slices, start = {}, 0
-    for name, width in widths:
-        slices[name] = slice(start, start + width)
-        start += width
-    return slices
-
-
-_PLANT_SLICES = _columns(PLANT_COLUMNS)
+_PLANT_SLICES = column_slices(PLANT_COLUMNS)
 
 
 class LoopNode(Node):
@@ -307,38 +296,16 @@ class LoopNode(Node):
 
     def _plant_message(self, start: int, stop: int) -> PlantSamples:
         rows = self.record.plant[np.arange(start, stop) % len(self.record.plant)]
-        ts = self.step_period_s
-        message = PlantSamples()
-        stamp_from_ns(message.header.stamp, step_time_ns(start, ts))
-        message.run_token = self.run_token
-        message.start_step = start
-        message.step_period_s = ts
-        for field, column, index in (
-                ('theta_x_rad', 'theta', 0), ('theta_y_rad', 'theta', 1),
-                ('omega_x_rad_s', 'omega', 0), ('omega_y_rad_s', 'omega', 1),
-                ('u_applied_x_v', 'u_applied', 0), ('u_applied_y_v', 'u_applied', 1),
-                ('disturbance_x_rad', 'disturbance', 0),
-                ('disturbance_y_rad', 'disturbance', 1),
-                ('measured_x_rad', 'measured', 0), ('measured_y_rad', 'measured', 1)):
-            setattr(message, field, float64_array(rows[:, _PLANT_SLICES[column].start + index]))
-        message.stack_voltage_v = float64_array(rows[:, _PLANT_SLICES['stack_voltage']].ravel())
-        hysteresis = rows[:, _PLANT_SLICES['readings'].stop:]
-        message.hysteresis_state = float64_array(hysteresis.ravel())
-        message.hysteresis_size = hysteresis.shape[1]
-        message.hysteresis_layout = self.stage.plant.hysteresis_layout
-        loaded = rows[:, _PLANT_SLICES['loaded'].start] != 0
-        message.antenna_loaded = loaded.tolist()
-        message.sensor_displacement_m = float64_array(rows[:, _PLANT_SLICES['readings']].ravel())
-        message.sensor_layout = SENSOR_LAYOUT
+        message = plant_samples_message(rows, _PLANT_SLICES, start, self.step_period_s,
+                                        self.run_token, self.stage.plant.hysteresis_layout,
+                                        SENSOR_LAYOUT)
         if self._period_ns:
             message.lateness_ns = self._lateness[start:stop].tolist()
             message.missed = self._missed[start:stop].tolist()
-        for offset, now_loaded in enumerate(loaded.tolist()):
+        for offset, now_loaded in enumerate(message.antenna_loaded):
             if self._was_loaded is not None and now_loaded != self._was_loaded:
-                self.events.report(start + offset, 'antenna_load_switch',
-                                   f'antenna mounted at step {start + offset}: tilt modes now '
-                                   f'at {self.stage.plant.config.antenna.loaded_frequency_hz:g}'
-                                   ' Hz')
+                self.events.report(start + offset, 'antenna_load_switch', load_switch_text(
+                    start + offset, self.stage.plant.config.antenna.loaded_frequency_hz))
             self._was_loaded = now_loaded
         self.rejections.fill(message)
         return message
@@ -478,8 +445,6 @@ class LoopNode(Node):
         while done < total and not status['done'] and not self._stop.is_set():
             self._apply_changes(done)
             stop = min(done + block, total)
-            if self._schedule and done < self._schedule[0][0] < stop:
-                stop = self._schedule[0][0]
             available = self._available
             if available >= done + 2:
                 stop = min(stop, available - 1)
@@ -505,6 +470,8 @@ class LoopNode(Node):
                 self.reference[done + 1:stop + 1] = self.reference[done]
                 if done - dry_since >= hold_steps and not status['tripped']:
                     trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
+            if self._schedule and done < self._schedule[0][0] < stop:
+                stop = self._schedule[0][0]        # a scheduled change lands at its step
             ring = len(record.plant)
             while True:
                 # The rows the executor has still to publish are not overwritten: with the
