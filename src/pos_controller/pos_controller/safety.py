@@ -2,9 +2,10 @@
 
 Written once as numba kernels, called after the law and before the stage by every loop (the
 ROS-free loop, the controller node, the real-time loop). Each step
-:func:`safety_step` reads the measurement y(k) (2,) [rad] and the law's drive (2,) [V] and
-writes the drive the stage gets: the law's, bit for bit, until a check trips; from then on a
-ramp from the drive the stage held at the trip to 0 V.
+:func:`safety_step` (:func:`safety_advance` on scalars, in the compiled loops) reads the
+measurement y(k) (2,) [rad] and the law's drive (2,) [V] and writes the drive the stage
+gets: the law's, bit for bit, until a check trips; from then on a ramp from the drive the
+stage held at the trip to 0 V.
 
 Checks (``docs/safety.md`` has the figures):
 
@@ -65,7 +66,8 @@ __all__ = ['default_safety', 'SafetyState', 'SafetyTrip', 'SAFETY_CAUSES', 'CAUS
            'CAUSE_ENVELOPE',
            'CAUSE_OSCILLATION', 'CAUSE_NON_FINITE', 'CAUSE_OUT_OF_RANGE',
            'CAUSE_REFERENCE_WATCHDOG', 'CAUSE_MISSED_DEADLINES', 'CAUSE_LINK_LOSS',
-           'CAUSE_EXTERNAL', 'safety_step', 'trip', 'safety_state', 'safety_state_from_values',
+           'CAUSE_EXTERNAL', 'safety_step', 'safety_advance', 'trip',
+           'safety_state', 'safety_state_from_values',
            'safety_trip', 'ramp_profile', 'zvd_shaper', 'amplitude_scales']
 
 SAFETY_CAUSES = ('none', 'tilt_envelope', 'growing_oscillation', 'non_finite_reading',
@@ -167,60 +169,88 @@ def _detect(axis_state, value, settings):
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def safety_step(measured_rad, u_law, state, u_out):
-    """One step: y(k) (2,) [rad] and the law's drive u_law (2,) [V] → u_out (2,) [V], the
-    law's until tripped, then the ramp. Returns True at the step it trips."""
-    settings = state.settings[0]
-    status = state.status[0]
+def _check(y0, y1, settings, status, detector_x, detector_y, step):
+    """The checks on y(k) = (y0, y1) [rad] of a step not yet tripped; True when one trips."""
+    tripped_now = False
+    for axis in range(2):
+        y = y0 if axis == 0 else y1
+        if not math.isfinite(y):
+            tripped_now = _trip(status, CAUSE_NON_FINITE, step, axis, y) or tripped_now
+        elif abs(y) > settings.max_reading:
+            tripped_now = _trip(status, CAUSE_OUT_OF_RANGE, step, axis, y) or tripped_now
+    if status.tripped:
+        return tripped_now
+    for axis in range(2):
+        y = y0 if axis == 0 else y1
+        previous = status.previous[axis] if status.samples > 0 else y
+        position = settings.position_scale * (y + previous)
+        rate = settings.rate_scale * (y - previous)
+        amplitude = math.sqrt(position * position + rate * rate)
+        status.rate[axis] = rate
+        status.amplitude[axis] = amplitude
+        if amplitude > status.peak_amplitude[axis]:
+            status.peak_amplitude[axis] = amplitude
+        if amplitude > settings.envelope:
+            tripped_now = _trip(status, CAUSE_ENVELOPE, step, axis, amplitude) or tripped_now
+    if settings.detector and status.samples > 0:
+        for axis in range(2):
+            detector = detector_x if axis == 0 else detector_y
+            if _detect(detector, abs(status.rate[axis]), settings):
+                tripped_now = _trip(status, CAUSE_OSCILLATION, step, axis,
+                                    detector.last_peak) or tripped_now
+    status.previous[0] = y0
+    status.previous[1] = y1
+    status.samples += 1
+    return tripped_now
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _advance(y0, y1, u0, u1, settings, status, detector_x, detector_y, index, last, factor):
+    """:func:`safety_advance` on the records and the ramp's next factor (``index`` of
+    ``last``), which it reads before any branch."""
     step = status.step
     status.step = step + 1
     tripped_now = False
-    if settings.enabled and not status.tripped:
-        for axis in range(2):
-            y = measured_rad[axis]
-            if not math.isfinite(y):
-                tripped_now = _trip(status, CAUSE_NON_FINITE, step, axis, y) or tripped_now
-            elif abs(y) > settings.max_reading:
-                tripped_now = _trip(status, CAUSE_OUT_OF_RANGE, step, axis, y) or tripped_now
-        if not status.tripped:
-            for axis in range(2):
-                y = measured_rad[axis]
-                previous = status.previous[axis] if status.samples > 0 else y
-                position = settings.position_scale * (y + previous)
-                rate = settings.rate_scale * (y - previous)
-                amplitude = math.sqrt(position * position + rate * rate)
-                status.rate[axis] = rate
-                status.amplitude[axis] = amplitude
-                if amplitude > status.peak_amplitude[axis]:
-                    status.peak_amplitude[axis] = amplitude
-                if amplitude > settings.envelope:
-                    tripped_now = _trip(status, CAUSE_ENVELOPE, step, axis,
-                                        amplitude) or tripped_now
-            if settings.detector and status.samples > 0:
-                for axis in range(2):
-                    if _detect(state.detector[axis], abs(status.rate[axis]), settings):
-                        tripped_now = _trip(status, CAUSE_OSCILLATION, step, axis,
-                                            state.detector[axis].last_peak) or tripped_now
-            for axis in range(2):
-                status.previous[axis] = measured_rad[axis]
-            status.samples += 1
+    if not status.tripped and settings.enabled:
+        tripped_now = _check(y0, y1, settings, status, detector_x, detector_y, step)
     if status.tripped:
-        ramp = state.ramp
-        last = len(ramp) - 1
-        index = min(status.ramp_index + 1, last)
         status.ramp_index = index
-        factor = ramp[index]
-        u_out[0] = status.u_trip[0] * factor
-        u_out[1] = status.u_trip[1] * factor
+        u0 = status.u_trip[0] * factor
+        u1 = status.u_trip[1] * factor
         if index == last:
             status.done = True
-    else:
-        u_out[0] = u_law[0]
-        u_out[1] = u_law[1]
     # The stage keeps its last finite drive (the plant rejects a non-finite one): so do we.
-    for axis in range(2):
-        if math.isfinite(u_out[axis]):
-            status.u_last[axis] = u_out[axis]
+    if math.isfinite(u0):
+        status.u_last[0] = u0
+    if math.isfinite(u1):
+        status.u_last[1] = u1
+    return tripped_now, status.done, u0, u1
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def safety_advance(y0, y1, u0, u1, state):
+    """One step on scalars, for the compiled loops: y(k) [rad] and the law's drive u0, u1
+    [V] → (tripped at this step, the ramp done, the drive the stage gets x, y [V]).
+
+    Every array of ``state`` is read here, before any branch; below, only its records and
+    scalars. A view of an array kept past a branch costs numba two reference-count calls
+    per step that LLVM cannot remove (and that keep it from holding the loop's values in
+    registers): 5-10 % of the PID loop with the checks off. The ramp's next factor is
+    read every step for that reason (its index is 1 until a trip: ``ramp_index`` is 0)."""
+    last = len(state.ramp) - 1
+    index = min(state.status[0].ramp_index + 1, last)
+    return _advance(y0, y1, u0, u1, state.settings[0], state.status[0], state.detector[0],
+                    state.detector[1], index, last, state.ramp[index])
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def safety_step(measured_rad, u_law, state, u_out):
+    """One step: y(k) (2,) [rad] and the law's drive u_law (2,) [V] → u_out (2,) [V], the
+    law's until tripped, then the ramp. Returns True at the step it trips."""
+    tripped_now, _, u_x, u_y = safety_advance(measured_rad[0], measured_rad[1], u_law[0],
+                                              u_law[1], state)
+    u_out[0] = u_x
+    u_out[1] = u_y
     return tripped_now
 
 

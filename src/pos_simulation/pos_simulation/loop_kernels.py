@@ -7,7 +7,7 @@ step in Python; a law's state is its own (``law.state``: :class:`~pos_controller
 is a :class:`pos_plant_sim.kernels.PlantState` with the noise of the whole run reserved
 (:meth:`pos_plant_sim.plant.StagePlant.reserve`). Every loop runs with the GIL released.
 
-Every loop applies the safety step (:func:`pos_controller.safety.safety_step`) after the law
+Every loop applies the safety step (:func:`pos_controller.safety.safety_advance`) after the law
 and before the plant: the stage gets the law's drive bit for bit until it trips, then the
 safe ramp; the loop returns after the step at which the ramp reached 0 V, with the steps
 done.
@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from pos_controller import pid, supervisor
-from pos_controller.safety import safety_step
+from pos_controller.safety import safety_advance
 from pos_plant_sim.kernels import plant_advance
 
 __all__ = ['run_pid', 'run_supervised', 'run_open_loop', 'record_step', 'drive_step']
@@ -34,11 +34,13 @@ def record_step(out, k, truth, measured):
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def drive_step(k, measured, u, safety, applied, u_out, plant):
     """The law's drive u [V] of step k through the safety step to the plant (the drive
-    applied into ``u_out[k]``); whether the safe ramp is done (the loop ends there)."""
-    safety_step(measured[k], u, safety, applied)
-    u_out[k, 0], u_out[k, 1] = applied[0], applied[1]
-    plant_advance(applied[0], applied[1], plant)
-    return safety.status[0].done
+    applied into ``applied`` and ``u_out[k]``); whether the safe ramp is done (the loop ends
+    there). On scalars (:func:`~pos_controller.safety.safety_advance`): no view per step."""
+    _, done, u_x, u_y = safety_advance(measured[k, 0], measured[k, 1], u[0], u[1], safety)
+    applied[0], applied[1] = u_x, u_y
+    u_out[k, 0], u_out[k, 1] = u_x, u_y
+    plant_advance(u_x, u_y, plant)
+    return done
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
