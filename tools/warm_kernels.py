@@ -65,13 +65,14 @@ def main() -> int:
                   pace='max')            # the real-time loop's kernels
         law = make_control_law(values, TS)
         law.update(np.zeros(2), np.zeros(2))
+        law.safe_update(np.zeros(2), np.zeros(2), safety_state(TS, True), np.empty(2))
         estimates = law.estimates()
         if estimates is not None:      # the recording's per-step copy of them
             law.estimates_into(np.empty(len(estimates.parameters)
                                         + len(estimates.covariance_diagonal) + 3))
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
     paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
-    safety = safety_state(TS, True)       # the controller node's per-step call
+    safety = safety_state(TS, True)       # the open loop's per-step call in a node
     safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))
     trip(safety, 0, 0)
     stage = StagePlant(plant)            # the node's per-step call, and simulate()'s loop

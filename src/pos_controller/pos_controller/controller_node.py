@@ -14,7 +14,8 @@ before the start signal are kept for it, checked and bounded
 value, or any change once the run is over, is refused with a one-line reason.
 Parameters: :mod:`pos_controller.parameters`.
 
-Every command passes the safety step (:mod:`pos_controller.safety`) after the law, as in
+Every command passes the safety step (:mod:`pos_controller.safety`) after the law, in the
+law's one compiled call per step (:func:`~pos_controller.safety.law_and_safety`), as in
 the ROS-free loop (the same numbers bit for bit): once it trips, a ``safety_stop`` event
 (WARNING) names the cause and the node answers with the shaped ramp to 0 V; once the ramp is
 done, a ``safety_ramp_done`` event, and the node answers 0 V until the run's end.
@@ -42,7 +43,7 @@ from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.reference_buffer import ReferenceBuffer
-from pos_controller.safety import safety_state_from_values, safety_step, safety_trip
+from pos_controller.safety import law_and_safety, safety_state_from_values, safety_trip
 from pos_pointing_msgs.msg import ControllerSamples, DriveCommand, ReferenceChunk, TiltMeasurement
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -267,11 +268,12 @@ class ControllerNode(Node):
             # (pos_controller.law.SampleDefence): neither the estimator nor the PID sees it.
             self.rejections.reject(step, 'non_finite', f'the measurement of step {step} is '
                                    f'({measured[0]!r}, {measured[1]!r}) rad: ignored')
-        u, saturated, terms = self.law.update(reference, measured)
+        (_, saturated, terms), tripped = law_and_safety(self.law, reference, measured,
+                                                        self.safety, self._applied)
         for code, text in self.law.take_events():
             self.events.report(step, code, text, SEVERITY_WARNING
                                if code in WARNING_EVENTS else SEVERITY_INFO)
-        u = self._safe(step, measured, u)
+        u = self._safety_events(step, tripped)
         if step == self.values['fault_injection.nan_command_step']:
             u = np.full(2, math.nan)
             self.events.report(step, 'fault_injected', f'the command of step {step} is sent '
@@ -287,11 +289,10 @@ class ControllerNode(Node):
             self.rejections.report_totals(self.member.step)
             self.member.finish()
 
-    def _safe(self, step: int, measured, u_law):
-        """The drive after the safety step (the law's until it trips), and its events."""
-        applied = self._applied
-        if safety_step(np.array(measured, dtype=float), np.asarray(u_law, dtype=float),
-                       self.safety, applied):
+    def _safety_events(self, step: int, tripped: bool):
+        """The safety step's events of this step; the drive it gave (the law's until it
+        trips)."""
+        if tripped:
             trip = safety_trip(self.safety, self.step_period_s)
             self.events.report(step, 'safety_stop', f'safety stop: {trip.line()}; the drive '
                                'ramps to 0 V', SEVERITY_WARNING)
@@ -300,7 +301,7 @@ class ControllerNode(Node):
             self.events.report(step, 'safety_ramp_done', f'the drive is at 0 V from step '
                                f'{step} on (safety stop at step '
                                f'{int(self.safety.status[0]["trip_step"])})', SEVERITY_WARNING)
-        return applied.copy()
+        return self._applied.copy()
 
     def _record(self, step, reference, measured, u, saturated, terms) -> None:
         row, columns = self.commands.row(step), self.commands.slices

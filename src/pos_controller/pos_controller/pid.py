@@ -38,9 +38,11 @@ from pos_controller.errors import ControllerConfigError
 from pos_controller.law import (LawOutput, SampleDefence, WithoutEstimator, live_parameters,
                                 new_control, pending_slot, request)
 from pos_controller.parameters import PARAMETERS
+from pos_controller.safety import safety_step
 
 __all__ = ['PidGains', 'IndependentPid', 'PidState', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS',
-           'PID_AXIS', 'PID_GAINS', 'pid_update', 'law_step', 'check_pid_settings',
+           'PID_AXIS', 'PID_GAINS', 'pid_update', 'law_step', 'safe_law_step',
+           'check_pid_settings',
            'write_gains']
 
 PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
@@ -172,6 +174,16 @@ def law_step(reference_rad, measured_rad, state, u_out, saturated_out, terms_out
                u_out, saturated_out, terms_out, 0)
 
 
+@njit(cache=True, nogil=True, error_model='numpy')
+def safe_law_step(reference_rad, measured_rad, state, u_out, saturated_out, terms_out,
+                  safety, applied):
+    """:func:`law_step` and the safety step in one call (what a node steps): u_out is
+    the law's drive, ``applied`` (2,) [V] the stage's; True at the step the safety step
+    trips."""
+    law_step(reference_rad, measured_rad, state, u_out, saturated_out, terms_out)
+    return safety_step(measured_rad, u_out, safety, applied)
+
+
 def pid_state(gains: Sequence[PidGains], sample_period_s: float, u_limit_v: float
               ) -> PidState:
     """A PID's state before its first step."""
@@ -217,6 +229,19 @@ class IndependentPid(WithoutEstimator):
                  self.state, self._u, self._saturated, self._terms)
         return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
                                                self._terms.copy()))
+
+    def safe_update(self, reference_rad, measured_rad, safety, applied):
+        """:meth:`update` and the safety step (``safety`` a
+        :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
+        tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        measured = np.asarray(measured_rad, dtype=float)
+        if held is not None:
+            return held, safety_step(measured, held.u_v, safety, applied)
+        tripped = safe_law_step(np.asarray(reference_rad, dtype=float), measured, self.state,
+                                self._u, self._saturated, self._terms, safety, applied)
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy())), tripped
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """New PID gains (``pid_<axis>.*``) while running, from the next step on; the

@@ -66,7 +66,7 @@ __all__ = ['default_safety', 'SafetyState', 'SafetyTrip', 'SAFETY_CAUSES', 'CAUS
            'CAUSE_ENVELOPE',
            'CAUSE_OSCILLATION', 'CAUSE_NON_FINITE', 'CAUSE_OUT_OF_RANGE',
            'CAUSE_REFERENCE_WATCHDOG', 'CAUSE_MISSED_DEADLINES', 'CAUSE_LINK_LOSS',
-           'CAUSE_EXTERNAL', 'safety_step', 'safety_advance', 'trip',
+           'CAUSE_EXTERNAL', 'safety_step', 'safety_advance', 'law_and_safety', 'trip',
            'safety_state', 'safety_state_from_values',
            'safety_trip', 'ramp_profile', 'zvd_shaper', 'amplitude_scales']
 
@@ -252,6 +252,21 @@ def safety_step(measured_rad, u_law, state, u_out):
     u_out[0] = u_x
     u_out[1] = u_y
     return tripped_now
+
+
+def law_and_safety(law, reference_rad, measured_rad, state: SafetyState,
+                   applied: np.ndarray):
+    """A law's step and the safety step, as a node steps them: (the law's
+    :class:`~pos_controller.law.LawOutput`, whether the safety step tripped at this step);
+    the drive the stage gets into ``applied`` (2,) [V]. One compiled call for a law with a
+    ``safe_update`` (the PID, the supervised controller), else ``update`` and
+    :func:`safety_step`."""
+    safe_update = getattr(law, 'safe_update', None)
+    if safe_update is not None:
+        return safe_update(reference_rad, measured_rad, state, applied)
+    output = law.update(reference_rad, measured_rad)
+    return output, safety_step(np.asarray(measured_rad, dtype=float),
+                               np.asarray(output.u_v, dtype=float), state, applied)
 
 
 def zvd_shaper(mode_frequency_hz: float, damping_ratio: float, sample_period_s: float):

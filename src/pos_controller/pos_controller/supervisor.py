@@ -48,10 +48,12 @@ from pos_controller.mvstc import (MVSTC_COUNTS, MVSTC_PARAMETERS, MVSTC_SETTINGS
 from pos_controller.parameters import PARAMETERS
 from pos_controller.pid import (PID_AXIS, PID_GAINS, PID_TERM_LAYOUT, PidGains,
                                 check_pid_settings, pid_update, write_gains)
+from pos_controller.safety import safety_step
 from pos_controller.switching import switch_text
 from pos_stage_model.units import URAD
 
-__all__ = ['GuardConfig', 'SupervisedController', 'SupervisedState', 'law_step', 'hand_over',
+__all__ = ['GuardConfig', 'SupervisedController', 'SupervisedState', 'law_step',
+           'safe_law_step', 'hand_over',
            'ordered_history', 'retune_request', 'HISTORY_STEPS', 'MVSTC_TERM_LAYOUT']
 
 HISTORY_STEPS = 2000
@@ -259,6 +261,15 @@ def law_step(reference_rad, measured_rad, state, u, saturated, terms):
     terms[2], terms[3] = minimum_variance[0], minimum_variance[1]
 
 
+@njit(cache=True, nogil=True, error_model='numpy')
+def safe_law_step(reference_rad, measured_rad, state, u, saturated, terms, safety, applied):
+    """:func:`law_step` and the safety step in one call (what a node steps): u is the
+    law's drive, ``applied`` (2,) [V] the stage's; True at the step the safety step
+    trips."""
+    law_step(reference_rad, measured_rad, state, u, saturated, terms)
+    return safety_step(measured_rad, u, safety, applied)
+
+
 @njit(cache=True, nogil=True)
 def fill_estimates(theta, covariance, prediction_error, out):
     """The estimates in ``write_estimates``' layout (pos_controller.law): Θ column after
@@ -406,6 +417,20 @@ class SupervisedController:
         self.report()
         return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
                                                self._terms.copy()))
+
+    def safe_update(self, reference_rad, measured_rad, safety, applied):
+        """:meth:`update` and the safety step (``safety`` a
+        :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
+        tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        measured = np.asarray(measured_rad, dtype=float)
+        if held is not None:
+            return held, safety_step(measured, held.u_v, safety, applied)
+        tripped = safe_law_step(np.asarray(reference_rad, dtype=float), measured, self.state,
+                                self._u, self._saturated, self._terms, safety, applied)
+        self.report()
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy())), tripped
 
     def report(self) -> None:
         """After a step of :func:`law_step`: its model switch as an event, and if the guard

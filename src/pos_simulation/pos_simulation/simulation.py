@@ -33,7 +33,7 @@ from pos_controller.pid import IndependentPid
 from pos_controller.supervisor import SupervisedController
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_controller.safety import (SafetyState, SafetyTrip, default_safety,
-                                   safety_state_from_values, safety_step, safety_trip)
+                                   law_and_safety, safety_state_from_values, safety_trip)
 from pos_simulation.loop_kernels import run_open_loop, run_pid, run_supervised
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config
@@ -82,8 +82,7 @@ def _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety) ->
             on_step(k, law)
         out = plant.outputs()
         truth[k], measured[k] = out.theta_rad, out.measured_rad
-        u_law, _, _ = law.update(reference[k + 1], out.measured_rad)
-        safety_step(measured[k], np.asarray(u_law, dtype=float), safety, u[k])
+        law_and_safety(law, reference[k + 1], measured[k], safety, u[k])
         plant.advance(u[k])
         if status['done']:
             return k + 1
