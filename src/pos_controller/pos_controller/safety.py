@@ -258,15 +258,15 @@ def law_and_safety(law, reference_rad, measured_rad, state: SafetyState,
                    applied: np.ndarray):
     """A law's step and the safety step, as a node steps them: (the law's
     :class:`~pos_controller.law.LawOutput`, whether the safety step tripped at this step);
-    the drive the stage gets into ``applied`` (2,) [V]. One compiled call for a law with a
-    ``safe_update`` (the PID, the supervised controller), else ``update`` and
-    :func:`safety_step`."""
-    safe_update = getattr(law, 'safe_update', None)
+    the drive the stage gets into ``applied`` (2,) [V]. One compiled call for a law whose
+    class has a ``safe_update`` (the PID, the supervised controller), else ``update`` and
+    :func:`safety_step` (so a wrapper that overrides ``update`` is stepped through it)."""
+    safe_update = getattr(type(law), 'safe_update', None)
     if safe_update is not None:
-        return safe_update(reference_rad, measured_rad, state, applied)
+        return safe_update(law, reference_rad, measured_rad, state, applied)
     output = law.update(reference_rad, measured_rad)
     return output, safety_step(np.asarray(measured_rad, dtype=float),
-                               np.asarray(output.u_v, dtype=float), state, applied)
+                               np.asarray(output[0], dtype=float), state, applied)
 
 
 def zvd_shaper(mode_frequency_hz: float, damping_ratio: float, sample_period_s: float):
