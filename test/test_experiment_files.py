@@ -55,6 +55,9 @@ MIRRORED = {
     'circle_mvstc_loaded': 'circle_mvstc_load_switch (the same antenna_load_at_s, there mid-run, '
                            'here 0; two params files a node merges: staircase_15urad_mvstc)',
     'circle_pid_loaded': 'circle_mvstc_load_switch (the loaded stage; PID: step_x_pid)',
+    'circle_mvstc_realtime': "test_loop_node.py's circle_mvstc through the loop node (pace max, "
+                             'the lockstep numbers bit for bit) and its trajectory killed at '
+                             'pace realtime',
 }
 """Experiments whose node run would repeat another's code path (the node run named here):
 checked on the ROS-free loop below, which gives the nodes' numbers bit for bit

@@ -15,9 +15,10 @@ from typing import Any, List, Optional, Sequence, Tuple
 import yaml
 
 from pos_common.errors import ConfigError
+from pos_common.param_spec import check_value
 
 __all__ = ['PARAMETER_CHANGE', 'change_text', 'parse_change_text', 'schedule_entry',
-           'parse_schedule']
+           'parse_schedule', 'checked_schedule']
 
 PARAMETER_CHANGE = 'parameter_change'
 """The event code of an accepted live change."""
@@ -77,3 +78,24 @@ def parse_schedule(entries: Sequence[str]) -> List[Tuple[int, str, Any]]:
                               "'STEP NAME:=VALUE', e.g. '4000 mvstc.rho:=5.0'")
         changes.append((int(match['step']), match['name'], value))
     return sorted(changes, key=lambda change: change[0])
+
+
+def checked_schedule(entries: Sequence[str], specs,
+                     prefix: str = '') -> List[Tuple[int, str, Any]]:
+    """The parsed ``<prefix>retune_schedule``: every name a parameter of ``specs`` (a
+    :class:`~pos_common.param_spec.SpecTable`) that can change while running, every value
+    allowed.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the entry's step, the name and what is wrong.
+    """
+    schedule = parse_schedule(entries)
+    for step, name, value in schedule:
+        spec = specs.by_name.get(name)
+        if spec is None or spec.read_only:
+            raise ConfigError(f"parameter '{prefix}retune_schedule' entry for step {step}: "
+                              f'{name!r} is not a parameter that can change while running')
+        check_value(spec, value)
+    return schedule

@@ -11,7 +11,15 @@ from typing import Dict, Sequence, Tuple
 
 import numpy as np
 
-__all__ = ['SampleBlock', 'column_slices', 'float64_array', 'uint8_array']
+__all__ = ['SampleBlock', 'column_slices', 'float64_array', 'uint8_array', 'COMMAND_COLUMNS',
+           'DIAGNOSTIC_HEAD']
+
+COMMAND_COLUMNS = (('u', 2), ('saturated', 2), ('source', 1))
+"""A step's command row: the drive applied [V], the law's saturation flags,
+DriveCommand.SOURCE_*."""
+DIAGNOSTIC_HEAD = (('health', 1), ('reference', 2), ('measured', 2))
+"""A diagnostics row's first columns: the law's health, r(k+1) and y(k) [rad]; the law's
+terms follow, then its estimates (``pos_controller.law.write_estimates``' layout)."""
 
 
 def float64_array(values: np.ndarray) -> array.array:

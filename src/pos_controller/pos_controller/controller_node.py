@@ -28,7 +28,7 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
-from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
+from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
 from pos_common.lockstep import EarlyInputs, ExperimentMember, expected_run_token
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
@@ -36,13 +36,14 @@ from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.samples import SampleBlock, float64_array, uint8_array
-from pos_common.sim_time import stamp_from_ns, step_time_ns
+from pos_common.samples import COMMAND_COLUMNS, DIAGNOSTIC_HEAD, SampleBlock
 from pos_common.topics import COMMAND, CONTROLLER_SAMPLES, MEASUREMENT, REFERENCE, subscribe
+from pos_common.sample_messages import controller_samples_message
+from pos_controller.law import WARNING_EVENTS, outliers_text
 from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
 from pos_controller.parameters import NODE_NAME, PARAMETERS
-from pos_controller.reference_buffer import ReferenceBuffer
+from pos_controller.reference_buffer import ReferenceBuffer, chunk_problem
 from pos_controller.safety import law_and_safety, safety_state_from_values, safety_trip
 from pos_pointing_msgs.msg import ControllerSamples, DriveCommand, ReferenceChunk, TiltMeasurement
 from rcl_interfaces.msg import SetParametersResult
@@ -52,10 +53,6 @@ from rclpy.parameter import Parameter
 __all__ = ['ControllerNode', 'main']
 
 
-WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
-"""Event codes published with SEVERITY_WARNING (the rest are INFO)."""
-MAX_REFERENCE_RAD = 0.01
-"""Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
 _MAX_EARLY_INPUTS = 10_000
 """Measurements, and reference chunks, kept at most before the start signal (each)."""
 _VALIDATION_PERIOD_S = 1e-4
@@ -73,7 +70,7 @@ class ControllerNode(Node):
         # MVSTC initial models).
         self._built_law = (_VALIDATION_PERIOD_S, dict(self.values),
                            make_control_law(self.values, _VALIDATION_PERIOD_S))
-        self._schedule = deque(_checked_schedule(self.values['retune_schedule']))
+        self._schedule = deque(checked_schedule(self.values['retune_schedule'], PARAMETERS))
         self.law = None
         self.safety = None
         self._applied = np.empty(2)
@@ -167,9 +164,9 @@ class ControllerNode(Node):
         estimates = self.law.estimates()
         parameters = 0 if estimates is None else len(estimates.parameters)
         variances = 0 if estimates is None else len(estimates.covariance_diagonal)
-        self.commands = SampleBlock((('u', 2), ('saturated', 2), ('source', 1)), chunk)
+        self.commands = SampleBlock(COMMAND_COLUMNS, chunk)
         self.diagnostics = SampleBlock(
-            (('health', 1), ('reference', 2), ('measured', 2),
+            DIAGNOSTIC_HEAD + (
              ('terms', len(self.law.term_layout.split(','))), ('parameters', parameters),
              ('covariance_diagonal', variances), ('covariance_trace', 1),
              ('prediction_error', 2)), -(-chunk // every) + 1)
@@ -195,13 +192,7 @@ class ControllerNode(Node):
                                    f'run token {chunk.run_token} (this run: {self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
-        problem = None
-        if len(x) != len(y):
-            problem = f'x has {len(x)} samples, y {len(y)}'
-        elif not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            problem = 'a value is not finite'
-        elif len(x) and max(np.max(np.abs(x)), np.max(np.abs(y))) > MAX_REFERENCE_RAD:
-            problem = f'a value is beyond {MAX_REFERENCE_RAD:g} rad'
+        problem = chunk_problem(x, y)
         if problem is not None:
             self.rejections.reject(self._last_step, 'reference', f'the reference chunk at '
                                    f'step {chunk.start_step}: {problem}')
@@ -325,61 +316,20 @@ class ControllerNode(Node):
         commands, diagnostics = self.commands, self.diagnostics
         if commands.count == 0:
             return
-        message = ControllerSamples()
-        stamp_from_ns(message.header.stamp, step_time_ns(commands.start_step,
-                                                         self.step_period_s))
-        message.run_token = self.run_token
-        message.start_step = commands.start_step
-        message.step_period_s = self.step_period_s
-        message.u_x_v = float64_array(commands.column('u', 0))
-        message.u_y_v = float64_array(commands.column('u', 1))
-        message.saturated_x = (commands.column('saturated', 0) != 0).tolist()
-        message.saturated_y = (commands.column('saturated', 1) != 0).tolist()
-        message.source = uint8_array(commands.column('source'))
-        message.diagnostics_step = diagnostics.steps[:diagnostics.count].tolist()
-        message.health = uint8_array(diagnostics.column('health'))
-        for field, column, index in (('reference_x_rad', 'reference', 0),
-                                     ('reference_y_rad', 'reference', 1),
-                                     ('measured_x_rad', 'measured', 0),
-                                     ('measured_y_rad', 'measured', 1),
-                                     ('prediction_error_x_rad', 'prediction_error', 0),
-                                     ('prediction_error_y_rad', 'prediction_error', 1),
-                                     ('covariance_trace', 'covariance_trace', 0)):
-            setattr(message, field, float64_array(diagnostics.column(column, index)))
-        message.terms = float64_array(diagnostics.flat('terms'))
-        message.term_count = diagnostics.slices['terms'].stop - diagnostics.slices['terms'].start
-        message.term_layout = self.law.term_layout
         estimates = self.law.estimates()
-        if estimates is not None:
-            message.parameters = float64_array(diagnostics.flat('parameters'))
-            message.covariance_diagonal = float64_array(diagnostics.flat('covariance_diagonal'))
-            message.parameter_count = len(estimates.parameters)
-            message.variance_count = len(estimates.covariance_diagonal)
-            message.parameter_layout = estimates.parameter_layout
+        message = controller_samples_message(
+            commands.values[:commands.count], diagnostics.steps[:diagnostics.count],
+            diagnostics.values[:diagnostics.count], commands.start_step, self.step_period_s,
+            self.run_token, self.law.term_layout, estimates)
         outliers = 0 if estimates is None else estimates.outliers_ignored
         if outliers > self._outliers_reported:
             self._outliers_reported = outliers
-            self.events.report(self._last_step, 'estimator_outliers', (
-                f'the estimator has not learned {outliers} isolated sample(s) so far: '
-                'prediction error above the outlier threshold, no other in the '
-                "'mvstc.outlier_window' samples before"), SEVERITY_WARNING)
+            self.events.report(self._last_step, 'estimator_outliers', outliers_text(outliers),
+                               SEVERITY_WARNING)
         self.rejections.fill(message, estimator_outlier=outliers)
         self.samples_pub.publish(message)
         commands.clear()
         diagnostics.clear()
-
-
-def _checked_schedule(entries):
-    """The parsed ``retune_schedule``: every name a retunable parameter, every value
-    allowed (one line otherwise, at start)."""
-    schedule = parse_schedule(entries)
-    for step, name, value in schedule:
-        spec = PARAMETERS.by_name.get(name)
-        if spec is None or spec.read_only:
-            raise ConfigError(f"parameter 'retune_schedule' entry for step {step}: {name!r} "
-                              'is not a parameter that can change while running')
-        check_value(spec, value)
-    return schedule
 
 
 def main(args=None):

@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
-           'write_estimates', 'WithoutEstimator', 'CONTROL', 'new_control', 'live_parameters',
-           'pending_slot', 'request']
+           'WARNING_EVENTS', 'write_estimates', 'WithoutEstimator', 'CONTROL', 'new_control',
+           'live_parameters', 'pending_slot', 'request', 'outliers_text']
 
 CONTROL = np.dtype([('active', np.int64), ('pending', np.bool_), ('landed_step', np.int64),
                     ('step', np.int64)], align=True)
@@ -160,8 +160,17 @@ def write_estimates(estimates: Estimates, out: np.ndarray) -> None:
     out[end + 1:end + 3] = estimates.prediction_error_rad
 
 
+def outliers_text(outliers: int) -> str:
+    """The ``estimator_outliers`` event's text: ``outliers`` samples not learned so far."""
+    return (f'the estimator has not learned {outliers} isolated sample(s) so far: '
+            'prediction error above the outlier threshold, no other in the '
+            "'mvstc.outlier_window' samples before")
+
+
 NON_FINITE_SAMPLE = 'non_finite_sample'
 """Event code of a sample a law ignored."""
+WARNING_EVENTS = ('estimator_fallback', 'measurement_delay_suspected')
+"""A law's event codes a node publishes with SEVERITY_WARNING (the rest are INFO)."""
 
 
 class SampleDefence:

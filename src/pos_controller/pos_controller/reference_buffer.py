@@ -4,7 +4,22 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-__all__ = ['ReferenceBuffer']
+__all__ = ['ReferenceBuffer', 'MAX_REFERENCE_RAD', 'chunk_problem']
+
+MAX_REFERENCE_RAD = 0.01
+"""Largest |setpoint| a reference chunk may hold [rad]: ten times the stage's range."""
+
+
+def chunk_problem(x_rad: np.ndarray, y_rad: np.ndarray) -> Optional[str]:
+    """What is wrong with a reference chunk's setpoints [rad] (None: nothing), as a
+    rejection names it."""
+    if len(x_rad) != len(y_rad):
+        return f'x has {len(x_rad)} samples, y {len(y_rad)}'
+    if not (np.all(np.isfinite(x_rad)) and np.all(np.isfinite(y_rad))):
+        return 'a value is not finite'
+    if len(x_rad) and max(np.max(np.abs(x_rad)), np.max(np.abs(y_rad))) > MAX_REFERENCE_RAD:
+        return f'a value is beyond {MAX_REFERENCE_RAD:g} rad'
+    return None
 
 
 class ReferenceBuffer:

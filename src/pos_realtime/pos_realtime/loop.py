@@ -29,6 +29,7 @@ from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
 from pos_controller.safety import SafetyState, default_safety
 from pos_controller.supervisor import SupervisedController
+from pos_common.samples import COMMAND_COLUMNS, DIAGNOSTIC_HEAD
 from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
@@ -49,11 +50,8 @@ _NOT_STAMPED = np.iinfo(np.int64).min
 PLANT_COLUMNS = RECORDED_OUTPUTS
 """The plant's outputs a paced step records (:data:`pos_plant_sim.kernels.RECORDED_OUTPUTS`,
 the plant node's rows); the stacks' hysteresis state follows them."""
-COMMAND_COLUMNS = (('u', 2), ('saturated', 2), ('source', 1))
-"""What a paced step records of the controller's answer, as the controller node does: the
-drive applied [V] (after the safety step), the law's saturation flags, DriveCommand.SOURCE_*."""
-_DIAGNOSTIC_HEAD = 5
-"""Diagnostics columns before the law's terms: health, reference r(k+1) (2), measured (2)."""
+_DIAGNOSTIC_HEAD = sum(width for _, width in DIAGNOSTIC_HEAD)
+"""Diagnostics columns before the law's terms (:data:`pos_common.samples.DIAGNOSTIC_HEAD`)."""
 
 
 class PacedRecord(NamedTuple):

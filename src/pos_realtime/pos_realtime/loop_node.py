@@ -34,22 +34,24 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
-from pos_common.live_changes import PARAMETER_CHANGE, change_text, parse_schedule
+from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
 from pos_common.lockstep import ExperimentMember
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
 from pos_common.params import NODE_OPTIONS, declare_parameters
 from pos_common.publishing import PublisherSet
-from pos_common.samples import column_slices, float64_array, uint8_array
+from pos_common.samples import column_slices
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, CONTROLLER_SAMPLES, PLANT_SAMPLES, REFERENCE, subscribe
 from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
+from pos_controller.law import WARNING_EVENTS, outliers_text
 from pos_controller.laws import make_control_law
+from pos_controller.reference_buffer import chunk_problem
 from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
 from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG,
                                    safety_state_from_values, safety_trip, trip)
-from pos_common.sample_messages import plant_samples_message
+from pos_common.sample_messages import controller_samples_message, plant_samples_message
 from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
@@ -62,10 +64,8 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-__all__ = ['LoopNode', 'main', 'MAX_REFERENCE_RAD', 'missed_runs']
+__all__ = ['LoopNode', 'main', 'missed_runs']
 
-MAX_REFERENCE_RAD = 0.01
-"""Largest |setpoint| a reference chunk may hold [rad] (as the controller node)."""
 _VALIDATION_PERIOD_S = 1e-4
 """Ts the law and the stage are first built at, to check the parameters before the run."""
 _LEAD_NS = 2_000_000
@@ -107,7 +107,8 @@ class LoopNode(Node):
                               f"{self.controller_values['control_law']!r}: the loop node runs "
                               "'pid' or 'mvstc' (the open loop has no paced kernel)") from None
         self._built_law = (_VALIDATION_PERIOD_S, dict(self.controller_values), law)
-        self._schedule = deque(_checked_schedule(self.controller_values['retune_schedule']))
+        self._schedule = deque(checked_schedule(self.controller_values['retune_schedule'],
+                                               CONTROLLER_PARAMETERS, CONTROLLER_PREFIX))
         StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
         self.outputs = PublisherSet(self)
         self.plant_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
@@ -218,13 +219,7 @@ class LoopNode(Node):
                                    f'token {chunk.run_token} (this run: {self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
-        problem = None
-        if len(x) != len(y):
-            problem = f'x has {len(x)} samples, y {len(y)}'
-        elif not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
-            problem = 'a value is not finite'
-        elif len(x) and max(np.max(np.abs(x)), np.max(np.abs(y))) > MAX_REFERENCE_RAD:
-            problem = f'a value is beyond {MAX_REFERENCE_RAD:g} rad'
+        problem = chunk_problem(x, y)
         if problem is not None:
             self.rejections.reject(self._done, 'reference', f'the reference chunk at step '
                                    f'{chunk.start_step}: {problem}')
@@ -324,50 +319,15 @@ class LoopNode(Node):
         every = int(self.record.every[0])
         steps = np.arange(-(-start // every) * every, stop, every)
         diagnostics = self.record.diagnostics[(steps // every) % len(self.record.diagnostics)]
-        law = self.law
-        terms = len(law.term_layout.split(','))
-        message = ControllerSamples()
-        stamp_from_ns(message.header.stamp, step_time_ns(start, self.step_period_s))
-        message.run_token = self.run_token
-        message.start_step = start
-        message.step_period_s = self.step_period_s
-        message.u_x_v = float64_array(commands[:, 0])
-        message.u_y_v = float64_array(commands[:, 1])
-        message.saturated_x = (commands[:, 2] != 0).tolist()
-        message.saturated_y = (commands[:, 3] != 0).tolist()
-        message.source = uint8_array(commands[:, 4])
-        message.diagnostics_step = steps.tolist()
-        message.health = uint8_array(diagnostics[:, 0])
-        message.reference_x_rad = float64_array(diagnostics[:, 1])
-        message.reference_y_rad = float64_array(diagnostics[:, 2])
-        message.measured_x_rad = float64_array(diagnostics[:, 3])
-        message.measured_y_rad = float64_array(diagnostics[:, 4])
-        message.terms = float64_array(diagnostics[:, 5:5 + terms].ravel())
-        message.term_count = terms
-        message.term_layout = law.term_layout
-        estimates = law.estimates()
-        if estimates is not None:
-            parameters = len(estimates.parameters)
-            variances = len(estimates.covariance_diagonal)
-            at = 5 + terms
-            message.parameters = float64_array(diagnostics[:, at:at + parameters].ravel())
-            at += parameters
-            message.covariance_diagonal = float64_array(
-                diagnostics[:, at:at + variances].ravel())
-            at += variances
-            message.covariance_trace = float64_array(diagnostics[:, at])
-            message.prediction_error_x_rad = float64_array(diagnostics[:, at + 1])
-            message.prediction_error_y_rad = float64_array(diagnostics[:, at + 2])
-            message.parameter_count = parameters
-            message.variance_count = variances
-            message.parameter_layout = estimates.parameter_layout
+        estimates = self.law.estimates()
+        message = controller_samples_message(commands, steps, diagnostics, start,
+                                             self.step_period_s, self.run_token,
+                                             self.law.term_layout, estimates)
         outliers = 0 if estimates is None else estimates.outliers_ignored
         if outliers > self._outliers_reported:
             self._outliers_reported = outliers
-            self.events.report(stop - 1, 'estimator_outliers', (
-                f'the estimator has not learned {outliers} isolated sample(s) so far: '
-                'prediction error above the outlier threshold, no other in the '
-                "'mvstc.outlier_window' samples before"), SEVERITY_WARNING)
+            self.events.report(stop - 1, 'estimator_outliers', outliers_text(outliers),
+                               SEVERITY_WARNING)
         self.rejections.fill(message, estimator_outlier=outliers)
         return message
 
@@ -490,8 +450,7 @@ class LoopNode(Node):
                 after_supervised_block(law, done, record)
             for code, text in law.take_events():
                 self._note(done - 1, code, text, SEVERITY_WARNING
-                           if code in ('estimator_fallback', 'measurement_delay_suspected')
-                           else SEVERITY_INFO)
+                           if code in WARNING_EVENTS else SEVERITY_INFO)
             if period and max_in_row:
                 longest, missed_run = missed_runs(missed[start:done], missed_run)
                 if longest > max_in_row and not status['tripped']:
@@ -515,20 +474,6 @@ def missed_runs(flags: np.ndarray, carried: int):
         return carried + len(flags), carried + len(flags)
     inside = longest_run(flags[false[0]:])
     return max(carried + int(false[0]), inside), len(flags) - 1 - int(false[-1])
-
-
-def _checked_schedule(entries):
-    """The parsed ``controller.retune_schedule``: every name a retunable parameter, every
-    value allowed (one line otherwise, at start)."""
-    schedule = parse_schedule(entries)
-    for step, name, value in schedule:
-        spec = CONTROLLER_PARAMETERS.by_name.get(name)
-        if spec is None or spec.read_only:
-            raise ConfigError(f"parameter '{CONTROLLER_PREFIX}retune_schedule' entry for step "
-                              f'{step}: {name!r} is not a parameter that can change while '
-                              'running')
-        check_value(spec, value)
-    return schedule
 
 
 def main(args=None):
