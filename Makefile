@@ -49,7 +49,7 @@ test-hostile: setup
 	@for i in 1 2 3 4 5 6 7 8 9 10; do \
 	  $(ENV) python -m pytest -q test/test_hostile.py -k floods || exit 1; done
 
-# Every experiment file in config/experiments/ (16 files, 37 s simulated in all), one after
+# Every experiment file in config/experiments/ (17 files, 41 s simulated in all), one after
 # the other (about 4 minutes).
 experiments: setup
 	@$(ENV) status=0; for experiment in config/experiments/*.yaml; do \
