@@ -148,6 +148,49 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
     assert len(lines) == 1 and "FAILED: node 'trajectory'" in lines[0], stderr
 
 
+@pytest.mark.nodes
+@pytest.mark.long
+def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(tmp_path):
+    """One block made late by injection: at pace realtime the loop thread stalls 0.2 s
+    before step 3000 (``fault_injection.stall_*``), so 2,000 steps are due meanwhile, more
+    than ``max_missed_in_row`` (1000): the safety step trips ``missed_deadlines`` at the
+    end of the block that saw them, the drive ramps to 0 V at the shaped ramp's bounded
+    rate, the recording holds the late steps (lateness, missed) and the run ends with one
+    safety-stop line and status 1."""
+    path = _real_time_copy(tmp_path, 'circle_pid', 1.0, pace='realtime')
+    document = yaml.safe_load(path.read_text())
+    document['experiment']['nodes']['loop'] = {
+        'package': 'pos_realtime', 'executable': 'loop_node',
+        'parameters': {'fault_injection.stall_at_step': 3000, 'fault_injection.stall_s': 0.2,
+                       'max_missed_in_row': 1000}}
+    path.write_text(yaml.safe_dump(document))
+    code, output, bag = _run(path)
+    assert code == 1, output
+    lines = [line for line in output.splitlines() if line.startswith('run_experiment:')]
+    assert len(lines) == 1 and 'SAFETY STOP' in lines[0] and 'missed_deadlines' in lines[0], \
+        output
+    events = [item.message for item in BagReader(bag).messages(['/pos/events'])]
+    (fault,) = [e for e in events if e.code == 'fault_injected']
+    assert fault.step == 3000
+    stop = next(e for e in events if e.code == 'safety_stop')
+    assert SAFETY_CAUSES[6] in stop.text                     # missed_deadlines
+    signals = read_signals(bag)
+    deadline = signals.deadline
+    missed = deadline['missed'][:stop.step, 0] != 0
+    assert missed[3000:].all()                              # every step due in the stall
+    # Tripped at the end of the first block (1000 steps) whose run of missed steps, counted
+    # across blocks, was longer than 1000: the block after the stall, or the one after it
+    # when no step just before the stall was missed too.
+    in_row = len(missed) - 1 - np.flatnonzero(~missed)[-1]
+    assert stop.step in (4000, 5000) and in_row > 1000, (stop.step, in_row)
+    u = signals.command['u']
+    end = int(signals.command.steps[-1])
+    assert np.all(u[-1] == 0.0) and end - stop.step <= 25
+    ramp = u[stop.step - 1:end + 1]
+    assert np.all(np.max(np.abs(np.diff(ramp, axis=0)), axis=0)
+                  <= 0.0786 * np.abs(u[stop.step - 1]))
+
+
 def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():
     flags = np.array([1, 1, 0, 1, 1, 1], dtype=bool)
     assert missed_runs(flags, 4) == (6, 3)               # 4 carried + 2 leading

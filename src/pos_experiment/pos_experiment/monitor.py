@@ -229,6 +229,13 @@ class RunMonitor:
                    for n in lockstep):
                 self._print_progress(self.config.total_steps)
                 return
+            if (plant.state == ExperimentStatus.STATE_FINISHED
+                    and plant.step < self.config.total_steps):
+                # The loop node ends where its safe ramp reached 0 V (a safety stop, as the
+                # ROS-free loop does): the run is over; the trajectory, which publishes as
+                # far ahead of it as it went, never reaches the end.
+                self._print_progress(plant.step)
+                return
             if plant.step != last_step:
                 last_step, last_progress = plant.step, now
             silent = sorted((self.reporters[n].seen_at, n) for n in lockstep

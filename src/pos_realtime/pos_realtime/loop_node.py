@@ -28,6 +28,7 @@ safe ramp reached 0 V (as the ROS-free loops do), with ``safety_stop`` and
 import os
 import sys
 import threading
+import time
 from collections import deque
 
 import numpy as np
@@ -402,6 +403,7 @@ class LoopNode(Node):
         max_in_row = values['max_missed_in_row']
         status = safety.status[0]
         done, dry_since, missed_run = 0, None, 0
+        stall_at = values['fault_injection.stall_at_step']
         while done < total and not status['done'] and not self._stop.is_set():
             self._apply_changes(done)
             stop = min(done + block, total)
@@ -432,6 +434,16 @@ class LoopNode(Node):
                     trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
             if self._schedule and done < self._schedule[0][0] < stop:
                 stop = self._schedule[0][0]        # a scheduled change lands at its step
+            if done < stall_at < stop:
+                stop = stall_at
+            elif done == stall_at:
+                # The injected fault: the thread stalls, as a preempted loop would; the steps
+                # due meanwhile run late (and are missed) once it goes on.
+                self._note(done, 'fault_injected', f'the loop stalls for '
+                           f"{values['fault_injection.stall_s']:g} s before step {done}",
+                           SEVERITY_WARNING)
+                time.sleep(values['fault_injection.stall_s'])
+                stall_at = -1
             ring = len(record.plant)
             while True:
                 # The rows the executor has still to publish are not overwritten: with the

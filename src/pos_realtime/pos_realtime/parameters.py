@@ -50,6 +50,12 @@ LOOP_PARAMETERS = SpecTable((
               '(missed_deadlines); 0 = off [-]', 0, 2**62),
     ParamSpec('start_timeout_s', 30.0, 'Wall time allowed for the start handshake [s]',
               0.1, 3600.0),
+    ParamSpec('fault_injection.stall_at_step', -1,
+              'Fault injection (tests): before this step the loop thread stalls for '
+              'fault_injection.stall_s, so the steps due meanwhile are late; -1 = never [-]',
+              -1, 2**62),
+    ParamSpec('fault_injection.stall_s', 0.0,
+              'Fault injection (tests): how long the stall lasts [s]', 0.0, 60.0),
 ))
 """The loop's own parameters."""
 
