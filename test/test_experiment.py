@@ -58,11 +58,17 @@ def _children(pid: int):
     return found
 
 
-def _growing_bag(runs: Path, size_bytes: int, deadline: float) -> Path:
+def _growing_bag(runs: Path, size_bytes: int, deadline: float, orchestrator=None) -> Path:
     """The run's first MCAP file once it holds more than ``size_bytes`` (steps are flowing),
-    or the last one seen when ``deadline`` (monotonic time) passes."""
+    or the last one seen when ``deadline`` (monotonic time) passes; an ``orchestrator``
+    (Popen) that ends before that fails the test with its output (the run ended before the
+    fault the test means to inject)."""
     bag = None
     while time.monotonic() < deadline:
+        if orchestrator is not None and orchestrator.poll() is not None:
+            stdout, stderr = orchestrator.communicate()
+            pytest.fail(f'the run ended (status {orchestrator.returncode}) before its bag '
+                        f'grew past {size_bytes} bytes: {stdout}{stderr}')
         bags = list(runs.glob('*/circle_pid/circle_pid_0.mcap'))
         bag = bags[0] if bags else None
         if bag is not None and bag.stat().st_size > size_bytes:
@@ -246,7 +252,11 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
 ])
 def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
         tmp_path, fault, expected):
-    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
+    # A dead node is seen at once (its process ends); a hang only after the stall timeout,
+    # kept short for it. The shipped 10 s elsewhere: a loaded machine (CI) can pause a
+    # healthy run for 5 s before the fault is injected.
+    stall_timeout_s = 5.0 if fault == signal.SIGSTOP else 10.0
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0), stall_timeout_s=stall_timeout_s)
     orchestrator = subprocess.Popen([str(RUN), str(experiment), '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -261,7 +271,7 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
         assert controller is not None, 'controller process never appeared'
         children = _children(orchestrator.pid)
         # Wait until steps are flowing (the recording grows), then kill the controller.
-        _growing_bag(runs, 600_000, deadline)
+        _growing_bag(runs, 600_000, deadline, orchestrator)
         os.kill(controller, fault)
         stdout, stderr = orchestrator.communicate(timeout=90)
     finally:

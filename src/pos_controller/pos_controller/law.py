@@ -13,8 +13,8 @@ import numpy as np
 from numba import njit
 
 __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
-           'WARNING_EVENTS', 'write_estimates', 'WithoutEstimator', 'CONTROL', 'new_control',
-           'live_parameters', 'pending_slot', 'request', 'outliers_text']
+           'WARNING_EVENTS', 'write_estimates', 'WithoutEstimator', 'CompiledStep', 'CONTROL',
+           'new_control', 'live_parameters', 'pending_slot', 'request', 'outliers_text']
 
 CONTROL = np.dtype([('active', np.int64), ('pending', np.bool_), ('landed_step', np.int64),
                     ('step', np.int64)], align=True)
@@ -130,6 +130,49 @@ class ControlLaw(Protocol):
         the change) while running. Checks everything first and raises
         :class:`~pos_common.errors.ConfigError` without changing anything if one of them
         cannot be taken."""
+
+
+class CompiledStep:
+    """A law stepped by one compiled call (the PID, the supervised controller): the class
+    names its kernels ``law_step`` (reference r(k+1), measured y(k) [rad], state, u [V],
+    saturated, terms) and ``safe_law_step`` (the same, then the safety step: safety state,
+    the stage's drive ``applied`` (2,) [V]; True at the step it trips); the instance has
+    ``state``, ``defence`` (:class:`SampleDefence`), ``events`` and the output buffers
+    ``_u``, ``_saturated``, ``_terms``. A non-finite sample is ignored, the last input held
+    (:class:`SampleDefence`); :meth:`_after_step` runs after each compiled step."""
+
+    def _after_step(self) -> None:
+        """What the law does in Python after a compiled step (nothing by default)."""
+
+    def update(self, reference_rad, measured_rad) -> 'LawOutput':
+        """One step: (u (2,) [V], saturated (2,), terms in ``term_layout``)."""
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        if held is not None:
+            return held
+        self.law_step(np.asarray(reference_rad, dtype=float),
+                      np.asarray(measured_rad, dtype=float), self.state, self._u,
+                      self._saturated, self._terms)
+        self._after_step()
+        return self._output()
+
+    def safe_update(self, reference_rad, measured_rad, safety, applied):
+        """:meth:`update` and the safety step (``safety`` a
+        :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
+        tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
+        from pos_controller.safety import safety_step      # safety imports the laws
+        held = self.defence.held(reference_rad, measured_rad, self.events)
+        measured = np.asarray(measured_rad, dtype=float)
+        if held is not None:
+            return held, safety_step(measured, held.u_v, safety, applied)
+        tripped = self.safe_law_step(np.asarray(reference_rad, dtype=float), measured,
+                                     self.state, self._u, self._saturated, self._terms,
+                                     safety, applied)
+        self._after_step()
+        return self._output(), tripped
+
+    def _output(self) -> 'LawOutput':
+        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+                                               self._terms.copy()))
 
 
 class WithoutEstimator:

@@ -35,7 +35,7 @@ from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
 from pos_common.param_spec import check_fields
 from pos_controller.errors import ControllerConfigError
-from pos_controller.law import (LawOutput, SampleDefence, WithoutEstimator, live_parameters,
+from pos_controller.law import (CompiledStep, SampleDefence, WithoutEstimator, live_parameters,
                                 new_control, pending_slot, request)
 from pos_controller.parameters import PARAMETERS
 from pos_controller.safety import safety_step
@@ -195,11 +195,14 @@ def pid_state(gains: Sequence[PidGains], sample_period_s: float, u_limit_v: floa
     return PidState(np.zeros(2, PID_AXIS), params, new_control(), settings)
 
 
-class IndependentPid(WithoutEstimator):
+class IndependentPid(CompiledStep, WithoutEstimator):
     """The paper's baseline: one PID per axis, cross-coupling left as a disturbance.
 
     A :class:`~pos_controller.law.ControlLaw`; its gains can be retuned while running.
     """
+
+    law_step = staticmethod(law_step)
+    safe_law_step = staticmethod(safe_law_step)
 
     source = SOURCE_PID
     health = HEALTH_OK
@@ -218,30 +221,6 @@ class IndependentPid(WithoutEstimator):
     @property
     def u_limit_v(self) -> float:
         return float(self.state.settings[0]['u_limit'])
-
-    def update(self, reference_rad, measured_rad) -> LawOutput:
-        """Return (u (2,) [V], saturated (2,) bool, terms (6,) [V] in PID_TERM_LAYOUT); a
-        non-finite sample is ignored (:class:`~pos_controller.law.SampleDefence`)."""
-        held = self.defence.held(reference_rad, measured_rad, self.events)
-        if held is not None:
-            return held
-        law_step(np.asarray(reference_rad, dtype=float), np.asarray(measured_rad, dtype=float),
-                 self.state, self._u, self._saturated, self._terms)
-        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
-                                               self._terms.copy()))
-
-    def safe_update(self, reference_rad, measured_rad, safety, applied):
-        """:meth:`update` and the safety step (``safety`` a
-        :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
-        tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
-        held = self.defence.held(reference_rad, measured_rad, self.events)
-        measured = np.asarray(measured_rad, dtype=float)
-        if held is not None:
-            return held, safety_step(measured, held.u_v, safety, applied)
-        tripped = safe_law_step(np.asarray(reference_rad, dtype=float), measured, self.state,
-                                self._u, self._saturated, self._terms, safety, applied)
-        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
-                                               self._terms.copy())), tripped
 
     def retune(self, values: Mapping[str, Any], changed: Sequence[str]) -> None:
         """New PID gains (``pid_<axis>.*``) while running, from the next step on; the

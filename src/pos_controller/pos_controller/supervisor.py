@@ -40,7 +40,7 @@ from pos_controller.errors import ControllerConfigError
 from pos_controller.fallback import (MAX_HALVINGS, MIN_RECORD_STEPS, RECORD_BETTER,
                                      ScheduledGains, closed_loop_radius, likely_measurement_delay,
                                      model_residual, record_model, record_radius, schedule_pid)
-from pos_controller.law import (Estimates, LawOutput, SampleDefence, live_parameters,
+from pos_controller.law import (CompiledStep, Estimates, SampleDefence, live_parameters,
                                 new_control, pending_slot, request)
 from pos_controller.mvstc import (MVSTC_COUNTS, MVSTC_PARAMETERS, MVSTC_SETTINGS, MvstcConfig,
                                   MvstcState, mvstc_begin, mvstc_finish, mvstc_state,
@@ -329,9 +329,12 @@ def supervised_state(config: MvstcConfig, gains: Sequence[PidGains], guard: Guar
         control=new_control(), counts=counts)
 
 
-class SupervisedController:
+class SupervisedController(CompiledStep):
     """MVSTC or PID, with the guard: a :class:`~pos_controller.law.ControlLaw`; ``law`` is
     the operator's first choice ('mvstc' or 'pid')."""
+
+    law_step = staticmethod(law_step)
+    safe_law_step = staticmethod(safe_law_step)
 
     def __init__(self, config: MvstcConfig, gains: Sequence[PidGains], guard: GuardConfig,
                  sample_period_s: float, law: str = 'mvstc'):
@@ -405,32 +408,8 @@ class SupervisedController:
         if scheduled is not None:
             self._write_gains(scheduled.gains)
 
-    def update(self, reference_rad, measured_rad) -> LawOutput:
-        """Return (u (2,) [V], saturated (2,), terms) like every law; a non-finite sample
-        is ignored, the last input held (:class:`~pos_controller.law.SampleDefence`): no
-        estimator, guard or PID sees it."""
-        held = self.defence.held(reference_rad, measured_rad, self.events)
-        if held is not None:
-            return held
-        law_step(np.asarray(reference_rad, dtype=float), np.asarray(measured_rad, dtype=float),
-                 self.state, self._u, self._saturated, self._terms)
+    def _after_step(self) -> None:
         self.report()
-        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
-                                               self._terms.copy()))
-
-    def safe_update(self, reference_rad, measured_rad, safety, applied):
-        """:meth:`update` and the safety step (``safety`` a
-        :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
-        tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
-        held = self.defence.held(reference_rad, measured_rad, self.events)
-        measured = np.asarray(measured_rad, dtype=float)
-        if held is not None:
-            return held, safety_step(measured, held.u_v, safety, applied)
-        tripped = safe_law_step(np.asarray(reference_rad, dtype=float), measured, self.state,
-                                self._u, self._saturated, self._terms, safety, applied)
-        self.report()
-        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
-                                               self._terms.copy())), tripped
 
     def report(self) -> None:
         """After a step of :func:`law_step`: its model switch as an event, and if the guard
