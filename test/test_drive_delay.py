@@ -25,6 +25,7 @@ from pos_controller.parameters import PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_simulation.simulation import simulate
 from pos_stage_model.model import EQ27_PATHS_URAD, path_zoh_delayed, split_delay
+from pos_stage_model.perturbation import perturbation
 from pos_trajectory.shapes import Ellipse
 
 TS = 1e-4
@@ -85,7 +86,10 @@ def test_if_the_drive_is_delayed_then_the_stage_is_lsim_of_the_delayed_input(per
         _, y, _ = signal.lsim(system, held[:, inp], grid, interp=False)
         expected[:, out] += y
     error = np.max(np.abs(theta - expected[::per_period][:steps]))
-    assert error <= 1e-11 * np.max(np.abs(theta)), error     # achieved: 4e-13 at most
+    # Achieved 4e-13 of the tilt at most; with the plant's coefficients moved in their last
+    # bits (POS_PERTURB_LAST_BITS = 1e-12, make test-perturbed) 300 steps of the lightly
+    # damped mode carry that to 5e-11: the bound is the larger of the two, with room.
+    assert error <= max(1e-11, 200 * perturbation()) * np.max(np.abs(theta)), error
 
 
 def _law(control_law):
