@@ -247,3 +247,17 @@ class NodeHarness:
             self._executor.shutdown()
             self._node.destroy_node()
             rclpy.try_shutdown(context=self._context)
+
+
+def child_pids(pid: int) -> List[int]:
+    """PIDs whose parent is ``pid`` (e.g. the orchestrator's node processes), from /proc."""
+    found = []
+    for entry in os.listdir('/proc'):
+        if entry.isdigit():
+            try:
+                stat = Path(f'/proc/{entry}/stat').read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
+                found.append(int(entry))
+    return found

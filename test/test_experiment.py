@@ -14,7 +14,7 @@ import yaml
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from harness import ROOT, executable
+from harness import ROOT, child_pids, executable
 from pos_analysis.signals import read_signals
 from pos_common.topics import RECORDED_TOPICS
 from pos_simulation.experiment import load_experiment
@@ -44,18 +44,6 @@ def _experiment(tmp_path: Path, duration_s: float, window, stall_timeout_s: floa
     return path
 
 
-def _children(pid: int):
-    """PIDs whose parent is ``pid`` (the orchestrator's node processes)."""
-    found = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                stat = Path(f'/proc/{entry}/stat').read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
-                found.append(int(entry))
-    return found
 
 
 def _growing_bag(runs: Path, size_bytes: int, deadline: float, orchestrator=None) -> Path:
@@ -221,7 +209,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
     children = []
     try:
         _growing_bag(runs, 300_000, time.monotonic() + 120)
-        children = _children(orchestrator.pid)
+        children = child_pids(orchestrator.pid)
         (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         orchestrator.send_signal(number)
         time.sleep(0.01)
@@ -264,12 +252,12 @@ def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_
         controller = None
         runs = tmp_path / 'runs'
         while controller is None and time.monotonic() < deadline:
-            for pid in _children(orchestrator.pid):
+            for pid in child_pids(orchestrator.pid):
                 if b'controller_node' in _cmdline(pid):
                     controller = pid
             time.sleep(0.1)
         assert controller is not None, 'controller process never appeared'
-        children = _children(orchestrator.pid)
+        children = child_pids(orchestrator.pid)
         # Wait until steps are flowing (the recording grows), then kill the controller.
         _growing_bag(runs, 600_000, deadline, orchestrator)
         os.kill(controller, fault)
@@ -334,7 +322,7 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
     runs = tmp_path / 'runs'
     try:
         bag = _growing_bag(runs, 300_000, time.monotonic() + 120)
-        children = _children(orchestrator.pid)
+        children = child_pids(orchestrator.pid)
         (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         limit = bag.stat().st_size + 200_000
         resource.prlimit(recorder, resource.RLIMIT_FSIZE, (limit, limit))

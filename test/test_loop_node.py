@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from harness import ROOT, executable, experiment_copy
+from harness import ROOT, child_pids, executable, experiment_copy
 from pos_analysis.deadline import deadline_stats
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_run, summarize
@@ -118,7 +118,7 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
             orchestrator.kill()
             orchestrator.wait()
     assert orchestrator.returncode != 0
-    assert not _children(orchestrator.pid)
+    assert not child_pids(orchestrator.pid)
     runs = sorted((tmp_path / 'runs').glob('*/'))
     bag = next(d for d in runs[-1].iterdir() if d.is_dir() and d.name != 'logs')
     events = [item.message for item in BagReader(bag).messages(['/pos/events'])]
@@ -250,24 +250,13 @@ def test_if_the_realtime_circle_runs_then_it_takes_4_s_and_equals_the_lockstep_n
     assert summaries['circle_mvstc'].deadline is None
 
 
-def _children(pid: int):
-    found = []
-    for entry in os.listdir('/proc'):
-        if entry.isdigit():
-            try:
-                stat = Path(f'/proc/{entry}/stat').read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(')', 1)[1].split()[1]) == pid:
-                found.append(int(entry))
-    return found
 
 
 def _wait_for_child(pid: int, name: str, timeout_s: float) -> int:
 
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        for child in _children(pid):
+        for child in child_pids(pid):
             try:
                 command = Path(f'/proc/{child}/cmdline').read_bytes()
             except OSError:
