@@ -92,12 +92,14 @@ def test_if_the_circle_runs_through_the_loop_node_then_the_recording_equals_lock
 @pytest.mark.nodes
 def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_and_says_why(
         tmp_path):
-    """At pace realtime the trajectory node is killed (SIGKILL) 0.3 s into a 2 s circle
-    whose lookahead is 0.1 s: the loop holds the last setpoint for ``reference_hold_s``
-    (0.05 s), then trips ``reference_watchdog``; the drive ramps to 0 V over the shaped ramp
+    """At pace realtime the trajectory node is killed (SIGKILL) 0.3 s into a circle whose
+    lookahead is 0.1 s: the loop holds the last setpoint for ``reference_hold_s`` (0.05 s),
+    then trips ``reference_watchdog``; the drive ramps to 0 V over the shaped ramp
     (safety.ramp_s), the bag holds it; the orchestrator waits for that safe stop, then ends
-    the run with one line naming the dead node and status 1, no node left behind."""
-    path = _real_time_copy(tmp_path, 'circle_pid', 2.0, pace='realtime', stall_timeout_s=5.0)
+    the run with one line naming the dead node and status 1, no node left behind. The
+    circle is 30 s long so that the kill lands mid-run however late this test sees the
+    loop's first log line on a loaded machine (the run ends at the trip)."""
+    path = _real_time_copy(tmp_path, 'circle_pid', 30.0, pace='realtime', stall_timeout_s=5.0)
     document = yaml.safe_load(path.read_text())
     document['experiment']['nodes']['trajectory']['parameters'] = {'lookahead_steps': 1000}
     # A scheduled retune on the way: applied at its step, recorded as the controller records
@@ -126,7 +128,9 @@ def test_if_the_trajectory_dies_mid_run_then_the_loop_holds_then_ramps_to_zero_a
     assert (change.step, change.source, change.text) == (
         567, '/loop', 'pid_x.ki_v_per_rad_s: 21000000.0 -> 20000000.0')
     assert load_run(bag).parameter_changes == [(567, '/loop', change.text)]
-    stop = next(e for e in events if e.code == 'safety_stop')
+    stops = [e for e in events if e.code == 'safety_stop']
+    assert stops, stderr
+    stop = stops[0]
     assert SAFETY_CAUSES[5] in stop.text                # reference_watchdog
     # The last hold before the trip (a chunk a moment late is held and taken back too).
     held = [e for e in events if e.code == 'reference_held' and e.step <= stop.step][-1]

@@ -125,8 +125,14 @@ class RunMonitor:
         itself after ``role``'s process died."""
         if 'loop' not in self.names or role in ('loop', 'recorder'):
             return False
+        return self._loop_running()
+
+    def _loop_running(self) -> bool:
+        """Whether the loop node is (or is about to be) running its steps: READY counts, as
+        a node sends its first RUNNING status with its first heartbeat (0.5 s after the
+        start), and a trajectory may die before that."""
         loop = self.reporters[self.names['loop']]
-        return loop.state == ExperimentStatus.STATE_RUNNING
+        return loop.state in (ExperimentStatus.STATE_READY, ExperimentStatus.STATE_RUNNING)
 
     def _check_deferred(self) -> None:
         """After a node died in the real-time mode: once the loop node has finished (its
@@ -135,8 +141,7 @@ class RunMonitor:
             return
         text, since = self._deferred
         loop = self.reporters[self.names['loop']]
-        if loop.state == ExperimentStatus.STATE_RUNNING and \
-                time.monotonic() - since < _SAFE_STOP_S:
+        if self._loop_running() and time.monotonic() - since < _SAFE_STOP_S:
             return
         if loop.state == ExperimentStatus.STATE_FINISHED:
             counts = dict(zip(loop.message.topics, loop.message.message_counts, strict=True))
