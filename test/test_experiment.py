@@ -25,7 +25,7 @@ RUN = executable('pos_experiment', 'run_experiment')
 SUMMARIZE = executable('pos_analysis', 'summarize')
 
 
-def _experiment(tmp_path: Path, duration_s: float, window, stall_timeout_s: float = 5.0,
+def _experiment(tmp_path: Path, duration_s: float, window, stall_timeout_s: float = 10.0,
                 namespace: str = '', seed: int = 1, publish_clock: bool = True,
                 **changes) -> Path:
     document = yaml.safe_load((ROOT / 'config/experiments/circle_pid.yaml').read_text())
@@ -208,7 +208,7 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
     runs = tmp_path / 'runs'
     children = []
     try:
-        _growing_bag(runs, 300_000, time.monotonic() + 120)
+        _growing_bag(runs, 300_000, time.monotonic() + 120, orchestrator)
         children = child_pids(orchestrator.pid)
         (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         orchestrator.send_signal(number)
@@ -240,11 +240,10 @@ def test_if_the_orchestrator_is_interrupted_then_it_stops_the_nodes_and_exits_12
 ])
 def test_if_the_controller_dies_or_hangs_mid_run_then_the_orchestrator_names_it_and_cleans_up(
         tmp_path, fault, expected):
-    # A dead node is seen at once (its process ends); a hang only after the stall timeout,
-    # kept short for it. The shipped 10 s elsewhere: a loaded machine (CI) can pause a
-    # healthy run for 5 s before the fault is injected.
-    stall_timeout_s = 5.0 if fault == signal.SIGSTOP else 10.0
-    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0), stall_timeout_s=stall_timeout_s)
+    # A dead node is seen at once (its process ends); a hang only after the stall timeout:
+    # the shipped 10 s, since a loaded machine can pause a healthy run for 5 s (seen at
+    # step 0, before the fault was injected, with five agents' work on two cores).
+    experiment = _experiment(tmp_path, 30.0, (0.1, 30.0))
     orchestrator = subprocess.Popen([str(RUN), str(experiment), '--no-plots'],
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -321,7 +320,7 @@ def test_if_the_recorder_cannot_write_then_the_bag_is_valid_and_the_run_fails_in
                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     runs = tmp_path / 'runs'
     try:
-        bag = _growing_bag(runs, 300_000, time.monotonic() + 120)
+        bag = _growing_bag(runs, 300_000, time.monotonic() + 120, orchestrator)
         children = child_pids(orchestrator.pid)
         (recorder,) = [pid for pid in children if b'recorder_node' in _cmdline(pid)]
         limit = bag.stat().st_size + 200_000

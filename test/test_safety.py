@@ -3,6 +3,7 @@ against a numpy oracle and hand computations, the detector, the shaped ramp on t
 stage, and the step in the ROS-free loop (the shipped experiments, the unconfigured sensor
 delay, circle_pid_loaded stopping safely)."""
 
+import functools
 import math
 
 import numpy as np
@@ -202,37 +203,50 @@ def _random_run(rng, steps=3000):
     return y, u
 
 
+@functools.lru_cache(maxsize=None)
+def _oracle_run(seed):
+    """The oracle over seed's random run: its drive and amplitude per step (steps, 2), the
+    step it tripped at (-1: never) and its cause (kept per worker: two tests read it)."""
+    y, u_law = _random_run(np.random.default_rng(seed))
+    oracle = Oracle()
+    u, amplitude = np.empty_like(u_law), np.empty_like(u_law)
+    for k in range(len(y)):
+        u[k] = oracle(y[k], u_law[k])
+        amplitude[k] = oracle.amplitude
+    return y, u_law, u, amplitude, oracle.trip_step, oracle.cause
+
+
 @pytest.mark.parametrize('seed', range(40))
 def test_kernel_equals_the_oracle_step_by_step(seed):
-    rng = np.random.default_rng(seed)
-    y, u_law = _random_run(rng)
+    """Every step's drive, predicted amplitude (until the trip) and trip flag of the kernel
+    against the oracle's (the values collected per step, compared once per run)."""
+    y, u_law, expected, expected_amplitude, trip_step, cause = _oracle_run(seed)
     state = safety_state(TS, True)
-    oracle = Oracle()
-    u = np.empty(2)
-    for k in range(len(y)):
-        now = safety_step(y[k], u_law[k], state, u)
-        expected = oracle(y[k], u_law[k])
-        status = state.status[0]
-        assert now == (oracle.tripped and oracle.trip_step == k)
-        if not status['tripped'] or status['trip_step'] == k:
-            np.testing.assert_allclose(status['amplitude'], oracle.amplitude, rtol=1e-12)
-        np.testing.assert_allclose(u, expected, rtol=1e-15, atol=0)
-        if not oracle.tripped:
-            assert u.tolist() == u_law[k].tolist()          # the law's drive, bit for bit
-    assert bool(status['tripped']) == oracle.tripped
-    if oracle.tripped:
-        assert (status['cause'], status['trip_step']) == (oracle.cause, oracle.trip_step)
+    steps = len(y)
+    u, amplitude = np.empty((steps, 2)), np.empty((steps, 2))
+    now = np.empty(steps, dtype=bool)
+    step_u = np.empty(2)
+    for k in range(steps):
+        now[k] = safety_step(y[k], u_law[k], state, step_u)
+        u[k] = step_u
+        amplitude[k] = state.status[0]['amplitude']
+    np.testing.assert_array_equal(np.flatnonzero(now), [trip_step] if trip_step >= 0 else [])
+    # The amplitude is the oracle's until the trip, at the trip step included (the kernel
+    # stops computing it after).
+    until = steps if trip_step < 0 else trip_step + 1
+    np.testing.assert_allclose(amplitude[:until], expected_amplitude[:until], rtol=1e-12)
+    np.testing.assert_allclose(u, expected, rtol=1e-15, atol=0)
+    before = steps if trip_step < 0 else trip_step
+    np.testing.assert_array_equal(u[:before], u_law[:before])   # the law's drive, bit for bit
+    status = state.status[0]
+    assert bool(status['tripped']) == (trip_step >= 0)
+    if trip_step >= 0:
+        assert (status['cause'], status['trip_step']) == (cause, trip_step)
 
 
 def test_some_random_runs_trip_each_way():
     """The oracle test covers every check (so it could fail on each)."""
-    causes = set()
-    for seed in range(40):
-        y, u_law = _random_run(np.random.default_rng(seed))
-        oracle = Oracle()
-        for k in range(len(y)):
-            oracle(y[k], u_law[k])
-        causes.add(oracle.cause)
+    causes = {_oracle_run(seed)[5] for seed in range(40)}
     assert {CAUSE_ENVELOPE, CAUSE_OSCILLATION, CAUSE_NON_FINITE,
             CAUSE_OUT_OF_RANGE} <= causes
 
