@@ -22,9 +22,7 @@ from pos_common.sample_messages import plant_samples_message
 from pos_common.samples import SampleBlock
 from pos_common.sim_time import NS_PER_S, stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, COMMAND, MEASUREMENT, PLANT_SAMPLES, subscribe
-from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
-from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import DriveCommand, PlantSamples, TiltMeasurement
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
@@ -43,9 +41,15 @@ class PlantNode(Node):
         super().__init__(NODE_NAME, **NODE_OPTIONS)
         self.values = declare_parameters(self, PARAMETERS)
         v = self.values
+        # The stage's modules load numba and scipy (about a second of a node's start, more
+        # on a loaded machine): imported once the parameters have passed their checks, so
+        # that a bad value fails without that wait.
+        from pos_plant_sim import kernels, plant
+        self.stage = plant
+        self.recorded_outputs = kernels.RECORDED_OUTPUTS
         # Build once now so a bad combination fails before the run starts (the model is
         # rebuilt on the start signal with the run's Ts and seed).
-        StagePlant(plant_config(v, 1e-4, 0))
+        plant.StagePlant(plant.plant_config(v, 1e-4, 0))
         self.plant, self.samples, self.total_steps = None, None, 0
         self.outputs = PublisherSet(self)
         self.measurement_pub = self.outputs.add(MEASUREMENT, TiltMeasurement)
@@ -66,12 +70,13 @@ class PlantNode(Node):
         self.create_timer(RESEND_AFTER_S / 2, self._resend)
 
     def _on_start(self, signal) -> None:
-        self.plant = StagePlant(plant_config(self.values, signal.step_period_s, signal.seed))
+        self.plant = self.stage.StagePlant(self.stage.plant_config(
+            self.values, signal.step_period_s, signal.seed))
         self.total_steps = signal.total_steps
         self.run_token = self.events.run_token = signal.run_token
         self.events.step_period_s = signal.step_period_s
         self.samples = SampleBlock(
-            RECORDED_OUTPUTS + (('hysteresis', len(self.plant.state.hysteresis)),),
+            self.recorded_outputs + (('hysteresis', len(self.plant.state.hysteresis)),),
             self.values['chunk_steps'])
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {signal.step_period_s:g} s, '
@@ -129,11 +134,11 @@ class PlantNode(Node):
         self.measurement_pub.publish(data)
         self._waiting = (data, time.monotonic())
         row, columns, record = self.samples.row(step), self.samples.slices, self.plant.state.out[0]
-        for name, _ in RECORDED_OUTPUTS:
+        for name, _ in self.recorded_outputs:
             row[columns[name]] = record[name]
         row[columns['hysteresis']] = self.plant.state.hysteresis
         if self._was_loaded is not None and out.antenna_loaded != self._was_loaded:
-            self.events.report(step, 'antenna_load_switch', load_switch_text(
+            self.events.report(step, 'antenna_load_switch', self.stage.load_switch_text(
                 step, self.plant.config.antenna.loaded_frequency_hz))
         self._was_loaded = out.antenna_loaded
         if self.samples.full:
@@ -157,7 +162,7 @@ class PlantNode(Node):
         message = plant_samples_message(block.values[:block.count], block.slices,
                                         block.start_step, self.plant.config.sample_period_s,
                                         self.run_token, self.plant.hysteresis_layout,
-                                        SENSOR_LAYOUT)
+                                        self.stage.SENSOR_LAYOUT)
         self.rejections.fill(message)
         self.samples_pub.publish(message)
         block.clear()
