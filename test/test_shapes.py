@@ -114,6 +114,7 @@ def test_if_the_shapes_take_sin_cos_and_pow_compiled_then_they_are_glibcs_bit_fo
     rng = np.random.default_rng(7)
     phases = np.concatenate([rng.uniform(-1e4, 1e4, 20000), rng.uniform(-4, 4, 20000),
                              2 * math.pi * 5.0 * np.arange(40000) * 1e-4])
+    assert shapes.COMPILED_FROM_ELEMENTS <= 20000        # every array below: compiled
     for function in (math.sin, math.cos):
         expected = np.array([function(v) for v in phases])
         assert np.array_equal(shapes._libm(function, phases.reshape(2, -1)).reshape(-1),
@@ -121,3 +122,15 @@ def test_if_the_shapes_take_sin_cos_and_pow_compiled_then_they_are_glibcs_bit_fo
     exponents = rng.uniform(0.0, 1.0, 20000)
     assert np.array_equal(shapes._libm_pow(100.0, exponents),
                           np.array([math.pow(100.0, v) for v in exponents]))
+
+
+def test_if_the_trajectory_node_is_imported_then_numba_is_not():
+    """Its chunks (1,000 samples) call glibc per element: numba's import (about a second of
+    CPU at every node start) is left to the long arrays of the ROS-free loop."""
+    import subprocess
+    import sys
+    code = ('import sys, pos_trajectory.trajectory_node; '
+            "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numba', 'scipy')))")
+    result = subprocess.run([sys.executable, '-c', code], capture_output=True, text=True,
+                            check=True)
+    assert result.stdout.strip() == '[]'

@@ -29,7 +29,7 @@ from pos_plant_sim.hysteresis import hysteresis_response
 from pos_plant_sim.kernels import bouc_wen_state
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_trajectory.parameters import PARAMETERS as TRAJECTORY_PARAMETERS, shape_from_parameters
-from pos_trajectory.shapes import Ellipse
+from pos_trajectory.shapes import COMPILED_FROM_ELEMENTS, Ellipse
 
 TS = 1e-4
 
@@ -81,7 +81,8 @@ def main() -> int:
     hysteresis_response(stage.hysteresis, np.zeros(2))     # what a calibration runs
     bouc_wen_state(0.0, 0.1, 0.5, 1.0, 0.5)                # what the tests check alone
     chirp = {spec.name: spec.default for spec in TRAJECTORY_PARAMETERS}   # sin, cos and pow
-    shape_from_parameters(dict(chirp, shape='chirp', smooth_start_s=0.1)).sample(np.zeros(2))
+    shape_from_parameters(dict(chirp, shape='chirp', smooth_start_s=0.1)).sample(
+        np.zeros(COMPILED_FROM_ELEMENTS))                   # long: the compiled loops
     from pos_common.machine import suite_sources_hash
     stamp.write_text(suite_sources_hash() + '\n')
     print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')

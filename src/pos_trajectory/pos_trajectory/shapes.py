@@ -26,8 +26,6 @@ from pathlib import Path
 from typing import Tuple
 
 import numpy as np
-from numba import njit
-from numba.core.config import USING_SVML
 
 from pos_stage_model.units import URAD
 from pos_trajectory.errors import TrajectoryConfigError
@@ -50,25 +48,17 @@ def _axis_mask(axis: str, allowed=('x', 'y', 'both')) -> np.ndarray:
 
 
 
-@njit(cache=True, nogil=True)
-def _sin_each(values, out):
-    for i in range(values.size):
-        out[i] = math.sin(values[i])
+COMPILED_FROM_ELEMENTS = 20_000
+"""Arrays from this many elements on take the compiled loop (:mod:`pos_trajectory.libm_kernels`,
+which imports numba); shorter ones call ``math`` per element, the same glibc functions, so
+the values are the same bit for bit either way (test_shapes.py)."""
 
 
-@njit(cache=True, nogil=True)
-def _cos_each(values, out):
-    for i in range(values.size):
-        out[i] = math.cos(values[i])
-
-
-@njit(cache=True, nogil=True)
-def _pow_each(base, values, out):
-    for i in range(values.size):
-        out[i] = math.pow(base, values[i])
-
-
-_COMPILED = {math.sin: _sin_each, math.cos: _cos_each}
+def _kernels():
+    """:mod:`pos_trajectory.libm_kernels`, or None where numba would vectorise with Intel's
+    SVML (which rounds otherwise than glibc)."""
+    from pos_trajectory import libm_kernels
+    return None if libm_kernels.USING_SVML else libm_kernels
 
 
 def _libm(function, values) -> np.ndarray:
@@ -76,25 +66,27 @@ def _libm(function, values) -> np.ndarray:
     numpy's own vectorised sin, cos and pow pick SIMD code by CPU (AVX-512 or not) and
     differ in the last bit; glibc's are the same on every x86-64 machine, so a reference is
     too. Compiled, they are the same calls (numba lowers ``math.sin`` to glibc's ``sin``;
-    test_trajectory.py checks the bits), 30 times faster than calling ``math`` per element
-    from Python — unless numba would vectorise them with Intel's SVML, which rounds
-    otherwise."""
+    test_shapes.py checks the bits), 30 times faster than calling ``math`` per element from
+    Python: taken for arrays of :data:`COMPILED_FROM_ELEMENTS` or more."""
     values = np.ascontiguousarray(values, dtype=float)
-    if USING_SVML:
+    kernels = _kernels() if values.size >= COMPILED_FROM_ELEMENTS else None
+    if kernels is None:
         return np.asarray(np.frompyfunc(function, 1, 1)(values), dtype=float)
     out = np.empty_like(values)
-    _COMPILED[function](values.reshape(-1), out.reshape(-1))
+    {math.sin: kernels.sin_each, math.cos: kernels.cos_each}[function](values.reshape(-1),
+                                                                    out.reshape(-1))
     return out
 
 
 def _libm_pow(base: float, values) -> np.ndarray:
     """glibc's ``pow(base, v)`` of each element of ``values`` (see :func:`_libm`)."""
     values = np.ascontiguousarray(values, dtype=float)
-    if USING_SVML:
+    kernels = _kernels() if values.size >= COMPILED_FROM_ELEMENTS else None
+    if kernels is None:
         return np.asarray(np.frompyfunc(lambda v: math.pow(base, v), 1, 1)(values),
                           dtype=float)
     out = np.empty_like(values)
-    _pow_each(float(base), values.reshape(-1), out.reshape(-1))
+    kernels.pow_each(float(base), values.reshape(-1), out.reshape(-1))
     return out
 
 
