@@ -21,7 +21,7 @@ from pos_stage_model.units import URAD
 __all__ = ['AxisErrorStats', 'tracking_error_stats', 'align_by_step', 'StepMetrics',
            'step_responses', 'on_target_time', 'Stair', 'StaircaseMetrics', 'staircase',
            'LoopMetrics', 'hysteresis_loops', 'FrequencyResponse', 'frequency_responses',
-           'compare_with_eq27', 'last_cycle']
+           'compare_with_eq27', 'last_cycle', 'excited_segments']
 
 
 @dataclass(frozen=True)
@@ -322,7 +322,7 @@ class FrequencyResponse:
     response: np.ndarray
 
 
-def _segments(u_v: np.ndarray) -> List[Tuple[int, slice]]:
+def excited_segments(u_v: np.ndarray) -> List[Tuple[int, slice]]:
     """(input axis, samples) of each excitation segment: x first, then y from its start."""
     active = [np.flatnonzero(np.abs(u_v[:, axis]) > 0) for axis in range(2)]
     segments = []
@@ -349,7 +349,7 @@ def frequency_responses(u_v: np.ndarray, theta_rad: np.ndarray, sample_period_s:
     u_v = np.asarray(u_v, dtype=float)
     theta_rad = np.asarray(theta_rad, dtype=float)
     results = {}
-    for axis, segment in _segments(u_v):
+    for axis, segment in excited_segments(u_v):
         u = u_v[segment, axis]
         frequency = np.fft.rfftfreq(len(u), sample_period_s)
         spectrum_u = np.fft.rfft(u)

@@ -42,6 +42,7 @@ __all__ = [
     'PATHS', 'SecondOrderPath', 'EQ27_PATHS_URAD', 'EQ28_PRINTED', 'STAGE_RANGE_RAD',
     'LOADED_FREQUENCY_HZ', 'ContinuousStageModel', 'DiscreteStageModel', 'eq27_model',
     'path_zoh', 'path_zoh_delayed', 'split_delay', 'discretize', 'path_zoh_coefficients',
+    'delayed_path_coefficients',
     'loaded_model', 'scaled_model', 'PathScales', 'random_path_scales',
 ]
 
@@ -280,6 +281,29 @@ def path_zoh_coefficients(path: SecondOrderPath, sample_period_s: float
     h2 = a00 * b0 + a01 * b1
     num = np.array([h1, h2 + den[1] * h1])
     return num, den
+
+
+def delayed_path_coefficients(path: SecondOrderPath, sample_period_s: float, delay_s: float
+                              ) -> Tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH of one path whose input is ``delay_s`` [s] late, as (b, a): the output
+    θ(k) = Σ b[i] u(k − 1 − i) − a[1] θ(k − 1) − a[2] θ(k − 2), b[0] being z⁻¹'s coefficient.
+
+    The delay's whole periods n shift b by n samples; its fraction τ (:func:`split_delay`)
+    adds the late input's column (:func:`path_zoh_delayed`), one sample further back. At
+    ``delay_s`` = 0 it is :func:`path_zoh_coefficients`'s (b, a). ``delay_s`` ≥ 0.
+    """
+    periods, fraction_s = split_delay(delay_s, sample_period_s)
+    ((a00, a01), (a10, a11)), now, late = path_zoh_delayed(path, sample_period_s, fraction_s)
+    den = np.array([1.0, -(a00 + a11), a00 * a11 - a01 * a10])
+
+    def markov(column):        # z⁻¹ and z⁻² coefficients of C (zI − Ad)⁻¹ column
+        h1, h2 = column[0], a00 * column[0] + a01 * column[1]
+        return np.array([h1, h2 + den[1] * h1])
+
+    num = np.zeros(periods + 3)
+    num[periods:periods + 2] += markov(now)
+    num[periods + 1:periods + 3] += markov(late)
+    return (num if fraction_s else num[:periods + 2]), den
 
 
 def loaded_model(unloaded: ContinuousStageModel, frequency_hz: float) -> ContinuousStageModel:
