@@ -34,11 +34,13 @@ SAFETY_MODE_FREQUENCY_HZ = EQ27_PATHS_URAD['xx'].natural_frequency_hz
 SAFETY_MODE_DAMPING = EQ27_PATHS_URAD['xx'].damping_ratio
 """The tilt mode the safety step's envelope and ramp are for: Eq. 27's Gxx, 710 Hz, ζ 0.008."""
 
-_SHIPPED_PID = {'x': (0.0, 2.10e7, 1.13, 0.0), 'y': (0.0, 2.21e7, 1.19, 0.0)}
+_SHIPPED_PID = {'x': (0.0, 2.10e7, 1.13, 0.0, 0.0, 0.0, 1.0),
+                'y': (0.0, 2.21e7, 1.19, 0.0, 0.0, 0.0, 1.0)}
+"""Per axis: Kp, Ki, Kd, τ, the notch's f_n (0: none), ζz, ζp."""
 
 
 def _pid_parameters(axis: str):
-    kp, ki, kd, tau = _SHIPPED_PID[axis]
+    kp, ki, kd, tau, notch_hz, notch_zero, notch_pole = _SHIPPED_PID[axis]
     return (
         ParamSpec(f'pid_{axis}.kp_v_per_rad', kp, f'PID proportional gain, {axis} [V/rad]',
                   0.0, 1e9, read_only=False),
@@ -48,6 +50,15 @@ def _pid_parameters(axis: str):
                   0.0, 1e6, read_only=False),
         ParamSpec(f'pid_{axis}.derivative_filter_s', tau,
                   f'PID derivative low-pass time constant, {axis} [s]', 0.0, 1.0,
+                  read_only=False),
+        ParamSpec(f'pid_{axis}.notch_frequency_hz', notch_hz,
+                  f'PID output notch frequency, {axis} [Hz] (0: no notch; below Nyquist)',
+                  0.0, 1e6, read_only=False),
+        ParamSpec(f'pid_{axis}.notch_zero_damping', notch_zero,
+                  f"PID notch zeros' damping, {axis} [1] (depth at the notch: zero / pole "
+                  'damping)', 0.0, 10.0, read_only=False),
+        ParamSpec(f'pid_{axis}.notch_pole_damping', notch_pole,
+                  f"PID notch poles' damping, {axis} [1] (its width)", 1e-3, 1e3,
                   read_only=False),
     )
 

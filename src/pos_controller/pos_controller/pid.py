@@ -8,7 +8,8 @@ k aims at the reference of step k+1)::
     I(k) = I(k−1) + Ki Ts e(k), clamped so that P + I + D does not pass ±u_limit in the
            direction of e(k) (it may still move back from the limit)
     v(k) = P(k) + I(k) + D(k)
-    u(k) = clip(v(k), −u_limit, +u_limit)
+    w(k) = N(z) v(k)                       (the notch, if configured; else w = v)
+    u(k) = clip(w(k), −u_limit, +u_limit)
 
 The derivative acts on the measurement, not the error, so a reference jump (the circle of
 Eq. 38 starts with 600 µrad on y) gives no derivative kick; it is the backward-Euler form of
@@ -16,7 +17,18 @@ Kd s / (τ s + 1). Anti-windup is integrator clamping: the integrator fills up t
 that puts the output at its limit and stops there, so when the error reverses after a long
 saturation the output leaves the limit at once.
 
-Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s].
+The notch (off unless ``notch_frequency_hz`` > 0) is the second-order filter
+N(s) = (s² + 2 ζz ω s + ω²) / (s² + 2 ζp ω s + ω²), ω = 2π f_n, on the PID's output v,
+discretised by Tustin's rule with the frequency prewarped to f_n (s = c (z − 1)/(z + 1),
+c = ω / tan(ω Ts / 2)), so the digital notch has its depth ζz/ζp exactly at f_n and gain 1 at
+DC; stepped as a biquad in transposed direct form II (two states per axis). On the output,
+not the error: a filter of the measurement would have the loop track N·y, a phase-shifted
+circle. It gain-stabilises the 710 Hz mode so a drive delay cannot turn it unstable
+(docs/latency.md). The integrator's clamp still reads v; the saturation flag is set when
+v or w passes the limit.
+
+Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s];
+the notch's f_n [Hz] and dampings ζz, ζp [1].
 
 The step is one numba kernel (:func:`pid_update`, inlined into the laws' steps;
 :func:`law_step` is the PID alone, for a compiled loop). Its state is a :class:`PidState`
@@ -42,19 +54,25 @@ from pos_controller.safety import safety_step
 
 __all__ = ['PidGains', 'IndependentPid', 'PidState', 'PID_TERM_LAYOUT', 'PID_GAIN_FIELDS',
            'PID_AXIS', 'PID_GAINS', 'pid_update', 'law_step', 'safe_law_step',
-           'check_pid_settings',
+           'check_pid_settings', 'notch_coefficients',
            'write_gains']
 
 PID_TERM_LAYOUT = 'p_x,i_x,d_x,p_y,i_y,d_y'
 
 PID_AXIS = np.dtype([('integral', np.float64), ('derivative', np.float64),
                      ('previous', np.float64), ('has_previous', np.bool_),
-                     ('others', np.float64)], align=True)
-"""One axis's state: I(k) [V], D(k) [V], y(k−1) [rad] (once there is one) and P + D of the
-last step [V] (what the integrator takes when another law drives: bumpless)."""
+                     ('others', np.float64), ('notch_1', np.float64),
+                     ('notch_2', np.float64)], align=True)
+"""One axis's state: I(k) [V], D(k) [V], y(k−1) [rad] (once there is one), P + D of the
+last step [V] (what the integrator takes when another law drives: bumpless) and the notch's
+two biquad states [V]."""
 PID_GAINS = [('kp', np.float64, (2,)), ('ki', np.float64, (2,)), ('kd', np.float64, (2,)),
-             ('alpha', np.float64, (2,))]
-"""The gains per axis (x, y) as the kernel reads them: Kp, Ki, Kd and α = τ / (τ + Ts)."""
+             ('alpha', np.float64, (2,)), ('notch', np.uint8, (2,)),
+             ('notch_b0', np.float64, (2,)), ('notch_b1', np.float64, (2,)),
+             ('notch_b2', np.float64, (2,)), ('notch_a1', np.float64, (2,)),
+             ('notch_a2', np.float64, (2,))]
+"""The gains per axis (x, y) as the kernel reads them: Kp, Ki, Kd, α = τ / (τ + Ts), whether
+the notch is on (1) and its biquad (b0 + b1 z⁻¹ + b2 z⁻²) / (1 + a1 z⁻¹ + a2 z⁻²)."""
 PID_PARAMETERS = np.dtype(PID_GAINS, align=True)
 PID_SETTINGS = np.dtype([('ts', np.float64), ('u_limit', np.float64)], align=True)
 
@@ -81,12 +99,21 @@ class PidGains:
     kd_v_s_per_rad : float >= 0
     derivative_filter_s : float >= 0
         Time constant τ of the derivative's low-pass [s]; 0 means none.
+    notch_frequency_hz : float >= 0
+        The notch's f_n [Hz], below Nyquist; 0 (the default) means no notch.
+    notch_zero_damping : float >= 0
+        ζz of the notch's zeros [1] (its depth at f_n is ζz / ζp).
+    notch_pole_damping : float > 0
+        ζp of the notch's poles [1] (its width).
     """
 
     kp_v_per_rad: float
     ki_v_per_rad_s: float
     kd_v_s_per_rad: float
     derivative_filter_s: float
+    notch_frequency_hz: float = 0.0
+    notch_zero_damping: float = 0.0
+    notch_pole_damping: float = 1.0
 
     def __post_init__(self):
         # Both axes' gains have the same ranges; the error names the field.
@@ -104,8 +131,34 @@ class PidGains:
         return {f'pid_{axis}.{name}': float(getattr(self, name)) for name in PID_GAIN_FIELDS}
 
 
-PID_GAIN_FIELDS = ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad', 'derivative_filter_s')
+PID_GAIN_FIELDS = ('kp_v_per_rad', 'ki_v_per_rad_s', 'kd_v_s_per_rad', 'derivative_filter_s',
+                   'notch_frequency_hz', 'notch_zero_damping', 'notch_pole_damping')
 """PidGains fields, named as the parameters ``pid_<axis>.<field>``."""
+
+
+def notch_coefficients(gains: PidGains, sample_period_s: float
+                       ) -> Tuple[float, float, float, float, float]:
+    """(b0, b1, b2, a1, a2) of the notch of ``gains`` (module docstring: Tustin, prewarped to
+    f_n; a0 = 1), or the identity (1, 0, 0, 0, 0) without one.
+
+    Raises ControllerConfigError when f_n is not below the Nyquist frequency 1 / (2 Ts)."""
+    frequency = gains.notch_frequency_hz
+    if frequency == 0.0:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    if not frequency < 0.5 / sample_period_s:
+        raise ControllerConfigError(
+            f'notch_frequency_hz = {frequency!r}: must be below the Nyquist frequency '
+            f'{0.5 / sample_period_s:g} Hz (or 0 for none)')
+    omega = 2.0 * np.pi * frequency
+    c = omega / np.tan(omega * sample_period_s / 2.0)
+
+    def quadratic(damping):    # c² (z−1)² + 2ζωc (z²−1) + ω² (z+1)², descending powers of z
+        return (c * c + 2.0 * damping * omega * c + omega * omega, 2.0 * (omega * omega - c * c),
+                c * c - 2.0 * damping * omega * c + omega * omega)
+
+    n0, n1, n2 = quadratic(gains.notch_zero_damping)
+    d0, d1, d2 = quadratic(gains.notch_pole_damping)
+    return n0 / d0, n1 / d0, n2 / d0, d1 / d0, d2 / d0
 
 
 def check_pid_settings(sample_period_s: float, u_limit_v: float) -> None:
@@ -125,6 +178,10 @@ def write_gains(slot: np.void, gains: Sequence[PidGains], sample_period_s: float
         slot['ki'][axis] = axis_gains.ki_v_per_rad_s
         slot['kd'][axis] = axis_gains.kd_v_s_per_rad
         slot['alpha'][axis] = tau / (tau + sample_period_s)
+        slot['notch'][axis] = 1 if axis_gains.notch_frequency_hz > 0.0 else 0
+        (slot['notch_b0'][axis], slot['notch_b1'][axis], slot['notch_b2'][axis],
+         slot['notch_a1'][axis], slot['notch_a2'][axis]) = notch_coefficients(axis_gains,
+                                                                             sample_period_s)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
@@ -147,11 +204,19 @@ def _pid_axis(state, gains, axis, ts, limit, reference, measurement, terms, at):
         candidate = min(state.integral, -limit - others)
     state.integral = candidate
     state.others = others
-    u = min(max(others + candidate, -limit), limit)
+    output = others + candidate
+    saturated = abs(demand) > limit
+    if gains.notch[axis]:
+        v = output
+        output = gains.notch_b0[axis] * v + state.notch_1
+        state.notch_1 = gains.notch_b1[axis] * v - gains.notch_a1[axis] * output + state.notch_2
+        state.notch_2 = gains.notch_b2[axis] * v - gains.notch_a2[axis] * output
+        saturated = saturated or abs(output) > limit
+    u = min(max(output, -limit), limit)
     terms[at] = proportional
     terms[at + 1] = candidate
     terms[at + 2] = state.derivative
-    return u, abs(demand) > limit
+    return u, saturated
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
