@@ -1,55 +1,90 @@
 """Find the shipped PID gains: ``make tune-pid`` (how config/controller_pid.yaml was made).
 
+    python tools/tune_pid.py                          # no delay, no notch (the honest PID)
+    python tools/tune_pid.py --delay-us 100 --notch   # margins kept for 0 ... 100 us of delay
+
 For each axis, the gains with the largest loop gain at the circle's 1 Hz under peak
 sensitivity Ms ≤ 2 (gain margin ≥ 6 dB, phase margin ≥ 29°) on a dense grid up to Nyquist
-and every closed-loop pole inside the unit circle, found by a global search over Kp ≥ 0,
-Ki, Kd and τ ≥ 0 (``pos_simulation.pid_design.tune_axis``: differential evolution, seeded);
-then the full 2×2 loop (coupling included) checked stable. Prints the optimum, the gains
+and every closed-loop pole inside the unit circle — with ``--delay-us D``, at every extra
+drive delay of [0, D] (Ms every 5 µs, the poles every 1 µs of it; a loop can be stable at
+both ends and not between) — found by a global search over Kp ≥ 0, Ki, Kd and τ ≥ 0, and
+with ``--notch`` the output notch's frequency and dampings
+(``pos_simulation.pid_design.tune_axis``: differential evolution, seeded); then the full
+2×2 loop (coupling included) checked stable, and its delay margin computed
+(``pos_simulation.delay_margin.delay_margin_s``, 1 µs steps). Prints the optimum, the gains
 config/controller_pid.yaml ships (the optimum rounded to three significant digits, P and τ
 at the zero the search drives them to) with their figures, and what the paper's printed
-gains give in these units. Writes nothing. About three minutes.
+gains give in these units. Writes nothing. About three minutes without a delay; about
+five per axis with ``--delay-us 100 --notch``.
 """
 
+import argparse
 from pathlib import Path
 
 from pos_common.param_spec import params_file_values
 from pos_controller.parameters import NODE_NAME, PARAMETERS
 from pos_controller.pid import PidGains
-from pos_simulation.pid_design import (coupled_pole_radius, loop_figures, paper_gains, paths,
-                                       tune_axis)
+from pos_simulation.delay_margin import delay_margin_s
+from pos_simulation.pid_design import (axis_delay_margin_s, coupled_pole_radius, loop_figures,
+                                       paper_gains, paths, pid_controller, tune_axis)
 
 ROOT = Path(__file__).resolve().parents[1]
 TS = 1e-4
 
 
-def _line(name: str, gains: PidGains, path) -> str:
-    f = loop_figures(gains, path, TS)
+def _line(name: str, gains: PidGains, path, delay_s: float) -> str:
+    f = loop_figures(gains, path, TS, delay_s=delay_s)
+    notch = (f' notch_frequency_hz={gains.notch_frequency_hz:.4g} notch_zero_damping='
+             f'{gains.notch_zero_damping:.3g} notch_pole_damping='
+             f'{gains.notch_pole_damping:.3g}' if gains.notch_frequency_hz > 0 else '')
+    over = f' over 0..{delay_s * 1e6:g} us of delay' if delay_s > 0 else ''
     return (f'  {name}: kp_v_per_rad={gains.kp_v_per_rad:.4g} ki_v_per_rad_s='
             f'{gains.ki_v_per_rad_s:.4g} kd_v_s_per_rad={gains.kd_v_s_per_rad:.4g} '
-            f'derivative_filter_s={gains.derivative_filter_s:.3g}\n'
+            f'derivative_filter_s={gains.derivative_filter_s:.3g}{notch}\n'
             f'      |L(1 Hz)| = {f.loop_gain_at_circle:.1f}  Ms = {f.peak_sensitivity:.4f}  '
-            f'closed-loop pole radius = {f.pole_radius:.6f}  '
+            f'closed-loop pole radius = {f.pole_radius:.6f}{over}  '
             f"{'feasible' if f.feasible else 'NOT feasible'}; predicted circle error "
-            f'about {600.0 / (1.0 + f.loop_gain_at_circle):.2f} urad')
+            f'about {600.0 / (1.0 + f.loop_gain_at_circle):.2f} urad; the axis\' delay '
+            f'margin {axis_delay_margin_s(gains, path, TS) * 1e6:.1f} us')
 
 
-def main() -> int:
+def _coupled(gains_x: PidGains, gains_y: PidGains) -> str:
+    margin = delay_margin_s(pid_controller(gains_x, gains_y, TS), TS, max_delay_s=1e-3,
+                            resolution_s=1e-6).margin_s
+    return (f'  full 2x2 loop (coupling included) pole radius: '
+            f'{coupled_pole_radius(gains_x, gains_y, TS):.6f}; delay margin '
+            f'{margin * 1e6:.1f} us')
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--delay-us', type=float, default=0.0,
+                        help='keep the margins for every extra drive delay up to this [us]')
+    parser.add_argument('--notch', action='store_true', help="search the output notch too")
+    args = parser.parse_args(argv)
+    if not 0.0 <= args.delay_us <= 1000.0:
+        parser.error(f'--delay-us = {args.delay_us!r}: must be in [0, 1000] us')
+    delay_s = args.delay_us * 1e-6
     path_x, path_y = paths()
-    print('global search (largest |L(1 Hz)| with Ms <= 2 and a stable loop):')
+    print('global search (largest |L(1 Hz)| with Ms <= 2 and a stable loop'
+          + (f' for every delay up to {args.delay_us:g} us' if delay_s else '')
+          + (', with a notch' if args.notch else '') + '):')
+    found = []
     for name, path in (('x', path_x), ('y', path_y)):
-        gains, _ = tune_axis(path, TS)
-        print(_line(name, gains, path))
+        gains, _ = tune_axis(path, TS, delay_s=delay_s, notch=args.notch)
+        found.append(gains)
+        print(_line(name, gains, path, delay_s), flush=True)
+    print(_coupled(*found))
     values = params_file_values(ROOT / 'config' / 'controller_pid.yaml', NODE_NAME, PARAMETERS)
     shipped = {axis: PidGains.from_values(values, axis) for axis in 'xy'}
     print('shipped (config/controller_pid.yaml):')
     for name, path in (('x', path_x), ('y', path_y)):
-        print(_line(name, shipped[name], path))
-    print(f'  full 2x2 loop (coupling included) pole radius: '
-          f"{coupled_pole_radius(shipped['x'], shipped['y'], TS):.6f}")
+        print(_line(name, shipped[name], path, delay_s))
+    print(_coupled(shipped['x'], shipped['y']))
     print("the paper's printed gains (P 0.051, I 20.56, D 1e-5), read with the error in urad "
           '(x 1e6 in V/rad):')
     for name, path in (('x', path_x), ('y', path_y)):
-        print(_line(name, paper_gains(), path))
+        print(_line(name, paper_gains(), path, 0.0))
     return 0
 
 
