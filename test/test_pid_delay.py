@@ -1,10 +1,11 @@
 """The PID tuner with a drive delay (pos_simulation.pid_design) against python-control.
 
 The tuner keeps Ms ≤ 2 and a stable loop over the whole delay interval [0, D]: its figures
-are checked against the loop built here independently (python-control: the axis' path of Eq. 27 with its
-input late discretised here by scipy's expm, the PID written out as a transfer function with
-the notch from ``scipy.signal.bilinear``), at every µs of the interval; a short seeded search with a delay
-gives a loop that passes that check, and its exact delay margin is beyond D.
+are checked against the loop built here independently (python-control: the axis' path of
+Eq. 27 with its input late, discretised here by scipy's expm; the PID written out as a
+transfer function, the notch from ``scipy.signal.bilinear``), at every µs of the interval;
+a short seeded search with a delay gives a loop that passes that check, and its exact delay
+margin is beyond D.
 """
 
 import math

@@ -14,8 +14,14 @@ with ``--notch`` the output notch's frequency and dampings
 (``pos_simulation.delay_margin.delay_margin_s``, 1 µs steps). Prints the optimum, the gains
 config/controller_pid.yaml ships (the optimum rounded to three significant digits, P and τ
 at the zero the search drives them to) with their figures, and what the paper's printed
-gains give in these units. Writes nothing. About three minutes without a delay; about
-five per axis with ``--delay-us 100 --notch``.
+gains give in these units. Writes nothing. About three minutes without a delay; about six
+per axis with ``--delay-us 100 --notch`` (differential evolution with population 15, 120
+generations).
+
+The search's optimum is the largest loop gain, not the smallest circle error: on the stage
+with sensor noise and hysteresis the notched optimum (|L(1 Hz)| 12,700 on x) tracks the
+circle worse (about 10 µrad) than the shipped PID; docs/latency.md shows the trade-off
+(``tools/delay_margins.py --pid``) and its knee.
 """
 
 import argparse
@@ -71,7 +77,9 @@ def main(argv=None) -> int:
           + (', with a notch' if args.notch else '') + '):')
     found = []
     for name, path in (('x', path_x), ('y', path_y)):
-        gains, _ = tune_axis(path, TS, delay_s=delay_s, notch=args.notch)
+        # Seven dimensions with the notch: a smaller population, fewer generations.
+        search = dict(maxiter=120, popsize=15) if args.notch else {}
+        gains, _ = tune_axis(path, TS, delay_s=delay_s, notch=args.notch, **search)
         found.append(gains)
         print(_line(name, gains, path, delay_s), flush=True)
     print(_coupled(*found))

@@ -25,7 +25,10 @@ DC; stepped as a biquad in transposed direct form II (two states per axis). On t
 not the error: a filter of the measurement would have the loop track N·y, a phase-shifted
 circle. It gain-stabilises the 710 Hz mode so a drive delay cannot turn it unstable
 (docs/latency.md). The integrator's clamp still reads v; the saturation flag is set when
-v or w passes the limit.
+v or w passes the limit. A notch switched on while running (the parameters are live)
+starts from zero states: the output steps by (b0 − 1)·v once, then follows N. Under MVSTC's
+supervisor the PID steps every step (its integrator tracking MVSTC's input), so its notch
+has filtered that input when the guard hands over.
 
 Units: error in rad, output in V, so Kp [V/rad], Ki [V/(rad·s)], Kd [V·s/rad], τ [s];
 the notch's f_n [Hz] and dampings ζz, ζp [1].
