@@ -19,12 +19,13 @@ from harness import ROOT
 from pos_common.param_spec import params_file_values
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
-from pos_controller.pid import PidGains
+from pos_controller.pid import IndependentPid, PidGains
+from pos_controller.supervisor import SupervisedController
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_simulation.delay_margin import (delay_margin_s, delayed_stage,
                                          frozen_mvstc_controller)
 from pos_simulation.experiment import load_experiment
-from pos_simulation.pid_design import pid_controller
+from pos_simulation.pid_design import delay_tolerant_gains, pid_controller
 from pos_simulation.simulation import run_experiment, simulate
 from pos_stage_model.model import eq27_model
 from pos_trajectory.shapes import Ellipse
@@ -85,13 +86,16 @@ def test_if_mvstc_is_frozen_then_it_is_the_hand_written_eq35_controller(mvstc_ru
 
 
 def _tracking_error_urad(control_law, delay_s, seed, overrides, duration_s=2.0):
-    """Largest tracking error over the last second [µrad], and whether MVSTC fell back."""
-    law = make_control_law(_values(control_law), TS)
+    """Largest tracking error over the last second [µrad], and whether MVSTC fell back
+    (``control_law`` 'pid', 'mvstc' as shipped, or a law)."""
+    law = (make_control_law(_values(control_law), TS) if isinstance(control_law, str)
+           else control_law)
     plant = plant_config_from_file(CONFIG / 'plant.yaml', TS, seed=seed,
                                    overrides=dict(overrides, drive_delay_s=delay_s))
     data = simulate(plant, law, CIRCLE, duration_s)
     error = np.max(np.abs(data.truth_rad - data.reference_rad)[len(data.u_v) // 2:]) * 1e6
-    fell_back = control_law == 'mvstc' and bool(law.state.counts[0]['fallen_back'])
+    fell_back = (isinstance(law, SupervisedController)
+                 and bool(law.state.counts[0]['fallen_back']))
     return error, fell_back
 
 
@@ -118,3 +122,22 @@ def test_if_mvstc_has_its_frozen_delay_margin_then_the_adapting_law_brackets_it(
         outside, fell_outside = _tracking_error_urad('mvstc', 1.1 * margin, seed, LINEAR)
         assert inside < 20.0 and not fell_inside, (seed, inside)
         assert outside > 100.0 or fell_outside, (seed, outside)
+
+
+def test_if_the_delay_tolerant_pid_has_its_delay_margin_then_simulation_brackets_it():
+    """The notched knee (pid_design.delay_tolerant_gains; docs/latency.md): 645 µs, six
+    periods and more; tracks at 0.9 × on the linear stage, seeds 1–3 with sensor noise, and
+    loses the circle at 1.1 ×. Its Ms is 2.07 without delay and 2.44 at 100 µs (the knee is
+    chosen on the circle's error, not the tuner's Ms ≤ 2)."""
+    gains = delay_tolerant_gains()
+    result = delay_margin_s(pid_controller(gains, gains, TS), TS, max_delay_s=1e-3,
+                            resolution_s=5e-6)
+    margin = result.margin_s
+    assert 600e-6 < margin < 700e-6, margin
+    assert result.radius_below < 1.0 < result.radius_above
+    for seed in (1, 2, 3):
+        inside, _ = _tracking_error_urad(IndependentPid(gains, gains, TS), 0.9 * margin, seed,
+                                         LINEAR)
+        outside, _ = _tracking_error_urad(IndependentPid(gains, gains, TS), 1.1 * margin,
+                                          seed, LINEAR)
+        assert inside < 20.0 and outside > 100.0, (seed, inside, outside)

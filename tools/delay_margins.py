@@ -1,8 +1,9 @@
 """Delay margins of the shipped closed-loop experiments: ``make delay-margins``.
 
     python tools/delay_margins.py                      # the shipped experiments' margins
-    python tools/delay_margins.py --rho 1 3 10 30 100 300 1000 [--plot FILE.png]
-                                                       # MVSTC's ρ against margin and error
+    python tools/delay_margins.py --rho 1 3 10 30 100 300 1000 [--gamma 0.4 1.2]
+                                  [--plot FILE.png]    # MVSTC's ρ (and γ) against margin
+                                                       # and error, and the knee
 
 Each experiment runs without ROS (``pos_simulation.simulation.run_experiment``); the law as
 it stands at the end — the PID's gains, or MVSTC frozen at its converged model
@@ -14,7 +15,10 @@ stable). Prints one markdown row per experiment. About ten seconds.
 ``--rho``: MVSTC's trade-off, for circle_mvstc (unloaded) and circle_mvstc_loaded (the
 antenna from the start; MVSTC switches to its loaded model), each ρ (``mvstc.rho``; the
 loaded stage's effective ρ is ρ (‖B0‖ / ‖B0 initial‖)^γ) against the delay margin and the
-largest circle error over the experiment's window; with ``--plot`` a figure of both.
+largest circle error over the experiment's window; with ``--gamma`` each of those
+``rho_gain_exponent`` values γ too (the unloaded stage's B0 stays near its initial one, so γ
+moves the loaded rows); with ``--plot`` a figure of both. Last, per experiment, the knee: the
+largest margin whose circle error is within 10 % of the best of the rows.
 """
 
 import argparse
@@ -26,12 +30,13 @@ from pathlib import Path
 import numpy as np
 
 from pos_common.param_spec import params_file_values
-from pos_controller.pid import IndependentPid
+from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
+from pos_controller.pid import IndependentPid, PidGains
 from pos_plant_sim.parameters import PARAMETERS
 from pos_plant_sim.plant import plant_config
 from pos_simulation.delay_margin import delay_margin_s, frozen_mvstc_controller
 from pos_simulation.experiment import load_experiment
-from pos_simulation.pid_design import pid_controller
+from pos_simulation.pid_design import NOTCHED_DESIGN, pid_controller, scaled_gains
 from pos_simulation.simulation import run_experiment
 from pos_stage_model.model import eq27_model, loaded_model
 
@@ -88,29 +93,73 @@ def margin_row(name: str) -> str:
     return f"| {name} | {which} | {'loaded' if loaded else 'unloaded'} | {margin} |"
 
 
-def rho_rows(rhos, plot=None) -> None:
-    """MVSTC's ρ against its delay margin and the circle's largest error (module docstring)."""
-    print('| experiment | ρ | delay margin | largest circle error over the window (x, y) µrad |')
-    print('| --- | --- | --- | --- |')
+def _effective_rho(law) -> float:
+    """ρ (‖B0‖ / ‖B0 initial‖)^γ of MVSTC as it stands (its weighting's ρ)."""
+    b0 = law.state.theta[4:6].T
+    ratio = np.linalg.norm(b0) / np.linalg.norm(law.state.b0_initial)
+    return float(law.config.rho * ratio ** law.config.rho_gain_exponent)
+
+
+def knee(points):
+    """The knee of (label, margin [s], circle error [µrad]) points: the largest margin whose
+    error is within 10 % of the best error (the issue's rule); None if no points."""
+    if not points:
+        return None
+    best = min(error for _, _, error in points)
+    return max((p for p in points if p[2] <= 1.1 * best), key=lambda p: p[1])
+
+
+def rho_rows(rhos, gammas=None, plot=None) -> None:
+    """MVSTC's ρ (and γ) against its delay margin and the circle's largest error (module
+    docstring), then the knee per experiment."""
+    print('| experiment | ρ | γ | effective ρ at the end | delay margin | largest circle error '
+          'over the window (x, y) µrad |')
+    print('| --- | --- | --- | --- | --- | --- |')
     curves = {}
     for name in ('circle_mvstc', 'circle_mvstc_loaded'):
         base = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
-        for rho in rhos:
-            config = _with_controller(base, **{'mvstc.rho': rho})
-            run, controller, _, model, _ = _analysed(config)
-            margin = _margin_s(controller, config, model)
-            time_s = run.data.steps * config.sample_period_s
-            window = ((time_s >= config.report_window_s[0])
-                      & (time_s <= config.report_window_s[1]))
-            if run.trip is not None or not window.any():
-                print(f'| {name} | {rho:g} | {_text(margin, config.sample_period_s)} | '
-                      f'stopped safely at t = {time_s[-1]:.4f} s |', flush=True)
-                continue
-            error = np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window],
-                           axis=0) * 1e6
-            curves.setdefault(name, []).append((rho, margin, float(np.max(error))))
-            print(f'| {name} | {rho:g} | {_text(margin, config.sample_period_s)} | '
-                  f'{error[0]:.2f}, {error[1]:.2f} |', flush=True)
+        for gamma in gammas or [None]:
+            for rho in rhos:
+                overrides = {'mvstc.rho': rho}
+                if gamma is not None:
+                    overrides['mvstc.rho_gain_exponent'] = gamma
+                config = _with_controller(base, **overrides)
+                run, controller, _, model, _ = _analysed(config)
+                law_gamma = run.law.config.rho_gain_exponent
+                margin = _margin_s(controller, config, model)
+                time_s = run.data.steps * config.sample_period_s
+                window = ((time_s >= config.report_window_s[0])
+                          & (time_s <= config.report_window_s[1]))
+                head = (f'| {name} | {rho:g} | {law_gamma:g} | '
+                        f'{_effective_rho(run.law):.3g} | {_text(margin, config.sample_period_s)}')
+                if run.trip is not None or not window.any():
+                    print(f'{head} | stopped safely at t = {time_s[-1]:.4f} s |', flush=True)
+                    continue
+                error = np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window],
+                               axis=0) * 1e6
+                curves.setdefault((name, law_gamma), []).append(
+                    (rho, margin, float(np.max(error))))
+                print(f'{head} | {error[0]:.2f}, {error[1]:.2f} |', flush=True)
+    for name in ('circle_mvstc', 'circle_mvstc_loaded'):
+        points = [(f'ρ={rho:g} γ={gamma:g}', margin, error)
+                  for (curve, gamma), rows in curves.items() if curve == name
+                  for rho, margin, error in rows if not math.isnan(margin)]
+        chosen = knee(points)
+        if chosen is not None:
+            print(f'knee of {name}: {chosen[0]}, margin {_text(chosen[1], 1e-4)}, circle error '
+                  f'{chosen[2]:.2f} µrad (best {min(p[2] for p in points):.2f})')
+    # One setting serves both stages: per (ρ, γ), the smaller margin and the larger error.
+    both = {}
+    for (_, gamma), rows in curves.items():
+        for rho, margin, error in rows:
+            both.setdefault((rho, gamma), []).append((margin, error))
+    points = [(f'ρ={rho:g} γ={gamma:g}', min(m for m, _ in pairs), max(e for _, e in pairs))
+              for (rho, gamma), pairs in both.items() if len(pairs) == 2]
+    chosen = knee(points)
+    if chosen is not None:
+        print(f'knee of both (the worse of the two per setting): {chosen[0]}, margin '
+              f'{_text(chosen[1], 1e-4)}, circle error {chosen[2]:.2f} µrad '
+              f'(best {min(p[2] for p in points):.2f})')
     if plot:
         _plot(curves, plot)
 
@@ -119,21 +168,120 @@ def _plot(curves, path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot
-    figure, axes = pyplot.subplots(figsize=(6.4, 4.0))
-    for name, points in curves.items():
+    figure, axes = pyplot.subplots(figsize=(6.4, 4.4))
+    for (name, gamma), points in curves.items():
         margins = [min(m, 1e-3) * 1e6 for _, m, _ in points]
         errors = [e for _, _, e in points]
-        axes.loglog(errors, margins, 'o-', label=name)
+        axes.loglog(errors, margins, 'o-', label=f'{name}, γ={gamma:g}')
         for (rho, _, _), x, y in zip(points, errors, margins, strict=True):
             axes.annotate(f'ρ={rho:g}', (x, y), textcoords='offset points', xytext=(4, 2),
                           fontsize=7)
     axes.axhline(100.0, color='grey', lw=0.8, ls='--')
     axes.set_xlabel('largest circle error over the window [µrad]')
     axes.set_ylabel('delay margin [µs] (1 ms: beyond)')
-    axes.set_title("MVSTC's ρ: delay margin against circle error")
-    axes.legend(fontsize=8)
+    axes.set_title("MVSTC's ρ and γ: delay margin against circle error")
+    axes.legend(fontsize=7)
     figure.tight_layout()
     figure.savefig(path, dpi=100)
+
+
+PID_SCALES = (0.05, 0.07, 0.1, 0.15, 0.2, 0.25, 0.35, 0.5, 0.75, 1.0)
+"""The PID candidates' gains (Ki, Kd, Kp) as fractions of a design's: less gain, more margin."""
+DELAY_TUNED_PID = (PidGains(0.0255, 1.10e6, 0.177, 0.0), PidGains(0.0466, 1.19e6, 0.196, 0.0))
+"""``pid_design.tune_axis(delay_s=1e-4)`` without a notch (maxiter 100, popsize 15): Ms ≤ 2
+over 0 … 100 µs leaves |L(1 Hz)| 42 (x) and 45 (y)."""
+
+
+def pid_candidates():
+    """(label, (gains x, gains y)) of the PID trade-off: the shipped gains and the notched
+    design, each scaled by PID_SCALES, and the delay-tuned PID without a notch."""
+    values = params_file_values(ROOT / 'config' / 'controller_pid.yaml', 'controller',
+                                LAW_PARAMETERS)
+    shipped = tuple(PidGains.from_values(values, axis) for axis in 'xy')
+    out = [(f'shipped x {scale:g}', tuple(scaled_gains(g, scale) for g in shipped))
+           for scale in PID_SCALES]
+    out += [(f'notched x {scale:g}', (scaled_gains(NOTCHED_DESIGN, scale),) * 2)
+            for scale in PID_SCALES]
+    out.append(('delay-tuned, no notch', DELAY_TUNED_PID))
+    return out
+
+
+def _step_text(gains, seeds) -> str:
+    """The 200 µrad shaped x step (2 ms rise, as the step experiments) on the default
+    stage: settling time and overshoot per seed."""
+    from pos_analysis.metrics import step_responses
+    from pos_plant_sim.plant import plant_config_from_file
+    from pos_simulation.simulation import simulate
+    from pos_trajectory.shapes import Step
+    parts = []
+    for seed in seeds:
+        stage = plant_config_from_file(ROOT / 'config' / 'plant.yaml', 1e-4, seed=seed)
+        data = simulate(stage, IndependentPid(*gains, 1e-4), Step('x', 200e-6, 0.01,
+                                                                  rise_s=0.002), 0.08)
+        (step,) = step_responses(data.reference_rad, data.truth_rad, 1e-4)
+        parts.append(f'seed {seed} settles in {step.settling_time_s * 1e3:.1f} ms, '
+                     f'overshoot {step.overshoot_percent:.1f} %')
+    return '200 urad x step: ' + '; '.join(parts)
+
+
+def pid_rows(plot=None, seeds=None) -> None:
+    """The PID's trade-off on circle_pid (the default stage: hysteresis, sensor noise):
+    each candidate's delay margin (2 × 2 loop) and largest circle error (the largest over
+    ``seeds`` if given, else the experiment's seed), then the knee."""
+    print('| PID | delay margin | largest circle error over the window (x, y) µrad |')
+    print('| --- | --- | --- |')
+    base = load_experiment(ROOT / 'config/experiments/circle_pid.yaml')
+    points = []
+    for label, gains in pid_candidates():
+        config = _with_controller(base, **gains[0].parameter_values('x'),
+                                  **gains[1].parameter_values('y'))
+        errors, margin, stopped = [], float('nan'), None
+        for seed in seeds or [config.seed]:
+            run, controller, _, model, _ = _analysed(dataclasses.replace(config, seed=seed))
+            margin = _margin_s(controller, config, model)
+            time_s = run.data.steps * config.sample_period_s
+            window = ((time_s >= config.report_window_s[0])
+                      & (time_s <= config.report_window_s[1]))
+            if run.trip is not None or not window.any():
+                stopped = f'stopped safely at t = {time_s[-1]:.4f} s (seed {seed})'
+                break
+            errors.append(np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window],
+                                 axis=0) * 1e6)
+        if stopped:
+            print(f'| {label} | {_text(margin, config.sample_period_s)} | {stopped} |',
+                  flush=True)
+            continue
+        error = np.max(errors, axis=0)
+        points.append((label, margin, float(np.max(error))))
+        print(f'| {label} | {_text(margin, config.sample_period_s)} | {error[0]:.2f}, '
+              f'{error[1]:.2f} |', flush=True)
+    chosen = knee(points)
+    print(f'knee: {chosen[0]}, margin {_text(chosen[1], 1e-4)}, circle error {chosen[2]:.2f} '
+          f'µrad (best {min(p[2] for p in points):.2f})')
+    candidates = dict(pid_candidates())
+    for label in ('shipped x 1', chosen[0]):
+        print(f'{label}: {_step_text(candidates[label], seeds or [1])}')
+    if plot:
+        import matplotlib
+        matplotlib.use('Agg')
+        from matplotlib import pyplot
+        figure, axes = pyplot.subplots(figsize=(6.4, 4.4))
+        for family in ('shipped', 'notched', 'delay-tuned'):
+            rows = [p for p in points if p[0].startswith(family)]
+            axes.loglog([e for _, _, e in rows], [min(m, 1e-3) * 1e6 for _, m, _ in rows],
+                        'o-', label=family)
+            for label, m, e in rows:
+                axes.annotate(label.split(' x ')[-1] if ' x ' in label else '',
+                              (e, min(m, 1e-3) * 1e6), textcoords='offset points',
+                              xytext=(4, 2), fontsize=7)
+        axes.axhline(100.0, color='grey', lw=0.8, ls='--')
+        axes.axvline(5.0, color='grey', lw=0.8, ls=':')
+        axes.set_xlabel('largest circle error over the window [µrad] (circle_pid)')
+        axes.set_ylabel('delay margin [µs] (1 ms: beyond)')
+        axes.set_title("The PID's gains: delay margin against circle error")
+        axes.legend(fontsize=8)
+        figure.tight_layout()
+        figure.savefig(plot, dpi=100)
 
 
 def _plant_values(config):
@@ -146,10 +294,20 @@ def _plant_values(config):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--rho', type=float, nargs='+', help="MVSTC's ρ values to compare")
-    parser.add_argument('--plot', help='with --rho: write the trade-off figure here (PNG)')
+    parser.add_argument('--gamma', type=float, nargs='+',
+                        help="with --rho: MVSTC's rho_gain_exponent values to compare")
+    parser.add_argument('--pid', action='store_true',
+                        help="the PID's trade-off (gains and notch) on circle_pid, and the knee")
+    parser.add_argument('--seeds', type=int, nargs='+',
+                        help='with --pid: the circle error is the largest over these seeds')
+    parser.add_argument('--plot', help='with --rho or --pid: write the trade-off figure here '
+                        '(PNG)')
     args = parser.parse_args(argv)
+    if args.pid:
+        pid_rows(args.plot, args.seeds)
+        return 0
     if args.rho:
-        rho_rows(args.rho, args.plot)
+        rho_rows(args.rho, args.gamma, args.plot)
         return 0
     print('| experiment | law analysed | stage | delay margin |')
     print('| --- | --- | --- | --- |')

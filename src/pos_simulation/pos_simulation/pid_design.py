@@ -31,7 +31,7 @@ gain at 1 Hz is the nominal loop's (no extra delay: a delay changes its phase, n
 size).
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Tuple
 
 import control
@@ -47,7 +47,8 @@ from pos_stage_model.units import URAD
 __all__ = ['LoopFigures', 'pid_response', 'loop_figures', 'coupled_pole_radius', 'pid_controller',
            'PAPER_GAINS', 'paper_gains', 'delayed_path_response', 'axis_delay_margin_s',
            'tune_axis', 'CIRCLE_FREQUENCY_HZ', 'MAX_PEAK_SENSITIVITY', 'frequency_grid',
-           'delay_grid']
+           'delay_grid', 'NOTCHED_DESIGN', 'DELAY_TOLERANT_SCALE', 'scaled_gains',
+           'delay_tolerant_gains']
 
 CIRCLE_FREQUENCY_HZ = 1.0
 MAX_PEAK_SENSITIVITY = 2.0
@@ -321,6 +322,29 @@ def tune_axis(path: SecondOrderPath, sample_period_s: float, seed: int = 1,
                                         [MAX_PEAK_SENSITIVITY * 0.995, 0.999]))
     gains = _gains(solution.x, sample_period_s, path)
     return gains, loop_figures(gains, path, sample_period_s, delay_s=delay_s)
+
+
+NOTCHED_DESIGN = PidGains(0.0, 7.5e7, 10.0, 2.3e-4, 687.0, 0.02, 4.6)
+"""A notched PID (both axes): the largest |L(1 Hz)| (2,872 on x) with Ms ≤ 2 at 0 and 100 µs
+of delay, a seeded differential-evolution search over Ki, Kd, τ and the notch (f_n 687 Hz,
+ζz 0.02, ζp 4.6); delay margin 271 µs. Too much sensor noise reaches the hysteretic stage
+at this gain (circle_pid 5.8–7.2 µrad): :data:`DELAY_TOLERANT_SCALE` of it is the knee."""
+DELAY_TOLERANT_SCALE = 0.1
+"""The knee of the PID's trade-off (docs/latency.md; ``tools/delay_margins.py --pid``): the
+largest delay margin whose circle error is within 10 % of the best candidate's."""
+
+
+def scaled_gains(gains: PidGains, scale: float) -> PidGains:
+    """``gains`` with Kp, Ki and Kd × ``scale`` (τ and the notch as they are)."""
+    return replace(gains, kp_v_per_rad=gains.kp_v_per_rad * scale,
+                   ki_v_per_rad_s=gains.ki_v_per_rad_s * scale,
+                   kd_v_s_per_rad=gains.kd_v_s_per_rad * scale)
+
+
+def delay_tolerant_gains() -> PidGains:
+    """The delay-tolerant PID of one axis (both alike): :data:`NOTCHED_DESIGN` ×
+    :data:`DELAY_TOLERANT_SCALE`: Ki 7.5e6, Kd 1.0, the notch; 2 × 2 delay margin 645 µs."""
+    return scaled_gains(NOTCHED_DESIGN, DELAY_TOLERANT_SCALE)
 
 
 def paths() -> Tuple[SecondOrderPath, SecondOrderPath]:
