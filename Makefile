@@ -109,5 +109,14 @@ tune-pid: setup
 delay-margins: setup
 	@$(ENV) python tools/delay_margins.py
 
+# The PID's and MVSTC's delay margin against circle error, their knees and the figures of
+# docs/latency.md (about four minutes).
+.PHONY: delay-trade-offs
+delay-trade-offs: setup
+	@$(ENV) python tools/delay_margins.py --pid --seeds 1 2 3 \
+		--plot docs/figures/pid_delay_margin.png
+	@$(ENV) python tools/delay_margins.py --rho 3 10 15 20 30 50 100 300 1000 \
+		--plot docs/figures/mvstc_rho_delay_margin.png
+
 clean:
 	rm -rf build install log .venv

@@ -151,3 +151,25 @@ def test_if_pid_design_models_the_notched_law_then_it_is_the_laws_impulse_respon
         pid_response(NOTCHED, frequencies, TS),
         control.frequency_response(_pid_tf(NOTCHED, TS), 2 * np.pi * frequencies).complex,
         rtol=1e-9)
+
+
+def test_if_a_notch_is_set_while_running_then_the_next_step_filters_and_the_values_round_trip():
+    """The notch's parameters are live (retune): written into the pending slot, taken at the
+    next step; PidGains ↔ the parameters ``pid_<axis>.notch_*`` both ways."""
+    from pos_controller.parameters import PARAMETERS
+    values = dict(PARAMETERS.defaults(), control_law='pid')
+    assert PidGains.from_values(values, 'x').notch_frequency_hz == 0.0     # off by default
+    law = IndependentPid(PidGains.from_values(values, 'x'), PidGains.from_values(values, 'y'),
+                         TS)
+    law.update(np.zeros(2), np.zeros(2))
+    values.update(NOTCHED.parameter_values('x'))
+    assert PidGains.from_values(values, 'x') == NOTCHED
+    law.retune(values, list(NOTCHED.parameter_values('x')))
+    u, _, terms = law.update(np.full(2, 1e-6), np.zeros(2))
+    b0 = notch_coefficients(NOTCHED, TS)[0]
+    # x: the notch's first output from zero states, b0 v; y: the PID as it was, u = v.
+    assert law.state.params[1]['notch'][0] == 1 and law.state.params[1]['notch'][1] == 0
+    assert 0.0 < b0 < 0.5
+    assert u[0] == pytest.approx(b0 * sum(terms[0:3]), rel=1e-12)
+    assert u[1] == pytest.approx(sum(terms[3:6]), rel=1e-15)
+    assert law.state.axes[1]['notch_1'] == 0.0
