@@ -29,7 +29,7 @@ LAYERS = {
     'pos_common': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
     'pos_analysis': 3,
-    'pos_simulation': 4, 'pos_realtime': 4,
+    'pos_simulation': 4, 'pos_realtime': 4, 'pos_live': 4,
     'pos_experiment': 5,
 }
 """Every package of ``src/`` and its layer (0: messages, no Python of its own)."""

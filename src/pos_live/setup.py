@@ -1,0 +1,5 @@
+"""Package metadata, data files and executables: setup.cfg."""
+
+from setuptools import setup
+
+setup()
