@@ -159,10 +159,10 @@ def _listener(bridge: 'LiveBridgeNode'):
 
     class Listener(ServerListener):
         def on_get_parameters(self, client, param_names, request_id=None):
-            return bridge.get_parameters(param_names)
+            return bridge.foxglove_parameters(param_names)
 
         def on_set_parameters(self, client, parameters, request_id=None):
-            return bridge.set_parameters(parameters)
+            return bridge.foxglove_set(parameters)
 
         def on_subscribe(self, client, channel):
             bridge.subscribed(+1)
@@ -189,24 +189,24 @@ class LiveBridgeNode(Node):
         self.forwarder = ParameterForwarder(self, self.parameter_nodes,
                                             v['service_timeout_s'])
         self.frames = LiveFrames(v['live_every_steps'])
-        self.context = foxglove.Context()
+        self.foxglove_context = foxglove.Context()
         capabilities = [Capability.Time]
         if self.parameter_nodes:
             capabilities.append(Capability.Parameters)
         try:
             self.server = foxglove.start_server(
                 name='pos_live', host=v['address'], port=v['port'], capabilities=capabilities,
-                server_listener=_listener(self), context=self.context,
+                server_listener=_listener(self), context=self.foxglove_context,
                 message_backlog_size=v['message_backlog_size'])
         except RuntimeError as error:
             raise ConfigError(f"parameters 'address' = {v['address']!r}, 'port' = "
                               f"{v['port']}: cannot serve there ({error})") from None
-        self.channels = SdkChannels(self.context)
+        self.channels = SdkChannels(self.foxglove_context)
         self.run_token = expected_run_token()
         self._token_fixed = bool(self.run_token)
         self.subscriptions_open = 0
         self.blocks = 0
-        self._lock = threading.Lock()
+        self._subscription_lock = threading.Lock()
         for topic in BLOCK_TOPICS:
             subscribe(self, topic, _MESSAGES[topic], partial(self._on_block, topic))
         subscribe(self, EVENTS, Event, self._on_event)
@@ -247,7 +247,7 @@ class LiveBridgeNode(Node):
         self.channels.publish(Frame(EVENTS_CHANNEL, sec * 1_000_000_000 + nsec, fields))
 
     def subscribed(self, change: int) -> None:
-        with self._lock:
+        with self._subscription_lock:
             self.subscriptions_open += change
 
     # -- parameters (called from the server's threads) ---------------------------------
@@ -264,7 +264,7 @@ class LiveBridgeNode(Node):
         self.server.publish_status(text, getattr(self._foxglove.StatusLevel, level_name),
                                    status_id)
 
-    def get_parameters(self, full_names: List[str]) -> list:
+    def foxglove_parameters(self, full_names: List[str]) -> list:
         """The Foxglove parameters named ``full_names`` (all of every node's if empty)."""
         wanted: Dict[str, Optional[List[str]]] = {}
         if full_names:
@@ -285,7 +285,7 @@ class LiveBridgeNode(Node):
                       for name, (kind, value) in values.items()]
         return found
 
-    def set_parameters(self, parameters: list) -> list:
+    def foxglove_set(self, parameters: list) -> list:
         """Forward a set to each node's SetParameters; the values held afterwards."""
         changes: Dict[str, Dict[str, object]] = {}
         for parameter in parameters:
@@ -307,13 +307,14 @@ class LiveBridgeNode(Node):
                 text = f'{node}.{name} = {values[name]!r} refused: {reason}'
                 self.get_logger().warning(text)
                 self._status(text, 'Error', f'refused:{node}.{name}')
-            held += self.get_parameters([f'{node}.{name}' for name in values])
+            held += self.foxglove_parameters([f'{node}.{name}' for name in values])
         return held
 
     def close(self) -> None:
         self.server.stop()
-        self.get_logger().info(f'published {self.channels.published} messages from '
-                               f'{self.blocks} blocks (run token {self.run_token})')
+        # printed, not logged: after a SIGINT the context (and /rosout) is already shut down
+        print(f'live_bridge: published {self.channels.published} messages from '
+              f'{self.blocks} blocks (run token {self.run_token})', flush=True)
 
 
 def main(args=None):

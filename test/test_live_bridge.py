@@ -1,0 +1,362 @@
+"""The live bridge during a real lockstep run, seen by clients of the Foxglove WebSocket
+protocol written against its published spec (foxglove/ws-protocol; the SDK 0.30 speaks
+subprotocol ``foxglove.sdk.v1``), with ``websockets``: every channel's values equal the
+bag's at those steps, a client joining mid-run gets the channels and the data from then on,
+a client that never reads does not hold the run back, a parameter set from a client is a
+``ros2 param set``; and the export of the same bag holds the same frames."""
+
+import asyncio
+import json
+import re
+import socket
+import struct
+import subprocess
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+import websockets
+from mcap.reader import make_reader
+
+from harness import NodeHarness, executable, experiment_copy
+from pos_analysis.signals import read_signals
+from pos_live.channels import CHANNELS, EVENTS_CHANNEL
+from pos_recording.bag import BagReader
+
+RUN = executable('pos_experiment', 'run_experiment')
+EXPORT = executable('pos_live', 'export_foxglove')
+SUBPROTOCOL = 'foxglove.sdk.v1'
+TOPICS = sorted(CHANNELS) + [EVENTS_CHANNEL]
+DURATION_S = 1.2
+SET_AT_STEP = 2000
+JOIN_AT_STEP = 4000
+
+pytestmark = pytest.mark.nodes
+
+
+def _varint(data: bytes, at: int):
+    value = shift = 0
+    while True:
+        byte = data[at]
+        at += 1
+        value |= (byte & 0x7F) << shift
+        shift += 7
+        if not byte & 0x80:
+            return value, at
+
+
+def decode_log(data: bytes) -> dict:
+    """A ``foxglove.Log`` from its protobuf encoding (the wire format by hand: field 1
+    timestamp {1 seconds, 2 nanos}, 2 level, 3 message, 4 name)."""
+    fields, at = {}, 0
+    while at < len(data):
+        key, at = _varint(data, at)
+        number, wire = key >> 3, key & 7
+        if wire == 0:
+            value, at = _varint(data, at)
+        elif wire == 2:
+            size, at = _varint(data, at)
+            value, at = data[at:at + size], at + size
+        elif wire == 5:
+            value, at = struct.unpack_from('<I', data, at)[0], at + 4
+        else:
+            raise AssertionError(f'wire type {wire} in a foxglove.Log')
+        fields[number] = value
+    stamp = decode_log_timestamp(fields.get(1, b''))
+    return {'timestamp': stamp, 'level': fields.get(2, 0),
+            'message': fields.get(3, b'').decode(), 'name': fields.get(4, b'').decode()}
+
+
+def decode_log_timestamp(data: bytes):
+    values, at = {1: 0, 2: 0}, 0
+    while at < len(data):
+        key, at = _varint(data, at)
+        values[key >> 3], at = _varint(data, at)
+    return values[1], values[2]
+
+
+class Client:
+    """A Foxglove WebSocket client: serverInfo, advertise, subscribe, messageData (opcode 1:
+    uint32 subscription id, uint64 log time, payload), time (opcode 2), status, parameters."""
+
+    def __init__(self, name: str):
+        self.name = name
+        self.channels = {}                      # channel id -> advertised channel
+        self.subscriptions = {}                 # subscription id -> topic
+        self.messages = defaultdict(list)       # topic -> [(log time, decoded)]
+        self.times, self.statuses, self.parameter_values = [], [], []
+        self.info = None
+        self.closed = False
+
+    async def open(self, port: int, receive_buffer: int = 0):
+        sock = None
+        if receive_buffer:
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, receive_buffer)
+            sock.connect(('127.0.0.1', port))
+        self.ws = await websockets.connect(
+            f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL], sock=sock, max_size=None,
+            ping_interval=None, max_queue=4 if receive_buffer else 1 << 20)
+        assert self.ws.subprotocol == SUBPROTOCOL
+        while set(TOPICS) - {c['topic'] for c in self.channels.values()}:
+            self.handle(await asyncio.wait_for(self.ws.recv(), 60))
+        by_topic = {c['topic']: c for c in self.channels.values()}
+        self.subscriptions = {index: topic for index, topic in enumerate(TOPICS, 1)}
+        await self.send({'op': 'subscribe', 'subscriptions': [
+            {'id': index, 'channelId': by_topic[topic]['id']}
+            for index, topic in self.subscriptions.items()]})
+
+    async def send(self, message: dict):
+        await self.ws.send(json.dumps(message))
+
+    def handle(self, message):
+        if isinstance(message, str):
+            document = json.loads(message)
+            op = document['op']
+            if op == 'serverInfo':
+                self.info = document
+            elif op == 'advertise':
+                self.channels.update({c['id']: c for c in document['channels']})
+            elif op == 'status':
+                self.statuses.append(document)
+            elif op == 'parameterValues':
+                self.parameter_values.append(document)
+            return
+        if message[0] == 0x01:
+            subscription, log_time = struct.unpack_from('<IQ', message, 1)
+            topic, payload = self.subscriptions[subscription], message[13:]
+            decoded = (decode_log(payload) if topic == EVENTS_CHANNEL
+                       else json.loads(payload))
+            self.messages[topic].append((log_time, decoded))
+        elif message[0] == 0x02:
+            self.times.append(struct.unpack_from('<Q', message, 1)[0])
+
+    async def read_until(self, condition, timeout: float):
+        """Read until ``condition()`` holds; False if ``timeout`` s passed without it."""
+        deadline = time.monotonic() + timeout
+        while not condition():
+            remaining = deadline - time.monotonic()
+            if remaining <= 0:
+                return False
+            try:
+                self.handle(await asyncio.wait_for(self.ws.recv(), remaining))
+            except asyncio.TimeoutError:
+                return False
+            except websockets.ConnectionClosed:
+                self.closed = True
+                return condition()
+        return True
+
+    async def drain(self, quiet_s: float):
+        """Read until nothing came for ``quiet_s`` (or the server closed the connection)."""
+        while True:
+            try:
+                self.handle(await asyncio.wait_for(self.ws.recv(), quiet_s))
+            except asyncio.TimeoutError:
+                return
+            except websockets.ConnectionClosed:
+                self.closed = True
+                return
+
+    def last_step(self, topic: str = '/live/tilt') -> int:
+        return self.messages[topic][-1][1]['step'] if self.messages[topic] else -1
+
+    def data_count(self) -> int:
+        return sum(len(items) for topic, items in self.messages.items())
+
+
+async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
+    first, silent = Client('first'), Client('silent')
+    await first.open(port)
+    # The client that never reads past the channel list: a small socket buffer, so the
+    # server's queue for it fills within the run.
+    await silent.open(port, receive_buffer=4096)
+    assert await first.read_until(lambda: first.last_step() >= SET_AT_STEP, 120), \
+        'the first client saw no step of the run'
+    await first.send({'op': 'setParameters', 'id': 'good', 'parameters': [
+        {'name': '/controller.mvstc.rho', 'value': 5.5, 'type': 'float64'}]})
+    await first.send({'op': 'setParameters', 'id': 'bad', 'parameters': [
+        {'name': '/controller.mvstc.rho', 'value': -1.0, 'type': 'float64'}]})
+    await first.send({'op': 'getParameters', 'id': 'after', 'parameterNames': [
+        '/controller.mvstc.rho', '/controller.control_law']})
+    await first.read_until(lambda: any(v.get('id') == 'after' for v in first.parameter_values),
+                           60)
+    await first.read_until(lambda: first.last_step() >= JOIN_AT_STEP, 120)
+    second = Client('second')
+    await second.open(port)
+    while orchestrator.poll() is None:
+        await first.read_until(lambda: False, 0.2)
+        await second.read_until(lambda: False, 0.2)
+    await first.drain(3.0)
+    await second.drain(3.0)
+    await silent.drain(3.0)
+    for client in (first, second, silent):
+        await client.ws.close()
+    return {'first': first, 'second': second, 'silent': silent}
+
+
+@pytest.fixture(scope='module')
+def live_run(tmp_path_factory):
+    """One 1.2 s MVSTC circle run with the bridge (every step) and three clients."""
+    tmp_path = tmp_path_factory.mktemp('live')
+    harness = NodeHarness(tmp_path)
+    try:
+        bridge = harness.start('pos_live', 'live_bridge', node_name='live_bridge',
+                               params={'port': 0, 'live_every_steps': 1})
+        deadline = time.monotonic() + 60
+        while not (match := re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
+                                      bridge.log())):
+            assert bridge.process.poll() is None, bridge.log()
+            assert time.monotonic() < deadline, 'the bridge did not start serving'
+            time.sleep(0.1)
+        port = int(match.group(1))
+        experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=DURATION_S,
+                                     report_window_s=[0.1, DURATION_S],
+                                     output_dir=str(tmp_path / 'runs'))
+        orchestrator = harness.run('run_experiment',
+                                   [str(RUN), str(experiment), '--quiet', '--no-plots'])
+        clients = asyncio.run(_session(port, orchestrator.process))
+        code = orchestrator.wait(timeout=120)
+        assert code == 0, orchestrator.log()
+        harness.stop(bridge)
+        bag = next(Path(tmp_path / 'runs').glob('circle_mvstc-*/circle_mvstc'))
+        yield {'clients': clients, 'bag': bag, 'bridge_log': bridge.log(),
+               'signals': read_signals(bag), 'tmp_path': tmp_path}
+    except BaseException:
+        harness.print_logs()
+        raise
+    finally:
+        harness.stop_all()
+        harness.close()
+
+
+def _bag_values(signals):
+    """The live view's values by channel and step, from the bag (the recording's reader)."""
+    reference = dict(zip(signals.reference.steps.tolist(),
+                         signals.reference['reference'].tolist(), strict=True))
+    truth = dict(zip(signals.truth.steps.tolist(), signals.truth['theta'].tolist(),
+                     strict=True))
+    measured = dict(zip(signals.measurement.steps.tolist(),
+                        signals.measurement['measured'].tolist(), strict=True))
+    drive = dict(zip(signals.command.steps.tolist(), signals.command['u'].tolist(),
+                     strict=True))
+    diagnostics = signals.diagnostics
+    estimates = dict(zip(diagnostics.steps.tolist(), diagnostics['parameters'].tolist(),
+                         strict=True))
+    return reference, truth, measured, drive, estimates
+
+
+def _check_values(client, signals):
+    reference, truth, measured, drive, estimates = _bag_values(signals)
+    period_ns = signals.sample_period_s * 1e9
+    checked = 0
+    for topic in CHANNELS:
+        for log_time, message in client.messages[topic]:
+            step = message['step']
+            assert log_time == round(step * period_ns), (topic, step, log_time)
+            if topic == '/live/reference':
+                assert [message['reference']['x'], message['reference']['y']] == \
+                    reference[step]
+            elif topic == '/live/tilt':
+                assert [message['true']['x'], message['true']['y']] == truth[step]
+                assert [message['measured']['x'], message['measured']['y']] == measured[step]
+            elif topic == '/live/error':
+                # the suite's error: true tilt - reference, by hand from the bag's values
+                assert message['error']['x'] == truth[step][0] - reference[step][0]
+                assert message['error']['y'] == truth[step][1] - reference[step][1]
+            elif topic == '/live/drive':
+                assert [message['drive']['x'], message['drive']['y']] == drive[step]
+            elif topic == '/live/mvstc':
+                assert message['parameters'] == estimates[step]
+                assert len(message['parameter_names']) == len(estimates[step])
+            checked += 1
+    return checked
+
+
+def test_if_a_client_subscribes_during_a_run_then_every_channel_holds_the_bags_values(live_run):
+    first = live_run['clients']['first']
+    signals = live_run['signals']
+    assert {'parameters', 'time'} <= set(first.info['capabilities'])
+    # Every channel but the real-time deadlines (a lockstep run has none) carried data.
+    assert {t for t in TOPICS if first.messages[t]} == set(TOPICS) - {'/live/deadline'}
+    assert _check_values(first, signals) > 5 * 1000
+    steps = [m['step'] for _, m in first.messages['/live/tilt']]
+    assert steps == sorted(steps) and len(set(steps)) == len(steps)
+    # The clock follows the run: the server's time is a plant block's last step.
+    assert first.times and first.times == sorted(first.times)
+    assert max(first.times) <= round(signals.truth.steps[-1] * signals.sample_period_s * 1e9)
+
+
+def test_if_the_run_has_events_then_the_client_gets_them_as_foxglove_logs(live_run):
+    first = live_run['clients']['first']
+    recorded = [item.message for item in BagReader(live_run['bag']).messages(['/pos/events'])]
+    logs = [m for _, m in first.messages[EVENTS_CHANNEL]]
+    expected = {(e.source, f'[step {e.step}] {e.code}: {e.text}', e.header.stamp.sec,
+                 e.header.stamp.nanosec) for e in recorded}
+    got = {(m['name'], m['message'], *m['timestamp']) for m in logs}
+    assert got == expected and expected
+
+
+def test_if_a_client_sets_a_parameter_then_the_controller_changes_as_by_ros2_param_set(live_run):
+    first = live_run['clients']['first']
+    recorded = [item.message for item in BagReader(live_run['bag']).messages(['/pos/events'])]
+    changes = [e.text for e in recorded if e.code == 'parameter_change']
+    assert changes == ['mvstc.rho: 10.0 -> 5.5']          # the good set; not the bad one
+    refusals = [s for s in first.statuses if '/controller.mvstc.rho' in s['message']]
+    assert len(refusals) == 1 and refusals[0]['level'] == 2       # error
+    # rclpy's own range check, as for ros2 param set
+    assert "-1.0" in refusals[0]['message'] and 'refused' in refusals[0]['message']
+    after = next(v for v in first.parameter_values if v.get('id') == 'after')
+    values = {p['name']: p['value'] for p in after['parameters']}
+    assert values == {'/controller.mvstc.rho': 5.5, '/controller.control_law': 'mvstc'}
+
+
+def test_if_a_client_joins_mid_run_then_it_gets_the_channels_and_the_data_from_then_on(
+        live_run):
+    first, second = live_run['clients']['first'], live_run['clients']['second']
+    assert {c['topic'] for c in second.channels.values()} == set(TOPICS)
+    assert {c['schemaName'] for c in second.channels.values()} == \
+        {spec.title for spec in CHANNELS.values()} | {'foxglove.Log'}
+    joined = second.messages['/live/tilt'][0][1]['step']
+    assert joined >= JOIN_AT_STEP and second.last_step() == first.last_step()
+    assert _check_values(second, live_run['signals']) > 0
+
+
+def test_if_a_client_never_reads_then_the_run_completes_and_the_server_dropped_its_data(
+        live_run):
+    silent, first = live_run['clients']['silent'], live_run['clients']['first']
+    signals = live_run['signals']
+    assert signals.result is not None                   # the orchestrator's FINISHED
+    assert len(signals.truth) == round(DURATION_S / signals.sample_period_s)
+    # What reached the silent client is less than what the bridge sent a reading one: the
+    # server dropped the rest of its queue (or closed it), not the run.
+    published = int(re.search(r'published (\d+) messages', live_run['bridge_log']).group(1))
+    assert silent.closed or silent.data_count() < first.data_count() <= published
+
+
+def test_if_the_bag_is_exported_then_the_mcap_holds_the_same_channels_and_values(live_run):
+    output = live_run['tmp_path'] / 'live.mcap'
+    result = subprocess.run([str(EXPORT), str(live_run['bag']), '--output', str(output)],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    exported = Client('export')
+    with open(output, 'rb') as stream:
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+        assert {c.topic for c in summary.channels.values()} == set(TOPICS)
+        for schema, channel, message in reader.iter_messages(log_time_order=True):
+            decoded = (decode_log(message.data) if channel.topic == EVENTS_CHANNEL
+                       else json.loads(message.data))
+            exported.messages[channel.topic].append((message.log_time, decoded))
+            assert schema.name == ('foxglove.Log' if channel.topic == EVENTS_CHANNEL
+                                   else CHANNELS[channel.topic].title)
+    signals = live_run['signals']
+    # every step the bag holds (--every-steps 1), each equal to the bag's value
+    assert len(exported.messages['/live/tilt']) == len(signals.truth)
+    assert _check_values(exported, signals) >= 5 * len(signals.truth) - 10
+    # and the same messages the live client got at the steps it got
+    live = live_run['clients']['first']
+    for topic in CHANNELS:
+        by_step = {m['step']: m for _, m in exported.messages[topic]}
+        assert all(by_step[m['step']] == m for _, m in live.messages[topic])
