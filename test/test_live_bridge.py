@@ -28,9 +28,10 @@ RUN = executable('pos_experiment', 'run_experiment')
 EXPORT = executable('pos_live', 'export_foxglove')
 SUBPROTOCOL = 'foxglove.sdk.v1'
 TOPICS = sorted(CHANNELS) + [EVENTS_CHANNEL]
-DURATION_S = 1.2
-SET_AT_STEP = 2000
-JOIN_AT_STEP = 4000
+DURATION_S = 0.8
+LAST_STEP = 7999          # DURATION_S at Ts = 0.1 ms
+SET_AT_STEP = 1500
+JOIN_AT_STEP = 3000
 
 pytestmark = pytest.mark.nodes
 
@@ -186,11 +187,12 @@ async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
     second = Client('second')
     await second.open(port)
     while orchestrator.poll() is None:
-        await first.read_until(lambda: False, 0.2)
-        await second.read_until(lambda: False, 0.2)
-    await first.drain(3.0)
-    await second.drain(3.0)
-    await silent.drain(3.0)
+        await first.read_until(lambda: False, 0.1)
+        await second.read_until(lambda: False, 0.1)
+    for client in (first, second):      # the last step's messages, then what follows it
+        await client.read_until(lambda c=client: c.last_step() >= LAST_STEP, 30)
+        await client.drain(0.3)
+    await silent.drain(1.0)
     for client in (first, second, silent):
         await client.ws.close()
     return {'first': first, 'second': second, 'silent': silent}
@@ -198,7 +200,7 @@ async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
 
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
-    """One 1.2 s MVSTC circle run with the bridge (every step) and three clients."""
+    """One 0.8 s MVSTC circle run with the bridge (every step) and three clients."""
     tmp_path = tmp_path_factory.mktemp('live')
     harness = NodeHarness(tmp_path)
     try:
@@ -344,7 +346,8 @@ def test_if_the_bag_is_exported_then_the_mcap_holds_the_same_channels_and_values
     with open(output, 'rb') as stream:
         reader = make_reader(stream)
         summary = reader.get_summary()
-        assert {c.topic for c in summary.channels.values()} == set(TOPICS)
+        # the channels that hold messages (a lockstep run has no deadlines)
+        assert {c.topic for c in summary.channels.values()} == set(TOPICS) - {'/live/deadline'}
         for schema, channel, message in reader.iter_messages(log_time_order=True):
             decoded = (decode_log(message.data) if channel.topic == EVENTS_CHANNEL
                        else json.loads(message.data))
@@ -352,11 +355,16 @@ def test_if_the_bag_is_exported_then_the_mcap_holds_the_same_channels_and_values
             assert schema.name == ('foxglove.Log' if channel.topic == EVENTS_CHANNEL
                                    else CHANNELS[channel.topic].title)
     signals = live_run['signals']
-    # every step the bag holds (--every-steps 1), each equal to the bag's value
-    assert len(exported.messages['/live/tilt']) == len(signals.truth)
-    assert _check_values(exported, signals) >= 5 * len(signals.truth) - 10
-    # and the same messages the live client got at the steps it got
+    # the live bridge's default decimation: the bag's steps that are multiples of 10
+    steps = [m['step'] for _, m in exported.messages['/live/tilt']]
+    assert steps == [k for k in signals.truth.steps.tolist() if k % 10 == 0]
+    assert _check_values(exported, signals) >= 5 * len(steps)
+    # the same messages the live client got at those steps (it got every step)
     live = live_run['clients']['first']
     for topic in CHANNELS:
-        by_step = {m['step']: m for _, m in exported.messages[topic]}
-        assert all(by_step[m['step']] == m for _, m in live.messages[topic])
+        live_by_step = {m['step']: m for _, m in live.messages[topic]}
+        shared = [m for _, m in exported.messages[topic] if m['step'] in live_by_step]
+        assert all(live_by_step[m['step']] == m for m in shared)
+        assert topic == '/live/deadline' or len(shared) > 100
+    live_events = {m['message'] for _, m in live.messages[EVENTS_CHANNEL]}
+    assert {m['message'] for _, m in exported.messages[EVENTS_CHANNEL]} == live_events

@@ -1,10 +1,15 @@
-"""``export_foxglove BAG --output FILE``: a recording as a Foxglove-ready MCAP (ROS-free).
+"""``export_foxglove BAG --output FILE``: a recording as a Foxglove-ready MCAP.
 
 The file holds the live view's channels (:mod:`pos_live.channels`: the same channels,
 schemas and values the live bridge serves, built by the same code) for the recorded run,
-decimated as every ``--every-steps``-th step (default 1: every step the bag holds), and the
+decimated as every ``--every-steps``-th step (default: the live bridge's
+``live_every_steps``, 10; 1: every step the bag holds), and the
 run's events as Foxglove ``Log`` messages, in log-time order, written through foxglove-sdk
 (``open_mcap``). It opens directly in the Foxglove app with ``config/foxglove/pointing.json``.
+
+The blocks are read with ``pos_recording``'s bag reader and deserialized by rclpy's compiled
+CDR (no node, no middleware; the recording's own schemas through mcap-ros2 when rclpy's
+types cannot read them), then built block by block exactly as the bridge builds them.
 
 Bad input (no such recording, a damaged one, an output that exists, a bad option) is one
 line on stderr naming it and exit status 2; nothing is left at ``--output`` then.
@@ -16,22 +21,70 @@ import sys
 from pathlib import Path
 from typing import List, Optional, Sequence
 
-from pos_analysis.signals import read_signals
 from pos_common.topic_names import CONTROLLER_SAMPLES, EVENTS, PLANT_SAMPLES, REFERENCE
-from pos_live.channels import EVENTS_CHANNEL, Frame, LiveFrames, SdkChannels, log_fields
+from pos_live.bridge_parameters import PARAMETERS as BRIDGE_PARAMETERS
+from pos_live.channels import (EVENTS_CHANNEL, Frame, LiveFrames, SdkChannels, block_signals,
+                               log_fields)
 from pos_recording.bag import BagReader
 from pos_recording.errors import BagError
 
 __all__ = ['export_frames', 'write_mcap', 'main', 'EXIT_BAD_INPUT']
 
 EXIT_BAD_INPUT = 2
+DEFAULT_EVERY_STEPS = BRIDGE_PARAMETERS['live_every_steps'].default
+"""The export keeps the steps the live view does by default (``--every-steps 1``: all)."""
 
 
 class ExportError(Exception):
     """The export cannot run: bad input, one line."""
 
 
-def export_frames(bag, every_steps: int = 1) -> List[Frame]:
+def _event_frame(event) -> Frame:
+    fields = log_fields(event)
+    sec, nsec = fields['timestamp']
+    return Frame(EVENTS_CHANNEL, sec * 1_000_000_000 + nsec, fields)
+
+
+def _run_token(reader: BagReader) -> int:
+    stored = reader.experiment_record.get('run_token', '')
+    return int(stored) if stored.isdigit() else 0
+
+
+def _frames_from_messages(messages, run_token: int, every_steps: int) -> List[Frame]:
+    """The frames of ``messages`` ((topic, decoded message) in the recorded order), block by
+    block as the live bridge builds them; messages of another run are left out."""
+    builder, frames = LiveFrames(every_steps), []
+    for topic, message in messages:
+        token = message.run_token
+        if run_token and token and token != run_token:
+            continue                     # another run's (read_signals counts them foreign)
+        if topic == EVENTS:
+            frames.append(_event_frame(message))
+        else:
+            frames += builder.frames(block_signals(topic, message), message.step_period_s)
+    frames.sort(key=lambda frame: frame.log_time_ns)
+    return frames
+
+
+def _deserialized(reader: BagReader):
+    """(topic, message) of the recording, deserialized by rclpy (compiled: a 4 s run's
+    blocks in well under a second, where the pure-Python CDR reader takes seconds)."""
+    from rclpy.serialization import deserialize_message
+    from pos_pointing_msgs.msg import ControllerSamples, Event, PlantSamples, ReferenceChunk
+    types = {REFERENCE: ReferenceChunk, PLANT_SAMPLES: PlantSamples,
+             CONTROLLER_SAMPLES: ControllerSamples, EVENTS: Event}
+    for topic, _, data in reader.raw_messages(list(types)):
+        yield topic, deserialize_message(data, types[topic])
+
+
+def _decoded(reader: BagReader):
+    """(topic, message) decoded with the recording's own schemas (a recording of another
+    version of the messages, which rclpy's current types do not read)."""
+    for item in reader.messages([REFERENCE, PLANT_SAMPLES, CONTROLLER_SAMPLES, EVENTS]):
+        yield item.topic, item.message
+
+
+def export_frames(bag, every_steps: int = DEFAULT_EVERY_STEPS) -> List[Frame]:
     """Every frame of the live view for the recording at ``bag``, in log-time order.
 
     Raises
@@ -39,18 +92,13 @@ def export_frames(bag, every_steps: int = 1) -> List[Frame]:
     BagError
         The recording is missing, truncated before any data, or corrupted.
     """
-    signals = read_signals(bag, topics=[REFERENCE, PLANT_SAMPLES, CONTROLLER_SAMPLES])
-    frames = list(LiveFrames(every_steps).frames(signals))
     reader = BagReader(bag)
-    for item in reader.messages([EVENTS]):
-        token = item.message.run_token
-        if signals.run_token and token and token != signals.run_token:
-            continue                     # another run's event (signals.foreign counts them)
-        fields = log_fields(item.message)
-        sec, nsec = fields['timestamp']
-        frames.append(Frame(EVENTS_CHANNEL, sec * 1_000_000_000 + nsec, fields))
-    frames.sort(key=lambda frame: frame.log_time_ns)
-    return frames
+    run_token = _run_token(reader)
+    try:
+        return _frames_from_messages(_deserialized(reader), run_token, every_steps)
+    except (TypeError, ValueError, AttributeError, RuntimeError):
+        # rclpy could not deserialize a message (a recording of other definitions)
+        return _frames_from_messages(_decoded(reader), run_token, every_steps)
 
 
 def write_mcap(frames: Sequence[Frame], output: Path) -> None:
@@ -82,8 +130,9 @@ def _arguments(argv: Optional[Sequence[str]]) -> argparse.Namespace:
                     '(reference, tilt, error, drive, MVSTC estimates, deadlines, events).')
     parser.add_argument('bag', help='The recording (bag directory or .mcap file)')
     parser.add_argument('--output', required=True, help='The MCAP file to write (new)')
-    parser.add_argument('--every-steps', type=int, default=1,
-                        help='Keep the steps that are multiples of this (default 1: all)')
+    parser.add_argument('--every-steps', type=int, default=DEFAULT_EVERY_STEPS,
+                        help='Keep the steps that are multiples of this (default '
+                             f'{DEFAULT_EVERY_STEPS}, as the live bridge; 1: every step)')
     return parser.parse_args(argv)
 
 
