@@ -368,3 +368,39 @@ def test_if_the_bag_is_exported_then_the_mcap_holds_the_same_channels_and_values
         assert topic == '/live/deadline' or len(shared) > 100
     live_events = {m['message'] for _, m in live.messages[EVENTS_CHANNEL]}
     assert {m['message'] for _, m in exported.messages[EVENTS_CHANNEL]} == live_events
+
+
+def _bridge_refusal(tmp_path, params):
+    harness = NodeHarness(tmp_path)
+    try:
+        bridge = harness.start('pos_live', 'live_bridge', node_name='live_bridge',
+                               params=params)
+        code = bridge.wait(timeout=60)
+        return code, [line for line in bridge.log().splitlines() if line.strip()]
+    finally:
+        harness.stop_all()
+        harness.close()
+
+
+def test_if_the_port_is_taken_then_the_bridge_says_so_in_one_line_and_exits_2(tmp_path):
+    with socket.socket() as taken:
+        taken.bind(('127.0.0.1', 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        code, lines = _bridge_refusal(tmp_path, {'port': port})
+    assert code == 2 and len(lines) == 1, lines
+    assert lines[0].startswith(f"live_bridge: parameters 'address' = '127.0.0.1', 'port' = "
+                               f'{port}: cannot serve there'), lines
+
+
+@pytest.mark.long
+@pytest.mark.parametrize('params, message', [
+    ({'port': 70000}, "parameter 'port' = 70000: allowed an integer in [0, 65535]"),
+    ({'parameter_nodes': ['controller']},
+     "parameter 'parameter_nodes' names 'controller': allowed fully qualified node names"),
+    ({'live_every_steps': 0}, "parameter 'live_every_steps' = 0"),
+])
+def test_if_a_bridge_parameter_is_bad_then_one_line_names_it_and_the_exit_is_2(
+        tmp_path, params, message):
+    code, lines = _bridge_refusal(tmp_path, params)
+    assert code == 2 and len(lines) == 1 and message in lines[0], lines
