@@ -404,3 +404,49 @@ def test_if_a_bridge_parameter_is_bad_then_one_line_names_it_and_the_exit_is_2(
         tmp_path, params, message):
     code, lines = _bridge_refusal(tmp_path, params)
     assert code == 2 and len(lines) == 1 and message in lines[0], lines
+
+
+async def _watch_replay(port: int, replay: subprocess.Popen, last_step: int) -> Client:
+    client = Client('replay')
+    await client.open(port)
+    await client.read_until(lambda: client.last_step() >= last_step, 120)
+    await client.drain(0.5)
+    await client.ws.close()
+    return client
+
+
+@pytest.mark.long
+def test_if_a_recording_is_replayed_then_the_bridge_serves_what_the_export_holds(
+        live_run, tmp_path):
+    """The replay node fed to the bridge: the recorded run served the same way (paced by the
+    bridge's reader), the same frames the export writes."""
+    from pos_live.export import export_frames
+    harness = NodeHarness(tmp_path)
+    try:
+        bridge = harness.start('pos_live', 'live_bridge', node_name='live_bridge',
+                               params={'port': 0, 'live_every_steps': 10,
+                                       'parameter_nodes': ['']})
+        deadline = time.monotonic() + 60
+        while not (match := re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
+                                      bridge.log())):
+            assert bridge.process.poll() is None and time.monotonic() < deadline, bridge.log()
+            time.sleep(0.1)
+        replay = harness.start('pos_recording', 'replay_node', node_name='replay', params={
+            'bag_path': str(live_run['bag']), 'rate': 0.0, 'expand_samples': False,
+            'subscribers': 1, 'topics': ['/pos/reference', '/pos/plant/samples',
+                                         '/pos/controller/samples', '/pos/events']})
+        client = asyncio.run(_watch_replay(int(match.group(1)), replay.process,
+                                           LAST_STEP - LAST_STEP % 10))
+        assert replay.wait(timeout=120) == 0, replay.log()
+    except BaseException:
+        harness.print_logs()
+        raise
+    finally:
+        harness.stop_all()
+        harness.close()
+    exported = defaultdict(list)
+    for frame in export_frames(live_run['bag'], 10):
+        exported[frame.topic].append(frame)
+    for topic in CHANNELS:
+        served = [(t, m) for t, m in client.messages[topic]]
+        assert served == [(f.log_time_ns, f.payload) for f in exported[topic]], topic
