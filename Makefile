@@ -71,6 +71,12 @@ report: setup
 bench: setup
 	@$(ENV) python tools/bench.py $(if $(BASE),--base $(BASE))
 
+# The live bridge's cost (issue 28): paired rounds of the 4 s MVSTC circle without and with
+# the bridge and a client subscribed to every channel (lockstep_ratio_mvstc_live, goal
+# >= 0.95 x the round without), then export_foxglove_s of that run (goal <= 5 s).
+bench-live: setup
+	@$(ENV) python tools/bench_live.py
+
 # 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
 # 50 % and the end (flat), messages lost (0), the run's numbers; then the property tests with
 # thousands of fresh cases each (hypothesis profile explore; make test draws a fixed few
