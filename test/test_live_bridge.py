@@ -450,3 +450,15 @@ def test_if_a_recording_is_replayed_then_the_bridge_serves_what_the_export_holds
     for topic in CHANNELS:
         served = [(t, m) for t, m in client.messages[topic]]
         assert served == [(f.log_time_ns, f.payload) for f in exported[topic]], topic
+
+
+@pytest.mark.long
+def test_if_rclpy_cannot_read_a_recording_then_its_own_schemas_give_the_same_frames(live_run):
+    """The export's fallback (a recording of other message definitions): decoded with the
+    recording's schemas by mcap-ros2, the frames equal those of rclpy's deserialization."""
+    from pos_live.export import _decoded, _deserialized, _frames_from_messages, _run_token
+    reader = BagReader(live_run['bag'])
+    token = _run_token(reader)
+    assert token
+    compiled = _frames_from_messages(_deserialized(reader), token, 10)
+    assert _frames_from_messages(_decoded(reader), token, 10) == compiled

@@ -216,7 +216,8 @@ class LiveFrames:
     def _kept(self, steps: np.ndarray) -> np.ndarray:
         return np.flatnonzero(steps % self.every_steps == 0)
 
-    def _time_ns(self, step: int) -> int:
+    def time_ns(self, step: int) -> int:
+        """The log time of step ``step``: step × Ts [ns]."""
         return step_time_ns(step, self.sample_period_s)
 
     def frames(self, signals, sample_period_s: Optional[float] = None) -> Iterator[Frame]:
@@ -240,7 +241,7 @@ class LiveFrames:
         if len(self._references) < self.MAX_PENDING_REFERENCES:
             self._references.update(zip(steps, map(tuple, values.tolist()), strict=True))
         for step, value in zip(steps, _pairs(values), strict=True):
-            yield Frame(topic, self._time_ns(step), {'step': step, 'reference': value})
+            yield Frame(topic, self.time_ns(step), {'step': step, 'reference': value})
 
     def _tilt(self, truth, measurement) -> Iterator[Frame]:
         if not len(truth):
@@ -252,7 +253,7 @@ class LiveFrames:
                             strict=True)) if len(measurement) else {}
         topic, error_topic = f'{TOPIC_PREFIX}/tilt', f'{TOPIC_PREFIX}/error'
         for step, (tx, ty) in zip(steps, true.tolist(), strict=True):
-            time_ns = self._time_ns(step)
+            time_ns = self.time_ns(step)
             mx, my = measured.get(step, (None, None))
             yield Frame(topic, time_ns, {'step': step, 'true': {'x': tx, 'y': ty},
                                          'measured': {'x': mx, 'y': my}})
@@ -275,7 +276,7 @@ class LiveFrames:
                 table.steps[index].tolist(), table['u'][index].tolist(),
                 table['saturated'][index].tolist(), table['source'][index].tolist(),
                 strict=True):
-            yield Frame(topic, self._time_ns(step),
+            yield Frame(topic, self.time_ns(step),
                         {'step': step, 'drive': {'x': ux, 'y': uy}, 'saturated_x': bool(sx),
                          'saturated_y': bool(sy), 'source': int(source)})
 
@@ -290,7 +291,7 @@ class LiveFrames:
                 table['parameters'][index].tolist(),
                 table['covariance_trace'][index].reshape(-1, 1).tolist(),
                 _pairs(table['prediction_error'][index]), strict=True):
-            yield Frame(topic, self._time_ns(step),
+            yield Frame(topic, self.time_ns(step),
                         {'step': step, 'health': int(health), 'parameters': parameters,
                          'parameter_names': names, 'covariance_trace': trace,
                          'prediction_error': prediction})
@@ -303,7 +304,7 @@ class LiveFrames:
         for step, (lateness,), (missed,) in zip(
                 table.steps[index].tolist(), table['lateness_ns'][index].tolist(),
                 table['missed'][index].tolist(), strict=True):
-            yield Frame(topic, self._time_ns(step), {'step': step,
+            yield Frame(topic, self.time_ns(step), {'step': step,
                                                      'lateness_ns': int(lateness),
                                                      'missed': bool(missed)})
 

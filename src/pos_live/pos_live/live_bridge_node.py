@@ -237,7 +237,7 @@ class LiveBridgeNode(Node):
             self.channels.publish(frame)
         if topic == PLANT_SAMPLES and len(message.theta_x_rad):
             last = message.start_step + len(message.theta_x_rad) - 1
-            self.server.broadcast_time(self.frames._time_ns(last))
+            self.server.broadcast_time(self.frames.time_ns(last))
 
     def _on_event(self, message: Event) -> None:
         if message.run_token and not self._ours(message.run_token):
