@@ -43,6 +43,8 @@ def _subscriber(port: int, stop: threading.Event, counts: dict) -> None:
                     message = await asyncio.wait_for(ws.recv(), 0.2)
                 except asyncio.TimeoutError:
                     continue
+                except websockets.ConnectionClosed:
+                    return
                 if isinstance(message, str):
                     document = json.loads(message)
                     if document['op'] == 'advertise':
@@ -62,7 +64,7 @@ def live_round(runs: Path, tag: str) -> dict:
         bridge = subprocess.Popen([str(BRIDGE), '--ros-args', '-p', 'port:=0'],
                                   stdout=output, stderr=subprocess.STDOUT,
                                   env=bench._environment(), start_new_session=True)
-    stop, counts = threading.Event(), {}
+    stop, counts, client = threading.Event(), {}, None
     try:
         deadline = time.monotonic() + 60
         while not (match := re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text())):
@@ -76,6 +78,8 @@ def live_round(runs: Path, tag: str) -> dict:
         return summary
     finally:
         stop.set()
+        if client is not None:
+            client.join(timeout=30)
         bridge.send_signal(signal.SIGINT)
         bridge.wait(timeout=30)
 
