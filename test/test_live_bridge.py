@@ -406,11 +406,14 @@ def test_if_a_bridge_parameter_is_bad_then_one_line_names_it_and_the_exit_is_2(
     assert code == 2 and len(lines) == 1 and message in lines[0], lines
 
 
-async def _watch_replay(port: int, replay: subprocess.Popen, last_step: int) -> Client:
+async def _watch_replay(port: int, last_steps: dict) -> Client:
     client = Client('replay')
     await client.open(port)
-    await client.read_until(lambda: client.last_step() >= last_step, 120)
-    await client.drain(0.5)
+    # each channel's messages come in order, the channels interleaved as the bridge's
+    # subscriptions are served: read until every channel has reached its last step
+    await client.read_until(lambda: all(client.last_step(topic) >= step
+                                        for topic, step in last_steps.items()), 120)
+    await client.drain(0.3)
     await client.ws.close()
     return client
 
@@ -421,6 +424,11 @@ def test_if_a_recording_is_replayed_then_the_bridge_serves_what_the_export_holds
     """The replay node fed to the bridge: the recorded run served the same way (paced by the
     bridge's reader), the same frames the export writes."""
     from pos_live.export import export_frames
+    exported = defaultdict(list)
+    for frame in export_frames(live_run['bag'], 10):
+        exported[frame.topic].append(frame)
+    last_steps = {topic: frames[-1].payload['step'] for topic, frames in exported.items()
+                  if topic != EVENTS_CHANNEL}
     harness = NodeHarness(tmp_path)
     try:
         bridge = harness.start('pos_live', 'live_bridge', node_name='live_bridge',
@@ -435,8 +443,7 @@ def test_if_a_recording_is_replayed_then_the_bridge_serves_what_the_export_holds
             'bag_path': str(live_run['bag']), 'rate': 0.0, 'expand_samples': False,
             'subscribers': 1, 'topics': ['/pos/reference', '/pos/plant/samples',
                                          '/pos/controller/samples', '/pos/events']})
-        client = asyncio.run(_watch_replay(int(match.group(1)), replay.process,
-                                           LAST_STEP - LAST_STEP % 10))
+        client = asyncio.run(_watch_replay(int(match.group(1)), last_steps))
         assert replay.wait(timeout=120) == 0, replay.log()
     except BaseException:
         harness.print_logs()
@@ -444,9 +451,6 @@ def test_if_a_recording_is_replayed_then_the_bridge_serves_what_the_export_holds
     finally:
         harness.stop_all()
         harness.close()
-    exported = defaultdict(list)
-    for frame in export_frames(live_run['bag'], 10):
-        exported[frame.topic].append(frame)
     for topic in CHANNELS:
         served = [(t, m) for t, m in client.messages[topic]]
         assert served == [(f.log_time_ns, f.payload) for f in exported[topic]], topic
