@@ -334,6 +334,8 @@ def test_if_a_client_never_reads_then_the_run_completes_and_the_server_dropped_i
     # What reached the silent client is less than what the bridge sent a reading one: the
     # server dropped the rest of its queue (or closed it), not the run.
     published = int(re.search(r'published (\d+) messages', live_run['bridge_log']).group(1))
+    print(f'bridge published {published}; reading client {first.data_count()}, silent '
+          f'client {silent.data_count()} (closed by the server: {silent.closed})')
     assert silent.closed or silent.data_count() < first.data_count() <= published
 
 
