@@ -266,3 +266,26 @@ def test_if_the_recording_cannot_identify_the_stage_then_identify_exits_2_in_one
         result.stderr
     assert not output.exists()
 
+
+
+@pytest.mark.long
+@pytest.mark.parametrize('model', ['bouc_wen', 'prandtl_ishlinskii'])
+def test_if_the_stage_has_hysteresis_then_the_gain_is_its_small_signal_slope(model):
+    """The shipped chirp (42 mV: inside Bouc-Wen's dead band and under the smallest play
+    threshold) sees the stacks' small-signal slope, g (1 − α) for Bouc-Wen and g for
+    Prandtl-Ishlinskii (0.77 and 0.75 of Eq. 27, test_hysteresis.py): the direct paths'
+    gains within 3 % of it (achieved 0.2 % and 0.4 %), frequency and damping as without."""
+    from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
+    hysteresis = make_hysteresis(HysteresisConfig(model=model), 50.0)
+    slope = hysteresis.gain * (1 - hysteresis.alpha) if model == 'bouc_wen' \
+        else hysteresis.gain
+    data = _chirp(hysteresis_model=model)
+    estimates = identify_paths(data.u_v, data.measured_rad, TS)
+    for name in ('xx', 'yy'):
+        true = _true(name)
+        got = estimates[name]
+        assert got.dc_gain_urad_per_v / true['dc_gain_urad_per_v'] == pytest.approx(
+            slope, rel=0.03), name
+        assert got.natural_frequency_hz == pytest.approx(true['natural_frequency_hz'],
+                                                         rel=0.01)
+        assert got.damping_ratio == pytest.approx(true['damping_ratio'], rel=0.05)

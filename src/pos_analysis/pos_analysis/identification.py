@@ -20,10 +20,10 @@ sensor's), and c_i the sensor's offset. The stage starts at rest. The parameters
   linearly at each point (the output is linear in K and c), so the lightly damped mode's
   narrow valley of the cost is entered from its floor.
 
-The 95 % intervals are ±1.96 standard errors from the estimator's covariance, a sandwich with
-the Newey-West estimate of the scores' covariance (:data:`COVARIANCE_LAGS`): σ²(JᵀJ)⁻¹ for
-white residuals, and wider when a model error correlates them (hysteresis), where σ²(JᵀJ)⁻¹
-alone would be too narrow.
+The 95 % intervals are ±1.96 standard errors from the estimator's covariance: the larger of
+σ²(JᵀJ)⁻¹ (white residuals) and a sandwich with the Newey-West estimate of the scores'
+covariance (:data:`COVARIANCE_LAGS`), which widens when a model error correlates the
+residuals (hysteresis) (:func:`_standard_errors`).
 
 A recording is refused (:class:`IdentificationError`, one line naming what is missing) when a
 control law closed the loop (its drive is correlated with the noise), when an input carries
@@ -192,8 +192,31 @@ def _fit_output(out: int, u_v: np.ndarray, y: np.ndarray, ts: float,
     nonlinear = result.x
     gains = _linear_gains(_columns(nonlinear, u_v, ts), yn)
     r = _residual(nonlinear, u_v, yn, ts)
-    covariance = _sandwich(_full_jacobian(nonlinear, gains, u_v, ts), r)
-    sigma = np.sqrt(np.maximum(np.diag(covariance), 0.0))
+    sigma = _standard_errors(_full_jacobian(nonlinear, gains, u_v, ts), r)
+    whole = round(nonlinear[4])
+    if abs(nonlinear[4] - whole) <= _Z95 * sigma[6]:
+        # A delay not told apart from a whole number of samples is taken as that number (a
+        # sensor's delay in samples; the default stage has none): the other parameters are
+        # refitted with it held, and their intervals are those of that model (with the
+        # delay left free on its bound at 0, they would be too wide for ωn and too narrow
+        # elsewhere). The delay's own interval stays the free fit's.
+        delay_sigma = sigma[6]
+
+        def held(q):
+            return _residual(np.append(q, float(whole)), u_v, yn, ts)
+
+        result = least_squares(held, np.clip(nonlinear[:4], np.array(lower[:4]) + 1e-9,
+                                             np.array(upper[:4]) - 1e-9),
+                               bounds=(lower[:4], upper[:4]), x_scale='jac', xtol=1e-12,
+                               ftol=1e-12, gtol=1e-12, max_nfev=100)
+        nonlinear = np.append(result.x, float(whole))
+        gains = _linear_gains(_columns(nonlinear, u_v, ts), yn)
+        r = _residual(nonlinear, u_v, yn, ts)
+        free = [0, 1, 2, 3, 4, 5, 7]                # all but the delay
+        jacobian = _full_jacobian(nonlinear, gains, u_v, ts)[:, free]
+        sigma = np.zeros(8)
+        sigma[free] = _standard_errors(jacobian, r)
+        sigma[6] = delay_sigma
     p = [gains[0], *nonlinear[:2], gains[1], *nonlinear[2:], gains[2]]
     fit = 100 * (1 - np.linalg.norm(r) / np.linalg.norm(yn - yn.mean()))
     rms_urad = float(np.sqrt(np.mean(r**2)) * scale / URAD)
@@ -213,12 +236,14 @@ def _fit_output(out: int, u_v: np.ndarray, y: np.ndarray, ts: float,
     return estimates
 
 
-def _sandwich(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
-    """(JᵀJ)⁻¹ S (JᵀJ)⁻¹ with S the Newey-West estimate of the scores' long-run covariance
-    (g_t = J_t r_t, Bartlett weights over COVARIANCE_LAGS lags): σ²(JᵀJ)⁻¹ for white
-    residuals, wider when they are correlated. (Blocks of the record would not do: a sweep's
-    information on a mode sits in the few milliseconds it crosses it, and a sum over blocks
-    then underestimates the spread about twofold.)"""
+def _standard_errors(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """Each parameter's standard error: the larger of σ²(JᵀJ)⁻¹'s and the sandwich
+    (JᵀJ)⁻¹ S (JᵀJ)⁻¹'s, S the Newey-West estimate of the scores' long-run covariance
+    (g_t = J_t r_t, Bartlett weights over COVARIANCE_LAGS lags). The first is right for white
+    residuals; the second widens when a model error correlates them, but falls short by up
+    to a tenth when the information sits in a few hundred samples (the residuals there are
+    correlated by the fit itself), so neither alone. (A sum over blocks of the record would
+    not do at all: it underestimated the spread about twofold.)"""
     bread = np.linalg.pinv(jacobian.T @ jacobian)
     scores = jacobian * residual[:, None]
     meat = scores.T @ scores
@@ -226,8 +251,10 @@ def _sandwich(jacobian: np.ndarray, residual: np.ndarray) -> np.ndarray:
         weight = 1.0 - lag / (COVARIANCE_LAGS + 1)
         cross = scores[lag:].T @ scores[:-lag]
         meat += weight * (cross + cross.T)
-    dof = len(residual) / (len(residual) - jacobian.shape[1])
-    return bread @ meat @ bread * dof
+    dof = len(residual) - jacobian.shape[1]
+    classic = np.diag(bread) * (residual @ residual) / dof
+    sandwich = np.diag(bread @ meat @ bread) * len(residual) / dof
+    return np.sqrt(np.maximum(np.maximum(classic, sandwich), 0.0))
 
 
 def identify_paths(u_v: np.ndarray, measured_rad: np.ndarray, sample_period_s: float,
