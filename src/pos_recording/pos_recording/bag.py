@@ -17,9 +17,13 @@ from pathlib import Path
 from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 
 import yaml
+from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader, make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
 from mcap_ros2.decoder import DecoderFactory
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 from pos_common.topic_names import in_namespace, suite_topic
 from pos_recording.errors import BagError
@@ -68,6 +72,45 @@ def bag_file_path(bag_dir: Path, index: int = 0) -> Path:
     """Path of MCAP file number ``index`` of a bag directory."""
     bag_dir = Path(bag_dir)
     return bag_dir / f'{bag_dir.name}_{index}.mcap'
+
+
+_SCHEMA_DELIMITER = re.compile(r'\n?={80}\nMSG: (\S+)\n')
+
+
+class _ArrayDecoder:
+    """Decodes CDR messages with rosbags, by the schemas the MCAP file carries: arrays of
+    numbers come as numpy arrays (read from the bytes at once, not number by number as
+    mcap-ros2-support does: some fifty times faster on a recording's sample blocks), the
+    same values bit for bit."""
+
+    def __init__(self):
+        self._store = get_typestore(Stores.EMPTY)
+        self._known: Dict[str, str] = {}       # schema name -> rosbags type name
+
+    def decode(self, schema, data: bytes):
+        name = self._known.get(schema.name)
+        if name is None:
+            name = self._register(schema)
+        return self._store.deserialize_cdr(data, name)
+
+    def _register(self, schema) -> str:
+        if schema.encoding != 'ros2msg':
+            raise BagError(f'schema {schema.name}: encoding {schema.encoding!r}, expected '
+                           "'ros2msg'")
+        text = schema.data.decode('utf-8')
+        parts = _SCHEMA_DELIMITER.split(text)
+        types = {}
+        for type_name, definition in [(schema.name, parts[0]),
+                                      *zip(parts[1::2], parts[2::2], strict=True)]:
+            if '/msg/' not in type_name:               # 'pkg/Type' as ROS writes it
+                package, _, short = type_name.partition('/')
+                type_name = f'{package}/msg/{short}'
+            if type_name not in self._store.types:
+                types.update(get_types_from_msg(definition, type_name))
+        self._store.register(types)
+        name = schema.name if '/msg/' in schema.name else schema.name.replace('/', '/msg/', 1)
+        self._known[schema.name] = name
+        return name
 
 
 @dataclass
@@ -230,38 +273,77 @@ class BagReader:
             return NonSeekingReader(stream, validate_crcs=True,
                                     decoder_factories=list(decoder_factories))
 
-    def raw_messages(self, topics: Optional[Iterable[str]] = None
-                     ) -> Iterator[Tuple[str, int, bytes]]:
-        """(topic, log_time_ns, data) in file order, file after file; a damaged tail raises
-        BagError after everything before it was yielded."""
-        wanted = self._wanted(topics)
-        wanted = set(wanted) if wanted is not None else None
-        namespace = self.namespace
+    def _records(self, topics: Optional[Iterable[str]]):
+        """(file, schema, channel, message) of every message on ``topics`` (names as
+        recorded; None: all) in file order, file after file, one chunk in memory at a time.
+
+        (mcap's indexed ``iter_messages(log_time_order=False)`` reads every chunk of a file
+        before it yields the first message — the whole file in memory —, so a finished
+        file's chunks are read here one after the other from its chunk index, skipping
+        those without a wanted topic; an unfinished file is read linearly.) A damaged tail
+        raises BagError after everything before it was yielded."""
+        wanted = set(topics) if topics is not None else None
         for file in self.files:
             with open(file, 'rb') as stream:
                 reader = self._reader(stream)
                 try:
-                    for _, channel, message in reader.iter_messages(log_time_order=False):
-                        if wanted is None or channel.topic in wanted:
-                            yield (suite_topic(channel.topic, namespace), message.log_time,
-                                   message.data)
+                    summary = (reader.get_summary() if not isinstance(reader, NonSeekingReader)
+                               else None)
+                    if summary is None or not summary.chunk_indexes:
+                        stream.seek(0)
+                        for schema, channel, message in NonSeekingReader(
+                                stream, validate_crcs=True).iter_messages(
+                                    None if wanted is None else sorted(wanted),
+                                    log_time_order=False):
+                            yield file, schema, channel, message
+                        continue
+                    ids = {cid for cid, channel in summary.channels.items()
+                           if wanted is None or channel.topic in wanted}
+                    for index in sorted(summary.chunk_indexes,
+                                        key=lambda c: c.chunk_start_offset):
+                        if not ids.intersection(index.message_index_offsets):
+                            continue
+                        stream.seek(index.chunk_start_offset + 1 + 8)
+                        chunk = Chunk.read(ReadDataStream(stream))
+                        for record in breakup_chunk(chunk, validate_crc=True):
+                            if isinstance(record, Message) and record.channel_id in ids:
+                                channel = summary.channels[record.channel_id]
+                                yield (file, summary.schemas.get(channel.schema_id), channel,
+                                       record)
                 except _DAMAGE_ERRORS as error:
                     raise BagError(f'{file}: damaged after the readable part ({error})'
                                    ) from None
 
-    def messages(self, topics: Optional[Iterable[str]] = None) -> Iterator[DecodedMessage]:
-        """Decoded messages in file order, file after file."""
-        wanted = self._wanted(topics)
+    def raw_messages(self, topics: Optional[Iterable[str]] = None
+                     ) -> Iterator[Tuple[str, int, bytes]]:
+        """(topic, log_time_ns, data) in file order, file after file; a damaged tail raises
+        BagError after everything before it was yielded."""
         namespace = self.namespace
-        for file in self.files:
-            with open(file, 'rb') as stream:
-                reader = self._reader(stream, [DecoderFactory()])
-                try:
-                    for _, channel, message, decoded in reader.iter_decoded_messages(
-                            topics=wanted, log_time_order=False):
-                        yield DecodedMessage(suite_topic(channel.topic, namespace),
-                                             message.log_time,
-                                             message.publish_time, decoded)
-                except _DAMAGE_ERRORS as error:
-                    raise BagError(f'{file}: damaged after the readable part ({error})'
-                                   ) from None
+        for _, _, channel, message in self._records(self._wanted(topics)):
+            yield suite_topic(channel.topic, namespace), message.log_time, message.data
+
+    def messages(self, topics: Optional[Iterable[str]] = None,
+                 numpy_arrays: bool = False) -> Iterator[DecodedMessage]:
+        """Decoded messages in file order, file after file.
+
+        With ``numpy_arrays``, decoded by rosbags (:class:`_ArrayDecoder`): arrays of
+        numbers as numpy arrays, message types as rosbags' dataclasses; else by
+        mcap-ros2-support (arrays as lists, ``uint8[]`` as bytes)."""
+        namespace = self.namespace
+        arrays = _ArrayDecoder() if numpy_arrays else None
+        factory = DecoderFactory()
+        decoders: Dict[Tuple[Path, int], object] = {}
+        for file, schema, channel, message in self._records(self._wanted(topics)):
+            try:
+                if arrays is not None:
+                    decoded = arrays.decode(schema, message.data)
+                else:
+                    key = (file, channel.schema_id)
+                    if key not in decoders:
+                        decoders[key] = factory.decoder_for(channel.message_encoding, schema)
+                    decoded = decoders[key](message.data)
+            except _DAMAGE_ERRORS + (IndexError, KeyError) as error:
+                raise BagError(f'{file}: message on {channel.topic} at log time '
+                               f'{message.log_time} ns cannot be decoded ({error!r})') from None
+            yield DecodedMessage(suite_topic(channel.topic, namespace), message.log_time,
+                                 message.publish_time, decoded)
