@@ -5,16 +5,23 @@ drive was written after its period ended (t0 + (k+1)·Ts). The summary gives the
 p50 / p99 / p99.9 / max in µs (numpy's linear interpolation between order statistics), the
 missed steps and the longest run of consecutive missed steps (what a watchdog's
 ``max_missed_in_row`` is compared with).
+
+:class:`DeadlineAccumulator` computes the same numbers block by block, in memory that does
+not grow with the run's length: the lateness goes to an unnamed temporary file (8 bytes a
+step, on disk), from which the order statistics the percentiles interpolate between are
+found exactly, by counting in narrowing ranges of values (a few reads of the file), not by
+a sketch; so the numbers equal ``np.percentile``'s over the whole array, to the last bit.
 """
 
 import re
+import tempfile
 from dataclasses import asdict, dataclass
-from typing import Dict, Optional, Tuple
+from typing import Callable, Dict, Iterator, List, Optional, Tuple
 
 import numpy as np
 
-__all__ = ['DeadlineStats', 'deadline_stats', 'longest_run', 'PACED_RUN_EVENT',
-           'paced_run_text', 'paced_run_times']
+__all__ = ['DeadlineStats', 'deadline_stats', 'DeadlineAccumulator', 'PERCENTILES', 'longest_run',
+           'PACED_RUN_EVENT', 'paced_run_text', 'paced_run_times']
 
 PACED_RUN_EVENT = 'paced_run_done'
 """The event code of a real-time run's end (the loop node's): its text carries the paced
@@ -54,8 +61,139 @@ def longest_run(flags) -> int:
     return int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max())
 
 
+PERCENTILES = (50.0, 99.0, 99.9)
+"""The lateness percentiles of the summary [%]."""
+
+
+def _percentiles(count: int, order_statistic: Callable[[List[int]], Dict[int, int]]
+                 ) -> np.ndarray:
+    """:data:`PERCENTILES` of ``count`` integers by numpy's linear method (its
+    ``_quantile`` and ``_lerp``, step for step, so the same floats come out), given
+    ``order_statistic(ranks)`` -> {rank: the rank-th smallest value (0-based)}."""
+    quantiles = np.true_divide(np.asarray(PERCENTILES), 100)
+    virtual = (count - 1) * quantiles
+    previous = np.floor(virtual)
+    following = previous + 1
+    above = virtual >= count - 1
+    previous[above] = following[above] = count - 1
+    previous, following = previous.astype(np.intp), following.astype(np.intp)
+    gamma = np.where(above, 0.0, virtual - previous)
+    values = order_statistic(sorted(set(previous.tolist()) | set(following.tolist())))
+    a = np.asarray([values[int(i)] for i in previous], dtype=np.int64)
+    b = np.asarray([values[int(i)] for i in following], dtype=np.int64)
+    difference = b - a
+    result = np.add(a, difference * gamma)
+    np.subtract(b, difference * (1 - gamma), out=result, where=gamma >= 0.5,
+                casting='unsafe')
+    return result
+
+
+class DeadlineAccumulator:
+    """:class:`DeadlineStats` of a run's steps added block by block (see module docstring).
+
+    Use as a context manager, or call :meth:`close`, to remove the temporary file.
+    """
+
+    _CHUNK = 1 << 16          # values read from the file at a time
+    _COLLECT = 1 << 16        # values few enough to sort in memory
+    _BINS = 4096
+
+    def __init__(self):
+        self._file = tempfile.TemporaryFile(prefix='pos-lateness-')
+        self.steps = 0
+        self.missed = 0
+        self.longest = 0
+        self._run = 0           # missed steps in a row at the end of what was added
+        self._min: Optional[int] = None
+        self._max: Optional[int] = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self) -> None:
+        self._file.close()
+
+    def add(self, lateness_ns, missed) -> None:
+        """The next steps' lateness [ns] and missed flags (equal lengths).
+
+        Raises
+        ------
+        ValueError
+            The two arrays differ in length.
+        """
+        lateness = np.asarray(lateness_ns, dtype=np.int64)
+        missed = np.asarray(missed, dtype=bool)
+        if lateness.shape != missed.shape or lateness.ndim != 1:
+            raise ValueError(f'lateness {lateness.shape} and missed {missed.shape}: must be '
+                             'one-dimensional arrays of equal length')
+        if not len(lateness):
+            return
+        lateness.tofile(self._file)
+        self.steps += len(lateness)
+        self.missed += int(missed.sum())
+        low, high = int(lateness.min()), int(lateness.max())
+        self._min = low if self._min is None else min(self._min, low)
+        self._max = high if self._max is None else max(self._max, high)
+        # The longest run: the one carried over from the blocks before joins this one's first.
+        if missed.all():
+            self.longest = max(self.longest, self._run + len(missed))
+            self._run += len(missed)
+            return
+        first = int(np.argmin(missed))                    # the first step not missed
+        last = len(missed) - 1 - int(np.argmin(missed[::-1]))
+        self.longest = max(self.longest, self._run + first, longest_run(missed))
+        self._run = len(missed) - 1 - last
+
+    def _chunks(self) -> Iterator[np.ndarray]:
+        self._file.flush()
+        self._file.seek(0)
+        while True:
+            chunk = np.fromfile(self._file, dtype=np.int64, count=self._CHUNK)
+            if not len(chunk):
+                return
+            yield chunk
+
+    def _order_statistic(self, rank: int) -> int:
+        """The ``rank``-th smallest lateness (0-based), exactly: count the values in
+        ``_BINS`` bins over a range known to hold it, narrow to its bin, and once few enough
+        values lie in the range, sort them."""
+        low, high = self._min, self._max
+        while True:
+            if low == high:
+                return low
+            inside = below = 0
+            counts = np.zeros(self._BINS, dtype=np.int64)
+            width = max(1, -(-(high - low + 1) // self._BINS))
+            for chunk in self._chunks():
+                below += int(np.count_nonzero(chunk < low))
+                within = chunk[(chunk >= low) & (chunk <= high)]
+                inside += len(within)
+                counts += np.bincount((within - low) // width, minlength=self._BINS)
+            if inside <= self._COLLECT:
+                values = np.concatenate([chunk[(chunk >= low) & (chunk <= high)]
+                                         for chunk in self._chunks()])
+                return int(np.partition(values, rank - below)[rank - below])
+            cumulative = below + np.cumsum(counts)
+            b = int(np.searchsorted(cumulative, rank, side='right'))
+            low, high = low + b * width, min(high, low + (b + 1) * width - 1)
+
+    def result(self) -> DeadlineStats:
+        """The statistics of every step added."""
+        if not self.steps:
+            return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
+        p50, p99, p999 = _percentiles(self.steps, lambda ranks: {
+            rank: self._order_statistic(rank) for rank in ranks}) / 1e3
+        return DeadlineStats(self.steps, float(p50), float(p99), float(p999),
+                             float(self._max) / 1e3, self.missed, self.longest)
+
+
 def deadline_stats(lateness_ns, missed) -> DeadlineStats:
-    """Statistics of a run's per-step ``lateness_ns`` and ``missed`` (equal lengths).
+    """Statistics of a run's per-step ``lateness_ns`` and ``missed`` (equal lengths), all
+    in memory (:class:`DeadlineAccumulator` gives the same numbers block by block).
 
     Raises
     ------
@@ -69,7 +207,8 @@ def deadline_stats(lateness_ns, missed) -> DeadlineStats:
                          'one-dimensional arrays of equal length')
     if len(lateness) == 0:
         return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
-    p50, p99, p999 = np.percentile(lateness, [50.0, 99.0, 99.9]) / 1e3
+    p50, p99, p999 = _percentiles(len(lateness), lambda ranks: dict(zip(
+        ranks, np.partition(lateness, ranks)[ranks].tolist(), strict=True))) / 1e3
     return DeadlineStats(len(lateness), float(p50), float(p99), float(p999),
                          float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed))
 

@@ -10,6 +10,7 @@ calibrated with).
 """
 
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -18,7 +19,8 @@ from pos_stage_model.hysteresis_ratio import loop_ratio
 from pos_stage_model.response import eq27_discrete_response
 from pos_stage_model.units import URAD
 
-__all__ = ['AxisErrorStats', 'tracking_error_stats', 'align_by_step', 'StepMetrics',
+__all__ = ['AxisErrorStats', 'ExactSum', 'TrackingAccumulator', 'tracking_error_stats',
+           'align_by_step', 'StepMetrics',
            'step_responses', 'on_target_time', 'Stair', 'StaircaseMetrics', 'staircase',
            'LoopMetrics', 'hysteresis_loops', 'FrequencyResponse', 'frequency_responses',
            'compare_with_eq27', 'last_cycle']
@@ -39,10 +41,111 @@ def align_by_step(steps_a: np.ndarray, steps_b: np.ndarray) -> Tuple[np.ndarray,
     return ia, ib
 
 
+class ExactSum:
+    """The sum of float64 values added block by block, held exactly (as integers per binary
+    exponent) and rounded once, correctly, when read: so the result does not depend on how
+    the values were cut into blocks, nor on the order of the additions.
+
+    (numpy's ``np.sum`` of one array sums pairwise: its relative error for non-negative
+    values is at most about (16 + 3 + log2(n / 128)) · 2⁻⁵³, 3.9e-15 for n = 6·10⁶; an exact
+    sum differs from it by no more than that.)
+    """
+
+    _CHUNK = 1 << 20          # values per bincount: every partial sum below 2^53 (exact)
+
+    def __init__(self):
+        self._parts: Dict[int, int] = {}     # exponent e -> integer I: the sum holds I·2^e
+        self._special = 0.0                  # the sum of the non-finite values (inf, NaN)
+
+    def add(self, values) -> None:
+        """Add every value of ``values`` (any shape, float64)."""
+        values = np.asarray(values, dtype=np.float64).ravel()
+        finite = np.isfinite(values)
+        if not finite.all():
+            self._special += float(np.sum(values[~finite]))
+            values = values[finite]
+        values = values[values != 0]
+        for start in range(0, len(values), self._CHUNK):
+            mantissa, exponent = np.frexp(values[start:start + self._CHUNK])
+            integer = np.ldexp(mantissa, 53).astype(np.int64)   # value = integer·2^(e−53)
+            high, low = integer >> 26, integer & ((1 << 26) - 1)
+            exponents, which = np.unique(exponent, return_inverse=True)
+            highs = np.bincount(which, weights=high.astype(np.float64))
+            lows = np.bincount(which, weights=low.astype(np.float64))
+            for e, h, lo in zip(exponents.tolist(), highs.tolist(), lows.tolist(),
+                                strict=True):
+                self._parts[e - 53] = self._parts.get(e - 53, 0) + (int(h) << 26) + int(lo)
+
+    def value(self) -> float:
+        """The sum, correctly rounded to float64."""
+        if self._special != 0 or self._special != self._special:
+            return self._special
+        if not self._parts:
+            return 0.0
+        low = min(self._parts)
+        total = sum(integer << (e - low) for e, integer in self._parts.items())
+        return float(Fraction(total) * Fraction(2) ** low)
+
+
+class TrackingAccumulator:
+    """Max |e| and RMS e per axis of e = truth − reference over an inclusive window,
+    computed block by block (memory independent of the record's length).
+
+    Parameters
+    ----------
+    sample_period_s : float
+        Ts [s]; sample k is at t = k Ts.
+    window_s : (start, end)
+        Inclusive window in simulated time [s].
+
+    The max is exact; the mean square is an :class:`ExactSum` divided by the count, so it
+    is the same however the record is cut (it may differ from numpy's pairwise ``np.mean``
+    of the whole array in the last bits: see :class:`ExactSum`).
+    """
+
+    def __init__(self, sample_period_s: float, window_s: Tuple[float, float]):
+        self.sample_period_s = sample_period_s
+        self.window_s = (float(window_s[0]), float(window_s[1]))
+        self._max = [None, None]
+        self._squares = [ExactSum(), ExactSum()]
+        self._samples = 0
+
+    def add(self, steps: np.ndarray, truth_rad: np.ndarray, reference_rad: np.ndarray
+            ) -> None:
+        """Samples at ``steps`` (n,) int: true tilt and reference (n, 2) [rad]."""
+        time_s = np.asarray(steps) * self.sample_period_s
+        inside = ((time_s >= self.window_s[0] - 1e-12)
+                  & (time_s <= self.window_s[1] + 1e-12))
+        error = (np.asarray(truth_rad) - np.asarray(reference_rad))[inside]
+        if not len(error):
+            return
+        self._samples += len(error)
+        for index in range(2):
+            e = error[:, index]
+            peak = np.max(np.abs(e))
+            self._max[index] = peak if self._max[index] is None else np.maximum(
+                self._max[index], peak)                       # NaN, if any, stays
+            self._squares[index].add(e**2)
+
+    def result(self) -> Dict[str, AxisErrorStats]:
+        """The statistics of the samples added [µrad] (NaN and 0 samples for none)."""
+        result = {}
+        for index, axis in enumerate('xy'):
+            if not self._samples:
+                result[axis] = AxisErrorStats(float('nan'), float('nan'), 0)
+                continue
+            mean_square = self._squares[index].value() / self._samples
+            result[axis] = AxisErrorStats(float(self._max[index] / URAD),
+                                          float(np.sqrt(mean_square) / URAD),
+                                          int(self._samples))
+        return result
+
+
 def tracking_error_stats(steps: np.ndarray, truth_rad: np.ndarray, reference_rad: np.ndarray,
                          sample_period_s: float, window_s: Tuple[float, float]
                          ) -> Dict[str, AxisErrorStats]:
-    """Max |e| and RMS e per axis of e = truth − reference over ``window_s``.
+    """Max |e| and RMS e per axis of e = truth − reference over ``window_s``
+    (:class:`TrackingAccumulator` over one block).
 
     Parameters
     ----------
@@ -55,18 +158,9 @@ def tracking_error_stats(steps: np.ndarray, truth_rad: np.ndarray, reference_rad
     window_s : (start, end)
         Inclusive window in simulated time [s].
     """
-    time_s = np.asarray(steps) * sample_period_s
-    inside = (time_s >= window_s[0] - 1e-12) & (time_s <= window_s[1] + 1e-12)
-    error = (np.asarray(truth_rad) - np.asarray(reference_rad))[inside]
-    result = {}
-    for index, axis in enumerate('xy'):
-        e = error[:, index]
-        if e.size == 0:
-            result[axis] = AxisErrorStats(float('nan'), float('nan'), 0)
-        else:
-            result[axis] = AxisErrorStats(float(np.max(np.abs(e)) / URAD),
-                                          float(np.sqrt(np.mean(e**2)) / URAD), int(e.size))
-    return result
+    accumulator = TrackingAccumulator(sample_period_s, window_s)
+    accumulator.add(steps, truth_rad, reference_rad)
+    return accumulator.result()
 
 
 def _reference_changes(reference: np.ndarray, min_step_rad: float) -> np.ndarray:
