@@ -6,11 +6,12 @@ carries the difference on; so the verdict says where they part and whether the m
 allow a bit-for-bit claim at all, instead of claiming either without checking.
 """
 
-from typing import Dict, NamedTuple, Optional
+from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from pos_analysis.summary import load_signals
+from pos_analysis.signals import BLOCK_ROWS
+from pos_analysis.summary import SIGNAL_ROWS, signal_rows
 from pos_common.machine import fingerprint_differences
 
 __all__ = ['Divergence', 'first_divergence', 'compare_recordings', 'rerun_verdict']
@@ -49,9 +50,76 @@ def first_divergence(old: Dict[str, np.ndarray], new: Dict[str, np.ndarray]) -> 
     return Divergence(first, where, compared)
 
 
-def compare_recordings(old_bag, new_bag) -> Divergence:
-    """:func:`first_divergence` of two recordings."""
-    return first_divergence(load_signals(old_bag), load_signals(new_bag))
+class _Rows:
+    """One signal of two recordings, compared row by row as their blocks come."""
+
+    def __init__(self):
+        self.held: Tuple[List[np.ndarray], List[np.ndarray]] = ([], [])
+        self.counts = [0, 0]
+        self.compared = 0
+        self.first: Optional[int] = None       # the step of the first row that differs
+        self.beyond: Optional[int] = None      # the first step the shorter one lacks
+        self.ended = [False, False]
+
+    def add(self, side: int, rows: np.ndarray) -> None:
+        self.counts[side] += len(rows)
+        if self.beyond is not None:
+            return                             # the other ended: only counting now
+        self.held[side].append(rows)
+        a, b = (np.concatenate(h) if h else np.zeros((0, rows.shape[1])) for h in self.held)
+        count = min(len(a), len(b))
+        if count:
+            if self.first is None:
+                if a.shape[1] == b.shape[1]:
+                    left, right = a[:count], b[:count]
+                    differs = np.any((left != right) & ~(np.isnan(left) & np.isnan(right)),
+                                     axis=1)
+                else:
+                    differs = np.ones(count, dtype=bool)
+                if differs.any():
+                    self.first = int(a[:count][differs][0, 0])
+            self.compared += count
+        self.held = ([a[count:]] if len(a) > count else [],
+                     [b[count:]] if len(b) > count else [])
+        if self.ended[1 - side]:
+            self.end(1 - side)
+
+    def end(self, side: int) -> None:
+        """``side`` has no more rows: the other's next row, if any, is the first it lacks."""
+        self.ended[side] = True
+        other = self.held[1 - side]
+        if self.beyond is None and other:
+            self.beyond = int(other[0][0, 0])
+            self.held = ([], [])
+
+
+def compare_recordings(old_bag, new_bag, block_rows: int = BLOCK_ROWS) -> Divergence:
+    """:func:`first_divergence` of two recordings, read side by side in blocks of steps
+    (memory: a few blocks, whatever the runs' length)."""
+    signals = {name: _Rows() for name in SIGNAL_ROWS}
+    streams: List[Optional[Iterator]] = [signal_rows(old_bag, block_rows=block_rows),
+                                         signal_rows(new_bag, block_rows=block_rows)]
+    pulled = [0, 0]
+    while any(stream is not None for stream in streams):
+        # The side that is behind reads on, so that neither holds much of the other's.
+        side = min((s for s in (0, 1) if streams[s] is not None), key=lambda s: pulled[s])
+        item = next(streams[side], None)
+        if item is None:
+            streams[side] = None
+            for rows in signals.values():
+                rows.end(side)
+            continue
+        name, rows = item
+        pulled[side] += len(rows)
+        signals[name].add(side, rows)
+    first, where, compared = None, '', 0
+    for name in sorted(signals):
+        rows = signals[name]
+        compared = max(compared, rows.compared)
+        candidates = [c for c in (rows.first, rows.beyond) if c is not None]
+        if candidates and (first is None or min(candidates) < first):
+            first, where = min(candidates), name
+    return Divergence(first, where, compared)
 
 
 def rerun_verdict(recorded_machine: Dict[str, str], this_machine: Dict[str, str],

@@ -4,6 +4,14 @@
 reference and the error against time (always); step responses; staircases; hysteresis
 loops; the estimated frequency response of all four paths against Eq. 27; the control
 signals; and, for MVSTC, the parameter estimates and the covariance trace.
+
+Signals against time are drawn from their min/max envelopes (:mod:`pos_analysis.envelope`):
+each column of 2^k steps is filled from its smallest to its largest value, so no sample
+is left out however long the run, and the title says how many steps a column holds (1: the
+samples themselves, drawn as a line). The trajectory (θy against θx) is drawn as the
+boxes of the same columns: each box spans the x and y values of the steps of one column,
+so the path lies inside the boxes. Step responses and hysteresis loops, drawn only when
+their whole-record metric was asked for, draw the samples.
 """
 
 from pathlib import Path
@@ -13,7 +21,7 @@ import numpy as np
 
 from pos_stage_model.response import eq27_discrete_response
 from pos_stage_model.units import URAD
-from pos_analysis.summary import RunData, RunSummary
+from pos_analysis.summary import RunSummary, RunTraces
 
 __all__ = ['write_plots']
 
@@ -37,36 +45,77 @@ def _save(plt, figure, path: Path) -> None:
     plt.close(figure)
 
 
-def _tracking(plt, data: RunData, summary: RunSummary, path: Path) -> None:
-    t = data.time_s
-    error = (data.truth_rad - data.reference_rad) / URAD
+def _rule(steps_per_column: int) -> str:
+    """The decimation rule, as the plots' titles state it."""
+    if steps_per_column == 1:
+        return 'every sample'
+    return f'min-max of each {steps_per_column} steps'
+
+
+def draw_band(ax, t, low, high, scale: float = 1.0, **style):
+    """One channel against time: a line through the samples (a column of one step) or the
+    band from each column's min to its max; ``scale`` divides the values."""
+    if len(t) and np.array_equal(low, high, equal_nan=True):
+        return ax.plot(t, low / scale, **style)
+    label = style.pop('label', None)
+    color = style.pop('color', None)
+    style.pop('lw', None)
+    return ax.fill_between(t, low / scale, high / scale, step='post', lw=0.4,
+                           color=color, edgecolor=color, label=label, **style)
+
+
+def draw_boxes(ax, low, high, scale: float = 1.0, **style):
+    """The boxes of a path (x, y) per column: [low x, high x] × [low y, high y]."""
+    from matplotlib.collections import PolyCollection
+    keep = np.all(np.isfinite(low), axis=1) & np.all(np.isfinite(high), axis=1)
+    lx, ly = low[keep, 0] / scale, low[keep, 1] / scale
+    hx, hy = high[keep, 0] / scale, high[keep, 1] / scale
+    if np.array_equal(lx, hx) and np.array_equal(ly, hy):
+        ax.plot(lx, ly, **style)
+        return
+    label, color = style.pop('label', None), style.pop('color', None)
+    boxes = np.stack([np.column_stack(c) for c in ((lx, ly), (hx, ly), (hx, hy), (lx, hy))],
+                     axis=1)
+    collection = PolyCollection(boxes, facecolors=color, edgecolors=color, linewidths=0.4,
+                                label=label, **{k: v for k, v in style.items()
+                                                if k not in ('lw', 'ls')})
+    ax.add_collection(collection)
+    ax.autoscale_view()
+
+
+def _tracking(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
+    t, low, high = traces.channel('error_rad')
+    _, truth_low, truth_high = traces.channel('truth_rad')
+    _, reference_low, reference_high = traces.channel('reference_rad')
+    rule = _rule(traces.signals.steps_per_column)
     figure = plt.figure(figsize=(11, 4.5), layout='constrained')
     grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
     xy = figure.add_subplot(grid[:, 0])
-    xy.plot(data.reference_rad[:, 0] / URAD, data.reference_rad[:, 1] / URAD, 'k--', lw=1,
-            label='reference')
-    xy.plot(data.truth_rad[:, 0] / URAD, data.truth_rad[:, 1] / URAD, lw=0.8, label='true tilt')
+    draw_boxes(xy, reference_low, reference_high, URAD, color='k', ls='--', lw=1,
+               label='reference')
+    draw_boxes(xy, truth_low, truth_high, URAD, color='C0', lw=0.8, label='true tilt')
     xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title='trajectory')
     xy.set_aspect('equal', adjustable='datalim')
     xy.legend(loc='upper right', fontsize=8)
     window = summary.window_s
     for row, axis in enumerate('xy'):
         ax = figure.add_subplot(grid[row, 1])
-        ax.plot(t, error[:, row], lw=0.6)
+        draw_band(ax, t, low[:, row], high[:, row], URAD, lw=0.6, color='C0')
         ax.axvspan(window[0], window[1], color='0.9', zorder=0)
         stats = summary.errors[axis]
         ax.set(ylabel=f'e_{axis} [µrad]',
                title=f'θ{axis} error (true − reference): max {stats.max_abs_urad:.2f}, '
                      f'rms {stats.rms_urad:.2f} µrad in the shaded window')
-        inside = (t >= window[0]) & (t <= window[1])
-        if inside.any():
-            span = np.max(np.abs(error[inside, row]))
+        if stats.samples:
+            span = stats.max_abs_urad
             ax.set_ylim(-1.5 * span - 1e-3, 1.5 * span + 1e-3)
     ax.set_xlabel('t [s]')
+    figure.suptitle(f'drawn: {rule} (each column of the trajectory a box)', fontsize=8)
     _save(plt, figure, path)
 
 
-def _steps(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+def _steps(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
+    data = traces.data
     figure, axes = _column(plt, len(summary.step_metrics), 2.8)
     for ax, step in zip(axes, summary.step_metrics, strict=True):
         axis = 'xy'.index(step.axis)
@@ -86,22 +135,26 @@ def _steps(plt, data: RunData, summary: RunSummary, path: Path) -> None:
     _save(plt, figure, path)
 
 
-def _staircase(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+def _staircase(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
     figure, axes = _column(plt, len(summary.staircases), 3.0)
+    rule = _rule(traces.signals.steps_per_column)
     for ax, stairs in zip(axes, summary.staircases, strict=True):
         axis = 'xy'.index(stairs.axis)
-        ax.plot(data.time_s, data.measured_rad[:, axis] / URAD, lw=0.4, color='0.6',
-                label='measured')
-        ax.plot(data.time_s, data.truth_rad[:, axis] / URAD, lw=0.8, label='true tilt')
-        ax.plot(data.time_s, data.reference_rad[:, axis] / URAD, 'k--', lw=1, label='reference')
+        for name, style in (('measured_rad', {'color': '0.6', 'lw': 0.4, 'label': 'measured'}),
+                            ('truth_rad', {'color': 'C0', 'lw': 0.8, 'label': 'true tilt'}),
+                            ('reference_rad', {'color': 'k', 'ls': '--', 'lw': 1,
+                                               'label': 'reference'})):
+            t, low, high = traces.channel(name)
+            draw_band(ax, t, low[:, axis], high[:, axis], URAD, **style)
         ax.set(xlabel='t [s]', ylabel=f'θ{stairs.axis} [µrad]',
                title=f"staircase of {stairs.step_urad:g} µrad on {stairs.axis}: "
-                     f"{'resolved' if stairs.resolved else 'NOT resolved'}")
+                     f"{'resolved' if stairs.resolved else 'NOT resolved'} ({rule})")
         ax.legend(fontsize=8)
     _save(plt, figure, path)
 
 
-def _loops(plt, data: RunData, summary: RunSummary, path: Path) -> None:
+def _loops(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
+    data = traces.data
     figure, axes = plt.subplots(1, len(summary.loops), squeeze=False,
                                 figsize=(5 * len(summary.loops), 4.5), layout='constrained')
     for ax, loop in zip(axes[0], summary.loops, strict=True):
@@ -140,20 +193,23 @@ def _frequency_response(plt, summary: RunSummary, path: Path) -> None:
     _save(plt, figure, path)
 
 
-def _control(plt, data: RunData, path: Path) -> None:
+def _control(plt, traces: RunTraces, path: Path) -> None:
     figure, axes = plt.subplots(2, 1, sharex=True, figsize=(9, 4.5), layout='constrained')
+    t, low, high = traces.channel('u_v')
     for row, axis in enumerate('xy'):
-        axes[row].plot(data.time_s, data.u_v[:, row], lw=0.6)
+        draw_band(axes[row], t, low[:, row], high[:, row], lw=0.6, color='C0')
         axes[row].set(ylabel=f'u_{axis} [V]', ylim=(-5.5, 5.5))
         axes[row].grid(alpha=0.3)
-    axes[0].set_title('control signals (±5 V limits)')
+    axes[0].set_title(f'control signals (±5 V limits; '
+                      f'{_rule(traces.signals.steps_per_column)})')
     axes[1].set_xlabel('t [s]')
     _save(plt, figure, path)
 
 
-def _estimates(plt, data: RunData, path: Path) -> None:
-    names = data.estimate_layout.split(',')
-    t = data.estimate_steps * data.sample_period_s
+def _estimates(plt, traces: RunTraces, path: Path) -> None:
+    names = traces.estimate_layout.split(',')
+    t, low, high = traces.estimates.columns(traces.sample_period_s)
+    rule = _rule(traces.estimates.steps_per_column)
     groups = (('G0, G1 (Y coefficients)', lambda n: ':y(' in n),
               ('B0 … (U coefficients) [µrad/V]', lambda n: ':u(' in n),
               ('c (constant) [µrad]', lambda n: n.endswith(':1')))
@@ -161,37 +217,40 @@ def _estimates(plt, data: RunData, path: Path) -> None:
     for ax, (title, pick) in zip(axes, groups, strict=False):
         for index, name in enumerate(names):
             if pick(name):
-                ax.plot(t, data.estimates[:, index], lw=0.7, label=name)
-        ax.set(title=title)
+                draw_band(ax, t, low[:, index], high[:, index], lw=0.7, label=name,
+                          color=f'C{index % 10}')
+        ax.set(title=f'{title} ({rule} of the diagnostics)')
         ax.grid(alpha=0.3)
         ax.legend(fontsize=6, ncol=4, loc='upper right')
-    axes[3].semilogy(t, np.maximum(data.covariance_trace, 1e-300), lw=0.8)
+    axes[3].set_yscale('log')
+    draw_band(axes[3], t, np.maximum(low[:, -1], 1e-300), np.maximum(high[:, -1], 1e-300),
+              lw=0.8, color='C0')
     axes[3].set(title='RLS covariance trace', xlabel='t [s]')
     axes[3].grid(alpha=0.3, which='both')
     _save(plt, figure, path)
 
 
-def write_plots(data: RunData, summary: RunSummary, directory) -> List[Path]:
+def write_plots(traces: RunTraces, summary: RunSummary, directory) -> List[Path]:
     """Draw the run's plots into ``directory`` (created); return the files written."""
     plt = _pyplot()
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     written = [directory / 'tracking.png']
-    _tracking(plt, data, summary, written[-1])
+    _tracking(plt, traces, summary, written[-1])
     written.append(directory / 'control.png')
-    _control(plt, data, written[-1])
-    if data.estimates is not None:
+    _control(plt, traces, written[-1])
+    if traces.estimates is not None:
         written.append(directory / 'estimates.png')
-        _estimates(plt, data, written[-1])
-    if summary.step_metrics:
+        _estimates(plt, traces, written[-1])
+    if summary.step_metrics and traces.data is not None:
         written.append(directory / 'steps.png')
-        _steps(plt, data, summary, written[-1])
+        _steps(plt, traces, summary, written[-1])
     if summary.staircases:
         written.append(directory / 'staircase.png')
-        _staircase(plt, data, summary, written[-1])
-    if summary.loops:
+        _staircase(plt, traces, summary, written[-1])
+    if summary.loops and traces.data is not None:
         written.append(directory / 'hysteresis_loop.png')
-        _loops(plt, data, summary, written[-1])
+        _loops(plt, traces, summary, written[-1])
     if summary.responses:
         written.append(directory / 'frequency_response.png')
         _frequency_response(plt, summary, written[-1])

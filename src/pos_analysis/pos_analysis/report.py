@@ -14,7 +14,7 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from pos_analysis.summary import RunSummary, load_run
+from pos_analysis.summary import RunSummary, analyse_recording
 from pos_recording.bag import BagReader
 from pos_stage_model.units import URAD
 
@@ -150,36 +150,45 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    runs = {r.law: load_run(r.bag_dir) for r in compared
-            if r.summary is not None and r.bag_dir is not None}
-    if not runs:
+    from pos_analysis.plots import draw_band, draw_boxes
+    # Each run's recording read again in blocks (pos_analysis.summary.analyse_recording):
+    # its traces, and the whole record where a whole-record metric (the steps') kept it.
+    traces = {r.law: analyse_recording(r.bag_dir, r.summary.window_s, r.summary.metrics)[1]
+              for r in compared if r.summary is not None and r.bag_dir is not None}
+    if not traces:
         return
     if compared[0].case.key.startswith('step'):
-        _step_comparison(runs, compared[0].case.title, path, plt)
+        runs = {law: t.data for law, t in traces.items() if t.data is not None}
+        if runs:
+            _step_comparison(runs, compared[0].case.title, path, plt)
         return
     figure = plt.figure(figsize=(12, 5), layout='constrained')
     grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
     xy = figure.add_subplot(grid[:, 0])
-    any_run = next(iter(runs.values()))
-    xy.plot(any_run.reference_rad[:, 0] / URAD, any_run.reference_rad[:, 1] / URAD, 'k--',
-            lw=1, label='reference')
-    for law, data in runs.items():
-        xy.plot(data.truth_rad[:, 0] / URAD, data.truth_rad[:, 1] / URAD, lw=0.7,
-                label=law.upper())
+    any_run = next(iter(traces.values()))
+    _, low, high = any_run.channel('reference_rad')
+    draw_boxes(xy, low, high, URAD, color='k', label='reference')
+    for index, (law, run) in enumerate(traces.items()):
+        _, low, high = run.channel('truth_rad')
+        draw_boxes(xy, low, high, URAD, color=f'C{index}', label=law.upper())
     xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title=compared[0].case.title)
     xy.set_aspect('equal', adjustable='datalim')
     xy.legend(fontsize=8)
     for row, axis in enumerate('xy'):
         ax = figure.add_subplot(grid[row, 1])
-        for law, data in runs.items():
-            inside = data.time_s >= 1.0
-            ax.plot(data.time_s[inside],
-                    (data.truth_rad[inside, row] - data.reference_rad[inside, row]) / URAD,
-                    lw=0.6, label=law.upper())
+        for index, (law, run) in enumerate(traces.items()):
+            t, low, high = run.channel('error_rad')
+            inside = t >= 1.0
+            draw_band(ax, t[inside], low[inside, row], high[inside, row], URAD, lw=0.6,
+                      color=f'C{index}', label=law.upper(), alpha=0.7)
         ax.set(ylabel=f'e_{axis} [µrad]', title=f'θ{axis} error (true − reference)')
         ax.legend(fontsize=8, loc='upper right')
         ax.grid(alpha=0.3)
     ax.set_xlabel('t [s]')
+    steps = any_run.signals.steps_per_column
+    figure.suptitle('drawn: every sample' if steps == 1 else
+                    f'drawn: min-max of each {steps} steps (the trajectory as boxes)',
+                    fontsize=8)
     figure.savefig(path, dpi=110)
     plt.close(figure)
 

@@ -4,11 +4,14 @@ A run's recording holds the plant's and the controller's samples in blocks of st
 (``/pos/plant/samples``, ``/pos/controller/samples``); a recording made before that, or of a
 replay that expanded the blocks, holds per-step messages (``/pos/truth``,
 ``/pos/measurement``, ``/pos/command``, ``/pos/controller/diagnostics``). :func:`read_signals`
-reads either into the same step-ordered arrays, so every analysis works on both.
+reads either into the same step-ordered arrays, so every analysis works on both;
+:func:`signal_blocks` reads them in blocks of steps instead, in memory that does not grow
+with the run's length, and :class:`StepJoin` puts the blocks of several tables side by
+side at the steps they share.
 """
 
 from dataclasses import dataclass, field
-from typing import Callable, Dict, Iterable, List, Optional
+from typing import Callable, Dict, Iterable, Iterator, List, Mapping, Optional
 
 import numpy as np
 
@@ -17,45 +20,104 @@ from pos_common.topic_names import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, ME
                                     PLANT_SAMPLES, REFERENCE, STATUS, TRUTH)
 from pos_recording.bag import BagReader
 
-__all__ = ['Table', 'RecordingSignals', 'read_signals', 'foreign_messages']
+__all__ = ['BLOCK_ROWS', 'Block', 'Table', 'RecordingSignals', 'read_signals', 'signal_blocks',
+           'StepJoin', 'foreign_messages']
+
+
+BLOCK_ROWS = 8192
+"""Rows per block of a streamed table (:func:`signal_blocks`), and how far behind the
+newest step a table holds its rows back before it hands them on [steps]: a row that comes
+later than that after its step was handed on is *late* (counted, not read)."""
+
+
+@dataclass
+class Block:
+    """Rows of one table in step order: ``steps`` (n,) int64 and each column (n, width)
+    float64 (SI, as :class:`RecordingSignals` names them)."""
+
+    table: str
+    steps: np.ndarray
+    columns: Dict[str, np.ndarray]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.columns[name]
+
+    def __len__(self) -> int:
+        return len(self.steps)
 
 
 class Table:
     """Columns of per-step values, filled block by block or row by row, read in step order.
 
-    Each column is (N, width) float64; :meth:`finish` sorts the rows by step (a recording is
-    in receive order) and keeps the last of any repeated step.
+    Each column is (N, width) float64. :meth:`take` hands on the rows up to a step, sorted
+    by step (a recording is in receive order), the last of any repeated step kept;
+    :meth:`finish` takes every row into :attr:`steps` and :attr:`columns` (the whole table
+    in memory); a streamed reading (:func:`signal_blocks`) takes blocks instead, and
+    counts in :attr:`late` the rows that came for a step already handed on.
     """
 
-    def __init__(self):
+    def __init__(self, name: str = ''):
+        self.name = name
         self._steps: List[np.ndarray] = []
         self._columns: Dict[str, List[np.ndarray]] = {}
         self.steps = np.zeros(0, dtype=np.int64)
         self.columns: Dict[str, np.ndarray] = {}
+        self.pending = 0                   # rows added, not yet taken
+        self.newest = -1                   # the largest step added [step]
+        self.through = -1                  # every row up to this step was taken [step]
+        self.late = 0                      # rows added for a step already taken
 
     def add_block(self, steps, **columns) -> None:
         """Rows for ``steps`` (n,); each column (n,) or (n × width,) flattened."""
         steps = np.asarray(steps, dtype=np.int64)
+        if not len(steps):
+            return
         self._steps.append(steps)
         for name, values in columns.items():
             values = np.asarray(values, dtype=np.float64)
             self._columns.setdefault(name, []).append(values.reshape(len(steps), -1))
+        self.pending += len(steps)
+        self.newest = max(self.newest, int(steps.max()))
 
     def add_row(self, step: int, **columns) -> None:
         self.add_block([step], **{name: np.atleast_1d(np.asarray(values, dtype=np.float64))
                                   for name, values in columns.items()})
 
-    def finish(self) -> 'Table':
+    def take(self, through: Optional[int] = None) -> Block:
+        """The rows added for steps up to ``through`` (None: all), in step order, the last
+        of a repeated step kept; they leave the table. Rows for steps at or before an
+        earlier ``take``'s are dropped and counted in :attr:`late`."""
+        empty = Block(self.name, np.zeros(0, dtype=np.int64), {})
         if not self._steps:
-            return self
-        steps = np.concatenate(self._steps)
+            return empty
+        steps = np.concatenate(self._steps) if len(self._steps) > 1 else self._steps[0]
+        columns = {name: (np.concatenate(parts) if len(parts) > 1 else parts[0])
+                   for name, parts in self._columns.items()}
+        fresh = steps > self.through
+        self.late += int(np.count_nonzero(~fresh))
         order = np.argsort(steps, kind='stable')
-        keep = np.ones(len(order), dtype=bool)
-        keep[:-1] = steps[order][1:] != steps[order][:-1]   # the last of a repeated step
-        index = order[keep]
-        self.steps = steps[index]
-        self.columns = {name: np.concatenate(parts)[index]
-                        for name, parts in self._columns.items()}
+        order = order[fresh[order]]
+        ready = len(order) if through is None else int(
+            np.searchsorted(steps[order], through, side='right'))
+        taken, kept = order[:ready], order[ready:]
+        keep = np.ones(len(taken), dtype=bool)
+        keep[:-1] = steps[taken][1:] != steps[taken][:-1]   # the last of a repeated step
+        index = taken[keep]
+        self._steps = [steps[kept]] if len(kept) else []
+        self._columns = {name: [values[kept]] for name, values in columns.items()} if len(
+            kept) else {}
+        self.pending = len(kept)
+        if not len(index):
+            return empty
+        self.through = max(self.through, int(steps[index[-1]]))
+        return Block(self.name, steps[index], {name: values[index]
+                                               for name, values in columns.items()})
+
+    def finish(self) -> 'Table':
+        """Every row into :attr:`steps` and :attr:`columns`."""
+        block = self.take()
+        if len(block):
+            self.steps, self.columns = block.steps, block.columns
         return self
 
     def __getitem__(self, name: str) -> np.ndarray:
@@ -103,6 +165,21 @@ class RecordingSignals:
     deadline: Table = field(default_factory=Table)
     """A real-time run's per-step deadlines (PlantSamples' ``lateness_ns``, ``missed`` as
     0/1); empty for lockstep runs and for recordings made before the fields existed."""
+    truth_rows: int = 0
+    """Truth rows read (set by the readers that align the tables: pos_analysis.summary)."""
+    _commands: Dict[int, tuple] = field(default_factory=dict, repr=False)
+    """Recent per-step commands (step -> source, u) for per-step diagnostics to join."""
+    _waiting: Dict[int, dict] = field(default_factory=dict, repr=False)
+    """Per-step diagnostics recorded before their step's command."""
+
+    TABLES = ('truth', 'measurement', 'command', 'diagnostics', 'reference', 'deadline')
+
+    def __post_init__(self):
+        for name in self.TABLES:
+            getattr(self, name).name = name
+
+    def tables(self) -> List[Table]:
+        return [getattr(self, name) for name in self.TABLES]
 
 
 def _rejected(signals: RecordingSignals, node: str, m) -> None:
@@ -154,6 +231,13 @@ def _controller_samples(signals: RecordingSignals, m) -> None:
     if not len(diagnostic_steps):
         return
     count = len(diagnostic_steps)
+    # The command of each diagnostics step, from the same block (NaN for a step outside it).
+    at = diagnostic_steps - m.start_step
+    inside = (at >= 0) & (at < len(steps))
+    source = np.full(count, np.nan)
+    source[inside] = _numbers(m.source)[at[inside]]
+    u = np.full((count, 2), np.nan)
+    u[inside] = _xy(m.u_x_v, m.u_y_v)[at[inside]]
     signals.term_layout = m.term_layout
     signals.parameter_layout = m.parameter_layout
     signals.diagnostics.add_block(
@@ -167,7 +251,8 @@ def _controller_samples(signals: RecordingSignals, m) -> None:
         covariance_trace=(np.asarray(m.covariance_trace, dtype=np.float64)
                           if len(m.covariance_trace) else np.zeros(count)),
         prediction_error=(_xy(m.prediction_error_x_rad, m.prediction_error_y_rad)
-                          if len(m.prediction_error_x_rad) else np.zeros((count, 2))))
+                          if len(m.prediction_error_x_rad) else np.zeros((count, 2))),
+        source=source, u=u)
 
 
 def _truth(signals: RecordingSignals, m) -> None:
@@ -188,17 +273,37 @@ def _measurement(signals: RecordingSignals, m) -> None:
                                 else np.full(4, np.nan))
 
 
+_RECENT_COMMANDS = 65536
+"""Per-step commands kept for the per-step diagnostics of their step [steps]."""
+
+
 def _command(signals: RecordingSignals, m) -> None:
     signals.command.add_row(m.step, u=(m.u_x_v, m.u_y_v),
                             saturated=(float(m.saturated_x), float(m.saturated_y)),
                             source=float(m.source))
+    signals._commands[int(m.step)] = (float(m.source), (m.u_x_v, m.u_y_v))
+    if len(signals._commands) > _RECENT_COMMANDS:
+        signals._commands.pop(next(iter(signals._commands)))
+    waiting = signals._waiting.pop(int(m.step), None)
+    if waiting is not None:
+        _diagnostics_row(signals, waiting)
 
 
 def _diagnostics(signals: RecordingSignals, m) -> None:
     signals.term_layout = m.term_layout
     signals.parameter_layout = m.parameter_layout
+    if int(m.step) in signals._commands or len(signals._waiting) > _RECENT_COMMANDS:
+        _diagnostics_row(signals, m)
+    else:
+        signals._waiting[int(m.step)] = m          # its command comes later
+
+
+def _diagnostics_row(signals: RecordingSignals, m) -> None:
+    """A per-step diagnostics row with its step's command (source and u; NaN without one)."""
+    source, u = signals._commands.get(int(m.step), (float('nan'), (float('nan'),) * 2))
     signals.diagnostics.add_row(
-        m.step, health=float(m.health), reference=(m.reference_x_rad, m.reference_y_rad),
+        m.step, source=source, u=u, health=float(m.health),
+        reference=(m.reference_x_rad, m.reference_y_rad),
         measured=(m.measured_x_rad, m.measured_y_rad),
         terms=np.asarray(m.terms, dtype=np.float64),
         parameters=np.asarray(m.parameters, dtype=np.float64),
@@ -262,14 +367,26 @@ def foreign_messages(other_token: Dict[str, int], without_token: Dict[str, int],
     return dict(sorted(foreign.items()))
 
 
-def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] = None,
-                 topics: Optional[Iterable[str]] = None) -> RecordingSignals:
-    """Every per-step signal of the recording at ``path`` (see module docstring).
+def signal_blocks(path, signals: Optional[RecordingSignals] = None,
+                  progress: Optional[Callable[[int, Optional[int]], None]] = None,
+                  topics: Optional[Iterable[str]] = None,
+                  block_rows: Optional[int] = BLOCK_ROWS) -> Iterator[Block]:
+    """The per-step signals of the recording at ``path`` in blocks: each table's rows in
+    step order (the tables of :class:`RecordingSignals`, a :class:`Block` at a time).
 
-    ``progress(done, total)``, if given, is called every 1 000 messages and at the end;
-    ``topics``, if given, limits the reading to those topics. With the run token stored
-    with the experiment, messages carrying another token are counted in ``foreign`` and not
-    read, so a stranger's message cannot corrupt the run's signals.
+    A table hands its rows on once ``block_rows`` steps newer than them have been read (so
+    the rows of a step that a recording holds out of order are still put in order), in
+    blocks of about ``block_rows`` rows; memory holds about two blocks per table, whatever
+    the run's length. A row that comes for a step already handed on is counted in its
+    table's ``late`` and not read (the whole-recording reading keeps the last one instead:
+    ``block_rows=None`` reads everything before handing on one block per table).
+
+    ``signals``, if given, receives everything else the recording says (counts, statuses,
+    layouts, foreign messages, the tables' ``late`` counts); it is complete once the blocks
+    are exhausted. ``progress(done, total)``, if given, is called every 1 000 messages and
+    at the end; ``topics``, if given, limits the reading to those topics. With the run
+    token stored with the experiment, messages carrying another token are counted in
+    ``foreign`` and not read, so a stranger's message cannot corrupt the run's signals.
 
     Raises
     ------
@@ -277,15 +394,17 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
         The recording is missing, truncated before any data, or corrupted.
     """
     reader = BagReader(path)
-    signals = RecordingSignals()
+    signals = RecordingSignals() if signals is None else signals
     total = reader.message_count()
     stored = reader.experiment_record.get('run_token', '')
     run_token = signals.run_token = int(stored) if stored.isdigit() else 0
     signals.namespace = reader.namespace
+    tables = signals.tables()
     done = 0
     other_token: Dict[str, int] = {}
     without_token: Dict[str, int] = {}
-    for item in reader.messages(None if topics is None else list(topics)):
+    for item in reader.messages(None if topics is None else list(topics),
+                                numpy_arrays=True):
         done += 1
         if progress is not None and done % 1000 == 0:
             progress(done, total)
@@ -297,13 +416,115 @@ def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] 
             other_token[item.topic] = other_token.get(item.topic, 0) + 1
             continue
         read = _READERS.get(item.topic)
-        if read is not None:
-            read(signals, item.message)
+        if read is None:
+            continue
+        read(signals, item.message)
+        if block_rows is None:
+            continue
+        for table in tables:
+            if table.pending >= 2 * block_rows:
+                block = table.take(table.newest - block_rows)
+                if len(block):
+                    yield block
     if progress is not None:
         progress(done, total)
+    for waiting in signals._waiting.values():          # diagnostics whose command never came
+        _diagnostics_row(signals, waiting)
+    signals._waiting.clear()
     signals.foreign = foreign_messages(other_token, without_token, signals.finished,
                                        complete=signals.result is not None)
-    for table in (signals.truth, signals.measurement, signals.command, signals.diagnostics,
-                  signals.reference, signals.deadline):
-        table.finish()
+    for table in tables:
+        block = table.take()
+        if len(block):
+            yield block
+
+
+def read_signals(path, progress: Optional[Callable[[int, Optional[int]], None]] = None,
+                 topics: Optional[Iterable[str]] = None) -> RecordingSignals:
+    """Every per-step signal of the recording at ``path``, the whole of each table in
+    memory (:func:`signal_blocks` with ``block_rows=None``: see there); for short
+    recordings and tests, as its memory grows with the run's length (about 1.5 kB a step).
+
+    Raises
+    ------
+    BagError
+        The recording is missing, truncated before any data, or corrupted.
+    """
+    signals = RecordingSignals()
+    for block in signal_blocks(path, signals, progress, topics, block_rows=None):
+        table = getattr(signals, block.table)
+        table.steps, table.columns = block.steps, block.columns
     return signals
+
+
+class StepJoin:
+    """The rows of several tables at the steps all of them have, in step order, as the
+    tables' blocks come (:func:`signal_blocks`).
+
+    Parameters
+    ----------
+    columns : mapping
+        Table name -> {column name in the table: name in the joined block}.
+
+    A table's rows are held until every table has passed their step; memory is the lag
+    between the tables (a block, and the reference's lookahead), except for a table that
+    has no rows at all until the recording's end: the others' rows are held until then.
+    """
+
+    def __init__(self, columns: Mapping[str, Mapping[str, str]]):
+        self.columns = {table: dict(names) for table, names in columns.items()}
+        self._held: Dict[str, List[Block]] = {table: [] for table in self.columns}
+        self._through = {table: -1 for table in self.columns}
+        self._joined = -1                   # rows up to this step were joined [step]
+        self.rows = {table: 0 for table in self.columns}
+        """Rows each table brought (joined or not)."""
+
+    def add(self, block: Block) -> Optional[Block]:
+        """Take ``block`` in; the joined rows it completes (None if none)."""
+        names = self.columns.get(block.table)
+        if names is None or not len(block):
+            return None
+        self.rows[block.table] += len(block)
+        self._held[block.table].append(Block(block.table, block.steps,
+                                             {name: block[name] for name in names}))
+        self._through[block.table] = int(block.steps[-1])
+        return self._join(min(self._through.values()))
+
+    def finish(self) -> Optional[Block]:
+        """The joined rows still held (at the recording's end)."""
+        return self._join(None)
+
+    def _join(self, through: Optional[int]) -> Optional[Block]:
+        if through is not None:
+            if through <= self._joined:
+                return None                  # no table passed a new step
+            self._joined = through
+        ready = {}
+        for table, blocks in self._held.items():
+            if not blocks:                   # none held: none of its rows is still to come
+                ready[table] = (np.zeros(0, dtype=np.int64), {})
+                continue
+            steps = np.concatenate([b.steps for b in blocks])
+            cut = len(steps) if through is None else int(np.searchsorted(steps, through,
+                                                                         side='right'))
+            columns = {name: np.concatenate([b[name] for b in blocks])
+                       for name in self.columns[table]}
+            ready[table] = (steps[:cut], {n: v[:cut] for n, v in columns.items()})
+            self._held[table] = [Block(table, steps[cut:], {n: v[cut:]
+                                                            for n, v in columns.items()})
+                                 ] if cut < len(steps) else []
+        common = None
+        for steps, _ in ready.values():
+            common = steps if common is None else np.intersect1d(common, steps,
+                                                                 assume_unique=True)
+        if common is None or not len(common):
+            return None
+        joined = {}
+        for table, (steps, columns) in ready.items():
+            if not len(steps):
+                continue
+            _, index, _ = np.intersect1d(steps, common, assume_unique=True,
+                                         return_indices=True)
+            for name, values in columns.items():
+                joined[self.columns[table][name]] = values[index]
+        return Block('joined', common, joined)

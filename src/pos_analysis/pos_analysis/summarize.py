@@ -2,7 +2,9 @@
 
 The metrics and the error window come from the experiment file stored in the recording
 (metadata ``pos_experiment``), so the numbers are those the orchestrator printed for the
-run; ``--window`` overrides the window. Exit status 1 for an unreadable recording.
+run; ``--window`` overrides the window. The recording is read in blocks of steps, in
+memory that does not grow with its length (:func:`pos_analysis.summary.analyse_recording`).
+Exit status 1 for an unreadable recording.
 """
 
 import argparse
@@ -14,7 +16,7 @@ from pos_analysis.settings import metric_settings
 from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
-from pos_analysis.summary import format_summary, load_run, summarize
+from pos_analysis.summary import analyse_recording, format_summary
 
 __all__ = ['main', 'stored_analysis']
 
@@ -50,12 +52,13 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         window, metrics = stored_analysis(args.bag)
-        data = load_run(args.bag, progress=_progress_bar)
-        summary = summarize(data, tuple(args.window) if args.window else window, metrics)
+        summary, traces = analyse_recording(
+            args.bag, tuple(args.window) if args.window else window, metrics,
+            progress=_progress_bar)
         print(format_summary(summary))
         if args.plots:
             from pos_analysis.plots import write_plots
-            for plot in write_plots(data, summary, args.plots):
+            for plot in write_plots(traces, summary, args.plots):
                 print(f'plot          {plot}')
     except (BagError, ConfigError) as error:
         print(f'summarize: {error}', file=sys.stderr)

@@ -1,28 +1,47 @@
 """The summary of a run, computed from its recording alone (ROS-free).
 
-:func:`load_run` decodes a bag into step-aligned arrays (:class:`RunData`);
-:func:`summarize` computes the metrics an experiment asks for (:mod:`pos_analysis.settings`)
-and :func:`format_summary` prints them.
+:func:`analyse_recording` reads a recording in blocks of steps (:mod:`pos_analysis.signals`)
+and computes its summary and the traces its plots are drawn from (:class:`RunTraces`: min/max
+envelopes, :mod:`pos_analysis.envelope`) in memory that does not grow with the run's length
+— except for the whole-record metrics (step responses, staircases, hysteresis loops,
+frequency responses: :data:`WHOLE_RECORD_METRICS`), which are defined over the whole
+record and, when an experiment asks for one, keep the four aligned signals (64 bytes a
+step). :func:`load_run` decodes a recording into step-aligned arrays (:class:`RunData`) all
+in memory; :func:`summarize` computes the metrics an experiment asks for
+(:mod:`pos_analysis.settings`) from those, and :func:`format_summary` prints them. Both
+give the same numbers.
 """
 
 from dataclasses import dataclass, field
-from typing import Dict, Iterable, List, Optional, Tuple
+from typing import Callable, Dict, Iterable, Iterator, List, Optional, Tuple
 
 import numpy as np
 
-from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineStats, deadline_stats,
-                                   paced_run_times)
-from pos_analysis.signals import read_signals
+from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineAccumulator, DeadlineStats,
+                                   deadline_stats, paced_run_times)
+from pos_analysis.envelope import Envelope
+from pos_analysis.signals import BLOCK_ROWS, Block, RecordingSignals, StepJoin, signal_blocks
 from pos_common.live_changes import PARAMETER_CHANGE
 from pos_common.topic_names import EVENTS, suite_topic
 from pos_recording.bag import BagReader
 from pos_stage_model.units import URAD
 from pos_analysis.metrics import (AxisErrorStats, FrequencyResponse, LoopMetrics,
-                                    StaircaseMetrics, StepMetrics, compare_with_eq27,
-                                    frequency_responses, hysteresis_loops, staircase,
-                                    step_responses, tracking_error_stats)
+                                    StaircaseMetrics, StepMetrics, TrackingAccumulator,
+                                    compare_with_eq27, frequency_responses, hysteresis_loops,
+                                    staircase, step_responses, tracking_error_stats)
 
-__all__ = ['RunData', 'RunSummary', 'load_run', 'load_signals', 'summarize', 'format_summary']
+__all__ = ['RunData', 'RunSummary', 'RunTraces', 'WHOLE_RECORD_METRICS', 'load_run',
+           'load_signals', 'signal_rows', 'summarize', 'analyse_recording', 'format_summary']
+
+WHOLE_RECORD_METRICS = ('step_response', 'staircase', 'hysteresis_loop', 'frequency_response')
+"""Metrics defined over the whole record (a step's segment runs to the next step, a stair's
+to the next stair, the loop is the last full input cycle, the response a DFT over each
+excitation segment): asking for one keeps the aligned signals in memory."""
+
+ALIGNED = {'truth': {'theta': 'truth_rad'}, 'measurement': {'measured': 'measured_rad'},
+           'reference': {'reference': 'reference_rad'}, 'command': {'u': 'u_v'}}
+"""The signals of :class:`RunData`: table -> {column: name}, aligned on the steps that have
+all four."""
 
 
 @dataclass
@@ -75,9 +94,48 @@ class RunData:
         return self.steps * self.sample_period_s
 
 
+def _aligned_blocks(path, signals: RecordingSignals, progress=None,
+                    block_rows: Optional[int] = None) -> Iterator[Block]:
+    """The recording's blocks (:func:`~pos_analysis.signals.signal_blocks`), and after each
+    the rows of :data:`ALIGNED` it completed (table ``joined``); ``signals.truth_rows``
+    counts the truth rows read."""
+    join = StepJoin(ALIGNED)
+    for block in signal_blocks(path, signals, progress, block_rows=block_rows):
+        yield block
+        joined = join.add(block)
+        if joined is not None:
+            yield joined
+    joined = join.finish()
+    if joined is not None:
+        yield joined
+    signals.truth_rows = join.rows['truth']
+
+
+def _header(path, signals: RecordingSignals, **arrays) -> 'RunData':
+    """A :class:`RunData` of ``signals``' statuses and events, with ``arrays``."""
+    result = signals.result
+    return RunData(
+        str(BagReader(path).path), sample_period_s=float(signals.sample_period_s),
+        topic_counts=signals.topic_counts, truth_steps=int(signals.truth_rows),
+        wall_time_s=result.wall_time_s if result else None,
+        real_time_factor=result.real_time_factor if result else None,
+        estimate_layout=signals.parameter_layout,
+        processes={suite_topic(reporter, signals.namespace).lstrip('/'): {
+            'cpu_time_s': float(m.cpu_time_s), 'peak_rss_bytes': int(m.peak_rss_bytes),
+            'wall_time_s': float(m.wall_time_s), 'steps': int(m.step)}
+            for reporter, m in sorted(signals.finished.items())},
+        parameter_changes=recorded_parameter_changes(path, signals.run_token or None),
+        foreign=dict(signals.foreign), rejected=dict(signals.rejected),
+        **dict(zip(('paced_wall_s', 'paced_start_delay_s'),
+                   _paced_times(path, signals.run_token or None) or (None, None),
+                   strict=True)),
+        **arrays)
+
+
 def load_run(path, progress=None) -> RunData:
     """Truth, measurement, reference and command of the recording at ``path``, aligned on
-    the steps that have all four (:func:`pos_analysis.signals.read_signals`).
+    the steps that have all four, all in memory (for short recordings and tests;
+    :func:`analyse_recording` reads a long one in blocks).
 
     ``progress(done, total)``, if given, is called while the recording is read.
 
@@ -86,50 +144,34 @@ def load_run(path, progress=None) -> RunData:
     BagError
         The recording is missing, truncated before any data, or corrupted.
     """
-    signals = read_signals(path, progress)
-    tables = (signals.truth, signals.reference, signals.measurement, signals.command)
-    steps = signals.truth.steps
-    for table in tables[1:]:
-        steps = np.intersect1d(steps, table.steps)
-
-    def pick(table, column):
-        if not len(table):
-            return np.zeros((0, 2))
-        _, index, _ = np.intersect1d(table.steps, steps, assume_unique=True,
-                                     return_indices=True)
-        return table[column][index]
-
-    diagnostics = signals.diagnostics
-    estimated = bool(len(diagnostics)) and diagnostics['parameters'].shape[1] > 0
-    result = signals.result
-    return RunData(str(BagReader(path).path), steps, pick(signals.truth, 'theta'),
-                   pick(signals.measurement, 'measured'),
-                   pick(signals.reference, 'reference'), pick(signals.command, 'u'),
-                   float(signals.sample_period_s), signals.topic_counts,
-                   int(len(signals.truth)),
-                   result.wall_time_s if result else None,
-                   result.real_time_factor if result else None,
-                   diagnostics.steps if estimated else None,
-                   diagnostics['parameters'] if estimated else None,
-                   signals.parameter_layout,
-                   diagnostics['covariance_trace'][:, 0] if estimated else None,
-                   {suite_topic(reporter, signals.namespace).lstrip('/'): {
-                       'cpu_time_s': float(m.cpu_time_s),
-                       'peak_rss_bytes': int(m.peak_rss_bytes),
-                       'wall_time_s': float(m.wall_time_s), 'steps': int(m.step)}
-                    for reporter, m in sorted(signals.finished.items())},
-                   recorded_parameter_changes(path, signals.run_token or None),
-                   dict(signals.foreign), dict(signals.rejected),
-                   _deadline(signals.deadline), *(_paced_times(path, signals.run_token or None)
-                                                  or (None, None)))
-
-
-def _deadline(table) -> Optional[DeadlineStats]:
-    """The deadline statistics of a real-time run's steps, None without any."""
-    if not len(table):
-        return None
-    return deadline_stats(table['lateness_ns'][:, 0].astype(np.int64),
-                          table['missed'][:, 0] != 0)
+    signals = RecordingSignals()
+    parts: Dict[str, List[np.ndarray]] = {name: [] for name in
+                                          ('steps', *[n for c in ALIGNED.values()
+                                                      for n in c.values()])}
+    diagnostics: List[Block] = []
+    lateness, missed = [], []
+    for block in _aligned_blocks(path, signals, progress):
+        if block.table == 'joined':
+            parts['steps'].append(block.steps)
+            for name, values in block.columns.items():
+                parts[name].append(values)
+        elif block.table == 'diagnostics':
+            diagnostics.append(block)
+        elif block.table == 'deadline':
+            lateness.append(block['lateness_ns'][:, 0].astype(np.int64))
+            missed.append(block['missed'][:, 0] != 0)
+    arrays = {name: (np.concatenate(values) if values else
+                     (np.zeros(0, dtype=np.int64) if name == 'steps' else np.zeros((0, 2))))
+              for name, values in parts.items()}
+    estimated = bool(diagnostics) and diagnostics[0]['parameters'].shape[1] > 0
+    if estimated:
+        arrays.update(estimate_steps=np.concatenate([b.steps for b in diagnostics]),
+                      estimates=np.concatenate([b['parameters'] for b in diagnostics]),
+                      covariance_trace=np.concatenate([b['covariance_trace'][:, 0]
+                                                       for b in diagnostics]))
+    if lateness:
+        arrays['deadline'] = deadline_stats(np.concatenate(lateness), np.concatenate(missed))
+    return _header(path, signals, **arrays)
 
 
 def _paced_times(path, run_token: Optional[int]) -> Optional[Tuple[float, float]]:
@@ -158,44 +200,53 @@ def recorded_parameter_changes(path, run_token: Optional[int] = None
     return sorted(changes, key=lambda change: change[0])
 
 
+SIGNAL_ROWS = {
+    'truth': ('theta', 'omega', 'u_applied', 'stack_voltage', 'hysteresis_state',
+              'antenna_loaded', 'disturbance'),
+    'measurement': ('measured', 'sensor_displacement'),
+    'command': ('u', 'saturated', 'source'),
+    'diagnostics': ('source', 'health', 'reference', 'measured', 'reference - measured', 'u',
+                    'terms', 'parameters', 'covariance_diagonal', 'covariance_trace',
+                    'prediction_error'),
+}
+"""The rows of :func:`load_signals`: table -> its columns after the step, in order."""
+
+
+def signal_rows(path, topics: Optional[Iterable[str]] = None,
+                block_rows: Optional[int] = None) -> Iterator[Tuple[str, np.ndarray]]:
+    """(name, rows) of the per-step signals of a recording, each table's rows in step order
+    (float64 (n, 1 + fields), as :func:`load_signals` describes them), in blocks of about
+    ``block_rows`` rows (None: each table whole, at the end)."""
+    for block in signal_blocks(path, topics=topics, block_rows=block_rows):
+        names = SIGNAL_ROWS.get(block.table)
+        if names is None:
+            continue
+        columns = []
+        for name in names:
+            if name == 'reference - measured':
+                columns.append(block['reference'] - block['measured'])
+            else:
+                columns.append(block[name])
+        yield block.table, np.column_stack([block.steps.astype(np.float64), *columns])
+
+
 def load_signals(path, topics: Optional[Iterable[str]] = None) -> Dict[str, np.ndarray]:
     """Every number of the per-step signals of a recording, step by step (float64).
 
     ``truth``, ``measurement``, ``command`` and ``diagnostics``: one row per step in step
     order — the step, then the fields of the per-step message (PlantTruth, TiltMeasurement
     with the raw sensor readings, DriveCommand, ControllerDiagnostics) in definition order,
-    booleans as 0/1, arrays flattened in place. The same whether the recording holds sample
-    blocks or per-step messages, so two recordings with equal arrays hold the same numbers
-    bit for bit, whatever the message layout (``tools/fingerprint.py``). ``topics`` limits
-    the reading to those topics.
+    booleans as 0/1, arrays flattened in place (the diagnostics' row: the step, the
+    command's source, health, reference, measured, reference − measured, the command u,
+    terms, parameters, covariance diagonal and trace, prediction error). The same whether
+    the recording holds sample blocks or per-step messages, so two recordings with equal
+    arrays hold the same numbers bit for bit, whatever the message layout
+    (``tools/fingerprint.py``). ``topics`` limits the reading to those topics. All in
+    memory; :func:`signal_rows` gives the same rows block by block.
     """
-    s = read_signals(path, topics=topics)
-
-    def rows(table, names):
-        if not len(table):
-            return np.zeros((0, 1))
-        return np.column_stack([table.steps.astype(np.float64)]
-                               + [table[name] for name in names])
-
-    command = s.command
-    diagnostics = s.diagnostics
-    diagnostic_rows = np.zeros((0, 1))
-    if len(diagnostics):
-        at = np.searchsorted(command.steps, diagnostics.steps)
-        reference, measured = diagnostics['reference'], diagnostics['measured']
-        diagnostic_rows = np.column_stack([
-            diagnostics.steps.astype(np.float64), command['source'][at],
-            diagnostics['health'], reference, measured, reference - measured,
-            command['u'][at], diagnostics['terms'], diagnostics['parameters'],
-            diagnostics['covariance_diagonal'], diagnostics['covariance_trace'],
-            diagnostics['prediction_error']])
-    return {
-        'truth': rows(s.truth, ('theta', 'omega', 'u_applied', 'stack_voltage',
-                                'hysteresis_state', 'antenna_loaded', 'disturbance')),
-        'measurement': rows(s.measurement, ('measured', 'sensor_displacement')),
-        'command': rows(command, ('u', 'saturated', 'source')),
-        'diagnostics': diagnostic_rows,
-    }
+    rows = {name: np.zeros((0, 1)) for name in SIGNAL_ROWS}
+    rows.update(signal_rows(path, topics))
+    return rows
 
 
 @dataclass
@@ -282,37 +333,38 @@ def _plain(value):
     return value
 
 
-def recorded_window(window_s: Tuple[float, float], data: RunData) -> Tuple[float, float]:
+def recorded_window(window_s: Tuple[float, float], steps: np.ndarray,
+                    sample_period_s: float) -> Tuple[float, float]:
     """``window_s`` [s] cut to the recorded run (a 2 s run summarised with the default
     [1, 4] s window reports [1, 2] s, as it computes), or, if nothing of it was recorded,
     the default window of the recorded length, [min(1, T/4), T].
 
-    The recorded length T is the run's nominal one, steps × Ts (a 4 s run's steps are
-    0 … 39999: it ends at 4 s, not at its last sample's 3.9999 s); the window is inclusive,
-    so it holds the same samples either way.
+    The recorded length T is the run's nominal one, (last of ``steps`` + 1) × Ts (a 4 s
+    run's steps are 0 … 39999: it ends at 4 s, not at its last sample's 3.9999 s); the
+    window is inclusive, so it holds the same samples either way.
     """
-    end_s = (float(data.steps[-1]) + 1) * data.sample_period_s if len(data.steps) else 0.0
+    end_s = (float(steps[-1]) + 1) * sample_period_s if len(steps) else 0.0
     start, end = float(window_s[0]), min(float(window_s[1]), end_s)
     if start >= end:
         start, end = min(1.0, end_s / 4), end_s
     return start, end
 
 
-def summarize(data: RunData, window_s: Tuple[float, float],
-              metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
-    """Compute ``metrics`` (default: tracking only) from ``data``."""
-    metrics = metrics or {'tracking': {}}
+def _run_summary(data: RunData, window_s, errors, metrics) -> RunSummary:
+    return RunSummary(data.bag, data.truth_steps, data.sample_period_s, tuple(window_s),
+                      errors, data.topic_counts, metrics=metrics,
+                      wall_time_s=data.wall_time_s, real_time_factor=data.real_time_factor,
+                      processes={name: dict(usage) for name, usage in data.processes.items()},
+                      parameter_changes=list(data.parameter_changes),
+                      foreign=dict(data.foreign), rejected=dict(data.rejected),
+                      deadline=data.deadline, paced_wall_s=data.paced_wall_s,
+                      paced_start_delay_s=data.paced_start_delay_s)
+
+
+def _whole_record_metrics(summary: RunSummary, data: RunData, metrics: Dict[str, dict]
+                          ) -> None:
+    """The :data:`WHOLE_RECORD_METRICS` ``metrics`` asks for, into ``summary``."""
     ts = data.sample_period_s
-    window_s = recorded_window(window_s, data)
-    errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad, ts, window_s)
-    summary = RunSummary(data.bag, data.truth_steps, ts, tuple(window_s), errors,
-                         data.topic_counts, metrics=metrics, wall_time_s=data.wall_time_s,
-                         real_time_factor=data.real_time_factor,
-                         processes={name: dict(usage) for name, usage in data.processes.items()},
-                         parameter_changes=list(data.parameter_changes),
-                         foreign=dict(data.foreign), rejected=dict(data.rejected),
-                         deadline=data.deadline, paced_wall_s=data.paced_wall_s,
-                         paced_start_delay_s=data.paced_start_delay_s)
     if 'step_response' in metrics:
         s = metrics['step_response']
         summary.step_metrics = step_responses(
@@ -331,7 +383,151 @@ def summarize(data: RunData, window_s: Tuple[float, float],
         summary.response_deviation = {
             path: compare_with_eq27(response, ts, s['exclude_hz'])
             for path, response in summary.responses.items()}
+
+
+def summarize(data: RunData, window_s: Tuple[float, float],
+              metrics: Optional[Dict[str, dict]] = None) -> RunSummary:
+    """Compute ``metrics`` (default: tracking only) from ``data`` (all in memory;
+    :func:`analyse_recording` gives the same numbers from a recording read in blocks)."""
+    metrics = metrics or {'tracking': {}}
+    window_s = recorded_window(window_s, data.steps, data.sample_period_s)
+    errors = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
+                                  data.sample_period_s, window_s)
+    summary = _run_summary(data, window_s, errors, metrics)
+    _whole_record_metrics(summary, data, metrics)
     return summary
+
+
+TRACE_CHANNELS = ('truth_rad', 'reference_rad', 'measured_rad', 'u_v', 'error_rad')
+"""The aligned signals a run's plots draw, two channels (x, y) each, in
+:attr:`RunTraces.signals`; ``error_rad`` = truth − reference."""
+
+
+@dataclass
+class RunTraces:
+    """What a run's plots draw, decimated by min/max envelopes (:mod:`pos_analysis.envelope`).
+
+    Attributes
+    ----------
+    signals : Envelope
+        :data:`TRACE_CHANNELS` (x, y each, [rad] and [V]) over the aligned steps.
+    estimates : Envelope or None
+        MVSTC's parameter estimates (:attr:`estimate_layout`, µrad and V) and, last, the
+        covariance trace, over the diagnostics' steps (None for other laws).
+    data : RunData or None
+        The whole record, kept only when a whole-record metric was asked for (its plots
+        zoom into it: steps, hysteresis loops).
+    """
+
+    sample_period_s: float
+    signals: Envelope
+    estimates: Optional[Envelope] = None
+    estimate_layout: str = ''
+    data: Optional[RunData] = None
+
+    def channel(self, name: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(t [s], low, high) of ``name`` (:data:`TRACE_CHANNELS`), low and high (columns, 2)."""
+        t, low, high = self.signals.columns(self.sample_period_s)
+        at = 2 * TRACE_CHANNELS.index(name)
+        return t, low[:, at:at + 2], high[:, at:at + 2]
+
+    def add(self, block: Block) -> None:
+        """Aligned rows (:data:`ALIGNED` names)."""
+        self.signals.add(block.steps, np.column_stack(
+            [block[name] for name in TRACE_CHANNELS[:-1]]
+            + [block['truth_rad'] - block['reference_rad']]))
+
+    @classmethod
+    def of(cls, data: RunData) -> 'RunTraces':
+        """The traces of a run all in memory."""
+        traces = cls(data.sample_period_s, Envelope(2 * len(TRACE_CHANNELS)),
+                     data=data, estimate_layout=data.estimate_layout)
+        traces.add(Block('joined', data.steps, {name: getattr(data, name)
+                                                for name in TRACE_CHANNELS[:-1]}))
+        if data.estimates is not None:
+            traces.estimates = Envelope(data.estimates.shape[1] + 1)
+            traces.estimates.add(data.estimate_steps, np.column_stack(
+                [data.estimates, data.covariance_trace]))
+        return traces
+
+
+def analyse_recording(path, window_s: Tuple[float, float],
+                      metrics: Optional[Dict[str, dict]] = None,
+                      progress: Optional[Callable[[int, Optional[int]], None]] = None,
+                      block_rows: int = BLOCK_ROWS) -> Tuple[RunSummary, RunTraces]:
+    """The summary of the recording at ``path`` (as :func:`summarize` of :func:`load_run`
+    gives it) and its plots' traces, read in blocks of ``block_rows`` steps.
+
+    Memory does not grow with the run's length (about two blocks per table, the
+    envelopes, and the lateness on disk: :class:`~pos_analysis.deadline.DeadlineAccumulator`),
+    unless ``metrics`` asks for a whole-record metric (:data:`WHOLE_RECORD_METRICS`). The
+    tracking error's window is ``window_s`` cut to the recorded run
+    (:func:`recorded_window`); when none of it was recorded, the recording is read a second
+    time for the default window.
+
+    Raises
+    ------
+    BagError
+        The recording is missing, truncated before any data, or corrupted.
+    """
+    metrics = metrics or {'tracking': {}}
+    whole = any(name in metrics for name in WHOLE_RECORD_METRICS)
+    signals = RecordingSignals()
+    traces = RunTraces(0.0, Envelope(2 * len(TRACE_CHANNELS)))
+    tracking: Optional[TrackingAccumulator] = None
+    parts: Dict[str, List[np.ndarray]] = {}
+    last_step = -1
+    with DeadlineAccumulator() as deadline:
+        for block in _aligned_blocks(path, signals, progress, block_rows):
+            if block.table == 'joined':
+                if tracking is None:                  # Ts is known with the first blocks
+                    tracking = TrackingAccumulator(signals.sample_period_s, window_s)
+                tracking.add(block.steps, block['truth_rad'], block['reference_rad'])
+                traces.add(block)
+                last_step = int(block.steps[-1])
+                if whole:
+                    for name, values in (('steps', block.steps), *block.columns.items()):
+                        parts.setdefault(name, []).append(values)
+            elif block.table == 'diagnostics' and block['parameters'].shape[1] > 0:
+                if traces.estimates is None:
+                    traces.estimates = Envelope(block['parameters'].shape[1] + 1)
+                traces.estimates.add(block.steps, np.column_stack(
+                    [block['parameters'], block['covariance_trace'][:, :1]]))
+            elif block.table == 'deadline':
+                deadline.add(block['lateness_ns'][:, 0].astype(np.int64),
+                             block['missed'][:, 0] != 0)
+        stats = deadline.result() if deadline.steps else None
+    ts = float(signals.sample_period_s)
+    traces.sample_period_s = ts
+    traces.estimate_layout = signals.parameter_layout
+    steps = np.asarray([last_step] if last_step >= 0 else [], dtype=np.int64)
+    window = recorded_window(window_s, steps, ts)
+    if tracking is None:
+        errors = TrackingAccumulator(ts, window).result()
+    elif float(window_s[0]) >= min(float(window_s[1]), (last_step + 1) * ts):
+        # None of the window was recorded: the default window, from a second reading.
+        tracking = TrackingAccumulator(ts, window)
+        for block in _aligned_blocks(path, RecordingSignals(), None, block_rows):
+            if block.table == 'joined':
+                tracking.add(block.steps, block['truth_rad'], block['reference_rad'])
+        errors = tracking.result()
+    else:
+        errors = tracking.result()
+    arrays = {name: np.concatenate(values) for name, values in parts.items()}
+    header = _header(path, signals, deadline=stats, **{
+        name: arrays.get(name, np.zeros((0, 2))) for name in
+        ('truth_rad', 'measured_rad', 'reference_rad', 'u_v')},
+        steps=arrays.get('steps', np.zeros(0, dtype=np.int64)))
+    summary = _run_summary(header, window, errors, metrics)
+    for table in signals.tables():
+        if table.late:
+            summary.notes.append(f'LATE          {table.name}: {table.late} row(s) recorded more '
+                                 f'than {block_rows} steps after their step was read: not '
+                                 'analysed (the first of each step was)')
+    if whole:
+        _whole_record_metrics(summary, header, metrics)
+        traces.data = header
+    return summary, traces
 
 
 def _format_metrics(summary: RunSummary) -> List[str]:

@@ -44,7 +44,7 @@ from pos_common.errors import ConfigError
 from pos_simulation.experiment import LOOP_ROLE, ExperimentConfig, NodeSpec
 from pos_experiment.processes import NodeProcess, last_error_line, stop_together
 from pos_analysis.plots import write_plots
-from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
+from pos_analysis.summary import RunSummary, analyse_recording, format_summary
 
 __all__ = ['InterruptSignals', 'INTERRUPTED', 'Orchestrator', 'RunResult', 'resolve_executable',
            'dump_params_file', 'signals_deferred', 'STOP_SIGNALS', 'realtime_config']
@@ -410,13 +410,13 @@ class Orchestrator:
         except Exception as error:  # a damaged bag must not hide the run's own failure
             failure = failure or f'cannot read the events of the recording: {error}'
         try:
-            data = load_run(bag_dir)
-            summary = summarize(data, self.config.report_window_s, self.config.metrics)
+            summary, traces = analyse_recording(bag_dir, self.config.report_window_s,
+                                                self.config.metrics)
         except Exception as error:  # a damaged bag must not hide the run's own failure
             failure = failure or f'cannot summarise the recording: {error}'
-        if summary is not None and len(data.steps) > 1 and self.plots:
+        if summary is not None and summary.steps > 1 and self.plots:
             try:
-                plots = write_plots(data, summary, run_dir / 'plots')
+                plots = write_plots(traces, summary, run_dir / 'plots')
             except Exception as error:  # plots are a view: never lose the run over them
                 summary.notes.append(f'plots         not drawn: {error}')
         if summary is not None:
