@@ -1,5 +1,7 @@
 """The reproduction report's verdict table, on hand-made summaries (ROS-free)."""
 
+import pytest
+
 from pos_analysis.metrics import AxisErrorStats, StepMetrics
 from pos_analysis.report import ReportCase, ReportRun, write_report
 from pos_analysis.summary import RunSummary
@@ -32,3 +34,21 @@ def test_if_the_laws_differ_then_the_verdict_names_the_better_one_and_by_how_muc
             '| PID (2.0× smaller) |') in rows
     assert ('| Loaded | 14000.00 µrad (unstable) | 17.10 µrad | MVSTC (818.7× smaller) |'
             in rows)
+
+
+@pytest.mark.long
+def test_if_two_laws_ran_a_circle_then_the_comparison_is_drawn_from_their_recordings(
+        tmp_path):
+    """The PID-vs-MVSTC figure reads both recordings in blocks (test_streaming's
+    recordings, ROS-free) and draws them from their envelopes."""
+    from pos_analysis.report import _comparison_figure
+    from pos_analysis.summary import analyse_recording
+    from test_streaming import write_recording
+    circle = ReportCase('circle', 'Circle', 'paper')
+    runs = []
+    for law, seed in (('pid', 1), ('mvstc', 2)):
+        bag = write_recording(tmp_path / law, 3_000, seed=seed, realtime=False)
+        summary, _ = analyse_recording(bag, (0.1, 0.3))
+        runs.append(ReportRun(circle, law, STAGE, summary, complete=True, bag_dir=bag))
+    _comparison_figure(runs, tmp_path / 'circle.png')
+    assert (tmp_path / 'circle.png').stat().st_size > 10_000
