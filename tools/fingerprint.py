@@ -5,7 +5,9 @@
 For each bag it prints one line per signal — truth, measurement, command, diagnostics —
 with the number of steps and the SHA-256 of the float64 array (steps in order, fields in
 a fixed order). Two recordings whose lines are equal hold the same numbers bit for bit,
-whatever the message layout they were recorded in.
+whatever the message layout they were recorded in. The rows are hashed block by block as
+the recording is read (:func:`pos_analysis.summary.signal_rows`), in memory that does not
+grow with its length: the same digest as of the whole array's bytes.
 """
 
 import hashlib
@@ -13,19 +15,20 @@ import sys
 
 import numpy as np
 
-from pos_analysis.summary import load_signals
+from pos_analysis.signals import BLOCK_ROWS
+from pos_analysis.summary import signal_rows
 
 _SIGNALS = ('truth', 'measurement', 'command', 'diagnostics')
 
 
 def fingerprint(bag) -> dict:
     """{signal: (steps, sha256 hex)} of the recording at ``bag``."""
-    signals = load_signals(bag)
-    result = {}
-    for name in _SIGNALS:
-        array = np.ascontiguousarray(signals[name], dtype=np.float64)
-        result[name] = (len(array), hashlib.sha256(array.tobytes()).hexdigest())
-    return result
+    digests = {name: hashlib.sha256() for name in _SIGNALS}
+    steps = dict.fromkeys(_SIGNALS, 0)
+    for name, rows in signal_rows(bag, block_rows=BLOCK_ROWS):
+        digests[name].update(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
+        steps[name] += len(rows)
+    return {name: (steps[name], digests[name].hexdigest()) for name in _SIGNALS}
 
 
 def main(argv=None) -> int:
