@@ -451,3 +451,24 @@ def test_if_a_recording_is_fingerprinted_in_blocks_then_the_digests_are_the_whol
     assert module.fingerprint(bag) == {
         name: (len(old[name]), hashlib.sha256(np.ascontiguousarray(
             old[name], dtype=np.float64).tobytes()).hexdigest()) for name in old}
+
+
+def test_if_one_table_runs_far_ahead_then_the_join_gives_the_shared_steps_in_order():
+    """A pace-max run's reference (all of it first, in blocks), the truth after it in small
+    blocks with a gap: the joined rows are the steps both have, each with its values."""
+    from pos_analysis.signals import Block, StepJoin
+    join = StepJoin({'reference': {'reference': 'r'}, 'truth': {'theta': 't'}})
+    reference = np.arange(10_000)
+    truth = np.setdiff1d(np.arange(9_000), np.arange(4_000, 4_100))   # a gap
+    joined = []
+    for piece in np.array_split(reference, 7):
+        joined.append(join.add(Block('reference', piece, {'reference': piece[:, None] * 2.0})))
+    for piece in np.array_split(truth, 90):
+        joined.append(join.add(Block('truth', piece, {'theta': piece[:, None] * 3.0})))
+    joined.append(join.finish())
+    joined = [block for block in joined if block is not None]
+    steps = np.concatenate([block.steps for block in joined])
+    assert np.array_equal(steps, truth)
+    assert np.array_equal(np.concatenate([block['r'] for block in joined])[:, 0], 2.0 * truth)
+    assert np.array_equal(np.concatenate([block['t'] for block in joined])[:, 0], 3.0 * truth)
+    assert join.rows == {'reference': 10_000, 'truth': len(truth)}

@@ -501,18 +501,28 @@ class StepJoin:
             self._joined = through
         ready = {}
         for table, blocks in self._held.items():
-            if not blocks:                   # none held: none of its rows is still to come
+            # A table's blocks come in step order: those up to ``through`` are ready, the
+            # first beyond it is cut, the rest stay as they are (not copied again).
+            taken, kept = [], []
+            for index, block in enumerate(blocks):
+                if through is None or block.steps[-1] <= through:
+                    taken.append(block)
+                    continue
+                cut = int(np.searchsorted(block.steps, through, side='right'))
+                if cut:
+                    taken.append(Block(table, block.steps[:cut],
+                                       {n: v[:cut] for n, v in block.columns.items()}))
+                kept = [Block(table, block.steps[cut:],
+                              {n: v[cut:] for n, v in block.columns.items()}),
+                        *blocks[index + 1:]]
+                break
+            self._held[table] = kept
+            if not taken:                    # none ready: none of its rows is still to come
                 ready[table] = (np.zeros(0, dtype=np.int64), {})
                 continue
-            steps = np.concatenate([b.steps for b in blocks])
-            cut = len(steps) if through is None else int(np.searchsorted(steps, through,
-                                                                         side='right'))
-            columns = {name: np.concatenate([b[name] for b in blocks])
-                       for name in self.columns[table]}
-            ready[table] = (steps[:cut], {n: v[:cut] for n, v in columns.items()})
-            self._held[table] = [Block(table, steps[cut:], {n: v[cut:]
-                                                            for n, v in columns.items()})
-                                 ] if cut < len(steps) else []
+            ready[table] = (np.concatenate([b.steps for b in taken]),
+                            {name: np.concatenate([b[name] for b in taken])
+                             for name in self.columns[table]})
         common = None
         for steps, _ in ready.values():
             common = steps if common is None else np.intersect1d(common, steps,
