@@ -379,8 +379,10 @@ def test_if_the_recording_is_longer_then_the_streamed_analysis_needs_no_more_mem
     memory takes. (The lateness is read back 1,000 values at a time and sorted once 1,000
     remain, so that recordings this short show the bound the long ones have; the blocks
     are of one size, so that the two recordings hold the same rows at their peaks.)"""
+    import pos_analysis.envelope
     monkeypatch.setattr(DeadlineAccumulator, '_CHUNK', 1000)
     monkeypatch.setattr(DeadlineAccumulator, '_COLLECT', 1000)
+    monkeypatch.setattr(pos_analysis.envelope, 'CELLS', 500)   # the paths' raster full too
     short = write_recording(tmp_path / 'short', 8_000, seed=6, block_steps=250)
     long = write_recording(tmp_path / 'long', 32_000, seed=6, block_steps=250)
     peaks = {}
@@ -472,3 +474,25 @@ def test_if_one_table_runs_far_ahead_then_the_join_gives_the_shared_steps_in_ord
     assert np.array_equal(np.concatenate([block['r'] for block in joined])[:, 0], 2.0 * truth)
     assert np.array_equal(np.concatenate([block['t'] for block in joined])[:, 0], 3.0 * truth)
     assert join.rows == {'reference': 10_000, 'truth': len(truth)}
+
+
+def test_if_a_path_goes_round_many_times_then_the_raster_marks_every_samples_cell():
+    """A noisy circle, 200 times round in blocks: every sample lies in a marked cell, no
+    marked cell without a sample, and the cells coarsened (powers of two) to the limit."""
+    from pos_analysis.envelope import Raster
+    rng = np.random.default_rng(8)
+    t = np.linspace(0.0, 400 * np.pi, 400_000)
+    xy = 600e-6 * np.column_stack([np.cos(t), np.sin(t)]) + 2e-6 * rng.standard_normal(
+        (len(t), 2))
+    raster = Raster(1e-9, cells=4000)
+    for piece in np.array_split(xy, 37):
+        raster.add(piece)
+    x, y, side = raster.cells()
+    assert len(x) <= 4000 and side == 2.0 ** raster.exponent and side > 1e-9
+    visited = set(zip(np.floor(xy[:, 0] / side).astype(int).tolist(),
+                      np.floor(xy[:, 1] / side).astype(int).tolist(), strict=True))
+    assert visited == set(zip(np.round(x / side).astype(int).tolist(),
+                              np.round(y / side).astype(int).tolist(), strict=True))
+    image, extent = raster.image(side=64)
+    assert max(image.shape) <= 64 and image.any()
+    assert extent[0] <= xy[:, 0].min() and extent[1] >= xy[:, 0].max()

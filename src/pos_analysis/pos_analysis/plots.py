@@ -9,8 +9,8 @@ Signals against time are drawn from their min/max envelopes (:mod:`pos_analysis.
 each column of 2^k steps is filled from its smallest to its largest value, so no sample
 is left out however long the run, and the title says how many steps a column holds (1: the
 samples themselves, drawn as a line). The trajectory (θy against θx) is drawn as the
-boxes of the same columns: each box spans the x and y values of the steps of one column,
-so the path lies inside the boxes. Step responses and hysteresis loops, drawn only when
+square cells that at least one sample fell in (:class:`~pos_analysis.envelope.Raster`; the
+panel's title gives the cell's side). Step responses and hysteresis loops, drawn only when
 their whole-record metric was asked for, draw the samples.
 """
 
@@ -64,39 +64,33 @@ def draw_band(ax, t, low, high, scale: float = 1.0, **style):
                            color=color, edgecolor=color, label=label, **style)
 
 
-def draw_boxes(ax, low, high, scale: float = 1.0, **style):
-    """The boxes of a path (x, y) per column: [low x, high x] × [low y, high y]."""
-    from matplotlib.collections import PolyCollection
-    keep = np.all(np.isfinite(low), axis=1) & np.all(np.isfinite(high), axis=1)
-    lx, ly = low[keep, 0] / scale, low[keep, 1] / scale
-    hx, hy = high[keep, 0] / scale, high[keep, 1] / scale
-    if np.array_equal(lx, hx) and np.array_equal(ly, hy):
-        ax.plot(lx, ly, **style)
-        return
-    label, color = style.pop('label', None), style.pop('color', None)
-    boxes = np.stack([np.column_stack(c) for c in ((lx, ly), (hx, ly), (hx, hy), (lx, hy))],
-                     axis=1)
-    collection = PolyCollection(boxes, facecolors=color, edgecolors=color, linewidths=0.4,
-                                label=label, **{k: v for k, v in style.items()
-                                                if k not in ('lw', 'ls')})
-    ax.add_collection(collection)
-    ax.autoscale_view()
+def draw_cells(ax, raster, scale: float = 1.0, color='C0', label=None):
+    """A path's marked cells (:class:`~pos_analysis.envelope.Raster`) in ``color``;
+    ``scale`` divides the coordinates. Returns (the drawn cell's side [scaled units], a
+    legend handle), (NaN, None) for an empty path."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+    image, extent = raster.image()
+    if image is None:
+        return float('nan'), None
+    ax.imshow(np.ma.masked_where(~image, image), origin='lower', interpolation='nearest',
+              extent=[e / scale for e in extent], cmap=ListedColormap([color]), vmin=0,
+              vmax=1, aspect='equal', alpha=0.8)
+    return (extent[1] - extent[0]) / image.shape[1] / scale, Patch(color=color, label=label)
 
 
 def _tracking(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
     t, low, high = traces.channel('error_rad')
-    _, truth_low, truth_high = traces.channel('truth_rad')
-    _, reference_low, reference_high = traces.channel('reference_rad')
     rule = _rule(traces.signals.steps_per_column)
     figure = plt.figure(figsize=(11, 4.5), layout='constrained')
     grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
     xy = figure.add_subplot(grid[:, 0])
-    draw_boxes(xy, reference_low, reference_high, URAD, color='k', ls='--', lw=1,
-               label='reference')
-    draw_boxes(xy, truth_low, truth_high, URAD, color='C0', lw=0.8, label='true tilt')
-    xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title='trajectory')
-    xy.set_aspect('equal', adjustable='datalim')
-    xy.legend(loc='upper right', fontsize=8)
+    _, reference = draw_cells(xy, traces.paths['reference_rad'], URAD, 'k', 'reference')
+    cell, truth = draw_cells(xy, traces.paths['truth_rad'], URAD, 'C0', 'true tilt')
+    xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]',
+           title=f'trajectory (cells of {cell:.3g} µrad a sample fell in)')
+    xy.legend(handles=[h for h in (reference, truth) if h is not None], loc='upper right',
+              fontsize=8)
     window = summary.window_s
     for row, axis in enumerate('xy'):
         ax = figure.add_subplot(grid[row, 1])
@@ -110,7 +104,7 @@ def _tracking(plt, traces: RunTraces, summary: RunSummary, path: Path) -> None:
             span = stats.max_abs_urad
             ax.set_ylim(-1.5 * span - 1e-3, 1.5 * span + 1e-3)
     ax.set_xlabel('t [s]')
-    figure.suptitle(f'drawn: {rule} (each column of the trajectory a box)', fontsize=8)
+    figure.suptitle(f'errors drawn: {rule}', fontsize=8)
     _save(plt, figure, path)
 
 

@@ -150,7 +150,7 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from pos_analysis.plots import draw_band, draw_boxes
+    from pos_analysis.plots import draw_band, draw_cells
     # Each run's recording read again in blocks (pos_analysis.summary.analyse_recording):
     # its traces, and the whole record where a whole-record metric (the steps') kept it.
     traces = {r.law: analyse_recording(r.bag_dir, r.summary.window_s, r.summary.metrics)[1]
@@ -166,14 +166,12 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
     grid = figure.add_gridspec(2, 2, width_ratios=(1, 1.6))
     xy = figure.add_subplot(grid[:, 0])
     any_run = next(iter(traces.values()))
-    _, low, high = any_run.channel('reference_rad')
-    draw_boxes(xy, low, high, URAD, color='k', label='reference')
+    handles = [draw_cells(xy, any_run.paths['reference_rad'], URAD, 'k', 'reference')[1]]
     for index, (law, run) in enumerate(traces.items()):
-        _, low, high = run.channel('truth_rad')
-        draw_boxes(xy, low, high, URAD, color=f'C{index}', label=law.upper())
+        handles.append(draw_cells(xy, run.paths['truth_rad'], URAD, f'C{index}',
+                                  law.upper())[1])
     xy.set(xlabel='θx [µrad]', ylabel='θy [µrad]', title=compared[0].case.title)
-    xy.set_aspect('equal', adjustable='datalim')
-    xy.legend(fontsize=8)
+    xy.legend(handles=[h for h in handles if h is not None], fontsize=8)
     for row, axis in enumerate('xy'):
         ax = figure.add_subplot(grid[row, 1])
         for index, (law, run) in enumerate(traces.items()):
@@ -186,9 +184,9 @@ def _comparison_figure(compared: Sequence[ReportRun], path: Path) -> None:
         ax.grid(alpha=0.3)
     ax.set_xlabel('t [s]')
     steps = any_run.signals.steps_per_column
-    figure.suptitle('drawn: every sample' if steps == 1 else
-                    f'drawn: min-max of each {steps} steps (the trajectory as boxes)',
-                    fontsize=8)
+    figure.suptitle('errors drawn: every sample' if steps == 1 else
+                    f'errors drawn: min-max of each {steps} steps; the trajectory: the cells '
+                    'a sample fell in', fontsize=8)
     figure.savefig(path, dpi=110)
     plt.close(figure)
 

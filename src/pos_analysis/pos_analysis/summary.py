@@ -19,7 +19,7 @@ import numpy as np
 
 from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineAccumulator, DeadlineStats,
                                    deadline_stats, paced_run_times)
-from pos_analysis.envelope import Envelope
+from pos_analysis.envelope import Envelope, Raster
 from pos_analysis.signals import BLOCK_ROWS, Block, RecordingSignals, StepJoin, signal_blocks
 from pos_common.live_changes import PARAMETER_CHANGE
 from pos_common.topic_names import EVENTS, suite_topic
@@ -417,6 +417,9 @@ class RunTraces:
     data : RunData or None
         The whole record, kept only when a whole-record metric was asked for (its plots
         zoom into it: steps, hysteresis loops).
+    paths : dict
+        ``truth_rad`` and ``reference_rad`` as paths (θy against θx):
+        :class:`~pos_analysis.envelope.Raster` of the cells they passed through.
     """
 
     sample_period_s: float
@@ -424,6 +427,8 @@ class RunTraces:
     estimates: Optional[Envelope] = None
     estimate_layout: str = ''
     data: Optional[RunData] = None
+    paths: Dict[str, Raster] = field(default_factory=lambda: {
+        'truth_rad': Raster(), 'reference_rad': Raster()})
 
     def channel(self, name: str) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(t [s], low, high) of ``name`` (:data:`TRACE_CHANNELS`), low and high (columns, 2)."""
@@ -436,6 +441,8 @@ class RunTraces:
         self.signals.add(block.steps, np.column_stack(
             [block[name] for name in TRACE_CHANNELS[:-1]]
             + [block['truth_rad'] - block['reference_rad']]))
+        for name, path in self.paths.items():
+            path.add(block[name])
 
     @classmethod
     def of(cls, data: RunData) -> 'RunTraces':
