@@ -139,7 +139,7 @@ class Raster:
             self._marked = np.unique(np.concatenate([self._marked, *self._new]))
             self._new, self._new_count = [], 0
 
-    def image(self, side: int = 1024):
+    def image(self, side: int = 512):
         """(image, extent): the marked cells as a boolean image (rows: y upwards) of at most
         ``side`` cells a side (coarser cells, four into one, until it fits), and its
         [x0, x1, y0, y1] [rad] for matplotlib's ``imshow(origin='lower')``; (None, None)
