@@ -50,12 +50,13 @@ def _store():
 
 
 def write_recording(path, steps: int, seed: int, realtime: bool = True, split_bytes=0,
-                    change_at=None, block_steps=None):
+                    change_at=None, block_steps=None, cut_at=None):
     """A recording of ``steps`` steps: plant blocks of 1-700 steps (or all of
     ``block_steps``), controller blocks of the
     same steps, diagnostics every 3rd step, the reference 2,000 steps ahead in chunks, a
     repeated plant block, a stranger's block, the orchestrator's FINISHED status. With
-    ``change_at``, the truth at that step is moved by one ulp."""
+    ``change_at``, the truth at that step is moved by one ulp; with ``cut_at``, no block
+    starts at or after that step (the same numbers, ended early)."""
     rng = np.random.default_rng(seed)
     store = _store()
     types = store.types
@@ -137,7 +138,7 @@ def write_recording(path, steps: int, seed: int, realtime: bool = True, split_by
         write('/pos/reference', REFERENCE, chunk(0, ahead))
         start = 0
         repeated = False
-        while start < steps:
+        while start < (steps if cut_at is None else min(steps, cut_at)):
             stop = min(steps, start + (block_steps or int(rng.integers(1, 700))))
             if ahead < min(steps, stop + 2000):
                 new = min(steps, stop + 2000)
@@ -217,7 +218,7 @@ def test_if_the_window_misses_the_recording_then_the_default_window_is_read_agai
         recordings):
     bag = recordings['lockstep']
     streamed, _ = analyse_recording(bag, (5.0, 9.0), block_rows=1000)
-    _same_summary(streamed, summarize(oracle.old_load_run(bag), (5.0, 9.0)))
+    _same_summary(streamed, summarize(load_run(bag), (5.0, 9.0)))   # load_run: fb7a9c5's
     end_s = 2_001 * TS                                # the recorded run's end
     assert streamed.window_s == (min(1.0, end_s / 4), end_s)
 
@@ -265,8 +266,19 @@ def test_if_signals_are_loaded_then_they_equal_fb7a9c5s_and_a_rerun_compares_in_
     # The truth, and the measurement recorded beside it, part at step 1,234.
     assert expected.step == 1_234 and expected.signal == 'measurement'
     assert compare_recordings(bag, changed, block_rows=1000) == expected
-    shorter = write_recording(tmp_path / 'shorter', 1_500, seed=2, realtime=False)
+
+
+@pytest.mark.long
+def test_if_one_recording_is_shorter_then_the_comparison_is_the_whole_arrays(
+        recordings, tmp_path):
+    """Recordings of different lengths (and numbers), read side by side in blocks, either
+    way round: first_divergence of the whole arrays."""
+    bag = recordings['lockstep']
+    old = load_signals(bag)
+    shorter = write_recording(tmp_path / 'shorter', 2_001, seed=2, realtime=False,
+                              cut_at=1_500)
     expected = first_divergence(old, load_signals(shorter))
+    assert 1_500 <= expected.step < 2_001        # equal up to where the shorter one ends
     assert compare_recordings(bag, shorter, block_rows=1000) == expected
     assert compare_recordings(shorter, bag, block_rows=1000) == first_divergence(
         load_signals(shorter), old)
