@@ -21,7 +21,7 @@ from pos_common.topic_names import (COMMAND, CONTROLLER_SAMPLES, DIAGNOSTICS, ME
 from pos_recording.bag import BagReader
 
 __all__ = ['BLOCK_ROWS', 'Block', 'Table', 'RecordingSignals', 'read_signals', 'signal_blocks',
-           'StepJoin', 'foreign_messages']
+           'StepJoin', 'foreign_messages', 'message_signals']
 
 
 BLOCK_ROWS = 8192
@@ -329,6 +329,18 @@ def _status(signals: RecordingSignals, m) -> None:
 _READERS = {PLANT_SAMPLES: _plant_samples, CONTROLLER_SAMPLES: _controller_samples,
             TRUTH: _truth, MEASUREMENT: _measurement, COMMAND: _command,
             DIAGNOSTICS: _diagnostics, REFERENCE: _reference, STATUS: _status}
+
+
+def message_signals(topic: str, message) -> 'RecordingSignals':
+    """The per-step signals of one message of ``topic`` (a sample block, a per-step message,
+    a reference chunk, a status), decoded as :func:`read_signals` decodes it from a bag: a
+    block seen live reads as the same block read back (the live bridge's view)."""
+    signals = RecordingSignals()
+    _READERS[topic](signals, message)
+    for table in (signals.truth, signals.measurement, signals.command, signals.diagnostics,
+                  signals.reference, signals.deadline):
+        table.finish()
+    return signals
 
 
 def foreign_messages(other_token: Dict[str, int], without_token: Dict[str, int],

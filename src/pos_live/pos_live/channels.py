@@ -180,12 +180,7 @@ def block_signals(topic: str, message) -> 'recording_signals.RecordingSignals':
     """The per-step signals of one message of ``topic`` (:data:`BLOCK_TOPICS`), decoded
     by the recording's own readers (:mod:`pos_analysis.signals`), so a block seen live
     reads as the same block read from the bag."""
-    signals = recording_signals.RecordingSignals()
-    recording_signals._READERS[topic](signals, message)
-    for table in (signals.truth, signals.measurement, signals.command, signals.diagnostics,
-                  signals.reference, signals.deadline):
-        table.finish()
-    return signals
+    return recording_signals.message_signals(topic, message)
 
 
 class LiveFrames:
