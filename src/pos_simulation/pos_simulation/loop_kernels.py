@@ -11,6 +11,13 @@ Every loop applies the safety step (:func:`pos_controller.safety.safety_advance`
 and before the plant: the stage gets the law's drive bit for bit until it trips, then the
 safe ramp; the loop returns after the step at which the ramp reached 0 V, with the steps
 done.
+
+The loops themselves are compiled without numba's reference counting (``_nrt=False``; they
+allocate nothing: their few buffers come from the entry that calls them). With it, every
+array or view that the inlined steps keep across a branch or a loop costs an
+``NRT_incref``/``NRT_decref`` call pair per step that LLVM cannot remove (the supervised
+loop's machine code had about a thousand indirect calls, nearly all of them those); the
+arrays are the caller's and outlive the call, so counting their references buys nothing.
 """
 
 import numpy as np
@@ -43,14 +50,21 @@ def drive_step(k, measured, u, safety, applied, u_out, plant):
     return done
 
 
+_LOOP = dict(cache=True, nogil=True, error_model='numpy', _nrt=False)
+"""The loops' compile options: no reference counting (module docstring)."""
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def run_pid(steps, reference, law_state, truth, measured, u_out, plant, safety):
     """``steps`` steps of the PID on the plant; truth, measured, u_out (steps, 2) (u_out
     the drive applied). Returns the steps done (fewer once the safe ramp is done)."""
-    u = np.empty(2)
-    applied = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(6)
+    return _pid_loop(steps, reference, law_state, truth, measured, u_out, plant, safety,
+                     np.empty(2), np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(6))
+
+
+@njit(**_LOOP)
+def _pid_loop(steps, reference, law_state, truth, measured, u_out, plant, safety, u, applied,
+              saturated, terms):
     for k in range(steps):
         record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
@@ -63,8 +77,13 @@ def run_pid(steps, reference, law_state, truth, measured, u_out, plant, safety):
 def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
                   plant, safety):
     """``steps`` steps of u = clip(K r(k+1)) on the plant. Returns the steps done."""
-    u = np.empty(2)
-    applied = np.empty(2)
+    return _open_loop(steps, reference, gains, limit, truth, measured, u_out, plant, safety,
+                      np.empty(2), np.empty(2))
+
+
+@njit(**_LOOP)
+def _open_loop(steps, reference, gains, limit, truth, measured, u_out, plant, safety, u,
+               applied):
     for k in range(steps):
         record_step(plant.out, k, truth, measured)
         for axis in range(2):
@@ -82,10 +101,14 @@ def run_supervised(start, steps, reference, truth, measured, u_out, law_state, p
     says which), or the safe ramp is done (``safety.status``), with the next step's index
     (the caller reports it and decides the hand-over, then goes on); ``steps`` when it ran
     to the end."""
-    u = np.empty(2)
-    applied = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(10)
+    return _supervised_loop(start, steps, reference, truth, measured, u_out, law_state, plant,
+                            safety, np.empty(2), np.empty(2), np.zeros(2, dtype=np.bool_),
+                            np.empty(10))
+
+
+@njit(**_LOOP)
+def _supervised_loop(start, steps, reference, truth, measured, u_out, law_state, plant, safety,
+                     u, applied, saturated, terms):
     counts = law_state.counts[0]
     for k in range(start, steps):
         record_step(plant.out, k, truth, measured)
