@@ -159,10 +159,12 @@ class CompiledStep:
         """:meth:`update` and the safety step (``safety`` a
         :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
         tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
-        from pos_controller.safety import safety_step      # safety imports the laws
         held = self.defence.held(reference_rad, measured_rad, self.events)
         measured = np.asarray(measured_rad, dtype=float)
         if held is not None:
+            # Imported here, not per step (an import costs microseconds): safety imports
+            # the laws.
+            from pos_controller.safety import safety_step
             return held, safety_step(measured, held.u_v, safety, applied)
         tripped = self.safe_law_step(np.asarray(reference_rad, dtype=float), measured,
                                      self.state, self._u, self._saturated, self._terms,
@@ -171,7 +173,7 @@ class CompiledStep:
         return self._output(), tripped
 
     def _output(self) -> 'LawOutput':
-        return self.defence.remember(LawOutput(self._u.copy(), list(self._saturated),
+        return self.defence.remember(LawOutput(self._u.copy(), self._saturated.tolist(),
                                                self._terms.copy()))
 
 

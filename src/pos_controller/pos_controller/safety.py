@@ -243,7 +243,7 @@ def safety_advance(y0, y1, u0, u1, state):
                     state.detector[1], index, last, state.ramp[index])
 
 
-@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+@njit(cache=True, nogil=True, error_model='numpy', inline='always', _nrt=False)
 def safety_step(measured_rad, u_law, state, u_out):
     """One step: y(k) (2,) [rad] and the law's drive u_law (2,) [V] → u_out (2,) [V], the
     law's until tripped, then the ramp. Returns True at the step it trips."""

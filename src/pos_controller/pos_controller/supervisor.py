@@ -177,7 +177,10 @@ input [V]) — a ring —, scratch, and the records ``settings`` (1,), ``params`
 double buffer), ``control`` (1,) and ``counts`` (1,)."""
 
 
-@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+# The entries a node calls every step take no reference counts (``_nrt=False``: they
+# allocate nothing): a call then unboxes its 30-odd arrays without a MemInfo each, 3 µs
+# less per step (and inlined, as in the compiled loops, they take their caller's options).
+@njit(cache=True, nogil=True, error_model='numpy', inline='always', _nrt=False)
 def law_step(reference_rad, measured_rad, state, u, saturated, terms):
     """One step of MVSTC under its guard, with the PID as bumpless fallback: r(k+1), y(k)
     (2,) [rad] → u (2,) [V], saturated (2,), terms (10,) (MVSTC_TERM_LAYOUT then the PID's).
@@ -261,7 +264,7 @@ def law_step(reference_rad, measured_rad, state, u, saturated, terms):
     terms[2], terms[3] = minimum_variance[0], minimum_variance[1]
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', _nrt=False)
 def safe_law_step(reference_rad, measured_rad, state, u, saturated, terms, safety, applied):
     """:func:`law_step` and the safety step in one call (what a node steps): u is the
     law's drive, ``applied`` (2,) [V] the stage's; True at the step the safety step
@@ -270,7 +273,7 @@ def safe_law_step(reference_rad, measured_rad, state, u, saturated, terms, safet
     return safety_step(measured_rad, u, safety, applied)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def fill_estimates(theta, covariance, prediction_error, out):
     """The estimates in ``write_estimates``' layout (pos_controller.law): Θ column after
     column (``theta.T.ravel()``), the covariance's diagonal, its trace added from the first
@@ -343,6 +346,10 @@ class SupervisedController(CompiledStep):
         self.delay = config.measurement_delay_steps
         self.state = supervised_state(config, gains, guard, sample_period_s, law)
         self.counts = self.state.counts[0]        # a view: the kernel's counters by name
+        # What report() reads after every step, as views of their fields (faster to read
+        # than a field of the record).
+        self._switched, self._trip_reason = (self.state.counts['switched'],
+                                             self.state.counts['trip_reason'])
         # The PID's gains as configured (scheduled down at a hand-over, restored when the
         # operator chooses MVSTC again).
         self.configured_gains = tuple(gains)
@@ -415,11 +422,11 @@ class SupervisedController(CompiledStep):
         """After a step of :func:`law_step`: its model switch as an event, and if the guard
         tripped, the hand-over (its rules and events: :func:`hand_over`)."""
         counts = self.counts
-        if counts['switched']:
+        if self._switched[0]:
             self.events.append(('model_switch', switch_text(
                 int(counts['candidate']), float(counts['switch_error_active']),
                 float(counts['switch_error_standby']))))
-        if counts['trip_reason'] != _NO_REASON:
+        if self._trip_reason[0] != _NO_REASON:
             reason = _REASONS[int(counts['trip_reason'])](self.guard, float(counts['trip_value']))
             self.events.extend(hand_over(
                 self, reason, self.state.safe_theta.copy(), self.delay, self.configured_gains,

@@ -222,7 +222,9 @@ def _observe(x, c, c_rate, ring, tone_amplitude, tone_frequency, tone_phase, sen
         measured[axis] = math.asin(min(max(ratio, -1.0), 1.0))
 
 
-@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+# Called from Python every step (StagePlant.advance): no reference counts (``_nrt=False``;
+# it allocates nothing), so its call unboxes the state's arrays without a MemInfo each.
+@njit(cache=True, nogil=True, error_model='numpy', inline='always', _nrt=False)
 def plant_advance(u_x, u_y, plant):
     """Apply u [V] over one period (step k → k+1), then observe step k+1. A command with
     a non-finite value is rejected: the last valid one is applied (0 V before any).
@@ -313,7 +315,7 @@ def _advance(u_x, u_y, x, ad, bd, bd_late, inputs, swing, hysteresis, thresholds
     n.step += 1
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', _nrt=False)
 def plant_run(u, plant, theta, measured):
     """Apply u (N, 2) [V]; theta, measured (N, 2) [rad]: each step's before its command."""
     o = plant.out[0]

@@ -207,6 +207,10 @@ class StagePlant:
             tone_phase=phases, sensor_noise=np.zeros((0, 4)),
             vibration_noise=np.zeros((0, 2)), settings=settings,
             counts=np.zeros(1, dtype=COUNTS), out=out, scratch=np.zeros(16))
+        # Views of the outputs record, made once: reading a field of a record costs a
+        # microsecond, and a node reads eight of them every step.
+        self._shown = {name: out[name][0] for name in OUTPUTS.names if name != 'loaded'}
+        self._loaded, self._step = out['loaded'], self.state.counts['step']
         self.reserve(1)
         plant_observe(self.state)
 
@@ -225,7 +229,7 @@ class StagePlant:
 
     @property
     def step_index(self) -> int:
-        return int(self.state.counts[0]['step'])
+        return int(self._step[0])
 
     @property
     def rejected_inputs(self) -> int:
@@ -243,13 +247,13 @@ class StagePlant:
 
     def outputs(self) -> PlantOutputs:
         """Truth and measurement at the current step."""
-        out = self.state.out[0]
+        out = self._shown
         return PlantOutputs(
             step=self.step_index, theta_rad=out['theta'].copy(),
             omega_rad_s=out['omega'].copy(), measured_rad=out['measured'].copy(),
             sensor_readings_m=out['readings'].copy(), u_applied_v=out['u_applied'].copy(),
             stack_voltage_v=out['stack_voltage'].copy(),
-            disturbance_rad=out['disturbance'].copy(), antenna_loaded=bool(out['loaded']),
+            disturbance_rad=out['disturbance'].copy(), antenna_loaded=bool(self._loaded[0]),
             u_effective_v=out['u_effective'].copy())
 
     def advance(self, u_v) -> None:

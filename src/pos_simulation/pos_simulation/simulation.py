@@ -76,7 +76,7 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
 
 
 def _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety) -> int:
-    status = safety.status[0]
+    done = safety.status['done']      # a view: cheaper to read every step than the record
     for k in range(len(u)):
         if on_step is not None:
             on_step(k, law)
@@ -84,7 +84,7 @@ def _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety) ->
         truth[k], measured[k] = out.theta_rad, out.measured_rad
         law_and_safety(law, reference[k + 1], measured[k], safety, u[k])
         plant.advance(u[k])
-        if status['done']:
+        if done[0]:
             return k + 1
     return len(u)
 
