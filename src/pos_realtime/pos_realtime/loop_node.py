@@ -57,9 +57,11 @@ from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, pla
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
 from pos_realtime.loop import (PLANT_COLUMNS, TIMING_T0, after_supervised_block, kernel_of,
-                               period_ns, record_for)
+                               paced_empty, period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
                                      parse_pace, section_values)
+from pos_realtime.remote_link import (RemoteLink, load_kernel, loopback_address,
+                                      remote_kernel_of)
 from pos_realtime.seam import SimulatedStage
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -111,6 +113,20 @@ class LoopNode(Node):
         self._schedule = deque(checked_schedule(self.controller_values['retune_schedule'],
                                                CONTROLLER_PARAMETERS, CONTROLLER_PREFIX))
         StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
+        self.remote = self.values['stage'] == 'remote'
+        if self.remote:
+            if self.pace != 1.0:
+                raise ConfigError(f"parameter 'stage' = 'remote': runs at pace realtime only "
+                                  f"(the stage keeps its own clock); pace = "
+                                  f"{self.values['pace']!r}")
+            loopback_address(self.values['remote.host'], self.values['remote.port'])
+            if self.values['bench.empty_loop']:
+                raise ConfigError("parameter 'bench.empty_loop' = True: the empty loop runs "
+                                  "with stage 'simulated' only (it has no stage)")
+            # Loaded (or compiled, on a cache miss) before READY, not in the run.
+            load_kernel(law, StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S,
+                                                     0)).state)
+        self.link = None
         self.outputs = PublisherSet(self)
         self.plant_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
         self.controller_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
@@ -185,7 +201,19 @@ class LoopNode(Node):
         if period != ts or values != self.controller_values:
             law = make_control_law(self.controller_values, ts)
         self.law = law
-        self.stage = SimulatedStage(plant_config(self.plant_values, ts, signal.seed))
+        config = plant_config(self.plant_values, ts, signal.seed)
+        if self.remote:
+            # The stage is the remote process (the same plant, started by the orchestrator);
+            # a plant here only for the record's layout (its hysteresis state's width).
+            self.plant = StagePlant(config)
+            self.link = RemoteLink(
+                (self.values['remote.host'], self.values['remote.port']), ts,
+                sum(width for _, width in PLANT_COLUMNS) + len(self.plant.state.hysteresis),
+                signal.total_steps, self.values['remote.timeout_s'],
+                self.values['remote.max_loss_fraction'], self.values['remote.loss_window_steps'])
+        else:
+            self.stage = SimulatedStage(config)
+            self.plant = self.stage.plant
         self.safety = safety_state_from_values(self.controller_values, ts, closed_loop=True)
         self.total_steps = signal.total_steps
         self.step_period_s = ts
@@ -197,7 +225,7 @@ class LoopNode(Node):
         rows = _RING_BLOCKS * max(self.values['block_steps'], self.plant_values['chunk_steps'],
                                   self.controller_values['chunk_steps'])
         rows = max(1, min(rows, self.total_steps))
-        self.record = record_for(law, self.stage.plant.state, rows, every, -(-rows // every) + 1)
+        self.record = record_for(law, self.plant.state, rows, every, -(-rows // every) + 1)
         self.reference = np.zeros((self.total_steps + 1, 2))
         self._period_ns = period_ns(ts, self.pace)
         self._lateness = np.zeros(self.total_steps, dtype=np.int64)
@@ -205,7 +233,7 @@ class LoopNode(Node):
         self._filled = np.zeros(self.total_steps + 1, dtype=bool)
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {ts:g} s, seed {signal.seed}, pace '
-            f"{self.values['pace']}")
+            f"{self.values['pace']}, stage {self.values['stage']}")
         sys.setswitchinterval(_SWITCH_INTERVAL_S)
         self._start_ns = monotonic_ns()
         self._thread = threading.Thread(target=self._run_loop, name='pos_loop', daemon=True)
@@ -293,7 +321,7 @@ class LoopNode(Node):
     def _plant_message(self, start: int, stop: int) -> PlantSamples:
         rows = self.record.plant[np.arange(start, stop) % len(self.record.plant)]
         message = plant_samples_message(rows, _PLANT_SLICES, start, self.step_period_s,
-                                        self.run_token, self.stage.plant.hysteresis_layout,
+                                        self.run_token, self.plant.hysteresis_layout,
                                         SENSOR_LAYOUT)
         if self._period_ns:
             message.lateness_ns = self._lateness[start:stop].tolist()
@@ -301,7 +329,7 @@ class LoopNode(Node):
         for offset, now_loaded in enumerate(message.antenna_loaded):
             if self._was_loaded is not None and now_loaded != self._was_loaded:
                 self.events.report(start + offset, 'antenna_load_switch', load_switch_text(
-                    start + offset, self.stage.plant.config.antenna.loaded_frequency_hz))
+                    start + offset, self.plant.config.antenna.loaded_frequency_hz))
             self._was_loaded = now_loaded
         self.rejections.fill(message)
         return message
@@ -351,6 +379,8 @@ class LoopNode(Node):
             with self._lock:
                 self._failure = f'the loop stopped: {type(error).__name__}: {error}'
         finally:
+            if self.link is not None:
+                self.link.close()
             with self._lock:
                 self._loop_over = True
 
@@ -381,28 +411,52 @@ class LoopNode(Node):
         block = values['block_steps']
         period, lateness, missed = self._period_ns, self._lateness, self._missed
         law, stage, safety, record = self.law, self.stage, self.safety, self.record
-        kernel, supervised = kernel_of(law)
+        link = self.link
         truth, measured, u = (np.empty((total, 2)) for _ in range(3))
+        timing = np.zeros(3, dtype=np.int64)
+        if values['bench.empty_loop']:
+            supervised = False
+
+            def run_block(start, stop):
+                return paced_empty(start, stop, timing, lateness, missed)
+        elif link is None:
+            kernel, supervised = kernel_of(law)
+
+            def run_block(start, stop):
+                return kernel(start, stop, timing, self.reference, law.state, truth,
+                              measured, u, lateness, missed, stage.kernel_state(stop - start),
+                              safety, record)
+        else:
+            kernel, supervised = remote_kernel_of(law)
+            link_state = (link.link, link.words, link.floats, link.command, link.fcommand,
+                          link.sent_cum)
+
+            def run_block(start, stop):
+                return kernel(start, stop, *link_state, self.reference, law.state, truth,
+                              measured, u, lateness, missed, safety, record)
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
         # The kernel loaded from numba's cache before any deadline (a zero-step call): the
         # first call of a process types it and loads it, which takes 0.1-1 s.
-        kernel(0, 0, np.zeros(3, dtype=np.int64), self.reference, law.state, truth, measured,
-               u, lateness, missed, stage.kernel_state(0), safety, record)
+        run_block(0, 0)
         # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
         # blocks are cut to the reference in.
         first = min(total, 1) + 1
         while self._available < first and not self._stop.is_set():
             self._wake.wait(_DRY_WAIT_S)
             self._wake.clear()
-        timing = np.array([monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS], dtype=np.int64)
+        if link is None:
+            timing[:] = monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS
+        else:
+            # The stage's clock starts at the hello: step k's deadline is its t0 + k Ts.
+            timing[:] = link.start(values['start_timeout_s']), period, 0
         self.get_logger().info(f'the reference is in: step 0 at t0 = {int(timing[0])} ns '
                                f'(CLOCK_MONOTONIC), period {period} ns')
         hold_steps = int(round(values['reference_hold_s'] / ts))
         max_in_row = values['max_missed_in_row']
         status = safety.status[0]
-        done, dry_since, missed_run = 0, None, 0
+        done, dry_since, missed_run, link_noted = 0, None, 0, False
         stall_at = values['fault_injection.stall_at_step']
         while done < total and not status['done'] and not self._stop.is_set():
             self._apply_changes(done)
@@ -454,10 +508,11 @@ class LoopNode(Node):
                 self._wake.wait(_DRY_WAIT_S)
                 self._wake.clear()
             stop = max(done + 1, min(stop, behind + ring))
-            plant = stage.kernel_state(stop - done)
             start = done
-            done = kernel(start, stop, timing, self.reference, law.state, truth, measured, u,
-                          lateness, missed, plant, safety, record)
+            done = run_block(start, stop)
+            if link is not None and link.lost and not link_noted:
+                link_noted = True
+                self._note(done - 1, 'link_lost', link.lost_text(), SEVERITY_WARNING)
             if supervised:
                 after_supervised_block(law, done, record)
             for code, text in law.take_events():

@@ -8,8 +8,9 @@ came, and sends the sample of step k (its measured tilt) to the client. Woken la
 several periods (a loaded machine), it advances by each of them, holding the drive, and
 sends the newest sample only. Between boundaries
 it blocks on receive with a timeout up to the next boundary (``select``, µs resolution; no
-busy polling). Its link watchdog arms at the first command: no command for
-``link_timeout_s`` → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
+busy polling). Its link watchdog arms at the first command: a sample sent and no command
+come for ``link_timeout_s`` after it (the stage's own stalls do not count: it sent nothing
+meanwhile) → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
 (latched: later commands are counted, not applied), as a drive that lost its master does.
 
 The client (:class:`RemoteStageClient`, a :class:`~pos_realtime.seam.Stage`) reads the
@@ -18,19 +19,26 @@ it (:func:`run_remote`) runs the law's own step from Python each period (``law.u
 the loop is paced by the stage's samples, as a hardware-timed single-point DAQ paces its
 reader.
 
-Packets (little-endian): a hello (the client's address), commands (step, u_x, u_y [V]) and
-samples (step, its deadline [ns, CLOCK_MONOTONIC of this machine], measured and true tilt
-[rad], the held drive [V], counters). Loopback only, unless ``--allow-non-loopback``.
+Packets (little-endian, every field 8-byte aligned so that compiled code reads them as
+int64 / float64 words: :mod:`pos_realtime.remote_link`): a hello (the client's address),
+commands (step, u_x, u_y [V]) and samples (step, its deadline [ns, CLOCK_MONOTONIC of this
+machine], measured and true tilt [rad], the held drive [V], counters, then the stage's
+recorded row of that step: :data:`pos_plant_sim.kernels.RECORDED_OUTPUTS` and the stacks'
+hysteresis state, as the plant node records it — a simulator's privilege; a real DAQ sends
+its readings only). Loopback only, unless ``--allow-non-loopback``.
 
 Fault injection, for tests: ``--delay-ms`` delays the samples of ``--delay-steps`` steps from
 ``--delay-at-step`` on; ``--drop-fraction`` drops that fraction of received commands
 (a seeded draw per command: ``--fault-seed``); ``--die-at-step`` ends the process there
 abruptly (exit status 3, no report), as a crash would.
 
-On ending (``--steps`` done, SIGTERM or SIGINT) the stage writes ``--report`` (an ``.npz``:
-per step k the drive held over the period before it (applied to reach step k), truth and
-measured tilt, the stage's own wake-up lateness, the commands applied so far
-(``commands_so_far``); the counters and the watchdog's step) and one line to stdout.
+On SIGTERM or SIGINT the stage first ramps its held drive to 0 V at ``ramp_v_per_s`` (as
+its watchdog does; the step it began is ``stop_step``), then ends: a stage is never left
+driven when its process is stopped. On ending (``--steps`` done, or stopped) the stage
+writes ``--report`` (an ``.npz``: per step k the drive held over the period before it
+(applied to reach step k), truth and measured tilt, the stage's own wake-up lateness, the
+commands applied so far (``commands_so_far``); the counters, the watchdog's step and the
+stop's) and one line to stdout.
 """
 
 import argparse
@@ -52,23 +60,52 @@ from typing import Optional, Sequence, Tuple
 import numpy as np
 
 from pos_common.errors import ConfigError
+from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config, plant_config_from_file
 from pos_realtime.clock import set_timer_slack_ns
 from pos_realtime.seam import Stage, StageLimits
 
 __all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost', 'run_remote',
-           'RemoteRun', 'HELLO', 'COMMAND', 'SAMPLE', 'DIE_STATUS', 'main']
+           'RemoteRun', 'HELLO', 'COMMAND', 'SAMPLE', 'SAMPLE_WORDS', 'DIE_STATUS', 'main',
+           'plant_row', 'STAGE_OPTION_NAMES']
 
 HELLO = struct.Struct('<4s')
-COMMAND = struct.Struct('<4sqdd')
-"""b'PCMD', the step the command answers, u_x, u_y [V]."""
-SAMPLE = struct.Struct('<4sqqddddddqqqq')
-"""b'PSMP', step, its deadline [ns], measured x, y, truth x, y [rad], held drive x, y [V],
-commands applied, commands dropped, commands late, watchdog step (−1: not tripped)."""
+COMMAND = struct.Struct('<4s4xqdd')
+"""b'PCMD' (and 4 bytes of padding), the step the command answers, u_x, u_y [V]."""
+SAMPLE = struct.Struct('<4s4xqqddddddqqqqq')
+"""b'PSMP' (and 4 bytes of padding), step, its deadline [ns], measured x, y, truth x, y
+[rad], held drive x, y [V], commands received, commands dropped (fault injection), commands
+late, the highest step a received command answered (−1: none), watchdog step (−1: not
+tripped); the stage's recorded row follows (float64 each, :func:`plant_row`)."""
+SAMPLE_WORDS = SAMPLE.size // 8
+"""8-byte words of a sample before its recorded row."""
 _HELLO, _COMMAND, _SAMPLE = b'PHEL', b'PCMD', b'PSMP'
 DIE_STATUS = 3
 """Exit status of ``--die-at-step``."""
+
+
+def plant_row(out, hysteresis: np.ndarray) -> np.ndarray:
+    """The recorded row of a step (:data:`pos_plant_sim.kernels.RECORDED_OUTPUTS` of the
+    plant's output record ``out``, then the hysteresis state), as the paced loop records it
+    (:func:`pos_realtime.loop._record_plant`)."""
+    return np.concatenate([np.ravel(out[name]).astype(float) for name, _ in RECORDED_OUTPUTS]
+                          + [np.asarray(hysteresis, dtype=float)])
+
+
+class _RowWriter:
+    """:func:`plant_row` of a plant's current step as bytes, fast enough for every period
+    (views of its output record taken once: 4 µs a row instead of 40)."""
+
+    def __init__(self, plant: StagePlant):
+        out = plant.state.out
+        self._views = [out[name].reshape(-1) for name, _ in RECORDED_OUTPUTS]
+        self._views.append(plant.state.hysteresis)
+        self._row = np.empty(sum(len(v) for v in self._views))
+
+    def __call__(self) -> bytes:
+        np.concatenate(self._views, out=self._row, casting='unsafe')
+        return self._row.tobytes()
 
 
 class LinkLost(TimeoutError):
@@ -105,26 +142,34 @@ class StageOptions:
                 raise ConfigError(f'{name} = {getattr(self, name)!r}: must be {allowed}')
 
 
+STAGE_OPTION_NAMES = tuple(StageOptions.__dataclass_fields__)
+"""The options' names (the command line's ``--<name with dashes>``)."""
+
+
 class RemoteStageServer:
     """The stage's side: ``config``'s simulated stage behind ``sock`` (bound, blocking
     mode off), on its own clock (:class:`StageOptions`)."""
 
     def __init__(self, config: PlantConfig, sock: socket.socket, options: StageOptions):
         self.plant, self.sock, self.options = StagePlant(config), sock, options
+        self._row = _RowWriter(self.plant)
         self.u_limit_v = float(config.drive.u_limit_v)
         self.client: Optional[Tuple[str, int]] = None
         self.drive = np.zeros(2)
         self.commands = self.dropped = self.late = 0
+        self.answered = -1
         self.watchdog_step = -1
-        self._last_command_ns: Optional[int] = None
+        self._armed = False                 # a command has come
+        self._unanswered_ns: Optional[int] = None   # a sample sent then, none answered since
         self._rng = np.random.default_rng(options.fault_seed)
         self._delayed: deque = deque()
         self._stop = False
+        self.stop_step = -1
         self.step = 0
         self.t0_ns = 0
 
     def stop(self, *_):
-        """End at the next boundary (a signal handler)."""
+        """Ramp the drive to 0 V, then end (a signal handler)."""
         self._stop = True
 
     def run(self):
@@ -139,7 +184,7 @@ class RemoteStageServer:
                 self._drain(0)
         self.t0_ns = time.monotonic_ns() + period
         end = o.steps if o.steps else math.inf
-        while not self._stop and self.step < end:
+        while self.step < end and not (self._stop and not self.drive.any()):
             k = self.step
             deadline = self.t0_ns + k * period
             self._receive_until(deadline, k)
@@ -195,27 +240,34 @@ class RemoteStageServer:
             return
         self.client = address
         self.commands += 1
+        self.answered = max(self.answered, answers)
+        self._armed, self._unanswered_ns = True, None
         if answers < step - 1:      # the answer to a step before the one ending now
             self.late += 1
-        if self.watchdog_step >= 0 or not (math.isfinite(u_x) and math.isfinite(u_y)):
-            return                  # latched at 0 V; a non-finite command is not applied
-        self._last_command_ns = time.monotonic_ns()
+        if (self.watchdog_step >= 0 or self._stop
+                or not (math.isfinite(u_x) and math.isfinite(u_y))):
+            return      # latched at 0 V (or stopping); a non-finite command is not applied
         self.drive[:] = (min(max(u_x, -self.u_limit_v), self.u_limit_v),
                          min(max(u_y, -self.u_limit_v), self.u_limit_v))
 
     def _watchdog(self, now_ns: int, period_s: float, step: int) -> None:
         o = self.options
-        if (self.watchdog_step < 0 and self._last_command_ns is not None
-                and now_ns - self._last_command_ns > o.link_timeout_s * 1e9):
+        # The time a sample has waited for an answer, not the time since the last command:
+        # a stage that was itself preempted for longer than the timeout sent nothing that
+        # could be answered meanwhile, and must not trip for its own stall.
+        if (self.watchdog_step < 0 and self._armed and self._unanswered_ns is not None
+                and now_ns - self._unanswered_ns > o.link_timeout_s * 1e9):
             self.watchdog_step = step
-        if self.watchdog_step >= 0:
+        if self._stop and self.stop_step < 0:
+            self.stop_step = step
+        if self.watchdog_step >= 0 or self.stop_step >= 0:
             change = o.ramp_v_per_s * period_s
             self.drive -= np.clip(self.drive, -change, change)
 
     def _send_sample(self, step: int, deadline: int, out) -> None:
         packet = SAMPLE.pack(_SAMPLE, step, deadline, *out['measured'], *out['theta'],
                              *self.drive, self.commands, self.dropped, self.late,
-                             self.watchdog_step)
+                             self.answered, self.watchdog_step) + self._row()
         o = self.options
         if o.delay_ms > 0 and o.delay_at_step <= step < o.delay_at_step + o.delay_steps:
             self._delayed.append((time.monotonic_ns() + int(o.delay_ms * 1e6), packet))
@@ -226,6 +278,8 @@ class RemoteStageServer:
 
     def _transmit(self, packet: bytes) -> None:
         if self.client is not None:
+            if self._unanswered_ns is None:
+                self._unanswered_ns = time.monotonic_ns()
             try:
                 self.sock.sendto(packet, self.client)
             except OSError:         # the client is gone (ICMP unreachable): keep time
@@ -256,6 +310,7 @@ class _Record:
         result = {name: a[:self.rows].copy() for name, a in self.arrays.items()}
         result.update(steps=self.rows, commands=server.commands, dropped=server.dropped,
                       late=server.late, watchdog_step=server.watchdog_step,
+                      stop_step=server.stop_step,
                       t0_ns=server.t0_ns, period_s=server.options.period_s)
         return result
 
@@ -308,11 +363,11 @@ class RemoteStageClient(Stage):
         newest = None
         while True:
             try:
-                packet = self.sock.recv(SAMPLE.size + 1)
+                packet = self.sock.recv(65536)
             except (BlockingIOError, ConnectionRefusedError):
                 return newest
-            if len(packet) == SAMPLE.size and packet[:4] == _SAMPLE:
-                sample = SAMPLE.unpack(packet)
+            if len(packet) >= SAMPLE.size and packet[:4] == _SAMPLE:
+                sample = SAMPLE.unpack_from(packet)
                 if sample[1] > self.step and (newest is None or sample[1] > newest[1]):
                     newest = sample
 
@@ -387,8 +442,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument('--plant-params', type=Path, help='plant params file (default: defaults)')
     p.add_argument('--seed', type=int, default=0, help="the plant's seed")
     defaults = StageOptions()
-    for name in ('period_s', 'steps', 'link_timeout_s', 'ramp_v_per_s', 'delay_ms',
-                 'delay_at_step', 'delay_steps', 'drop_fraction', 'fault_seed', 'die_at_step'):
+    for name in STAGE_OPTION_NAMES:
         value = getattr(defaults, name)
         p.add_argument('--' + name.replace('_', '-'), type=type(value), default=value)
     p.add_argument('--report', type=Path, help='write the record here (.npz) on ending')
@@ -425,9 +479,8 @@ def _write_report(path: Path, record) -> None:
 def main(argv: Optional[Sequence[str]] = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        options = StageOptions(**{name: getattr(args, name) for name in (
-            'period_s', 'steps', 'link_timeout_s', 'ramp_v_per_s', 'delay_ms', 'delay_at_step',
-            'delay_steps', 'drop_fraction', 'fault_seed', 'die_at_step')})
+        options = StageOptions(**{name: getattr(args, name)
+                                  for name in STAGE_OPTION_NAMES})
         if args.plant_params is not None:
             config = plant_config_from_file(args.plant_params, options.period_s, args.seed)
         else:
@@ -439,6 +492,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f'remote_stage: {error}', file=sys.stderr)
         return 2
     server = RemoteStageServer(config, sock, options)
+    # The plant's compiled step loaded (compiled on a cache miss) before the clock can
+    # start, on a plant of its own: the first steps are not late by it.
+    warm = StagePlant(config)
+    warm.advance(np.zeros(2))
+    _RowWriter(warm)()
     signal.signal(signal.SIGTERM, server.stop)
     signal.signal(signal.SIGINT, server.stop)
     set_timer_slack_ns(1)
@@ -450,7 +508,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         _write_report(args.report, record)
     print(f"remote_stage: {record['steps']} steps, {record['commands']} commands applied, "
           f"{record['dropped']} dropped, {record['late']} late, watchdog at step "
-          f"{record['watchdog_step']}", flush=True)
+          f"{record['watchdog_step']}, stopped at step {record['stop_step']}", flush=True)
     return 0
 
 
