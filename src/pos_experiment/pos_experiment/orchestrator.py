@@ -47,7 +47,8 @@ from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, format_summary, load_run, summarize
 
 __all__ = ['InterruptSignals', 'INTERRUPTED', 'Orchestrator', 'RunResult', 'resolve_executable',
-           'dump_params_file', 'signals_deferred', 'STOP_SIGNALS', 'realtime_config']
+           'dump_params_file', 'signals_deferred', 'STOP_SIGNALS', 'realtime_config',
+           'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE']
 
 INTERRUPTED = 'interrupted by the user'
 """The failure of a run stopped by SIGINT (Ctrl-C) or SIGTERM (the nodes are stopped, the
@@ -245,6 +246,65 @@ def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
     return replace(config, nodes=nodes)
 
 
+REMOTE_STAGE_ROLE = 'remote_stage'
+"""The remote stage process's name in the run directory's logs (``remote_stage.log``, its
+``--report`` ``remote_stage.npz``)."""
+_STAGE_START_TIMEOUT_S = 60.0
+"""Wall time the remote stage may take to say where it listens [s]."""
+
+
+@dataclass(frozen=True)
+class RemoteStagePlan:
+    """The remote stage the loop node drives (its ``stage`` parameter 'remote'): the plant's
+    values as the loop node has them (``plant.*``, so both run the same plant), the stage's
+    options (``remote.stage.*``: :class:`pos_realtime.remote_stage.StageOptions`) and the
+    run's seed."""
+
+    plant_values: Dict[str, object]
+    options: object
+    seed: int
+
+    def command(self, executable: Path, plant_params: Path, report: Path) -> List[str]:
+        """The stage process's command line (on 127.0.0.1, any free port: it says which)."""
+        from pos_realtime.remote_stage import STAGE_OPTION_NAMES
+        command = [str(executable), '--host', '127.0.0.1', '--port', '0', '--seed',
+                   str(self.seed), '--plant-params', str(plant_params), '--report',
+                   str(report)]
+        for name in STAGE_OPTION_NAMES:
+            command += ['--' + name.replace('_', '-'), repr(getattr(self.options, name))]
+        return command
+
+    def watchdog_s(self, drive_limit_v: float) -> float:
+        """How long the stage's own watchdog takes from the last command to 0 V [s]."""
+        return self.options.link_timeout_s + drive_limit_v / self.options.ramp_v_per_s
+
+
+def remote_stage_plan(config: ExperimentConfig) -> Optional[RemoteStagePlan]:
+    """The remote stage of a real-time experiment (:func:`realtime_config`'s) whose loop
+    node's ``stage`` is 'remote', or None.
+
+    Raises
+    ------
+    ExperimentConfigError
+        A remote stage at pace max, or a stage option it refuses.
+    """
+    from pos_common.param_spec import params_file_values
+    from pos_realtime.parameters import (PARAMETERS as LOOP_PARAMETERS, PLANT_PREFIX,
+                                         section_values, stage_options)
+    loop = config.nodes.get(LOOP_ROLE)
+    if loop is None:
+        return None
+    try:
+        values = params_file_values(list(loop.params_files), loop.fully_qualified_name,
+                                    LOOP_PARAMETERS, loop.parameters)
+        if values['stage'] != 'remote':
+            return None
+        options = stage_options(values, config.sample_period_s)
+    except ConfigError as error:
+        raise ExperimentConfigError(f'{config.source_path}: {error}') from None
+    return RemoteStagePlan(section_values(PLANT_PREFIX, values), options, config.seed)
+
+
 def _run_token(config: ExperimentConfig) -> int:
     """The run's token: ``POS_RUN_TOKEN`` from the environment if set (external nodes were
     started with it), else a fresh random one.
@@ -288,6 +348,9 @@ class Orchestrator:
         self.progress = progress
         self.plots = plots
         self.processes: List[NodeProcess] = []
+        self.remote = remote_stage_plan(config) if config.pace is not None else None
+        self.stage: Optional[NodeProcess] = None     # the remote stage, not a node
+        self.stage_port = 0
         self.run_token = 0          # the run's token (POS_RUN_TOKEN), drawn when it starts
         _run_token(config)          # an external node without a token: refused here, at once
         self.executables = {role: resolve_executable(spec.package, spec.executable)
@@ -333,6 +396,8 @@ class Orchestrator:
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
         command = [str(self.executables[role]), '--ros-args', '-r', f'__node:={name}']
+        if role == LOOP_ROLE and self.stage_port:
+            overrides['remote.port'] = self.stage_port
         if self.config.namespace:
             command += ['-r', f'__ns:={self.config.namespace}']
         for params_file in spec.params_files:
@@ -343,6 +408,53 @@ class Orchestrator:
                 {spec.fully_qualified_name: {'ros__parameters': overrides}}), encoding='utf-8')
             command += ['--params-file', str(path)]
         return command
+
+    # -- the remote stage ------------------------------------------------------------------
+    def _start_stage(self, run_dir: Path, run_token: int) -> None:
+        """Start the remote stage (before the nodes: the loop node is told its port) and
+        wait until it says where it listens.
+
+        Raises
+        ------
+        ExperimentFailed
+            It exits or does not say within its start-up timeout.
+        """
+        logs = run_dir / 'logs'
+        plant_params = logs / f'{REMOTE_STAGE_ROLE}.plant.yaml'
+        plant_params.write_text(dump_params_file(
+            {'/**': {'ros__parameters': dict(self.remote.plant_values)}}), encoding='utf-8')
+        command = self.remote.command(resolve_executable('pos_realtime', 'remote_stage'),
+                                      plant_params, logs / f'{REMOTE_STAGE_ROLE}.npz')
+        log = logs / f'{REMOTE_STAGE_ROLE}.log'
+        with signals_deferred(block=False):
+            self.stage = NodeProcess(REMOTE_STAGE_ROLE, command, log,
+                                     environment={**os.environ,
+                                                  RUN_TOKEN_VARIABLE: str(run_token)})
+        deadline = time.monotonic() + _STAGE_START_TIMEOUT_S
+        marker = 'remote_stage: listening on '
+        while time.monotonic() < deadline:
+            text = log.read_text(errors='replace')
+            if marker in text:
+                self.stage_port = int(text.split(marker, 1)[1].split()[0].rsplit(':', 1)[1])
+                return
+            code = self.stage.poll()
+            if code is not None:
+                raise ExperimentFailed(f'the remote stage exited with code {code}: '
+                                       f'{last_error_line(log)}')
+            time.sleep(0.02)
+        raise ExperimentFailed(f'the remote stage did not say where it listens within '
+                               f'{_STAGE_START_TIMEOUT_S:g} s (log: {log})')
+
+    def _stop_stage(self) -> None:
+        """Stop the remote stage after the nodes: first the time its own watchdog takes
+        from the loop's last command to 0 V (as a stage whose host is gone does), then
+        SIGTERM (it ramps whatever drive it still holds to 0 V, writes its report, ends)."""
+        if self.stage is None:
+            return
+        if self.stage.poll() is None:
+            drive_limit = float(self.remote.plant_values['u_limit_v'])
+            time.sleep(self.remote.watchdog_s(drive_limit) + 0.1)
+        stop_together([self.stage])
 
     # -- run -------------------------------------------------------------------------------
     def run(self) -> RunResult:
@@ -357,6 +469,8 @@ class Orchestrator:
         monitor = None
         started = False
         try:
+            if self.remote is not None:
+                self._start_stage(run_dir, run_token)
             for role in ('recorder', *[r for r in self.config.nodes if r != 'recorder']):
                 if self.config.nodes[role].external:
                     continue
@@ -386,6 +500,7 @@ class Orchestrator:
                 recorder = [p for p in self.processes if p.role == 'recorder']
                 codes = {**stop_together(recorder),
                          **stop_together([p for p in self.processes if p.role != 'recorder'])}
+                self._stop_stage()
                 usage = {}
                 if monitor is not None:
                     usage = monitor.usage()

@@ -59,7 +59,7 @@ from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
 from pos_realtime.loop import (PLANT_COLUMNS, TIMING_T0, after_supervised_block, kernel_of,
                                paced_empty, period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
-                                     parse_pace, section_values)
+                                     parse_pace, section_values, stage_options)
 from pos_realtime.remote_link import (RemoteLink, load_kernel, loopback_address,
                                       remote_kernel_of)
 from pos_realtime.seam import SimulatedStage
@@ -115,10 +115,7 @@ class LoopNode(Node):
         StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
         self.remote = self.values['stage'] == 'remote'
         if self.remote:
-            if self.pace != 1.0:
-                raise ConfigError(f"parameter 'stage' = 'remote': runs at pace realtime only "
-                                  f"(the stage keeps its own clock); pace = "
-                                  f"{self.values['pace']!r}")
+            stage_options(self.values, _VALIDATION_PERIOD_S)    # not at pace max
             loopback_address(self.values['remote.host'], self.values['remote.port'])
             if self.values['bench.empty_loop']:
                 raise ConfigError("parameter 'bench.empty_loop' = True: the empty loop runs "
@@ -207,7 +204,7 @@ class LoopNode(Node):
             # a plant here only for the record's layout (its hysteresis state's width).
             self.plant = StagePlant(config)
             self.link = RemoteLink(
-                (self.values['remote.host'], self.values['remote.port']), ts,
+                (self.values['remote.host'], self.values['remote.port']), ts / self.pace,
                 sum(width for _, width in PLANT_COLUMNS) + len(self.plant.state.hysteresis),
                 signal.total_steps, self.values['remote.timeout_s'],
                 self.values['remote.max_loss_fraction'], self.values['remote.loss_window_steps'])

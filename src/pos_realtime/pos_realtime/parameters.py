@@ -110,8 +110,8 @@ LOOP_PARAMETERS = SpecTable((
               'Fault injection (tests): how long the stall lasts [s]', 0.0, 60.0),
     ParamSpec('stage', 'simulated',
               "The stage: 'simulated' (the plant in this process) or 'remote' (the "
-              'remote_stage process over UDP on 127.0.0.1, on its own clock; pace realtime '
-              'only)', choices=STAGE_KINDS),
+              'remote_stage process over UDP on 127.0.0.1, on its own clock at the pace; not '
+              "at pace 'max')", choices=STAGE_KINDS),
     ParamSpec('remote.host', '127.0.0.1', "The remote stage's address (loopback only)"),
     ParamSpec('remote.port', 0, "The remote stage's UDP port (the orchestrator sets it to "
               "the port the stage it starts listens on); 0 = none [-]", 0, 65535),
@@ -174,12 +174,17 @@ def section_values(prefix: str, values: Mapping[str, Any]) -> Dict[str, Any]:
 
 
 def stage_options(values: Mapping[str, Any], period_s: float) -> StageOptions:
-    """The remote stage's options of the loop node's values (``remote.stage.*``) at the
-    period ``period_s`` [s], run until stopped.
+    """The remote stage's options of the loop node's values (``remote.stage.*``, and its
+    ``pace``) at Ts = ``period_s`` [s], run until stopped.
 
     Raises
     ------
     ConfigError
-        A value the stage refuses (one line naming it).
+        Pace max (the stage keeps a clock), or a value the stage refuses (one line naming
+        it).
     """
-    return StageOptions(period_s=period_s, **section_values(STAGE_PREFIX, values))
+    pace = parse_pace(values['pace'])
+    if pace == 'max':
+        raise ConfigError("parameter 'stage' = 'remote': runs at a pace ('realtime' or a "
+                          "factor), not 'max' (the stage keeps its own clock)")
+    return StageOptions(period_s=period_s, pace=pace, **section_values(STAGE_PREFIX, values))

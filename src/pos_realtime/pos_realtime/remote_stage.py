@@ -1,16 +1,17 @@
 """The remote stage: the simulated stage in its own process, on its own clock, over UDP.
 
-Like a DAQ box or an EtherCAT drive, the stage (``remote_stage``, :class:`RemoteStageServer`)
-keeps time itself, from the moment its host (the client) says hello, as a DAQ task is
-started by its host: at every period boundary t0 + k·Ts it applies the drive it holds (the
-last command received), advances the simulated stage one step whether or not a command
-came, and sends the sample of step k (its measured tilt) to the client. Woken late by
-several periods (a loaded machine), it advances by each of them, holding the drive, and
-sends the newest sample only. Between boundaries
-it blocks on receive with a timeout up to the next boundary (``select``, µs resolution; no
-busy polling). Its link watchdog arms at the first command: a sample sent and no command
-come for ``link_timeout_s`` after it (the stage's own stalls do not count: it sent nothing
-meanwhile) → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
+Like a DAQ box or an EtherCAT drive, the stage (``remote_stage``,
+:class:`RemoteStageServer`) keeps time itself (a period of Ts / ``--pace`` of wall time:
+``--pace 0.1`` runs ten times slower than real time, the simulated stage's Ts unchanged),
+from the moment its host (the client) says hello, as a DAQ task is started by its host: at
+every period boundary t0 + k·Ts it applies the drive it holds (the last command received),
+advances the simulated stage one step whether or not a command came, and sends the sample of
+step k (its measured tilt) to the client. Woken late by several periods (a loaded machine),
+it advances by each of them, holding the drive, and sends the newest sample only. Between
+boundaries it blocks on receive with a timeout up to the next boundary (``select``, µs
+resolution; no busy polling). Its link watchdog arms at the first command: a sample sent and
+no command come for ``link_timeout_s`` after it (the stage's own stalls do not count: it
+sent nothing meanwhile) → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
 (latched: later commands are counted, not applied), as a drive that lost its master does.
 
 The client (:class:`RemoteStageClient`, a :class:`~pos_realtime.seam.Stage`) reads the
@@ -116,7 +117,8 @@ class LinkLost(TimeoutError):
 class StageOptions:
     """The remote stage's clock, watchdog and faults (units in the names)."""
 
-    period_s: float = 1e-4
+    period_s: float = 1e-4              # the simulated stage's Ts
+    pace: float = 1.0                   # its clock's period is period_s / pace (0.1: 10x slower)
     steps: int = 0                      # 0: until SIGTERM / SIGINT
     link_timeout_s: float = 0.005
     ramp_v_per_s: float = 100.0
@@ -129,6 +131,7 @@ class StageOptions:
 
     def __post_init__(self):
         checks = [('period_s', 0 < self.period_s <= 0.01, 'in (0, 0.01] s'),
+                  ('pace', 0 < self.pace <= 10, 'in (0, 10] (1: real time)'),
                   ('steps', self.steps >= 0, '≥ 0 (0: until stopped)'),
                   ('link_timeout_s', 0 < self.link_timeout_s < math.inf, '> 0 s'),
                   ('ramp_v_per_s', 0 < self.ramp_v_per_s < math.inf, '> 0 V/s'),
@@ -176,7 +179,7 @@ class RemoteStageServer:
         """Run until ``options.steps`` steps are done or :meth:`stop`; return the record
         (a dict of arrays and counters, see the module's docstring)."""
         o = self.options
-        period = int(round(o.period_s * 1e9))
+        period = int(round(o.period_s / o.pace * 1e9))
         capacity = o.steps if o.steps else 1 << 16
         record = _Record(capacity)
         while self.client is None and not self._stop:      # started by its host's hello
