@@ -75,10 +75,10 @@ class _Run:
             for pid in child_pids(self.process.pid):
                 self.children.add(pid)
                 try:
-                    command = Path(f'/proc/{pid}/cmdline').read_bytes()
+                    argv = Path(f'/proc/{pid}/cmdline').read_bytes().split(b'\0')
                 except OSError:
                     continue
-                if name.encode() in command:
+                if any(Path(arg.decode(errors='replace')).name == name for arg in argv):
                     return pid
             time.sleep(0.05)
         raise AssertionError(f'no {name} process under {self.process.pid} in {timeout_s} s')
@@ -184,7 +184,10 @@ def test_if_the_loop_node_is_killed_then_the_stages_own_watchdog_ramps_it_to_zer
     trip = int(record['watchdog_step'])
     last = int(np.argmax(commands == commands[-1]))     # the step the last command was taken
     assert 0 < last < trip
-    assert trip - last >= link_timeout_s / TS - 1       # not before the timeout
+    # Not before the timeout (counted from the first sample left unanswered, to the step
+    # whose wake-up saw it passed: its stage periods are TS / PACE of wall time, less one
+    # for a wake-up late into the next period).
+    assert trip - last >= link_timeout_s / (TS / PACE) - 2
     assert np.abs(drive[trip - 1]).max() > 0.01         # the loop was driving it
     change = ramp_v_per_s * TS
     after = drive[trip:]
