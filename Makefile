@@ -71,6 +71,16 @@ report: setup
 bench: setup
 	@$(ENV) python tools/bench.py $(if $(BASE),--base $(BASE))
 
+# The real-time figures through ROS (docs/realtime.md): rounds of 200,000 periods (20 s at
+# 10 kHz) of the empty loop in the loop node's place, the loop node with MVSTC and the loop
+# node on the remote stage, alternated, each with the trajectory node and the recorder; then
+# the 4 s circle at pace max (rt_max_factor). name=value lines; about 6 minutes.
+# ROUNDS=, PERIODS= override the 3 rounds of 200,000 periods.
+.PHONY: bench-realtime
+bench-realtime: setup
+	@$(ENV) python tools/bench_realtime.py --nodes $(if $(ROUNDS),--rounds $(ROUNDS)) \
+		$(if $(PERIODS),--periods $(PERIODS))
+
 # 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
 # 50 % and the end (flat), messages lost (0), the run's numbers; then the property tests with
 # thousands of fresh cases each (hypothesis profile explore; make test draws a fixed few

@@ -1,11 +1,26 @@
 """Deadline figures of the paced loop on this machine (docs/realtime.md), as name=value lines.
 
-Rounds of N periods of 100 µs at real time, alternating: the empty loop (the deadline wait
-and the stamps only: the machine's own limit under its current load) and the loop with the
-law and the simulated stage (PID or MVSTC on the circle, paced_pid / paced_supervised); each
-in blocks of 10,000 steps, one compiled call each without the GIL, the thread's timer slack
-at 1 ns. Also the deadline wait's sleep alone (no spin margin) to show the wake-up lateness
-the margin covers. Prints per round, then the medians over the rounds.
+``--nodes`` (make bench-realtime; make bench's rt_* figures): through ROS, the loop node in
+the real-time mode with the trajectory node and the recorder, started by the orchestrator
+(run_experiment) on the paper's circle with MVSTC (circle_mvstc_realtime, lengthened to
+``--periods``). Rounds of three runs, alternated: the empty loop in the loop node's place
+(``bench.empty_loop``: the same deadline wait and stamps, no law and no stage, its blocks
+published as usual), the loop node with the law and the simulated stage, and the loop node
+with the remote stage (``stage: remote``: the remote_stage process over UDP on the
+loopback). The figures come from each run's recording (its summary's deadline section). Then
+``--max-runs`` runs of the 4 s circle at pace max, recorder on: their real-time factor, 4 s
+over the paced wall time. Prints per run, then medians and counts: rt_empty_missed_ppm,
+rt_loop_missed_ppm, rt_remote_missed_ppm, rt_*_p999_late_us, rt_max_factor.
+
+    python tools/bench_realtime.py --nodes [--rounds 3] [--periods 200000] [--max-runs 3]
+
+Without ``--nodes``, ROS-free: rounds of N periods of 100 µs at real time, alternating: the
+empty loop (the deadline wait and the stamps only: the machine's own limit under its
+current load) and the loop with the law and the simulated stage (PID or MVSTC on the
+circle, paced_pid / paced_supervised); each in blocks of 10,000 steps, one compiled call
+each without the GIL, the thread's timer slack at 1 ns. Also the deadline wait's sleep
+alone (no spin margin) to show the wake-up lateness the margin covers. Prints per round,
+then the medians over the rounds.
 
     python tools/bench_realtime.py [--rounds 3] [--periods 200000] [--law mvstc]
 """
@@ -33,6 +48,9 @@ from pos_trajectory.shapes import Ellipse
 
 TS = 1e-4
 BLOCK = 10_000
+ROOT = Path(__file__).resolve().parents[1]
+NODE_RUNS = ('rt_empty', 'rt_loop', 'rt_remote')
+"""The runs of a round through the nodes, in their order."""
 
 
 def _empty(periods, spin_ns):
@@ -85,6 +103,103 @@ def _remote(periods):
     return own, deadline_stats(run.lateness_ns[stamped], run.missed[stamped]), run, late
 
 
+def _experiment(directory: Path, name: str, duration_s: float, pace: str, loop: dict) -> Path:
+    """circle_mvstc_realtime written under ``directory`` for ``duration_s`` at ``pace``, its
+    params files made absolute, the loop node's parameters ``loop``."""
+    import yaml
+    document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc_realtime.yaml')
+                              .read_text())
+    section = document['experiment']
+    section.update(name=name, duration_s=duration_s, pace=pace, output_dir=str(directory),
+                   report_window_s=[0.0, duration_s], stall_timeout_s=30.0)
+    for node in section['nodes'].values():
+        files = node['params_file']
+        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
+                               else str(ROOT / files))
+    section['nodes']['loop'] = {'package': 'pos_realtime', 'executable': 'loop_node',
+                                'parameters': loop}
+    if loop.get('stage') == 'remote':
+        # The safety step's checks on the readings off: the figure is the link's timing, and
+        # MVSTC with a sample of delay it was not told of (a stage process late on a loaded
+        # machine gives it one) trips the envelope (docs/safety.md) and ends the run.
+        section['nodes']['controller']['parameters'] = {'safety.enabled': False}
+    path = directory / f'{name}.yaml'
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: dict):
+    """One run through the orchestrator; its summary (summary.yaml) as a dict.
+
+    Raises
+    ------
+    RuntimeError
+        The run failed (its last line).
+    """
+    import yaml
+    from ament_index_python.packages import get_package_prefix
+    run = Path(get_package_prefix('pos_experiment')) / 'lib/pos_experiment/run_experiment'
+    path = _experiment(directory, name, duration_s, pace, loop)
+    result = subprocess.run([str(run), str(path), '--no-plots', '--quiet'],
+                            capture_output=True, text=True)
+    if result.returncode != 0:
+        lines = (result.stderr.strip() or result.stdout.strip() or '?').splitlines()
+        raise RuntimeError(f'{name}: run_experiment exited with {result.returncode}: '
+                           f'{lines[-1]}')
+    summary = sorted(directory.glob(f'{name}-*/summary.yaml'))[-1]
+    return yaml.safe_load(summary.read_text())
+
+
+def _load_remote_kernels() -> None:
+    """The loop node's remote kernels compiled into numba's cache here (a loop node that
+    compiles them itself before READY, on a loaded machine, may take longer than the
+    orchestrator waits for it)."""
+    from pos_plant_sim.plant import StagePlant
+    from pos_realtime.remote_link import load_kernel
+    plant = StagePlant(plant_config(PLANT_PARAMETERS.defaults(), TS, 1))
+    for law_name in ('pid', 'mvstc'):
+        load_kernel(make_control_law(dict(PARAMETERS.defaults(), control_law=law_name), TS),
+                    plant.state)
+
+
+def _nodes(args) -> None:
+    """The figures through ROS (module docstring)."""
+    duration = args.periods * TS
+    loops = {'rt_empty': {'bench.empty_loop': True}, 'rt_loop': {},
+             'rt_remote': {'stage': 'remote'}}
+    print(f'periods={args.periods}')
+    print(f'rounds={args.rounds}')
+    print(f'cpus={os.cpu_count()}')
+    print(f'load_1min={os.getloadavg()[0]:.2f}')
+    _load_remote_kernels()
+    figures = {name: [] for name in NODE_RUNS}
+    with tempfile.TemporaryDirectory() as directory:
+        directory = Path(directory)
+        for round_ in range(args.rounds):
+            for name in NODE_RUNS:
+                summary = _node_run(directory, f'{name}_{round_}', duration, 'realtime',
+                                    loops[name])
+                deadline = summary['deadline']
+                figures[name].append(deadline)
+                for field in ('p50_late_us', 'p999_late_us', 'max_late_us', 'missed_ppm',
+                              'longest_missed_run', 'steps'):
+                    print(f'{name}_round{round_}_{field}={deadline[field]:g}')
+                print(f"{name}_round{round_}_paced_wall_s={summary['paced_wall_s']:.4f}")
+        factors = []
+        for run in range(args.max_runs):
+            summary = _node_run(directory, f'rt_max_{run}', 4.0, 'max', {})
+            factors.append(4.0 / summary['paced_wall_s'])
+            print(f'rt_max_run{run}_factor={factors[-1]:.2f}')
+    for name, runs in figures.items():
+        for field in ('missed_ppm', 'p999_late_us', 'p50_late_us', 'max_late_us'):
+            print(f'{name}_{field}={statistics.median(r[field] for r in runs):.2f}')
+        print(f'{name}_missed_total={sum(r["missed"] for r in runs)}')
+        print(f'{name}_steps_total={sum(r["steps"] for r in runs)}')
+    if factors:
+        print(f'rt_max_factor={statistics.median(factors):.2f}')
+    print(f'load_1min_end={os.getloadavg()[0]:.2f}')
+
+
 def _print(name, stats):
     print(f'{name}_p50_late_us={stats.p50_late_us:.2f}')
     print(f'{name}_p999_late_us={stats.p999_late_us:.2f}')
@@ -99,7 +214,14 @@ def main():
     parser.add_argument('--periods', type=int, default=200_000)
     parser.add_argument('--law', choices=('pid', 'mvstc'), default='mvstc')
     parser.add_argument('--remote-periods', type=int, default=0)
+    parser.add_argument('--nodes', action='store_true',
+                        help='through ROS: the loop node, trajectory and recorder')
+    parser.add_argument('--max-runs', type=int, default=3,
+                        help='with --nodes: pace max runs for rt_max_factor')
     args = parser.parse_args()
+    if args.nodes:
+        _nodes(args)
+        return
     set_timer_slack_ns(1)
     _empty(1000, DEFAULT_SPIN_NS), _loop(1000, args.law)          # compiled before timing
     print(f'periods={args.periods}')
