@@ -242,3 +242,28 @@ def test_if_the_stage_drops_5_percent_of_the_commands_then_the_loop_trips_link_l
     stop = next(e for e in events if e.code == 'safety_stop')
     assert stop.step == 1000
     _assert_shaped_ramp_to_zero(bag, stop.step)
+
+
+@pytest.mark.parametrize('pace, parameters, message', [
+    ('max', {}, "parameter 'stage' = 'remote': runs at a pace ('realtime' or a factor), not "
+                "'max'"),
+    (0.1, {'remote.stage.drop_fraction': 2.0},
+     "'remote.stage.drop_fraction' = 2.0"),
+    (0.1, {'remote.stage.link_timeout_s': 0.0},
+     "'remote.stage.link_timeout_s' = 0.0"),
+])
+def test_if_the_remote_stage_is_asked_for_badly_then_the_experiment_is_refused_in_one_line(
+        tmp_path, pace, parameters, message):
+    """Refused before any process starts (the orchestrator's construction), one line naming
+    the parameter, the value and what is allowed."""
+    from pos_experiment.orchestrator import Orchestrator
+    from pos_simulation.errors import ExperimentConfigError
+    from pos_simulation.experiment import load_experiment
+    path = _remote_copy(tmp_path, 0.1, **parameters)
+    document = yaml.safe_load(path.read_text())
+    document['experiment']['pace'] = pace
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ExperimentConfigError) as error:
+        Orchestrator(load_experiment(path), progress=None)
+    assert message in str(error.value) and '\n' not in str(error.value), str(error.value)
+    assert not (tmp_path / 'runs').exists()

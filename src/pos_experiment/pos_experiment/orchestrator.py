@@ -4,7 +4,9 @@ Sequence (each step bounded by a timeout, each failure one line naming the node)
 
 1. start every node of the experiment file as its own process, with its params file and a
    generated overrides file (run-specific values: the bag path, the experiment's
-   configuration stored in the bag);
+   configuration stored in the bag); in the real-time mode with the loop node's ``stage``
+   'remote', first the ``remote_stage`` process (not a node: :func:`remote_stage_plan`),
+   whose port the loop node is given, and which is stopped last;
 2. wait until every node reports READY on ``/pos/status``;
 3. publish the start signal (run length, Ts, seed, the list of nodes): each node waits until
    its writers are matched with every reader in the graph, then the plant publishes step 0;

@@ -1,4 +1,4 @@
-"""Loop node: the law and the simulated stage in one process, on the wall clock.
+"""Loop node: the law and the stage in one process's loop, on the wall clock.
 
 The real-time mode of an experiment (``pace:`` in the experiment file; docs/realtime.md).
 One node takes the controller's and the plant's parts (their parameters under
@@ -23,6 +23,15 @@ setpoint is held for ``reference_hold_s``, then ``reference_watchdog``; more tha
 ``max_missed_in_row`` missed steps in a row — ``missed_deadlines``. The run ends when the
 safe ramp reached 0 V (as the ROS-free loops do), with ``safety_stop`` and
 ``safety_ramp_done`` events naming the cause.
+
+The stage (``stage``): 'simulated', the plant in this process; or 'remote', the
+``remote_stage`` process on its own clock at ``remote.host``:``remote.port`` (the
+orchestrator starts it and sets the port), reached from the compiled blocks themselves
+(:mod:`pos_realtime.remote_link`: the UDP exchange without Python or the GIL per step). Its
+link's watchdog trips ``link_loss`` inside a block (a ``link_lost`` event says why: no
+sample within ``remote.timeout_s``, more than ``remote.max_loss_fraction`` of the commands
+lost, or the stage's own watchdog tripped). ``bench.empty_loop`` runs the deadline wait
+alone in the law's place (the bench's limit).
 """
 
 import os
