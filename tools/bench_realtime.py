@@ -165,8 +165,16 @@ def _load_remote_kernels() -> None:
 def _nodes(args) -> None:
     """The figures through ROS (module docstring)."""
     duration = args.periods * TS
-    loops = {'rt_empty': {'bench.empty_loop': True}, 'rt_loop': {},
-             'rt_remote': {'stage': 'remote'}}
+    # The remote stage's link watchdogs long (1 s, 2 s): the figure is the link's timing
+    # over 20 s, and the Python stage process, stalled for tens of ms by a loaded machine,
+    # trips the default ones (that is their job: test_loop_node_remote).
+    # And the missed-deadline watchdog off in every run: under the other agents' load the
+    # machine stalls the loop for more than max_missed_in_row (0.1 s) now and then, which
+    # would end a 20 s run early (three of three runs did in this session).
+    free = {'max_missed_in_row': 0}
+    loops = {'rt_empty': {**free, 'bench.empty_loop': True}, 'rt_loop': free,
+             'rt_remote': {**free, 'stage': 'remote', 'remote.timeout_s': 1.0,
+                           'remote.stage.link_timeout_s': 2.0}}
     print(f'periods={args.periods}')
     print(f'rounds={args.rounds}')
     print(f'cpus={os.cpu_count()}')
@@ -177,8 +185,12 @@ def _nodes(args) -> None:
         directory = Path(directory)
         for round_ in range(args.rounds):
             for name in NODE_RUNS:
-                summary = _node_run(directory, f'{name}_{round_}', duration, 'realtime',
-                                    loops[name])
+                try:
+                    summary = _node_run(directory, f'{name}_{round_}', duration, 'realtime',
+                                        loops[name])
+                except RuntimeError as error:       # counted, the other runs go on
+                    print(f'{name}_round{round_}_failed={error}')
+                    continue
                 deadline = summary['deadline']
                 figures[name].append(deadline)
                 for field in ('p50_late_us', 'p999_late_us', 'max_late_us', 'missed_ppm',
@@ -191,6 +203,9 @@ def _nodes(args) -> None:
             factors.append(4.0 / summary['paced_wall_s'])
             print(f'rt_max_run{run}_factor={factors[-1]:.2f}')
     for name, runs in figures.items():
+        print(f'{name}_runs={len(runs)}')
+        if not runs:
+            continue
         for field in ('missed_ppm', 'p999_late_us', 'p50_late_us', 'max_late_us'):
             print(f'{name}_{field}={statistics.median(r[field] for r in runs):.2f}')
         print(f'{name}_missed_total={sum(r["missed"] for r in runs)}')
