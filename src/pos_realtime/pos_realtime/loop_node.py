@@ -121,7 +121,7 @@ class LoopNode(Node):
         self._built_law = (_VALIDATION_PERIOD_S, dict(self.controller_values), law)
         self._schedule = deque(checked_schedule(self.controller_values['retune_schedule'],
                                                CONTROLLER_PARAMETERS, CONTROLLER_PREFIX))
-        StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
+        layout = StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S, 0))
         self.remote = self.values['stage'] == 'remote'
         if self.remote:
             stage_options(self.values, _VALIDATION_PERIOD_S)    # not at pace max
@@ -129,10 +129,21 @@ class LoopNode(Node):
             if self.values['bench.empty_loop']:
                 raise ConfigError("parameter 'bench.empty_loop' = True: the empty loop runs "
                                   "with stage 'simulated' only (it has no stage)")
-            # Loaded (or compiled, on a cache miss) before READY, not in the run.
-            load_kernel(law, StagePlant(plant_config(self.plant_values, _VALIDATION_PERIOD_S,
-                                                     0)).state)
         self.link = None
+        # The loop's kernel loaded (compiled, on a cache miss) before READY: after the start
+        # signal its 1-10 s on a loaded machine counted against the orchestrator's
+        # stall_timeout_s (a long test's run failed so: "no progress for 10 s").
+        if self.remote:
+            load_kernel(law, layout.state)
+        else:
+            kernel, _ = kernel_of(law)
+            empty = np.zeros((0, 2))
+            kernel(0, 0, np.zeros(3, dtype=np.int64), np.zeros((1, 2)), law.state, empty,
+                   empty, np.zeros((0, 2)), np.zeros(0, dtype=np.int64),
+                   np.zeros(0, dtype=np.bool_), layout.state,
+                   safety_state_from_values(self.controller_values, _VALIDATION_PERIOD_S,
+                                            closed_loop=True),
+                   record_for(law, layout.state, 1, 1))
         self.outputs = PublisherSet(self)
         self.plant_pub = self.outputs.add(PLANT_SAMPLES, PlantSamples)
         self.controller_pub = self.outputs.add(CONTROLLER_SAMPLES, ControllerSamples)
