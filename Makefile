@@ -7,7 +7,7 @@ ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
 .PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid delay-margins \
-	experiments report docs bench soak clean design-data design-data-check
+	experiments report docs bench bench-live bench-realtime soak clean design-data design-data-check
 
 setup:
 	@bash tools/bootstrap.sh
@@ -76,6 +76,15 @@ bench: setup
 # >= 0.95 x the round without), then export_foxglove_s of that run (goal <= 5 s).
 bench-live: setup
 	@$(ENV) python tools/bench_live.py
+
+# The real-time figures through ROS (docs/realtime.md): rounds of 200,000 periods (20 s at
+# 10 kHz) of the empty loop in the loop node's place, the loop node with MVSTC and the loop
+# node on the remote stage, alternated, each with the trajectory node and the recorder; then
+# the 4 s circle at pace max (rt_max_factor). name=value lines; about 6 minutes.
+# ROUNDS=, PERIODS= override the 3 rounds of 200,000 periods.
+bench-realtime: setup
+	@$(ENV) python tools/bench_realtime.py --nodes $(if $(ROUNDS),--rounds $(ROUNDS)) \
+		$(if $(PERIODS),--periods $(PERIODS))
 
 # 60 s simulated (600,000 steps) through the nodes: peak memory of every process at 10 %,
 # 50 % and the end (flat), messages lost (0), the run's numbers; then the property tests with
