@@ -7,7 +7,8 @@ ENV := source tools/env.sh &&
 EXPERIMENT ?= config/experiments/circle_pid.yaml
 
 .PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid delay-margins \
-	experiments report docs bench bench-live bench-realtime soak clean design-data design-data-check
+	experiments report docs bench bench-live bench-realtime delay-trade-offs soak clean design-data \
+	design-data-check
 
 setup:
 	@bash tools/bootstrap.sh
@@ -126,7 +127,7 @@ delay-margins: setup
 
 # The PID's and MVSTC's delay margin against circle error, their knees and the figures of
 # docs/latency.md (about four minutes).
-.PHONY: delay-trade-offs
+
 delay-trade-offs: setup
 	@$(ENV) python tools/delay_margins.py --pid --seeds 1 2 3 \
 		--plot docs/figures/pid_delay_margin.png

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import pytest
 import websockets
+import yaml
 from mcap.reader import make_reader
 
 from harness import NodeHarness, executable, experiment_copy
@@ -200,30 +201,37 @@ async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
 
 @pytest.fixture(scope='module')
 def live_run(tmp_path_factory):
-    """One 0.8 s MVSTC circle run with the bridge (every step) and three clients."""
+    """One 0.8 s MVSTC circle run with the bridge as its ``nodes.live`` entry (started by the
+    orchestrator with the run's token, on a free port, every step) and three clients."""
     tmp_path = tmp_path_factory.mktemp('live')
     harness = NodeHarness(tmp_path)
     try:
-        bridge = harness.start('pos_live', 'live_bridge', node_name='live_bridge',
-                               params={'port': 0, 'live_every_steps': 1})
-        deadline = time.monotonic() + 60
-        while not (match := re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
-                                      bridge.log())):
-            assert bridge.process.poll() is None, bridge.log()
-            assert time.monotonic() < deadline, 'the bridge did not start serving'
-            time.sleep(0.1)
-        port = int(match.group(1))
         experiment = experiment_copy(tmp_path, 'circle_mvstc', duration_s=DURATION_S,
                                      report_window_s=[0.1, DURATION_S],
                                      output_dir=str(tmp_path / 'runs'))
+        document = yaml.safe_load(experiment.read_text())
+        document['experiment']['nodes']['live'] = {
+            'package': 'pos_live', 'executable': 'live_bridge', 'node_name': 'live_bridge',
+            'parameters': {'port': 0, 'live_every_steps': 1}}
+        experiment.write_text(yaml.safe_dump(document))
         orchestrator = harness.run('run_experiment',
                                    [str(RUN), str(experiment), '--quiet', '--no-plots'])
+        deadline = time.monotonic() + 60
+        port = None
+        while port is None:
+            for log in (tmp_path / 'runs').glob('*/logs/live.log'):
+                match = re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
+                                  log.read_text(errors='replace'))
+                port = int(match.group(1)) if match else None
+            assert orchestrator.process.poll() is None, orchestrator.log()
+            assert time.monotonic() < deadline, 'the bridge did not start serving'
+            time.sleep(0.1)
         clients = asyncio.run(_session(port, orchestrator.process))
         code = orchestrator.wait(timeout=120)
         assert code == 0, orchestrator.log()
-        harness.stop(bridge)
         bag = next(Path(tmp_path / 'runs').glob('circle_mvstc-*/circle_mvstc'))
-        yield {'clients': clients, 'bag': bag, 'bridge_log': bridge.log(),
+        bridge_log = next(Path(tmp_path / 'runs').glob('*/logs/live.log')).read_text()
+        yield {'clients': clients, 'bag': bag, 'bridge_log': bridge_log,
                'signals': read_signals(bag), 'tmp_path': tmp_path}
     except BaseException:
         harness.print_logs()

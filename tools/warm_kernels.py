@@ -21,6 +21,7 @@ from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
 from pos_realtime.loop import paced_empty, run_paced
+from pos_realtime.remote_link import load_kernel
 from pos_realtime.seam import SimulatedStage
 from pos_controller.safety import safety_state, safety_step, trip
 from pos_simulation.simulation import simulate
@@ -63,6 +64,7 @@ def main() -> int:
         simulate(plant, make_control_law(values, TS), shape, 1e-3)
         run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
                   pace='max')            # the real-time loop's kernels
+        load_kernel(make_control_law(values, TS), StagePlant(plant).state)   # remote stage's
         law = make_control_law(values, TS)
         law.update(np.zeros(2), np.zeros(2))
         law.safe_update(np.zeros(2), np.zeros(2), safety_state(TS, True), np.empty(2))

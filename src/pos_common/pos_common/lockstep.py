@@ -45,7 +45,7 @@ from pos_pointing_msgs.msg import ExperimentStatus
 
 __all__ = ['ExperimentMember', 'StartSignal', 'is_start_signal', 'process_usage',
            'RUN_TOKEN_VARIABLE', 'expected_run_token', 'MemberRecord', 'gid_prefix',
-           'own_guid_prefix', 'GUID_PREFIX_BYTES', 'EarlyInputs']
+           'own_guid_prefix', 'GUID_PREFIX_BYTES', 'EarlyInputs', 'MAX_EARLY_INPUTS']
 
 RUN_TOKEN_VARIABLE = 'POS_RUN_TOKEN'
 """Environment variable through which the orchestrator gives each node it starts the run's
@@ -116,6 +116,11 @@ class StartSignal:
         self.step_period_s = float(message.step_period_s)
         self.seed = int(message.seed)
         self.nodes = tuple(message.nodes)
+
+
+MAX_EARLY_INPUTS = 10_000
+"""Inputs of one kind (measurements, reference chunks) a node keeps at most before the start
+signal."""
 
 
 class EarlyInputs:

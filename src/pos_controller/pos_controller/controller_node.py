@@ -29,7 +29,8 @@ import numpy as np
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
 from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
-from pos_common.lockstep import EarlyInputs, ExperimentMember, expected_run_token
+from pos_common.lockstep import (MAX_EARLY_INPUTS, EarlyInputs, ExperimentMember,
+                                  expected_run_token)
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
@@ -53,8 +54,6 @@ from rclpy.parameter import Parameter
 __all__ = ['ControllerNode', 'main']
 
 
-_MAX_EARLY_INPUTS = 10_000
-"""Measurements, and reference chunks, kept at most before the start signal (each)."""
 _VALIDATION_PERIOD_S = 1e-4
 """Ts the law is first built at, to check the parameters before the run (the suite's Ts:
 the law built then is the one the run uses, unless its start signal gives another)."""
@@ -93,10 +92,10 @@ class ControllerNode(Node):
         token = expected_run_token()
         self._early_chunks = EarlyInputs(self.rejections, token, 'a reference chunk',
                                          'reference_token', 'early_reference',
-                                         _MAX_EARLY_INPUTS)
+                                         MAX_EARLY_INPUTS)
         self._early_measurements = EarlyInputs(self.rejections, token, 'a measurement',
                                                'token', 'early_measurement',
-                                               _MAX_EARLY_INPUTS)
+                                               MAX_EARLY_INPUTS)
         self._outliers_reported = 0
         self.add_on_set_parameters_callback(self._on_set_parameters)
         subscribe(self, MEASUREMENT, TiltMeasurement, self._on_measurement, raw=True)

@@ -9,7 +9,7 @@ from pos_common.lockstep import own_guid_prefix, process_usage
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import RECORDER_STATUS, STATUS, TOPICS, relative_name, subscribe
 from pos_experiment.errors import ExperimentFailed
-from pos_simulation.experiment import ExperimentConfig
+from pos_simulation.experiment import LIVE_ROLE, ExperimentConfig
 from pos_experiment.processes import NodeProcess, last_error_line
 from pos_pointing_msgs.msg import ExperimentStatus
 
@@ -42,7 +42,7 @@ class RunMonitor:
     def __init__(self, config: ExperimentConfig, processes: List[NodeProcess], progress,
                  run_token: int = 0):
         self.config = config
-        self.processes = processes
+        self.processes = list(processes)     # the ones whose ending fails the run
         self.progress = progress
         self.context = rclpy.context.Context()
         rclpy.init(context=self.context)
@@ -50,7 +50,9 @@ class RunMonitor:
                                       context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
-        self.names = {role: spec.fully_qualified_name for role, spec in config.nodes.items()}
+        # The live bridge only reads (no status, no start gate): not a member of the run.
+        self.names = {role: spec.fully_qualified_name for role, spec in config.nodes.items()
+                      if role != LIVE_ROLE}
         self.stepping = _REALTIME_ROLES if 'loop' in self.names else _LOCKSTEP_ROLES
         self.progress_role = self.stepping[0]      # whose status step is the run's progress
         self.roles = {name: role for role, name in self.names.items()}
@@ -69,6 +71,7 @@ class RunMonitor:
         self.guid_prefix = list(own_guid_prefix(self.node))
         self.started_at = 0.0
         self._deferred: Optional[Tuple[str, float]] = None
+        self.warnings: List[str] = []      # what went wrong that does not fail the run
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -104,8 +107,14 @@ class RunMonitor:
         self.executor.spin_once(timeout_sec=_SPIN_S)
 
     def _check_processes(self, phase: str) -> None:
-        for process in self.processes:
+        for process in list(self.processes):
             code = process.poll()
+            if code is not None and process.role == LIVE_ROLE and phase == 'run':
+                # A view of the run, not a part of it: the run goes on without it.
+                self.processes.remove(process)
+                self.warnings.append(f"the live bridge (pid {process.pid}) exited with code "
+                                     f'{code}: {last_error_line(process.log_path)}')
+                continue
             if code is not None:
                 step = self.reporters[self.names[self.progress_role]].step
                 detail = last_error_line(process.log_path)

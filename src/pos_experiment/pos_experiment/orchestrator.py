@@ -43,7 +43,7 @@ from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentFailed
 from pos_simulation.errors import ExperimentConfigError
 from pos_common.errors import ConfigError
-from pos_simulation.experiment import LOOP_ROLE, ExperimentConfig, NodeSpec
+from pos_simulation.experiment import LIVE_ROLE, LOOP_ROLE, ExperimentConfig, NodeSpec
 from pos_experiment.processes import NodeProcess, last_error_line, stop_together
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, analyse_recording, format_summary
@@ -394,6 +394,10 @@ class Orchestrator:
             overrides['switchable'] = True
         if role == LOOP_ROLE and self.config.switchable:
             overrides['controller.switchable'] = True
+        if role == LIVE_ROLE and 'parameter_nodes' not in overrides:
+            # Foxglove's Parameters panel shows the law's: the loop node's in real time.
+            law = self.config.nodes.get(LOOP_ROLE) or self.config.nodes['controller']
+            overrides['parameter_nodes'] = [law.fully_qualified_name]
         if role == 'recorder':
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
@@ -545,6 +549,8 @@ class Orchestrator:
             # as summarize prints it from the same bag.
             for topic, text in lost.items():
                 summary.notes.append(f'LOST          {topic}: {text}')
+            for text in (monitor.warnings if monitor is not None else []):
+                summary.notes.append(f'WARNING       {text}')
             if not lost and failure is None:
                 summary.notes.append('complete      the recording holds every message the '
                                      'nodes published (counts checked per topic)')

@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from pos_common.errors import ConfigError
-from pos_simulation.experiment import load_experiment
+from pos_simulation.experiment import load_experiment, with_live
 
 __all__ = ['main']
 
@@ -27,6 +27,9 @@ def main(argv=None) -> int:
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     parser.add_argument('--no-plots', action='store_true',
                         help='draw no plots at the end (summarize --plots draws them later)')
+    parser.add_argument('--live', action='store_true',
+                        help='also serve the run to Foxglove on ws://127.0.0.1:8765 (the '
+                             "live bridge; a nodes.live entry of the file sets its port)")
     args = parser.parse_args(argv)
     overrides = {key: value for key, value in (('duration_s', args.duration_s),
                                                ('output_dir', args.output_dir),
@@ -35,6 +38,8 @@ def main(argv=None) -> int:
                                              print_result)
     try:
         config = load_experiment(args.experiment, overrides)
+        if args.live:
+            config = with_live(config)
         orchestrator = Orchestrator(config, progress=None if args.quiet else sys.stderr,
                                     plots=not args.no_plots)
     except ConfigError as error:

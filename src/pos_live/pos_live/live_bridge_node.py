@@ -311,10 +311,11 @@ class LiveBridgeNode(Node):
         return held
 
     def close(self) -> None:
-        self.server.stop()
-        # printed, not logged: after a SIGINT the context (and /rosout) is already shut down
+        # Printed, not logged: after a SIGINT the context (and /rosout) is already shut down;
+        # before the server stops, which may wait on a client that does not read.
         print(f'live_bridge: published {self.channels.published} messages from '
               f'{self.blocks} blocks (run token {self.run_token})', flush=True)
+        self.server.stop()
 
 
 def main(args=None):

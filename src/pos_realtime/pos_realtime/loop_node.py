@@ -45,7 +45,8 @@ import numpy as np
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
 from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
-from pos_common.lockstep import ExperimentMember
+from pos_common.lockstep import (MAX_EARLY_INPUTS, EarlyInputs, ExperimentMember,
+                                  expected_run_token)
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
@@ -151,6 +152,11 @@ class LoopNode(Node):
                           else None)
         self.events = EventReporter(self, self.outputs)
         self.rejections = Rejections(self.events)
+        # Chunks the trajectory sends before this node's start (it may pass the start gate
+        # first): kept, checked and bounded as the controller node keeps them.
+        self._early_chunks = EarlyInputs(self.rejections, expected_run_token(),
+                                         'a reference chunk', 'reference_token',
+                                         'early_reference', MAX_EARLY_INPUTS)
         self.law = self.stage = self.safety = self.record = None
         self.run_token = 0
         self.total_steps = 0
@@ -248,6 +254,8 @@ class LoopNode(Node):
         self._lateness = np.zeros(self.total_steps, dtype=np.int64)
         self._missed = np.zeros(self.total_steps, dtype=np.bool_)
         self._filled = np.zeros(self.total_steps + 1, dtype=bool)
+        for chunk in self._early_chunks.take():
+            self._on_reference(chunk)
         self.get_logger().info(
             f'running {self.total_steps} steps at Ts = {ts:g} s, seed {signal.seed}, pace '
             f"{self.values['pace']}, stage {self.values['stage']}")
@@ -258,7 +266,10 @@ class LoopNode(Node):
         self._timer = self.create_timer(_TICK_S, self._on_tick)
 
     def _on_reference(self, chunk: ReferenceChunk) -> None:
-        if self.reference is None or self._loop_over:
+        if self.reference is None:
+            self._early_chunks.keep(chunk, chunk.run_token)
+            return
+        if self._loop_over:
             return
         if chunk.run_token != self.run_token:
             self.rejections.reject(self._done, 'reference_token', 'a reference chunk with run '

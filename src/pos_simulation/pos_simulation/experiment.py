@@ -54,7 +54,7 @@ relative to the current directory. Roles ``plant``, ``controller``, ``trajectory
 """
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
@@ -67,12 +67,16 @@ from pos_simulation.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
            'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME',
-           'EXPECTATIONS', 'LOOP_ROLE']
+           'EXPECTATIONS', 'LOOP_ROLE', 'LIVE_ROLE', 'with_live']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
 LOOP_ROLE = 'loop'
 """The optional role of the real-time mode's loop node (with ``pace``: its package,
 executable and own parameters; plant and controller give theirs)."""
+LIVE_ROLE = 'live'
+"""The optional role of the live bridge (``pos_live``'s ``live_bridge``: the run served to
+Foxglove, docs/live.md). Not a member of the run: it only reads, like a tool on the graph;
+``run_experiment --live`` adds it with its defaults (127.0.0.1:8765)."""
 MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
                      ('pos_experiment', 'replay_node'): 'pos_recording'}
 """(package, executable) of experiment files (and recordings) made before the packages were
@@ -422,3 +426,13 @@ def _load_nodes(nodes, root: Path, where: str, namespace: str = '') -> Dict[str,
                                dict(parameters), str(entry.get('node_name', '')), namespace,
                                external)
     return specs
+
+
+def with_live(config: ExperimentConfig) -> ExperimentConfig:
+    """``config`` with the live bridge (:data:`LIVE_ROLE`) at its defaults, unless the file
+    names one already."""
+    if LIVE_ROLE in config.nodes:
+        return config
+    spec = NodeSpec(LIVE_ROLE, 'pos_live', 'live_bridge', (), {}, 'live_bridge',
+                    config.namespace)
+    return replace(config, nodes={**config.nodes, LIVE_ROLE: spec})
