@@ -88,6 +88,22 @@ def _percentiles(count: int, order_statistic: Callable[[List[int]], Dict[int, in
     return result
 
 
+def _checked(lateness_ns, missed):
+    """(lateness int64, missed bool) as one-dimensional arrays of equal length.
+
+    Raises
+    ------
+    ValueError
+        They are not.
+    """
+    lateness = np.asarray(lateness_ns, dtype=np.int64)
+    missed = np.asarray(missed, dtype=bool)
+    if lateness.shape != missed.shape or lateness.ndim != 1:
+        raise ValueError(f'lateness {lateness.shape} and missed {missed.shape}: must be '
+                         'one-dimensional arrays of equal length')
+    return lateness, missed
+
+
 class DeadlineAccumulator:
     """:class:`DeadlineStats` of a run's steps added block by block (see module docstring).
 
@@ -125,11 +141,7 @@ class DeadlineAccumulator:
         ValueError
             The two arrays differ in length.
         """
-        lateness = np.asarray(lateness_ns, dtype=np.int64)
-        missed = np.asarray(missed, dtype=bool)
-        if lateness.shape != missed.shape or lateness.ndim != 1:
-            raise ValueError(f'lateness {lateness.shape} and missed {missed.shape}: must be '
-                             'one-dimensional arrays of equal length')
+        lateness, missed = _checked(lateness_ns, missed)
         if not len(lateness):
             return
         lateness.tofile(self._file)
@@ -200,11 +212,7 @@ def deadline_stats(lateness_ns, missed) -> DeadlineStats:
     ValueError
         The two arrays differ in length.
     """
-    lateness = np.asarray(lateness_ns, dtype=np.int64)
-    missed = np.asarray(missed, dtype=bool)
-    if lateness.shape != missed.shape or lateness.ndim != 1:
-        raise ValueError(f'lateness {lateness.shape} and missed {missed.shape}: must be '
-                         'one-dimensional arrays of equal length')
+    lateness, missed = _checked(lateness_ns, missed)
     if len(lateness) == 0:
         return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
     p50, p99, p999 = _percentiles(len(lateness), lambda ranks: dict(zip(
