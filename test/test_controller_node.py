@@ -87,7 +87,7 @@ def test_if_inputs_arrive_before_the_start_then_measurements_are_checked_and_bou
     (a flood cannot grow its memory), the rest refused and counted. A node started by hand
     cannot tell the stranger's before its signal gives the token: it keeps them, and refuses
     them then. What it kept of the run is answered once the run starts."""
-    monkeypatch.setattr(controller_node, '_MAX_EARLY_INPUTS', 5, raising=False)
+    monkeypatch.setattr(controller_node, 'MAX_EARLY_INPUTS', 5)
     node, executor = make_controller(ROOT / 'config/controller_pid.yaml', token=token)
     node._on_measurement(_measurement(0, token=999))
     node._on_reference(_chunk(token=999, start_step=0))
