@@ -58,8 +58,7 @@ MIN_DECAYS = 3.0
 _Z95 = 1.959963984540054
 _MAX_DELAY_STEPS = 3
 _SCAN = np.linspace(0.9, 1.1, 41)
-
-
+"""The factors each mode's starting frequency is scanned over (±10 %, 0.5 % apart)."""
 
 
 def path_response(gain_rad_per_v: float, frequency_hz: float, damping: float, delay_s: float,
