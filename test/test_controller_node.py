@@ -145,6 +145,28 @@ def test_if_a_parameter_is_set_after_the_last_step_then_it_is_refused_as_the_run
     assert node.outputs.counts()[EVENTS] == events
 
 
+def test_if_a_bad_value_is_set_while_running_then_it_is_refused_and_recorded(make_controller):
+    """A ``ros2 param set`` out of the spec's range while running is refused by rclpy's
+    range check before the node's on-set callback runs, leaves the parameter as it was, and
+    is in the record all the same: one refused input of kind ``parameter_set`` at the step
+    it would have applied from, naming the parameter and the value. A good set after it is
+    a parameter change, and not a refusal."""
+    node, executor = make_controller(ROOT / 'config/controller_pid.yaml')
+    _start(node, executor, total_steps=100)
+    node._on_reference(_chunk())
+    for step in range(3):
+        node._on_measurement(_measurement(step))
+    events = node.outputs.counts()[EVENTS]
+    (result,) = node.set_parameters([Parameter('pid_x.kd_v_s_per_rad', value=-1.0)])
+    assert not result.successful
+    assert node.get_parameter('pid_x.kd_v_s_per_rad').value == 1.13
+    assert dict(node.rejections.counts) == {'parameter_set': 1}
+    assert node.outputs.counts()[EVENTS] == events + 1
+    (result,) = node.set_parameters([Parameter('pid_x.kd_v_s_per_rad', value=2.0)])
+    assert result.successful and dict(node.rejections.counts) == {'parameter_set': 1}
+    assert node.outputs.counts()[EVENTS] == events + 2      # the change
+
+
 def test_if_a_node_started_by_hand_is_namespaced_then_its_ready_line_names_its_status_topic(
         make_controller, capfd):
     """The line a node started by hand logs names the status topic it actually listens on,

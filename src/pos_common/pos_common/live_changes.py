@@ -17,11 +17,16 @@ import yaml
 from pos_common.errors import ConfigError
 from pos_common.param_spec import check_value
 
-__all__ = ['PARAMETER_CHANGE', 'change_text', 'parse_change_text', 'schedule_entry',
-           'parse_schedule', 'checked_schedule']
+__all__ = ['PARAMETER_CHANGE', 'REFUSED_SET', 'change_text', 'refusal_text', 'spec_refusals',
+           'parse_change_text', 'schedule_entry', 'parse_schedule', 'checked_schedule']
 
 PARAMETER_CHANGE = 'parameter_change'
 """The event code of an accepted live change."""
+
+REFUSED_SET = 'parameter_set'
+"""The kind, among a node's refused inputs (``input_rejected`` events, rate-limited like
+every refused input), of a live set refused while running: a value out of its spec, or a
+change the law refuses."""
 
 _CHANGE = re.compile(r'^(?P<name>[A-Za-z_][\w.]*): (?P<old>.*) -> (?P<new>.*)$')
 _ENTRY = re.compile(r'^\s*(?P<step>\d+)\s+(?P<name>[A-Za-z_][\w.]*):=(?P<value>.*)$')
@@ -36,6 +41,31 @@ def _yaml(value: Any) -> str:
 def change_text(name: str, old: Any, new: Any) -> str:
     """The event text of a change: ``'mvstc.rho: 10.0 -> 5.0'`` (values in YAML)."""
     return f'{name}: {_yaml(old)} -> {_yaml(new)}'
+
+
+def refusal_text(name: str, value: Any, reason: str) -> str:
+    """The event text of a refused live set: ``'a live set mvstc.rho := -1.0 was refused:
+    ...'`` (the value in YAML)."""
+    return f'a live set {name} := {_yaml(value)} was refused: {reason}'
+
+
+def spec_refusals(parameters, specs, prefix: str = '') -> List[Tuple[str, Any, str]]:
+    """(name, value, reason) of each of ``parameters`` (rclpy Parameters) named
+    ``<prefix><name of specs>`` whose value its spec refuses. A node calls it from its
+    pre-set callback, which rclpy runs before its own descriptor check: a value out of range
+    never reaches the node's on-set callback, yet the refusal is part of the record."""
+    refused = []
+    for parameter in parameters:
+        name = parameter.name.removeprefix(prefix) if parameter.name.startswith(prefix) \
+            else None
+        spec = specs.by_name.get(name) if name is not None else None
+        if spec is None:
+            continue
+        try:
+            check_value(spec, parameter.value)
+        except ConfigError as error:
+            refused.append((name, parameter.value, str(error)))
+    return refused
 
 
 def parse_change_text(text: str) -> Optional[Tuple[str, Any]]:

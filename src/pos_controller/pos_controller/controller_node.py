@@ -11,8 +11,9 @@ before the start signal are kept for it, checked and bounded
 (:class:`pos_common.lockstep.EarlyInputs`). The law is the one the parameters describe
 (:mod:`pos_controller.laws`); fallbacks, law switches and retunes are events on
 ``/pos/events``. Retunable parameters can be set while running (``ros2 param set``); a bad
-value, or any change once the run is over, is refused with a one-line reason.
-Parameters: :mod:`pos_controller.parameters`.
+value, or any change once the run is over, is refused with a one-line reason; one refused
+while running is also a refused input in the record (``input_rejected``, kind
+``parameter_set``). Parameters: :mod:`pos_controller.parameters`.
 
 Every command passes the safety step (:mod:`pos_controller.safety`) after the law, in the
 law's one compiled call per step (:func:`~pos_controller.safety.law_and_safety`), as in
@@ -28,7 +29,8 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
-from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
+from pos_common.live_changes import (PARAMETER_CHANGE, REFUSED_SET, change_text,
+                                     checked_schedule, refusal_text, spec_refusals)
 from pos_common.lockstep import (MAX_EARLY_INPUTS, EarlyInputs, ExperimentMember,
                                   expected_run_token)
 from pos_common.lockstep_codec import Measurement, decode_measurement, encode_command
@@ -97,11 +99,27 @@ class ControllerNode(Node):
                                                'token', 'early_measurement',
                                                MAX_EARLY_INPUTS)
         self._outliers_reported = 0
+        self.add_pre_set_parameters_callback(self._record_spec_refusals)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         subscribe(self, MEASUREMENT, TiltMeasurement, self._on_measurement, raw=True)
         subscribe(self, REFERENCE, ReferenceChunk, self._on_reference)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=self.values['start_timeout_s'])
+
+    def _record_refusal(self, name: str, value, reason: str) -> None:
+        """A live set refused while running, as a refused input at the step it would have
+        applied from (a refusal before the start or after the end changes no step)."""
+        if self.law is not None and self.member.running:
+            self.rejections.reject(self._next_step, REFUSED_SET,
+                                   refusal_text(name, value, reason))
+
+    def _record_spec_refusals(self, parameters):
+        """rclpy's pre-set callback: record each value its spec refuses (rclpy's range check,
+        which runs next, refuses it before :meth:`_on_set_parameters` sees it); the
+        parameters go on unchanged."""
+        for name, value, reason in spec_refusals(parameters, PARAMETERS):
+            self._record_refusal(name, value, reason)
+        return parameters
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Validate and apply parameters set while running. The request is checked whole
@@ -121,11 +139,16 @@ class ControllerNode(Node):
                 'apply to no step'))
         try:
             for name, value in changes.items():
-                check_value(PARAMETERS[name], value)
-            trial = dict(self.values, **changes)
+                check_value(PARAMETERS[name], value)     # recorded by the pre-set callback
+        except ConfigError as error:
+            return SetParametersResult(successful=False, reason=str(error))
+        trial = dict(self.values, **changes)
+        try:
             if self.law is not None and changes:
                 self.law.retune(trial, list(changes))
         except ConfigError as error:
+            for name, value in changes.items():
+                self._record_refusal(name, value, str(error))
             return SetParametersResult(successful=False, reason=str(error))
         if self.law is not None:
             for name, value in changes.items():
@@ -140,12 +163,8 @@ class ControllerNode(Node):
         due = []
         while self._schedule and self._schedule[0][0] <= step:
             due.append(self._schedule.popleft())
-        results = self.set_parameters([Parameter(name, value=value) for _, name, value in due])
-        for (_, name, value), result in zip(due, results, strict=True):
-            if not result.successful:
-                self.events.report(step, 'retune_schedule_refused', f'{name} := {value!r} '
-                                   f'scheduled for step {step} was refused: {result.reason}',
-                                   SEVERITY_WARNING)
+        # A refused entry is recorded as any refused live set is, by the callbacks.
+        self.set_parameters([Parameter(name, value=value) for _, name, value in due])
 
     def _on_start(self, signal) -> None:
         period, values, law = self._built_law
