@@ -11,6 +11,7 @@ the last round's bag: goal <= 5 s. Prints ``figure NAME VALUE UNIT GOAL`` lines.
 
 import argparse
 import asyncio
+import contextlib
 import json
 import re
 import signal
@@ -30,7 +31,7 @@ EXPORT = ROOT / 'install' / 'pos_live' / 'lib' / 'pos_live' / 'export_foxglove'
 EXPERIMENT = 'config/experiments/circle_mvstc.yaml'
 
 
-def _subscriber(port: int, stop: threading.Event, counts: dict) -> None:
+def subscriber(port: int, stop: threading.Event, counts: dict) -> None:
     """A Foxglove WebSocket client subscribed to every channel, reading until ``stop``."""
     import websockets
 
@@ -57,11 +58,17 @@ def _subscriber(port: int, stop: threading.Event, counts: dict) -> None:
     asyncio.run(run())
 
 
-def live_round(runs: Path, tag: str) -> dict:
-    """One 4 s run with the bridge and a subscribed client; its summary."""
+@contextlib.contextmanager
+def bridge_with_client(runs: Path, tag: str, parameters=()):
+    """A live bridge (its own process, ``port:=0`` and the ROS ``parameters`` given as
+    'name:=value' strings) with a WebSocket client subscribed to every channel, for the
+    duration of the block; yields the client's counts (``messages``)."""
     log = runs / f'bridge{tag}.log'
+    arguments = ['--ros-args', '-p', 'port:=0']
+    for parameter in parameters:
+        arguments += ['-p', parameter]
     with open(log, 'wb') as output:
-        bridge = subprocess.Popen([str(BRIDGE), '--ros-args', '-p', 'port:=0'],
+        bridge = subprocess.Popen([str(BRIDGE), *arguments],
                                   stdout=output, stderr=subprocess.STDOUT,
                                   env=bench._environment(), start_new_session=True)
     stop, counts, client = threading.Event(), {}, None
@@ -71,17 +78,23 @@ def live_round(runs: Path, tag: str) -> dict:
             if bridge.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f'the bridge did not start: {log.read_text()}')
             time.sleep(0.1)
-        client = threading.Thread(target=_subscriber, args=(int(match.group(1)), stop, counts))
+        client = threading.Thread(target=subscriber, args=(int(match.group(1)), stop, counts))
         client.start()
-        summary = bench.lockstep(EXPERIMENT, 4.0, runs, tag=tag)
-        summary['live_messages'] = counts.get('messages', 0)
-        return summary
+        yield counts
     finally:
         stop.set()
         if client is not None:
             client.join(timeout=30)
         bridge.send_signal(signal.SIGINT)
         bridge.wait(timeout=30)
+
+
+def live_round(runs: Path, tag: str) -> dict:
+    """One 4 s run with the bridge and a subscribed client; its summary."""
+    with bridge_with_client(runs, tag) as counts:
+        summary = bench.lockstep(EXPERIMENT, 4.0, runs, tag=tag)
+    summary['live_messages'] = counts.get('messages', 0)
+    return summary
 
 
 def main(argv=None) -> int:

@@ -3,14 +3,17 @@
 ``--nodes`` (make bench-realtime; make bench's rt_* figures): through ROS, the loop node in
 the real-time mode with the trajectory node and the recorder, started by the orchestrator
 (run_experiment) on the paper's circle with MVSTC (circle_mvstc_realtime, lengthened to
-``--periods``). Rounds of three runs, alternated: the empty loop in the loop node's place
+``--periods``). Rounds of four runs, alternated: the empty loop in the loop node's place
 (``bench.empty_loop``: the same deadline wait and stamps, no law and no stage, its blocks
 published as usual), the loop node with the law and the simulated stage, and the loop node
 with the remote stage (``stage: remote``: the remote_stage process over UDP on the
-loopback). The figures come from each run's recording (its summary's deadline section). Then
+loopback), and the loop node (simulated stage) watched live: a live bridge beside it with a
+WebSocket client subscribed to every channel (``tools/bench_live.py``'s). The figures
+come from each run's recording (its summary's deadline section). Then
 ``--max-runs`` runs of the 4 s circle at pace max, recorder on: their real-time factor, 4 s
 over the paced wall time. Prints per run, then medians and counts: rt_empty_missed_ppm,
-rt_loop_missed_ppm, rt_remote_missed_ppm, rt_*_p999_late_us, rt_max_factor.
+rt_loop_missed_ppm, rt_remote_missed_ppm, rt_live_missed_ppm, rt_*_p999_late_us,
+rt_max_factor.
 
     python tools/bench_realtime.py --nodes [--rounds 3] [--periods 200000] [--max-runs 3]
 
@@ -27,6 +30,7 @@ then the medians over the rounds.
 
 import argparse
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -49,7 +53,7 @@ from pos_trajectory.shapes import Ellipse
 TS = 1e-4
 BLOCK = 10_000
 ROOT = Path(__file__).resolve().parents[1]
-NODE_RUNS = ('rt_empty', 'rt_loop', 'rt_remote')
+NODE_RUNS = ('rt_empty', 'rt_loop', 'rt_remote', 'rt_live')
 """The runs of a round through the nodes, in their order."""
 
 
@@ -103,9 +107,11 @@ def _remote(periods):
     return own, deadline_stats(run.lateness_ns[stamped], run.missed[stamped]), run, late
 
 
-def _experiment(directory: Path, name: str, duration_s: float, pace: str, loop: dict) -> Path:
+def _experiment(directory: Path, name: str, duration_s: float, pace: str, loop: dict,
+                live: bool = False) -> Path:
     """circle_mvstc_realtime written under ``directory`` for ``duration_s`` at ``pace``, its
-    params files made absolute, the loop node's parameters ``loop``."""
+    params files made absolute, the loop node's parameters ``loop``; with ``live``, the
+    live bridge as the run's ``nodes.live`` entry on a free port."""
     import yaml
     document = yaml.safe_load((ROOT / 'config/experiments/circle_mvstc_realtime.yaml')
                               .read_text())
@@ -118,6 +124,9 @@ def _experiment(directory: Path, name: str, duration_s: float, pace: str, loop: 
                                else str(ROOT / files))
     section['nodes']['loop'] = {'package': 'pos_realtime', 'executable': 'loop_node',
                                 'parameters': loop}
+    if live:
+        section['nodes']['live'] = {'package': 'pos_live', 'executable': 'live_bridge',
+                                    'node_name': 'live_bridge', 'parameters': {'port': 0}}
     if loop.get('stage') == 'remote':
         # The safety step's checks on the readings off: the figure is the link's timing, and
         # MVSTC with a sample of delay it was not told of (a stage process late on a loaded
@@ -128,8 +137,12 @@ def _experiment(directory: Path, name: str, duration_s: float, pace: str, loop: 
     return path
 
 
-def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: dict):
-    """One run through the orchestrator; its summary (summary.yaml) as a dict.
+def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: dict,
+              live: bool = False):
+    """One run through the orchestrator; its summary (summary.yaml) as a dict. With
+    ``live``, the live bridge runs beside the loop node with a WebSocket client subscribed to
+    every channel (``tools/bench_live.py``'s), and the summary gains ``live_messages``, the
+    data messages the client got.
 
     Raises
     ------
@@ -139,15 +152,46 @@ def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: di
     import yaml
     from ament_index_python.packages import get_package_prefix
     run = Path(get_package_prefix('pos_experiment')) / 'lib/pos_experiment/run_experiment'
-    path = _experiment(directory, name, duration_s, pace, loop)
-    result = subprocess.run([str(run), str(path), '--no-plots', '--quiet'],
-                            capture_output=True, text=True)
-    if result.returncode != 0:
-        lines = (result.stderr.strip() or result.stdout.strip() or '?').splitlines()
-        raise RuntimeError(f'{name}: run_experiment exited with {result.returncode}: '
+    path = _experiment(directory, name, duration_s, pace, loop, live)
+    process = subprocess.Popen([str(run), str(path), '--no-plots', '--quiet'],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    counts = _watch(directory, name, process) if live else None
+    stdout, stderr = process.communicate()
+    if counts is not None:
+        counts['stop'].set()
+        counts['thread'].join(timeout=30)
+    if process.returncode != 0:
+        lines = (stderr.strip() or stdout.strip() or '?').splitlines()
+        raise RuntimeError(f'{name}: run_experiment exited with {process.returncode}: '
                            f'{lines[-1]}')
-    summary = sorted(directory.glob(f'{name}-*/summary.yaml'))[-1]
-    return yaml.safe_load(summary.read_text())
+    summary = yaml.safe_load(sorted(directory.glob(f'{name}-*/summary.yaml'))[-1].read_text())
+    if counts is not None:
+        summary['live_messages'] = counts.get('messages', 0)
+    return summary
+
+
+def _watch(directory: Path, name: str, process) -> dict:
+    """A client subscribed to every channel of the run's live bridge, once it serves (its
+    port from the bridge's log line); the counts, with the client's ``thread`` and ``stop``."""
+    import threading
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_live
+    counts = {'stop': threading.Event()}
+    deadline = time.monotonic() + 120
+    while process.poll() is None and time.monotonic() < deadline:
+        for log in directory.glob(f'{name}-*/logs/live.log'):
+            match = re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
+                              log.read_text(errors='replace'))
+            if match:
+                counts['thread'] = threading.Thread(
+                    target=bench_live.subscriber, args=(int(match.group(1)), counts['stop'],
+                                                        counts))
+                counts['thread'].start()
+                return counts
+        time.sleep(0.05)
+    counts['thread'] = threading.Thread(target=lambda: None)
+    counts['thread'].start()
+    return counts
 
 
 def _load_remote_kernels() -> None:
@@ -174,7 +218,8 @@ def _nodes(args) -> None:
     free = {'max_missed_in_row': 0}
     loops = {'rt_empty': {**free, 'bench.empty_loop': True}, 'rt_loop': free,
              'rt_remote': {**free, 'stage': 'remote', 'remote.timeout_s': 1.0,
-                           'remote.stage.link_timeout_s': 2.0}}
+                           'remote.stage.link_timeout_s': 2.0},
+             'rt_live': free}
     print(f'periods={args.periods}')
     print(f'rounds={args.rounds}')
     print(f'cpus={os.cpu_count()}')
@@ -187,7 +232,9 @@ def _nodes(args) -> None:
             for name in NODE_RUNS:
                 try:
                     summary = _node_run(directory, f'{name}_{round_}', duration, 'realtime',
-                                        loops[name])
+                                        loops[name], live=name == 'rt_live')
+                    if 'live_messages' in summary:
+                        print(f"{name}_round{round_}_live_messages={summary['live_messages']}")
                 except RuntimeError as error:       # counted, the other runs go on
                     print(f'{name}_round{round_}_failed={error}')
                     continue
