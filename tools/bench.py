@@ -8,8 +8,10 @@ cannot drift from what was measured. Every figure comes from this run: the trans
 recorder on (the 4 s circle with PID and MVSTC; 0.5 s, 4 s and 20 s MVSTC runs for how cost
 grows), each node's CPU time per step and peak memory (from the nodes' own FINISHED
 statuses), the recorder's lossless throughput, the ROS-free loop's real-time factor, and the
-bag writers on the recorder's real load. Nothing is asserted: docs/performance.md says what
-the figures mean.
+bag writers on the recorder's real load; then the headline figures of the benches with make targets of
+their own (:data:`SUB_BENCHES`: the live bridge's cost, the real-time loop's deadlines with
+and without the bridge and the remote stage, the sweep's speed-up), each run as a process of
+its own. Nothing is asserted: docs/performance.md says what the figures mean.
 
     make bench                      # everything (several minutes), and the page
     make bench BASE=<commit>        # and the core factors against that commit, paired
@@ -282,6 +284,8 @@ def _measure(args, base_tree) -> None:
         library, _ = time_rosbags_writer(messages, runs)
         figure('bag_writer_msgs_per_s_suite', suite, 'msgs/s')
         figure('bag_writer_msgs_per_s_rosbags', library, 'msgs/s')
+    if not args.quick:
+        _sub_benches()
     try:
         from bench_core import core_figures
     except ImportError:
@@ -291,6 +295,56 @@ def _measure(args, base_tree) -> None:
     if base_tree is not None:
         from bench_core import core_factors_vs_base
         core_factors_vs_base(figure, base_tree, args.base, rounds=2 if args.quick else 5)
+
+
+SUB_BENCHES = (
+    (['bench_live.py', '--rounds', '3'], {
+        'lockstep_ratio_mvstc_live': ('', 'with the live bridge and a subscribed client'),
+        'lockstep_ratio_mvstc_live_over_plain': ('', '>= 0.95 (paired with the run without)'),
+        'export_foxglove_s': ('s', '<= 5 (a 4 s run)')}),
+    (['bench_realtime.py', '--nodes', '--rounds', '2', '--periods', '100000',
+      '--max-runs', '3'], {
+        **{f'rt_{run}_{field}': (unit, goal)
+           for run, goal in (('empty', "the machine's own limit"),
+                             ('loop', '<= rt_empty + 100 ppm'),
+                             ('remote', 'the remote stage (a Python process)'),
+                             ('live', '<= rt_empty + 100 ppm (watched live)'))
+           for field, unit in (('missed_ppm', 'ppm'), ('p999_late_us', 'µs'))},
+        'rt_max_factor': ('x', '>= 20 (pace max, recorder on)')}),
+    (['bench_sweep.py'], {
+        'sweep_cases_per_s_serial': ('cases/s', 'the 4 s circle, one process'),
+        'sweep_cases_per_s_dask': ('cases/s', 'LocalCluster, 2 workers'),
+        'sweep_speedup': ('x', '>= 1.8 (limit 2.0)'),
+        'sweep_startup_s': ('s', 'the cluster and its warm-up, excluded above')}),
+)
+"""The benches of their own make targets whose headline figures make bench repeats: the
+script (in tools/), and the figures kept from its ``name=value`` lines, with unit and goal."""
+
+
+def _sub_benches() -> None:
+    """Run each of :data:`SUB_BENCHES` as a process and keep its headline figures (a bench
+    whose script is missing, or that fails, is a line in the table, not the end of make
+    bench)."""
+    for command, keep in SUB_BENCHES:
+        script = ROOT / 'tools' / command[0]
+        if not script.exists():
+            continue
+        print(f'-- {command[0]}', flush=True)
+        process = subprocess.Popen([sys.executable, str(script), *command[1:]],
+                                   stdout=subprocess.PIPE, text=True, env=_environment())
+        values = {}
+        for line in process.stdout:
+            name, equals, value = line.strip().partition('=')
+            if equals and name in keep:
+                values[name] = value
+        if process.wait() != 0:
+            TABLE.append((command[0], f'failed (exit {process.returncode})', '', ''))
+        for name, (unit, goal) in keep.items():
+            if name in values:
+                try:
+                    figure(name, float(values[name]), unit, goal)
+                except ValueError:
+                    figure(name, values[name], unit, goal)
 
 
 if __name__ == '__main__':
