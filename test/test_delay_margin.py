@@ -19,7 +19,7 @@ from harness import ROOT
 from pos_common.param_spec import params_file_values
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
-from pos_controller.pid import IndependentPid, PidGains
+from pos_controller.pid import PID_GAIN_FIELDS, IndependentPid, PidGains
 from pos_controller.supervisor import SupervisedController
 from pos_plant_sim.plant import StagePlant, plant_config_from_file
 from pos_simulation.delay_margin import (delay_margin_s, delayed_stage,
@@ -141,3 +141,16 @@ def test_if_the_delay_tolerant_pid_has_its_delay_margin_then_simulation_brackets
         outside, _ = _tracking_error_urad(IndependentPid(gains, gains, TS), 1.1 * margin,
                                           seed, LINEAR)
         assert inside < 20.0 and outside > 100.0, (seed, inside, outside)
+
+
+def test_if_the_delay_tolerant_params_file_is_shipped_then_it_holds_the_knee_on_both_axes():
+    """config/controller_pid_delay_tolerant.yaml is delay_tolerant_gains() on both axes, as
+    the controller reads it after controller_pid.yaml (the knee has one home, pid_design;
+    the file is checked against it)."""
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_pid_delay_tolerant.yaml'],
+                                'controller', PARAMETERS)
+    for axis in ('x', 'y'):
+        assert PidGains(**{name: values[f'pid_{axis}.{name}'] for name in PID_GAIN_FIELDS}) \
+            == delay_tolerant_gains()
+
