@@ -55,7 +55,7 @@ ROS_MODULES = {
     'pos_recording.ros_interfaces',
     'pos_experiment.monitor', 'pos_experiment.orchestrator', 'pos_experiment.report',
     'pos_experiment.rerun', 'pos_experiment.run_experiment',
-    'pos_live.export',
+    'pos_live.export', 'pos_live.playback',
 }
 """Modules besides the ``*_node`` ones that may use ROS (plumbing and orchestration)."""
 
