@@ -153,11 +153,14 @@ class RunMonitor:
         if self._loop_running() and time.monotonic() - since < _SAFE_STOP_S:
             return
         if loop.state == ExperimentStatus.STATE_FINISHED:
+            # Its last blocks and its safe stop's events recorded before the run ends. The
+            # recorder's first counts may not have come yet (it reports them every so often,
+            # and the loop can stop within a second of the start): no counts is not "all in".
             counts = dict(zip(loop.message.topics, loop.message.message_counts, strict=True))
-            deadline = time.monotonic() + _SILENT_S
-            while time.monotonic() < deadline and any(
+            deadline = time.monotonic() + _DRAIN_TIMEOUT_S
+            while time.monotonic() < deadline and (not self.recorder_counts or any(
                     self.recorder_counts.get(topic, 0) < count for topic, count in counts.items()
-                    if topic in self.recorder_counts):
+                    if topic in self.recorder_counts)):
                 self._spin()
         raise ExperimentFailed(text)
 
