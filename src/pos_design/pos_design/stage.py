@@ -44,7 +44,8 @@ from .fea import STEEL
 
 __all__ = ['STACK', 'StackActuator', 'StageLayout', 'load_transfer', 'fm_compliance',
            'fm_stiffness_with_stack', 'skew', 'rigid_transfer', 'fm_frames',
-           'stage_stiffness', 'rigid_body_mass', 'stage_mass', 'Mode', 'natural_modes',
+           'stage_stiffness', 'rigid_body_mass', 'DEFAULT_LAYOUT', 'stage_batch', 'stage_mass',
+           'Mode', 'natural_modes',
            'tilt_range', 'StageResult', 'analyse_stage', 'DOF_LABELS']
 
 DOF_LABELS = ('x', 'y', 'z', 'θx', 'θy', 'θz')
@@ -101,6 +102,9 @@ class StageLayout:
     antenna_height_m: float = STAGE_ASSUMED['antenna_height_m']
     density_kg_m3: float = STEEL.rho_kg_m3
     stack: StackActuator = field(default=STACK)
+
+
+DEFAULT_LAYOUT = StageLayout()
 
 
 def skew(r):
@@ -260,7 +264,7 @@ class StageResult:
         return self.modes[0].frequency_hz
 
 
-def analyse_stage(c_ra, c_fh, lf_m, layout=StageLayout(), with_stack=True):
+def analyse_stage(c_ra, c_fh, lf_m, layout=DEFAULT_LAYOUT, with_stack=True):
     """The stage model at one design from its parts' compliances (``c_ra`` 7 x 7, ``c_fh``
     6 x 6, SI) and the FH's leaf length ``lf_m`` (for l_FH); ``with_stack``: the stacks in
     the cavities (their stiffness in the FMs'); the tilt always includes them."""
@@ -276,3 +280,39 @@ def analyse_stage(c_ra, c_fh, lf_m, layout=StageLayout(), with_stack=True):
     return StageResult(c_fm, k_fm, k_stage, modes, loaded, float(abs(q[3])),
                        float(abs(q[3]) / delta_v))
 
+
+
+def stage_batch(c_ra, c_fh, lf_m, layout=DEFAULT_LAYOUT):
+    """Tilt range [rad] and first natural frequency [Hz] (unloaded, stacks in place) of many
+    designs at once: ``c_ra`` (n, 7, 7), ``c_fh`` (n, 6, 6), ``lf_m`` (n,). The same model
+    as :func:`analyse_stage` (the tests check it), in batched numpy for the optimisers."""
+    c_ra, c_fh = np.asarray(c_ra, float), np.asarray(c_fh, float)
+    lf_m = np.asarray(lf_m, float)
+    n = len(lf_m)
+    l_fh = 2 * PAPER_FIXED['l1_m'] + PAPER_FIXED['l2_m'] + 2 * lf_m
+    a = np.tile(np.eye(6), (n, 1, 1))
+    a[:, 3, 1] = -l_fh
+    a[:, 4, 0] = l_fh
+    c = np.zeros((n, 7, 7))
+    at = np.transpose(a, (0, 2, 1))
+    c[:, :6, :6] = c_fh + at @ c_ra[:, :6, :6] @ a
+    c[:, :6, 6] = (at @ c_ra[:, :6, 6:7])[:, :, 0]
+    c[:, 6, :6] = c[:, :6, 6]
+    c[:, 6, 6] = c_ra[:, 6, 6]
+    k = np.linalg.inv(c)
+    kp = layout.stack.stiffness_n_per_m
+    k_ts, k_ss = k[:, :6, 6], k[:, 6, 6]
+    k_eff = k[:, :6, :6] - k_ts[:, :, None] * k_ts[:, None, :] / (k_ss + kp)[:, None, None]
+    g = k_ts * (kp / (k_ss + kp))[:, None]
+    frames = fm_frames(layout.fm_arm_m)
+    bs = np.array([rigid_transfer(p, rot) for p, rot in frames])
+    k_stage = np.einsum('fji,njk,fkl->nil', bs, k_eff, bs)
+    k_stage = 0.5 * (k_stage + np.transpose(k_stage, (0, 2, 1)))
+    chol = np.linalg.cholesky(stage_mass(layout))
+    li = np.linalg.inv(chol)
+    lam = np.linalg.eigvalsh(li @ k_stage @ li.T)
+    first = np.sqrt(np.maximum(lam[:, 0], 0.0)) / (2 * math.pi)
+    stroke = layout.stack.d33_m_per_v * layout.stack.max_voltage_v / 2
+    load = -stroke * (np.einsum('ji,nj->ni', bs[0], g) - np.einsum('ji,nj->ni', bs[1], g))
+    q = np.linalg.solve(k_stage, load[:, :, None])[:, :, 0]
+    return np.abs(q[:, 3]), first

@@ -19,9 +19,12 @@ log scale (a flexure's compliance goes as a power of its thickness and length, s
 nearly linear in log t; on a linear scale the thin end's curvature costs several per cent
 between the grid's levels), the angle linearly; a diagonal
 compliance C_ii is fitted as log C_ii (positive everywhere, its relative accuracy uniform over
-the range), a coupling C_ij as rho_ij = C_ij / sqrt(C_ii C_jj) (bounded in (-1, 1), smooth);
-the element is rebuilt from them. Entries zero by symmetry (below 1e-9 of their row's and
-column's scale in every training row) stay zero.
+the range), a coupling C_ij as atanh(rho_ij), rho_ij = C_ij / sqrt(C_ii C_jj) in (-1, 1): the
+RA's z and stack rows are nearly collinear where its legs are thin and flat (rho ~ -0.86 at
+tr = 0.5 mm, alpha = 9 deg), and the stage's axial stiffness with the stack in place goes as
+1 - rho^2; atanh spreads that end of the range (fitting rho itself left k_z 13 % off a direct
+FEA there). The element is rebuilt from them. Entries zero by symmetry (below 1e-9 of their
+row's and column's scale in every training row) stay zero.
 """
 
 from dataclasses import dataclass
@@ -203,7 +206,7 @@ class PartSurrogate:
     def _target(c, i, j):
         if i == j:
             return np.log(c[:, i, i])
-        return c[:, i, j] / np.sqrt(c[:, i, i] * c[:, j, j])
+        return np.arctanh(c[:, i, j] / np.sqrt(c[:, i, i] * c[:, j, j]))
 
     def targets(self, i, j, which='training'):
         """The fitted quantity of element (i, j) at the training or validation points."""
@@ -220,7 +223,7 @@ class PartSurrogate:
                 out[:, i, i] = np.exp(model.predict(u))
         for (i, j), model in self.models.items():
             if i != j:
-                out[:, i, j] = out[:, j, i] = model.predict(u) * np.sqrt(
+                out[:, i, j] = out[:, j, i] = np.tanh(model.predict(u)) * np.sqrt(
                     out[:, i, i] * out[:, j, j])
         return out
 

@@ -1,0 +1,274 @@
+"""The structural design from the shipped data: surrogate, stage model, optimisation,
+sensitivity, and the stage's tilt dynamics as a model file (``make design``).
+
+    python -m pos_design.design [--docs docs/design.md] [--figures docs/figures]
+                                [--models config/design] [--no-fea-optimum] [--no-write]
+
+Prints ``name=value`` lines (the Table 2 figures, the surrogate's largest full-scale error,
+the PSO / DE agreement, ...), writes its tables between the markers of ``docs/design.md``
+(``design_report``), its figures as PNG, and the model files of Table 2's design and of the
+optimum (unloaded and loaded) in the stage-model file's format.
+"""
+
+import argparse
+import concurrent.futures
+import dataclasses
+import math
+import sys
+import time
+
+import numpy as np
+
+from . import data
+from .design_data import mesh_record, same_mesh
+from .errors import DesignDataError, DesignInputError
+from .geometry import SHIPPED_DENSITIES, TABLE2
+from .optimise import EQ23_BOUNDS, FREQUENCY_BOUND_HZ, VARIABLES, DesignModel, on_bounds, \
+    optimise_de, optimise_pso, relative_differences
+from .parts import compliance_of
+from .stage import DEFAULT_LAYOUT, STACK, analyse_stage
+from .surrogate import PartSurrogate, full_scale_error
+
+__all__ = ['PAPER', 'sklearn_check', 'shipped_fea', 'direct_fea', 'fea_comparison',
+           'sensitivity', 'SENSITIVITY_FIELDS', 'model_file_document', 'tilt_model_paths',
+           'DAMPING_RATIO', 'AMPLIFIER_GAIN', 'CROSS_COUPLING', 'main']
+
+# The paper's figures (Table 2's design; Section 3.4 and Eq. 27).
+PAPER = {'tilt_range_mrad': 1.3, 'first_frequency_hz': 496.0, 'tilt_frequency_hz': 710.0,
+         'loaded_tilt_frequency_hz': 87.0, 'fea_first_frequency_hz': 472.0,
+         'loaded_theta_z_frequency_hz': 35.0}
+# The drive of the stage model file (paper-digest: V = 60 V +- 10 u): tilt per volt of u.
+AMPLIFIER_GAIN = 10.0
+# Assumed damping ratio of the tilt mode (Eq. 27's identified ~0.008; the structure does not
+# give it): stated, and varied by the studies that use the file.
+DAMPING_RATIO = 0.008
+# The cross paths: the symmetric model has none; the file's format needs a non-zero gain, so
+# they carry Eq. 27's coupling ratios (xy/xx, yx/yy), a fabrication asymmetry the model cannot
+# produce.
+CROSS_COUPLING = {'xy': 6.838e7 / 4.788e9, 'yx': 5.681e7 / 4.585e9}
+TOLERANCE_FEA = 0.05
+
+
+def sklearn_check(surrogate):
+    """Largest difference [% of each element's full scale] between the LS-SVR and
+    scikit-learn's KernelRidge on the validation points, at the LS-SVR's hyper-parameters.
+
+    KernelRidge (RBF, gamma = 1 / sigma^2, alpha = 1 / C) has no bias; the bias of Eq. 13 is
+    the b for which KernelRidge's dual coefficients on y - b sum to zero (Eq. 12's third
+    condition), linear in b, so two KernelRidge fits give it. Everything else is sklearn's.
+    """
+    from sklearn.kernel_ridge import KernelRidge
+    from .surrogate import _scale
+    u = _scale(surrogate.part, surrogate.x_train)
+    uv = _scale(surrogate.part, surrogate.x_valid)
+    worst = 0.0
+    for (i, j), model in surrogate.models.items():
+        y = surrogate.targets(i, j)
+
+        def krr(shift, model=model, y=y):
+            return KernelRidge(alpha=1.0 / model.c, kernel='rbf',
+                               gamma=1.0 / model.sigma ** 2).fit(u, y - shift)
+        s0, s1 = krr(0.0).dual_coef_.sum(), krr(1.0).dual_coef_.sum()
+        b = s0 / (s0 - s1)
+        ref = krr(b).predict(uv) + b
+        ours = model.predict(uv)
+        span = np.ptp(surrogate.targets(i, j, 'validation'))
+        worst = max(worst, 100.0 * float(np.max(np.abs(ours - ref))) / span)
+    return worst
+
+
+def shipped_fea(part, point):
+    """The shipped FEA compliance of ``part`` at ``point`` at its shipped density, from the
+    convergence studies (None if no study holds it)."""
+    content = data.load('convergence')
+    for study in content['studies']:
+        if study['part'] != part or not np.allclose(study['point'], point, rtol=1e-9):
+            continue
+        for level in study['levels']:
+            if same_mesh(mesh_record(SHIPPED_DENSITIES[part]), level):
+                return np.array(level['compliance'], float)
+    return None
+
+
+def _fea(args):
+    part, point = args
+    return compliance_of(part, point).matrix
+
+
+def direct_fea(design, workers=2):
+    """(C_RA, C_FH) by FEA at ``design`` (tr_m, alpha_deg, lf_m, tf_m), the shipped ones
+    where the convergence studies hold them, the others computed (two processes)."""
+    points = {'RA': tuple(design[:2]), 'FH': tuple(design[2:])}
+    out = {part: shipped_fea(part, point) for part, point in points.items()}
+    todo = [(part, points[part]) for part in points if out[part] is None]
+    if todo:
+        with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(todo))) as ex:
+            for (part, _), c in zip(todo, ex.map(_fea, todo), strict=True):
+                out[part] = c
+    return out['RA'], out['FH']
+
+
+def fea_comparison(model, design, c_ra=None, c_fh=None):
+    """The stage at ``design`` from the surrogate and from direct FEA of its parts: the
+    entries the frequencies and the tilt depend on, each (surrogate, FEA, relative diff)."""
+    if c_ra is None:
+        c_ra, c_fh = direct_fea(design)
+    s = model.analyse(design)
+    f = analyse_stage(c_ra, c_fh, design[2], model.layout)
+    rows = {}
+    for k, name in enumerate(('k_x', 'k_y', 'k_z', 'k_θx', 'k_θy', 'k_θz')):
+        rows[name] = (s.k_stage[k, k], f.k_stage[k, k])
+    rows['k_x-θy'] = (s.k_stage[0, 4], f.k_stage[0, 4])
+    rows['k_y-θx'] = (s.k_stage[1, 3], f.k_stage[1, 3])
+    rows['tilt per stack volt'] = (s.gain_rad_per_stack_volt, f.gain_rad_per_stack_volt)
+    for a in s.modes:  # paired by name: a degenerate pair (x, y) comes in either order
+        rows[f'f {a.name}'] = (a.frequency_hz, f.mode(a.name).frequency_hz)
+    return {name: (a, b, (a - b) / b) for name, (a, b) in rows.items()}, s, f
+
+
+SENSITIVITY_FIELDS = ('fm_arm_m', 'plate_side_m', 'plate_thickness_m', 'antenna_radius_m',
+                      'antenna_height_m', 'stack_stiffness')
+
+
+def _figures(result):
+    return {'tilt_range_mrad': result.tilt_rad * 1e3,
+            'first_frequency_hz': result.first_frequency_hz,
+            'tilt_frequency_hz': result.mode('θx').frequency_hz,
+            'loaded_tilt_frequency_hz': result.mode('θx', loaded=True).frequency_hz}
+
+
+def _perturbed(layout, name, factor):
+    if name == 'stack_stiffness':
+        return dataclasses.replace(layout, stack=dataclasses.replace(
+            layout.stack, stiffness_n_per_m=layout.stack.stiffness_n_per_m * factor))
+    return dataclasses.replace(layout, **{name: getattr(layout, name) * factor})
+
+
+def sensitivity(c_ra, c_fh, lf_m, layout=DEFAULT_LAYOUT, step=0.05):
+    """Per assumed stage dimension (and the stack's datasheet stiffness): the elasticity
+    d ln(figure) / d ln(dimension) of each Table 2 figure, by central differences of +-step."""
+    out = {}
+    for name in SENSITIVITY_FIELDS:
+        up = _figures(analyse_stage(c_ra, c_fh, lf_m, _perturbed(layout, name, 1 + step)))
+        down = _figures(analyse_stage(c_ra, c_fh, lf_m, _perturbed(layout, name, 1 - step)))
+        out[name] = {k: (math.log(up[k]) - math.log(down[k]))
+                     / (math.log(1 + step) - math.log(1 - step)) for k in up}
+    return out
+
+
+def tilt_model_paths(result, loaded, damping_ratio=DAMPING_RATIO):
+    """The four paths of Eq. 27's form from the stage model: the gain from the push-pull tilt
+    per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency, the assumed damping."""
+    gain = result.gain_rad_per_stack_volt * AMPLIFIER_GAIN * 1e6
+    fx = result.mode('θx', loaded).frequency_hz
+    fy = result.mode('θy', loaded).frequency_hz
+    return {
+        'xx': {'dc_gain_urad_per_v': gain, 'natural_frequency_hz': fx,
+               'damping_ratio': damping_ratio, 'delay_s': 0.0},
+        'xy': {'dc_gain_urad_per_v': gain * CROSS_COUPLING['xy'], 'natural_frequency_hz': fx,
+               'damping_ratio': damping_ratio, 'delay_s': 0.0},
+        'yx': {'dc_gain_urad_per_v': gain * CROSS_COUPLING['yx'], 'natural_frequency_hz': fy,
+               'damping_ratio': damping_ratio, 'delay_s': 0.0},
+        'yy': {'dc_gain_urad_per_v': gain, 'natural_frequency_hz': fy,
+               'damping_ratio': damping_ratio, 'delay_s': 0.0},
+    }
+
+
+def model_file_document(result, design, loaded, damping_ratio=DAMPING_RATIO, source=None):
+    """A stage-model file (``pos_stage_model.model_file``'s format: ``model: {source, stage,
+    paths}``) of the design's tilt dynamics; ``pos_design`` sits beside ``pos_stage_model``
+    in the layers, so it writes the mapping and the tests read it back with
+    ``pos_stage_model.model_file.load_model_file``."""
+    names = dict(zip(VARIABLES, (float(v) for v in design), strict=True))
+    src = {'design': ', '.join(f'{k}={v:.6g}' for k, v in names.items()),
+           'generator': 'python -m pos_design.design (make design)',
+           'damping_ratio': f'{damping_ratio} (assumed)'}
+    src.update(source or {})
+    return {'model': {'source': src, 'stage': {'antenna_mounted': bool(loaded)},
+                      'paths': tilt_model_paths(result, loaded, damping_ratio)}}
+
+
+def _fmt(x, digits=4):
+    return f'{x:.{digits}g}'
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(prog='python -m pos_design.design', description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--docs', default=None, help='docs/design.md to write (markers)')
+    parser.add_argument('--figures', default=None, help='folder for the PNG figures')
+    parser.add_argument('--models', default=None, help='folder for the model files')
+    parser.add_argument('--no-fea-optimum', action='store_true',
+                        help='skip the direct FEA of the optimum (~1 min)')
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        results = run(not args.no_fea_optimum)
+    except (DesignDataError, DesignInputError) as exc:
+        print(f'design: {exc}', file=sys.stderr)
+        return 1
+    from . import design_report
+    for name, value in results['lines'].items():
+        print(f'{name}={value}')
+    if args.figures:
+        design_report.figures(results, args.figures)
+    if args.models:
+        design_report.model_files(results, args.models)
+    if args.docs:
+        design_report.write_docs(results, args.docs, args.figures)
+    print(f'design_wall_s={time.perf_counter() - t0:.1f}')
+    return 0
+
+
+def run(fea_optimum=True):
+    """Everything ``make design`` computes, as a mapping (``design_report`` formats it)."""
+    ra, fh = PartSurrogate('RA'), PartSurrogate('FH')
+    model = DesignModel(ra, fh)
+    table2 = np.array([TABLE2[n] for n in VARIABLES])
+    res2 = model.analyse(table2)
+    figs = _figures(res2)
+    errors = {'RA': ra.validation_errors(), 'FH': fh.validation_errors()}
+    sk = max(sklearn_check(ra), sklearn_check(fh))
+    c_ra2, c_fh2 = direct_fea(table2)
+    cmp2, _, fea2 = fea_comparison(model, table2, c_ra2, c_fh2)
+    pso_runs = [optimise_pso(model, seed=s) for s in range(3)]
+    best = max(pso_runs, key=lambda r: r.value)
+    de, de_x = optimise_de(model, seed=0)
+    rel = relative_differences(best.x, de_x)
+    res_opt = model.analyse(best.x)
+    cmp_opt = fea_comparison(model, best.x)[0] if fea_optimum else None
+    sens = sensitivity(model.ra.compliance([table2[:2]])[0],
+                       model.fh.compliance([table2[2:]])[0], table2[2])
+    lines = {
+        'table2_tilt_range_mrad': _fmt(figs['tilt_range_mrad']),
+        'table2_first_frequency_hz': _fmt(figs['first_frequency_hz']),
+        'table2_first_mode': res2.modes[0].name,
+        'table2_tilt_frequency_hz': _fmt(figs['tilt_frequency_hz']),
+        'table2_loaded_tilt_frequency_hz': _fmt(figs['loaded_tilt_frequency_hz']),
+        'surrogate_max_full_scale_error_pct': _fmt(max(max(e.values())
+                                                       for e in errors.values()), 3),
+        'surrogate_sklearn_max_difference_pct': f'{sk:.2e}',
+        'table2_fea_max_rel_diff_pct': _fmt(100 * max(abs(v[2]) for v in cmp2.values()), 3),
+        'optimum_tr_mm': _fmt(best.x[0] * 1e3), 'optimum_alpha_deg': _fmt(best.x[1]),
+        'optimum_lf_mm': _fmt(best.x[2] * 1e3), 'optimum_tf_mm': _fmt(best.x[3] * 1e3),
+        'optimum_tilt_range_mrad': _fmt(res_opt.tilt_rad * 1e3),
+        'optimum_first_frequency_hz': _fmt(res_opt.first_frequency_hz),
+        'optimum_on_bounds': ','.join(f'{k}:{v}' for k, v in on_bounds(best.x).items())
+        or 'none',
+        'frequency_constraint_active': str(
+            abs(res_opt.first_frequency_hz - FREQUENCY_BOUND_HZ) < 1e-3 * FREQUENCY_BOUND_HZ),
+        'pso_de_max_rel_diff_pct': f'{100 * max(rel.values()):.2e}',
+    }
+    if cmp_opt is not None:
+        lines['optimum_fea_max_rel_diff_pct'] = _fmt(
+            100 * max(abs(v[2]) for v in cmp_opt.values()), 3)
+    return {'ra': ra, 'fh': fh, 'model': model, 'table2': table2, 'res2': res2,
+            'figs': figs, 'errors': errors, 'sklearn_pct': sk, 'cmp2': cmp2, 'fea2': fea2,
+            'pso_runs': pso_runs, 'best': best, 'de': de, 'de_x': de_x, 'rel': rel,
+            'res_opt': res_opt, 'cmp_opt': cmp_opt, 'sens': sens, 'lines': lines,
+            'stack': STACK, 'bounds': EQ23_BOUNDS,
+            'full_scale_error': full_scale_error}
+
+
+if __name__ == '__main__':
+    sys.exit(main())
