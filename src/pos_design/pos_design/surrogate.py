@@ -28,6 +28,7 @@ row's and column's scale in every training row) stay zero.
 """
 
 from dataclasses import dataclass
+import functools
 import math
 
 import numpy as np
@@ -39,7 +40,7 @@ from .geometry import TABLE1_RANGES
 from .parts import PARTS
 
 __all__ = ['rbf_kernel', 'LSSVR', 'loo_residuals', 'select_hyperparameters', 'SIGMA_GRID',
-           'C_GRID', 'PartSurrogate', 'full_scale_error', 'nonzero_elements']
+           'C_GRID', 'PartSurrogate', 'shipped_surrogate', 'full_scale_error', 'nonzero_elements']
 
 # Candidate hyper-parameters: the kernel width in the scaled inputs (the 5 x 5 grid's spacing
 # is 0.25) and the regularisation.
@@ -235,3 +236,9 @@ class PartSurrogate:
 
     def element_name(self, i, j):
         return f'C[{self.dofs[i]},{self.dofs[j]}]'
+
+
+@functools.lru_cache(maxsize=None)
+def shipped_surrogate(part):
+    """The surrogate of ``part`` on the shipped data, fitted once per process."""
+    return PartSurrogate(part)
