@@ -8,7 +8,7 @@ EXPERIMENT ?= config/experiments/circle_pid.yaml
 
 .PHONY: setup run test test-ros-free test-perturbed test-long numbers test-hostile lint tune-pid delay-margins \
 	experiments report docs bench bench-live bench-realtime delay-trade-offs soak clean design-data \
-	design-data-check
+	design-data-check design design-sensitivity
 
 setup:
 	@bash tools/bootstrap.sh
@@ -106,6 +106,22 @@ design-data: setup
 design-data-check: setup
 	@$(ENV) python -m pos_design.design_data --data-dir src/pos_design/data \
 	  --check runs/design-data
+
+# The structural design from the shipped data (docs/design.md, "Surrogate" onwards): the LS-SVR
+# surrogates and their validation, the stage model at Table 2, the direct-FEA check (Table 2
+# from the shipped studies, the optimum computed: ~1 min of the total), the PSO optimum and
+# its DE check, the sensitivity; prints name=value lines, rewrites docs/design.md between its
+# make-design markers, the figures (docs/figures/design_*.png) and the tilt model files
+# (config/design/*.yaml). Under 2 minutes on the 2-core machine.
+design: setup
+	@$(ENV) python -m pos_design.design --docs docs/design.md --figures docs/figures \
+	  --models config/design
+
+# The sensitivity of the Table 2 figures to the parts' assumed dimensions (geometry.ASSUMED:
+# stack section, output blocks; six RA FEA solutions at +-5 %, several minutes), written to
+# its own marked section of docs/design.md.
+design-sensitivity: setup
+	@$(ENV) python -m pos_design.design --part-sensitivity --docs docs/design.md
 
 lint: setup
 	@$(ENV) ruff check src test tools

@@ -11,6 +11,7 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <!-- scikit-fem comes from PyPI (requirements/requirements.txt); no rosdep key. -->
+  <!-- scikit-learn (the surrogate's independent check) likewise. -->
 
   <test_depend>python3-pytest</test_depend>
 

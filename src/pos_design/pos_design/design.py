@@ -30,7 +30,8 @@ from .stage import DEFAULT_LAYOUT, STACK, analyse_stage
 from .surrogate import PartSurrogate, full_scale_error
 
 __all__ = ['PAPER', 'sklearn_check', 'shipped_fea', 'direct_fea', 'fea_comparison',
-           'sensitivity', 'SENSITIVITY_FIELDS', 'model_file_document', 'tilt_model_paths',
+           'sensitivity', 'SENSITIVITY_FIELDS', 'PART_ASSUMED', 'part_sensitivity',
+           'model_file_document', 'tilt_model_paths',
            'DAMPING_RATIO', 'AMPLIFIER_GAIN', 'CROSS_COUPLING', 'main']
 
 # The paper's figures (Table 2's design; Section 3.4 and Eq. 27).
@@ -156,6 +157,43 @@ def sensitivity(c_ra, c_fh, lf_m, layout=DEFAULT_LAYOUT, step=0.05):
     return out
 
 
+PART_ASSUMED = ('stack_height_m', 'output_block_length_m', 'output_block_height_m')
+"""The parts' assumed dimensions (``geometry.ASSUMED``) that the part sensitivity varies: all
+three shape the RA only (the FH has none)."""
+
+
+def _perturbed_ra(args):
+    """The RA's FEA compliance at ``point`` with one assumed dimension scaled, in a worker
+    process (``geometry.ASSUMED`` is read when a mesh is built; restored afterwards)."""
+    name, factor, point = args
+    from . import geometry
+    original = geometry.ASSUMED[name]
+    geometry.ASSUMED[name] = original * factor
+    try:
+        return compliance_of('RA', point).matrix
+    finally:
+        geometry.ASSUMED[name] = original
+
+
+def part_sensitivity(step=0.05, workers=2, layout=DEFAULT_LAYOUT):
+    """Per part assumption (PART_ASSUMED): the elasticity of each Table 2 figure, by central
+    differences of +-``step`` on FEA of the RA at Table 2's point (the FH's shipped FEA
+    unchanged). Six RA solutions, about a minute each on a loaded 2-core machine."""
+    table2 = [TABLE2[n] for n in VARIABLES]
+    c_ra0, c_fh = direct_fea(np.array(table2))
+    jobs = [(name, 1 + sign * step, tuple(table2[:2])) for name in PART_ASSUMED
+            for sign in (1, -1)]
+    with concurrent.futures.ProcessPoolExecutor(max_workers=workers) as ex:
+        results = list(ex.map(_perturbed_ra, jobs))
+    out = {}
+    for k, name in enumerate(PART_ASSUMED):
+        up = _figures(analyse_stage(results[2 * k], c_fh, table2[2], layout))
+        down = _figures(analyse_stage(results[2 * k + 1], c_fh, table2[2], layout))
+        out[name] = {f: (math.log(up[f]) - math.log(down[f]))
+                     / (math.log(1 + step) - math.log(1 - step)) for f in up}
+    return out
+
+
 def tilt_model_paths(result, loaded, damping_ratio=DAMPING_RATIO):
     """The four paths of Eq. 27's form from the stage model: the gain from the push-pull tilt
     per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency, the assumed damping."""
@@ -200,14 +238,26 @@ def main(argv=None):
     parser.add_argument('--models', default=None, help='folder for the model files')
     parser.add_argument('--no-fea-optimum', action='store_true',
                         help='skip the direct FEA of the optimum (~1 min)')
+    parser.add_argument('--part-sensitivity', action='store_true',
+                        help='only the sensitivity to the parts\' assumed dimensions (six RA '
+                             'FEA solutions, minutes): printed, and written to --docs in its '
+                             'own marked section')
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
+    from . import design_report
+    if args.part_sensitivity:
+        sens = part_sensitivity()
+        for name, e in sens.items():
+            print(f'part_sensitivity_{name}=' + ','.join(f'{k}:{v:+.3f}' for k, v in e.items()))
+        if args.docs:
+            design_report.write_part_sensitivity(sens, args.docs)
+        print(f'design_wall_s={time.perf_counter() - t0:.1f}')
+        return 0
     try:
         results = run(not args.no_fea_optimum)
     except (DesignDataError, DesignInputError) as exc:
         print(f'design: {exc}', file=sys.stderr)
         return 1
-    from . import design_report
     for name, value in results['lines'].items():
         print(f'{name}={value}')
     if args.figures:
@@ -242,7 +292,8 @@ def run(fea_optimum=True):
     lines = {
         'table2_tilt_range_mrad': _fmt(figs['tilt_range_mrad']),
         'table2_first_frequency_hz': _fmt(figs['first_frequency_hz']),
-        'table2_first_mode': res2.modes[0].name,
+        'table2_first_mode': '/'.join(m.name for m in res2.modes if math.isclose(
+            m.frequency_hz, res2.first_frequency_hz, rel_tol=1e-6)),
         'table2_tilt_frequency_hz': _fmt(figs['tilt_frequency_hz']),
         'table2_loaded_tilt_frequency_hz': _fmt(figs['loaded_tilt_frequency_hz']),
         'surrogate_max_full_scale_error_pct': _fmt(max(max(e.values())
