@@ -3,6 +3,7 @@ and the model files. Formats what ``design.run`` computed; computes nothing of i
 beyond what a table needs to explain a number."""
 
 import os
+import textwrap
 
 import numpy as np
 import yaml
@@ -317,7 +318,21 @@ def markdown(r, figures_dir=None):
     add('```')
     L.extend(f'{k}={v}' for k, v in r['lines'].items())
     add('```')
-    return '\n'.join(L) + '\n'
+    return _wrap('\n'.join(L)) + '\n'
+
+
+def _wrap(text, width=96):
+    """Prose lines wrapped at ``width`` (list items hanging); tables, figures and code kept."""
+    out, code = [], False
+    for line in text.split('\n'):
+        if line.startswith('```'):
+            code = not code
+        if code or line.startswith(('|', '![', '```')) or len(line) <= width:
+            out.append(line)
+        else:
+            out.extend(textwrap.wrap(line, width, subsequent_indent='  ' if line.startswith(
+                '- ') else '', break_long_words=False, break_on_hyphens=False))
+    return '\n'.join(out)
 
 
 def _replace_block(path, begin, end, body):
@@ -353,4 +368,4 @@ def write_part_sensitivity(sens, path):
     for name, e in sens.items():
         lines.append(f'| {name} | {ASSUMED[name]:.4g} | '
                      + ' | '.join(f'{e[n]:+.3f}' for n in FIGURE_NAMES) + ' |')
-    _replace_block(path, BEGIN_PARTS, END_PARTS, '\n'.join(lines) + '\n')
+    _replace_block(path, BEGIN_PARTS, END_PARTS, _wrap('\n'.join(lines)) + '\n')
