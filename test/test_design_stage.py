@@ -147,4 +147,20 @@ def test_tilt_model_file_reads_back(model, tmp_path):
         assert f.antenna_mounted is loaded
         xx = f.paths['xx']
         assert xx.dc_gain_urad_per_v == pytest.approx(r.gain_rad_per_stack_volt * 1e7)
-        assert xx.natural_frequency_hz == pytest.approx(r.mode('θx', loaded).frequency_hz)
+        assert xx.natural_frequency_hz == pytest.approx(r.tilt_mode(loaded).frequency_hz)
+        assert f.paths['yy'].natural_frequency_hz == pytest.approx(xx.natural_frequency_hz)
+
+
+def test_tilt_shares_add_up_to_the_static_tilt(model):
+    """The modal expansion K^-1 = sum phi phi^T / omega^2: the modes' terms of the static
+    tilt sum to the static solution's, so their shares sum to one; unloaded, the tilt sits
+    in the theta_x mode (the rocking mode's share is small)."""
+    from pos_design.stage import push_pull_load
+    r = model.analyse(np.array([1.16e-3, 10.36, 2.56e-3, 0.5e-3]))
+    for loaded in (False, True):
+        modes = r.modes_loaded if loaded else r.modes
+        assert sum(m.tilt_share for m in modes) == pytest.approx(1.0, abs=1e-9)
+    assert r.tilt_mode().name == 'θx' and r.tilt_mode().tilt_share > 0.9
+    k_eff, g = fm_stiffness_with_stack(r.c_fm, DEFAULT_LAYOUT.stack.stiffness_n_per_m)
+    q = np.linalg.solve(r.k_stage, push_pull_load(g, DEFAULT_LAYOUT))
+    assert abs(q[3]) == pytest.approx(r.tilt_rad, rel=1e-9)

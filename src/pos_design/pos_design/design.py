@@ -134,8 +134,8 @@ SENSITIVITY_FIELDS = ('fm_arm_m', 'plate_side_m', 'plate_thickness_m', 'antenna_
 def _figures(result):
     return {'tilt_range_mrad': result.tilt_rad * 1e3,
             'first_frequency_hz': result.first_frequency_hz,
-            'tilt_frequency_hz': result.mode('θx').frequency_hz,
-            'loaded_tilt_frequency_hz': result.mode('θx', loaded=True).frequency_hz}
+            'tilt_frequency_hz': result.tilt_mode().frequency_hz,
+            'loaded_tilt_frequency_hz': result.tilt_mode(loaded=True).frequency_hz}
 
 
 def _perturbed(layout, name, factor):
@@ -196,10 +196,11 @@ def part_sensitivity(step=0.05, workers=2, layout=DEFAULT_LAYOUT):
 
 def tilt_model_paths(result, loaded, damping_ratio=DAMPING_RATIO):
     """The four paths of Eq. 27's form from the stage model: the gain from the push-pull tilt
-    per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency, the assumed damping."""
+    per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency (``StageResult.tilt_mode``:
+    the lowest carrying 10 % or more of the static tilt; by symmetry the y axis's is the
+    same), the assumed damping."""
     gain = result.gain_rad_per_stack_volt * AMPLIFIER_GAIN * 1e6
-    fx = result.mode('θx', loaded).frequency_hz
-    fy = result.mode('θy', loaded).frequency_hz
+    fx = fy = result.tilt_mode(loaded).frequency_hz
     return {
         'xx': {'dc_gain_urad_per_v': gain, 'natural_frequency_hz': fx,
                'damping_ratio': damping_ratio, 'delay_s': 0.0},
@@ -218,9 +219,14 @@ def model_file_document(result, design, loaded, damping_ratio=DAMPING_RATIO, sou
     in the layers, so it writes the mapping and the tests read it back with
     ``pos_stage_model.model_file.load_model_file``."""
     names = dict(zip(VARIABLES, (float(v) for v in design), strict=True))
+    tilt, dominant = result.tilt_mode(loaded), result.dominant_tilt_mode(loaded)
     src = {'design': ', '.join(f'{k}={v:.6g}' for k, v in names.items()),
            'generator': 'python -m pos_design.design (make design)',
-           'damping_ratio': f'{damping_ratio} (assumed)'}
+           'damping_ratio': f'{damping_ratio} (assumed)',
+           'tilt_mode': f'{tilt.frequency_hz:.5g} Hz, {100 * tilt.tilt_share:.1f} % of the '
+                        'static tilt',
+           'dominant_tilt_mode': f'{dominant.frequency_hz:.5g} Hz, '
+                                 f'{100 * dominant.tilt_share:.1f} % of the static tilt'}
     src.update(source or {})
     return {'model': {'source': src, 'stage': {'antenna_mounted': bool(loaded)},
                       'paths': tilt_model_paths(result, loaded, damping_ratio)}}
@@ -296,6 +302,9 @@ def run(fea_optimum=True):
             m.frequency_hz, res2.first_frequency_hz, rel_tol=1e-6)),
         'table2_tilt_frequency_hz': _fmt(figs['tilt_frequency_hz']),
         'table2_loaded_tilt_frequency_hz': _fmt(figs['loaded_tilt_frequency_hz']),
+        'table2_loaded_tilt_share_pct': _fmt(100 * res2.tilt_mode(True).tilt_share, 3),
+        'table2_loaded_dominant_tilt_frequency_hz': _fmt(
+            res2.dominant_tilt_mode(True).frequency_hz),
         'surrogate_max_full_scale_error_pct': _fmt(max(max(e.values())
                                                        for e in errors.values()), 3),
         'surrogate_sklearn_max_difference_pct': f'{sk:.2e}',

@@ -159,24 +159,28 @@ def _explanations(r):
                      'stage (or lateral stiffness lower by the same factor); the plate is an '
                      f'assumption ({layout.plate_side_m * 1e3:g} x {layout.plate_side_m * 1e3:g}'
                      f' x {layout.plate_thickness_m * 1e3:g} mm steel).')
+        elif name.startswith('loaded'):
+            m_loaded = stage_mass(layout, antenna=True)[0, 0]
+            text += ('The rocking mode\'s frequency goes as the square root of the FMs\' '
+                     'stiffness (lateral and axial) over the antenna\'s mass and inertia about '
+                     f'the stage ({m_loaded * 1e3:.0f} g, J about O = {j_loaded:.3g} kg m²; '
+                     f'the sensitivity below); {ref:g} Hz would need them about '
+                     f'{ratio ** 2:.1f} times as large (or the stiffness as much lower). The '
+                     f'paper\'s loaded θz at {PAPER["loaded_theta_z_frequency_hz"]:g} Hz '
+                     f'against the model\'s {res.mode("θz", True).frequency_hz:.3g} Hz (a pure '
+                     'inertia ratio: k_θz is the same loaded and unloaded) points the same way: '
+                     f'{(res.mode("θz", True).frequency_hz / 35.0) ** 2:.1f} times the assumed '
+                     'antenna\'s polar inertia, so the paper\'s antenna is larger than the '
+                     'assumed 100 mm disc (only its mass, 970 g, is given).')
         else:
-            loaded = name.startswith('loaded')
-            j = j_loaded if loaded else j_plate
             text += (f'The tilt mode\'s frequency is sqrt(k_θx / J) with the tilt stiffness '
                      f'k_θx = {res.k_stage[3, 3]:.4g} N m/rad (2 l² times the FMs\' axial '
-                     f'stiffness, the stacks in place) and J about O = {j:.3g} kg m² '
-                     f'({"antenna and plate" if loaded else "the plate"}). {ref:g} Hz would '
-                     f'need J = {j * ratio ** 2:.3g} kg m² ({ratio ** 2:.1f} times), or k_θx '
-                     f'lower by that factor. ')
-            if loaded:
-                text += (f'The paper\'s loaded θz at {PAPER["loaded_theta_z_frequency_hz"]:g} '
-                         f'Hz against the model\'s {res.mode("θz", True).frequency_hz:.3g} Hz '
-                         'points the same way: its antenna\'s inertia is larger than the '
-                         'assumed 100 mm disc\'s (only its mass, 970 g, is given).')
-            else:
-                text += ('The identified 710 Hz is the stage as built (its plate, the '
-                         'mirror or sensor target on it, the stacks\' own mass and the FMs\' '
-                         'moving mass, none of which the rigid-plate model has).')
+                     f'stiffness, the stacks in place) and J about O = {j_plate:.3g} kg m² '
+                     f'(the plate). {ref:g} Hz would need J = {j_plate * ratio ** 2:.3g} kg m² '
+                     f'({ratio ** 2:.1f} times), or k_θx lower by that factor. The identified '
+                     '710 Hz is the stage as built (its plate, the mirror or sensor target on '
+                     'it, the stacks\' own mass and the FMs\' moving mass, none of which the '
+                     'rigid-plate model has).')
         out.append(text)
     return out
 
@@ -217,11 +221,27 @@ def markdown(r, figures_dir=None):
         f'Stack: {r["stack"].source}. Tilt range: one stack of the pair at 120 V, the other '
         'at 0 V (both at 60 V at rest).\n')
     add(f'Design: {_design_row(r["table2"])} (surrogate).\n')
-    add('| mode | unloaded (Hz) | name (share) | with the 970 g antenna (Hz) | name (share) |')
-    add('|---|---|---|---|---|')
+    add('Modes: named by the DOF with the largest share of the kinetic energy (the share in '
+        'brackets); "tilt" is the mode\'s share of the static push-pull tilt (its term of the '
+        'modal expansion). The *tilt mode* is the lowest carrying 10 % or more.\n')
+    add('| mode | unloaded (Hz) | name (share) | tilt | with the 970 g antenna (Hz) | '
+        'name (share) | tilt |')
+    add('|---|---|---|---|---|---|---|')
     for k, (a, b) in enumerate(zip(res.modes, res.modes_loaded, strict=True)):
         add(f'| {k + 1} | {a.frequency_hz:.4g} | {a.name} ({a.share:.2f}) | '
-            f'{b.frequency_hz:.4g} | {b.name} ({b.share:.2f}) |')
+            f'{a.tilt_share:.3f} | {b.frequency_hz:.4g} | {b.name} ({b.share:.2f}) | '
+            f'{b.tilt_share:.3f} |')
+    rock = res.tilt_mode(True)
+    axis = rock.shape[1] / rock.shape[3] if rock.name in ('y', 'θx') else \
+        -rock.shape[0] / rock.shape[4]
+    add(f'\nThe loaded tilt mode ({rock.frequency_hz:.4g} Hz, {100 * rock.tilt_share:.0f} % of '
+        f'the tilt) is a rocking mode: a rotation about an axis {abs(axis) * 1e3:.0f} mm '
+        f'{"below" if axis < 0 else "above"} the FM tops, the antenna swaying with it; the rest '
+        f'of the tilt sits in the rotation about the antenna\'s centre of mass '
+        f'({res.dominant_tilt_mode(True).frequency_hz:.4g} Hz, '
+        f'{100 * res.dominant_tilt_mode(True).tilt_share:.0f} %). The paper\'s loaded FEA shows '
+        'θz first, then "rotations about x and y" at about 87 Hz: the rocking pair, the second '
+        'and third modes here too.\n')
     free = analyse_stage(r['ra'].compliance([r['table2'][:2]])[0],
                          r['fh'].compliance([r['table2'][2:]])[0], r['table2'][2],
                          with_stack=False)

@@ -29,7 +29,12 @@ couplings are dropped: k_z = 4 k_FM,z, k_thz = 4 k_FM,x l^2 + 4 k_FM,thz (the te
 
 **The tilt** (Eqs. 5-8): the stage's static response to FM-1's and FM-2's strokes +-d33 dV
 (push-pull about the bias: one stack at 120 V, the other at 0 V, both at 60 V at rest),
-K q = -sum B_i^T g_i d33 dV_i; Eq. 8 is its reduction to the FMs' (port, z) stiffness.
+K q = -sum B_i^T g_i d33 dV_i; Eq. 8 is its reduction to the FMs' (port, z) stiffness. Each
+mode's share of that static tilt (its term of the modal expansion) says which modes the tilt
+response shows: the *tilt mode* is the lowest carrying 10 % or more. With the antenna on, the
+tilt splits between a rocking mode (tilt with sway, about an axis below the stage) and a
+rotation about the antenna's centre of mass; Eq. 27's one resonance per path cannot hold
+both.
 """
 
 from dataclasses import dataclass, field
@@ -45,7 +50,7 @@ from .fea import STEEL
 __all__ = ['STACK', 'StackActuator', 'StageLayout', 'load_transfer', 'fm_compliance',
            'fm_stiffness_with_stack', 'skew', 'rigid_transfer', 'fm_frames',
            'stage_stiffness', 'rigid_body_mass', 'DEFAULT_LAYOUT', 'stage_batch', 'stage_mass',
-           'Mode', 'natural_modes',
+           'Mode', 'natural_modes', 'push_pull_load', 'TILT_SHARE_SIGNIFICANT',
            'tilt_range', 'StageResult', 'analyse_stage', 'DOF_LABELS']
 
 DOF_LABELS = ('x', 'y', 'z', 'θx', 'θy', 'θz')
@@ -207,37 +212,57 @@ def stage_mass(layout, antenna=False):
 @dataclass(frozen=True)
 class Mode:
     """A natural mode: frequency [Hz], its name (the DOF with the largest share of the
-    mode's kinetic energy) and that share."""
+    mode's kinetic energy) and that share, its shape (mass-normalised), and its share of the
+    static tilt about x under the push-pull drive (0 if no drive was given)."""
 
     frequency_hz: float
     name: str
     share: float
     shape: np.ndarray
+    tilt_share: float = 0.0
 
 
-def natural_modes(k, m):
-    """The modes of K phi = omega^2 M phi, lowest first (Eqs. 3-4)."""
+TILT_SHARE_SIGNIFICANT = 0.1
+"""A mode carrying at least this share of the static push-pull tilt is a tilt mode."""
+
+
+def natural_modes(k, m, drive=None):
+    """The modes of K phi = omega^2 M phi, lowest first (Eqs. 3-4).
+
+    With ``drive`` (the load vector of the push-pull stroke, (6,)), each mode's share of the
+    static tilt about x: the modal expansion K^-1 = sum phi phi^T / omega^2 splits the static
+    theta_x = e_3^T K^-1 drive into one term per mode, phi_3 (phi^T drive) / omega^2.
+    """
     lam, phi = sla.eigh(k, m)
+    terms = np.zeros(len(lam))
+    if drive is not None:
+        terms = phi[3, :] * (phi.T @ drive) / lam
+        terms = terms / terms.sum()
     modes = []
     for i in range(len(lam)):
         v = phi[:, i]
         energy = v * (m @ v)
         j = int(np.argmax(energy))
         modes.append(Mode(float(np.sqrt(max(lam[i], 0.0)) / (2 * math.pi)), DOF_LABELS[j],
-                          float(energy[j] / energy.sum()), v))
+                          float(energy[j] / energy.sum()), v, float(terms[i])))
     return modes
 
 
-def tilt_range(k_stage, g, layout, delta_v=None):
-    """The stage's motion q (6,) when FM-1's stack gets +dV and FM-2's -dV about the bias
-    (``delta_v`` default half the stack's range: one at 120 V, the other at 0 V); its
-    element 3 is the tilt about x [rad]."""
+def push_pull_load(g, layout, delta_v=None):
+    """The load (6,) on the stage at O when FM-1's stack gets +dV and FM-2's -dV about the
+    bias (``delta_v`` default half the stack's range: one at 120 V, the other at 0 V)."""
     delta_v = layout.stack.max_voltage_v / 2 if delta_v is None else delta_v
     stroke = layout.stack.d33_m_per_v * delta_v
     load = np.zeros(6)
     for (p, rot), sign in zip(fm_frames(layout.fm_arm_m)[:2], (1.0, -1.0), strict=True):
         load -= rigid_transfer(p, rot).T @ g * sign * stroke
-    return np.linalg.solve(k_stage, load)
+    return load
+
+
+def tilt_range(k_stage, g, layout, delta_v=None):
+    """The stage's motion q (6,) under :func:`push_pull_load`; its element 3 is the tilt
+    about x [rad]."""
+    return np.linalg.solve(k_stage, push_pull_load(g, layout, delta_v))
 
 
 @dataclass(frozen=True)
@@ -259,6 +284,16 @@ class StageResult:
                 return mode
         raise DesignInputError(f'no mode named {name!r}')
 
+    def tilt_mode(self, loaded=False):
+        """The lowest mode carrying at least TILT_SHARE_SIGNIFICANT of the static push-pull
+        tilt (the first resonance the tilt response shows)."""
+        modes = self.modes_loaded if loaded else self.modes
+        return next(m for m in modes if m.tilt_share >= TILT_SHARE_SIGNIFICANT)
+
+    def dominant_tilt_mode(self, loaded=False):
+        """The mode carrying the largest share of the static push-pull tilt."""
+        return max(self.modes_loaded if loaded else self.modes, key=lambda m: m.tilt_share)
+
     @property
     def first_frequency_hz(self):
         return self.modes[0].frequency_hz
@@ -273,8 +308,9 @@ def analyse_stage(c_ra, c_fh, lf_m, layout=DEFAULT_LAYOUT, with_stack=True):
     k_eff, g = fm_stiffness_with_stack(c_fm, layout.stack.stiffness_n_per_m)
     k_fm = k_eff if with_stack else np.linalg.inv(c_fm[:6, :6])
     k_stage = stage_stiffness(k_fm, layout.fm_arm_m)
-    modes = natural_modes(k_stage, stage_mass(layout))
-    loaded = natural_modes(k_stage, stage_mass(layout, antenna=True))
+    drive = push_pull_load(g, layout)
+    modes = natural_modes(k_stage, stage_mass(layout), drive)
+    loaded = natural_modes(k_stage, stage_mass(layout, antenna=True), drive)
     q = tilt_range(stage_stiffness(k_eff, layout.fm_arm_m), g, layout)
     delta_v = layout.stack.max_voltage_v / 2
     return StageResult(c_fm, k_fm, k_stage, modes, loaded, float(abs(q[3])),
