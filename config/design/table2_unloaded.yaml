@@ -1,6 +1,7 @@
 model:
   source: {design: 'tr_m=0.00116, alpha_deg=10.36, lf_m=0.00256, tf_m=0.0005', generator: python -m
-      pos_design.design (make design), damping_ratio: 0.008 (assumed), design_name: table2}
+      pos_design.design (make design), damping_ratio: 0.008 (assumed), tilt_mode: '3028.7 Hz, 98.6
+      % of the static tilt', dominant_tilt_mode: '3028.7 Hz, 98.6 % of the static tilt', design_name: table2}
   stage: {antenna_mounted: false}
   paths:
     xx: {dc_gain_urad_per_v: 128.41693353779408, natural_frequency_hz: 3028.721633578391, damping_ratio: 0.008,

@@ -289,7 +289,8 @@ def markdown(r, figures_dir=None):
         add(f'| PSO seed {k} | {_design_row(p.x)} | {t * 1e3:.5g} | {f:.5g} | '
             f'{p.evaluations} |')
     t, f = model.evaluate(r['de_x'])[0]
-    add(f'| DE | {_design_row(r["de_x"])} | {t * 1e3:.5g} | {f:.5g} | {r["de"].nfev} |')
+    add(f'| DE | {_design_row(r["de_x"])} | {t * 1e3:.5g} | {f:.5g} | '
+        f'{r["de"].designs_evaluated} |')
     lines = r['lines']
     add(f'\nPSO (best seed) against DE: largest difference '
         f'{lines["pso_de_max_rel_diff_pct"]} % ('

@@ -137,7 +137,8 @@ def optimise_pso(model, bounds=EQ23_BOUNDS, seed=0, **options):
 
 def optimise_de(model, bounds=EQ23_BOUNDS, seed=0):
     """Eq. 23 by ``scipy.optimize.differential_evolution``, the constraint as a
-    NonlinearConstraint; variables scaled to [0, 1] as in the PSO."""
+    NonlinearConstraint; variables scaled to [0, 1] as in the PSO. Returns the OptimizeResult
+    (with ``designs_evaluated``, the objective's evaluations) and the optimum [SI, deg]."""
     lower, upper = _bounds(bounds)
     span = upper - lower
 
@@ -145,8 +146,12 @@ def optimise_de(model, bounds=EQ23_BOUNDS, seed=0):
         u = np.asarray(u, float).reshape(len(VARIABLES), -1)
         return (lower[:, None] + u * span[:, None]).T
 
+    count = [0]
+
     def tilt(u):
-        return -model.evaluate(designs(u))[:, 0] * 1e3
+        x = designs(u)
+        count[0] += len(x)
+        return -model.evaluate(x)[:, 0] * 1e3
 
     def frequency(u):
         return model.evaluate(designs(u))[:, 1][None, :]
@@ -155,6 +160,7 @@ def optimise_de(model, bounds=EQ23_BOUNDS, seed=0):
         tilt, [(0.0, 1.0)] * len(VARIABLES), seed=seed, tol=1e-8, atol=0, maxiter=300,
         constraints=NonlinearConstraint(frequency, FREQUENCY_BOUND_HZ, np.inf),
         vectorized=True, polish=False, updating='deferred')
+    result.designs_evaluated = count[0]  # nfev counts the vectorised calls
     return result, lower + result.x * span
 
 
