@@ -96,17 +96,29 @@ def _fea(args):
     return compliance_of(part, point).matrix
 
 
-def direct_fea(design, workers=2):
+def direct_fea(design, workers=2, executor=None):
     """(C_RA, C_FH) by FEA at ``design`` (tr_m, alpha_deg, lf_m, tf_m), the shipped ones
-    where the convergence studies hold them, the others computed (two processes)."""
+    where the convergence studies hold them, the others computed (two processes).
+
+    With ``executor`` (a ProcessPoolExecutor), returns at once a callable that waits for the
+    solutions and gives the pair, so other work runs meanwhile."""
     points = {'RA': tuple(design[:2]), 'FH': tuple(design[2:])}
     out = {part: shipped_fea(part, point) for part, point in points.items()}
     todo = [(part, points[part]) for part in points if out[part] is None]
-    if todo:
-        with concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(todo))) as ex:
-            for (part, _), c in zip(todo, ex.map(_fea, todo), strict=True):
-                out[part] = c
-    return out['RA'], out['FH']
+    own = executor is None and todo
+    ex = concurrent.futures.ProcessPoolExecutor(max_workers=min(workers, len(todo))) \
+        if own else executor
+    futures = {part: ex.submit(_fea, (part, point)) for part, point in todo}
+
+    def result():
+        try:
+            for part, future in futures.items():
+                out[part] = future.result()
+        finally:
+            if own:
+                ex.shutdown()
+        return out['RA'], out['FH']
+    return result if executor is not None else result()
 
 
 def fea_comparison(model, design, c_ra=None, c_fh=None):
@@ -283,18 +295,21 @@ def run(fea_optimum=True):
     table2 = np.array([TABLE2[n] for n in VARIABLES])
     res2 = model.analyse(table2)
     figs = _figures(res2)
-    errors = {'RA': ra.validation_errors(), 'FH': fh.validation_errors()}
-    sk = max(sklearn_check(ra), sklearn_check(fh))
-    c_ra2, c_fh2 = direct_fea(table2)
-    cmp2, _, fea2 = fea_comparison(model, table2, c_ra2, c_fh2)
     pso_runs = [optimise_pso(model, seed=s) for s in range(3)]
     best = max(pso_runs, key=lambda r: r.value)
-    de, de_x = optimise_de(model, seed=0)
-    rel = relative_differences(best.x, de_x)
-    res_opt = model.analyse(best.x)
-    cmp_opt = fea_comparison(model, best.x)[0] if fea_optimum else None
-    sens = sensitivity(model.ra.compliance([table2[:2]])[0],
-                       model.fh.compliance([table2[2:]])[0], table2[2])
+    with concurrent.futures.ProcessPoolExecutor(max_workers=2) as ex:
+        # the optimum's FEA (about a minute) runs while DE and the sensitivity do
+        pending = direct_fea(best.x, executor=ex) if fea_optimum else None
+        de, de_x = optimise_de(model, seed=0)
+        rel = relative_differences(best.x, de_x)
+        res_opt = model.analyse(best.x)
+        sens = sensitivity(model.ra.compliance([table2[:2]])[0],
+                           model.fh.compliance([table2[2:]])[0], table2[2])
+        errors = {'RA': ra.validation_errors(), 'FH': fh.validation_errors()}
+        sk = max(sklearn_check(ra), sklearn_check(fh))
+        c_ra2, c_fh2 = direct_fea(table2)
+        cmp2, _, fea2 = fea_comparison(model, table2, c_ra2, c_fh2)
+        cmp_opt = fea_comparison(model, best.x, *pending())[0] if fea_optimum else None
     lines = {
         'table2_tilt_range_mrad': _fmt(figs['tilt_range_mrad']),
         'table2_first_frequency_hz': _fmt(figs['first_frequency_hz']),
