@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from pos_design.design import model_file_document
+from pos_design.design import tilt_model_file
 from pos_design.optimise import DesignModel
 from pos_design.stage import DEFAULT_LAYOUT, fm_compliance, fm_stiffness_with_stack, \
     natural_modes, stage_batch, stage_mass, stage_stiffness, tilt_range
@@ -136,13 +136,12 @@ def test_batched_stage_equals_the_plain_one(model):
 
 
 def test_tilt_model_file_reads_back(model, tmp_path):
-    import yaml
-    from pos_stage_model.model_file import load_model_file
+    from pos_stage_model.model_file import load_model_file, write_model_file
     design = np.array([1.16e-3, 10.36, 2.56e-3, 0.5e-3])
     r = model.analyse(design)
     for loaded in (False, True):
         path = tmp_path / f'm{loaded}.yaml'
-        path.write_text(yaml.safe_dump(model_file_document(r, design, loaded)))
+        write_model_file(path, tilt_model_file(r, design, loaded))
         f = load_model_file(path)
         assert f.antenna_mounted is loaded
         xx = f.paths['xx']

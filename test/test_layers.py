@@ -25,8 +25,8 @@ from harness import ROOT
 
 LAYERS = {
     'pos_pointing_msgs': 0,
-    'pos_stage_model': 1, 'pos_design': 1,
-    'pos_common': 2,
+    'pos_stage_model': 1,
+    'pos_common': 2, 'pos_design': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
     'pos_analysis': 3,
     'pos_simulation': 4, 'pos_realtime': 4, 'pos_live': 4,

@@ -28,10 +28,11 @@ from .optimise import EQ23_BOUNDS, FREQUENCY_BOUND_HZ, VARIABLES, DesignModel, o
 from .parts import compliance_of
 from .stage import DEFAULT_LAYOUT, STACK, analyse_stage
 from .surrogate import PartSurrogate, full_scale_error
+from pos_stage_model.model_file import ModelPath, StageModelFile
 
 __all__ = ['PAPER', 'sklearn_check', 'shipped_fea', 'direct_fea', 'fea_comparison',
            'sensitivity', 'SENSITIVITY_FIELDS', 'PART_ASSUMED', 'part_sensitivity',
-           'model_file_document', 'tilt_model_paths',
+           'tilt_model_file', 'tilt_model_paths',
            'DAMPING_RATIO', 'AMPLIFIER_GAIN', 'CROSS_COUPLING', 'main']
 
 # The paper's figures (Table 2's design; Section 3.4 and Eq. 27).
@@ -207,29 +208,22 @@ def part_sensitivity(step=0.05, workers=2, layout=DEFAULT_LAYOUT):
 
 
 def tilt_model_paths(result, loaded, damping_ratio=DAMPING_RATIO):
-    """The four paths of Eq. 27's form from the stage model: the gain from the push-pull tilt
-    per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency (``StageResult.tilt_mode``:
-    the lowest carrying 10 % or more of the static tilt; by symmetry the y axis's is the
-    same), the assumed damping."""
+    """The four paths of Eq. 27's form from the stage model (``ModelPath`` each): the gain
+    from the push-pull tilt per volt of u (x AMPLIFIER_GAIN), the tilt mode's frequency
+    (``StageResult.tilt_mode``: the lowest carrying 10 % or more of the static tilt; by
+    symmetry the y axis's is the same), the assumed damping."""
     gain = result.gain_rad_per_stack_volt * AMPLIFIER_GAIN * 1e6
-    fx = fy = result.tilt_mode(loaded).frequency_hz
-    return {
-        'xx': {'dc_gain_urad_per_v': gain, 'natural_frequency_hz': fx,
-               'damping_ratio': damping_ratio, 'delay_s': 0.0},
-        'xy': {'dc_gain_urad_per_v': gain * CROSS_COUPLING['xy'], 'natural_frequency_hz': fx,
-               'damping_ratio': damping_ratio, 'delay_s': 0.0},
-        'yx': {'dc_gain_urad_per_v': gain * CROSS_COUPLING['yx'], 'natural_frequency_hz': fy,
-               'damping_ratio': damping_ratio, 'delay_s': 0.0},
-        'yy': {'dc_gain_urad_per_v': gain, 'natural_frequency_hz': fy,
-               'damping_ratio': damping_ratio, 'delay_s': 0.0},
-    }
+    frequency = result.tilt_mode(loaded).frequency_hz
+    scale = {'xx': 1.0, 'xy': CROSS_COUPLING['xy'], 'yx': CROSS_COUPLING['yx'], 'yy': 1.0}
+    return {name: ModelPath(gain * factor, frequency, damping_ratio, 0.0)
+            for name, factor in scale.items()}
 
 
-def model_file_document(result, design, loaded, damping_ratio=DAMPING_RATIO, source=None):
-    """A stage-model file (``pos_stage_model.model_file``'s format: ``model: {source, stage,
-    paths}``) of the design's tilt dynamics; ``pos_design`` sits beside ``pos_stage_model``
-    in the layers, so it writes the mapping and the tests read it back with
-    ``pos_stage_model.model_file.load_model_file``."""
+def tilt_model_file(result, design, loaded, damping_ratio=DAMPING_RATIO,
+                    source=None) -> StageModelFile:
+    """The design's tilt dynamics as a stage model (``pos_stage_model.model_file``, the
+    format's one home: ``write_model_file`` writes it, the plant and the controllers read
+    it), with where it came from in ``source``."""
     names = dict(zip(VARIABLES, (float(v) for v in design), strict=True))
     tilt, dominant = result.tilt_mode(loaded), result.dominant_tilt_mode(loaded)
     src = {'design': ', '.join(f'{k}={v:.6g}' for k, v in names.items()),
@@ -240,8 +234,7 @@ def model_file_document(result, design, loaded, damping_ratio=DAMPING_RATIO, sou
            'dominant_tilt_mode': f'{dominant.frequency_hz:.5g} Hz, '
                                  f'{100 * dominant.tilt_share:.1f} % of the static tilt'}
     src.update(source or {})
-    return {'model': {'source': src, 'stage': {'antenna_mounted': bool(loaded)},
-                      'paths': tilt_model_paths(result, loaded, damping_ratio)}}
+    return StageModelFile(tilt_model_paths(result, loaded, damping_ratio), bool(loaded), src)
 
 
 def _fmt(x, digits=4):

@@ -6,12 +6,12 @@ import os
 import textwrap
 
 import numpy as np
-import yaml
 
-from .design import PAPER, model_file_document, AMPLIFIER_GAIN, DAMPING_RATIO, \
+from .design import PAPER, tilt_model_file, AMPLIFIER_GAIN, DAMPING_RATIO, \
     CROSS_COUPLING
 from .optimise import EQ23_BOUNDS, FREQUENCY_BOUND_HZ, VARIABLES
 from .stage import DEFAULT_LAYOUT, analyse_stage, stage_mass
+from pos_stage_model.model_file import write_model_file
 
 __all__ = ['BEGIN', 'END', 'BEGIN_PARTS', 'END_PARTS', 'figures', 'model_files', 'markdown',
            'write_docs', 'write_part_sensitivity', 'MODEL_FILES']
@@ -95,13 +95,8 @@ def model_files(r, folder):
     for (which, loaded), name in MODEL_FILES.items():
         design = r['table2'] if which == 'table2' else r['best'].x
         result = r['res2'] if which == 'table2' else r['res_opt']
-        doc = model_file_document(result, design, loaded, source={'design_name': which})
-        path = os.path.join(folder, name)
-        tmp = path + '.tmp'
-        with open(tmp, 'w') as f:
-            yaml.safe_dump(doc, f, sort_keys=False, default_flow_style=None, width=96)
-        os.replace(tmp, path)
-        written.append(path)
+        model = tilt_model_file(result, design, loaded, source={'design_name': which})
+        written.append(str(write_model_file(os.path.join(folder, name), model)))
     return written
 
 
@@ -319,9 +314,10 @@ def markdown(r, figures_dir=None):
                  else getattr(layout, dim))
         add(f'| {dim} | {value:.4g} | ' + ' | '.join(f'{e[n]:+.3f}' for n in names) + ' |')
     add('\n## The tilt dynamics as a model file (issue 32, item 4, first part)\n')
-    add('`pos_design.design.model_file_document`: a design\'s tilt dynamics in Eq. 27\'s form, '
-        'in the stage-model file\'s format (`pos_stage_model.model_file`; the tests read them '
-        'back with `load_model_file`): gain = the push-pull tilt per volt x '
+    add('`pos_design.design.tilt_model_file`: a design\'s tilt dynamics in Eq. 27\'s form, '
+        'in the stage-model file\'s format (`pos_stage_model.model_file`, written with its '
+        '`write_model_file`; the tests read them back with `load_model_file`): gain = the '
+        'push-pull tilt per volt x '
         f'{AMPLIFIER_GAIN:g} (the amplifier of V = 60 V ± 10 u), frequency = the θx (θy) '
         f'mode\'s, damping ratio {DAMPING_RATIO} (assumed, Eq. 27\'s; the structure does not '
         'give it), cross paths at Eq. 27\'s coupling ratios '
@@ -332,9 +328,9 @@ def markdown(r, figures_dir=None):
     for (which, loaded), name in MODEL_FILES.items():
         design = r['table2'] if which == 'table2' else r['best'].x
         result = r['res2'] if which == 'table2' else r['res_opt']
-        p = model_file_document(result, design, loaded)['model']['paths']['xx']
-        add(f'| config/design/{name} | {p["dc_gain_urad_per_v"]:.4g} | '
-            f'{p["natural_frequency_hz"]:.4g} | {p["damping_ratio"]:g} |')
+        p = tilt_model_file(result, design, loaded).paths['xx']
+        add(f'| config/design/{name} | {p.dc_gain_urad_per_v:.4g} | '
+            f'{p.natural_frequency_hz:.4g} | {p.damping_ratio:g} |')
     add('\n`make design` printed:\n')
     add('```')
     L.extend(f'{k}={v}' for k, v in r['lines'].items())
