@@ -24,7 +24,9 @@ from typing import Optional, Tuple
 
 import numpy as np
 
-from pos_stage_model.model import PATHS, eq27_model, loaded_model, path_zoh_coefficients
+from pos_stage_model.model import (PATHS, ContinuousStageModel, SecondOrderPath, eq27_model,
+                                   loaded_model, path_zoh_coefficients)
+from pos_stage_model.model_file import model_key
 from pos_stage_model.perturbation import perturb_last_bits
 
 __all__ = ['EQ30_PRINTED', 'regressor_names', 'fit_initial_model', 'printed_initial_model']
@@ -53,23 +55,31 @@ def printed_initial_model() -> np.ndarray:
 
 def fit_initial_model(sample_period_s: float, delay: int = 0,
                       loaded_frequency_hz: Optional[float] = None, samples: int = 6000,
-                      seed: int = 0) -> np.ndarray:
+                      seed: int = 0, model: Optional[ContinuousStageModel] = None
+                      ) -> np.ndarray:
     """Θ (n × 2) of the CARMA model fitted to the exact ZOH of Eq. 27 (µrad, V).
 
     The plant is excited by white noise in u; Θ solves the least-squares problem
-    Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). With ``loaded_frequency_hz`` [Hz]
-    the loaded stage is fitted instead. Cached. Under ``POS_PERTURB_LAST_BITS``
-    (:mod:`pos_stage_model.perturbation`) Θ is perturbed by that relative amount.
+    Y(k+1) ≈ Θᵀ φ(k) over the record (constant term 0). ``model`` (gains in µrad/(V·s²),
+    e.g. an identified stage's: :func:`pos_stage_model.model_file.nominal_stage` with
+    ``gain_scale=1.0``) is fitted instead of Eq. 27; with ``loaded_frequency_hz`` [Hz] its
+    loaded stage (:func:`~pos_stage_model.model.loaded_model`). Cached. Under
+    ``POS_PERTURB_LAST_BITS`` (:mod:`pos_stage_model.perturbation`) Θ is perturbed by that
+    relative amount.
     """
+    paths = None if model is None else model_key(model)
     theta = _fitted_model(float(sample_period_s), int(delay), loaded_frequency_hz,
-                          int(samples), int(seed)).copy()
-    return perturb_last_bits(theta, f'carma.fit.{delay}.{loaded_frequency_hz}')
+                          int(samples), int(seed), paths).copy()
+    label = f'carma.fit.{delay}.{loaded_frequency_hz}' + ('' if paths is None else
+                                                         f'.{hash(paths)}')
+    return perturb_last_bits(theta, label)
 
 
 @lru_cache(maxsize=16)
 def _fitted_model(sample_period_s: float, delay: int, loaded_frequency_hz, samples: int,
-                  seed: int) -> np.ndarray:
-    continuous = eq27_model(gain_scale=1.0)
+                  seed: int, paths=None) -> np.ndarray:
+    continuous = eq27_model(gain_scale=1.0) if paths is None else ContinuousStageModel(
+        {name: SecondOrderPath(*path) for name, path in zip(PATHS, paths, strict=True)})
     if loaded_frequency_hz is not None:
         continuous = loaded_model(continuous, loaded_frequency_hz)
     rng = np.random.default_rng(seed)

@@ -33,11 +33,12 @@ import yaml
 
 from pos_stage_model.errors import StageModelError
 from pos_stage_model.model import (EQ27_PATHS_URAD, PATHS, ContinuousStageModel,
-                                   SecondOrderPath)
+                                   SecondOrderPath, eq27_model)
 from pos_stage_model.units import URAD
 
 __all__ = ['ModelPath', 'StageModelFile', 'load_model_file', 'write_model_file',
-           'eq27_model_file', 'sha256_of', 'PATH_FIELDS']
+           'eq27_model_file', 'sha256_of', 'PATH_FIELDS', 'stage_model_file', 'nominal_stage',
+           'model_key']
 
 PATH_FIELDS = ('dc_gain_urad_per_v', 'natural_frequency_hz', 'damping_ratio', 'delay_s')
 """The parameters of a path, in the file's order and units."""
@@ -86,9 +87,10 @@ class StageModelFile:
     antenna_mounted: bool = False
     source: Mapping[str, str] = field(default_factory=dict)
 
-    def continuous_model(self) -> ContinuousStageModel:
-        """The paths as the plant and the controllers take them (gains in rad/(V·s²))."""
-        return ContinuousStageModel({name: self.paths[name].second_order_path()
+    def continuous_model(self, gain_scale: float = URAD) -> ContinuousStageModel:
+        """The paths as the plant and the controllers take them, gains converted by
+        ``gain_scale`` (default µrad → rad: rad/(V·s²); 1: µrad/(V·s²), as Eq. 27 prints)."""
+        return ContinuousStageModel({name: self.paths[name].second_order_path(gain_scale)
                                      for name in PATHS})
 
     def delays_s(self) -> Dict[str, float]:
@@ -216,3 +218,46 @@ def write_model_file(path, model: StageModelFile) -> Path:
             temporary.unlink()
     return path
 
+
+
+def stage_model_file(path, antenna_mounted: bool, parameter: str) -> StageModelFile:
+    """The model file at ``path`` (:func:`load_model_file`), checked to describe the
+    unloaded stage (``antenna_mounted`` False) or the loaded one, as ``parameter`` (the name
+    of the setting that gave it, for the message) takes it.
+
+    Raises
+    ------
+    StageModelError
+        The file is bad, or describes the other stage.
+    """
+    try:
+        model = load_model_file(path)
+    except StageModelError as error:
+        raise StageModelError(f'{parameter}: {error}') from None
+    if model.antenna_mounted != antenna_mounted:
+        wanted = 'the loaded stage (antenna_mounted: true)' if antenna_mounted else \
+            'the unloaded stage (antenna_mounted: false)'
+        raise StageModelError(
+            f"{parameter} = '{path}': model.stage.antenna_mounted = "
+            f"{str(model.antenna_mounted).lower()}: {parameter} takes {wanted}")
+    return model
+
+
+def nominal_stage(model_file: str = '', gain_scale: float = URAD, antenna_mounted: bool = False,
+                  parameter: str = 'model_file') -> ContinuousStageModel:
+    """The stage a setting names: Eq. 27 as printed for ``''`` (:func:`~pos_stage_model.model.
+    eq27_model`, the same numbers bit for bit as before model files), else the paths of the
+    model file at ``model_file`` (:func:`stage_model_file`), gains converted by
+    ``gain_scale`` (default µrad → rad). The file's delays are not part of it: the loop's
+    delays are its parts' settings (the plant's ``drive_delay_s`` and
+    ``sensor_delay_steps``, MVSTC's ``measurement_delay_steps``)."""
+    if not model_file:
+        return eq27_model(gain_scale)
+    return stage_model_file(model_file, antenna_mounted, parameter).continuous_model(gain_scale)
+
+
+def model_key(model: ContinuousStageModel) -> Tuple[Tuple[float, float, float], ...]:
+    """The paths of ``model`` as a hashable tuple ((gain, a1, a0) in ``PATHS`` order), for a
+    cache keyed by the stage."""
+    return tuple((float(p.gain), float(p.a1), float(p.a0))
+                 for p in (model.paths[name] for name in PATHS))
