@@ -42,6 +42,8 @@ from pos_controller.rls import (RLS_COUNTS, RLS_SETTINGS, norm_difference_rows, 
 from pos_controller.switching import (alternate_theta, fitted_model, maybe_switch, switch_text,
                                       track_standby)
 from pos_stage_model.carma import printed_initial_model, regressor_names
+from pos_stage_model.errors import StageModelError
+from pos_stage_model.model_file import stage_model_file
 from pos_stage_model.units import URAD
 
 __all__ = ['MvstcConfig', 'MvstcState', 'mvstc_state', 'mvstc_begin', 'mvstc_finish',
@@ -91,6 +93,8 @@ class MvstcConfig:
     switch_min_error_urad: float
     switch_time_constant_steps: int
     loaded_frequency_hz: float
+    model_file: str
+    loaded_model_file: str
     u_limit_v: float
 
     def __post_init__(self):
@@ -106,6 +110,17 @@ class MvstcConfig:
             raise ControllerConfigError(
                 "parameter 'mvstc.initial_model' = 'eq30_printed': has no delayed form "
                 "(needs 'mvstc.measurement_delay_steps' = 0)")
+        if self.initial_model == 'eq30_printed' and self.model_file:
+            raise ControllerConfigError(
+                f"parameter 'mvstc.model_file' = {self.model_file!r}: 'mvstc.initial_model' = "
+                "'eq30_printed' is the paper's printed model, fitted to no file (allowed: '', "
+                "or initial_model 'zoh_fit' or 'zoh_fit_loaded')")
+        for name, mounted in (('model_file', False), ('loaded_model_file', True)):
+            if getattr(self, name):
+                try:
+                    stage_model_file(getattr(self, name), mounted, f"parameter 'mvstc.{name}'")
+                except StageModelError as error:
+                    raise ControllerConfigError(str(error)) from None
 
 
 MVSTC_SETTINGS = RLS_SETTINGS + [
@@ -169,7 +184,8 @@ def _initial_theta(config: MvstcConfig, sample_period_s: float) -> np.ndarray:
         return printed_initial_model()
     loaded = (config.loaded_frequency_hz if config.initial_model == 'zoh_fit_loaded'
               else None)
-    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded)
+    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded,
+                        config.model_file, config.loaded_model_file)
 
 
 def fixed_weight(b0_initial: np.ndarray, mu: float) -> np.ndarray:

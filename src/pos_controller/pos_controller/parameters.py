@@ -156,6 +156,14 @@ PARAMETERS = SpecTable((
     ParamSpec('mvstc.loaded_frequency_hz', LOADED_FREQUENCY_HZ,
               "MVSTC: tilt-mode frequency of the loaded stage that initial_model "
               "'zoh_fit_loaded' fits (FEA: 87 Hz) [Hz]", 1.0, 5000.0),
+    ParamSpec('mvstc.model_file', '',
+              "MVSTC: stage-model file (as identify writes it; antenna_mounted: false) whose "
+              "stage initial_model 'zoh_fit' fits, and 'zoh_fit_loaded' scaled to "
+              "loaded_frequency_hz unless loaded_model_file is given; '' = Eq. 27"),
+    ParamSpec('mvstc.loaded_model_file', '',
+              "MVSTC: stage-model file of the loaded stage (antenna_mounted: true) that "
+              "'zoh_fit_loaded' fits: the initial model, or model switching's standby "
+              "candidate; '' = the unloaded stage scaled to loaded_frequency_hz"),
     ParamSpec('guard.enabled', True, 'Hand over to a PID checked stable (or hold) when the '
               'estimator fails'),
     ParamSpec('guard.max_prediction_error_urad', 100.0,

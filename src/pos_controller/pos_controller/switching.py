@@ -23,6 +23,7 @@ from numba import njit
 
 from pos_controller.rls import vecmat
 from pos_stage_model.carma import fit_initial_model
+from pos_stage_model.model_file import nominal_stage
 from pos_stage_model.perturbation import perturbation
 
 __all__ = ['switch_text', 'fitted_model', 'alternate_theta', 'track_standby', 'maybe_switch']
@@ -43,10 +44,19 @@ def _fitted(sample_period_s: float, delay: int, loaded_hz, perturbed: float) -> 
     return model
 
 
-def fitted_model(sample_period_s: float, delay: int, loaded_hz=None) -> np.ndarray:
+def fitted_model(sample_period_s: float, delay: int, loaded_hz=None, model_file: str = '',
+                 loaded_model_file: str = '') -> np.ndarray:
     """A copy of :func:`~pos_stage_model.carma.fit_initial_model` (fitted once per setting
     and perturbation: a fit takes a tenth of a second, and every law built needs one or
-    two)."""
+    two): of Eq. 27, or of the stage in ``model_file``; with ``loaded_hz`` [Hz] of the
+    loaded stage in ``loaded_model_file``, or else of the unloaded one scaled to that
+    frequency (:func:`pos_stage_model.model_file.nominal_stage` reads the files)."""
+    if loaded_hz is not None and loaded_model_file:
+        model = nominal_stage(loaded_model_file, 1.0, True, "parameter 'mvstc.loaded_model_file'")
+        return fit_initial_model(sample_period_s, delay, None, model=model)
+    if model_file:
+        model = nominal_stage(model_file, 1.0, False, "parameter 'mvstc.model_file'")
+        return fit_initial_model(sample_period_s, delay, loaded_hz, model=model)
     return _fitted(sample_period_s, delay, loaded_hz, perturbation()).copy()
 
 
@@ -57,7 +67,8 @@ def alternate_theta(config, sample_period_s: float,
     if not config.model_switching:
         return np.zeros_like(theta0)
     loaded = None if config.initial_model == 'zoh_fit_loaded' else config.loaded_frequency_hz
-    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded)
+    return fitted_model(sample_period_s, config.measurement_delay_steps, loaded,
+                        config.model_file, config.loaded_model_file)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')

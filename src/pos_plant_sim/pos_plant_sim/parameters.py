@@ -70,6 +70,10 @@ PARAMETERS = SpecTable((
               -1.0, 1e6),
     ParamSpec('loaded_frequency_hz', LOADED_FREQUENCY_HZ,
               'Tilt-mode frequency with the antenna mounted (FEA: 87 Hz) [Hz]', 1.0, 5000.0),
+    ParamSpec('model_file', '',
+              "The stage's dynamics: a stage-model file (as identify writes it; the unloaded "
+              "stage, antenna_mounted: false) instead of Eq. 27; its delays are not used "
+              "(drive_delay_s, sensor_delay_steps are the loop's); '' = Eq. 27"),
     ParamSpec('path_gain_scale', [1.0, 1.0, 1.0, 1.0],
               'Model uncertainty: factor on the DC gain of paths xx, xy, yx, yy [-]',
               0.1, 10.0),

@@ -33,8 +33,9 @@ from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
 from pos_plant_sim.kernels import (COUNTS, OUTPUTS, SETTINGS, PlantState, plant_advance,
                                    plant_observe, plant_run)
 from pos_plant_sim.parameters import NODE_NAME, PARAMETERS
-from pos_stage_model.model import (PathScales, discretize, eq27_model, loaded_model,
-                                   random_path_scales, scaled_model, split_delay)
+from pos_stage_model.model import (PathScales, discretize, loaded_model, random_path_scales,
+                                   scaled_model, split_delay)
+from pos_stage_model.model_file import nominal_stage
 from pos_stage_model.errors import StageModelError
 from pos_stage_model.units import URAD
 
@@ -100,6 +101,8 @@ class PlantConfig:
     path_scales: PathScales = field(default_factory=PathScales)
     perturbation_percent: float = 0.0
     seed: int = 0
+    model_file: str = ''
+    """The stage-model file whose paths replace Eq. 27's ('' : Eq. 27)."""
 
     def __post_init__(self):
         if not 0 < self.sample_period_s <= 0.01:
@@ -154,7 +157,7 @@ class StagePlant:
     def __init__(self, config: PlantConfig, noise_rows: int = _BLOCK_ROWS):
         self.config = config
         ts = config.sample_period_s
-        nominal = eq27_model()
+        nominal = nominal_stage(config.model_file, parameter="parameter 'model_file'")
         scales = config.effective_path_scales()
         drive_periods, drive_fraction_s = split_delay(config.drive.drive_delay_s, ts)
         # Loaded from the nominal stage, then perturbed: the antenna scales this stage's
@@ -297,13 +300,16 @@ def plant_config(values: Dict[str, Any], sample_period_s: float, seed: int) -> P
     try:
         scales = PathScales(tuple(v['path_gain_scale']), tuple(v['path_frequency_scale']),
                             tuple(v['path_damping_scale']))
+        if v.get('model_file'):
+            nominal_stage(v['model_file'], parameter="parameter 'model_file'")
     except StageModelError as error:
         raise StageConfigError(str(error)) from None
     return PlantConfig(sample_period_s=sample_period_s, drive=drive,
                        sensor=_from_values(SensorConfig, v),
                        antenna=_from_values(AntennaConfig, v),
                        disturbance=_from_values(DisturbanceConfig, v), path_scales=scales,
-                       perturbation_percent=v['model_perturbation_percent'], seed=seed)
+                       perturbation_percent=v['model_perturbation_percent'], seed=seed,
+                       model_file=v.get('model_file', ''))
 
 
 def plant_config_from_file(path, sample_period_s: float = 1e-4, seed: int = 0,
