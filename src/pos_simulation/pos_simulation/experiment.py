@@ -23,6 +23,11 @@ An experiment file is YAML (``yaml.safe_load``)::
                                       # one process on the wall clock instead of the plant
                                       # and controller nodes in lockstep; realtime, max (as
                                       # fast as it goes) or a factor (0.1: 10x slower)
+      model: runs/stage.yaml          # optional: the stage-model file (identify's output;
+                                      # a path or package://...) the controllers start
+                                      # from: MVSTC's initial model (the controller's
+                                      # mvstc.model_file, or mvstc.loaded_model_file if
+                                      # the file describes the loaded stage); default Eq. 27
       nodes:
         plant:      {package: pos_plant_sim,  executable: plant_node,
                      params_file: config/plant.yaml}
@@ -67,7 +72,7 @@ from pos_simulation.errors import ExperimentConfigError
 
 __all__ = ['NodeSpec', 'ExperimentConfig', 'load_experiment', 'REQUIRED_ROLES',
            'package_share', 'package_path', 'find_experiment', 'PACKAGE_SCHEME',
-           'EXPECTATIONS', 'LOOP_ROLE', 'LIVE_ROLE', 'with_live']
+           'EXPECTATIONS', 'LOOP_ROLE', 'LIVE_ROLE', 'with_live', 'MODEL_PARAMETERS']
 
 REQUIRED_ROLES = ('plant', 'controller', 'trajectory', 'recorder')
 LOOP_ROLE = 'loop'
@@ -85,7 +90,7 @@ PACKAGE_SCHEME = 'package://'
 _NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external'}
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
-             'security', 'namespace', 'publish_clock', 'expect', 'pace'}
+             'security', 'namespace', 'publish_clock', 'expect', 'pace', 'model'}
 EXPECTATIONS = ('completes', 'stopped_safely')
 """What an experiment is expected to do: run to its end, or be stopped by the safety step
 (its ramp to 0 V done) — then "stopped safely at t = …" is its result, not a failure."""
@@ -143,6 +148,9 @@ class ExperimentConfig:
     pace: Optional[str] = None
     """None: lockstep (the plant and controller nodes); else the real-time mode's pace
     ('realtime', 'max' or a factor > 0 as text), run by the loop node."""
+    model_file: Optional[Path] = None
+    """The stage-model file of ``model`` (None: Eq. 27), given to the controller as
+    ``mvstc.model_file`` or ``mvstc.loaded_model_file`` (:data:`MODEL_PARAMETERS`)."""
 
     @property
     def total_steps(self) -> int:
@@ -320,11 +328,48 @@ def load_experiment(path, overrides: Optional[Dict[str, Any]] = None) -> Experim
                 ' the real-time mode runs plant and controller in the loop node, in one '
                 'process; allowed: no pace, or external: false')
     metrics = metric_settings(section.get('metrics'), where)
+    model_file = None
+    if 'model' in section:
+        model_file, nodes = _with_model(section['model'], root, nodes, where)
     return ExperimentConfig(name, duration, period, seed, output_dir,
                             numbers, stall, startup, nodes,
                             path.resolve(), text,
                             yaml.safe_dump({'experiment': section}, sort_keys=False), metrics,
-                            switchable, namespace, publish_clock, expect, pace)
+                            switchable, namespace, publish_clock, expect, pace, model_file)
+
+
+MODEL_PARAMETERS = {False: 'mvstc.model_file', True: 'mvstc.loaded_model_file'}
+"""The controller parameter an experiment's ``model`` sets, by whether the file describes
+the loaded stage (``model.stage.antenna_mounted``)."""
+
+
+def _with_model(given, root: Path, nodes: Dict[str, NodeSpec], where: str
+                ) -> Tuple[Path, Dict[str, NodeSpec]]:
+    """The ``model`` key's file (a path relative to the project root, absolute, or
+    ``package://``), checked (:func:`pos_stage_model.model_file.load_model_file`), and the
+    nodes with the controller's parameter set to it."""
+    from pos_stage_model.errors import StageModelError
+    from pos_stage_model.model_file import load_model_file
+    if not isinstance(given, str) or not given:
+        raise ExperimentConfigError(f'{where}: model = {shown(given)}: expected the path of a '
+                                    f'stage-model file or {PACKAGE_SCHEME}<package>/<path>')
+    path = package_path(given, f'{where}: model') or Path(given)
+    if not path.is_absolute():
+        path = root / path
+    if not path.is_file():
+        raise ExperimentConfigError(f'{where}: model = {str(path)!r}: no such file')
+    try:
+        mounted = load_model_file(path).antenna_mounted
+    except StageModelError as error:
+        raise ExperimentConfigError(f'{where}: model: {error}') from None
+    name = MODEL_PARAMETERS[mounted]
+    controller = nodes['controller']
+    if name in controller.parameters:
+        raise ExperimentConfigError(
+            f'{where}: model = {given!r} and nodes.controller.parameters.{name} = '
+            f'{controller.parameters[name]!r}: give the model once')
+    parameters = {**controller.parameters, name: str(path.resolve())}
+    return path.resolve(), {**nodes, 'controller': replace(controller, parameters=parameters)}
 
 
 def _pace(value, where: str) -> Optional[str]:
