@@ -119,7 +119,7 @@ docs:
 	dot -Tpng -Gdpi=80 docs/packages.dot -o docs/packages.png
 
 tune-pid: setup
-	@$(ENV) python tools/tune_pid.py
+	@$(ENV) python tools/tune_pid.py $(if $(MODEL),--model $(MODEL))
 
 # The shipped closed-loop experiments' delay margins (docs/latency.md; about ten seconds).
 delay-margins: setup
