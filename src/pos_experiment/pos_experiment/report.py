@@ -7,7 +7,9 @@ the loaded stage (antenna mounted from the start, and mounted at t = 2 s). Every
 from a run's recording (the orchestrator's summary of its bag). Writes ``results.md`` with
 the tables next to the paper's numbers, and ``figures/`` with, for the default stage, the
 trajectory and error plots of each run and a PID-vs-MVSTC comparison for circle and ellipse
-(the analogues of the paper's Figs. 13–21).
+(the analogues of the paper's Figs. 13–21). Unless ``--no-sweeps``, also the ROS-free
+sweeps and the loaded stage from its identified model
+(:func:`pos_simulation.from_model.loaded_stage_section`).
 
 Exit status 0 when every run completed, 1 otherwise (the report is still written, with the
 failures in it).
@@ -26,6 +28,7 @@ from pos_simulation.pid_design import paper_gains
 from pos_simulation.experiment import ExperimentConfig, load_experiment
 from pos_experiment.orchestrator import INTERRUPTED, InterruptSignals, Orchestrator
 from pos_simulation.sweeps import ADAPT_EVERYTHING, run_sweeps
+from pos_simulation.from_model import loaded_stage_section
 
 __all__ = ['main', 'CASES', 'PLANTS']
 
@@ -200,8 +203,10 @@ def _run_plan(plan, root, runs, output, stamp, begin, runs_done, args) -> int:
         print(f'{label}: {cell_text(run)}  ({run.wall_s:.0f} s; about '
               f'{remaining / 60:.0f} min left)', file=sys.stderr, flush=True)
     sweeps = '' if args.no_sweeps else _sweeps(root)
+    # The loaded stage from its identified model (issue 29; ROS-free, about a minute).
+    loaded = '' if args.no_sweeps else loaded_stage_section(root, runs / 'loaded_model')
     write_report(runs_done, [case.section for case in CASES], output, stamp,
-                 time.monotonic() - begin, DEFAULT_PLANT, sweeps)
+                 time.monotonic() - begin, DEFAULT_PLANT, sweeps + '\n' + loaded)
     print(f'report: wrote {output / "results.md"} ({len(runs_done)} runs; recordings in {runs})')
     return 0 if all(run.complete for run in runs_done) else 1
 
