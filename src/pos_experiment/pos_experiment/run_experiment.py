@@ -11,6 +11,7 @@ SIGTERM, as shells expect (the nodes stopped, the bag closed and summarised).
 
 import argparse
 import sys
+from pathlib import Path
 
 from pos_common.errors import ConfigError
 from pos_simulation.experiment import load_experiment, with_live
@@ -24,6 +25,9 @@ def main(argv=None) -> int:
     parser.add_argument('--duration-s', type=float, help='override the simulated duration [s]')
     parser.add_argument('--output-dir', help='override the output directory')
     parser.add_argument('--seed', type=int, help='override the seed')
+    parser.add_argument('--model', metavar='FILE',
+                        help="the stage-model file the controllers start from (identify's "
+                             "output; the experiment file's model:)")
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
     parser.add_argument('--no-plots', action='store_true',
                         help='draw no plots at the end (summarize --plots draws them later)')
@@ -34,6 +38,11 @@ def main(argv=None) -> int:
     overrides = {key: value for key, value in (('duration_s', args.duration_s),
                                                ('output_dir', args.output_dir),
                                                ('seed', args.seed)) if value is not None}
+    if args.model is not None:
+        # Relative to the current directory, as a command line's paths are (the file's own
+        # model: is relative to the project root).
+        overrides['model'] = args.model if args.model.startswith('package://') or not \
+            args.model else str(Path(args.model).resolve())
     from pos_experiment.orchestrator import (INTERRUPTED, InterruptSignals, Orchestrator,
                                              print_result)
     try:
