@@ -106,7 +106,8 @@ def check(case: Closed, where: str) -> None:
 def test_if_the_stage_is_not_eq27_then_chirp_identify_and_the_model_close_the_loop(tmp_path):
     """The least Eq.-27-like stage of the list (x 20 % stiffer in gain, y's mode 20 % lower),
     seed 1; the PID search shorter than make tune-pid's (the margins are the claim, not the
-    optimum). Achieved: circle 3.2 µrad, Ms 1.97 / 1.98 on the true stage."""
+    optimum). Achieved: circle 3.69 µrad; on the true stage Ms 1.972 / 1.919, gain
+    margin 11.6 / 9.2 dB, phase margin 29.6 / 37.6°, the 2 × 2 loop's pole radius 0.9960."""
     check(close_the_loop(STAGES['xx_gain_x1.2_yy_frequency_x0.8'], 1, tmp_path,
                          dict(maxiter=30, popsize=10)), 'xx_gain_x1.2_yy_frequency_x0.8')
 
