@@ -205,13 +205,18 @@ def test_if_an_experiments_model_has_a_bad_value_then_one_line_names_file_and_fi
     assert 'model:' in message and str(path) in message and 'xx.damping_ratio = -0.01' in message
 
 
-def test_if_run_experiment_gets_a_bad_model_then_exit_2_one_line_nothing_written(tmp_path):
+@pytest.mark.parametrize('given', ['model:', '--model'])
+def test_if_run_experiment_gets_a_bad_model_then_exit_2_one_line_nothing_written(tmp_path,
+                                                                                given):
     from harness import executable
     path = _bad_file(tmp_path, 'damping_ratio', '-0.01')
-    experiment = experiment_copy(tmp_path, 'circle_mvstc', model=str(path),
-                                 output_dir=str(tmp_path / 'runs'))
+    section = {'model': str(path)} if given == 'model:' else {}
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', output_dir=str(tmp_path / 'runs'),
+                                 **section)
+    option = ['--model', str(path)] if given == '--model' else []
     result = subprocess.run([str(executable('pos_experiment', 'run_experiment')),
-                             str(experiment)], capture_output=True, text=True, timeout=120)
+                             str(experiment), *option], capture_output=True, text=True,
+                            timeout=120)
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and 'xx.damping_ratio = -0.01' in lines[0], lines
