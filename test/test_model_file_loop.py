@@ -52,20 +52,23 @@ def true_stage(overrides) -> 'object':
 @dataclass(frozen=True)
 class Closed:
     """One case: MVSTC's circle (max |e| over both axes, t in [1, 4] s [µrad]); the PID
-    tuned on the identified model, on the true stage: each axis's Ms, gain margin [dB] and
-    phase margin [deg], the 2 × 2 loop's pole radius."""
+    tuned on the identified model, on the true stage, per axis: Ms, the gain margins up and
+    down [dB] (the loop's gain may rise by the first, or fall by the second, before it is
+    unstable: a lightly damped mode below the crossover makes the loop conditionally stable,
+    with a margin down), the phase margin [deg]; the 2 × 2 loop's pole radius."""
 
     circle_urad: float
     peak_sensitivity: tuple
-    gain_margin_db: tuple
+    gain_margin_up_db: tuple
+    gain_margin_down_db: tuple
     phase_margin_deg: tuple
     pole_radius: float
 
 
 def true_margins(gains, overrides):
-    """Each axis's (Ms, GM [dB], PM [deg]) of ``gains`` on the true stage's diagonal paths,
-    by python-control (its own ZOH of the continuous path, its own margins), and the full
-    loop's pole radius."""
+    """Each axis's (Ms, gain margin up [dB], gain margin down [dB], phase margin [deg]) of
+    ``gains`` on the true stage's diagonal paths, by python-control (its own ZOH of the
+    continuous path, its own margins, every crossing), and the full loop's pole radius."""
     stage = true_stage(overrides)
     controller = pid_controller(*gains, TS)
     grid = np.linspace(0.1, 0.5 / TS, 20000) * 2 * np.pi
@@ -76,9 +79,12 @@ def true_margins(gains, overrides):
                                       method='zoh')
         loop = control.ss2tf(controller[axis, axis]) * plant
         response = loop(np.exp(1j * grid * TS))
-        gm, pm, *_ = control.stability_margins(loop)
+        gms, pms, *_ = control.stability_margins(loop, returnall=True)
+        up = min((g for g in gms if g > 1.0), default=np.inf)
+        down = max((g for g in gms if g < 1.0), default=0.0)
         figures.append((float(np.max(np.abs(1.0 / (1.0 + response)))),
-                        float(20 * np.log10(gm)), float(pm)))
+                        float(20 * np.log10(up)), float(-20 * np.log10(down)) if down > 0
+                        else np.inf, float(np.min(np.abs(pms)))))
     return figures, closed_loop_radius(controller, TS, 0.0, stage)
 
 
@@ -92,22 +98,26 @@ def close_the_loop(overrides, seed, directory, search) -> Closed:
     values = tuned_pid_parameters(model, TS, **search)
     gains = [PidGains.from_values(values, axis) for axis in 'xy']
     figures, radius = true_margins(gains, overrides)
-    return Closed(worst, *(tuple(f[i] for f in figures) for i in range(3)), radius)
+    return Closed(worst, *(tuple(f[i] for f in figures) for i in range(4)), radius)
 
 
 def check(case: Closed, where: str) -> None:
+    """The limits: the circle; Ms ≤ 2, so every crossing of the negative real axis at least
+    0.5 from −1: the gain may rise by 2 (6 dB) or fall to 2/3 (3.5 dB), and the phase margin
+    ≥ 2 asin(1 / (2 Ms)) = 28.96°; the 2 × 2 loop stable."""
     assert case.circle_urad <= CIRCLE_LIMIT_URAD, (where, case)
     assert max(case.peak_sensitivity) <= MAX_PEAK_SENSITIVITY, (where, case)
-    assert min(case.gain_margin_db) >= 20 * np.log10(2.0), (where, case)   # 1 / (1 - 1/Ms)
-    assert min(case.phase_margin_deg) >= 28.9, (where, case)              # 2 asin(1/(2 Ms))
+    assert min(case.gain_margin_up_db) >= 20 * np.log10(2.0), (where, case)
+    assert min(case.gain_margin_down_db) >= -20 * np.log10(2.0 / 3.0), (where, case)
+    assert min(case.phase_margin_deg) >= 28.9, (where, case)
     assert case.pole_radius < 1.0, (where, case)
 
 
 def test_if_the_stage_is_not_eq27_then_chirp_identify_and_the_model_close_the_loop(tmp_path):
     """The least Eq.-27-like stage of the list (x 20 % stiffer in gain, y's mode 20 % lower),
     seed 1; the PID search shorter than make tune-pid's (the margins are the claim, not the
-    optimum). Achieved: circle 3.69 µrad; on the true stage Ms 1.972 / 1.919, gain
-    margin 11.6 / 9.2 dB, phase margin 29.6 / 37.6°, the 2 × 2 loop's pole radius 0.9960."""
+    optimum). Achieved: circle 3.69 µrad; on the true stage Ms 1.972 / 1.919, gain margin up
+    11.6 / 9.2 dB, phase margin 29.6 / 37.6°, the 2 × 2 loop's pole radius 0.9960."""
     check(close_the_loop(STAGES['xx_gain_x1.2_yy_frequency_x0.8'], 1, tmp_path,
                          dict(maxiter=30, popsize=10)), 'xx_gain_x1.2_yy_frequency_x0.8')
 
@@ -124,10 +134,11 @@ def test_if_any_listed_stage_is_identified_on_seeds_1_to_5_then_the_loop_closes(
     worst_circle = max(cases, key=lambda k: cases[k].circle_urad)
     worst_ms = max(cases, key=lambda k: max(cases[k].peak_sensitivity))
     print(f'\nworst circle {cases[worst_circle].circle_urad:.2f} urad at {worst_circle}; '
-          f'worst Ms {max(cases[worst_ms].peak_sensitivity):.4f} at {worst_ms} '
-          f'(GM {min(cases[worst_ms].gain_margin_db):.2f} dB, PM '
-          f'{min(cases[worst_ms].phase_margin_deg):.1f} deg); largest 2x2 pole radius '
-          f'{max(c.pole_radius for c in cases.values()):.6f}')
+          f'worst Ms {max(cases[worst_ms].peak_sensitivity):.4f} at {worst_ms}; smallest '
+          f'gain margin up {min(min(c.gain_margin_up_db) for c in cases.values()):.2f} dB, '
+          f'down {min(min(c.gain_margin_down_db) for c in cases.values()):.2f} dB; smallest '
+          f'phase margin {min(min(c.phase_margin_deg) for c in cases.values()):.1f} deg; '
+          f'largest 2x2 pole radius {max(c.pole_radius for c in cases.values()):.6f}')
     for name, seed in cases:
         print(name, seed, cases[name, seed])
     for key, case in cases.items():
