@@ -8,6 +8,7 @@ bit for bit (test_simulation, the oracles and test_experiment compare the shippe
 
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -231,3 +232,35 @@ def test_if_tune_pid_gets_a_bad_model_then_exit_2_and_one_line(tmp_path):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith('tune_pid: --model: model file')
     assert 'xx.damping_ratio = -0.01' in lines[0]
+
+
+@pytest.mark.nodes
+def test_if_an_experiment_names_a_model_then_the_nodes_run_it_as_the_ros_free_loop(tmp_path):
+    """The orchestrator honours ``model:`` as the ROS-free loop does: 0.05 s of the MVSTC
+    circle from a model file (MVSTC started from a stage 20 % stiffer than Eq. 27 on x)
+    through the nodes, the recording equal to the ROS-free run bit for bit, and not equal
+    to the run without the file."""
+    from harness import decode_with_rosbags
+    from pos_experiment.orchestrator import Orchestrator
+    from pos_simulation.simulation import simulate_experiment
+    path = scaled_file(tmp_path)
+    experiment = experiment_copy(tmp_path, 'circle_mvstc', model=str(path), duration_s=0.05,
+                                 report_window_s=[0.0, 0.05], output_dir=str(tmp_path / 'runs'))
+    config = load_experiment(experiment)
+    result = Orchestrator(config, progress=None).run()
+    assert result.ok, result.failure
+    decoded = decode_with_rosbags(result.bag_dir)
+    data, _ = simulate_experiment(config)
+    np.testing.assert_array_equal(decoded['u'], data.u_v)
+    np.testing.assert_array_equal(decoded['measured'], data.measured_rad)
+    without, _ = simulate_experiment(_without_model(config))
+    assert not np.array_equal(without.u_v, data.u_v)
+
+
+def _without_model(config):
+    """``config`` with the controller's model-file parameters removed."""
+    spec = config.nodes['controller']
+    parameters = {k: v for k, v in spec.parameters.items()
+                  if k not in ('mvstc.model_file', 'mvstc.loaded_model_file')}
+    return replace(config, nodes={**config.nodes, 'controller': replace(
+        spec, parameters=parameters)})
