@@ -12,6 +12,8 @@ from typing import Any, List, Mapping, NamedTuple, Optional, Protocol, Sequence,
 import numpy as np
 from numba import njit
 
+from pos_common.compiled import BoundEntry, is_vector
+
 __all__ = ['ControlLaw', 'LawOutput', 'Estimates', 'SampleDefence', 'NON_FINITE_SAMPLE',
            'WARNING_EVENTS', 'write_estimates', 'WithoutEstimator', 'CompiledStep', 'CONTROL',
            'new_control', 'live_parameters', 'pending_slot', 'request', 'outliers_text']
@@ -149,9 +151,12 @@ class CompiledStep:
         held = self.defence.held(reference_rad, measured_rad, self.events)
         if held is not None:
             return held
-        self.law_step(np.asarray(reference_rad, dtype=float),
-                      np.asarray(measured_rad, dtype=float), self.state, self._u,
-                      self._saturated, self._terms)
+        reference = np.ascontiguousarray(reference_rad, dtype=float)
+        measured = np.ascontiguousarray(measured_rad, dtype=float)
+        step = (self._entry('law_step') if reference.ndim == measured.ndim == 1
+                else _Dispatched(self.law_step))
+        step(self.state, None, reference, measured, self.state, self._u, self._saturated,
+             self._terms)
         self._after_step()
         return self._output()
 
@@ -160,21 +165,43 @@ class CompiledStep:
         :class:`~pos_controller.safety.SafetyState`) in one compiled call: (the output,
         tripped at this step); the stage's drive into ``applied`` (2,) [V]."""
         held = self.defence.held(reference_rad, measured_rad, self.events)
-        measured = np.asarray(measured_rad, dtype=float)
+        measured = np.ascontiguousarray(measured_rad, dtype=float)
         if held is not None:
             # Imported here, not per step (an import costs microseconds): safety imports
             # the laws.
             from pos_controller.safety import safety_step
             return held, safety_step(measured, held.u_v, safety, applied)
-        tripped = self.safe_law_step(np.asarray(reference_rad, dtype=float), measured,
-                                     self.state, self._u, self._saturated, self._terms,
-                                     safety, applied)
+        reference = np.ascontiguousarray(reference_rad, dtype=float)
+        step = (self._entry('safe_law_step') if reference.ndim == measured.ndim == 1
+                and is_vector(applied) else _Dispatched(self.safe_law_step))
+        tripped = step(self.state, safety, reference, measured, self.state, self._u,
+                       self._saturated, self._terms, safety, applied)
         self._after_step()
         return self._output(), tripped
+
+    def _entry(self, kernel: str) -> BoundEntry:
+        """The kernel ``kernel`` without numba's type dispatch: the state, the buffers and
+        the safety state are the same objects step after step, the vectors checked
+        (:class:`~pos_common.compiled.BoundEntry`)."""
+        entries = self.__dict__.setdefault('_entries', {})
+        if kernel not in entries:
+            entries[kernel] = BoundEntry(getattr(type(self), kernel))
+        return entries[kernel]
 
     def _output(self) -> 'LawOutput':
         return self.defence.remember(LawOutput(self._u.copy(), self._saturated.tolist(),
                                                self._terms.copy()))
+
+
+class _Dispatched:
+    """A kernel called as BoundEntry calls it, through numba's dispatcher (what is not a
+    vector of the usual types: numba types it, or refuses it)."""
+
+    def __init__(self, kernel):
+        self.kernel = kernel
+
+    def __call__(self, state, other, *arguments):
+        return self.kernel(*arguments)
 
 
 class WithoutEstimator:

@@ -25,6 +25,7 @@ from typing import Any, Dict, Optional
 
 import numpy as np
 
+from pos_common.compiled import BoundEntry
 from pos_common.param_spec import parameter_fields, params_file_values
 from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks
 from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
@@ -209,10 +210,13 @@ class StagePlant:
             counts=np.zeros(1, dtype=COUNTS), out=out, scratch=np.zeros(16))
         # Views of the outputs record, made once: reading a field of a record costs a
         # microsecond, and a node reads eight of them every step.
-        self._shown = {name: out[name][0] for name in OUTPUTS.names if name != 'loaded'}
+        self.shown = {name: out[name][0] for name in OUTPUTS.names if name != 'loaded'}
+        """The current step's outputs by OUTPUTS' names (but 'loaded'): views, overwritten
+        by each :meth:`advance` (:meth:`outputs` copies them)."""
         self._loaded, self._step = out['loaded'], self.state.counts['step']
         self.reserve(1)
         plant_observe(self.state)
+        self._advance = BoundEntry(plant_advance)   # no type dispatch per step
 
     def reserve(self, steps: int) -> None:
         """Make sure the noise of the next ``steps`` steps is drawn: a block of N steps
@@ -247,7 +251,7 @@ class StagePlant:
 
     def outputs(self) -> PlantOutputs:
         """Truth and measurement at the current step."""
-        out = self._shown
+        out = self.shown
         return PlantOutputs(
             step=self.step_index, theta_rad=out['theta'].copy(),
             omega_rad_s=out['omega'].copy(), measured_rad=out['measured'].copy(),
@@ -264,7 +268,7 @@ class StagePlant:
         stage's state non-finite (the drive chain clips every finite value).
         """
         self.reserve(1)
-        plant_advance(float(u_v[0]), float(u_v[1]), self.state)
+        self._advance(self.state, None, float(u_v[0]), float(u_v[1]), self.state)
 
     def simulate(self, u_sequence_v: np.ndarray, measured: bool = False) -> np.ndarray:
         """Run from the current state over ``u_sequence_v`` (N, 2); return θ (N, 2) [rad].

@@ -76,12 +76,12 @@ def simulate(plant_config: PlantConfig, law, shape, duration_s: float,
 
 
 def _stepped_loop(plant, law, reference, on_step, truth, measured, u, safety) -> int:
-    done = safety.status['done']      # a view: cheaper to read every step than the record
+    done = safety.status['done']      # views: cheaper to read every step than the records
+    theta, measured_now = plant.shown['theta'], plant.shown['measured']
     for k in range(len(u)):
         if on_step is not None:
             on_step(k, law)
-        out = plant.outputs()
-        truth[k], measured[k] = out.theta_rad, out.measured_rad
+        truth[k], measured[k] = theta, measured_now
         law_and_safety(law, reference[k + 1], measured[k], safety, u[k])
         plant.advance(u[k])
         if done[0]:
