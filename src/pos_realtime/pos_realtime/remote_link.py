@@ -5,10 +5,11 @@ of each step k at its deadline t0 + k·Ts. A 10 kHz loop cannot exchange those p
 Python while an executor shares the GIL (CPython switches threads every 5 ms, or at the
 switch interval), so the exchange is compiled like the deadline wait
 (:mod:`pos_realtime.clock`): ``ppoll``, ``recv`` and ``send`` of glibc called by their symbol
-names from numba intrinsics, on the socket's descriptor — no Python per step, nogil, cached
-on disk. The socket itself is made, bound to 127.0.0.1 and connected to the stage in Python
-(:class:`RemoteLink`); the packets are read and written as 8-byte words (the protocol's
-fields are aligned for that: :data:`pos_realtime.remote_stage.SAMPLE`).
+names from numba intrinsics (:mod:`pos_realtime.sockets`), on the socket's descriptor — no
+Python per step, nogil, cached on disk. The socket itself is made, bound to 127.0.0.1 and
+connected to the stage in Python (:class:`RemoteLink`); the packets are read and written as
+8-byte words (the protocol's fields are aligned for that:
+:data:`pos_realtime.stage_protocol.SAMPLE`).
 
 Step k (:func:`remote_pid`, :func:`remote_supervised`; the same law and safety step as the
 paced kernels of :mod:`pos_realtime.loop`):
@@ -46,10 +47,7 @@ import time
 from typing import Optional, Tuple
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
 from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
@@ -57,11 +55,13 @@ from pos_controller import pid, supervisor
 from pos_controller.safety import CAUSE_LINK_LOSS, SafetyState, default_safety, safety_advance
 from pos_controller.safety import trip as safety_trip_from_outside
 from pos_realtime.clock import monotonic_ns
+from pos_realtime.sockets import ECONNREFUSED, EINTR, errno, ppoll_in, recv, send
 from pos_realtime.parameters import (DEFAULT_LOSS_WINDOW_STEPS, DEFAULT_MAX_LOSS_FRACTION,
                                      DEFAULT_TIMEOUT_S)
 from pos_realtime.loop import (PacedRecord, _diagnostics_row, _record_command,
                                _supervised_source, after_supervised_block, kernel_of, record_for)
-from pos_realtime.remote_stage import HELLO, SAMPLE, SAMPLE_WORDS, LinkLost
+from pos_realtime.stage_protocol import (HELLO, HELLO_TAG, SAMPLE, SAMPLE_TAG, SAMPLE_WORDS,
+                                         LinkLost)
 
 __all__ = ['RemoteLink', 'loopback_address', 'load_kernel', 'remote_pid', 'remote_supervised',
            'remote_kernel_of', 'run_linked', 'LinkedRun', 'LOST_NONE', 'LOST_TIMEOUT',
@@ -74,7 +74,7 @@ __all__ = ['RemoteLink', 'loopback_address', 'load_kernel', 'remote_pid', 'remot
 LINK_SLOTS = 16
 LOST_NONE, LOST_TIMEOUT, LOST_PACKETS, LOST_STAGE_WATCHDOG = 0, 1, 2, 3
 """Why the link was lost (slot L_LOST)."""
-# Words of a sample (remote_stage.SAMPLE, 8 bytes each) and of a command (COMMAND).
+# Words of a sample (stage_protocol.SAMPLE, 8 bytes each) and of a command (COMMAND).
 _W_MAGIC, _W_STEP, _W_DEADLINE, _W_MEASURED, _W_TRUTH = 0, 1, 2, 3, 5
 _W_RECEIVED, _W_ANSWERED, _W_WATCHDOG = 9, 12, 13
 _SAMPLE_MAGIC = int.from_bytes(b'PSMP\0\0\0\0', 'little')
@@ -83,75 +83,6 @@ _COMMAND_BYTES = 32
 _NEWEST, _HELD, _SCRATCH = 0, 1, 2
 """Rows of the link's words: the newest sample received, the one the last step used, the
 receive buffer."""
-_POLLIN = 1
-_MSG_DONTWAIT = 0x40
-_EINTR, _ECONNREFUSED = 4, 111
-_NS_PER_S = 1_000_000_000
-
-
-@intrinsic
-def _errno(typingctx):
-    """errno of the calling thread (glibc's ``__errno_location``)."""
-    signature = types.int32()
-
-    def codegen(context, builder, sig, args):
-        i32 = ir.IntType(32)
-        function = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(i32.as_pointer(), []), '__errno_location')
-        return builder.load(builder.call(function, []))
-    return signature, codegen
-
-
-@intrinsic
-def _ppoll_in(typingctx, fd, timeout_ns):
-    """ppoll({fd, POLLIN}, 1, {timeout}, NULL): blocks until a packet can be read or the
-    timeout [ns] has passed; its status."""
-    signature = types.int32(types.int64, types.int64)
-
-    def codegen(context, builder, sig, args):
-        i16, i32, i64 = ir.IntType(16), ir.IntType(32), ir.IntType(64)
-        pollfd = ir.LiteralStructType([i32, i16, i16])
-        timespec = ir.LiteralStructType([i64, i64])
-        void_p = ir.IntType(8).as_pointer()
-        function = cgutils.get_or_insert_function(builder.module, ir.FunctionType(
-            i32, [pollfd.as_pointer(), i64, timespec.as_pointer(), void_p]), 'ppoll')
-        fds = cgutils.alloca_once(builder, pollfd)
-        builder.store(builder.trunc(args[0], i32), cgutils.gep_inbounds(builder, fds, 0, 0))
-        builder.store(ir.Constant(i16, _POLLIN), cgutils.gep_inbounds(builder, fds, 0, 1))
-        builder.store(ir.Constant(i16, 0), cgutils.gep_inbounds(builder, fds, 0, 2))
-        slot = cgutils.alloca_once(builder, timespec)
-        second = ir.Constant(i64, _NS_PER_S)
-        builder.store(builder.sdiv(args[1], second), cgutils.gep_inbounds(builder, slot, 0, 0))
-        builder.store(builder.srem(args[1], second), cgutils.gep_inbounds(builder, slot, 0, 1))
-        return builder.call(function, [fds, ir.Constant(i64, 1), slot,
-                                       ir.Constant(void_p, None)])
-    return signature, codegen
-
-
-def _socket_call(name):
-    """An intrinsic calling ``name`` (recv or send) on (fd, an array's data, bytes) with
-    MSG_DONTWAIT; the bytes moved, or −1 (errno: :func:`_errno`)."""
-    @intrinsic
-    def call(typingctx, fd, array, nbytes):
-        signature = types.int64(types.int64, array, types.int64)
-
-        def codegen(context, builder, sig, args):
-            i32, i64 = ir.IntType(32), ir.IntType(64)
-            void_p = ir.IntType(8).as_pointer()
-            function = cgutils.get_or_insert_function(
-                builder.module, ir.FunctionType(i64, [i32, void_p, i64, i32]), name)
-            data = context.make_array(sig.args[1])(context, builder, args[1]).data
-            return builder.call(function, [builder.trunc(args[0], i32),
-                                           builder.bitcast(data, void_p), args[2],
-                                           ir.Constant(i32, _MSG_DONTWAIT)])
-        return signature, codegen
-    return call
-
-
-_recv = _socket_call('recv')
-_send = _socket_call('send')
-
-
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def _drain(link, words):
     """Every packet that has come: the newest sample (a step after the newest so far) into
@@ -159,10 +90,10 @@ def _drain(link, words):
     fd, size = link[L_FD], link[L_WORDS]
     scratch = words[_SCRATCH]
     while True:
-        n = _recv(fd, scratch, scratch.shape[0] * 8)
+        n = recv(fd, scratch, scratch.shape[0] * 8)
         if n < 0:
-            error = _errno()
-            if error == _EINTR or error == _ECONNREFUSED:     # an earlier send's ICMP error
+            error = errno()
+            if error == EINTR or error == ECONNREFUSED:     # an earlier send's ICMP error
                 continue
             return
         if (n == size * 8 and scratch[_W_MAGIC] == _SAMPLE_MAGIC
@@ -192,7 +123,7 @@ def _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured, r
         if now >= wait_end:
             _lose(link, LOST_TIMEOUT, k, now - deadline)
             break
-        _ppoll_in(link[L_FD], wait_end - now)
+        ppoll_in(link[L_FD], wait_end - now)
     lateness[k] = monotonic_ns() - deadline
     fresh = words[_NEWEST, _W_STEP] == k
     size = link[L_WORDS]
@@ -239,7 +170,7 @@ def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_o
     if sent:
         command[0], command[1] = _COMMAND_MAGIC, k
         fcommand[2], fcommand[3] = u_x, u_y
-        _send(link[L_FD], command, _COMMAND_BYTES)   # a stage gone: its watchdog says so
+        send(link[L_FD], command, _COMMAND_BYTES)   # a stage gone: its watchdog says so
         link[L_SENT] += 1
     sent_cum[k] = (sent_cum[k - 1] if k > 0 else 0) + (1 if sent else 0)
     end = link[L_T0] + (k + 1) * link[L_PERIOD]
@@ -413,7 +344,7 @@ class RemoteLink:
         ConfigError
             The stage's samples carry rows of another width (another plant).
         """
-        self.sock.send(HELLO.pack(b'PHEL'))
+        self.sock.send(HELLO.pack(HELLO_TAG))
         end = time.monotonic() + timeout_s
         while True:
             left = end - time.monotonic()
@@ -425,7 +356,7 @@ class RemoteLink:
                 packet = self.sock.recv(65536)
             except (BlockingIOError, ConnectionRefusedError):
                 continue
-            if len(packet) < SAMPLE.size or packet[:4] != b'PSMP':
+            if len(packet) < SAMPLE.size or packet[:4] != SAMPLE_TAG:
                 continue
             if len(packet) != self.words_per_sample * 8:
                 raise ConfigError(

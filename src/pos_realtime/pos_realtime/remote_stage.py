@@ -14,19 +14,9 @@ no command come for ``link_timeout_s`` after it (the stage's own stalls do not c
 sent nothing meanwhile) → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
 (latched: later commands are counted, not applied), as a drive that lost its master does.
 
-The client (:class:`RemoteStageClient`, a :class:`~pos_realtime.seam.Stage`) reads the
-newest sample (blocking, with a timeout) and writes the drive for that step. The loop over
-it (:func:`run_remote`) runs the law's own step from Python each period (``law.update``):
-the loop is paced by the stage's samples, as a hardware-timed single-point DAQ paces its
-reader.
-
-Packets (little-endian, every field 8-byte aligned so that compiled code reads them as
-int64 / float64 words: :mod:`pos_realtime.remote_link`): a hello (the client's address),
-commands (step, u_x, u_y [V]) and samples (step, its deadline [ns, CLOCK_MONOTONIC of this
-machine], measured and true tilt [rad], the held drive [V], counters, then the stage's
-recorded row of that step: :data:`pos_plant_sim.kernels.RECORDED_OUTPUTS` and the stacks'
-hysteresis state, as the plant node records it — a simulator's privilege; a real DAQ sends
-its readings only). Loopback only, unless ``--allow-non-loopback``.
+The client's side: :mod:`pos_realtime.remote_client` (from Python) and
+:mod:`pos_realtime.remote_link` (compiled); the packets and the options:
+:mod:`pos_realtime.stage_protocol`.
 
 Fault injection, for tests: ``--delay-ms`` delays the samples of ``--delay-steps`` steps from
 ``--delay-at-step`` on; ``--drop-fraction`` drops that fraction of received commands
@@ -43,18 +33,15 @@ stop's) and one line to stdout.
 """
 
 import argparse
-import copy
 import ipaddress
 import math
 import os
 import select
 import signal
 import socket
-import struct
 import sys
 import time
 from collections import deque
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Optional, Sequence, Tuple
 
@@ -65,34 +52,14 @@ from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config, plant_config_from_file
 from pos_realtime.clock import set_timer_slack_ns
-from pos_realtime.seam import Stage, StageLimits
+from pos_realtime.remote_client import RemoteRun, RemoteStageClient, run_remote
+from pos_realtime.stage_protocol import (COMMAND, COMMAND_TAG, DIE_STATUS, HELLO, HELLO_TAG,
+                                         SAMPLE, SAMPLE_TAG, SAMPLE_WORDS, STAGE_OPTION_NAMES,
+                                         LinkLost, StageOptions, plant_row)
 
 __all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost', 'run_remote',
            'RemoteRun', 'HELLO', 'COMMAND', 'SAMPLE', 'SAMPLE_WORDS', 'DIE_STATUS', 'main',
            'plant_row', 'STAGE_OPTION_NAMES']
-
-HELLO = struct.Struct('<4s')
-COMMAND = struct.Struct('<4s4xqdd')
-"""b'PCMD' (and 4 bytes of padding), the step the command answers, u_x, u_y [V]."""
-SAMPLE = struct.Struct('<4s4xqqddddddqqqqq')
-"""b'PSMP' (and 4 bytes of padding), step, its deadline [ns], measured x, y, truth x, y
-[rad], held drive x, y [V], commands received, commands dropped (fault injection), commands
-late, the highest step a received command answered (−1: none), watchdog step (−1: not
-tripped); the stage's recorded row follows (float64 each, :func:`plant_row`)."""
-SAMPLE_WORDS = SAMPLE.size // 8
-"""8-byte words of a sample before its recorded row."""
-_HELLO, _COMMAND, _SAMPLE = b'PHEL', b'PCMD', b'PSMP'
-DIE_STATUS = 3
-"""Exit status of ``--die-at-step``."""
-
-
-def plant_row(out, hysteresis: np.ndarray) -> np.ndarray:
-    """The recorded row of a step (:data:`pos_plant_sim.kernels.RECORDED_OUTPUTS` of the
-    plant's output record ``out``, then the hysteresis state), as the paced loop records it
-    (:func:`pos_realtime.loop._record_plant`)."""
-    return np.concatenate([np.ravel(out[name]).astype(float) for name, _ in RECORDED_OUTPUTS]
-                          + [np.asarray(hysteresis, dtype=float)])
-
 
 class _RowWriter:
     """:func:`plant_row` of a plant's current step as bytes, fast enough for every period
@@ -107,46 +74,6 @@ class _RowWriter:
     def __call__(self) -> bytes:
         np.concatenate(self._views, out=self._row, casting='unsafe')
         return self._row.tobytes()
-
-
-class LinkLost(TimeoutError):
-    """No sample from the remote stage within the client's timeout."""
-
-
-@dataclass(frozen=True)
-class StageOptions:
-    """The remote stage's clock, watchdog and faults (units in the names)."""
-
-    period_s: float = 1e-4              # the simulated stage's Ts
-    pace: float = 1.0                   # its clock's period is period_s / pace (0.1: 10x slower)
-    steps: int = 0                      # 0: until SIGTERM / SIGINT
-    link_timeout_s: float = 0.005
-    ramp_v_per_s: float = 100.0
-    delay_ms: float = 0.0
-    delay_at_step: int = 0
-    delay_steps: int = 0
-    drop_fraction: float = 0.0
-    fault_seed: int = 0
-    die_at_step: int = -1
-
-    def __post_init__(self):
-        checks = [('period_s', 0 < self.period_s <= 0.01, 'in (0, 0.01] s'),
-                  ('pace', 0 < self.pace <= 10, 'in (0, 10] (1: real time)'),
-                  ('steps', self.steps >= 0, '≥ 0 (0: until stopped)'),
-                  ('link_timeout_s', 0 < self.link_timeout_s < math.inf, '> 0 s'),
-                  ('ramp_v_per_s', 0 < self.ramp_v_per_s < math.inf, '> 0 V/s'),
-                  ('delay_ms', 0 <= self.delay_ms < 10_000, 'in [0, 10000) ms'),
-                  ('delay_at_step', self.delay_at_step >= 0, '≥ 0'),
-                  ('delay_steps', self.delay_steps >= 0, '≥ 0'),
-                  ('drop_fraction', 0 <= self.drop_fraction <= 1, 'in [0, 1]'),
-                  ('die_at_step', self.die_at_step >= -1, '≥ 0, or −1 (never)')]
-        for name, good, allowed in checks:
-            if not good:
-                raise ConfigError(f'{name} = {getattr(self, name)!r}: must be {allowed}')
-
-
-STAGE_OPTION_NAMES = tuple(StageOptions.__dataclass_fields__)
-"""The options' names (the command line's ``--<name with dashes>``)."""
 
 
 class RemoteStageServer:
@@ -232,9 +159,9 @@ class RemoteStageServer:
                 return
             except ConnectionRefusedError:  # an ICMP error of an earlier send: keep time
                 continue
-            if len(packet) == HELLO.size and packet == _HELLO:
+            if len(packet) == HELLO.size and packet == HELLO_TAG:
                 self.client = address
-            elif len(packet) == COMMAND.size and packet[:4] == _COMMAND:
+            elif len(packet) == COMMAND.size and packet[:4] == COMMAND_TAG:
                 self._command(*COMMAND.unpack(packet)[1:], address, step)
 
     def _command(self, answers: int, u_x: float, u_y: float, address, step: int) -> None:
@@ -268,7 +195,7 @@ class RemoteStageServer:
             self.drive -= np.clip(self.drive, -change, change)
 
     def _send_sample(self, step: int, deadline: int, out) -> None:
-        packet = SAMPLE.pack(_SAMPLE, step, deadline, *out['measured'], *out['theta'],
+        packet = SAMPLE.pack(SAMPLE_TAG, step, deadline, *out['measured'], *out['theta'],
                              *self.drive, self.commands, self.dropped, self.late,
                              self.answered, self.watchdog_step) + self._row()
         o = self.options
@@ -316,119 +243,6 @@ class _Record:
                       stop_step=server.stop_step,
                       t0_ns=server.t0_ns, period_s=server.options.period_s)
         return result
-
-
-class RemoteStageClient(Stage):
-    """The loop's side of the remote stage at ``address`` (host, port): the first
-    :meth:`read` says hello (the stage's clock starts); :meth:`read` blocks until a newer
-    sample arrives (``timeout_s``, then :class:`LinkLost`) and returns the
-    newest; :meth:`write` sends the drive answering it. ``sample`` is the newest sample's
-    fields, ``received_ns`` when it was read (CLOCK_MONOTONIC)."""
-
-    def __init__(self, address: Tuple[str, int], sample_period_s: float = 1e-4,
-                 u_limit_v: float = 5.0, timeout_s: float = 0.1):
-        self.sample_period_s = sample_period_s
-        self._limits = StageLimits(u_limit_v)
-        self.timeout_s = timeout_s
-        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind(('127.0.0.1', 0))
-        self.sock.connect(address)
-        self.sock.setblocking(False)
-        self._said_hello = False
-        self.step = -1
-        self.sample: Optional[tuple] = None
-        self.received_ns = 0
-
-    @property
-    def limits(self) -> StageLimits:
-        return self._limits
-
-    def read(self) -> np.ndarray:
-        if not self._said_hello:        # the first read starts the stage's clock
-            self.sock.send(HELLO.pack(_HELLO))
-            self._said_hello = True
-        end = time.monotonic_ns() + int(self.timeout_s * 1e9)
-        newest = None
-        while newest is None:
-            newest = self._newest()
-            if newest is not None:
-                break
-            left = end - time.monotonic_ns()
-            if left <= 0:
-                raise LinkLost(f'remote stage: no sample after step {self.step} within '
-                               f'{self.timeout_s} s')
-            select.select([self.sock], [], [], left / 1e9)
-        self.received_ns = time.monotonic_ns()
-        self.sample, self.step = newest, newest[1]
-        return np.array(newest[3:5])
-
-    def _newest(self):
-        newest = None
-        while True:
-            try:
-                packet = self.sock.recv(65536)
-            except (BlockingIOError, ConnectionRefusedError):
-                return newest
-            if len(packet) >= SAMPLE.size and packet[:4] == _SAMPLE:
-                sample = SAMPLE.unpack_from(packet)
-                if sample[1] > self.step and (newest is None or sample[1] > newest[1]):
-                    newest = sample
-
-    def write(self, u_v) -> None:
-        try:
-            self.sock.send(COMMAND.pack(_COMMAND, self.step, float(u_v[0]), float(u_v[1])))
-        except ConnectionRefusedError:      # the stage is gone: read() will say so
-            pass
-
-    def close(self) -> None:
-        self.sock.close()
-
-
-@dataclass
-class RemoteRun:
-    """A loop over the remote stage, one row per step of the stage's clock from
-    ``first_step`` (the first sample read) on: measured [rad], u [V] (steps, 2; NaN where
-    skipped), lateness_ns (the sample's arrival minus its deadline; int64 min where
-    skipped), missed (the drive sent after the period ended, or the step skipped: the loop
-    read a newer sample)."""
-
-    first_step: int
-    measured: np.ndarray
-    u: np.ndarray
-    lateness_ns: np.ndarray
-    missed: np.ndarray
-
-
-def run_remote(client: RemoteStageClient, law, reference: np.ndarray, steps: int) -> RemoteRun:
-    """``steps`` steps of the stage's clock with ``law`` (its ``update``, stepped from
-    Python) on the remote stage; reference (≥ steps + 1, 2) [rad] indexed by the stage's
-    step counted from the first sample read.
-
-    Raises
-    ------
-    LinkLost
-        No sample within the client's timeout (the stage died, or its link).
-    """
-    # The law's compiled step loads on its first call in a process (≈ 1 s from the cache):
-    # taken on a copy before the stage's first sample, not in the loop.
-    copy.deepcopy(law).update(np.asarray(reference[1], dtype=float), np.zeros(2))
-    measured, u = np.full((steps, 2), np.nan), np.full((steps, 2), np.nan)
-    lateness = np.full(steps, np.iinfo(np.int64).min, dtype=np.int64)
-    missed = np.ones(steps, dtype=bool)
-    period_ns = int(round(client.sample_period_s * 1e9))
-    first = None
-    while True:
-        y = client.read()
-        first = client.step if first is None else first
-        i = client.step - first
-        if i >= steps:
-            return RemoteRun(first, measured, u, lateness, missed)
-        deadline = client.sample[2]
-        lateness[i] = client.received_ns - deadline
-        measured[i] = y
-        u[i] = law.update(reference[i + 1], y)[0]
-        client.write(u[i])
-        missed[i] = time.monotonic_ns() > deadline + period_ns
 
 
 class _OneLineParser(argparse.ArgumentParser):
