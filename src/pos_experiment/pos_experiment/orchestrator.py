@@ -19,18 +19,17 @@ Sequence (each step bounded by a timeout, each failure one line naming the node)
    into the run directory's ``plots/``.
 
 On any abort the nodes are still stopped by PID and the recording made so far is closed.
+What each process is given: :mod:`pos_experiment.run_plan`; signals during a run:
+:mod:`pos_experiment.interrupts`.
 """
 
 import json
 import os
 import secrets
 import shutil
-import signal
 import sys
-import threading
 import time
-from contextlib import contextmanager
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Dict, List, Optional, Tuple
@@ -42,87 +41,19 @@ from pos_common.lockstep import RUN_TOKEN_VARIABLE
 from pos_common.node_main import EXIT_CONFIG_ERROR
 from pos_experiment.errors import ExperimentFailed
 from pos_simulation.errors import ExperimentConfigError
-from pos_common.errors import ConfigError
-from pos_simulation.experiment import LIVE_ROLE, LOOP_ROLE, ExperimentConfig, NodeSpec
+from pos_simulation.experiment import LIVE_ROLE, LOOP_ROLE, ExperimentConfig
+from pos_experiment.interrupts import (INTERRUPTED, STOP_SIGNALS, InterruptSignals,
+                                       signals_deferred)
 from pos_experiment.processes import NodeProcess, last_error_line, stop_together
+from pos_experiment.run_plan import (REMOTE_STAGE_ROLE, STAGE_START_TIMEOUT_S, RemoteStagePlan,
+                                     dump_params_file, realtime_config, remote_stage_plan,
+                                     resolve_executable, suite_version, without_clock)
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, analyse_recording, format_summary
 
 __all__ = ['InterruptSignals', 'INTERRUPTED', 'Orchestrator', 'RunResult', 'resolve_executable',
            'dump_params_file', 'signals_deferred', 'STOP_SIGNALS', 'realtime_config',
            'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE']
-
-INTERRUPTED = 'interrupted by the user'
-"""The failure of a run stopped by SIGINT (Ctrl-C) or SIGTERM (the nodes are stopped, the
-bag closed)."""
-
-
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
-class InterruptSignals:
-    """While active, SIGTERM stops a run as Ctrl-C does (the orchestrator's clean stop:
-    nodes stopped, bag closed); ``exit_status`` is then 128 + the signal (130, 143).
-
-    Only the first signal interrupts: a second one (a Ctrl-C pressed twice, a SIGTERM after
-    a SIGINT) is noted and does not cut the clean stop short; it could otherwise land after
-    the first had ended the run and before :func:`signals_deferred` holds signals off.
-    SIGKILL still ends the orchestrator at once."""
-
-    def __init__(self):
-        self.received = []
-        self._previous = {}
-
-    def __enter__(self):
-        def on_signal(number, frame):
-            self.received.append(number)
-            if len(self.received) == 1:
-                raise KeyboardInterrupt
-        self._previous = {number: signal.signal(number, on_signal) for number in STOP_SIGNALS}
-        return self
-
-    def __exit__(self, *exc):
-        for number, handler in self._previous.items():
-            signal.signal(number, signal.SIG_DFL if handler is None else handler)
-        return False
-
-    @property
-    def exit_status(self) -> int:
-        return 128 + (self.received[0] if self.received else signal.SIGINT)
-
-
-@contextmanager
-def signals_deferred(block: bool = True):
-    """SIGINT and SIGTERM held off while the nodes are started or stopped, and taken as
-    usual afterwards: each node is in a process group of its own, so one that a signal kept
-    the orchestrator from stopping would run on (a second Ctrl-C during the clean stop did
-    that).
-
-    The signals are blocked in this thread (``pthread_sigmask``; not with ``block=False``,
-    while a node is started, as a child inherits the mask and would not see its own SIGINT).
-    Blocking alone does not hold them off: the middleware's threads do not block them, the
-    kernel hands the signal to one of those, and Python runs its handler in the main thread
-    all the same. So the handlers are replaced too, by one that notes the signal; on
-    leaving, the previous handlers are back and each signal noted is raised again, once.
-    Handlers run in the main thread only: in another, nothing needs deferring.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    noted = []
-    previous = {number: signal.signal(number, lambda number, frame: noted.append(number))
-                for number in STOP_SIGNALS}
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS) if block else None
-    try:
-        yield
-    finally:
-        for number, handler in previous.items():
-            signal.signal(number, signal.SIG_DFL if handler is None else handler)
-        if mask is not None:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)   # a pending one: taken now
-        for number in dict.fromkeys(noted):
-            signal.raise_signal(number)
-
 
 @dataclass
 class RunResult:
@@ -144,167 +75,6 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return self.failure is None and not self.lost
-
-
-def resolve_executable(package: str, executable: str) -> Path:
-    """``<prefix>/lib/<package>/<executable>`` from the ament index."""
-    from ament_index_python.packages import PackageNotFoundError, get_package_prefix
-    try:
-        prefix = Path(get_package_prefix(package))
-    except PackageNotFoundError:
-        raise ExperimentConfigError(f"package '{package}' is not installed (is the workspace "
-                                    'built and its environment set up?)') from None
-    path = prefix / 'lib' / package / executable
-    if not path.is_file():
-        raise ExperimentConfigError(f"executable '{executable}' not found in {path.parent}")
-    return path
-
-
-class _QuotingDumper(yaml.SafeDumper):
-    """Quotes every string: rcl's params-file parser reads a bare y, n, on, off as booleans."""
-
-
-_QuotingDumper.add_representer(
-    str, lambda dumper, text: dumper.represent_scalar('tag:yaml.org,2002:str', text, style="'"))
-
-
-def dump_params_file(document: dict) -> str:
-    """A ROS 2 params file whose strings stay strings for rcl's parser."""
-    return yaml.dump(document, Dumper=_QuotingDumper)
-
-
-def _suite_version() -> str:
-    import subprocess
-    try:
-        return subprocess.run(['git', 'describe', '--always', '--dirty', '--tags'],
-                              capture_output=True, text=True, timeout=5,
-                              cwd=Path(__file__).resolve().parent).stdout.strip() or 'unknown'
-    except (OSError, subprocess.SubprocessError):
-        return 'unknown'
-
-
-def _without_clock(role: str, spec) -> Dict[str, object]:
-    """Overrides that keep a run off the global ``/clock`` (``publish_clock: false``): the
-    plant (or the loop node) does not publish it, the recorder does not record it (another
-    run's clock would be all it got)."""
-    if role == 'plant':
-        return {'publish_clock': False}
-    if role == LOOP_ROLE:
-        return {'plant.publish_clock': False}
-    if role != 'recorder':
-        return {}
-    from pos_common.param_spec import params_file_values
-    from pos_common.topics import CLOCK
-    from pos_recording.recorder_parameters import PARAMETERS as RECORDER_PARAMETERS
-    values = params_file_values(list(spec.params_files), spec.fully_qualified_name,
-                                RECORDER_PARAMETERS, spec.parameters)
-    excluded = values['exclude_regex']
-    return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
-            'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}
-
-
-def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
-    """The experiment as the real-time mode runs it: the loop node (role ``loop``) in the
-    plant's and the controller's place, with their parameters as their params files and
-    overrides give them (under ``plant.`` and ``controller.``:
-    :mod:`pos_realtime.parameters`) and the pace; the trajectory follows the loop node's
-    progress (its ``plant_node``), or, at pace max, publishes the whole reference at once.
-
-    Raises
-    ------
-    ExperimentConfigError
-        A params file of the plant or the controller that its node would refuse.
-    """
-    from pos_common.param_spec import params_file_values
-    from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
-    from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
-    from pos_realtime.parameters import CONTROLLER_PREFIX, PLANT_PREFIX, prefixed_values
-    nodes = dict(config.nodes)
-    plant, controller = nodes.pop('plant'), nodes.pop('controller')
-    try:
-        values = {
-            **prefixed_values(PLANT_PREFIX, params_file_values(
-                list(plant.params_files), plant.fully_qualified_name, PLANT_PARAMETERS,
-                plant.parameters)),
-            **prefixed_values(CONTROLLER_PREFIX, params_file_values(
-                list(controller.params_files), controller.fully_qualified_name,
-                CONTROLLER_PARAMETERS, controller.parameters))}
-    except ConfigError as error:
-        raise ExperimentConfigError(f'{config.source_path}: {error}') from None
-    loop = nodes.pop(LOOP_ROLE, None) or NodeSpec(LOOP_ROLE, 'pos_realtime', 'loop_node', (),
-                                                  namespace=config.namespace)
-    # The lists ROS cannot take empty, as the nodes' own params files give them.
-    values = {name: value for name, value in values.items() if value != []}
-    nodes[LOOP_ROLE] = replace(loop, parameters={**values, **loop.parameters,
-                                                 'pace': config.pace})
-    trajectory = nodes['trajectory']
-    following = {'plant_node': loop.name}
-    if config.pace == 'max':
-        # As fast as it goes: the whole reference at the start. Following the loop's
-        # status, the trajectory lags a loop that outruns the middleware carrying it.
-        following['lookahead_steps'] = config.total_steps + 1
-    nodes['trajectory'] = replace(trajectory, parameters={**trajectory.parameters,
-                                                          **following})
-    return replace(config, nodes=nodes)
-
-
-REMOTE_STAGE_ROLE = 'remote_stage'
-"""The remote stage process's name in the run directory's logs (``remote_stage.log``, its
-``--report`` ``remote_stage.npz``)."""
-_STAGE_START_TIMEOUT_S = 60.0
-"""Wall time the remote stage may take to say where it listens [s]."""
-
-
-@dataclass(frozen=True)
-class RemoteStagePlan:
-    """The remote stage the loop node drives (its ``stage`` parameter 'remote'): the plant's
-    values as the loop node has them (``plant.*``, so both run the same plant), the stage's
-    options (``remote.stage.*``: :class:`pos_realtime.remote_stage.StageOptions`) and the
-    run's seed."""
-
-    plant_values: Dict[str, object]
-    options: object
-    seed: int
-
-    def command(self, executable: Path, plant_params: Path, report: Path) -> List[str]:
-        """The stage process's command line (on 127.0.0.1, any free port: it says which)."""
-        from pos_realtime.remote_stage import STAGE_OPTION_NAMES
-        command = [str(executable), '--host', '127.0.0.1', '--port', '0', '--seed',
-                   str(self.seed), '--plant-params', str(plant_params), '--report',
-                   str(report)]
-        for name in STAGE_OPTION_NAMES:
-            command += ['--' + name.replace('_', '-'), repr(getattr(self.options, name))]
-        return command
-
-    def watchdog_s(self, drive_limit_v: float) -> float:
-        """How long the stage's own watchdog takes from the last command to 0 V [s]."""
-        return self.options.link_timeout_s + drive_limit_v / self.options.ramp_v_per_s
-
-
-def remote_stage_plan(config: ExperimentConfig) -> Optional[RemoteStagePlan]:
-    """The remote stage of a real-time experiment (:func:`realtime_config`'s) whose loop
-    node's ``stage`` is 'remote', or None.
-
-    Raises
-    ------
-    ExperimentConfigError
-        A remote stage at pace max, or a stage option it refuses.
-    """
-    from pos_common.param_spec import params_file_values
-    from pos_realtime.parameters import (PARAMETERS as LOOP_PARAMETERS, PLANT_PREFIX,
-                                         section_values, stage_options)
-    loop = config.nodes.get(LOOP_ROLE)
-    if loop is None:
-        return None
-    try:
-        values = params_file_values(list(loop.params_files), loop.fully_qualified_name,
-                                    LOOP_PARAMETERS, loop.parameters)
-        if values['stage'] != 'remote':
-            return None
-        options = stage_options(values, config.sample_period_s)
-    except ConfigError as error:
-        raise ExperimentConfigError(f'{config.source_path}: {error}') from None
-    return RemoteStagePlan(section_values(PLANT_PREFIX, values), options, config.seed)
 
 
 def _run_token(config: ExperimentConfig) -> int:
@@ -374,7 +144,7 @@ class Orchestrator:
         # experiment.source.yaml the file as written.
         files = {'experiment.yaml': self.config.effective_text,
                  'experiment.source.yaml': self.config.source_text,
-                 'seed': str(self.config.seed), 'suite_version': _suite_version(),
+                 'seed': str(self.config.seed), 'suite_version': suite_version(),
                  'run_token': str(self.run_token), 'namespace': self.config.namespace}
         for role, spec in self.source_config.nodes.items():
             for index, params_file in enumerate(spec.params_files):
@@ -389,7 +159,7 @@ class Orchestrator:
         name = spec.name
         overrides = dict(spec.parameters)
         if not self.config.publish_clock:
-            overrides.update(_without_clock(role, spec))
+            overrides.update(without_clock(role, spec))
         if role == 'controller' and self.config.switchable:
             overrides['switchable'] = True
         if role == LOOP_ROLE and self.config.switchable:
@@ -436,7 +206,7 @@ class Orchestrator:
             self.stage = NodeProcess(REMOTE_STAGE_ROLE, command, log,
                                      environment={**os.environ,
                                                   RUN_TOKEN_VARIABLE: str(run_token)})
-        deadline = time.monotonic() + _STAGE_START_TIMEOUT_S
+        deadline = time.monotonic() + STAGE_START_TIMEOUT_S
         marker = 'remote_stage: listening on '
         while time.monotonic() < deadline:
             text = log.read_text(errors='replace')
@@ -449,7 +219,7 @@ class Orchestrator:
                                        f'{last_error_line(log)}')
             time.sleep(0.02)
         raise ExperimentFailed(f'the remote stage did not say where it listens within '
-                               f'{_STAGE_START_TIMEOUT_S:g} s (log: {log})')
+                               f'{STAGE_START_TIMEOUT_S:g} s (log: {log})')
 
     def _stop_stage(self) -> None:
         """Stop the remote stage after the nodes: first the time its own watchdog takes
