@@ -3,16 +3,17 @@
 The real-time mode of an experiment (``pace:`` in the experiment file; docs/realtime.md).
 One node takes the controller's and the plant's parts (their parameters under
 ``controller.`` and ``plant.``: :mod:`pos_realtime.parameters`). The loop runs in its own
-thread, in compiled blocks of ``block_steps`` steps without the GIL
-(:mod:`pos_realtime.loop`: absolute deadlines t0 + k·P on CLOCK_MONOTONIC, P = Ts / pace);
-the rclpy executor in the main thread takes the reference chunks (``/pos/reference``) and
-parameter changes in, and puts out the same ``/pos/plant/samples`` (PlantSamples, with the
-steps' lateness and missed flags) and ``/pos/controller/samples`` (ControllerSamples)
-blocks as the plant and controller nodes, the status (its progress, which the trajectory
-node keeps ``lookahead_steps`` ahead of: set its ``plant_node`` to this node's name), the
-events and ``/clock``. Nothing the executor does runs inside a block: between blocks the
-loop thread takes the GIL briefly (the switch interval is lowered to 100 µs so that it gets
-it in time) to hand over its progress, take parameter changes and check the watchdogs.
+thread (:mod:`pos_realtime.loop_thread`), in compiled blocks of ``block_steps`` steps
+without the GIL (:mod:`pos_realtime.loop`: absolute deadlines t0 + k·P on CLOCK_MONOTONIC,
+P = Ts / pace); the rclpy executor in the main thread takes the reference chunks
+(``/pos/reference``) and parameter changes in, and puts out the same ``/pos/plant/samples``
+(PlantSamples, with the steps' lateness and missed flags) and ``/pos/controller/samples``
+(ControllerSamples) blocks as the plant and controller nodes, the status (its progress,
+which the trajectory node keeps ``lookahead_steps`` ahead of: set its ``plant_node`` to this
+node's name), the events and ``/clock``. Nothing the executor does runs inside a block:
+between blocks the loop thread takes the GIL briefly (the switch interval is lowered to
+100 µs so that it gets it in time) to hand over its progress, take parameter changes and check
+the watchdogs.
 
 Between blocks, at a step boundary: live parameter changes (``ros2 param set /loop
 controller.mvstc.rho 5.0``, checked at once, applied before the next block's first step,
@@ -34,20 +35,18 @@ lost, or the stage's own watchdog tripped). ``bench.empty_loop`` runs the deadli
 alone in the law's place (the bench's limit).
 """
 
-import os
 import sys
 import threading
-import time
 from collections import deque
 
 import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
-from pos_common.live_changes import PARAMETER_CHANGE, change_text, checked_schedule
+from pos_common.live_changes import checked_schedule
 from pos_common.lockstep import (MAX_EARLY_INPUTS, EarlyInputs, ExperimentMember,
                                   expected_run_token)
-from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
+from pos_common.message_constants import SEVERITY_WARNING
 from pos_common.node_main import run_node
 from pos_common.param_spec import check_value
 from pos_common.params import NODE_OPTIONS, declare_parameters
@@ -55,23 +54,21 @@ from pos_common.publishing import PublisherSet
 from pos_common.samples import column_slices
 from pos_common.sim_time import stamp_from_ns, step_time_ns
 from pos_common.topics import CLOCK, CONTROLLER_SAMPLES, PLANT_SAMPLES, REFERENCE, subscribe
-from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
-from pos_controller.law import WARNING_EVENTS, outliers_text
+from pos_controller.law import outliers_text
 from pos_controller.laws import make_control_law
 from pos_controller.reference_buffer import chunk_problem
 from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
-from pos_controller.safety import (CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG,
-                                   safety_state_from_values, safety_trip, trip)
+from pos_controller.safety import (safety_state_from_values, safety_trip)
 from pos_common.sample_messages import controller_samples_message, plant_samples_message
 from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
-from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
-from pos_realtime.loop import (PLANT_COLUMNS, TIMING_T0, after_supervised_block, kernel_of,
-                               paced_empty, period_ns, record_for)
+from pos_realtime.clock import monotonic_ns
+from pos_realtime.loop_thread import LoopThread, missed_runs
+from pos_realtime.loop import (PLANT_COLUMNS, kernel_of,
+                               period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
                                      parse_pace, section_values, stage_options)
-from pos_realtime.remote_link import (RemoteLink, load_kernel, loopback_address,
-                                      remote_kernel_of)
+from pos_realtime.remote_link import (RemoteLink, load_kernel, loopback_address)
 from pos_realtime.seam import SimulatedStage
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -81,24 +78,17 @@ __all__ = ['LoopNode', 'main', 'missed_runs']
 
 _VALIDATION_PERIOD_S = 1e-4
 """Ts the law and the stage are first built at, to check the parameters before the run."""
-_LEAD_NS = 2_000_000
-"""Step 0's deadline after the loop's first reference is in [ns]."""
 _TICK_S = 0.002
 """Period of the executor's look at the loop's progress [s]."""
 _SWITCH_INTERVAL_S = 1e-4
 """CPython's thread switch interval in this process (5 ms by default): the loop thread
 waits at most about this long for the GIL between blocks."""
-_DRY_WAIT_S = 0.005
-"""Wall time the loop waits for a chunk before it looks again [s]."""
 _RING_BLOCKS = 16
 """The record's ring holds this many blocks (1.6 s at 10 kHz with blocks of 1000 steps)."""
-_HOLD_BLOCK_STEPS = 50
-"""Steps run at a time on a held setpoint (the reference dry): a chunk that comes back is
-taken within this many steps."""
 _PLANT_SLICES = column_slices(PLANT_COLUMNS)
 
 
-class LoopNode(Node):
+class LoopNode(Node, LoopThread):
     """The real-time loop (see module docstring)."""
 
     def __init__(self):
@@ -394,182 +384,6 @@ class LoopNode(Node):
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)
-
-    # -- loop thread ------------------------------------------------------------------------
-    def _note(self, step: int, code: str, text: str, severity: int = SEVERITY_INFO) -> None:
-        with self._lock:
-            self._loop_events.append((step, code, text, severity))
-
-    def _run_loop(self) -> None:
-        try:
-            self._loop()
-        except Exception as error:        # the node reports it and ends with one line
-            with self._lock:
-                self._failure = f'the loop stopped: {type(error).__name__}: {error}'
-        finally:
-            if self.link is not None:
-                self.link.close()
-            with self._lock:
-                self._loop_over = True
-
-    def _apply_changes(self, step: int) -> None:
-        """The live changes accepted so far and the schedule's entries due at ``step``, in
-        their order, before step ``step`` runs."""
-        batches = []
-        while self._changes:
-            batches.append(self._changes.popleft())
-        while self._schedule and self._schedule[0][0] <= step:
-            _, name, value = self._schedule.popleft()
-            batches.append({name: value})
-        for changes in batches:
-            trial = dict(self.controller_values, **changes)
-            try:
-                self.law.retune(trial, list(changes))
-            except ConfigError as error:
-                self._note(step, 'parameter_change_refused', str(error), SEVERITY_WARNING)
-                continue
-            for name, value in changes.items():
-                self._note(step, PARAMETER_CHANGE,
-                           change_text(name, self.controller_values[name], value))
-            self.controller_values = trial
-
-    def _loop(self) -> None:
-        values = self.values
-        total, ts = self.total_steps, self.step_period_s
-        block = values['block_steps']
-        period, lateness, missed = self._period_ns, self._lateness, self._missed
-        law, stage, safety, record = self.law, self.stage, self.safety, self.record
-        link = self.link
-        truth, measured, u = (np.empty((total, 2)) for _ in range(3))
-        timing = np.zeros(3, dtype=np.int64)
-        if values['bench.empty_loop']:
-            supervised = False
-
-            def run_block(start, stop):
-                return paced_empty(start, stop, timing, lateness, missed)
-        elif link is None:
-            kernel, supervised = kernel_of(law)
-
-            def run_block(start, stop):
-                return kernel(start, stop, timing, self.reference, law.state, truth,
-                              measured, u, lateness, missed, stage.kernel_state(stop - start),
-                              safety, record)
-        else:
-            kernel, supervised = remote_kernel_of(law)
-            link_state = (link.link, link.words, link.floats, link.command, link.fcommand,
-                          link.sent_cum)
-
-            def run_block(start, stop):
-                return kernel(start, stop, *link_state, self.reference, law.state, truth,
-                              measured, u, lateness, missed, safety, record)
-        set_timer_slack_ns(1)
-        if values['cpu_affinity'] >= 0:
-            os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
-        # The kernel loaded from numba's cache before any deadline (a zero-step call): the
-        # first call of a process types it and loads it, which takes 0.1-1 s.
-        run_block(0, 0)
-        # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
-        # blocks are cut to the reference in.
-        first = min(total, 1) + 1
-        while self._available < first and not self._stop.is_set():
-            self._wake.wait(_DRY_WAIT_S)
-            self._wake.clear()
-        if link is None:
-            timing[:] = monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS
-        else:
-            # The stage's clock starts at the hello: step k's deadline is its t0 + k Ts.
-            timing[:] = link.start(values['start_timeout_s']), period, 0
-        self.get_logger().info(f'the reference is in: step 0 at t0 = {int(timing[0])} ns '
-                               f'(CLOCK_MONOTONIC), period {period} ns')
-        hold_steps = int(round(values['reference_hold_s'] / ts))
-        max_in_row = values['max_missed_in_row']
-        status = safety.status[0]
-        done, dry_since, missed_run, link_noted = 0, None, 0, False
-        stall_at = values['fault_injection.stall_at_step']
-        while done < total and not status['done'] and not self._stop.is_set():
-            self._apply_changes(done)
-            stop = min(done + block, total)
-            available = self._available
-            if available >= done + 2:
-                stop = min(stop, available - 1)
-                dry_since = None
-            else:
-                # The reference ran dry: r(done + 1) has not come.
-                if period == 0:
-                    # Pace max: no wall clock to keep and no stage kept moving; the loop
-                    # outruns the trajectory by design (and its own blocks, which the
-                    # middleware delivers behind it, carry the progress the trajectory
-                    # follows), so it waits; the orchestrator's stall_timeout_s ends a run
-                    # whose trajectory is gone.
-                    self._wake.clear()
-                    if self._available < done + 2:
-                        self._wake.wait(_DRY_WAIT_S)
-                    continue
-                if dry_since is None:
-                    dry_since = done
-                    self._note(done, 'reference_held', f'no reference for step {done + 1}: the '
-                               f'setpoint of step {done} is held (reference_hold_s = '
-                               f"{values['reference_hold_s']:g} s)", SEVERITY_WARNING)
-                stop = min(done + _HOLD_BLOCK_STEPS, total)
-                self.reference[done + 1:stop + 1] = self.reference[done]
-                if done - dry_since >= hold_steps and not status['tripped']:
-                    trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
-            if self._schedule and done < self._schedule[0][0] < stop:
-                stop = self._schedule[0][0]        # a scheduled change lands at its step
-            if done < stall_at < stop:
-                stop = stall_at
-            elif done == stall_at:
-                # The injected fault: the thread stalls, as a preempted loop would; the steps
-                # due meanwhile run late (and are missed) once it goes on.
-                self._note(done, 'fault_injected', f'the loop stalls for '
-                           f"{values['fault_injection.stall_s']:g} s before step {done}",
-                           SEVERITY_WARNING)
-                time.sleep(values['fault_injection.stall_s'])
-                stall_at = -1
-            ring = len(record.plant)
-            while True:
-                # The rows the executor has still to publish are not overwritten: with the
-                # executor a ring behind, the loop waits (at a pace, its steps are missed).
-                behind = min(self._plant_published, self._controller_published)
-                if done + 1 - behind <= ring or self._stop.is_set():
-                    break
-                self._wake.wait(_DRY_WAIT_S)
-                self._wake.clear()
-            stop = max(done + 1, min(stop, behind + ring))
-            start = done
-            done = run_block(start, stop)
-            if link is not None and link.lost and not link_noted:
-                link_noted = True
-                self._note(done - 1, 'link_lost', link.lost_text(), SEVERITY_WARNING)
-            if supervised:
-                after_supervised_block(law, done, record)
-            for code, text in law.take_events():
-                self._note(done - 1, code, text, SEVERITY_WARNING
-                           if code in WARNING_EVENTS else SEVERITY_INFO)
-            if period and max_in_row:
-                longest, missed_run = missed_runs(missed[start:done], missed_run)
-                if longest > max_in_row and not status['tripped']:
-                    trip(safety, CAUSE_MISSED_DEADLINES, done)
-            with self._lock:
-                self._done = done
-        end_ns = monotonic_ns()
-        self._note(max(done - 1, 0), PACED_RUN_EVENT, paced_run_text(
-            done, (end_ns - int(timing[TIMING_T0])) / 1e9,
-            (int(timing[TIMING_T0]) - self._start_ns) / 1e9, values['pace']))
-        with self._lock:
-            self._done = done
-
-
-def missed_runs(flags: np.ndarray, carried: int):
-    """(the longest run of missed steps in ``flags`` counting the ``carried`` run that ended
-    just before it, the run at its end — to carry into the next block)."""
-    flags = np.asarray(flags, dtype=bool)
-    false = np.flatnonzero(~flags)
-    if len(false) == 0:
-        return carried + len(flags), carried + len(flags)
-    inside = longest_run(flags[false[0]:])
-    return max(carried + int(false[0]), inside), len(flags) - 1 - int(false[-1])
-
 
 def main(args=None):
     return run_node(LoopNode, args)

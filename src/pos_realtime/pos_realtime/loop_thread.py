@@ -1,0 +1,217 @@
+"""The loop node's loop thread: compiled blocks between which it takes the run's changes (ROS-free).
+
+:class:`LoopThread` is the half of :class:`pos_realtime.loop_node.LoopNode` that runs in its
+own thread (the executor's half, in the main thread, puts the node on ROS): blocks of the
+paced kernel (:mod:`pos_realtime.loop`, or the remote stage's,
+:mod:`pos_realtime.remote_link`) of ``block_steps`` steps without the GIL, and between
+them, at a step boundary, the live changes and the schedule's entries, a reference that ran
+dry (the setpoint held, then the reference watchdog), the missed-deadline watchdog, the
+law's events, and its progress handed over under the node's lock. What the two halves
+share is the node's: the run's arrays and records, ``_lock``, ``_wake``, ``_stop``, the
+reference's ``_available`` rows, the executor's published rows, the queue of accepted
+changes and the loop's events.
+"""
+
+import os
+import time
+
+import numpy as np
+
+from pos_common.errors import ConfigError
+from pos_common.live_changes import PARAMETER_CHANGE, change_text
+from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
+from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
+from pos_controller.law import WARNING_EVENTS
+from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG, trip
+from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
+from pos_realtime.loop import TIMING_T0, after_supervised_block, kernel_of, paced_empty
+from pos_realtime.remote_link import remote_kernel_of
+
+__all__ = ['LoopThread', 'missed_runs']
+
+_LEAD_NS = 2_000_000
+"""Step 0's deadline after the loop's first reference is in [ns]."""
+_DRY_WAIT_S = 0.005
+"""Wall time the loop waits for a chunk before it looks again [s]."""
+_HOLD_BLOCK_STEPS = 50
+"""Steps run at a time on a held setpoint (the reference dry): a chunk that comes back is
+taken within this many steps."""
+
+
+class LoopThread:
+    """The loop thread's methods of the loop node (see the module docstring); the node
+    starts :meth:`_run_loop` in a thread of its own once the run has started."""
+
+    def _note(self, step: int, code: str, text: str, severity: int = SEVERITY_INFO) -> None:
+        with self._lock:
+            self._loop_events.append((step, code, text, severity))
+
+    def _run_loop(self) -> None:
+        try:
+            self._loop()
+        except Exception as error:        # the node reports it and ends with one line
+            with self._lock:
+                self._failure = f'the loop stopped: {type(error).__name__}: {error}'
+        finally:
+            if self.link is not None:
+                self.link.close()
+            with self._lock:
+                self._loop_over = True
+
+    def _apply_changes(self, step: int) -> None:
+        """The live changes accepted so far and the schedule's entries due at ``step``, in
+        their order, before step ``step`` runs."""
+        batches = []
+        while self._changes:
+            batches.append(self._changes.popleft())
+        while self._schedule and self._schedule[0][0] <= step:
+            _, name, value = self._schedule.popleft()
+            batches.append({name: value})
+        for changes in batches:
+            trial = dict(self.controller_values, **changes)
+            try:
+                self.law.retune(trial, list(changes))
+            except ConfigError as error:
+                self._note(step, 'parameter_change_refused', str(error), SEVERITY_WARNING)
+                continue
+            for name, value in changes.items():
+                self._note(step, PARAMETER_CHANGE,
+                           change_text(name, self.controller_values[name], value))
+            self.controller_values = trial
+
+    def _loop(self) -> None:
+        values = self.values
+        total, ts = self.total_steps, self.step_period_s
+        block = values['block_steps']
+        period, lateness, missed = self._period_ns, self._lateness, self._missed
+        law, stage, safety, record = self.law, self.stage, self.safety, self.record
+        link = self.link
+        truth, measured, u = (np.empty((total, 2)) for _ in range(3))
+        timing = np.zeros(3, dtype=np.int64)
+        if values['bench.empty_loop']:
+            supervised = False
+
+            def run_block(start, stop):
+                return paced_empty(start, stop, timing, lateness, missed)
+        elif link is None:
+            kernel, supervised = kernel_of(law)
+
+            def run_block(start, stop):
+                return kernel(start, stop, timing, self.reference, law.state, truth,
+                              measured, u, lateness, missed, stage.kernel_state(stop - start),
+                              safety, record)
+        else:
+            kernel, supervised = remote_kernel_of(law)
+            link_state = (link.link, link.words, link.floats, link.command, link.fcommand,
+                          link.sent_cum)
+
+            def run_block(start, stop):
+                return kernel(start, stop, *link_state, self.reference, law.state, truth,
+                              measured, u, lateness, missed, safety, record)
+        set_timer_slack_ns(1)
+        if values['cpu_affinity'] >= 0:
+            os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
+        # The kernel loaded from numba's cache before any deadline (a zero-step call): the
+        # first call of a process types it and loads it, which takes 0.1-1 s.
+        run_block(0, 0)
+        # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
+        # blocks are cut to the reference in.
+        first = min(total, 1) + 1
+        while self._available < first and not self._stop.is_set():
+            self._wake.wait(_DRY_WAIT_S)
+            self._wake.clear()
+        if link is None:
+            timing[:] = monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS
+        else:
+            # The stage's clock starts at the hello: step k's deadline is its t0 + k Ts.
+            timing[:] = link.start(values['start_timeout_s']), period, 0
+        self.get_logger().info(f'the reference is in: step 0 at t0 = {int(timing[0])} ns '
+                               f'(CLOCK_MONOTONIC), period {period} ns')
+        hold_steps = int(round(values['reference_hold_s'] / ts))
+        max_in_row = values['max_missed_in_row']
+        status = safety.status[0]
+        done, dry_since, missed_run, link_noted = 0, None, 0, False
+        stall_at = values['fault_injection.stall_at_step']
+        while done < total and not status['done'] and not self._stop.is_set():
+            self._apply_changes(done)
+            stop = min(done + block, total)
+            available = self._available
+            if available >= done + 2:
+                stop = min(stop, available - 1)
+                dry_since = None
+            else:
+                # The reference ran dry: r(done + 1) has not come.
+                if period == 0:
+                    # Pace max: no wall clock to keep and no stage kept moving; the loop
+                    # outruns the trajectory by design (and its own blocks, which the
+                    # middleware delivers behind it, carry the progress the trajectory
+                    # follows), so it waits; the orchestrator's stall_timeout_s ends a run
+                    # whose trajectory is gone.
+                    self._wake.clear()
+                    if self._available < done + 2:
+                        self._wake.wait(_DRY_WAIT_S)
+                    continue
+                if dry_since is None:
+                    dry_since = done
+                    self._note(done, 'reference_held', f'no reference for step {done + 1}: the '
+                               f'setpoint of step {done} is held (reference_hold_s = '
+                               f"{values['reference_hold_s']:g} s)", SEVERITY_WARNING)
+                stop = min(done + _HOLD_BLOCK_STEPS, total)
+                self.reference[done + 1:stop + 1] = self.reference[done]
+                if done - dry_since >= hold_steps and not status['tripped']:
+                    trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
+            if self._schedule and done < self._schedule[0][0] < stop:
+                stop = self._schedule[0][0]        # a scheduled change lands at its step
+            if done < stall_at < stop:
+                stop = stall_at
+            elif done == stall_at:
+                # The injected fault: the thread stalls, as a preempted loop would; the steps
+                # due meanwhile run late (and are missed) once it goes on.
+                self._note(done, 'fault_injected', f'the loop stalls for '
+                           f"{values['fault_injection.stall_s']:g} s before step {done}",
+                           SEVERITY_WARNING)
+                time.sleep(values['fault_injection.stall_s'])
+                stall_at = -1
+            ring = len(record.plant)
+            while True:
+                # The rows the executor has still to publish are not overwritten: with the
+                # executor a ring behind, the loop waits (at a pace, its steps are missed).
+                behind = min(self._plant_published, self._controller_published)
+                if done + 1 - behind <= ring or self._stop.is_set():
+                    break
+                self._wake.wait(_DRY_WAIT_S)
+                self._wake.clear()
+            stop = max(done + 1, min(stop, behind + ring))
+            start = done
+            done = run_block(start, stop)
+            if link is not None and link.lost and not link_noted:
+                link_noted = True
+                self._note(done - 1, 'link_lost', link.lost_text(), SEVERITY_WARNING)
+            if supervised:
+                after_supervised_block(law, done, record)
+            for code, text in law.take_events():
+                self._note(done - 1, code, text, SEVERITY_WARNING
+                           if code in WARNING_EVENTS else SEVERITY_INFO)
+            if period and max_in_row:
+                longest, missed_run = missed_runs(missed[start:done], missed_run)
+                if longest > max_in_row and not status['tripped']:
+                    trip(safety, CAUSE_MISSED_DEADLINES, done)
+            with self._lock:
+                self._done = done
+        end_ns = monotonic_ns()
+        self._note(max(done - 1, 0), PACED_RUN_EVENT, paced_run_text(
+            done, (end_ns - int(timing[TIMING_T0])) / 1e9,
+            (int(timing[TIMING_T0]) - self._start_ns) / 1e9, values['pace']))
+        with self._lock:
+            self._done = done
+
+
+def missed_runs(flags: np.ndarray, carried: int):
+    """(the longest run of missed steps in ``flags`` counting the ``carried`` run that ended
+    just before it, the run at its end — to carry into the next block)."""
+    flags = np.asarray(flags, dtype=bool)
+    false = np.flatnonzero(~flags)
+    if len(false) == 0:
+        return carried + len(flags), carried + len(flags)
+    inside = longest_run(flags[false[0]:])
+    return max(carried + int(false[0]), inside), len(flags) - 1 - int(false[-1])
