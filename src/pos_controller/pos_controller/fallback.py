@@ -14,7 +14,7 @@ The best-fitting delay is also the guard's diagnosis (:func:`likely_measurement_
 when it is not the configured one, the event names it and the parameter that sets it.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable, Optional, Sequence, Tuple
 
 import numpy as np
@@ -42,12 +42,6 @@ class ScheduledGains:
     gains: Tuple[PidGains, PidGains]
     scale: float
     pole_radius: float
-
-
-def _scaled(gains: PidGains, scale: float) -> PidGains:
-    return replace(gains, kp_v_per_rad=gains.kp_v_per_rad * scale,
-                   ki_v_per_rad_s=gains.ki_v_per_rad_s * scale,
-                   kd_v_s_per_rad=gains.kd_v_s_per_rad * scale)
 
 
 def recursion_radius(a: Sequence[np.ndarray], b: Sequence[np.ndarray], measured_lag: int,
@@ -166,10 +160,10 @@ def schedule_pid(radius: Callable[[Sequence[PidGains]], float], gains: Sequence[
     The returned radius is the scheduled loop's own."""
     for halvings in range(MAX_HALVINGS + 1):
         scale = 0.5 ** halvings
-        margin = radius(tuple(_scaled(g, scale * gain_margin) for g in gains))
+        margin = radius(tuple(g.scaled(scale * gain_margin) for g in gains))
         if not (np.isfinite(margin) and margin < 1.0):
             continue
-        scaled = tuple(_scaled(axis_gains, scale) for axis_gains in gains)
+        scaled = tuple(axis_gains.scaled(scale) for axis_gains in gains)
         value = radius(scaled)
         if np.isfinite(value) and value < 1.0:
             return ScheduledGains(scaled, scale, value)

@@ -128,6 +128,12 @@ class PidGains:
         """The gains of ``axis`` ('x' or 'y') from the controller's parameter values."""
         return cls(*(values[f'pid_{axis}.{name}'] for name in PID_GAIN_FIELDS))
 
+    def scaled(self, scale: float) -> 'PidGains':
+        """These gains with Kp, Ki and Kd × ``scale`` (τ and the notch as they are)."""
+        return replace(self, kp_v_per_rad=self.kp_v_per_rad * scale,
+                       ki_v_per_rad_s=self.ki_v_per_rad_s * scale,
+                       kd_v_s_per_rad=self.kd_v_s_per_rad * scale)
+
     def parameter_values(self, axis: str) -> Dict[str, float]:
         """The parameters ``pid_<axis>.*`` holding these gains (the inverse of
         :meth:`from_values`)."""

@@ -31,7 +31,7 @@ gain at 1 Hz is the nominal loop's (no extra delay: a delay changes its phase, n
 size).
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Tuple
 
 import control
@@ -334,17 +334,14 @@ DELAY_TOLERANT_SCALE = 0.1
 largest delay margin whose circle error is within 10 % of the best candidate's."""
 
 
-def scaled_gains(gains: PidGains, scale: float) -> PidGains:
-    """``gains`` with Kp, Ki and Kd × ``scale`` (τ and the notch as they are)."""
-    return replace(gains, kp_v_per_rad=gains.kp_v_per_rad * scale,
-                   ki_v_per_rad_s=gains.ki_v_per_rad_s * scale,
-                   kd_v_s_per_rad=gains.kd_v_s_per_rad * scale)
+scaled_gains = PidGains.scaled
+"""``scaled_gains(gains, scale)``: :meth:`PidGains.scaled` (the tuner's and tools' name)."""
 
 
 def delay_tolerant_gains() -> PidGains:
     """The delay-tolerant PID of one axis (both alike): :data:`NOTCHED_DESIGN` ×
     :data:`DELAY_TOLERANT_SCALE`: Ki 7.5e6, Kd 1.0, the notch; 2 × 2 delay margin 645 µs."""
-    return scaled_gains(NOTCHED_DESIGN, DELAY_TOLERANT_SCALE)
+    return NOTCHED_DESIGN.scaled(DELAY_TOLERANT_SCALE)
 
 
 def paths() -> Tuple[SecondOrderPath, SecondOrderPath]:
