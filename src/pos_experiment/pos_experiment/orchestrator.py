@@ -47,7 +47,7 @@ from pos_experiment.interrupts import (INTERRUPTED, STOP_SIGNALS, InterruptSigna
 from pos_experiment.processes import NodeProcess, last_error_line, stop_together
 from pos_experiment.run_plan import (REMOTE_STAGE_ROLE, STAGE_START_TIMEOUT_S, RemoteStagePlan,
                                      dump_params_file, realtime_config, remote_stage_plan,
-                                     resolve_executable, suite_version, without_clock)
+                                     resolve_executable, suite_version)
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, analyse_recording, format_summary
 
@@ -75,6 +75,26 @@ class RunResult:
     @property
     def ok(self) -> bool:
         return self.failure is None and not self.lost
+
+
+def _without_clock(role: str, spec) -> Dict[str, object]:
+    """Overrides that keep a run off the global ``/clock`` (``publish_clock: false``): the
+    plant (or the loop node) does not publish it, the recorder does not record it (another
+    run's clock would be all it got)."""
+    if role == 'plant':
+        return {'publish_clock': False}
+    if role == LOOP_ROLE:
+        return {'plant.publish_clock': False}
+    if role != 'recorder':
+        return {}
+    from pos_common.param_spec import params_file_values
+    from pos_common.topics import CLOCK
+    from pos_recording.recorder_parameters import PARAMETERS as RECORDER_PARAMETERS
+    values = params_file_values(list(spec.params_files), spec.fully_qualified_name,
+                                RECORDER_PARAMETERS, spec.parameters)
+    excluded = values['exclude_regex']
+    return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
+            'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}
 
 
 def _run_token(config: ExperimentConfig) -> int:
@@ -159,7 +179,7 @@ class Orchestrator:
         name = spec.name
         overrides = dict(spec.parameters)
         if not self.config.publish_clock:
-            overrides.update(without_clock(role, spec))
+            overrides.update(_without_clock(role, spec))
         if role == 'controller' and self.config.switchable:
             overrides['switchable'] = True
         if role == LOOP_ROLE and self.config.switchable:

@@ -1,10 +1,9 @@
 """What the orchestrator gives a run's processes: executables, params files, the real-time plan.
 
 The node executables from the ament index (:func:`resolve_executable`), params files rcl
-reads as written (:func:`dump_params_file`), the overrides that keep a run off the global
-``/clock``, the experiment as the real-time mode runs it (:func:`realtime_config`: the
-loop node in the plant's and the controller's place), the remote stage it may drive
-(:func:`remote_stage_plan`). ROS-free (the ament index is a file
+reads as written (:func:`dump_params_file`), the experiment as the real-time mode runs it
+(:func:`realtime_config`: the loop node in the plant's and the controller's place) and the
+remote stage it may drive (:func:`remote_stage_plan`). ROS-free (the ament index is a file
 lookup).
 """
 
@@ -18,9 +17,8 @@ from pos_common.errors import ConfigError
 from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import LOOP_ROLE, ExperimentConfig, NodeSpec
 
-__all__ = ['resolve_executable', 'dump_params_file', 'suite_version', 'without_clock',
-           'realtime_config', 'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE',
-           'STAGE_START_TIMEOUT_S']
+__all__ = ['resolve_executable', 'dump_params_file', 'suite_version', 'realtime_config',
+           'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE', 'STAGE_START_TIMEOUT_S']
 
 def resolve_executable(package: str, executable: str) -> Path:
     """``<prefix>/lib/<package>/<executable>`` from the ament index."""
@@ -58,26 +56,6 @@ def suite_version() -> str:
                               cwd=Path(__file__).resolve().parent).stdout.strip() or 'unknown'
     except (OSError, subprocess.SubprocessError):
         return 'unknown'
-
-
-def without_clock(role: str, spec) -> Dict[str, object]:
-    """Overrides that keep a run off the global ``/clock`` (``publish_clock: false``): the
-    plant (or the loop node) does not publish it, the recorder does not record it (another
-    run's clock would be all it got)."""
-    if role == 'plant':
-        return {'publish_clock': False}
-    if role == LOOP_ROLE:
-        return {'plant.publish_clock': False}
-    if role != 'recorder':
-        return {}
-    from pos_common.param_spec import params_file_values
-    from pos_common.topics import CLOCK
-    from pos_recording.recorder_parameters import PARAMETERS as RECORDER_PARAMETERS
-    values = params_file_values(list(spec.params_files), spec.fully_qualified_name,
-                                RECORDER_PARAMETERS, spec.parameters)
-    excluded = values['exclude_regex']
-    return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
-            'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}
 
 
 def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
