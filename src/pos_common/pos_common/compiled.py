@@ -47,6 +47,12 @@ class BoundEntry:
         self.dispatcher = dispatcher
         self._state = self._other = self._entry = None
 
+    def __reduce__(self):           # pickled or copied: found again at the first call
+        return BoundEntry, (self.dispatcher,)
+
+    def __deepcopy__(self, memo):
+        return BoundEntry(self.dispatcher)
+
     def __call__(self, state, other, *arguments):
         if state is not self._state or other is not self._other or self._entry is None:
             self._entry = compiled_entry(self.dispatcher, *arguments)

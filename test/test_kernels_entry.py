@@ -1,0 +1,112 @@
+"""The laws and the plant stepped from Python through their compiled entry points
+(pos_common.compiled.BoundEntry) give the dispatcher's numbers to the bit (ROS-free)."""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+from pos_common.compiled import BoundEntry, compiled_entry, is_vector
+from pos_common.param_spec import params_file_values
+from pos_controller.laws import make_control_law
+from pos_controller.parameters import PARAMETERS
+from pos_controller.safety import default_safety
+from pos_plant_sim.kernels import plant_advance
+from pos_plant_sim.plant import StagePlant, plant_config_from_file
+from pos_simulation.simulation import simulate
+from pos_trajectory.shapes import Ellipse
+
+from harness import ROOT
+
+TS = 1e-4
+
+
+def _law(name):
+    files = [ROOT / 'config' / 'controller_pid.yaml']
+    if name == 'mvstc':
+        files.append(ROOT / 'config' / 'controller_mvstc.yaml')
+    return make_control_law(params_file_values(files, 'controller', PARAMETERS), TS)
+
+
+def _plant(seed):
+    return plant_config_from_file(ROOT / 'config' / 'plant.yaml', TS, seed=seed)
+
+
+class _Dispatcher:
+    """A law whose kernels go through numba's dispatcher every step (what the entry points
+    replace): its _entry hands out plain calls."""
+
+    def __init__(self, law):
+        self.law = law
+
+    def __call__(self, kernel):
+        function = getattr(type(self.law), kernel)
+        return lambda state, other, *arguments: function(*arguments)
+
+
+@pytest.mark.parametrize('name', ['pid', 'mvstc'])
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_if_a_run_is_stepped_through_the_entry_points_then_it_equals_the_dispatchers(name,
+                                                                                       seed):
+    ellipse = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    fast = simulate(_plant(seed), _law(name), ellipse, 0.05, on_step=lambda k, law: None)
+    slow_law = _law(name)
+    slow_law._entry = _Dispatcher(slow_law)          # the instance's, not the class's
+    slow = simulate(_plant(seed), slow_law, ellipse, 0.05, on_step=lambda k, law: None)
+    compiled = simulate(_plant(seed), _law(name), ellipse, 0.05)
+    for field in ('truth_rad', 'measured_rad', 'u_v'):
+        np.testing.assert_array_equal(getattr(fast, field), getattr(slow, field))
+        np.testing.assert_array_equal(getattr(fast, field), getattr(compiled, field))
+
+
+def test_if_the_plant_advances_through_its_entry_point_then_it_equals_the_dispatchers():
+    fast, slow = StagePlant(_plant(4)), StagePlant(_plant(4))
+    rng = np.random.default_rng(4)
+    for u in rng.uniform(-6.0, 6.0, size=(3000, 2)):     # beyond the limit too
+        fast.advance(u)
+        slow.reserve(1)
+        plant_advance(float(u[0]), float(u[1]), slow.state)
+    np.testing.assert_array_equal(fast.state.x, slow.state.x)
+    np.testing.assert_array_equal(fast.outputs().measured_rad, slow.outputs().measured_rad)
+
+
+def test_if_an_input_is_not_a_plain_vector_then_the_dispatcher_takes_the_step():
+    law, twin = _law('pid'), _law('pid')
+    reference = np.zeros((4, 2))
+    reference[:, 0] = 1e-4
+    safety, twin_safety = default_safety(law, TS), default_safety(twin, TS)
+    applied, twin_applied = np.zeros((2, 2)), np.zeros(2)
+    # A column of a 2-D array (not contiguous) and a list: converted or dispatched alike.
+    out, _ = law.safe_update(reference[:2, 0], [0.0, 0.0], safety, applied[:, 0])
+    twin_out, _ = twin.safe_update(np.array([1e-4, 1e-4]), np.zeros(2), twin_safety,
+                                   twin_applied)
+    np.testing.assert_array_equal(out.u_v, twin_out.u_v)
+    np.testing.assert_array_equal(applied[:, 0], twin_applied)
+    assert not is_vector(applied[:, 0]) and is_vector(twin_applied)
+
+
+def test_if_a_stepped_law_is_copied_or_pickled_then_the_copy_steps_as_the_original():
+    law = _law('mvstc')
+    for _ in range(3):
+        law.update(np.array([1e-5, 0.0]), np.zeros(2))
+    for twin in (copy.deepcopy(law), pickle.loads(pickle.dumps(law))):
+        ours = copy.deepcopy(law)
+        np.testing.assert_array_equal(twin.update(np.array([2e-5, 0.0]), np.zeros(2)).u_v,
+                                      ours.update(np.array([2e-5, 0.0]), np.zeros(2)).u_v)
+        assert twin.state.theta is not law.state.theta
+
+
+def test_if_the_state_is_another_object_then_the_entry_is_found_again():
+    calls = []
+
+    def kernel(x, out):
+        calls.append(1)
+        out[0] = x[0] * 2.0
+
+    bound = BoundEntry(kernel)               # a plain function: its own entry
+    assert compiled_entry(kernel, 1.0) is kernel
+    first, second = np.zeros(1), np.zeros(1)
+    bound(first, None, np.array([1.0]), first)
+    bound(second, None, np.array([3.0]), second)
+    assert (first[0], second[0], len(calls)) == (2.0, 6.0, 2)
