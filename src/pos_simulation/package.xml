@@ -3,7 +3,7 @@
 <package format="3">
   <name>pos_simulation</name>
   <version>0.1.0</version>
-  <description>The POS suite's lockstep loop without ROS, ROS-free: experiment files, the compiled loop of plant, law and reference, the report's sweeps, and the offline PID design.</description>
+  <description>The POS suite's lockstep loop without ROS, ROS-free: experiment files, the compiled loop of plant, law and reference, the sweep tool (sweeps and Monte Carlo on Dask) and the report's sweeps, and the offline PID design.</description>
   <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -18,6 +18,11 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-numba</exec_depend>
+  <exec_depend>python3-dask</exec_depend>
+  <exec_depend>python3-distributed</exec_depend>
+  <exec_depend>python3-pyarrow</exec_depend>
+  <exec_depend>python3-threadpoolctl</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

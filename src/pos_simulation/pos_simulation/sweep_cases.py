@@ -1,0 +1,128 @@
+"""The sweep's case runner: one case of a spec on the ROS-free loop, as a row (ROS-free).
+
+A case runs :func:`pos_simulation.simulation.run_experiment` — the nodes' arithmetic bit
+for bit — on its experiment with every node parameter given (no params file read), and its
+metrics come from :func:`pos_analysis.metrics.tracking_error_stats`, as a recording's
+summary's do. Nothing here depends on where the case runs: a row is a function of the case
+and the machine's kind alone. A case that raises is a row with its error (``failed``); one
+whose tilt leaves the finite numbers is ``diverged``; one the safety step stopped is
+``stopped_safely`` (its metrics NaN, as the report's sweeps count them).
+
+BLAS is pinned to one thread in the process that runs cases (threadpoolctl): Dask's nanny
+does that for its workers through the environment, but not for the client that runs cases
+itself (the synchronous scheduler, the serial runs), and two cases on two threads of one
+worker must not share a BLAS pool either.
+"""
+
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Dict, List, Sequence, Tuple
+
+import numpy as np
+
+from pos_analysis.metrics import tracking_error_stats
+from pos_simulation.experiment import ExperimentConfig
+from pos_simulation.simulation import run_experiment
+
+__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up']
+
+_PINNED = threading.Lock()
+_pinned = [False]
+
+
+@dataclass(frozen=True)
+class CaseTask:
+    """What a worker needs for one case: its template, overrides, seed and metrics."""
+
+    index: int
+    key: str
+    template: ExperimentConfig
+    overrides: Dict[str, Dict[str, Any]]
+    seed: int
+    metrics: Tuple[Tuple[str, str, str, Tuple[float, float]], ...]
+    """(name, of, axis, window [s]) of each metric."""
+
+    def config(self) -> ExperimentConfig:
+        """The experiment this case runs."""
+        nodes = dict(self.template.nodes)
+        for role, values in self.overrides.items():
+            nodes[role] = replace(nodes[role], parameters={**nodes[role].parameters,
+                                                           **values})
+        return replace(self.template, seed=self.seed, nodes=nodes)
+
+
+def pin_blas() -> None:
+    """Limit BLAS (OpenBLAS, MKL) to one thread in this process, once."""
+    with _PINNED:
+        if not _pinned[0]:
+            from threadpoolctl import threadpool_limits
+            threadpool_limits(limits=1, user_api='blas')
+            _pinned[0] = True
+
+
+def _one_line(error: BaseException) -> str:
+    text = ' '.join(str(error).split()) or '(no message)'
+    return f'{type(error).__name__}: {text}'
+
+
+def _figure(stats, of: str, axis: str) -> float:
+    field = 'max_abs_urad' if of == 'max_abs_error' else 'rms_urad'
+    values = [getattr(stats[name], field) for name in (('x', 'y') if axis == 'both'
+                                                       else (axis,))]
+    return float(max(values))
+
+
+def run_case(task: CaseTask) -> Dict[str, Any]:
+    """The row of one case: its metrics [µrad], status, error, events and wall time [s]."""
+    begin = time.perf_counter()
+    row: Dict[str, Any] = {'case': task.index, 'key': task.key, 'status': 'ok', 'error': '',
+                           'stopped_at_s': math.nan, 'events': '', 'active': '',
+                           'model_switches': 0, 'fallbacks': 0}
+    row.update({name: math.nan for name, *_ in task.metrics})
+    try:
+        run = run_experiment(task.config())
+        codes = [code for code, _ in run.law.take_events()]
+        row['active'] = str(getattr(run.law, 'active', 'pid'))
+        row['model_switches'] = codes.count('model_switch')
+        row['fallbacks'] = codes.count('estimator_fallback')
+        if run.trip is not None:
+            codes.append('safety_stop')
+            row['status'], row['stopped_at_s'] = 'stopped_safely', float(run.trip.time_s)
+        else:
+            data = run.data
+            for name, of, axis, window in task.metrics:
+                stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
+                                             data.sample_period_s, window)
+                row[name] = _figure(stats, of, axis)
+            if not np.isfinite(data.truth_rad).all():
+                row['status'] = 'diverged'
+        row['events'] = ','.join(codes)
+    except Exception as error:   # a case that fails is a row, never a lost sweep
+        row['status'], row['error'] = 'failed', _one_line(error)
+    row['wall_s'] = time.perf_counter() - begin
+    return row
+
+
+def run_batch(tasks: Sequence[CaseTask]) -> List[Dict[str, Any]]:
+    """The rows of ``tasks``, one after the other, BLAS on one thread (one Dask task)."""
+    pin_blas()
+    return [run_case(task) for task in tasks]
+
+
+def warm_up(tasks: Sequence[CaseTask], duration_s: float = 0.01) -> None:
+    """Load (or compile) the kernels ``tasks`` use: each distinct law's loop run once on
+    ``duration_s`` [s] of its case, so that a sweep's rates exclude the start-up."""
+    pin_blas()
+    seen = set()
+    for task in tasks:
+        values = {**task.template.nodes['controller'].parameters,
+                  **task.overrides.get('controller', {})}
+        law = (values.get('control_law'), values.get('switchable'), task.template.switchable)
+        if law in seen:
+            continue
+        seen.add(law)
+        short = replace(task, template=replace(task.template, duration_s=duration_s),
+                        metrics=())
+        run_case(short)

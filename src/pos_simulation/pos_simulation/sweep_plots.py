@@ -1,0 +1,124 @@
+"""Pictures of a sweep's table (ROS-free): each metric against each swept number, with the
+spread over seeds, and a heat map for a grid of two axes.
+
+- ``<metric>_vs_<axis>.png``: the median over seeds (and over the other axes' values, one
+  line per value of a label axis when there is one, up to six) with the band from the
+  smallest to the largest;
+- ``<metric>_heatmap.png`` for a spec with two grid axes: the median over seeds of each
+  cell, with the worst case over seeds written in the cell.
+
+Only the rows whose status is ``ok`` count (the others have no figures); a cell without one
+is left blank.
+"""
+
+from pathlib import Path
+from typing import Dict, List, Sequence, Tuple
+
+import numpy as np
+
+__all__ = ['sweep_figures']
+
+_MAX_LINES = 6
+
+
+def _file_name(text: str) -> str:
+    return ''.join(c if c.isalnum() or c in '-_' else '_' for c in text)
+
+
+def _columns(table) -> Dict[str, np.ndarray]:
+    return {name: np.asarray(table.column(name).to_pylist(), dtype=object)
+            for name in table.column_names}
+
+
+def _numbers(values: np.ndarray) -> np.ndarray:
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+def _spread(x: np.ndarray, y: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                    np.ndarray]:
+    """(x values, median, min, max of y at each)."""
+    levels = np.unique(x)
+    stats = []
+    for level in levels:
+        chosen = y[(x == level) & np.isfinite(y)]
+        stats.append((np.median(chosen), chosen.min(), chosen.max()) if len(chosen)
+                     else (np.nan,) * 3)
+    stats = np.array(stats).reshape(-1, 3)
+    return levels, stats[:, 0], stats[:, 1], stats[:, 2]
+
+
+def sweep_figures(table, axes: Sequence[Tuple[str, str]], metrics: Sequence[str],
+                  directory: Path, title: str = '') -> List[Path]:
+    """Write the figures of ``table`` (a pyarrow table of :mod:`pos_simulation.sweep`) into
+    ``directory``; their paths. ``axes``: (column, 'number' or 'label') of the swept axes."""
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    columns = _columns(table)
+    ok = columns['status'] == 'ok'
+    numeric = [name for name, kind in axes if kind == 'number']
+    labels = [name for name, kind in axes if kind == 'label'
+              and len(np.unique(columns[name])) <= _MAX_LINES]
+    written = []
+    for metric in metrics:
+        y = np.where(ok, _numbers(columns[metric]), np.nan)
+        for axis in numeric:
+            x = _numbers(columns[axis])
+            figure, plot = plt.subplots(figsize=(6.4, 4.0))
+            groups = ([(f'{labels[0]} = {value}', columns[labels[0]] == value)
+                       for value in np.unique(columns[labels[0]])] if labels
+                      else [('', np.ones(len(x), dtype=bool))])
+            for label, chosen in groups:
+                levels, median, low, high = _spread(x[chosen], y[chosen])
+                line, = plot.plot(levels, median, marker='o', label=label or 'median')
+                plot.fill_between(levels, low, high, alpha=0.2, color=line.get_color())
+            plot.set_xlabel(axis)
+            plot.set_ylabel(f'{metric} (median; band: min to max over seeds)')
+            plot.set_title(title)
+            plot.grid(True, alpha=0.3)
+            plot.legend(fontsize=8)
+            figure.tight_layout()
+            path = directory / f'{_file_name(metric)}_vs_{_file_name(axis)}.png'
+            figure.savefig(path, dpi=100)
+            plt.close(figure)
+            written.append(path)
+        grid_axes = [name for name, _ in axes if name != 'experiment'][:3]
+        if len(grid_axes) == 2:
+            written.append(_heatmap(plt, columns, grid_axes, metric, y, directory, title))
+    return written
+
+
+def _heatmap(plt, columns, grid_axes, metric, y, directory: Path, title: str) -> Path:
+    first, second = grid_axes
+    rows, cols = np.unique(columns[first]), np.unique(columns[second])
+    median = np.full((len(rows), len(cols)), np.nan)
+    worst = np.full_like(median, np.nan)
+    for i, a in enumerate(rows):
+        for j, b in enumerate(cols):
+            chosen = y[(columns[first] == a) & (columns[second] == b) & np.isfinite(y)]
+            if len(chosen):
+                median[i, j], worst[i, j] = np.median(chosen), chosen.max()
+    figure, plot = plt.subplots(figsize=(7.2, 5.6))
+    image = plot.imshow(median, origin='lower', aspect='auto', cmap='viridis')
+    plot.set_xticks(range(len(cols)), [f'{v:.4g}' if isinstance(v, float) else str(v)
+                                       for v in cols], rotation=45, fontsize=8)
+    plot.set_yticks(range(len(rows)), [f'{v:.4g}' if isinstance(v, float) else str(v)
+                                       for v in rows], fontsize=8)
+    for i in range(len(rows)):
+        for j in range(len(cols)):
+            if np.isfinite(worst[i, j]):
+                plot.text(j, i, f'{worst[i, j]:.3g}', ha='center', va='center', fontsize=6,
+                          color='white')
+    plot.set_xlabel(second)
+    plot.set_ylabel(first)
+    plot.set_title((title + ': ' if title else '') + f'{metric}, median over seeds '
+                   '(cells: worst)', fontsize=9)
+    figure.colorbar(image, ax=plot, label=metric)
+    figure.tight_layout()
+    path = directory / f'{_file_name(metric)}_heatmap.png'
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+    return path
