@@ -45,13 +45,16 @@ def batches(tasks: Sequence[CaseTask], size: int) -> List[List[CaseTask]]:
 def local_cluster(n_workers: int, threads_per_worker: int = 1, processes: bool = True,
                   dashboard: Optional[str] = None):
     """A ``LocalCluster`` on 127.0.0.1 (its dashboard at ``dashboard``, e.g.
-    '127.0.0.1:8787', or off), BLAS on one thread per worker."""
+    '127.0.0.1:8787', or off)."""
     from distributed import LocalCluster
     if dashboard is not None and not dashboard.startswith(('127.', 'localhost')):
         raise ValueError(f'dashboard = {dashboard!r}: the dashboard binds the loopback only '
                          '(127.0.0.1:<port>)')
+    # Worker processes talk TCP on 127.0.0.1; workers in this process (processes=False) talk
+    # through memory (Dask's inproc://: no socket at all).
     return LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
-                        processes=processes, host='127.0.0.1', dashboard_address=dashboard,
+                        processes=processes, host='127.0.0.1' if processes else None,
+                        dashboard_address=dashboard,
                         silence_logs=logging.ERROR)
 
 

@@ -85,7 +85,7 @@ def sweep_figures(table, axes: Sequence[Tuple[str, str]], metrics: Sequence[str]
             figure.savefig(path, dpi=100)
             plt.close(figure)
             written.append(path)
-        grid_axes = [name for name, _ in axes if name != 'experiment'][:3]
+        grid_axes = [name for name, _ in axes]
         if len(grid_axes) == 2:
             written.append(_heatmap(plt, columns, grid_axes, metric, y, directory, title))
     return written

@@ -4,9 +4,8 @@ A spec is YAML (``yaml.safe_load``)::
 
     sweep:
       name: rho_vs_loaded_frequency
-      experiment: circle_mvstc_loaded   # an experiment file (config/experiments/<name>.yaml,
-                                        # an installed one, or a path from the project root);
-                                        # a list of them is an axis named 'experiment'
+      experiment: circle_mvstc_loaded   # config/experiments/<name>.yaml, an installed one or
+                                        # a path; a list of them: an axis 'experiment'
       duration_s: 4.0                   # optional: the runs' length (else the file's)
       set:                              # optional: the same overrides in every case
         plant.hysteresis_model: bouc_wen
@@ -17,10 +16,7 @@ A spec is YAML (``yaml.safe_load``)::
           shipped: {}
           adapt_everything: {controller.mvstc.model_switching: false}
       random:                           # optional: seeded draws, each combined with the grid
-        count: 10
-        seed: 1
-        parameters:
-          plant.loaded_frequency_hz: {uniform: [60.0, 120.0]}
+        {count: 10, seed: 1, parameters: {plant.loaded_frequency_hz: {uniform: [60.0, 120.0]}}}
       seeds: {from: 1, to: 20}          # or a list; the innermost axis (default: the file's)
       metrics:                          # what each case reports, over stated windows [s]
         max_error_urad: {of: max_abs_error, window_s: [2.0, 4.0]}
@@ -442,7 +438,8 @@ def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
             _fail(f'{where}: grid', 'no axes: an empty grid runs nothing')
         for axis, entry in grid.items():
             here = f'{where}: grid.{axis}'
-            if isinstance(axis, str) and axis.split('.', 1)[0] in ROLES:
+            if isinstance(axis, str) and '.' in axis:
+                _parameter(axis, f'{where}: grid')
                 values = _values(entry, here)
                 level = [({axis: _column(v)}, _overrides({axis: v}, f'{where}: grid'))
                          for v in values]
