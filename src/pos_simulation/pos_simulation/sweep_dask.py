@@ -51,10 +51,12 @@ def local_cluster(n_workers: int, threads_per_worker: int = 1, processes: bool =
         raise ValueError(f'dashboard = {dashboard!r}: the dashboard binds the loopback only '
                          '(127.0.0.1:<port>)')
     # Worker processes talk TCP on 127.0.0.1; workers in this process (processes=False) talk
-    # through memory (Dask's inproc://: no socket at all).
+    # through memory (Dask's inproc://). The scheduler serves HTTP (health, metrics) even
+    # without a dashboard: on a free port of 127.0.0.1, not on the dashboard's 8787.
     return LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
                         processes=processes, host='127.0.0.1' if processes else None,
-                        dashboard_address=dashboard,
+                        dashboard_address=dashboard or '127.0.0.1:0',
+                        scheduler_kwargs={'dashboard': dashboard is not None},
                         silence_logs=logging.ERROR)
 
 

@@ -1,0 +1,114 @@
+"""The sweep tool's speed on this machine: the same cases in one process and on Dask.
+
+    python tools/bench_sweep.py [--cases 200] [--rounds 3] [--workers N] [--batch-size B]
+
+The cases are the 4 s MVSTC circle (config/experiments/circle_mvstc.yaml) over seeds 1-200,
+max |e| over [1, 4] s. Each round runs them once serially in this process (no Dask; BLAS
+on one thread, as in a worker) and once on a ``LocalCluster`` of ``--workers`` processes
+(default: the cores) with one thread each, in that order, alternating; the cluster is
+started and its workers warmed once, before the rounds, and that time is reported apart.
+Prints name=value lines:
+
+- ``sweep_startup_s``: the cluster's start and its workers' warm-up (the kernels loaded);
+- ``sweep_cases_per_s_serial``, ``sweep_cases_per_s_dask``: of the median round (by the
+  ratio), the serial warm-up run excluded as well;
+- ``sweep_speedup``: dask over serial in that round (the limit is the number of cores);
+- ``sweep_overhead_per_task_ms``: what a Dask task costs beyond its cases' own run times
+  (wall time × worker threads − the cases' summed times, per task), and per case;
+- ``sweep_rows_equal``: 1 when every round's rows on Dask equal the serial ones bit for bit.
+"""
+
+import argparse
+import os
+import struct
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+SPEC = """
+sweep:
+  name: bench
+  experiment: {root}/config/experiments/circle_mvstc.yaml
+  seeds: {{from: 1, to: {cases}}}
+  metrics:
+    max_error_urad: {{of: max_abs_error, window_s: [1.0, 4.0]}}
+"""
+
+
+def _bits(rows):
+    return [{k: struct.pack('<d', v) if isinstance(v, float) else v for k, v in row.items()
+             if k != 'wall_s'} for row in sorted(rows, key=lambda row: row['case'])]
+
+
+def _timed(tasks, scheduler, batch_size):
+    from pos_simulation.sweep_dask import run_tasks
+    rows = []
+    begin = time.perf_counter()
+    run_tasks(tasks, rows.extend, scheduler, batch_size)
+    return time.perf_counter() - begin, rows
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--cases', type=int, default=200)
+    parser.add_argument('--rounds', type=int, default=3)
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--batch-size', type=int, default=None)
+    args = parser.parse_args(argv)
+
+    from distributed import Client
+    from pos_common.machine import machine_fingerprint
+    from pos_simulation.sweep import case_tasks
+    from pos_simulation.sweep_cases import warm_up
+    from pos_simulation.sweep_dask import WarmKernels, default_batch_size, local_cluster
+    from pos_simulation.sweep_spec import load_spec
+
+    with tempfile.TemporaryDirectory() as directory:
+        path = Path(directory) / 'bench.yaml'
+        path.write_text(SPEC.format(root=ROOT, cases=args.cases))
+        spec = load_spec(path)
+    tasks = case_tasks(spec, machine_fingerprint())
+    batch = args.batch_size or default_batch_size(len(tasks), args.workers)
+    warm_up(tasks[:1])
+    begin = time.perf_counter()
+    cluster = local_cluster(args.workers, 1)
+    client = Client(cluster)
+    try:
+        client.register_plugin(WarmKernels(tasks[:1]))
+        startup = time.perf_counter() - begin
+        rounds, equal = [], True
+        for _ in range(args.rounds):
+            serial_s, serial_rows = _timed(tasks, 'serial', batch)
+            dask_s, dask_rows = _timed(tasks, client, batch)
+            equal = equal and _bits(serial_rows) == _bits(dask_rows)
+            busy = sum(row['wall_s'] for row in dask_rows)
+            tasks_sent = -(-len(tasks) // batch)
+            overhead = (dask_s * args.workers - busy) / tasks_sent
+            rounds.append((serial_s / dask_s, len(tasks) / serial_s, len(tasks) / dask_s,
+                           overhead, overhead * tasks_sent / len(tasks)))
+    finally:
+        client.close()
+        cluster.close()
+    rounds.sort()
+    speedup, serial_rate, dask_rate, overhead, per_case = rounds[len(rounds) // 2]
+    print(f'sweep_startup_s={startup:.2f}')
+    print(f'sweep_cases_per_s_serial={serial_rate:.2f}')
+    print(f'sweep_cases_per_s_dask={dask_rate:.2f}')
+    print(f'sweep_speedup={speedup:.3f}')
+    print(f'sweep_speedup_min={rounds[0][0]:.3f}')
+    print(f'sweep_speedup_max={rounds[-1][0]:.3f}')
+    print(f'sweep_overhead_per_task_ms={overhead * 1e3:.1f}')
+    print(f'sweep_overhead_per_case_ms={per_case * 1e3:.2f}')
+    print(f'sweep_batch_size={batch}')
+    print(f'sweep_workers={args.workers}')
+    print(f'sweep_rounds={len(rounds)}')
+    print(f'sweep_rows_equal={int(equal)}')
+    print(f'# median of {len(rounds)} paired rounds of {len(tasks)} cases; speedups: '
+          + ', '.join(f'{r[0]:.3f}' for r in rounds), file=sys.stderr)
+    return 0
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())
