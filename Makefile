@@ -136,3 +136,20 @@ delay-trade-offs: setup
 
 clean:
 	rm -rf build install log .venv
+
+# Sweeps on Dask (docs/sweeps.md). sweep-rho-frequency: MVSTC's rho (8 values) x the loaded
+# stage's tilt-mode frequency (8 values, 60-120 Hz) x 20 seeds, 1,280 ROS-free runs of the 4 s
+# circle on a local cluster of this machine's cores (config/sweeps/rho_loaded_frequency.yaml);
+# the table and figures in runs/sweeps/rho_loaded_frequency/ (a re-run skips what is done),
+# the heat map and the curves copied to docs/figures/. bench-sweep: the same 200 cases serially
+# and on Dask in paired rounds (tools/bench_sweep.py; name=value lines).
+.PHONY: sweep-rho-frequency bench-sweep
+SWEEP_RHO := runs/sweeps/rho_loaded_frequency
+sweep-rho-frequency: setup
+	@$(ENV) sweep config/sweeps/rho_loaded_frequency.yaml --output $(SWEEP_RHO)
+	@cp $(SWEEP_RHO)/figures/max_error_urad_heatmap.png docs/figures/sweep_rho_loaded_frequency_heatmap.png
+	@cp $(SWEEP_RHO)/figures/max_error_urad_vs_controller_mvstc_rho.png docs/figures/sweep_rho_max_error.png
+	@cp $(SWEEP_RHO)/figures/max_error_urad_vs_plant_loaded_frequency_hz.png docs/figures/sweep_loaded_frequency_max_error.png
+
+bench-sweep: setup
+	@$(ENV) python tools/bench_sweep.py

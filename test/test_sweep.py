@@ -252,3 +252,24 @@ def test_if_a_case_cannot_be_built_then_it_is_a_failed_row_with_its_error(tmp_pa
     assert rows[1]['error'].startswith('ControllerConfigError: ') and '\n' not in rows[1]['error']
     assert 'implicit' in rows[1]['error']
     assert math.isnan(rows[1]['max_error_urad'])
+
+
+def test_if_the_shipped_specs_are_read_then_they_list_the_report_s_cases():
+    """config/sweeps/: the report's tables (40 + 420 + 3 + 80 cases, as the hand-written
+    loops ran) and the rho x loaded-frequency study (8 x 8 x 20)."""
+    from pos_simulation.sweeps import ADAPT_EVERYTHING, REPORT_SWEEPS, sweep_spec_path
+    counts = {name: len(load_spec(sweep_spec_path(name)).cases)
+              for name in (*REPORT_SWEEPS, 'rho_loaded_frequency')}
+    assert counts == {'loaded_seeds': 40, 'mount_times': 420, 'late_mount': 3,
+                      'uncertainty': 80, 'rho_loaded_frequency': 1280}
+    mounts = load_spec(sweep_spec_path('mount_times'))
+    for case in mounts.cases[::37]:
+        mount = case.columns['plant.antenna_load_at_s']
+        assert case.windows == ((mount + 0.3, 4.0), (mount + 1.0, 4.0))
+        assert case.overrides['plant']['antenna_load_at_s'] == mount
+    assert ADAPT_EVERYTHING == {'mvstc.model_switching': False, 'guard.saturated_steps': 6000,
+                                'guard.max_prediction_error_urad': 200.0,
+                                'guard.error_steps': 50}
+    frequencies = sorted({case.columns['plant.loaded_frequency_hz'] for case in
+                          load_spec(sweep_spec_path('rho_loaded_frequency')).cases})
+    assert frequencies[0] == 60.0 and frequencies[-1] == 120.0 and len(frequencies) == 8

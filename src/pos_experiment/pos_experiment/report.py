@@ -131,20 +131,17 @@ def _configure(root: Path, case: Case, law: str, plant: Dict, runs: Path) -> Exp
     return replace(config, nodes=nodes)
 
 
-def _sweeps(root: Path) -> str:
-    """The sweep tables (:mod:`pos_simulation.sweeps`), with progress on stderr."""
-    count = [0]
+def _sweeps(output: Path, scheduler: str) -> str:
+    """The sweep tables (:mod:`pos_simulation.sweeps`: the specs of ``config/sweeps/`` run
+    by the sweep tool, their tables in ``output``), with progress on stderr."""
     begin = time.monotonic()
 
     def progress(text: str) -> None:
-        count[0] += 1
-        if count[0] % 25 == 1:
-            print(f'[sweeps] run {count[0]}: {text} ({time.monotonic() - begin:.0f} s)',
-                  file=sys.stderr, flush=True)
+        print(f'[sweeps] {text} ({time.monotonic() - begin:.0f} s)', file=sys.stderr,
+              flush=True)
 
-    markdown = run_sweeps(root, progress)
-    print(f'[sweeps] {count[0]} runs in {time.monotonic() - begin:.0f} s', file=sys.stderr,
-          flush=True)
+    markdown = run_sweeps(output, progress, scheduler)
+    print(f'[sweeps] done in {time.monotonic() - begin:.0f} s', file=sys.stderr, flush=True)
     return markdown
 
 
@@ -157,6 +154,9 @@ def main(argv=None) -> int:
     parser.add_argument('--no-sweeps', action='store_true',
                         help='leave out the sweeps over seeds, mount times and perturbed '
                              'stages (ROS-free, about 3 min)')
+    parser.add_argument('--sweep-scheduler', default='local',
+                        help="where the sweeps run (sweep's --scheduler: local, "
+                             'synchronous, serial or tcp://host:port)')
     args = parser.parse_args(argv)
     root, output = Path(args.root).resolve(), Path(args.output)
     stamp = datetime.now(timezone.utc).strftime('%Y%m%d-%H%M%S')
@@ -199,7 +199,7 @@ def _run_plan(plan, root, runs, output, stamp, begin, runs_done, args) -> int:
         remaining = elapsed / index * (len(plan) - index)
         print(f'{label}: {cell_text(run)}  ({run.wall_s:.0f} s; about '
               f'{remaining / 60:.0f} min left)', file=sys.stderr, flush=True)
-    sweeps = '' if args.no_sweeps else _sweeps(root)
+    sweeps = '' if args.no_sweeps else _sweeps(runs / 'sweeps', args.sweep_scheduler)
     write_report(runs_done, [case.section for case in CASES], output, stamp,
                  time.monotonic() - begin, DEFAULT_PLANT, sweeps)
     print(f'report: wrote {output / "results.md"} ({len(runs_done)} runs; recordings in {runs})')

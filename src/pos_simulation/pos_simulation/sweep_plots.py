@@ -1,9 +1,9 @@
 """Pictures of a sweep's table (ROS-free): each metric against each swept number, with the
 spread over seeds, and a heat map for a grid of two axes.
 
-- ``<metric>_vs_<axis>.png``: the median over seeds (and over the other axes' values, one
-  line per value of a label axis when there is one, up to six) with the band from the
-  smallest to the largest;
+- ``<metric>_vs_<axis>.png``: the median over seeds with the band from the smallest to the
+  largest, one line per value of the next axis that has at most eight (the other axes'
+  values pooled);
 - ``<metric>_heatmap.png`` for a spec with two grid axes: the median over seeds of each
   cell, with the worst case over seeds written in the cell.
 
@@ -18,11 +18,15 @@ import numpy as np
 
 __all__ = ['sweep_figures']
 
-_MAX_LINES = 6
+_MAX_LINES = 8
 
 
 def _file_name(text: str) -> str:
     return ''.join(c if c.isalnum() or c in '-_' else '_' for c in text)
+
+
+def _shown(value) -> str:
+    return f'{value:.4g}' if isinstance(value, float) else str(value)
 
 
 def _columns(table) -> Dict[str, np.ndarray]:
@@ -60,16 +64,16 @@ def sweep_figures(table, axes: Sequence[Tuple[str, str]], metrics: Sequence[str]
     columns = _columns(table)
     ok = columns['status'] == 'ok'
     numeric = [name for name, kind in axes if kind == 'number']
-    labels = [name for name, kind in axes if kind == 'label'
-              and len(np.unique(columns[name])) <= _MAX_LINES]
     written = []
     for metric in metrics:
         y = np.where(ok, _numbers(columns[metric]), np.nan)
         for axis in numeric:
             x = _numbers(columns[axis])
             figure, plot = plt.subplots(figsize=(6.4, 4.0))
-            groups = ([(f'{labels[0]} = {value}', columns[labels[0]] == value)
-                       for value in np.unique(columns[labels[0]])] if labels
+            others = [name for name, _ in axes if name != axis
+                      and len(np.unique(columns[name])) <= _MAX_LINES]
+            groups = ([(f'{others[0]} = {_shown(value)}', columns[others[0]] == value)
+                       for value in np.unique(columns[others[0]])] if others
                       else [('', np.ones(len(x), dtype=bool))])
             for label, chosen in groups:
                 levels, median, low, high = _spread(x[chosen], y[chosen])
@@ -103,10 +107,8 @@ def _heatmap(plt, columns, grid_axes, metric, y, directory: Path, title: str) ->
                 median[i, j], worst[i, j] = np.median(chosen), chosen.max()
     figure, plot = plt.subplots(figsize=(7.2, 5.6))
     image = plot.imshow(median, origin='lower', aspect='auto', cmap='viridis')
-    plot.set_xticks(range(len(cols)), [f'{v:.4g}' if isinstance(v, float) else str(v)
-                                       for v in cols], rotation=45, fontsize=8)
-    plot.set_yticks(range(len(rows)), [f'{v:.4g}' if isinstance(v, float) else str(v)
-                                       for v in rows], fontsize=8)
+    plot.set_xticks(range(len(cols)), [_shown(v) for v in cols], rotation=45, fontsize=8)
+    plot.set_yticks(range(len(rows)), [_shown(v) for v in rows], fontsize=8)
     for i in range(len(rows)):
         for j in range(len(cols)):
             if np.isfinite(worst[i, j]):
