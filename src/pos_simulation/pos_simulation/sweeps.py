@@ -20,6 +20,7 @@ figures and record are left in ``output/<spec name>/``.
 """
 
 import math
+import os
 from pathlib import Path
 from typing import Any, Callable, Dict, List, Tuple
 
@@ -28,6 +29,7 @@ import yaml
 
 from pos_simulation.experiment import package_share
 from pos_simulation.sweep import run_sweep
+from pos_simulation.sweep_dask import local_cluster
 from pos_simulation.sweep_spec import load_spec
 
 __all__ = ['run_sweeps', 'sweep_spec_path', 'REPORT_SWEEPS', 'ADAPT_EVERYTHING',
@@ -105,16 +107,26 @@ def run_sweeps(output: Path, progress: Callable[[str], None] = lambda text: None
                scheduler: Any = 'local', workers=None) -> str:
     """The sweep tables as markdown (see the module docstring); the sweeps' tables and
     figures go to ``output/<name>/`` (a re-run there skips the finished cases).
-    ``scheduler``: as :func:`~pos_simulation.sweep.run_sweep`'s (one local cluster per
-    sweep by default)."""
+    ``scheduler``: as :func:`~pos_simulation.sweep.run_sweep`'s (by default one local
+    cluster of ``workers`` processes, the cores, for the four)."""
     tables = {}
-    for name in REPORT_SWEEPS:
-        spec = load_spec(sweep_spec_path(name))
-        progress(f'{name}: {len(spec.cases)} cases')
-        outcome = run_sweep(spec, Path(output) / name, scheduler, workers, progress=False)
-        progress(f'{name}: {outcome.computed} run, {outcome.skipped} already done in '
-                 f'{outcome.run_s:.0f} s (start-up {outcome.startup_s:.0f} s)')
-        tables[name] = outcome.table.to_pylist()
+    specs = [load_spec(sweep_spec_path(name)) for name in REPORT_SWEEPS]
+    cluster = client = None
+    if scheduler == 'local':            # one cluster for the four sweeps
+        from distributed import Client
+        cluster = local_cluster(workers or os.cpu_count() or 1)
+        scheduler = client = Client(cluster)
+    try:
+        for name, spec in zip(REPORT_SWEEPS, specs, strict=True):
+            progress(f'{name}: {len(spec.cases)} cases')
+            outcome = run_sweep(spec, Path(output) / name, scheduler, workers, progress=False)
+            progress(f'{name}: {outcome.computed} run, {outcome.skipped} already done in '
+                     f'{outcome.run_s:.0f} s (start-up {outcome.startup_s:.0f} s)')
+            tables[name] = outcome.table.to_pylist()
+    finally:
+        if cluster is not None:
+            client.close()
+            cluster.close()
     lines = ['## Sweeps (without ROS, the nodes\' arithmetic)', '',
              'Each table is a sweep spec of `config/sweeps/` run by `sweep` '
              '([sweeps.md](sweeps.md)): the experiment files on the ROS-free loop, which gives '
