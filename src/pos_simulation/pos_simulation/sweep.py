@@ -5,8 +5,9 @@ one line, exit status 2, before anything runs or is written — then runs every 
 already in ``DIR`` (:mod:`pos_simulation.sweep_store`: the key of a case hashes its full
 configuration, the installed suite's sources and the machine fingerprint) on Dask
 (:mod:`pos_simulation.sweep_dask`), with a progress bar on stderr, and writes
-``DIR/results.parquet``, ``DIR/results.csv``, ``DIR/figures/`` and ``DIR/sweep.json`` (the
-spec, the machine, the counts and times).
+``DIR/results.parquet``, ``DIR/results.csv``, ``DIR/summary.md`` (each metric's median
+and worst over seeds by the swept axes), ``DIR/figures/`` and ``DIR/sweep.json`` (the spec,
+the machine, the counts and times).
 
 Schedulers: none given, a ``LocalCluster`` on this machine's cores (127.0.0.1; dashboard
 off unless ``--dashboard 127.0.0.1:8787``); ``--scheduler tcp://host:port`` a running
@@ -31,7 +32,7 @@ from pos_simulation.sweep_dask import (Progress, WarmKernels, default_batch_size
                                        run_tasks)
 from pos_simulation.sweep_spec import SweepSpec, SweepSpecError, case_key, load_spec
 from pos_simulation.sweep_store import (LOST, RESULTS, consolidate, finished_rows,
-                                        table_schema, write_part)
+                                        summary_markdown, table_schema, write_part)
 
 __all__ = ['main', 'run_sweep', 'SweepOutcome', 'case_tasks', 'SCHEDULERS']
 
@@ -142,6 +143,8 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
         from pos_simulation.sweep_plots import sweep_figures
         figures = sweep_figures(table, spec.axes, [m.name for m in spec.metrics],
                                 output / 'figures', spec.name)
+    (output / 'summary.md').write_text(summary_markdown(
+        table, spec.axes, [m.name for m in spec.metrics], spec.name))
     record = {'name': spec.name, 'spec': spec.source_text, 'machine': machine,
               'cases': len(tasks), 'computed': len(todo), 'skipped': len(tasks) - len(todo),
               'lost': lost, 'batch_size': size, 'startup_s': startup, 'run_s': run_s}

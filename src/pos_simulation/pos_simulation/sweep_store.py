@@ -94,3 +94,50 @@ def consolidate(directory: Path, spec: SweepSpec, keys: Iterable[str],
     _write_atomically(directory / f'{RESULTS}.parquet', lambda t: pq.write_table(table, t))
     _write_atomically(directory / f'{RESULTS}.csv', lambda t: pa_csv.write_csv(table, t))
     return table
+
+
+def _cell(values) -> str:
+    finite = sorted(v for v in values if v is not None and v == v)
+    if not finite:
+        return '-'
+    middle = len(finite) // 2
+    median = finite[middle] if len(finite) % 2 else (finite[middle - 1] + finite[middle]) / 2
+    return f'{median:.3g} ({finite[-1]:.3g})'
+
+
+def summary_markdown(table: pa.Table, axes, metrics, title: str = '') -> str:
+    """Markdown of ``table``: for each metric, the median over seeds and, in brackets, the
+    worst case, of the rows whose status is ``ok``, by the swept axes (a grid of two axes
+    as a matrix); and the count of each status."""
+    rows = table.to_pylist()
+    names = [name for name, _ in axes]
+    statuses = {}
+    for row in rows:
+        statuses[row['status']] = statuses.get(row['status'], 0) + 1
+    lines = [f'# {title}' if title else '# Sweep', '',
+             f'{len(rows)} cases: ' + ', '.join(f'{count} {status}' for status, count
+                                                in sorted(statuses.items())) + '.', '']
+    ok = [row for row in rows if row['status'] == 'ok']
+    for metric in metrics:
+        lines += [f'## {metric}: median over seeds (worst)', '']
+        if len(names) == 2:
+            first, second = names
+            columns = sorted({row[second] for row in rows})
+            lines += [f'| {first} \\ {second} | ' + ' | '.join(f'{c:.4g}' if isinstance(c, float)
+                                                             else str(c) for c in columns) + ' |',
+                      '| --- |' + ' --- |' * len(columns)]
+            for value in sorted({row[first] for row in rows}):
+                cells = [_cell([r[metric] for r in ok if r[first] == value and r[second] == c])
+                         for c in columns]
+                shown = f'{value:.4g}' if isinstance(value, float) else str(value)
+                lines.append(f'| {shown} | ' + ' | '.join(cells) + ' |')
+        else:
+            lines += ['| ' + ' | '.join(names or ['all']) + ' | ' + metric + ' |',
+                      '| --- |' * (len(names) or 1) + ' --- |']
+            groups = sorted({tuple(row[n] for n in names) for row in rows}, key=repr)
+            for group in groups:
+                cells = [r[metric] for r in ok if tuple(r[n] for n in names) == group]
+                lines.append('| ' + ' | '.join(map(str, group or ('all',))) + ' | '
+                             + _cell(cells) + ' |')
+        lines.append('')
+    return '\n'.join(lines)
