@@ -3,9 +3,11 @@ spread over seeds, and a heat map for a grid of two axes.
 
 - ``<metric>_vs_<axis>.png``: the median over seeds with the band from the smallest to the
   largest, one line per value of the next axis that has at most eight (the other axes'
-  values pooled);
+  values pooled; a log scale when the figures span more than two decades);
 - ``<metric>_heatmap.png`` for a spec with two grid axes: the median over seeds of each
-  cell, with the worst case over seeds written in the cell.
+  cell (a log scale when the cells span more than two decades), with the worst case over
+  seeds and the count of runs without figures (stopped safely, failed, lost) written in
+  the cell.
 
 Only the rows whose status is ``ok`` count (the others have no figures); a cell without one
 is left blank.
@@ -79,8 +81,11 @@ def sweep_figures(table, axes: Sequence[Tuple[str, str]], metrics: Sequence[str]
                 levels, median, low, high = _spread(x[chosen], y[chosen])
                 line, = plot.plot(levels, median, marker='o', label=label or 'median')
                 plot.fill_between(levels, low, high, alpha=0.2, color=line.get_color())
+            finite = y[np.isfinite(y)]
+            if len(finite) and finite.min() > 0 and finite.max() / finite.min() > 100:
+                plot.set_yscale('log')      # a stable region beside an unstable one
             plot.set_xlabel(axis)
-            plot.set_ylabel(f'{metric} (median; band: min to max over seeds)')
+            plot.set_ylabel(f'{metric}\n(median; band: min to max over seeds)', fontsize=9)
             plot.set_title(title)
             plot.grid(True, alpha=0.3)
             plot.legend(fontsize=8)
@@ -96,28 +101,39 @@ def sweep_figures(table, axes: Sequence[Tuple[str, str]], metrics: Sequence[str]
 
 
 def _heatmap(plt, columns, grid_axes, metric, y, directory: Path, title: str) -> Path:
+    from matplotlib.colors import LogNorm
     first, second = grid_axes
     rows, cols = np.unique(columns[first]), np.unique(columns[second])
     median = np.full((len(rows), len(cols)), np.nan)
     worst = np.full_like(median, np.nan)
+    missing = np.zeros(median.shape, dtype=int)
     for i, a in enumerate(rows):
         for j, b in enumerate(cols):
-            chosen = y[(columns[first] == a) & (columns[second] == b) & np.isfinite(y)]
+            cell = (columns[first] == a) & (columns[second] == b)
+            chosen = y[cell & np.isfinite(y)]
+            missing[i, j] = int(np.sum(cell)) - len(chosen)
             if len(chosen):
                 median[i, j], worst[i, j] = np.median(chosen), chosen.max()
-    figure, plot = plt.subplots(figsize=(7.2, 5.6))
-    image = plot.imshow(median, origin='lower', aspect='auto', cmap='viridis')
+    figure, plot = plt.subplots(figsize=(7.6, 5.8))
+    finite = median[np.isfinite(median)]
+    # A log scale when the cells span more than two decades (a stable corner beside an
+    # unstable one), so that both can be read.
+    norm = (LogNorm(finite.min(), finite.max()) if len(finite) and finite.min() > 0
+            and finite.max() / finite.min() > 100 else None)
+    image = plot.imshow(median, origin='lower', aspect='auto', cmap='viridis', norm=norm)
     plot.set_xticks(range(len(cols)), [_shown(v) for v in cols], rotation=45, fontsize=8)
     plot.set_yticks(range(len(rows)), [_shown(v) for v in rows], fontsize=8)
     for i in range(len(rows)):
         for j in range(len(cols)):
-            if np.isfinite(worst[i, j]):
-                plot.text(j, i, f'{worst[i, j]:.3g}', ha='center', va='center', fontsize=6,
-                          color='white')
+            text = f'{worst[i, j]:.3g}' if np.isfinite(worst[i, j]) else 'none'
+            if missing[i, j]:
+                text += f'\n{missing[i, j]} out'
+            plot.text(j, i, text, ha='center', va='center', fontsize=6,
+                      color='white' if np.isfinite(worst[i, j]) else 'black')
     plot.set_xlabel(second)
     plot.set_ylabel(first)
-    plot.set_title((title + ': ' if title else '') + f'{metric}, median over seeds '
-                   '(cells: worst)', fontsize=9)
+    plot.set_title((title + ': ' if title else '') + f'{metric}, median over seeds (cells: '
+                   'worst; "out": stopped safely, failed or lost)', fontsize=8)
     figure.colorbar(image, ax=plot, label=metric)
     figure.tight_layout()
     path = directory / f'{_file_name(metric)}_heatmap.png'

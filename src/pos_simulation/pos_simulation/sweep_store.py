@@ -96,19 +96,23 @@ def consolidate(directory: Path, spec: SweepSpec, keys: Iterable[str],
     return table
 
 
-def _cell(values) -> str:
-    finite = sorted(v for v in values if v is not None and v == v)
+def _cell(rows, metric: str) -> str:
+    """'median (worst)' of the rows that ran ('ok'), and how many did not."""
+    finite = sorted(r[metric] for r in rows if r['status'] == 'ok' and r[metric] == r[metric])
+    out = len(rows) - len(finite)
+    note = f'; {out} of {len(rows)} out' if out else ''
     if not finite:
-        return '-'
+        return 'none' + note
     middle = len(finite) // 2
     median = finite[middle] if len(finite) % 2 else (finite[middle - 1] + finite[middle]) / 2
-    return f'{median:.3g} ({finite[-1]:.3g})'
+    return f'{median:.3g} ({finite[-1]:.3g}){note}'
 
 
 def summary_markdown(table: pa.Table, axes, metrics, title: str = '') -> str:
     """Markdown of ``table``: for each metric, the median over seeds and, in brackets, the
     worst case, of the rows whose status is ``ok``, by the swept axes (a grid of two axes
-    as a matrix); and the count of each status."""
+    as a matrix), with the count of the others ("out": stopped safely, diverged, failed or
+    lost); and the count of each status."""
     rows = table.to_pylist()
     names = [name for name, _ in axes]
     statuses = {}
@@ -117,7 +121,6 @@ def summary_markdown(table: pa.Table, axes, metrics, title: str = '') -> str:
     lines = [f'# {title}' if title else '# Sweep', '',
              f'{len(rows)} cases: ' + ', '.join(f'{count} {status}' for status, count
                                                 in sorted(statuses.items())) + '.', '']
-    ok = [row for row in rows if row['status'] == 'ok']
     for metric in metrics:
         lines += [f'## {metric}: median over seeds (worst)', '']
         if len(names) == 2:
@@ -127,8 +130,8 @@ def summary_markdown(table: pa.Table, axes, metrics, title: str = '') -> str:
                                                              else str(c) for c in columns) + ' |',
                       '| --- |' + ' --- |' * len(columns)]
             for value in sorted({row[first] for row in rows}):
-                cells = [_cell([r[metric] for r in ok if r[first] == value and r[second] == c])
-                         for c in columns]
+                cells = [_cell([r for r in rows if r[first] == value and r[second] == c],
+                               metric) for c in columns]
                 shown = f'{value:.4g}' if isinstance(value, float) else str(value)
                 lines.append(f'| {shown} | ' + ' | '.join(cells) + ' |')
         else:
@@ -136,8 +139,8 @@ def summary_markdown(table: pa.Table, axes, metrics, title: str = '') -> str:
                       '| --- |' * (len(names) or 1) + ' --- |']
             groups = sorted({tuple(row[n] for n in names) for row in rows}, key=repr)
             for group in groups:
-                cells = [r[metric] for r in ok if tuple(r[n] for n in names) == group]
+                cells = [r for r in rows if tuple(r[n] for n in names) == group]
                 lines.append('| ' + ' | '.join(map(str, group or ('all',))) + ' | '
-                             + _cell(cells) + ' |')
+                             + _cell(cells, metric) + ' |')
         lines.append('')
     return '\n'.join(lines)
