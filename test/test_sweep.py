@@ -173,6 +173,8 @@ def test_if_the_sweep_has_two_grid_axes_then_it_draws_each_metric_and_a_heat_map
     assert 'max_error_urad_heatmap.png' not in names     # three axes with the experiment
     assert 'max_error_urad_vs_plant_sensor_noise_rms_m.png' in names
     assert all(path.stat().st_size > 10_000 for path in reference.figures)
+    summary = (reference.figures[0].parents[1] / 'summary.md').read_text()
+    assert '16 cases: 16 ok.' in summary and '## max_error_urad: median over seeds' in summary
 
 
 def test_if_a_grid_has_two_axes_then_a_heat_map_is_drawn(tmp_path):

@@ -14,7 +14,10 @@ Prints name=value lines:
   ratio), the serial warm-up run excluded as well;
 - ``sweep_speedup``: dask over serial in that round (the limit is the number of cores);
 - ``sweep_overhead_per_task_ms``: what a Dask task costs beyond its cases' own run times
-  (wall time × worker threads − the cases' summed times, per task), and per case;
+  (wall time × worker threads − the cases' summed times, per task), and per case; on a
+  loaded machine it holds the time the workers waited for a core too;
+- ``sweep_empty_task_ms``: the wall time per task of 400 tasks that do nothing (Dask's own
+  cost per task, the scheduler's round trip);
 - ``sweep_rows_equal``: 1 when every round's rows on Dask equal the serial ones bit for bit.
 """
 
@@ -50,6 +53,18 @@ def _timed(tasks, scheduler, batch_size):
     return time.perf_counter() - begin, rows
 
 
+def _empty_task_s(client, count: int = 400) -> float:
+    """Wall time per task of ``count`` tasks that do nothing, all in flight at once: Dask's
+    own cost per task on this cluster [s]."""
+    begin = time.perf_counter()
+    client.gather(client.map(_nothing, range(count), pure=False))
+    return (time.perf_counter() - begin) / count
+
+
+def _nothing(index: int) -> int:
+    return index
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--cases', type=int, default=200)
@@ -78,6 +93,7 @@ def main(argv=None) -> int:
     try:
         client.register_plugin(WarmKernels(tasks[:1]))
         startup = time.perf_counter() - begin
+        empty = _empty_task_s(client)
         rounds, equal = [], True
         for _ in range(args.rounds):
             serial_s, serial_rows = _timed(tasks, 'serial', batch)
@@ -101,6 +117,7 @@ def main(argv=None) -> int:
     print(f'sweep_speedup_max={rounds[-1][0]:.3f}')
     print(f'sweep_overhead_per_task_ms={overhead * 1e3:.1f}')
     print(f'sweep_overhead_per_case_ms={per_case * 1e3:.2f}')
+    print(f'sweep_empty_task_ms={empty * 1e3:.2f}')
     print(f'sweep_batch_size={batch}')
     print(f'sweep_workers={args.workers}')
     print(f'sweep_rounds={len(rounds)}')
