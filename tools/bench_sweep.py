@@ -16,6 +16,8 @@ Prints name=value lines:
 - ``sweep_overhead_per_task_ms``: what a Dask task costs beyond its cases' own run times
   (wall time × worker threads − the cases' summed times, per task), and per case; on a
   loaded machine it holds the time the workers waited for a core too;
+- ``sweep_case_ms_serial``, ``sweep_case_ms_dask``: a case's own run time in each (on a
+  machine with cores to spare, the same; longer on Dask when the workers wait for a core);
 - ``sweep_empty_task_ms``: the wall time per task of 400 tasks that do nothing (Dask's own
   cost per task, the scheduler's round trip);
 - ``sweep_rows_equal``: 1 when every round's rows on Dask equal the serial ones bit for bit.
@@ -103,12 +105,15 @@ def main(argv=None) -> int:
             tasks_sent = -(-len(tasks) // batch)
             overhead = (dask_s * args.workers - busy) / tasks_sent
             rounds.append((serial_s / dask_s, len(tasks) / serial_s, len(tasks) / dask_s,
-                           overhead, overhead * tasks_sent / len(tasks)))
+                           overhead, overhead * tasks_sent / len(tasks),
+                           sum(row['wall_s'] for row in serial_rows) / len(tasks),
+                           busy / len(tasks)))
     finally:
         client.close()
         cluster.close()
     rounds.sort()
-    speedup, serial_rate, dask_rate, overhead, per_case = rounds[len(rounds) // 2]
+    speedup, serial_rate, dask_rate, overhead, per_case, serial_case, dask_case = \
+        rounds[len(rounds) // 2]
     print(f'sweep_startup_s={startup:.2f}')
     print(f'sweep_cases_per_s_serial={serial_rate:.2f}')
     print(f'sweep_cases_per_s_dask={dask_rate:.2f}')
@@ -117,6 +122,8 @@ def main(argv=None) -> int:
     print(f'sweep_speedup_max={rounds[-1][0]:.3f}')
     print(f'sweep_overhead_per_task_ms={overhead * 1e3:.1f}')
     print(f'sweep_overhead_per_case_ms={per_case * 1e3:.2f}')
+    print(f'sweep_case_ms_serial={serial_case * 1e3:.1f}')
+    print(f'sweep_case_ms_dask={dask_case * 1e3:.1f}')
     print(f'sweep_empty_task_ms={empty * 1e3:.2f}')
     print(f'sweep_batch_size={batch}')
     print(f'sweep_workers={args.workers}')

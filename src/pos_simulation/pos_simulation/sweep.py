@@ -185,9 +185,15 @@ def main(argv=None) -> int:
     except SweepSpecError as error:
         print(f'sweep: {error}', file=sys.stderr)
         return 2
-    outcome = run_sweep(spec, output, args.scheduler, args.workers, args.threads_per_worker,
-                        dashboard=args.dashboard, batch_size=args.batch_size,
-                        progress=not args.quiet, plots=not args.no_plots)
+    try:
+        outcome = run_sweep(spec, output, args.scheduler, args.workers,
+                            args.threads_per_worker, dashboard=args.dashboard,
+                            batch_size=args.batch_size, progress=not args.quiet,
+                            plots=not args.no_plots)
+    except (OSError, RuntimeError) as error:
+        # No cluster at the address, or workers of different kinds: before any case ran.
+        print(f'sweep: {args.scheduler}: {" ".join(str(error).split())}', file=sys.stderr)
+        return 2
     rate = outcome.computed / outcome.run_s if outcome.run_s > 0 else float('nan')
     print(f'sweep: {spec.name}: {len(spec.cases)} cases ({outcome.computed} run, '
           f'{outcome.skipped} already done, {outcome.lost} lost) in {outcome.run_s:.1f} s '
