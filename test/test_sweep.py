@@ -275,3 +275,19 @@ def test_if_the_shipped_specs_are_read_then_they_list_the_report_s_cases():
     frequencies = sorted({case.columns['plant.loaded_frequency_hz'] for case in
                           load_spec(sweep_spec_path('rho_loaded_frequency')).cases})
     assert frequencies[0] == 60.0 and frequencies[-1] == 120.0 and len(frequencies) == 8
+
+
+def test_if_cases_are_done_then_the_progress_bar_shows_count_rate_and_time_left(monkeypatch):
+    """4 of 10 cases 2 s after the start, 1 of them skipped (done before): 1.5 cases/s, the 6
+    left in 4 s."""
+    import io
+    from pos_simulation import sweep_dask
+    clock = [100.0]
+    monkeypatch.setattr(sweep_dask.time, 'monotonic', lambda: clock[0])
+    stream = io.StringIO()
+    bar = sweep_dask.Progress(10, skipped=1, stream=stream, every_s=0.0)
+    bar.start()
+    clock[0] = 102.0
+    bar.update(3)
+    assert stream.getvalue().strip() == ('[############..................] 4/10 cases  '
+                                         '1.5 cases/s  4 s left')
