@@ -194,6 +194,10 @@ def main(argv=None) -> int:
         # No cluster at the address, or workers of different kinds: before any case ran.
         print(f'sweep: {args.scheduler}: {" ".join(str(error).split())}', file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f'sweep: interrupted; the cases done are in {output / "parts"}: the same '
+              'command finishes the sweep', file=sys.stderr)
+        return 130
     rate = outcome.computed / outcome.run_s if outcome.run_s > 0 else float('nan')
     print(f'sweep: {spec.name}: {len(spec.cases)} cases ({outcome.computed} run, '
           f'{outcome.skipped} already done, {outcome.lost} lost) in {outcome.run_s:.1f} s '
