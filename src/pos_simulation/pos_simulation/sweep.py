@@ -18,6 +18,7 @@ Dask. Exit status 0 when every case has a row (``failed``, ``diverged`` and
 """
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -28,6 +29,7 @@ from typing import Any, Callable, Dict, List, Optional
 
 from pos_common.machine import fingerprint_differences, machine_fingerprint
 from pos_simulation.sweep_cases import CaseTask, run_batch
+from pos_simulation.sweep_nodes import run_batch_through_nodes
 from pos_simulation.sweep_dask import (Progress, WarmKernels, default_batch_size, local_cluster,
                                        run_tasks)
 from pos_simulation.sweep_spec import SweepSpec, SweepSpecError, case_key, load_spec
@@ -90,6 +92,8 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
     """
     output = Path(output)
     begin = time.monotonic()
+    if spec.through_nodes:
+        scheduler = 'serial'
     client, cluster = None, None
     try:
         if scheduler == 'local':
@@ -129,6 +133,8 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
         output.mkdir(parents=True, exist_ok=True)
         bar.start()
         started = time.monotonic()
+        if spec.through_nodes:      # one at a time on this host, in this ROS domain
+            function = functools.partial(run_batch_through_nodes, directory=output / 'nodes')
         run_tasks(todo, take, scheduler if client is None else client, size, function)
         run_s = time.monotonic() - started
         bar.close()

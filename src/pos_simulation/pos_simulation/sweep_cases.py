@@ -26,7 +26,7 @@ from pos_analysis.metrics import tracking_error_stats
 from pos_simulation.experiment import ExperimentConfig
 from pos_simulation.simulation import run_experiment
 
-__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up']
+__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up', 'case_row', 'figure']
 
 _PINNED = threading.Lock()
 _pinned = [False]
@@ -67,20 +67,27 @@ def _one_line(error: BaseException) -> str:
     return f'{type(error).__name__}: {text}'
 
 
-def _figure(stats, of: str, axis: str) -> float:
+def figure(stats, of: str, axis: str) -> float:
+    """One metric of :func:`~pos_analysis.metrics.tracking_error_stats`' result [µrad]."""
     field = 'max_abs_urad' if of == 'max_abs_error' else 'rms_urad'
     values = [getattr(stats[name], field) for name in (('x', 'y') if axis == 'both'
                                                        else (axis,))]
     return float(max(values))
 
 
-def run_case(task: CaseTask) -> Dict[str, Any]:
-    """The row of one case: its metrics [µrad], status, error, events and wall time [s]."""
-    begin = time.perf_counter()
+def case_row(task: CaseTask) -> Dict[str, Any]:
+    """The row of ``task`` before it runs: status ok, no events, its metrics NaN."""
     row: Dict[str, Any] = {'case': task.index, 'key': task.key, 'status': 'ok', 'error': '',
                            'stopped_at_s': math.nan, 'events': '', 'active': '',
                            'model_switches': 0, 'fallbacks': 0}
     row.update({name: math.nan for name, *_ in task.metrics})
+    return row
+
+
+def run_case(task: CaseTask) -> Dict[str, Any]:
+    """The row of one case: its metrics [µrad], status, error, events and wall time [s]."""
+    begin = time.perf_counter()
+    row = case_row(task)
     try:
         run = run_experiment(task.config())
         codes = [code for code, _ in run.law.take_events()]
@@ -95,7 +102,7 @@ def run_case(task: CaseTask) -> Dict[str, Any]:
             for name, of, axis, window in task.metrics:
                 stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
                                              data.sample_period_s, window)
-                row[name] = _figure(stats, of, axis)
+                row[name] = figure(stats, of, axis)
             if not np.isfinite(data.truth_rad).all():
                 row['status'] = 'diverged'
         row['events'] = ','.join(codes)

@@ -24,13 +24,12 @@ A spec is YAML (``yaml.safe_load``)::
                      window_s: [{parameter: plant.antenna_load_at_s, plus: 0.3}, 4.0]}
         rms_x_urad: {of: rms_error, axis: x, window_s: report}   # the file's report window
       batch_size: 8                     # optional: cases per Dask task
+      through_nodes: false              # true: each case through the nodes (sweep_nodes)
 
-A parameter is ``<role>.<name>``: the role ``plant``, ``controller`` or ``trajectory``, the
-name as in that node's params files; every value is checked against the node's spec
-(range, type, choices) when the spec is read, so a bad spec is refused before any case
-runs. Each case carries its full configuration — every parameter of the three nodes, as the
-params files and overrides give them — so a worker needs only the suite installed, not the
-files, and the case's key (:func:`case_key`) hashes exactly what it runs.
+A parameter is ``<role>.<name>`` (role ``plant``, ``controller`` or ``trajectory``, the name
+as in its params files), every value checked against the node's spec when the spec is read.
+Each case carries its full configuration (every parameter of the three nodes), so a worker
+needs only the suite installed, and its key (:func:`case_key`) hashes what it runs.
 """
 
 import hashlib
@@ -66,7 +65,7 @@ RESERVED_COLUMNS = ('case', 'key', 'experiment', 'seed', 'draw', 'status', 'erro
                     'config', 'wall_s')
 """Columns every table has: a named axis or a metric may not take their names."""
 _TOP_KEYS = {'name', 'experiment', 'duration_s', 'set', 'grid', 'random', 'seeds', 'metrics',
-             'batch_size'}
+             'batch_size', 'through_nodes'}
 
 
 class SweepSpecError(ConfigError):
@@ -117,6 +116,8 @@ class SweepSpec:
     batch_size: Optional[int] = None
     column_types: Dict[str, str] = field(default_factory=dict)
     """The axes' columns: 'float', 'int', 'bool' or 'str' (lists are JSON text)."""
+    through_nodes: bool = False
+    """Run the cases through the nodes (:mod:`pos_simulation.sweep_nodes`)."""
 
     def configuration(self, case: Case) -> Dict[str, Any]:
         """Everything ``case`` runs with, as plain data (its key is a hash of this)."""
@@ -126,7 +127,8 @@ class SweepSpec:
         return {'experiment': {'base': case.experiment, 'seed': case.seed,
                                'duration_s': template.duration_s,
                                'sample_period_s': template.sample_period_s,
-                               'switchable': template.switchable},
+                               'switchable': template.switchable,
+                               **({'through_nodes': True} if self.through_nodes else {})},
                 **nodes,
                 'metrics': [{'name': m.name, 'of': m.of, 'axis': m.axis, 'window_s': list(w)}
                             for m, w in zip(self.metrics, case.windows, strict=True)]}
@@ -206,14 +208,12 @@ def _overrides(mapping: Any, where: str) -> Dict[str, Dict[str, Any]]:
 
 
 def _merge(*parts: Dict[str, Dict[str, Any]]) -> Dict[str, Dict[str, Any]]:
-    merged: Dict[str, Dict[str, Any]] = {}
-    for part in parts:
-        for role, values in part.items():
-            merged.setdefault(role, {}).update(values)
-    return merged
+    roles = sorted({role for part in parts for role in part})
+    return {role: {k: v for part in parts for k, v in part.get(role, {}).items()}
+            for role in roles}
 
 
-def _column(value: Any) -> Any:
+def _column(value: Any) -> Any:     # a list parameter's value: a JSON text column
     return json.dumps(value) if isinstance(value, list) else value
 
 
@@ -372,10 +372,8 @@ def _seeds(given: Any, default: int, where: str) -> List[int]:
 
 
 def _project_root(path: Path) -> Path:
-    for parent in path.resolve().parents:
-        if parent.name == 'config':
-            return parent.parent
-    return path.resolve().parent
+    parents = [p for p in path.resolve().parents if p.name == 'config']
+    return parents[0].parent if parents else path.resolve().parent
 
 
 def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
@@ -467,6 +465,9 @@ def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
                          else 'label'))
             column_types[name] = _kind([_column(d[name]) for d in draws])
     metrics = _metrics(section.get('metrics'), f'{where}: metrics')
+    through_nodes = section.get('through_nodes', False)
+    if not isinstance(through_nodes, bool):
+        _fail(f'{where}: through_nodes', f'{shown(through_nodes)}: expected true or false')
     batch = section.get('batch_size')
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int)
                               or not 1 <= batch <= 10000):
@@ -495,4 +496,4 @@ def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
                     cases.append(Case(len(cases), experiment, overrides, seed,
                                       {**columns, 'seed': seed}, windows))
     return SweepSpec(name, path, text, templates, metrics, tuple(axes), tuple(cases), batch,
-                     column_types)
+                     column_types, through_nodes)
