@@ -15,6 +15,7 @@ import time
 import pytest
 
 from pos_simulation.sweep import run_sweep
+from pos_simulation.sweep_cases import run_batch
 from pos_simulation.sweep_spec import load_spec
 from pos_simulation.sweep_store import PARTS
 from test_sweep import SPEC, rows_of, write_spec
@@ -22,7 +23,14 @@ from test_sweep import SPEC, rows_of, write_spec
 pytestmark = pytest.mark.long
 
 LONGER = SPEC.replace('duration_s: 0.6', 'duration_s: 2.0')
-"""The small spec's 16 cases over 2 s: long enough to kill a worker in the middle."""
+"""The small spec's 16 cases over 2 s."""
+
+
+def slow_batch(batch):
+    """The sweep's batch, after half a second: the sweep lasts long enough (at least 2 s on
+    two workers, however fast the cases) to kill a worker in the middle of it."""
+    time.sleep(0.5)
+    return run_batch(batch)
 
 
 def _cluster(n_workers, threads_per_worker):
@@ -84,7 +92,8 @@ def test_if_a_worker_is_killed_mid_sweep_then_no_case_is_lost(tmp_path, referenc
     output = tmp_path / 'out'
     outcome = {}
     runner = threading.Thread(target=lambda: outcome.update(result=run_sweep(
-        spec, output, two_workers, batch_size=2, progress=False, plots=False)))
+        spec, output, two_workers, batch_size=2, progress=False, plots=False,
+        function=slow_batch)))
     runner.start()
     deadline = time.monotonic() + 300
     while not list((output / PARTS).glob('part-*.parquet')) and time.monotonic() < deadline:
