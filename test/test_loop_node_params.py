@@ -15,6 +15,7 @@ from pos_analysis.summary import recorded_parameter_changes
 from pos_common.message_constants import SOURCE_MVSTC, SOURCE_PID
 from pos_common.topics import STATUS, TOPICS
 from pos_pointing_msgs.msg import ExperimentStatus
+from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
 
@@ -69,6 +70,11 @@ def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harn
     bag = next(p for p in (tmp_path / 'r').glob('*/*') if p.is_dir() and p.name != 'logs')
     changes = recorded_parameter_changes(bag)
     assert [(node, text) for _, node, text in changes] == [('/loop', 'control_law: mvstc -> pid')]
+    # The two refusals are in the record too, as refused inputs (as after the controller's)
+    refusals = [item.message.text for item in BagReader(bag).messages(['/pos/events'])
+                if item.message.code == 'input_rejected' and 'live set' in item.message.text]
+    assert [text.split(' was refused')[0] for text in refusals] == [
+        'a live set controller.mvstc.rho := -1.0', 'a live set controller.mvstc.form := implicit']
     step = changes[0][0]
     # At a block boundary: every 1000 steps, unless the reference's end cut a block short (a
     # chunk late on a loaded machine: a change once landed at step 6999 so), so not

@@ -8,10 +8,10 @@ cannot drift from what was measured. Every figure comes from this run: the trans
 recorder on (the 4 s circle with PID and MVSTC; 0.5 s, 4 s and 20 s MVSTC runs for how cost
 grows), each node's CPU time per step and peak memory (from the nodes' own FINISHED
 statuses), the recorder's lossless throughput, the ROS-free loop's real-time factor, and the
-bag writers on the recorder's real load; then the headline figures of the benches with make targets of
-their own (:data:`SUB_BENCHES`: the live bridge's cost, the real-time loop's deadlines with
-and without the bridge and the remote stage, the sweep's speed-up), each run as a process of
-its own. Nothing is asserted: docs/performance.md says what the figures mean.
+bag writers on the recorder's real load; then the headline figures of the benches with
+make targets of their own (:data:`SUB_BENCHES`: the live bridge's cost, the real-time loop's
+deadlines with and without the bridge and the remote stage, the sweep's speed-up), each run
+as a process of its own. Nothing is asserted: docs/performance.md says what the figures mean.
 
     make bench                      # everything (several minutes), and the page
     make bench BASE=<commit>        # and the core factors against that commit, paired

@@ -51,15 +51,19 @@ def refusal_text(name: str, value: Any, reason: str) -> str:
 
 def spec_refusals(parameters, specs, prefix: str = '') -> List[Tuple[str, Any, str]]:
     """(name, value, reason) of each of ``parameters`` (rclpy Parameters) named
-    ``<prefix><name of specs>`` whose value its spec refuses. A node calls it from its
-    pre-set callback, which rclpy runs before its own descriptor check: a value out of range
-    never reaches the node's on-set callback, yet the refusal is part of the record."""
+    ``<prefix><name of specs>`` that is read-only or whose value its spec refuses. A node
+    calls it from its pre-set callback, which rclpy runs before its own descriptor check: a
+    value out of range (or any set of a read-only parameter) never reaches the node's on-set
+    callback, yet the refusal is part of the record."""
     refused = []
     for parameter in parameters:
         name = parameter.name.removeprefix(prefix) if parameter.name.startswith(prefix) \
             else None
         spec = specs.by_name.get(name) if name is not None else None
         if spec is None:
+            continue
+        if spec.read_only:
+            refused.append((name, parameter.value, 'read-only: it is set at the start only'))
             continue
         try:
             check_value(spec, parameter.value)

@@ -43,7 +43,7 @@ import numpy as np
 
 from pos_common.errors import ConfigError
 from pos_common.events import EventReporter, Rejections
-from pos_common.live_changes import checked_schedule
+from pos_common.live_changes import REFUSED_SET, checked_schedule, refusal_text, spec_refusals
 from pos_common.lockstep import (MAX_EARLY_INPUTS, EarlyInputs, ExperimentMember,
                                   expected_run_token)
 from pos_common.message_constants import SEVERITY_WARNING
@@ -173,12 +173,26 @@ class LoopNode(Node, LoopThread):
         self._was_loaded = None
         self._timer = None
         self._start_ns = 0
+        self.add_pre_set_parameters_callback(self._record_spec_refusals)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         subscribe(self, REFERENCE, ReferenceChunk, self._on_reference)
         self.member = ExperimentMember(self, self.outputs, self._on_start,
                                        start_timeout_s=self.values['start_timeout_s'])
 
     # -- executor side ----------------------------------------------------------------------
+    def _record_spec_refusals(self, parameters):
+        """rclpy's pre-set callback: a live set of a controller parameter that its spec
+        refuses, while running, is a refused input in the record (as the controller node
+        records it; rclpy's range check refuses it before :meth:`_on_set_parameters`); the
+        parameters go on unchanged. A change the law refuses when the loop thread applies it
+        is its ``parameter_change_refused`` event."""
+        if self.law is not None and self.member.running and not self._loop_over:
+            for name, value, reason in spec_refusals(parameters, CONTROLLER_PARAMETERS,
+                                                     CONTROLLER_PREFIX):
+                self.rejections.reject(self._done, REFUSED_SET,
+                                       refusal_text(CONTROLLER_PREFIX + name, value, reason))
+        return parameters
+
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Check a change of the controller's retunable parameters at once; the loop
         thread applies it before its next block (the first step it applies to records it)."""
