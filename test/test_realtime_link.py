@@ -134,7 +134,10 @@ def test_if_the_stage_drops_5_percent_of_the_commands_then_the_link_watchdog_tri
 
 
 def test_if_the_stage_dies_then_the_loop_trips_link_loss_and_ramps_to_zero():
-    process, address = _stage('--die-at-step', 2000)
+    # The stage's own link watchdog long: on a loaded machine the loop in this process can
+    # fall silent for longer than the default, and the stage's watchdog then reports first
+    # (LOST_STAGE_WATCHDOG); this test is the stage dying.
+    process, address = _stage('--die-at-step', 2000, '--link-timeout-s', 5.0)
     try:
         link, plant = _link(address, timeout_s=0.1)
         law = _pid()
