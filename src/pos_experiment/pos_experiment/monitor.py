@@ -131,10 +131,13 @@ class RunMonitor:
 
     def _loop_stops_safely(self, role: str) -> bool:
         """Whether the loop node still runs and will take the stage to its safe state
-        itself after ``role``'s process died."""
+        itself after ``role``'s process died — or has done so already: a loop that holds
+        0.05 s and ramps in 2 ms can finish before the death is seen, and its last blocks
+        and events must still reach the recording before the run fails."""
         if 'loop' not in self.names or role in ('loop', 'recorder'):
             return False
-        return self._loop_running()
+        return self._loop_running() or self.reporters[self.names['loop']].state == \
+            ExperimentStatus.STATE_FINISHED
 
     def _loop_running(self) -> bool:
         """Whether the loop node is (or is about to be) running its steps: READY counts, as
@@ -319,6 +322,7 @@ class RunMonitor:
         while True:
             self._spin()
             self._check_processes('run')
+            self._check_deferred()      # a node that died after the loop's safe stop
             expected = self.expected_counts()
             missing = {topic: f'recorded {self.recorder_counts.get(topic, 0)} of {count}'
                        for topic, count in expected.items()
