@@ -9,7 +9,7 @@ import skfem
 
 from pos_design import data
 from pos_design.errors import DesignInputError
-from pos_design.fea import STEEL, part_compliance, reference_stiffness_matrix, \
+from pos_design.fea import STEEL, Interface, part_compliance, reference_stiffness_matrix, \
     scalar_basis, solve_displacement, stiffness_matrix
 from pos_design.design_data import compare_with_shipped, mesh_record, same_mesh
 from pos_design.geometry import GEOMETRY_VERSION, SHIPPED_DENSITIES, TABLE2, FlexureHinge, \
@@ -86,6 +86,66 @@ def test_corner_layers_split_a_graded_ends_element_geometrically():
     assert np.array_equal(MeshDensity(1e-3, 2, 3).spacing(2e-3), MeshDensity(1e-3, 2).spacing(2e-3))
 
 
+def _two_pieces(x_low, y_low, x_up, y_up, z):
+    """A box of two tensor pieces meeting at z[1] without shared nodes, as the FH's are."""
+    low = skfem.MeshHex.init_tensor(x_low, y_low, np.linspace(z[0], z[1], 3))
+    up = skfem.MeshHex.init_tensor(x_up, y_up, np.linspace(z[1], z[2], 3))
+    return skfem.MeshHex(np.hstack([low.p, up.p]), np.hstack([low.t, up.t + low.p.shape[1]]))
+
+
+FINE = np.array([0.0, 0.1e-3, 0.25e-3, 0.6e-3, 1.0e-3])
+SUB = FINE[[0, 2, 4]]  # a coarse grid whose every line is one of FINE's
+
+
+def test_a_tie_between_nested_grids_passes_the_patch_test():
+    # the lower piece fine in x, the upper fine in y, tied on the grid both contain: a linear
+    # field lies in the tied space, so it is reproduced to round-off through the tie
+    mesh = _two_pieces(FINE, SUB, SUB, FINE, np.array([0.0, 1e-3, 2e-3]))
+    strain = np.array([[1.0, 0.3, -0.2], [0.1, -0.5, 0.4], [0.25, 0.0, 0.7]]) * 1e-3
+
+    def linear(x):
+        return strain @ x + np.array([[1e-6], [-2e-6], [3e-6]])
+
+    basis, u = solve_displacement(mesh, STEEL, linear,
+                                  interfaces=[Interface(1e-3, tuple(SUB), tuple(SUB))])
+    np.testing.assert_allclose(u.reshape(-1, 3).T, linear(basis.doflocs), rtol=0, atol=1e-18)
+
+
+def test_a_tie_between_identical_grids_is_the_conforming_mesh():
+    # two pieces with the same grids, tied on that whole grid, are the one-piece mesh exactly
+    z = np.array([0.0, 1e-3, 2e-3])
+    x = FINE - FINE[-1] / 2
+    tied = _two_pieces(x, x, x, x, z)
+    whole = skfem.MeshHex.init_tensor(x, x, np.linspace(0.0, 2e-3, 5))
+
+    def solve(mesh, interfaces):
+        clamped = mesh.facets_satisfying(lambda p: np.isclose(p[2], 0.0), boundaries_only=True)
+        loaded = mesh.facets_satisfying(lambda p: np.isclose(p[2], 2e-3), boundaries_only=True)
+        return part_compliance(mesh, clamped, loaded, np.array([0.0, 0.0, 2e-3]),
+                               interfaces=interfaces).matrix
+
+    c = solve(tied, [Interface(1e-3, tuple(x), tuple(x))])
+    assert data.max_normalised_difference(c, solve(whole, ())) < 1e-9
+    # untied, nothing carries the load across the plane: the upper piece floats (a singular
+    # system, whose 'compliance' is round-off blown up by 10^18 or more)
+    assert not np.abs(solve(tied, ())).max() < 1e6 * np.abs(c).max()
+
+
+def test_the_fh_mesh_grades_each_piece_only_where_its_leaf_is():
+    fh = FlexureHinge(0.5e-3, 0.5e-3)
+    density = SHIPPED_DENSITIES['FH']
+    mesh = fh.mesh(density, quarter=True)
+    (face,) = fh.interfaces(density, quarter=True)
+    centre = mesh.p[:, mesh.t].mean(axis=1)
+    low, up = centre[2] < face.z_m, centre[2] > face.z_m
+    assert low.sum() + up.sum() == mesh.t.shape[1]
+    lines = [[np.unique(mesh.p[a, mesh.t[:, side]]).size for a in (0, 1)] for side in (low, up)]
+    # lower piece: many x lines (graded towards the lower leaf's surface), few y lines; the
+    # upper piece the other way round; the tie's grid is the coarse one both contain
+    assert lines[0][0] > 2 * lines[0][1] and lines[1][1] > 2 * lines[1][0]
+    assert len(face.x_nodes) == lines[0][1] and len(face.y_nodes) == lines[1][0]
+
+
 COARSE = MeshDensity(2e-3, 1)
 
 
@@ -147,7 +207,7 @@ def test_shipped_training_data_carry_their_provenance_and_the_grid():
                                    validation_points(part), rtol=1e-15)
         assert prov['geometry_version'] == GEOMETRY_VERSION
         # made with the part's shipped mesh
-        assert same_mesh(prov['mesh'], mesh_record(SHIPPED_DENSITIES[part]))
+        assert same_mesh(prov['mesh'], mesh_record(SHIPPED_DENSITIES[part], part))
         for row in shipped['training'] + shipped['validation']:
             c = np.asarray(row['compliance'])
             assert np.all(np.diag(c) > 0)
@@ -157,11 +217,16 @@ def test_the_data_check_compares_a_file_made_with_the_same_mesh_and_only_that():
     # the RA's file predates the corner-layer fields; regenerated now it records them (as none)
     shipped = data.load('RA')
     fresh = dict(shipped, provenance=dict(shipped['provenance'],
-                                          mesh=mesh_record(SHIPPED_DENSITIES['RA'])))
+                                          mesh=mesh_record(SHIPPED_DENSITIES['RA'], 'RA')))
     assert compare_with_shipped('RA', fresh, shipped) == (0.0, [])
     other = dict(fresh, provenance=dict(fresh['provenance'],
-                                        mesh=mesh_record(SHIPPED_DENSITIES['FH'])))
+                                        mesh=mesh_record(SHIPPED_DENSITIES['FH'], 'FH')))
     worst, apart = compare_with_shipped('RA', other, shipped)
+    assert worst is None and len(apart) == 1
+    # the same sizes laid out by another rule are another mesh
+    relaid = dict(fresh, provenance=dict(fresh['provenance'],
+                                         mesh=dict(fresh['provenance']['mesh'], layout=2)))
+    worst, apart = compare_with_shipped('RA', relaid, shipped)
     assert worst is None and len(apart) == 1
 
 

@@ -28,8 +28,8 @@ import scipy
 
 from . import data
 from .fea import INTORDER, SOLVER, STEEL
-from .geometry import ASSUMED, GEOMETRY_VERSION, PAPER_FIXED, SHIPPED_DENSITIES, TABLE2, \
-    MeshDensity
+from .geometry import ASSUMED, GEOMETRY_VERSION, MESH_LAYOUT, PAPER_FIXED, SHIPPED_DENSITIES, \
+    TABLE2, MeshDensity
 from .parts import DOF_NAMES, PARTS, VALIDATION_SEED, compliance_of, grid_points, \
     validation_points
 from . import fea
@@ -44,8 +44,8 @@ TOLERANCE = 1e-3  # regenerated data must agree with the shipped within 0.1 %
 # where the part is graded, the corner layers all refine together).
 CONVERGENCE_DENSITIES = {
     'RA': (MeshDensity(1.5e-3, 1), SHIPPED_DENSITIES['RA'], MeshDensity(0.7e-3, 3)),
-    'FH': (MeshDensity(1.5e-3, 1, corner_layers=0), SHIPPED_DENSITIES['FH'],
-           MeshDensity(0.7e-3, 3, corner_layers=2)),
+    'FH': (MeshDensity(1.5e-3, 1, corner_layers=1), SHIPPED_DENSITIES['FH'],
+           MeshDensity(0.7e-3, 3, corner_layers=3)),
 }
 # Table 2's point of each part; for the FH also three corners of Table 1: the shortest, thinnest
 # leaves (the root corners' share of the compliance is the largest there), the longest thin ones
@@ -61,30 +61,33 @@ def _round(x):
     return float(f'{x:.7e}')
 
 
-def mesh_record(density):
-    """A MeshDensity as the data files record it."""
+def mesh_record(density, part):
+    """A MeshDensity of ``part`` ('RA' or 'FH') as the data files record it, with the part's
+    mesh layout (``geometry.MESH_LAYOUT``)."""
     return {'size_m': density.size_m, 'n_thin': density.n_thin,
-            'corner_layers': density.corner_layers, 'corner_ratio': density.corner_ratio}
+            'corner_layers': density.corner_layers, 'corner_ratio': density.corner_ratio,
+            'layout': MESH_LAYOUT[part]}
 
 
 def same_mesh(a, b):
     """Whether two recorded meshes (a provenance's ``mesh``) are the same: a record without
     corner layers (older files have neither field) means none, and without layers their ratio
-    does not matter."""
+    does not matter; one without a layout is layout 1."""
     def key(m):
         layers = m.get('corner_layers', 0)
-        return (m['size_m'], m['n_thin'], layers, m.get('corner_ratio') if layers else None)
+        return (m['size_m'], m['n_thin'], layers, m.get('corner_ratio') if layers else None,
+                m.get('layout', 1))
     return key(a) == key(b)
 
 
-def provenance(density, wall_s=None):
-    """The facts a data file needs to be reproduced (``density``: a MeshDensity, or for the
-    convergence file a mapping of part to its densities)."""
+def provenance(density, wall_s=None, part=None):
+    """The facts a data file needs to be reproduced (``density``: ``part``'s MeshDensity, or
+    for the convergence file a mapping of part to its densities)."""
     if isinstance(density, MeshDensity):
-        mesh = mesh_record(density)
+        mesh = mesh_record(density, part)
     else:
-        mesh = {'densities': {part: [mesh_record(d) for d in ds]
-                              for part, ds in density.items()}}
+        mesh = {'densities': {p: [mesh_record(d, p) for d in ds]
+                              for p, ds in density.items()}}
     return {
         'generator': 'python -m pos_design.design_data (make design-data)',
         'geometry_version': GEOMETRY_VERSION,
@@ -138,7 +141,7 @@ def generate_part(part, density=None, log=print, jobs=1):
             rows[name].append(future.result())
             log(f'{part} {name} {k + 1}/{len(tasks)} point={point[0]:.6g},{point[1]:.6g} '
                 f'{rows[name][-1]["solve_s"]:.1f} s', flush=True)
-    content = {'provenance': provenance(density, time.perf_counter() - t0),
+    content = {'provenance': provenance(density, time.perf_counter() - t0, part),
                'part': part, 'variables': list(PARTS[part]['variables']),
                'dofs': list(DOF_NAMES[:PARTS[part]['dofs']]),
                'validation_seed': VALIDATION_SEED}
@@ -152,7 +155,7 @@ def _study(part, point, log=print):
     levels = []
     for density in CONVERGENCE_DENSITIES[part]:
         row = _row(part, point, density)
-        row.update(mesh_record(density))
+        row.update(mesh_record(density, part))
         levels.append(row)
         log(f'convergence {part} point={point[0]:.6g},{point[1]:.6g} '
             f'size={density.size_m * 1e3:g} mm n_thin={density.n_thin} '
@@ -160,7 +163,7 @@ def _study(part, point, log=print):
             f'{row["solve_s"]:.1f} s diagonal={np.diag(row["compliance"]).tolist()}',
             flush=True)
     return {'part': part, 'point': [float(v) for v in point],
-            'generated_utc': provenance(SHIPPED_DENSITIES[part])['generated_utc'],
+            'generated_utc': provenance(SHIPPED_DENSITIES[part], part=part)['generated_utc'],
             'wall_s': round(time.perf_counter() - t0, 1),
             'levels': levels, 'changes': _changes(levels)}
 
@@ -265,8 +268,8 @@ def compare_with_shipped(name, fresh, shipped):
     for s in fresh['studies']:
         key = (s['part'], tuple(s['point']))
         t = old.get(key)
-        if t is None or [_density_text(lv) for lv in s['levels']] != \
-                [_density_text(lv) for lv in t['levels']]:
+        if t is None or len(s['levels']) != len(t['levels']) or not all(
+                same_mesh(a, b) for a, b in zip(s['levels'], t['levels'], strict=True)):
             apart.append(f'{s["part"]} {_point_text(*key)}: '
                          + ('new' if t is None else 'other densities'))
             continue

@@ -32,12 +32,13 @@ import numpy as np
 import skfem
 
 from .errors import DesignInputError
+from .fea import Interface
 
 __all__ = [
     'GEOMETRY_VERSION', 'PAPER_FIXED', 'ASSUMED', 'STAGE_ASSUMED', 'TABLE1_LEVELS',
     'TABLE1_RANGES', 'TABLE2',
-    'MeshDensity', 'CORNER_RATIO', 'SHIPPED_DENSITIES', 'RhombicAmplifier', 'FlexureHinge',
-    'box_mesh',
+    'MeshDensity', 'CORNER_RATIO', 'SHIPPED_DENSITIES', 'MESH_LAYOUT', 'RhombicAmplifier',
+    'FlexureHinge', 'box_mesh',
 ]
 
 # Bumped whenever a dimension changes: the data files record it (and, in their provenance's
@@ -180,13 +181,20 @@ class MeshDensity:
 GROWTH = 0.5
 
 # The densities of the shipped data, per part: 1 mm elements, two across a leg or a leaf; the
-# FH's leaves are graded by one geometric layer towards their root corners, the RA's legs are not
-# (the RA's Table 2 convergence holds without, and a layer there, not measured, would likely
-# take its data past make design-data's budget). Their convergence is tabled in docs/design.md.
+# FH's leaves are graded by two geometric layers towards their root corners, the RA's legs are
+# not (the RA's Table 2 convergence holds without). Their convergence is tabled in
+# docs/design.md.
 SHIPPED_DENSITIES = {
     'RA': MeshDensity(size_m=1.0e-3, n_thin=2),
-    'FH': MeshDensity(size_m=1.0e-3, n_thin=2, corner_layers=1),
+    'FH': MeshDensity(size_m=1.0e-3, n_thin=2, corner_layers=2),
 }
+
+# How each part's mesh is laid out from its MeshDensity; bumped when that changes (the data
+# files record it, so a file made with another layout is not compared with a fresh one). FH 2:
+# two tensor pieces tied mid-way along l2, each graded across only where its leaf is; the corner
+# grading starts from the element across the leaf (it started from tf / n_thin, capped by the
+# element size, in layout 1).
+MESH_LAYOUT = {'RA': 1, 'FH': 2}
 
 
 def _grid(breaks, density, thin_segments=()):
@@ -197,6 +205,17 @@ def _grid(breaks, density, thin_segments=()):
         n = density.divisions(breaks[k + 1] - breaks[k], thin=k in thin_segments)
         pts.append(np.linspace(breaks[k], breaks[k + 1], n + 1)[1:])
     return np.concatenate(pts)
+
+
+def _coarse_subset(nodes, size_m):
+    """The sub-grid of ``nodes`` (increasing, from 0) with elements as long as possible up to
+    ``size_m``: a grid of the same span whose every line is one of ``nodes``."""
+    keep, i = [0], 0
+    while i < len(nodes) - 1:
+        j = int(np.searchsorted(nodes, nodes[i] + size_m * (1 + 1e-9), side='right')) - 1
+        i = max(j, i + 1)
+        keep.append(i)
+    return np.asarray(nodes)[keep]
 
 
 def _mirrored(half):
@@ -266,32 +285,57 @@ class FlexureHinge:
         l1, l2, lf = PAPER_FIXED['l1_m'], PAPER_FIXED['l2_m'], self.lf_m
         return np.cumsum([0.0, l1, lf, l2, lf, l1])
 
-    def mesh(self, density, quarter=False):
-        """Hexahedral mesh of the FH (a tensor grid with the leaves' side cells removed).
-
-        With ``quarter`` only x >= 0, y >= 0; the whole mesh is its mirror image in x = 0 and
-        y = 0 (n_thin counts elements across a leaf's whole thickness, ceil(n_thin / 2) on
-        each side of its mid-plane).
-        """
+    def _grids(self, density, quarter):
+        """The grid lines: across (graded towards a leaf's surfaces), its coarse subset, the
+        z lines below and above the tie plane, and the tie plane z_m (mid-way along l2)."""
         bf, tf = PAPER_FIXED['bf_m'], self.tf_m
-        e = tf / density.n_thin  # element size at a leaf's root corners
-        n_half = math.ceil(density.n_thin / 2)
-        core = density.layered(
-            np.linspace(0.0, tf / 2, max(n_half, density.divisions(tf / 2)) + 1), end=True)
+        n_core = max(math.ceil(density.n_thin / 2), density.divisions(tf / 2))
+        e = tf / 2 / n_core  # the element across a leaf next to its root corners
+        core = density.layered(np.linspace(0.0, tf / 2, n_core + 1), end=True)
         across = np.concatenate([core, tf / 2 + density.spacing(bf / 2 - tf / 2, e)[1:]])
-        x = y = across if quarter else _mirrored(across)
+        coarse = _coarse_subset(across, density.size_m)
         zb = self.z_breaks()
-        graded = [(None, e), (e, e), (e, e), (e, e), (e, None)]
-        z = np.concatenate([[0.0]] + [
-            zb[k] + density.spacing(zb[k + 1] - zb[k], e0, e1,
-                                    minimum=density.n_thin if k in (1, 3) else 1)[1:]
-            for k, (e0, e1) in enumerate(graded)])
-        mesh = skfem.MeshHex.init_tensor(x, y, z)
-        c = mesh.p[:, mesh.t].mean(axis=1)
-        leaf1 = (c[2] > zb[1]) & (c[2] < zb[2])
-        leaf2 = (c[2] > zb[3]) & (c[2] < zb[4])
-        outside = (leaf1 & (np.abs(c[0]) > tf / 2)) | (leaf2 & (np.abs(c[1]) > tf / 2))
-        return mesh.remove_elements(np.nonzero(outside)[0])
+        z_m = 0.5 * (zb[2] + zb[3])
+        segments = [(zb[0], zb[1], None, e), (zb[1], zb[2], e, e), (zb[2], z_m, e, None),
+                    (z_m, zb[3], None, e), (zb[3], zb[4], e, e), (zb[4], zb[5], e, None)]
+        z = [np.concatenate([[part[0][0]]] + [
+            a + density.spacing(b - a, e0, e1,
+                                minimum=density.n_thin if a in (zb[1], zb[3]) else 1)[1:]
+            for a, b, e0, e1 in part]) for part in (segments[:3], segments[3:])]
+        if not quarter:
+            across, coarse = _mirrored(across), _mirrored(coarse)
+        return across, coarse, z, z_m
+
+    def mesh(self, density, quarter=False):
+        """Hexahedral mesh of the FH: two tensor grids with the leaves' side cells removed,
+        tied mid-way along the middle block (:meth:`interfaces`).
+
+        The lower piece (the lower leaf, thin in x, and the blocks around it up to the tie) is
+        graded across in x only, the upper piece in y only: a grid line runs through its whole
+        piece, so each leaf's corner grading stays where that leaf's corners are. With
+        ``quarter`` only x >= 0, y >= 0; the whole mesh is its mirror image in x = 0 and y = 0
+        (n_thin counts elements across a leaf's whole thickness, ceil(n_thin / 2) on each side
+        of its mid-plane).
+        """
+        tf = self.tf_m
+        across, coarse, (z_low, z_up), _ = self._grids(density, quarter)
+        zb = self.z_breaks()
+        pieces = []
+        for x, y, z, thin_axis, (z0, z1) in ((across, coarse, z_low, 0, zb[1:3]),
+                                             (coarse, across, z_up, 1, zb[3:5])):
+            piece = skfem.MeshHex.init_tensor(x, y, z)
+            c = piece.p[:, piece.t].mean(axis=1)
+            outside = (c[2] > z0) & (c[2] < z1) & (np.abs(c[thin_axis]) > tf / 2)
+            pieces.append(piece.remove_elements(np.nonzero(outside)[0]))
+        low, up = pieces
+        return skfem.MeshHex(np.hstack([low.p, up.p]),
+                             np.hstack([low.t, up.t + low.p.shape[1]]))
+
+    def interfaces(self, density, quarter=False):
+        """The tie of :meth:`mesh`'s two pieces (a one-element list of ``fea.Interface``): on
+        the coarse grid both pieces share."""
+        _, coarse, _, z_m = self._grids(density, quarter)
+        return [Interface(z_m=float(z_m), x_nodes=tuple(coarse), y_nodes=tuple(coarse))]
 
     def clamped_facets(self, mesh):
         """Facets of the clamped bottom face z = 0."""

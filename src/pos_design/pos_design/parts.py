@@ -45,7 +45,8 @@ def fh_compliance(lf_m, tf_m, density=None, material=STEEL, quarter=True):
     density = density or SHIPPED_DENSITIES['FH']
     mesh = fh.mesh(density, quarter=quarter)
     return part_compliance(mesh, fh.clamped_facets(mesh), fh.loading_facets(mesh),
-                           fh.reference_point(), material, quarter=quarter)
+                           fh.reference_point(), material, quarter=quarter,
+                           interfaces=fh.interfaces(density, quarter=quarter))
 
 
 def compliance_of(part, point, density=None, material=STEEL):
