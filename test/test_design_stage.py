@@ -163,3 +163,18 @@ def test_tilt_shares_add_up_to_the_static_tilt(model):
     k_eff, g = fm_stiffness_with_stack(r.c_fm, DEFAULT_LAYOUT.stack.stiffness_n_per_m)
     q = np.linalg.solve(r.k_stage, push_pull_load(g, DEFAULT_LAYOUT))
     assert abs(q[3]) == pytest.approx(r.tilt_rad, rel=1e-9)
+
+
+def test_if_the_design_is_table2_then_its_fea_is_the_convergence_studys_shipped_level():
+    """make design's direct-FEA check at Table 2 reads the shipped density's level of the
+    convergence studies (both parts study Table 2), not a fresh solve: the same matrix as
+    the study's record at the shipped mesh."""
+    from pos_design import data
+    from pos_design.design import shipped_fea
+    for part, point in (('RA', (1.16e-3, 10.36)), ('FH', (2.56e-3, 0.5e-3))):
+        found = shipped_fea(part, point)
+        assert found is not None, part
+        studies = [s for s in data.load('convergence')['studies']
+                   if s['part'] == part and np.allclose(s['point'], point, rtol=1e-9)]
+        assert any(np.array_equal(found, np.array(level['compliance'], float))
+                   for study in studies for level in study['levels'])

@@ -87,7 +87,7 @@ def shipped_fea(part, point):
         if study['part'] != part or not np.allclose(study['point'], point, rtol=1e-9):
             continue
         for level in study['levels']:
-            if same_mesh(mesh_record(SHIPPED_DENSITIES[part]), level):
+            if same_mesh(mesh_record(SHIPPED_DENSITIES[part], part), level):
                 return np.array(level['compliance'], float)
     return None
 
