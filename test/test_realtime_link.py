@@ -70,9 +70,9 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     and seed with the drive it held gives its true tilt bit for bit (the stage is the
     simulator); every row the loop recorded is the stage's row of that step (its sample
     came) or the one before it held (skipped); the drive the stage held at each step is a
-    drive the loop sent; where every command reached the stage before its next boundary
-    from the start (a prefix, as long as the machine's load allows), the run is the lockstep
-    run bit for bit."""
+    drive the loop sent; where every command reached the stage before its next boundary and
+    every sample the loop before its deadline, from the start (a prefix, as long as the
+    machine's load allows), the run is the lockstep run bit for bit."""
     steps = 3000
     report = tmp_path / 'stage.npz'
     process, address = _stage('--report', report, '--link-timeout-s', 1)
@@ -96,7 +96,10 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     assert np.all(fresh | held) and fresh.sum() >= steps - run.skipped
     sent = {tuple(u) for u in run.u} | {(0.0, 0.0)}
     assert all(tuple(d) in sent for d in drive[:steps])
-    applied = record['commands_so_far'][:steps] == np.arange(steps)
+    # In time: every command reached the stage before its next boundary, and every sample
+    # reached the loop before its deadline (a held row is the loop's, not the stage's: a
+    # sample late on a loaded machine breaks the prefix as a late command does).
+    applied = (record['commands_so_far'][:steps] == np.arange(steps)) & fresh
     in_time = steps if applied.all() else int(np.argmin(applied))
     lockstep = simulate(plant_config(PLANT_PARAMETERS.defaults(), TS, SEED), _pid(), CIRCLE,
                         steps * TS)
