@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import List
 
 import numpy as np
-import yaml
 
 from pos_analysis.errors import IdentificationError
 from pos_analysis.signals import read_signals
@@ -81,22 +80,15 @@ def identify_recording(bag) -> StageModelFile:
     # machine) only once the recording has passed the checks above.
     from pos_analysis.identification import identify_paths
     paths = identify_paths(command['u'][:steps], measurement['measured'][:steps], ts)
-    name = _stored_experiment(reader).get('name', '')
+    name = reader.experiment_section.get('name', '')
     source = {'bag': str(bag), 'experiment': str(name),
               'sha256': sha256_of(reader.files), 'steps': str(steps)}
     return StageModelFile(paths, mounted, source)
 
 
-def _stored_experiment(reader: BagReader) -> dict:
-    """The experiment section stored with the recording ({} if none)."""
-    document = yaml.safe_load(reader.experiment_record.get('experiment.yaml', '') or '{}')
-    section = document.get('experiment', {}) if isinstance(document, dict) else {}
-    return section if isinstance(section, dict) else {}
-
-
 def _sample_period_s(reader: BagReader) -> float:
     """Ts [s] from the experiment stored with the recording (1e-4 if none)."""
-    return float(_stored_experiment(reader).get('sample_period_s', 1e-4))
+    return float(reader.experiment_section.get('sample_period_s', 1e-4))
 
 
 def format_model(model: StageModelFile) -> str:

@@ -10,7 +10,6 @@ Exit status 1 for an unreadable recording.
 import argparse
 import sys
 
-import yaml
 
 from pos_analysis.settings import metric_settings
 from pos_recording.bag import BagReader
@@ -23,9 +22,7 @@ __all__ = ['main', 'stored_analysis']
 
 def stored_analysis(path):
     """(report window, metrics) from the experiment file stored in the bag, else defaults."""
-    stored = BagReader(path).experiment_record
-    document = yaml.safe_load(stored.get('experiment.yaml', '') or '{}') or {}
-    section = document.get('experiment', {}) if isinstance(document, dict) else {}
+    section = BagReader(path).experiment_section
     window = section.get('report_window_s', (1.0, 4.0))
     return tuple(float(w) for w in window), metric_settings(section.get('metrics'),
                                                             f'{path} (stored experiment)')

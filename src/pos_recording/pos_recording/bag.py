@@ -191,6 +191,17 @@ class BagReader:
         return self._experiment
 
     @property
+    def experiment_section(self) -> dict:
+        """The ``experiment:`` section of the experiment file stored with the recording (as
+        the run read it), {} if none or not a mapping."""
+        try:
+            document = yaml.safe_load(self.experiment_record.get('experiment.yaml', '') or '{}')
+        except yaml.YAMLError:
+            return {}
+        section = document.get('experiment', {}) if isinstance(document, dict) else {}
+        return section if isinstance(section, dict) else {}
+
+    @property
     def namespace(self) -> str:
         """The namespace the recorded run had ('' for none or not stored)."""
         try:
