@@ -7,7 +7,6 @@ import asyncio
 import json
 import socket
 import struct
-import time
 from collections import defaultdict
 
 import websockets
@@ -69,7 +68,11 @@ class Client:
         self.name = name
         self.channels = {}                      # channel id -> advertised channel
         self.subscriptions = {}                 # subscription id -> topic
-        self.messages = defaultdict(list)       # topic -> [(log time, decoded)]
+        # Data messages are kept as they came and decoded when first looked at: a client that
+        # decodes each JSON message as it reads falls behind the bridge on a loaded machine.
+        self._raw = defaultdict(list)           # topic -> [(log time, payload)], not decoded
+        self._decoded = defaultdict(list)       # topic -> [(log time, decoded)]
+        self._last_step = {}                    # topic -> (raw messages seen, last step)
         self.times, self.statuses, self.parameter_values = [], [], []
         self.info = None
         self.closed = False
@@ -110,27 +113,21 @@ class Client:
             return
         if message[0] == 0x01:
             subscription, log_time = struct.unpack_from('<IQ', message, 1)
-            topic, payload = self.subscriptions[subscription], message[13:]
-            decoded = (decode_log(payload) if topic == EVENTS_CHANNEL
-                       else json.loads(payload))
-            self.messages[topic].append((log_time, decoded))
+            self._raw[self.subscriptions[subscription]].append((log_time, message[13:]))
         elif message[0] == 0x02:
             self.times.append(struct.unpack_from('<Q', message, 1)[0])
 
     async def read_until(self, condition, timeout: float):
         """Read until ``condition()`` holds; False if ``timeout`` s passed without it."""
-        deadline = time.monotonic() + timeout
-        while not condition():
-            remaining = deadline - time.monotonic()
-            if remaining <= 0:
-                return False
-            try:
-                self.handle(await asyncio.wait_for(self.ws.recv(), remaining))
-            except asyncio.TimeoutError:
-                return False
-            except websockets.ConnectionClosed:
-                self.closed = True
-                return condition()
+        try:
+            async with asyncio.timeout(timeout):     # one timer, not a task per message
+                while not condition():
+                    self.handle(await self.ws.recv())
+        except TimeoutError:
+            return False
+        except websockets.ConnectionClosed:
+            self.closed = True
+            return condition()
         return True
 
     async def drain(self, quiet_s: float):
@@ -144,8 +141,25 @@ class Client:
                 self.closed = True
                 return
 
+    @property
+    def messages(self) -> dict:
+        """topic -> [(log time, decoded message)], everything received so far."""
+        for topic, raw in self._raw.items():
+            decode = decode_log if topic == EVENTS_CHANNEL else json.loads
+            self._decoded[topic].extend((log_time, decode(payload)) for log_time, payload in raw)
+            raw.clear()
+        return self._decoded
+
     def last_step(self, topic: str = '/live/tilt') -> int:
-        return self.messages[topic][-1][1]['step'] if self.messages[topic] else -1
+        """The step of the last message received on ``topic`` (-1 before any)."""
+        raw = self._raw[topic]
+        if raw:
+            seen = len(raw)
+            if self._last_step.get(topic, (0, -1))[0] != seen:
+                self._last_step[topic] = seen, json.loads(raw[-1][1])['step']
+            return self._last_step[topic][1]
+        decoded = self._decoded[topic]
+        return decoded[-1][1]['step'] if decoded else -1
 
     def data_count(self) -> int:
-        return sum(len(items) for topic, items in self.messages.items())
+        return sum(len(items) for items in self.messages.values())

@@ -27,9 +27,14 @@ from pos_recording.bag import BagReader
 RUN = executable('pos_experiment', 'run_experiment')
 EXPORT = executable('pos_live', 'export_foxglove')
 DURATION_S = 0.8
+# Every step: 40,000 messages, more than the server's queue and the sockets hold for the
+# client that never reads (about 15,000 here), so the server must drop some of its data.
+LIVE_EVERY_STEPS = 1
 LAST_STEP = 7999          # DURATION_S at Ts = 0.1 ms
 SET_AT_STEP = 1500
-JOIN_AT_STEP = 3000
+# The second client joins once the first has read this step: early, because a reading
+# client lags the bridge (it decodes every message in Python).
+JOIN_AFTER_STEP = 100
 
 pytestmark = pytest.mark.nodes
 
@@ -40,8 +45,14 @@ async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
     # The client that never reads past the channel list: a small socket buffer, so the
     # server's queue for it fills within the run.
     await silent.open(port, receive_buffer=4096)
-    assert await first.read_until(lambda: first.last_step() >= SET_AT_STEP, 120), \
+    assert await first.read_until(lambda: first.last_step() >= JOIN_AFTER_STEP, 120), \
         'the first client saw no step of the run'
+    second = Client('second')
+    second.joined_after_step = first.last_step()
+    await second.open(port)
+    await first.read_until(lambda: first.last_step() >= SET_AT_STEP, 120)
+    assert not first.closed and orchestrator.poll() is None, \
+        f'the run ended before the client had read step {SET_AT_STEP} (it lagged the bridge)'
     await first.send({'op': 'setParameters', 'id': 'good', 'parameters': [
         {'name': '/controller.mvstc.rho', 'value': 5.5, 'type': 'float64'}]})
     await first.send({'op': 'setParameters', 'id': 'bad', 'parameters': [
@@ -50,9 +61,6 @@ async def _session(port: int, orchestrator: subprocess.Popen) -> dict:
         '/controller.mvstc.rho', '/controller.control_law']})
     await first.read_until(lambda: any(v.get('id') == 'after' for v in first.parameter_values),
                            60)
-    await first.read_until(lambda: first.last_step() >= JOIN_AT_STEP, 120)
-    second = Client('second')
-    await second.open(port)
     while orchestrator.poll() is None:
         await first.read_until(lambda: False, 0.1)
         await second.read_until(lambda: False, 0.1)
@@ -78,7 +86,7 @@ def live_run(tmp_path_factory):
         document = yaml.safe_load(experiment.read_text())
         document['experiment']['nodes']['live'] = {
             'package': 'pos_live', 'executable': 'live_bridge', 'node_name': 'live_bridge',
-            'parameters': {'port': 0, 'live_every_steps': 1}}
+            'parameters': {'port': 0, 'live_every_steps': LIVE_EVERY_STEPS}}
         experiment.write_text(yaml.safe_dump(document))
         orchestrator = harness.run('run_experiment',
                                    [str(RUN), str(experiment), '--quiet', '--no-plots'])
@@ -198,8 +206,12 @@ def test_if_a_client_joins_mid_run_then_it_gets_the_channels_and_the_data_from_t
     assert {c['topic'] for c in second.channels.values()} == set(TOPICS)
     assert {c['schemaName'] for c in second.channels.values()} == \
         {spec.title for spec in CHANNELS.values()} | {'foxglove.Log'}
+    # From then on: the first step it got is past what the first client had read when it
+    # joined (the bridge was at least there), so nothing before its join was replayed.
+    assert second.messages['/live/tilt'], 'the client that joined mid-run got no tilt'
     joined = second.messages['/live/tilt'][0][1]['step']
-    assert joined >= JOIN_AT_STEP and second.last_step() == first.last_step()
+    assert joined > second.joined_after_step >= JOIN_AFTER_STEP
+    assert second.last_step() == first.last_step() == LAST_STEP
     assert _check_values(second, live_run['signals']) > 0
 
 
@@ -214,7 +226,7 @@ def test_if_a_client_never_reads_then_the_run_completes_and_the_server_dropped_i
     published = int(re.search(r'published (\d+) messages', live_run['bridge_log']).group(1))
     print(f'bridge published {published}; reading client {first.data_count()}, silent '
           f'client {silent.data_count()} (closed by the server: {silent.closed})')
-    assert silent.closed or silent.data_count() < first.data_count() <= published
+    assert silent.data_count() < first.data_count() <= published
 
 
 def test_if_the_bag_is_exported_then_the_mcap_holds_the_same_channels_and_values(live_run):
