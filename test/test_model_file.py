@@ -9,6 +9,7 @@ bit for bit (test_simulation, the oracles and test_experiment compare the shippe
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -239,7 +240,7 @@ def test_if_an_experiment_names_a_model_then_the_nodes_run_it_as_the_ros_free_lo
     """The orchestrator honours ``model:`` as the ROS-free loop does: 0.05 s of the MVSTC
     circle from a model file (MVSTC started from a stage 20 % stiffer than Eq. 27 on x)
     through the nodes, the recording equal to the ROS-free run bit for bit, and not equal
-    to the run without the file."""
+    to the run without the file; the bag keeps the file, which a re-run reads."""
     from harness import decode_with_rosbags
     from pos_experiment.orchestrator import Orchestrator
     from pos_simulation.simulation import simulate_experiment
@@ -255,6 +256,19 @@ def test_if_an_experiment_names_a_model_then_the_nodes_run_it_as_the_ros_free_lo
     np.testing.assert_array_equal(decoded['measured'], data.measured_rad)
     without, _ = simulate_experiment(_without_model(config))
     assert not np.array_equal(without.u_v, data.u_v)
+    # The bag holds the model file itself: with the file gone, the configuration a re-run
+    # extracts from the bag reads the stored copy and runs the same numbers.
+    from pos_experiment.rerun import extract_configuration
+    from pos_recording.bag import BagReader
+    text = path.read_text()
+    assert BagReader(result.bag_dir).experiment_record[
+        'models/controller/mvstc.model_file'] == text
+    path.unlink()
+    again = load_experiment(extract_configuration(result.bag_dir, tmp_path / 'rerun.config'))
+    copy = Path(again.nodes['controller'].parameters['mvstc.model_file'])
+    assert copy != path and copy.read_text() == text
+    repeated, _ = simulate_experiment(again)
+    np.testing.assert_array_equal(repeated.u_v, data.u_v)
 
 
 def _without_model(config):

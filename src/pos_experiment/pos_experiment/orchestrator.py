@@ -47,7 +47,8 @@ from pos_experiment.interrupts import (INTERRUPTED, STOP_SIGNALS, InterruptSigna
 from pos_experiment.processes import NodeProcess, last_error_line, stop_together
 from pos_experiment.run_plan import (REMOTE_STAGE_ROLE, STAGE_START_TIMEOUT_S, RemoteStagePlan,
                                      dump_params_file, realtime_config, remote_stage_plan,
-                                     resolve_executable, suite_version)
+                                     MODEL_RECORD_PREFIX, model_files, resolve_executable,
+                                     suite_version)
 from pos_analysis.plots import write_plots
 from pos_analysis.summary import RunSummary, analyse_recording, format_summary
 
@@ -172,6 +173,10 @@ class Orchestrator:
                 files[name] = params_file.read_text(encoding='utf-8')
             if spec.parameters:
                 files[f'overrides/{role}.yaml'] = yaml.safe_dump(spec.parameters)
+        # The model files themselves, not only their paths: a re-run or a reader of the bag
+        # needs them when the files have moved or changed (the model key's is a controller's).
+        for key, path in model_files(self.source_config).items():
+            files[MODEL_RECORD_PREFIX + key] = path.read_text(encoding='utf-8')
         return files
 
     def _command(self, role: str, run_dir: Path, bag_dir: Path) -> List[str]:

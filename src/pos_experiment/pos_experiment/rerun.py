@@ -2,7 +2,8 @@
 
 The recording stores, in its MCAP metadata record ``pos_experiment``, the experiment as run
 (``experiment.yaml``), every params file as loaded (``params/<role>.yaml``, then
-``params/<role>.<i>.yaml`` for further files) and the seed. ``rerun`` writes them into
+``params/<role>.<i>.yaml`` for further files), the stage-model files the plant and the
+controller read (``models/<role>/<parameter>``) and the seed. ``rerun`` writes them into
 ``<output-dir>/<name>-rerun-<time>.config/``, points the experiment at those copies and runs
 it: with the same seed the new recording's decoded values equal the old one's (lockstep in
 simulated time is deterministic). Parameters changed live during the run (its
@@ -28,6 +29,7 @@ from pos_analysis.comparison import compare_recordings, rerun_verdict
 from pos_analysis.summary import recorded_parameter_changes
 from pos_common.machine import machine_fingerprint
 from pos_common.live_changes import parse_change_text, schedule_entry
+from pos_experiment.run_plan import MODEL_RECORD_PREFIX
 from pos_recording.bag import BagReader
 from pos_common.errors import ConfigError
 from pos_recording.errors import BagError
@@ -59,6 +61,7 @@ def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
             node['params_file'] = paths
         else:
             node.pop('params_file', None)
+    _point_at_stored_models(stored, section, directory)
     controller = section['nodes'].get('controller')
     if controller is not None:
         # The live changes of the run, at the steps they applied from, replace any schedule
@@ -89,6 +92,23 @@ def extract_configuration(bag, directory: Path, output_dir=None) -> Path:
     experiment = directory / 'experiment.yaml'
     experiment.write_text(yaml.safe_dump(document, sort_keys=False), encoding='utf-8')
     return experiment
+
+
+def _point_at_stored_models(stored: dict, section: dict, directory: Path) -> None:
+    """Write the stage-model files stored with the run into ``directory/models`` and set
+    the nodes' parameters to them (the ``model`` key becomes the controller's parameter it
+    stood for), so that a re-run reads what the run read even if the files moved."""
+    keys = sorted(key for key in stored if key.startswith(MODEL_RECORD_PREFIX))
+    if not keys:
+        return
+    (directory / 'models').mkdir()
+    section.pop('model', None)
+    for key in keys:
+        role, name = key[len(MODEL_RECORD_PREFIX):].split('/', 1)
+        path = directory / 'models' / f'{role}.{name}.yaml'
+        path.write_text(stored[key], encoding='utf-8')
+        node = section['nodes'].setdefault(role, {})
+        node['parameters'] = {**(node.get('parameters') or {}), name: str(path.resolve())}
 
 
 def main(argv=None) -> int:

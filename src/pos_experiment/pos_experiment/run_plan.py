@@ -2,9 +2,9 @@
 
 The node executables from the ament index (:func:`resolve_executable`), params files rcl
 reads as written (:func:`dump_params_file`), the experiment as the real-time mode runs it
-(:func:`realtime_config`: the loop node in the plant's and the controller's place) and the
-remote stage it may drive (:func:`remote_stage_plan`). ROS-free (the ament index is a file
-lookup).
+(:func:`realtime_config`: the loop node in the plant's and the controller's place), the
+remote stage it may drive (:func:`remote_stage_plan`) and the stage-model files it reads
+(:func:`model_files`, recorded with the run). ROS-free (the ament index is a file lookup).
 """
 
 from dataclasses import dataclass, replace
@@ -18,7 +18,11 @@ from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import LOOP_ROLE, ExperimentConfig, NodeSpec
 
 __all__ = ['resolve_executable', 'dump_params_file', 'suite_version', 'realtime_config',
-           'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE', 'STAGE_START_TIMEOUT_S']
+           'RemoteStagePlan', 'remote_stage_plan', 'REMOTE_STAGE_ROLE', 'STAGE_START_TIMEOUT_S',
+           'model_files', 'MODEL_RECORD_PREFIX']
+
+MODEL_RECORD_PREFIX = 'models/'
+"""Where the run's record keeps each stage-model file it read: ``models/<role>/<parameter>``."""
 
 def resolve_executable(package: str, executable: str) -> Path:
     """``<prefix>/lib/<package>/<executable>`` from the ament index."""
@@ -160,3 +164,25 @@ def remote_stage_plan(config: ExperimentConfig) -> Optional[RemoteStagePlan]:
     except ConfigError as error:
         raise ExperimentConfigError(f'{config.source_path}: {error}') from None
     return RemoteStagePlan(section_values(PLANT_PREFIX, values), options, config.seed)
+
+
+def model_files(config: ExperimentConfig) -> Dict[str, Path]:
+    """The stage-model files the run's plant and controller read, by
+    ``'<role>/<parameter>'`` (``'controller/mvstc.model_file'``), from their params files and
+    overrides as the nodes will read them; nodes of other packages and external nodes are
+    skipped (their parameters are not the suite's to read)."""
+    from pos_common.param_spec import params_file_values
+    from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
+    from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+    found = {}
+    for role, package, specs in (('plant', 'pos_plant_sim', PLANT_PARAMETERS),
+                                 ('controller', 'pos_controller', CONTROLLER_PARAMETERS)):
+        node = config.nodes.get(role)
+        if node is None or node.external or node.package != package:
+            continue
+        values = params_file_values(list(node.params_files), node.fully_qualified_name, specs,
+                                    node.parameters)
+        for name, value in values.items():
+            if name.endswith('model_file') and value:
+                found[f'{role}/{name}'] = Path(value)
+    return found
