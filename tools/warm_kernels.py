@@ -9,9 +9,17 @@ numba checks a cached kernel against its own module's file only: a kernel that i
 another module's kernel (the loop inlines the plant's and the laws' steps) would survive a
 change to that module. So the caches are dropped whenever the installed suite's sources
 differ from those they were compiled from (their hash is kept beside the install space).
+On two cores or more the two largest groups of kernels compile at once, in two processes
+(``--part``): the small kernels they share are compiled first, here, so that each process
+only loads those. numba's cache has no lock: if both processes still wrote one kernel's
+cache (its index), that kernel's files are dropped and compiled again here, in the final
+pass that loads every kernel once.
 """
 
 import importlib.util
+import os
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -54,25 +62,11 @@ def _drop_stale_caches() -> Path:
     return stamp
 
 
-def main() -> int:
-    start = time.perf_counter()
-    stamp = _drop_stale_caches()
-    plant = plant_config(PLANT_PARAMETERS.defaults(), TS, 0)
-    shape = Ellipse(1e-4, 1e-4, 1.0, 0.0)
-    for control_law in ('pid', 'mvstc'):
-        values = dict(PARAMETERS.defaults(), control_law=control_law)
-        simulate(plant, make_control_law(values, TS), shape, 1e-3)
-        run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
-                  pace='max')            # the real-time loop's kernels
-        load_kernel(make_control_law(values, TS), StagePlant(plant).state)   # remote stage's
-        law = make_control_law(values, TS)
-        law.update(np.zeros(2), np.zeros(2))
-        law.safe_update(np.zeros(2), np.zeros(2), safety_state(TS, True), np.empty(2))
-        estimates = law.estimates()
-        if estimates is not None:      # the recording's per-step copy of them
-            law.estimates_into(np.empty(len(estimates.parameters)
-                                        + len(estimates.covariance_diagonal) + 3))
-    simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
+def _shared(plant, shape) -> None:
+    """The kernels both parts may call: the plant, the safety step, the PID's steps, the
+    hysteresis, the trajectory's and the real-time loop's small ones."""
+    values = dict(PARAMETERS.defaults(), control_law='pid')
+    _law_steps(values)
     paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
     safety = safety_state(TS, True)       # the open loop's per-step call in a node
     safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))
@@ -85,9 +79,107 @@ def main() -> int:
     chirp = {spec.name: spec.default for spec in TRAJECTORY_PARAMETERS}   # sin, cos and pow
     shape_from_parameters(dict(chirp, shape='chirp', smooth_start_s=0.1)).sample(
         np.zeros(COMPILED_FROM_ELEMENTS))                   # long: the compiled loops
+
+
+def _law_steps(values) -> None:
+    """A law's per-step entries as a node calls them."""
+    law = make_control_law(values, TS)
+    law.update(np.zeros(2), np.zeros(2))
+    law.safe_update(np.zeros(2), np.zeros(2), safety_state(TS, True), np.empty(2))
+    estimates = law.estimates()
+    if estimates is not None:      # the recording's per-step copy of them
+        law.estimates_into(np.empty(len(estimates.parameters)
+                                    + len(estimates.covariance_diagonal) + 3))
+
+
+def _part_a(plant, shape) -> None:
+    """MVSTC in the ROS-free loop and in the remote stage's loop; the PID's three loops
+    (the parts are split so that each takes about half the time, as measured)."""
+    values = dict(PARAMETERS.defaults(), control_law='mvstc')
+    simulate(plant, make_control_law(values, TS), shape, 1e-3)
+    load_kernel(make_control_law(values, TS), StagePlant(plant).state)
+    values = dict(PARAMETERS.defaults(), control_law='pid')
+    simulate(plant, make_control_law(values, TS), shape, 1e-3)
+    run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
+              pace='max')
+    load_kernel(make_control_law(values, TS), StagePlant(plant).state)
+
+
+def _part_b(plant, shape) -> None:
+    """MVSTC in the real-time loop and as a node steps it; the open loop's loop."""
+    values = dict(PARAMETERS.defaults(), control_law='mvstc')
+    run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
+              pace='max')
+    _law_steps(values)
+    simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
+
+
+_PARTS = {'a': _part_a, 'b': _part_b}
+
+
+def _recording_saves() -> list:
+    """Record the cache index of every kernel this process writes to numba's cache."""
+    from numba.core import caching
+    saved = []
+    original = caching.IndexDataCacheFile.save
+
+    def save(self, key, data):
+        saved.append(self._index_path)
+        return original(self, key, data)
+    caching.IndexDataCacheFile.save = save
+    return saved
+
+
+def _run_part(name: str) -> int:
+    saved = _recording_saves()
+    start = time.perf_counter()
+    _PARTS[name](*_inputs())
+    print('\n'.join(sorted(set(saved))))
+    print(f'[bootstrap] numba: part {name} {time.perf_counter() - start:.1f} s', file=sys.stderr)
+    return 0
+
+
+def _inputs():
+    return plant_config(PLANT_PARAMETERS.defaults(), TS, 0), Ellipse(1e-4, 1e-4, 1.0, 0.0)
+
+
+def _parts_at_once() -> int:
+    """Compile the parts in two processes; drop the caches both wrote; return how many."""
+    children = [subprocess.Popen([sys.executable, __file__, '--part', name],
+                                 stdout=subprocess.PIPE, text=True) for name in _PARTS]
+    outputs = [child.communicate()[0] for child in children]
+    for child in children:
+        if child.returncode != 0:
+            raise SystemExit(f'warm_kernels: part {child.args[-1]!r} failed '
+                             f'(exit {child.returncode})')
+    written = [{line for line in output.split() if line.endswith('.nbi')} for output in outputs]
+    both = written[0] & written[1]
+    for index in both:                   # the entries may not match their data: redo them
+        base = Path(index).name[:-len('.nbi')]
+        for stale in [Path(index), *Path(index).parent.glob(f'{base}.*.nbc')]:
+            stale.unlink(missing_ok=True)
+    return len(both)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ['--part'] and len(argv) == 2 and argv[1] in _PARTS:
+        return _run_part(argv[1])
+    start = time.perf_counter()
+    stamp = _drop_stale_caches()
+    plant, shape = _inputs()
+    _shared(plant, shape)
+    print(f'[bootstrap] numba: shared kernels {time.perf_counter() - start:.1f} s')
+    redone = ''
+    if (os.cpu_count() or 1) >= 2:
+        conflicts = _parts_at_once()
+        redone = f', {conflicts} written by both parts compiled again' if conflicts else ''
+    for part in _PARTS.values():         # loads what the parts cached; compiles the rest
+        part(plant, shape)
     from pos_common.machine import suite_sources_hash
     stamp.write_text(suite_sources_hash() + '\n')
-    print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s)')
+    print(f'[bootstrap] numba: kernels compiled and cached ({time.perf_counter() - start:.1f} s'
+          f'{redone})')
     return 0
 
 
