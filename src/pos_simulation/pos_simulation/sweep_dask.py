@@ -50,14 +50,29 @@ def local_cluster(n_workers: int, threads_per_worker: int = 1, processes: bool =
     if dashboard is not None and not dashboard.startswith(('127.', 'localhost')):
         raise ValueError(f'dashboard = {dashboard!r}: the dashboard binds the loopback only '
                          '(127.0.0.1:<port>)')
+    import dask
+    # Dask's nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536, which also fixes
+    # glibc's mmap threshold: every large array of a case is then mmap'ed and faulted in
+    # afresh, and a 4 s case runs 20 % slower (45.5 ms against 38 here, in plain processes
+    # with and without it). The workers get glibc's defaults; the rest of the nanny's
+    # environment (BLAS and OpenMP on one thread) stays.
+    environ = {name: value for name, value in
+               dask.config.get('distributed.nanny.pre-spawn-environ').items()
+               if name != 'MALLOC_TRIM_THRESHOLD_'}
     # Worker processes talk TCP on 127.0.0.1; workers in this process (processes=False) talk
     # through memory (Dask's inproc://). The scheduler serves HTTP (health, metrics) even
     # without a dashboard: on a free port of 127.0.0.1, not on the dashboard's 8787.
-    return LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
-                        processes=processes, host='127.0.0.1' if processes else None,
-                        dashboard_address=dashboard or '127.0.0.1:0',
-                        scheduler_kwargs={'dashboard': dashboard is not None},
-                        silence_logs=logging.ERROR)
+    # Without a dashboard nobody reads the workers' statistical profiler (a thread that
+    # samples the running task every 10 ms): off, 5 % of a case's time here.
+    settings = {'distributed.nanny.pre-spawn-environ': environ}
+    if dashboard is None:
+        settings['distributed.worker.profile.enabled'] = False
+    with dask.config.set(settings):
+        return LocalCluster(n_workers=n_workers, threads_per_worker=threads_per_worker,
+                            processes=processes, host='127.0.0.1' if processes else None,
+                            dashboard_address=dashboard or '127.0.0.1:0',
+                            scheduler_kwargs={'dashboard': dashboard is not None},
+                            silence_logs=logging.ERROR)
 
 
 class WarmKernels(WorkerPlugin):
