@@ -315,6 +315,7 @@ SUB_BENCHES = (
         'sweep_cases_per_s_serial': ('cases/s', 'the 4 s circle, one process'),
         'sweep_cases_per_s_dask': ('cases/s', 'LocalCluster, 2 workers'),
         'sweep_speedup': ('x', '>= 1.8 (limit 2.0)'),
+        'sweep_speedup_limit': ('x', 'two plain processes, the same round'),
         'sweep_startup_s': ('s', 'the cluster and its warm-up, excluded above')}),
 )
 """The benches of their own make targets whose headline figures make bench repeats: the

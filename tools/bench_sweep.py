@@ -13,6 +13,9 @@ Prints name=value lines:
 - ``sweep_cases_per_s_serial``, ``sweep_cases_per_s_dask``: of the median round (by the
   ratio), the serial warm-up run excluded as well;
 - ``sweep_speedup``: dask over serial in that round (the limit is the number of cores);
+- ``sweep_speedup_limit``: the limit measured beside it, in the same round: the cases split
+  among ``--workers`` plain processes, each running its share serially (what the machine
+  gives two processes, with no Dask); ``sweep_speedup_of_limit`` the ratio of the two;
 - ``sweep_overhead_per_task_ms``: what a Dask task costs beyond its cases' own run times
   (wall time × worker threads − the cases' summed times, per task), and per case; on a
   loaded machine it holds the time the workers waited for a core too;
@@ -67,6 +70,15 @@ def _nothing(index: int) -> int:
     return index
 
 
+def _plain_processes_s(tasks, pool, workers: int) -> float:
+    """Wall time of ``tasks`` split among ``workers`` plain processes (``pool``, warmed),
+    each running its share serially [s]."""
+    from pos_simulation.sweep_cases import run_batch
+    begin = time.perf_counter()
+    list(pool.map(run_batch, [tasks[i::workers] for i in range(workers)]))
+    return time.perf_counter() - begin
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--cases', type=int, default=200)
@@ -75,6 +87,8 @@ def main(argv=None) -> int:
     parser.add_argument('--batch-size', type=int, default=None)
     args = parser.parse_args(argv)
 
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
     from distributed import Client
     from pos_common.machine import machine_fingerprint
     from pos_simulation.sweep import case_tasks
@@ -89,6 +103,10 @@ def main(argv=None) -> int:
     tasks = case_tasks(spec, machine_fingerprint())
     batch = args.batch_size or default_batch_size(len(tasks), args.workers)
     warm_up(tasks[:1])
+    # spawn, not fork: this process runs Dask's threads
+    pool = ProcessPoolExecutor(args.workers, mp_context=get_context('spawn'),
+                               initializer=warm_up, initargs=(tasks[:1],))
+    list(pool.map(_nothing, range(args.workers)))           # started and warmed
     begin = time.perf_counter()
     cluster = local_cluster(args.workers, 1)
     client = Client(cluster)
@@ -100,6 +118,7 @@ def main(argv=None) -> int:
         for _ in range(args.rounds):
             serial_s, serial_rows = _timed(tasks, 'serial', batch)
             dask_s, dask_rows = _timed(tasks, client, batch)
+            plain_s = _plain_processes_s(tasks, pool, args.workers)
             equal = equal and _bits(serial_rows) == _bits(dask_rows)
             busy = sum(row['wall_s'] for row in dask_rows)
             tasks_sent = -(-len(tasks) // batch)
@@ -107,12 +126,13 @@ def main(argv=None) -> int:
             rounds.append((serial_s / dask_s, len(tasks) / serial_s, len(tasks) / dask_s,
                            overhead, overhead * tasks_sent / len(tasks),
                            sum(row['wall_s'] for row in serial_rows) / len(tasks),
-                           busy / len(tasks)))
+                           busy / len(tasks), serial_s / plain_s))
     finally:
         client.close()
         cluster.close()
+        pool.shutdown()
     rounds.sort()
-    speedup, serial_rate, dask_rate, overhead, per_case, serial_case, dask_case = \
+    speedup, serial_rate, dask_rate, overhead, per_case, serial_case, dask_case, limit = \
         rounds[len(rounds) // 2]
     print(f'sweep_startup_s={startup:.2f}')
     print(f'sweep_cases_per_s_serial={serial_rate:.2f}')
@@ -120,6 +140,8 @@ def main(argv=None) -> int:
     print(f'sweep_speedup={speedup:.3f}')
     print(f'sweep_speedup_min={rounds[0][0]:.3f}')
     print(f'sweep_speedup_max={rounds[-1][0]:.3f}')
+    print(f'sweep_speedup_limit={limit:.3f}')
+    print(f'sweep_speedup_of_limit={speedup / limit:.3f}')
     print(f'sweep_overhead_per_task_ms={overhead * 1e3:.1f}')
     print(f'sweep_overhead_per_case_ms={per_case * 1e3:.2f}')
     print(f'sweep_case_ms_serial={serial_case * 1e3:.1f}')
