@@ -114,6 +114,38 @@ def test_if_a_namespace_or_publish_clock_is_bad_then_one_line_names_it(tmp_path,
     assert expected in str(caught.value) and '\n' not in str(caught.value)
 
 
+@pytest.mark.parametrize('nice, expected', [
+    (20, 'nodes.live.nice = 20: expected an integer from 0 to 19'),
+    (-1, 'nodes.live.nice = -1: expected an integer from 0 to 19'),
+    (True, 'nodes.live.nice = True: expected an integer'),
+    ('5', "nodes.live.nice = '5': expected an integer"),
+])
+def test_if_a_nodes_nice_is_bad_then_one_line_names_it(tmp_path, nice, expected):
+    document = yaml.safe_load((CONFIG / 'experiments/circle_pid.yaml').read_text())
+    document['experiment']['nodes']['live'] = {'package': 'pos_live',
+                                               'executable': 'live_bridge', 'nice': nice}
+    path = tmp_path / 'bad.yaml'
+    path.write_text(yaml.safe_dump(document))
+    with pytest.raises(ExperimentConfigError) as caught:
+        load_experiment(path)
+    assert expected in str(caught.value) and '\n' not in str(caught.value)
+
+
+def test_if_the_live_bridge_runs_then_it_is_niced_unless_its_entry_says_otherwise(tmp_path):
+    """The watcher yields the cores to the loop: nice 10 by default (with ``--live`` or a
+    ``nodes.live`` entry), what the entry gives otherwise; the other nodes 0."""
+    from pos_simulation.experiment import with_live
+    config = with_live(load_experiment(experiment_copy(tmp_path, 'circle_pid')))
+    assert config.nodes['live'].nice == 10
+    assert {spec.nice for role, spec in config.nodes.items() if role != 'live'} == {0}
+    document = yaml.safe_load((CONFIG / 'experiments/circle_pid.yaml').read_text())
+    document['experiment']['nodes']['live'] = {'package': 'pos_live',
+                                               'executable': 'live_bridge', 'nice': 0}
+    path = tmp_path / 'plain.yaml'
+    path.write_text(yaml.safe_dump(document))
+    assert load_experiment(path).nodes['live'].nice == 0
+
+
 def test_if_a_namespace_is_given_then_nodes_are_under_it_and_the_clock_is_off_by_default(
         tmp_path):
     config = load_experiment(experiment_copy(tmp_path, 'circle_pid', namespace='stage_a/'))

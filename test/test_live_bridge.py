@@ -161,6 +161,7 @@ def _check_values(client, signals):
 def test_if_a_client_subscribes_during_a_run_then_every_channel_holds_the_bags_values(live_run):
     first = live_run['clients']['first']
     signals = live_run['signals']
+    assert '; nice 10)' in live_run['bridge_log']     # started by the orchestrator, niced
     assert {'parameters', 'time'} <= set(first.info['capabilities'])
     # Every channel but the real-time deadlines (a lockstep run has none) carried data.
     assert {t for t in TOPICS if first.messages[t]} == set(TOPICS) - {'/live/deadline'}

@@ -197,6 +197,8 @@ class Orchestrator:
             overrides['bag_path'] = str(bag_dir)
             overrides['metadata_json'] = json.dumps(self._recorded_configuration())
         command = [str(self.executables[role]), '--ros-args', '-r', f'__node:={name}']
+        if spec.nice:
+            command = ['nice', '-n', str(spec.nice), *command]    # exec'ed: the same PID
         if role == LOOP_ROLE and self.stage_port:
             overrides['remote.port'] = self.stage_port
         if self.config.namespace:

@@ -24,6 +24,7 @@ gate waits for it) and publishes nothing on the graph. Parameters: see
 :mod:`pos_live.bridge_parameters`.
 """
 
+import os
 import threading
 import time
 from functools import partial
@@ -214,7 +215,7 @@ class LiveBridgeNode(Node):
         self.get_logger().info(
             f"serving Foxglove on ws://{v['address']}:{self.server.port} (every "
             f"{v['live_every_steps']} steps; parameters of "
-            f"{', '.join(self.parameter_nodes) or 'no node'})")
+            f"{', '.join(self.parameter_nodes) or 'no node'}; nice {os.nice(0)})")
 
     # -- the run -----------------------------------------------------------------------
     def _ours(self, token: int) -> bool:

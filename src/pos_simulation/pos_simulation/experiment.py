@@ -87,7 +87,12 @@ MOVED_EXECUTABLES = {('pos_experiment', 'recorder_node'): 'pos_recording',
 """(package, executable) of experiment files (and recordings) made before the packages were
 split by job → the package that holds the executable now."""
 PACKAGE_SCHEME = 'package://'
-_NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external'}
+_NODE_KEYS = {'package', 'executable', 'params_file', 'parameters', 'node_name', 'external',
+              'nice'}
+DEFAULT_NICE = {LIVE_ROLE: 10}
+"""A node's niceness by role unless its entry gives ``nice`` (else 0): the live bridge, a
+watcher, yields the cores to the loop (measured, docs/realtime.md: the loop's p99.9
+lateness beside it halved)."""
 _TOP_KEYS = {'name', 'duration_s', 'sample_period_s', 'seed', 'output_dir', 'report_window_s',
              'stall_timeout_s', 'startup_timeout_s', 'nodes', 'metrics', 'switchable',
              'security', 'namespace', 'publish_clock', 'expect', 'pace', 'model'}
@@ -111,6 +116,8 @@ class NodeSpec:
     """Started by someone else (on another host, say), with the run's token in its
     environment (``POS_RUN_TOKEN``): the orchestrator waits for it and starts the run with
     it, but does not start or stop its process."""
+    nice: int = 0
+    """Added to the niceness the orchestrator starts the process with (0–19; ``nice -n``)."""
 
     @property
     def name(self) -> str:
@@ -467,9 +474,13 @@ def _load_nodes(nodes, root: Path, where: str, namespace: str = '') -> Dict[str,
                 f'{where}: nodes.{role}.external = {external!r}: expected true or false'
                 + (' (the recorder is always started by the orchestrator: it writes the '
                    "run's bag)" if role == 'recorder' else ''))
+        nice = entry.get('nice', DEFAULT_NICE.get(role, 0))
+        if isinstance(nice, bool) or not isinstance(nice, int) or not 0 <= nice <= 19:
+            raise ExperimentConfigError(f'{where}: nodes.{role}.nice = {shown(nice)}: expected '
+                                        'an integer from 0 to 19 (added to its niceness)')
         specs[role] = NodeSpec(role, package, entry['executable'], tuple(params_files),
                                dict(parameters), str(entry.get('node_name', '')), namespace,
-                               external)
+                               external, nice)
     return specs
 
 
@@ -479,5 +490,5 @@ def with_live(config: ExperimentConfig) -> ExperimentConfig:
     if LIVE_ROLE in config.nodes:
         return config
     spec = NodeSpec(LIVE_ROLE, 'pos_live', 'live_bridge', (), {}, 'live_bridge',
-                    config.namespace)
+                    config.namespace, nice=DEFAULT_NICE[LIVE_ROLE])
     return replace(config, nodes={**config.nodes, LIVE_ROLE: spec})
