@@ -12,12 +12,12 @@ identify the stage (closed loop, no drive, too short, not a recording).
 import argparse
 import sys
 from pathlib import Path
-from typing import List
+from typing import List, Optional
 
 import numpy as np
 
 from pos_analysis.errors import IdentificationError
-from pos_analysis.signals import read_signals
+from pos_analysis.signals import RecordingSignals, read_signals
 from pos_common.errors import ConfigError
 from pos_common.message_constants import SOURCE_OPEN_LOOP
 from pos_recording.bag import BagReader
@@ -35,8 +35,9 @@ MIN_DURATION_S = 0.2
 _SOURCE_NAMES = {0: 'open loop', 1: 'PID', 2: 'MVSTC'}
 
 
-def identify_recording(bag) -> StageModelFile:
-    """The stage model identified from the recording at ``bag``.
+def identify_recording(bag, signals: Optional[RecordingSignals] = None) -> StageModelFile:
+    """The stage model identified from the recording at ``bag`` (its ``signals`` if already
+    read, :func:`~pos_analysis.signals.read_signals`).
 
     Raises
     ------
@@ -45,7 +46,7 @@ def identify_recording(bag) -> StageModelFile:
     BagError
         Not a readable recording.
     """
-    signals = read_signals(bag)
+    signals = read_signals(bag) if signals is None else signals
     command, measurement = signals.command, signals.measurement
     if len(command) == 0 or len(measurement) == 0:
         raise IdentificationError(f'{bag}: no drive commands or no measurements recorded')
@@ -109,9 +110,11 @@ def format_model(model: StageModelFile) -> str:
     return '\n'.join(lines)
 
 
-def write_identification_plots(bag, model: StageModelFile, directory) -> List[Path]:
+def write_identification_plots(bag, model: StageModelFile, directory,
+                               signals: Optional[RecordingSignals] = None) -> List[Path]:
     """bode.png (each path's measured response, the empirical transfer function, against
-    the fitted one) and residuals.png (each output's measured minus fitted tilt)."""
+    the fitted one) and residuals.png (each output's measured minus fitted tilt), from the
+    recording at ``bag`` (its ``signals`` if already read)."""
     import matplotlib
     matplotlib.use('Agg')
     from matplotlib import pyplot
@@ -120,7 +123,7 @@ def write_identification_plots(bag, model: StageModelFile, directory) -> List[Pa
     from pos_analysis.metrics import frequency_responses
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    signals = read_signals(bag)
+    signals = read_signals(bag) if signals is None else signals
     steps = min(len(signals.command), len(signals.measurement))
     u = signals.command['u'][:steps]
     y = signals.measurement['measured'][:steps]
@@ -197,7 +200,8 @@ def main(argv=None) -> int:
     parser.add_argument('--plots', metavar='DIR', help='also draw bode.png and residuals.png')
     args = parser.parse_args(argv)
     try:
-        model = identify_recording(args.bag)
+        signals = read_signals(args.bag)          # read once: the fit and the plots
+        model = identify_recording(args.bag, signals)
     except (BagError, ConfigError) as error:
         print(f'identify: {error}', file=sys.stderr)
         return 2
@@ -205,7 +209,7 @@ def main(argv=None) -> int:
     print(format_model(model))
     print(f'model file    {args.output}')
     if args.plots:
-        for plot in write_identification_plots(args.bag, model, args.plots):
+        for plot in write_identification_plots(args.bag, model, args.plots, signals):
             print(f'plot          {plot}')
     return 0
 
