@@ -12,6 +12,7 @@ assertion on speed: lateness depends on the machine and its load; only the struc
 the numbers are asserted.
 """
 
+import os
 import threading
 import time
 
@@ -224,3 +225,45 @@ def test_if_the_safety_step_trips_in_a_paced_run_then_it_stops_as_the_lockstep_r
     assert len(expected.u_v) < steps                  # it stopped: the ramp reached 0 V
     _assert_equal_to_lockstep(run, expected, len(expected.u_v))
     assert np.all(run.u[-1] == 0.0)
+
+
+def test_if_a_realtime_priority_is_asked_for_then_the_thread_is_on_sched_fifo_or_says_why_not():
+    """``realtime_priority``: the calling thread (only it) goes on SCHED_FIFO at that
+    priority; where the process may not (no CAP_SYS_NICE), a warning event names the
+    parameter and the loop stays on the normal scheduler."""
+    from pos_realtime.loop_thread import LoopThread
+
+    class Logger:
+        def __init__(self):
+            self.lines = []
+
+        def info(self, text):
+            self.lines.append(text)
+
+        warning = info
+
+    class Loop(LoopThread):
+        def __init__(self):
+            self._lock, self._loop_events, self.logger = threading.Lock(), [], Logger()
+
+        def get_logger(self):
+            return self.logger
+
+    loop, seen = Loop(), {}
+
+    def in_a_thread():
+        loop._raise_priority(7)
+        seen['policy'] = os.sched_getscheduler(0)
+        seen['priority'] = os.sched_getparam(0).sched_priority
+
+    thread = threading.Thread(target=in_a_thread)
+    thread.start()
+    thread.join()
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER        # this thread untouched
+    if loop._loop_events:
+        (step, code, text, _), = loop._loop_events
+        assert code == 'realtime_priority_refused' and text.startswith('realtime_priority = 7')
+        assert seen['policy'] == os.SCHED_OTHER
+    else:
+        assert (seen['policy'], seen['priority']) == (os.SCHED_FIFO, 7)
+        assert loop.logger.lines == ["the loop's thread runs on SCHED_FIFO at priority 7"]

@@ -16,6 +16,7 @@ rt_loop_missed_ppm, rt_remote_missed_ppm, rt_live_missed_ppm, rt_*_p999_late_us,
 rt_max_factor.
 
     python tools/bench_realtime.py --nodes [--rounds 3] [--periods 200000] [--max-runs 3]
+                                   [--realtime-priority 0]
 
 Without ``--nodes``, ROS-free: rounds of N periods of 100 µs at real time, alternating: the
 empty loop (the deadline wait and the stamps only: the machine's own limit under its
@@ -216,6 +217,8 @@ def _nodes(args) -> None:
     # machine stalls the loop for more than max_missed_in_row (0.1 s) now and then, which
     # would end a 20 s run early (three of three runs did in this session).
     free = {'max_missed_in_row': 0}
+    if args.realtime_priority:           # every run's loop thread, the empty loop's too
+        free['realtime_priority'] = args.realtime_priority
     loops = {'rt_empty': {**free, 'bench.empty_loop': True}, 'rt_loop': free,
              'rt_remote': {**free, 'stage': 'remote', 'remote.timeout_s': 1.0,
                            'remote.stage.link_timeout_s': 2.0},
@@ -280,6 +283,8 @@ def main():
                         help='through ROS: the loop node, trajectory and recorder')
     parser.add_argument('--max-runs', type=int, default=3,
                         help='with --nodes: pace max runs for rt_max_factor')
+    parser.add_argument('--realtime-priority', type=int, default=0,
+                        help="with --nodes: the loop node's realtime_priority (SCHED_FIFO)")
     args = parser.parse_args()
     if args.nodes:
         _nodes(args)

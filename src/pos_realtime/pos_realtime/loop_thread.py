@@ -46,6 +46,20 @@ class LoopThread:
         with self._lock:
             self._loop_events.append((step, code, text, severity))
 
+    def _raise_priority(self, priority: int) -> None:
+        """Put this thread on SCHED_FIFO at ``priority`` (1–99), or say why not (a warning
+        event and log line: without CAP_SYS_NICE the loop runs on the normal scheduler)."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))   # 0: this thread
+        except OSError as error:
+            text = (f"realtime_priority = {priority}: SCHED_FIFO refused ({error.strerror}; "
+                    'needs CAP_SYS_NICE or an rtprio limit): the loop runs on the normal '
+                    'scheduler')
+            self.get_logger().warning(text)
+            self._note(0, 'realtime_priority_refused', text, SEVERITY_WARNING)
+            return
+        self.get_logger().info(f"the loop's thread runs on SCHED_FIFO at priority {priority}")
+
     def _run_loop(self) -> None:
         try:
             self._loop()
@@ -111,6 +125,8 @@ class LoopThread:
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
+        if values['realtime_priority']:
+            self._raise_priority(values['realtime_priority'])
         # The kernel loaded from numba's cache before any deadline (a zero-step call): the
         # first call of a process types it and loads it, which takes 0.1-1 s.
         run_block(0, 0)

@@ -93,6 +93,10 @@ LOOP_PARAMETERS = SpecTable((
     ParamSpec('cpu_affinity', -1,
               "CPU the loop's thread is pinned to (os.sched_setaffinity); -1 = not pinned",
               -1, 4095),
+    ParamSpec('realtime_priority', 0,
+              "SCHED_FIFO priority of the loop's thread (1-99, as ros2_control's "
+              "controller manager asks for; needs CAP_SYS_NICE, else a warning and the "
+              "loop runs as started); 0 = the normal scheduler", 0, 99),
     ParamSpec('reference_hold_s', 0.05,
               'The reference ran dry (the trajectory gone or late): the last setpoint is '
               'held this long, then the safety step trips (reference_watchdog) [s]',
