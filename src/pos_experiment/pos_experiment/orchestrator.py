@@ -176,7 +176,10 @@ class Orchestrator:
         # The model files themselves, not only their paths: a re-run or a reader of the bag
         # needs them when the files have moved or changed (the model key's is a controller's).
         for key, path in model_files(self.source_config).items():
-            files[MODEL_RECORD_PREFIX + key] = path.read_text(encoding='utf-8')
+            try:
+                files[MODEL_RECORD_PREFIX + key] = path.read_text(encoding='utf-8')
+            except (OSError, UnicodeDecodeError):
+                pass          # not a model file: the node refuses it, with its one line
         return files
 
     def _command(self, role: str, run_dir: Path, bag_dir: Path) -> List[str]:

@@ -170,7 +170,8 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
     """The stage-model files the run's plant and controller read, by
     ``'<role>/<parameter>'`` (``'controller/mvstc.model_file'``), from their params files and
     overrides as the nodes will read them; nodes of other packages and external nodes are
-    skipped (their parameters are not the suite's to read)."""
+    skipped (their parameters are not the suite's to read), and so are nodes whose
+    parameters are bad (the node refuses them itself)."""
     from pos_common.param_spec import params_file_values
     from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
     from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
@@ -180,8 +181,11 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
         node = config.nodes.get(role)
         if node is None or node.external or node.package != package:
             continue
-        values = params_file_values(list(node.params_files), node.fully_qualified_name, specs,
-                                    node.parameters)
+        try:
+            values = params_file_values(list(node.params_files), node.fully_qualified_name,
+                                        specs, node.parameters)
+        except ConfigError:
+            continue      # the node refuses its own parameters, with its one line (exit 2)
         for name, value in values.items():
             if name.endswith('model_file') and value:
                 found[f'{role}/{name}'] = Path(value)
