@@ -166,6 +166,7 @@ def test_if_the_stages_samples_are_delayed_for_a_burst_then_those_steps_are_miss
     (['--host', 'localhost'], "host = 'localhost': must be an IPv4 address"),
     (['--link-timeout-s', '0'], 'link_timeout_s = 0.0: must be > 0 s'),
     (['--period-s', 'abc'], "argument --period-s: invalid float value: 'abc'"),
+    (['--realtime-priority', '100'], 'realtime_priority = 100: must be in [0, 99]'),
 ])
 def test_if_the_input_is_bad_then_one_line_names_it_and_the_status_is_two(argv, message,
                                                                          capsys):

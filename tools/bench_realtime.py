@@ -221,7 +221,9 @@ def _nodes(args) -> None:
         free['realtime_priority'] = args.realtime_priority
     loops = {'rt_empty': {**free, 'bench.empty_loop': True}, 'rt_loop': free,
              'rt_remote': {**free, 'stage': 'remote', 'remote.timeout_s': 1.0,
-                           'remote.stage.link_timeout_s': 2.0},
+                           'remote.stage.link_timeout_s': 2.0,
+                           **({'remote.stage.realtime_priority': args.realtime_priority}
+                              if args.realtime_priority else {})},
              'rt_live': free}
     print(f'periods={args.periods}')
     print(f'rounds={args.rounds}')
@@ -284,7 +286,8 @@ def main():
     parser.add_argument('--max-runs', type=int, default=3,
                         help='with --nodes: pace max runs for rt_max_factor')
     parser.add_argument('--realtime-priority', type=int, default=0,
-                        help="with --nodes: the loop node's realtime_priority (SCHED_FIFO)")
+                        help="with --nodes: the loop node's realtime_priority (SCHED_FIFO), "
+                             "and the remote stage's")
     args = parser.parse_args()
     if args.nodes:
         _nodes(args)

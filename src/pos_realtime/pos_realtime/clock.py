@@ -20,6 +20,8 @@ loaded machine, which no margin short of the whole period avoids.
 """
 
 import ctypes
+import os
+from typing import Optional
 
 import numpy as np
 from llvmlite import ir
@@ -28,7 +30,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = ['monotonic_ns', 'sleep_until_ns', 'wait_until_ns', 'set_timer_slack_ns',
-           'CLOCK_MONOTONIC', 'TIMER_ABSTIME', 'DEFAULT_SPIN_NS']
+           'set_realtime_priority', 'CLOCK_MONOTONIC', 'TIMER_ABSTIME', 'DEFAULT_SPIN_NS']
 
 CLOCK_MONOTONIC = 1
 """Linux's clock id of CLOCK_MONOTONIC (<time.h>)."""
@@ -130,3 +132,16 @@ def set_timer_slack_ns(slack_ns: int) -> None:
                   ctypes.c_ulong(0), ctypes.c_ulong(0)) != 0:
         error = ctypes.get_errno()
         raise OSError(error, f'prctl(PR_SET_TIMERSLACK, {slack_ns}) failed')
+
+
+def set_realtime_priority(priority: int) -> Optional[str]:
+    """Put the calling thread (only it) on SCHED_FIFO at ``priority`` (1–99): the policy
+    ros2_control's controller manager asks for its real-time thread. Return None, or why
+    the kernel refused (one line naming ``realtime_priority``: it needs CAP_SYS_NICE or an
+    rtprio limit) — the thread then stays on the normal scheduler."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))   # 0: this thread
+    except OSError as error:
+        return (f'realtime_priority = {priority}: SCHED_FIFO refused ({error.strerror}; needs '
+                'CAP_SYS_NICE or an rtprio limit): running on the normal scheduler')
+    return None

@@ -23,7 +23,8 @@ from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
 from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
 from pos_controller.law import WARNING_EVENTS
 from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG, trip
-from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
+from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_priority,
+                                 set_timer_slack_ns)
 from pos_realtime.loop import TIMING_T0, after_supervised_block, kernel_of, paced_empty
 from pos_realtime.remote_link import remote_kernel_of
 
@@ -47,16 +48,12 @@ class LoopThread:
             self._loop_events.append((step, code, text, severity))
 
     def _raise_priority(self, priority: int) -> None:
-        """Put this thread on SCHED_FIFO at ``priority`` (1–99), or say why not (a warning
-        event and log line: without CAP_SYS_NICE the loop runs on the normal scheduler)."""
-        try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))   # 0: this thread
-        except OSError as error:
-            text = (f"realtime_priority = {priority}: SCHED_FIFO refused ({error.strerror}; "
-                    'needs CAP_SYS_NICE or an rtprio limit): the loop runs on the normal '
-                    'scheduler')
-            self.get_logger().warning(text)
-            self._note(0, 'realtime_priority_refused', text, SEVERITY_WARNING)
+        """This thread on SCHED_FIFO at ``priority`` (:func:`set_realtime_priority`), or a
+        warning event and log line saying why not."""
+        refused = set_realtime_priority(priority)
+        if refused:
+            self.get_logger().warning(refused)
+            self._note(0, 'realtime_priority_refused', refused, SEVERITY_WARNING)
             return
         self.get_logger().info(f"the loop's thread runs on SCHED_FIFO at priority {priority}")
 

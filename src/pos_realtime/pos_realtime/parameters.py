@@ -78,6 +78,10 @@ _STAGE_SPECS = (
               'draw per command) [-]', 0.0, 1.0),
     ParamSpec(STAGE_PREFIX + 'fault_seed', _STAGE_OPTIONS.fault_seed,
               "Fault injection (tests): the drop draw's seed [-]", 0, 2**62),
+    ParamSpec(STAGE_PREFIX + 'realtime_priority', _STAGE_OPTIONS.realtime_priority,
+              "SCHED_FIFO priority of the remote stage's clock (1-99; as the loop's "
+              'realtime_priority, which on a machine of few cores starves a stage on the '
+              'normal scheduler); 0 = the normal scheduler', 0, 99),
     ParamSpec(STAGE_PREFIX + 'die_at_step', _STAGE_OPTIONS.die_at_step,
               'Fault injection (tests): the stage process ends abruptly at this step of its '
               'clock, as a crash would; -1 = never [-]', -1, 2**62),

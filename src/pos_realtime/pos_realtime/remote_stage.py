@@ -51,7 +51,7 @@ from pos_common.errors import ConfigError
 from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config, plant_config_from_file
-from pos_realtime.clock import set_timer_slack_ns
+from pos_realtime.clock import set_realtime_priority, set_timer_slack_ns
 from pos_realtime.remote_client import RemoteRun, RemoteStageClient, run_remote
 from pos_realtime.stage_protocol import (COMMAND, COMMAND_TAG, DIE_STATUS, HELLO, HELLO_TAG,
                                          SAMPLE, SAMPLE_TAG, SAMPLE_WORDS, STAGE_OPTION_NAMES,
@@ -317,6 +317,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     signal.signal(signal.SIGTERM, server.stop)
     signal.signal(signal.SIGINT, server.stop)
     set_timer_slack_ns(1)
+    if options.realtime_priority:
+        refused = set_realtime_priority(options.realtime_priority)
+        print(f'remote_stage: {refused}' if refused else 'remote_stage: the clock runs on '
+              f'SCHED_FIFO at priority {options.realtime_priority}', flush=True)
     host, port = sock.getsockname()
     print(f'remote_stage: listening on {host}:{port}', flush=True)
     record = server.run()

@@ -66,6 +66,7 @@ class StageOptions:
     drop_fraction: float = 0.0
     fault_seed: int = 0
     die_at_step: int = -1
+    realtime_priority: int = 0          # SCHED_FIFO priority of its clock's thread, 0: normal
 
     def __post_init__(self):
         checks = [('period_s', 0 < self.period_s <= 0.01, 'in (0, 0.01] s'),
@@ -77,7 +78,9 @@ class StageOptions:
                   ('delay_at_step', self.delay_at_step >= 0, '≥ 0'),
                   ('delay_steps', self.delay_steps >= 0, '≥ 0'),
                   ('drop_fraction', 0 <= self.drop_fraction <= 1, 'in [0, 1]'),
-                  ('die_at_step', self.die_at_step >= -1, '≥ 0, or −1 (never)')]
+                  ('die_at_step', self.die_at_step >= -1, '≥ 0, or −1 (never)'),
+                  ('realtime_priority', 0 <= self.realtime_priority <= 99,
+                   'in [0, 99] (0: the normal scheduler)')]
         for name, good, allowed in checks:
             if not good:
                 raise ConfigError(f'{name} = {getattr(self, name)!r}: must be {allowed}')
