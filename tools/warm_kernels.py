@@ -12,8 +12,8 @@ differ from those they were compiled from (their hash is kept beside the install
 On two cores or more the two largest groups of kernels compile at once, in two processes
 (``--part``): the small kernels they share are compiled first, here, so that each process
 only loads those. numba's cache has no lock: if both processes still wrote one kernel's
-cache (its index), that kernel's files are dropped and compiled again here, in the final
-pass that loads every kernel once.
+cache (its index), that kernel's files are dropped and compiled again in a fresh process
+(``--part all``); then this one loads every kernel once.
 """
 
 import importlib.util
@@ -114,7 +114,14 @@ def _part_b(plant, shape) -> None:
     simulate(plant, OpenLoop((1.0, 1.0)), shape, 1e-3)
 
 
+def _everything(plant, shape) -> None:
+    _shared(plant, shape)
+    _part_a(plant, shape)
+    _part_b(plant, shape)
+
+
 _PARTS = {'a': _part_a, 'b': _part_b}
+_RUNS = {**_PARTS, 'all': _everything}
 
 
 def _recording_saves() -> list:
@@ -133,7 +140,7 @@ def _recording_saves() -> list:
 def _run_part(name: str) -> int:
     saved = _recording_saves()
     start = time.perf_counter()
-    _PARTS[name](*_inputs())
+    _RUNS[name](*_inputs())
     print('\n'.join(sorted(set(saved))))
     print(f'[bootstrap] numba: part {name} {time.perf_counter() - start:.1f} s', file=sys.stderr)
     return 0
@@ -163,7 +170,7 @@ def _parts_at_once() -> int:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ['--part'] and len(argv) == 2 and argv[1] in _PARTS:
+    if argv[:1] == ['--part'] and len(argv) == 2 and argv[1] in _RUNS:
         return _run_part(argv[1])
     start = time.perf_counter()
     stamp = _drop_stale_caches()
@@ -173,8 +180,13 @@ def main(argv=None) -> int:
     redone = ''
     if (os.cpu_count() or 1) >= 2:
         conflicts = _parts_at_once()
-        redone = f', {conflicts} written by both parts compiled again' if conflicts else ''
-    for part in _PARTS.values():         # loads what the parts cached; compiles the rest
+        if conflicts:
+            # A fresh process: this one holds the shared kernels in memory and would not
+            # write their dropped entries again.
+            subprocess.run([sys.executable, __file__, '--part', 'all'], check=True,
+                           stdout=subprocess.DEVNULL)
+            redone = f', {conflicts} written by both parts compiled again'
+    for part in _PARTS.values():         # loads what is cached (a check); compiles the rest
         part(plant, shape)
     from pos_common.machine import suite_sources_hash
     stamp.write_text(suite_sources_hash() + '\n')
