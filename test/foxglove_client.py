@@ -148,6 +148,7 @@ class Client:
             decode = decode_log if topic == EVENTS_CHANNEL else json.loads
             self._decoded[topic].extend((log_time, decode(payload)) for log_time, payload in raw)
             raw.clear()
+        self._last_step.clear()           # its keys count raw messages, none left
         return self._decoded
 
     def last_step(self, topic: str = '/live/tilt') -> int:

@@ -249,7 +249,7 @@ def test_if_a_realtime_priority_is_asked_for_then_the_thread_is_on_sched_fifo_or
         def get_logger(self):
             return self.logger
 
-    loop, seen = Loop(), {}
+    loop, seen, policy = Loop(), {}, os.sched_getscheduler(0)
 
     def in_a_thread():
         loop._raise_priority(7)
@@ -259,11 +259,11 @@ def test_if_a_realtime_priority_is_asked_for_then_the_thread_is_on_sched_fifo_or
     thread = threading.Thread(target=in_a_thread)
     thread.start()
     thread.join()
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER        # this thread untouched
+    assert os.sched_getscheduler(0) == policy        # this thread untouched
     if loop._loop_events:
         (step, code, text, _), = loop._loop_events
         assert code == 'realtime_priority_refused' and text.startswith('realtime_priority = 7')
-        assert seen['policy'] == os.SCHED_OTHER
+        assert seen['policy'] == policy
     else:
         assert (seen['policy'], seen['priority']) == (os.SCHED_FIFO, 7)
         assert loop.logger.lines == ["the loop's thread runs on SCHED_FIFO at priority 7"]

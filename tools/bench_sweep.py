@@ -70,6 +70,12 @@ def _nothing(index: int) -> int:
     return index
 
 
+def _pid_after(pause_s: float) -> int:
+    """This process's PID, after ``pause_s`` [s] (so that each process takes a task)."""
+    time.sleep(pause_s)
+    return os.getpid()
+
+
 def _plain_processes_s(tasks, pool, workers: int) -> float:
     """Wall time of ``tasks`` split among ``workers`` plain processes (``pool``, warmed),
     each running its share serially [s]."""
@@ -106,7 +112,11 @@ def main(argv=None) -> int:
     # spawn, not fork: this process runs Dask's threads
     pool = ProcessPoolExecutor(args.workers, mp_context=get_context('spawn'),
                                initializer=warm_up, initargs=(tasks[:1],))
-    list(pool.map(_nothing, range(args.workers)))           # started and warmed
+    # Started and warmed: a process takes tasks only once its initializer is done, so
+    # seeing every process's PID answer means each is warm.
+    pids = set()
+    while len(pids) < args.workers:
+        pids |= set(pool.map(_pid_after, [0.2] * args.workers))
     begin = time.perf_counter()
     cluster = local_cluster(args.workers, 1)
     client = Client(cluster)

@@ -159,7 +159,8 @@ def _parts_at_once() -> int:
         if child.returncode != 0:
             raise SystemExit(f'warm_kernels: part {child.args[-1]!r} failed '
                              f'(exit {child.returncode})')
-    written = [{line for line in output.split() if line.endswith('.nbi')} for output in outputs]
+    written = [{line for line in output.splitlines() if line.endswith('.nbi')}
+               for output in outputs]
     both = written[0] & written[1]
     for index in both:                   # the entries may not match their data: redo them
         base = Path(index).name[:-len('.nbi')]
@@ -178,7 +179,7 @@ def main(argv=None) -> int:
     _shared(plant, shape)
     print(f'[bootstrap] numba: shared kernels {time.perf_counter() - start:.1f} s')
     redone = ''
-    if (os.cpu_count() or 1) >= 2:
+    if len(os.sched_getaffinity(0)) >= 2:           # the CPUs this process may use
         conflicts = _parts_at_once()
         if conflicts:
             # A fresh process: this one holds the shared kernels in memory and would not

@@ -102,7 +102,8 @@ def _point_at_stored_models(stored: dict, section: dict, directory: Path) -> Non
     if not keys:
         return
     (directory / 'models').mkdir()
-    section.pop('model', None)
+    if any(key.startswith(MODEL_RECORD_PREFIX + 'controller/') for key in keys):
+        section.pop('model', None)        # it stood for the controller's parameter, now set
     for key in keys:
         role, name = key[len(MODEL_RECORD_PREFIX):].split('/', 1)
         path = directory / 'models' / f'{role}.{name}.yaml'

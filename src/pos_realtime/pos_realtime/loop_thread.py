@@ -122,11 +122,11 @@ class LoopThread:
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
-        if values['realtime_priority']:
-            self._raise_priority(values['realtime_priority'])
         # The kernel loaded from numba's cache before any deadline (a zero-step call): the
         # first call of a process types it and loads it, which takes 0.1-1 s.
         run_block(0, 0)
+        if values['realtime_priority']:        # after the load: a cache miss compiles
+            self._raise_priority(values['realtime_priority'])
         # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
         # blocks are cut to the reference in.
         first = min(total, 1) + 1

@@ -62,8 +62,10 @@ def local_cluster(n_workers: int, threads_per_worker: int = 1, processes: bool =
     # Worker processes talk TCP on 127.0.0.1; workers in this process (processes=False) talk
     # through memory (Dask's inproc://). The scheduler serves HTTP (health, metrics) even
     # without a dashboard: on a free port of 127.0.0.1, not on the dashboard's 8787.
-    # Without a dashboard nobody reads the workers' statistical profiler (a thread that
-    # samples the running task every 10 ms): off, 5 % of a case's time here.
+    # Without a dashboard nobody reads the workers' statistical profiler (a periodic
+    # callback on each worker's event loop sampling the running task every 10 ms): off,
+    # about 5 % of the speed-up here. A MALLOC_TRIM_THRESHOLD_ in this process's own
+    # environment still reaches the workers (it is inherited).
     settings = {'distributed.nanny.pre-spawn-environ': environ}
     if dashboard is None:
         settings['distributed.worker.profile.enabled'] = False
