@@ -74,20 +74,15 @@ def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
     ExperimentConfigError
         A params file of the plant or the controller that its node would refuse.
     """
-    from pos_common.param_spec import params_file_values
     from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
     from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
     from pos_realtime.parameters import CONTROLLER_PREFIX, PLANT_PREFIX, prefixed_values
     nodes = dict(config.nodes)
     plant, controller = nodes.pop('plant'), nodes.pop('controller')
     try:
-        values = {
-            **prefixed_values(PLANT_PREFIX, params_file_values(
-                list(plant.params_files), plant.fully_qualified_name, PLANT_PARAMETERS,
-                plant.parameters)),
-            **prefixed_values(CONTROLLER_PREFIX, params_file_values(
-                list(controller.params_files), controller.fully_qualified_name,
-                CONTROLLER_PARAMETERS, controller.parameters))}
+        values = {**prefixed_values(PLANT_PREFIX, _node_values(plant, PLANT_PARAMETERS)),
+                  **prefixed_values(CONTROLLER_PREFIX,
+                                    _node_values(controller, CONTROLLER_PARAMETERS))}
     except ConfigError as error:
         raise ExperimentConfigError(f'{config.source_path}: {error}') from None
     loop = nodes.pop(LOOP_ROLE, None) or NodeSpec(LOOP_ROLE, 'pos_realtime', 'loop_node', (),
@@ -172,7 +167,6 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
     overrides as the nodes will read them; nodes of other packages and external nodes are
     skipped (their parameters are not the suite's to read), and so are nodes whose
     parameters are bad (the node refuses them itself)."""
-    from pos_common.param_spec import params_file_values
     from pos_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
     from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
     found = {}
@@ -182,11 +176,18 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
         if node is None or node.external or node.package != package:
             continue
         try:
-            values = params_file_values(list(node.params_files), node.fully_qualified_name,
-                                        specs, node.parameters)
+            values = _node_values(node, specs)
         except ConfigError:
             continue      # the node refuses its own parameters, with its one line (exit 2)
         for name, value in values.items():
             if name.endswith('model_file') and value:
                 found[f'{role}/{name}'] = Path(value)
     return found
+
+
+def _node_values(node: NodeSpec, specs) -> Dict[str, object]:
+    """The values ``node`` will read: its params files, then its overrides (ConfigError as
+    the node would refuse them)."""
+    from pos_common.param_spec import params_file_values
+    return params_file_values(list(node.params_files), node.fully_qualified_name, specs,
+                              node.parameters)
