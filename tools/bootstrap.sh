@@ -81,13 +81,15 @@ else
 fi
 
 # 5. numba kernels into numba's on-disk cache (again only after a build), so that no node
-#    start and no test pays their compilation. The old cache goes first: numba checks only
-#    the calling function's own file, so a kernel compiled into another module's cache
-#    (the ROS-free loop calls the controller's kernels) would outlive a change to it.
+#    start and no test pays their compilation. numba checks only the calling function's own
+#    file, so a kernel compiled into another module's cache (the ROS-free loop calls the
+#    controller's kernels) would outlive a change to it: warm_kernels drops every cache
+#    when the installed Python sources differ from those the caches were made from (their
+#    hash), and only then; a build that changed only config/ (make design's model files)
+#    keeps them and loads them in seconds.
 if [ -f "$stamp_dir/kernels" ]; then
   echo "[bootstrap] numba: kernels already compiled and cached"
 else
-  find install -path '*/__pycache__/*' \( -name '*.nbi' -o -name '*.nbc' \) -delete
   # shellcheck disable=SC1091
   ( set +u; source "$root/tools/env.sh" && python "$root/tools/warm_kernels.py" )
   touch "$stamp_dir/kernels"
