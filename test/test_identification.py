@@ -6,6 +6,7 @@ is identified to Eq. 27's own numbers; with the sensors' noise the direct paths 
 gain and natural frequency and 5 % in damping, the cross paths within 10 % and 2 %; the
 intervals' coverage over 20 seeds (long)."""
 
+import dataclasses
 import math
 import subprocess
 
@@ -235,7 +236,19 @@ def test_if_identify_reads_a_recording_then_the_model_file_is_the_fit_of_its_arr
     result = _identify(bag, output)
     assert result.returncode == 0, result.stderr
     model = load_model_file(output)
-    assert {name: model.paths[name] for name in PATHS} == measured_fit
+    # The same fit in another process: equal but for the last bits BLAS's thread count may
+    # change (this process may have pinned it to one thread, the executable has not).
+    for name in PATHS:
+        written, fitted = model.paths[name], measured_fit[name]
+        for field in dataclasses.fields(fitted):
+            a, b = getattr(written, field.name), getattr(fitted, field.name)
+            if isinstance(b, dict):
+                assert a.keys() == b.keys()
+                for key in b:
+                    assert np.ravel(a[key]) == pytest.approx(np.ravel(b[key]), rel=1e-9,
+                                                             abs=1e-15)
+            else:
+                assert a == pytest.approx(b, rel=1e-9, abs=1e-15)
     assert model.source['experiment'] == 'chirp_open_loop' and len(model.source['sha256']) == 64
     assert [line.split()[0] for line in result.stdout.splitlines()[:4]] == [
         'Gxx', 'Gxy', 'Gyx', 'Gyy']
