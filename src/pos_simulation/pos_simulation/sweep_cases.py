@@ -22,11 +22,12 @@ from typing import Any, Dict, List, Sequence, Tuple
 
 import numpy as np
 
-from pos_analysis.metrics import tracking_error_stats
+from pos_analysis.metrics import step_responses, tracking_error_stats
 from pos_simulation.experiment import ExperimentConfig
 from pos_simulation.simulation import run_experiment
 
-__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up', 'case_row', 'figure']
+__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up', 'case_row', 'figure',
+           'settling_time_ms']
 
 _PINNED = threading.Lock()
 _pinned = [False]
@@ -75,6 +76,21 @@ def figure(stats, of: str, axis: str) -> float:
     return float(max(values))
 
 
+def settling_time_ms(data, axis: str, window: Tuple[float, float]) -> float:
+    """The longest settling time [ms] of the reference steps (:func:`pos_analysis.metrics.
+    step_responses`: |e| within 3 % of the step for good) that start in ``window`` [s] on
+    ``axis`` (``both``: either axis), the record cut at the window's end: ``inf`` when one
+    does not settle by then, NaN when no step starts in the window."""
+    first, end = (int(round(t / data.sample_period_s)) for t in window)
+    steps = step_responses(data.reference_rad[:end], data.truth_rad[:end],
+                           data.sample_period_s)
+    times = [s.settling_time_s for s in steps if not s.back_to_start
+             and axis in ('both', s.axis) and s.time_s >= first * data.sample_period_s]
+    if not times:
+        return math.nan
+    return math.inf if any(math.isnan(t) for t in times) else 1e3 * max(times)
+
+
 def case_row(task: CaseTask) -> Dict[str, Any]:
     """The row of ``task`` before it runs: status ok, no events, its metrics NaN."""
     row: Dict[str, Any] = {'case': task.index, 'key': task.key, 'status': 'ok', 'error': '',
@@ -100,6 +116,9 @@ def run_case(task: CaseTask) -> Dict[str, Any]:
         else:
             data = run.data
             for name, of, axis, window in task.metrics:
+                if of == 'settling_time_ms':
+                    row[name] = settling_time_ms(data, axis, window)
+                    continue
                 stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
                                              data.sample_period_s, window)
                 row[name] = figure(stats, of, axis)

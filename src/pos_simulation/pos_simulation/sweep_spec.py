@@ -23,6 +23,7 @@ A spec is YAML (``yaml.safe_load``)::
         early_urad: {of: max_abs_error,
                      window_s: [{parameter: plant.antenna_load_at_s, plus: 0.3}, 4.0]}
         rms_x_urad: {of: rms_error, axis: x, window_s: report}   # the file's report window
+        settling_ms: {of: settling_time_ms, window_s: [0.0, 0.3]}  # steps starting in it
       batch_size: 8                     # optional: cases per Dask task
       through_nodes: false              # true: each case through the nodes (sweep_nodes)
 
@@ -32,10 +33,12 @@ Each case carries its full configuration (every parameter of the three nodes), s
 needs only the suite installed, and its key (:func:`case_key`) hashes what it runs.
 """
 
+import functools
 import hashlib
 import itertools
 import json
 import math
+import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
@@ -56,8 +59,10 @@ __all__ = ['SweepSpecError', 'Metric', 'Case', 'SweepSpec', 'load_spec', 'case_k
 ROLES = {'plant': PLANT_PARAMETERS, 'controller': LAW_PARAMETERS,
          'trajectory': SHAPE_PARAMETERS}
 """The nodes a case configures, and their parameter tables."""
-METRIC_KINDS = ('max_abs_error', 'rms_error')
-"""``of:`` a metric: the largest |e| or the RMS of e = true tilt − reference [µrad]."""
+METRIC_KINDS = ('max_abs_error', 'rms_error', 'settling_time_ms')
+"""``of:`` a metric: the largest |e| or the RMS of e = true tilt − reference [µrad], or the
+longest settling time of the reference steps starting in the window [ms]
+(:func:`pos_simulation.sweep_cases.settling_time_ms`)."""
 AXES = ('both', 'x', 'y')
 """``axis:`` of a metric; ``both``: the larger of the two axes' figures."""
 RESERVED_COLUMNS = ('case', 'key', 'experiment', 'seed', 'draw', 'status', 'error',
@@ -124,14 +129,34 @@ class SweepSpec:
         template = self.templates[case.experiment]
         nodes = {role: {**template.nodes[role].parameters, **case.overrides.get(role, {})}
                  for role in ROLES}
+        files = {f'{role}.{name}': _file_digest(value) for role, values in nodes.items()
+                 for name, value in values.items() if name.endswith('model_file') and value}
         return {'experiment': {'base': case.experiment, 'seed': case.seed,
                                'duration_s': template.duration_s,
                                'sample_period_s': template.sample_period_s,
                                'switchable': template.switchable,
                                **({'through_nodes': True} if self.through_nodes else {})},
-                **nodes,
+                **nodes, **({'model_file_sha256': files} if files else {}),
                 'metrics': [{'name': m.name, 'of': m.of, 'axis': m.axis, 'window_s': list(w)}
                             for m, w in zip(self.metrics, case.windows, strict=True)]}
+
+
+def _file_digest(path: str) -> str:
+    """SHA-256 of a model file's content (``'unreadable'`` if it cannot be read; the case
+    then fails as the node would): a case's key changes with the file, not only its name."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return 'unreadable'
+    return _digest(path, stat.st_mtime_ns, stat.st_size)
+
+
+@functools.lru_cache(maxsize=256)
+def _digest(path: str, mtime_ns: int, size: int) -> str:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return 'unreadable'
 
 
 def case_key(configuration: Dict[str, Any], machine: Dict[str, str]) -> str:
