@@ -111,11 +111,16 @@ design-data-check: setup
 # surrogates and their validation, the stage model at Table 2, the direct-FEA check (Table 2
 # from the shipped studies, the optimum computed: ~1 min of the total), the PSO optimum and
 # its DE check, the sensitivity; prints name=value lines, rewrites docs/design.md between its
-# make-design markers, the figures (docs/figures/design_*.png) and the tilt model files
-# (config/design/*.yaml). Under 2 minutes on the 2-core machine.
+# make-design markers, the figures (docs/figures/design_*.png) and the tilt model files of
+# the co-design's designs with their index (config/design/); then the co-design study: each
+# design under MVSTC, circle and step, unloaded and loaded, through sweep (runs/codesign),
+# its table into docs/design.md. Under 2 minutes on the 2-core machine.
 design: setup
 	@$(ENV) python -m pos_design.design --docs docs/design.md --figures docs/figures \
 	  --models config/design
+	@rm -rf runs/codesign
+	@$(ENV) python -m pos_simulation.codesign --designs config/design/designs.yaml \
+	  --output runs/codesign --docs docs/design.md
 
 # The sensitivity of the Table 2 figures to the parts' assumed dimensions (geometry.ASSUMED:
 # stack section, output blocks; six RA FEA solutions at +-5 %, several minutes), written to

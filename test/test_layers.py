@@ -1,8 +1,9 @@
 """The packages keep to their layers (docs/architecture.md), read from the source's imports.
 
-Layers, lowest first: messages (``pos_pointing_msgs``); ``pos_stage_model`` and
-``pos_design``; ``pos_common``; the cores with their nodes (``pos_trajectory``,
-``pos_plant_sim``, ``pos_controller``, ``pos_recording``, ``pos_analysis``); the ROS-free
+Layers, lowest first: messages (``pos_pointing_msgs``); ``pos_stage_model``;
+``pos_common``; the cores with their nodes (``pos_trajectory``, ``pos_plant_sim``,
+``pos_controller``, ``pos_recording``, ``pos_analysis``) and the structure's design beside
+them (``pos_design``); the ROS-free
 loop (``pos_simulation``: experiment files, the loop, the sweeps, the offline PID design) and
 the real-time core beside it (``pos_realtime``: the paced loop, the hardware seam);
 ``pos_experiment`` (the orchestrator) on top. Every package in ``src/`` has its layer here:
@@ -26,9 +27,9 @@ from harness import ROOT
 LAYERS = {
     'pos_pointing_msgs': 0,
     'pos_stage_model': 1,
-    'pos_common': 2, 'pos_design': 2,
+    'pos_common': 2,
     'pos_trajectory': 3, 'pos_plant_sim': 3, 'pos_controller': 3, 'pos_recording': 3,
-    'pos_analysis': 3,
+    'pos_analysis': 3, 'pos_design': 3,
     'pos_simulation': 4, 'pos_realtime': 4, 'pos_live': 4,
     'pos_experiment': 5,
 }

@@ -40,6 +40,7 @@ import yaml
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'tools'))
 
+from pos_common import doc_markers  # noqa: E402
 from pos_common.env import child_environment  # noqa: E402
 
 FIGURES = {}
@@ -51,26 +52,8 @@ END_MARKER = '<!-- bench:end -->'
 
 def replace_between_markers(text: str, content: str, begin: str = BEGIN_MARKER,
                             end: str = END_MARKER, where: str = 'the page') -> str:
-    """``text`` with what lies between the lines ``begin`` and ``end`` replaced by
-    ``content``; the markers and everything outside them are kept as they are.
-
-    Raises ValueError naming ``where`` and the marker when a marker is missing, appears more
-    than once, or ``end`` comes before ``begin``: a page without its markers is never
-    rewritten, nor appended to.
-    """
-    lines = text.splitlines(keepends=True)
-    found = {}
-    for marker in (begin, end):
-        indices = [i for i, line in enumerate(lines) if line.strip() == marker]
-        if len(indices) != 1:
-            problem = 'has no line' if not indices else f'has {len(indices)} lines'
-            raise ValueError(f'{where} {problem} {marker!r}: expected exactly one, on a line '
-                             'of its own')
-        found[marker] = indices[0]
-    if found[end] < found[begin]:
-        raise ValueError(f'{where}: {end!r} comes before {begin!r}')
-    body = content if content.endswith('\n') or not content else content + '\n'
-    return ''.join(lines[:found[begin] + 1]) + body + ''.join(lines[found[end]:])
+    """:func:`pos_common.doc_markers.replace_between_markers` with the bench's markers."""
+    return doc_markers.replace_between_markers(text, content, begin, end, where)
 
 
 def _commit() -> str:

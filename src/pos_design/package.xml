@@ -7,6 +7,7 @@
   <maintainer email="maintainers@pos-pointing.org">POS pointing maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>pos_common</exec_depend>
   <exec_depend>pos_stage_model</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

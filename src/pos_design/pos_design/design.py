@@ -20,6 +20,7 @@ import time
 import numpy as np
 
 from . import data
+from .codesign import codesign_designs
 from .design_data import mesh_record, same_mesh
 from .errors import DesignDataError, DesignInputError
 from .geometry import SHIPPED_DENSITIES, TABLE2
@@ -330,7 +331,9 @@ def run(fea_optimum=True):
     if cmp_opt is not None:
         lines['optimum_fea_max_rel_diff_pct'] = _fmt(
             100 * max(abs(v[2]) for v in cmp_opt.values()), 3)
+    designs = codesign_designs(model, table2, best.x)
     return {'ra': ra, 'fh': fh, 'model': model, 'table2': table2, 'res2': res2,
+            'designs': designs,
             'figs': figs, 'errors': errors, 'sklearn_pct': sk, 'cmp2': cmp2, 'fea2': fea2,
             'pso_runs': pso_runs, 'best': best, 'de': de, 'de_x': de_x, 'rel': rel,
             'res_opt': res_opt, 'cmp_opt': cmp_opt, 'sens': sens, 'lines': lines,
