@@ -111,6 +111,12 @@ def test_if_a_spec_is_bad_then_one_line_exit_2_and_nothing_written(tmp_path, cap
       '    plant.sensor_noise_rms_m: [0.0, 2.0e-9]\n', '  grid: {}\n'), 'an empty grid'),
     (('seeds: [1, 2]', 'seeds: [1, -2]'), r'-2: a seed is an integer in \[0, 2\^63\)'),
     (('duration_s: 0.6', 'duration_s: 0.6\n  colour: red'), "unknown key 'colour'"),
+    (('duration_s: 0.6', 'duration_s: 0.6\n  through_nodes: {every: 0}'),
+     r"through_nodes: \{'every': 0\}: expected true, false or \{every: N\}"),
+    (('duration_s: 0.6', 'duration_s: 0.6\n  through_nodes: {each: 2}'),
+     r"through_nodes: \{'each': 2\}: expected"),
+    (('duration_s: 0.6', 'duration_s: 0.6\n  through_nodes: yes please'),
+     "through_nodes: 'yes please': expected"),
 ])
 def test_if_a_metric_window_seed_or_grid_is_bad_then_the_spec_is_refused(tmp_path, capsys,
                                                                           change, message):
@@ -291,3 +297,40 @@ def test_if_cases_are_done_then_the_progress_bar_shows_count_rate_and_time_left(
     bar.update(3)
     assert stream.getvalue().strip() == ('[############..................] 4/10 cases  '
                                          '1.5 cases/s  4 s left')
+
+
+def test_if_every_third_case_goes_through_the_nodes_then_those_are_marked_and_keyed_apart(
+        tmp_path):
+    plain = load_spec(write_spec(tmp_path, SPEC, 'plain.yaml'))
+    subset = load_spec(write_spec(tmp_path, SPEC.replace(
+        'duration_s: 0.6', 'duration_s: 0.6\n  through_nodes: {every: 3}'), 'subset.yaml'))
+    marked = [case.index for case in subset.cases if case.through_nodes]
+    assert marked == list(range(0, 16, 3)) and not subset.through_nodes
+    assert all(case.columns['through_nodes'] == case.through_nodes for case in subset.cases)
+    machine = {'cpu': 'test'}
+    keys = [task.key for task in sweep_tool.case_tasks(plain, machine)]
+    subset_keys = [task.key for task in sweep_tool.case_tasks(subset, machine)]
+    assert [a == b for a, b in zip(keys, subset_keys, strict=True)] == [
+        index not in marked for index in range(16)]
+
+
+def test_each_case_through_the_nodes_gets_a_ros_domain_of_its_own(tmp_path, monkeypatch):
+    """Every case a domain in 0-101 other than the caller's; 101 cases in a row all
+    different; the run_experiment process is started in it."""
+    from pos_simulation.sweep_nodes import DOMAINS, case_domain, run_batch_through_nodes
+    for caller in (0, 7, DOMAINS - 1):
+        domains = [case_domain(index, caller) for index in range(3 * (DOMAINS - 1))]
+        assert caller not in domains and set(domains) == set(range(DOMAINS)) - {caller}
+        assert len(set(domains[:DOMAINS - 1])) == DOMAINS - 1
+    fake = tmp_path / 'run_experiment'
+    fake.write_text('#!/bin/sh\necho "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE" >> '
+                    f'{tmp_path}/domains.txt\nexit 3\n')
+    fake.chmod(0o755)
+    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
+    spec = load_spec(write_spec(tmp_path, SPEC))
+    tasks = sweep_tool.case_tasks(spec, {'cpu': 'test'})[:3]
+    rows = run_batch_through_nodes(tasks, tmp_path / 'nodes', str(fake))
+    assert [row['status'] for row in rows] == ['failed'] * 3
+    assert rows[0]['error'] == 'run_experiment exited 3 and left no recording'
+    assert (tmp_path / 'domains.txt').read_text().split('\n')[:3] == [
+        f'{case_domain(index, 42)} LOCALHOST' for index in range(3)]

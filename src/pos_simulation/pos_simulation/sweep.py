@@ -92,7 +92,7 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
     """
     output = Path(output)
     begin = time.monotonic()
-    if spec.through_nodes:
+    if spec.through_nodes:          # every case through the nodes: no cluster to start
         scheduler = 'serial'
     client, cluster = None, None
     try:
@@ -110,16 +110,18 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
         tasks = case_tasks(spec, machine)
         rows = finished_rows(output)
         todo = [task for task in tasks if task.key not in rows or rows[task.key]['status'] == LOST]
-        if client is not None and todo:
+        cases = {case.index: case for case in spec.cases}
+        on_nodes = [task for task in todo if cases[task.index].through_nodes]
+        on_loop = [task for task in todo if not cases[task.index].through_nodes]
+        if client is not None and on_loop:
             # One case of each base experiment: each law's kernels loaded once per worker.
-            firsts = {id(task.template): task for task in reversed(todo)}
+            firsts = {id(task.template): task for task in reversed(on_loop)}
             client.register_plugin(WarmKernels(list(firsts.values())))
         startup = time.monotonic() - begin
         slots = (sum(client.nthreads().values()) if client is not None else 1)
-        size = batch_size or spec.batch_size or default_batch_size(len(todo), slots)
+        size = batch_size or spec.batch_size or default_batch_size(len(on_loop), slots)
         schema = table_schema(spec)
         bar = Progress(len(tasks), len(tasks) - len(todo), enabled=progress)
-        cases = {case.index: case for case in spec.cases}
 
         def take(batch_rows: List[Dict[str, Any]]) -> None:
             for row in batch_rows:
@@ -133,9 +135,10 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
         output.mkdir(parents=True, exist_ok=True)
         bar.start()
         started = time.monotonic()
-        if spec.through_nodes:      # one at a time on this host, in this ROS domain
-            function = functools.partial(run_batch_through_nodes, directory=output / 'nodes')
-        run_tasks(todo, take, scheduler if client is None else client, size, function)
+        run_tasks(on_loop, take, scheduler if client is None else client, size, function)
+        # One at a time on this host, each in a ROS domain of its own (sweep_nodes).
+        run_tasks(on_nodes, take, 'serial', 1,
+                  functools.partial(run_batch_through_nodes, directory=output / 'nodes'))
         run_s = time.monotonic() - started
         bar.close()
     finally:

@@ -27,7 +27,7 @@ from pos_simulation.experiment import ExperimentConfig
 from pos_simulation.simulation import run_experiment
 
 __all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up', 'case_row', 'figure',
-           'settling_time_ms']
+           'metric_value', 'settling_time_ms']
 
 _PINNED = threading.Lock()
 _pinned = [False]
@@ -76,6 +76,15 @@ def figure(stats, of: str, axis: str) -> float:
     return float(max(values))
 
 
+def metric_value(data, of: str, axis: str, window: Tuple[float, float]) -> float:
+    """One metric (``sweep_spec.METRIC_KINDS``) of a run's data (:class:`~pos_analysis.
+    run_data.RunData`: from memory or read from a recording) over ``window`` [s]."""
+    if of == 'settling_time_ms':
+        return settling_time_ms(data, axis, window)
+    return figure(tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
+                                       data.sample_period_s, window), of, axis)
+
+
 def settling_time_ms(data, axis: str, window: Tuple[float, float]) -> float:
     """The longest settling time [ms] of the reference steps (:func:`pos_analysis.metrics.
     step_responses`: |e| within 3 % of the step for good) that start in ``window`` [s] on
@@ -116,12 +125,7 @@ def run_case(task: CaseTask) -> Dict[str, Any]:
         else:
             data = run.data
             for name, of, axis, window in task.metrics:
-                if of == 'settling_time_ms':
-                    row[name] = settling_time_ms(data, axis, window)
-                    continue
-                stats = tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,
-                                             data.sample_period_s, window)
-                row[name] = figure(stats, of, axis)
+                row[name] = metric_value(data, of, axis, window)
             if not np.isfinite(data.truth_rad).all():
                 row['status'] = 'diverged'
         row['events'] = ','.join(codes)

@@ -1,16 +1,17 @@
-"""A sweep's cases through the nodes (``through_nodes: true``): each case an experiment run by
-``run_experiment`` as a process, its row read from the recording (ROS-free here).
+"""A sweep's cases through the nodes (``through_nodes: true``, or ``{every: N}`` for cases 0,
+N, 2N, ...): each case an experiment run by ``run_experiment`` as a process, its row read
+from the recording (ROS-free here).
 
 The ROS-free loop gives the nodes' numbers bit for bit (``test/test_hostile.py``); a spec
-that says ``through_nodes: true`` checks that on its own cases, or runs what only the nodes
+that runs cases through the nodes checks that on its own cases, or runs what only the nodes
 do. Each case becomes an experiment file of its own in ``DIR/nodes/`` — the base file with
 the case's seed and length, and every parameter of the plant, controller and trajectory
 given in full (no params file of theirs read) — run one at a time on the host that runs the
-sweep, in the caller's ROS domain (``ROS_DOMAIN_ID``; discovery on this host, as every
-process the suite starts), and its metrics are computed from its recording
-(:func:`pos_analysis.summary.load_run`) as the ROS-free rows' are from memory. The sweep
-does not import the orchestrator: it runs its executable.
-"""
+sweep, each in a ROS domain of its own (:func:`case_domain`: never the caller's
+``ROS_DOMAIN_ID``; discovery on this host, as every process the suite starts), and its
+metrics are computed from its recording (:func:`pos_analysis.summary.load_run`) as the
+ROS-free rows' are from memory. The sweep does not import the orchestrator: it runs its
+executable."""
 
 import math
 import os
@@ -22,13 +23,24 @@ from typing import Any, Dict, List, Sequence
 
 import yaml
 
-from pos_analysis.metrics import tracking_error_stats
 from pos_analysis.report import recorded_events
+from pos_common.env import child_environment
 from pos_analysis.summary import load_run
-from pos_simulation.sweep_cases import CaseTask, case_row, figure
+from pos_simulation.sweep_cases import CaseTask, case_row, metric_value
 from pos_simulation.sweep_spec import ROLES
 
-__all__ = ['run_batch_through_nodes', 'experiment_document']
+__all__ = ['run_batch_through_nodes', 'experiment_document', 'case_domain', 'DOMAINS']
+
+DOMAINS = 102
+"""ROS 2's domain IDs on Linux, 0-101: the ports of higher ones reach into the ephemeral
+range (the ROS 2 docs' "The ROS_DOMAIN_ID")."""
+
+
+def case_domain(index: int, caller: int) -> int:
+    """The ROS domain of the case at ``index``: one of the 101 others than the ``caller``'s,
+    in turn, so that a case never meets the sweep's own graph, nor a node the case before it
+    left behind."""
+    return (caller + 1 + index % (DOMAINS - 1)) % DOMAINS
 
 
 def experiment_document(task: CaseTask, name: str, output_dir: Path) -> Dict[str, Any]:
@@ -50,6 +62,13 @@ def experiment_document(task: CaseTask, name: str, output_dir: Path) -> Dict[str
     return document
 
 
+def _caller_domain() -> int:
+    try:
+        return int(os.environ.get('ROS_DOMAIN_ID', '') or 0) % DOMAINS
+    except ValueError:
+        return 0
+
+
 def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]:
     begin = time.perf_counter()
     row = case_row(task)
@@ -60,8 +79,8 @@ def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]
     path = case_dir / f'{name}.yaml'
     path.write_text(yaml.safe_dump(experiment_document(task, name, case_dir / 'runs'),
                                    sort_keys=False))
-    environment = {**os.environ, 'ROS_AUTOMATIC_DISCOVERY_RANGE':
-                   os.environ.get('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')}
+    environment = child_environment(ROS_DOMAIN_ID=str(case_domain(task.index,
+                                                                  _caller_domain())))
     done = subprocess.run([executable, str(path), '--quiet', '--no-plots'], env=environment,
                           capture_output=True, text=True)
     lines = [line for line in done.stderr.splitlines() if line.startswith('run_experiment:')]
@@ -83,9 +102,7 @@ def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]
         else:
             data = load_run(bags[-1])
             for metric, of, axis, window in task.metrics:
-                row[metric] = figure(tracking_error_stats(
-                    data.steps, data.truth_rad, data.reference_rad, data.sample_period_s,
-                    window), of, axis)
+                row[metric] = metric_value(data, of, axis, window)
     row['wall_s'] = time.perf_counter() - begin
     if row['status'] != 'ok':
         row.update({metric: math.nan for metric, *_ in task.metrics})

@@ -25,7 +25,8 @@ A spec is YAML (``yaml.safe_load``)::
         rms_x_urad: {of: rms_error, axis: x, window_s: report}   # the file's report window
         settling_ms: {of: settling_time_ms, window_s: [0.0, 0.3]}  # steps starting in it
       batch_size: 8                     # optional: cases per Dask task
-      through_nodes: false              # true: each case through the nodes (sweep_nodes)
+      through_nodes: false              # true: each case through the nodes (sweep_nodes);
+                                        # {every: N}: cases 0, N, 2N, ... only
 
 A parameter is ``<role>.<name>`` (role ``plant``, ``controller`` or ``trajectory``, the name
 as in its params files), every value checked against the node's spec when the spec is read.
@@ -65,7 +66,8 @@ longest settling time of the reference steps starting in the window [ms]
 (:func:`pos_simulation.sweep_cases.settling_time_ms`)."""
 AXES = ('both', 'x', 'y')
 """``axis:`` of a metric; ``both``: the larger of the two axes' figures."""
-RESERVED_COLUMNS = ('case', 'key', 'experiment', 'seed', 'draw', 'status', 'error',
+RESERVED_COLUMNS = ('case', 'key', 'experiment', 'seed', 'draw', 'through_nodes', 'status',
+                    'error',
                     'stopped_at_s', 'events', 'active', 'model_switches', 'fallbacks',
                     'config', 'wall_s')
 """Columns every table has: a named axis or a metric may not take their names."""
@@ -103,6 +105,8 @@ class Case:
     columns: Dict[str, Any]
     windows: Tuple[Tuple[float, float], ...]
     """Each metric's window [s], resolved for this case."""
+    through_nodes: bool = False
+    """The case runs through the nodes (:mod:`pos_simulation.sweep_nodes`)."""
 
 
 @dataclass(frozen=True)
@@ -121,8 +125,14 @@ class SweepSpec:
     batch_size: Optional[int] = None
     column_types: Dict[str, str] = field(default_factory=dict)
     """The axes' columns: 'float', 'int', 'bool' or 'str' (lists are JSON text)."""
-    through_nodes: bool = False
-    """Run the cases through the nodes (:mod:`pos_simulation.sweep_nodes`)."""
+    nodes_every: int = 0
+    """Every this many cases one runs through the nodes (cases 0, N, 2N, ...): 1 all of
+    them, 0 none (:mod:`pos_simulation.sweep_nodes`)."""
+
+    @property
+    def through_nodes(self) -> bool:
+        """Every case runs through the nodes (no cluster needed)."""
+        return self.nodes_every == 1
 
     def configuration(self, case: Case) -> Dict[str, Any]:
         """Everything ``case`` runs with, as plain data (its key is a hash of this)."""
@@ -135,7 +145,7 @@ class SweepSpec:
                                'duration_s': template.duration_s,
                                'sample_period_s': template.sample_period_s,
                                'switchable': template.switchable,
-                               **({'through_nodes': True} if self.through_nodes else {})},
+                               **({'through_nodes': True} if case.through_nodes else {})},
                 **nodes, **({'model_file_sha256': files} if files else {}),
                 'metrics': [{'name': m.name, 'of': m.of, 'axis': m.axis, 'window_s': list(w)}
                             for m, w in zip(self.metrics, case.windows, strict=True)]}
@@ -490,9 +500,7 @@ def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
                          else 'label'))
             column_types[name] = _kind([_column(d[name]) for d in draws])
     metrics = _metrics(section.get('metrics'), f'{where}: metrics')
-    through_nodes = section.get('through_nodes', False)
-    if not isinstance(through_nodes, bool):
-        _fail(f'{where}: through_nodes', f'{shown(through_nodes)}: expected true or false')
+    nodes_every = _nodes_every(section.get('through_nodes', False), f'{where}: through_nodes')
     batch = section.get('batch_size')
     if batch is not None and (isinstance(batch, bool) or not isinstance(batch, int)
                               or not 1 <= batch <= 10000):
@@ -518,7 +526,21 @@ def load_spec(path, root: Optional[Path] = None) -> SweepSpec:
                 windows = tuple(_window(m, template, values, f'{where}: metrics.{m.name}')
                                 for m in metrics)
                 for seed in seeds:
-                    cases.append(Case(len(cases), experiment, overrides, seed,
-                                      {**columns, 'seed': seed}, windows))
+                    index = len(cases)
+                    nodes = nodes_every > 0 and index % nodes_every == 0
+                    cases.append(Case(index, experiment, overrides, seed,
+                                      {**columns, 'seed': seed, 'through_nodes': nodes},
+                                      windows, nodes))
     return SweepSpec(name, path, text, templates, metrics, tuple(axes), tuple(cases), batch,
-                     column_types, through_nodes)
+                     column_types, nodes_every)
+
+
+def _nodes_every(given: Any, where: str) -> int:
+    """``through_nodes``: true (1, every case), false (0) or {every: N} (N >= 1)."""
+    if isinstance(given, bool):
+        return int(given)
+    every = given.get('every') if isinstance(given, dict) and set(given) == {'every'} else None
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        _fail(where, f'{shown(given)}: expected true, false or {{every: N}} with N an integer '
+              '>= 1 (cases 0, N, 2N, ... through the nodes)')
+    return every

@@ -37,7 +37,7 @@ def table_schema(spec: SweepSpec) -> pa.Schema:
                if name != 'experiment']
     if any('draw' in case.columns for case in spec.cases[:1]):
         fields.append(('draw', pa.int64()))
-    fields.append(('seed', pa.int64()))
+    fields += [('seed', pa.int64()), ('through_nodes', pa.bool_())]
     fields += [(metric.name, pa.float64()) for metric in spec.metrics]
     fields += [('status', pa.string()), ('error', pa.string()), ('stopped_at_s', pa.float64()),
                ('events', pa.string()), ('active', pa.string()),
