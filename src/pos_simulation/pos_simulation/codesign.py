@@ -126,11 +126,6 @@ def spec_text(study: str, stage: str, designs: List[Dict], seeds: int) -> str:
             'edit the code.\n' + yaml.safe_dump(spec, sort_keys=False))
 
 
-def _worst(values: List[float]) -> float:
-    """The worst over seeds: the largest, inf if any is (a step never settled)."""
-    return max(values)
-
-
 def run_codesign(designs: List[Dict], output, scheduler='local', seeds: int = 3,
                  progress: bool = True) -> Dict:
     """The sweeps (study x stage) on one cluster. ``cells``: {(study, design, stage,
@@ -171,7 +166,7 @@ def run_codesign(designs: List[Dict], output, scheduler='local', seeds: int = 3,
                     ok = [r[metric] for r in rows if r['status'] == 'ok']
                     stops = [r['stopped_at_s'] for r in rows if r['status'] == 'stopped_safely']
                     cells[(study, design, stage, damping)] = (
-                        _worst(ok) if len(ok) == len(rows) else math.nan,
+                        max(ok) if len(ok) == len(rows) else math.nan,   # inf: unsettled
                         sorted({r['status'] for r in rows} - {'ok'}),
                         min(stops) if stops else math.nan)
     finally:
@@ -255,6 +250,10 @@ def main(argv=None) -> int:
                               progress=not args.quiet)
     except ConfigError as error:
         print(f'codesign: {error}', file=sys.stderr)
+        return 2
+    except (OSError, RuntimeError) as error:      # no cluster, or workers of other kinds
+        print(f'codesign: --scheduler {args.scheduler}: {" ".join(str(error).split())}',
+              file=sys.stderr)
         return 2
     for (study, name, stage, damping), cell in result['cells'].items():
         print(f'codesign_{study}_{name}_{stage}_{damping}={_cell(cell)}')
