@@ -88,11 +88,9 @@ def _without_clock(role: str, spec) -> Dict[str, object]:
         return {'plant.publish_clock': False}
     if role != 'recorder':
         return {}
-    from pos_common.param_spec import params_file_values
     from pos_common.topics import CLOCK
     from pos_recording.recorder_parameters import PARAMETERS as RECORDER_PARAMETERS
-    values = params_file_values(list(spec.params_files), spec.fully_qualified_name,
-                                RECORDER_PARAMETERS, spec.parameters)
+    values = spec.values(RECORDER_PARAMETERS)
     excluded = values['exclude_regex']
     return {'topics': [t for t in values['topics'] if t != CLOCK] or [''],
             'exclude_regex': f'^{CLOCK}$' + (f'|(?:{excluded})' if excluded else '')}

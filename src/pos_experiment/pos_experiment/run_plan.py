@@ -80,9 +80,9 @@ def realtime_config(config: ExperimentConfig) -> ExperimentConfig:
     nodes = dict(config.nodes)
     plant, controller = nodes.pop('plant'), nodes.pop('controller')
     try:
-        values = {**prefixed_values(PLANT_PREFIX, _node_values(plant, PLANT_PARAMETERS)),
+        values = {**prefixed_values(PLANT_PREFIX, plant.values(PLANT_PARAMETERS)),
                   **prefixed_values(CONTROLLER_PREFIX,
-                                    _node_values(controller, CONTROLLER_PARAMETERS))}
+                                    controller.values(CONTROLLER_PARAMETERS))}
     except ConfigError as error:
         raise ExperimentConfigError(f'{config.source_path}: {error}') from None
     loop = nodes.pop(LOOP_ROLE, None) or NodeSpec(LOOP_ROLE, 'pos_realtime', 'loop_node', (),
@@ -144,15 +144,13 @@ def remote_stage_plan(config: ExperimentConfig) -> Optional[RemoteStagePlan]:
     ExperimentConfigError
         A remote stage at pace max, or a stage option it refuses.
     """
-    from pos_common.param_spec import params_file_values
     from pos_realtime.parameters import (PARAMETERS as LOOP_PARAMETERS, PLANT_PREFIX,
                                          section_values, stage_options)
     loop = config.nodes.get(LOOP_ROLE)
     if loop is None:
         return None
     try:
-        values = params_file_values(list(loop.params_files), loop.fully_qualified_name,
-                                    LOOP_PARAMETERS, loop.parameters)
+        values = loop.values(LOOP_PARAMETERS)
         if values['stage'] != 'remote':
             return None
         options = stage_options(values, config.sample_period_s)
@@ -176,7 +174,7 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
         if node is None or node.external or node.package != package:
             continue
         try:
-            values = _node_values(node, specs)
+            values = node.values(specs)
         except ConfigError:
             continue      # the node refuses its own parameters, with its one line (exit 2)
         for name, value in values.items():
@@ -185,9 +183,3 @@ def model_files(config: ExperimentConfig) -> Dict[str, Path]:
     return found
 
 
-def _node_values(node: NodeSpec, specs) -> Dict[str, object]:
-    """The values ``node`` will read: its params files, then its overrides (ConfigError as
-    the node would refuse them)."""
-    from pos_common.param_spec import params_file_values
-    return params_file_values(list(node.params_files), node.fully_qualified_name, specs,
-                              node.parameters)

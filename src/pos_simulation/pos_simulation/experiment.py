@@ -66,7 +66,7 @@ from typing import Any, Dict, Optional, Tuple
 import yaml
 
 from pos_analysis.settings import metric_settings
-from pos_common.param_spec import real_number, shown
+from pos_common.param_spec import params_file_values, real_number, shown
 from pos_common.topic_names import normalize_namespace
 from pos_simulation.errors import ExperimentConfigError
 
@@ -126,6 +126,13 @@ class NodeSpec:
     @property
     def fully_qualified_name(self) -> str:
         return self.namespace + '/' + self.name
+
+    def values(self, specs, extra: Optional[Dict[str, Any]] = None) -> Dict[str, Any]:
+        """Every parameter of ``specs`` (a ``SpecTable``) as this node will read it: its
+        params files in order, then its overrides, then ``extra``; ConfigError (one line)
+        where the node would refuse a value."""
+        return params_file_values(list(self.params_files), self.fully_qualified_name, specs,
+                                  {**self.parameters, **(extra or {})})
 
 
 @dataclass(frozen=True)

@@ -26,7 +26,6 @@ import numpy as np
 from pos_common.errors import ConfigError
 
 from pos_analysis.summary import RunData
-from pos_common.param_spec import params_file_values
 from pos_controller.laws import make_control_law
 from pos_controller.open_loop import OpenLoop
 from pos_controller.pid import IndependentPid
@@ -142,10 +141,7 @@ def run_experiment(config, duration_s: Optional[float] = None, compiled: bool = 
         if role not in config.nodes:
             raise ConfigError(f'experiment {config.name!r}: needs a {role!r} node to run '
                               'without ROS')
-        node = config.nodes[role]
-        # The orchestrator names each node after its role unless the file names it.
-        return params_file_values(list(node.params_files), node.fully_qualified_name, specs,
-                                  {**node.parameters, **(extra or {})})
+        return config.nodes[role].values(specs, extra)
 
     ts = config.sample_period_s
     plant = plant_config(values('plant', PLANT_PARAMETERS), ts, config.seed)
