@@ -14,7 +14,7 @@ the session then runs the property tests only.
 
 import os
 
-from domains import session_domain_id
+from pos_common.domains import session_domain_id
 
 CLAIMED_DOMAIN = 'POS_TEST_CLAIMED_DOMAIN_ID'
 """The id this session claimed (not one the user gave), for the sessions it starts."""

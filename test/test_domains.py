@@ -1,14 +1,13 @@
-"""The test session's ROS_DOMAIN_ID: two sessions side by side never share one (ROS-free)."""
+"""A ROS_DOMAIN_ID of one's own (pos_common.domains): two test sessions, or a session and a
+sweep, side by side never share one (ROS-free)."""
 
-import os
 import subprocess
 import sys
 
 import pytest
 
-from domains import TEST_DOMAIN_IDS, claim_domain_id, session_domain_id
+from pos_common.domains import DOMAIN_IDS, claim_domain_id, session_domain_id
 
-HERE = os.path.dirname(os.path.abspath(__file__))
 
 
 def test_if_two_sessions_claim_an_id_then_they_get_different_ones_until_one_releases(
@@ -31,10 +30,10 @@ def test_if_two_sessions_claim_an_id_then_they_get_different_ones_until_one_rele
 def test_if_another_process_holds_an_id_then_this_session_takes_another(tmp_path):
     """Across processes (two pytest sessions): the other's claim is respected while it
     runs, and its id is free again once it has exited."""
-    script = ('import sys; sys.path.insert(0, sys.argv[1]); from domains import '
-              'claim_domain_id; from pathlib import Path; domain, lock = claim_domain_id('
-              'Path(sys.argv[2]), ids=[7, 8]); print(domain, flush=True); sys.stdin.read()')
-    other = subprocess.Popen([sys.executable, '-c', script, HERE, str(tmp_path)],
+    script = ('import sys; from pos_common.domains import claim_domain_id; '
+              'from pathlib import Path; domain, lock = claim_domain_id('
+              'Path(sys.argv[1]), ids=[7, 8]); print(domain, flush=True); sys.stdin.read()')
+    other = subprocess.Popen([sys.executable, '-c', script, str(tmp_path)],
                              stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
     try:
         held = int(other.stdout.readline())
@@ -54,7 +53,7 @@ def test_if_no_id_is_given_then_the_session_claims_one_and_a_given_one_is_kept(t
     environ = {}
     lock = session_domain_id(environ, tmp_path)
     domain = int(environ['ROS_DOMAIN_ID'])
-    assert domain in TEST_DOMAIN_IDS
+    assert domain in DOMAIN_IDS
     with pytest.raises(RuntimeError):
         claim_domain_id(tmp_path, ids=[domain])
     lock.close()

@@ -305,7 +305,7 @@ def test_if_every_third_case_goes_through_the_nodes_then_those_are_marked_and_ke
     subset = load_spec(write_spec(tmp_path, SPEC.replace(
         'duration_s: 0.6', 'duration_s: 0.6\n  through_nodes: {every: 3}'), 'subset.yaml'))
     marked = [case.index for case in subset.cases if case.through_nodes]
-    assert marked == list(range(0, 16, 3)) and not subset.through_nodes
+    assert marked == list(range(0, 16, 3)) and not subset.all_through_nodes
     assert all(case.columns['through_nodes'] == case.through_nodes for case in subset.cases)
     machine = {'cpu': 'test'}
     keys = [task.key for task in sweep_tool.case_tasks(plain, machine)]
@@ -314,23 +314,34 @@ def test_if_every_third_case_goes_through_the_nodes_then_those_are_marked_and_ke
         index not in marked for index in range(16)]
 
 
-def test_each_case_through_the_nodes_gets_a_ros_domain_of_its_own(tmp_path, monkeypatch):
-    """Every case a domain in 0-101 other than the caller's; 101 cases in a row all
-    different; the run_experiment process is started in it."""
-    from pos_simulation.sweep_nodes import DOMAINS, case_domain, run_batch_through_nodes
-    for caller in (0, 7, DOMAINS - 1):
-        domains = [case_domain(index, caller) for index in range(3 * (DOMAINS - 1))]
-        assert caller not in domains and set(domains) == set(range(DOMAINS)) - {caller}
-        assert len(set(domains[:DOMAINS - 1])) == DOMAINS - 1
+def test_each_case_through_the_nodes_runs_in_a_ros_domain_claimed_for_it(tmp_path):
+    """Each run_experiment process is started in a domain of DOMAIN_IDS that is held for it
+    while it runs (another claim of it is refused) and is not this session's own."""
+    import os
+    import sys
+    from pos_common.domains import DOMAIN_IDS
+    from pos_simulation.sweep_nodes import run_batch_through_nodes
     fake = tmp_path / 'run_experiment'
-    fake.write_text('#!/bin/sh\necho "$ROS_DOMAIN_ID $ROS_AUTOMATIC_DISCOVERY_RANGE" >> '
-                    f'{tmp_path}/domains.txt\nexit 3\n')
+    fake.write_text(f"""#!{sys.executable}
+import os
+from pos_common.domains import claim_domain_id
+domain = int(os.environ['ROS_DOMAIN_ID'])
+try:
+    claim_domain_id(ids=[domain])
+    held = 'free'
+except RuntimeError:
+    held = 'held'
+with open({str(tmp_path / 'domains.txt')!r}, 'a') as out:
+    out.write(f'{{domain}} {{held}}\\n')
+raise SystemExit(3)
+""")
     fake.chmod(0o755)
-    monkeypatch.setenv('ROS_DOMAIN_ID', '42')
     spec = load_spec(write_spec(tmp_path, SPEC))
     tasks = sweep_tool.case_tasks(spec, {'cpu': 'test'})[:3]
     rows = run_batch_through_nodes(tasks, tmp_path / 'nodes', str(fake))
     assert [row['status'] for row in rows] == ['failed'] * 3
     assert rows[0]['error'] == 'run_experiment exited 3 and left no recording'
-    assert (tmp_path / 'domains.txt').read_text().split('\n')[:3] == [
-        f'{case_domain(index, 42)} LOCALHOST' for index in range(3)]
+    seen = [line.split() for line in (tmp_path / 'domains.txt').read_text().splitlines()]
+    assert len(seen) == 3 and all(held == 'held' for _, held in seen)
+    assert all(int(domain) in DOMAIN_IDS and domain != os.environ['ROS_DOMAIN_ID']
+               for domain, _ in seen)

@@ -1,10 +1,10 @@
-"""A ROS_DOMAIN_ID of the test session's own (no ROS import: conftest claims it before rclpy
-is loaded).
+"""A ROS_DOMAIN_ID of one's own on this host: a test session's, a sweep case's through the
+nodes (ROS-free: the tests' conftest claims one before rclpy is loaded).
 
-Two test sessions side by side must never share a DDS domain: their nodes, start signals
-and strangers would cross-talk. Each session claims an id by holding an exclusive
-``flock`` on a lock file per id in the temporary directory, for as long as it runs; the
-kernel drops the lock with the process, so a session that crashed frees its id.
+Two test sessions side by side, or a sweep beside them, must never share a DDS domain: their
+nodes, start signals and strangers would cross-talk. Each claims an id by holding an
+exclusive ``flock`` on a lock file per id in the temporary directory, for as long as it
+runs; the kernel drops the lock with the process, so one that crashed frees its id.
 """
 
 import fcntl
@@ -13,17 +13,19 @@ import tempfile
 from pathlib import Path
 from typing import IO, MutableMapping, Optional, Sequence, Tuple
 
-__all__ = ['TEST_DOMAIN_IDS', 'claim_domain_id', 'session_domain_id']
+__all__ = ['DOMAIN_IDS', 'claim_domain_id', 'session_domain_id']
 
-TEST_DOMAIN_IDS = range(20, 100)
-"""The ids test sessions claim from (DDS allows 0-101 on Linux, 0-232 with fewer nodes)."""
+DOMAIN_IDS = range(20, 100)
+"""The ids claimed from (DDS allows 0-101 on Linux, 0-232 with fewer nodes; below 20 are left
+to the user's own graphs)."""
 
 
 def claim_domain_id(directory: Optional[Path] = None,
-                    ids: Sequence[int] = TEST_DOMAIN_IDS) -> Tuple[int, IO]:
-    """The first id of ``ids`` (from a place that depends on the PID, so sessions rarely
+                    ids: Sequence[int] = DOMAIN_IDS) -> Tuple[int, IO]:
+    """The first id of ``ids`` (from a place that depends on the PID, so processes rarely
     try the same one first) whose lock file no one holds, and the open lock file: the
-    claim lasts until it is closed or the process ends.
+    claim lasts until it is closed or the process ends. A process holds each id once: a
+    second claim here takes the next free one.
 
     Raises
     ------
@@ -34,15 +36,15 @@ def claim_domain_id(directory: Optional[Path] = None,
     first = os.getpid() % len(ids)
     for offset in range(len(ids)):
         domain = ids[(first + offset) % len(ids)]
-        handle = open(directory / f'pos-test-ros-domain-{domain}.lock', 'a')
+        handle = open(directory / f'pos-ros-domain-{domain}.lock', 'a')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:               # held by another session (or another claim here)
             handle.close()
             continue
         return domain, handle
-    raise RuntimeError(f'every ROS_DOMAIN_ID in [{ids[0]}, {ids[-1]}] is held by another test '
-                       f'session (lock files in {directory}); set ROS_DOMAIN_ID to choose one')
+    raise RuntimeError(f'every ROS_DOMAIN_ID in [{ids[0]}, {ids[-1]}] is held by another '
+                       f'process (lock files in {directory}); set ROS_DOMAIN_ID to choose one')
 
 
 def session_domain_id(environ: MutableMapping[str, str],

@@ -57,9 +57,13 @@ class SweepOutcome:
     figures: List[Path]
 
 
-def case_tasks(spec: SweepSpec, machine: Dict[str, str]) -> List[CaseTask]:
-    """Every case of ``spec`` as a task, keyed for ``machine``."""
-    return [CaseTask(case.index, case_key(spec.configuration(case), machine),
+def case_tasks(spec: SweepSpec, machine: Dict[str, str],
+               nodes_machine: Optional[Dict[str, str]] = None) -> List[CaseTask]:
+    """Every case of ``spec`` as a task, keyed for ``machine``, the cases through the nodes
+    for ``nodes_machine`` (they run where the sweep runs; default ``machine``)."""
+    return [CaseTask(case.index, case_key(spec.configuration(case),
+                                          nodes_machine or machine if case.through_nodes
+                                          else machine),
                      spec.templates[case.experiment], case.overrides, case.seed,
                      tuple((m.name, m.of, m.axis, window)
                            for m, window in zip(spec.metrics, case.windows, strict=True)))
@@ -92,7 +96,7 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
     """
     output = Path(output)
     begin = time.monotonic()
-    if spec.through_nodes:          # every case through the nodes: no cluster to start
+    if spec.all_through_nodes:      # no cluster to start
         scheduler = 'serial'
     client, cluster = None, None
     try:
@@ -106,8 +110,9 @@ def run_sweep(spec: SweepSpec, output, scheduler: Any = 'local',
             client = Client(scheduler)
         elif not isinstance(scheduler, str):
             client = scheduler
-        machine = _worker_machine(client) if client is not None else machine_fingerprint()
-        tasks = case_tasks(spec, machine)
+        here = machine_fingerprint()
+        machine = _worker_machine(client) if client is not None else here
+        tasks = case_tasks(spec, machine, here)
         rows = finished_rows(output)
         todo = [task for task in tasks if task.key not in rows or rows[task.key]['status'] == LOST]
         cases = {case.index: case for case in spec.cases}

@@ -7,14 +7,13 @@ that runs cases through the nodes checks that on its own cases, or runs what onl
 do. Each case becomes an experiment file of its own in ``DIR/nodes/`` — the base file with
 the case's seed and length, and every parameter of the plant, controller and trajectory
 given in full (no params file of theirs read) — run one at a time on the host that runs the
-sweep, each in a ROS domain of its own (:func:`case_domain`: never the caller's
-``ROS_DOMAIN_ID``; discovery on this host, as every process the suite starts), and its
+sweep, each in a ROS domain of its own (claimed with :mod:`pos_common.domains`, as the test
+sessions claim theirs; discovery on this host, as every process the suite starts), and its
 metrics are computed from its recording (:func:`pos_analysis.summary.load_run`) as the
 ROS-free rows' are from memory. The sweep does not import the orchestrator: it runs its
 executable."""
 
 import math
-import os
 import shutil
 import subprocess
 import time
@@ -24,23 +23,13 @@ from typing import Any, Dict, List, Sequence
 import yaml
 
 from pos_analysis.report import recorded_events
+from pos_common.domains import claim_domain_id
 from pos_common.env import child_environment
 from pos_analysis.summary import load_run
 from pos_simulation.sweep_cases import CaseTask, case_row, metric_value
 from pos_simulation.sweep_spec import ROLES
 
-__all__ = ['run_batch_through_nodes', 'experiment_document', 'case_domain', 'DOMAINS']
-
-DOMAINS = 102
-"""ROS 2's domain IDs on Linux, 0-101: the ports of higher ones reach into the ephemeral
-range (the ROS 2 docs' "The ROS_DOMAIN_ID")."""
-
-
-def case_domain(index: int, caller: int) -> int:
-    """The ROS domain of the case at ``index``: one of the 101 others than the ``caller``'s,
-    in turn, so that a case never meets the sweep's own graph, nor a node the case before it
-    left behind."""
-    return (caller + 1 + index % (DOMAINS - 1)) % DOMAINS
+__all__ = ['run_batch_through_nodes', 'experiment_document']
 
 
 def experiment_document(task: CaseTask, name: str, output_dir: Path) -> Dict[str, Any]:
@@ -62,13 +51,6 @@ def experiment_document(task: CaseTask, name: str, output_dir: Path) -> Dict[str
     return document
 
 
-def _caller_domain() -> int:
-    try:
-        return int(os.environ.get('ROS_DOMAIN_ID', '') or 0) % DOMAINS
-    except ValueError:
-        return 0
-
-
 def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]:
     begin = time.perf_counter()
     row = case_row(task)
@@ -79,10 +61,15 @@ def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]
     path = case_dir / f'{name}.yaml'
     path.write_text(yaml.safe_dump(experiment_document(task, name, case_dir / 'runs'),
                                    sort_keys=False))
-    environment = child_environment(ROS_DOMAIN_ID=str(case_domain(task.index,
-                                                                  _caller_domain())))
-    done = subprocess.run([executable, str(path), '--quiet', '--no-plots'], env=environment,
-                          capture_output=True, text=True)
+    # A domain of the case's own, held while it runs: never the sweep's, a test session's
+    # or another sweep's (pos_common.domains), nor one a node of the case before is still in.
+    domain, claim = claim_domain_id()
+    try:
+        done = subprocess.run([executable, str(path), '--quiet', '--no-plots'],
+                              env=child_environment(ROS_DOMAIN_ID=str(domain)),
+                              capture_output=True, text=True)
+    finally:
+        claim.close()
     lines = [line for line in done.stderr.splitlines() if line.startswith('run_experiment:')]
     bags = sorted(path.parent for path in (case_dir / 'runs').rglob('metadata.yaml'))
     if not bags:

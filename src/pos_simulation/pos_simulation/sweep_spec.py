@@ -34,12 +34,10 @@ Each case carries its full configuration (every parameter of the three nodes), s
 needs only the suite installed, and its key (:func:`case_key`) hashes what it runs.
 """
 
-import functools
 import hashlib
 import itertools
 import json
 import math
-import os
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
@@ -48,10 +46,11 @@ import numpy as np
 import yaml
 
 from pos_common.errors import ConfigError
-from pos_common.param_spec import check_value, params_file_values, real_number, shown
+from pos_common.param_spec import check_value, real_number, shown
 from pos_controller.parameters import PARAMETERS as LAW_PARAMETERS
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_simulation.experiment import ExperimentConfig, find_experiment, load_experiment
+from pos_stage_model.model_file import sha256_of
 from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS
 
 __all__ = ['SweepSpecError', 'Metric', 'Case', 'SweepSpec', 'load_spec', 'case_key',
@@ -130,9 +129,9 @@ class SweepSpec:
     them, 0 none (:mod:`pos_simulation.sweep_nodes`)."""
 
     @property
-    def through_nodes(self) -> bool:
+    def all_through_nodes(self) -> bool:
         """Every case runs through the nodes (no cluster needed)."""
-        return self.nodes_every == 1
+        return all(case.through_nodes for case in self.cases)
 
     def configuration(self, case: Case) -> Dict[str, Any]:
         """Everything ``case`` runs with, as plain data (its key is a hash of this)."""
@@ -140,31 +139,23 @@ class SweepSpec:
         nodes = {role: {**template.nodes[role].parameters, **case.overrides.get(role, {})}
                  for role in ROLES}
         files = {f'{role}.{name}': _file_digest(value) for role, values in nodes.items()
-                 for name, value in values.items() if name.endswith('model_file') and value}
+                 for name, value in values.items() if name.endswith('_file') and value}
         return {'experiment': {'base': case.experiment, 'seed': case.seed,
                                'duration_s': template.duration_s,
                                'sample_period_s': template.sample_period_s,
                                'switchable': template.switchable,
                                **({'through_nodes': True} if case.through_nodes else {})},
-                **nodes, **({'model_file_sha256': files} if files else {}),
+                **nodes, **({'file_sha256': files} if files else {}),
                 'metrics': [{'name': m.name, 'of': m.of, 'axis': m.axis, 'window_s': list(w)}
                             for m, w in zip(self.metrics, case.windows, strict=True)]}
 
 
 def _file_digest(path: str) -> str:
-    """SHA-256 of a model file's content (``'unreadable'`` if it cannot be read; the case
-    then fails as the node would): a case's key changes with the file, not only its name."""
+    """SHA-256 of a file a case reads (``'unreadable'`` if it cannot be read; the case then
+    fails as the node would): a case's key changes with the file's content, not only its
+    name."""
     try:
-        stat = os.stat(path)
-    except OSError:
-        return 'unreadable'
-    return _digest(path, stat.st_mtime_ns, stat.st_size)
-
-
-@functools.lru_cache(maxsize=256)
-def _digest(path: str, mtime_ns: int, size: int) -> str:
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return sha256_of([path])
     except OSError:
         return 'unreadable'
 
@@ -346,8 +337,7 @@ def _template(path: Path, duration: Optional[float], where: str) -> ExperimentCo
         nodes = dict(config.nodes)
         for role, table in ROLES.items():
             node = nodes[role]
-            values = params_file_values(list(node.params_files), node.fully_qualified_name,
-                                        table, node.parameters)
+            values = node.values(table)
             nodes[role] = replace(node, params_files=(), parameters=values)
     except ConfigError as error:
         _fail(where, str(error))
