@@ -17,7 +17,7 @@ from harness import ROOT
 from pos_design.codesign import GRID_FRACTIONS, INDEX, codesign_designs, write_designs
 from pos_design.surrogate import shipped_surrogate
 from pos_design.geometry import TABLE2
-from pos_design.optimise import EQ23_BOUNDS, VARIABLES, DesignModel
+from pos_design.optimise import EQ23_BOUNDS, VARIABLES, DesignModel, optimise_pso
 from pos_simulation import codesign
 from pos_simulation.sweep import case_tasks
 from pos_simulation.sweep_cases import settling_time_ms
@@ -82,8 +82,10 @@ sweep:
 
 @pytest.fixture(scope='module')
 def designs():
+    """The study's designs from the shipped surrogates and the optimum as make design finds
+    it (the best of PSO seeds 0-2)."""
     model = DesignModel(shipped_surrogate('RA'), shipped_surrogate('FH'))
-    optimum = np.array([0.5e-3, 7.16, 1.0e-3, 1.634e-3])
+    optimum = max((optimise_pso(model, seed=s) for s in range(3)), key=lambda r: r.value).x
     return model, optimum, codesign_designs(model, [TABLE2[v] for v in VARIABLES], optimum)
 
 
@@ -133,13 +135,19 @@ def test_the_designs_model_files_hold_the_figures_of_their_index(designs, tmp_pa
     write_designs(found, tmp_path)
     entries = check_index(tmp_path)
     assert [e['name'] for e in entries] == [d.name for d in found]
-    for entry, design in zip(entries, found, strict=True):
-        assert entry['tilt_range_mrad'] == pytest.approx(design.result.tilt_rad * 1e3)
 
 
-def test_the_shipped_index_matches_its_model_files():
+def test_the_shipped_index_is_what_make_design_writes_now_and_matches_its_files(designs):
+    """config/design/ is current: its index holds the designs the code picks today, with
+    their figures, and every model file the figures of its entry."""
+    _, _, found = designs
     entries = check_index(SHIPPED)
-    assert {'table2', 'optimum', 'stiffest', 'widest'} <= {e['name'] for e in entries}
+    assert [e['name'] for e in entries] == [d.name for d in found]
+    for entry, design in zip(entries, found, strict=True):
+        # 1e-4: PSO runs on the surrogate, whose sums BLAS orders by CPU (a last bit may move it).
+        assert [entry[v] for v in VARIABLES] == pytest.approx(list(design.x), rel=1e-4)
+        for name, value in design.figures().items():
+            assert entry[name] == pytest.approx(value, rel=1e-4), (design.name, name)
 
 
 def small_index(tmp_path, names=('table2', 'optimum')):
@@ -173,8 +181,8 @@ def test_the_study_runs_each_design_through_sweep_and_the_loaded_stage_settles_s
         for damping in dampings:
             unloaded, loaded = (result['cells'][('step', d['name'], stage, damping)]
                                 for stage in stages)
-            assert unloaded[1] == [] and loaded[1] == []
-            assert 0 < unloaded[0] < loaded[0] < 300
+            assert len(unloaded.ok) == len(loaded.ok) == 1, (unloaded, loaded)
+            assert 0 < unloaded.ok[0] < loaded.ok[0] < 300
     table = codesign.table_markdown(designs, result, 'test')
     rows = [line for line in table.splitlines() if line.startswith('| table2 |')
             or line.startswith('| optimum |')]
@@ -201,5 +209,15 @@ def test_if_the_designs_or_the_seeds_are_bad_then_one_line_and_exit_2(tmp_path, 
     (tmp_path / 'bad.yaml').write_text('designs: [{name: x}]\n')
     assert codesign.main(['--designs', str(tmp_path / 'bad.yaml'), '--quiet',
                           '--output', str(tmp_path / 'out')]) == 2
-    assert "has no 'role'" in capsys.readouterr().err
+    assert "design 1 ('x') has no 'role'" in capsys.readouterr().err
     assert page.read_text() == 'no markers\n'
+
+
+def test_a_cell_shows_the_worst_seed_and_how_many_stopped():
+    Cell = codesign.Cell
+    assert Cell(3, (1.0, 4.25, 2.0), (), ()).text() == '4.25'
+    assert Cell(3, (1.0, math.inf, 2.0), (), ()).text() == 'not settled'
+    assert Cell(2, (math.nan, 1.0), (), ()).text() == 'no step'
+    assert Cell(3, (), (0.0002, 0.0001, 0.03), ()).text() == 'safe stop at 0.1 ms'
+    assert Cell(3, (2.5, 1234.5), (0.0305,), ()).text() == '1234 (1/3 safe stop at 30 ms)'
+    assert Cell(2, (1.0,), (), ('diverged',)).text() == 'diverged'

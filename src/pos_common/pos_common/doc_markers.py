@@ -4,7 +4,7 @@ design``): a table a tool produces is written into its page by the tool, so it c
 import os
 from pathlib import Path
 
-__all__ = ['replace_between_markers', 'replace_marked_block']
+__all__ = ['replace_between_markers', 'replace_marked_block', 'check_marked_page']
 
 
 def replace_between_markers(text: str, content: str, begin: str, end: str,
@@ -40,3 +40,10 @@ def replace_marked_block(path, content: str, begin: str, end: str) -> None:
     tmp = path.with_name(path.name + '.tmp')
     tmp.write_text(text, encoding='utf-8')
     os.replace(tmp, path)
+
+
+def check_marked_page(path, begin: str, end: str) -> None:
+    """Raise what :func:`replace_marked_block` would (OSError, or ValueError naming the page
+    and the marker), before the work that makes the section is done."""
+    path = Path(path)
+    replace_between_markers(path.read_text(encoding='utf-8'), '', begin, end, where=str(path))

@@ -29,6 +29,7 @@ from .optimise import EQ23_BOUNDS, FREQUENCY_BOUND_HZ, VARIABLES, DesignModel, o
 from .parts import compliance_of
 from .stage import DEFAULT_LAYOUT, STACK, analyse_stage
 from .surrogate import PartSurrogate, full_scale_error
+from pos_common.doc_markers import check_marked_page
 from pos_stage_model.model_file import ModelPath, StageModelFile
 
 __all__ = ['PAPER', 'sklearn_check', 'shipped_fea', 'direct_fea', 'fea_comparison',
@@ -257,6 +258,14 @@ def main(argv=None):
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     from . import design_report
+    if args.docs:       # a page without its markers is refused before minutes of work
+        markers = ((design_report.BEGIN_PARTS, design_report.END_PARTS)
+                   if args.part_sensitivity else (design_report.BEGIN, design_report.END))
+        try:
+            check_marked_page(args.docs, *markers)
+        except (OSError, ValueError) as exc:
+            print(f'design: --docs {args.docs}: {exc}', file=sys.stderr)
+            return 2
     if args.part_sensitivity:
         sens = part_sensitivity()
         for name, e in sens.items():

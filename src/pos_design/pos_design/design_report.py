@@ -317,7 +317,7 @@ def markdown(r, figures_dir=None):
         'symmetric model has none of). Written by `make design` to `config/design/`:\n')
     add('| file | K xx (µrad/V) | fn xx (Hz) | ζ |')
     add('|---|---|---|---|')
-    for design in r['designs'][:2]:      # Table 2's and the optimum; the rest below
+    for design in (d for d in r['designs'] if d.name in ('table2', 'optimum')):
         for loaded in (False, True):
             p = tilt_model_file(design.result, design.x, loaded).paths['xx']
             add(f'| config/design/{design.file_name(loaded)} | {p.dc_gain_urad_per_v:.4g} | '

@@ -24,12 +24,13 @@ import os
 import sys
 import textwrap
 import time
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 import yaml
 
-from pos_common.doc_markers import replace_marked_block
+from pos_common.doc_markers import check_marked_page, replace_marked_block
 from pos_common.errors import ConfigError
 from pos_simulation.experiment import find_experiment, load_experiment
 from pos_simulation.sweep import run_sweep
@@ -76,23 +77,32 @@ class CodesignError(ConfigError):
 def load_designs(path) -> List[Dict]:
     """The designs of ``designs.yaml``, each with its model files as paths beside it."""
     path = Path(path)
+    where = f'--designs {path}'
     try:
-        designs = yaml.safe_load(path.read_text())['designs']
-        if not isinstance(designs, list) or not designs:
-            raise TypeError('no list of designs')
-        for design in designs:
-            missing = [name for name in _FIELDS if name not in design]
-            if missing:
-                raise KeyError(f'design {design.get("name", "?")!r} has no {missing[0]!r}')
-            for key in ('unloaded_model', 'loaded_model'):
-                design[key] = str((path.parent / design[key]).resolve())
+        document = yaml.safe_load(path.read_text())
     except OSError as error:
-        raise CodesignError(f'--designs {path}: {error.strerror}; make design writes it') \
-            from None
-    except (yaml.YAMLError, KeyError, TypeError, AttributeError) as error:
-        raise CodesignError(f'--designs {path}: not an index of designs as '
-                            f'pos_design.codesign writes it ({type(error).__name__}: {error})') \
-            from None
+        raise CodesignError(f'{where}: {error.strerror}; make design writes it') from None
+    except yaml.YAMLError as error:
+        raise CodesignError(f'{where}: not YAML ({" ".join(str(error).split())})') from None
+    designs = document.get('designs') if isinstance(document, dict) else None
+    if not isinstance(designs, list) or not designs:
+        raise CodesignError(f'{where}: expected a mapping with a non-empty list "designs" (as '
+                            'pos_design.codesign writes it)')
+    names = set()
+    for number, design in enumerate(designs, 1):
+        if not isinstance(design, dict):
+            raise CodesignError(f'{where}: design {number} is {design!r}: expected a mapping '
+                                'of ' + ', '.join(_FIELDS))
+        missing = [name for name in _FIELDS if name not in design]
+        if missing:
+            raise CodesignError(f'{where}: design {number} ({design.get("name", "unnamed")!r})'
+                                f' has no {missing[0]!r}; each needs ' + ', '.join(_FIELDS))
+        if design['name'] in names:
+            raise CodesignError(f'{where}: design name {design["name"]!r} appears twice: '
+                                'each name is a row of the table')
+        names.add(design['name'])
+        for key in ('unloaded_model', 'loaded_model'):
+            design[key] = str((path.parent / str(design[key])).resolve())
     return designs
 
 
@@ -126,15 +136,48 @@ def spec_text(study: str, stage: str, designs: List[Dict], seeds: int) -> str:
             'edit the code.\n' + yaml.safe_dump(spec, sort_keys=False))
 
 
+@dataclass(frozen=True)
+class Cell:
+    """One design, study, stage and damping ratio over its seeds."""
+
+    runs: int
+    ok: Tuple[float, ...]
+    """The metric of each seed that ran to its end (µrad or ms; inf: a step never settled,
+    NaN: no step in the window)."""
+    stops_s: Tuple[float, ...]
+    """When each seed that stopped safely did [s]."""
+    other: Tuple[str, ...]
+    """Any other status (failed, diverged)."""
+
+    def text(self) -> str:
+        """The table's cell: the worst over the seeds that ran, and how many stopped when."""
+        if self.other:
+            return ', '.join(sorted({s.replace('_', ' ') for s in self.other}))
+        stop = ''
+        if self.stops_s:
+            ms = 1e3 * min(self.stops_s)
+            stop = f'safe stop at {ms:.2g} ms' if ms < 10 else f'safe stop at {ms:.0f} ms'
+            if not self.ok:
+                return stop
+            stop = f' ({len(self.stops_s)}/{self.runs} {stop})'
+        if any(math.isnan(v) for v in self.ok):
+            return 'no step' + stop
+        worst = max(self.ok)
+        return ('not settled' if math.isinf(worst) else _figure(worst)) + stop
+
+
+def _figure(value: float) -> str:
+    return f'{value:.0f}' if abs(value) >= 1000 else f'{value:.3g}'
+
+
 def run_codesign(designs: List[Dict], output, scheduler='local', seeds: int = 3,
                  progress: bool = True) -> Dict:
     """The sweeps (study x stage) on one cluster. ``cells``: {(study, design, stage,
-    damping): (worst figure over seeds, the statuses other than ok, the earliest safe stop
-    [s])}, or ``ABOVE_NYQUIST`` for a design not run; ``counts``: {sweep: (cases, lost,
-    run [s])}."""
+    damping): a :class:`Cell`, or ``ABOVE_NYQUIST`` for a design not run}; ``counts``:
+    {sweep: (cases, lost)}; ``nyquist_hz``: each study's half sampling rate [Hz]."""
     output = Path(output)
     output.mkdir(parents=True, exist_ok=True)
-    cells, counts = {}, {}
+    cells, counts, nyquists = {}, {}, {}
     client, cluster = None, None
     if scheduler == 'local':
         from distributed import Client
@@ -142,7 +185,7 @@ def run_codesign(designs: List[Dict], output, scheduler='local', seeds: int = 3,
         client = Client(cluster)
     try:
         for study, base in STUDIES.items():
-            nyquist = _nyquist_hz(base['experiment'])
+            nyquists[study] = nyquist = _nyquist_hz(base['experiment'])
             for stage in STAGES:
                 chosen = runnable(designs, stage, nyquist)
                 for d in designs:
@@ -157,54 +200,46 @@ def run_codesign(designs: List[Dict], output, scheduler='local', seeds: int = 3,
                 spec = load_spec(path)
                 outcome = run_sweep(spec, output / name, client or scheduler,
                                     progress=progress, plots=False)
-                counts[name] = (len(spec.cases), outcome.lost, outcome.run_s)
+                counts[name] = (len(spec.cases), outcome.lost)
                 metric = next(iter(base['metrics']))
                 grouped: Dict = {}
                 for row in outcome.table.to_pylist():
                     grouped.setdefault((row['design'], row['damping']), []).append(row)
                 for (design, damping), rows in grouped.items():
-                    ok = [r[metric] for r in rows if r['status'] == 'ok']
-                    stops = [r['stopped_at_s'] for r in rows if r['status'] == 'stopped_safely']
-                    cells[(study, design, stage, damping)] = (
-                        max(ok) if len(ok) == len(rows) else math.nan,   # inf: unsettled
-                        sorted({r['status'] for r in rows} - {'ok'}),
-                        min(stops) if stops else math.nan)
+                    cells[(study, design, stage, damping)] = Cell(
+                        len(rows), tuple(r[metric] for r in rows if r['status'] == 'ok'),
+                        tuple(r['stopped_at_s'] for r in rows
+                              if r['status'] == 'stopped_safely'),
+                        tuple(r['status'] for r in rows
+                              if r['status'] not in ('ok', 'stopped_safely')))
     finally:
         if cluster is not None:
             client.close()
             cluster.close()
-    return {'cells': cells, 'counts': counts, 'seeds': seeds}
+    return {'cells': cells, 'counts': counts, 'seeds': seeds, 'nyquist_hz': nyquists}
 
 
-def _cell(cell, digits=3) -> str:
-    if cell == ABOVE_NYQUIST:
-        return 'above Nyquist'
-    value, statuses, stopped_at_s = cell
-    if statuses == ['stopped_safely']:
-        ms = 1e3 * stopped_at_s
-        return f'safe stop at {ms:.2g} ms' if ms < 100 else f'safe stop at {ms:.0f} ms'
-    if statuses:
-        return ', '.join(s.replace('_', ' ') for s in statuses)
-    if math.isinf(value):
-        return 'not settled'
-    return f'{value:.{digits}g}'
+def _cell(cell) -> str:
+    return 'above Nyquist' if cell == ABOVE_NYQUIST else cell.text()
 
 
 def table_markdown(designs: List[Dict], result: Dict, command: str) -> str:
     """The co-design table: dimensions → the stage model's figures → the worst circle error
     and step settling time over seeds, unloaded and loaded, at both damping ratios."""
     cells, seeds = result['cells'], result['seeds']
+    nyquist = ', '.join(sorted({f'{f / 1e3:g} kHz' for f in result['nyquist_hz'].values()}))
     caption = (
         "Each design's tilt dynamics (above) as the true stage and as MVSTC's starting model "
         "and loaded candidate, the safety step told the stage's tilt mode, through `sweep`: "
         'the MVSTC circle (max |e| over t ∈ [2, 4] s, µrad), as shipped and faded in over '
         f'{1e3 * FADE_IN_S:g} ms (a raised-cosine start), and a 200 µrad step on x '
         '(settling into 3 % of the step, ms), on the unloaded stage and with the antenna '
-        f'mounted from the start; the worst over seeds 1–{seeds} (a safe stop: the earliest). '
+        f'mounted from the start; the worst over seeds 1–{seeds} of those that ran to the end, '
+        'and how many stopped safely, the earliest when. '
         f'Each cell is "ζ assumed / ζ × {DAMPED_FACTOR:g}" (the true stage\'s damping; the '
         "controller's model keeps the assumed ζ), one figure where both are the same. "
-        '"above Nyquist": the tilt mode is at or above half the loop\'s rate (5 kHz), which '
-        f'the loop can neither resolve nor guard: not run. Made by `{command}`.')
+        f'"above Nyquist": the tilt mode is at or above half the loop\'s rate ({nyquist}), '
+        f'which the loop can neither resolve nor guard: not run. Made by `{command}`.')
     lines = ['## Co-design: from a structure to a controller\n',
              textwrap.fill(caption, 96, break_long_words=False, break_on_hyphens=False) + '\n',
              '| design | tr (mm) | αr (°) | lf (mm) | tf (mm) | tilt range (mrad) | '
@@ -225,8 +260,8 @@ def table_markdown(designs: List[Dict], result: Dict, command: str) -> str:
         lines.append('| ' + ' | '.join(row) + ' |')
     lines.append('')
     lines.extend(f'- {d["name"]}: {d["role"]}.' for d in designs)
-    counts = ', '.join(f'{name.replace("_", " ")} {total} cases ({lost} lost) in {run_s:.0f} s'
-                       for name, (total, lost, run_s) in result['counts'].items())
+    counts = ', '.join(f'{name.replace("_", " ")} {total} cases ({lost} lost)'
+                       for name, (total, lost) in result['counts'].items())
     lines.append(f'\nThe sweeps (`runs/codesign/`): {counts}.')
     return '\n'.join(lines) + '\n'
 
@@ -246,6 +281,11 @@ def main(argv=None) -> int:
         if args.seeds < 1:
             raise CodesignError(f'--seeds {args.seeds}: expected an integer >= 1')
         designs = load_designs(args.designs)
+        if args.docs:       # a page without its markers is refused before the sweeps
+            try:
+                check_marked_page(args.docs, BEGIN, END)
+            except (OSError, ValueError) as error:
+                raise CodesignError(f'--docs {args.docs}: {error}') from None
         result = run_codesign(designs, args.output, args.scheduler, args.seeds,
                               progress=not args.quiet)
     except ConfigError as error:
@@ -265,7 +305,7 @@ def main(argv=None) -> int:
             print(f'codesign: --docs {args.docs}: {error}', file=sys.stderr)
             return 2
     print(f'codesign_wall_s={time.monotonic() - begin:.1f}')
-    return 1 if any(lost for _, lost, _ in result['counts'].values()) else 0
+    return 1 if any(lost for _, lost in result['counts'].values()) else 0
 
 
 if __name__ == '__main__':
