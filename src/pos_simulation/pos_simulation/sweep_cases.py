@@ -101,7 +101,8 @@ def figure(stats, of: str, axis: str) -> float:
 
 def metric_value(data, of: str, axis: str, window: Tuple[float, float]) -> float:
     """One metric (``sweep_spec.METRIC_KINDS``) of a run's data (:class:`~pos_analysis.
-    run_data.RunData`: from memory or read from a recording) over ``window`` [s]."""
+    run_data.RunData`: from memory or read from a recording) over ``window`` [s]: µrad, or ms
+    for ``settling_time_ms``."""
     if of == 'settling_time_ms':
         return settling_time_ms(data, axis, window)
     return figure(tracking_error_stats(data.steps, data.truth_rad, data.reference_rad,

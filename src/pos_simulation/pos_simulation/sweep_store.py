@@ -30,8 +30,9 @@ _TYPES = {'float': pa.float64(), 'int': pa.int64(), 'bool': pa.bool_(), 'str': p
 
 
 def table_schema(spec: SweepSpec) -> pa.Schema:
-    """The columns of ``spec``'s table: the case, its key, its axes and seed, the metrics
-    [µrad], what happened, its configuration (JSON) and its wall time [s]."""
+    """The columns of ``spec``'s table: the case, its key, its axes, seed and whether it ran
+    through the nodes, the metrics (µrad; ``settling_time_ms`` in ms), what happened, its
+    configuration (JSON) and its wall time [s]."""
     fields = [('case', pa.int64()), ('key', pa.string()), ('experiment', pa.string())]
     fields += [(name, _TYPES[spec.column_types[name]]) for name, _ in spec.axes
                if name != 'experiment']
