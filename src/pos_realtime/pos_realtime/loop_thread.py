@@ -26,6 +26,7 @@ from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHD
 from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_priority,
                                  set_timer_slack_ns)
 from pos_realtime.loop import TIMING_T0, after_supervised_block, kernel_of, paced_empty
+from pos_realtime.memory import ReleaseBehind
 from pos_realtime.remote_link import remote_kernel_of
 
 __all__ = ['LoopThread', 'missed_runs']
@@ -99,6 +100,10 @@ class LoopThread:
         link = self.link
         truth, measured, u = (np.empty((total, 2)) for _ in range(3))
         timing = np.zeros(3, dtype=np.int64)
+        # A long run's memory stays flat: the rows behind the loop go back to the kernel
+        # (pos_realtime.memory); the lateness and missed flags once the executor published them.
+        behind_loop = ReleaseBehind(truth, measured, u, self.reference)
+        behind_published = ReleaseBehind(lateness, missed)
         if values['bench.empty_loop']:
             supervised = False
 
@@ -211,6 +216,9 @@ class LoopThread:
                     trip(safety, CAUSE_MISSED_DEADLINES, done)
             with self._lock:
                 self._done = done
+            # Step k reads row k of these and r(k + 1); a held setpoint copies r(done).
+            behind_loop.release(done - 1)
+            behind_published.release(self._plant_published)
         end_ns = monotonic_ns()
         self._note(max(done - 1, 0), PACED_RUN_EVENT, paced_run_text(
             done, (end_ns - int(timing[TIMING_T0])) / 1e9,

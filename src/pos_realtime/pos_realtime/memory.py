@@ -1,0 +1,59 @@
+"""Memory a long run gives back: the pages of per-step arrays behind the loop (ROS-free).
+
+The loop node keeps its run's per-step arrays (the reference, the truth, the measurement and
+the drive, the lateness and missed flags) at their step's index, as the compiled kernels
+address them: 73 bytes a step, 440 MiB for ten minutes at 10 kHz, growing with the run.
+Rows the loop and the executor will not read again are handed back to the kernel
+(``madvise(MADV_DONTNEED)`` on the whole pages they cover): the mapping stays, so the
+kernels' indices do not change, and the rows read as zeros afterwards. Linux only (the
+suite's platform).
+"""
+
+import ctypes
+import mmap
+from typing import List
+
+import numpy as np
+
+__all__ = ['ReleaseBehind', 'RELEASE_BYTES']
+
+_LIBC = ctypes.CDLL(None, use_errno=True)
+_LIBC.madvise.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
+_MADV_DONTNEED = 4
+_PAGE = mmap.PAGESIZE
+RELEASE_BYTES = 1 << 20
+"""Pages are handed back in pieces of at least this many bytes (1 MiB): a system call per
+MiB of a run, none for a short one."""
+
+
+class ReleaseBehind:
+    """Hands back the pages of C-contiguous arrays that hold only rows below a row index.
+
+    ``release(row)``: rows ``0 … row − 1`` of every array are read by no one again. Only the
+    whole pages inside an array's own buffer are given back (never a page it shares with
+    anything else), each once."""
+
+    def __init__(self, *arrays: np.ndarray):
+        for array in arrays:
+            if not array.flags.c_contiguous:
+                raise ValueError('ReleaseBehind: an array that is not C-contiguous')
+        self._arrays: List[np.ndarray] = list(arrays)
+        self._done = [-(-array.ctypes.data // _PAGE) * _PAGE for array in arrays]
+        """Per array: the address below which its pages were handed back."""
+
+    def release(self, row: int) -> int:
+        """Hand back the whole pages below ``row`` (rows) of every array; the bytes given
+        back by this call."""
+        given = 0
+        for index, array in enumerate(self._arrays):
+            rows = max(0, min(int(row), len(array)))
+            row_bytes = array.strides[0] if array.ndim else array.itemsize
+            end = (array.ctypes.data + rows * row_bytes) // _PAGE * _PAGE
+            start = self._done[index]
+            if end - start < RELEASE_BYTES:
+                continue
+            if _LIBC.madvise(ctypes.c_void_p(start), ctypes.c_size_t(end - start),
+                             _MADV_DONTNEED) == 0:
+                self._done[index] = end
+                given += end - start
+        return given
