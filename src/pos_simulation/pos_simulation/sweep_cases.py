@@ -8,14 +8,12 @@ and the machine's kind alone. A case that raises is a row with its error (``fail
 whose tilt leaves the finite numbers is ``diverged``; one the safety step stopped is
 ``stopped_safely`` (its metrics NaN, as the report's sweeps count them).
 
-BLAS runs on one thread for every case (threadpoolctl, :func:`blas_on_one_thread`): Dask's
-nanny does that for its workers through the environment, but not for the client that runs
-cases itself (the synchronous scheduler, the serial runs: there only while they run, so the
-caller's own BLAS is left as it was), and two cases on two threads of one worker must not
-share a BLAS pool either.
+BLAS is pinned to one thread in the process that runs cases (threadpoolctl): Dask's nanny
+does that for its workers through the environment, but not for the client that runs cases
+itself (the synchronous scheduler, the serial runs), and two cases on two threads of one
+worker must not share a BLAS pool either.
 """
 
-import contextlib
 import math
 import threading
 import time
@@ -28,8 +26,8 @@ from pos_analysis.metrics import step_responses, tracking_error_stats
 from pos_simulation.experiment import ExperimentConfig
 from pos_simulation.simulation import run_experiment
 
-__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'blas_on_one_thread', 'warm_up',
-           'case_row', 'figure', 'metric_value', 'settling_time_ms']
+__all__ = ['CaseTask', 'run_case', 'run_batch', 'pin_blas', 'warm_up', 'case_row', 'figure',
+           'metric_value', 'settling_time_ms']
 
 _PINNED = threading.Lock()
 _pinned = [False]
@@ -63,27 +61,6 @@ def pin_blas() -> None:
             from threadpoolctl import threadpool_limits
             threadpool_limits(limits=1, user_api='blas')
             _pinned[0] = True
-
-
-@contextlib.contextmanager
-def blas_on_one_thread():
-    """BLAS on one thread for the cases run inside: for good in a Dask worker (whose
-    threads may run cases side by side: a limit scoped per thread would be undone by the
-    other's exit), for the duration elsewhere (the serial and synchronous schedulers run in
-    the caller's process, whose BLAS is left as it was)."""
-    try:
-        from distributed import get_worker
-        get_worker()
-    except (ImportError, ValueError):
-        from threadpoolctl import threadpool_limits
-        if _pinned[0]:
-            yield
-            return
-        with threadpool_limits(limits=1, user_api='blas'):
-            yield
-        return
-    pin_blas()
-    yield
 
 
 def _one_line(error: BaseException) -> str:
@@ -161,14 +138,13 @@ def run_case(task: CaseTask) -> Dict[str, Any]:
 
 def run_batch(tasks: Sequence[CaseTask]) -> List[Dict[str, Any]]:
     """The rows of ``tasks``, one after the other, BLAS on one thread (one Dask task)."""
-    with blas_on_one_thread():
-        return [run_case(task) for task in tasks]
+    pin_blas()
+    return [run_case(task) for task in tasks]
 
 
 def warm_up(tasks: Sequence[CaseTask], duration_s: float = 0.01) -> None:
     """Load (or compile) the kernels ``tasks`` use: each distinct law's loop run once on
-    ``duration_s`` [s] of its case, so that a sweep's rates exclude the start-up (BLAS
-    pinned to one thread in this process for good: a worker's, or a benchmark's)."""
+    ``duration_s`` [s] of its case, so that a sweep's rates exclude the start-up."""
     pin_blas()
     seen = set()
     for task in tasks:

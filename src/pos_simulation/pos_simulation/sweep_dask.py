@@ -22,7 +22,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, TextIO
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from pos_simulation.sweep_cases import CaseTask, run_batch, warm_up
+from pos_simulation.sweep_cases import CaseTask, pin_blas, run_batch, warm_up
 from pos_simulation.sweep_store import LOST
 
 __all__ = ['run_tasks', 'local_cluster', 'WarmKernels', 'Progress', 'batches',
@@ -117,11 +117,13 @@ def run_tasks(tasks: Sequence[CaseTask], on_rows: RowsCallback, scheduler: Any =
         return
     groups = batches(tasks, batch_size)
     if scheduler == 'serial':
+        pin_blas()
         for batch in groups:
             on_rows(function(batch))
         return
     if scheduler == 'synchronous':
         import dask
+        pin_blas()
         for batch in groups:
             on_rows(dask.delayed(function, pure=False)(batch).compute(scheduler='synchronous'))
         return
