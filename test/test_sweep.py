@@ -316,7 +316,8 @@ def test_if_every_third_case_goes_through_the_nodes_then_those_are_marked_and_ke
 
 def test_each_case_through_the_nodes_runs_in_a_ros_domain_claimed_for_it(tmp_path):
     """Each run_experiment process is started in a domain of DOMAIN_IDS that is held for it
-    while it runs (another claim of it is refused) and is not this session's own."""
+    while it runs (another claim of it is refused), is not this session's own, and is not
+    the one the case before ran in."""
     import os
     import sys
     from pos_common.domains import DOMAIN_IDS
@@ -345,3 +346,4 @@ raise SystemExit(3)
     assert len(seen) == 3 and all(held == 'held' for _, held in seen)
     assert all(int(domain) in DOMAIN_IDS and domain != os.environ['ROS_DOMAIN_ID']
                for domain, _ in seen)
+    assert len({domain for domain, _ in seen}) == 3      # in turn: never the case before's

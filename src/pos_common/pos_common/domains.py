@@ -20,10 +20,11 @@ DOMAIN_IDS = range(20, 100)
 to the user's own graphs)."""
 
 
-def claim_domain_id(directory: Optional[Path] = None,
-                    ids: Sequence[int] = DOMAIN_IDS) -> Tuple[int, IO]:
-    """The first id of ``ids`` (from a place that depends on the PID, so processes rarely
-    try the same one first) whose lock file no one holds, and the open lock file: the
+def claim_domain_id(directory: Optional[Path] = None, ids: Sequence[int] = DOMAIN_IDS,
+                    start: Optional[int] = None) -> Tuple[int, IO]:
+    """The first id of ``ids`` (from ``start``, or a place that depends on the PID, so
+    processes rarely try the same one first) whose lock file no one holds (the file's name
+    is the one test sessions of every version of the suite use), and the open lock file: the
     claim lasts until it is closed or the process ends. A process holds each id once: a
     second claim here takes the next free one.
 
@@ -33,10 +34,12 @@ def claim_domain_id(directory: Optional[Path] = None,
         Every id is held by another session.
     """
     directory = Path(directory or tempfile.gettempdir())
-    first = os.getpid() % len(ids)
+    if not ids:
+        raise RuntimeError('no ROS_DOMAIN_ID to claim from')
+    first = (os.getpid() if start is None else start) % len(ids)
     for offset in range(len(ids)):
         domain = ids[(first + offset) % len(ids)]
-        handle = open(directory / f'pos-ros-domain-{domain}.lock', 'a')
+        handle = open(directory / f'pos-test-ros-domain-{domain}.lock', 'a')
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except OSError:               # held by another session (or another claim here)

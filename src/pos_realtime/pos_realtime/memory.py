@@ -2,7 +2,7 @@
 
 The loop node keeps its run's per-step arrays (the reference, the truth, the measurement and
 the drive, the lateness and missed flags) at their step's index, as the compiled kernels
-address them: 73 bytes a step, 440 MiB for ten minutes at 10 kHz, growing with the run.
+address them: 73 bytes a step, 418 MiB for ten minutes at 10 kHz, growing with the run.
 Rows the loop and the executor will not read again are handed back to the kernel
 (``madvise(MADV_DONTNEED)`` on the whole pages they cover): the mapping stays, so the
 kernels' indices do not change, and the rows read as zeros afterwards. Linux only (the

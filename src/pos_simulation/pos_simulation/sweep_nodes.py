@@ -14,6 +14,7 @@ ROS-free rows' are from memory. The sweep does not import the orchestrator: it r
 executable."""
 
 import math
+import os
 import shutil
 import subprocess
 import time
@@ -23,13 +24,16 @@ from typing import Any, Dict, List, Sequence
 import yaml
 
 from pos_analysis.report import recorded_events
-from pos_common.domains import claim_domain_id
+from pos_common.domains import DOMAIN_IDS, claim_domain_id
 from pos_common.env import child_environment
 from pos_analysis.summary import load_run
 from pos_simulation.sweep_cases import CaseTask, case_row, metric_value
 from pos_simulation.sweep_spec import ROLES
 
 __all__ = ['run_batch_through_nodes', 'experiment_document']
+
+_last_domain = [None]
+"""The ROS domain the last case through the nodes in this process ran in."""
 
 
 def experiment_document(task: CaseTask, name: str, output_dir: Path) -> Dict[str, Any]:
@@ -61,9 +65,20 @@ def _run_one(task: CaseTask, directory: Path, executable: str) -> Dict[str, Any]
     path = case_dir / f'{name}.yaml'
     path.write_text(yaml.safe_dump(experiment_document(task, name, case_dir / 'runs'),
                                    sort_keys=False))
-    # A domain of the case's own, held while it runs: never the sweep's, a test session's
-    # or another sweep's (pos_common.domains), nor one a node of the case before is still in.
-    domain, claim = claim_domain_id()
+    # A domain of the case's own, held while it runs: never the sweep's own (given or
+    # claimed), a test session's or another sweep's (pos_common.domains); the cases take
+    # them in turn, so a node the case before left behind is not in the next one's.
+    last = _last_domain[0]
+    ids = [i for i in DOMAIN_IDS if str(i) != os.environ.get('ROS_DOMAIN_ID') and i != last]
+    try:
+        domain, claim = claim_domain_id(ids=ids, start=next(
+            (n for n, i in enumerate(ids) if last is not None and i > last), 0))
+        _last_domain[0] = domain
+    except RuntimeError as error:
+        row.update({'status': 'failed', 'error': str(error),
+                    'wall_s': time.perf_counter() - begin})
+        row.update({metric: math.nan for metric, *_ in task.metrics})
+        return row
     try:
         done = subprocess.run([executable, str(path), '--quiet', '--no-plots'],
                               env=child_environment(ROS_DOMAIN_ID=str(domain)),
