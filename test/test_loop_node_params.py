@@ -52,9 +52,9 @@ def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harn
         harness.spin_until(lambda: client.service_is_ready(), 60, 'the loop node service')
 
         def call(*parameters):
-            future = client.call_async(SetParameters.Request(parameters=list(parameters)))
-            harness.spin_until(future.done, 30, 'the SetParameters answer')
-            return future.result().results
+            # Setting the same values again is harmless, so a dropped answer is asked again.
+            return harness.call(client, SetParameters.Request(parameters=list(parameters)),
+                                'the SetParameters answer').results
 
         harness.spin_until(lambda: steps['loop'] >= 5000, 120, 'step 5000')
         assert call(_parameter('controller.control_law', 'pid'))[0].successful

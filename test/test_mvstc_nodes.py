@@ -55,9 +55,9 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         harness.spin_until(lambda: client.service_is_ready(), 60, 'the controller service')
 
         def call(*parameters):
-            future = client.call_async(SetParameters.Request(parameters=list(parameters)))
-            harness.spin_until(future.done, 30, 'the SetParameters answer')
-            return future.result().results
+            # Setting the same values again is harmless, so a dropped answer is asked again.
+            return harness.call(client, SetParameters.Request(parameters=list(parameters)),
+                                'the SetParameters answer').results
 
         # 4,000 steps after the second wait for the calls below (as many as at 0.8 s).
         harness.spin_until(lambda: steps['plant'] >= 1000, 120, 'step 1000')
@@ -74,16 +74,15 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         atomic = node.create_client(SetParametersAtomically,
                                     '/tuned/controller/set_parameters_atomically')
         harness.spin_until(atomic.service_is_ready, 30, 'the atomic service')
-        future = atomic.call_async(SetParametersAtomically.Request(parameters=[
-            _parameter('mvstc.rho', 7.0), _parameter('control_law', 'open_loop')]))
-        harness.spin_until(future.done, 30, 'the SetParametersAtomically answer')
-        assert not future.result().result.successful
-        assert "'control_law' = 'open_loop'" in future.result().result.reason
+        refused_atomically = harness.call(atomic, SetParametersAtomically.Request(parameters=[
+            _parameter('mvstc.rho', 7.0), _parameter('control_law', 'open_loop')]),
+            'the SetParametersAtomically answer').result
+        assert not refused_atomically.successful
+        assert "'control_law' = 'open_loop'" in refused_atomically.reason
         getter = node.create_client(GetParameters, '/tuned/controller/get_parameters')
         harness.spin_until(getter.service_is_ready, 30, 'the get service')
-        future = getter.call_async(GetParameters.Request(names=['mvstc.rho', 'control_law']))
-        harness.spin_until(future.done, 30, 'the GetParameters answer')
-        rho, law = future.result().values
+        rho, law = harness.call(getter, GetParameters.Request(names=['mvstc.rho', 'control_law']),
+                                'the GetParameters answer').values
         assert (rho.double_value, law.string_value) == (10.0, 'pid')
         assert call(_parameter('mvstc.rho', 5.0), _parameter('control_law', 'mvstc'))[0].successful
         output, _ = process.communicate(timeout=120)

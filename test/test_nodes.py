@@ -111,12 +111,10 @@ def _parameters_of(harness, node_name: str) -> dict:
     getter = harness.node.create_client(GetParameters, f'/{node_name}/get_parameters')
     harness.spin_until(lambda: listing.service_is_ready() and getter.service_is_ready(), 30,
                        f'the parameter services of {node_name}')
-    future = listing.call_async(ListParameters.Request())
-    harness.spin_until(future.done, 30, 'ListParameters')
-    names = sorted(future.result().result.names)
-    future = getter.call_async(GetParameters.Request(names=names))
-    harness.spin_until(future.done, 30, 'GetParameters')
-    values = [parameter_value_to_python(value) for value in future.result().values]
+    names = sorted(harness.call(listing, ListParameters.Request(), 'ListParameters')
+                   .result.names)
+    answer = harness.call(getter, GetParameters.Request(names=names), 'GetParameters')
+    values = [parameter_value_to_python(value) for value in answer.values]
     harness.node.destroy_client(listing)
     harness.node.destroy_client(getter)
     return {name: list(value) if isinstance(value, (tuple, array.array)) else value
@@ -130,10 +128,10 @@ def _descriptions_of(harness, node_name: str, names) -> dict:
     client = harness.node.create_client(DescribeParameters,
                                         f'/{node_name}/describe_parameters')
     harness.spin_until(client.service_is_ready, 30, f'the describe service of {node_name}')
-    future = client.call_async(DescribeParameters.Request(names=list(names)))
-    harness.spin_until(future.done, 30, 'DescribeParameters')
+    answer = harness.call(client, DescribeParameters.Request(names=list(names)),
+                          'DescribeParameters')
     harness.node.destroy_client(client)
-    return {d.name: d for d in future.result().descriptors}
+    return {d.name: d for d in answer.descriptors}
 
 
 def _one_message_bag(path: Path) -> Path:
