@@ -220,6 +220,16 @@ class NodeHarness:
                 if time.monotonic() >= deadline:
                     raise
 
+    def set_parameters(self, client, values: Dict[str, Any], what: str = 'SetParameters'):
+        """The results of setting ``values`` (name → value, typed as rclpy infers it) through
+        ``client`` (a SetParameters client), one request as ``ros2 param set`` sends; asked
+        again if the answer is dropped (setting the same values twice is harmless)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+        request = SetParameters.Request(parameters=[
+            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()])
+        return self.call(client, request, what).results
+
     def spin_for(self, seconds: float) -> None:
         """Spin the harness's node(s) for ``seconds`` of wall time."""
         deadline = time.monotonic() + seconds

@@ -6,7 +6,6 @@ import subprocess
 
 import numpy as np
 import pytest
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
 from harness import executable, experiment_copy
@@ -19,13 +18,6 @@ from pos_recording.bag import BagReader
 
 RUN = executable('pos_experiment', 'run_experiment')
 
-
-def _parameter(name, value) -> Parameter:
-    if isinstance(value, str):
-        return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                                         string_value=value))
-    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                     double_value=value))
 
 
 @pytest.mark.long
@@ -51,16 +43,13 @@ def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harn
         client = node.create_client(SetParameters, '/loop/set_parameters')
         harness.spin_until(lambda: client.service_is_ready(), 60, 'the loop node service')
 
-        def call(*parameters):
-            # Setting the same values again is harmless, so a dropped answer is asked again.
-            return harness.call(client, SetParameters.Request(parameters=list(parameters)),
-                                'the SetParameters answer').results
 
         harness.spin_until(lambda: steps['loop'] >= 5000, 120, 'step 5000')
-        assert call(_parameter('controller.control_law', 'pid'))[0].successful
-        refused = call(_parameter('controller.mvstc.rho', -1.0))[0]
+        assert harness.set_parameters(client, {'controller.control_law': 'pid'})[0].successful
+        refused = harness.set_parameters(client, {'controller.mvstc.rho': -1.0})[0]
         assert not refused.successful and 'controller.mvstc.rho' in refused.reason
-        assert not call(_parameter('controller.mvstc.form', 'implicit'))[0].successful
+        assert not harness.set_parameters(
+            client, {'controller.mvstc.form': 'implicit'})[0].successful
         output, _ = process.communicate(timeout=120)
     finally:
         if process.poll() is None:

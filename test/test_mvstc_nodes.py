@@ -8,8 +8,8 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
-from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
 from rcl_interfaces.srv import GetParameters, SetParameters, SetParametersAtomically
+from rclpy.parameter import Parameter
 
 from harness import executable, experiment_copy
 from pos_analysis.signals import read_signals
@@ -20,13 +20,6 @@ from pos_pointing_msgs.msg import DriveCommand, ExperimentStatus
 
 RUN = executable('pos_experiment', 'run_experiment')
 
-
-def _parameter(name, value) -> Parameter:
-    if isinstance(value, str):
-        return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_STRING,
-                                                         string_value=value))
-    return Parameter(name=name, value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE,
-                                                     double_value=value))
 
 
 def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused(
@@ -54,37 +47,37 @@ def test_if_parameters_are_set_by_service_mid_run_then_they_apply_or_are_refused
         client = node.create_client(SetParameters, '/tuned/controller/set_parameters')
         harness.spin_until(lambda: client.service_is_ready(), 60, 'the controller service')
 
-        def call(*parameters):
-            # Setting the same values again is harmless, so a dropped answer is asked again.
-            return harness.call(client, SetParameters.Request(parameters=list(parameters)),
-                                'the SetParameters answer').results
 
         # 4,000 steps after the second wait for the calls below (as many as at 0.8 s).
         harness.spin_until(lambda: steps['plant'] >= 1000, 120, 'step 1000')
-        assert call(_parameter('control_law', 'pid'))[0].successful
+        assert harness.set_parameters(client, {'control_law': 'pid'})[0].successful
         harness.spin_until(lambda: steps['plant'] >= 2000, 120, 'step 2000')
-        refused = call(_parameter('mvstc.rho', -1.0))[0]
+        refused = harness.set_parameters(client, {'mvstc.rho': -1.0})[0]
         assert not refused.successful
         # rclpy checks the declared range before the node's callback sees the value
         assert 'mvstc.rho' in refused.reason and 'out of range' in refused.reason
-        read_only = call(_parameter('mvstc.form', 'implicit'))[0]
+        read_only = harness.set_parameters(client, {'mvstc.form': 'implicit'})[0]
         assert not read_only.successful
-        assert call(_parameter('control_law', 'pid'))[0].successful   # already: no change
+        # already PID: no change
+        assert harness.set_parameters(client, {'control_law': 'pid'})[0].successful
         # All or nothing: a good rho with a refused law leaves both as they were.
         atomic = node.create_client(SetParametersAtomically,
                                     '/tuned/controller/set_parameters_atomically')
         harness.spin_until(atomic.service_is_ready, 30, 'the atomic service')
         refused_atomically = harness.call(atomic, SetParametersAtomically.Request(parameters=[
-            _parameter('mvstc.rho', 7.0), _parameter('control_law', 'open_loop')]),
+            Parameter('mvstc.rho', value=7.0).to_parameter_msg(),
+            Parameter('control_law', value='open_loop').to_parameter_msg()]),
             'the SetParametersAtomically answer').result
         assert not refused_atomically.successful
         assert "'control_law' = 'open_loop'" in refused_atomically.reason
         getter = node.create_client(GetParameters, '/tuned/controller/get_parameters')
         harness.spin_until(getter.service_is_ready, 30, 'the get service')
-        rho, law = harness.call(getter, GetParameters.Request(names=['mvstc.rho', 'control_law']),
+        rho, law = harness.call(getter,
+                                GetParameters.Request(names=['mvstc.rho', 'control_law']),
                                 'the GetParameters answer').values
         assert (rho.double_value, law.string_value) == (10.0, 'pid')
-        assert call(_parameter('mvstc.rho', 5.0), _parameter('control_law', 'mvstc'))[0].successful
+        assert harness.set_parameters(
+            client, {'mvstc.rho': 5.0, 'control_law': 'mvstc'})[0].successful
         output, _ = process.communicate(timeout=120)
         assert process.returncode == 0, output
     finally:
