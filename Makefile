@@ -72,9 +72,10 @@ report: setup
 bench: setup
 	@$(ENV) python tools/bench.py $(if $(BASE),--base $(BASE))
 
-# The live bridge's cost (issue 28): paired rounds of the 4 s MVSTC circle without and with
-# the bridge and a client subscribed to every channel (lockstep_ratio_mvstc_live, goal
-# >= 0.95 x the round without), then export_foxglove_s of that run (goal <= 5 s).
+# The live bridge's cost (issue 28): five paired rounds of the 4 s MVSTC circle without and
+# with the bridge (started as a run's nodes.live entry) and a client subscribed to every
+# channel (lockstep_ratio_mvstc_live_over_plain, goal >= 0.95 for the median round), then
+# export_foxglove_s of the last run (goal <= 5 s). About 6 minutes.
 bench-live: setup
 	@$(ENV) python tools/bench_live.py
 

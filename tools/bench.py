@@ -126,17 +126,27 @@ def _pingpong_once(count: int, serialized: bool) -> float:
     return float(ping.stdout.strip().split('=')[1])
 
 
-def lockstep(experiment: str, duration_s: float, runs: Path, tag: str = '') -> dict:
-    """Run an experiment through the separate nodes (run_experiment), return its summary."""
+def lockstep(experiment: str, duration_s: float, runs: Path, tag: str = '',
+             watcher=None) -> dict:
+    """Run an experiment through the separate nodes (run_experiment), return its summary.
+
+    ``watcher(output_dir, process)``, if given, is called once the orchestrator runs and
+    returns a function called after it ended (a client of the run's live bridge)."""
     executable = ROOT / 'install' / 'pos_experiment' / 'lib' / 'pos_experiment' / \
         'run_experiment'
     output = runs / f'{Path(experiment).stem}-{duration_s:g}s{tag}'
-    result = subprocess.run(
+    process = subprocess.Popen(
         [str(executable), '--quiet', '--duration-s', str(duration_s), '--output-dir',
-         str(output), str(ROOT / experiment)], env=_environment(), capture_output=True,
-        text=True, timeout=3600)
-    if result.returncode != 0:
-        raise RuntimeError(f'{experiment}: {result.stderr.strip()}')
+         str(output), str(ROOT / experiment)], env=_environment(), stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE, text=True)
+    finish = watcher(output, process) if watcher is not None else None
+    try:
+        _, stderr = process.communicate(timeout=3600)
+    finally:
+        if finish is not None:
+            finish()
+    if process.returncode != 0:
+        raise RuntimeError(f'{experiment}: {stderr.strip()}')
     summary = yaml.safe_load(next(output.glob('*/summary.yaml')).read_text())
     summary['complete'] = any(n.startswith('complete') for n in summary['notes'])
     return summary
@@ -281,7 +291,7 @@ def _measure(args, base_tree) -> None:
 
 
 SUB_BENCHES = (
-    (['bench_live.py', '--rounds', '3'], {
+    (['bench_live.py', '--rounds', '5'], {
         'lockstep_ratio_mvstc_live': ('', 'with the live bridge and a subscribed client'),
         'lockstep_ratio_mvstc_live_over_plain': ('', '>= 0.95 (paired with the run without)'),
         'export_foxglove_s': ('s', '<= 5 (a 4 s run)')}),

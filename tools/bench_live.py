@@ -1,20 +1,18 @@
 """The live bridge's cost to the lockstep loop, and the export's time (``make bench-live``).
 
-Round by round: the ping-pong, the 4 s MVSTC circle through the nodes without the bridge;
-the ping-pong again, the same run with a bridge (``live_every_steps`` 10) and a WebSocket
-client subscribed to every channel (the SDK drops what nobody subscribes to, so an
-unsubscribed bridge would cost nothing). A round's figure is its ratio with the bridge over
-its ratio without (each run's steps/s over the ping-pong measured just before it, as
-``make bench``'s ``lockstep_ratio_mvstc``); the goal is >= 0.95. Then ``export_foxglove`` of
-the last round's bag: goal <= 5 s. Prints ``figure NAME VALUE UNIT GOAL`` lines.
+Rounds of two runs of the 4 s MVSTC circle through the nodes, each after a ping-pong: one
+without the bridge, one with it as the suite starts it (the experiment's ``nodes.live``
+entry: nice 10, ``live_every_steps`` 10) and a WebSocket client subscribed to every channel
+(the SDK drops what nobody subscribes to, so an unsubscribed bridge would cost nothing);
+odd rounds run the bridge first. A round's figure is its steps/s with the bridge over its
+steps/s without; the goal for the median round is >= 0.95. Then ``export_foxglove`` of the
+last round's bag: goal <= 5 s. Prints ``figure NAME VALUE UNIT GOAL`` lines.
 """
 
 import argparse
 import asyncio
-import contextlib
 import json
 import re
-import signal
 import subprocess
 import sys
 import tempfile
@@ -22,11 +20,12 @@ import threading
 import time
 from pathlib import Path
 
+import yaml
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bench  # noqa: E402  (tools/bench.py: the ping-pong, the lockstep run, the figures)
 
 ROOT = bench.ROOT
-BRIDGE = ROOT / 'install' / 'pos_live' / 'lib' / 'pos_live' / 'live_bridge'
 EXPORT = ROOT / 'install' / 'pos_live' / 'lib' / 'pos_live' / 'export_foxglove'
 EXPERIMENT = 'config/experiments/circle_mvstc.yaml'
 
@@ -58,70 +57,98 @@ def subscriber(port: int, stop: threading.Event, counts: dict) -> None:
     asyncio.run(run())
 
 
-@contextlib.contextmanager
-def bridge_with_client(runs: Path, tag: str, parameters=()):
-    """A live bridge (its own process, ``port:=0`` and the ROS ``parameters`` given as
-    'name:=value' strings) with a WebSocket client subscribed to every channel, for the
-    duration of the block; yields the client's counts (``messages``)."""
-    log = runs / f'bridge{tag}.log'
-    arguments = ['--ros-args', '-p', 'port:=0']
-    for parameter in parameters:
-        arguments += ['-p', parameter]
-    with open(log, 'wb') as output:
-        bridge = subprocess.Popen([str(BRIDGE), *arguments],
-                                  stdout=output, stderr=subprocess.STDOUT,
-                                  env=bench._environment(), start_new_session=True)
-    stop, counts, client = threading.Event(), {}, None
-    try:
-        deadline = time.monotonic() + 60
-        while not (match := re.search(r'ws://127\.0\.0\.1:(\d+)', log.read_text())):
-            if bridge.poll() is not None or time.monotonic() > deadline:
-                raise RuntimeError(f'the bridge did not start: {log.read_text()}')
-            time.sleep(0.1)
-        client = threading.Thread(target=subscriber, args=(int(match.group(1)), stop, counts))
-        client.start()
-        yield counts
-    finally:
+def live_experiment(directory: Path) -> Path:
+    """The MVSTC circle written under ``directory`` with the live bridge as its
+    ``nodes.live`` entry on a free port (the suite's defaults otherwise: nice 10, every 10
+    steps) and its params files made absolute; the same name, so its bag is found alike."""
+    document = yaml.safe_load((ROOT / EXPERIMENT).read_text())
+    nodes = document['experiment']['nodes']
+    for node in nodes.values():
+        files = node['params_file']
+        node['params_file'] = ([str(ROOT / f) for f in files] if isinstance(files, list)
+                               else str(ROOT / files))
+    nodes['live'] = {'package': 'pos_live', 'executable': 'live_bridge',
+                     'node_name': 'live_bridge', 'parameters': {'port': 0}}
+    path = directory / 'live' / Path(EXPERIMENT).name
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(document))
+    return path
+
+
+def watch_bridge(directory: Path, process, counts: dict, run: str = '*'):
+    """Once the run ``run`` (a glob of its directory's name) under ``directory`` serves
+    Foxglove (its bridge's log line names the port), a client subscribed to every channel,
+    counting into ``counts``; returns the function that stops it (after the run)."""
+    stop, client = threading.Event(), None
+    deadline = time.monotonic() + 120
+    while client is None and process.poll() is None and time.monotonic() < deadline:
+        for log in directory.glob(f'{run}/logs/live.log'):
+            match = re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
+                              log.read_text(errors='replace'))
+            if match:
+                client = threading.Thread(target=subscriber,
+                                          args=(int(match.group(1)), stop, counts))
+                client.start()
+                break
+        else:
+            time.sleep(0.05)
+
+    def finish() -> None:
         stop.set()
         if client is not None:
             client.join(timeout=30)
-        bridge.send_signal(signal.SIGINT)
-        bridge.wait(timeout=30)
+    return finish
 
 
-def live_round(runs: Path, tag: str) -> dict:
-    """One 4 s run with the bridge and a subscribed client; its summary."""
-    with bridge_with_client(runs, tag) as counts:
-        summary = bench.lockstep(EXPERIMENT, 4.0, runs, tag=tag)
+def live_round(runs: Path, experiment: Path, tag: str) -> dict:
+    """One 4 s run of ``experiment`` (:func:`live_experiment`) watched by a subscribed
+    client; its summary, with ``live_messages``, the data messages the client got."""
+    counts: dict = {}
+    summary = bench.lockstep(str(experiment), 4.0, runs, tag=tag,
+                             watcher=lambda output, process: watch_bridge(output, process,
+                                                                          counts))
     summary['live_messages'] = counts.get('messages', 0)
     return summary
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--rounds', type=int, default=3)
+    parser.add_argument('--rounds', type=int, default=5)
     parser.add_argument('--round-trips', type=int, default=3000)
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix='bench-live-') as directory:
         runs = Path(directory)
+        experiment = live_experiment(runs)
         rounds = []
         for index in range(args.rounds):
-            limit = bench.pingpong(args.round_trips, serialized=False)
-            plain = bench.lockstep(EXPERIMENT, 4.0, runs, tag=f'-plain-{index}')
-            plain_ratio = plain['steps'] / plain['processes']['plant']['wall_time_s'] / limit
-            limit_live = bench.pingpong(args.round_trips, serialized=False)
-            live = live_round(runs, f'-live-{index}')
-            live_ratio = live['steps'] / live['processes']['plant']['wall_time_s'] / limit_live
-            rounds.append((live_ratio / plain_ratio, live_ratio, plain_ratio, live))
-            print(f'  round {index + 1}/{args.rounds}: ratio {plain_ratio:.3f} without the '
-                  f'bridge, {live_ratio:.3f} with it ({live["live_messages"]} messages to '
-                  f'the client): {live_ratio / plain_ratio:.3f}', flush=True)
+            # Odd rounds run the bridge first: a drift of the machine's speed within a round
+            # then counts against each side equally often.
+            order = ('plain', 'live') if index % 2 == 0 else ('live', 'plain')
+            rates = {}
+            for kind in order:
+                limit = bench.pingpong(args.round_trips, serialized=False)
+                summary = (bench.lockstep(EXPERIMENT, 4.0, runs, tag=f'-plain-{index}')
+                           if kind == 'plain' else live_round(runs, experiment,
+                                                              f'-live-{index}'))
+                rates[kind] = (summary['steps'] / summary['processes']['plant']['wall_time_s'],
+                               limit, summary)
+            (plain, plain_limit, _), (live, live_limit, summary) = rates['plain'], rates['live']
+            # The pair's figure is its two rates' ratio: the same work a minute apart. (Over
+            # each one's ping-pong it would add the two ping-pongs' noise, several per cent,
+            # and the lockstep rate does not follow the ping-pong's.)
+            rounds.append((live / plain, live / live_limit, plain / plain_limit, summary))
+            print(f'  round {index + 1}/{args.rounds} ({" then ".join(order)}): '
+                  f'{plain:.0f} steps/s without the bridge, {live:.0f} with it '
+                  f'({summary["live_messages"]} messages to the client): '
+                  f'{live / plain:.3f}', flush=True)
         rounds.sort(key=lambda entry: entry[0])
-        over, live_ratio, plain_ratio, _ = rounds[len(rounds) // 2]
+        over, live_ratio, _, _ = rounds[len(rounds) // 2]
         bench.figure('lockstep_ratio_mvstc_live', live_ratio, '',
-                     f'the median round of {args.rounds}')
+                     f'the median round of {args.rounds}, over its ping-pong')
         bench.figure('lockstep_ratio_mvstc_live_over_plain', over, '',
-                     '>= 0.95 (the median round; each paired with its run without the bridge)')
+                     f'>= 0.95 (the median of {args.rounds} rounds, each its steps/s over '
+                     f'the run without the bridge beside it; lowest {rounds[0][0]:.3f}, '
+                     f'highest {rounds[-1][0]:.3f})')
         bag = next((runs / f'circle_mvstc-4s-live-{args.rounds - 1}').glob('*/circle_mvstc'))
         start = time.monotonic()
         subprocess.run([str(EXPORT), str(bag), '--output', str(runs / 'export.mcap')],

@@ -31,7 +31,6 @@ then the medians over the rounds.
 
 import argparse
 import os
-import re
 import statistics
 import subprocess
 import sys
@@ -50,6 +49,8 @@ from pos_realtime.deadline import deadline_stats
 from pos_realtime.loop import paced_empty, run_paced
 from pos_realtime.seam import SimulatedStage
 from pos_trajectory.shapes import Ellipse
+
+import bench_live  # tools/bench_live.py: the live client
 
 TS = 1e-4
 BLOCK = 10_000
@@ -156,43 +157,20 @@ def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: di
     path = _experiment(directory, name, duration_s, pace, loop, live)
     process = subprocess.Popen([str(run), str(path), '--no-plots', '--quiet'],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    counts = _watch(directory, name, process) if live else None
+    counts: dict = {}
+    finish = (bench_live.watch_bridge(directory, process, counts, f'{name}-*')
+              if live else None)
     stdout, stderr = process.communicate()
-    if counts is not None:
-        counts['stop'].set()
-        counts['thread'].join(timeout=30)
+    if finish is not None:
+        finish()
     if process.returncode != 0:
         lines = (stderr.strip() or stdout.strip() or '?').splitlines()
         raise RuntimeError(f'{name}: run_experiment exited with {process.returncode}: '
                            f'{lines[-1]}')
     summary = yaml.safe_load(sorted(directory.glob(f'{name}-*/summary.yaml'))[-1].read_text())
-    if counts is not None:
+    if live:
         summary['live_messages'] = counts.get('messages', 0)
     return summary
-
-
-def _watch(directory: Path, name: str, process) -> dict:
-    """A client subscribed to every channel of the run's live bridge, once it serves (its
-    port from the bridge's log line); the counts, with the client's ``thread`` and ``stop``."""
-    import threading
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import bench_live
-    counts = {'stop': threading.Event()}
-    deadline = time.monotonic() + 120
-    while process.poll() is None and time.monotonic() < deadline:
-        for log in directory.glob(f'{name}-*/logs/live.log'):
-            match = re.search(r'serving Foxglove on ws://127\.0\.0\.1:(\d+)',
-                              log.read_text(errors='replace'))
-            if match:
-                counts['thread'] = threading.Thread(
-                    target=bench_live.subscriber, args=(int(match.group(1)), counts['stop'],
-                                                        counts))
-                counts['thread'].start()
-                return counts
-        time.sleep(0.05)
-    counts['thread'] = threading.Thread(target=lambda: None)
-    counts['thread'].start()
-    return counts
 
 
 def _load_remote_kernels() -> None:
