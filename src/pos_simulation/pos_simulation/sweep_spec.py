@@ -127,6 +127,9 @@ class SweepSpec:
     nodes_every: int = 0
     """Every this many cases one runs through the nodes (cases 0, N, 2N, ...): 1 all of
     them, 0 none (:mod:`pos_simulation.sweep_nodes`)."""
+    file_digests: Dict[str, str] = field(default_factory=dict, compare=False, repr=False)
+    """SHA-256 of each file a case reads, by path, read once per spec (a sweep keys its
+    cases and writes their rows from the same digests)."""
 
     @property
     def all_through_nodes(self) -> bool:
@@ -138,7 +141,7 @@ class SweepSpec:
         template = self.templates[case.experiment]
         nodes = {role: {**template.nodes[role].parameters, **case.overrides.get(role, {})}
                  for role in ROLES}
-        files = {f'{role}.{name}': _file_digest(value) for role, values in nodes.items()
+        files = {f'{role}.{name}': self._file_digest(value) for role, values in nodes.items()
                  for name, value in values.items() if name.endswith('_file') and value}
         return {'experiment': {'base': case.experiment, 'seed': case.seed,
                                'duration_s': template.duration_s,
@@ -149,15 +152,16 @@ class SweepSpec:
                 'metrics': [{'name': m.name, 'of': m.of, 'axis': m.axis, 'window_s': list(w)}
                             for m, w in zip(self.metrics, case.windows, strict=True)]}
 
-
-def _file_digest(path: str) -> str:
-    """SHA-256 of a file a case reads (``'unreadable'`` if it cannot be read; the case then
-    fails as the node would): a case's key changes with the file's content, not only its
-    name."""
-    try:
-        return sha256_of([path])
-    except OSError:
-        return 'unreadable'
+    def _file_digest(self, path: str) -> str:
+        """SHA-256 of a file a case reads (``'unreadable'`` if it cannot be read; the case
+        then fails as the node would): a case's key changes with the file's content, not
+        only its name."""
+        if path not in self.file_digests:
+            try:
+                self.file_digests[path] = sha256_of([path])
+            except OSError:
+                self.file_digests[path] = 'unreadable'
+        return self.file_digests[path]
 
 
 def case_key(configuration: Dict[str, Any], machine: Dict[str, str]) -> str:
