@@ -15,6 +15,12 @@ Python threads (a ROS executor) run meanwhile and cannot delay a step inside a b
 between blocks the caller draws the next block's noise and, after a guard trip or a model
 switch (the supervised kernel returns early like ``run_supervised``), runs
 ``law.report()``.
+
+Each kernel is a thin entry that allocates the step's buffers and a loop compiled without
+reference counting (:data:`pos_simulation.loop_kernels.LOOP_OPTIONS`, as the ROS-free loops
+are): with it, the views the inlined steps keep cost an incref/decref pair per step; the
+supervised loop at pace max ran at 43 x real time with them and 160 x without (the MVSTC
+circle on this 2-core VM; PID 239 x and 600 x), the numbers unchanged.
 """
 
 from dataclasses import dataclass
@@ -33,7 +39,7 @@ from pos_common.samples import COMMAND_COLUMNS, DIAGNOSTIC_HEAD
 from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
-from pos_simulation.loop_kernels import drive_step, record_step
+from pos_simulation.loop_kernels import LOOP_OPTIONS, drive_step, record_step
 
 __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
            'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN', 'PacedRecord', 'new_record',
@@ -172,10 +178,14 @@ def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out,
     measured, u_out (steps, 2) (the drive applied, after the safety step), lateness (steps,)
     [ns], missed (steps,); ``record`` (:class:`PacedRecord`) what the nodes record. Returns
     ``stop``, or the next step's index once the safe ramp is done."""
-    u = np.empty(2)
-    applied = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(6)
+    return _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
+                           lateness, missed, plant, safety, record, np.empty(2), np.empty(2),
+                           np.zeros(2, dtype=np.bool_), np.empty(6))
+
+
+@njit(**LOOP_OPTIONS)
+def _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
+                    lateness, missed, plant, safety, record, u, applied, saturated, terms):
     for k in range(start, stop):
         _begin(k, timing, lateness)
         _record_plant(plant, k, record)
@@ -197,10 +207,15 @@ def paced_supervised(start, stop, timing, reference, law_state, truth, measured,
     early, after a step at which the guard tripped, MVSTC switched models or the safe ramp
     was done, with the next step's index (the caller runs ``law.report()``); ``stop`` when
     it ran to the end."""
-    u = np.empty(2)
-    applied = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(10)
+    return _paced_supervised_loop(start, stop, timing, reference, law_state, truth, measured,
+                                  u_out, lateness, missed, plant, safety, record, np.empty(2),
+                                  np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(10))
+
+
+@njit(**LOOP_OPTIONS)
+def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
+                           lateness, missed, plant, safety, record, u, applied, saturated,
+                           terms):
     counts = law_state.counts[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)

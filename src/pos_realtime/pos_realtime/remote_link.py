@@ -60,6 +60,7 @@ from pos_realtime.parameters import (DEFAULT_LOSS_WINDOW_STEPS, DEFAULT_MAX_LOSS
                                      DEFAULT_TIMEOUT_S)
 from pos_realtime.loop import (PacedRecord, _diagnostics_row, _record_command,
                                _supervised_source, after_supervised_block, kernel_of, record_for)
+from pos_simulation.loop_kernels import LOOP_OPTIONS
 from pos_realtime.stage_protocol import (HELLO, HELLO_TAG, SAMPLE, SAMPLE_TAG, SAMPLE_WORDS,
                                          LinkLost)
 
@@ -195,9 +196,16 @@ def remote_pid(start, stop, link, words, floats, command, fcommand, sent_cum, re
     truth, measured, u_out (steps, 2), lateness [ns], missed as :func:`~pos_realtime.loop.
     paced_pid`'s. Returns ``stop``, or the next step's index after the step at which the
     link was lost or the safe ramp was done."""
-    u = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(6)
+    return _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
+                            reference, law_state, truth, measured, u_out, lateness, missed,
+                            safety, record, np.empty(2), np.zeros(2, dtype=np.bool_),
+                            np.empty(6))
+
+
+@njit(**LOOP_OPTIONS)
+def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum, reference,
+                     law_state, truth, measured, u_out, lateness, missed, safety, record, u,
+                     saturated, terms):
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):
         fresh = _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured,
@@ -220,9 +228,16 @@ def remote_supervised(start, stop, link, words, floats, command, fcommand, sent_
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard on the remote stage; returns
     early as :func:`~pos_realtime.loop.paced_supervised` does, and after the step at which
     the link was lost."""
-    u = np.empty(2)
-    saturated = np.zeros(2, dtype=np.bool_)
-    terms = np.empty(10)
+    return _remote_supervised_loop(start, stop, link, words, floats, command, fcommand,
+                                   sent_cum, reference, law_state, truth, measured, u_out,
+                                   lateness, missed, safety, record, np.empty(2),
+                                   np.zeros(2, dtype=np.bool_), np.empty(10))
+
+
+@njit(**LOOP_OPTIONS)
+def _remote_supervised_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
+                            reference, law_state, truth, measured, u_out, lateness, missed,
+                            safety, record, u, saturated, terms):
     counts = law_state.counts[0]
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):

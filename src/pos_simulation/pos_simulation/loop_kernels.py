@@ -50,8 +50,9 @@ def drive_step(k, measured, u, safety, applied, u_out, plant):
     return done
 
 
-_LOOP = dict(cache=True, nogil=True, error_model='numpy', _nrt=False)
-"""The loops' compile options: no reference counting (module docstring)."""
+LOOP_OPTIONS = dict(cache=True, nogil=True, error_model='numpy', _nrt=False)
+"""The loops' compile options: no reference counting (module docstring); the paced loops'
+(:mod:`pos_realtime.loop`) too."""
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -62,7 +63,7 @@ def run_pid(steps, reference, law_state, truth, measured, u_out, plant, safety):
                      np.empty(2), np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(6))
 
 
-@njit(**_LOOP)
+@njit(**LOOP_OPTIONS)
 def _pid_loop(steps, reference, law_state, truth, measured, u_out, plant, safety, u, applied,
               saturated, terms):
     for k in range(steps):
@@ -81,7 +82,7 @@ def run_open_loop(steps, reference, gains, limit, truth, measured, u_out,
                       np.empty(2), np.empty(2))
 
 
-@njit(**_LOOP)
+@njit(**LOOP_OPTIONS)
 def _open_loop(steps, reference, gains, limit, truth, measured, u_out, plant, safety, u,
                applied):
     for k in range(steps):
@@ -106,7 +107,7 @@ def run_supervised(start, steps, reference, truth, measured, u_out, law_state, p
                             np.empty(10))
 
 
-@njit(**_LOOP)
+@njit(**LOOP_OPTIONS)
 def _supervised_loop(start, steps, reference, truth, measured, u_out, law_state, plant, safety,
                      u, applied, saturated, terms):
     counts = law_state.counts[0]
