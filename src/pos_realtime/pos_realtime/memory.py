@@ -11,7 +11,7 @@ suite's platform).
 
 import ctypes
 import mmap
-from typing import List
+from typing import List, Tuple
 
 import numpy as np
 
@@ -37,18 +37,22 @@ class ReleaseBehind:
         for array in arrays:
             if not array.flags.c_contiguous:
                 raise ValueError('ReleaseBehind: an array that is not C-contiguous')
-        self._arrays: List[np.ndarray] = list(arrays)
-        self._done = [-(-array.ctypes.data // _PAGE) * _PAGE for array in arrays]
+        # (base address, rows, bytes a row) per array, read once: ``array.ctypes`` builds
+        # an object on each access, and the loop thread asks after every block.
+        self._arrays: List[Tuple[int, int, int]] = [
+            (array.ctypes.data, len(array), array.strides[0] if array.ndim else array.itemsize)
+            for array in arrays]
+        self._keep = list(arrays)      # the buffers stay mapped while this hands them back
+        self._done = [-(-base // _PAGE) * _PAGE for base, _, _ in self._arrays]
         """Per array: the address below which its pages were handed back."""
 
     def release(self, row: int) -> int:
         """Hand back the whole pages below ``row`` (rows) of every array; the bytes given
         back by this call."""
         given = 0
-        for index, array in enumerate(self._arrays):
-            rows = max(0, min(int(row), len(array)))
-            row_bytes = array.strides[0] if array.ndim else array.itemsize
-            end = (array.ctypes.data + rows * row_bytes) // _PAGE * _PAGE
+        for index, (base, length, row_bytes) in enumerate(self._arrays):
+            rows = max(0, min(int(row), length))
+            end = (base + rows * row_bytes) // _PAGE * _PAGE
             start = self._done[index]
             if end - start < RELEASE_BYTES:
                 continue
