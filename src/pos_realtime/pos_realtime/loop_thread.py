@@ -17,6 +17,7 @@ import time
 
 import numpy as np
 
+from pos_common.compiled import BoundEntry
 from pos_common.errors import ConfigError
 from pos_common.live_changes import PARAMETER_CHANGE, change_text
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
@@ -111,19 +112,27 @@ class LoopThread:
                 return paced_empty(start, stop, timing, lateness, missed)
         elif link is None:
             kernel, supervised = kernel_of(law)
+            # Called through the compiled overload's entry: numba's dispatcher would type the
+            # law's, the plant's and the record's NamedTuples field by field at every block,
+            # in the hand-over that delays the next block's first steps (pos_common.compiled;
+            # a block's first step began 408 µs late at p50 over six 4 s MVSTC circles, 322
+            # µs with it). The plant's state is a new object when its noise is drawn, and the
+            # entry is found again then.
+            entry = BoundEntry(kernel)
 
             def run_block(start, stop):
-                return kernel(start, stop, timing, self.reference, law.state, truth,
-                              measured, u, lateness, missed, stage.kernel_state(stop - start),
-                              safety, record)
+                plant = stage.kernel_state(stop - start)
+                return entry(law.state, plant, start, stop, timing, self.reference, law.state,
+                             truth, measured, u, lateness, missed, plant, safety, record)
         else:
             kernel, supervised = remote_kernel_of(law)
+            entry = BoundEntry(kernel)
             link_state = (link.link, link.words, link.floats, link.command, link.fcommand,
                           link.sent_cum)
 
             def run_block(start, stop):
-                return kernel(start, stop, *link_state, self.reference, law.state, truth,
-                              measured, u, lateness, missed, safety, record)
+                return entry(law.state, safety, start, stop, *link_state, self.reference,
+                             law.state, truth, measured, u, lateness, missed, safety, record)
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
