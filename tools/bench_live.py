@@ -132,17 +132,17 @@ def main(argv=None) -> int:
                                                               f'-live-{index}'))
                 rates[kind] = (summary['steps'] / summary['processes']['plant']['wall_time_s'],
                                limit, summary)
-            (plain, plain_limit, _), (live, live_limit, summary) = rates['plain'], rates['live']
+            (plain, _, _), (live, live_limit, summary) = rates['plain'], rates['live']
             # The pair's figure is its two rates' ratio: the same work a minute apart. (Over
             # each one's ping-pong it would add the two ping-pongs' noise, several per cent,
             # and the lockstep rate does not follow the ping-pong's.)
-            rounds.append((live / plain, live / live_limit, plain / plain_limit, summary))
+            rounds.append((live / plain, live / live_limit))
             print(f'  round {index + 1}/{args.rounds} ({" then ".join(order)}): '
                   f'{plain:.0f} steps/s without the bridge, {live:.0f} with it '
                   f'({summary["live_messages"]} messages to the client): '
                   f'{live / plain:.3f}', flush=True)
         rounds.sort(key=lambda entry: entry[0])
-        over, live_ratio, _, _ = rounds[len(rounds) // 2]
+        over, live_ratio = rounds[len(rounds) // 2]
         bench.figure('lockstep_ratio_mvstc_live', live_ratio, '',
                      f'the median round of {args.rounds}, over its ping-pong')
         bench.figure('lockstep_ratio_mvstc_live_over_plain', over, '',
