@@ -40,12 +40,14 @@ def _c(array) -> np.ndarray:
 
 
 def write_recording(path, theta_rad, measured_rad, u_v, source: int = 0,
-                    antenna_loaded=None, lateness_ns=None, missed=None, old: bool = False,
+                    antenna_loaded=None, lateness_ns=None, missed=None, io_latency_ns=None,
+                    old: bool = False,
                     block_steps: int = 1000, sample_period_s: float = 1e-4,
                     experiment: Optional[Mapping[str, str]] = None):
     """A recording at ``path`` of N steps: the true and measured tilt (N, 2) [rad], the drive
     (N, 2) [V] from the law ``source`` (DriveCommand.SOURCE_*), optionally the antenna's
-    state (N,) and a real-time run's lateness (N,) [ns] and missed flags (N,), in plant and
+    state (N,) and a real-time run's lateness (N,) [ns], missed flags (N,) and I/O latency
+    (N,) [ns] (None: none, as recordings made before it), in plant and
     controller blocks of ``block_steps``, and the reference (= the truth). ``experiment``:
     the record stored with it (seed and run token by default)."""
     theta, measured, u = (np.asarray(a, dtype=float) for a in (theta_rad, measured_rad, u_v))
@@ -85,7 +87,9 @@ def write_recording(path, theta_rad, measured_rad, u_v, source: int = 0,
                     lateness_ns=np.zeros(0, dtype=np.int64) if lateness_ns is None
                     else np.asarray(lateness_ns[rows], dtype=np.int64),
                     missed=np.zeros(0, dtype=bool) if missed is None
-                    else np.asarray(missed[rows], dtype=bool))
+                    else np.asarray(missed[rows], dtype=bool),
+                    io_latency_ns=np.zeros(0, dtype=np.int64) if io_latency_ns is None
+                    else np.asarray(io_latency_ns[rows], dtype=np.int64))
             command = dict(
                 common, u_x_v=_c(u[rows, 0]), u_y_v=_c(u[rows, 1]),
                 saturated_x=np.zeros(count, dtype=bool), saturated_y=np.zeros(count, dtype=bool),

@@ -22,8 +22,10 @@ def _conforms(value, schema) -> bool:
     """Whether ``value`` has the JSON schema's type, recursively (what the channels use)."""
     kind = schema['type']
     if kind == 'object':
-        return (isinstance(value, dict) and set(value) == set(schema['properties'])
-                and all(_conforms(value[k], s) for k, s in schema['properties'].items()))
+        properties = schema['properties']
+        return (isinstance(value, dict) and set(schema['required']) <= set(value)
+                and set(value) <= set(properties)
+                and all(_conforms(value[k], properties[k]) for k in value))
     if kind == 'array':
         return isinstance(value, list) and all(_conforms(v, schema['items']) for v in value)
     return {'number': lambda v: isinstance(v, float) and not isinstance(v, bool),
@@ -32,7 +34,9 @@ def _conforms(value, schema) -> bool:
             'string': lambda v: isinstance(v, str)}[kind](value)
 
 
-def _plant_block(start: int, count: int, lateness=()):
+def _plant_block(start: int, count: int, lateness=(), io_latency=None):
+    """A PlantSamples block; a real-time one with ``lateness``, with the I/O latency
+    ``io_latency`` (None: a tenth of the lateness; () none: recorded before it)."""
     steps = start + np.arange(count)
     return SimpleNamespace(
         start_step=start, step_period_s=TS, theta_x_rad=1e-6 * steps,
@@ -44,7 +48,9 @@ def _plant_block(start: int, count: int, lateness=()):
         disturbance_y_rad=np.zeros(count), measured_x_rad=1e-6 * steps + 1e-9,
         measured_y_rad=-2e-6 * steps - 1e-9, sensor_displacement_m=np.zeros(4 * count),
         rejected_kinds=[], rejected_counts=[], lateness_ns=list(lateness),
-        missed=[value > 50_000 for value in lateness])
+        missed=[value > 50_000 for value in lateness],
+        io_latency_ns=[value // 10 for value in lateness] if io_latency is None
+        else list(io_latency))
 
 
 def _controller_block(start: int, count: int):
@@ -109,8 +115,15 @@ def test_if_a_real_time_block_carries_deadlines_then_they_are_published_and_lock
     frames = _frames(LiveFrames(every_steps=3), PLANT_SAMPLES,
                      _plant_block(0, 6, lateness=lateness))
     assert [f.payload for f in frames if f.topic == '/live/deadline'] == [
+        {'step': 0, 'lateness_ns': 0, 'missed': False, 'io_latency_ns': 0},
+        {'step': 3, 'lateness_ns': 3000, 'missed': False, 'io_latency_ns': 300}]
+    before = _frames(LiveFrames(every_steps=3), PLANT_SAMPLES,
+                     _plant_block(0, 6, lateness=lateness, io_latency=()))
+    assert [f.payload for f in before if f.topic == '/live/deadline'] == [
         {'step': 0, 'lateness_ns': 0, 'missed': False},
         {'step': 3, 'lateness_ns': 3000, 'missed': False}]
+    assert all(_conforms(f.payload, CHANNELS['/live/deadline'].schema) for f in before
+               if f.topic == '/live/deadline')
     lockstep = _frames(LiveFrames(every_steps=3), PLANT_SAMPLES, _plant_block(0, 6))
     assert not [f for f in lockstep if f.topic == '/live/deadline']
 

@@ -87,6 +87,12 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     finally:
         _end(process)
     assert run.lost_text is None and len(run.u) == steps
+    # The loop's own I/O latency: the sample taken to the command sent, one clock reading
+    # with the missed flag (a skipped step is missed whatever its stamps).
+    skipped = np.concatenate([[False], np.all(run.truth[1:] == run.truth[:-1], axis=1)])
+    assert np.all(run.io_latency_ns > 0)
+    over = run.lateness_ns + run.io_latency_ns > 100_000
+    assert np.array_equal(run.missed[~skipped], over[~skipped])
     record = np.load(report)
     truth, drive = record['truth_rad'], record['drive_v']
     ours = StagePlant(plant_config(PLANT_PARAMETERS.defaults(), TS, SEED))

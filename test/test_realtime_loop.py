@@ -57,8 +57,9 @@ def _assert_equal_to_lockstep(run, expected, steps):
     assert np.array_equal(run.truth, expected.truth_rad)
     assert np.array_equal(run.measured, expected.measured_rad)
     assert np.array_equal(run.u, expected.u_v)
-    assert run.lateness_ns.shape == run.missed.shape == (steps,)
+    assert run.lateness_ns.shape == run.io_latency_ns.shape == run.missed.shape == (steps,)
     assert not np.any(run.lateness_ns == NOT_STAMPED)
+    assert not np.any(run.io_latency_ns == NOT_STAMPED)
 
 
 CASES = [('pid', 1.0, 1), ('pid', 1.0, 2), ('pid', 'max', 3), ('pid', 'max', 4),
@@ -77,10 +78,30 @@ def test_if_the_circle_runs_paced_then_every_number_equals_the_lockstep_run(cont
     _assert_equal_to_lockstep(run, expected, steps)
     if pace == 'max':
         assert run.period_ns == 0 and not run.lateness_ns.any() and not run.missed.any()
+        assert not run.io_latency_ns.any()
     else:
         assert run.period_ns == 100_000
         assert np.all(run.lateness_ns >= 0)         # a wait never ends before its deadline
+        assert np.all(run.io_latency_ns > 0)        # the step's work takes time
+        # Both stamps and the flag come from one reading of the clock at the drive's write.
+        assert np.array_equal(run.missed, run.lateness_ns + run.io_latency_ns > run.period_ns)
         assert run.wall_s >= (steps - 1) * TS       # the last deadline: t0 + 1999 Ts
+
+
+@pytest.mark.parametrize('control_law', ['pid', 'mvstc'])
+def test_if_the_period_is_shorter_than_the_step_then_missed_is_lateness_plus_io_over_it(
+        control_law):
+    """Pace 1000 (a 100 ns period, shorter than a step's work and its clock readings): most
+    steps miss, and a step is missed exactly when its lateness plus its I/O latency exceed
+    the period; the I/O latency is the work between the sensors read and the drive written,
+    so its median is far below the lateness a loop this far behind accumulates."""
+    steps = 3000
+    run = run_paced(SimulatedStage(_plant(5)), _law(control_law), _circle(steps), steps,
+                    pace=1000.0, block_steps=1000)
+    assert run.period_ns == 100
+    assert np.array_equal(run.missed, run.lateness_ns + run.io_latency_ns > run.period_ns)
+    assert run.missed.mean() > 0.9 and np.all(run.io_latency_ns > 0)
+    assert np.median(run.io_latency_ns) < 0.01 * np.median(run.lateness_ns)
 
 
 TRIPS = [('scheduled_pid', 1.0), ('model_switch', 'max')]
@@ -142,7 +163,8 @@ def test_if_a_paced_block_runs_then_the_gil_is_released_meanwhile():
     missed = np.zeros(steps, dtype=bool)
     timing = np.array([monotonic_ns() + 20_000_000, period_ns(TS, 1.0), 30_000])
     worker = threading.Thread(target=paced_pid, args=(
-        0, steps, timing, _circle(steps), law.state, *arrays, lateness, missed,
+        0, steps, timing, _circle(steps), law.state, *arrays, lateness,
+        np.zeros(steps, dtype=np.int64), missed,
         stage.kernel_state(steps), default_safety(law, TS),
         record_for(law, stage.plant.state, steps, 10)))
     worker.start()

@@ -8,6 +8,7 @@ a real-time run's lateness, a repeated block, a stranger's message, split into f
 test marked ``long`` compares real recordings of several experiments run through the nodes.
 """
 
+import dataclasses
 import math
 import tracemalloc
 
@@ -87,7 +88,9 @@ def write_recording(path, steps: int, seed: int, realtime: bool = True, split_by
             rejected_kinds=['stale'], rejected_counts=np.array([start], dtype=np.uint64),
             lateness_ns=(rng.lognormal(6, 2, n).astype(np.int64) if realtime
                          else np.zeros(0, np.int64)),
-            missed=(rng.random(n) < 0.05) if realtime else np.zeros(0, bool))
+            missed=(rng.random(n) < 0.05) if realtime else np.zeros(0, bool),
+            io_latency_ns=(rng.lognormal(4, 1, n).astype(np.int64) if realtime
+                           else np.zeros(0, np.int64)))
         return types[PLANT](**{k: v for k, v in fields.items()
                                if k in types[PLANT].__dataclass_fields__})
 
@@ -336,11 +339,20 @@ def test_if_deadlines_are_accumulated_in_blocks_then_the_percentiles_are_numpys(
     missed = rng.random(n) < rng.uniform(0, 0.9)
     expected = oracle.old_deadline_stats(lateness, missed)
     assert deadline_stats(lateness, missed) == expected
-    with DeadlineAccumulator() as accumulator:
-        accumulator._COLLECT = 1000                     # narrow in several reads
-        for piece in np.array_split(np.arange(n), int(rng.integers(1, 40))):
-            accumulator.add(lateness[piece], missed[piece])
-        assert accumulator.result() == expected
+    io_latency = rng.lognormal(5, 1.5, n).astype(np.int64)
+    io_p50, io_p999 = np.percentile(io_latency, [50.0, 99.9]) / 1e3
+    with_io = dataclasses.replace(expected, p50_io_us=float(io_p50), p999_io_us=float(io_p999),
+                                  max_io_us=float(io_latency.max()) / 1e3)
+    assert deadline_stats(lateness, missed, io_latency) == with_io
+    for io in (None, io_latency):
+        with DeadlineAccumulator() as accumulator:
+            accumulator._lateness._COLLECT = 1000           # narrow in several reads
+            if io is not None:
+                accumulator._io._COLLECT = 1000
+            for piece in np.array_split(np.arange(n), int(rng.integers(1, 40))):
+                accumulator.add(lateness[piece], missed[piece],
+                                None if io is None else io[piece])
+            assert accumulator.result() == (expected if io is None else with_io)
 
 
 def test_if_steps_outgrow_the_columns_then_the_envelope_is_min_max_per_column():
@@ -391,9 +403,10 @@ def test_if_the_recording_is_longer_then_the_streamed_analysis_needs_no_more_mem
     memory takes. (The lateness is read back 1,000 values at a time and sorted once 1,000
     remain, so that recordings this short show the bound the long ones have; the blocks
     are of one size, so that the two recordings hold the same rows at their peaks.)"""
+    import pos_analysis.deadline
     import pos_analysis.envelope
-    monkeypatch.setattr(DeadlineAccumulator, '_CHUNK', 1000)
-    monkeypatch.setattr(DeadlineAccumulator, '_COLLECT', 1000)
+    monkeypatch.setattr(pos_analysis.deadline._OnDisk, '_CHUNK', 1000)
+    monkeypatch.setattr(pos_analysis.deadline._OnDisk, '_COLLECT', 1000)
     monkeypatch.setattr(pos_analysis.envelope, 'CELLS', 500)   # the paths' raster full too
     short = write_recording(tmp_path / 'short', 8_000, seed=6, block_steps=250)
     long = write_recording(tmp_path / 'long', 32_000, seed=6, block_steps=250)

@@ -138,8 +138,11 @@ def _plant_samples(signals: RecordingSignals, m) -> None:
                                   sensor_displacement=m.sensor_displacement_m)
     lateness = getattr(m, 'lateness_ns', None)       # absent in bags of older versions
     if lateness is not None and len(lateness):
+        io_latency = getattr(m, 'io_latency_ns', None)
+        io = ({} if io_latency is None or len(io_latency) != len(lateness) else
+              {'io_latency_ns': np.asarray(io_latency, dtype=np.int64)})
         signals.deadline.add_block(steps, lateness_ns=np.asarray(lateness, dtype=np.int64),
-                                   missed=np.asarray(m.missed, dtype=bool))
+                                   missed=np.asarray(m.missed, dtype=bool), **io)
 
 
 def _controller_samples(signals: RecordingSignals, m) -> None:
@@ -291,8 +294,10 @@ def old_load_run(path) -> RunData:
     result = signals.result
     deadline = None
     if len(signals.deadline):
+        io = signals.deadline.columns.get('io_latency_ns')
         deadline = old_deadline_stats(signals.deadline['lateness_ns'][:, 0].astype(np.int64),
-                                      signals.deadline['missed'][:, 0] != 0)
+                                      signals.deadline['missed'][:, 0] != 0,
+                                      None if io is None else io[:, 0].astype(np.int64))
     return RunData(str(BagReader(path).path), steps, pick(signals.truth, 'theta'),
                    pick(signals.measurement, 'measured'),
                    pick(signals.reference, 'reference'), pick(signals.command, 'u'),
@@ -362,13 +367,20 @@ def old_tracking_error_stats(steps, truth_rad, reference_rad, sample_period_s, w
     return result
 
 
-def old_deadline_stats(lateness, missed):
-    """fb7a9c5's ``deadline_stats`` (np.percentile), as a DeadlineStats."""
+def old_deadline_stats(lateness, missed, io_latency=None):
+    """fb7a9c5's ``deadline_stats`` (np.percentile), as a DeadlineStats; with the I/O
+    latency's p50 / p99.9 / max by np.percentile too."""
     from pos_analysis.deadline import DeadlineStats, longest_run
     lateness = np.asarray(lateness, dtype=np.int64)
     missed = np.asarray(missed, dtype=bool)
     if len(lateness) == 0:
         return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
     p50, p99, p999 = np.percentile(lateness, [50.0, 99.0, 99.9]) / 1e3
+    io = {}
+    if io_latency is not None:
+        io_p50, io_p999 = np.percentile(io_latency, [50.0, 99.9]) / 1e3
+        io = dict(p50_io_us=float(io_p50), p999_io_us=float(io_p999),
+                  max_io_us=float(np.max(io_latency)) / 1e3)
     return DeadlineStats(len(lateness), float(p50), float(p99), float(p999),
-                         float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed))
+                         float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed),
+                         **io)

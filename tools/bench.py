@@ -303,6 +303,9 @@ SUB_BENCHES = (
                              ('remote', 'the remote stage (a Python process)'),
                              ('live', '<= rt_empty + 100 ppm (watched live)'))
            for field, unit in (('missed_ppm', 'ppm'), ('p999_late_us', 'µs'))},
+        **{f'rt_{run}_{field}': ('µs', f'the I/O latency, {what}')
+           for run, what in (('loop', 'in-process'), ('remote', 'the remote stage'))
+           for field in ('p50_io_us', 'p999_io_us')},
         'rt_max_factor': ('x', '>= 20 (pace max, recorder on)')}),
     (['bench_sweep.py'], {
         'sweep_cases_per_s_serial': ('cases/s', 'the 4 s circle, one process'),

@@ -13,7 +13,7 @@ come from each run's recording (its summary's deadline section). Then
 ``--max-runs`` runs of the 4 s circle at pace max, recorder on: their real-time factor, 4 s
 over the paced wall time. Prints per run, then medians and counts: rt_empty_missed_ppm,
 rt_loop_missed_ppm, rt_remote_missed_ppm, rt_live_missed_ppm, rt_*_p999_late_us,
-rt_max_factor.
+rt_*_p50_io_us and rt_*_p999_io_us (the I/O latency), rt_max_factor.
 
     python tools/bench_realtime.py --nodes [--rounds 3] [--periods 200000] [--max-runs 3]
                                    [--realtime-priority 0]
@@ -57,15 +57,19 @@ BLOCK = 10_000
 ROOT = Path(__file__).resolve().parents[1]
 NODE_RUNS = ('rt_empty', 'rt_loop', 'rt_remote', 'rt_live')
 """The runs of a round through the nodes, in their order."""
+_IO_FIELDS = ('p50_io_us', 'p999_io_us', 'max_io_us')
+"""The I/O latency's figures of a summary's deadline section (sensors read to drive
+written)."""
 
 
 def _empty(periods, spin_ns):
     lateness = np.zeros(periods, dtype=np.int64)
+    io_latency = np.zeros(periods, dtype=np.int64)
     missed = np.zeros(periods, dtype=bool)
     timing = np.array([monotonic_ns() + 1_000_000, 100_000, spin_ns], dtype=np.int64)
     for start in range(0, periods, BLOCK):
-        paced_empty(start, min(start + BLOCK, periods), timing, lateness, missed)
-    return deadline_stats(lateness, missed)
+        paced_empty(start, min(start + BLOCK, periods), timing, lateness, io_latency, missed)
+    return deadline_stats(lateness, missed, io_latency)
 
 
 def _loop(periods, law_name):
@@ -224,8 +228,9 @@ def _nodes(args) -> None:
                 deadline = summary['deadline']
                 figures[name].append(deadline)
                 for field in ('p50_late_us', 'p999_late_us', 'max_late_us', 'missed_ppm',
-                              'longest_missed_run', 'steps'):
-                    print(f'{name}_round{round_}_{field}={deadline[field]:g}')
+                              'longest_missed_run', 'steps', *_IO_FIELDS):
+                    if field in deadline:
+                        print(f'{name}_round{round_}_{field}={deadline[field]:g}')
                 print(f"{name}_round{round_}_paced_wall_s={summary['paced_wall_s']:.4f}")
         factors = []
         for run in range(args.max_runs):
@@ -236,8 +241,10 @@ def _nodes(args) -> None:
         print(f'{name}_runs={len(runs)}')
         if not runs:
             continue
-        for field in ('missed_ppm', 'p999_late_us', 'p50_late_us', 'max_late_us'):
-            print(f'{name}_{field}={statistics.median(r[field] for r in runs):.2f}')
+        for field in ('missed_ppm', 'p999_late_us', 'p50_late_us', 'max_late_us',
+                      *_IO_FIELDS):
+            if all(field in r for r in runs):
+                print(f'{name}_{field}={statistics.median(r[field] for r in runs):.2f}')
         print(f'{name}_missed_total={sum(r["missed"] for r in runs)}')
         print(f'{name}_steps_total={sum(r["steps"] for r in runs)}')
     if factors:

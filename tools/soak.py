@@ -114,11 +114,12 @@ def _empty_loop(periods: int):
     from pos_realtime.loop import paced_empty
     set_timer_slack_ns(1)
     lateness = np.zeros(periods, dtype=np.int64)
+    io_latency = np.zeros(periods, dtype=np.int64)
     missed = np.zeros(periods, dtype=bool)
     timing = np.array([monotonic_ns() + 1_000_000, 100_000, DEFAULT_SPIN_NS], dtype=np.int64)
     for start in range(0, periods, 10_000):
-        paced_empty(start, min(start + 10_000, periods), timing, lateness, missed)
-    return deadline_stats(lateness, missed)
+        paced_empty(start, min(start + 10_000, periods), timing, lateness, io_latency, missed)
+    return deadline_stats(lateness, missed, io_latency)
 
 
 def soak_run(label: str, experiment: str, duration_s: float, output_dir: str):
@@ -154,6 +155,9 @@ def soak_run(label: str, experiment: str, duration_s: float, output_dir: str):
                   f'{name}_max_late_us={d.max_late_us:.1f}',
                   f'{name}_missed_ppm={d.missed_ppm:.0f}',
                   f'{name}_longest_missed_run={d.longest_missed_run}']
+        if d.p50_io_us is not None:
+            lines += [f'{name}_p50_io_us={d.p50_io_us:.2f}',
+                      f'{name}_p999_io_us={d.p999_io_us:.1f}']
     if result.safety_stop:
         lines.append(f'{name}_safety_stop="{result.safety_stop}"')
     processes = sorted({p for sample in milestones.samples.values() for p in sample})

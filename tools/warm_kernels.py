@@ -67,7 +67,8 @@ def _shared(plant, shape) -> None:
     hysteresis, the trajectory's and the real-time loop's small ones."""
     values = dict(PARAMETERS.defaults(), control_law='pid')
     _law_steps(values)
-    paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
+    paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64),
+                np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
     safety = safety_state(TS, True)       # the open loop's per-step call in a node
     safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))
     trip(safety, 0, 0)

@@ -1,14 +1,16 @@
 """Deadline statistics of a paced run, from its per-step lateness and missed flags.
 
-Lateness [ns] of step k: the time its I/O began minus its deadline t0 + k·Ts; missed: its
-drive was written after its period ended (t0 + (k+1)·Ts). The summary gives the lateness's
-p50 / p99 / p99.9 / max in µs (numpy's linear interpolation between order statistics), the
-missed steps and the longest run of consecutive missed steps (what a watchdog's
-``max_missed_in_row`` is compared with).
+Lateness [ns] of step k: the time its I/O began minus its deadline t0 + k·Ts; I/O latency
+[ns]: from its I/O begun (the sensors read) to its drive written; missed: its drive was
+written after its period ended (t0 + (k+1)·Ts), so missed ⇔ lateness + I/O latency > Ts. The
+summary gives the lateness's p50 / p99 / p99.9 / max in µs (numpy's linear interpolation
+between order statistics), the I/O latency's p50 / p99.9 / max (recordings made before it
+have none), the missed steps and the longest run of consecutive missed steps (what a
+watchdog's ``max_missed_in_row`` is compared with).
 
 :class:`DeadlineAccumulator` computes the same numbers block by block, in memory that does
-not grow with the run's length: the lateness goes to an unnamed temporary file (8 bytes a
-step, on disk), from which the order statistics the percentiles interpolate between are
+not grow with the run's length: each of the two latencies goes to an unnamed temporary file
+(8 bytes a step, on disk), from which the order statistics the percentiles interpolate between are
 found exactly, by counting in narrowing ranges of values (a few reads of the file), not by
 a sketch; so the numbers equal ``np.percentile``'s over the whole array, to the last bit.
 """
@@ -21,6 +23,7 @@ from typing import Callable, Dict, Iterator, List, Optional, Tuple
 import numpy as np
 
 __all__ = ['DeadlineStats', 'deadline_stats', 'DeadlineAccumulator', 'PERCENTILES', 'longest_run',
+           'io_latency_of',
            'PACED_RUN_EVENT', 'paced_run_text', 'paced_run_times']
 
 PACED_RUN_EVENT = 'paced_run_done'
@@ -41,6 +44,10 @@ class DeadlineStats:
     max_late_us: float
     missed: int
     longest_missed_run: int
+    p50_io_us: Optional[float] = None
+    p999_io_us: Optional[float] = None
+    max_io_us: Optional[float] = None
+    """The I/O latency's (None: not recorded)."""
 
     @property
     def missed_ppm(self) -> float:
@@ -88,8 +95,9 @@ def _percentiles(count: int, order_statistic: Callable[[List[int]], Dict[int, in
     return result
 
 
-def _checked(lateness_ns, missed):
-    """(lateness int64, missed bool) as one-dimensional arrays of equal length.
+def _checked(lateness_ns, missed, io_latency_ns=None):
+    """(lateness int64, missed bool, I/O latency int64 or None) as one-dimensional arrays
+    of equal length.
 
     Raises
     ------
@@ -98,67 +106,38 @@ def _checked(lateness_ns, missed):
     """
     lateness = np.asarray(lateness_ns, dtype=np.int64)
     missed = np.asarray(missed, dtype=bool)
-    if lateness.shape != missed.shape or lateness.ndim != 1:
-        raise ValueError(f'lateness {lateness.shape} and missed {missed.shape}: must be '
-                         'one-dimensional arrays of equal length')
-    return lateness, missed
+    io = None if io_latency_ns is None else np.asarray(io_latency_ns, dtype=np.int64)
+    if (lateness.shape != missed.shape or lateness.ndim != 1
+            or (io is not None and io.shape != lateness.shape)):
+        raise ValueError(f'lateness {lateness.shape}, missed {missed.shape} and I/O latency '
+                         f'{None if io is None else io.shape}: must be one-dimensional '
+                         'arrays of equal length')
+    return lateness, missed, io
 
 
-class DeadlineAccumulator:
-    """:class:`DeadlineStats` of a run's steps added block by block (see module docstring).
-
-    Use as a context manager, or call :meth:`close`, to remove the temporary file.
-    """
+class _OnDisk:
+    """Integers added block by block to an unnamed temporary file, and their order
+    statistics found exactly (see module docstring)."""
 
     _CHUNK = 1 << 16          # values read from the file at a time
     _COLLECT = 1 << 16        # values few enough to sort in memory
     _BINS = 4096
 
     def __init__(self):
-        self._file = tempfile.TemporaryFile(prefix='pos-lateness-')
-        self.steps = 0
-        self.missed = 0
-        self.longest = 0
-        self._run = 0           # missed steps in a row at the end of what was added
-        self._min: Optional[int] = None
-        self._max: Optional[int] = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-        return False
+        self._file = tempfile.TemporaryFile(prefix='pos-latency-')
+        self.count = 0
+        self.min: Optional[int] = None
+        self.max: Optional[int] = None
 
     def close(self) -> None:
         self._file.close()
 
-    def add(self, lateness_ns, missed) -> None:
-        """The next steps' lateness [ns] and missed flags (equal lengths).
-
-        Raises
-        ------
-        ValueError
-            The two arrays differ in length.
-        """
-        lateness, missed = _checked(lateness_ns, missed)
-        if not len(lateness):
-            return
-        lateness.tofile(self._file)
-        self.steps += len(lateness)
-        self.missed += int(missed.sum())
-        low, high = int(lateness.min()), int(lateness.max())
-        self._min = low if self._min is None else min(self._min, low)
-        self._max = high if self._max is None else max(self._max, high)
-        # The longest run: the one carried over from the blocks before joins this one's first.
-        if missed.all():
-            self.longest = max(self.longest, self._run + len(missed))
-            self._run += len(missed)
-            return
-        first = int(np.argmin(missed))                    # the first step not missed
-        last = len(missed) - 1 - int(np.argmin(missed[::-1]))
-        self.longest = max(self.longest, self._run + first, longest_run(missed))
-        self._run = len(missed) - 1 - last
+    def add(self, values: np.ndarray) -> None:
+        values.tofile(self._file)
+        self.count += len(values)
+        low, high = int(values.min()), int(values.max())
+        self.min = low if self.min is None else min(self.min, low)
+        self.max = high if self.max is None else max(self.max, high)
 
     def _chunks(self) -> Iterator[np.ndarray]:
         self._file.flush()
@@ -169,11 +148,11 @@ class DeadlineAccumulator:
                 return
             yield chunk
 
-    def _order_statistic(self, rank: int) -> int:
-        """The ``rank``-th smallest lateness (0-based), exactly: count the values in
-        ``_BINS`` bins over a range known to hold it, narrow to its bin, and once few enough
-        values lie in the range, sort them."""
-        low, high = self._min, self._max
+    def order_statistic(self, rank: int) -> int:
+        """The ``rank``-th smallest value (0-based), exactly: count the values in ``_BINS``
+        bins over a range known to hold it, narrow to its bin, and once few enough values
+        lie in the range, sort them."""
+        low, high = self.min, self.max
         while True:
             if low == high:
                 return low
@@ -193,32 +172,116 @@ class DeadlineAccumulator:
             b = int(np.searchsorted(cumulative, rank, side='right'))
             low, high = low + b * width, min(high, low + (b + 1) * width - 1)
 
+    def percentiles_us(self) -> np.ndarray:
+        """:data:`PERCENTILES` of the values [ns], in µs."""
+        return _percentiles(self.count, lambda ranks: {
+            rank: self.order_statistic(rank) for rank in ranks}) / 1e3
+
+
+class DeadlineAccumulator:
+    """:class:`DeadlineStats` of a run's steps added block by block (see module docstring).
+
+    Use as a context manager, or call :meth:`close`, to remove the temporary files.
+    """
+
+    def __init__(self):
+        self._lateness = _OnDisk()
+        self._io: Optional[_OnDisk] = _OnDisk()   # None once a block came without it
+        self.steps = 0
+        self.missed = 0
+        self.longest = 0
+        self._run = 0           # missed steps in a row at the end of what was added
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+    def close(self) -> None:
+        self._lateness.close()
+        if self._io is not None:
+            self._io.close()
+
+    def add(self, lateness_ns, missed, io_latency_ns=None) -> None:
+        """The next steps' lateness [ns], missed flags and I/O latency [ns] (equal lengths;
+        None: not recorded, and then the result has none).
+
+        Raises
+        ------
+        ValueError
+            The arrays differ in length.
+        """
+        lateness, missed, io = _checked(lateness_ns, missed, io_latency_ns)
+        if not len(lateness):
+            return
+        self._lateness.add(lateness)
+        if io is None and self._io is not None:
+            self._io.close()
+            self._io = None
+        elif self._io is not None:
+            self._io.add(io)
+        self.steps += len(lateness)
+        self.missed += int(missed.sum())
+        # The longest run: the one carried over from the blocks before joins this one's first.
+        if missed.all():
+            self.longest = max(self.longest, self._run + len(missed))
+            self._run += len(missed)
+            return
+        first = int(np.argmin(missed))                    # the first step not missed
+        last = len(missed) - 1 - int(np.argmin(missed[::-1]))
+        self.longest = max(self.longest, self._run + first, longest_run(missed))
+        self._run = len(missed) - 1 - last
+
     def result(self) -> DeadlineStats:
         """The statistics of every step added."""
         if not self.steps:
             return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
-        p50, p99, p999 = _percentiles(self.steps, lambda ranks: {
-            rank: self._order_statistic(rank) for rank in ranks}) / 1e3
+        p50, p99, p999 = self._lateness.percentiles_us()
+        io = {}
+        if self._io is not None:
+            io_p50, _, io_p999 = self._io.percentiles_us()
+            io = dict(p50_io_us=float(io_p50), p999_io_us=float(io_p999),
+                      max_io_us=float(self._io.max) / 1e3)
         return DeadlineStats(self.steps, float(p50), float(p99), float(p999),
-                             float(self._max) / 1e3, self.missed, self.longest)
+                             float(self._lateness.max) / 1e3, self.missed, self.longest, **io)
 
 
-def deadline_stats(lateness_ns, missed) -> DeadlineStats:
-    """Statistics of a run's per-step ``lateness_ns`` and ``missed`` (equal lengths), all
-    in memory (:class:`DeadlineAccumulator` gives the same numbers block by block).
+def _in_memory_percentiles_us(values: np.ndarray) -> np.ndarray:
+    return _percentiles(len(values), lambda ranks: dict(zip(
+        ranks, np.partition(values, ranks)[ranks].tolist(), strict=True))) / 1e3
+
+
+def deadline_stats(lateness_ns, missed, io_latency_ns=None) -> DeadlineStats:
+    """Statistics of a run's per-step ``lateness_ns``, ``missed`` and ``io_latency_ns``
+    (equal lengths; None: not recorded), all in memory (:class:`DeadlineAccumulator` gives
+    the same numbers block by block).
 
     Raises
     ------
     ValueError
-        The two arrays differ in length.
+        The arrays differ in length.
     """
-    lateness, missed = _checked(lateness_ns, missed)
+    lateness, missed, io = _checked(lateness_ns, missed, io_latency_ns)
     if len(lateness) == 0:
         return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
-    p50, p99, p999 = _percentiles(len(lateness), lambda ranks: dict(zip(
-        ranks, np.partition(lateness, ranks)[ranks].tolist(), strict=True))) / 1e3
+    p50, p99, p999 = _in_memory_percentiles_us(lateness)
+    extra = {}
+    if io is not None:
+        io_p50, _, io_p999 = _in_memory_percentiles_us(io)
+        extra = dict(p50_io_us=float(io_p50), p999_io_us=float(io_p999),
+                     max_io_us=float(io.max()) / 1e3)
     return DeadlineStats(len(lateness), float(p50), float(p99), float(p999),
-                         float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed))
+                         float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed),
+                         **extra)
+
+
+def io_latency_of(block) -> Optional[np.ndarray]:
+    """The I/O latency [ns] of a ``deadline`` table's block (None: not recorded)."""
+    if 'io_latency_ns' not in block.columns:
+        return None
+    return block['io_latency_ns'][:, 0].astype(np.int64)
 
 
 def paced_run_text(steps: int, wall_s: float, start_delay_s: float, pace: str) -> str:

@@ -13,7 +13,7 @@ from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 import numpy as np
 
 from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineStats,
-                                   deadline_stats, paced_run_times)
+                                   deadline_stats, io_latency_of, paced_run_times)
 from pos_analysis.signals import Block, RecordingSignals, StepJoin, signal_blocks
 from pos_common.live_changes import PARAMETER_CHANGE
 from pos_common.topic_names import EVENTS, suite_topic
@@ -133,7 +133,7 @@ def load_run(path, progress=None) -> RunData:
                                           ('steps', *[n for c in ALIGNED.values()
                                                       for n in c.values()])}
     diagnostics: List[Block] = []
-    lateness, missed = [], []
+    lateness, missed, io_latency = [], [], []
     for block in aligned_blocks(path, signals, progress):
         if block.table == 'joined':
             parts['steps'].append(block.steps)
@@ -144,6 +144,7 @@ def load_run(path, progress=None) -> RunData:
         elif block.table == 'deadline':
             lateness.append(block['lateness_ns'][:, 0].astype(np.int64))
             missed.append(block['missed'][:, 0] != 0)
+            io_latency.append(io_latency_of(block))
     arrays = {name: (np.concatenate(values) if values else
                      (np.zeros(0, dtype=np.int64) if name == 'steps' else np.zeros((0, 2))))
               for name, values in parts.items()}
@@ -154,7 +155,9 @@ def load_run(path, progress=None) -> RunData:
                       covariance_trace=np.concatenate([b['covariance_trace'][:, 0]
                                                        for b in diagnostics]))
     if lateness:
-        arrays['deadline'] = deadline_stats(np.concatenate(lateness), np.concatenate(missed))
+        arrays['deadline'] = deadline_stats(
+            np.concatenate(lateness), np.concatenate(missed),
+            None if any(io is None for io in io_latency) else np.concatenate(io_latency))
     return run_header(path, signals, **arrays)
 
 

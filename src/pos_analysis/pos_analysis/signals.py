@@ -62,7 +62,8 @@ class RecordingSignals:
     sample block)."""
     deadline: Table = field(default_factory=Table)
     """A real-time run's per-step deadlines (PlantSamples' ``lateness_ns``, ``missed`` as
-    0/1); empty for lockstep runs and for recordings made before the fields existed."""
+    0/1 and ``io_latency_ns``); empty for lockstep runs and for recordings made before the
+    fields existed (``io_latency_ns`` absent in those made before it)."""
     truth_rows: int = 0
     """Truth rows read (set by the readers that align the tables: pos_analysis.summary)."""
     _commands: Dict[int, tuple] = field(default_factory=dict, repr=False)
@@ -115,8 +116,11 @@ def _plant_samples(signals: RecordingSignals, m) -> None:
                                   sensor_displacement=m.sensor_displacement_m)
     lateness = getattr(m, 'lateness_ns', None)       # absent in bags of older versions
     if lateness is not None and len(lateness):
+        io_latency = getattr(m, 'io_latency_ns', None)  # … and this one in some more
+        io = ({} if io_latency is None or len(io_latency) != len(lateness) else
+              {'io_latency_ns': np.asarray(io_latency, dtype=np.int64)})
         signals.deadline.add_block(steps, lateness_ns=np.asarray(lateness, dtype=np.int64),
-                                   missed=np.asarray(m.missed, dtype=bool))
+                                   missed=np.asarray(m.missed, dtype=bool), **io)
 
 
 def _controller_samples(signals: RecordingSignals, m) -> None:

@@ -17,7 +17,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pos_analysis.deadline import DeadlineAccumulator, DeadlineStats
+from pos_analysis.deadline import DeadlineAccumulator, DeadlineStats, io_latency_of
 from pos_analysis.envelope import Envelope, Raster
 from pos_analysis.run_data import (SIGNAL_ROWS, RunData, load_run, load_signals,
                                    recorded_parameter_changes, signal_rows)
@@ -110,6 +110,10 @@ class RunSummary:
                 'max_late_us': self.deadline.max_late_us, 'missed': self.deadline.missed,
                 'missed_ppm': self.deadline.missed_ppm,
                 'longest_missed_run': self.deadline.longest_missed_run}
+            if self.deadline.p50_io_us is not None:     # absent in older recordings
+                result['deadline'].update(p50_io_us=self.deadline.p50_io_us,
+                                          p999_io_us=self.deadline.p999_io_us,
+                                          max_io_us=self.deadline.max_io_us)
         return _plain(result)
 
 
@@ -293,7 +297,7 @@ def analyse_recording(path, window_s: Tuple[float, float],
                     [block['parameters'], block['covariance_trace'][:, :1]]))
             elif block.table == 'deadline':
                 deadline.add(block['lateness_ns'][:, 0].astype(np.int64),
-                             block['missed'][:, 0] != 0)
+                             block['missed'][:, 0] != 0, io_latency_of(block))
         stats = deadline.result() if deadline.steps else None
     ts = float(signals.sample_period_s)
     traces.sample_period_s = ts
@@ -393,6 +397,10 @@ def format_summary(summary: RunSummary) -> str:
                      f'{deadline.max_late_us:.1f} us; missed {deadline.missed} of '
                      f'{deadline.steps} steps ({deadline.missed_ppm:.0f} ppm), longest run '
                      f'{deadline.longest_missed_run}')
+        if deadline.p50_io_us is not None:
+            lines.append(f'I/O latency   p50 {deadline.p50_io_us:.2f} us, p99.9 '
+                         f'{deadline.p999_io_us:.1f} us, max {deadline.max_io_us:.1f} us '
+                         '(sensors read to drive written)')
     if summary.processes:
         lines.append('processes     ' + '; '.join(
             f"{name} {1e6 * u['cpu_time_s'] / max(summary.steps, 1):.0f} us cpu/step, "

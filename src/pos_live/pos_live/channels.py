@@ -65,19 +65,23 @@ class ChannelSpec:
         What a message holds.
     properties : dict
         JSON schema of each field (``step`` first).
+    optional : tuple of str
+        Fields a message may lack (recordings made before they existed).
     """
 
     topic: str
     title: str
     description: str
     properties: Dict[str, dict]
+    optional: Tuple[str, ...] = ()
 
     @property
     def schema(self) -> dict:
         """The channel's JSON schema (draft 2020-12, object)."""
         return {'$schema': 'https://json-schema.org/draft/2020-12/schema',
                 'title': self.title, 'description': self.description, 'type': 'object',
-                'properties': self.properties, 'required': list(self.properties)}
+                'properties': self.properties,
+                'required': [name for name in self.properties if name not in self.optional]}
 
 
 CHANNELS: Dict[str, ChannelSpec] = {spec.topic: spec for spec in (
@@ -118,7 +122,10 @@ CHANNELS: Dict[str, ChannelSpec] = {spec.topic: spec for spec in (
                  'lateness_ns': _integer('How long after its deadline t0 + k Ts the I/O '
                                          'of the step began [ns]'),
                  'missed': {'type': 'boolean',
-                            'description': 'Its drive was written after its period ended'}}),
+                            'description': 'Its drive was written after its period ended'},
+                 'io_latency_ns': _integer('From the I/O of the step begun to its drive '
+                                           'written [ns] (absent in older recordings)')},
+                ('io_latency_ns',)),
 )}
 """The JSON channels of the live view, by topic."""
 
@@ -296,12 +303,15 @@ class LiveFrames:
             return
         index = self._kept(table.steps)
         topic = f'{TOPIC_PREFIX}/deadline'
-        for step, (lateness,), (missed,) in zip(
+        io = (table['io_latency_ns'][index, 0].tolist() if 'io_latency_ns' in table.columns
+              else [None] * len(index))
+        for step, (lateness,), (missed,), io_latency in zip(
                 table.steps[index].tolist(), table['lateness_ns'][index].tolist(),
-                table['missed'][index].tolist(), strict=True):
-            yield Frame(topic, self.time_ns(step), {'step': step,
-                                                     'lateness_ns': int(lateness),
-                                                     'missed': bool(missed)})
+                table['missed'][index].tolist(), io, strict=True):
+            message = {'step': step, 'lateness_ns': int(lateness), 'missed': bool(missed)}
+            if io_latency is not None:
+                message['io_latency_ns'] = int(io_latency)
+            yield Frame(topic, self.time_ns(step), message)
 
 
 class SdkChannels:

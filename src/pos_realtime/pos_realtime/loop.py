@@ -4,10 +4,11 @@ Step k: wait for its deadline t0 + k·P (P = Ts / pace; :func:`pos_realtime.cloc
 stamp its lateness [ns] (the time its I/O began minus the deadline), then exactly the step of
 :func:`pos_simulation.loop_kernels.run_pid` / :func:`~pos_simulation.loop_kernels.run_supervised`
 (record the stage's outputs, the law's step, the stage's advance — the drive written), then
-``missed`` = the drive was written after the period ended (t0 + (k+1)·P). The deadlines are
-absolute: a late step does not shift the next ones. ``pace`` 1.0 is real time, 0.1 ten times
-slower; ``'max'`` does not wait (no deadline: lateness 0, never missed). The numbers do not
-depend on the pace: a paced run equals :func:`pos_simulation.simulation.simulate` bit for bit
+its I/O latency [ns] (the drive written minus the I/O begun) and ``missed`` = the drive was
+written after the period ended (t0 + (k+1)·P). The deadlines are absolute: a late step does
+not shift the next ones. ``pace`` 1.0 is real time, 0.1 ten times slower; ``'max'`` does not
+wait (no deadline: lateness and I/O latency 0, never missed). The numbers do not depend on
+the pace: a paced run equals :func:`pos_simulation.simulation.simulate` bit for bit
 (``test/test_realtime_loop.py``).
 
 The loop runs in blocks of steps, each one compiled call with the GIL released, so other
@@ -154,45 +155,55 @@ def _begin(k, timing, lateness):
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _end(k, timing, missed):
-    """Step k's drive is written: missed if its period has ended."""
+def _end(k, timing, lateness, io_latency, missed):
+    """Step k's drive is written: its I/O latency [ns] (now minus when its I/O began, the
+    deadline plus its lateness), and missed if its period has ended; so missed ⇔ lateness +
+    I/O latency > P. Pace max (no deadline): 0 and not missed."""
     period = timing[TIMING_PERIOD]
-    missed[k] = period > 0 and monotonic_ns() > timing[TIMING_T0] + (k + 1) * period
+    if period > 0:
+        deadline = timing[TIMING_T0] + k * period
+        now = monotonic_ns()
+        io_latency[k] = now - deadline - lateness[k]
+        missed[k] = now > deadline + period
+    else:
+        io_latency[k] = 0
+        missed[k] = False
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def paced_empty(start, stop, timing, lateness, missed):
+def paced_empty(start, stop, timing, lateness, io_latency, missed):
     """Steps ``start`` … ``stop`` − 1 of nothing but the deadline wait and the stamps: the
     limit a loop with work is measured against (the machine's own lateness under its load).
     Returns ``stop``."""
     for k in range(start, stop):
         _begin(k, timing, lateness)
-        _end(k, timing, missed)
+        _end(k, timing, lateness, io_latency, missed)
     return stop
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out, lateness,
-              missed, plant, safety, record):
+              io_latency, missed, plant, safety, record):
     """Steps ``start`` … ``stop`` − 1 of the PID on the plant, paced by ``timing``; truth,
-    measured, u_out (steps, 2) (the drive applied, after the safety step), lateness (steps,)
-    [ns], missed (steps,); ``record`` (:class:`PacedRecord`) what the nodes record. Returns
-    ``stop``, or the next step's index once the safe ramp is done."""
+    measured, u_out (steps, 2) (the drive applied, after the safety step), lateness and
+    io_latency (steps,) [ns], missed (steps,); ``record`` (:class:`PacedRecord`) what the
+    nodes record. Returns ``stop``, or the next step's index once the safe ramp is done."""
     return _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
-                           lateness, missed, plant, safety, record, np.empty(2), np.empty(2),
-                           np.zeros(2, dtype=np.bool_), np.empty(6))
+                           lateness, io_latency, missed, plant, safety, record, np.empty(2),
+                           np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(6))
 
 
 @njit(**LOOP_OPTIONS)
 def _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
-                    lateness, missed, plant, safety, record, u, applied, saturated, terms):
+                    lateness, io_latency, missed, plant, safety, record, u, applied,
+                    saturated, terms):
     for k in range(start, stop):
         _begin(k, timing, lateness)
         _record_plant(plant, k, record)
         record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
-        _end(k, timing, missed)
+        _end(k, timing, lateness, io_latency, missed)
         _record_command(k, u_out, saturated, SOURCE_PID, record)
         _diagnostics_row(k, HEALTH_OK, reference, measured, terms, record)
         if ramp_done:
@@ -202,20 +213,21 @@ def _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def paced_supervised(start, stop, timing, reference, law_state, truth, measured, u_out,
-                     lateness, missed, plant, safety, record):
+                     lateness, io_latency, missed, plant, safety, record):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard, paced by ``timing``. Returns
     early, after a step at which the guard tripped, MVSTC switched models or the safe ramp
     was done, with the next step's index (the caller runs ``law.report()``); ``stop`` when
     it ran to the end."""
     return _paced_supervised_loop(start, stop, timing, reference, law_state, truth, measured,
-                                  u_out, lateness, missed, plant, safety, record, np.empty(2),
-                                  np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(10))
+                                  u_out, lateness, io_latency, missed, plant, safety, record,
+                                  np.empty(2), np.empty(2), np.zeros(2, dtype=np.bool_),
+                                  np.empty(10))
 
 
 @njit(**LOOP_OPTIONS)
 def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
-                           lateness, missed, plant, safety, record, u, applied, saturated,
-                           terms):
+                           lateness, io_latency, missed, plant, safety, record, u, applied,
+                           saturated, terms):
     counts = law_state.counts[0]
     for k in range(start, stop):
         _begin(k, timing, lateness)
@@ -223,7 +235,7 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
         record_step(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
-        _end(k, timing, missed)
+        _end(k, timing, lateness, io_latency, missed)
         _record_command(k, u_out, saturated, _supervised_source(counts), record)
         estimates = _diagnostics_row(k, counts.health, reference, measured, terms, record)
         if estimates.shape[0] > 0:
@@ -237,13 +249,14 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
 @dataclass
 class PacedRun:
     """A paced run's per-step record: truth, measured [rad], u [V] (steps, 2); lateness
-    [ns] and missed (steps,); t0 [ns] (CLOCK_MONOTONIC, step 0's deadline), the period P
-    [ns] (0: pace max) and ``wall_s``, t0 to the end of the last step [s]."""
+    and I/O latency [ns] and missed (steps,); t0 [ns] (CLOCK_MONOTONIC, step 0's deadline),
+    the period P [ns] (0: pace max) and ``wall_s``, t0 to the end of the last step [s]."""
 
     truth: np.ndarray
     measured: np.ndarray
     u: np.ndarray
     lateness_ns: np.ndarray
+    io_latency_ns: np.ndarray
     missed: np.ndarray
     t0_ns: int
     period_ns: int
@@ -345,6 +358,7 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
         set_timer_slack_ns(timer_slack_ns)
     truth, measured, u = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
     lateness = np.full(steps, _NOT_STAMPED, dtype=np.int64)
+    io_latency = np.full(steps, _NOT_STAMPED, dtype=np.int64)
     missed = np.zeros(steps, dtype=np.bool_)
     if record is None:
         # What the nodes record is not wanted here: a ring of one row, diagnostics at step 0.
@@ -356,9 +370,10 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
         stop = min(done + block_steps, steps)
         plant = stage.kernel_state(stop - done)
         done = kernel(done, stop, timing, reference, law.state, truth, measured, u,
-                      lateness, missed, plant, safety, record)
+                      lateness, io_latency, missed, plant, safety, record)
         if supervised:
             after_supervised_block(law, done, record)
     wall_s = (monotonic_ns() - timing[TIMING_T0]) / 1e9
-    return PacedRun(truth[:done], measured[:done], u[:done], lateness[:done], missed[:done],
+    return PacedRun(truth[:done], measured[:done], u[:done], lateness[:done], io_latency[:done],
+                    missed[:done],
                     int(timing[TIMING_T0]), period, wall_s)

@@ -131,7 +131,7 @@ class LoopNode(Node, LoopThread):
             empty = np.zeros((0, 2))
             kernel(0, 0, np.zeros(3, dtype=np.int64), np.zeros((1, 2)), law.state, empty,
                    empty, np.zeros((0, 2)), np.zeros(0, dtype=np.int64),
-                   np.zeros(0, dtype=np.bool_), layout.state,
+                   np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_), layout.state,
                    safety_state_from_values(self.controller_values, _VALIDATION_PERIOD_S,
                                             closed_loop=True),
                    record_for(law, layout.state, 1, 1))
@@ -153,7 +153,7 @@ class LoopNode(Node, LoopThread):
         self.step_period_s = 0.0
         self.reference = None
         self._period_ns = 0
-        self._lateness = self._missed = None
+        self._lateness = self._io_latency = self._missed = None
         self._filled = None
         self._available = 0          # rows 0 … available − 1 of the reference are in
         self._lock = threading.Lock()
@@ -256,6 +256,7 @@ class LoopNode(Node, LoopThread):
         self.reference = np.zeros((self.total_steps + 1, 2))
         self._period_ns = period_ns(ts, self.pace)
         self._lateness = np.zeros(self.total_steps, dtype=np.int64)
+        self._io_latency = np.zeros(self.total_steps, dtype=np.int64)
         self._missed = np.zeros(self.total_steps, dtype=np.bool_)
         self._filled = np.zeros(self.total_steps + 1, dtype=bool)
         for chunk in self._early_chunks.take():
@@ -357,6 +358,7 @@ class LoopNode(Node, LoopThread):
                                         SENSOR_LAYOUT)
         if self._period_ns:
             message.lateness_ns = self._lateness[start:stop].tolist()
+            message.io_latency_ns = self._io_latency[start:stop].tolist()
             message.missed = self._missed[start:stop].tolist()
         for offset, now_loaded in enumerate(message.antenna_loaded):
             if self._was_loaded is not None and now_loaded != self._was_loaded:

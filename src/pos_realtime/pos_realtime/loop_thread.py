@@ -97,19 +97,20 @@ class LoopThread:
         total, ts = self.total_steps, self.step_period_s
         block = values['block_steps']
         period, lateness, missed = self._period_ns, self._lateness, self._missed
+        io_latency = self._io_latency
         law, stage, safety, record = self.law, self.stage, self.safety, self.record
         link = self.link
         truth, measured, u = (np.empty((total, 2)) for _ in range(3))
         timing = np.zeros(3, dtype=np.int64)
         # A long run's memory stays flat: the rows behind the loop go back to the kernel
-        # (pos_realtime.memory); the lateness and missed flags once the executor published them.
+        # (pos_realtime.memory); the deadline stamps once the executor published them.
         behind_loop = ReleaseBehind(truth, measured, u, self.reference)
-        behind_published = ReleaseBehind(lateness, missed)
+        behind_published = ReleaseBehind(lateness, io_latency, missed)
         if values['bench.empty_loop']:
             supervised = False
 
             def run_block(start, stop):
-                return paced_empty(start, stop, timing, lateness, missed)
+                return paced_empty(start, stop, timing, lateness, io_latency, missed)
         elif link is None:
             kernel, supervised = kernel_of(law)
             # Called through the compiled overload's entry: numba's dispatcher would type the
@@ -123,7 +124,8 @@ class LoopThread:
             def run_block(start, stop):
                 plant = stage.kernel_state(stop - start)
                 return entry(law.state, plant, start, stop, timing, self.reference, law.state,
-                             truth, measured, u, lateness, missed, plant, safety, record)
+                             truth, measured, u, lateness, io_latency, missed, plant, safety,
+                             record)
         else:
             kernel, supervised = remote_kernel_of(law)
             entry = BoundEntry(kernel)
@@ -132,7 +134,8 @@ class LoopThread:
 
             def run_block(start, stop):
                 return entry(law.state, safety, start, stop, *link_state, self.reference,
-                             law.state, truth, measured, u, lateness, missed, safety, record)
+                             law.state, truth, measured, u, lateness, io_latency, missed, safety,
+                             record)
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread

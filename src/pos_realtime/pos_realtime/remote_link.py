@@ -158,13 +158,14 @@ def _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured, r
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out, missed,
-                  fresh):
+def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out, lateness,
+                  io_latency, missed, fresh):
     """The law's drive through the safety step, sent to the stage as the answer to step k
     if its sample came (a skipped step's answer would be stale, and a burst of them after a
     stall of the stage would overflow its socket) or the link is lost (the ramp goes out
-    to a stage that may still listen); missed if sent after the period ended or skipped.
-    Whether the safe ramp is done."""
+    to a stage that may still listen); the I/O latency [ns], from the sample taken to the
+    drive sent (or, skipped, to the step's work done); missed if sent after the period ended
+    or skipped. Whether the safe ramp is done."""
     _, done, u_x, u_y = safety_advance(measured[k, 0], measured[k, 1], u[0], u[1], safety)
     u_out[k, 0], u_out[k, 1] = u_x, u_y
     sent = fresh or link[L_LOST] != LOST_NONE
@@ -174,8 +175,10 @@ def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_o
         send(link[L_FD], command, _COMMAND_BYTES)   # a stage gone: its watchdog says so
         link[L_SENT] += 1
     sent_cum[k] = (sent_cum[k - 1] if k > 0 else 0) + (1 if sent else 0)
-    end = link[L_T0] + (k + 1) * link[L_PERIOD]
-    missed[k] = not fresh or monotonic_ns() > end
+    deadline = link[L_T0] + k * link[L_PERIOD]
+    now = monotonic_ns()
+    io_latency[k] = now - deadline - lateness[k]
+    missed[k] = not fresh or now > deadline + link[L_PERIOD]
     return done
 
 
@@ -191,21 +194,21 @@ def _link_trip(k, link, safety, was_lost):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def remote_pid(start, stop, link, words, floats, command, fcommand, sent_cum, reference,
-               law_state, truth, measured, u_out, lateness, missed, safety, record):
+               law_state, truth, measured, u_out, lateness, io_latency, missed, safety, record):
     """Steps ``start`` … ``stop`` − 1 of the PID on the remote stage (module docstring);
-    truth, measured, u_out (steps, 2), lateness [ns], missed as :func:`~pos_realtime.loop.
-    paced_pid`'s. Returns ``stop``, or the next step's index after the step at which the
-    link was lost or the safe ramp was done."""
+    truth, measured, u_out (steps, 2), lateness and io_latency [ns], missed as
+    :func:`~pos_realtime.loop.paced_pid`'s. Returns ``stop``, or the next step's index after
+    the step at which the link was lost or the safe ramp was done."""
     return _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
-                            reference, law_state, truth, measured, u_out, lateness, missed,
-                            safety, record, np.empty(2), np.zeros(2, dtype=np.bool_),
+                            reference, law_state, truth, measured, u_out, lateness, io_latency,
+                            missed, safety, record, np.empty(2), np.zeros(2, dtype=np.bool_),
                             np.empty(6))
 
 
 @njit(**LOOP_OPTIONS)
 def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum, reference,
-                     law_state, truth, measured, u_out, lateness, missed, safety, record, u,
-                     saturated, terms):
+                     law_state, truth, measured, u_out, lateness, io_latency, missed, safety,
+                     record, u, saturated, terms):
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):
         fresh = _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured,
@@ -213,7 +216,7 @@ def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_c
         lost_now = _link_trip(k, link, safety, was_lost)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         done = _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out,
-                             missed, fresh)
+                             lateness, io_latency, missed, fresh)
         _record_command(k, u_out, saturated, SOURCE_PID, record)
         _diagnostics_row(k, HEALTH_OK, reference, measured, terms, record)
         if done or lost_now:
@@ -223,21 +226,21 @@ def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_c
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def remote_supervised(start, stop, link, words, floats, command, fcommand, sent_cum,
-                      reference, law_state, truth, measured, u_out, lateness, missed, safety,
-                      record):
+                      reference, law_state, truth, measured, u_out, lateness, io_latency,
+                      missed, safety, record):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard on the remote stage; returns
     early as :func:`~pos_realtime.loop.paced_supervised` does, and after the step at which
     the link was lost."""
     return _remote_supervised_loop(start, stop, link, words, floats, command, fcommand,
                                    sent_cum, reference, law_state, truth, measured, u_out,
-                                   lateness, missed, safety, record, np.empty(2),
+                                   lateness, io_latency, missed, safety, record, np.empty(2),
                                    np.zeros(2, dtype=np.bool_), np.empty(10))
 
 
 @njit(**LOOP_OPTIONS)
 def _remote_supervised_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
-                            reference, law_state, truth, measured, u_out, lateness, missed,
-                            safety, record, u, saturated, terms):
+                            reference, law_state, truth, measured, u_out, lateness, io_latency,
+                            missed, safety, record, u, saturated, terms):
     counts = law_state.counts[0]
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):
@@ -246,7 +249,7 @@ def _remote_supervised_loop(start, stop, link, words, floats, command, fcommand,
         lost_now = _link_trip(k, link, safety, was_lost)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         done = _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out,
-                             missed, fresh)
+                             lateness, io_latency, missed, fresh)
         _record_command(k, u_out, saturated, _supervised_source(counts), record)
         estimates = _diagnostics_row(k, counts.health, reference, measured, terms, record)
         if estimates.shape[0] > 0:
@@ -298,7 +301,8 @@ def load_kernel(law, plant_state) -> None:
     kernel(0, 0, np.zeros(LINK_SLOTS, dtype=np.int64), words, words.view(np.float64),
            command, command.view(np.float64), np.zeros(0, dtype=np.int64), np.zeros((1, 2)),
            law.state, empty, empty,
-           np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_),
+           np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
+           np.zeros(0, dtype=np.bool_),
            default_safety(law, 1e-4, enabled=False), record_for(law, plant_state, 1, 1))
 
 
@@ -418,12 +422,13 @@ class RemoteLink:
 
 class LinkedRun:
     """A ROS-free run over the link (:func:`run_linked`): truth, measured [rad], u [V]
-    (steps, 2), lateness [ns], missed (steps,), the steps skipped and the link's loss (its
-    line, or None)."""
+    (steps, 2), lateness and I/O latency [ns], missed (steps,), the steps skipped and the
+    link's loss (its line, or None)."""
 
-    def __init__(self, truth, measured, u, lateness_ns, missed, skipped, lost_text):
+    def __init__(self, truth, measured, u, lateness_ns, io_latency_ns, missed, skipped,
+                 lost_text):
         self.truth, self.measured, self.u = truth, measured, u
-        self.lateness_ns, self.missed = lateness_ns, missed
+        self.lateness_ns, self.io_latency_ns, self.missed = lateness_ns, io_latency_ns, missed
         self.skipped, self.lost_text = skipped, lost_text
 
 
@@ -451,19 +456,21 @@ def run_linked(link: RemoteLink, law, reference: np.ndarray, steps: int,
     reference = np.ascontiguousarray(reference, dtype=float)
     truth, measured, u = (np.empty((steps, 2)) for _ in range(3))
     lateness = np.zeros(steps, dtype=np.int64)
+    io_latency = np.zeros(steps, dtype=np.int64)
     missed = np.zeros(steps, dtype=np.bool_)
     if len(link.sent_cum) < steps:
         link.sent_cum = np.zeros(steps, dtype=np.int64)
     args = (link.link, link.words, link.floats, link.command, link.fcommand, link.sent_cum,
             reference)
-    kernel(0, 0, *args, law.state, truth, measured, u, lateness, missed, safety, record)
+    kernel(0, 0, *args, law.state, truth, measured, u, lateness, io_latency, missed, safety,
+           record)
     link.start(start_timeout_s)
     done = 0
     status = safety.status[0]
     while done < steps and not status['done']:
         done = kernel(done, min(done + block_steps, steps), *args, law.state, truth, measured,
-                      u, lateness, missed, safety, record)
+                      u, lateness, io_latency, missed, safety, record)
         if supervised:
             after_supervised_block(law, done, record)
-    return LinkedRun(truth[:done], measured[:done], u[:done], lateness[:done], missed[:done],
-                     link.skipped, link.lost_text())
+    return LinkedRun(truth[:done], measured[:done], u[:done], lateness[:done],
+                     io_latency[:done], missed[:done], link.skipped, link.lost_text())
