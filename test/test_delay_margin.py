@@ -11,6 +11,8 @@
   margin and do not at 1.1 ×; the PID on the noise-free stage even at 0.97 and 1.03 ×.
 """
 
+import dataclasses
+
 import control
 import numpy as np
 import pytest
@@ -154,3 +156,64 @@ def test_if_the_delay_tolerant_params_file_is_shipped_then_it_holds_the_knee_on_
         assert PidGains(**{name: values[f'pid_{axis}.{name}'] for name in PID_GAIN_FIELDS}) \
             == delay_tolerant_gains()
 
+
+
+def _with_controller(config, **parameters):
+    node = config.nodes['controller']
+    nodes = dict(config.nodes, controller=dataclasses.replace(
+        node, parameters={**node.parameters, **parameters}))
+    return dataclasses.replace(config, nodes=nodes)
+
+
+def test_if_the_alternate_rho_is_unset_then_mvstc_weighs_both_models_with_rho():
+    """-1 (the default) is ρ for both candidates; a value in (-1, 0) is refused in one
+    line."""
+    values = _values('mvstc')
+    assert values['mvstc.alternate_rho'] == -1.0
+    with pytest.raises(Exception, match=r"'mvstc.alternate_rho' = -0.5: must be -1"):
+        make_control_law(dict(values, **{'mvstc.alternate_rho': -0.5}), TS)
+
+
+def test_if_the_loaded_candidate_has_its_own_rho_then_frozen_it_is_eq35_with_that_rho():
+    """circle_mvstc_loaded with ``mvstc.alternate_rho`` 3 (and the loaded candidate's observer
+    off, so that Eq. 35 is the whole law): MVSTC switches to the loaded candidate, and frozen
+    there it is the hand-written Eq. 35 controller with ρ = 3 (times (‖B0‖ / ‖B0
+    initial‖)^γ, B0 initial the loaded model's), not ρ = 10."""
+    config = _with_controller(load_experiment(CONFIG / 'experiments/circle_mvstc_loaded.yaml'),
+                              **{'mvstc.alternate_rho': 3.0,
+                                 'mvstc.alternate_observer_pole': 0.0})
+    law = run_experiment(config).law
+    assert law.state.counts[0]['candidate'] == 1 and law.config.rho == 10.0
+    theta = law.state.theta
+    g0, g1, b0, b1 = theta[0:2].T, theta[2:4].T, theta[4:6].T, theta[6:8].T
+    rho = 3.0 * (np.linalg.norm(b0) / np.linalg.norm(law.state.b0_initial)) \
+        ** law.config.rho_gain_exponent
+    m = np.linalg.inv(b0) / (1.0 + rho)
+    frozen = frozen_mvstc_controller(law, TS)
+    for frequency in (1.0, 50.0, 700.0, 2000.0, 4999.0):
+        z_inv = np.exp(-2j * np.pi * frequency * TS)
+        expected = np.linalg.solve(np.eye(2) + m @ b1 * z_inv, m @ (g0 + g1 * z_inv) * 1e6)
+        np.testing.assert_allclose(frozen(np.exp(2j * np.pi * frequency * TS)), expected,
+                                   rtol=1e-9)
+
+
+def test_if_the_unloaded_rho_is_300_then_adapting_mvstc_takes_a_period_of_delay():
+    """ρ = 300 on the unloaded stage (docs/latency.md): frozen, a margin of 157 µs; adapting,
+    on the linear stage with sensor noise, seeds 1–3, it tracks with 100 µs of drive delay
+    (under 5 µrad, the guard not tripped) and loses the circle (or falls back) at 1.1 × the
+    frozen margin. (At 0.9 × it is lost too: adapting under the delay moves the estimates
+    off the converged model the margin is computed on; the docs give the scan.)"""
+    config = _with_controller(load_experiment(CONFIG / 'experiments/circle_mvstc.yaml'),
+                              **{'mvstc.rho': 300.0})
+    law = run_experiment(config).law
+    margin = delay_margin_s(frozen_mvstc_controller(law, TS), TS, max_delay_s=1e-3,
+                            resolution_s=1e-6).margin_s
+    assert 140e-6 < margin < 170e-6, margin
+    values = dict(_values('mvstc'), **{'mvstc.rho': 300.0})
+    for seed in (1, 2, 3):
+        inside, fell_inside = _tracking_error_urad(make_control_law(values, TS), 100e-6, seed,
+                                                   LINEAR)
+        outside, fell_outside = _tracking_error_urad(make_control_law(values, TS),
+                                                     1.1 * margin, seed, LINEAR)
+        assert inside < 5.0 and not fell_inside, (seed, inside)
+        assert outside > 100.0 or fell_outside, (seed, outside)

@@ -107,6 +107,8 @@ VARIANTS = {
     'delay_2': ('mvstc', {'mvstc.measurement_delay_steps': 2}, {'sensor_delay_steps': 2},
                 None, ['']),
     'model_switch': ('mvstc', {}, {'antenna_load_at_s': 0.0}, None, ['model_switch']),
+    'alternate_rho': ('mvstc', {'mvstc.alternate_rho': 3.0}, {'antenna_load_at_s': 0.0}, None,
+                      ['model_switch']),
     'trip_to_pid': ('mvstc', {}, {}, _spike, ['estimator_fallback']),
     'trip_to_hold': ('mvstc', {'mvstc.initial_model': 'eq30_printed',
                                'mvstc.model_switching': False}, {}, None,

@@ -143,7 +143,9 @@ def mvstc_step(s, settings, p, r_rad, y_rad, learn):
         H = B[0] if settings['implicit'] else b0 + np.linalg.inv(b0).T * p['mu2']
         mv = np.linalg.solve(H, Yr - F)
         return mv, mv, F
-    rho = p['rho'] * (np.linalg.norm(b0) / np.linalg.norm(s['b0_initial'])) ** p['rho_exponent']
+    rho = (p['rho'] if counts['candidate'] == 0 or p['alternate_rho'] < 0 else
+           p['alternate_rho'])
+    rho = rho * (np.linalg.norm(b0) / np.linalg.norm(s['b0_initial'])) ** p['rho_exponent']
     mv = np.linalg.solve(b0, Yr - F)
     # U_ss: (I − G0 − G1) Yr = B(1) U_ss + c
     u_ss = np.linalg.solve(sum(B), (np.eye(2) - G0 - G1) @ Yr - c)

@@ -89,6 +89,7 @@ class MvstcConfig:
     observer_pole: float
     model_switching: bool
     alternate_observer_pole: float
+    alternate_rho: float
     switch_ratio: float
     switch_min_error_urad: float
     switch_time_constant_steps: int
@@ -106,6 +107,10 @@ class MvstcConfig:
             raise ControllerConfigError(
                 "parameter 'mvstc.model_switching' = True: needs 'mvstc.form' = 'explicit' "
                 "(the implicit form identifies the controller, not a model to switch)")
+        if -1.0 < self.alternate_rho < 0.0:
+            raise ControllerConfigError(
+                f"parameter 'mvstc.alternate_rho' = {self.alternate_rho!r}: must be -1 (the "
+                "same as mvstc.rho) or ≥ 0")
         if self.initial_model == 'eq30_printed' and self.measurement_delay_steps:
             raise ControllerConfigError(
                 "parameter 'mvstc.initial_model' = 'eq30_printed': has no delayed form "
@@ -132,8 +137,10 @@ MVSTC_SETTINGS = RLS_SETTINGS + [
 """MVSTC's fixed settings (from MvstcConfig; ``switch_min_error2`` is its square [µrad²],
 ``switch_rate`` 1 / switch_time_constant_steps)."""
 MVSTC_PARAMETERS = [('mu2', np.float64), ('rho', np.float64), ('rho_exponent', np.float64),
-                    ('forgetting', np.float64), ('fixed_weight', np.float64, (2, 2))]
-"""MVSTC's live settings: μ², ρ, γ, λ, and B0⁻ᵀ μ² of the implicit form (else 0)."""
+                    ('forgetting', np.float64), ('fixed_weight', np.float64, (2, 2)),
+                    ('alternate_rho', np.float64)]
+"""MVSTC's live settings: μ², ρ, γ, λ, B0⁻ᵀ μ² of the implicit form (else 0), and the
+alternate candidate's ρ (−1: ρ)."""
 MVSTC_COUNTS = RLS_COUNTS + [
     ('steps', np.int64), ('last_change', np.float64), ('candidate', np.int64),
     ('switched', np.bool_), ('switch_run', np.int64), ('switch_error_active', np.float64),
@@ -199,6 +206,7 @@ def fixed_weight(b0_initial: np.ndarray, mu: float) -> np.ndarray:
 def write_parameters(slot: np.void, config: MvstcConfig, b0_initial: np.ndarray) -> None:
     """MVSTC's live settings of ``config`` into a parameters record."""
     slot['mu2'], slot['rho'] = config.mu**2, config.rho
+    slot['alternate_rho'] = config.alternate_rho
     slot['rho_exponent'], slot['forgetting'] = config.rho_gain_exponent, config.forgetting
     slot['fixed_weight'] = (fixed_weight(b0_initial, config.mu) if config.form == 'implicit'
                             else 0.0)
@@ -381,7 +389,10 @@ def mvstc_begin(reference_rad, measured_rad, s, settings, p, counts, demand, min
         minimum_variance[0], minimum_variance[1] = solve2(h00, h01, h10, h11, r0, r1)
         demand[0], demand[1] = minimum_variance[0], minimum_variance[1]
         return
-    rho = p.rho
+    # The alternate candidate (the loaded stage's model, say) may weigh U − U_ss otherwise:
+    # its B0 is 65 times smaller, and the ρ that gives one model its delay margin costs the
+    # other its circle (docs/latency.md).
+    rho = p.rho if counts.candidate == 0 or p.alternate_rho < 0.0 else p.alternate_rho
     exponent = p.rho_exponent
     if exponent != 0.0:            # ρ_eff = ρ (‖B0‖ / ‖B0 initial‖)^γ
         norm_b0 = math.sqrt(b00 * b00 + b01 * b01 + b10 * b10 + b11 * b11)

@@ -142,6 +142,9 @@ PARAMETERS = SpecTable((
     ParamSpec('mvstc.alternate_observer_pole', 0.8,
               'MVSTC: observer pole t while the alternate candidate model is active [-]',
               0.0, 0.999),
+    ParamSpec('mvstc.alternate_rho', -1.0,
+              'MVSTC: rho while the alternate candidate model is active; -1 = mvstc.rho [-]',
+              -1.0, 1e6, read_only=False),
     ParamSpec('mvstc.switch_ratio', 0.25,
               'MVSTC: switch when the mean square of the step-to-step change of the other '
               'model\'s prediction error is below this fraction of the active one\'s [-]',
