@@ -197,19 +197,29 @@ def test_if_the_loaded_candidate_has_its_own_rho_then_frozen_it_is_eq35_with_tha
                                    rtol=1e-9)
 
 
+TOLERANT = CONFIG / 'controller_mvstc_delay_tolerant.yaml'
+"""The delay-tolerant MVSTC for the unloaded stage (ρ = 300; docs/latency.md)."""
+
+
 def test_if_the_unloaded_rho_is_300_then_adapting_mvstc_takes_a_period_of_delay():
-    """ρ = 300 on the unloaded stage (docs/latency.md): frozen, a margin of 157 µs; adapting,
-    on the linear stage with sensor noise, seeds 1–3, it tracks with 100 µs of drive delay
-    (under 5 µrad, the guard not tripped) and loses the circle (or falls back) at 1.1 × the
-    frozen margin. (At 0.9 × it is lost too: adapting under the delay moves the estimates
-    off the converged model the margin is computed on; the docs give the scan.)"""
-    config = _with_controller(load_experiment(CONFIG / 'experiments/circle_mvstc.yaml'),
-                              **{'mvstc.rho': 300.0})
+    """The delay-tolerant file (ρ = 300) on the unloaded stage: frozen, a margin of 157 µs;
+    adapting, on the linear stage with sensor noise, seeds 1–3, it tracks with 100 µs of
+    drive delay (under 5 µrad, the guard not tripped) and loses the circle (or falls back)
+    at 1.1 × the frozen margin. (At 0.9 × it is lost too: adapting under the delay moves
+    the estimates off the converged model the margin is computed on; the docs give the
+    scan.)"""
+    config = load_experiment(CONFIG / 'experiments/circle_mvstc.yaml')
+    node = config.nodes['controller']
+    config = dataclasses.replace(config, nodes=dict(config.nodes, controller=dataclasses.replace(
+        node, params_files=(*node.params_files, TOLERANT))))
     law = run_experiment(config).law
+    assert law.config.rho == 300.0
     margin = delay_margin_s(frozen_mvstc_controller(law, TS), TS, max_delay_s=1e-3,
                             resolution_s=1e-6).margin_s
     assert 140e-6 < margin < 170e-6, margin
-    values = dict(_values('mvstc'), **{'mvstc.rho': 300.0})
+    values = params_file_values([CONFIG / 'controller_pid.yaml',
+                                 CONFIG / 'controller_mvstc.yaml', TOLERANT], 'controller',
+                                PARAMETERS, {})
     for seed in (1, 2, 3):
         inside, fell_inside = _tracking_error_urad(make_control_law(values, TS), 100e-6, seed,
                                                    LINEAR)

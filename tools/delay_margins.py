@@ -1,6 +1,15 @@
 """Delay margins of the shipped closed-loop experiments: ``make delay-margins``.
 
     python tools/delay_margins.py                      # the shipped experiments' margins
+    python tools/delay_margins.py --controller-file config/controller_mvstc_delay_tolerant.yaml
+                                                       # … with that file read after the
+                                                       # controller's own, and the circle
+                                                       # errors
+    python tools/delay_margins.py --adapting 0 20 40 60 80 100 120 140 [--seeds 1 2 3]
+                                                       # MVSTC adapting with a drive delay
+    python tools/delay_margins.py --measured [--seconds 2]
+                                                       # the I/O latency measured here, and
+                                                       # the circle with it modelled
     python tools/delay_margins.py --rho 1 3 10 30 100 300 1000 [--gamma 0.4 1.2]
                                   [--plot FILE.png]    # MVSTC's ρ (and γ) against margin
                                                        # and error, and the knee
@@ -11,6 +20,15 @@ it stands at the end — the PID's gains, or MVSTC frozen at its converged model
 of that moment (Eq. 27, or the loaded stage once the antenna is mounted) and its delay margin
 computed (``delay_margin_s``: the smallest extra drive delay at which the discrete loop is not
 stable). Prints one markdown row per experiment. About ten seconds.
+
+``--measured``: the loop's own I/O latency (sensors read to drive written) measured on this
+machine, ROS-free, for the PID and MVSTC of circle_pid and circle_mvstc, in-process
+(``pos_realtime.loop.run_paced``) and over a remote_stage process on the loopback
+(``pos_realtime.remote_link.run_linked``), ``--seconds`` of the circle at real time each; then
+each experiment, and each with its law's delay-tolerant params file, simulated with that
+latency modelled as the stage's drive delay held constant (``drive_delay_s``, rounded up to
+1 µs: in-process its p50 and p99.9, remote its p50, p99 and p99.9), its largest circle error
+against the 5 µrad goal and the margin left.
 
 ``--rho``: MVSTC's trade-off, for circle_mvstc (unloaded) and circle_mvstc_loaded (the
 antenna from the start; MVSTC switches to its loaded model), each ρ (``mvstc.rho``; the
@@ -37,7 +55,7 @@ from pos_plant_sim.plant import plant_config
 from pos_simulation.delay_margin import delay_margin_s, frozen_mvstc_controller
 from pos_simulation.experiment import load_experiment
 from pos_simulation.pid_design import NOTCHED_DESIGN, pid_controller, scaled_gains
-from pos_simulation.simulation import run_experiment
+from pos_simulation.simulation import run_experiment, simulate
 from pos_stage_model.model import eq27_model, loaded_model
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,18 +104,40 @@ def _text(margin_s: float, ts: float) -> str:
     return f'{margin_s * 1e6:.1f} µs ({margin_s / ts:.2f} periods)'
 
 
-def margin_row(name: str) -> str:
+def margin_row(name: str, controller_file=None) -> str:
+    """The markdown row of experiment ``name``'s delay margin; with ``controller_file`` (a
+    params file read after the controller's own) that law's, and its largest circle error
+    over the window."""
     config = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
-    _, controller, which, model, loaded = _analysed(config)
+    if controller_file is not None:
+        config = _with_controller_file(config, controller_file)
+    run, controller, which, model, loaded = _analysed(config)
     margin = _text(_margin_s(controller, config, model), config.sample_period_s)
-    return f"| {name} | {which} | {'loaded' if loaded else 'unloaded'} | {margin} |"
+    row = f"| {name} | {which} | {'loaded' if loaded else 'unloaded'} | {margin} |"
+    if controller_file is None:
+        return row
+    error = _window_error_urad(run, config)
+    return row + (' stopped safely |' if error is None
+                  else f' {error[0]:.2f}, {error[1]:.2f} µrad |')
+
+
+def _with_controller_file(config, path):
+    """``config`` with the params file ``path`` read after the controller's own."""
+    nodes = dict(config.nodes)
+    node = nodes['controller']
+    nodes['controller'] = dataclasses.replace(
+        node, params_files=(*node.params_files, Path(path).resolve()))
+    return dataclasses.replace(config, nodes=nodes)
 
 
 def _effective_rho(law) -> float:
     """ρ (‖B0‖ / ‖B0 initial‖)^γ of MVSTC as it stands (its weighting's ρ)."""
     b0 = law.state.theta[4:6].T
     ratio = np.linalg.norm(b0) / np.linalg.norm(law.state.b0_initial)
-    return float(law.config.rho * ratio ** law.config.rho_gain_exponent)
+    config = law.config
+    alternate = law.state.counts[0]['candidate'] != 0 and config.alternate_rho >= 0
+    rho = config.alternate_rho if alternate else config.rho
+    return float(rho * ratio ** config.rho_gain_exponent)
 
 
 def knee(points):
@@ -284,6 +324,180 @@ def pid_rows(plot=None, seeds=None) -> None:
         figure.savefig(plot, dpi=100)
 
 
+def _circle_error_urad(config):
+    """The largest |truth − reference| over the experiment's window [µrad] (x, y), or None
+    if it stopped safely before the window's end."""
+    return _window_error_urad(run_experiment(config), config)
+
+
+def _window_error_urad(run, config):
+    """:func:`_circle_error_urad` of a run of ``config``."""
+    time_s = run.data.steps * config.sample_period_s
+    window = (time_s >= config.report_window_s[0]) & (time_s <= config.report_window_s[1])
+    if run.trip is not None or not window.any():
+        return None
+    return np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window], axis=0) * 1e6
+
+
+def _io_latency_in_process(config, seconds):
+    """The I/O latency [ns] of every step of ``seconds`` of ``config``'s circle run paced at
+    real time on the simulated stage in this process."""
+    from pos_controller.laws import make_control_law
+    from pos_realtime.loop import run_paced
+    from pos_realtime.seam import SimulatedStage
+    from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
+    ts, steps = config.sample_period_s, int(round(seconds / config.sample_period_s))
+    law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
+    shape = shape_from_parameters(config.nodes['trajectory'].values(SHAPE_PARAMETERS))
+    reference = np.column_stack(shape.sample(np.arange(steps + 1) * ts))
+    stage = SimulatedStage(plant_config(_plant_values(config), ts, config.seed))
+    run_paced(stage, law, reference, 1000, pace='max')          # compiled before timing
+    law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
+    stage = SimulatedStage(plant_config(_plant_values(config), ts, config.seed))
+    return run_paced(stage, law, reference, steps, pace=1.0).io_latency_ns
+
+
+def _io_latency_remote(config, seconds):
+    """The I/O latency [ns] of the steps whose sample came, of ``seconds`` of ``config``'s
+    circle over a remote_stage process (its default plant) on the loopback."""
+    import subprocess
+    from pos_controller.laws import make_control_law
+    from pos_plant_sim.plant import StagePlant
+    from pos_realtime.loop import PLANT_COLUMNS
+    from pos_realtime.remote_link import RemoteLink, load_kernel, run_linked
+    from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
+    ts, steps = config.sample_period_s, int(round(seconds / config.sample_period_s))
+    law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
+    shape = shape_from_parameters(config.nodes['trajectory'].values(SHAPE_PARAMETERS))
+    reference = np.column_stack(shape.sample(np.arange(steps + 1) * ts))
+    plant = StagePlant(plant_config(PARAMETERS.defaults(), ts, config.seed))
+    load_kernel(law, plant.state)
+    stage = subprocess.Popen([sys.executable, '-m', 'pos_realtime.remote_stage', '--port', '0',
+                              '--seed', str(config.seed), '--link-timeout-s', '1'],
+                             stdout=subprocess.PIPE, text=True)
+    try:
+        port = int(stage.stdout.readline().rsplit(':', 1)[1])
+        row = sum(width for _, width in PLANT_COLUMNS) + len(plant.state.hysteresis)
+        link = RemoteLink(('127.0.0.1', port), ts, row, timeout_s=2.0)
+        try:
+            run = run_linked(link, law, reference, steps, row_width_plant=plant.state)
+        finally:
+            link.close()
+        stage.terminate()                   # SIGTERM: it ramps, reports, ends
+        stage.wait(timeout=30)
+    finally:
+        if stage.poll() is None:
+            stage.kill()
+            stage.wait()
+        stage.stdout.close()
+    skipped = np.concatenate([[False], np.all(run.truth[1:] == run.truth[:-1], axis=1)])
+    return run.io_latency_ns[~skipped]
+
+
+LATENCY_CASES = (('circle_pid', None),
+                 ('circle_pid', 'config/controller_pid_delay_tolerant.yaml'),
+                 ('circle_mvstc', None),
+                 ('circle_mvstc', 'config/controller_mvstc_delay_tolerant.yaml'))
+"""(experiment, controller params file read after its own, or None) of :func:`measured_rows`:
+the shipped laws and their delay-tolerant files, each modelled with its experiment's
+measured latency (a file changes gains, not the work of a step)."""
+
+
+def measured_rows(seconds: float) -> None:
+    """The I/O latency measured and the circle with it modelled (module docstring)."""
+    print('| experiment | stage | I/O latency p50 | p99 | p99.9 | max |')
+    print('| --- | --- | --- | --- | --- | --- |')
+    latencies = {}
+    for name in dict(LATENCY_CASES):
+        config = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
+        for where, measure in (('in-process', _io_latency_in_process),
+                               ('remote', _io_latency_remote)):
+            io_us = measure(config, seconds) / 1e3
+            p50, p99, p999 = np.percentile(io_us, [50.0, 99.0, 99.9])
+            latencies.setdefault(name, {})[where] = {'p50': p50, 'p99': p99, 'p99.9': p999}
+            print(f'| {name} | {where} | {p50:.1f} µs | {p99:.1f} µs | {p999:.1f} µs | '
+                  f'{io_us.max():.1f} µs |', flush=True)
+    print()
+    print('| experiment | drive delay modelled | largest circle error (x, y) | goal ≤ 5 µrad | '
+          'delay margin | left beyond it |')
+    print('| --- | --- | --- | --- | --- | --- |')
+    for name, controller_file in LATENCY_CASES:
+        stages = latencies[name]
+        base = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
+        if controller_file is not None:
+            base = _with_controller_file(base, ROOT / controller_file)
+            name = f'{name} + {Path(controller_file).stem}'
+        _, controller, _, model, _ = _analysed(base)
+        margin = _margin_s(controller, base, model)
+        for where, label in (('in-process', 'p50'), ('in-process', 'p99.9'),
+                             ('remote', 'p50'), ('remote', 'p99'), ('remote', 'p99.9')):
+            delay_us = math.ceil(stages[where][label])
+            label = f'{where} {label}'
+            config = _with_plant(base, drive_delay_s=delay_us * 1e-6)
+            error = _circle_error_urad(config)
+            error_text = ('stopped safely' if error is None
+                          else f'{error[0]:.2f}, {error[1]:.2f} µrad')
+            met = error is not None and max(error) <= 5.0
+            print(f'| {name} | {delay_us} µs ({label}) | {error_text} | '
+                  f'{"met" if met else "NOT met"} | {_text(margin, base.sample_period_s)} | '
+                  f'{margin * 1e6 - delay_us:.1f} µs |', flush=True)
+
+
+ADAPTING_CASES = (
+    ('unloaded', 'shipped (ρ 10)', {}, {}),
+    ('unloaded', 'ρ 300', {'mvstc.rho': 300.0}, {}),
+    ('loaded from the start', 'shipped (ρ 10)', {}, {'antenna_load_at_s': 0.0}),
+    ('loaded from the start', 'alternate ρ 3', {'mvstc.alternate_rho': 3.0},
+     {'antenna_load_at_s': 0.0}),
+    ('mounted at 0.5 s', 'shipped (ρ 10)', {}, {'antenna_load_at_s': 0.5}),
+    ('mounted at 0.5 s', 'alternate ρ 3', {'mvstc.alternate_rho': 3.0},
+     {'antenna_load_at_s': 0.5}),
+    ('mounted at 0.5 s', 'ρ 300, alternate ρ 3', {'mvstc.rho': 300.0,
+                                                  'mvstc.alternate_rho': 3.0},
+     {'antenna_load_at_s': 0.5}),
+)
+"""(stage, law, controller overrides, plant overrides) of :func:`adapting_rows`."""
+
+
+def adapting_rows(delays_us, seeds) -> None:
+    """MVSTC adapting (not frozen) with a drive delay: the circle on the linear stage
+    (hysteresis off, sensor noise on) for 2 s, per case of :data:`ADAPTING_CASES` and delay,
+    the largest error over the last second, the worst of ``seeds``, or 'lost' (over 20
+    µrad) / 'fell back' (the guard handed over)."""
+    from pos_controller.laws import make_control_law
+    from pos_trajectory.shapes import Ellipse
+    circle = Ellipse(600e-6, 600e-6, 1.0, 0.0)
+    base = load_experiment(ROOT / 'config/experiments/circle_mvstc.yaml')
+    ts = base.sample_period_s
+    print('| stage | MVSTC | ' + ' | '.join(f'{d:g} µs' for d in delays_us) + ' |')
+    print('| --- | --- |' + ' --- |' * len(delays_us))
+    for stage, label, controller, plant in ADAPTING_CASES:
+        cells = []
+        for delay_us in delays_us:
+            worst, verdict = 0.0, ''
+            for seed in seeds:
+                law = make_control_law(base.nodes['controller'].values(
+                    LAW_PARAMETERS, controller), ts)
+                values = dict(_plant_values(base), hysteresis_model='none',
+                              drive_delay_s=delay_us * 1e-6, **plant)
+                data = simulate(plant_config(values, ts, seed), law, circle, 2.0)
+                error = float(np.max(np.abs(data.truth_rad - data.reference_rad)
+                                     [len(data.u_v) // 2:]) * 1e6)
+                worst = max(worst, error)
+                if law.state.counts[0]['fallen_back']:
+                    verdict = 'fell back'
+            cells.append(verdict or ('lost' if worst > 20.0 else f'{worst:.2f}'))
+        print(f'| {stage} | {label} | ' + ' | '.join(cells) + ' |', flush=True)
+
+
+def _with_plant(config, **parameters):
+    """``config`` with the plant's parameters overridden."""
+    nodes = dict(config.nodes)
+    node = nodes['plant']
+    nodes['plant'] = dataclasses.replace(node, parameters={**node.parameters, **parameters})
+    return dataclasses.replace(config, nodes=nodes)
+
+
 def _plant_values(config):
     """The plant's parameter values as its node would load them."""
     node = config.nodes['plant']
@@ -302,12 +516,41 @@ def main(argv=None) -> int:
                         help='with --pid: the circle error is the largest over these seeds')
     parser.add_argument('--plot', help='with --rho or --pid: write the trade-off figure here '
                         '(PNG)')
+    parser.add_argument('--measured', action='store_true',
+                        help="the loop's I/O latency measured here, and the circle with it "
+                             'modelled')
+    parser.add_argument('--seconds', type=float, default=2.0,
+                        help='with --measured: seconds of the circle at real time per run')
+    parser.add_argument('--adapting', type=float, nargs='+', metavar='DELAY_US',
+                        help='MVSTC adapting with these drive delays [µs]: the circle error '
+                             'per case, the worst of --seeds (default 1 2 3)')
+    parser.add_argument('--controller-file',
+                        help="the margins (and circle errors) with this params file read "
+                             "after each experiment's controller files, e.g. "
+                             'config/controller_mvstc_delay_tolerant.yaml')
     args = parser.parse_args(argv)
+    if args.controller_file is not None and not Path(args.controller_file).is_file():
+        parser.error(f'--controller-file = {args.controller_file!r}: no such file')
+    if args.adapting:
+        adapting_rows(args.adapting, args.seeds or [1, 2, 3])
+        return 0
+    if args.measured:
+        if not 0 < args.seconds <= 600:
+            parser.error(f'--seconds = {args.seconds}: must be in (0, 600]')
+        measured_rows(args.seconds)
+        return 0
     if args.pid:
         pid_rows(args.plot, args.seeds)
         return 0
     if args.rho:
         rho_rows(args.rho, args.gamma, args.plot)
+        return 0
+    if args.controller_file is not None:
+        print('| experiment | law analysed | stage | delay margin | largest circle error '
+              '(x, y) |')
+        print('| --- | --- | --- | --- | --- |')
+        for name in EXPERIMENTS:
+            print(margin_row(name, args.controller_file), flush=True)
         return 0
     print('| experiment | law analysed | stage | delay margin |')
     print('| --- | --- | --- | --- |')
