@@ -148,13 +148,16 @@ delay-margins: setup
 	@$(ENV) python tools/delay_margins.py
 
 # The PID's and MVSTC's delay margin against circle error, their knees and the figures of
-# docs/latency.md (about four minutes).
+# docs/latency.md; MVSTC adapting under a drive delay; the loop's I/O latency measured on
+# this machine and the circle with it modelled (about six minutes).
 
 delay-trade-offs: setup
 	@$(ENV) python tools/delay_margins.py --pid --seeds 1 2 3 \
 		--plot docs/figures/pid_delay_margin.png
 	@$(ENV) python tools/delay_margins.py --rho 3 10 15 20 30 50 100 300 1000 \
 		--plot docs/figures/mvstc_rho_delay_margin.png
+	@$(ENV) python tools/delay_margins.py --adapting 0 20 40 60 80 100 120 140
+	@$(ENV) python tools/delay_margins.py --measured --seconds 4
 
 clean:
 	rm -rf build install log .venv
