@@ -22,16 +22,18 @@ RUN_TOKEN = 7
 
 class _Definitions(MessageDefinitions):
     """The installed definitions; with ``old``, PlantSamples as it was before the deadline
-    fields."""
+    fields (True) or before ``io_latency_ns`` ('io_latency')."""
 
-    def __init__(self, old: bool):
+    def __init__(self, old):
         super().__init__()
         self.old = old
 
     def text(self, type_name: str) -> str:
         text = super().text(type_name)
         if self.old and type_name == PLANT:
-            text = text[:text.index('# Deadlines of a real-time run')]
+            cut = ("# The loop's own I/O latency" if self.old == 'io_latency'
+                   else '# Deadlines of a real-time run')
+            text = text[:text.index(cut)]
         return text
 
 
@@ -41,7 +43,7 @@ def _c(array) -> np.ndarray:
 
 def write_recording(path, theta_rad, measured_rad, u_v, source: int = 0,
                     antenna_loaded=None, lateness_ns=None, missed=None, io_latency_ns=None,
-                    old: bool = False,
+                    old=False,
                     block_steps: int = 1000, sample_period_s: float = 1e-4,
                     experiment: Optional[Mapping[str, str]] = None):
     """A recording at ``path`` of N steps: the true and measured tilt (N, 2) [rad], the drive
@@ -49,7 +51,8 @@ def write_recording(path, theta_rad, measured_rad, u_v, source: int = 0,
     state (N,) and a real-time run's lateness (N,) [ns], missed flags (N,) and I/O latency
     (N,) [ns] (None: none, as recordings made before it), in plant and
     controller blocks of ``block_steps``, and the reference (= the truth). ``experiment``:
-    the record stored with it (seed and run token by default)."""
+    the record stored with it (seed and run token by default). ``old``: True, PlantSamples
+    as it was before the deadline fields; 'io_latency', before ``io_latency_ns``."""
     theta, measured, u = (np.asarray(a, dtype=float) for a in (theta_rad, measured_rad, u_v))
     steps = len(theta)
     loaded = (np.zeros(steps, dtype=bool) if antenna_loaded is None
@@ -82,7 +85,7 @@ def write_recording(path, theta_rad, measured_rad, u_v, source: int = 0,
                 measured_y_rad=_c(measured[rows, 1]), sensor_displacement_m=np.zeros(4 * count),
                 sensor_layout='x_a,x_b,y_a,y_b', rejected_kinds=[],
                 rejected_counts=np.zeros(0, dtype=np.uint64))
-            if not old:
+            if old is not True:        # the fields the definition lacks are left out below
                 plant.update(
                     lateness_ns=np.zeros(0, dtype=np.int64) if lateness_ns is None
                     else np.asarray(lateness_ns[rows], dtype=np.int64),

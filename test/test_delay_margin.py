@@ -19,6 +19,7 @@ import pytest
 
 from harness import ROOT
 from pos_common.param_spec import params_file_values
+from pos_controller.errors import ControllerConfigError
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.pid import PID_GAIN_FIELDS, IndependentPid, PidGains
@@ -157,7 +158,6 @@ def test_if_the_delay_tolerant_params_file_is_shipped_then_it_holds_the_knee_on_
             == delay_tolerant_gains()
 
 
-
 def _with_controller(config, **parameters):
     node = config.nodes['controller']
     nodes = dict(config.nodes, controller=dataclasses.replace(
@@ -170,7 +170,7 @@ def test_if_the_alternate_rho_is_unset_then_mvstc_weighs_both_models_with_rho():
     line."""
     values = _values('mvstc')
     assert values['mvstc.alternate_rho'] == -1.0
-    with pytest.raises(Exception, match=r"'mvstc.alternate_rho' = -0.5: must be -1"):
+    with pytest.raises(ControllerConfigError, match=r"'mvstc.alternate_rho' = -0.5: must be -1"):
         make_control_law(dict(values, **{'mvstc.alternate_rho': -0.5}), TS)
 
 

@@ -51,8 +51,9 @@ def test_if_a_real_time_run_is_recorded_then_its_deadline_statistics_are_summari
 def test_if_the_io_latency_is_recorded_then_its_p50_and_p999_are_summarized(tmp_path):
     """I/O latency 1, 2, …, 20 µs: p50 10.5 µs (between the 10th and 11th), p99.9 19.981 µs
     (19 × 0.999 = 18.981: 98.1 % of the way from the 19th to the 20th), max 20 µs; the same
-    read in memory and in blocks; a recording with lateness but no I/O latency (made before
-    it) has none, and its summary no line for it."""
+    read in memory and in blocks; a recording with lateness but no I/O latency (the field
+    empty, or a recording made before the field) has none, and its summary no line for
+    it."""
     lateness = 10_000 * np.arange(STEPS)
     missed = np.zeros(STEPS, dtype=bool)
     io_latency = 1000 * np.arange(1, STEPS + 1)
@@ -68,8 +69,12 @@ def test_if_the_io_latency_is_recorded_then_its_p50_and_p999_are_summarized(tmp_
         assert summary.as_dict()['deadline']['p999_io_us'] == deadline.p999_io_us
         assert 'I/O latency   p50 10.50 us, p99.9 20.0 us, max 20.0 us' in format_summary(
             summary)
-    before = _write(tmp_path / 'before', old=False, lateness=lateness, missed=missed)
-    summary = summarize(load_run(before), window)
-    assert summary.deadline.p50_io_us is None and summary.deadline.steps == STEPS
-    assert 'p50_io_us' not in summary.as_dict()['deadline']
-    assert 'I/O latency' not in format_summary(summary)
+    for old in (False, 'io_latency'):     # the field empty, or not in the definition at all
+        before = _write(tmp_path / f'before-{old}', old=old, lateness=lateness, missed=missed,
+                        io_latency=None if old is False else io_latency)
+        for summary in (summarize(load_run(before), window),
+                        analyse_recording(before, window, block_rows=7)[0]):
+            assert summary.deadline.p50_io_us is None and summary.deadline.steps == STEPS
+            assert summary.deadline.p50_late_us == 95.0
+            assert 'p50_io_us' not in summary.as_dict()['deadline']
+            assert 'I/O latency' not in format_summary(summary)

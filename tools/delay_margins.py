@@ -531,6 +531,11 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.controller_file is not None and not Path(args.controller_file).is_file():
         parser.error(f'--controller-file = {args.controller_file!r}: no such file')
+    modes = [name for name in ('pid', 'rho', 'adapting', 'measured') if getattr(args, name)]
+    if len(modes) > 1 or (modes and args.controller_file is not None):
+        parser.error(f"--{' and --'.join(modes + ['controller-file'] * bool(args.controller_file))}"
+                     ': one of --pid, --rho, --adapting, --measured, --controller-file at a '
+                     'time')
     if args.adapting:
         adapting_rows(args.adapting, args.seeds or [1, 2, 3])
         return 0

@@ -58,7 +58,9 @@ uint64[] rejected_counts
 # ended (t0 + (k+1) Ts).
 int64[] lateness_ns
 bool[] missed
-# The loop's own I/O latency of each step [ns]: from its I/O begun (the sensors read) to its
-# drive written (with the remote stage: the sample taken to the command sent); so missed is
-# lateness_ns + io_latency_ns > Ts. Empty as lateness_ns is (and in recordings made before it).
+# The loop's own I/O latency of each step [ns]: from its I/O begun (the sensors read; with the
+# remote stage, its sample received) to its drive written (the command sent); so missed is
+# lateness_ns + io_latency_ns > P, the paced period Ts / pace (and a remote step whose sample
+# never came is missed whatever its stamps). Empty as lateness_ns is (and in recordings made
+# before it).
 int64[] io_latency_ns

@@ -1,8 +1,9 @@
 """Memory a long run gives back: the pages of per-step arrays behind the loop (ROS-free).
 
 The loop node keeps its run's per-step arrays (the reference, the truth, the measurement and
-the drive, the lateness and missed flags) at their step's index, as the compiled kernels
-address them: 73 bytes a step, 418 MiB for ten minutes at 10 kHz, growing with the run.
+the drive, the lateness, I/O latency and missed flags) at their step's index, as the
+compiled kernels address them: 81 bytes a step, 463 MiB for ten minutes at 10 kHz, growing
+with the run.
 Rows the loop and the executor will not read again are handed back to the kernel
 (``madvise(MADV_DONTNEED)`` on the whole pages they cover): the mapping stays, so the
 kernels' indices do not change, and the rows read as zeros afterwards. Linux only (the

@@ -163,7 +163,7 @@ def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_o
     """The law's drive through the safety step, sent to the stage as the answer to step k
     if its sample came (a skipped step's answer would be stale, and a burst of them after a
     stall of the stage would overflow its socket) or the link is lost (the ramp goes out
-    to a stage that may still listen); the I/O latency [ns], from the sample taken to the
+    to a stage that may still listen); the I/O latency [ns], from the sample received to the
     drive sent (or, skipped, to the step's work done); missed if sent after the period ended
     or skipped. Whether the safe ramp is done."""
     _, done, u_x, u_y = safety_advance(measured[k, 0], measured[k, 1], u[0], u[1], safety)
