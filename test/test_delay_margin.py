@@ -158,10 +158,13 @@ def test_if_the_delay_tolerant_params_file_is_shipped_then_it_holds_the_knee_on_
             == delay_tolerant_gains()
 
 
-def _with_controller(config, **parameters):
+def _with_controller(config, params_file=None, **parameters):
+    """``config`` with the controller's parameters overridden and ``params_file`` read after
+    its own files."""
     node = config.nodes['controller']
+    files = node.params_files + ((params_file,) if params_file else ())
     nodes = dict(config.nodes, controller=dataclasses.replace(
-        node, parameters={**node.parameters, **parameters}))
+        node, params_files=files, parameters={**node.parameters, **parameters}))
     return dataclasses.replace(config, nodes=nodes)
 
 
@@ -208,10 +211,8 @@ def test_if_the_unloaded_rho_is_300_then_adapting_mvstc_takes_a_period_of_delay(
     at 1.1 × the frozen margin. (At 0.9 × it is lost too: adapting under the delay moves
     the estimates off the converged model the margin is computed on; the docs give the
     scan.)"""
-    config = load_experiment(CONFIG / 'experiments/circle_mvstc.yaml')
-    node = config.nodes['controller']
-    config = dataclasses.replace(config, nodes=dict(config.nodes, controller=dataclasses.replace(
-        node, params_files=(*node.params_files, TOLERANT))))
+    config = _with_controller(load_experiment(CONFIG / 'experiments/circle_mvstc.yaml'),
+                              TOLERANT)
     law = run_experiment(config).law
     assert law.config.rho == 300.0
     margin = delay_margin_s(frozen_mvstc_controller(law, TS), TS, max_delay_s=1e-3,

@@ -87,12 +87,6 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     finally:
         _end(process)
     assert run.lost_text is None and len(run.u) == steps
-    # The loop's own I/O latency: the sample taken to the command sent, one clock reading
-    # with the missed flag (a skipped step is missed whatever its stamps).
-    skipped = np.concatenate([[False], np.all(run.truth[1:] == run.truth[:-1], axis=1)])
-    assert np.all(run.io_latency_ns > 0)
-    over = run.lateness_ns + run.io_latency_ns > 100_000
-    assert np.array_equal(run.missed[~skipped], over[~skipped])
     record = np.load(report)
     truth, drive = record['truth_rad'], record['drive_v']
     ours = StagePlant(plant_config(PLANT_PARAMETERS.defaults(), TS, SEED))
@@ -100,6 +94,11 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     fresh = np.all(run.truth == truth[:steps], axis=1)
     held = np.concatenate([[False], np.all(run.truth[1:] == run.truth[:-1], axis=1)])
     assert np.all(fresh | held) and fresh.sum() >= steps - run.skipped
+    # The loop's own I/O latency: the sample received to the command sent, one clock reading
+    # with the missed flag (a skipped step, its row held, is missed whatever its stamps).
+    assert np.all(run.io_latency_ns > 0)
+    over = run.lateness_ns + run.io_latency_ns > 100_000
+    assert np.array_equal(run.missed[~held], over[~held])
     sent = {tuple(u) for u in run.u} | {(0.0, 0.0)}
     assert all(tuple(d) in sent for d in drive[:steps])
     # In time: every command reached the stage before its next boundary, and every sample

@@ -63,12 +63,14 @@ EXPERIMENTS = ('circle_pid', 'circle_mvstc', 'circle_mvstc_loaded', 'circle_mvst
                'ellipse_pid', 'ellipse_mvstc')
 
 
-def _with_controller(config, **parameters):
-    """``config`` with the controller's parameters overridden."""
+def _with_node(config, role, parameters=None, params_file=None):
+    """``config`` with node ``role``'s parameters overridden by ``parameters`` and the params
+    file ``params_file`` read after its own."""
+    node = config.nodes[role]
+    files = node.params_files + ((Path(params_file).resolve(),) if params_file else ())
     nodes = dict(config.nodes)
-    node = nodes['controller']
-    nodes['controller'] = dataclasses.replace(node, parameters={**node.parameters,
-                                                                **parameters})
+    nodes[role] = dataclasses.replace(node, params_files=files,
+                                      parameters={**node.parameters, **(parameters or {})})
     return dataclasses.replace(config, nodes=nodes)
 
 
@@ -110,7 +112,7 @@ def margin_row(name: str, controller_file=None) -> str:
     over the window."""
     config = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
     if controller_file is not None:
-        config = _with_controller_file(config, controller_file)
+        config = _with_node(config, 'controller', params_file=controller_file)
     run, controller, which, model, loaded = _analysed(config)
     margin = _text(_margin_s(controller, config, model), config.sample_period_s)
     row = f"| {name} | {which} | {'loaded' if loaded else 'unloaded'} | {margin} |"
@@ -119,15 +121,6 @@ def margin_row(name: str, controller_file=None) -> str:
     error = _window_error_urad(run, config)
     return row + (' stopped safely |' if error is None
                   else f' {error[0]:.2f}, {error[1]:.2f} µrad |')
-
-
-def _with_controller_file(config, path):
-    """``config`` with the params file ``path`` read after the controller's own."""
-    nodes = dict(config.nodes)
-    node = nodes['controller']
-    nodes['controller'] = dataclasses.replace(
-        node, params_files=(*node.params_files, Path(path).resolve()))
-    return dataclasses.replace(config, nodes=nodes)
 
 
 def _effective_rho(law) -> float:
@@ -163,20 +156,17 @@ def rho_rows(rhos, gammas=None, plot=None) -> None:
                 overrides = {'mvstc.rho': rho}
                 if gamma is not None:
                     overrides['mvstc.rho_gain_exponent'] = gamma
-                config = _with_controller(base, **overrides)
+                config = _with_node(base, 'controller', overrides)
                 run, controller, _, model, _ = _analysed(config)
                 law_gamma = run.law.config.rho_gain_exponent
                 margin = _margin_s(controller, config, model)
-                time_s = run.data.steps * config.sample_period_s
-                window = ((time_s >= config.report_window_s[0])
-                          & (time_s <= config.report_window_s[1]))
                 head = (f'| {name} | {rho:g} | {law_gamma:g} | '
                         f'{_effective_rho(run.law):.3g} | {_text(margin, config.sample_period_s)}')
-                if run.trip is not None or not window.any():
-                    print(f'{head} | stopped safely at t = {time_s[-1]:.4f} s |', flush=True)
+                error = _window_error_urad(run, config)
+                if error is None:
+                    print(f'{head} | stopped safely at t = {_last_time_s(run, config):.4f} s |',
+                          flush=True)
                     continue
-                error = np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window],
-                               axis=0) * 1e6
                 curves.setdefault((name, law_gamma), []).append(
                     (rho, margin, float(np.max(error))))
                 print(f'{head} | {error[0]:.2f}, {error[1]:.2f} |', flush=True)
@@ -273,20 +263,18 @@ def pid_rows(plot=None, seeds=None) -> None:
     base = load_experiment(ROOT / 'config/experiments/circle_pid.yaml')
     points = []
     for label, gains in pid_candidates():
-        config = _with_controller(base, **gains[0].parameter_values('x'),
-                                  **gains[1].parameter_values('y'))
+        config = _with_node(base, 'controller', {**gains[0].parameter_values('x'),
+                                                 **gains[1].parameter_values('y')})
         errors, margin, stopped = [], float('nan'), None
         for seed in seeds or [config.seed]:
             run, controller, _, model, _ = _analysed(dataclasses.replace(config, seed=seed))
             margin = _margin_s(controller, config, model)
-            time_s = run.data.steps * config.sample_period_s
-            window = ((time_s >= config.report_window_s[0])
-                      & (time_s <= config.report_window_s[1]))
-            if run.trip is not None or not window.any():
-                stopped = f'stopped safely at t = {time_s[-1]:.4f} s (seed {seed})'
+            error = _window_error_urad(run, config)
+            if error is None:
+                stopped = (f'stopped safely at t = {_last_time_s(run, config):.4f} s '
+                           f'(seed {seed})')
                 break
-            errors.append(np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window],
-                                 axis=0) * 1e6)
+            errors.append(error)
         if stopped:
             print(f'| {label} | {_text(margin, config.sample_period_s)} | {stopped} |',
                   flush=True)
@@ -330,6 +318,11 @@ def _circle_error_urad(config):
     return _window_error_urad(run_experiment(config), config)
 
 
+def _last_time_s(run, config) -> float:
+    """The time of a run's last recorded step [s]."""
+    return float(run.data.steps[-1] * config.sample_period_s)
+
+
 def _window_error_urad(run, config):
     """:func:`_circle_error_urad` of a run of ``config``."""
     time_s = run.data.steps * config.sample_period_s
@@ -339,20 +332,27 @@ def _window_error_urad(run, config):
     return np.max(np.abs(run.data.truth_rad - run.data.reference_rad)[window], axis=0) * 1e6
 
 
-def _io_latency_in_process(config, seconds):
-    """The I/O latency [ns] of every step of ``seconds`` of ``config``'s circle run paced at
-    real time on the simulated stage in this process."""
+def _law_and_circle(config, seconds):
+    """(law, reference (steps + 1, 2) [rad], steps) of ``seconds`` of ``config``'s run, its
+    law fresh from its controller's parameters."""
     from pos_controller.laws import make_control_law
-    from pos_realtime.loop import run_paced
-    from pos_realtime.seam import SimulatedStage
     from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
     ts, steps = config.sample_period_s, int(round(seconds / config.sample_period_s))
     law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
     shape = shape_from_parameters(config.nodes['trajectory'].values(SHAPE_PARAMETERS))
-    reference = np.column_stack(shape.sample(np.arange(steps + 1) * ts))
+    return law, np.column_stack(shape.sample(np.arange(steps + 1) * ts)), steps
+
+
+def _io_latency_in_process(config, seconds):
+    """The I/O latency [ns] of every step of ``seconds`` of ``config``'s circle run paced at
+    real time on the simulated stage in this process."""
+    from pos_realtime.loop import run_paced
+    from pos_realtime.seam import SimulatedStage
+    ts = config.sample_period_s
+    law, reference, steps = _law_and_circle(config, seconds)
     stage = SimulatedStage(plant_config(_plant_values(config), ts, config.seed))
     run_paced(stage, law, reference, 1000, pace='max')          # compiled before timing
-    law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
+    law, _, _ = _law_and_circle(config, seconds)
     stage = SimulatedStage(plant_config(_plant_values(config), ts, config.seed))
     return run_paced(stage, law, reference, steps, pace=1.0).io_latency_ns
 
@@ -361,15 +361,11 @@ def _io_latency_remote(config, seconds):
     """The I/O latency [ns] of the steps whose sample came, of ``seconds`` of ``config``'s
     circle over a remote_stage process (its default plant) on the loopback."""
     import subprocess
-    from pos_controller.laws import make_control_law
     from pos_plant_sim.plant import StagePlant
     from pos_realtime.loop import PLANT_COLUMNS
     from pos_realtime.remote_link import RemoteLink, load_kernel, run_linked
-    from pos_trajectory.parameters import PARAMETERS as SHAPE_PARAMETERS, shape_from_parameters
-    ts, steps = config.sample_period_s, int(round(seconds / config.sample_period_s))
-    law = make_control_law(config.nodes['controller'].values(LAW_PARAMETERS), ts)
-    shape = shape_from_parameters(config.nodes['trajectory'].values(SHAPE_PARAMETERS))
-    reference = np.column_stack(shape.sample(np.arange(steps + 1) * ts))
+    ts = config.sample_period_s
+    law, reference, steps = _law_and_circle(config, seconds)
     plant = StagePlant(plant_config(PARAMETERS.defaults(), ts, config.seed))
     load_kernel(law, plant.state)
     stage = subprocess.Popen([sys.executable, '-m', 'pos_realtime.remote_stage', '--port', '0',
@@ -408,7 +404,7 @@ def measured_rows(seconds: float) -> None:
     print('| experiment | stage | I/O latency p50 | p99 | p99.9 | max |')
     print('| --- | --- | --- | --- | --- | --- |')
     latencies = {}
-    for name in dict(LATENCY_CASES):
+    for name in dict.fromkeys(name for name, _ in LATENCY_CASES):
         config = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
         for where, measure in (('in-process', _io_latency_in_process),
                                ('remote', _io_latency_remote)):
@@ -425,7 +421,7 @@ def measured_rows(seconds: float) -> None:
         stages = latencies[name]
         base = load_experiment(ROOT / 'config/experiments' / f'{name}.yaml')
         if controller_file is not None:
-            base = _with_controller_file(base, ROOT / controller_file)
+            base = _with_node(base, 'controller', params_file=ROOT / controller_file)
             name = f'{name} + {Path(controller_file).stem}'
         _, controller, _, model, _ = _analysed(base)
         margin = _margin_s(controller, base, model)
@@ -433,7 +429,7 @@ def measured_rows(seconds: float) -> None:
                              ('remote', 'p50'), ('remote', 'p99'), ('remote', 'p99.9')):
             delay_us = math.ceil(stages[where][label])
             label = f'{where} {label}'
-            config = _with_plant(base, drive_delay_s=delay_us * 1e-6)
+            config = _with_node(base, 'plant', {'drive_delay_s': delay_us * 1e-6})
             error = _circle_error_urad(config)
             error_text = ('stopped safely' if error is None
                           else f'{error[0]:.2f}, {error[1]:.2f} µrad')
@@ -488,14 +484,6 @@ def adapting_rows(delays_us, seeds) -> None:
                     verdict = 'fell back'
             cells.append(verdict or ('lost' if worst > 20.0 else f'{worst:.2f}'))
         print(f'| {stage} | {label} | ' + ' | '.join(cells) + ' |', flush=True)
-
-
-def _with_plant(config, **parameters):
-    """``config`` with the plant's parameters overridden."""
-    nodes = dict(config.nodes)
-    node = nodes['plant']
-    nodes['plant'] = dataclasses.replace(node, parameters={**node.parameters, **parameters})
-    return dataclasses.replace(config, nodes=nodes)
 
 
 def _plant_values(config):

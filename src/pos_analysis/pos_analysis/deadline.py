@@ -23,7 +23,7 @@ from typing import Callable, Dict, Iterator, List, Optional, Tuple
 import numpy as np
 
 __all__ = ['DeadlineStats', 'deadline_stats', 'DeadlineAccumulator', 'PERCENTILES', 'longest_run',
-           'io_latency_of',
+           'deadline_columns',
            'PACED_RUN_EVENT', 'paced_run_text', 'paced_run_times']
 
 PACED_RUN_EVENT = 'paced_run_done'
@@ -239,13 +239,16 @@ class DeadlineAccumulator:
         if not self.steps:
             return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
         p50, p99, p999 = self._lateness.percentiles_us()
-        io = {}
-        if self._io is not None:
-            io_p50, _, io_p999 = self._io.percentiles_us()
-            io = dict(p50_io_us=float(io_p50), p999_io_us=float(io_p999),
-                      max_io_us=float(self._io.max) / 1e3)
+        io = ({} if self._io is None
+              else _io_fields(self._io.percentiles_us(), self._io.max))
         return DeadlineStats(self.steps, float(p50), float(p99), float(p999),
                              float(self._lateness.max) / 1e3, self.missed, self.longest, **io)
+
+
+def _io_fields(percentiles_us: np.ndarray, max_ns: int) -> Dict[str, float]:
+    """DeadlineStats' I/O latency fields from its :data:`PERCENTILES` [µs] and max [ns]."""
+    p50, _, p999 = percentiles_us
+    return dict(p50_io_us=float(p50), p999_io_us=float(p999), max_io_us=float(max_ns) / 1e3)
 
 
 def _in_memory_percentiles_us(values: np.ndarray) -> np.ndarray:
@@ -267,21 +270,18 @@ def deadline_stats(lateness_ns, missed, io_latency_ns=None) -> DeadlineStats:
     if len(lateness) == 0:
         return DeadlineStats(0, 0.0, 0.0, 0.0, 0.0, 0, 0)
     p50, p99, p999 = _in_memory_percentiles_us(lateness)
-    extra = {}
-    if io is not None:
-        io_p50, _, io_p999 = _in_memory_percentiles_us(io)
-        extra = dict(p50_io_us=float(io_p50), p999_io_us=float(io_p999),
-                     max_io_us=float(io.max()) / 1e3)
+    extra = {} if io is None else _io_fields(_in_memory_percentiles_us(io), int(io.max()))
     return DeadlineStats(len(lateness), float(p50), float(p99), float(p999),
                          float(lateness.max()) / 1e3, int(missed.sum()), longest_run(missed),
                          **extra)
 
 
-def io_latency_of(block) -> Optional[np.ndarray]:
-    """The I/O latency [ns] of a ``deadline`` table's block (None: not recorded)."""
-    if 'io_latency_ns' not in block.columns:
-        return None
-    return block['io_latency_ns'][:, 0].astype(np.int64)
+def deadline_columns(block) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray]]:
+    """(lateness [ns], missed, I/O latency [ns] or None if not recorded) of a ``deadline``
+    table's block, as :func:`deadline_stats` and :meth:`DeadlineAccumulator.add` take them."""
+    io = (block['io_latency_ns'][:, 0].astype(np.int64) if 'io_latency_ns' in block.columns
+          else None)
+    return block['lateness_ns'][:, 0].astype(np.int64), block['missed'][:, 0] != 0, io
 
 
 def paced_run_text(steps: int, wall_s: float, start_delay_s: float, pace: str) -> str:

@@ -13,7 +13,7 @@ from typing import Dict, Iterable, Iterator, List, Optional, Tuple
 import numpy as np
 
 from pos_analysis.deadline import (PACED_RUN_EVENT, DeadlineStats,
-                                   deadline_stats, io_latency_of, paced_run_times)
+                                   deadline_columns, deadline_stats, paced_run_times)
 from pos_analysis.signals import Block, RecordingSignals, StepJoin, signal_blocks
 from pos_common.live_changes import PARAMETER_CHANGE
 from pos_common.topic_names import EVENTS, suite_topic
@@ -142,9 +142,10 @@ def load_run(path, progress=None) -> RunData:
         elif block.table == 'diagnostics':
             diagnostics.append(block)
         elif block.table == 'deadline':
-            lateness.append(block['lateness_ns'][:, 0].astype(np.int64))
-            missed.append(block['missed'][:, 0] != 0)
-            io_latency.append(io_latency_of(block))
+            block_lateness, block_missed, block_io = deadline_columns(block)
+            lateness.append(block_lateness)
+            missed.append(block_missed)
+            io_latency.append(block_io)
     arrays = {name: (np.concatenate(values) if values else
                      (np.zeros(0, dtype=np.int64) if name == 'steps' else np.zeros((0, 2))))
               for name, values in parts.items()}

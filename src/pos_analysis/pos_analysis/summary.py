@@ -17,7 +17,7 @@ from typing import Callable, Dict, List, Optional, Tuple
 
 import numpy as np
 
-from pos_analysis.deadline import DeadlineAccumulator, DeadlineStats, io_latency_of
+from pos_analysis.deadline import DeadlineAccumulator, DeadlineStats, deadline_columns
 from pos_analysis.envelope import Envelope, Raster
 from pos_analysis.run_data import (SIGNAL_ROWS, RunData, load_run, load_signals,
                                    recorded_parameter_changes, signal_rows)
@@ -296,8 +296,7 @@ def analyse_recording(path, window_s: Tuple[float, float],
                 traces.estimates.add(block.steps, np.column_stack(
                     [block['parameters'], block['covariance_trace'][:, :1]]))
             elif block.table == 'deadline':
-                deadline.add(block['lateness_ns'][:, 0].astype(np.int64),
-                             block['missed'][:, 0] != 0, io_latency_of(block))
+                deadline.add(*deadline_columns(block))
         stats = deadline.result() if deadline.steps else None
     ts = float(signals.sample_period_s)
     traces.sample_period_s = ts
