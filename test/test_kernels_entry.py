@@ -13,7 +13,8 @@ from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.safety import default_safety
 from pos_plant_sim.kernels import plant_advance
-from pos_plant_sim.plant import StagePlant, plant_config_from_file
+from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
+from pos_plant_sim.plant import StagePlant, plant_config, plant_config_from_file
 from pos_simulation.simulation import simulate
 from pos_trajectory.shapes import Ellipse
 
@@ -110,3 +111,21 @@ def test_if_the_state_is_another_object_then_the_entry_is_found_again():
     bound(first, None, np.array([1.0]), first)
     bound(second, None, np.array([3.0]), second)
     assert (first[0], second[0], len(calls)) == (2.0, 6.0, 2)
+
+
+def test_if_the_plant_draws_more_noise_then_its_state_keeps_its_numba_types():
+    """The loop node keeps the compiled entry it found for the plant across the draws of
+    noise (a new state object every 4,096 steps): that is right only while the types stay."""
+    import numba
+    values = dict(PLANT_PARAMETERS.defaults(), sensor_noise_rms_m=1.5e-8,
+                  vibration_noise_rms_urad=0.1)
+    plant = StagePlant(plant_config(values, TS, 5))
+    first, draws = plant.state, 0
+    for steps in (10, 5000, 1000, 9000, 4096):
+        before = plant.state
+        plant.reserve(steps)
+        draws += plant.state is not before
+        assert numba.typeof(plant.state) == numba.typeof(first)
+        plant.state.counts[0]['noise_row'] = steps       # as a block of ``steps`` would
+        plant.state.counts[0]['vibration_row'] = steps
+    assert draws >= 3

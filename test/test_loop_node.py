@@ -13,11 +13,11 @@ import pytest
 import yaml
 
 from harness import ROOT, child_pids, executable, experiment_copy
-from pos_analysis.deadline import deadline_stats
+from pos_analysis.deadline import deadline_stats, longest_run
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_run, summarize
 from pos_controller.safety import SAFETY_CAUSES
-from pos_realtime.loop_node import missed_runs
+from pos_realtime.loop import missed_run_counts
 from pos_recording.bag import BagReader
 from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import load_experiment
@@ -197,9 +197,20 @@ def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(t
 
 def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():
     flags = np.array([1, 1, 0, 1, 1, 1], dtype=bool)
-    assert missed_runs(flags, 4) == (6, 3)               # 4 carried + 2 leading
-    assert missed_runs(np.ones(5, dtype=bool), 3) == (8, 8)
-    assert missed_runs(np.zeros(3, dtype=bool), 7) == (7, 0)
+    assert missed_run_counts(flags, 0, 6, 4) == (6, 3)        # 4 carried + 2 leading
+    assert missed_run_counts(np.ones(5, dtype=bool), 0, 5, 3) == (8, 8)
+    assert missed_run_counts(np.zeros(3, dtype=bool), 0, 3, 7) == (7, 0)
+    assert missed_run_counts(flags, 2, 2, 5) == (5, 5)        # an empty block carries
+    # Counted block by block (any cut), the longest run is the whole array's.
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        run = rng.random(400) < rng.uniform(0.05, 0.95)
+        cuts = np.sort(rng.choice(np.arange(1, 400), size=rng.integers(0, 12), replace=False))
+        longest, carried = 0, 0
+        for start, stop in zip(np.r_[0, cuts], np.r_[cuts, 400], strict=True):
+            block_longest, carried = missed_run_counts(run, start, stop, carried)
+            longest = max(longest, block_longest)
+        assert longest == longest_run(run)
     stats = deadline_stats(np.array([0, 10_000, 20_000, 300_000]), flags[:4])
     assert stats.longest_missed_run == 2 and stats.missed == 3
     assert stats.max_late_us == 300.0

@@ -44,3 +44,24 @@ def test_if_rows_are_released_then_their_pages_go_back_and_the_rest_is_kept():
 def test_if_an_array_is_not_contiguous_then_it_is_refused():
     with pytest.raises(ValueError, match='not C-contiguous'):
         ReleaseBehind(np.zeros((10, 4))[:, ::2])
+
+
+def test_if_asked_after_every_block_then_each_piece_goes_back_at_its_first_row():
+    """The quick answer below the next piece's row changes nothing: asked row by row, a
+    piece of an array goes back at the first row whose pages reach RELEASE_BYTES past the
+    last piece (by the arithmetic of the pages, written out here)."""
+    rows = 300_000
+    arrays = (np.ones((rows, 2)), np.ones(rows, dtype=np.bool_), np.ones(rows, dtype=np.int64))
+    behind = ReleaseBehind(*arrays)
+    done = [-(-a.ctypes.data // mmap.PAGESIZE) * mmap.PAGESIZE for a in arrays]
+    given = 0
+    for row in range(0, rows + 1, 997):
+        expected = 0
+        for index, array in enumerate(arrays):
+            end = (array.ctypes.data + row * array.strides[0]) // mmap.PAGESIZE * mmap.PAGESIZE
+            if end - done[index] >= RELEASE_BYTES:
+                expected += end - done[index]
+                done[index] = end
+        assert behind.release(row) == expected, row
+        given += expected
+    assert given >= rows * (16 + 8) - 4 * RELEASE_BYTES and behind.release(rows) == 0

@@ -418,19 +418,24 @@ class SupervisedController(CompiledStep):
     def _after_step(self) -> None:
         self.report()
 
-    def report(self) -> None:
+    def report(self) -> bool:
         """After a step of :func:`law_step`: its model switch as an event, and if the guard
-        tripped, the hand-over (its rules and events: :func:`hand_over`)."""
+        tripped, the hand-over (its rules and events: :func:`hand_over`); whether there was
+        either (else nothing changed)."""
+        switched, tripped = self._switched[0], self._trip_reason[0] != _NO_REASON
+        if not (switched or tripped):
+            return False
         counts = self.counts
-        if self._switched[0]:
+        if switched:
             self.events.append(('model_switch', switch_text(
                 int(counts['candidate']), float(counts['switch_error_active']),
                 float(counts['switch_error_standby']))))
-        if self._trip_reason[0] != _NO_REASON:
+        if tripped:
             reason = _REASONS[int(counts['trip_reason'])](self.guard, float(counts['trip_value']))
             self.events.extend(hand_over(
                 self, reason, self.state.safe_theta.copy(), self.delay, self.configured_gains,
                 self.sample_period_s, self.recent_history(), self.state.safe_u.copy()))
+        return True
 
     def recent_history(self) -> np.ndarray:
         """The last steps' (measurement x, y [µrad], applied input x, y [V]), oldest first."""

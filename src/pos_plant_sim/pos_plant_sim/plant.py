@@ -224,7 +224,9 @@ class StagePlant:
     def reserve(self, steps: int) -> None:
         """Make sure the noise of the next ``steps`` steps is drawn: a block of N steps
         needs N rows of each noise that is on, from its current row on. Rows are drawn in
-        the order of the steps, so the numbers do not depend on how a run is cut."""
+        the order of the steps, so the numbers do not depend on how a run is cut. A draw
+        makes :attr:`state` a new object of the same numba types (C-contiguous float64
+        rows), so a compiled entry found for the old one takes the new one."""
         for name, counter, draw in self._noise_sources:
             counts, rows = self.state.counts[0], getattr(self.state, name)
             row = int(counts[counter])

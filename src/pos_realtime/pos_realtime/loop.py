@@ -45,7 +45,7 @@ from pos_simulation.loop_kernels import LOOP_OPTIONS, drive_step, record_step
 __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
            'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN', 'PacedRecord', 'new_record',
            'PLANT_COLUMNS', 'COMMAND_COLUMNS', 'kernel_of', 'record_for',
-           'after_supervised_block']
+           'after_supervised_block', 'missed_run_counts']
 
 TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
 """Slots of the kernels' ``timing`` (int64 (3,)): t0 [ns] (CLOCK_MONOTONIC), the period P
@@ -246,6 +246,23 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
     return stop
 
 
+@njit(cache=True, nogil=True, error_model='numpy')
+def missed_run_counts(missed, start, stop, carried):
+    """(the longest run of missed steps among ``missed[start:stop]`` counting the
+    ``carried`` run that ended just before ``start``, the run at ``stop`` — to carry into
+    the next block). Compiled: the loop thread counts after every block, in the hand-over
+    before the next block's first step, where numpy's calls took 50-160 µs."""
+    longest = run = carried
+    for k in range(start, stop):
+        if missed[k]:
+            run += 1
+            if run > longest:
+                longest = run
+        else:
+            run = 0
+    return longest, run
+
+
 @dataclass
 class PacedRun:
     """A paced run's per-step record: truth, measured [rad], u [V] (steps, 2); lateness
@@ -296,10 +313,11 @@ def record_for(law, plant, rows: int, every: int,
 
 def after_supervised_block(law: SupervisedController, done: int, record: PacedRecord) -> None:
     """After a supervised block that ended at step ``done``: ``law.report()`` (its switch
-    and hand-over events), and step done − 1's source recorded as the controller node
-    records it, after the hand-over (which may schedule the PID in the hold's place)."""
-    law.report()
-    if done > 0:
+    and hand-over events), and if there was one, step done − 1's source recorded again as
+    the controller node records it, after the hand-over (which may schedule the PID in the
+    hold's place; without one the kernel's record stands). This runs in the loop thread's
+    hand-over between blocks, where every µs of Python delays the next block's first step."""
+    if law.report() and done > 0:
         record.command[(done - 1) % record.command.shape[0], 4] = law.source
 
 

@@ -63,7 +63,7 @@ from pos_common.sample_messages import controller_samples_message, plant_samples
 from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, plant_config
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import monotonic_ns
-from pos_realtime.loop_thread import LoopThread, missed_runs
+from pos_realtime.loop_thread import LoopThread
 from pos_realtime.loop import (PLANT_COLUMNS, kernel_of,
                                period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
@@ -74,7 +74,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-__all__ = ['LoopNode', 'main', 'missed_runs']
+__all__ = ['LoopNode', 'main']
 
 _VALIDATION_PERIOD_S = 1e-4
 """Ts the law and the stage are first built at, to check the parameters before the run."""

@@ -21,16 +21,17 @@ from pos_common.compiled import BoundEntry
 from pos_common.errors import ConfigError
 from pos_common.live_changes import PARAMETER_CHANGE, change_text
 from pos_common.message_constants import SEVERITY_INFO, SEVERITY_WARNING
-from pos_analysis.deadline import PACED_RUN_EVENT, longest_run, paced_run_text
+from pos_analysis.deadline import PACED_RUN_EVENT, paced_run_text
 from pos_controller.law import WARNING_EVENTS
 from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG, trip
 from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_priority,
                                  set_timer_slack_ns)
-from pos_realtime.loop import TIMING_T0, after_supervised_block, kernel_of, paced_empty
+from pos_realtime.loop import (TIMING_T0, after_supervised_block, kernel_of,
+                               missed_run_counts, paced_empty)
 from pos_realtime.memory import ReleaseBehind
 from pos_realtime.remote_link import remote_kernel_of
 
-__all__ = ['LoopThread', 'missed_runs']
+__all__ = ['LoopThread']
 
 _LEAD_NS = 2_000_000
 """Step 0's deadline after the loop's first reference is in [ns]."""
@@ -117,15 +118,17 @@ class LoopThread:
             # law's, the plant's and the record's NamedTuples field by field at every block,
             # in the hand-over that delays the next block's first steps (pos_common.compiled;
             # a block's first step began 408 µs late at p50 over six 4 s MVSTC circles, 322
-            # µs with it). The plant's state is a new object when its noise is drawn, and the
-            # entry is found again then.
+            # µs with it). The plant's state is a new object when its noise is drawn (every
+            # 4,096 steps), of the same types (StagePlant.reserve), so the entry is kept for
+            # the plant object: finding it again took 4-12 ms in the hand-over, 60-170 steps
+            # missed every fourth block of 1000.
             entry = BoundEntry(kernel)
 
             def run_block(start, stop):
                 plant = stage.kernel_state(stop - start)
-                return entry(law.state, plant, start, stop, timing, self.reference, law.state,
-                             truth, measured, u, lateness, io_latency, missed, plant, safety,
-                             record)
+                return entry(law.state, stage.plant, start, stop, timing, self.reference,
+                             law.state, truth, measured, u, lateness, io_latency, missed, plant,
+                             safety, record)
         else:
             kernel, supervised = remote_kernel_of(law)
             entry = BoundEntry(kernel)
@@ -142,6 +145,7 @@ class LoopThread:
         # The kernel loaded from numba's cache before any deadline (a zero-step call): the
         # first call of a process types it and loads it, which takes 0.1-1 s.
         run_block(0, 0)
+        missed_run_counts(missed, 0, 0, 0)
         if values['realtime_priority']:        # after the load: a cache miss compiles
             self._raise_priority(values['realtime_priority'])
         # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
@@ -223,7 +227,7 @@ class LoopThread:
                 self._note(done - 1, code, text, SEVERITY_WARNING
                            if code in WARNING_EVENTS else SEVERITY_INFO)
             if period and max_in_row:
-                longest, missed_run = missed_runs(missed[start:done], missed_run)
+                longest, missed_run = missed_run_counts(missed, start, done, missed_run)
                 if longest > max_in_row and not status['tripped']:
                     trip(safety, CAUSE_MISSED_DEADLINES, done)
             with self._lock:
@@ -238,13 +242,3 @@ class LoopThread:
         with self._lock:
             self._done = done
 
-
-def missed_runs(flags: np.ndarray, carried: int):
-    """(the longest run of missed steps in ``flags`` counting the ``carried`` run that ended
-    just before it, the run at its end — to carry into the next block)."""
-    flags = np.asarray(flags, dtype=bool)
-    false = np.flatnonzero(~flags)
-    if len(false) == 0:
-        return carried + len(flags), carried + len(flags)
-    inside = longest_run(flags[false[0]:])
-    return max(carried + int(false[0]), inside), len(flags) - 1 - int(false[-1])

@@ -46,10 +46,21 @@ class ReleaseBehind:
         self._keep = list(arrays)      # the buffers stay mapped while this hands them back
         self._done = [-(-base // _PAGE) * _PAGE for base, _, _ in self._arrays]
         """Per array: the address below which its pages were handed back."""
+        self._next_row = self._first_row_to_release()
+
+    def _first_row_to_release(self) -> float:
+        """The lowest ``row`` at which :meth:`release` hands back a piece of some array
+        (its rows reach :data:`RELEASE_BYTES` past what was handed back)."""
+        return min((-(-(done + RELEASE_BYTES - base) // row_bytes)
+                    for done, (base, _, row_bytes) in zip(self._done, self._arrays,
+                                                            strict=True)), default=np.inf)
 
     def release(self, row: int) -> int:
         """Hand back the whole pages below ``row`` (rows) of every array; the bytes given
-        back by this call."""
+        back by this call. Below the next piece's row it returns at once: the loop thread
+        asks after every block, in the hand-over before the next block's first step."""
+        if row < self._next_row:
+            return 0
         given = 0
         for index, (base, length, row_bytes) in enumerate(self._arrays):
             rows = max(0, min(int(row), length))
@@ -61,4 +72,5 @@ class ReleaseBehind:
                              _MADV_DONTNEED) == 0:
                 self._done[index] = end
                 given += end - start
+        self._next_row = self._first_row_to_release()
         return given
