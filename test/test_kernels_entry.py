@@ -129,3 +129,33 @@ def test_if_the_plant_draws_more_noise_then_its_state_keeps_its_numba_types():
         plant.state.counts[0]['noise_row'] = steps       # as a block of ``steps`` would
         plant.state.counts[0]['vibration_row'] = steps
     assert draws >= 3
+
+
+def test_if_the_noise_is_drawn_ahead_then_the_plant_draws_the_same_numbers():
+    """The noise drawn ahead between some blocks (the real-time loop's executor does it),
+    blocks of any length: the rows each block reads are the plant's without it, and the
+    sensor noise is its seed's stream (numpy's Generator, drawn at once)."""
+    values = dict(PLANT_PARAMETERS.defaults(), sensor_noise_rms_m=1.5e-8,
+                  vibration_noise_rms_urad=0.1)
+    plain = StagePlant(plant_config(values, TS, 6), noise_rows=700)
+    ahead = StagePlant(plant_config(values, TS, 6), noise_rows=700)
+    rng, read = np.random.default_rng(6), []
+    for steps in rng.integers(1, 2500, size=30):
+        if rng.random() < 0.7:                    # drawn ahead, or not, between blocks
+            ahead.draw_noise_ahead()
+        for plant in (plain, ahead):
+            plant.reserve(steps)
+        rows = []
+        for plant in (plain, ahead):
+            counts = plant.state.counts[0]
+            sensor, vibration = int(counts['noise_row']), int(counts['vibration_row'])
+            rows.append((plant.state.sensor_noise[sensor:sensor + steps].copy(),
+                         plant.state.vibration_noise[vibration:vibration + steps].copy()))
+            counts['noise_row'], counts['vibration_row'] = sensor + steps, vibration + steps
+        np.testing.assert_array_equal(rows[0][0], rows[1][0])
+        np.testing.assert_array_equal(rows[0][1], rows[1][1])
+        read.append(rows[1][0])
+    sensor_seed = np.random.SeedSequence(6).spawn(2)[0]
+    drawn = np.concatenate(read)             # from row 1: step 0's reading took row 0
+    np.testing.assert_array_equal(
+        drawn, np.random.default_rng(sensor_seed).standard_normal((len(drawn) + 1, 4))[1:])

@@ -13,8 +13,10 @@ default (amplitudes and rms 0).
 """
 
 import math
+import threading
+from collections import deque
 from dataclasses import dataclass
-from typing import Iterator, Tuple
+from typing import Callable, Iterator, Tuple
 
 import numpy as np
 
@@ -23,7 +25,7 @@ from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.parameters import PARAMETERS
 from pos_stage_model.units import URAD
 
-__all__ = ['DisturbanceConfig', 'noise_blocks']
+__all__ = ['DisturbanceConfig', 'noise_blocks', 'NoiseStream']
 
 _BLOCK_STEPS = 1024
 
@@ -92,3 +94,36 @@ def noise_blocks(config: DisturbanceConfig, sample_period_s: float,
         for axis in range(2):
             filtered[axis], zi[axis] = signal.sosfilt(sos, white[axis], zi=zi[axis])
         yield filtered.T
+
+
+
+class NoiseStream:
+    """A noise drawn in chunks of ``rows`` rows by ``chunk()``, taken whole chunks at a time.
+
+    The values of a stream depend only on their position in it (numpy's Generator fills row
+    after row, and the band-pass noise comes in its filter's blocks), so how many chunks are
+    taken at a time changes no number. :meth:`fill_ahead`, called from another thread,
+    draws the next chunks before they are taken: a real-time loop's executor fills while the
+    loop runs, and the loop takes them between two blocks without drawing 16,384 normals
+    there (180 µs warm, 400 µs in the loop's hand-over, every 4,096 steps). One lock orders
+    the draws, so the chunks come in the stream's order whoever draws them."""
+
+    def __init__(self, chunk: Callable[[], np.ndarray], rows: int):
+        self._chunk, self.rows = chunk, int(rows)
+        self._ahead: deque = deque()
+        self._lock = threading.Lock()
+
+    def take(self, short: int) -> np.ndarray:
+        """At least ``short`` (>= 1) rows: the next whole chunks of the stream (those drawn
+        ahead first)."""
+        count = -(-int(short) // self.rows)
+        with self._lock:
+            pieces = [self._ahead.popleft() for _ in range(min(count, len(self._ahead)))]
+            pieces += [self._chunk() for _ in range(count - len(pieces))]
+        return pieces[0] if count == 1 else np.concatenate(pieces)
+
+    def fill_ahead(self, chunks: int = 1) -> None:
+        """Draw chunks until ``chunks`` are ready for :meth:`take`."""
+        while len(self._ahead) < chunks:
+            with self._lock:
+                self._ahead.append(self._chunk())

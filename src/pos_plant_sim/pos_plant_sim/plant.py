@@ -27,7 +27,7 @@ import numpy as np
 
 from pos_common.compiled import BoundEntry
 from pos_common.param_spec import parameter_fields, params_file_values
-from pos_plant_sim.disturbance import DisturbanceConfig, noise_blocks
+from pos_plant_sim.disturbance import DisturbanceConfig, NoiseStream, noise_blocks
 from pos_plant_sim.drive import CreepConfig, DriveConfig, amplifier_steps, creep_lags
 from pos_plant_sim.errors import StageConfigError
 from pos_plant_sim.hysteresis import HysteresisConfig, make_hysteresis
@@ -174,12 +174,12 @@ class StagePlant:
         self._noise_sources = []
         if config.sensor.noise_rms_m > 0:
             sensor = np.random.default_rng(sensor_seed)
-            self._noise_sources.append(('sensor_noise', 'noise_row', lambda short: (
-                sensor.standard_normal((max(short, noise_rows), 4)))))
+            self._noise_sources.append(('sensor_noise', 'noise_row', NoiseStream(
+                lambda: sensor.standard_normal((noise_rows, 4)), noise_rows)))
         if vibration.noise_rms_rad > 0:     # in the filter's blocks of 1024 steps
             blocks = noise_blocks(vibration, ts, rng)
-            self._noise_sources.append(('vibration_noise', 'vibration_row', lambda short: (
-                np.concatenate([next(blocks) for _ in range(-(-short // 1024))]))))
+            self._noise_sources.append(('vibration_noise', 'vibration_row', NoiseStream(
+                lambda: next(blocks), 1024)))
         d, s = config.drive, config.sensor
         self.hysteresis = make_hysteresis(d.hysteresis, d.stroke_v)
         hysteresis_model, thresholds = self.hysteresis.kernel_settings()
@@ -227,14 +227,22 @@ class StagePlant:
         the order of the steps, so the numbers do not depend on how a run is cut. A draw
         makes :attr:`state` a new object of the same numba types (C-contiguous float64
         rows), so a compiled entry found for the old one takes the new one."""
-        for name, counter, draw in self._noise_sources:
+        for name, counter, stream in self._noise_sources:
             counts, rows = self.state.counts[0], getattr(self.state, name)
             row = int(counts[counter])
             short = steps - (len(rows) - row)
             if short > 0:
-                fresh = np.concatenate([rows[row:], draw(short)])
+                fresh = np.concatenate([rows[row:], stream.take(short)])
                 self.state = self.state._replace(**{name: fresh})
                 counts[counter] = 0
+
+    def draw_noise_ahead(self) -> None:
+        """Draw the noise of the next :meth:`reserve` now, if it is not drawn yet
+        (:meth:`NoiseStream.fill_ahead`; the same numbers): called from another thread
+        while a loop on the wall clock runs a compiled block, so that its reserve between
+        blocks does not draw."""
+        for _, _, stream in self._noise_sources:
+            stream.fill_ahead()
 
     @property
     def step_index(self) -> int:

@@ -310,6 +310,8 @@ class LoopNode(Node, LoopThread):
         self._report_safety(done)
         self._publish_plant(done, over)
         self._publish_controller(done, over)
+        if isinstance(self.stage, SimulatedStage) and not over:
+            self.stage.draw_ahead()
         if self.clock_pub is not None:
             every = self.plant_values['clock_every_steps']
             if done // every != self._clock_reported:

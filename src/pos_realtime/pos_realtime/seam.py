@@ -71,8 +71,15 @@ class Stage(ABC):
 class SimulatedStage(Stage):
     """The simulated stage in this process: the plant of ``config`` (its seed, Ts, parts)."""
 
+    NOISE_ROWS = 1 << 16
+    """Rows of sensor noise drawn at a time (6.6 s at 10 kHz; the plant node draws 4,096):
+    each new piece makes :meth:`kernel_state` copy the rows not read yet into a new buffer,
+    in the loop's hand-over between blocks. Every 4,096 steps that began the next block
+    111-243 µs late (on SCHED_FIFO); this often, 2 MB at a time, the copy is rarer than the
+    machine's own stalls. The same numbers (:class:`pos_plant_sim.disturbance.NoiseStream`)."""
+
     def __init__(self, config: PlantConfig):
-        self.plant = StagePlant(config)
+        self.plant = StagePlant(config, noise_rows=self.NOISE_ROWS)
         self.sample_period_s = config.sample_period_s
         self._limits = StageLimits(float(config.drive.u_limit_v))
 
@@ -93,6 +100,12 @@ class SimulatedStage(Stage):
 
     def close(self) -> None:
         """Nothing to release: the plant is this process's memory."""
+
+    def draw_ahead(self) -> None:
+        """The noise of the next blocks drawn now (:meth:`StagePlant.draw_noise_ahead`),
+        from a thread other than the loop's: :meth:`kernel_state` runs in the loop's
+        hand-over between blocks, where every µs delays the next block's first step."""
+        self.plant.draw_noise_ahead()
 
     def kernel_state(self, steps: int) -> PlantState:
         """The plant's state for a compiled block of ``steps`` steps (their noise drawn)."""
