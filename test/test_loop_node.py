@@ -4,9 +4,11 @@ with the trajectory node and the recorder as real processes; the recording's sam
 against the lockstep numbers."""
 
 import os
+import threading
 import time
 import subprocess
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -17,7 +19,9 @@ from pos_analysis.deadline import deadline_stats, longest_run
 from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_run, summarize
 from pos_controller.safety import SAFETY_CAUSES
+from pos_pointing_msgs.msg import ReferenceChunk
 from pos_realtime.loop import missed_run_counts
+from pos_realtime.loop_node import LoopNode
 from pos_recording.bag import BagReader
 from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import load_experiment
@@ -193,6 +197,32 @@ def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(t
     ramp = u[stop.step - 1:end + 1]
     assert np.all(np.max(np.abs(np.diff(ramp, axis=0)), axis=0)
                   <= 0.0786 * np.abs(u[stop.step - 1]))
+
+
+def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken():
+    """The loop node's reference: the first chunk of a row stands, and rows the loop may be
+    reading (below the available end) are never written again (ROS-free: the executor's
+    callback on a stand-in for the node)."""
+    node = SimpleNamespace(reference=np.zeros((11, 2)), _loop_over=False, run_token=5,
+                           total_steps=10, _filled=np.zeros(11, dtype=bool), _available=0,
+                           _wake=threading.Event(), _done=0)
+
+    def chunk(start, values):
+        return ReferenceChunk(run_token=5, start_step=start, theta_x_rad=values,
+                              theta_y_rad=[-v for v in values])
+    LoopNode._on_reference(node, chunk(0, [1e-6 * k for k in range(6)]))
+    assert node._available == 6
+    LoopNode._on_reference(node, chunk(3, [9e-6] * 6))          # rows 3-8: 6-8 are new
+    assert node._available == 9
+    np.testing.assert_array_equal(node.reference[:9, 0],
+                                  [1e-6 * k for k in range(6)] + [9e-6] * 3)
+    np.testing.assert_array_equal(node.reference[:9, 1], -node.reference[:9, 0])
+    before = node.reference.copy()
+    LoopNode._on_reference(node, chunk(2, [7e-6] * 4))           # all in already
+    np.testing.assert_array_equal(node.reference, before)
+    assert node._available == 9
+    LoopNode._on_reference(node, chunk(9, [8e-6] * 5))           # beyond the run: cut
+    assert node._available == 11 and node.reference[10, 0] == 8e-6
 
 
 def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():

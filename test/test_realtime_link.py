@@ -10,6 +10,8 @@ a stage that dies trips ``link_loss`` at the step whose sample never came, and t
 step's shaped ramp takes the drive to 0 V. Each process is ended by its PID in a finally.
 """
 
+import re
+
 import numpy as np
 import pytest
 from ament_index_python.packages import get_package_prefix
@@ -20,7 +22,8 @@ from pos_controller.safety import SAFETY_CAUSES, default_safety, safety_trip
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import StagePlant, plant_config
 from pos_realtime.loop import PLANT_COLUMNS
-from pos_realtime.remote_link import LOST_PACKETS, LOST_TIMEOUT, RemoteLink, run_linked
+from pos_realtime.remote_link import (LOST_PACKETS, LOST_TIMEOUT, SENT_RING_STEPS, RemoteLink,
+                                      run_linked)
 from pos_simulation.simulation import simulate
 from pos_trajectory.shapes import Ellipse
 
@@ -114,12 +117,18 @@ def test_if_the_loop_runs_over_the_link_then_each_row_is_the_stages_and_its_plan
     assert not drive[-1].any() and int(record['stop_step']) >= steps
 
 
-def test_if_the_stage_drops_5_percent_of_the_commands_then_the_link_watchdog_trips():
+@pytest.mark.parametrize('ring, window', [(SENT_RING_STEPS, 1000), (1024, 2000)])
+def test_if_the_stage_drops_5_percent_of_the_commands_then_the_link_watchdog_trips(ring,
+                                                                                   window):
+    """Also with the commands-sent count in a ring of 1024 steps, wrapped before the first
+    loss window ends (the count is read at the step the stage last answered, a few steps
+    behind the loop)."""
     process, address = _stage('--drop-fraction', 0.05, '--fault-seed', 11,
                               '--link-timeout-s', 1)
     try:
         link, plant = _link(address, timeout_s=2.0, max_loss_fraction=0.01,
-                            loss_window_steps=1000)
+                            loss_window_steps=window)
+        link.sent_cum = np.zeros(ring, dtype=np.int64)
         law = _pid()
         safety = default_safety(law, TS, enabled=False)
         try:
@@ -133,11 +142,12 @@ def test_if_the_stage_drops_5_percent_of_the_commands_then_the_link_watchdog_tri
     assert found.cause == SAFETY_CAUSES[7] and found.done       # link_loss, ramp done
     assert link.lost == LOST_PACKETS
     # The seeded draw drops 5 % of the commands the stage receives: in the first window
-    # (1000 steps; a command per step whose sample the loop saw) far more than the 1 %
-    # allowed.
-    assert found.step == 1000
-    assert ('commands of the last 1000 steps did not reach the stage (allowed 1.00%) at step '
-            '1000' in run.lost_text)
+    # (a command per step whose sample the loop saw) far more than the 1 % allowed.
+    assert found.step == window
+    lost, sent = re.search(r'(\d+) of the (\d+) commands of the last', run.lost_text).groups()
+    assert 0.02 * window < int(lost) < 0.08 * window and int(sent) <= window
+    assert (f'commands of the last {window} steps did not reach the stage (allowed 1.00%) at '
+            f'step {window}' in run.lost_text)
     assert np.all(run.u[-1] == 0.0) and len(run.u) - 1 - found.step <= 25
 
 

@@ -236,7 +236,7 @@ class LoopNode(Node, LoopThread):
             self.link = RemoteLink(
                 (self.values['remote.host'], self.values['remote.port']), ts / self.pace,
                 sum(width for _, width in PLANT_COLUMNS) + len(self.plant.state.hysteresis),
-                signal.total_steps, self.values['remote.timeout_s'],
+                self.values['remote.timeout_s'],
                 self.values['remote.max_loss_fraction'], self.values['remote.loss_window_steps'])
         else:
             self.stage = SimulatedStage(config)
@@ -286,13 +286,18 @@ class LoopNode(Node, LoopThread):
             self.rejections.reject(self._done, 'reference', f'the reference chunk at step '
                                    f'{chunk.start_step}: {problem}')
             return
-        start = int(chunk.start_step)
-        stop = min(start + len(x), self.total_steps + 1)
+        # The rows not in yet only: those below the reference's available end are filled
+        # (the first chunk stands) or the loop has passed them, and the running block reads
+        # them; a late chunk writing them would race the loop and fault back the pages
+        # given back behind it (pos_realtime.memory). A held setpoint may stand in the rows
+        # from there on.
+        offset = max(int(chunk.start_step), self._available) - int(chunk.start_step)
+        start = int(chunk.start_step) + offset
+        stop = min(int(chunk.start_step) + len(x), self.total_steps + 1)
         if stop <= start:
             return
-        # Rows the loop has not reached yet only (a held setpoint may stand in them).
-        self.reference[start:stop, 0] = x[:stop - start]
-        self.reference[start:stop, 1] = y[:stop - start]
+        self.reference[start:stop, 0] = x[offset:offset + stop - start]
+        self.reference[start:stop, 1] = y[offset:offset + stop - start]
         self._filled[start:stop] = True
         available = self._available
         while available <= self.total_steps and self._filled[available]:

@@ -66,7 +66,7 @@ from pos_realtime.stage_protocol import (HELLO, HELLO_TAG, SAMPLE, SAMPLE_TAG, S
 
 __all__ = ['RemoteLink', 'loopback_address', 'load_kernel', 'remote_pid', 'remote_supervised',
            'remote_kernel_of', 'run_linked', 'LinkedRun', 'LOST_NONE', 'LOST_TIMEOUT',
-           'LOST_PACKETS', 'LOST_STAGE_WATCHDOG']
+           'LOST_PACKETS', 'LOST_STAGE_WATCHDOG', 'SENT_RING_STEPS']
 
 # The link's state (int64 slots): the socket, the stage's clock, the watchdog's counters.
 (L_FD, L_PERIOD, L_T0, L_TIMEOUT, L_WORDS, L_SENT, L_WINDOW, L_MAX_LOST_PPM,
@@ -81,6 +81,11 @@ _W_RECEIVED, _W_ANSWERED, _W_WATCHDOG = 9, 12, 13
 _SAMPLE_MAGIC = int.from_bytes(b'PSMP\0\0\0\0', 'little')
 _COMMAND_MAGIC = int.from_bytes(b'PCMD\0\0\0\0', 'little')
 _COMMAND_BYTES = 32
+SENT_RING_STEPS = 1 << 20
+"""Steps of the commands-sent count kept (105 s at 10 kHz; 8 MiB): the loss count reads it
+at the highest step the stage has answered, never that far behind while the link lives
+(the stage's own watchdog ramps after ``link_timeout_s`` without a command), so an hour's
+run keeps 8 MiB instead of 288 MB."""
 _NEWEST, _HELD, _SCRATCH = 0, 1, 2
 """Rows of the link's words: the newest sample received, the one the last step used, the
 receive buffer."""
@@ -139,7 +144,7 @@ def _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured, r
         # The commands sent for the steps up to the highest one the stage was answered, less
         # those it received, are lost (those still in flight answer later steps).
         highest = words[_NEWEST, _W_ANSWERED]
-        sent_so_far = sent_cum[highest] if highest >= 0 else 0
+        sent_so_far = sent_cum[highest % sent_cum.shape[0]] if highest >= 0 else 0
         lost_so_far = sent_so_far - words[_NEWEST, _W_RECEIVED]
         lost, sent = lost_so_far - link[L_WINDOW_LOST], sent_so_far - link[L_WINDOW_SENT]
         if lost * 1_000_000 > link[L_MAX_LOST_PPM] * sent:
@@ -174,7 +179,8 @@ def _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_o
         fcommand[2], fcommand[3] = u_x, u_y
         send(link[L_FD], command, _COMMAND_BYTES)   # a stage gone: its watchdog says so
         link[L_SENT] += 1
-    sent_cum[k] = (sent_cum[k - 1] if k > 0 else 0) + (1 if sent else 0)
+    ring = sent_cum.shape[0]
+    sent_cum[k % ring] = (sent_cum[(k - 1) % ring] if k > 0 else 0) + (1 if sent else 0)
     deadline = link[L_T0] + k * link[L_PERIOD]
     now = monotonic_ns()
     io_latency[k] = now - deadline - lateness[k]
@@ -320,7 +326,7 @@ class RemoteLink:
     """
 
     def __init__(self, address: Tuple[str, int], sample_period_s: float, row_width: int,
-                 steps: int = 0, timeout_s: float = DEFAULT_TIMEOUT_S,
+                 timeout_s: float = DEFAULT_TIMEOUT_S,
                  max_loss_fraction: float = DEFAULT_MAX_LOSS_FRACTION,
                  loss_window_steps: int = DEFAULT_LOSS_WINDOW_STEPS):
         host, port = loopback_address(*address)
@@ -341,8 +347,9 @@ class RemoteLink:
         self.floats = self.words.view(np.float64)
         self.command = np.zeros(4, dtype=np.int64)
         self.fcommand = self.command.view(np.float64)
-        self.sent_cum = np.zeros(steps, dtype=np.int64)
-        """Commands sent for the steps up to each (the loss count's)."""
+        self.sent_cum = np.zeros(SENT_RING_STEPS, dtype=np.int64)
+        """Commands sent for the steps up to each (the loss count's), step k in row
+        k % SENT_RING_STEPS."""
         link = self.link = np.zeros(LINK_SLOTS, dtype=np.int64)
         link[L_FD] = self.sock.fileno()
         link[L_PERIOD] = int(round(sample_period_s * 1e9))
@@ -458,8 +465,6 @@ def run_linked(link: RemoteLink, law, reference: np.ndarray, steps: int,
     lateness = np.zeros(steps, dtype=np.int64)
     io_latency = np.zeros(steps, dtype=np.int64)
     missed = np.zeros(steps, dtype=np.bool_)
-    if len(link.sent_cum) < steps:
-        link.sent_cum = np.zeros(steps, dtype=np.int64)
     args = (link.link, link.words, link.floats, link.command, link.fcommand, link.sent_cum,
             reference)
     kernel(0, 0, *args, law.state, truth, measured, u, lateness, io_latency, missed, safety,
