@@ -22,6 +22,7 @@ from pos_controller.safety import SAFETY_CAUSES
 from pos_pointing_msgs.msg import ReferenceChunk
 from pos_realtime.loop import missed_run_counts
 from pos_realtime.loop_node import LoopNode
+from pos_realtime.memory import ReleaseBehind
 from pos_recording.bag import BagReader
 from pos_simulation.errors import ExperimentConfigError
 from pos_simulation.experiment import load_experiment
@@ -203,9 +204,10 @@ def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken()
     """The loop node's reference: the first chunk of a row stands, and rows the loop may be
     reading (below the available end) are never written again (ROS-free: the executor's
     callback on a stand-in for the node)."""
+    filled = np.zeros(11, dtype=bool)
     node = SimpleNamespace(reference=np.zeros((11, 2)), _loop_over=False, run_token=5,
-                           total_steps=10, _filled=np.zeros(11, dtype=bool), _available=0,
-                           _wake=threading.Event(), _done=0)
+                           total_steps=10, _filled=filled, _filled_behind=ReleaseBehind(filled),
+                           _available=0, _wake=threading.Event(), _done=0)
 
     def chunk(start, values):
         return ReferenceChunk(run_token=5, start_step=start, theta_x_rad=values,

@@ -64,6 +64,7 @@ from pos_plant_sim.plant import SENSOR_LAYOUT, StagePlant, load_switch_text, pla
 from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChunk
 from pos_realtime.clock import monotonic_ns
 from pos_realtime.loop_thread import LoopThread
+from pos_realtime.memory import ReleaseBehind
 from pos_realtime.loop import (PLANT_COLUMNS, kernel_of,
                                period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
@@ -259,6 +260,8 @@ class LoopNode(Node, LoopThread):
         self._io_latency = np.zeros(self.total_steps, dtype=np.int64)
         self._missed = np.zeros(self.total_steps, dtype=np.bool_)
         self._filled = np.zeros(self.total_steps + 1, dtype=bool)
+        # Rows below the available end are never read or written again (_on_reference).
+        self._filled_behind = ReleaseBehind(self._filled)
         for chunk in self._early_chunks.take():
             self._on_reference(chunk)
         self.get_logger().info(
@@ -303,6 +306,7 @@ class LoopNode(Node, LoopThread):
         while available <= self.total_steps and self._filled[available]:
             available += 1
         self._available = available
+        self._filled_behind.release(available)
         self._wake.set()
 
     def _on_tick(self) -> None:
