@@ -96,7 +96,6 @@ def noise_blocks(config: DisturbanceConfig, sample_period_s: float,
         yield filtered.T
 
 
-
 class NoiseStream:
     """A noise drawn in chunks of ``rows`` rows by ``chunk()``, taken whole chunks at a time.
 
@@ -104,9 +103,10 @@ class NoiseStream:
     after row, and the band-pass noise comes in its filter's blocks), so how many chunks are
     taken at a time changes no number. :meth:`fill_ahead`, called from another thread,
     draws the next chunks before they are taken: a real-time loop's executor fills while the
-    loop runs, and the loop takes them between two blocks without drawing 16,384 normals
-    there (180 µs warm, 400 µs in the loop's hand-over, every 4,096 steps). One lock orders
-    the draws, so the chunks come in the stream's order whoever draws them."""
+    loop runs, and the loop takes them between two blocks without drawing there (4,096 rows
+    of sensor noise, 16,384 normals, took 180 µs warm and 400 µs in the loop's hand-over).
+    One lock orders the draws, so the chunks come in the stream's order whoever draws
+    them."""
 
     def __init__(self, chunk: Callable[[], np.ndarray], rows: int):
         self._chunk, self.rows = chunk, int(rows)
