@@ -307,6 +307,16 @@ SUB_BENCHES = (
            for run, what in (('loop', 'in-process'), ('remote', 'the remote stage'))
            for field in ('p50_io_us', 'p999_io_us')},
         'rt_max_factor': ('x', '>= 20 (pace max, recorder on)')}),
+    # The same on SCHED_FIFO (the loop thread's, the empty loop's too): the normal
+    # scheduler's misses are mostly the machine's, and vary between rounds by more than
+    # the goal; on SCHED_FIFO the empty loop misses some 100 ppm, so the loop's own show.
+    (['bench_realtime.py', '--nodes', '--rounds', '2', '--periods', '100000',
+      '--max-runs', '0', '--realtime-priority', '50', '--prefix', 'rt_fifo'], {
+        f'rt_fifo_{run}_{field}': (unit, goal)
+        for run, goal in (('empty', "SCHED_FIFO 50: the machine's own limit"),
+                          ('loop', 'SCHED_FIFO 50: <= rt_fifo_empty + 100 ppm'),
+                          ('live', 'SCHED_FIFO 50: <= rt_fifo_empty + 100 ppm (watched live)'))
+        for field, unit in (('missed_ppm', 'ppm'), ('p999_late_us', 'µs'))}),
     (['bench_sweep.py'], {
         'sweep_cases_per_s_serial': ('cases/s', 'the 4 s circle, one process'),
         'sweep_cases_per_s_dask': ('cases/s', 'LocalCluster, 2 workers'),

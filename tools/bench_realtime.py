@@ -16,7 +16,7 @@ rt_loop_missed_ppm, rt_remote_missed_ppm, rt_live_missed_ppm, rt_*_p999_late_us,
 rt_*_p50_io_us and rt_*_p999_io_us (the I/O latency), rt_max_factor.
 
     python tools/bench_realtime.py --nodes [--rounds 3] [--periods 200000] [--max-runs 3]
-                                   [--realtime-priority 0]
+                                   [--realtime-priority 0] [--prefix rt]
 
 Without ``--nodes``, ROS-free: rounds of N periods of 100 µs at real time, alternating: the
 empty loop (the deadline wait and the stamps only: the machine's own limit under its
@@ -171,7 +171,14 @@ def _node_run(directory: Path, name: str, duration_s: float, pace: str, loop: di
         lines = (stderr.strip() or stdout.strip() or '?').splitlines()
         raise RuntimeError(f'{name}: run_experiment exited with {process.returncode}: '
                            f'{lines[-1]}')
-    summary = yaml.safe_load(sorted(directory.glob(f'{name}-*/summary.yaml'))[-1].read_text())
+    run_directory = sorted(directory.glob(f'{name}-*/summary.yaml'))[-1].parent
+    summary = yaml.safe_load((run_directory / 'summary.yaml').read_text())
+    if loop.get('realtime_priority') and "the loop's thread runs on SCHED_FIFO" not in (
+            run_directory / 'logs' / 'loop.log').read_text(errors='replace'):
+        # Refused (no CAP_SYS_NICE): the run went on the normal scheduler, and its figures
+        # are not SCHED_FIFO's.
+        raise RuntimeError(f'{name}: the loop thread did not get SCHED_FIFO (its log says '
+                           'why)')
     if live:
         summary['live_messages'] = counts.get('messages', 0)
     return summary
@@ -190,8 +197,12 @@ def _load_remote_kernels() -> None:
 
 
 def _nodes(args) -> None:
-    """The figures through ROS (module docstring)."""
+    """The figures through ROS (module docstring), named ``rt_...`` or, with ``--prefix``,
+    ``<prefix>_...``."""
     duration = args.periods * TS
+
+    def label(name: str) -> str:
+        return args.prefix + name[len('rt'):]
     # The remote stage's link watchdogs long (1 s, 2 s): the figure is the link's timing
     # over 20 s, and the Python stage process, stalled for tens of ms by a loaded machine,
     # trips the default ones (that is their job: test_loop_node_remote).
@@ -221,34 +232,36 @@ def _nodes(args) -> None:
                     summary = _node_run(directory, f'{name}_{round_}', duration, 'realtime',
                                         loops[name], live=name == 'rt_live')
                     if 'live_messages' in summary:
-                        print(f"{name}_round{round_}_live_messages={summary['live_messages']}")
+                        print(f"{label(name)}_round{round_}_live_messages="
+                              f"{summary['live_messages']}")
                 except RuntimeError as error:       # counted, the other runs go on
-                    print(f'{name}_round{round_}_failed={error}')
+                    print(f'{label(name)}_round{round_}_failed={error}')
                     continue
                 deadline = summary['deadline']
                 figures[name].append(deadline)
                 for field in ('p50_late_us', 'p999_late_us', 'max_late_us', 'missed_ppm',
                               'longest_missed_run', 'steps', *_IO_FIELDS):
                     if field in deadline:
-                        print(f'{name}_round{round_}_{field}={deadline[field]:g}')
-                print(f"{name}_round{round_}_paced_wall_s={summary['paced_wall_s']:.4f}")
+                        print(f'{label(name)}_round{round_}_{field}={deadline[field]:g}')
+                print(f"{label(name)}_round{round_}_paced_wall_s={summary['paced_wall_s']:.4f}")
         factors = []
         for run in range(args.max_runs):
             summary = _node_run(directory, f'rt_max_{run}', 4.0, 'max', {})
             factors.append(4.0 / summary['paced_wall_s'])
-            print(f'rt_max_run{run}_factor={factors[-1]:.2f}')
+            print(f'{label("rt_max")}_run{run}_factor={factors[-1]:.2f}')
     for name, runs in figures.items():
-        print(f'{name}_runs={len(runs)}')
+        print(f'{label(name)}_runs={len(runs)}')
         if not runs:
             continue
         for field in ('missed_ppm', 'p999_late_us', 'p50_late_us', 'max_late_us',
                       *_IO_FIELDS):
             if all(field in r for r in runs):
-                print(f'{name}_{field}={statistics.median(r[field] for r in runs):.2f}')
-        print(f'{name}_missed_total={sum(r["missed"] for r in runs)}')
-        print(f'{name}_steps_total={sum(r["steps"] for r in runs)}')
+                print(f'{label(name)}_{field}='
+                      f'{statistics.median(r[field] for r in runs):.2f}')
+        print(f'{label(name)}_missed_total={sum(r["missed"] for r in runs)}')
+        print(f'{label(name)}_steps_total={sum(r["steps"] for r in runs)}')
     if factors:
-        print(f'rt_max_factor={statistics.median(factors):.2f}')
+        print(f'{label("rt_max")}_factor={statistics.median(factors):.2f}')
     print(f'load_1min_end={os.getloadavg()[0]:.2f}')
 
 
@@ -272,7 +285,10 @@ def main():
                         help='with --nodes: pace max runs for rt_max_factor')
     parser.add_argument('--realtime-priority', type=int, default=0,
                         help="with --nodes: the loop node's realtime_priority (SCHED_FIFO), "
-                             "and the remote stage's")
+                             "and the remote stage's; a run whose loop thread was refused it "
+                             "counts as failed")
+    parser.add_argument('--prefix', default='rt',
+                        help='with --nodes: the figures are named <prefix>_empty_..., ...')
     args = parser.parse_args()
     if args.nodes:
         _nodes(args)
