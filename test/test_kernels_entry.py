@@ -115,20 +115,24 @@ def test_if_the_state_is_another_object_then_the_entry_is_found_again():
 
 def test_if_the_plant_draws_more_noise_then_its_state_keeps_its_numba_types():
     """The loop node keeps the compiled entry it found for the plant across the draws of
-    noise (a new state object every 4,096 steps): that is right only while the types stay."""
+    noise (a new state object each time): that is right only while the types stay, for
+    every number of rows left over (one row left is C and F contiguous at once)."""
     import numba
     values = dict(PLANT_PARAMETERS.defaults(), sensor_noise_rms_m=1.5e-8,
                   vibration_noise_rms_urad=0.1)
-    plant = StagePlant(plant_config(values, TS, 5))
+    plant = StagePlant(plant_config(values, TS, 5), noise_rows=1024)
     first, draws = plant.state, 0
-    for steps in (10, 5000, 1000, 9000, 4096):
+    for left in range(0, 1100):
+        counts = plant.state.counts[0]
+        # Read the noise up to ``left`` rows before its end, as blocks would, then a block
+        # that needs more.
+        counts['noise_row'] = max(len(plant.state.sensor_noise) - left, 0)
+        counts['vibration_row'] = max(len(plant.state.vibration_noise) - left, 0)
         before = plant.state
-        plant.reserve(steps)
+        plant.reserve(left + 1000)
         draws += plant.state is not before
-        assert numba.typeof(plant.state) == numba.typeof(first)
-        plant.state.counts[0]['noise_row'] = steps       # as a block of ``steps`` would
-        plant.state.counts[0]['vibration_row'] = steps
-    assert draws >= 3
+        assert numba.typeof(plant.state) == numba.typeof(first), left
+    assert draws >= 1000
 
 
 def test_if_the_noise_is_drawn_ahead_then_the_plant_draws_the_same_numbers():
@@ -142,7 +146,7 @@ def test_if_the_noise_is_drawn_ahead_then_the_plant_draws_the_same_numbers():
     rng, read = np.random.default_rng(6), []
     for steps in rng.integers(1, 2500, size=30):
         if rng.random() < 0.7:                    # drawn ahead, or not, between blocks
-            ahead.draw_noise_ahead()
+            ahead.draw_noise_ahead(int(rng.integers(1, 3000)))
         for plant in (plain, ahead):
             plant.reserve(steps)
         rows = []
@@ -159,3 +163,28 @@ def test_if_the_noise_is_drawn_ahead_then_the_plant_draws_the_same_numbers():
     drawn = np.concatenate(read)             # from row 1: step 0's reading took row 0
     np.testing.assert_array_equal(
         drawn, np.random.default_rng(sensor_seed).standard_normal((len(drawn) + 1, 4))[1:])
+
+
+def test_if_another_thread_draws_ahead_meanwhile_then_the_stream_is_the_same():
+    """NoiseStream.take in one thread while another fills ahead (the loop thread and the
+    executor): the rows come in the stream's order."""
+    import threading
+    from pos_plant_sim.disturbance import NoiseStream
+    plain_rng, shared_rng = np.random.default_rng(8), np.random.default_rng(8)
+    plain = NoiseStream(lambda: plain_rng.standard_normal((64, 4)), 64)
+    shared = NoiseStream(lambda: shared_rng.standard_normal((64, 4)), 64)
+    stop = threading.Event()
+
+    def fill():
+        while not stop.is_set():
+            shared.fill_ahead(3)
+    filler = threading.Thread(target=fill)
+    filler.start()
+    try:
+        sizes = np.random.default_rng(9).integers(1, 200, size=400)
+        taken = [shared.take(int(n)) for n in sizes]
+    finally:
+        stop.set()
+        filler.join()
+    np.testing.assert_array_equal(np.concatenate(taken),
+                                  np.concatenate([plain.take(int(n)) for n in sizes]))

@@ -201,30 +201,38 @@ def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(t
 
 
 def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken():
-    """The loop node's reference: the first chunk of a row stands, and rows the loop may be
-    reading (below the available end) are never written again (ROS-free: the executor's
-    callback on a stand-in for the node)."""
-    filled = np.zeros(11, dtype=bool)
-    node = SimpleNamespace(reference=np.zeros((11, 2)), _loop_over=False, run_token=5,
-                           total_steps=10, _filled=filled, _filled_behind=ReleaseBehind(filled),
-                           _available=0, _wake=threading.Event(), _done=0)
+    """The loop node's reference: rows below the available end, and the setpoints the loop
+    holds, are never written again (the running block reads them); a chunk's other rows are
+    taken (ROS-free: the executor's callback on a stand-in for the node)."""
+    filled = np.zeros(13, dtype=bool)
+    node = SimpleNamespace(reference=np.zeros((13, 2)), _loop_over=False, run_token=5,
+                           total_steps=12, _filled=filled, _filled_behind=ReleaseBehind(filled),
+                           _available=0, _held_until=0, _lock=threading.Lock(),
+                           _wake=threading.Event(), _done=0)
 
     def chunk(start, values):
         return ReferenceChunk(run_token=5, start_step=start, theta_x_rad=values,
                               theta_y_rad=[-v for v in values])
     LoopNode._on_reference(node, chunk(0, [1e-6 * k for k in range(6)]))
     assert node._available == 6
-    LoopNode._on_reference(node, chunk(3, [9e-6] * 6))          # rows 3-8: 6-8 are new
-    assert node._available == 9
-    np.testing.assert_array_equal(node.reference[:9, 0],
-                                  [1e-6 * k for k in range(6)] + [9e-6] * 3)
-    np.testing.assert_array_equal(node.reference[:9, 1], -node.reference[:9, 0])
+    LoopNode._on_reference(node, chunk(3, [9e-6] * 5))          # rows 3-7: 6 and 7 are new
+    assert node._available == 8
+    np.testing.assert_array_equal(node.reference[:8, 0],
+                                  [1e-6 * k for k in range(6)] + [9e-6] * 2)
+    np.testing.assert_array_equal(node.reference[:8, 1], -node.reference[:8, 0])
     before = node.reference.copy()
     LoopNode._on_reference(node, chunk(2, [7e-6] * 4))           # all in already
     np.testing.assert_array_equal(node.reference, before)
-    assert node._available == 9
-    LoopNode._on_reference(node, chunk(9, [8e-6] * 5))           # beyond the run: cut
-    assert node._available == 11 and node.reference[10, 0] == 8e-6
+    assert node._available == 8
+    # The reference ran dry at step 7: the loop holds r(7) in rows 8-9 (as its hold block
+    # does, under the lock); a chunk from row 8 then gives rows 10 on.
+    node._held_until = 10
+    node.reference[8:10] = node.reference[7]
+    LoopNode._on_reference(node, chunk(8, [5e-6] * 4))
+    np.testing.assert_array_equal(node.reference[8:12, 0], [9e-6, 9e-6, 5e-6, 5e-6])
+    assert node._available == 12
+    LoopNode._on_reference(node, chunk(11, [8e-6] * 5))          # beyond the run: cut
+    assert node._available == 13 and node.reference[12, 0] == 8e-6
 
 
 def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():

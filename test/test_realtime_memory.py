@@ -47,21 +47,35 @@ def test_if_an_array_is_not_contiguous_then_it_is_refused():
 
 
 def test_if_asked_after_every_block_then_each_piece_goes_back_at_its_first_row():
-    """The quick answer below the next piece's row changes nothing: asked row by row, a
-    piece of an array goes back at the first row whose pages reach RELEASE_BYTES past the
-    last piece (by the arithmetic of the pages, written out here)."""
+    """The quick answer below the next piece's row changes nothing: a piece of an array goes
+    back at the first row whose pages reach RELEASE_BYTES past the last piece, found here by
+    trying every row with the page arithmetic, and not one row before."""
     rows = 300_000
     arrays = (np.ones((rows, 2)), np.ones(rows, dtype=np.bool_), np.ones(rows, dtype=np.int64))
     behind = ReleaseBehind(*arrays)
     done = [-(-a.ctypes.data // mmap.PAGESIZE) * mmap.PAGESIZE for a in arrays]
-    given = 0
-    for row in range(0, rows + 1, 997):
+    every_row = np.arange(rows + 1)
+    pieces = 0
+    while True:
+        firsts = []
+        for index, array in enumerate(arrays):
+            end = (array.ctypes.data + every_row * array.strides[0]) // mmap.PAGESIZE \
+                * mmap.PAGESIZE
+            reach = np.flatnonzero(end - done[index] >= RELEASE_BYTES)
+            firsts.append(int(reach[0]) if len(reach) else None)
+        due = [row for row in firsts if row is not None]
+        if not due:
+            break
+        first = min(due)
+        assert behind.release(first - 1) == 0, first
         expected = 0
         for index, array in enumerate(arrays):
-            end = (array.ctypes.data + row * array.strides[0]) // mmap.PAGESIZE * mmap.PAGESIZE
-            if end - done[index] >= RELEASE_BYTES:
+            if firsts[index] == first:
+                end = (array.ctypes.data + first * array.strides[0]) // mmap.PAGESIZE \
+                    * mmap.PAGESIZE
                 expected += end - done[index]
                 done[index] = end
-        assert behind.release(row) == expected, row
-        given += expected
-    assert given >= rows * (16 + 8) - 4 * RELEASE_BYTES and behind.release(rows) == 0
+        assert behind.release(first) == expected, first
+        pieces += 1
+    assert pieces >= 5 and behind.release(rows) == 0
+    assert ReleaseBehind(np.empty((0, 2)), np.empty(0)).release(10) == 0   # no rows at all

@@ -93,7 +93,7 @@ def noise_blocks(config: DisturbanceConfig, sample_period_s: float,
         filtered = np.empty_like(white)
         for axis in range(2):
             filtered[axis], zi[axis] = signal.sosfilt(sos, white[axis], zi=zi[axis])
-        yield filtered.T
+        yield np.ascontiguousarray(filtered.T)     # rows of steps, as the kernels index
 
 
 class NoiseStream:

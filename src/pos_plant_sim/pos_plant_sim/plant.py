@@ -232,17 +232,20 @@ class StagePlant:
             row = int(counts[counter])
             short = steps - (len(rows) - row)
             if short > 0:
-                fresh = np.concatenate([rows[row:], stream.take(short)])
+                # C order always: a single row left over (C and F contiguous at once) would
+                # make numpy follow the new piece's order, and the kernels' compiled entry
+                # is kept for the C layout (the loop node's).
+                fresh = np.ascontiguousarray(np.concatenate([rows[row:], stream.take(short)]))
                 self.state = self.state._replace(**{name: fresh})
                 counts[counter] = 0
 
-    def draw_noise_ahead(self) -> None:
-        """Draw the noise of the next :meth:`reserve` now, if it is not drawn yet
-        (:meth:`NoiseStream.fill_ahead`; the same numbers): called from another thread
+    def draw_noise_ahead(self, steps: int) -> None:
+        """Draw the noise of the next ``steps`` steps' :meth:`reserve` now, if it is not drawn
+        yet (:meth:`NoiseStream.fill_ahead`; the same numbers): called from another thread
         while a loop on the wall clock runs a compiled block, so that its reserve between
         blocks does not draw."""
         for _, _, stream in self._noise_sources:
-            stream.fill_ahead()
+            stream.fill_ahead(-(-int(steps) // stream.rows) + 1)
 
     @property
     def step_index(self) -> int:

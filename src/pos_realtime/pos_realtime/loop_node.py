@@ -157,6 +157,7 @@ class LoopNode(Node, LoopThread):
         self._lateness = self._io_latency = self._missed = None
         self._filled = None
         self._available = 0          # rows 0 … available − 1 of the reference are in
+        self._held_until = 0         # rows below: held or passed by the loop (its lock)
         self._lock = threading.Lock()
         self._wake = threading.Event()
         self._stop = threading.Event()
@@ -289,23 +290,25 @@ class LoopNode(Node, LoopThread):
             self.rejections.reject(self._done, 'reference', f'the reference chunk at step '
                                    f'{chunk.start_step}: {problem}')
             return
-        # The rows not in yet only: those below the reference's available end are filled
-        # (the first chunk stands) or the loop has passed them, and the running block reads
-        # them; a late chunk writing them would race the loop and fault back the pages
-        # given back behind it (pos_realtime.memory). A held setpoint may stand in the rows
-        # from there on.
-        offset = max(int(chunk.start_step), self._available) - int(chunk.start_step)
-        start = int(chunk.start_step) + offset
-        stop = min(int(chunk.start_step) + len(x), self.total_steps + 1)
-        if stop <= start:
-            return
-        self.reference[start:stop, 0] = x[offset:offset + stop - start]
-        self.reference[start:stop, 1] = y[offset:offset + stop - start]
-        self._filled[start:stop] = True
-        available = self._available
-        while available <= self.total_steps and self._filled[available]:
-            available += 1
-        self._available = available
+        # Only rows at or past the reference's available end and the setpoints the loop
+        # holds (a reference that ran dry): the rows before are in, or the loop has passed
+        # them, or the running block reads them; writing them would race the loop and
+        # fault back the pages given back behind it (pos_realtime.memory). The lock orders
+        # this against the loop's decision to hold.
+        with self._lock:
+            floor = max(self._available, self._held_until)
+            offset = max(int(chunk.start_step), floor) - int(chunk.start_step)
+            start = int(chunk.start_step) + offset
+            stop = min(int(chunk.start_step) + len(x), self.total_steps + 1)
+            if stop <= start:
+                return
+            self.reference[start:stop, 0] = x[offset:offset + stop - start]
+            self.reference[start:stop, 1] = y[offset:offset + stop - start]
+            self._filled[start:stop] = True
+            available = max(self._available, self._held_until)
+            while available <= self.total_steps and self._filled[available]:
+                available += 1
+            self._available = available
         self._filled_behind.release(available)
         self._wake.set()
 
@@ -320,7 +323,7 @@ class LoopNode(Node, LoopThread):
         self._publish_plant(done, over)
         self._publish_controller(done, over)
         if isinstance(self.stage, SimulatedStage) and not over:
-            self.stage.draw_ahead()
+            self.stage.draw_ahead(self.values['block_steps'])
         if self.clock_pub is not None:
             every = self.plant_values['clock_every_steps']
             if done // every != self._clock_reported:

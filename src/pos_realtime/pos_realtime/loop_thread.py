@@ -118,10 +118,10 @@ class LoopThread:
             # law's, the plant's and the record's NamedTuples field by field at every block,
             # in the hand-over that delays the next block's first steps (pos_common.compiled;
             # a block's first step began 408 µs late at p50 over six 4 s MVSTC circles, 322
-            # µs with it). The plant's state is a new object when its noise is drawn (every
-            # 4,096 steps), of the same types (StagePlant.reserve), so the entry is kept for
-            # the plant object: finding it again took 4-12 ms in the hand-over, 60-170 steps
-            # missed every fourth block of 1000.
+            # µs with it). The plant's state is a new object each time it takes a new piece
+            # of noise, of the same types (StagePlant.reserve), so the entry is kept for the
+            # plant object: finding it again took 4-12 ms in the hand-over (60-170 steps
+            # missed every fourth block of 1000, when the pieces were 4,096 steps).
             entry = BoundEntry(kernel)
 
             def run_block(start, stop):
@@ -185,13 +185,19 @@ class LoopThread:
                     if self._available < done + 2:
                         self._wake.wait(_DRY_WAIT_S)
                     continue
+                stop = min(done + _HOLD_BLOCK_STEPS, total)
+                with self._lock:
+                    # Under the lock that a chunk takes in: either it is in before (then it
+                    # is no hold), or it writes the rows after the held ones only.
+                    if self._available >= done + 2:
+                        continue
+                    self._held_until = stop + 1
+                    self.reference[done + 1:stop + 1] = self.reference[done]
                 if dry_since is None:
                     dry_since = done
                     self._note(done, 'reference_held', f'no reference for step {done + 1}: the '
                                f'setpoint of step {done} is held (reference_hold_s = '
                                f"{values['reference_hold_s']:g} s)", SEVERITY_WARNING)
-                stop = min(done + _HOLD_BLOCK_STEPS, total)
-                self.reference[done + 1:stop + 1] = self.reference[done]
                 if done - dry_since >= hold_steps and not status['tripped']:
                     trip(safety, CAUSE_REFERENCE_WATCHDOG, done)
             if self._schedule and done < self._schedule[0][0] < stop:

@@ -51,9 +51,10 @@ class ReleaseBehind:
     def _first_row_to_release(self) -> float:
         """The lowest ``row`` at which :meth:`release` hands back a piece of some array
         (its rows reach :data:`RELEASE_BYTES` past what was handed back)."""
-        return min((-(-(done + RELEASE_BYTES - base) // row_bytes)
-                    for done, (base, _, row_bytes) in zip(self._done, self._arrays,
-                                                            strict=True)), default=np.inf)
+        return min((-(-(done + RELEASE_BYTES - base) // row_bytes) if length and row_bytes
+                    else np.inf            # no rows (numpy gives an empty array strides 0)
+                    for done, (base, length, row_bytes) in zip(self._done, self._arrays,
+                                                                 strict=True)), default=np.inf)
 
     def release(self, row: int) -> int:
         """Hand back the whole pages below ``row`` (rows) of every array; the bytes given

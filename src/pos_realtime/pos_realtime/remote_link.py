@@ -82,10 +82,11 @@ _SAMPLE_MAGIC = int.from_bytes(b'PSMP\0\0\0\0', 'little')
 _COMMAND_MAGIC = int.from_bytes(b'PCMD\0\0\0\0', 'little')
 _COMMAND_BYTES = 32
 SENT_RING_STEPS = 1 << 20
-"""Steps of the commands-sent count kept (105 s at 10 kHz; 8 MiB): the loss count reads it
-at the highest step the stage has answered, never that far behind while the link lives
-(the stage's own watchdog ramps after ``link_timeout_s`` without a command), so an hour's
-run keeps 8 MiB instead of 288 MB."""
+"""Steps of the commands-sent count kept (105 s at 10 kHz; 8 MiB instead of 8 bytes a
+step: 288 MB an hour): the loss count reads it at the highest step the stage has answered,
+which is that far behind only if the stage answered nothing for so long (its own watchdog
+ramps after ``link_timeout_s`` without a command); then it counts from the oldest step
+kept, which makes more commands lost, never fewer."""
 _NEWEST, _HELD, _SCRATCH = 0, 1, 2
 """Rows of the link's words: the newest sample received, the one the last step used, the
 receive buffer."""
@@ -143,7 +144,9 @@ def _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured, r
     if k - link[L_WINDOW_START] >= link[L_WINDOW]:
         # The commands sent for the steps up to the highest one the stage was answered, less
         # those it received, are lost (those still in flight answer later steps).
-        highest = words[_NEWEST, _W_ANSWERED]
+        # The ring keeps steps k - ring ... k - 1: a stage silent for longer than that is
+        # counted from the oldest kept (more lost, never fewer).
+        highest = max(words[_NEWEST, _W_ANSWERED], k - sent_cum.shape[0])
         sent_so_far = sent_cum[highest % sent_cum.shape[0]] if highest >= 0 else 0
         lost_so_far = sent_so_far - words[_NEWEST, _W_RECEIVED]
         lost, sent = lost_so_far - link[L_WINDOW_LOST], sent_so_far - link[L_WINDOW_SENT]

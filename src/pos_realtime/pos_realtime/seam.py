@@ -101,11 +101,12 @@ class SimulatedStage(Stage):
     def close(self) -> None:
         """Nothing to release: the plant is this process's memory."""
 
-    def draw_ahead(self) -> None:
-        """The noise of the next blocks drawn now (:meth:`StagePlant.draw_noise_ahead`),
-        from a thread other than the loop's: :meth:`kernel_state` runs in the loop's
-        hand-over between blocks, where every µs delays the next block's first step."""
-        self.plant.draw_noise_ahead()
+    def draw_ahead(self, steps: int) -> None:
+        """The noise of the next block of ``steps`` steps drawn now
+        (:meth:`StagePlant.draw_noise_ahead`), from a thread other than the loop's:
+        :meth:`kernel_state` runs in the loop's hand-over between blocks, where every µs
+        delays the next block's first step."""
+        self.plant.draw_noise_ahead(steps)
 
     def kernel_state(self, steps: int) -> PlantState:
         """The plant's state for a compiled block of ``steps`` steps (their noise drawn)."""
