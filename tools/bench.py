@@ -290,6 +290,18 @@ def _measure(args, base_tree) -> None:
         core_factors_vs_base(figure, base_tree, args.base, rounds=2 if args.quick else 5)
 
 
+def _deadline_goal(prefix: str, run: str, field: str) -> str:
+    """The goal (issue 26) of a real-time run's deadline figure, against the empty loop's."""
+    if run == 'empty':
+        return "the machine's own limit"
+    if run == 'remote':
+        return (f'<= {prefix}_empty + 1,000 ppm' if field == 'missed_ppm'
+                else f'<= 2 x {prefix}_empty + 10 µs') + ' (the remote stage, a Python process)'
+    goal = (f'<= {prefix}_empty + 100 ppm' if field == 'missed_ppm'
+            else f'<= 2 x {prefix}_empty + 10 µs')
+    return goal + (' (watched live)' if run == 'live' else '')
+
+
 SUB_BENCHES = (
     (['bench_live.py', '--rounds', '5'], {
         'lockstep_ratio_mvstc_live': ('', 'with the live bridge and a subscribed client'),
@@ -297,11 +309,8 @@ SUB_BENCHES = (
         'export_foxglove_s': ('s', '<= 5 (a 4 s run)')}),
     (['bench_realtime.py', '--nodes', '--rounds', '2', '--periods', '100000',
       '--max-runs', '3'], {
-        **{f'rt_{run}_{field}': (unit, goal)
-           for run, goal in (('empty', "the machine's own limit"),
-                             ('loop', '<= rt_empty + 100 ppm'),
-                             ('remote', 'the remote stage (a Python process)'),
-                             ('live', '<= rt_empty + 100 ppm (watched live)'))
+        **{f'rt_{run}_{field}': (unit, _deadline_goal('rt', run, field))
+           for run in ('empty', 'loop', 'remote', 'live')
            for field, unit in (('missed_ppm', 'ppm'), ('p999_late_us', 'µs'))},
         **{f'rt_{run}_{field}': ('µs', f'the I/O latency, {what}')
            for run, what in (('loop', 'in-process'), ('remote', 'the remote stage'))
@@ -312,10 +321,8 @@ SUB_BENCHES = (
     # the goal; on SCHED_FIFO the empty loop misses some 100 ppm, so the loop's own show.
     (['bench_realtime.py', '--nodes', '--rounds', '2', '--periods', '100000',
       '--max-runs', '0', '--realtime-priority', '50', '--prefix', 'rt_fifo'], {
-        f'rt_fifo_{run}_{field}': (unit, goal)
-        for run, goal in (('empty', "SCHED_FIFO 50: the machine's own limit"),
-                          ('loop', 'SCHED_FIFO 50: <= rt_fifo_empty + 100 ppm'),
-                          ('live', 'SCHED_FIFO 50: <= rt_fifo_empty + 100 ppm (watched live)'))
+        f'rt_fifo_{run}_{field}': (unit, 'SCHED_FIFO 50: ' + _deadline_goal('rt_fifo', run, field))
+        for run in ('empty', 'loop', 'live')
         for field, unit in (('missed_ppm', 'ppm'), ('p999_late_us', 'µs'))}),
     (['bench_sweep.py'], {
         'sweep_cases_per_s_serial': ('cases/s', 'the 4 s circle, one process'),
