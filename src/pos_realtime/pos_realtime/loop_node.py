@@ -305,7 +305,7 @@ class LoopNode(Node, LoopThread):
             self.reference[start:stop, 0] = x[offset:offset + stop - start]
             self.reference[start:stop, 1] = y[offset:offset + stop - start]
             self._filled[start:stop] = True
-            available = max(self._available, self._held_until)
+            available = floor
             while available <= self.total_steps and self._filled[available]:
                 available += 1
             self._available = available
