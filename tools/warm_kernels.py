@@ -30,6 +30,7 @@ from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
 from pos_realtime.loop import paced_empty, run_paced
 from pos_realtime.remote_link import load_kernel
+from pos_realtime.remote_stage import warm_clock
 from pos_realtime.seam import SimulatedStage
 from pos_controller.safety import safety_state, safety_step, trip
 from pos_simulation.simulation import simulate
@@ -107,7 +108,9 @@ def _part_a(plant, shape) -> None:
 
 
 def _part_b(plant, shape) -> None:
-    """MVSTC in the real-time loop and as a node steps it; the open loop's loop."""
+    """MVSTC in the real-time loop and as a node steps it; the open loop's loop; the remote
+    stage's clock."""
+    warm_clock(plant)
     values = dict(PARAMETERS.defaults(), control_law='mvstc')
     run_paced(SimulatedStage(plant), make_control_law(values, TS), np.zeros((3, 2)), 2,
               pace='max')

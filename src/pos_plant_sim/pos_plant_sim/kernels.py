@@ -20,7 +20,8 @@ from numba import njit
 
 __all__ = ['PlantState', 'SETTINGS', 'HYSTERESIS', 'COUNTS', 'OUTPUTS', 'RECORDED_OUTPUTS',
            'plant_advance',
-           'plant_observe', 'plant_run', 'bouc_wen_state', 'hysteresis_sequence']
+           'plant_observe', 'plant_run', 'record_row', 'noise_rows_left', 'bouc_wen_state',
+           'hysteresis_sequence']
 
 NONE, BOUC_WEN, PRANDTL_ISHLINSKII = 0, 1, 2     # HYSTERESIS['kind']: HYSTERESIS_MODELS' order
 
@@ -313,6 +314,41 @@ def _advance(u_x, u_y, x, ad, bd, bd_late, inputs, swing, hysteresis, thresholds
     o.u_applied[1] = swing[1] / gain
     o.u_effective[0], o.u_effective[1] = u_eff_x, u_eff_y
     n.step += 1
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def record_row(plant, row):
+    """The current step's recorded row into ``row`` (float64, 19 + H): the outputs of
+    :data:`RECORDED_OUTPUTS` in their order and widths, then the stacks' hysteresis state
+    (H) — the plant node's sample-block row, the paced loop's and the remote stage's."""
+    o = plant.out[0]
+    row[0], row[1], row[2], row[3] = o.theta[0], o.theta[1], o.omega[0], o.omega[1]
+    row[4], row[5] = o.u_applied[0], o.u_applied[1]
+    for i in range(4):
+        row[6 + i] = o.stack_voltage[i]
+    row[10] = 1.0 if o.loaded else 0.0
+    row[11], row[12] = o.disturbance[0], o.disturbance[1]
+    row[13], row[14] = o.measured[0], o.measured[1]
+    for i in range(4):
+        row[15 + i] = o.readings[i]
+    h = plant.hysteresis
+    for i in range(h.shape[0]):
+        row[19 + i] = h[i]
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def noise_rows_left(plant):
+    """How many more advances the noise drawn so far covers (each advance reads one row of
+    each noise that is on; 2**62 with none on): a compiled loop that cannot tell ahead how
+    many steps it will advance returns to Python for
+    :meth:`pos_plant_sim.plant.StagePlant.reserve` before it runs out."""
+    s, n = plant.settings[0], plant.counts[0]
+    left = 1 << 62
+    if s.sensor_noise:
+        left = min(left, plant.sensor_noise.shape[0] - n.noise_row)
+    if s.vibration and s.vibration_noise:
+        left = min(left, plant.vibration_noise.shape[0] - n.vibration_row)
+    return left
 
 
 @njit(cache=True, nogil=True, error_model='numpy', _nrt=False)

@@ -37,7 +37,7 @@ from pos_controller.pid import IndependentPid
 from pos_controller.safety import SafetyState, default_safety
 from pos_controller.supervisor import SupervisedController
 from pos_common.samples import COMMAND_COLUMNS, DIAGNOSTIC_HEAD
-from pos_plant_sim.kernels import RECORDED_OUTPUTS
+from pos_plant_sim.kernels import RECORDED_OUTPUTS, record_row
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
 from pos_simulation.loop_kernels import LOOP_OPTIONS, drive_step, record_step
@@ -91,20 +91,7 @@ def new_record(rows: int, hysteresis: int, terms: int, estimates: int, every: in
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def _record_plant(plant, k, record):
     """Step k's plant outputs and hysteresis state into its row (before the advance)."""
-    row = record.plant[k % record.plant.shape[0]]
-    o = plant.out[0]
-    row[0], row[1], row[2], row[3] = o.theta[0], o.theta[1], o.omega[0], o.omega[1]
-    row[4], row[5] = o.u_applied[0], o.u_applied[1]
-    for i in range(4):
-        row[6 + i] = o.stack_voltage[i]
-    row[10] = 1.0 if o.loaded else 0.0
-    row[11], row[12] = o.disturbance[0], o.disturbance[1]
-    row[13], row[14] = o.measured[0], o.measured[1]
-    for i in range(4):
-        row[15 + i] = o.readings[i]
-    h = plant.hysteresis
-    for i in range(h.shape[0]):
-        row[19 + i] = h[i]
+    record_row(plant, record.plant[k % record.plant.shape[0]])
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')

@@ -8,11 +8,15 @@ every period boundary t0 + k·Ts it applies the drive it holds (the last command
 advances the simulated stage one step whether or not a command came, and sends the sample of
 step k (its measured tilt) to the client. Woken late by several periods (a loaded machine),
 it advances by each of them, holding the drive, and sends the newest sample only. Between
-boundaries it blocks on receive with a timeout up to the next boundary (``select``, µs
-resolution; no busy polling). Its link watchdog arms at the first command: a sample sent and
-no command come for ``link_timeout_s`` after it (the stage's own stalls do not count: it
-sent nothing meanwhile) → the held drive ramps to 0 V at ``ramp_v_per_s`` and stays there
-(latched: later commands are counted, not applied), as a drive that lost its master does.
+boundaries it blocks on receive with a timeout up to the next boundary (``ppoll``, ns
+resolution; no busy polling). The clock runs compiled, without Python per period
+(:mod:`pos_realtime.stage_clock`); Python says hello, makes the noise and the record's room
+between blocks of periods, and handles the signals. The socket is connected to the client
+that said hello: no other sender's datagram reaches the stage. Its link watchdog arms at the
+first command: a sample sent and no command come for ``link_timeout_s`` after it (the
+stage's own stalls do not count: it sent nothing meanwhile) → the held drive ramps to 0 V at
+``ramp_v_per_s`` and stays there (latched: later commands are counted, not applied), as a
+drive that lost its master does.
 
 The client's side: :mod:`pos_realtime.remote_client` (from Python) and
 :mod:`pos_realtime.remote_link` (compiled); the packets and the options:
@@ -34,14 +38,13 @@ stop's) and one line to stdout.
 
 import argparse
 import ipaddress
-import math
 import os
 import select
 import signal
 import socket
 import sys
+import threading
 import time
-from collections import deque
 from pathlib import Path
 from typing import Optional, Sequence, Tuple
 
@@ -51,198 +54,169 @@ from pos_common.errors import ConfigError
 from pos_plant_sim.kernels import RECORDED_OUTPUTS
 from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import PlantConfig, StagePlant, plant_config, plant_config_from_file
+from pos_realtime import stage_clock
 from pos_realtime.clock import set_realtime_priority, set_timer_slack_ns
 from pos_realtime.remote_client import RemoteRun, RemoteStageClient, run_remote
-from pos_realtime.stage_protocol import (COMMAND, COMMAND_TAG, DIE_STATUS, HELLO, HELLO_TAG,
-                                         SAMPLE, SAMPLE_TAG, SAMPLE_WORDS, STAGE_OPTION_NAMES,
-                                         LinkLost, StageOptions, plant_row)
+from pos_realtime.stage_clock import CLOCK, NEVER, new_record
+from pos_realtime.stage_protocol import (COMMAND, DIE_STATUS, HELLO, HELLO_TAG, SAMPLE,
+                                         SAMPLE_WORDS, STAGE_OPTION_NAMES, LinkLost,
+                                         StageOptions)
 
 __all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost', 'run_remote',
            'RemoteRun', 'HELLO', 'COMMAND', 'SAMPLE', 'SAMPLE_WORDS', 'DIE_STATUS', 'main',
-           'plant_row', 'STAGE_OPTION_NAMES']
-
-class _RowWriter:
-    """:func:`plant_row` of a plant's current step as bytes, fast enough for every period
-    (views of its output record taken once: 4 µs a row instead of 40)."""
-
-    def __init__(self, plant: StagePlant):
-        out = plant.state.out
-        self._views = [out[name].reshape(-1) for name, _ in RECORDED_OUTPUTS]
-        self._views.append(plant.state.hysteresis)
-        self._row = np.empty(sum(len(v) for v in self._views))
-
-    def __call__(self) -> bytes:
-        np.concatenate(self._views, out=self._row, casting='unsafe')
-        return self._row.tobytes()
-
+           'STAGE_OPTION_NAMES', 'warm_clock']
 
 class RemoteStageServer:
     """The stage's side: ``config``'s simulated stage behind ``sock`` (bound, blocking
-    mode off), on its own clock (:class:`StageOptions`)."""
+    mode off), on its own clock (:class:`StageOptions`), which runs compiled in blocks of
+    :attr:`BLOCK_STEPS` periods (:mod:`pos_realtime.stage_clock`)."""
+
+    BLOCK_STEPS = 1000
+    """Periods of one compiled call (0.1 s at 10 kHz): how long a signal may wait to be
+    seen, and the noise made ready before each."""
+    RECORD_PIECE = 1 << 16
+    """Steps of one piece of the record."""
+    NOISE_AHEAD_S = 0.02
+    """How often the noise thread draws ahead [s] (:meth:`_draw_ahead`)."""
+    DRAWS = 4096
+    """Fault draws made at a time (one per command received while commands are dropped)."""
 
     def __init__(self, config: PlantConfig, sock: socket.socket, options: StageOptions):
         self.plant, self.sock, self.options = StagePlant(config), sock, options
-        self._row = _RowWriter(self.plant)
-        self.u_limit_v = float(config.drive.u_limit_v)
-        self.client: Optional[Tuple[str, int]] = None
-        self.drive = np.zeros(2)
-        self.commands = self.dropped = self.late = 0
-        self.answered = -1
-        self.watchdog_step = -1
-        self._armed = False                 # a command has come
-        self._unanswered_ns: Optional[int] = None   # a sample sent then, none answered since
+        self.row_width = sum(width for _, width in RECORDED_OUTPUTS) + len(
+            self.plant.state.hysteresis)
+        self.clock = np.zeros(1, dtype=CLOCK)
+        c = self.clock[0]
+        c['fd'], c['end_step'] = sock.fileno(), options.steps if options.steps else NEVER
+        c['period_ns'] = int(round(options.period_s / options.pace * 1e9))
+        c['die_at_step'], c['link_timeout_ns'] = options.die_at_step, options.link_timeout_s * 1e9
+        c['ramp_change'] = options.ramp_v_per_s * options.period_s
+        c['u_limit'], c['drop_fraction'] = float(config.drive.u_limit_v), options.drop_fraction
+        c['delay_ns'] = int(options.delay_ms * 1e6) if options.delay_ms > 0 else 0
+        c['delay_at_step'], c['delay_steps'] = options.delay_at_step, options.delay_steps
+        c['answered'] = c['watchdog_step'] = c['stop_step'] = -1
+        c['unanswered_ns'] = c['pending_from'] = -1
         self._rng = np.random.default_rng(options.fault_seed)
-        self._delayed: deque = deque()
+        self._draws = np.zeros(0)
+        words = SAMPLE_WORDS + self.row_width
+        self._packet = np.zeros(words, dtype=np.int64)
+        # The delayed samples' ring: those of the burst and the ones sent while it waits.
+        queued = options.delay_steps + int(c['delay_ns'] // c['period_ns']) + 64 \
+            if c['delay_ns'] else 1
+        self._queue_due = np.zeros(queued, dtype=np.int64)
+        self._queue = np.zeros((queued, words), dtype=np.int64)
+        self._scratch = np.zeros(8, dtype=np.int64)
+        self.pieces = [new_record(self.RECORD_PIECE)]
+        self._spare_piece: Optional[stage_clock.StageRecord] = None
+        self.client: Optional[Tuple[str, int]] = None
         self._stop = False
-        self.stop_step = -1
-        self.step = 0
-        self.t0_ns = 0
 
     def stop(self, *_):
         """Ramp the drive to 0 V, then end (a signal handler)."""
         self._stop = True
+        self.clock[0]['stop'] = True
 
     def run(self):
         """Run until ``options.steps`` steps are done or :meth:`stop`; return the record
         (a dict of arrays and counters, see the module's docstring)."""
-        o = self.options
-        period = int(round(o.period_s / o.pace * 1e9))
-        capacity = o.steps if o.steps else 1 << 16
-        record = _Record(capacity)
         while self.client is None and not self._stop:      # started by its host's hello
             if select.select([self.sock], [], [], 0.1)[0]:
-                self._drain(0)
-        self.t0_ns = time.monotonic_ns() + period
-        end = o.steps if o.steps else math.inf
-        while self.step < end and not (self._stop and not self.drive.any()):
-            k = self.step
-            deadline = self.t0_ns + k * period
-            self._receive_until(deadline, k)
-            woke = time.monotonic_ns()
-            # Every step whose deadline has passed is advanced now (a stage late by several
-            # periods still moves by each of them, holding its drive); only the newest
-            # sample goes out, as a DAQ's newest reading overwrites those not read.
-            newest = int(min(max(k, (woke - self.t0_ns) // period), end - 1))
-            for j in range(k, newest + 1):
-                if j == o.die_at_step:
-                    os._exit(DIE_STATUS)
-                if j > 0:
-                    self._watchdog(woke, o.period_s, j)
-                    self.plant.advance(self.drive)
-                record.add(j, self.plant.state.out[0], self.drive,
-                           woke - (self.t0_ns + j * period), self.commands)
-            self._send_sample(newest, self.t0_ns + newest * period, self.plant.state.out[0])
-            self.step = newest + 1
-        self._drain(self.step)      # the commands already sent count, though not applied
-        return record.result(self)
+                self._hello()
+        if self.client is not None:
+            # Connected: the compiled loop sends with send(), and no other sender's
+            # datagram reaches it.
+            self.sock.connect(self.client)
+        c = self.clock[0]
+        ended = threading.Event()
+        drawer = threading.Thread(target=self._draw_ahead, args=(ended,), daemon=True,
+                                  name='noise ahead')
+        drawer.start()
+        c['t0_ns'] = time.monotonic_ns() + int(c['period_ns'])
+        status = stage_clock.ENDED if self.client is None else stage_clock.RAN
+        while status != stage_clock.ENDED:
+            self.plant.reserve(self.BLOCK_STEPS + 1)
+            status = self._call(stage_clock.stage_run, self.BLOCK_STEPS, self.plant.state,
+                                self.clock, self.pieces[-1])
+            if status == stage_clock.DIED:
+                os._exit(DIE_STATUS)
+            if status == stage_clock.NEEDS_ROOM:
+                if int(c['pending_from']) - int(c['record_base']) >= self.RECORD_PIECE:
+                    piece, self._spare_piece = self._spare_piece, None
+                    self.pieces.append(piece or new_record(self.RECORD_PIECE))
+                    c['record_base'] += self.RECORD_PIECE
+                # a catch-up longer than a block: its noise now
+                self.plant.reserve(int(c['pending_newest']) - int(c['pending_from']) + 2)
+        ended.set()
+        self._call(stage_clock.stage_drain, self.clock)   # those sent count, not applied
+        drawer.join()
+        return self._result()
 
-    def _receive_until(self, deadline_ns: int, step: int) -> None:
-        """Take commands until ``deadline_ns``, blocking in select (and send delayed
-        samples when they are due). Whatever has arrived is taken even when the stage is
-        late (a stage behind its clock would otherwise leave them queued until the socket
-        overflows)."""
+    def _draw_ahead(self, ended: threading.Event) -> None:
+        """Draw the next blocks' noise and make the record's next piece while the clock
+        runs (a thread: the compiled clock runs without the GIL), so that the clock's
+        hand-over between blocks finds them made: made there, 4,096 rows of sensor noise
+        held the clock 230 µs, a piece of the record 560-670 µs (its pages touched).
+        On the normal scheduler, whatever the clock's thread runs on: a thread inherits
+        SCHED_FIFO, and drawing beside the clock at its priority held the clock 1.3 ms."""
+        try:
+            os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))  # 0: this thread
+        except OSError:
+            pass
+        while not ended.wait(self.NOISE_AHEAD_S):
+            self.plant.draw_noise_ahead(4 * self.BLOCK_STEPS)
+            if self._spare_piece is None:
+                self._spare_piece = new_record(self.RECORD_PIECE, touched=True)
+
+    def _call(self, kernel, *head):
+        """``kernel`` with the buffers, the fault draws refilled when it asks for them."""
         while True:
-            self._drain(step)
-            now = time.monotonic_ns()
-            while self._delayed and self._delayed[0][0] <= now:
-                self._transmit(self._delayed.popleft()[1])
-            if now >= deadline_ns:
-                return
-            wake = min(deadline_ns, self._delayed[0][0]) if self._delayed else deadline_ns
-            select.select([self.sock], [], [], max(wake - now, 0) / 1e9)
+            if self.options.drop_fraction and self.clock[0]['draw_at'] >= len(self._draws):
+                self._draws = self._rng.random(self.DRAWS)
+                self.clock[0]['draw_at'] = 0
+            if kernel is stage_clock.stage_run:
+                status = kernel(*head, self._draws, self._packet,
+                                self._packet.view(np.float64), self._queue_due, self._queue,
+                                self._scratch, self._scratch.view(np.float64))
+            else:
+                status = kernel(*head, self._draws, self._scratch,
+                                self._scratch.view(np.float64))
+            if status != stage_clock.NEEDS_DRAWS:
+                return status
 
-    def _drain(self, step: int) -> None:
+    def _hello(self) -> None:
         while True:
             try:
                 packet, address = self.sock.recvfrom(64)
             except BlockingIOError:
                 return
-            except ConnectionRefusedError:  # an ICMP error of an earlier send: keep time
+            except ConnectionRefusedError:  # an ICMP error of an earlier send
                 continue
             if len(packet) == HELLO.size and packet == HELLO_TAG:
                 self.client = address
-            elif len(packet) == COMMAND.size and packet[:4] == COMMAND_TAG:
-                self._command(*COMMAND.unpack(packet)[1:], address, step)
 
-    def _command(self, answers: int, u_x: float, u_y: float, address, step: int) -> None:
-        if self.options.drop_fraction and self._rng.random() < self.options.drop_fraction:
-            self.dropped += 1
-            return
-        self.client = address
-        self.commands += 1
-        self.answered = max(self.answered, answers)
-        self._armed, self._unanswered_ns = True, None
-        if answers < step - 1:      # the answer to a step before the one ending now
-            self.late += 1
-        if (self.watchdog_step >= 0 or self._stop
-                or not (math.isfinite(u_x) and math.isfinite(u_y))):
-            return      # latched at 0 V (or stopping); a non-finite command is not applied
-        self.drive[:] = (min(max(u_x, -self.u_limit_v), self.u_limit_v),
-                         min(max(u_y, -self.u_limit_v), self.u_limit_v))
-
-    def _watchdog(self, now_ns: int, period_s: float, step: int) -> None:
-        o = self.options
-        # The time a sample has waited for an answer, not the time since the last command:
-        # a stage that was itself preempted for longer than the timeout sent nothing that
-        # could be answered meanwhile, and must not trip for its own stall.
-        if (self.watchdog_step < 0 and self._armed and self._unanswered_ns is not None
-                and now_ns - self._unanswered_ns > o.link_timeout_s * 1e9):
-            self.watchdog_step = step
-        if self._stop and self.stop_step < 0:
-            self.stop_step = step
-        if self.watchdog_step >= 0 or self.stop_step >= 0:
-            change = o.ramp_v_per_s * period_s
-            self.drive -= np.clip(self.drive, -change, change)
-
-    def _send_sample(self, step: int, deadline: int, out) -> None:
-        packet = SAMPLE.pack(SAMPLE_TAG, step, deadline, *out['measured'], *out['theta'],
-                             *self.drive, self.commands, self.dropped, self.late,
-                             self.answered, self.watchdog_step) + self._row()
-        o = self.options
-        if o.delay_ms > 0 and o.delay_at_step <= step < o.delay_at_step + o.delay_steps:
-            self._delayed.append((time.monotonic_ns() + int(o.delay_ms * 1e6), packet))
-        elif not self._delayed:
-            self._transmit(packet)
-        else:                       # keep the order behind the delayed ones
-            self._delayed.append((self._delayed[-1][0], packet))
-
-    def _transmit(self, packet: bytes) -> None:
-        if self.client is not None:
-            if self._unanswered_ns is None:
-                self._unanswered_ns = time.monotonic_ns()
-            try:
-                self.sock.sendto(packet, self.client)
-            except OSError:         # the client is gone (ICMP unreachable): keep time
-                pass
-
-
-class _Record:
-    """The stage's per-step record, grown as it runs."""
-
-    def __init__(self, capacity: int):
-        self.rows = 0
-        self.arrays = {name: np.zeros((capacity, 2)) for name in ('drive_v', 'truth_rad',
-                                                                   'measured_rad')}
-        self.arrays['lateness_ns'] = np.zeros(capacity, dtype=np.int64)
-        self.arrays['commands_so_far'] = np.zeros(capacity, dtype=np.int64)
-
-    def add(self, k, out, drive, lateness_ns, commands):
-        if k >= len(self.arrays['lateness_ns']):
-            self.arrays = {n: np.concatenate([a, np.zeros_like(a)]) for n, a in
-                           self.arrays.items()}
-        a = self.arrays
-        a['drive_v'][k], a['truth_rad'][k], a['measured_rad'][k] = (drive, out['theta'],
-                                                                    out['measured'])
-        a['lateness_ns'][k], a['commands_so_far'][k] = lateness_ns, commands
-        self.rows = k + 1
-
-    def result(self, server: RemoteStageServer):
-        result = {name: a[:self.rows].copy() for name, a in self.arrays.items()}
-        result.update(steps=self.rows, commands=server.commands, dropped=server.dropped,
-                      late=server.late, watchdog_step=server.watchdog_step,
-                      stop_step=server.stop_step,
-                      t0_ns=server.t0_ns, period_s=server.options.period_s)
+    def _result(self):
+        c = self.clock[0]
+        rows = int(c['step'])
+        result = {name: np.concatenate([getattr(piece, name) for piece in self.pieces])[:rows]
+                  for name in self.pieces[0]._fields}
+        result.update(steps=rows, commands=int(c['commands']), dropped=int(c['dropped']),
+                      late=int(c['late']), watchdog_step=int(c['watchdog_step']),
+                      stop_step=int(c['stop_step']), t0_ns=int(c['t0_ns']),
+                      period_s=self.options.period_s)
         return result
+
+
+def warm_clock(config: PlantConfig) -> None:
+    """Load the stage's compiled clock (compiled on a cache miss) with calls that run no
+    period, on a stage of its own: before the clock starts, so its first steps are not late
+    by it (the first call in a process takes 0.1-1 s from the cache)."""
+    server = RemoteStageServer(config, socket.socket(socket.AF_INET, socket.SOCK_DGRAM),
+                               StageOptions(period_s=config.sample_period_s))
+    server.clock[0]['fd'] = -1                      # recv fails at once (EBADF)
+    server.sock.close()
+    server._call(stage_clock.stage_run, 0, server.plant.state, server.clock,
+                 server.pieces[-1])
+    server._call(stage_clock.stage_drain, server.clock)
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -309,11 +283,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f'remote_stage: {error}', file=sys.stderr)
         return 2
     server = RemoteStageServer(config, sock, options)
-    # The plant's compiled step loaded (compiled on a cache miss) before the clock can
-    # start, on a plant of its own: the first steps are not late by it.
-    warm = StagePlant(config)
-    warm.advance(np.zeros(2))
-    _RowWriter(warm)()
+    warm_clock(config)
     signal.signal(signal.SIGTERM, server.stop)
     signal.signal(signal.SIGINT, server.stop)
     set_timer_slack_ns(1)
