@@ -188,3 +188,47 @@ def test_if_another_thread_draws_ahead_meanwhile_then_the_stream_is_the_same():
         filler.join()
     np.testing.assert_array_equal(np.concatenate(taken),
                                   np.concatenate([plain.take(int(n)) for n in sizes]))
+
+
+def test_if_another_thread_makes_the_next_pieces_meanwhile_then_each_block_reads_the_same():
+    """StagePlant.draw_noise_ahead in a thread of its own, as the real-time loop's executor
+    calls it (drawing, and making the next piece once the current one runs low), while the
+    loop thread reserves blocks and reads them: every block's rows are those of a plant
+    that draws nothing ahead, and the copy of a piece's rest is made in that other thread."""
+    import threading
+    values = dict(PLANT_PARAMETERS.defaults(), sensor_noise_rms_m=1.5e-8,
+                  vibration_noise_rms_urad=0.1)
+    plain = StagePlant(plant_config(values, TS, 7), noise_rows=512)
+    ahead = StagePlant(plant_config(values, TS, 7), noise_rows=512)
+    stop, takers = threading.Event(), []
+    for _, _, stream in ahead._noise_sources:       # who takes each chunk for a piece
+        def take(short, take=stream.take):
+            takers.append(threading.current_thread())
+            return take(short)
+        stream.take = take
+
+    def draw():
+        while not stop.is_set():
+            ahead.draw_noise_ahead(100)
+    drawer = threading.Thread(target=draw)
+    drawer.start()
+    try:
+        for steps in np.random.default_rng(7).integers(1, 100, size=600):
+            for plant in (plain, ahead):
+                plant.reserve(int(steps))
+            blocks = []
+            for plant in (plain, ahead):
+                counts = plant.state.counts[0]
+                sensor, vibration = int(counts['noise_row']), int(counts['vibration_row'])
+                blocks.append((plant.state.sensor_noise[sensor:sensor + steps].copy(),
+                               plant.state.vibration_noise[vibration:vibration + steps].copy()))
+                # The loop's compiled block moves the rows on one at a time.
+                for _ in range(int(steps)):
+                    counts['noise_row'] += 1
+                    counts['vibration_row'] += 1
+            np.testing.assert_array_equal(blocks[0][0], blocks[1][0])
+            np.testing.assert_array_equal(blocks[0][1], blocks[1][1])
+    finally:
+        stop.set()
+        drawer.join()
+    assert takers.count(drawer) >= 10

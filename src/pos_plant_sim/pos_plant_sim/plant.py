@@ -20,6 +20,7 @@ Randomness comes from one seed, split into independent streams (sensor noise; vi
 """
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Dict, Optional
 
@@ -172,6 +173,13 @@ class StagePlant:
         vibration, rng = config.disturbance, np.random.default_rng(vibration_seed)
         phases = rng.uniform(0.0, 2 * math.pi, size=(2, len(vibration.tone_frequencies_hz)))
         self._noise_sources = []
+        # The next pieces of noise made ahead (draw_noise_ahead, another thread): index of
+        # the source -> (the row of the current piece they begin at, the rows); the pieces
+        # replaced, freed there; one lock between the two threads.
+        self._prepared: Dict[int, tuple] = {}
+        self._retired: list = []
+        self._retire = False            # draw_noise_ahead is called: it frees them
+        self._noise_lock = threading.Lock()
         if config.sensor.noise_rms_m > 0:
             sensor = np.random.default_rng(sensor_seed)
             self._noise_sources.append(('sensor_noise', 'noise_row', NoiseStream(
@@ -224,28 +232,54 @@ class StagePlant:
     def reserve(self, steps: int) -> None:
         """Make sure the noise of the next ``steps`` steps is drawn: a block of N steps
         needs N rows of each noise that is on, from its current row on. Rows are drawn in
-        the order of the steps, so the numbers do not depend on how a run is cut. A draw
-        makes :attr:`state` a new object of the same numba types (C-contiguous float64
-        rows), so a compiled entry found for the old one takes the new one."""
-        for name, counter, stream in self._noise_sources:
+        the order of the steps, so the numbers do not depend on how a run is cut. A new
+        piece makes :attr:`state` a new object of the same numba types (C-contiguous float64
+        rows), so a compiled entry found for the old one takes the new one. A piece
+        :meth:`draw_noise_ahead` made is taken as it is (its rows from the current one on)."""
+        for index, (name, counter, stream) in enumerate(self._noise_sources):
             counts, rows = self.state.counts[0], getattr(self.state, name)
             row = int(counts[counter])
-            short = steps - (len(rows) - row)
-            if short > 0:
-                # C order always: a single row left over (C and F contiguous at once) would
-                # make numpy follow the new piece's order, and the kernels' compiled entry
-                # is kept for the C layout (the loop node's).
-                fresh = np.ascontiguousarray(np.concatenate([rows[row:], stream.take(short)]))
-                self.state = self.state._replace(**{name: fresh})
-                counts[counter] = 0
+            if steps - (len(rows) - row) <= 0:
+                continue
+            with self._noise_lock:
+                prepared = self._prepared.pop(index, None)
+                if prepared is not None:          # its rows begin at row `base` of `rows`
+                    base, rows = prepared
+                    row -= base
+                short = steps - (len(rows) - row)
+                if short > 0 or prepared is None:
+                    # C order always: a single row left over (C and F contiguous at once)
+                    # would make numpy follow the new piece's order, and the kernels'
+                    # compiled entry is kept for the C layout (the loop node's).
+                    rows = np.ascontiguousarray(np.concatenate([rows[row:],
+                                                                stream.take(max(short, 1))]))
+                    row = 0
+                if self._retire:        # freed by the other thread, not in the hand-over
+                    self._retired.append(getattr(self.state, name))
+                self.state = self.state._replace(**{name: rows})
+                counts[counter] = row
 
     def draw_noise_ahead(self, steps: int) -> None:
         """Draw the noise of the next ``steps`` steps' :meth:`reserve` now, if it is not drawn
-        yet (:meth:`NoiseStream.fill_ahead`; the same numbers): called from another thread
-        while a loop on the wall clock runs a compiled block, so that its reserve between
-        blocks does not draw."""
-        for _, _, stream in self._noise_sources:
+        yet (:meth:`NoiseStream.fill_ahead`; the same numbers), and, once a noise has fewer
+        than 2 × ``steps`` rows left in its piece, make its next piece (the rows not read
+        yet, then the next chunk): called from another thread while a loop on the wall
+        clock runs a compiled block, so that its reserve between blocks neither draws nor
+        copies (the copy of a 65,536-row piece's rest took 1.6-1.8 ms there). The pieces
+        given up are freed here too."""
+        for index, (name, counter, stream) in enumerate(self._noise_sources):
             stream.fill_ahead(-(-int(steps) // stream.rows) + 1)
+            with self._noise_lock:
+                self._retire = True
+                self._retired.clear()
+                rows = getattr(self.state, name)
+                # The loop thread only moves the row on (one int64 word): read now, it is at
+                # most behind, and the piece holds every row from it on.
+                row = int(self.state.counts[0][counter])
+                if index in self._prepared or len(rows) - row >= 2 * int(steps):
+                    continue
+                self._prepared[index] = (row, np.ascontiguousarray(
+                    np.concatenate([rows[row:], stream.take(stream.rows)])))
 
     @property
     def step_index(self) -> int:

@@ -72,11 +72,12 @@ class SimulatedStage(Stage):
     """The simulated stage in this process: the plant of ``config`` (its seed, Ts, parts)."""
 
     NOISE_ROWS = 1 << 16
-    """Rows of sensor noise drawn at a time (6.6 s at 10 kHz; the plant node draws 4,096):
-    each new piece makes :meth:`kernel_state` copy the rows not read yet into a new buffer,
-    in the loop's hand-over between blocks. Every 4,096 steps that began the next block
-    111-243 µs late (on SCHED_FIFO); this often, 2 MB at a time, the copy is rarer than the
-    machine's own stalls. The same numbers (:class:`pos_plant_sim.disturbance.NoiseStream`)."""
+    """Rows of sensor noise drawn at a time (6.6 s at 10 kHz; the plant node draws 4,096).
+    The executor's tick draws them and makes each next piece (the rows not read yet, then
+    the new ones) while the loop runs (:meth:`draw_ahead`): made in the loop's hand-over
+    between blocks, the copy held the next block's first step 111-243 µs every 4,096 steps,
+    and 1.6-1.8 ms every 65,536 (25 steps missed). The same numbers
+    (:class:`pos_plant_sim.disturbance.NoiseStream`)."""
 
     def __init__(self, config: PlantConfig):
         self.plant = StagePlant(config, noise_rows=self.NOISE_ROWS)
