@@ -20,7 +20,7 @@ from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_run, summarize
 from pos_controller.safety import SAFETY_CAUSES
 from pos_pointing_msgs.msg import ReferenceChunk
-from pos_realtime.loop import missed_run_counts
+from pos_realtime.loop import TIMING_AVAILABLE, missed_run_counts, new_timing
 from pos_realtime.loop_node import LoopNode
 from pos_realtime.memory import ReleaseBehind
 from pos_recording.bag import BagReader
@@ -163,7 +163,7 @@ def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(t
     """One block made late by injection: at pace realtime the loop thread stalls 0.2 s
     before step 3000 (``fault_injection.stall_*``), so 2,000 steps are due meanwhile, more
     than ``max_missed_in_row`` (1000): the safety step trips ``missed_deadlines`` at the
-    end of the block that saw them, the drive ramps to 0 V at the shaped ramp's bounded
+    step after the 1001st in a row, the drive ramps to 0 V at the shaped ramp's bounded
     rate, the recording holds the late steps (lateness, missed) and the run ends with one
     safety-stop line and status 1."""
     path = _real_time_copy(tmp_path, 'circle_pid', 1.0, pace='realtime')
@@ -187,11 +187,10 @@ def test_if_the_loop_stalls_longer_than_allowed_then_it_trips_missed_deadlines(t
     deadline = signals.deadline
     missed = deadline['missed'][:stop.step, 0] != 0
     assert missed[3000:].all()                              # every step due in the stall
-    # Tripped at the end of the first block (1000 steps) whose run of missed steps, counted
-    # across blocks, was longer than 1000: the block after the stall, or the one after it
-    # when no step just before the stall was missed too.
-    in_row = len(missed) - 1 - np.flatnonzero(~missed)[-1]
-    assert stop.step in (4000, 5000) and in_row > 1000, (stop.step, in_row)
+    # Tripped by the kernel at the step after the one whose run of missed steps (from the
+    # run's first, at the stall or just before it) became longer than 1000.
+    first = np.flatnonzero(~missed[:3000])[-1] + 1
+    assert 2900 < first <= 3000 and stop.step == first + 1001, (first, stop.step)
     u = signals.command['u']
     end = int(signals.command.steps[-1])
     assert np.all(u[-1] == 0.0) and end - stop.step <= 25
@@ -208,7 +207,7 @@ def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken()
     node = SimpleNamespace(reference=np.zeros((13, 2)), _loop_over=False, run_token=5,
                            total_steps=12, _filled=filled, _filled_behind=ReleaseBehind(filled),
                            _available=0, _held_until=0, _lock=threading.Lock(),
-                           _wake=threading.Event(), _done=0)
+                           _wake=threading.Event(), _done=0, _timing=new_timing())
 
     def chunk(start, values):
         return ReferenceChunk(run_token=5, start_step=start, theta_x_rad=values,
@@ -233,6 +232,7 @@ def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken()
     assert node._available == 12
     LoopNode._on_reference(node, chunk(11, [8e-6] * 5))          # beyond the run: cut
     assert node._available == 13 and node.reference[12, 0] == 8e-6
+    assert node._timing[TIMING_AVAILABLE] == 13          # what the running kernel reads
 
 
 def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():

@@ -1,5 +1,5 @@
 """Live parameter changes of the loop node (``ros2 param set /loop controller.…``) while a
-real-time run goes on: checked at once, applied at a block boundary, recorded at the step
+real-time run goes on: checked at once, applied at a step boundary, recorded at the step
 they applied from, as the controller node records them."""
 
 import subprocess
@@ -24,7 +24,7 @@ RUN = executable('pos_experiment', 'run_experiment')
 def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harness, tmp_path):
     """MVSTC at pace realtime for 2 s; at step 5000 or later ``controller.control_law`` :=
     'pid' is accepted, a negative rho and a read-only form are refused; the run records one
-    ``parameter_change`` at a block boundary (a multiple of block_steps), and the drive's
+    ``parameter_change`` at the step boundary it applied at, and the drive's
     source is MVSTC's on every step before it and the PID's from it on."""
     experiment = experiment_copy(tmp_path, 'circle_mvstc_realtime', duration_s=2.0,
                                  report_window_s=[0.5, 2.0], output_dir=str(tmp_path / 'r'))
@@ -65,9 +65,8 @@ def test_if_the_law_is_switched_live_then_it_applies_from_the_recorded_step(harn
     assert [text.split(' was refused')[0] for text in refusals] == [
         'a live set controller.mvstc.rho := -1.0', 'a live set controller.mvstc.form := implicit']
     step = changes[0][0]
-    # At a block boundary: every 1000 steps, unless the reference's end cut a block short (a
-    # chunk late on a loaded machine: a change once landed at step 6999 so), so not
-    # necessarily a multiple of block_steps; the sources below pin it to the step.
+    # At the step boundary the running kernel returned at for it (any step, since the loop
+    # no longer waits for a block's end); the sources below pin it to the step.
     assert step >= 5000
     source = read_signals(bag).command['source'][:, 0]
     assert np.all(source[:step] == SOURCE_MVSTC) and np.all(source[step:] == SOURCE_PID)

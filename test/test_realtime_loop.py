@@ -27,7 +27,7 @@ from pos_controller.parameters import PARAMETERS
 from pos_plant_sim.plant import plant_config_from_file
 from pos_realtime.clock import monotonic_ns, sleep_until_ns, wait_until_ns
 from pos_realtime.deadline import deadline_stats, longest_run
-from pos_realtime.loop import TIMING_T0, paced_pid, period_ns, record_for, run_paced
+from pos_realtime.loop import TIMING_T0, new_timing, paced_pid, period_ns, record_for, run_paced
 from pos_realtime.seam import SimulatedStage
 from pos_simulation.simulation import simulate
 from pos_trajectory.shapes import Ellipse
@@ -161,7 +161,7 @@ def test_if_a_paced_block_runs_then_the_gil_is_released_meanwhile():
     arrays = np.empty((steps, 2)), np.empty((steps, 2)), np.empty((steps, 2))
     lateness = np.full(steps, NOT_STAMPED, dtype=np.int64)
     missed = np.zeros(steps, dtype=bool)
-    timing = np.array([monotonic_ns() + 20_000_000, period_ns(TS, 1.0), 30_000])
+    timing = new_timing(monotonic_ns() + 20_000_000, period_ns(TS, 1.0), 30_000)
     worker = threading.Thread(target=paced_pid, args=(
         0, steps, timing, _circle(steps), law.state, *arrays, lateness,
         np.zeros(steps, dtype=np.int64), missed,

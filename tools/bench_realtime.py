@@ -46,7 +46,7 @@ from pos_plant_sim.parameters import PARAMETERS as PLANT_PARAMETERS
 from pos_plant_sim.plant import plant_config
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
 from pos_realtime.deadline import deadline_stats
-from pos_realtime.loop import paced_empty, run_paced
+from pos_realtime.loop import new_timing, paced_empty, run_paced
 from pos_realtime.seam import SimulatedStage
 from pos_trajectory.shapes import Ellipse
 
@@ -66,7 +66,7 @@ def _empty(periods, spin_ns):
     lateness = np.zeros(periods, dtype=np.int64)
     io_latency = np.zeros(periods, dtype=np.int64)
     missed = np.zeros(periods, dtype=bool)
-    timing = np.array([monotonic_ns() + 1_000_000, 100_000, spin_ns], dtype=np.int64)
+    timing = new_timing(monotonic_ns() + 1_000_000, 100_000, spin_ns)
     for start in range(0, periods, BLOCK):
         paced_empty(start, min(start + BLOCK, periods), timing, lateness, io_latency, missed)
     return deadline_stats(lateness, missed, io_latency)

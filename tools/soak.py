@@ -111,12 +111,12 @@ def _empty_loop(periods: int):
     import numpy as np
     from pos_analysis.deadline import deadline_stats
     from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns
-    from pos_realtime.loop import paced_empty
+    from pos_realtime.loop import new_timing, paced_empty
     set_timer_slack_ns(1)
     lateness = np.zeros(periods, dtype=np.int64)
     io_latency = np.zeros(periods, dtype=np.int64)
     missed = np.zeros(periods, dtype=bool)
-    timing = np.array([monotonic_ns() + 1_000_000, 100_000, DEFAULT_SPIN_NS], dtype=np.int64)
+    timing = new_timing(monotonic_ns() + 1_000_000, 100_000, DEFAULT_SPIN_NS)
     for start in range(0, periods, 10_000):
         paced_empty(start, min(start + 10_000, periods), timing, lateness, io_latency, missed)
     return deadline_stats(lateness, missed, io_latency)

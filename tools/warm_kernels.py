@@ -28,7 +28,7 @@ import numpy as np
 from pos_controller.laws import make_control_law
 from pos_controller.parameters import PARAMETERS
 from pos_controller.open_loop import OpenLoop
-from pos_realtime.loop import paced_empty, run_paced
+from pos_realtime.loop import new_timing, paced_empty, run_paced
 from pos_realtime.remote_link import load_kernel
 from pos_realtime.remote_stage import warm_clock
 from pos_realtime.seam import SimulatedStage
@@ -68,7 +68,7 @@ def _shared(plant, shape) -> None:
     hysteresis, the trajectory's and the real-time loop's small ones."""
     values = dict(PARAMETERS.defaults(), control_law='pid')
     _law_steps(values)
-    paced_empty(0, 1, np.array([0, 0, 0]), np.zeros(1, dtype=np.int64),
+    paced_empty(0, 1, new_timing(), np.zeros(1, dtype=np.int64),
                 np.zeros(1, dtype=np.int64), np.zeros(1, dtype=bool))
     safety = safety_state(TS, True)       # the open loop's per-step call in a node
     safety_step(np.zeros(2), np.zeros(2), safety, np.empty(2))

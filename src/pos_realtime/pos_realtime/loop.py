@@ -34,22 +34,35 @@ from pos_common.message_constants import (HEALTH_OK, SOURCE_MVSTC, SOURCE_OPEN_L
                                           SOURCE_PID)
 from pos_controller import pid, supervisor
 from pos_controller.pid import IndependentPid
-from pos_controller.safety import SafetyState, default_safety
+from pos_controller.safety import CAUSE_MISSED_DEADLINES, SafetyState, default_safety, trip
 from pos_controller.supervisor import SupervisedController
 from pos_common.samples import COMMAND_COLUMNS, DIAGNOSTIC_HEAD
-from pos_plant_sim.kernels import RECORDED_OUTPUTS, record_row
+from pos_plant_sim.kernels import RECORDED_OUTPUTS, noise_rows_left, record_row
 from pos_realtime.clock import DEFAULT_SPIN_NS, monotonic_ns, set_timer_slack_ns, wait_until_ns
 from pos_realtime.seam import SimulatedStage
 from pos_simulation.loop_kernels import LOOP_OPTIONS, drive_step, record_step
 
 __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empty', 'period_ns',
-           'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN', 'PacedRecord', 'new_record',
+           'TIMING_T0', 'TIMING_PERIOD', 'TIMING_SPIN', 'TIMING_AVAILABLE', 'TIMING_HELD',
+           'TIMING_PUBLISHED', 'TIMING_RING', 'TIMING_ASKED', 'TIMING_STOP', 'TIMING_DONE',
+           'TIMING_MAX_IN_ROW', 'TIMING_RUN', 'new_timing', 'PacedRecord', 'new_record',
            'PLANT_COLUMNS', 'COMMAND_COLUMNS', 'kernel_of', 'record_for',
            'after_supervised_block', 'missed_run_counts']
 
 TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
-"""Slots of the kernels' ``timing`` (int64 (3,)): t0 [ns] (CLOCK_MONOTONIC), the period P
-[ns] (0: pace max, no waiting), the wait's spin margin [ns]."""
+"""Slots of the kernels' ``timing`` (int64, :func:`new_timing`): t0 [ns] (CLOCK_MONOTONIC),
+the period P [ns] (0: pace max, no waiting), the wait's spin margin [ns]."""
+(TIMING_AVAILABLE, TIMING_HELD, TIMING_PUBLISHED, TIMING_RING, TIMING_ASKED, TIMING_STOP,
+ TIMING_DONE, TIMING_MAX_IN_ROW, TIMING_RUN) = range(3, 12)
+"""The slots another thread shares with a running kernel (the loop node's executor; a
+kernel then runs until Python is needed, not a block at a time: see :func:`_held_back`):
+the reference rows in (0 … AVAILABLE − 1) and those held (below HELD), the steps published
+from the record's ring (below PUBLISHED) and its rows (RING), a live change asked (ASKED;
+the loop thread clears it), stop (STOP); written by the kernel: the steps done (DONE), the
+run of missed steps now (RUN), which trips ``missed_deadlines`` once longer than
+MAX_IN_ROW (0: never)."""
+_TIMING_SLOTS = 12
+_UNLIMITED = 1 << 62
 _NOT_STAMPED = np.iinfo(np.int64).min
 """Lateness of a step not run (so a caller can tell a stamped 0 from none)."""
 
@@ -130,6 +143,38 @@ def _supervised_source(counts):
     return SOURCE_MVSTC
 
 
+def new_timing(t0_ns: int = 0, period_ns: int = 0, spin_ns: int = 0) -> np.ndarray:
+    """A kernel's ``timing`` (the ``TIMING_*`` slots): no bound from the reference or the
+    record's ring, no watchdog (what a ROS-free run wants; the loop node sets them)."""
+    timing = np.zeros(_TIMING_SLOTS, dtype=np.int64)
+    timing[TIMING_T0], timing[TIMING_PERIOD], timing[TIMING_SPIN] = t0_ns, period_ns, spin_ns
+    timing[TIMING_AVAILABLE] = timing[TIMING_RING] = _UNLIMITED
+    return timing
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _held_back(k, timing):
+    """Whether step k must wait for Python (the kernel returns k): its reference r(k + 1)
+    is not in (nor held), the record's ring has no row for it that the executor published,
+    a live change is asked or the loop is stopped. Checked from the second step of a call
+    on (Python has checked the first), so that a kernel runs for as long as nothing needs
+    Python: each return to Python and back cost a paced run 110-220 µs (the call's
+    unboxing of the states' arrays, their release, the hand-over's Python), and one step
+    of the next block was missed after a fifth of them."""
+    return (k + 2 > max(timing[TIMING_AVAILABLE], timing[TIMING_HELD])
+            or k + 1 - timing[TIMING_PUBLISHED] > timing[TIMING_RING]
+            or timing[TIMING_ASKED] != 0 or timing[TIMING_STOP] != 0)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _missed_too_long(k, timing, missed):
+    """The run of missed steps step k ends or carries on (RUN): whether it is longer than
+    MAX_IN_ROW (the missed-deadline watchdog, checked every step). The step's record is
+    written after it, then DONE (another thread publishes the rows below DONE)."""
+    timing[TIMING_RUN] = timing[TIMING_RUN] + 1 if missed[k] else 0
+    return 0 < timing[TIMING_MAX_IN_ROW] < timing[TIMING_RUN]
+
+
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def _begin(k, timing, lateness):
     """Wait for step k's deadline; stamp its lateness [ns]."""
@@ -161,10 +206,14 @@ def _end(k, timing, lateness, io_latency, missed):
 def paced_empty(start, stop, timing, lateness, io_latency, missed):
     """Steps ``start`` … ``stop`` − 1 of nothing but the deadline wait and the stamps: the
     limit a loop with work is measured against (the machine's own lateness under its load).
-    Returns ``stop``."""
+    Returns ``stop``, or the step held back (:func:`_held_back`)."""
     for k in range(start, stop):
+        if k > start and _held_back(k, timing):
+            return k
         _begin(k, timing, lateness)
         _end(k, timing, lateness, io_latency, missed)
+        _missed_too_long(k, timing, missed)
+        timing[TIMING_DONE] = k + 1
     return stop
 
 
@@ -174,7 +223,8 @@ def paced_pid(start, stop, timing, reference, law_state, truth, measured, u_out,
     """Steps ``start`` … ``stop`` − 1 of the PID on the plant, paced by ``timing``; truth,
     measured, u_out (steps, 2) (the drive applied, after the safety step), lateness and
     io_latency (steps,) [ns], missed (steps,); ``record`` (:class:`PacedRecord`) what the
-    nodes record. Returns ``stop``, or the next step's index once the safe ramp is done."""
+    nodes record. Returns ``stop``, the next step's index once the safe ramp is done, or
+    the step held back (:func:`_held_back`; or its noise not drawn)."""
     return _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, u_out,
                            lateness, io_latency, missed, plant, safety, record, np.empty(2),
                            np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(6))
@@ -185,14 +235,19 @@ def _paced_pid_loop(start, stop, timing, reference, law_state, truth, measured, 
                     lateness, io_latency, missed, plant, safety, record, u, applied,
                     saturated, terms):
     for k in range(start, stop):
+        if k > start and (_held_back(k, timing) or noise_rows_left(plant) < 1):
+            return k
         _begin(k, timing, lateness)
         _record_plant(plant, k, record)
         record_step(plant.out, k, truth, measured)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, lateness, io_latency, missed)
+        if _missed_too_long(k, timing, missed):
+            trip(safety, CAUSE_MISSED_DEADLINES, k + 1)
         _record_command(k, u_out, saturated, SOURCE_PID, record)
         _diagnostics_row(k, HEALTH_OK, reference, measured, terms, record)
+        timing[TIMING_DONE] = k + 1
         if ramp_done:
             return k + 1
     return stop
@@ -203,8 +258,8 @@ def paced_supervised(start, stop, timing, reference, law_state, truth, measured,
                      lateness, io_latency, missed, plant, safety, record):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard, paced by ``timing``. Returns
     early, after a step at which the guard tripped, MVSTC switched models or the safe ramp
-    was done, with the next step's index (the caller runs ``law.report()``); ``stop`` when
-    it ran to the end."""
+    was done, with the next step's index (the caller runs ``law.report()``); the step held
+    back (:func:`_held_back`; or its noise not drawn); ``stop`` when it ran to the end."""
     return _paced_supervised_loop(start, stop, timing, reference, law_state, truth, measured,
                                   u_out, lateness, io_latency, missed, plant, safety, record,
                                   np.empty(2), np.empty(2), np.zeros(2, dtype=np.bool_),
@@ -217,17 +272,22 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
                            saturated, terms):
     counts = law_state.counts[0]
     for k in range(start, stop):
+        if k > start and (_held_back(k, timing) or noise_rows_left(plant) < 1):
+            return k
         _begin(k, timing, lateness)
         _record_plant(plant, k, record)
         record_step(plant.out, k, truth, measured)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         ramp_done = drive_step(k, measured, u, safety, applied, u_out, plant)
         _end(k, timing, lateness, io_latency, missed)
+        if _missed_too_long(k, timing, missed):
+            trip(safety, CAUSE_MISSED_DEADLINES, k + 1)
         _record_command(k, u_out, saturated, _supervised_source(counts), record)
         estimates = _diagnostics_row(k, counts.health, reference, measured, terms, record)
         if estimates.shape[0] > 0:
             supervisor.fill_estimates(law_state.theta, law_state.covariance,
                                       law_state.prediction_error, estimates)
+        timing[TIMING_DONE] = k + 1
         if counts.trip_reason != 0 or counts.switched or ramp_done:
             return k + 1
     return stop
@@ -368,7 +428,7 @@ def run_paced(stage: SimulatedStage, law, reference: np.ndarray, steps: int,
     if record is None:
         # What the nodes record is not wanted here: a ring of one row, diagnostics at step 0.
         record = record_for(law, stage.plant.state, 1, _NEVER)
-    timing = np.array([monotonic_ns() + lead_ns, period, spin_ns], dtype=np.int64)
+    timing = new_timing(monotonic_ns() + lead_ns, period, spin_ns)
     done = 0
     status = safety.status[0]
     while done < steps and not status['done']:

@@ -65,8 +65,9 @@ from pos_pointing_msgs.msg import ControllerSamples, PlantSamples, ReferenceChun
 from pos_realtime.clock import monotonic_ns
 from pos_realtime.loop_thread import LoopThread
 from pos_realtime.memory import ReleaseBehind
-from pos_realtime.loop import (PLANT_COLUMNS, kernel_of,
-                               period_ns, record_for)
+from pos_realtime.loop import (PLANT_COLUMNS, TIMING_ASKED, TIMING_AVAILABLE, TIMING_DONE,
+                               TIMING_PUBLISHED, TIMING_RING, TIMING_STOP, kernel_of,
+                               new_timing, period_ns, record_for)
 from pos_realtime.parameters import (CONTROLLER_PREFIX, NODE_NAME, PARAMETERS, PLANT_PREFIX,
                                      parse_pace, section_values, stage_options)
 from pos_realtime.remote_link import (RemoteLink, load_kernel, loopback_address)
@@ -163,6 +164,11 @@ class LoopNode(Node, LoopThread):
         self._stop = threading.Event()
         self._thread = None
         self._done = 0               # steps the loop has done (published by the loop thread)
+        # The slots the running kernel shares (pos_realtime.loop.TIMING_*): the reference in,
+        # the rows published, a change asked, stop; the steps it has done. Nothing is in yet.
+        self._timing = new_timing()
+        self._timing[TIMING_AVAILABLE] = 0
+        self._behind = None          # the loop's ReleaseBehind (rows behind it, published)
         self._loop_events = []       # (step, code, text, severity) from the loop thread
         self._changes = deque()      # accepted live changes, for the loop thread
         self._loop_over = False
@@ -191,13 +197,19 @@ class LoopNode(Node, LoopThread):
         if self.law is not None and self.member.running and not self._loop_over:
             for name, value, reason in spec_refusals(parameters, CONTROLLER_PARAMETERS,
                                                      CONTROLLER_PREFIX):
-                self.rejections.reject(self._done, REFUSED_SET,
+                self.rejections.reject(self._steps_done(), REFUSED_SET,
                                        refusal_text(CONTROLLER_PREFIX + name, value, reason))
         return parameters
 
+    def _steps_done(self) -> int:
+        """Steps the loop has done: as the running kernel counts them (a paced kernel runs
+        until Python is needed), or as the loop thread last handed them over."""
+        return max(self._done, int(self._timing[TIMING_DONE]))
+
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         """Check a change of the controller's retunable parameters at once; the loop
-        thread applies it before its next block (the first step it applies to records it)."""
+        thread applies it at the next step boundary (the running kernel returns there; the
+        first step it applies to records it)."""
         changes = {}
         for parameter in parameters:
             if not parameter.name.startswith(CONTROLLER_PREFIX):
@@ -210,7 +222,8 @@ class LoopNode(Node, LoopThread):
             return SetParametersResult(successful=True)
         if self.law is not None and (not self.member.running or self._loop_over):
             return SetParametersResult(successful=False, reason=(
-                f'the run is over (it ended at step {self._done}): a change would apply to '
+                f'the run is over (it ended at step {self._steps_done()}): a change would '
+                'apply to '
                 'no step'))
         try:
             for name, value in changes.items():
@@ -221,6 +234,7 @@ class LoopNode(Node, LoopThread):
             self.controller_values.update(changes)
         else:
             self._changes.append(changes)
+            self._timing[TIMING_ASKED] = 1          # after the append: the loop clears it first
         return SetParametersResult(successful=True)
 
     def _on_start(self, signal) -> None:
@@ -255,6 +269,7 @@ class LoopNode(Node, LoopThread):
                                   self.controller_values['chunk_steps'])
         rows = max(1, min(rows, self.total_steps))
         self.record = record_for(law, self.plant.state, rows, every, -(-rows // every) + 1)
+        self._timing[TIMING_RING] = rows
         self.reference = np.zeros((self.total_steps + 1, 2))
         self._period_ns = period_ns(ts, self.pace)
         self._lateness = np.zeros(self.total_steps, dtype=np.int64)
@@ -309,19 +324,28 @@ class LoopNode(Node, LoopThread):
             while available <= self.total_steps and self._filled[available]:
                 available += 1
             self._available = available
+            self._timing[TIMING_AVAILABLE] = available      # after the rows (x86: in order)
         self._filled_behind.release(available)
         self._wake.set()
 
     def _on_tick(self) -> None:
         """The loop's progress out: events, sample blocks, status, clock; the end."""
         with self._lock:
-            done, over, failure = self._done, self._loop_over, self._failure
+            done, over, failure = self._steps_done(), self._loop_over, self._failure
             events, self._loop_events = self._loop_events, []
         for step, code, text, severity in events:
             self.events.report(step, code, text, severity)
         self._report_safety(done)
         self._publish_plant(done, over)
         self._publish_controller(done, over)
+        self._timing[TIMING_PUBLISHED] = min(self._plant_published, self._controller_published)
+        if self._behind is not None and not over:
+            # A long run's memory stays flat: the rows behind the loop go back to the kernel
+            # (step k reads row k and r(k + 1); a held setpoint copies r(done)); the deadline
+            # stamps once published. Here, not in the loop thread: a running kernel goes on.
+            behind_loop, behind_published = self._behind
+            behind_loop.release(done - 1)
+            behind_published.release(self._plant_published)
         if isinstance(self.stage, SimulatedStage) and not over:
             self.stage.draw_ahead(self.values['block_steps'])
         if self.clock_pub is not None:
@@ -411,6 +435,7 @@ class LoopNode(Node, LoopThread):
     def close(self) -> None:
         """Stop the loop thread (a SIGINT or SIGTERM mid-run)."""
         self._stop.set()
+        self._timing[TIMING_STOP] = 1
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=5.0)

@@ -26,7 +26,8 @@ from pos_controller.law import WARNING_EVENTS
 from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHDOG, trip
 from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_priority,
                                  set_timer_slack_ns)
-from pos_realtime.loop import (TIMING_T0, after_supervised_block, kernel_of,
+from pos_realtime.loop import (TIMING_ASKED, TIMING_HELD, TIMING_MAX_IN_ROW, TIMING_PERIOD,
+                               TIMING_SPIN, TIMING_T0, after_supervised_block, kernel_of,
                                missed_run_counts, paced_empty)
 from pos_realtime.memory import ReleaseBehind
 from pos_realtime.remote_link import remote_kernel_of
@@ -75,6 +76,7 @@ class LoopThread:
     def _apply_changes(self, step: int) -> None:
         """The live changes accepted so far and the schedule's entries due at ``step``, in
         their order, before step ``step`` runs."""
+        self._timing[TIMING_ASKED] = 0      # before the queue is read: a change after it asks
         batches = []
         while self._changes:
             batches.append(self._changes.popleft())
@@ -102,11 +104,12 @@ class LoopThread:
         law, stage, safety, record = self.law, self.stage, self.safety, self.record
         link = self.link
         truth, measured, u = (np.empty((total, 2)) for _ in range(3))
-        timing = np.zeros(3, dtype=np.int64)
+        timing = self._timing
         # A long run's memory stays flat: the rows behind the loop go back to the kernel
-        # (pos_realtime.memory); the deadline stamps once the executor published them.
-        behind_loop = ReleaseBehind(truth, measured, u, self.reference)
-        behind_published = ReleaseBehind(lateness, io_latency, missed)
+        # (pos_realtime.memory); the deadline stamps once the executor published them. The
+        # executor's tick releases them (the kernel runs on meanwhile).
+        self._behind = (ReleaseBehind(truth, measured, u, self.reference),
+                        ReleaseBehind(lateness, io_latency, missed))
         if values['bench.empty_loop']:
             supervised = False
 
@@ -125,7 +128,8 @@ class LoopThread:
             entry = BoundEntry(kernel)
 
             def run_block(start, stop):
-                plant = stage.kernel_state(stop - start)
+                # The noise of a block at least; the kernel returns where its noise ends.
+                plant = stage.kernel_state(min(stop - start, block))
                 return entry(law.state, stage.plant, start, stop, timing, self.reference,
                              law.state, truth, measured, u, lateness, io_latency, missed, plant,
                              safety, record)
@@ -155,23 +159,32 @@ class LoopThread:
             self._wake.wait(_DRY_WAIT_S)
             self._wake.clear()
         if link is None:
-            timing[:] = monotonic_ns() + _LEAD_NS, period, DEFAULT_SPIN_NS
+            timing[TIMING_T0] = monotonic_ns() + _LEAD_NS
+            timing[TIMING_SPIN] = DEFAULT_SPIN_NS
         else:
             # The stage's clock starts at the hello: step k's deadline is its t0 + k Ts.
-            timing[:] = link.start(values['start_timeout_s']), period, 0
+            timing[TIMING_T0] = link.start(values['start_timeout_s'])
+        timing[TIMING_PERIOD] = period
         self.get_logger().info(f'the reference is in: step 0 at t0 = {int(timing[0])} ns '
                                f'(CLOCK_MONOTONIC), period {period} ns')
         hold_steps = int(round(values['reference_hold_s'] / ts))
         max_in_row = values['max_missed_in_row']
+        # A paced kernel on this process's stage runs until Python is needed
+        # (pos_realtime.loop._held_back) and watches the missed steps itself; the remote
+        # stage's kernels and pace max run a block at a time (the watchdog counted here).
+        long_calls = period > 0 and link is None
+        if long_calls:
+            timing[TIMING_MAX_IN_ROW] = max_in_row
         status = safety.status[0]
         done, dry_since, missed_run, link_noted = 0, None, 0, False
         stall_at = values['fault_injection.stall_at_step']
         while done < total and not status['done'] and not self._stop.is_set():
             self._apply_changes(done)
-            stop = min(done + block, total)
+            stop = total if long_calls else min(done + block, total)
             available = self._available
             if available >= done + 2:
-                stop = min(stop, available - 1)
+                if not long_calls:      # (a long call checks what is in at every step)
+                    stop = min(stop, available - 1)
                 dry_since = None
             else:
                 # The reference ran dry: r(done + 1) has not come.
@@ -191,7 +204,7 @@ class LoopThread:
                     # is no hold), or it writes the rows after the held ones only.
                     if self._available >= done + 2:
                         continue
-                    self._held_until = stop + 1
+                    self._held_until = timing[TIMING_HELD] = stop + 1
                     self.reference[done + 1:stop + 1] = self.reference[done]
                 if dry_since is None:
                     dry_since = done
@@ -221,7 +234,8 @@ class LoopThread:
                     break
                 self._wake.wait(_DRY_WAIT_S)
                 self._wake.clear()
-            stop = max(done + 1, min(stop, behind + ring))
+            if not long_calls:
+                stop = max(done + 1, min(stop, behind + ring))
             start = done
             done = run_block(start, stop)
             if link is not None and link.lost and not link_noted:
@@ -232,15 +246,12 @@ class LoopThread:
             for code, text in law.take_events():
                 self._note(done - 1, code, text, SEVERITY_WARNING
                            if code in WARNING_EVENTS else SEVERITY_INFO)
-            if period and max_in_row:
+            if period and max_in_row and not long_calls:
                 longest, missed_run = missed_run_counts(missed, start, done, missed_run)
                 if longest > max_in_row and not status['tripped']:
                     trip(safety, CAUSE_MISSED_DEADLINES, done)
             with self._lock:
                 self._done = done
-            # Step k reads row k of these and r(k + 1); a held setpoint copies r(done).
-            behind_loop.release(done - 1)
-            behind_published.release(self._plant_published)
         end_ns = monotonic_ns()
         self._note(max(done - 1, 0), PACED_RUN_EVENT, paced_run_text(
             done, (end_ns - int(timing[TIMING_T0])) / 1e9,
