@@ -203,13 +203,16 @@ def test_if_the_loop_node_is_killed_then_the_stages_own_watchdog_ramps_it_to_zer
 @pytest.mark.long
 def test_if_the_stages_samples_are_delayed_2_ms_then_the_steps_are_missed_and_it_rides_through(
         tmp_path):
-    """The samples of stage steps 1000-1004 held back 2 ms of the stage's time (20 periods:
+    """The samples of stage steps 1500-1504 held back 2 ms of the stage's time (20 periods:
     20 ms of wall time at pace 0.1; those behind them queue): the loop gets none of steps
-    1000-1019 within its period, so each is missed; 2 ms is below
+    1500-1519 within its period, so each is missed; 2 ms is below
     the link's timeout and 20 missed steps below ``max_missed_in_row``, so the run ends
-    normally, its drive never cut."""
+    normally, its drive never cut. (In the middle of a block: at a block's end, step 1000,
+    the loop node publishes and the stage, on the normal scheduler, was woken 1.6-2.6 ms
+    late there in three runs of four, and once late enough to skip the burst's steps, whose
+    samples were then never sent.)"""
     run = _Run(_remote_copy(tmp_path, 0.5, **{'remote.stage.delay_ms': 2.0 / PACE,
-                                              'remote.stage.delay_at_step': 1000,
+                                              'remote.stage.delay_at_step': 1500,
                                               'remote.stage.delay_steps': 5}))
     code, output = run.finish()
     assert code == 0, output
@@ -217,7 +220,7 @@ def test_if_the_stages_samples_are_delayed_2_ms_then_the_steps_are_missed_and_it
     _, bag = _bag(tmp_path)
     signals = read_signals(bag)
     missed = signals.deadline['missed'][:, 0] != 0
-    assert missed[1000:1020].all() and len(missed) == 5000
+    assert missed[1500:1520].all() and len(missed) == 5000
     assert not [e for e in _events(bag) if e.code in ('safety_stop', 'link_lost')]
 
 
