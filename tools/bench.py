@@ -296,7 +296,7 @@ def _deadline_goal(prefix: str, run: str, field: str) -> str:
         return "the machine's own limit"
     if run == 'remote':
         return (f'<= {prefix}_empty + 1,000 ppm' if field == 'missed_ppm'
-                else f'<= 2 x {prefix}_empty + 10 µs') + ' (the remote stage, a Python process)'
+                else f'<= 2 x {prefix}_empty + 10 µs') + ' (the remote stage, its own process)'
     goal = (f'<= {prefix}_empty + 100 ppm' if field == 'missed_ppm'
             else f'<= 2 x {prefix}_empty + 10 µs')
     return goal + (' (watched live)' if run == 'live' else '')
