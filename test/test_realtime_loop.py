@@ -289,3 +289,20 @@ def test_if_a_realtime_priority_is_asked_for_then_the_thread_is_on_sched_fifo_or
     else:
         assert (seen['policy'], seen['priority']) == (os.SCHED_FIFO, 7)
         assert loop.logger.lines == ["the loop's thread runs on SCHED_FIFO at priority 7"]
+
+
+def test_if_the_empty_loop_misses_more_than_allowed_in_a_row_then_it_returns_once_there():
+    """paced_empty counts the run of missed steps as the paced kernels do (its caller trips
+    the safety step, since it has none): every deadline long past, MAX_IN_ROW 3, so it
+    returns after step 3, the fourth missed in a row, with DONE and RUN there; called again
+    it runs on (the run goes on, it does not return at every step after)."""
+    from pos_realtime.loop import TIMING_DONE, TIMING_MAX_IN_ROW, TIMING_RUN, paced_empty
+    steps = 20
+    timing = new_timing(monotonic_ns() - 10_000_000_000, period_ns(TS, 1.0), 0)
+    timing[TIMING_MAX_IN_ROW] = 3
+    lateness, io_latency = (np.zeros(steps, dtype=np.int64) for _ in range(2))
+    missed = np.zeros(steps, dtype=np.bool_)
+    assert paced_empty(0, steps, timing, lateness, io_latency, missed) == 4
+    assert (timing[TIMING_DONE], timing[TIMING_RUN]) == (4, 4) and missed[:4].all()
+    assert paced_empty(4, steps, timing, lateness, io_latency, missed) == steps
+    assert timing[TIMING_RUN] == steps and missed.all()

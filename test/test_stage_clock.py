@@ -36,7 +36,7 @@ def _config(seed: int):
 
 
 class _SmallPieces(RemoteStageServer):
-    BLOCK_STEPS = 37
+    BLOCK_S = 37 * TS / 2.0         # 37 periods at pace 2, 18 at pace 1
     RECORD_PIECE = 101
     NOISE_AHEAD_S = 0.001
 

@@ -206,14 +206,18 @@ def _end(k, timing, lateness, io_latency, missed):
 def paced_empty(start, stop, timing, lateness, io_latency, missed):
     """Steps ``start`` … ``stop`` − 1 of nothing but the deadline wait and the stamps: the
     limit a loop with work is measured against (the machine's own lateness under its load).
-    Returns ``stop``, or the step held back (:func:`_held_back`)."""
+    Returns ``stop``, the step held back (:func:`_held_back`), or the step after the one
+    whose run of missed steps became longer than MAX_IN_ROW (it has no safety step to trip:
+    the caller trips it)."""
     for k in range(start, stop):
         if k > start and _held_back(k, timing):
             return k
         _begin(k, timing, lateness)
         _end(k, timing, lateness, io_latency, missed)
-        _missed_too_long(k, timing, missed)
+        too_long = _missed_too_long(k, timing, missed)
         timing[TIMING_DONE] = k + 1
+        if too_long and timing[TIMING_RUN] == timing[TIMING_MAX_IN_ROW] + 1:
+            return k + 1
     return stop
 
 
@@ -287,8 +291,12 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
         if estimates.shape[0] > 0:
             supervisor.fill_estimates(law_state.theta, law_state.covariance,
                                       law_state.prediction_error, estimates)
+        if counts.trip_reason != 0 or counts.switched:
+            # Not DONE yet: the caller's law.report() records this step's source again
+            # (after_supervised_block), and the executor publishes the rows below DONE.
+            return k + 1
         timing[TIMING_DONE] = k + 1
-        if counts.trip_reason != 0 or counts.switched or ramp_done:
+        if ramp_done:
             return k + 1
     return stop
 

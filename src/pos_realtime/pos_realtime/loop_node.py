@@ -296,14 +296,15 @@ class LoopNode(Node, LoopThread):
         if self._loop_over:
             return
         if chunk.run_token != self.run_token:
-            self.rejections.reject(self._done, 'reference_token', 'a reference chunk with run '
-                                   f'token {chunk.run_token} (this run: {self.run_token})')
+            self.rejections.reject(self._steps_done(), 'reference_token', 'a reference chunk '
+                                   f'with run token {chunk.run_token} (this run: '
+                                   f'{self.run_token})')
             return
         x, y = np.asarray(chunk.theta_x_rad, float), np.asarray(chunk.theta_y_rad, float)
         problem = chunk_problem(x, y)
         if problem is not None:
-            self.rejections.reject(self._done, 'reference', f'the reference chunk at step '
-                                   f'{chunk.start_step}: {problem}')
+            self.rejections.reject(self._steps_done(), 'reference', 'the reference chunk at '
+                                   f'step {chunk.start_step}: {problem}')
             return
         # Only rows at or past the reference's available end and the setpoints the loop
         # holds (a reference that ran dry): the rows before are in, or the loop has passed

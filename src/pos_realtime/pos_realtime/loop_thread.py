@@ -27,8 +27,8 @@ from pos_controller.safety import CAUSE_MISSED_DEADLINES, CAUSE_REFERENCE_WATCHD
 from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_priority,
                                  set_timer_slack_ns)
 from pos_realtime.loop import (TIMING_ASKED, TIMING_HELD, TIMING_MAX_IN_ROW, TIMING_PERIOD,
-                               TIMING_SPIN, TIMING_T0, after_supervised_block, kernel_of,
-                               missed_run_counts, paced_empty)
+                               TIMING_RUN, TIMING_SPIN, TIMING_T0, after_supervised_block,
+                               kernel_of, missed_run_counts, paced_empty)
 from pos_realtime.memory import ReleaseBehind
 from pos_realtime.remote_link import remote_kernel_of
 
@@ -250,6 +250,9 @@ class LoopThread:
                 longest, missed_run = missed_run_counts(missed, start, done, missed_run)
                 if longest > max_in_row and not status['tripped']:
                     trip(safety, CAUSE_MISSED_DEADLINES, done)
+            elif (long_calls and values['bench.empty_loop'] and max_in_row
+                  and timing[TIMING_RUN] > max_in_row and not status['tripped']):
+                trip(safety, CAUSE_MISSED_DEADLINES, done)     # (the empty kernel has none)
             with self._lock:
                 self._done = done
         end_ns = monotonic_ns()

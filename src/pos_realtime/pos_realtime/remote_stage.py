@@ -69,11 +69,13 @@ __all__ = ['RemoteStageServer', 'RemoteStageClient', 'StageOptions', 'LinkLost',
 class RemoteStageServer:
     """The stage's side: ``config``'s simulated stage behind ``sock`` (bound, blocking
     mode off), on its own clock (:class:`StageOptions`), which runs compiled in blocks of
-    :attr:`BLOCK_STEPS` periods (:mod:`pos_realtime.stage_clock`)."""
+    :attr:`BLOCK_S` of wall time (:mod:`pos_realtime.stage_clock`)."""
 
-    BLOCK_STEPS = 1000
-    """Periods of one compiled call (0.1 s at 10 kHz): how long a signal may wait to be
-    seen, and the noise made ready before each."""
+    BLOCK_S = 0.1
+    """Wall time of one compiled call (1,000 periods at 10 kHz and pace 1; at least one
+    period) [s]: how long a signal may wait to be seen (a stop's ramp then begins), so it is
+    wall time, not periods: at pace 0.02, 1,000 periods would be 5 s, the orchestrator's
+    grace before it kills a process it stopped."""
     RECORD_PIECE = 1 << 16
     """Steps of one piece of the record."""
     NOISE_AHEAD_S = 0.02
@@ -106,6 +108,7 @@ class RemoteStageServer:
         self._queue_due = np.zeros(queued, dtype=np.int64)
         self._queue = np.zeros((queued, words), dtype=np.int64)
         self._scratch = np.zeros(8, dtype=np.int64)
+        self.block_steps = max(1, int(self.BLOCK_S * 1e9 // int(c['period_ns'])))
         self.pieces = [new_record(self.RECORD_PIECE)]
         self._spare_piece: Optional[stage_clock.StageRecord] = None
         self.client: Optional[Tuple[str, int]] = None
@@ -134,8 +137,8 @@ class RemoteStageServer:
         c['t0_ns'] = time.monotonic_ns() + int(c['period_ns'])
         status = stage_clock.ENDED if self.client is None else stage_clock.RAN
         while status != stage_clock.ENDED:
-            self.plant.reserve(self.BLOCK_STEPS + 1)
-            status = self._call(stage_clock.stage_run, self.BLOCK_STEPS, self.plant.state,
+            self.plant.reserve(self.block_steps + 1)
+            status = self._call(stage_clock.stage_run, self.block_steps, self.plant.state,
                                 self.clock, self.pieces[-1])
             if status == stage_clock.DIED:
                 os._exit(DIE_STATUS)
@@ -163,7 +166,7 @@ class RemoteStageServer:
         except OSError:
             pass
         while not ended.wait(self.NOISE_AHEAD_S):
-            self.plant.draw_noise_ahead(4 * self.BLOCK_STEPS)
+            self.plant.draw_noise_ahead(4 * self.block_steps)
             if self._spare_piece is None:
                 self._spare_piece = new_record(self.RECORD_PIECE, touched=True)
 
