@@ -131,7 +131,7 @@ class LoopNode(Node, LoopThread):
         else:
             kernel, _ = kernel_of(law)
             empty = np.zeros((0, 2))
-            kernel(0, 0, np.zeros(3, dtype=np.int64), np.zeros((1, 2)), law.state, empty,
+            kernel(0, 0, new_timing(), np.zeros((1, 2)), law.state, empty,
                    empty, np.zeros((0, 2)), np.zeros(0, dtype=np.int64),
                    np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.bool_), layout.state,
                    safety_state_from_values(self.controller_values, _VALIDATION_PERIOD_S,

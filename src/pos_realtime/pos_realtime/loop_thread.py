@@ -142,7 +142,7 @@ class LoopThread:
             def run_block(start, stop):
                 return entry(law.state, safety, start, stop, *link_state, self.reference,
                              law.state, truth, measured, u, lateness, io_latency, missed, safety,
-                             record)
+                             record, timing)
         set_timer_slack_ns(1)
         if values['cpu_affinity'] >= 0:
             os.sched_setaffinity(0, {values['cpu_affinity']})    # 0: this thread
@@ -169,10 +169,10 @@ class LoopThread:
                                f'(CLOCK_MONOTONIC), period {period} ns')
         hold_steps = int(round(values['reference_hold_s'] / ts))
         max_in_row = values['max_missed_in_row']
-        # A paced kernel on this process's stage runs until Python is needed
-        # (pos_realtime.loop._held_back) and watches the missed steps itself; the remote
-        # stage's kernels and pace max run a block at a time (the watchdog counted here).
-        long_calls = period > 0 and link is None
+        # A paced kernel runs until Python is needed (pos_realtime.loop._held_back) and
+        # watches the missed steps itself; at pace max it runs a block at a time (no
+        # deadlines: the watchdog has nothing to count).
+        long_calls = period > 0
         if long_calls:
             timing[TIMING_MAX_IN_ROW] = max_in_row
         status = safety.status[0]

@@ -52,14 +52,16 @@ from numba import njit
 from pos_common.errors import ConfigError
 from pos_common.message_constants import HEALTH_OK, SOURCE_PID
 from pos_controller import pid, supervisor
-from pos_controller.safety import CAUSE_LINK_LOSS, SafetyState, default_safety, safety_advance
+from pos_controller.safety import (CAUSE_LINK_LOSS, CAUSE_MISSED_DEADLINES, SafetyState,
+                                   default_safety, safety_advance)
 from pos_controller.safety import trip as safety_trip_from_outside
 from pos_realtime.clock import monotonic_ns
 from pos_realtime.sockets import ECONNREFUSED, EINTR, errno, ppoll_in, recv, send
 from pos_realtime.parameters import (DEFAULT_LOSS_WINDOW_STEPS, DEFAULT_MAX_LOSS_FRACTION,
                                      DEFAULT_TIMEOUT_S)
-from pos_realtime.loop import (PacedRecord, _diagnostics_row, _record_command,
-                               _supervised_source, after_supervised_block, kernel_of, record_for)
+from pos_realtime.loop import (TIMING_DONE, PacedRecord, _diagnostics_row, _held_back,
+                               _missed_too_long, _record_command, _supervised_source,
+                               after_supervised_block, kernel_of, new_timing, record_for)
 from pos_simulation.loop_kernels import LOOP_OPTIONS
 from pos_realtime.stage_protocol import (HELLO, HELLO_TAG, SAMPLE, SAMPLE_TAG, SAMPLE_WORDS,
                                          LinkLost)
@@ -203,31 +205,40 @@ def _link_trip(k, link, safety, was_lost):
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def remote_pid(start, stop, link, words, floats, command, fcommand, sent_cum, reference,
-               law_state, truth, measured, u_out, lateness, io_latency, missed, safety, record):
+               law_state, truth, measured, u_out, lateness, io_latency, missed, safety, record,
+               timing):
     """Steps ``start`` … ``stop`` − 1 of the PID on the remote stage (module docstring);
     truth, measured, u_out (steps, 2), lateness and io_latency [ns], missed as
-    :func:`~pos_realtime.loop.paced_pid`'s. Returns ``stop``, or the next step's index after
-    the step at which the link was lost or the safe ramp was done."""
+    :func:`~pos_realtime.loop.paced_pid`'s; ``timing`` the slots shared with the executor
+    (:func:`pos_realtime.loop.new_timing`; its clock slots unused: the link's are the
+    stage's). Returns ``stop``, the next step's index after the step at which the link was
+    lost or the safe ramp was done, or the step held back
+    (:func:`pos_realtime.loop._held_back`)."""
     return _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
                             reference, law_state, truth, measured, u_out, lateness, io_latency,
-                            missed, safety, record, np.empty(2), np.zeros(2, dtype=np.bool_),
-                            np.empty(6))
+                            missed, safety, record, timing, np.empty(2),
+                            np.zeros(2, dtype=np.bool_), np.empty(6))
 
 
 @njit(**LOOP_OPTIONS)
 def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_cum, reference,
                      law_state, truth, measured, u_out, lateness, io_latency, missed, safety,
-                     record, u, saturated, terms):
+                     record, timing, u, saturated, terms):
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):
+        if k > start and _held_back(k, timing):
+            return k
         fresh = _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured,
                               record)
         lost_now = _link_trip(k, link, safety, was_lost)
         pid.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         done = _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out,
                              lateness, io_latency, missed, fresh)
+        if _missed_too_long(k, timing, missed):
+            safety_trip_from_outside(safety, CAUSE_MISSED_DEADLINES, k + 1)
         _record_command(k, u_out, saturated, SOURCE_PID, record)
         _diagnostics_row(k, HEALTH_OK, reference, measured, terms, record)
+        timing[TIMING_DONE] = k + 1
         if done or lost_now:
             return k + 1
     return stop
@@ -236,35 +247,42 @@ def _remote_pid_loop(start, stop, link, words, floats, command, fcommand, sent_c
 @njit(cache=True, nogil=True, error_model='numpy')
 def remote_supervised(start, stop, link, words, floats, command, fcommand, sent_cum,
                       reference, law_state, truth, measured, u_out, lateness, io_latency,
-                      missed, safety, record):
+                      missed, safety, record, timing):
     """Steps ``start`` … ``stop`` − 1 of MVSTC under its guard on the remote stage; returns
     early as :func:`~pos_realtime.loop.paced_supervised` does, and after the step at which
     the link was lost."""
     return _remote_supervised_loop(start, stop, link, words, floats, command, fcommand,
                                    sent_cum, reference, law_state, truth, measured, u_out,
-                                   lateness, io_latency, missed, safety, record, np.empty(2),
-                                   np.zeros(2, dtype=np.bool_), np.empty(10))
+                                   lateness, io_latency, missed, safety, record, timing,
+                                   np.empty(2), np.zeros(2, dtype=np.bool_), np.empty(10))
 
 
 @njit(**LOOP_OPTIONS)
 def _remote_supervised_loop(start, stop, link, words, floats, command, fcommand, sent_cum,
                             reference, law_state, truth, measured, u_out, lateness, io_latency,
-                            missed, safety, record, u, saturated, terms):
+                            missed, safety, record, timing, u, saturated, terms):
     counts = law_state.counts[0]
     was_lost = link[L_LOST] != LOST_NONE
     for k in range(start, stop):
+        if k > start and _held_back(k, timing):
+            return k
         fresh = _remote_begin(k, link, words, floats, sent_cum, lateness, truth, measured,
                               record)
         lost_now = _link_trip(k, link, safety, was_lost)
         supervisor.law_step(reference[k + 1], measured[k], law_state, u, saturated, terms)
         done = _remote_drive(k, link, command, fcommand, sent_cum, measured, u, safety, u_out,
                              lateness, io_latency, missed, fresh)
+        if _missed_too_long(k, timing, missed):
+            safety_trip_from_outside(safety, CAUSE_MISSED_DEADLINES, k + 1)
         _record_command(k, u_out, saturated, _supervised_source(counts), record)
         estimates = _diagnostics_row(k, counts.health, reference, measured, terms, record)
         if estimates.shape[0] > 0:
             supervisor.fill_estimates(law_state.theta, law_state.covariance,
                                       law_state.prediction_error, estimates)
-        if counts.trip_reason != 0 or counts.switched or done or lost_now:
+        if counts.trip_reason != 0 or counts.switched:
+            return k + 1        # DONE after the caller records the step's source again
+        timing[TIMING_DONE] = k + 1
+        if done or lost_now:
             return k + 1
     return stop
 
@@ -312,7 +330,8 @@ def load_kernel(law, plant_state) -> None:
            law.state, empty, empty,
            np.zeros((0, 2)), np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64),
            np.zeros(0, dtype=np.bool_),
-           default_safety(law, 1e-4, enabled=False), record_for(law, plant_state, 1, 1))
+           default_safety(law, 1e-4, enabled=False), record_for(law, plant_state, 1, 1),
+           new_timing())
 
 
 class RemoteLink:
@@ -470,14 +489,15 @@ def run_linked(link: RemoteLink, law, reference: np.ndarray, steps: int,
     missed = np.zeros(steps, dtype=np.bool_)
     args = (link.link, link.words, link.floats, link.command, link.fcommand, link.sent_cum,
             reference)
+    timing = new_timing()
     kernel(0, 0, *args, law.state, truth, measured, u, lateness, io_latency, missed, safety,
-           record)
+           record, timing)
     link.start(start_timeout_s)
     done = 0
     status = safety.status[0]
     while done < steps and not status['done']:
         done = kernel(done, min(done + block_steps, steps), *args, law.state, truth, measured,
-                      u, lateness, io_latency, missed, safety, record)
+                      u, lateness, io_latency, missed, safety, record, timing)
         if supervised:
             after_supervised_block(law, done, record)
     return LinkedRun(truth[:done], measured[:done], u[:done], lateness[:done],

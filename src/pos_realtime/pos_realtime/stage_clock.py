@@ -169,12 +169,16 @@ def _receive_until(c, deadline, step, draws, queue_due, queue, scratch, fscratch
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _watchdog(c, step, woke):
+def _watchdog(c, step):
     # The time a sample has waited for an answer, not the time since the last command: a
     # stage that was itself preempted for longer than the timeout sent nothing that could
-    # be answered meanwhile, and must not trip for its own stall.
+    # be answered meanwhile, and must not trip for its own stall. Measured at the step's
+    # deadline, not at the wake-up that advances it: woken late, the stage advances by each
+    # period it missed, and the watchdog trips at the step a stage keeping time would have
+    # tripped at (at the wake-up, a stall of 9 ms made it trip 41 periods after the last
+    # command with a timeout of 50).
     if (c.watchdog_step < 0 and c.armed and c.unanswered_ns >= 0
-            and woke - c.unanswered_ns > c.link_timeout_ns):
+            and c.t0_ns + step * c.period_ns - c.unanswered_ns > c.link_timeout_ns):
         c.watchdog_step = step
     if c.stop and c.stop_step < 0:
         c.stop_step = step
@@ -258,7 +262,7 @@ def stage_run(max_steps, plant, clock, record, draws, packet, fpacket, queue_due
             if j == c.die_at_step:
                 return DIED
             if j > 0:
-                _watchdog(c, j, woke)
+                _watchdog(c, j)
                 plant_advance(c.drive[0], c.drive[1], plant)
             o = plant.out[0]
             for axis in range(2):
