@@ -20,7 +20,8 @@ from pos_analysis.signals import read_signals
 from pos_analysis.summary import load_run, summarize
 from pos_controller.safety import SAFETY_CAUSES
 from pos_pointing_msgs.msg import ReferenceChunk
-from pos_realtime.loop import TIMING_AVAILABLE, missed_run_counts, new_timing
+from pos_realtime.loop import (TIMING_AVAILABLE, TIMING_MAX_IN_ROW, TIMING_RUN,
+                               _missed_too_long, new_timing)
 from pos_realtime.loop_node import LoopNode
 from pos_realtime.memory import ReleaseBehind
 from pos_recording.bag import BagReader
@@ -235,22 +236,26 @@ def test_if_a_chunk_comes_for_rows_already_in_then_only_its_new_rows_are_taken()
     assert node._timing[TIMING_AVAILABLE] == 13          # what the running kernel reads
 
 
-def test_if_missed_steps_are_counted_across_blocks_then_the_runs_join():
+def test_if_missed_steps_are_counted_step_by_step_then_the_runs_join():
+    """The kernels' missed-run count (RUN in the shared slots, carried across calls, so
+    however a run is cut into calls): after each step it is the length of the run of
+    missed steps ending there, its largest the array's longest run, and it says "too long"
+    exactly at the steps whose run is longer than MAX_IN_ROW."""
+    count = _missed_too_long.py_func
     flags = np.array([1, 1, 0, 1, 1, 1], dtype=bool)
-    assert missed_run_counts(flags, 0, 6, 4) == (6, 3)        # 4 carried + 2 leading
-    assert missed_run_counts(np.ones(5, dtype=bool), 0, 5, 3) == (8, 8)
-    assert missed_run_counts(np.zeros(3, dtype=bool), 0, 3, 7) == (7, 0)
-    assert missed_run_counts(flags, 2, 2, 5) == (5, 5)        # an empty block carries
-    # Counted block by block (any cut), the longest run is the whole array's.
     rng = np.random.default_rng(7)
     for _ in range(50):
         run = rng.random(400) < rng.uniform(0.05, 0.95)
-        cuts = np.sort(rng.choice(np.arange(1, 400), size=rng.integers(0, 12), replace=False))
-        longest, carried = 0, 0
-        for start, stop in zip(np.r_[0, cuts], np.r_[cuts, 400], strict=True):
-            block_longest, carried = missed_run_counts(run, start, stop, carried)
-            longest = max(longest, block_longest)
-        assert longest == longest_run(run)
+        timing = new_timing()
+        timing[TIMING_MAX_IN_ROW] = limit = int(rng.integers(1, 6))
+        runs, too_long = [], []
+        for k in range(len(run)):
+            too_long.append(count(k, timing, run))
+            runs.append(int(timing[TIMING_RUN]))
+        assert max(runs) == longest_run(run)
+        assert too_long == [r > limit for r in runs]
+        assert all(r == (runs[k - 1] + 1 if k and run[k] else int(run[k]))
+                   for k, r in enumerate(runs))
     stats = deadline_stats(np.array([0, 10_000, 20_000, 300_000]), flags[:4])
     assert stats.longest_missed_run == 2 and stats.missed == 3
     assert stats.max_late_us == 300.0

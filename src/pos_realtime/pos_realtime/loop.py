@@ -47,7 +47,7 @@ __all__ = ['PacedRun', 'run_paced', 'paced_pid', 'paced_supervised', 'paced_empt
            'TIMING_PUBLISHED', 'TIMING_RING', 'TIMING_ASKED', 'TIMING_STOP', 'TIMING_DONE',
            'TIMING_MAX_IN_ROW', 'TIMING_RUN', 'new_timing', 'PacedRecord', 'new_record',
            'PLANT_COLUMNS', 'COMMAND_COLUMNS', 'kernel_of', 'record_for',
-           'after_supervised_block', 'missed_run_counts']
+           'after_supervised_block']
 
 TIMING_T0, TIMING_PERIOD, TIMING_SPIN = 0, 1, 2
 """Slots of the kernels' ``timing`` (int64, :func:`new_timing`): t0 [ns] (CLOCK_MONOTONIC),
@@ -299,23 +299,6 @@ def _paced_supervised_loop(start, stop, timing, reference, law_state, truth, mea
         if ramp_done:
             return k + 1
     return stop
-
-
-@njit(cache=True, nogil=True, error_model='numpy')
-def missed_run_counts(missed, start, stop, carried):
-    """(the longest run of missed steps among ``missed[start:stop]`` counting the
-    ``carried`` run that ended just before ``start``, the run at ``stop`` — to carry into
-    the next block). Compiled: the loop thread counts after every block, in the hand-over
-    before the next block's first step, where numpy's calls took 50-160 µs."""
-    longest = run = carried
-    for k in range(start, stop):
-        if missed[k]:
-            run += 1
-            if run > longest:
-                longest = run
-        else:
-            run = 0
-    return longest, run
 
 
 @dataclass

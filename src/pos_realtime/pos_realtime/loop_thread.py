@@ -28,7 +28,7 @@ from pos_realtime.clock import (DEFAULT_SPIN_NS, monotonic_ns, set_realtime_prio
                                  set_timer_slack_ns)
 from pos_realtime.loop import (TIMING_ASKED, TIMING_HELD, TIMING_MAX_IN_ROW, TIMING_PERIOD,
                                TIMING_RUN, TIMING_SPIN, TIMING_T0, after_supervised_block,
-                               kernel_of, missed_run_counts, paced_empty)
+                               kernel_of, paced_empty)
 from pos_realtime.memory import ReleaseBehind
 from pos_realtime.remote_link import remote_kernel_of
 
@@ -149,7 +149,6 @@ class LoopThread:
         # The kernel loaded from numba's cache before any deadline (a zero-step call): the
         # first call of a process types it and loads it, which takes 0.1-1 s.
         run_block(0, 0)
-        missed_run_counts(missed, 0, 0, 0)
         if values['realtime_priority']:        # after the load: a cache miss compiles
             self._raise_priority(values['realtime_priority'])
         # Step 0's deadline once r(0) and r(1) are in (the trajectory's first chunks); the
@@ -176,7 +175,7 @@ class LoopThread:
         if long_calls:
             timing[TIMING_MAX_IN_ROW] = max_in_row
         status = safety.status[0]
-        done, dry_since, missed_run, link_noted = 0, None, 0, False
+        done, dry_since, link_noted = 0, None, False
         stall_at = values['fault_injection.stall_at_step']
         while done < total and not status['done'] and not self._stop.is_set():
             self._apply_changes(done)
@@ -246,11 +245,7 @@ class LoopThread:
             for code, text in law.take_events():
                 self._note(done - 1, code, text, SEVERITY_WARNING
                            if code in WARNING_EVENTS else SEVERITY_INFO)
-            if period and max_in_row and not long_calls:
-                longest, missed_run = missed_run_counts(missed, start, done, missed_run)
-                if longest > max_in_row and not status['tripped']:
-                    trip(safety, CAUSE_MISSED_DEADLINES, done)
-            elif (long_calls and values['bench.empty_loop'] and max_in_row
+            if (long_calls and values['bench.empty_loop'] and max_in_row
                   and timing[TIMING_RUN] > max_in_row and not status['tripped']):
                 trip(safety, CAUSE_MISSED_DEADLINES, done)     # (the empty kernel has none)
             with self._lock:
