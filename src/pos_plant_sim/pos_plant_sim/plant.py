@@ -149,6 +149,14 @@ class PlantOutputs:
 _BLOCK_ROWS = 4096
 
 
+def _next_piece(rows: np.ndarray, row: int, stream: NoiseStream, short: int) -> np.ndarray:
+    """The rows of ``rows`` from ``row`` on, then at least ``short`` more of ``stream``.
+    C order always: a single row left over (C and F contiguous at once) would make numpy
+    follow the new piece's order, and the kernels' compiled entry is kept for the C layout
+    (the loop node's)."""
+    return np.ascontiguousarray(np.concatenate([rows[row:], stream.take(short)]))
+
+
 class StagePlant:
     """The simulated stage, stepped one sample at a time (:mod:`pos_plant_sim.kernels`).
 
@@ -248,12 +256,7 @@ class StagePlant:
                     row -= base
                 short = steps - (len(rows) - row)
                 if short > 0 or prepared is None:
-                    # C order always: a single row left over (C and F contiguous at once)
-                    # would make numpy follow the new piece's order, and the kernels'
-                    # compiled entry is kept for the C layout (the loop node's).
-                    rows = np.ascontiguousarray(np.concatenate([rows[row:],
-                                                                stream.take(max(short, 1))]))
-                    row = 0
+                    rows, row = _next_piece(rows, row, stream, max(short, 1)), 0
                 if self._retire:        # freed by the other thread, not in the hand-over
                     self._retired.append(getattr(self.state, name))
                 self.state = self.state._replace(**{name: rows})
@@ -278,8 +281,7 @@ class StagePlant:
                 row = int(self.state.counts[0][counter])
                 if index in self._prepared or len(rows) - row >= 2 * int(steps):
                     continue
-                self._prepared[index] = (row, np.ascontiguousarray(
-                    np.concatenate([rows[row:], stream.take(stream.rows)])))
+                self._prepared[index] = (row, _next_piece(rows, row, stream, stream.rows))
 
     @property
     def step_index(self) -> int:
